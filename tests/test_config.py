@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import copy
 import math
+import pickle
 import tomllib
 from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import pytest
@@ -19,6 +22,7 @@ from flexarm.spec import (
     AccelerationProfile,
     Arm,
     Config,
+    FrozenMap,
     InitialState,
     JointMotion,
     LinePath,
@@ -116,7 +120,7 @@ def test_strategy_params_are_read_only(paper: Config) -> None:
 
 
 def test_specs_are_frozen_and_hashable(paper: Config) -> None:
-    """Specs are immutable and a Config can be hashed (params excluded)."""
+    """Specs are immutable and a Config can be hashed (strategy params included)."""
     with pytest.raises(AttributeError):
         paper.arm.links[0].length = 2.0  # type: ignore[misc]
     assert hash(paper) == hash(loads(PAPER_TEXT))
@@ -228,6 +232,84 @@ def test_round_trip_every_feature(task: object) -> None:
     text = dumps(c)
     tomllib.loads(text)  # valid TOML
     assert loads(text) == c
+
+
+# --------------------------------------------------------------------------------------------
+# pickling and copying (configs are sent to worker processes)
+# --------------------------------------------------------------------------------------------
+
+
+def _third_link_length(cfg: Config) -> float:
+    return cfg.arm.links[2].length
+
+
+@pytest.mark.parametrize("name", sorted(p.name for p in EXAMPLES.glob("*.toml")))
+def test_every_example_pickles_and_copies_exactly(name: str) -> None:
+    """Every example survives pickle and deepcopy: equal, same hash, same source and text."""
+    c = load(EXAMPLES / name)
+    for protocol in range(pickle.HIGHEST_PROTOCOL + 1):
+        back = pickle.loads(pickle.dumps(c, protocol=protocol))
+        assert back == c and hash(back) == hash(c)
+        assert (back.source, back.text) == (c.source, c.text)
+        assert dumps(back) == dumps(c)
+    dup = copy.deepcopy(c)
+    assert dup == c and hash(dup) == hash(c) and dup.text == c.text
+    assert copy.copy(c) == c
+
+
+def test_config_goes_to_a_worker_process(paper: Config) -> None:
+    """A Config can be passed to a ProcessPoolExecutor worker (pickled both ways)."""
+    with ProcessPoolExecutor(max_workers=1) as pool:
+        assert pool.submit(_third_link_length, paper).result() == paper.arm.links[2].length
+        assert pool.submit(copy.copy, paper).result() == paper
+
+
+@pytest.mark.parametrize(
+    "task",
+    [
+        AccelerationProfile(((0.5, (1.0, 0.0)), (1.25, (0.0, -2.0)))),
+        LinePath((0.3, 0.4), 1.5, hold=0.5),
+        WaypointPath(((0.1, 0.2), (0.3, -0.1), (0.0, 0.0)), (1.0, 0.5, 2.0), hold=0.25),
+        JointMotion(tuple(math.radians(a) for a in (10, 20.5, -33.3, 1e-3)), 2.0),
+        None,
+    ],
+    ids=["acceleration", "line", "waypoints", "joint", "none"],
+)
+def test_every_feature_pickles_and_copies(task: object) -> None:
+    """Every task kind, nested strategy params and the whole arm survive pickle and deepcopy."""
+    c = Config(
+        arm=_all_features_arm(),
+        initial=InitialState((0.1, -0.2, 0.3, 0.4)),
+        task=task,  # type: ignore[arg-type]
+        strategy=StrategySpec("vibration", {"xi_c": 0.25, "gains": [1.0, {"k": 2}],
+                                            "nested": {"a": 1, "b": {"c": "x"}}}),
+    )
+    for back in (pickle.loads(pickle.dumps(c)), copy.deepcopy(c)):
+        assert back == c and hash(back) == hash(c)
+        assert isinstance(back.strategy.params, FrozenMap)
+        assert isinstance(back.strategy.params["nested"], FrozenMap)
+        assert back.strategy.params["gains"] == (1.0, {"k": 2})
+
+
+def test_strategy_params_mapping_behaviour() -> None:
+    """params reads like the read-only mapping it always was; tables nest as FrozenMaps."""
+    params = StrategySpec("x", {"xi_c": 0.5, "t": {"a": [1, 2]}}).params
+    plain = {"xi_c": 0.5, "t": {"a": (1, 2)}}
+    assert params == plain and plain == params
+    assert params != {"xi_c": 0.5}
+    assert params["xi_c"] == 0.5 and params.get("nope", 3) == 3 and "t" in params
+    assert list(params) == ["xi_c", "t"] and len(params) == 2
+    assert dict(params.items())["t"] == {"a": (1, 2)}
+    assert params.copy() == dict(params) and isinstance(params.copy(), dict)
+    assert params | {"k": 1} == {"xi_c": 0.5, "t": {"a": (1, 2)}, "k": 1}
+    assert hash(params) == hash(FrozenMap({"t": FrozenMap({"a": (1, 2)}), "xi_c": 0.5}))
+    with pytest.raises(TypeError):
+        params["t"]["a"] = 1  # type: ignore[index]
+    with pytest.raises(TypeError):
+        del params["xi_c"]  # type: ignore[attr-defined]
+    with pytest.raises(AttributeError):
+        params._data = {}  # type: ignore[misc]
+    assert StrategySpec("x", {"a": 1}) != StrategySpec("x", {"a": 2})
 
 
 @given(st.floats(min_value=-1e4, max_value=1e4, allow_nan=False))

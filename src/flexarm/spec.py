@@ -20,7 +20,7 @@ import difflib
 import json
 import math
 import numbers
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import Any, ClassVar, TypeAlias
@@ -36,6 +36,7 @@ __all__ = [
     "AccelerationProfile",
     "Arm",
     "Config",
+    "FrozenMap",
     "InitialState",
     "JointMotion",
     "LinePath",
@@ -896,8 +897,80 @@ TASK_KINDS: Mapping[str, type] = MappingProxyType(
 # --------------------------------------------------------------------------------------------
 
 
+class FrozenMap(Mapping[str, object]):
+    """A read-only, hashable, picklable mapping (the type of :attr:`StrategySpec.params`).
+
+    It behaves like the read-only ``types.MappingProxyType`` view it replaces (lookup,
+    iteration, ``len``, ``get``, ``keys`` / ``values`` / ``items``, ``==`` with any mapping
+    including a ``dict``, ``copy()`` and ``|`` giving a plain ``dict``; assignment raises
+    ``TypeError``), but it owns a private copy of its items, so it can also be pickled (sent to
+    worker processes), deep-copied and hashed (its values must then be hashable, which frozen
+    parameters always are).
+    """
+
+    __slots__ = ("_data",)
+    _data: dict[str, object]
+
+    def __init__(self, items: Mapping[str, object] | Iterable[tuple[str, object]] = ()) -> None:
+        object.__setattr__(self, "_data", dict(items))
+
+    def __getitem__(self, key: str) -> object:
+        return self._data[key]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._data)
+
+    def __len__(self) -> int:
+        return len(self._data)
+
+    def __contains__(self, key: object) -> bool:
+        return key in self._data
+
+    def __eq__(self, other: object) -> bool:
+        if isinstance(other, FrozenMap):
+            return self._data == other._data
+        if isinstance(other, Mapping):
+            return self._data == dict(other.items())
+        return NotImplemented
+
+    def __hash__(self) -> int:
+        return hash(frozenset(self._data.items()))
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}({self._data!r})"
+
+    def __setattr__(self, name: str, value: object) -> None:
+        raise AttributeError(f"{type(self).__name__} is read-only")
+
+    def __delattr__(self, name: str) -> None:
+        raise AttributeError(f"{type(self).__name__} is read-only")
+
+    def __reduce__(self) -> tuple[type[FrozenMap], tuple[dict[str, object]]]:
+        return (type(self), (dict(self._data),))
+
+    def __copy__(self) -> FrozenMap:
+        return self
+
+    def __deepcopy__(self, memo: dict[int, object]) -> FrozenMap:
+        return self  # immutable, and so are its (frozen) values
+
+    def __or__(self, other: Mapping[str, object]) -> dict[str, object]:
+        if not isinstance(other, Mapping):
+            return NotImplemented
+        return {**self._data, **other}
+
+    def __ror__(self, other: Mapping[str, object]) -> dict[str, object]:
+        if not isinstance(other, Mapping):
+            return NotImplemented
+        return {**other, **self._data}
+
+    def copy(self) -> dict[str, object]:
+        """A shallow copy as a plain (mutable) ``dict``."""
+        return dict(self._data)
+
+
 def _freeze_param(value: object, field_: str) -> object:
-    """Validate a plain TOML value and make it read-only (lists -> tuples, tables -> proxies)."""
+    """Validate a plain TOML value and make it read-only (lists -> tuples, tables -> FrozenMap)."""
     if isinstance(value, (bool, str)):
         return value
     if isinstance(value, numbers.Integral):
@@ -909,7 +982,7 @@ def _freeze_param(value: object, field_: str) -> object:
         for k, v in value.items():
             _str(k, f"{field_} key")
             out[k] = _freeze_param(v, f"{field_}.{k}")
-        return MappingProxyType(out)
+        return FrozenMap(out)
     items = _as_list(value)
     if items is not None:
         return tuple(_freeze_param(v, f"{field_}[{i}]") for i, v in enumerate(items))
@@ -929,12 +1002,13 @@ class StrategySpec:
 
     Attributes:
         name: strategy name, e.g. ``"pseudoinverse"``, ``"vibration_mobility"``.
-        params: read-only mapping of plain values (numbers, strings, booleans, tuples,
-            read-only mappings); a parameter error names the parameter key (``xi_c ...``).
+        params: read-only mapping (a :class:`FrozenMap`) of plain values (numbers, strings,
+            booleans, tuples, read-only mappings); a parameter error names the parameter key
+            (``xi_c ...``).
     """
 
     name: str = "pseudoinverse"
-    params: Mapping[str, object] = field(default_factory=dict, hash=False)
+    params: Mapping[str, object] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         _str(self.name, "name", nonempty=True)
@@ -946,7 +1020,7 @@ class StrategySpec:
             if key == "name":
                 _fail("name", "is the strategy name, not a parameter", value)
             out[key] = _freeze_param(value, key)
-        _set(self, "params", MappingProxyType(out))
+        _set(self, "params", FrozenMap(out))
 
 
 @dataclass(frozen=True)
