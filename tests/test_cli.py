@@ -130,8 +130,7 @@ def test_modes_json_deluca_link_and_locked_frequencies():
 def test_typo_key_is_named_with_suggestion(tmp_path):
     """A misspelt key (`lenght`) exits 2 with one line naming it and suggesting `length`."""
     cfg = write_variant(tmp_path, "typo.toml", paper_with_link3("lenght = 1.0"))
-    line = assert_input_error(invoke("run", cfg, "--out", tmp_path / "out"), "lenght",
-                              "length")
+    line = assert_input_error(invoke("run", cfg, "--out", tmp_path / "out"), "lenght", "length")
     assert "arm.links[2]" in line  # the field's path survives (no rich markup eats "[2]")
     assert not (tmp_path / "out").exists()
 
@@ -148,8 +147,7 @@ def test_typo_key_in_modes(tmp_path):
 def test_bad_length_value_is_named(tmp_path, value, needle):
     """A negative or NaN link length exits 2 with one line naming the field and the value."""
     cfg = write_variant(tmp_path, "bad.toml", paper_with_link3(f"length = {value}"))
-    assert_input_error(invoke("run", cfg, "--out", tmp_path / "out"),
-                       "arm.links[2].length", needle)
+    assert_input_error(invoke("run", cfg, "--out", tmp_path / "out"), "arm.links[2].length", needle)
     assert not (tmp_path / "out").exists()
 
 
@@ -157,7 +155,9 @@ def test_unknown_strategy(tmp_path):
     """`--strategy nonsense` exits 2 with one line naming it and the valid strategies."""
     line = assert_input_error(
         invoke("run", PAPER, "--strategy", "nonsense", "--out", tmp_path / "out"),
-        "nonsense", "strategy")
+        "nonsense",
+        "strategy",
+    )
     for name in ("pseudoinverse", "vibration", "vibration_mobility"):
         assert name in line
     assert not (tmp_path / "out").exists()
@@ -166,7 +166,8 @@ def test_unknown_strategy(tmp_path):
 def test_unknown_override_path(tmp_path):
     """`--set strategy.bogus=1` exits 2 with one line naming `bogus`."""
     assert_input_error(
-        invoke("run", PAPER, "--set", "strategy.bogus=1", "--out", tmp_path / "out"), "bogus")
+        invoke("run", PAPER, "--set", "strategy.bogus=1", "--out", tmp_path / "out"), "bogus"
+    )
     assert not (tmp_path / "out").exists()
 
 
@@ -180,8 +181,13 @@ def test_missing_file(tmp_path, command):
 def test_unreachable_line_task_writes_nothing(tmp_path):
     """A line task beyond the arm's reach exits 2 with a workspace message and writes nothing."""
     text = PAPER.read_text()
-    text, n = re.subn(r"^\[task\]\n(?:.+\n)+", '[task]\nkind = "line"\ngoal = [5.0, 0.0]\n'
-                      "duration = 1.0\n", text, count=1, flags=re.M)
+    text, n = re.subn(
+        r"^\[task\]\n(?:.+\n)+",
+        '[task]\nkind = "line"\ngoal = [5.0, 0.0]\nduration = 1.0\n',
+        text,
+        count=1,
+        flags=re.M,
+    )
     assert n == 1
     cfg = write_variant(tmp_path, "far.toml", text)
     out = tmp_path / "out"
@@ -197,8 +203,9 @@ def test_unreachable_line_task_writes_nothing(tmp_path):
 def test_run_writes_result_summary_and_figures(tmp_path):
     """`run` writes paper.nc/.csv/.json and PNG figures; CSV and JSON have the documented keys."""
     out = tmp_path / "out"
-    r = invoke("run", PAPER, "--strategy", "pseudoinverse", "--set", "simulation.t_end=0.2",
-               "--out", out)
+    r = invoke(
+        "run", PAPER, "--strategy", "pseudoinverse", "--set", "simulation.t_end=0.2", "--out", out
+    )
     assert r.exit_code == 0, r.output
     assert r.exception is None
     for name in ("paper.nc", "paper.csv", "paper.json"):
@@ -214,14 +221,25 @@ def test_run_writes_result_summary_and_figures(tmp_path):
     assert summary["run"]["strategy"] == "pseudoinverse"
     # the metrics table is printed whole: units kept, rows not wrapped
     assert "max EE vibration [mm]" in r.stdout
-    assert any(ln.startswith("| paper: pseudoinverse |") and ln.endswith("| completed |")
-               for ln in r.stdout.splitlines())
+    assert any(
+        ln.startswith("| paper: pseudoinverse |") and ln.endswith("| completed |")
+        for ln in r.stdout.splitlines()
+    )
 
 
 def test_run_vibration_mobility_warns_q_zero_once(tmp_path):
     """On the paper's arm Case 3's Q = 0 warning is printed exactly once per run."""
-    r = invoke("run", PAPER, "--strategy", "vibration_mobility", "--set",
-               "simulation.t_end=0.05", "--out", tmp_path / "out", "--no-figures")
+    r = invoke(
+        "run",
+        PAPER,
+        "--strategy",
+        "vibration_mobility",
+        "--set",
+        "simulation.t_end=0.05",
+        "--out",
+        tmp_path / "out",
+        "--no-figures",
+    )
     assert r.exit_code == 0, r.output
     assert r.output.count("Q = 0") == 1, r.output
     assert "warning:" in r.output
@@ -231,8 +249,19 @@ def test_diverging_run_still_writes_its_files(tmp_path):
     """A diverging run exits 0, says it stopped, and writes a shorter result marked diverged."""
     out = tmp_path / "out"
     t_end = 1.0
-    r = invoke("run", PAPER, "--strategy", "vibration", "--set", "simulation.qd_max_deg_s=60",
-               "--set", f"simulation.t_end={t_end}", "--out", out, "--no-figures")
+    r = invoke(
+        "run",
+        PAPER,
+        "--strategy",
+        "vibration",
+        "--set",
+        "simulation.qd_max_deg_s=60",
+        "--set",
+        f"simulation.t_end={t_end}",
+        "--out",
+        out,
+        "--no-figures",
+    )
     assert r.exit_code == 0, r.output
     assert r.exception is None
     assert "run stopped" in r.output
@@ -267,8 +296,13 @@ def test_console_script_entry_point():
     """The installed `flexarm` script runs `modes --json` in a fresh process."""
     exe = shutil.which("flexarm") or str(Path(sys.executable).with_name("flexarm"))
     assert Path(exe).exists(), "the flexarm console script is not installed"
-    p = subprocess.run([exe, "modes", str(PAPER), "--json"], capture_output=True, text=True,
-                       timeout=120, check=False)
+    p = subprocess.run(
+        [exe, "modes", str(PAPER), "--json"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
+    )
     assert p.returncode == 0, p.stderr
     assert "Traceback" not in p.stderr
     data = json.loads(p.stdout)

@@ -186,13 +186,21 @@ def test_round_trip_examples(name: str) -> None:
 def _all_features_arm() -> Arm:
     return Arm(
         links=(
-            Link(0.7, Section.circle(0.04), Material.named("titanium"), hub_inertia=0.02,
-                 name="a"),
-            Link(0.6, Section.tube(0.05, 0.0), "brass", flexible=True, modes=3,
-                 damping_ratio=0.02, mode_shape="clamped-free", hub_mass=0.5),
-            Link(0.5, Section.direct(12.5, 0.3), flexible=True, modes=1,
-                 mode_shape="clamped-loaded"),
-            Link(0.4, Section.rectangle(0.02, 0.01), Material(69e9, 2699.5, "my alloy \"x\"")),
+            Link(0.7, Section.circle(0.04), Material.named("titanium"), hub_inertia=0.02, name="a"),
+            Link(
+                0.6,
+                Section.tube(0.05, 0.0),
+                "brass",
+                flexible=True,
+                modes=3,
+                damping_ratio=0.02,
+                mode_shape="clamped-free",
+                hub_mass=0.5,
+            ),
+            Link(
+                0.5, Section.direct(12.5, 0.3), flexible=True, modes=1, mode_shape="clamped-loaded"
+            ),
+            Link(0.4, Section.rectangle(0.02, 0.01), Material(69e9, 2699.5, 'my alloy "x"')),
         ),
         payload=Payload(0.25, 1.5e-3),
         gravity=(0.0, -9.81),
@@ -222,12 +230,25 @@ def test_round_trip_every_feature(task: object) -> None:
         ),
         task=task,  # type: ignore[arg-type]
         strategy=StrategySpec(
-            "vibration", {"k_v": 5, "xi_c": 0.25, "mode": "fast", "on": True,
-                          "gains": [1.0, 2.0], "nested": {"a": 1, "b key": "x"}}
+            "vibration",
+            {
+                "k_v": 5,
+                "xi_c": 0.25,
+                "mode": "fast",
+                "on": True,
+                "gains": [1.0, 2.0],
+                "nested": {"a": 1, "b key": "x"},
+            },
         ),
-        simulation=SimulationSpec(dt=2.5e-4, t_end=4.0, scheme="adaptive",
-                                  qd_max=math.radians(720.0), feedback=(100.0, 20.0),
-                                  rtol=1e-6, atol=1e-9),
+        simulation=SimulationSpec(
+            dt=2.5e-4,
+            t_end=4.0,
+            scheme="adaptive",
+            qd_max=math.radians(720.0),
+            feedback=(100.0, 20.0),
+            rtol=1e-6,
+            atol=1e-9,
+        ),
     )
     text = dumps(c)
     tomllib.loads(text)  # valid TOML
@@ -281,8 +302,10 @@ def test_every_feature_pickles_and_copies(task: object) -> None:
         arm=_all_features_arm(),
         initial=InitialState((0.1, -0.2, 0.3, 0.4)),
         task=task,  # type: ignore[arg-type]
-        strategy=StrategySpec("vibration", {"xi_c": 0.25, "gains": [1.0, {"k": 2}],
-                                            "nested": {"a": 1, "b": {"c": "x"}}}),
+        strategy=StrategySpec(
+            "vibration",
+            {"xi_c": 0.25, "gains": [1.0, {"k": 2}], "nested": {"a": 1, "b": {"c": "x"}}},
+        ),
     )
     for back in (pickle.loads(pickle.dumps(c)), copy.deepcopy(c)):
         assert back == c and hash(back) == hash(c)
@@ -403,77 +426,207 @@ SEC3 = 'section = { shape = "rectangle", height = 0.05, width = 0.005 }'
 
 # (id, text maker, expected field, substrings the message must contain)
 BAD_CASES: list[tuple[str, Callable[[], str], str, tuple[str, ...]]] = [
-    ("typo_key", _edit("length = 1.0", "lenght = 1.0"), "arm.links[0].lenght",
-     ("arm.links[0].lenght", 'did you mean "length"', "1.0")),
-    ("negative_length", _edit(LINK3, 'name = "link3"\nlength = -1.0'), "arm.links[2].length",
-     ("arm.links[2].length must be a finite number > 0 [m], got -1.0",)),
-    ("zero_length", _edit(LINK3, 'name = "link3"\nlength = 0'), "arm.links[2].length",
-     ("arm.links[2].length", "got 0")),
-    ("boolean_length", _edit(LINK3, 'name = "link3"\nlength = true'), "arm.links[2].length",
-     ("arm.links[2].length", "True")),
-    ("flexible_zero_modes", _edit("modes = 2", "modes = 0"), "arm.links[2].modes",
-     ("arm.links[2].modes", "flexible", "got 0")),
-    ("flexible_missing_modes", _edit("modes = 2\n", ""), "arm.links[2].modes",
-     ("arm.links[2].modes", "got 0")),
-    ("rigid_with_modes", _edit("flexible = false", "flexible = false\nmodes = 1"),
-     "arm.links[0].modes", ("arm.links[0].modes", "rigid", "got 1")),
-    ("unknown_material", _edit('"steel"', '"stell"'), "arm.links[0].material",
-     ("arm.links[0].material", '"stell"', 'did you mean "steel"', "aluminium")),
-    ("material_missing_E", _edit("{ E = 71e9, density", "{ density"), "arm.links[2].material.E",
-     ("arm.links[2].material.E", "required")),
-    ("q_deg_wrong_size", _edit("q_deg = [75.0, -150.0, 60.0]", "q_deg = [75.0, -150.0]"),
-     "initial.q_deg", ("initial.q_deg", "3 entries", "got 2", "[75.0, -150.0]")),
-    ("qd_deg_s_wrong_size", _edit("qd_deg_s = [0.0, 0.0, 0.0]", "qd_deg_s = [0.0]"),
-     "initial.qd_deg_s", ("initial.qd_deg_s", "3 entries", "got 1", "[0.0]")),
-    ("q_in_radians_key", _edit("q_deg =", "q ="), "initial.q",
-     ("initial.q", 'did you mean "q_deg"', "degrees")),
-    ("nan", _edit(LINK3, 'name = "link3"\nlength = nan'), "arm.links[2].length",
-     ("arm.links[2].length", "got nan")),
-    ("inf", _edit(SEC3, 'section = { shape = "rectangle", height = inf, width = 0.005 }'),
-     "arm.links[2].section.height", ("arm.links[2].section.height", "got inf")),
-    ("nan_in_vector", _edit("q_deg = [75.0,", "q_deg = [nan,"), "initial.q_deg[0]",
-     ("initial.q_deg[0]", "got nan")),
-    ("damping_too_big", _edit("damping_ratio = 0.005", "damping_ratio = 1.5"),
-     "arm.links[2].damping_ratio", ("arm.links[2].damping_ratio", "[0, 1)", "got 1.5")),
-    ("tube_inner_ge_outer",
-     _edit(SEC1, 'section = { shape = "tube", outer_diameter = 0.03, inner_diameter = 0.03 }'),
-     "arm.links[0].section.inner_diameter",
-     ("arm.links[0].section.inner_diameter", "outer_diameter", "got 0.03")),
-    ("rectangle_with_diameter",
-     _edit(SEC1, 'section = { shape = "rectangle", height = 0.05, width = 0.05, diameter = 0.07 }'),
-     "arm.links[0].section.diameter", ("arm.links[0].section.diameter", "rectangle", "0.07")),
-    ("unknown_section_shape", _edit('shape = "rectangle"', 'shape = "square"'),
-     "arm.links[0].section.shape", ("arm.links[0].section.shape", '"square"', "circle")),
-    ("unknown_section_key", _edit("width = 0.005", "widht = 0.005"),
-     "arm.links[2].section.widht", ("arm.links[2].section.widht", 'did you mean "width"')),
-    ("direct_with_material",
-     _edit(SEC3, 'section = { shape = "direct", EI = 1.0, rhoA = 0.2 }'),
-     "arm.links[2].material", ("arm.links[2].material", "direct", "custom")),
-    ("gravity_wrong_size", _edit("gravity = [0.0, 0.0]", "gravity = [0.0, 0.0, -9.81]"),
-     "arm.gravity", ("arm.gravity", "2 entries", "got 3", "[0.0, 0.0, -9.81]")),
-    ("unknown_task_kind", _edit('kind = "acceleration"', 'kind = "spline"'), "task.kind",
-     ("task.kind", '"spline"', "waypoints")),
-    ("segment_times_not_increasing", _edit("until = 3.0", "until = 1.5"),
-     "task.segments[1].until", ("task.segments[1].until", "increasing", "got 1.5")),
-    ("segment_time_negative", _edit("until = 1.5", "until = -1.5"),
-     "task.segments[0].until", ("task.segments[0].until", "> 0", "got -1.5")),
-    ("xdd_length_3", _edit("xdd = [0.5, 0.5]", "xdd = [0.5, 0.5, 0.0]"),
-     "task.segments[0].xdd", ("task.segments[0].xdd", "2 entries", "got 3", "[0.5, 0.5, 0.0]")),
-    ("task_key_of_other_kind", _edit('kind = "acceleration"', 'kind = "acceleration"\ngoal = 1'),
-     "task.goal", ("task.goal", "segments")),
+    (
+        "typo_key",
+        _edit("length = 1.0", "lenght = 1.0"),
+        "arm.links[0].lenght",
+        ("arm.links[0].lenght", 'did you mean "length"', "1.0"),
+    ),
+    (
+        "negative_length",
+        _edit(LINK3, 'name = "link3"\nlength = -1.0'),
+        "arm.links[2].length",
+        ("arm.links[2].length must be a finite number > 0 [m], got -1.0",),
+    ),
+    (
+        "zero_length",
+        _edit(LINK3, 'name = "link3"\nlength = 0'),
+        "arm.links[2].length",
+        ("arm.links[2].length", "got 0"),
+    ),
+    (
+        "boolean_length",
+        _edit(LINK3, 'name = "link3"\nlength = true'),
+        "arm.links[2].length",
+        ("arm.links[2].length", "True"),
+    ),
+    (
+        "flexible_zero_modes",
+        _edit("modes = 2", "modes = 0"),
+        "arm.links[2].modes",
+        ("arm.links[2].modes", "flexible", "got 0"),
+    ),
+    (
+        "flexible_missing_modes",
+        _edit("modes = 2\n", ""),
+        "arm.links[2].modes",
+        ("arm.links[2].modes", "got 0"),
+    ),
+    (
+        "rigid_with_modes",
+        _edit("flexible = false", "flexible = false\nmodes = 1"),
+        "arm.links[0].modes",
+        ("arm.links[0].modes", "rigid", "got 1"),
+    ),
+    (
+        "unknown_material",
+        _edit('"steel"', '"stell"'),
+        "arm.links[0].material",
+        ("arm.links[0].material", '"stell"', 'did you mean "steel"', "aluminium"),
+    ),
+    (
+        "material_missing_E",
+        _edit("{ E = 71e9, density", "{ density"),
+        "arm.links[2].material.E",
+        ("arm.links[2].material.E", "required"),
+    ),
+    (
+        "q_deg_wrong_size",
+        _edit("q_deg = [75.0, -150.0, 60.0]", "q_deg = [75.0, -150.0]"),
+        "initial.q_deg",
+        ("initial.q_deg", "3 entries", "got 2", "[75.0, -150.0]"),
+    ),
+    (
+        "qd_deg_s_wrong_size",
+        _edit("qd_deg_s = [0.0, 0.0, 0.0]", "qd_deg_s = [0.0]"),
+        "initial.qd_deg_s",
+        ("initial.qd_deg_s", "3 entries", "got 1", "[0.0]"),
+    ),
+    (
+        "q_in_radians_key",
+        _edit("q_deg =", "q ="),
+        "initial.q",
+        ("initial.q", 'did you mean "q_deg"', "degrees"),
+    ),
+    (
+        "nan",
+        _edit(LINK3, 'name = "link3"\nlength = nan'),
+        "arm.links[2].length",
+        ("arm.links[2].length", "got nan"),
+    ),
+    (
+        "inf",
+        _edit(SEC3, 'section = { shape = "rectangle", height = inf, width = 0.005 }'),
+        "arm.links[2].section.height",
+        ("arm.links[2].section.height", "got inf"),
+    ),
+    (
+        "nan_in_vector",
+        _edit("q_deg = [75.0,", "q_deg = [nan,"),
+        "initial.q_deg[0]",
+        ("initial.q_deg[0]", "got nan"),
+    ),
+    (
+        "damping_too_big",
+        _edit("damping_ratio = 0.005", "damping_ratio = 1.5"),
+        "arm.links[2].damping_ratio",
+        ("arm.links[2].damping_ratio", "[0, 1)", "got 1.5"),
+    ),
+    (
+        "tube_inner_ge_outer",
+        _edit(SEC1, 'section = { shape = "tube", outer_diameter = 0.03, inner_diameter = 0.03 }'),
+        "arm.links[0].section.inner_diameter",
+        ("arm.links[0].section.inner_diameter", "outer_diameter", "got 0.03"),
+    ),
+    (
+        "rectangle_with_diameter",
+        _edit(
+            SEC1, 'section = { shape = "rectangle", height = 0.05, width = 0.05, diameter = 0.07 }'
+        ),
+        "arm.links[0].section.diameter",
+        ("arm.links[0].section.diameter", "rectangle", "0.07"),
+    ),
+    (
+        "unknown_section_shape",
+        _edit('shape = "rectangle"', 'shape = "square"'),
+        "arm.links[0].section.shape",
+        ("arm.links[0].section.shape", '"square"', "circle"),
+    ),
+    (
+        "unknown_section_key",
+        _edit("width = 0.005", "widht = 0.005"),
+        "arm.links[2].section.widht",
+        ("arm.links[2].section.widht", 'did you mean "width"'),
+    ),
+    (
+        "direct_with_material",
+        _edit(SEC3, 'section = { shape = "direct", EI = 1.0, rhoA = 0.2 }'),
+        "arm.links[2].material",
+        ("arm.links[2].material", "direct", "custom"),
+    ),
+    (
+        "gravity_wrong_size",
+        _edit("gravity = [0.0, 0.0]", "gravity = [0.0, 0.0, -9.81]"),
+        "arm.gravity",
+        ("arm.gravity", "2 entries", "got 3", "[0.0, 0.0, -9.81]"),
+    ),
+    (
+        "unknown_task_kind",
+        _edit('kind = "acceleration"', 'kind = "spline"'),
+        "task.kind",
+        ("task.kind", '"spline"', "waypoints"),
+    ),
+    (
+        "segment_times_not_increasing",
+        _edit("until = 3.0", "until = 1.5"),
+        "task.segments[1].until",
+        ("task.segments[1].until", "increasing", "got 1.5"),
+    ),
+    (
+        "segment_time_negative",
+        _edit("until = 1.5", "until = -1.5"),
+        "task.segments[0].until",
+        ("task.segments[0].until", "> 0", "got -1.5"),
+    ),
+    (
+        "xdd_length_3",
+        _edit("xdd = [0.5, 0.5]", "xdd = [0.5, 0.5, 0.0]"),
+        "task.segments[0].xdd",
+        ("task.segments[0].xdd", "2 entries", "got 3", "[0.5, 0.5, 0.0]"),
+    ),
+    (
+        "task_key_of_other_kind",
+        _edit('kind = "acceleration"', 'kind = "acceleration"\ngoal = 1'),
+        "task.goal",
+        ("task.goal", "segments"),
+    ),
     ("dt_zero", _edit("dt = 1e-3", "dt = 0"), "simulation.dt", ("simulation.dt", "> 0", "got 0")),
-    ("dt_negative", _edit("dt = 1e-3", "dt = -1e-3"), "simulation.dt",
-     ("simulation.dt", "got -0.001")),
-    ("unknown_scheme", _edit('scheme = "paper"', 'scheme = "euler"'), "simulation.scheme",
-     ("simulation.scheme", '"euler"', "rk4")),
-    ("qd_max_negative", _edit("qd_max_deg_s = 3600.0", "qd_max_deg_s = -1"),
-     "simulation.qd_max_deg_s", ("simulation.qd_max_deg_s", "got -1")),
-    ("feedback_negative", _edit('scheme = "paper"', 'scheme = "paper"\nfeedback = [1.0, -2.0]'),
-     "simulation.feedback[1]", ("simulation.feedback[1]", ">= 0", "got -2.0")),
-    ("strategy_param_nan", _edit("xi_c = 0.7", "xi_c = nan"), "strategy.xi_c",
-     ("strategy.xi_c", "got nan")),
-    ("unknown_top_level_table", lambda: PAPER_TEXT + '\n[output]\nformat = "csv"\n', "output",
-     ("[output]", "[arm]", "[initial]", "[task]", "[strategy]", "[simulation]", '"csv"')),
+    (
+        "dt_negative",
+        _edit("dt = 1e-3", "dt = -1e-3"),
+        "simulation.dt",
+        ("simulation.dt", "got -0.001"),
+    ),
+    (
+        "unknown_scheme",
+        _edit('scheme = "paper"', 'scheme = "euler"'),
+        "simulation.scheme",
+        ("simulation.scheme", '"euler"', "rk4"),
+    ),
+    (
+        "qd_max_negative",
+        _edit("qd_max_deg_s = 3600.0", "qd_max_deg_s = -1"),
+        "simulation.qd_max_deg_s",
+        ("simulation.qd_max_deg_s", "got -1"),
+    ),
+    (
+        "feedback_negative",
+        _edit('scheme = "paper"', 'scheme = "paper"\nfeedback = [1.0, -2.0]'),
+        "simulation.feedback[1]",
+        ("simulation.feedback[1]", ">= 0", "got -2.0"),
+    ),
+    (
+        "strategy_param_nan",
+        _edit("xi_c = 0.7", "xi_c = nan"),
+        "strategy.xi_c",
+        ("strategy.xi_c", "got nan"),
+    ),
+    (
+        "unknown_top_level_table",
+        lambda: PAPER_TEXT + '\n[output]\nformat = "csv"\n',
+        "output",
+        ("[output]", "[arm]", "[initial]", "[task]", "[strategy]", "[simulation]", '"csv"'),
+    ),
 ]
 
 
@@ -576,8 +729,11 @@ def test_python_api_errors_name_the_field() -> None:
     with pytest.raises(InvalidConfig, match=r"^initial.q_deg must have 2 entries"):
         Config(Arm((Link(1.0, Section.circle(0.01), "steel"),) * 2), InitialState((0.0,)))
     with pytest.raises(InvalidConfig, match=r"^task.q_goal_deg must have 1 entry "):
-        Config(Arm((Link(1.0, Section.circle(0.01), "steel"),)), InitialState((0.0,)),
-               JointMotion((0.0, 1.0), 1.0))
+        Config(
+            Arm((Link(1.0, Section.circle(0.01), "steel"),)),
+            InitialState((0.0,)),
+            JointMotion((0.0, 1.0), 1.0),
+        )
     with pytest.raises(InvalidConfig, match=r"^feedback must have 2 entries"):
         SimulationSpec(feedback=(1.0,))
 

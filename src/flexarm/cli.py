@@ -29,9 +29,11 @@ from rich.table import Table
 
 from flexarm.exceptions import FlexarmError, FlexarmWarning
 
-app = typer.Typer(add_completion=False, no_args_is_help=True,
-                  help="flexarm: flexible redundant manipulators (model, resolve, simulate, "
-                       "report).")
+app = typer.Typer(
+    add_completion=False,
+    no_args_is_help=True,
+    help="flexarm: flexible redundant manipulators (model, resolve, simulate, report).",
+)
 console = Console()
 err_console = Console(stderr=True)
 
@@ -64,15 +66,19 @@ def _load(config: Path, overrides: list[str] | None = None, strategy: str | None
 
         params = {k: v for k, v in d.get("strategy", {}).items() if k != "name"}
         d["strategy"] = {"name": strategy, **applicable_params(strategy, params)}
-    return from_dict(apply_overrides(d, list(overrides or [])), source=cfg.source,
-                     text=cfg.text)
+    return from_dict(apply_overrides(d, list(overrides or [])), source=cfg.source, text=cfg.text)
 
 
 @contextmanager
 def _progress() -> Iterator[Callable[[str], Callable[[float], None]]]:
-    prog = Progress(TextColumn("{task.description:<34}"), BarColumn(), TextColumn(
-        "{task.percentage:>5.1f} %"), TimeElapsedColumn(), console=err_console,
-        transient=False)
+    prog = Progress(
+        TextColumn("{task.description:<34}"),
+        BarColumn(),
+        TextColumn("{task.percentage:>5.1f} %"),
+        TimeElapsedColumn(),
+        console=err_console,
+        transient=False,
+    )
     # the display starts, and each bar is added, at its first report: a run that fails before
     # it starts (bad strategy parameter, unreachable task) prints its error and nothing else
     started: list[bool] = []
@@ -100,8 +106,9 @@ def _progress() -> Iterator[Callable[[str], Callable[[float], None]]]:
 def _warn_once() -> Any:
     seen: set[str] = set()
 
-    def show(message: Any, category: type, filename: str, lineno: int, file: Any = None,
-             line: Any = None) -> None:
+    def show(
+        message: Any, category: type, filename: str, lineno: int, file: Any = None, line: Any = None
+    ) -> None:
         text = str(message)
         if text not in seen:
             seen.add(text)
@@ -132,15 +139,26 @@ def modes(
             if ms is None:
                 continue
             link = cfg.arm.links[i]
-            links.append({"link": i + 1, "name": link.name or f"link{i + 1}", "kind": ms.kind,
-                          "tip_mass_kg": ms.tip_mass, "tip_inertia_kg_m2": ms.tip_inertia,
-                          "frequencies_hz": [float(f) for f in ms.frequency_hz]})
+            links.append(
+                {
+                    "link": i + 1,
+                    "name": link.name or f"link{i + 1}",
+                    "kind": ms.kind,
+                    "tip_mass_kg": ms.tip_mass,
+                    "tip_inertia_kg_m2": ms.tip_inertia,
+                    "frequencies_hz": [float(f) for f in ms.frequency_hz],
+                }
+            )
         w, _ = locked_joint_frequencies(b.model, np.asarray(cfg.initial.q))
         arm = [float(x) for x in w / (2 * math.pi)]
         q_deg = [round(math.degrees(x), 10) for x in cfg.initial.q]  # 60, not 59.99999999999999
         if json_out:
-            typer.echo(json.dumps({"arm": cfg.arm.name, "q_deg": q_deg, "links": links,
-                                   "locked_joints_hz": arm}, indent=2))
+            typer.echo(
+                json.dumps(
+                    {"arm": cfg.arm.name, "q_deg": q_deg, "links": links, "locked_joints_hz": arm},
+                    indent=2,
+                )
+            )
             return
         t = Table(title=f"{escape(cfg.arm.name)}: clamped-link frequencies")
         t.add_column("link")
@@ -148,14 +166,20 @@ def modes(
         t.add_column("tip load")
         t.add_column(escape("frequencies [Hz]"))
         for lk in links:
-            t.add_row(escape(f"{lk['link']} ({lk['name']})"), lk["kind"],
-                      f"{lk['tip_mass_kg']:.4g} kg, {lk['tip_inertia_kg_m2']:.4g} kg m^2",
-                      ", ".join(f"{f:.4f}" for f in lk["frequencies_hz"]))
+            t.add_row(
+                escape(f"{lk['link']} ({lk['name']})"),
+                lk["kind"],
+                f"{lk['tip_mass_kg']:.4g} kg, {lk['tip_inertia_kg_m2']:.4g} kg m^2",
+                ", ".join(f"{f:.4f}" for f in lk["frequencies_hz"]),
+            )
         console.print(t)
         if not links:
             console.print("(no flexible links)")
-        t2 = Table(title="whole arm, joints locked at q0 = ("
-                   + ", ".join(f"{x:.1f}" for x in q_deg) + ") deg")
+        t2 = Table(
+            title="whole arm, joints locked at q0 = ("
+            + ", ".join(f"{x:.1f}" for x in q_deg)
+            + ") deg"
+        )
         t2.add_column("mode")
         t2.add_column(escape("frequency [Hz]"))
         t2.add_column(escape("omega [rad/s]"))
@@ -184,17 +208,21 @@ def _print_summary_table(summaries: dict[str, dict[str, Any]]) -> None:
 
     # plain text: the Markdown table's units ([mm], [deg/s]) are not rich markup, and its
     # rows must not be wrapped
-    console.print(format_table(summaries, paper={}), markup=False, highlight=False,
-                  soft_wrap=True)
+    console.print(format_table(summaries, paper={}), markup=False, highlight=False, soft_wrap=True)
 
 
 @app.command()
 def run(
     config: Annotated[Path, typer.Argument(help="model + task file (TOML)")],
-    strategy: Annotated[str | None, typer.Option(help="strategy name (see `flexarm "
-                                                      "strategies`)")] = None,
-    set_: Annotated[list[str] | None, typer.Option(
-        "--set", help="override, e.g. --set strategy.xi_c=0.5 --set simulation.dt=5e-4")] = None,
+    strategy: Annotated[
+        str | None, typer.Option(help="strategy name (see `flexarm strategies`)")
+    ] = None,
+    set_: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--set", help="override, e.g. --set strategy.xi_c=0.5 --set simulation.dt=5e-4"
+        ),
+    ] = None,
     out: Annotated[Path, typer.Option(help="output directory")] = Path("flexarm-out"),
     figures: Annotated[bool, typer.Option(help="write figures")] = True,
     animation: Annotated[bool, typer.Option(help="write a GIF animation")] = False,
@@ -227,20 +255,26 @@ def run(
                 paths.append(animate(res, out / "figures" / f"{stem}.gif"))
         _print_summary_table({label: s})
         if res.status != "completed":
-            err_console.print(f"[yellow]run stopped:[/] {escape(str(res.ds.attrs['stop_reason']))}",
-                              soft_wrap=True)
+            err_console.print(
+                f"[yellow]run stopped:[/] {escape(str(res.ds.attrs['stop_reason']))}",
+                soft_wrap=True,
+            )
         console.print(f"wrote {len(paths)} files to {escape(str(out))}/", soft_wrap=True)
 
 
 @app.command()
 def reproduce(
     out: Annotated[Path, typer.Option(help="output directory")] = Path("flexarm-reproduce"),
-    config: Annotated[Path | None, typer.Option(help="the paper's model file (default: the "
-                                                     "copy shipped with flexarm)")] = None,
-    t_end: Annotated[float | None, typer.Option(help="shorter horizon [s] for a quick "
-                                                     "look")] = None,
-    studies: Annotated[bool, typer.Option(help="sensitivity, MATLAB-pinv and five-joint "
-                                               "studies")] = True,
+    config: Annotated[
+        Path | None,
+        typer.Option(help="the paper's model file (default: the copy shipped with flexarm)"),
+    ] = None,
+    t_end: Annotated[
+        float | None, typer.Option(help="shorter horizon [s] for a quick look")
+    ] = None,
+    studies: Annotated[
+        bool, typer.Option(help="sensitivity, MATLAB-pinv and five-joint studies")
+    ] = True,
     animation: Annotated[bool, typer.Option(help="write GIF animations")] = True,
 ) -> None:
     """Reproduce the paper's example (section 7): three cases, Figs. 2-8, animation, report.md."""
@@ -248,16 +282,19 @@ def reproduce(
         from flexarm.reproduce import reproduce as _reproduce
 
         with _progress() as factory:
-            outcome = _reproduce(out, config, t_end=t_end, studies=studies,
-                                 animation=animation, progress=factory)
+            outcome = _reproduce(
+                out, config, t_end=t_end, studies=studies, animation=animation, progress=factory
+            )
         from flexarm.report import format_table
 
-        console.print(format_table(outcome.summaries), markup=False, highlight=False,
-                      soft_wrap=True)
+        console.print(
+            format_table(outcome.summaries), markup=False, highlight=False, soft_wrap=True
+        )
         for label, s in outcome.summaries.items():
             for w in s["run"].get("warnings", []):
-                err_console.print(f"[yellow]warning[/] ({escape(label)}): {escape(str(w))}",
-                                  soft_wrap=True)
+                err_console.print(
+                    f"[yellow]warning[/] ({escape(label)}): {escape(str(w))}", soft_wrap=True
+                )
         console.print(f"report: {escape(str(outcome.report))}", soft_wrap=True)
         console.print(f"wrote {len(outcome.files)} files to {escape(str(out))}/", soft_wrap=True)
 

@@ -218,7 +218,7 @@ def _read_section(value: object, path: str) -> Section:
 def _read_link(value: object, path: str) -> Link:
     table = _table(value, path, _LINK_KEYS)
     _require(table, "length", path, "link length [m]")
-    _require(table, "section", path, "cross-section, e.g. { shape = \"rectangle\", ... }")
+    _require(table, "section", path, 'cross-section, e.g. { shape = "rectangle", ... }')
     section = _read_section(table.pop("section"), f"{path}.section")
     material = _read_material(table.pop("material", None), path)
     with _at(path):
@@ -259,8 +259,9 @@ def _read_task(value: object, n: int) -> Task:
         _fail("task", "must be a table", value)
     assert isinstance(value, Mapping)
     kinds = tuple(TASK_KINDS)
-    kind = _choice(_require(value, "kind", "task", f"one of {', '.join(kinds)}"), "task.kind",
-                   kinds)
+    kind = _choice(
+        _require(value, "kind", "task", f"one of {', '.join(kinds)}"), "task.kind", kinds
+    )
     table = _table(value, "task", _TASK_KEYS[kind], where=f'for kind = "{kind}"')
     hold = table.get("hold", 0.0)
     if kind == "acceleration":

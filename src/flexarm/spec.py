@@ -472,7 +472,8 @@ class Section:
             do, di = self.outer_diameter, self.inner_diameter
             return math.pi * (do**2 - di**2) / 4.0  # type: ignore[operator]
         raise InvalidConfig(
-            'shape "direct" has no area (EI and rhoA are given directly)', field="shape",
+            'shape "direct" has no area (EI and rhoA are given directly)',
+            field="shape",
             value=self.shape,
         )
 
@@ -541,7 +542,7 @@ class Link:
             if not direct:
                 _fail(
                     "material",
-                    f'is required for a {self.section.shape} section (a registry name such as '
+                    f"is required for a {self.section.shape} section (a registry name such as "
                     f'"steel" or an inline table {{ E = ..., density = ... }})',
                     show_value=False,
                 )
@@ -716,8 +717,11 @@ class AccelerationProfile:
     def __post_init__(self) -> None:
         segs = _as_list(self.segments)
         if segs is None or not segs:
-            _fail("segments", "must be a non-empty sequence of (until [s], xdd [m/s^2])",
-                  self.segments)
+            _fail(
+                "segments",
+                "must be a non-empty sequence of (until [s], xdd [m/s^2])",
+                self.segments,
+            )
         assert segs is not None
         out = []
         previous = 0.0
@@ -823,10 +827,16 @@ class WaypointPath:
         if points is None or not points:
             _fail("points", "must be a non-empty array of [x, y] points [m]", self.points)
         assert points is not None
-        _set(self, "points", tuple(_vector(p, f"points[{i}]", 2, unit="m")
-                                   for i, p in enumerate(points)))
+        _set(
+            self,
+            "points",
+            tuple(_vector(p, f"points[{i}]", 2, unit="m") for i, p in enumerate(points)),
+        )
         durations = _vector(
-            self.durations, "durations", len(points), unit="s",
+            self.durations,
+            "durations",
+            len(points),
+            unit="s",
             what=f"one per segment, len(points) = {len(points)}",
         )
         for i, d in enumerate(durations):
@@ -1056,8 +1066,11 @@ class SimulationSpec:
             _set(self, "t_end", t_end)
         _choice(self.scheme, "scheme", SCHEMES)
         _set(self, "qd_max", _real(self.qd_max, "qd_max", gt=0, unit="rad/s"))
-        _set(self, "feedback", _vector(self.feedback, "feedback", 2, ge=0,
-                                       what="kp [1/s^2], kd [1/s]"))
+        _set(
+            self,
+            "feedback",
+            _vector(self.feedback, "feedback", 2, ge=0, what="kp [1/s^2], kd [1/s]"),
+        )
         _set(self, "rtol", _real(self.rtol, "rtol", gt=0, lt=1))
         _set(self, "atol", _real(self.atol, "atol", gt=0))
 
