@@ -307,3 +307,39 @@ def test_console_script_entry_point():
     assert "Traceback" not in p.stderr
     data = json.loads(p.stdout)
     assert data["links"][0]["frequencies_hz"] == pytest.approx([4.1342, 25.9088], rel=1e-4)
+
+
+# the package's own __init__ is replaced by an empty module, so that this checks what cli.py
+# itself imports, whatever the package imports
+_STARTUP_PROBE = """
+import sys, types
+pkg = types.ModuleType("flexarm")
+pkg.__path__ = [sys.argv[1]]
+sys.modules["flexarm"] = pkg
+import flexarm.cli
+try:
+    flexarm.cli.app(["--help"])
+except SystemExit as exc:
+    assert not exc.code, exc.code
+heavy = ("numpy", "scipy", "xarray", "pandas", "numba", "matplotlib")
+light = ("flexarm.cli", "flexarm.exceptions")
+loaded = [m for m in sys.modules if m.split(".")[0] in heavy
+          or (m.startswith("flexarm.") and m not in light)]
+print("imported:", *sorted(loaded))
+"""
+
+
+def test_cli_module_imports_only_typer_and_rich_at_startup():
+    """cli.py imports no numpy/scipy/xarray/numba nor the flexarm core until a command runs."""
+    import flexarm
+
+    p = subprocess.run(
+        [sys.executable, "-c", _STARTUP_PROBE, str(Path(flexarm.__file__).parent)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
+    )
+    assert p.returncode == 0, p.stderr
+    assert "Usage" in p.stdout
+    assert p.stdout.strip().splitlines()[-1] == "imported:"

@@ -6,6 +6,9 @@
     flexarm strategies                       the registered strategies and their parameters
 
 Errors in the input are printed as one clear message (exit code 2), never a traceback.
+
+Only typer and rich are imported at start-up, so that ``flexarm --help`` is quick; numpy and the
+flexarm modules that need numpy, scipy, xarray or numba are imported inside the commands.
 """
 
 from __future__ import annotations
@@ -20,11 +23,9 @@ from dataclasses import fields
 from pathlib import Path
 from typing import Annotated, Any
 
-import numpy as np
 import typer
 from rich.console import Console
 from rich.markup import escape
-from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
 from flexarm.exceptions import FlexarmError, FlexarmWarning
@@ -71,6 +72,8 @@ def _load(config: Path, overrides: list[str] | None = None, strategy: str | None
 
 @contextmanager
 def _progress() -> Iterator[Callable[[str], Callable[[float], None]]]:
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
     prog = Progress(
         TextColumn("{task.description:<34}"),
         BarColumn(),
@@ -129,6 +132,8 @@ def modes(
     configuration with its joints locked.
     """
     with _friendly_errors():
+        import numpy as np
+
         from flexarm.modal import locked_joint_frequencies
         from flexarm.model import build
 
