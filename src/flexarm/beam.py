@@ -45,7 +45,6 @@ from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.optimize import brentq
 
 from flexarm.exceptions import InvalidConfig
 
@@ -72,6 +71,7 @@ _ROOT_RESIDUAL_TOL = 1e-8
 
 _EPS = float(np.finfo(float).eps)
 _BRENT_RTOL = 4.0 * _EPS
+_BRENT_MAXITER = 500
 
 ModeKind = Literal["clamped-free", "clamped-mass"]
 
@@ -166,9 +166,72 @@ def _clamped_mass_scale(z: ArrayLike, mu: float, j: float) -> NDArray[np.float64
 
 
 def _brent(f: Callable[[float], float], a: float, b: float) -> float:
-    """Root of ``f`` in the sign-changing bracket ``[a, b]`` to full double precision."""
+    """Root of ``f`` in the sign-changing bracket ``[a, b]`` to full double precision.
+
+    Brent's method (R. P. Brent, *Algorithms for Minimization without Derivatives*, 1973,
+    ch. 4, procedure ``zero``): inverse quadratic interpolation or secant steps, safeguarded by
+    bisection, so the bracket always shrinks and the root is found in at most a few times the
+    iterations of plain bisection.  It stops when the bracket is narrower than
+    ``4 eps |x| + xtol``, as ``scipy.optimize.brentq(f, a, b, rtol=4 eps)`` does (scipy is not
+    imported: it would cost most of ``import flexarm``).
+
+    Args:
+        f: continuous function with ``f(a) f(b) <= 0``.
+        a: one end of the bracket.
+        b: the other end.
+
+    Returns:
+        The root [same unit as ``a``].
+
+    Raises:
+        ValueError: if ``f(a)`` and ``f(b)`` have the same sign or the iteration does not
+            converge (neither happens for the frequency equations here).
+    """
     xtol = 1e-300 + 1e-3 * _EPS * min(abs(a), abs(b))
-    return float(brentq(f, a, b, xtol=xtol, rtol=_BRENT_RTOL, maxiter=500))
+    fa, fb = f(a), f(b)
+    if fa == 0.0:
+        return float(a)
+    if fb == 0.0:
+        return float(b)
+    if (fa > 0.0) == (fb > 0.0):
+        raise ValueError(f"f({a!r}) and f({b!r}) have the same sign")
+    c, fc = a, fa
+    d = e = b - a
+    for _ in range(_BRENT_MAXITER):
+        if (fb > 0.0) == (fc > 0.0):  # keep the root between b and c
+            c, fc = a, fa
+            d = e = b - a
+        if abs(fc) < abs(fb):  # b is the best estimate so far
+            a, b, c = b, c, b
+            fa, fb, fc = fb, fc, fb
+        tol = 0.5 * (_BRENT_RTOL * abs(b) + xtol)
+        m = 0.5 * (c - b)
+        if fb == 0.0 or abs(m) <= tol:
+            return float(b)
+        if abs(e) >= tol and abs(fa) > abs(fb):
+            s = fb / fa
+            if a == c:  # secant
+                p = 2.0 * m * s
+                q = 1.0 - s
+            else:  # inverse quadratic interpolation
+                q = fa / fc
+                r = fb / fc
+                p = s * (2.0 * m * q * (q - r) - (b - a) * (r - 1.0))
+                q = (q - 1.0) * (r - 1.0) * (s - 1.0)
+            if p > 0.0:
+                q = -q
+            else:
+                p = -p
+            if 2.0 * p < min(3.0 * m * q - abs(tol * q), abs(e * q)):
+                e, d = d, p / q  # accept the interpolation
+            else:
+                d = e = m  # bisect
+        else:
+            d = e = m  # bisect
+        a, fa = b, fb
+        b += d if abs(d) > tol else math.copysign(tol, m)
+        fb = f(b)
+    raise ValueError(f"Brent's method did not converge in [{a!r}, {c!r}]")  # pragma: no cover
 
 
 def clamped_free_roots(n: int) -> NDArray[np.float64]:
