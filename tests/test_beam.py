@@ -78,8 +78,9 @@ def test_clamped_free_roots_match_published_values() -> None:
 
 def test_clamped_mass_without_load_is_clamped_free() -> None:
     """A zero tip load reproduces the cantilever roots to 1e-12."""
-    np.testing.assert_allclose(clamped_mass_roots(50, 0.0, 0.0), clamped_free_roots(50),
-                               rtol=0, atol=1e-12)
+    np.testing.assert_allclose(
+        clamped_mass_roots(50, 0.0, 0.0), clamped_free_roots(50), rtol=0, atol=1e-12
+    )
 
 
 @pytest.mark.parametrize(("mu", "j"), [(0.5, 0.1), (12.0, 5.35), (0.0, 2.0), (3.0, 0.0)])
@@ -205,8 +206,13 @@ def test_differential_equation(key: str) -> None:
     x = np.linspace(2 * h, ms.L - 2 * h, 101)
     d4 = (ms.shape(x + h, 3) - ms.shape(x - h, 3)) / (2 * h)
     rhs = (ms.omega**2 * ms.rhoA / ms.EI)[:, None] * ms.shape(x)
-    assert np.max(np.abs(ms.EI * d4 / ms.rhoA - (ms.omega**2)[:, None] * ms.shape(x))
-                  / (ms.omega**2)[:, None]) < 1e-6
+    assert (
+        np.max(
+            np.abs(ms.EI * d4 / ms.rhoA - (ms.omega**2)[:, None] * ms.shape(x))
+            / (ms.omega**2)[:, None]
+        )
+        < 1e-6
+    )
     assert np.max(np.abs(d4 - rhs) / ms.beta[:, None] ** 4) < 1e-6
 
 
@@ -242,8 +248,9 @@ def test_fourth_derivative_is_beta4_phi() -> None:
     """The analytic fourth derivative equals beta^4 phi."""
     ms = MODE_SETS["cm6"]
     x = np.linspace(0.0, ms.L, 51)
-    np.testing.assert_allclose(ms.shape(x, 4), ms.beta[:, None] ** 4 * ms.shape(x),
-                               rtol=0, atol=1e-9 * ms.beta.max() ** 4)
+    np.testing.assert_allclose(
+        ms.shape(x, 4), ms.beta[:, None] ** 4 * ms.shape(x), rtol=0, atol=1e-9 * ms.beta.max() ** 4
+    )
 
 
 # --------------------------------------------------------------------------- integrals

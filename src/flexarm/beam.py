@@ -556,9 +556,7 @@ class ModeSet:
         m_t = _non_negative("tip_mass", tip_mass)
         J_t = _non_negative("tip_inertia", tip_inertia)
         z = clamped_mass_roots(n, m_t / (rhoA * L), J_t / (rhoA * L**3))
-        return cls(
-            L=L, rhoA=rhoA, EI=EI, z=z, tip_mass=m_t, tip_inertia=J_t, kind="clamped-mass"
-        )
+        return cls(L=L, rhoA=rhoA, EI=EI, z=z, tip_mass=m_t, tip_inertia=J_t, kind="clamped-mass")
 
     # ----------------------------------------------------------------- properties
     @property
@@ -607,8 +605,10 @@ class ModeSet:
         Raises:
             InvalidConfig: if ``x`` is outside ``[0, L]``, not finite, or ``deriv`` is invalid.
         """
-        if isinstance(deriv, bool) or not isinstance(deriv, numbers.Integral) or not (
-            0 <= int(deriv) <= 4
+        if (
+            isinstance(deriv, bool)
+            or not isinstance(deriv, numbers.Integral)
+            or not (0 <= int(deriv) <= 4)
         ):
             raise InvalidConfig(f"deriv must be an integer in 0..4, got {deriv!r}", "deriv", deriv)
         xa = self._check_x(x)
@@ -802,9 +802,7 @@ class LinkIntegrals:
 
     def __post_init__(self) -> None:
         """Store every array as a read-only float64 copy."""
-        for name in (
-            "sphi", "xphi", "Mpp", "Kpp", "phiL", "dphiL", "SL", "Sbar", "XS", "T3", "T4"
-        ):
+        for name in ("sphi", "xphi", "Mpp", "Kpp", "phiL", "dphiL", "SL", "Sbar", "XS", "T3", "T4"):
             object.__setattr__(self, name, _readonly(getattr(self, name)))
         for name in ("m", "s1", "J0"):
             object.__setattr__(self, name, float(getattr(self, name)))
@@ -859,8 +857,20 @@ def link_integrals(
             _count("n_quad", n_quad)
         z1, z2, z3, z4 = (np.zeros((0,) * k) for k in (1, 2, 3, 4))
         return LinkIntegrals(
-            m=m, s1=s1, J0=J0, sphi=z1, xphi=z1, Mpp=z2, Kpp=z2, phiL=z1, dphiL=z1,
-            SL=z2, Sbar=z2, XS=z2, T3=z3, T4=z4,
+            m=m,
+            s1=s1,
+            J0=J0,
+            sphi=z1,
+            xphi=z1,
+            Mpp=z2,
+            Kpp=z2,
+            phiL=z1,
+            dphiL=z1,
+            SL=z2,
+            Sbar=z2,
+            XS=z2,
+            T3=z3,
+            T4=z4,
         )
     if not isinstance(modes, ModeSet):
         raise InvalidConfig(f"modes must be a ModeSet or None, got {modes!r}", "modes", modes)
@@ -894,6 +904,18 @@ def link_integrals(
     T4 = (S2 * rw) @ S2.T
     T4 = (0.5 * (T4 + T4.T)).reshape(n, n, n, n)  # exact (ab) <-> (cd) symmetry
     return LinkIntegrals(
-        m=m, s1=s1, J0=J0, sphi=sphi, xphi=xphi, Mpp=Mpp, Kpp=Kpp, phiL=phiL, dphiL=dphiL,
-        SL=SL, Sbar=Sbar, XS=XS, T3=T3, T4=T4,
+        m=m,
+        s1=s1,
+        J0=J0,
+        sphi=sphi,
+        xphi=xphi,
+        Mpp=Mpp,
+        Kpp=Kpp,
+        phiL=phiL,
+        dphiL=dphiL,
+        SL=SL,
+        Sbar=Sbar,
+        XS=XS,
+        T3=T3,
+        T4=T4,
     )
