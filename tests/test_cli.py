@@ -292,6 +292,17 @@ def test_strategies_lists_the_paper_strategies():
     assert "xi_c" in r.stdout
 
 
+def test_version_flag_prints_the_version():
+    """`flexarm --version` prints "flexarm <version>" and exits 0, also before a command."""
+    import flexarm
+
+    for args in (["--version"], ["--version", "modes", str(PAPER)]):
+        r = invoke(*args)
+        assert r.exit_code == 0, r.output
+        assert r.stdout == f"flexarm {flexarm.__version__}\n"
+    assert "--version" in invoke("--help").stdout
+
+
 def test_console_script_entry_point():
     """The installed `flexarm` script runs `modes --json` in a fresh process."""
     exe = shutil.which("flexarm") or str(Path(sys.executable).with_name("flexarm"))

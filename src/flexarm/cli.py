@@ -4,6 +4,7 @@
     flexarm run CONFIG [--strategy NAME] [--set key=value ...] [--out DIR]
     flexarm reproduce [--out DIR]            the paper's example, figures and report
     flexarm strategies                       the registered strategies and their parameters
+    flexarm --version                        the version
 
 Errors in the input are printed as one clear message (exit code 2), never a traceback.
 
@@ -42,6 +43,29 @@ err_console = Console(stderr=True)
 def main() -> None:
     """Console-script entry point."""
     app()
+
+
+def _print_version(value: bool) -> None:
+    if value:
+        from flexarm import __version__
+
+        typer.echo(f"flexarm {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _root(
+    version: Annotated[
+        bool,
+        typer.Option(
+            "--version",
+            callback=_print_version,
+            is_eager=True,
+            help="Show the version and exit.",
+        ),
+    ] = False,
+) -> None:
+    """flexarm: flexible redundant manipulators (model, resolve, simulate, report)."""
 
 
 @contextmanager
