@@ -32,7 +32,10 @@ normalised so that ``int rhoA phi^2 + m_t phi(L)^2 + J_t phi'(L)^2 = rhoA L`` (t
 coordinates ``delta`` are then in metres), with ``phi(L) > 0``.
 
 All beam integrals needed at run time are precomputed by :func:`link_integrals` with composite
-Gauss-Legendre quadrature, so the dynamics kernels never integrate over the beam.
+Gauss-Legendre quadrature, so the dynamics kernels never integrate over the beam.  The
+foreshortening kernel ``S_ab`` is kept for the pairs ``a <= b`` only and the quartic ``T4`` is
+one BLAS product, so 30 modes take a few hundredths of a second.  The module imports
+nothing beyond numpy (the roots use a pure-Python Brent's method).
 """
 
 from __future__ import annotations
@@ -62,6 +65,8 @@ __all__ = [
 
 #: Gauss-Legendre points per panel of the composite rules.
 QUAD_ORDER = 20
+#: Widest default panel in ``u = beta_max x`` [-] (see :func:`default_n_quad`).
+_PANEL_WIDTH = 1.5 * math.pi
 #: Relative tolerance on ``x`` outside ``[0, L]`` accepted (and clipped) by the shape functions.
 _X_TOL = 1e-12
 #: Below this root ``z`` the modal norm is integrated numerically (the closed form cancels).
@@ -640,9 +645,12 @@ class ModeSet:
 def default_n_quad(modes: ModeSet | None) -> int:
     """Default number of quadrature nodes for :func:`link_integrals` [-].
 
-    The quartic integrands (``T4``) oscillate with wavenumber up to ``4 beta_max``; panels of
-    ``QUAD_ORDER`` Gauss points spanning at most ``pi / 2`` in ``u = beta_max x`` integrate them
-    to rounding.
+    The quartic integrands (``T4``) oscillate with wavenumber up to ``4 beta_max``, and
+    ``S(x)`` is integrated from an interpolant of ``phi_a' phi_b'`` (wavenumber up to
+    ``2 beta_max``) on each panel's nodes.  Panels of ``QUAD_ORDER`` Gauss points spanning at
+    most :data:`_PANEL_WIDTH` ``= 3 pi / 2`` in ``u = beta_max x`` give every integral to
+    rounding: the error reaches rounding (~1e-15) with 14 points per such panel already, and
+    panels four times narrower change nothing (see the tests).
 
     Args:
         modes: the mode set (``None`` for a rigid link).
@@ -653,7 +661,7 @@ def default_n_quad(modes: ModeSet | None) -> int:
     if modes is None:
         return QUAD_ORDER
     z_max = float(np.max(modes.z))
-    n_panels = max(2, math.ceil(2.0 * z_max / math.pi))
+    n_panels = max(2, math.ceil(z_max / _PANEL_WIDTH))
     return QUAD_ORDER * n_panels
 
 
@@ -703,35 +711,118 @@ def quadrature(L: float, n_quad: int) -> tuple[NDArray[np.float64], NDArray[np.f
     return x.ravel(), w.ravel()
 
 
-def _S_cumulative(
-    modes: ModeSet, x: NDArray[np.float64], edges: NDArray[np.float64], m: int
-) -> NDArray[np.float64]:
-    """``S_ab(x) = int_0^x phi_a' phi_b' ds`` on a panel grid, shape (n, n, len(x)) [1/m].
+def _pairs(n: int) -> tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.intp]]:
+    """The ``n (n + 1) / 2`` mode pairs ``a <= b`` and the map back to full ``(a, b)``.
 
-    Whole panels below ``x`` are summed from their Gauss rules; the partial panel
-    ``[edge_p, x]`` gets its own ``m``-point Gauss rule.
+    Returns:
+        ``(ia, ib, ip)``: pair ``k`` is ``(ia[k], ib[k])``; ``ip[a, b] = ip[b, a]`` is the pair
+        index of ``(a, b)``, shape (n, n).  ``X[ip]`` unpacks a packed array ``X`` of shape
+        (n_pairs, ...) to (n, n, ...) with exact symmetry.
+    """
+    ia, ib = np.triu_indices(n)
+    ip = np.empty((n, n), dtype=np.intp)
+    k = np.arange(ia.size)
+    ip[ia, ib] = k
+    ip[ib, ia] = k
+    return ia, ib, ip
+
+
+def _integration_weights(m: int, xi: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Weights ``A[i, j] = int_{-1}^{xi_i} l_j(s) ds`` of the ``m``-point Gauss interpolant.
+
+    ``l_j`` is the Lagrange polynomial of degree ``m - 1`` through the Gauss-Legendre nodes
+    ``eta`` (``l_j(eta_k) = delta_jk``), so ``sum_j A[i, j] f(eta_j)`` integrates the
+    interpolant of ``f`` from ``-1`` to ``xi_i``.  With the discrete orthogonality of the
+    Legendre polynomials on the Gauss nodes, ``l_j(s) = w_j sum_k (k + 1/2) P_k(eta_j) P_k(s)``,
+    and ``int_{-1}^{xi} P_k = (P_{k+1}(xi) - P_{k-1}(xi)) / (2k + 1)`` (``xi + 1`` for
+    ``k = 0``).  ``A`` is exactly zero at ``xi = -1`` and equals the Gauss weights at ``xi = 1``
+    (to rounding).
+
+    Args:
+        m: number of Gauss nodes ``eta`` [-].
+        xi: upper limits in ``[-1, 1]`` [-], shape (X,).
+
+    Returns:
+        Array of shape (X, m) [-].
+    """
+    eta, w = np.polynomial.legendre.leggauss(m)
+    V = np.polynomial.legendre.legvander(eta, m - 1)  # (m, m): P_k(eta_j)
+    Px = np.polynomial.legendre.legvander(xi, m)  # (X, m + 1): P_k(xi)
+    I = np.empty((xi.size, m))
+    I[:, 0] = xi + 1.0
+    k = np.arange(1, m)
+    I[:, 1:] = (Px[:, 2:] - Px[:, :-2]) / (2 * k + 1)
+    return (I * (np.arange(m) + 0.5)) @ (V * w[:, None]).T
+
+
+def _slope_products(
+    modes: ModeSet, edges: NDArray[np.float64], m: int
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.intp]]:
+    """``phi_a' phi_b'`` (pairs ``a <= b``) on the panel nodes and its cumulative panel integrals.
+
+    Args:
+        modes: the mode set.
+        edges: equally spaced panel edges on ``[0, L]``, shape (P + 1,) [m].
+        m: Gauss points per panel.
+
+    Returns:
+        ``(F, C, ip)``: ``F`` of shape (n_pairs, P, m) [1/m^2] at the Gauss nodes of each panel;
+        ``C[:, p] = S(edges[p])``, shape (n_pairs, P + 1) [1/m], from the panels' Gauss rules
+        (``C[:, 0] = 0``, ``C[:, P] = S(L)``); ``ip`` from :func:`_pairs`.
+    """
+    xi, wi = np.polynomial.legendre.leggauss(m)
+    h = edges[1] - edges[0]
+    xp = edges[:-1, None] + 0.5 * h * (xi[None, :] + 1.0)  # (P, m)
+    d = modes.shape(xp, 1)  # (n, P, m)
+    ia, ib, ip = _pairs(modes.n)
+    F = d[ia] * d[ib]  # (n_pairs, P, m)
+    C = np.zeros((ia.size, edges.size))
+    np.cumsum(F @ (0.5 * h * wi), axis=1, out=C[:, 1:])
+    return F, C, ip
+
+
+def _S_nodes(
+    F: NDArray[np.float64], C: NDArray[np.float64], edges: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """Packed ``S_ab`` at every panel node, shape (n_pairs, P * m) [1/m].
+
+    The nodes are in the order of :func:`_panels`; ``F`` and ``C`` come from
+    :func:`_slope_products`.  ``S(x_i) = S(edge_p) + int_{edge_p}^{x_i}`` of the panel's
+    degree ``m - 1`` interpolant of ``phi_a' phi_b'``.
+    """
+    m = F.shape[2]
+    xi, _ = np.polynomial.legendre.leggauss(m)
+    A = (0.5 * (edges[1] - edges[0])) * _integration_weights(m, xi)  # (m, m)
+    S = C[:, :-1, None] + F @ A.T  # (n_pairs, P, m)
+    return S.reshape(F.shape[0], -1)
+
+
+def _S_points(
+    modes: ModeSet,
+    C: NDArray[np.float64],
+    edges: NDArray[np.float64],
+    m: int,
+    x: NDArray[np.float64],
+) -> NDArray[np.float64]:
+    """Packed ``S_ab`` at arbitrary ``x`` in ``[0, L]``, shape (n_pairs, len(x)) [1/m].
+
+    ``S(x) = S(edge_p) + int_{edge_p}^x phi_a' phi_b'`` with ``p`` the panel holding ``x``;
+    the partial panel gets its own ``m``-point Gauss rule (exact to degree ``2m - 1``, more
+    accurate between the nodes than integrating the panel's interpolant).  ``C`` is the
+    cumulative array of :func:`_slope_products`.
     """
     xi, wi = np.polynomial.legendre.leggauss(m)
     h = edges[1] - edges[0]
     n_panels = edges.size - 1
-    # whole-panel integrals and their cumulative sums
-    xp = edges[:-1, None] + 0.5 * h * (xi[None, :] + 1.0)  # (P, m)
-    wp = 0.5 * h * wi  # (m,)
-    d = modes.shape(xp, 1)  # (n, P, m)
-    F = np.einsum("apm,bpm,m->pab", d, d, wp)  # (P, n, n)
-    C = np.concatenate([np.zeros((1,) + F.shape[1:]), np.cumsum(F, axis=0)], axis=0)
-    # partial panels
-    p = np.clip(np.floor(x / h).astype(int), 0, n_panels - 1)
+    p = np.clip(np.floor(x / h).astype(np.intp), 0, n_panels - 1)
     a = edges[p]
-    span = x - a  # (Q,)
-    t = a[:, None] + 0.5 * span[:, None] * (xi[None, :] + 1.0)  # (Q, m)
-    dt = modes.shape(t, 1)  # (n, Q, m)
-    wt = 0.5 * span[:, None] * wi[None, :]  # (Q, m)
-    A = np.transpose(dt, (1, 0, 2))  # (Q, n, m)
-    partial = np.matmul(A * wt[:, None, :], np.transpose(A, (0, 2, 1)))  # (Q, n, n)
-    S = C[p] + partial  # (Q, n, n)
-    S = 0.5 * (S + np.transpose(S, (0, 2, 1)))
-    return np.transpose(S, (1, 2, 0))
+    span = x - a  # (X,)
+    t = a[:, None] + 0.5 * span[:, None] * (xi[None, :] + 1.0)  # (X, m)
+    D = np.transpose(modes.shape(t, 1), (1, 0, 2))  # (X, n, m)
+    wt = 0.5 * span[:, None] * wi[None, :]  # (X, m)
+    partial = np.matmul(D * wt[:, None, :], np.transpose(D, (0, 2, 1)))  # (X, n, n)
+    ia, ib, _ = _pairs(modes.n)
+    return C[:, p] + partial[:, ia, ib].T
 
 
 def S_at(modes: ModeSet, x: ArrayLike, n_quad: int | None = None) -> NDArray[np.float64]:
@@ -744,7 +835,7 @@ def S_at(modes: ModeSet, x: ArrayLike, n_quad: int | None = None) -> NDArray[np.
             :func:`default_n_quad`).
 
     Returns:
-        Array of shape (n, n, len(x)), symmetric in its first two axes.
+        Array of shape (n, n, len(x)), exactly symmetric in its first two axes.
 
     Raises:
         InvalidConfig: if ``x`` is outside the beam or ``n_quad < 1``.
@@ -754,7 +845,8 @@ def S_at(modes: ModeSet, x: ArrayLike, n_quad: int | None = None) -> NDArray[np.
         raise InvalidConfig(f"x must be scalar or 1-D, got shape {xa.shape}", "x", x)
     n_quad = default_n_quad(modes) if n_quad is None else _count("n_quad", n_quad)
     edges, xq, _ = _panels(modes.L, n_quad)
-    return _S_cumulative(modes, xa, edges, xq.shape[1])
+    _, C, ip = _slope_products(modes, edges, xq.shape[1])
+    return _S_points(modes, C, edges, xq.shape[1], xa)[ip]
 
 
 # --------------------------------------------------------------------------- #
@@ -830,9 +922,15 @@ def link_integrals(
 ) -> LinkIntegrals:
     """Precompute every beam integral the dynamics kernels need for one link.
 
-    Integrals use a composite Gauss-Legendre rule on ``[0, L]``; ``S(x)`` at each node comes from
-    the cumulative panel sums plus a Gauss rule on the partial panel, so the quartic terms are
-    accurate to about ``1e-12`` relative with the default rule.
+    Integrals use a composite Gauss-Legendre rule on ``[0, L]``.  ``S_ab(x)`` at each node is
+    the cumulative sum of the whole panels' Gauss rules plus the integral of the panel's
+    interpolant of ``phi_a' phi_b'`` up to the node, for the ``n (n + 1) / 2`` pairs
+    ``a <= b`` only.  ``T4`` is then one symmetric matrix product (BLAS ``syrk``) of the
+    (n_pairs, Q) array ``S sqrt(rhoA w)``, ``T3`` one product with ``phi``, so the cost is
+    about ``n^4 Q / 8`` multiply-adds instead of ``n^4 Q``.  With the default rule every
+    integral agrees with a rule four times finer to about ``1e-15`` relative, and ``SL``,
+    ``Sbar``, ``XS``, ``T3`` (in ``b, c``) and ``T4`` (``a <-> b``, ``c <-> d``,
+    ``(ab) <-> (cd)``) are exactly symmetric.
 
     Args:
         modes: the link's mode set, or ``None`` for a rigid link.
@@ -884,7 +982,6 @@ def link_integrals(
 
     phi = modes.shape(x, 0)  # (n, Q)
     ddphi = modes.shape(x, 2)
-    S = _S_cumulative(modes, x, edges, xq.shape[1])  # (n, n, Q)
     rw = rhoA * w
 
     sphi = phi @ rw
@@ -896,13 +993,27 @@ def link_integrals(
     ends = np.array([0.0, L])
     phiL = modes.shape(ends, 0)[:, 1]
     dphiL = modes.shape(ends, 1)[:, 1]
-    SL = np.transpose(_S_cumulative(modes, ends[1:], edges, xq.shape[1]), (2, 0, 1))[0]
-    Sbar = S @ rw
-    XS = S @ (rw * x)
-    T3 = np.einsum("aq,bcq->abc", phi * rw, S)
-    S2 = S.reshape(n * n, -1)
-    T4 = (S2 * rw) @ S2.T
-    T4 = (0.5 * (T4 + T4.T)).reshape(n, n, n, n)  # exact (ab) <-> (cd) symmetry
+
+    # S only for the n (n + 1) / 2 pairs a <= b ("packed"); unpacking with ip makes every
+    # symmetry of SL, Sbar, XS, T3 and T4 exact.
+    F, C, ip = _slope_products(modes, edges, xq.shape[1])
+    S = _S_nodes(F, C, edges)  # (n_pairs, Q)
+    del F
+    SL = C[:, -1][ip]
+    Sbar = (S @ rw)[ip]
+    XS = (S @ (rw * x))[ip]
+    T3 = ((phi * rw) @ S.T)[:, ip]  # (n, n, n)
+    # T4 = G[ip, ip] with the Gram matrix G = (S sqrt(rw)) (S sqrt(rw))^T of the pairs: one
+    # symmetric BLAS product (syrk) of (n_pairs, Q), an eighth of the flops of the full
+    # (n^2, Q) product, and G is exactly symmetric.
+    B = S * np.sqrt(rw)
+    del S
+    G = B @ B.T  # (n_pairs, n_pairs)
+    del B
+    T4 = np.empty((n, n, n, n))
+    for a in range(n):  # unpack one slab at a time (no (n^2, n_pairs) temporary)
+        T4[a] = G[ip[a]][:, ip]
+    del G
     return LinkIntegrals(
         m=m,
         s1=s1,
