@@ -12,9 +12,11 @@ that the memory figures do not carry over from a previous, larger case.  Columns
 * ``build [s]``: median wall time of ``flexarm.build(cfg.arm)`` over ``--repeat`` calls
   (``time.perf_counter``, tracemalloc off);
 * ``beam [s]``: median time of :func:`flexarm.beam.link_integrals` alone for the flexible link;
-* ``traced peak [MB]``: peak of the Python/NumPy allocations during one build (tracemalloc;
-  this counts the zero padding ``build`` allocates for the rigid links too, although the
-  operating system never commits those untouched pages);
+* ``beam peak [MB]``: peak of the Python/NumPy allocations (tracemalloc) during that one
+  ``link_integrals`` call, its result included;
+* ``build peak [MB]``: the same during one whole build (this counts the zero padding
+  ``build`` allocates for the rigid links too, although the operating system never commits
+  those untouched pages);
 * ``max RSS [MB]``: the child process's peak resident set size (``resource``), which includes
   the interpreter and the imported modules (about the ``2 modes`` row);
 * ``T4 [MB]``: the size of one link's ``T4`` array, ``modes^4 * 8`` bytes.
@@ -65,6 +67,11 @@ def child(modes: int, repeat: int) -> dict[str, float]:
         beam_times.append(time.perf_counter() - t0)
         del li
     tracemalloc.start()
+    li = link_integrals(ms, ms.L, ms.rhoA, ms.EI)
+    _, beam_peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    del li
+    tracemalloc.start()
     built = flexarm.build(arm)
     _, peak = tracemalloc.get_traced_memory()
     tracemalloc.stop()
@@ -74,6 +81,7 @@ def child(modes: int, repeat: int) -> dict[str, float]:
         "modes": modes,
         "build_s": statistics.median(build_times),
         "beam_s": statistics.median(beam_times),
+        "beam_mb": beam_peak / MB,
         "traced_mb": peak / MB,
         "rss_mb": rss_kb / 1024.0,
         "t4_mb": modes**4 * 8 / MB,
@@ -90,8 +98,8 @@ def main() -> None:
         print(json.dumps(child(args.child, args.repeat)))
         return
     print(
-        f"{'modes':>5} {'build [s]':>10} {'beam [s]':>9} {'traced peak [MB]':>17} "
-        f"{'max RSS [MB]':>13} {'T4 [MB]':>8}"
+        f"{'modes':>5} {'build [s]':>10} {'beam [s]':>9} {'beam peak [MB]':>15} "
+        f"{'build peak [MB]':>16} {'max RSS [MB]':>13} {'T4 [MB]':>8}"
     )
     for n in args.modes:
         out = subprocess.run(
@@ -102,8 +110,8 @@ def main() -> None:
         ).stdout
         r = json.loads(out.strip().splitlines()[-1])
         print(
-            f"{n:>5} {r['build_s']:>10.3f} {r['beam_s']:>9.3f} {r['traced_mb']:>17.1f} "
-            f"{r['rss_mb']:>13.1f} {r['t4_mb']:>8.1f}",
+            f"{n:>5} {r['build_s']:>10.3f} {r['beam_s']:>9.3f} {r['beam_mb']:>15.1f} "
+            f"{r['traced_mb']:>16.1f} {r['rss_mb']:>13.1f} {r['t4_mb']:>8.1f}",
             flush=True,
         )
 
