@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable
 
@@ -378,6 +379,117 @@ def test_quadrature_integrates_polynomials() -> None:
     x, w = quadrature(2.0, 45)
     assert x.size >= 45 and np.all(np.diff(x) > 0)
     assert abs(w @ x**5 - 2.0**6 / 6) < 1e-12
+
+
+def _gauss(a: float, b: float, m: int) -> tuple[np.ndarray, np.ndarray]:
+    """m-point Gauss-Legendre nodes and weights on [a, b] (numpy, not flexarm's rule)."""
+    xi, wi = _leggauss(m)
+    return a + 0.5 * (b - a) * (xi + 1.0), 0.5 * (b - a) * wi
+
+
+@functools.cache
+def _leggauss(m: int) -> tuple[np.ndarray, np.ndarray]:
+    return np.polynomial.legendre.leggauss(m)
+
+
+def _direct_integrals(ms: ModeSet, m_outer: int = 300, m_inner: int = 200) -> dict:
+    """S, T3, T4, ... by plain nested Gauss quadrature: one global rule on [0, L] and, at each
+    of its nodes x_q, its own rule on [0, x_q] for S(x_q) (full (n, n, Q) arrays, no pairs)."""
+    x, w = _gauss(0.0, ms.L, m_outer)
+    S = np.empty((ms.n, ms.n, x.size))
+    for q, xq in enumerate(x):
+        s, ws = _gauss(0.0, float(xq), m_inner)
+        d = ms.shape(s, 1)
+        S[..., q] = (d * ws) @ d.T
+    s, ws = _gauss(0.0, ms.L, m_inner)
+    d = ms.shape(s, 1)
+    rw = ms.rhoA * w
+    phi = ms.shape(x)
+    return {
+        "SL": (d * ws) @ d.T,
+        "Sbar": S @ rw,
+        "XS": S @ (rw * x),
+        "T3": np.einsum("aq,bcq,q->abc", phi, S, rw),
+        "T4": np.einsum("abq,cdq,q->abcd", S, S, rw),
+    }
+
+
+@pytest.mark.parametrize("key", ["cf4", "cm4", "heavy"])
+def test_pair_packed_integrals_equal_direct_quadrature(key: str) -> None:
+    """T4, T3, Sbar, XS, SL (S for pairs a <= b, T4 by one symmetric BLAS product) equal a
+    direct nested Gauss evaluation with full S arrays to 1e-12 relative."""
+    if key == "cf4":
+        ms = ModeSet.clamped_free(4, L0, RHOA0, EI0)
+    elif key == "cm4":
+        ms = ModeSet.clamped_mass(4, L0, RHOA0, EI0, 0.7, 0.05)
+    else:
+        ms = MODE_SETS["heavy"]
+    li = _integrals(ms)
+    for name, expected in _direct_integrals(ms).items():
+        got = getattr(li, name)
+        assert got.shape == expected.shape, name
+        err = np.max(np.abs(got - expected)) / np.max(np.abs(expected))
+        assert err < 1e-12, (name, err)
+
+
+@pytest.mark.parametrize("key", ["cf30", "cm30"])
+def test_30_mode_foreshortening_integrals_symmetric_and_positive(key: str) -> None:
+    """With 30 modes SL, Sbar, XS, T3 and T4 keep their symmetries exactly, and T4, the Gram
+    matrix int rhoA S_ab S_cd of the kernels, is positive semi-definite (to rounding)."""
+    li = _integrals(MODE_SETS[key])
+    n = li.n
+    for name in ("SL", "Sbar", "XS"):
+        arr = getattr(li, name)
+        np.testing.assert_array_equal(arr, arr.T, err_msg=name)
+    np.testing.assert_array_equal(li.T3, np.transpose(li.T3, (0, 2, 1)))
+    for perm in [(1, 0, 2, 3), (0, 1, 3, 2), (2, 3, 0, 1)]:
+        np.testing.assert_array_equal(li.T4, np.transpose(li.T4, perm), err_msg=str(perm))
+    ev = np.linalg.eigvalsh(li.T4.reshape(n * n, n * n))
+    assert ev.min() >= -1e-12 * ev.max()
+    # int rhoA S_aa >= 0 and S_aa(L) = int phi_a'^2 > 0
+    assert np.all(np.diag(li.Sbar) > 0.0) and np.all(np.diag(li.SL) > 0.0)
+
+
+@pytest.mark.parametrize("key", ["cf30", "cm30"])
+def test_S_at_between_nodes_equals_direct_quadrature(key: str) -> None:
+    """S_at at arbitrary abscissae equals a 400-point Gauss rule on [0, x] to 1e-12 relative."""
+    ms = MODE_SETS[key]
+    x = np.random.default_rng(7).uniform(0.0, ms.L, 25)
+    S = S_at(ms, x)
+    ref = np.empty_like(S)
+    for k, xk in enumerate(x):
+        s, ws = _gauss(0.0, float(xk), 400)
+        d = ms.shape(s, 1)
+        ref[..., k] = (d * ws) @ d.T
+    assert np.max(np.abs(S - ref)) <= 1e-12 * np.max(np.abs(ref))
+
+
+def test_roots_equal_scipy_brentq() -> None:
+    """The pure-Python Brent refinement gives the roots scipy.optimize.brentq gives (4 eps)."""
+    from scipy.optimize import brentq
+
+    eps = np.finfo(float).eps
+    z = clamped_free_roots(60)
+    for k, zk in enumerate(z, start=1):
+        ref = brentq(
+            lambda t: np.cos(t) + 1.0 / np.cosh(t),
+            (k - 1) * math.pi,
+            k * math.pi,
+            xtol=1e-300,
+            rtol=4 * eps,
+        )
+        assert abs(zk - ref) <= 4 * eps * ref
+    mu, j = 0.5, 0.1
+    for zk in clamped_mass_roots(30, mu, j):
+
+        def f(t: float) -> float:
+            c, s, ch, sh = np.cos(t), np.sin(t), np.cosh(t), np.sinh(t)
+            M, J = mu * t, j * t**3
+            det = 1 + c * ch + M * (c * sh - s * ch) - J * (c * sh + s * ch) + M * J * (1 - c * ch)
+            return det / ch
+
+        ref = brentq(f, zk - 0.05, zk + 0.05, xtol=1e-300, rtol=4 * eps)
+        assert abs(zk - ref) <= 4 * eps * ref
 
 
 # --------------------------------------------------------------------------- bad input
