@@ -259,9 +259,7 @@ def plot_tip_deflection(results: Results, sharey: bool = True) -> Figure:
             _no_data(ax, "no flexible links")
         _mark_motion_end(ax, r)
         _mark_divergence(ax, r, last)
-        _finish(
-            ax, xlabel="t [s]", ylabel="tip deflection [mm]", title=label, legend_loc="outside"
-        )
+        _finish(ax, xlabel="t [s]", ylabel="tip deflection [mm]", title=label, legend_loc="outside")
     axes[0].set_xlim(*_t_limits(rs))
     fig.suptitle("Tip deflection of the flexible links")
     return fig
@@ -290,9 +288,7 @@ def plot_tracking_errors(results: Results, log: bool = False, sharey: bool = Tru
             _set_log(ax, en, ea)
         _mark_motion_end(ax, r)
         _mark_divergence(ax, r, _last_finite(ea))
-        _finish(
-            ax, xlabel="t [s]", ylabel="tracking error [mm]", title=label, legend_loc="outside"
-        )
+        _finish(ax, xlabel="t [s]", ylabel="tracking error [mm]", title=label, legend_loc="outside")
     axes[0].set_xlim(*_t_limits(rs))
     fig.suptitle("End-effector tracking errors")
     return fig
@@ -335,9 +331,7 @@ def plot_joint_speeds(results: Results, sharey: bool = False) -> Figure:
             )
         _mark_motion_end(ax, r)
         _mark_divergence(ax, r, _last_finite(qd[:, 0]) if qd.size else 0.0)
-        _finish(
-            ax, xlabel="t [s]", ylabel="joint speed [deg/s]", title=label, legend_loc="outside"
-        )
+        _finish(ax, xlabel="t [s]", ylabel="joint speed [deg/s]", title=label, legend_loc="outside")
     axes[0].set_xlim(*_t_limits(rs))
     fig.suptitle("Joint speeds")
     return fig
@@ -356,9 +350,7 @@ def plot_manipulability(results: Results) -> Figure:
     fig = _figure(FIG_WIDTH, 2 * PANEL_HEIGHT + 0.9)
     ax_m, ax_s = fig.subplots(2, 1, sharex=True)
     styles = ("-", "--", ":", "-.")  # identical runs (Case 3 = Case 2 here) stay visible
-    for n, (color, (label, r)) in enumerate(
-        zip(_case_colors(len(rs)), rs.items(), strict=True)
-    ):
+    for n, (color, (label, r)) in enumerate(zip(_case_colors(len(rs)), rs.items(), strict=True)):
         t = r.time
         m = np.asarray(r.ds["manipulability"].values, dtype=float)
         s = np.asarray(r.ds["sigma_min"].values, dtype=float)
@@ -369,8 +361,16 @@ def plot_manipulability(results: Results) -> Figure:
             # in the legend, not as text: several cases may stop at the same place
             ts = _stop_time(r)
             for ax, y in ((ax_m, m), (ax_s, s)):
-                ax.plot([ts], [_last_finite(y)], ls="none", marker="X", ms=9, color=color,
-                        markeredgecolor="red", label=f"{label}: diverged at t = {ts:.3f} s")
+                ax.plot(
+                    [ts],
+                    [_last_finite(y)],
+                    ls="none",
+                    marker="X",
+                    ms=9,
+                    color=color,
+                    markeredgecolor="red",
+                    label=f"{label}: diverged at t = {ts:.3f} s",
+                )
     _finish(
         ax_m,
         xlabel="t [s]",
@@ -417,9 +417,7 @@ def plot_diagnostics(result: Result) -> Figure:
         i = int(np.argmax(np.where(np.isfinite(qd), qd, -np.inf)) // qd.shape[1])
         t_peak = float(t[i])
 
-    def series(
-        ax: Axes, names: list[tuple[str, str]], ylabel: str, title: str, kind: str
-    ) -> None:
+    def series(ax: Axes, names: list[tuple[str, str]], ylabel: str, title: str, kind: str) -> None:
         arrays = []
         for var, lab in names:
             y = np.asarray(ds[var].values, dtype=float)
