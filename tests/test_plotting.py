@@ -158,6 +158,92 @@ def test_animate_writes_gif_with_bounded_frames(synthetic_result, tmp_path):
     assert [p.name for p in path.parent.iterdir()] == ["arm.gif"]
 
 
+def _gif_frames(path):
+    from PIL import Image
+
+    with Image.open(path) as im:
+        info = dict(im.info)
+        frames = []
+        for i in range(im.n_frames):
+            im.seek(i)
+            frames.append(np.asarray(im.convert("RGB"), dtype=int))
+    return frames, info
+
+
+def test_animate_gif_frames_size_and_motion(synthetic_result, diverged_result, tmp_path):
+    """One GIF frame per sampled time step, 5 x 5 in at ``dpi``, looping at ``fps``; the arm
+    moves (frames differ by much more than the time label), a diverged run's last frame
+    still renders."""
+    from PIL import Image
+
+    path = plotting.animate(synthetic_result, tmp_path / "arm.gif", max_frames=10, dpi=50, fps=10)
+    with Image.open(path) as im:
+        assert im.format == "GIF" and im.size == (250, 250)
+    frames, info = _gif_frames(path)
+    assert len(frames) == 10
+    assert info["loop"] == 0 and info["duration"] == 100
+    assert all(f.shape == (250, 250, 3) for f in frames)
+    changed = [
+        int((np.abs(a - b).max(axis=-1) > 0).sum())
+        for a, b in zip(frames, frames[1:], strict=False)
+    ]
+    assert min(changed) > 0  # every frame is new (at least the time label changes)
+    moved = (np.abs(frames[0] - frames[len(frames) // 2]).max(axis=-1) > 0).sum()
+    assert moved > 1000  # the arm, not just the label: 1.6 % of the 62500 pixels
+    white = np.all(frames[0] == 255, axis=-1).mean()
+    assert white > 0.5  # background stays white through the shared palette
+    dpath = plotting.animate(diverged_result, tmp_path / "div.gif", max_frames=4, dpi=40)
+    dframes, _ = _gif_frames(dpath)
+    assert len(dframes) == 4 and dframes[0].shape == (200, 200, 3)
+
+
+def test_animate_blitting_matches_full_redraw(
+    synthetic_result, diverged_result, monkeypatch, tmp_path
+):
+    """Redrawing only the moving artists gives the pixels of a full redraw of every frame
+    (legend over the arm included), with the layout computed once."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    captured = []
+    monkeypatch.setattr(plotting, "_write_gif", lambda frames, path, fps: captured.append(frames))
+    fast = plotting._render_frames
+
+    def full_redraw(fig, moving, update, n_frames, overlays=()):
+        canvas = FigureCanvasAgg(fig)
+        update(0)
+        canvas.draw()
+        fig.set_layout_engine("none")
+        out = []
+        for frame in range(n_frames):
+            update(frame)
+            canvas.draw()
+            out.append(np.asarray(canvas.buffer_rgba()).copy())
+        return np.stack(out)
+
+    for result in (synthetic_result, diverged_result):
+        for renderer in (fast, full_redraw):
+            monkeypatch.setattr(plotting, "_render_frames", renderer)
+            plotting.animate(result, tmp_path / "a.gif", max_frames=8, dpi=40, exaggeration=300.0)
+        blit, full = captured[-2:]
+        assert blit.shape == full.shape == (8, 200, 200, 4)
+        assert np.array_equal(blit, full)
+
+
+def test_gif_palette_lossless_and_nearest():
+    """The shared palette is exact for <= 256 colours and maps rare colours to the nearest."""
+    rng = np.random.default_rng(0)
+    colors = rng.integers(0, 256, size=(200, 3), dtype=np.uint8)
+    rgb = colors[rng.integers(0, 200, size=(3, 16, 16))]
+    frames = np.concatenate([rgb, np.full((3, 16, 16, 1), 255, np.uint8)], axis=-1)
+    idx, pal = plotting._gif_palette(frames)
+    assert idx.shape == (3, 16, 16) and idx.dtype == np.uint8
+    assert np.array_equal(pal[idx], rgb)
+    idx2, pal2 = plotting._gif_palette(frames, n_colors=2)
+    assert len(pal2) == 2
+    d2 = ((rgb.astype(int)[..., None, :] - pal2.astype(int)) ** 2).sum(axis=-1)
+    assert np.array_equal(pal2[idx2], pal2[d2.argmin(axis=-1)])
+
+
 def test_auto_exaggeration_targets_ten_percent_of_arm_length(synthetic_result, synthetic_spec):
     """k * max deflection is ~10 % of the arm length (up to the 2-digit rounding of k)."""
     ds = synthetic_result.ds
@@ -169,13 +255,13 @@ def test_auto_exaggeration_targets_ten_percent_of_arm_length(synthetic_result, s
 
 def test_animate_failure_leaves_no_file(synthetic_result, tmp_path, monkeypatch):
     """If writing the GIF fails midway, no (partial) GIF is left behind."""
-    import matplotlib.animation as manim
+    from PIL import Image
 
-    def broken(self, filename, *args, **kwargs):
-        Path(filename).write_bytes(b"GIF89a")
+    def broken(self, fp, *args, **kwargs):
+        Path(fp).write_bytes(b"GIF89a")
         raise RuntimeError("writer died")
 
-    monkeypatch.setattr(manim.Animation, "save", broken)
+    monkeypatch.setattr(Image.Image, "save", broken)
     with pytest.raises(RuntimeError):
         plotting.animate(synthetic_result, tmp_path / "arm.gif", max_frames=3)
     assert list(tmp_path.iterdir()) == []

@@ -16,7 +16,7 @@ from __future__ import annotations
 import math
 import os
 import sys
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, cast
 
@@ -26,8 +26,10 @@ from flexarm.results import Result, atomic_path
 
 if TYPE_CHECKING:  # pragma: no cover
     import pandas as pd
+    from matplotlib.artist import Artist
     from matplotlib.axes import Axes
     from matplotlib.figure import Figure
+    from matplotlib.transforms import Bbox
     from matplotlib.typing import LegendLocType
 
 __all__ = [
@@ -77,11 +79,11 @@ def _mpl() -> Any:
     return matplotlib
 
 
-def _figure(width: float, height: float) -> Figure:
+def _figure(width: float, height: float, dpi: float | None = None) -> Figure:
     _mpl()
     from matplotlib.figure import Figure
 
-    return Figure(figsize=(width, height), layout="constrained")
+    return Figure(figsize=(width, height), dpi=dpi, layout="constrained")
 
 
 def _as_results(results: Results) -> dict[str, Result]:
@@ -569,8 +571,9 @@ def animate(
     """Write a GIF of the arm: faint nominal stick figure, exaggerated deformed centreline.
 
     The deformed centreline is drawn as ``nominal + k (deformed - nominal)``; ``k`` defaults
-    to :func:`auto_exaggeration` (largest deflection ~10 % of the arm length).  The file is
-    written atomically.
+    to :func:`auto_exaggeration` (largest deflection ~10 % of the arm length).  The figure is
+    laid out once and only the arm and the time label are redrawn per frame; the GIF has one
+    palette shared by all frames.  The file is written atomically.
 
     Args:
         result: one result.
@@ -583,9 +586,6 @@ def animate(
     Returns:
         The destination path.
     """
-    _mpl()
-    from matplotlib.animation import FuncAnimation, PillowWriter
-
     ds = result.ds
     t = result.time
     if t.size == 0:
@@ -597,7 +597,7 @@ def animate(
     idx = _snapshot_indices(t.size, max(1, int(max_frames)))
     jp = [i for i in result.joint_points if 0 <= i < nom.shape[1]]
 
-    fig = _figure(5.0, 5.0)
+    fig = _figure(5.0, 5.0, dpi=dpi)
     ax = fig.subplots()
     allpts = np.concatenate([nom[idx].reshape(-1, 2), shown[idx].reshape(-1, 2), xd, [[0, 0]]])
     allpts = allpts[np.all(np.isfinite(allpts), axis=1)]
@@ -618,8 +618,9 @@ def animate(
         title=f"{result.name}\ndeformation exaggerated x{_fmt_k(k)}",
         legend_loc="lower right",
     )
+    legend = ax.get_legend()
 
-    def update(frame: int) -> tuple[Any, ...]:
+    def update(frame: int) -> None:
         i = int(idx[frame])
         l_nom.set_data(nom[i, :, 0], nom[i, :, 1])
         l_def.set_data(shown[i, :, 0], shown[i, :, 1])
@@ -629,18 +630,161 @@ def animate(
         if result.diverged and i == t.size - 1:
             text += f"  (diverged at t = {_stop_time(result):.3f} s)"
         stamp.set_text(text)
-        return l_nom, l_def, l_jnt, stamp
 
-    anim = FuncAnimation(fig, update, frames=len(idx), blit=False, repeat=False)
+    overlays = [legend] if legend is not None else []  # above the arm, as in a full redraw
+    frames = _render_frames(fig, [l_nom, l_def, l_jnt, stamp], update, len(idx), overlays)
     dest = Path(path)
     dest.parent.mkdir(parents=True, exist_ok=True)
-    try:
-        with atomic_path(dest) as tmp:
-            anim.save(str(tmp), writer=PillowWriter(fps=fps), dpi=dpi)
-    finally:
-        # a failed save must not add matplotlib's "deleted without rendering" warning
-        anim._draw_was_started = True  # type: ignore[attr-defined]  # private, not in the stubs
+    with atomic_path(dest) as tmp:
+        _write_gif(frames, tmp, fps)
     return dest
+
+
+def _render_frames(
+    fig: Figure,
+    moving: list[Artist],
+    update: Callable[[int], None],
+    n_frames: int,
+    overlays: Iterable[Artist] = (),
+) -> np.ndarray:
+    """Render ``n_frames`` frames of ``fig`` to RGBA arrays, laying the figure out only once.
+
+    The first frame is drawn in full (the layout engine runs once), then the layout is frozen
+    and the static part is kept as a bitmap: each frame restores it and redraws only the
+    ``moving`` artists (in z-order) after ``update(frame)`` changed them.  ``overlays`` are
+    static artists above all moving ones (a legend): they are pasted back from a bitmap, and
+    only redrawn in frames where a moving artist reaches under them.
+
+    Returns:
+        The frames, shape ``(n_frames, height, width, 4)``, dtype uint8.
+    """
+    _mpl()
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.transforms import Bbox
+
+    canvas = FigureCanvasAgg(fig)
+    update(0)
+    canvas.draw()  # the one (constrained) layout pass
+    fig.set_layout_engine("none")  # keep the positions it found
+    overlays = list(overlays)
+    for a in moving + overlays:
+        a.set_animated(True)
+    canvas.draw()  # the static background, without the moving artists and overlays
+    background = canvas.copy_from_bbox(fig.bbox)
+    renderer = canvas.get_renderer()
+    for a in overlays:
+        a.draw(renderer)
+    patches = []
+    for a in overlays:
+        x0, y0, x1, y1 = a.get_window_extent(renderer).extents
+        # whole pixels, 3 px wider: antialiased edges, and copy_from_bbox truncates
+        box = Bbox.from_extents(
+            math.floor(x0) - 3, math.floor(y0) - 3, math.ceil(x1) + 3, math.ceil(y1) + 3
+        )
+        patches.append((a, box, canvas.copy_from_bbox(box)))
+    moving = sorted(moving, key=lambda a: a.get_zorder())
+    frames = np.empty((n_frames, *np.asarray(canvas.buffer_rgba()).shape), dtype=np.uint8)
+    for frame in range(n_frames):
+        update(frame)
+        canvas.restore_region(background)
+        for a in moving:
+            a.draw(renderer)
+        for a, box, patch in patches:
+            if any(_may_paint(m, box, renderer) for m in moving):
+                a.draw(renderer)
+            else:
+                canvas.restore_region(patch)
+        frames[frame] = np.asarray(canvas.buffer_rgba())
+    return frames
+
+
+def _may_paint(artist: Artist, box: Bbox, renderer: Any) -> bool:
+    """Whether ``artist`` may paint pixels inside ``box`` (display coordinates); conservative.
+
+    A line is tested segment by segment (separating axes: x, y and the segment's normal)
+    against ``box`` widened by the line width, the marker radius and 2 px of antialiasing;
+    other artists by their window extent.
+    """
+    from matplotlib.lines import Line2D
+
+    if not artist.get_visible():
+        return False
+    if not isinstance(artist, Line2D):
+        ext = artist.get_window_extent(renderer)
+        return bool(np.isfinite(ext.extents).all() and ext.padded(2.0).overlaps(box))
+    xy = artist.get_transform().transform(np.asarray(artist.get_xydata(), dtype=float))
+    xy = xy[np.all(np.isfinite(xy), axis=1)]  # joining across gaps only widens the test
+    if not len(xy):
+        return False
+    marker = artist.get_marker()
+    ms = 0.0 if marker in (None, "", " ", "None", "none") else artist.get_markersize()
+    ms += artist.get_markeredgewidth() if ms else 0.0
+    # a line width covers half-width strokes and projecting caps; 2 px of antialiasing
+    pad = (artist.get_linewidth() + 0.5 * ms) * artist.figure.dpi / 72.0 + 2.0
+    x0, y0, x1, y1 = box.x0 - pad, box.y0 - pad, box.x1 + pad, box.y1 + pad
+    p, q = (xy[:-1], xy[1:]) if len(xy) > 1 else (xy, xy)
+    lo, hi = np.minimum(p, q), np.maximum(p, q)
+    near = (lo[:, 0] <= x1) & (hi[:, 0] >= x0) & (lo[:, 1] <= y1) & (hi[:, 1] >= y0)
+    corners = np.array([[x0, y0], [x1, y0], [x0, y1], [x1, y1]])
+    d = q - p
+    side = d[:, None, 0] * (corners[None, :, 1] - p[:, None, 1]) - d[:, None, 1] * (
+        corners[None, :, 0] - p[:, None, 0]
+    )
+    crosses = (side.min(axis=1) <= 0) & (side.max(axis=1) >= 0)
+    return bool(np.any(near & crosses))
+
+
+def _gif_palette(frames: np.ndarray, n_colors: int = 256) -> tuple[np.ndarray, np.ndarray]:
+    """One palette for all frames, and the frames as indices into it (GIF: <= 256 colours).
+
+    The palette holds the ``n_colors`` most frequent colours of all frames (background, lines,
+    text); every other colour (a rare antialiasing blend) maps to its nearest palette colour.
+    Lossless when the frames have no more than ``n_colors`` colours.  Alpha is ignored.
+
+    Args:
+        frames: RGBA frames, shape ``(n, height, width, 4)``, dtype uint8.
+        n_colors: palette size.
+
+    Returns:
+        ``(indices, palette)``: shapes ``(n, height, width)`` and ``(<= n_colors, 3)``, uint8.
+    """
+    code = np.ascontiguousarray(frames).view("<u4")[..., 0] & 0xFFFFFF  # 0xBBGGRR
+    colors, counts = np.unique(code, return_counts=True)
+    keep = colors[np.argsort(-counts, kind="stable")[:n_colors]]
+
+    def rgb(c: np.ndarray) -> np.ndarray:
+        return np.stack([c & 0xFF, (c >> 8) & 0xFF, (c >> 16) & 0xFF], axis=1).astype(np.int32)
+
+    palette, all_rgb = rgb(keep), rgb(colors)
+    nearest = np.empty(colors.size, dtype=np.uint8)
+    for s in range(0, colors.size, 4096):  # bounded (4096, n_colors, 3) temporaries
+        d2 = ((all_rgb[s : s + 4096, None, :] - palette[None, :, :]) ** 2).sum(axis=-1)
+        nearest[s : s + 4096] = d2.argmin(axis=1)
+    lut = np.zeros(1 << 24, dtype=np.uint8)
+    lut[colors] = nearest
+    return lut[code], palette.astype(np.uint8)
+
+
+def _write_gif(frames: np.ndarray, path: Path, fps: int) -> None:
+    """Write RGBA frames as a looping GIF with one shared palette (Pillow)."""
+    from PIL import Image
+
+    indices, palette = _gif_palette(frames)
+    flat = palette.ravel().tolist()
+    images = []
+    for index in indices:
+        im = Image.fromarray(index)  # mode "L"; putpalette makes it "P"
+        im.putpalette(flat)
+        images.append(im)
+    images[0].save(
+        path,
+        format="GIF",
+        save_all=True,
+        append_images=images[1:],
+        duration=int(1000 / fps),
+        loop=0,
+        optimize=False,  # one shared palette: no per-frame palette pruning
+    )
 
 
 # --------------------------------------------------------------------------------------------
