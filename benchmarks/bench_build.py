@@ -9,9 +9,10 @@ The arm is the packaged ``paper.toml`` (links 1 and 2 rigid, link 3 flexible) wi
 ``arm.links[2].modes`` set to each count.  Every count is measured in a fresh child process so
 that the memory figures do not carry over from a previous, larger case.  Columns:
 
-* ``build [s]``: median wall time of ``flexarm.build(cfg.arm)`` over ``--repeat`` calls
-  (``time.perf_counter``, tracemalloc off);
-* ``beam [s]``: median time of :func:`flexarm.beam.link_integrals` alone for the flexible link;
+* ``build [s]``: best wall time of ``flexarm.build(cfg.arm)`` over ``--repeat`` calls
+  (``time.perf_counter``, tracemalloc off; the best, as ``timeit`` advises, because other
+  processes on a small machine only ever add time);
+* ``beam [s]``: best time of :func:`flexarm.beam.link_integrals` alone for the flexible link;
 * ``beam peak [MB]``: peak of the Python/NumPy allocations (tracemalloc) during that one
   ``link_integrals`` call, its result included;
 * ``build peak [MB]``: the same during one whole build (this counts the zero padding
@@ -27,7 +28,6 @@ from __future__ import annotations
 import argparse
 import json
 import resource
-import statistics
 import subprocess
 import sys
 import time
@@ -79,8 +79,8 @@ def child(modes: int, repeat: int) -> dict[str, float]:
     rss_kb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss  # KiB on Linux
     return {
         "modes": modes,
-        "build_s": statistics.median(build_times),
-        "beam_s": statistics.median(beam_times),
+        "build_s": min(build_times),
+        "beam_s": min(beam_times),
         "beam_mb": beam_peak / MB,
         "traced_mb": peak / MB,
         "rss_mb": rss_kb / 1024.0,

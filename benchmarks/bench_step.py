@@ -21,7 +21,7 @@ from flexarm.dynamics import dynamics
 from flexarm.exceptions import FlexarmWarning
 from flexarm.kinematics import chain
 from flexarm.reproduce import PAPER_CASES, packaged_config, run_case
-from flexarm.simulate import resolve, step_context
+from flexarm.step import resolve, step_context
 from flexarm.strategies import make
 
 

@@ -22,7 +22,7 @@ import numpy as np
 
 import flexarm
 from flexarm.dynamics import total_energy
-from flexarm.simulate import forward_dynamics
+from flexarm.schemes.forward import forward_dynamics
 
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_CONFIG = ROOT / "examples" / "paper.toml"

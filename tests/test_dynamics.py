@@ -13,7 +13,7 @@ from flexarm.dynamics import (
     potential_energy,
     total_energy,
 )
-from flexarm.simulate import forward_dynamics
+from flexarm.schemes.forward import forward_dynamics
 from helpers import built_arm, mixed_arm, random_state, rod
 
 PAPER = "examples/paper.toml"

@@ -119,12 +119,12 @@ def test_points_on_a_link_in_the_base_frame():
     rng = np.random.default_rng(8)
     psi, _ = random_state(rng, m.n_q, m.n_f, defl=0.05)
     for i in range(m.n_links):
-        p = b.points(psi, i, np.array([0.0, m.L[i]]))
+        p = kin.points(b, psi, i, np.array([0.0, m.L[i]]))
         ch = kin.chain(m, psi, psi, rates=False)
         assert np.allclose(p[0], ch.O[i], atol=1e-12)
         assert np.allclose(p[1], ch.O[i + 1], atol=1e-12)
-    mid = b.points(psi, 1, np.linspace(0, m.L[1], 5))  # link 2 is rigid: collinear points
+    mid = kin.points(b, psi, 1, np.linspace(0, m.L[1], 5))  # link 2 is rigid: collinear points
     d = mid - mid[0]
     assert np.allclose(d[:, 0] * d[-1, 1] - d[:, 1] * d[-1, 0], 0, atol=1e-12)
     with pytest.raises(flexarm.InvalidConfig, match="link must be in 0..2"):
-        b.points(psi, 3, [0.0])
+        kin.points(b, psi, 3, [0.0])

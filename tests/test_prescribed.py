@@ -19,7 +19,7 @@ sys.path.insert(0, os.path.dirname(__file__))
 
 import flexarm  # noqa: E402
 from flexarm import kinematics as kin  # noqa: E402
-from flexarm.simulate import simulate  # noqa: E402
+from flexarm.runner import simulate  # noqa: E402
 from flexarm.spec import JointMotion, SimulationSpec  # noqa: E402
 from flexarm.tasks import compile_task  # noqa: E402
 

@@ -17,6 +17,7 @@ from flexarm.exceptions import FlexarmError
 from flexarm.results import (
     OPTIONAL_ATTRS,
     REQUIRED_ATTRS,
+    OPTIONAL_VARS,
     VAR_DIMS,
     Result,
     atomic_path,
@@ -34,8 +35,9 @@ EXPECTED_COLUMNS = (
     + ["x_nom_m", "y_nom_m", "x_act_m", "y_act_m", "x_des_m", "y_des_m"]
     + ["ee_defl_x_m", "ee_defl_y_m", "err_nom_m", "err_act_m"]
     + [f"tau{j}_Nm" for j in (1, 2, 3)]
-    + ["manipulability_m2", "sigma_min_m_rad", "sigma_max_m_rad", "coupling"]
-    + ["rank_A", "norm_A", "rank_Q", "norm_Q", "residual", "eps1_norm_rad_s2"]
+    + ["manipulability_m2", "sigma_min_m_rad", "sigma_max_m_rad", "coupling_kg05_m"]
+    + ["rank_A", "norm_A_kg05_m", "rank_Q", "norm_Q_s", "residual_kg05_m_s2"]
+    + ["eps1_norm_rad_s2"]
 )
 
 
@@ -50,7 +52,7 @@ def test_netcdf_round_trip_preserves_variables_coords_and_attrs(synthetic_result
     paths = synthetic_result.save(tmp_path, "case2")
     back = Result.load(paths["nc"])
     a, b = synthetic_result.ds, back.ds
-    assert set(a.data_vars) == set(b.data_vars) == set(VAR_DIMS)
+    assert set(a.data_vars) == set(b.data_vars) == set(VAR_DIMS) | set(OPTIONAL_VARS)
     for name in a.data_vars:
         assert a[name].dims == b[name].dims, name
         np.testing.assert_array_equal(a[name].values, b[name].values, err_msg=name)
@@ -92,12 +94,14 @@ def test_csv_has_documented_columns_and_one_row_per_step(synthetic_result, tmp_p
 
 
 def test_every_csv_column_is_listed_in_docs(synthetic_result):
-    """docs/results.md lists every CSV column (indexed ones by their <j>/<flex>/<n> pattern)."""
+    """docs/results.md lists every CSV column (indexed ones by their <j>/<flex>/<n>/<xy> pattern)."""
     text = DOCS.read_text(encoding="utf-8")
     for col in synthetic_result.to_dataframe().columns:
         token = re.sub(r"^(qdd|qd|q|tau)\d+_", r"\1<j>_", col)
         token = re.sub(r"^phi_.*_m$", "phi_<flex>_m", token)
         token = re.sub(r"^tip_defl_link\d+_m$", "tip_defl_link<n>_m", token)
+        token = re.sub(r"^[xy]_(nom|act|des)_m$", r"<xy>_\1_m", token)
+        token = re.sub(r"^ee_defl_[xy]_m$", "ee_defl_<xy>_m", token)
         assert f"`{token}`" in text, col
 
 
@@ -213,3 +217,15 @@ def test_load_missing_or_garbage_file_raises(tmp_path):
     bad.write_text("not netcdf")
     with pytest.raises(FlexarmError, match="cannot read"):
         Result.load(bad)
+
+
+def test_docs_tables_are_generated_from_the_schema():
+    """docs/results.md holds the variable and CSV tables exactly as schema_markdown() writes them."""
+    from pathlib import Path
+
+    from flexarm.results import schema_markdown
+
+    text = (Path(__file__).parents[1] / "docs" / "results.md").read_text()
+    var_tab, csv_tab = schema_markdown().split("\n\n")
+    assert var_tab.strip() in text
+    assert csv_tab.strip() in text

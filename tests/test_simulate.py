@@ -7,7 +7,7 @@ import flexarm
 from flexarm import kinematics as kin
 from flexarm.dynamics import accelerations
 from flexarm.exceptions import FlexarmWarning, UnreachableTask
-from flexarm.simulate import simulate, start_task
+from flexarm.runner import simulate, start_task
 from flexarm.spec import LinePath, SimulationSpec
 from flexarm.strategies import make
 from flexarm.tasks import compile_task

@@ -7,7 +7,8 @@ import pytest
 import flexarm
 from flexarm import kinematics as kin
 from flexarm.exceptions import FlexarmWarning, InvalidConfig
-from flexarm.simulate import resolve, simulate, step_context
+from flexarm.runner import simulate
+from flexarm.step import resolve, step_context
 from flexarm.spec import AccelerationProfile, SimulationSpec
 from flexarm.strategies import available, make
 from flexarm.tasks import compile_task

@@ -27,8 +27,6 @@ from flexarm.exceptions import (
     SimulationError,
     UnreachableTask,
 )
-from flexarm.model import ArmModel, BuiltArm, build
-from flexarm.simulate import forward_dynamics, run_config, simulate
 from flexarm.spec import (
     AccelerationProfile,
     Arm,
@@ -44,27 +42,40 @@ from flexarm.spec import (
     StrategySpec,
     WaypointPath,
 )
-from flexarm.strategies import Strategy
-from flexarm.strategies import available as available_strategies
-from flexarm.strategies import make as make_strategy
 
-#: ``flexarm.run(config)`` is :func:`flexarm.simulate.run_config`.
-run = run_config
-
+#: Names imported on first use, so that ``import flexarm`` loads neither numpy's heavier
+#: friends (scipy, xarray, pandas) nor numba: ``flexarm.run`` is
+#: :func:`flexarm.runner.run_config`, the one entry point.
 _LAZY = {
+    "ArmModel": ("flexarm.model", "ArmModel"),
+    "BuiltArm": ("flexarm.model", "BuiltArm"),
+    "build": ("flexarm.model", "build"),
+    "run": ("flexarm.runner", "run_config"),
+    "run_config": ("flexarm.runner", "run_config"),
+    "simulate": ("flexarm.runner", "simulate"),
+    "forward_dynamics": ("flexarm.schemes.forward", "forward_dynamics"),
+    "Strategy": ("flexarm.strategies", "Strategy"),
+    "available_strategies": ("flexarm.strategies", "available"),
+    "make_strategy": ("flexarm.strategies", "make"),
     "Result": ("flexarm.results", "Result"),
     "summarize": ("flexarm.metrics", "summarize"),
 }
 
 
 def __getattr__(name: str) -> Any:
-    """Import the xarray-based result edge only when it is used."""
+    """Import the heavier parts (kernels, numba, the result edge) only when they are used."""
     if name in _LAZY:
         import importlib
 
         mod, attr = _LAZY[name]
-        return getattr(importlib.import_module(mod), attr)
+        value = getattr(importlib.import_module(mod), attr)
+        globals()[name] = value
+        return value
     raise AttributeError(f"module 'flexarm' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))
 
 
 __all__ = [

@@ -1,29 +1,129 @@
-"""Linear-algebra helpers shared by every strategy: pseudo-inverses with an ABSOLUTE cut-off.
+"""Small dense linear algebra for the kernels, with ABSOLUTE singular-value cut-offs.
 
-NOTES.md items 3 and 5: with one redundant joint, ``A = P^T G (I - J^+ J)`` has rank 1 and its
-other singular values are rounding noise (~1e-16 |A|).  A pseudo-inverse with a *relative*
-cut-off (numpy's default ``rcond``, MATLAB's ``pinv``) may invert that noise; the product
-``N A^+ b`` then leaves the null space of ``J`` and the nominal end-effector is pushed off its
-path.  Every pseudo-inverse in flexarm goes through :func:`pinv_abs`, which drops singular
-values below ``atol + rtol * s_max`` with a non-zero absolute floor.
+With one redundant joint, ``A = P^T G (I - J^+ J)`` has rank 1 and its other singular values
+are rounding noise (~1e-16 |A|).  A pseudo-inverse with a *relative* cut-off (numpy's default
+``rcond``, MATLAB's ``pinv``) may invert that noise; the product ``N A^+ b`` then leaves the
+null space of ``J`` and the nominal end-effector is pushed off its path (docs/method.md,
+"Absolute cut-offs").  Every pseudo-inverse in flexarm goes through :func:`pinv_abs`, which
+drops singular values below ``atol + rtol * s_max`` with a non-zero absolute floor.
 
-These functions are pure functions of arrays (no objects, no I/O) so that they can be compiled.
+The matrices of a step are tiny (2 x n_R, n_F x n_R, n_F x n_F), so the kernels here are
+explicit loops compiled by numba (:mod:`flexarm._jit`): a one-sided Jacobi SVD (Hestenes),
+which resolves small singular values to ``eps * s_max`` (squaring the matrix, as an SVD through
+the eigenvalues of ``A^T A`` would, cannot tell rank-1 noise from the 1e-9 floor); a cyclic
+Jacobi symmetric eigensolver; Cholesky.  For a 2 x n Jacobian the pseudo-inverse is the closed
+form ``J^T (J J^T)^-1`` through the 2 x 2 eigen-decomposition of ``J J^T`` with the same
+absolute cut-off (:func:`pinv_2xn`).  No LAPACK call, no allocation beyond the results.
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import NDArray
+
+from flexarm._jit import njit
+
+FloatArray = NDArray[np.float64]
 
 #: Default absolute singular-value floor [same unit as the matrix entries].
 ATOL = 1e-10
 #: Default relative singular-value cut-off (times the largest singular value).
 RTOL = 1e-10
+#: Jacobi sweeps (quadratic convergence: tiny matrices need 3-6).
+_MAX_SWEEPS = 60
 
 
+@njit
+def _hestenes(A: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """One-sided Jacobi SVD of an m x n matrix with m >= n: ``A = U diag(s) V^T``.
+
+    Returns U (m, n) with orthonormal columns (zero columns for zero singular values),
+    s (n,) descending, V (n, n).
+    """
+    m, n = A.shape
+    U = np.empty((m, n))
+    for i in range(m):
+        for j in range(n):
+            U[i, j] = A[i, j]
+    V = np.zeros((n, n))
+    for j in range(n):
+        V[j, j] = 1.0
+    for _sweep in range(_MAX_SWEEPS):
+        rotated = False
+        for p in range(n - 1):
+            for q in range(p + 1, n):
+                alpha = 0.0
+                beta = 0.0
+                gamma = 0.0
+                for i in range(m):
+                    up = U[i, p]
+                    uq = U[i, q]
+                    alpha += up * up
+                    beta += uq * uq
+                    gamma += up * uq
+                if gamma == 0.0 or abs(gamma) <= 1e-15 * math.sqrt(alpha * beta):
+                    continue
+                rotated = True
+                zeta = (beta - alpha) / (2.0 * gamma)
+                t = (1.0 if zeta >= 0.0 else -1.0) / (abs(zeta) + math.sqrt(1.0 + zeta * zeta))
+                c = 1.0 / math.sqrt(1.0 + t * t)
+                s = c * t
+                for i in range(m):
+                    up = U[i, p]
+                    uq = U[i, q]
+                    U[i, p] = c * up - s * uq
+                    U[i, q] = s * up + c * uq
+                for i in range(n):
+                    vp = V[i, p]
+                    vq = V[i, q]
+                    V[i, p] = c * vp - s * vq
+                    V[i, q] = s * vp + c * vq
+        if not rotated:
+            break
+    sv = np.empty(n)
+    for j in range(n):
+        acc = 0.0
+        for i in range(m):
+            acc += U[i, j] * U[i, j]
+        sv[j] = math.sqrt(acc)
+    order = np.argsort(-sv, kind="mergesort")
+    Us = np.zeros((m, n))
+    Vs = np.empty((n, n))
+    ss = np.empty(n)
+    for jj in range(n):
+        j = order[jj]
+        ss[jj] = sv[j]
+        inv = 1.0 / sv[j] if sv[j] > 0.0 else 0.0
+        for i in range(m):
+            Us[i, jj] = U[i, j] * inv
+        for i in range(n):
+            Vs[i, jj] = V[i, j]
+    return Us, ss, Vs
+
+
+@njit
+def svd(A: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Thin SVD ``A = U diag(s) V^T`` of a small matrix, s descending.
+
+    Args:
+        A: (m, n).
+
+    Returns:
+        ``(U, s, V)`` with shapes (m, r), (r,), (n, r), r = min(m, n).
+    """
+    m, n = A.shape
+    if m >= n:
+        return _hestenes(A)
+    U, s, V = _hestenes(np.ascontiguousarray(A.T))
+    return V, s, U
+
+
+@njit
 def pinv_abs(
-    A: NDArray[np.float64], atol: float = ATOL, rtol: float = RTOL
-) -> tuple[NDArray[np.float64], int, NDArray[np.float64]]:
+    A: FloatArray, atol: float = ATOL, rtol: float = RTOL
+) -> tuple[FloatArray, int, FloatArray]:
     """Moore-Penrose pseudo-inverse with an absolute + relative singular-value cut-off.
 
     Singular values ``s_k <= atol + rtol * s_max`` are treated as exact zeros.
@@ -34,21 +134,120 @@ def pinv_abs(
         rtol: relative floor, times the largest singular value.
 
     Returns:
-        ``(A_pinv, rank, s)``: the pseudo-inverse, shape (n, m); the numerical rank; all singular
-        values of ``A`` in descending order.
+        ``(A_pinv, rank, s)``: the pseudo-inverse, shape (n, m); the numerical rank; the
+        singular values of ``A`` in descending order, (min(m, n),).
     """
-    U, s, Vt = np.linalg.svd(A, full_matrices=False)
-    smax = s[0] if s.size else 0.0
-    tol = atol + rtol * smax
-    keep = s > tol
-    rank = int(np.count_nonzero(keep))
-    s_inv = np.zeros_like(s)
-    s_inv[keep] = 1.0 / s[keep]
-    A_pinv = (Vt.T * s_inv) @ U.T
-    return A_pinv, rank, s
+    m, n = A.shape
+    out = np.zeros((n, m))
+    if m == 0 or n == 0:
+        return out, 0, np.zeros(0)
+    U, s, V = svd(A)
+    tol = atol + rtol * s[0]
+    rank = 0
+    for k in range(s.shape[0]):
+        if s[k] > tol:
+            rank += 1
+            inv = 1.0 / s[k]
+            for i in range(n):
+                vik = V[i, k] * inv
+                for j in range(m):
+                    out[i, j] += vik * U[j, k]
+    return out, rank, s
 
 
-def null_projector(J: NDArray[np.float64], J_pinv: NDArray[np.float64]) -> NDArray[np.float64]:
+@njit
+def rank_abs(A: FloatArray, atol: float = ATOL, rtol: float = RTOL) -> int:
+    """Numerical rank with the same cut-off as :func:`pinv_abs`."""
+    m, n = A.shape
+    if m == 0 or n == 0:
+        return 0
+    s = svd(A)[1]
+    tol = atol + rtol * s[0]
+    r = 0
+    for k in range(s.shape[0]):
+        if s[k] > tol:
+            r += 1
+    return r
+
+
+@njit
+def norm2(A: FloatArray) -> float:
+    """Spectral norm (largest singular value) of a small matrix; 0 for an empty one."""
+    m, n = A.shape
+    if m == 0 or n == 0:
+        return 0.0
+    return float(svd(A)[1][0])
+
+
+@njit
+def sym_eig2(a: float, b: float, c: float) -> tuple[float, float, float, float]:
+    """Eigen-decomposition of the symmetric 2 x 2 matrix [[a, b], [b, c]].
+
+    Returns:
+        ``(l1, l2, u0, u1)``: eigenvalues l1 >= l2 and the unit eigenvector (u0, u1) of l1
+        (the other is (-u1, u0)).
+    """
+    half = 0.5 * (a - c)
+    r = math.hypot(half, b)
+    mean = 0.5 * (a + c)
+    l1 = mean + r
+    l2 = mean - r
+    if r == 0.0:
+        return l1, l2, 1.0, 0.0
+    # rotation angle: tan(2 phi) = 2 b / (a - c), eigenvector (cos phi, sin phi) of l1
+    phi = 0.5 * math.atan2(b, half)
+    return l1, l2, math.cos(phi), math.sin(phi)
+
+
+@njit
+def pinv_2xn(J: FloatArray, atol: float) -> tuple[FloatArray, float, float]:
+    """Closed-form pseudo-inverse of a 2 x n matrix with an absolute singular-value floor.
+
+    ``J^+ = J^T U diag(1/s_k^2) U^T`` over the singular values ``s_k > atol`` of J, with
+    ``J J^T = U diag(s^2) U^T`` decomposed in closed form (:func:`sym_eig2`); for full rank
+    this is ``J^T (J J^T)^-1``.
+
+    Args:
+        J: (2, n) [m/rad].
+        atol: absolute floor on the kept singular values [m/rad].
+
+    Returns:
+        ``(J_pinv, s_max, s_min)``: (n, 2), and the two singular values of J.
+    """
+    n = J.shape[1]
+    a = 0.0
+    b = 0.0
+    c = 0.0
+    for j in range(n):
+        a += J[0, j] * J[0, j]
+        b += J[0, j] * J[1, j]
+        c += J[1, j] * J[1, j]
+    l1, l2, u0, u1 = sym_eig2(a, b, c)
+    s1 = math.sqrt(max(l1, 0.0))
+    s2 = math.sqrt(max(l2, 0.0))
+    # W = U diag(1/s^2 kept) U^T, 2 x 2
+    w00 = 0.0
+    w01 = 0.0
+    w11 = 0.0
+    if s1 > atol:
+        k = 1.0 / l1
+        w00 += k * u0 * u0
+        w01 += k * u0 * u1
+        w11 += k * u1 * u1
+    if s2 > atol:
+        k = 1.0 / l2
+        w00 += k * u1 * u1
+        w01 -= k * u0 * u1
+        w11 += k * u0 * u0
+    out = np.empty((n, 2))
+    for j in range(n):
+        out[j, 0] = J[0, j] * w00 + J[1, j] * w01
+        out[j, 1] = J[0, j] * w01 + J[1, j] * w11
+    return out, s1, s2
+
+
+@njit
+def null_projector(J: FloatArray, J_pinv: FloatArray) -> FloatArray:
     """Null-space projector ``N = I - J^+ J`` of eq. (3), symmetrised against rounding.
 
     Args:
@@ -58,14 +257,174 @@ def null_projector(J: NDArray[np.float64], J_pinv: NDArray[np.float64]) -> NDArr
     Returns:
         ``N``, shape (n, n): symmetric, idempotent, ``J N = 0`` to rounding.
     """
-    n = J.shape[1]
-    N = np.eye(n) - J_pinv @ J
-    return 0.5 * (N + N.T)
+    m, n = J.shape
+    N = np.empty((n, n))
+    for i in range(n):
+        for j in range(i, n):
+            pij = 0.0
+            pji = 0.0
+            for k in range(m):
+                pij += J_pinv[i, k] * J[k, j]
+                pji += J_pinv[j, k] * J[k, i]
+            v = -0.5 * (pij + pji)
+            if i == j:
+                v += 1.0
+            N[i, j] = v
+            N[j, i] = v
+    return N
 
 
-def rank_abs(A: NDArray[np.float64], atol: float = ATOL, rtol: float = RTOL) -> int:
-    """Numerical rank with the same cut-off as :func:`pinv_abs`."""
-    s = np.linalg.svd(A, compute_uv=False)
-    if s.size == 0:
-        return 0
-    return int(np.count_nonzero(s > atol + rtol * s[0]))
+@njit
+def cholesky(M: FloatArray) -> FloatArray:
+    """Lower Cholesky factor of a small symmetric positive-definite matrix.
+
+    A non-positive pivot (M not positive definite) gives NaN entries, which the simulation's
+    finite-state check turns into a clean divergence.
+    """
+    n = M.shape[0]
+    Lc = np.zeros((n, n))
+    for j in range(n):
+        acc = M[j, j]
+        for k in range(j):
+            acc -= Lc[j, k] * Lc[j, k]
+        d = math.sqrt(acc) if acc > 0.0 else math.nan
+        Lc[j, j] = d
+        for i in range(j + 1, n):
+            acc = M[i, j]
+            for k in range(j):
+                acc -= Lc[i, k] * Lc[j, k]
+            Lc[i, j] = acc / d
+    return Lc
+
+
+@njit
+def cho_solve(Lc: FloatArray, b: FloatArray) -> FloatArray:
+    """Solve ``L L^T x = b`` for x with the Cholesky factor L."""
+    n = Lc.shape[0]
+    y = np.empty(n)
+    for i in range(n):
+        acc = b[i]
+        for k in range(i):
+            acc -= Lc[i, k] * y[k]
+        y[i] = acc / Lc[i, i]
+    for i in range(n - 1, -1, -1):
+        acc = y[i]
+        for k in range(i + 1, n):
+            acc -= Lc[k, i] * y[k]
+        y[i] = acc / Lc[i, i]
+    return y
+
+
+@njit
+def spd_solve(M: FloatArray, b: FloatArray) -> FloatArray:
+    """Solve ``M x = b`` for a small symmetric positive-definite M (Cholesky)."""
+    return cho_solve(cholesky(M), b)
+
+
+@njit
+def sym_eigh(S: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Eigen-decomposition of a small symmetric matrix by cyclic Jacobi rotations.
+
+    Returns:
+        ``(w, V)``: eigenvalues ascending, (n,); orthonormal eigenvectors as columns, (n, n).
+    """
+    n = S.shape[0]
+    A = np.empty((n, n))
+    for i in range(n):
+        for j in range(n):
+            A[i, j] = 0.5 * (S[i, j] + S[j, i])
+    V = np.zeros((n, n))
+    for i in range(n):
+        V[i, i] = 1.0
+    for _sweep in range(_MAX_SWEEPS):
+        off = 0.0
+        diag = 0.0
+        for i in range(n):
+            diag += A[i, i] * A[i, i]
+            for j in range(i + 1, n):
+                off += A[i, j] * A[i, j]
+        if off <= 1e-32 * diag or off == 0.0:
+            break
+        for p in range(n - 1):
+            for q in range(p + 1, n):
+                apq = A[p, q]
+                if apq == 0.0:
+                    continue
+                theta = (A[q, q] - A[p, p]) / (2.0 * apq)
+                t = (1.0 if theta >= 0.0 else -1.0) / (abs(theta) + math.sqrt(theta * theta + 1.0))
+                c = 1.0 / math.sqrt(t * t + 1.0)
+                s = t * c
+                for k in range(n):
+                    akp = A[k, p]
+                    akq = A[k, q]
+                    A[k, p] = c * akp - s * akq
+                    A[k, q] = s * akp + c * akq
+                for k in range(n):
+                    apk = A[p, k]
+                    aqk = A[q, k]
+                    A[p, k] = c * apk - s * aqk
+                    A[q, k] = s * apk + c * aqk
+                for k in range(n):
+                    vkp = V[k, p]
+                    vkq = V[k, q]
+                    V[k, p] = c * vkp - s * vkq
+                    V[k, q] = s * vkp + c * vkq
+    w = np.empty(n)
+    for i in range(n):
+        w[i] = A[i, i]
+    order = np.argsort(w, kind="mergesort")
+    ws = np.empty(n)
+    Vs = np.empty((n, n))
+    for jj in range(n):
+        j = order[jj]
+        ws[jj] = w[j]
+        for i in range(n):
+            Vs[i, jj] = V[i, j]
+    return ws, Vs
+
+
+@njit
+def gen_eigh(K: FloatArray, M: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Generalised symmetric eigenproblem ``K P = M P diag(w)``, ``P^T M P = I``.
+
+    Cholesky ``M = L L^T``, then the standard problem ``L^-1 K L^-T`` by :func:`sym_eigh`.
+
+    Returns:
+        ``(w, P)``: eigenvalues ascending, (n,); mass-normalised eigenvectors, (n, n).
+    """
+    n = M.shape[0]
+    Lc = cholesky(M)
+    # Li = L^-1 (lower triangular)
+    Li = np.zeros((n, n))
+    for j in range(n):
+        Li[j, j] = 1.0 / Lc[j, j]
+        for i in range(j + 1, n):
+            acc = 0.0
+            for k in range(j, i):
+                acc -= Lc[i, k] * Li[k, j]
+            Li[i, j] = acc / Lc[i, i]
+    # S = Li K Li^T
+    T = np.zeros((n, n))
+    for i in range(n):
+        for j in range(n):
+            acc = 0.0
+            for k in range(i + 1):
+                acc += Li[i, k] * K[k, j]
+            T[i, j] = acc
+    S = np.zeros((n, n))
+    for i in range(n):
+        for j in range(n):
+            acc = 0.0
+            for k in range(j + 1):
+                acc += T[i, k] * Li[j, k]
+            S[i, j] = acc
+    w, V = sym_eigh(S)
+    # P = Li^T V
+    P = np.zeros((n, n))
+    for i in range(n):
+        for j in range(n):
+            acc = 0.0
+            for k in range(i, n):
+                acc += Li[k, i] * V[k, j]
+            P[i, j] = acc
+    return w, P

@@ -259,7 +259,7 @@ def run(
     """Simulate one run; write its result (NetCDF, CSV), summary (JSON) and figures."""
     with _friendly_errors():
         from flexarm.metrics import save_summary, summarize
-        from flexarm.run import run_config
+        from flexarm.runner import run_config
 
         cfg = _load(config, set_, strategy)
         stem = Path(config).stem

@@ -23,12 +23,14 @@ The paper's blocks (5)-(8): ``D = M_s[q, q]``, ``U = M_s[q, f]``, ``G = M_s[f, q
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple, cast
 
 import numpy as np
 from numpy.typing import NDArray
 
-from flexarm.kinematics import E2, chain, rot
+from flexarm._jit import njit
+from flexarm.kinematics import chain, chain_into, rot
 from flexarm.model import ArmModel
 
 FloatArray = NDArray[np.float64]
@@ -66,10 +68,237 @@ class Blocks(NamedTuple):
     tau_R: FloatArray
 
 
-def _sym_add(M: FloatArray, X: FloatArray) -> None:
-    """M += X + X^T, in place."""
-    M += X
-    M += X.T
+@njit
+def dynamics_into(
+    model: ArmModel,
+    psi: FloatArray,
+    psid: FloatArray,
+    M: FloatArray,
+    h: FloatArray,
+    g: FloatArray,
+    ws: tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray],
+) -> None:
+    """Mass matrix, velocity terms and gravity forces of eq. (4) into ``M``, ``h``, ``g``.
+
+    The closed forms of Kane's method per link (see the module docstring), written as loops so
+    that they compile.  ``ws`` is the chain workspace from :func:`workspace` (overwritten).
+    """
+    m_ = model.m
+    s1_ = model.s1
+    J0_ = model.J0
+    nmodes_ = model.nmodes
+    off_ = model.off
+    sphi_ = model.sphi
+    xphi_ = model.xphi
+    Mpp_ = model.Mpp
+    Sbar_ = model.Sbar
+    XS_ = model.XS
+    T3_ = model.T3
+    T4_ = model.T4
+    hub_m_ = model.hub_m
+    hub_I_ = model.hub_I
+    gravity_ = model.gravity
+    nl, nq = model.n_links, model.n_q
+    n = nq + model.n_f
+    O, A, Th, arem, theta, thd = ws
+    A[:] = 0.0
+    Th[:] = 0.0
+    chain_into(model, psi, psid, True, O, A, Th, arem, theta, thd)
+    M[:] = 0.0
+    h[:] = 0.0
+    g[:] = 0.0
+    gx = gravity_[0]
+    gy = gravity_[1]
+    km = model.nmax
+    Sbd = np.empty(km)
+    Sbdd = np.empty(km)
+    vpB = np.empty(km)
+    pB = np.empty(km)
+    T3ddd = np.empty(km)
+    T4dd = np.empty((km, km))
+    Ab = np.empty((2, n))
+    for i in range(nl):
+        w = thd[i]
+        ax = arem[i, 0]
+        ay = arem[i, 1]
+        # hub at joint i: a point mass at O_i and a rotor turning with link i
+        mh = hub_m_[i]
+        if mh != 0.0:
+            for r in range(n):
+                h[r] += mh * (A[i, 0, r] * ax + A[i, 1, r] * ay)
+                g[r] += mh * (A[i, 0, r] * gx + A[i, 1, r] * gy)
+                for s in range(n):
+                    M[r, s] += mh * (A[i, 0, r] * A[i, 0, s] + A[i, 1, r] * A[i, 1, s])
+        hI = hub_I_[i]
+        if hI != 0.0:
+            for r in range(n):
+                for s in range(n):
+                    M[r, s] += hI * Th[i, r] * Th[i, s]
+        # the link in its base frame: J_r = R (Ab + E p Th + B Delta)
+        c = math.cos(theta[i])
+        s_ = math.sin(theta[i])
+        for r in range(n):
+            Ab[0, r] = c * A[i, 0, r] + s_ * A[i, 1, r]
+            Ab[1, r] = -s_ * A[i, 0, r] + c * A[i, 1, r]
+        ab0 = c * ax + s_ * ay
+        ab1 = -s_ * ax + c * ay
+        gb0 = c * gx + s_ * gy
+        gb1 = -s_ * gx + c * gy
+        k = nmodes_[i]
+        o = nq + off_[i]
+        m = m_[i]
+        # contractions of the precomputed integrals with d and dd
+        dSbd = 0.0
+        sphid = 0.0
+        sphidd = 0.0
+        dXSd = 0.0
+        dMd = 0.0
+        for a in range(k):
+            da = psi[o + a]
+            sphid += sphi_[i, a] * da
+            sphidd += sphi_[i, a] * psid[o + a]
+            acc = 0.0
+            acc2 = 0.0
+            for b in range(k):
+                acc += Sbar_[i, a, b] * psi[o + b]
+                acc2 += Sbar_[i, a, b] * psid[o + b]
+                dXSd += da * XS_[i, a, b] * psi[o + b]
+                dMd += da * Mpp_[i, a, b] * psi[o + b]
+            Sbd[a] = acc
+            Sbdd[a] = acc2
+            dSbd += da * acc
+        for a in range(k):
+            for b in range(k):
+                acc = 0.0
+                for c4 in range(k):
+                    for d4 in range(k):
+                        acc += T4_[i, a, b, c4, d4] * psi[o + c4] * psi[o + d4]
+                T4dd[a, b] = acc  # int S_ab (d^T S d)
+        dT4d = 0.0
+        for a in range(k):
+            for b in range(k):
+                dT4d += psi[o + a] * T4dd[a, b] * psi[o + b]
+        # int p = [s1 - 1/2 d^T Sbar d, sphi . d]
+        P0 = s1_[i] - 0.5 * dSbd
+        P1 = sphid
+        # int p^T p
+        pp = J0_[i] - dXSd + 0.25 * dT4d + dMd
+        for cc in range(k):
+            first = 0.0  # int phi_c (d^T S d)
+            mid = 0.0  # int w (S d)_c
+            t3 = 0.0  # int phi_c (dd^T S dd)
+            for a in range(k):
+                for b in range(k):
+                    first += T3_[i, cc, a, b] * psi[o + a] * psi[o + b]
+                    mid += T3_[i, a, cc, b] * psi[o + a] * psi[o + b]
+                    t3 += T3_[i, cc, a, b] * psid[o + a] * psid[o + b]
+            # int (E p)^T B = int (x + u) phi^T + w (S d)^T
+            vpB[cc] = xphi_[i, cc] - 0.5 * first + mid
+            T3ddd[cc] = t3
+            # int p^T B
+            acc = 0.0
+            for a in range(k):
+                acc += (-XS_[i, cc, a] + Mpp_[i, cc, a]) * psi[o + a]
+                acc += 0.5 * T4dd[cc, a] * psi[o + a]
+            pB[cc] = acc
+        # ---- mass matrix: int (Ab + E p Th + B Dl)^T (Ab + E p Th + B Dl)
+        # E Pbar = [-P1, P0]
+        for r in range(n):
+            v1 = -Ab[0, r] * P1 + Ab[1, r] * P0  # (Ab^T E Pbar)_r
+            for s in range(n):
+                M[r, s] += (
+                    m * (Ab[0, r] * Ab[0, s] + Ab[1, r] * Ab[1, s])
+                    + v1 * Th[i, s]
+                    + Th[i, r] * (-Ab[0, s] * P1 + Ab[1, s] * P0)
+                    + pp * Th[i, r] * Th[i, s]
+                )
+            for cc in range(k):
+                # (Ab^T Bbar)_{r c}, Bbar = [-(Sbar d)^T; sphi^T]
+                x = -Ab[0, r] * Sbd[cc] + Ab[1, r] * sphi_[i, cc] + Th[i, r] * vpB[cc]
+                M[r, o + cc] += x
+                M[o + cc, r] += x
+        for a in range(k):
+            for b in range(k):
+                acc = 0.0
+                for c4 in range(k):
+                    for d4 in range(k):
+                        acc += T4_[i, a, c4, b, d4] * psi[o + c4] * psi[o + d4]
+                M[o + a, o + b] += Mpp_[i, a, b] + acc
+        # ---- velocity terms: int (Ab + E p Th + B Dl)^T r_b,
+        # r_b = ab - w^2 p + 2 w E B dd + [-dd^T S dd, 0]
+        ddSbdd = 0.0
+        Sbd_dd = 0.0
+        for a in range(k):
+            ddSbdd += psid[o + a] * Sbdd[a]
+            Sbd_dd += Sbd[a] * psid[o + a]
+        # Bbar dd = [-(Sbar d) . dd, sphi . dd];  E (Bbar dd) = [-sphi . dd, -(Sbar d) . dd]
+        rb0 = m * ab0 - w * w * P0 + 2.0 * w * (-sphidd) - ddSbdd
+        rb1 = m * ab1 - w * w * P1 + 2.0 * w * (-Sbd_dd)
+        pBdd = 0.0
+        dT3 = 0.0
+        for a in range(k):
+            pBdd += pB[a] * psid[o + a]
+            dT3 += psi[o + a] * T3ddd[a]
+        th_row = (-P1 * ab0 + P0 * ab1) + 2.0 * w * pBdd + dT3
+        th_g = -P1 * gb0 + P0 * gb1
+        for r in range(n):
+            h[r] += Ab[0, r] * rb0 + Ab[1, r] * rb1 + Th[i, r] * th_row
+            g[r] += m * (Ab[0, r] * gb0 + Ab[1, r] * gb1) + Th[i, r] * th_g
+        for cc in range(k):
+            # Delta rows: Bbar^T ab - w^2 int B^T p + 2 w int B^T E B dd + int (S d)(dd^T S dd)
+            Ydd = 0.0
+            quart = 0.0
+            for dd_ in range(k):
+                ycd = 0.0
+                for a in range(k):
+                    ycd += (T3_[i, dd_, cc, a] - T3_[i, cc, dd_, a]) * psi[o + a]
+                Ydd += ycd * psid[o + dd_]
+                for a in range(k):
+                    for b in range(k):
+                        quart += T4_[i, cc, a, b, dd_] * psi[o + a] * psid[o + b] * psid[
+                            o + dd_
+                        ]
+            h[o + cc] += (
+                -Sbd[cc] * ab0 + sphi_[i, cc] * ab1 - w * w * pB[cc] + 2.0 * w * Ydd + quart
+            )
+            g[o + cc] += -Sbd[cc] * gb0 + sphi_[i, cc] * gb1
+    # payload at the tip: point mass and a rotor turning with the tip frame
+    pm = model.pay_m
+    if pm != 0.0:
+        ax = arem[nl, 0]
+        ay = arem[nl, 1]
+        for r in range(n):
+            h[r] += pm * (A[nl, 0, r] * ax + A[nl, 1, r] * ay)
+            g[r] += pm * (A[nl, 0, r] * gx + A[nl, 1, r] * gy)
+            for s in range(n):
+                M[r, s] += pm * (A[nl, 0, r] * A[nl, 0, s] + A[nl, 1, r] * A[nl, 1, s])
+    pI = model.pay_I
+    if pI != 0.0:
+        for r in range(n):
+            for s in range(n):
+                M[r, s] += pI * Th[nl, r] * Th[nl, s]
+    for r in range(n):
+        for s in range(r + 1, n):
+            v = 0.5 * (M[r, s] + M[s, r])
+            M[r, s] = v
+            M[s, r] = v
+
+
+@njit
+def workspace(
+    model: ArmModel,
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+    """The chain arrays ``(O, A, Th, arem, theta, thd)`` that :func:`dynamics_into` reuses."""
+    nl = model.n_links
+    n = model.n_q + model.n_f
+    return (
+        np.zeros((nl + 1, 2)),
+        np.zeros((nl + 1, 2, n)),
+        np.zeros((nl + 1, n)),
+        np.zeros((nl + 1, 2)),
+        np.zeros(nl),
+        np.zeros(nl),
+    )
 
 
 def dynamics(model: ArmModel, psi: FloatArray, psid: FloatArray) -> Dynamics:
@@ -83,101 +312,20 @@ def dynamics(model: ArmModel, psi: FloatArray, psid: FloatArray) -> Dynamics:
     Returns:
         :class:`Dynamics` ``(M, h, g)``; ``M psi'' + h + C_s psi' + K_s psi = [tau; 0] + g``.
     """
-    nl, nq = model.n_links, model.n_q
-    n = nq + model.n_f
-    ch = chain(model, psi, psid)
+    n = model.n_q + model.n_f
     M = np.zeros((n, n))
     h = np.zeros(n)
     g = np.zeros(n)
-    grav = model.gravity
-    for i in range(nl):
-        A = ch.A[i]
-        ar = ch.arem[i]
-        Th = ch.Th[i]
-        w = ch.thd[i]
-        # hub at joint i: point mass at O_i and a rotor turning with link i
-        mh = model.hub_m[i]
-        if mh != 0.0:
-            M += mh * (A.T @ A)
-            h += mh * (A.T @ ar)
-            g += mh * (A.T @ grav)
-        if model.hub_I[i] != 0.0:
-            M += model.hub_I[i] * np.outer(Th, Th)
-        # the link itself, in its base frame (R factors out: J_r = R (A_b + E p Th + B Delta))
-        R = rot(ch.theta[i])
-        Ab = R.T @ A
-        ab = R.T @ ar
-        gb = R.T @ grav
-        k = int(model.nmodes[i])
-        o = nq + int(model.off[i])
-        d = psi[o : o + k]
-        dd = psid[o : o + k]
-        m = model.m[i]
-        sphi = model.sphi[i, :k]
-        xphi = model.xphi[i, :k]
-        Mpp = model.Mpp[i, :k, :k]
-        Sbar = model.Sbar[i, :k, :k]
-        XS = model.XS[i, :k, :k]
-        T3 = model.T3[i, :k, :k, :k]
-        T4 = model.T4[i, :k, :k, :k, :k]
-        Sbd = Sbar @ d
-        # int p = [s1 - 1/2 d^T Sbar d, sphi . d]
-        Pbar = np.array([model.s1[i] - 0.5 * d @ Sbd, sphi @ d])
-        # int B = [-(Sbar d)^T; sphi^T]   (2, k)
-        Bbar = np.vstack((-Sbd, sphi))
-        # int p^T p
-        T4dd = np.einsum("abcd,c,d->ab", T4, d, d)  # int S_ab (d^T S d)
-        pp = model.J0[i] - d @ XS @ d + 0.25 * d @ T4dd @ d + d @ Mpp @ d
-        # int (E p)^T B = int (x + u) phi^T + w (S d)^T   (k,)
-        T3dd_first = np.einsum("cab,a,b->c", T3, d, d)  # int phi_c (d^T S d)
-        T3dd_mid = np.einsum("acb,a,b->c", T3, d, d)  # int w (S d)_c
-        vpB = xphi - 0.5 * T3dd_first + T3dd_mid
-        # int B^T B = Mpp + int (S d)(S d)^T
-        T4_cd = np.einsum("cadb,a,b->cd", T4, d, d)
-        BB = Mpp + T4_cd
-        # ---- mass matrix: int (Ab + E p Th + B Dl)^T (Ab + E p Th + B Dl)
-        M += m * (Ab.T @ Ab)
-        _sym_add(M, np.outer(Ab.T @ (E2 @ Pbar), Th))
-        X = np.zeros((n, n))
-        X[:, o : o + k] = Ab.T @ Bbar
-        _sym_add(M, X)
-        M += pp * np.outer(Th, Th)
-        X = np.zeros((n, n))
-        X[:, o : o + k] = np.outer(Th, vpB)
-        _sym_add(M, X)
-        M[o : o + k, o : o + k] += BB
-        # ---- velocity terms: int (Ab + E p Th + B Dl)^T r_b,
-        # r_b = ab - w^2 p + 2 w E B dd + [-dd^T S dd, 0]
-        Sbdd = Sbar @ dd
-        int_rb = m * ab - w**2 * Pbar + 2.0 * w * (E2 @ (Bbar @ dd)) + np.array([-(dd @ Sbdd), 0.0])
-        h += Ab.T @ int_rb
-        # Th row: (E Pbar)^T ab + 2 w int p^T B dd + int w (dd^T S dd)
-        T3_ddd = np.einsum("abc,b,c->a", T3, dd, dd)  # int phi_a (dd^T S dd)
-        pBdd_vec = -(XS @ d) + 0.5 * T4dd @ d + Mpp @ d  # int p^T B  (k,)
-        h += Th * ((E2 @ Pbar) @ ab + 2.0 * w * (pBdd_vec @ dd) + d @ T3_ddd)
-        if k:
-            # Delta rows: Bbar^T ab - w^2 int B^T p + 2 w int B^T E B dd + int (S d)(dd^T S dd)
-            Y = np.einsum("dca,a->cd", T3, d) - np.einsum("cda,a->cd", T3, d)
-            hd = (
-                Bbar.T @ ab
-                - w**2 * pBdd_vec
-                + 2.0 * w * (Y @ dd)
-                + np.einsum("cabd,a,b,d->c", T4, d, dd, dd)
-            )
-            h[o : o + k] += hd
-        # ---- gravity: int (Ab + E p Th + B Dl)^T gb
-        g += m * (Ab.T @ gb) + Th * ((E2 @ Pbar) @ gb)
-        if k:
-            g[o : o + k] += Bbar.T @ gb
-    # payload at the tip: point mass and a rotor turning with the tip frame
-    A = ch.A[nl]
-    if model.pay_m != 0.0:
-        M += model.pay_m * (A.T @ A)
-        h += model.pay_m * (A.T @ ch.arem[nl])
-        g += model.pay_m * (A.T @ grav)
-    if model.pay_I != 0.0:
-        M += model.pay_I * np.outer(ch.Th[nl], ch.Th[nl])
-    return Dynamics(0.5 * (M + M.T), h, g)
+    dynamics_into(
+        model,
+        np.ascontiguousarray(psi, dtype=np.float64),
+        np.ascontiguousarray(psid, dtype=np.float64),
+        M,
+        h,
+        g,
+        workspace(model),
+    )
+    return Dynamics(M, h, g)
 
 
 def stiffness(model: ArmModel) -> FloatArray:

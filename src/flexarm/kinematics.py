@@ -21,12 +21,15 @@ arrays), so they can be compiled.
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple, cast
 
 import numpy as np
 from numpy.typing import NDArray
 
-from flexarm.model import ArmModel
+from flexarm._jit import njit
+from flexarm.exceptions import InvalidConfig
+from flexarm.model import ArmModel, BuiltArm
 
 FloatArray = NDArray[np.float64]
 
@@ -64,6 +67,104 @@ class Chain(NamedTuple):
     thd: FloatArray
 
 
+@njit
+def chain_into(
+    model: ArmModel,
+    psi: FloatArray,
+    psid: FloatArray,
+    rates: bool,
+    O: FloatArray,
+    A: FloatArray,
+    Th: FloatArray,
+    arem: FloatArray,
+    theta: FloatArray,
+    thd: FloatArray,
+) -> float:
+    """The recursive chain kinematics into preallocated arrays (see :class:`Chain`).
+
+    ``A``, ``Th``, ``arem`` and ``thd`` are written only with ``rates``; they must be zero on
+    entry where the chain does not write them (``A`` and ``Th`` columns beyond the links
+    already visited), i.e. freshly zeroed by the caller.
+
+    Returns:
+        ``theta_tip``, the absolute angle of the tip frame [rad].
+    """
+    L_ = model.L
+    nmodes_ = model.nmodes
+    off_ = model.off
+    phiL_ = model.phiL
+    dphiL_ = model.dphiL
+    SL_ = model.SL
+    nl, nq = model.n_links, model.n_q
+    n = nq + model.n_f
+    O[0, 0] = 0.0
+    O[0, 1] = 0.0
+    th_prev = 0.0
+    for i in range(nl):
+        th_i = th_prev + psi[i]
+        theta[i] = th_i
+        c = math.cos(th_i)
+        s = math.sin(th_i)
+        k = nmodes_[i]
+        o = nq + off_[i]
+        # body-frame tip position p(L) = [L - 1/2 d^T S(L) d, phi(L)^T d]
+        dSd = 0.0
+        wL = 0.0
+        aL = 0.0
+        for a in range(k):
+            da = psi[o + a]
+            wL += phiL_[i, a] * da
+            aL += dphiL_[i, a] * da
+            for b in range(k):
+                dSd += da * SL_[i, a, b] * psi[o + b]
+        p0 = L_[i] - 0.5 * dSd
+        p1 = wL
+        Rp0 = c * p0 - s * p1
+        Rp1 = s * p0 + c * p1
+        O[i + 1, 0] = O[i, 0] + Rp0
+        O[i + 1, 1] = O[i, 1] + Rp1
+        th_next = th_i + aL
+        if rates:
+            # partial angular velocity of link i's frame: that of the previous tip frame + e_i
+            if i > 0:
+                for j in range(n):
+                    Th[i, j] = Th[nl, j]
+            Th[i, i] += 1.0
+            w_i = 0.0
+            for j in range(n):
+                w_i += Th[i, j] * psid[j]
+            thd[i] = w_i
+            # tip body-frame rates: B(L) dd = [-(S(L) d)^T dd, phi(L)^T dd], dd^T S(L) dd
+            BL0 = 0.0
+            BL1 = 0.0
+            ddSdd = 0.0
+            for a in range(k):
+                SLd_a = 0.0
+                for b in range(k):
+                    SLd_a += SL_[i, a, b] * psi[o + b]
+                    ddSdd += psid[o + a] * SL_[i, a, b] * psid[o + b]
+                BL0 -= SLd_a * psid[o + a]
+                BL1 += phiL_[i, a] * psid[o + a]
+                # elastic partial velocity of the tip: R [-(S(L) d)_a, phi_a(L)]
+                A[i + 1, 0, o + a] += c * (-SLd_a) - s * phiL_[i, a]
+                A[i + 1, 1, o + a] += s * (-SLd_a) + c * phiL_[i, a]
+            for j in range(n):
+                A[i + 1, 0, j] += A[i, 0, j] - Rp1 * Th[i, j]
+                A[i + 1, 1, j] += A[i, 1, j] + Rp0 * Th[i, j]
+            # body-frame remainder: -w^2 p + 2 w E B dd + [-dd^T S dd, 0]
+            r0 = -(w_i * w_i) * p0 - 2.0 * w_i * BL1 - ddSdd
+            r1 = -(w_i * w_i) * p1 + 2.0 * w_i * BL0
+            arem[i + 1, 0] = arem[i, 0] + c * r0 - s * r1
+            arem[i + 1, 1] = arem[i, 1] + s * r0 + c * r1
+            # the tip frame of link i (the next link's base) turns with its tip slope
+            for j in range(n):
+                Th[nl, j] = Th[i, j]
+            for a in range(k):
+                Th[nl, o + a] += dphiL_[i, a]
+        th_prev = th_next
+    return th_prev
+
+
 def chain(model: ArmModel, psi: FloatArray, psid: FloatArray, rates: bool = True) -> Chain:
     """Positions, partial velocities and velocity-product accelerations along the chain.
 
@@ -77,50 +178,18 @@ def chain(model: ArmModel, psi: FloatArray, psid: FloatArray, rates: bool = True
     Returns:
         The :class:`Chain`.
     """
-    nl, nq = model.n_links, model.n_q
-    n = nq + model.n_f
-    theta = np.zeros(nl)
-    thd = np.zeros(nl)
+    nl = model.n_links
+    n = model.n_q + model.n_f
     O = np.zeros((nl + 1, 2))
     A = np.zeros((nl + 1, 2, n))
     Th = np.zeros((nl + 1, n))
     arem = np.zeros((nl + 1, 2))
-    th_prev = 0.0
-    Th_prev = np.zeros(n)
-    for i in range(nl):
-        th_i = th_prev + psi[i]
-        theta[i] = th_i
-        R = rot(th_i)
-        k = int(model.nmodes[i])
-        o = nq + int(model.off[i])
-        d = psi[o : o + k]
-        SL = model.SL[i, :k, :k]
-        phiL = model.phiL[i, :k]
-        pL = np.array([model.L[i] - 0.5 * d @ SL @ d, phiL @ d])
-        O[i + 1] = O[i] + R @ pL
-        dphiL = model.dphiL[i, :k]
-        th_prev = th_i + dphiL @ d
-        if not rates:
-            continue
-        Th_i = Th_prev.copy()
-        Th_i[i] += 1.0
-        Th[i] = Th_i
-        w_i = Th_i @ psid
-        thd[i] = w_i
-        dd = psid[o : o + k]
-        # B(L) = [-(S(L) d)^T; phi(L)^T]: body-frame partial velocity of the tip w.r.t. delta'
-        SLd = SL @ d
-        BLdd = np.array([-(SLd @ dd), phiL @ dd])
-        ERp = E2 @ (R @ pL)
-        A[i + 1] = A[i] + np.outer(ERp, Th_i)
-        A[i + 1][:, o : o + k] += R @ np.vstack((-SLd, phiL))
-        arem[i + 1] = arem[i] + R @ (
-            -(w_i**2) * pL + 2.0 * w_i * (E2 @ BLdd) + np.array([-(dd @ SL @ dd), 0.0])
-        )
-        Th_prev = Th_i.copy()
-        Th_prev[o : o + k] += dphiL
-    Th[nl] = Th_prev
-    return Chain(theta, th_prev, O, A, Th, arem, thd)
+    theta = np.zeros(nl)
+    thd = np.zeros(nl)
+    psi = np.ascontiguousarray(psi, dtype=np.float64)
+    psid = np.ascontiguousarray(psid, dtype=np.float64)
+    tip = chain_into(model, psi, psid, rates, O, A, Th, arem, theta, thd)
+    return Chain(theta, float(tip), O, A, Th, arem, thd)
 
 
 def tip_position(model: ArmModel, psi: FloatArray) -> FloatArray:
@@ -137,10 +206,17 @@ def tip_jacobian(model: ArmModel, psi: FloatArray) -> FloatArray:
     return chain(model, psi, np.zeros_like(psi)).A[-1]
 
 
+@njit
 def forward(model: ArmModel, q: FloatArray) -> FloatArray:
     """Nominal end-effector position x = xi(q), eq. (1), (2,) [m]."""
-    th = np.cumsum(q)
-    return np.array([model.L @ np.cos(th), model.L @ np.sin(th)])
+    L_ = model.L
+    x = np.zeros(2)
+    th = 0.0
+    for i in range(model.n_links):
+        th += q[i]
+        x[0] += L_[i] * math.cos(th)
+        x[1] += L_[i] * math.sin(th)
+    return x
 
 
 def joint_positions(model: ArmModel, q: FloatArray) -> FloatArray:
@@ -152,22 +228,43 @@ def joint_positions(model: ArmModel, q: FloatArray) -> FloatArray:
     return pts
 
 
+@njit
 def jacobian(model: ArmModel, q: FloatArray) -> FloatArray:
     """Rigid Jacobian J = d xi / d q of eq. (2), (2, n) [m/rad]."""
-    th = np.cumsum(q)
-    cx = model.L * np.cos(th)
-    cy = model.L * np.sin(th)
+    L_ = model.L
+    n = model.n_links
+    J = np.zeros((2, n))
+    cx = np.empty(n)
+    cy = np.empty(n)
+    th = 0.0
+    for i in range(n):
+        th += q[i]
+        cx[i] = L_[i] * math.cos(th)
+        cy[i] = L_[i] * math.sin(th)
     # column j: sum over links i >= j
-    Jx = -np.cumsum(cy[::-1])[::-1]
-    Jy = np.cumsum(cx[::-1])[::-1]
-    return np.vstack((Jx, Jy))
+    sx = 0.0
+    sy = 0.0
+    for j in range(n - 1, -1, -1):
+        sx += cx[j]
+        sy += cy[j]
+        J[0, j] = -sy
+        J[1, j] = sx
+    return J
 
 
+@njit
 def jacobian_dot_qd(model: ArmModel, q: FloatArray, qd: FloatArray) -> FloatArray:
     """The velocity-product term J' q' of eq. (2), (2,) [m/s^2]."""
-    th = np.cumsum(q)
-    w = np.cumsum(qd)
-    return -np.array([model.L @ (w**2 * np.cos(th)), model.L @ (w**2 * np.sin(th))])
+    L_ = model.L
+    out = np.zeros(2)
+    th = 0.0
+    w = 0.0
+    for i in range(model.n_links):
+        th += q[i]
+        w += qd[i]
+        out[0] -= L_[i] * w * w * math.cos(th)
+        out[1] -= L_[i] * w * w * math.sin(th)
+    return out
 
 
 def singular_values(J: FloatArray) -> FloatArray:
@@ -235,3 +332,40 @@ def link_points(
         p = np.vstack((x + u, w))
         out.append((ch.O[i][:, None] + R @ p).T)
     return np.vstack(out)
+
+
+def points(built: BuiltArm, psi: FloatArray, link: int, x: FloatArray) -> FloatArray:
+    """Positions of points of one link in the base frame, deformed by ``psi``.
+
+    Args:
+        built: the arm.
+        psi: [q; delta], (n_q + n_f,) [rad, m]; zero deflections give the nominal arm.
+        link: 0-based link index.
+        x: abscissae along the undeformed link, in [0, L] [m].
+
+    Returns:
+        (len(x), 2) [m].
+    """
+    from flexarm.beam import S_at
+
+    if not 0 <= link < built.model.n_links:
+        raise InvalidConfig(f"link must be in 0..{built.model.n_links - 1}, got {link}",
+                            "link", link)
+    psi = np.asarray(psi, dtype=float)
+    n = built.model.n_q + built.model.n_f
+    if psi.shape != (n,):
+        raise InvalidConfig(f"psi must have {n} entries [q; delta], got shape {psi.shape}",
+                            "psi", psi.shape)
+    x = np.atleast_1d(np.asarray(x, dtype=float))
+    xs, phis, Ss = [], [], []
+    for i, ms in enumerate(built.modesets):
+        xi = x if i == link else np.zeros(0)
+        xs.append(xi)
+        k = 0 if ms is None else ms.n
+        if ms is not None and xi.size:
+            phis.append(ms.shape(xi))
+            Ss.append(S_at(ms, xi) if built.spec.stiffening else np.zeros((k, k, xi.size)))
+        else:
+            phis.append(np.zeros((k, xi.size)))
+            Ss.append(np.zeros((k, k, xi.size)))
+    return link_points(built.model, psi, phis, Ss, xs)

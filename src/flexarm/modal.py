@@ -8,18 +8,24 @@ turns eq. (9) into the uncoupled form (12) with the modal force ``f_g = P^T u``.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
-import scipy.linalg
 from numpy.typing import NDArray
 
+from flexarm._jit import njit
+from flexarm._linalg import gen_eigh
 from flexarm.dynamics import dynamics
 from flexarm.model import ArmModel
 
 FloatArray = NDArray[np.float64]
 
 
+@njit
 def modes(M: FloatArray, K: FloatArray) -> tuple[FloatArray, FloatArray]:
     """Natural frequencies and mass-normalised mode matrix of (K, M), eqs. (11)-(12).
+
+    Cholesky of M and a Jacobi eigensolver (:func:`flexarm._linalg.gen_eigh`), compiled.
 
     Args:
         M: flexural mass matrix, (n_F, n_F), symmetric positive definite.
@@ -27,17 +33,26 @@ def modes(M: FloatArray, K: FloatArray) -> tuple[FloatArray, FloatArray]:
 
     Returns:
         ``(omega, P)``: frequencies in ascending order, (n_F,) [rad/s]; mode matrix with
-        ``P^T M P = I``, (n_F, n_F), each column's largest entry made positive.
+        ``P^T M P = I``, (n_F, n_F), each column's largest-magnitude entry made positive.
     """
-    if M.shape[0] == 0:
+    n = M.shape[0]
+    if n == 0:
         return np.zeros(0), np.zeros((0, 0))
-    w2, P = scipy.linalg.eigh(K, M)
-    # deterministic sign: largest-magnitude entry of each mode positive
-    idx = np.argmax(np.abs(P), axis=0)
-    sgn = np.sign(P[idx, np.arange(P.shape[1])])
-    sgn[sgn == 0] = 1.0
-    P = P * sgn
-    return np.sqrt(np.maximum(w2, 0.0)), P
+    w2, P = gen_eigh(K, M)
+    omega = np.empty(n)
+    for j in range(n):
+        omega[j] = math.sqrt(max(w2[j], 0.0))
+        # deterministic sign: the largest-magnitude entry of each mode positive
+        big = 0.0
+        sgn = 1.0
+        for i in range(n):
+            if abs(P[i, j]) > big:
+                big = abs(P[i, j])
+                sgn = 1.0 if P[i, j] >= 0.0 else -1.0
+        if sgn < 0.0:
+            for i in range(n):
+                P[i, j] = -P[i, j]
+    return omega, P
 
 
 def locked_joint_frequencies(model: ArmModel, q: FloatArray) -> tuple[FloatArray, FloatArray]:

@@ -20,7 +20,7 @@ from numpy.typing import NDArray
 
 from flexarm.beam import LinkIntegrals, ModeSet, link_integrals
 from flexarm.exceptions import InvalidConfig
-from flexarm.spec import Arm
+from flexarm.spec import Arm, Config
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -121,42 +121,6 @@ class BuiltArm:
         """0-based indices of the flexible links."""
         return tuple(i for i, ms in enumerate(self.modesets) if ms is not None)
 
-    def points(self, psi: FloatArray, link: int, x: FloatArray) -> FloatArray:
-        """Positions of points of one link in the base frame, deformed by ``psi``.
-
-        Args:
-            psi: [q; delta], (n_q + n_f,) [rad, m]; zero deflections give the nominal arm.
-            link: 0-based link index.
-            x: abscissae along the undeformed link, in [0, L] [m].
-
-        Returns:
-            (len(x), 2) [m].
-        """
-        from flexarm.beam import S_at
-        from flexarm.kinematics import link_points
-
-        if not 0 <= link < self.model.n_links:
-            raise InvalidConfig(f"link must be in 0..{self.model.n_links - 1}, got {link}",
-                                "link", link)
-        psi = np.asarray(psi, dtype=float)
-        n = self.model.n_q + self.model.n_f
-        if psi.shape != (n,):
-            raise InvalidConfig(f"psi must have {n} entries [q; delta], got shape {psi.shape}",
-                                "psi", psi.shape)
-        x = np.atleast_1d(np.asarray(x, dtype=float))
-        xs, phis, Ss = [], [], []
-        for i, ms in enumerate(self.modesets):
-            xi = x if i == link else np.zeros(0)
-            xs.append(xi)
-            k = 0 if ms is None else ms.n
-            if ms is not None and xi.size:
-                phis.append(ms.shape(xi))
-                Ss.append(S_at(ms, xi) if self.spec.stiffening else np.zeros((k, k, xi.size)))
-            else:
-                phis.append(np.zeros((k, xi.size)))
-                Ss.append(np.zeros((k, k, xi.size)))
-        return link_points(self.model, psi, phis, Ss, xs)
-
 
 def outboard_load(arm: Arm, i: int) -> tuple[float, float]:
     """Mass and rotary inertia about link ``i``'s tip of everything beyond it, arm extended.
@@ -232,15 +196,25 @@ def _link_damping(ms: ModeSet, I: LinkIntegrals, zeta: float) -> FloatArray:
     return 0.5 * (C + C.T) if n else C
 
 
-def build(arm: Arm) -> BuiltArm:
+def build(arm: Arm | Config) -> BuiltArm:
     """Compile an arm description into the arrays the kernels use.
 
     Args:
-        arm: validated arm description (:class:`flexarm.spec.Arm`).
+        arm: validated arm description (:class:`flexarm.spec.Arm`), or a whole
+            :class:`~flexarm.spec.Config` (what :func:`flexarm.load` returns; its ``arm``).
 
     Returns:
         A :class:`BuiltArm` whose ``.model`` is the :class:`ArmModel`.
+
+    Raises:
+        InvalidConfig: ``arm`` is neither an Arm nor a Config.
     """
+    if isinstance(arm, Config):
+        arm = arm.arm
+    if not isinstance(arm, Arm):
+        raise InvalidConfig(
+            f"flexarm.build needs an Arm or a Config (from flexarm.load), got "
+            f"{type(arm).__name__}", "arm", type(arm).__name__)
     nl = len(arm.links)
     modesets = tuple(_modeset(arm, i) for i in range(nl))
     integrals = tuple(

@@ -33,7 +33,7 @@ from flexarm.config import apply_overrides, from_dict, load, to_dict
 from flexarm.exceptions import FlexarmWarning
 from flexarm.metrics import save_summary, summarize, summary_to_json
 from flexarm.results import Result, atomic_path, atomic_write_text
-from flexarm.run import run_config
+from flexarm.runner import run_config
 from flexarm.spec import Config
 from flexarm.strategies import applicable_params
 

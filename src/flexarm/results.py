@@ -24,7 +24,7 @@ import re
 import tempfile
 from collections.abc import Iterator, Mapping
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 import pandas as pd
@@ -32,11 +32,20 @@ import xarray as xr
 
 from flexarm.exceptions import FlexarmError
 
+if TYPE_CHECKING:
+    from collections.abc import Sequence
+
+    from flexarm.model import BuiltArm
+    from flexarm.strategies.base import Diagnostic
+    from flexarm.tasks import TaskArrays
+
 __all__ = [
     "COORDS",
     "OPTIONAL_ATTRS",
     "REQUIRED_ATTRS",
+    "SCHEMA",
     "STATUSES",
+    "Var",
     "VAR_DIMS",
     "Result",
     "atomic_path",
@@ -48,38 +57,81 @@ __all__ = [
 #: Coordinates every result must have.
 COORDS: tuple[str, ...] = ("time", "joint", "flex", "mode", "flink", "xy", "point")
 
-#: Required data variables and their dimensions (the contract).
+class Var(NamedTuple):
+    """One data variable of the result contract.
+
+    Attributes:
+        dims: dimensions after ``time``.
+        units: unit (the same in NetCDF, CSV and docs).
+        long_name: description.
+        csv: CSV column template (``{joint}``, ``{flex}``, ``{flink}``, ``{xy}`` filled from the
+            coordinate), or ``""`` for a variable that is not in the CSV.
+        group: who fills it: ``state`` (the time loop), ``diagnostic`` (a strategy: NaN if
+            the run's strategy does not declare it), ``derived`` (computed from the others),
+            or an output group of :mod:`flexarm.outputs`.
+    """
+
+    dims: tuple[str, ...]
+    units: str
+    long_name: str
+    csv: str
+    group: str
+
+
+#: THE schema of a Result: every data variable, its dimensions, unit, description, CSV column
+#: and origin.  docs/results.md is checked against this table; a strategy's own diagnostics are
+#: added to it per run (any (time,) variable a strategy declares reaches NetCDF and CSV).
+SCHEMA: dict[str, Var] = {
+    "q": Var(("joint",), "rad", "joint angle", "q{joint}_rad", "state"),
+    "qd": Var(("joint",), "rad/s", "joint rate", "qd{joint}_rad_s", "state"),
+    "qdd": Var(("joint",), "rad/s^2", "joint acceleration", "qdd{joint}_rad_s2", "state"),
+    "phi": Var(("flex",), "m", "flexural coordinate", "phi_{flex}_m", "state"),
+    "phid": Var(("flex",), "m/s", "flexural rate", "", "state"),
+    "xdd_cmd": Var(("xy",), "m/s^2", "commanded end-effector acceleration", "", "state"),
+    "eta": Var(("mode",), "kg^0.5 m", "modal coordinate", "", "modal"),
+    "etad": Var(("mode",), "kg^0.5 m/s", "modal rate", "", "modal"),
+    "omega": Var(("mode",), "rad/s", "natural frequency, joints locked", "", "modal"),
+    "tip_deflection": Var(("flink",), "m", "tip deflection of the flexible link in its frame",
+                          "tip_defl_link{flink}_m", "kinematics"),
+    "x_nominal": Var(("xy",), "m", "nominal (rigid) end-effector position", "{xy}_nom_m",
+                     "kinematics"),
+    "x_actual": Var(("xy",), "m", "actual (deformed) end-effector position", "{xy}_act_m",
+                    "kinematics"),
+    "x_desired": Var(("xy",), "m", "desired end-effector position", "{xy}_des_m",
+                     "kinematics"),
+    "xd_nominal": Var(("xy",), "m/s", "nominal end-effector velocity", "", "kinematics"),
+    "xd_desired": Var(("xy",), "m/s", "desired end-effector velocity", "", "kinematics"),
+    "deflection_ee": Var(("xy",), "m", "end-effector vibration (actual - nominal)",
+                         "ee_defl_{xy}_m", "derived"),
+    "err_nominal": Var((), "m", "nominal tracking error", "err_nom_m", "derived"),
+    "err_actual": Var((), "m", "actual tracking error", "err_act_m", "derived"),
+    "tau": Var(("joint",), "N m", "joint torque, eq. (10)", "tau{joint}_Nm", "torques"),
+    "manipulability": Var((), "m^2", "manipulability sqrt(det(J J^T))", "manipulability_m2",
+                          "jacobian"),
+    "sigma_min": Var((), "m/rad", "smallest singular value of J", "sigma_min_m_rad",
+                     "jacobian"),
+    "sigma_max": Var((), "m/rad", "largest singular value of J", "sigma_max_m_rad",
+                     "jacobian"),
+    "coupling": Var((), "kg^0.5 m", "weakest singular value of P^T G Z (|P^T G n|)",
+                    "coupling_kg05_m", "modal"),
+    "rank_A": Var((), "1", "numerical rank of A = P^T G N", "rank_A", "modal"),
+    "norm_A": Var((), "kg^0.5 m", "spectral norm of A", "norm_A_kg05_m", "modal"),
+    "rank_Q": Var((), "1", "numerical rank of Q, eq. (31)", "rank_Q", "diagnostic"),
+    "norm_Q": Var((), "s", "spectral norm of Q, eq. (31)", "norm_Q_s", "diagnostic"),
+    "residual": Var((), "kg^0.5 m/s^2", "least-squares residual |A eps1 - b|",
+                    "residual_kg05_m_s2", "diagnostic"),
+    "eps1_norm": Var((), "rad/s^2", "norm of eps1", "eps1_norm_rad_s2", "diagnostic"),
+    "arm_nominal": Var(("point", "xy"), "m", "nominal arm centreline", "", "centrelines"),
+    "arm_deformed": Var(("point", "xy"), "m", "deformed arm centreline", "", "centrelines"),
+}
+
+#: Variables of :data:`SCHEMA` that a dataset may lack (results written before they existed);
+#: :class:`Result` fills them with NaN.
+OPTIONAL_VARS: tuple[str, ...] = ("xdd_cmd",)
+
+#: Required data variables and their dimensions (the contract), from :data:`SCHEMA`.
 VAR_DIMS: dict[str, tuple[str, ...]] = {
-    "q": ("time", "joint"),
-    "qd": ("time", "joint"),
-    "qdd": ("time", "joint"),
-    "phi": ("time", "flex"),
-    "phid": ("time", "flex"),
-    "eta": ("time", "mode"),
-    "etad": ("time", "mode"),
-    "omega": ("time", "mode"),
-    "tip_deflection": ("time", "flink"),
-    "x_nominal": ("time", "xy"),
-    "x_actual": ("time", "xy"),
-    "x_desired": ("time", "xy"),
-    "xd_nominal": ("time", "xy"),
-    "xd_desired": ("time", "xy"),
-    "deflection_ee": ("time", "xy"),
-    "err_nominal": ("time",),
-    "err_actual": ("time",),
-    "tau": ("time", "joint"),
-    "manipulability": ("time",),
-    "sigma_min": ("time",),
-    "sigma_max": ("time",),
-    "rank_A": ("time",),
-    "norm_A": ("time",),
-    "rank_Q": ("time",),
-    "norm_Q": ("time",),
-    "coupling": ("time",),
-    "residual": ("time",),
-    "eps1_norm": ("time",),
-    "arm_nominal": ("time", "point", "xy"),
-    "arm_deformed": ("time", "point", "xy"),
+    k: ("time", *v.dims) for k, v in SCHEMA.items() if k not in OPTIONAL_VARS
 }
 
 #: Dataset attributes that must be present.
@@ -284,7 +336,11 @@ def _slug(label: Any) -> str:
 
 
 def csv_columns(ds: xr.Dataset) -> list[tuple[str, str, Any, str]]:
-    """The CSV/DataFrame columns of a result dataset, in order.
+    """The CSV/DataFrame columns of a result dataset, in order, from :data:`SCHEMA`.
+
+    Variables of the schema with a CSV template come first, in schema order; then every
+    other ``(time,)`` variable of the dataset (a strategy's own diagnostics), named by the
+    variable and its unit.
 
     Args:
         ds: a result dataset.
@@ -294,44 +350,22 @@ def csv_columns(ds: xr.Dataset) -> list[tuple[str, str, Any, str]]:
         comes from, the ``.sel`` indexer (or ``None`` for (time,) variables) and the unit.
     """
     cols: list[tuple[str, str, Any, str]] = []
-    joints = [_py(j) for j in ds["joint"].values]
-    for var, suffix, unit in (
-        ("q", "rad", "rad"),
-        ("qd", "rad_s", "rad/s"),
-        ("qdd", "rad_s2", "rad/s^2"),
-    ):
-        cols += [(f"{var}{j}_{suffix}", var, {"joint": j}, unit) for j in joints]
-    cols += [
-        (f"phi_{_slug(f)}_m", "phi", {"flex": _py(f)}, "m") for f in ds["flex"].values
-    ]
-    cols += [
-        (f"tip_defl_link{_py(n)}_m", "tip_deflection", {"flink": _py(n)}, "m")
-        for n in ds["flink"].values
-    ]
-    for var, short in (
-        ("x_nominal", "nom"),
-        ("x_actual", "act"),
-        ("x_desired", "des"),
-    ):
-        cols += [(f"{c}_{short}_m", var, {"xy": c}, "m") for c in ("x", "y")]
-    cols += [(f"ee_defl_{c}_m", "deflection_ee", {"xy": c}, "m") for c in ("x", "y")]
-    cols += [
-        ("err_nom_m", "err_nominal", None, "m"),
-        ("err_act_m", "err_actual", None, "m"),
-    ]
-    cols += [(f"tau{j}_Nm", "tau", {"joint": j}, "N m") for j in joints]
-    cols += [
-        ("manipulability_m2", "manipulability", None, "m^2"),
-        ("sigma_min_m_rad", "sigma_min", None, "m/rad"),
-        ("sigma_max_m_rad", "sigma_max", None, "m/rad"),
-        ("coupling", "coupling", None, "a.u."),
-        ("rank_A", "rank_A", None, "-"),
-        ("norm_A", "norm_A", None, "a.u."),
-        ("rank_Q", "rank_Q", None, "-"),
-        ("norm_Q", "norm_Q", None, "a.u."),
-        ("residual", "residual", None, "a.u."),
-        ("eps1_norm_rad_s2", "eps1_norm", None, "rad/s^2"),
-    ]
+    for var, spec in SCHEMA.items():
+        if not spec.csv or var not in ds.data_vars:
+            continue
+        if not spec.dims:
+            cols.append((spec.csv, var, None, spec.units))
+            continue
+        dim = spec.dims[0]
+        for label in ds[dim].values:
+            lab = _py(label)
+            cols.append((spec.csv.format(**{dim: _slug(lab)}), var, {dim: lab}, spec.units))
+    for var in ds.data_vars:
+        if var in SCHEMA or tuple(ds[var].dims) != ("time",):
+            continue
+        unit = str(ds[var].attrs.get("units", ""))
+        suffix = _slug(unit) if unit not in ("", "1", "-") else ""
+        cols.append((f"{var}_{suffix}" if suffix else str(var), str(var), None, unit))
     return cols
 
 
@@ -385,24 +419,127 @@ class Result:
             raise FlexarmError(
                 f"result attribute 'status' must be one of {STATUSES}, got {status!r}"
             )
-        self._ds = ds.copy(deep=False)
+        self._ds: xr.Dataset | None = ds.copy(deep=False)
         self._ds.attrs = _normalise_attrs(ds.attrs, ds)
+        for name in OPTIONAL_VARS:
+            if name not in self._ds.data_vars:
+                spec = SCHEMA[name]
+                shape = (ds.sizes["time"], *(ds.sizes[d] for d in spec.dims))
+                self._ds[name] = (("time", *spec.dims), np.full(shape, np.nan),
+                                  {"units": spec.units, "long_name": spec.long_name})
+        self._attrs: dict[str, Any] = self._ds.attrs
+        self._time = np.asarray(ds["time"].values, dtype=float)
+        self._lazy: tuple[Any, ...] | None = None
+
+    @classmethod
+    def from_states(
+        cls,
+        built: BuiltArm,
+        task: TaskArrays,
+        prescribed: bool,
+        states: Mapping[str, np.ndarray],
+        diagnostics: Mapping[str, np.ndarray],
+        diagnostic_defs: Sequence[Diagnostic],
+        attrs: Mapping[str, Any],
+        groups: Sequence[str],
+    ) -> Result:
+        """A Result from a run's stored states; its dataset is built when first used.
+
+        The derived outputs (:mod:`flexarm.outputs`) of ``groups`` are computed then, from the
+        states; variables of groups not asked for are NaN.  Status, time and the attributes are
+        available at once, without building the dataset.
+
+        Args:
+            built: the arm.
+            task: the run's compiled task.
+            prescribed: True for a prescribed joint motion.
+            states: ``time, q, qd, qdd, phi, phid, xdd_cmd``.
+            diagnostics: the strategy's per-step diagnostics by name.
+            diagnostic_defs: their declarations (units, long names).
+            attrs: run attributes (:data:`REQUIRED_ATTRS`, :data:`OPTIONAL_ATTRS`).
+            groups: output groups to compute.
+        """
+        from flexarm.outputs import centreline_samples
+
+        self = cls.__new__(cls)
+        self._ds = None
+        self._attrs = dict(attrs, joint_points=centreline_samples(built)[1])
+        self._time = np.asarray(states["time"], dtype=float)
+        self._lazy = (built, task, prescribed, dict(states), dict(diagnostics),
+                      tuple(diagnostic_defs), tuple(groups))
+        return self
+
+    def _build(self) -> xr.Dataset:
+        from flexarm import __version__
+        from flexarm.outputs import derive
+
+        assert self._lazy is not None
+        built, task, prescribed, states, diags, defs, groups = self._lazy
+        derived = derive(built, task, prescribed, states, groups)
+        T = self._time.shape[0]
+        nq, nf = built.model.n_q, built.model.n_f
+        flinks = [i + 1 for i in built.flexible_links]
+        npts = int(self._attrs["joint_points"][-1]) + 1
+        sizes = {"joint": nq, "flex": nf, "mode": nf, "flink": len(flinks), "xy": 2,
+                 "point": npts}
+        coords = {
+            "time": ("time", self._time, {"units": "s", "long_name": "time"}),
+            "joint": ("joint", np.arange(1, nq + 1)),
+            "flex": ("flex", np.array(built.flex_labels, dtype=str)),
+            "mode": ("mode", np.arange(1, nf + 1)),
+            "flink": ("flink", np.array(flinks, dtype=int)),
+            "xy": ("xy", np.array(["x", "y"])),
+            "point": ("point", np.arange(npts)),
+        }
+        values: dict[str, np.ndarray] = {**states, **derived, **diags}
+        if "x_actual" in values and "x_nominal" in values:
+            values["deflection_ee"] = values["x_actual"] - values["x_nominal"]
+            values["err_nominal"] = np.linalg.norm(values["x_nominal"] - values["x_desired"],
+                                                   axis=1)
+            values["err_actual"] = np.linalg.norm(values["x_actual"] - values["x_desired"],
+                                                  axis=1)
+        schema = dict(SCHEMA)
+        for dg in defs:
+            if dg.name not in schema:
+                schema[dg.name] = Var((), dg.units, dg.long_name, "", "diagnostic")
+        data = {}
+        for name, spec in schema.items():
+            if name == "time":
+                continue
+            shape = (T, *(sizes[d] for d in spec.dims))
+            arr = values.get(name)
+            arr = np.full(shape, np.nan) if arr is None else np.asarray(arr).reshape(shape)
+            data[name] = (("time", *spec.dims), arr,
+                          {"units": spec.units, "long_name": spec.long_name})
+        attrs = dict(self._attrs, flexarm_version=__version__)
+        ds = xr.Dataset(data, coords=coords, attrs=attrs)
+        ds.attrs = _normalise_attrs(ds.attrs, ds)
+        return ds
 
     # -- properties ---------------------------------------------------------------------------
     @property
     def ds(self) -> xr.Dataset:
-        """The underlying dataset (attributes normalised)."""
+        """The underlying dataset (attributes normalised); built on first use."""
+        if self._ds is None:
+            self._ds = self._build()
+            self._attrs = self._ds.attrs
+            self._lazy = None
         return self._ds
+
+    @property
+    def attrs(self) -> Mapping[str, Any]:
+        """The run's attributes (without building the dataset)."""
+        return self._attrs
 
     @property
     def time(self) -> np.ndarray:
         """Time samples [s], shape (T,)."""
-        return np.asarray(self._ds["time"].values, dtype=float)
+        return self._time
 
     @property
     def status(self) -> str:
         """``"completed"`` or ``"diverged"``."""
-        return str(self._ds.attrs["status"])
+        return str(self._attrs["status"])
 
     @property
     def diverged(self) -> bool:
@@ -412,23 +549,23 @@ class Result:
     @property
     def name(self) -> str:
         """Display name: ``case_label``, else ``strategy``, else ``"result"``."""
-        a = self._ds.attrs
+        a = self._attrs
         return str(a.get("case_label") or a.get("strategy") or "result")
 
     @property
     def motion_end(self) -> float:
         """Time the commanded motion stops [s]."""
-        return float(self._ds.attrs["motion_end"])
+        return float(self._attrs["motion_end"])
 
     @property
     def joint_points(self) -> list[int]:
         """Indices along ``point`` of the joints, tip last (may be empty)."""
-        return list(self._ds.attrs.get("joint_points", []))
+        return [int(i) for i in self._attrs.get("joint_points", [])]
 
     def __repr__(self) -> str:
         return (
             f"Result(name={self.name!r}, status={self.status!r}, "
-            f"steps={self._ds.sizes['time']}, joints={self._ds.sizes['joint']})"
+            f"steps={self._time.shape[0]}, joints={self._attrs.get('n_joints')})"
         )
 
     # -- tabular ------------------------------------------------------------------------------
@@ -438,7 +575,7 @@ class Result:
         Returns:
             DataFrame with column ``t_s`` [s] first, then :func:`csv_columns` order.
         """
-        ds = self._ds
+        ds = self.ds
         data: dict[str, np.ndarray] = {"t_s": self.time}
         for col, var, sel, _unit in csv_columns(ds):
             da = ds[var] if sel is None else ds[var].sel(sel)
@@ -474,7 +611,7 @@ class Result:
         """
         dest = Path(path)
         with atomic_path(dest) as tmp:
-            _nc3_ready(self._ds).to_netcdf(tmp, engine="scipy")
+            _nc3_ready(self.ds).to_netcdf(tmp, engine="scipy")
         return dest
 
     def save(self, out_dir: str | os.PathLike[str], stem: str) -> dict[str, Path]:
@@ -494,7 +631,7 @@ class Result:
         out.mkdir(parents=True, exist_ok=True)
         paths = {"nc": out / f"{stem}.nc", "csv": out / f"{stem}.csv"}
         with atomic_path(paths["nc"]) as tmp_nc, atomic_path(paths["csv"]) as tmp_csv:
-            _nc3_ready(self._ds).to_netcdf(tmp_nc, engine="scipy")
+            _nc3_ready(self.ds).to_netcdf(tmp_nc, engine="scipy")
             self.to_dataframe().to_csv(tmp_csv, index=False)
         return paths
 
@@ -522,3 +659,30 @@ class Result:
             var = ds.variables[name]
             var.attrs = {k: _py(v) for k, v in var.attrs.items()}
         return cls(ds)
+
+
+# --------------------------------------------------------------------------------------------
+# documentation, from the schema
+# --------------------------------------------------------------------------------------------
+_ORIGIN = {
+    "state": "the time loop",
+    "diagnostic": "the strategy (NaN if it has none)",
+    "derived": "computed from the others",
+}
+
+
+def schema_markdown() -> str:
+    """The data-variable and CSV tables of docs/results.md, written from :data:`SCHEMA`."""
+    rows = ["| variable | dims | unit | meaning | filled by |", "|---|---|---|---|---|"]
+    for name, v in SCHEMA.items():
+        dims = ", ".join(("time", *v.dims))
+        origin = _ORIGIN.get(v.group, f"output group `{v.group}`")
+        meaning = v.long_name.replace("|", "\\|")
+        rows.append(f"| `{name}` | ({dims}) | {v.units} | {meaning} | {origin} |")
+    rows += ["", "| column | unit | source |", "|---|---|---|", "| `t_s` | s | `time` |"]
+    labels = {"joint": "<j>", "flex": "<flex>", "flink": "<n>", "xy": "<xy>"}
+    for name, v in SCHEMA.items():
+        if v.csv:
+            col = v.csv.format(**labels)
+            rows.append(f"| `{col}` | {v.units} | `{name}` |")
+    return "\n".join(rows) + "\n"

@@ -8,16 +8,93 @@ motion).  Timing laws are closed form (minimum-jerk quintics), so a task is exac
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
 
+from flexarm._jit import njit
 from flexarm.exceptions import InvalidConfig
 from flexarm.spec import AccelerationProfile, JointMotion, LinePath, WaypointPath
 
 FloatArray = NDArray[np.float64]
 
 
+#: Task kinds of :class:`TaskArrays`.
+ACCELERATION, WAYPOINTS, JOINT_QUINTIC = 0, 1, 2
+
+
+class TaskArrays(NamedTuple):
+    """A compiled task as arrays, for the compiled loop (:func:`task_eval`).
+
+    Attributes:
+        kind: :data:`ACCELERATION` (times = segment ends, vecs = accelerations),
+            :data:`WAYPOINTS` (times = node times, vecs = points) or :data:`JOINT_QUINTIC`
+            (x0 = q0, vecs[0] = q_goal, T = duration).
+        times: (K,) [s].
+        vecs: (K, dim).
+        x0: start position, (dim,).
+        xd0: start velocity, (dim,).
+        T: motion duration of a quintic [s].
+    """
+
+    kind: int
+    times: FloatArray
+    vecs: FloatArray
+    x0: FloatArray
+    xd0: FloatArray
+    T: float
+
+
+@njit
+def task_eval(ta: TaskArrays, t: float) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Desired position, velocity and acceleration of a compiled task at time t [s].
+
+    End-effector tasks give x [m], x' [m/s], x'' [m/s^2]; a joint motion q, q', q''.
+    """
+    vecs = ta.vecs
+    times = ta.times
+    dim = ta.x0.shape[0]
+    if ta.kind == ACCELERATION:
+        x = ta.x0.copy()
+        v = ta.xd0.copy()
+        acc = np.zeros(dim)
+        t0 = 0.0
+        found = False
+        for k in range(times.shape[0]):
+            te = times[k]
+            hk = min(max(t - t0, 0.0), te - t0)
+            for r in range(dim):
+                x[r] += v[r] * hk + 0.5 * vecs[k, r] * hk * hk
+                v[r] += vecs[k, r] * hk
+            if not found and t <= te:
+                found = True
+                for r in range(dim):
+                    acc[r] = vecs[k, r]
+            t0 = te
+        coast = max(t - t0, 0.0)  # beyond the last segment: coast
+        for r in range(dim):
+            x[r] += v[r] * coast
+        return x, v, acc
+    if ta.kind == WAYPOINTS:
+        tn = times
+        last = tn.shape[0] - 1
+        if t >= tn[last]:
+            return vecs[last].copy(), np.zeros(dim), np.zeros(dim)
+        k = 0
+        while k < last - 1 and tn[k + 1] <= t:
+            k += 1
+        T = tn[k + 1] - tn[k]
+        s, ds, dds = min_jerk((t - tn[k]) / T)
+        d = vecs[k + 1] - vecs[k]
+        return vecs[k] + s * d, ds / T * d, dds / T**2 * d
+    # joint quintic
+    s, ds, dds = min_jerk(t / ta.T)
+    d = vecs[0] - ta.x0
+    return ta.x0 + s * d, ds / ta.T * d, dds / ta.T**2 * d
+
+
+@njit
 def min_jerk(tau: float) -> tuple[float, float, float]:
     """Minimum-jerk timing law s(tau) = 10 tau^3 - 15 tau^4 + 6 tau^5 and its derivatives.
 
@@ -43,9 +120,14 @@ class EndEffectorTask:
     motion_end: float
     duration: float
 
+    @property
+    def arrays(self) -> TaskArrays:
+        """The task as arrays for the compiled loop."""
+        raise NotImplementedError
+
     def at(self, t: float) -> tuple[FloatArray, FloatArray, FloatArray]:
         """Desired position [m], velocity [m/s] and acceleration [m/s^2] at time t [s]."""
-        raise NotImplementedError
+        return task_eval(self.arrays, float(t))
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -59,25 +141,17 @@ class CompiledAcceleration(EndEffectorTask):
     t_ends: FloatArray
     xdds: FloatArray
 
-    def at(self, t: float) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """Desired position [m], velocity [m/s] and acceleration [m/s^2] at time t [s]."""
-        x = self.x0.copy()
-        v = self.xd0.copy()
-        t0 = 0.0
-        for te, acc in zip(self.t_ends, self.xdds, strict=True):
-            h = min(max(t - t0, 0.0), te - t0)
-            x = x + v * h + 0.5 * acc * h * h
-            v = v + acc * h
-            t0 = te
-        x = x + v * max(t - t0, 0.0)  # beyond the last segment: coast
-        return x, v, self.accel_at(t)
+    @property
+    def arrays(self) -> TaskArrays:
+        """The task as arrays for the compiled loop."""
+        return TaskArrays(ACCELERATION, np.ascontiguousarray(self.t_ends, dtype=float),
+                          np.ascontiguousarray(self.xdds, dtype=float).reshape(-1, 2),
+                          np.ascontiguousarray(self.x0, dtype=float),
+                          np.ascontiguousarray(self.xd0, dtype=float), 1.0)
 
     def accel_at(self, t: float) -> FloatArray:
         """Commanded acceleration at time t [m/s^2] (right-continuous at segment ends)."""
-        for te, acc in zip(self.t_ends, self.xdds, strict=True):
-            if t <= te:
-                return np.array(acc, dtype=float)
-        return np.zeros(2)
+        return self.at(t)[2]
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -87,18 +161,13 @@ class CompiledWaypoints(EndEffectorTask):
     points: FloatArray
     t_nodes: FloatArray
 
-    def at(self, t: float) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """Desired position [m], velocity [m/s] and acceleration [m/s^2] at time t [s]."""
-        pts = self.points
-        tn = self.t_nodes
-        if t >= tn[-1]:
-            return pts[-1].copy(), np.zeros(2), np.zeros(2)
-        k = int(np.searchsorted(tn, t, side="right") - 1)
-        k = max(0, min(k, len(tn) - 2))
-        T = tn[k + 1] - tn[k]
-        s, ds, dds = min_jerk((t - tn[k]) / T)
-        d = pts[k + 1] - pts[k]
-        return pts[k] + s * d, ds / T * d, dds / T**2 * d
+    @property
+    def arrays(self) -> TaskArrays:
+        """The task as arrays for the compiled loop."""
+        return TaskArrays(WAYPOINTS, np.ascontiguousarray(self.t_nodes, dtype=float),
+                          np.ascontiguousarray(self.points, dtype=float),
+                          np.ascontiguousarray(self.x0, dtype=float),
+                          np.ascontiguousarray(self.xd0, dtype=float), 1.0)
 
 
 @dataclass(frozen=True)
@@ -111,11 +180,17 @@ class CompiledJointMotion:
     motion_end: float
     duration: float
 
+    @property
+    def arrays(self) -> TaskArrays:
+        """The task as arrays for the compiled loop."""
+        q0 = np.ascontiguousarray(self.q0, dtype=float)
+        return TaskArrays(JOINT_QUINTIC, np.zeros(1),
+                          np.ascontiguousarray(self.q_goal, dtype=float).reshape(1, -1), q0,
+                          np.zeros_like(q0), float(self.T))
+
     def joint_at(self, t: float) -> tuple[FloatArray, FloatArray, FloatArray]:
         """Joint positions [rad], rates [rad/s], accelerations [rad/s^2] at time t [s]."""
-        s, ds, dds = min_jerk(t / self.T)
-        d = self.q_goal - self.q0
-        return self.q0 + s * d, ds / self.T * d, dds / self.T**2 * d
+        return task_eval(self.arrays, float(t))
 
 
 Task = CompiledAcceleration | CompiledWaypoints | CompiledJointMotion

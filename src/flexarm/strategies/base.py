@@ -41,6 +41,7 @@ class StepContext(NamedTuple):
         eta, etad: modal coordinates and rates, eq. (11), (n_F,).
         A: P^T G N, eq. (21), (n_F, n_R).
         qd_base, qd_gain: the scheme's velocity map q'_new = qd_base + qd_gain q''.
+        model: the :class:`~flexarm.model.ArmModel` the step was evaluated on.
     """
 
     t: float
@@ -67,9 +68,29 @@ class StepContext(NamedTuple):
     A: FloatArray
     qd_base: FloatArray
     qd_gain: float
+    model: Any = None
 
 
-#: Per-step diagnostics every strategy may fill; NaN where not computed.
+class Diagnostic(NamedTuple):
+    """A per-step diagnostic a strategy declares: it reaches the Result, NetCDF and CSV.
+
+    Attributes:
+        name: variable name in the Result (and CSV column), e.g. ``"residual"``.
+        units: its unit, e.g. ``"kg^0.5 m/s^2"``.
+        long_name: a description for files and plots.
+    """
+
+    name: str
+    units: str
+    long_name: str
+
+
+RESIDUAL = Diagnostic("residual", "kg^0.5 m/s^2", "least-squares residual |A eps1 - b|")
+EPS1_NORM = Diagnostic("eps1_norm", "rad/s^2", "norm of eps1")
+RANK_Q = Diagnostic("rank_Q", "1", "numerical rank of Q, eq. (31)")
+NORM_Q = Diagnostic("norm_Q", "s", "spectral norm of Q, eq. (31)")
+
+#: The diagnostics of the paper's strategies (NaN in a Result whose strategy has not them).
 DIAGNOSTIC_KEYS = ("residual", "eps1_norm", "rank_Q", "norm_Q")
 
 
@@ -80,11 +101,6 @@ class SelfMotion(NamedTuple):
     diagnostics: dict[str, float]
 
 
-def empty_diagnostics() -> dict[str, float]:
-    """All diagnostic keys set to NaN."""
-    return dict.fromkeys(DIAGNOSTIC_KEYS, math.nan)
-
-
 @dataclass(frozen=True)
 class Strategy(abc.ABC):
     """Chooses the self-motion eps1 of eq. (3); the projection N is applied by the caller.
@@ -92,13 +108,27 @@ class Strategy(abc.ABC):
     Implementers: a frozen dataclass whose fields are the parameters (validated in
     ``__post_init__``), a ``name`` ClassVar (the key in configs, the CLI and sweeps) and
     :meth:`self_motion`.  For strategies with ``uses_eps2``, the simulator checks whether eps2
-    had any effect (Q = 0 at every step, NOTES.md item 3) and reports it once per run.
+    had any effect (Q = 0 at every step) and reports it once per run.
     """
 
     name: ClassVar[str]
     description: ClassVar[str] = ""
     #: True for strategies whose result depends on eps2 (the run checks Q = 0 for them).
     uses_eps2: ClassVar[bool] = False
+    #: Code of the compiled kernel (:mod:`flexarm.strategies.kernels`); None: the strategy
+    #: is Python (its ``self_motion`` runs in a Python-driven loop over the compiled kernels).
+    kernel_code: ClassVar[int | None] = None
+    #: The per-step diagnostics the strategy fills, in the order of its kernel's ``diag``.
+    diagnostics: ClassVar[tuple[Diagnostic, ...]] = ()
+
+    @property
+    def compiled(self) -> bool:
+        """True if the strategy runs inside the compiled time loop."""
+        return self.kernel_code is not None
+
+    def kernel_params(self, n_q: int, n_f: int) -> FloatArray:
+        """The parameters as the array the compiled kernel reads (override with a kernel)."""
+        return np.zeros(0)
 
     @abc.abstractmethod
     def self_motion(self, step: StepContext) -> SelfMotion:
@@ -188,12 +218,12 @@ def check_positive(name: str, value: Any, allow_zero: bool = False) -> None:
 
 __all__ = [
     "DIAGNOSTIC_KEYS",
+    "Diagnostic",
     "applicable_params",
     "SelfMotion",
     "StepContext",
     "Strategy",
     "available",
-    "empty_diagnostics",
     "make",
     "register",
 ]

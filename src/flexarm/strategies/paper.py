@@ -10,13 +10,18 @@
 Departures from the printed paper, on purpose:
 
 * eq. (18) as printed keeps the structural damping xi_i; from (16)-(17) the closed loop is
-  ``eta'' + 2 xi_c omega eta' + omega^2 eta = 0`` (NOTES.md item 1).  More generally the
+  ``eta'' + 2 xi_c omega eta' + omega^2 eta = 0`` (docs/method.md, "Eq. (18)").  More generally the
   modal damping matrix ``P^T C P`` is cancelled whole (it is diagonal for proportional
   damping), so ``f_m = (P^T C P - diag(2 xi_c omega)) eta'``.
-* every pseudo-inverse has an ABSOLUTE singular-value floor (NOTES.md items 3 and 5): the
+* every pseudo-inverse has an ABSOLUTE singular-value floor (docs/method.md, "Absolute
+  cut-offs"): the
   rank-deficient A and Q are never inverted on their rounding noise.  With one redundant
   joint, Q = 0 exactly and eps2 has no effect; the strategy then flags ``rank_Q = 0`` and the
   run reports it.
+
+Each strategy has a compiled kernel (``kernel_code``, dispatched by
+:mod:`flexarm.strategies.kernels`) and declares its per-step diagnostics; ``self_motion`` calls
+the same kernel for the Python-level API.
 """
 
 from __future__ import annotations
@@ -26,18 +31,205 @@ from dataclasses import dataclass
 from typing import ClassVar
 
 import numpy as np
+from numpy.typing import NDArray
 
+from flexarm._jit import njit
 from flexarm._linalg import pinv_abs
 from flexarm.exceptions import InvalidConfig
-from flexarm.modal import modal_damping
+from flexarm.modal import modes
+from flexarm.model import ArmModel
 from flexarm.strategies.base import (
+    EPS1_NORM,
+    NORM_Q,
+    RANK_Q,
+    RESIDUAL,
+    Diagnostic,
     SelfMotion,
     StepContext,
     Strategy,
     check_positive,
-    empty_diagnostics,
     register,
 )
+
+FloatArray = NDArray[np.float64]
+
+#: The velocity horizon of eq. (31) for continuous schemes, which have no velocity map of
+#: their own [s]: 3 dt / 2 of the paper scheme at its example's dt = 1 ms.
+DEFAULT_HORIZON = 1.5e-3
+
+
+@njit
+def vibration_solve(
+    model: ArmModel,
+    atol: float,
+    rtol: float,
+    xi_c: FloatArray,
+    dd: FloatArray,
+    N: FloatArray,
+    qdd_p: FloatArray,
+    Ms: FloatArray,
+    f: FloatArray,
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, float]:
+    """The least-squares self-motion of eqs. (17)-(26): eps1 = A^+ b.
+
+    The modes of the flexural block (11)-(12) at the state, ``A = P^T G N`` (21) and
+    ``b = P^T f - P^T G J^+ (x''_c - J' q') - f_m`` with the modal control target
+    ``f_m = (P^T C P - diag(2 xi_c omega)) eta'`` (eqs. (17), (19), (20)).
+
+    Returns:
+        ``(eps1, A_pinv, A, b, residual)`` with ``residual = |A eps1 - b|``.
+    """
+    K_ = model.K
+    C_ = model.C
+    nq = model.n_q
+    nf = model.n_f
+    Mf = np.ascontiguousarray(Ms[nq:, nq:])
+    omega, P = modes(Mf, K_)
+    # eta' = P^T M phi' (P^T M P = I)
+    Mdd = np.zeros(nf)
+    for a in range(nf):
+        for b_ in range(nf):
+            Mdd[a] += Mf[a, b_] * dd[b_]
+    etad = np.zeros(nf)
+    for i in range(nf):
+        for a in range(nf):
+            etad[i] += P[a, i] * Mdd[a]
+    # PtG = P^T G, (nf, nq)
+    PtG = np.zeros((nf, nq))
+    for i in range(nf):
+        for j in range(nq):
+            acc = 0.0
+            for a in range(nf):
+                acc += P[a, i] * Ms[nq + a, j]
+            PtG[i, j] = acc
+    A = np.zeros((nf, nq))
+    for i in range(nf):
+        for j in range(nq):
+            acc = 0.0
+            for k in range(nq):
+                acc += PtG[i, k] * N[k, j]
+            A[i, j] = acc
+    # modal damping P^T C P
+    CP = np.zeros((nf, nf))
+    for a in range(nf):
+        for j in range(nf):
+            acc = 0.0
+            for b_ in range(nf):
+                acc += C_[a, b_] * P[b_, j]
+            CP[a, j] = acc
+    b = np.zeros(nf)
+    for i in range(nf):
+        acc = 0.0
+        for a in range(nf):
+            acc += P[a, i] * f[a]
+        for k in range(nq):
+            acc -= PtG[i, k] * qdd_p[k]
+        fm = -2.0 * xi_c[i] * omega[i] * etad[i]
+        for j in range(nf):
+            cij = 0.0
+            for a in range(nf):
+                cij += P[a, i] * CP[a, j]
+            fm += cij * etad[j]
+        b[i] = acc - fm
+    A_pinv = pinv_abs(A, atol, rtol)[0]
+    eps1 = np.zeros(nq)
+    for j in range(nq):
+        for i in range(nf):
+            eps1[j] += A_pinv[j, i] * b[i]
+    res = 0.0
+    for i in range(nf):
+        r = -b[i]
+        for j in range(nq):
+            r += A[i, j] * eps1[j]
+        res += r * r
+    return eps1, A_pinv, A, b, math.sqrt(res)
+
+
+@njit
+def vibration_kernel(
+    params: FloatArray,
+    model: ArmModel,
+    dd: FloatArray,
+    N: FloatArray,
+    qdd_p: FloatArray,
+    Ms: FloatArray,
+    f: FloatArray,
+    diag: FloatArray,
+) -> FloatArray:
+    """Case 2, eq. (26) with eps2 = 0; params ``[atol, rtol, xi_c...]``; diag (residual, |eps1|)."""
+    nf = model.n_f
+    eps1, _, _, _, res = vibration_solve(model, params[0], params[1], params[2 : 2 + nf], dd, N,
+                                         qdd_p, Ms, f)
+    diag[0] = res
+    diag[1] = math.sqrt(np.sum(eps1 * eps1))
+    return eps1
+
+
+@njit
+def vibration_mobility_kernel(
+    params: FloatArray,
+    model: ArmModel,
+    dd: FloatArray,
+    N: FloatArray,
+    qdd_p: FloatArray,
+    Ms: FloatArray,
+    f: FloatArray,
+    qd_base: FloatArray,
+    qd_gain: float,
+    diag: FloatArray,
+) -> FloatArray:
+    """Case 3, eqs. (25), (31), (33): eps1 = A^+ b + (I - A^+ A)(-Q^+ H).
+
+    params ``[atol, rtol, q_tol, horizon, xi_c...]`` (horizon NaN: the scheme's own velocity
+    map, or :data:`DEFAULT_HORIZON` for continuous schemes); diag (residual, |eps1|, rank Q,
+    |Q|).
+    """
+    nq = model.n_q
+    nf = model.n_f
+    eps1_v, A_pinv, A, _, res = vibration_solve(model, params[0], params[1],
+                                                params[4 : 4 + nf], dd, N, qdd_p, Ms, f)
+    hz = params[3]
+    if not math.isfinite(hz):
+        hz = qd_gain if math.isfinite(qd_gain) else DEFAULT_HORIZON
+    free = np.zeros((nq, nq))  # I - A^+ A
+    for i in range(nq):
+        for j in range(nq):
+            acc = 1.0 if i == j else 0.0
+            for a in range(nf):
+                acc -= A_pinv[i, a] * A[a, j]
+            free[i, j] = acc
+    Pi = np.zeros((nq, nq))  # Q / horizon, eq. (31)
+    for i in range(nq):
+        for j in range(nq):
+            acc = 0.0
+            for k in range(nq):
+                acc += N[i, k] * free[k, j]
+            Pi[i, j] = acc
+    Pi_pinv, rank_Q, sQ = pinv_abs(Pi, params[2], params[1])
+    H = np.zeros(nq)
+    for i in range(nq):
+        acc = qdd_p[i]
+        for j in range(nq):
+            acc += N[i, j] * eps1_v[j]
+        H[i] = qd_base[i] + hz * acc
+    eps2 = np.zeros(nq)
+    for i in range(nq):
+        for j in range(nq):
+            eps2[i] -= Pi_pinv[i, j] * H[j] / hz  # eq. (33): -Q^+ H
+    eps1 = eps1_v.copy()
+    for i in range(nq):
+        for j in range(nq):
+            eps1[i] += free[i, j] * eps2[j]
+    diag[0] = res
+    diag[1] = math.sqrt(np.sum(eps1 * eps1))
+    diag[2] = float(rank_Q)
+    diag[3] = hz * sQ[0]
+    return eps1
+
+
+def _blocks_matrix(step: StepContext) -> FloatArray:
+    """The system mass matrix M_s of eq. (4) from a step's blocks D, U, G, M."""
+    return np.block([[step.D, step.U], [step.G, step.M]])
 
 
 @register
@@ -47,15 +239,15 @@ class Pseudoinverse(Strategy):
 
     name: ClassVar[str] = "pseudoinverse"
     description: ClassVar[str] = "Case 1: minimum-norm joint acceleration, eps1 = 0"
+    kernel_code: ClassVar[int | None] = 0
+    diagnostics: ClassVar[tuple[Diagnostic, ...]] = (EPS1_NORM,)
 
     def self_motion(self, step: StepContext) -> SelfMotion:
         """Return eps1 = 0."""
-        diag = empty_diagnostics()
-        diag["eps1_norm"] = 0.0
-        return SelfMotion(np.zeros(step.q.shape[0]), diag)
+        return SelfMotion(np.zeros(step.q.shape[0]), {"eps1_norm": 0.0})
 
 
-def _xi_vector(xi_c: float | tuple[float, ...], n_f: int) -> np.ndarray:
+def _xi_vector(xi_c: float | tuple[float, ...], n_f: int) -> FloatArray:
     if isinstance(xi_c, tuple):
         return np.asarray(xi_c, dtype=float)
     return np.full(n_f, float(xi_c))
@@ -73,24 +265,15 @@ def _check_xi(xi_c: float | tuple[float, ...]) -> None:
             )
 
 
-def vibration_rhs(step: StepContext, xi_c: np.ndarray) -> np.ndarray:
-    """Right-hand side b of eq. (21).
-
-    ``b = P^T f - P^T G J^+ (x''_d - J' q') - f_m`` with the modal control target
-    ``f_m = (P^T C P - diag(2 xi_c omega)) eta'`` (eqs. (17), (19), (20); NOTES.md item 1).
-    """
-    P = step.P
-    f_v = P.T @ step.f - P.T @ (step.G @ step.qdd_p)  # modal exciting force, eq. (14)
-    f_m = modal_damping(P, step.C) @ step.etad - 2.0 * xi_c * step.omega * step.etad
-    return f_v - f_m
-
-
 @register
 @dataclass(frozen=True)
 class Vibration(Strategy):
     r"""Case 2: cancel the modal exciting force and impose damping ratio ``xi_c`` (sect. 3).
 
     Least-squares solution of A eps1 = b, A = P^T G (I - J^+ J), eqs. (21), (26), eps2 = 0.
+    Departure from the printed eq. (18): the closed loop is
+    ``eta'' + 2 xi_c omega eta' + omega^2 eta = 0`` and the modal damping matrix ``P^T C P`` is
+    cancelled whole (docs/method.md, "Eq. (18)").
 
     Attributes:
         xi_c: selected modal damping ratio, one number or one per mode [-].
@@ -98,7 +281,7 @@ class Vibration(Strategy):
         rtol: relative singular-value floor (times the largest) for every pseudo-inverse of
             the strategy.  Zero by default; ``rtol = 6.7e-16, atol = q_tol = 0`` imitates
             MATLAB's ``pinv`` (``max(size) * eps * norm``) for the comparison in the report:
-            it inverts rounding noise (NOTES.md items 3, 5).
+            it inverts rounding noise (docs/method.md, "Absolute cut-offs").
     """
 
     xi_c: float | tuple[float, ...] = 0.7
@@ -106,6 +289,8 @@ class Vibration(Strategy):
     rtol: float = 0.0
     name: ClassVar[str] = "vibration"
     description: ClassVar[str] = "Case 2: self-motion damps the modes (eps1 = A^+ b, eps2 = 0)"
+    kernel_code: ClassVar[int | None] = 1
+    diagnostics: ClassVar[tuple[Diagnostic, ...]] = (RESIDUAL, EPS1_NORM)
 
     def __post_init__(self) -> None:
         _check_xi(self.xi_c)
@@ -130,19 +315,17 @@ class Vibration(Strategy):
                 self.name,
             )
 
-    def _solve(self, step: StepContext) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict]:
-        b = vibration_rhs(step, _xi_vector(self.xi_c, step.omega.shape[0]))
-        A_pinv, _, _ = pinv_abs(step.A, atol=self.atol, rtol=self.rtol)
-        eps1 = A_pinv @ b
-        diag = empty_diagnostics()
-        diag["residual"] = float(np.linalg.norm(step.A @ eps1 - b))
-        return eps1, A_pinv, b, diag
+    def kernel_params(self, n_q: int, n_f: int) -> FloatArray:
+        """``[atol, rtol, xi_c (n_F)]``."""
+        return np.concatenate(([self.atol, self.rtol], _xi_vector(self.xi_c, n_f)))
 
     def self_motion(self, step: StepContext) -> SelfMotion:
-        """eps1 = A^+ b, eq. (26) with eps2 = 0."""
-        eps1, _, _, diag = self._solve(step)
-        diag["eps1_norm"] = float(np.linalg.norm(eps1))
-        return SelfMotion(eps1, diag)
+        """eps1 = A^+ b, eq. (26) with eps2 = 0 (the compiled kernel)."""
+        diag = np.zeros(2)
+        eps1 = vibration_kernel(self.kernel_params(step.q.shape[0], step.phi.shape[0]),
+                                _model_of(step), step.phid, step.N, step.qdd_p,
+                                _blocks_matrix(step), step.f, diag)
+        return SelfMotion(eps1, {"residual": float(diag[0]), "eps1_norm": float(diag[1])})
 
 
 @register
@@ -151,17 +334,28 @@ class VibrationMobility(Vibration):
     r"""Case 3: vibration reduction plus minimum joint velocity, eqs. (29)-(33).
 
     ``eps1 = A^+ b + (I - A^+ A) eps2`` with ``eps2 = -Q^+ H`` minimising the next joint velocity
-    ``q'_n = H + Q eps2`` (31), ``H = qd_base + qd_gain (J^+ (x''_d - J' q') + N A^+ b)`` and
-    ``Q = qd_gain N (I - A^+ A)``.  ``Q / qd_gain`` is an orthogonal projector; its rank is taken
-    with the absolute floor ``q_tol``, so rounding noise is never inverted (NOTES.md item 3).
+    ``q'_n = H + Q eps2`` (31), ``H = qd_base + h (J^+ (x''_d - J' q') + N A^+ b)`` and
+    ``Q = h N (I - A^+ A)`` with the velocity horizon ``h``.  ``Q / h`` is an orthogonal
+    projector; its rank is taken with the absolute floor ``q_tol``, so rounding noise is never
+    inverted.  With one redundant joint Q = 0 exactly and eps2 has no effect
+    (docs/method.md, "eps2 with one redundant joint").
+
+    Attributes:
+        q_tol: absolute singular-value floor for Q^+ [-].
+        horizon: the velocity horizon h of eq. (31) [s]; None (default): the scheme's own
+            velocity map (3 dt / 2 for the paper scheme), and for the continuous schemes,
+            which have none, ``DEFAULT_HORIZON`` = 1.5 ms whatever the output step.
     """
 
     q_tol: float = 1e-8
+    horizon: float | None = None
     name: ClassVar[str] = "vibration_mobility"
     uses_eps2: ClassVar[bool] = True
     description: ClassVar[str] = (
         "Case 3: vibration reduction, then the smallest next joint velocity (eps2 = -Q^+ H)"
     )
+    kernel_code: ClassVar[int | None] = 2
+    diagnostics: ClassVar[tuple[Diagnostic, ...]] = (RESIDUAL, EPS1_NORM, RANK_Q, NORM_Q)
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -169,18 +363,26 @@ class VibrationMobility(Vibration):
         if self.q_tol == 0 and self.rtol == 0:
             raise InvalidConfig("strategy.q_tol and strategy.rtol cannot both be 0: Q's "
                                 "pseudo-inverse needs a cut-off", "strategy.q_tol", self.q_tol)
+        if self.horizon is not None:
+            check_positive("horizon", self.horizon)
+
+    def kernel_params(self, n_q: int, n_f: int) -> FloatArray:
+        """``[atol, rtol, q_tol, horizon (NaN: the scheme's), xi_c (n_F)]``."""
+        hz = math.nan if self.horizon is None else float(self.horizon)
+        return np.concatenate(([self.atol, self.rtol, self.q_tol, hz],
+                               _xi_vector(self.xi_c, n_f)))
 
     def self_motion(self, step: StepContext) -> SelfMotion:
-        """eps1 = A^+ b + (I - A^+ A)(-Q^+ H), eqs. (25), (31), (33)."""
-        eps1_v, A_pinv, b, diag = self._solve(step)
-        n = step.q.shape[0]
-        free = np.eye(n) - A_pinv @ step.A  # I - A^+ A
-        Pi = step.N @ free  # Q / qd_gain, eq. (31)
-        Pi_pinv, rank_Q, _ = pinv_abs(Pi, atol=self.q_tol, rtol=self.rtol)
-        H = step.qd_base + step.qd_gain * (step.qdd_p + step.N @ eps1_v)
-        eps2 = -(Pi_pinv @ H) / step.qd_gain  # eq. (33): -Q^+ H
-        eps1 = eps1_v + free @ eps2
-        diag["rank_Q"] = float(rank_Q)
-        diag["norm_Q"] = float(step.qd_gain * np.linalg.norm(Pi, 2))
-        diag["eps1_norm"] = float(np.linalg.norm(eps1))
-        return SelfMotion(eps1, diag)
+        """eps1 = A^+ b + (I - A^+ A)(-Q^+ H), eqs. (25), (31), (33) (the compiled kernel)."""
+        diag = np.zeros(4)
+        eps1 = vibration_mobility_kernel(
+            self.kernel_params(step.q.shape[0], step.phi.shape[0]), _model_of(step), step.phid,
+            step.N, step.qdd_p, _blocks_matrix(step), step.f, step.qd_base,
+            float(step.qd_gain), diag)
+        return SelfMotion(eps1, {"residual": float(diag[0]), "eps1_norm": float(diag[1]),
+                                 "rank_Q": float(diag[2]), "norm_Q": float(diag[3])})
+
+
+def _model_of(step: StepContext) -> ArmModel:
+    """The arm a step was evaluated on (carried by the step context)."""
+    return step.model

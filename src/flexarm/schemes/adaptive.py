@@ -1,0 +1,94 @@
+"""scipy's DOP853 on the resolved system (3) + (8): the accurate reference, Python-driven.
+
+The right-hand side is the compiled evaluation (:func:`flexarm.schemes.rk4.stage`).  The run is
+integrated piecewise between the task's breakpoints, so discontinuities of the desired
+acceleration are hit exactly, and sampled every output step; the recorded accelerations and
+diagnostics are evaluated at the samples afterwards.  There is no velocity map: strategies use
+their own horizon, so the run does not depend on the output step.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from flexarm.model import ArmModel
+from flexarm.schemes.base import Outcome
+from flexarm.schemes.rk4 import stage
+from flexarm.step import check_state, make_work
+from flexarm.tasks import TaskArrays
+
+FloatArray = NDArray[np.float64]
+
+
+def run(
+    model: ArmModel,
+    task: TaskArrays,
+    prescribed: bool,
+    code: int,
+    params: FloatArray,
+    breaks: list[float],
+    qd_max: float,
+    kp: float,
+    kd: float,
+    rtol: float,
+    atol: float,
+    time: FloatArray,
+    Q: FloatArray,
+    QD: FloatArray,
+    QDD: FloatArray,
+    D: FloatArray,
+    DD: FloatArray,
+    XDD: FloatArray,
+    DIAG: FloatArray,
+) -> Outcome:
+    """Integrate from row 0 (filled) over ``time``; same arrays as the compiled loops."""
+    import scipy.integrate
+
+    nq = model.n_q
+    nf = model.n_f
+    work = make_work(model)
+    scratch = np.zeros(DIAG.shape[1])
+    window = [0.0, 0.0]
+
+    def rhs(t: float, y: FloatArray) -> FloatArray:
+        y = np.ascontiguousarray(y)
+        q, qd = y[:nq], y[nq : 2 * nq]
+        d, dd = y[2 * nq : 2 * nq + nf], y[2 * nq + nf :]
+        qdd, ddd, _ = stage(model, task, prescribed, code, params, t, window[0], window[1],
+                            q, qd, d, dd, kp, kd, work, scratch)
+        return np.concatenate((qd, qdd, dd, ddd))
+
+    n_rows = time.shape[0]
+    dt = float(time[1] - time[0]) if n_rows > 1 else 1.0
+    y = np.concatenate((Q[0], QD[0], D[0], DD[0]))
+    row = 1
+    outcome = Outcome(0, n_rows)
+    for a, b in zip(breaks[:-1], breaks[1:], strict=True):
+        sel = np.nonzero((time > a + 1e-12) & (time <= b + 1e-12))[0]
+        if sel.size == 0:
+            continue
+        window[0], window[1] = a, b
+        sol = scipy.integrate.solve_ivp(rhs, (a, b), y, method="DOP853",
+                                        t_eval=np.minimum(time[sel], b), rtol=rtol, atol=atol)
+        got = sol.y.shape[1]
+        for j in range(got):
+            yv = sol.y[:, j]
+            Q[row], QD[row] = yv[:nq], yv[nq : 2 * nq]
+            D[row], DD[row] = yv[2 * nq : 2 * nq + nf], yv[2 * nq + nf :]
+            row += 1
+        if not sol.success or got < sel.size:
+            outcome = Outcome(3, row, message=f"adaptive integrator failed: {sol.message}")
+            break
+        y = sol.y[:, -1]
+    # evaluate the recorded accelerations at the samples, with the step after each as window
+    for n in range(row):
+        stop, joint, speed = check_state(Q[n], QD[n], D[n], DD[n], qd_max)
+        if stop != 0:
+            return Outcome(stop, n, joint, speed)
+        t = float(time[n])
+        qdd, _, xdd_c = stage(model, task, prescribed, code, params, t, t, t + dt, Q[n], QD[n],
+                              D[n], DD[n], kp, kd, work, DIAG[n])
+        QDD[n] = qdd
+        XDD[n] = xdd_c
+    return outcome

@@ -1,0 +1,124 @@
+"""Classical Runge-Kutta over the coupled state (q, q', phi, phi') of eqs. (3) + (8), compiled.
+
+The first stage of a step is the evaluation that is recorded for the step's start (it is
+evaluated once, not twice).  The desired acceleration is read inside the step being taken.
+Continuous schemes have no velocity map of their own: strategies get ``qd_base = q'`` and a NaN
+gain, and use their own velocity horizon.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from flexarm._jit import njit
+from flexarm.model import ArmModel
+from flexarm.step import Work, check_state, evaluate, evaluate_prescribed, make_work
+from flexarm.tasks import TaskArrays
+
+FloatArray = NDArray[np.float64]
+
+
+@njit
+def stage(
+    model: ArmModel,
+    task: TaskArrays,
+    prescribed: bool,
+    code: int,
+    params: FloatArray,
+    t: float,
+    lo: float,
+    hi: float,
+    q: FloatArray,
+    qd: FloatArray,
+    d: FloatArray,
+    dd: FloatArray,
+    kp: float,
+    kd: float,
+    work: Work,
+    diag: FloatArray,
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """One right-hand-side evaluation: ``(qdd, ddd, xdd_c)`` at a state."""
+    if prescribed:
+        qdd, ddd, _ = evaluate_prescribed(model, task, t, q, qd, d, dd, work)
+        return qdd, ddd, np.zeros(2)
+    qdd, ddd, xdd_c, _ = evaluate(model, task, code, params, t, lo, hi, q, qd, d, dd, qd,
+                                  math.nan, kp, kd, work, diag)
+    return qdd, ddd, xdd_c
+
+
+@njit
+def loop(
+    model: ArmModel,
+    task: TaskArrays,
+    prescribed: bool,
+    code: int,
+    params: FloatArray,
+    dt: float,
+    n0: int,
+    n1: int,
+    n_steps: int,
+    qd_max: float,
+    kp: float,
+    kd: float,
+    q_prev0: FloatArray,
+    time: FloatArray,
+    Q: FloatArray,
+    QD: FloatArray,
+    QDD: FloatArray,
+    D: FloatArray,
+    DD: FloatArray,
+    XDD: FloatArray,
+    DIAG: FloatArray,
+) -> tuple[int, int, int, float]:
+    """Rows ``n0 .. n1 - 1`` of an RK4 run (same contract as :func:`flexarm.schemes.paper.loop`)."""
+    work = make_work(model)
+    scratch = np.zeros(DIAG.shape[1])
+    h2 = 0.5 * dt
+    for n in range(n0, n1):
+        t = time[n]
+        lo = t
+        hi = t + dt
+        q = Q[n]
+        qd = QD[n]
+        d = D[n]
+        dd = DD[n]
+        a1, b1, xdd_c = stage(model, task, prescribed, code, params, t, lo, hi, q, qd, d, dd,
+                              kp, kd, work, DIAG[n])
+        QDD[n] = a1
+        XDD[n] = xdd_c
+        if n == n_steps:
+            return 0, n + 1, -1, 0.0
+        q2 = q + h2 * qd
+        qd2 = qd + h2 * a1
+        d2 = d + h2 * dd
+        dd2 = dd + h2 * b1
+        a2, b2, _ = stage(model, task, prescribed, code, params, t + h2, lo, hi, q2, qd2, d2,
+                          dd2, kp, kd, work, scratch)
+        q3 = q + h2 * qd2
+        qd3 = qd + h2 * a2
+        d3 = d + h2 * dd2
+        dd3 = dd + h2 * b2
+        a3, b3, _ = stage(model, task, prescribed, code, params, t + h2, lo, hi, q3, qd3, d3,
+                          dd3, kp, kd, work, scratch)
+        q4 = q + dt * qd3
+        qd4 = qd + dt * a3
+        d4 = d + dt * dd3
+        dd4 = dd + dt * b3
+        a4, b4, _ = stage(model, task, prescribed, code, params, t + dt, lo, hi, q4, qd4, d4,
+                          dd4, kp, kd, work, scratch)
+        c = dt / 6.0
+        q1 = q + c * (qd + 2.0 * qd2 + 2.0 * qd3 + qd4)
+        qd1 = qd + c * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+        d1 = d + c * (dd + 2.0 * dd2 + 2.0 * dd3 + dd4)
+        dd1 = dd + c * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
+        stop, joint, speed = check_state(q1, qd1, d1, dd1, qd_max)
+        if stop != 0:
+            return stop, n + 1, joint, speed
+        Q[n + 1] = q1
+        QD[n + 1] = qd1
+        D[n + 1] = d1
+        DD[n + 1] = dd1
+    return 0, n1, -1, 0.0

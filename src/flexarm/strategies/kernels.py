@@ -1,0 +1,53 @@
+"""The compiled strategies, dispatched by code inside the compiled time loop.
+
+numba caches a loop only if it does not take functions as arguments, so the loop calls
+:func:`eps1_of` with the strategy's integer ``kernel_code`` and its parameters as an array.
+A strategy with a kernel adds one branch here; a strategy without one (a Python
+``self_motion``, e.g. one that calls a QP solver) runs in the Python-driven loop instead
+(:mod:`flexarm.schemes`), over the same compiled evaluation.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from flexarm._jit import njit
+from flexarm.model import ArmModel
+from flexarm.strategies.paper import vibration_kernel, vibration_mobility_kernel
+
+FloatArray = NDArray[np.float64]
+
+
+@njit
+def eps1_of(
+    code: int,
+    params: FloatArray,
+    model: ArmModel,
+    q: FloatArray,
+    qd: FloatArray,
+    d: FloatArray,
+    dd: FloatArray,
+    J: FloatArray,
+    J_pinv: FloatArray,
+    N: FloatArray,
+    qdd_p: FloatArray,
+    Ms: FloatArray,
+    f: FloatArray,
+    qd_base: FloatArray,
+    qd_gain: float,
+    diag: FloatArray,
+) -> FloatArray:
+    """The self-motion eps1 of eq. (3) of the compiled strategy ``code`` [rad/s^2].
+
+    Codes: 0 ``pseudoinverse``, 1 ``vibration``, 2 ``vibration_mobility``.  ``diag`` receives
+    the strategy's declared diagnostics in order.
+    """
+    if code == 1:
+        return vibration_kernel(params, model, dd, N, qdd_p, Ms, f, diag)
+    if code == 2:
+        return vibration_mobility_kernel(params, model, dd, N, qdd_p, Ms, f, qd_base, qd_gain,
+                                         diag)
+    if diag.shape[0] > 0:
+        diag[0] = 0.0
+    return np.zeros(q.shape[0])
