@@ -30,12 +30,23 @@ EXPECTED_FILES = [
     "case3_matlab_pinv.nc",
     "case3_matlab_pinv.csv",
     "sensitivity.csv",
-    *(f"five_joint_{s}.{ext}" for s in ("vibration", "vibration_mobility")
-      for ext in ("nc", "csv")),
+    *(
+        f"five_joint_{s}.{ext}"
+        for s in ("vibration", "vibration_mobility")
+        for ext in ("nc", "csv")
+    ),
     "summary.json",
     "report.md",
-    *(f"figures/{n}.png" for n in ("ee_vibration", "tracking_errors", "joint_speeds",
-                                   "manipulability", "sensitivity_xi_c")),
+    *(
+        f"figures/{n}.png"
+        for n in (
+            "ee_vibration",
+            "tracking_errors",
+            "joint_speeds",
+            "manipulability",
+            "sensitivity_xi_c",
+        )
+    ),
     *(f"figures/{kind}_{i}.png" for kind in ("stick_figures", "diagnostics") for i in (1, 2, 3)),
     "figures/arm_case1.gif",
     "figures/arm_case3.gif",
@@ -95,8 +106,14 @@ def test_reproduce_images_are_images(rep):
 def test_reproduce_results_honour_t_end(rep):
     """--t-end shortens every case: the saved results end at 0.2 s and load back."""
     out = rep[1]
-    for key in ("case1", "case2", "case3", "case3_matlab_pinv", "five_joint_vibration",
-                "five_joint_vibration_mobility"):
+    for key in (
+        "case1",
+        "case2",
+        "case3",
+        "case3_matlab_pinv",
+        "five_joint_vibration",
+        "five_joint_vibration_mobility",
+    ):
         res = Result.load(out / f"{key}.nc")
         assert res.time[0] == 0.0
         assert res.time[-1] == pytest.approx(T_END), key
@@ -108,8 +125,11 @@ def test_reproduce_results_honour_t_end(rep):
 def test_reproduce_case_summaries(rep):
     """caseN.json and summary.json hold the documented groups for the paper's cases."""
     out = rep[1]
-    for key, strategy in (("case1", "pseudoinverse"), ("case2", "vibration"),
-                          ("case3", "vibration_mobility")):
+    for key, strategy in (
+        ("case1", "pseudoinverse"),
+        ("case2", "vibration"),
+        ("case3", "vibration_mobility"),
+    ):
         s = json.loads((out / f"{key}.json").read_text())
         assert {"vibration", "tracking", "mobility", "effort", "run"} <= set(s)
         assert s["run"]["strategy"] == strategy
@@ -121,8 +141,7 @@ def test_reproduce_case_summaries(rep):
 def test_reproduce_sensitivity_csv(rep):
     """sensitivity.csv has one row per swept value: 5 xi_c, 3 dt, 3 damping ratios."""
     df = pd.read_csv(rep[1] / "sensitivity.csv")
-    assert df["parameter"].value_counts().to_dict() == {"xi_c": 5, "dt_s": 3,
-                                                        "damping_ratio": 3}
+    assert df["parameter"].value_counts().to_dict() == {"xi_c": 5, "dt_s": 3, "damping_ratio": 3}
     assert {"status", "peak_qd_deg_s", "max_ee_vibration_mm"} <= set(df.columns)
 
 
@@ -132,8 +151,11 @@ def test_report_images_exist(rep, report):
     assert refs
     for ref in refs:
         assert (rep[1] / ref).is_file(), ref
-    assert {"figures/arm_case1.gif", "figures/arm_case3.gif",
-            "figures/sensitivity_xi_c.png"} <= set(refs)
+    assert {
+        "figures/arm_case1.gif",
+        "figures/arm_case3.gif",
+        "figures/sensitivity_xi_c.png",
+    } <= set(refs)
 
 
 def test_report_metrics_table_has_paper_column(report):
@@ -153,12 +175,15 @@ def test_report_metrics_table_has_paper_column(report):
         assert row.rstrip().rstrip("|").strip().split("|")[-1].strip(), "empty paper cell"
 
 
-@pytest.mark.parametrize("heading", [
-    "The Q = 0 degeneracy",
-    "The Case 2 joint-speed spike",
-    "Parameters chosen where the paper gives none",
-    "Where the mobility term does work: a five-joint arm",
-])
+@pytest.mark.parametrize(
+    "heading",
+    [
+        "The Q = 0 degeneracy",
+        "The Case 2 joint-speed spike",
+        "Parameters chosen where the paper gives none",
+        "Where the mobility term does work: a five-joint arm",
+    ],
+)
 def test_report_sections(report, heading):
     """report.md has the analysis section (a '## ' heading) and it is not empty."""
     m = re.search(rf"^## {re.escape(heading)}.*\n+(.+)", report, flags=re.M)
@@ -187,8 +212,14 @@ def test_progress_bars_show_each_case(rep):
     """The rich progress output on stderr names every run, finished at 100 %."""
     result = rep[0]
     err = result.stderr
-    for label in [*CASE_LABELS, MATLAB_LABEL, "Case 2, xi_c = 0.1", "Case 2, dt_s = 0.0005",
-                  "Case 1, damping_ratio = 0.02", "five-joint arm, vibration_mobility"]:
+    for label in [
+        *CASE_LABELS,
+        MATLAB_LABEL,
+        "Case 2, xi_c = 0.1",
+        "Case 2, dt_s = 0.0005",
+        "Case 1, damping_ratio = 0.02",
+        "five-joint arm, vibration_mobility",
+    ]:
         assert any(label in ln and "100.0 %" in ln for ln in err.splitlines()), label
 
 

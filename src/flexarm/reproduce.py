@@ -80,8 +80,9 @@ def case_config(cfg: Config, case: Case, extra: Sequence[str] = ()) -> Config:
     return from_dict(d, source=cfg.source, text=cfg.text)
 
 
-def run_case(cfg: Config, case: Case, progress: ProgressFactory | None = None,
-             extra: Sequence[str] = ()) -> Result:
+def run_case(
+    cfg: Config, case: Case, progress: ProgressFactory | None = None, extra: Sequence[str] = ()
+) -> Result:
     """Run one case; FlexarmWarnings are recorded in the result, not printed here."""
     c = case_config(cfg, case, extra)
     cb = progress(case.label) if progress else None
@@ -103,11 +104,14 @@ def _fmt(x: Any, spec: str = ".3g") -> str:
     return "n/a" if not math.isfinite(xf) else format(xf, spec)
 
 
-def sensitivity(cfg: Config, progress: ProgressFactory | None = None,
-                xi_values: Sequence[float] = (0.1, 0.3, 0.5, 0.7, 1.0),
-                dt_values: Sequence[float] = (2e-3, 1e-3, 5e-4),
-                zeta_values: Sequence[float] = (0.0, 0.005, 0.02),
-                extra: Sequence[str] = ()) -> list[dict[str, Any]]:
+def sensitivity(
+    cfg: Config,
+    progress: ProgressFactory | None = None,
+    xi_values: Sequence[float] = (0.1, 0.3, 0.5, 0.7, 1.0),
+    dt_values: Sequence[float] = (2e-3, 1e-3, 5e-4),
+    zeta_values: Sequence[float] = (0.0, 0.005, 0.02),
+    extra: Sequence[str] = (),
+) -> list[dict[str, Any]]:
     """Sweep what the paper does not give: xi_c and dt for Case 2, structural damping for Case 1.
 
     Returns:
@@ -122,14 +126,22 @@ def sensitivity(cfg: Config, progress: ProgressFactory | None = None,
         r = run_case(cfg, case, progress, list(extra) + ov)
         s = summarize(r)
         v, t, j = _peak(s)
-        rows.append({
-            "study": study, "parameter": param, "value": value, "strategy": case.strategy,
-            "status": s["run"]["status"], "stop_time_s": s["run"].get("stop_time_s"),
-            "peak_qd_deg_s": v, "peak_qd_time_s": t, "peak_joint": j,
-            "max_ee_vibration_mm": 1e3 * s["vibration"]["max_ee_deflection_m"],
-            "residual_ee_vibration_mm": 1e3 * s["vibration"]["residual_vibration_m"],
-            "max_err_nominal_mm": 1e3 * s["tracking"]["max_err_nominal_m"],
-        })
+        rows.append(
+            {
+                "study": study,
+                "parameter": param,
+                "value": value,
+                "strategy": case.strategy,
+                "status": s["run"]["status"],
+                "stop_time_s": s["run"].get("stop_time_s"),
+                "peak_qd_deg_s": v,
+                "peak_qd_time_s": t,
+                "peak_joint": j,
+                "max_ee_vibration_mm": 1e3 * s["vibration"]["max_ee_deflection_m"],
+                "residual_ee_vibration_mm": 1e3 * s["vibration"]["residual_vibration_m"],
+                "max_err_nominal_mm": 1e3 * s["tracking"]["max_err_nominal_m"],
+            }
+        )
 
     case2 = PAPER_CASES[1]
     for xi in xi_values:
@@ -145,8 +157,12 @@ def sensitivity(cfg: Config, progress: ProgressFactory | None = None,
 def _table(rows: list[dict[str, Any]], cols: Sequence[tuple[str, str, str]]) -> str:
     head = "| " + " | ".join(c[1] for c in cols) + " |"
     sep = "|" + "|".join("---" for _ in cols) + "|"
-    body = ["| " + " | ".join(_fmt(r.get(c[0]), c[2]) if c[2] else str(r.get(c[0]))
-                              for c in cols) + " |" for r in rows]
+    body = [
+        "| "
+        + " | ".join(_fmt(r.get(c[0]), c[2]) if c[2] else str(r.get(c[0])) for c in cols)
+        + " |"
+        for r in rows
+    ]
     return "\n".join([head, sep, *body])
 
 
@@ -157,9 +173,14 @@ def _max_diff(a: Result, b: Result, var: str) -> float:
     return float(np.nanmax(np.abs(x - y))) if n else math.nan
 
 
-def findings(cfg: Config, results: dict[str, Result], sums: dict[str, dict[str, Any]],
-             sens: list[dict[str, Any]] | None, matlab: tuple[Result, dict] | None,
-             five: dict[str, dict[str, Any]] | None) -> list[tuple[str, str]]:
+def findings(
+    cfg: Config,
+    results: dict[str, Result],
+    sums: dict[str, dict[str, Any]],
+    sens: list[dict[str, Any]] | None,
+    matlab: tuple[Result, dict] | None,
+    five: dict[str, dict[str, Any]] | None,
+) -> list[tuple[str, str]]:
     """The report's analysis sections, each generated from the data."""
     out: list[tuple[str, str]] = []
     labels = [c.label for c in PAPER_CASES]
@@ -227,8 +248,12 @@ def findings(cfg: Config, results: dict[str, Result], sums: dict[str, dict[str, 
             f"Case 2 here peaks at {_fmt(v, '.1f')} deg/s (joint {j}) at t = {_fmt(t, '.3f')} s "
             f"(paper: 1003.6 deg/s, joint 2, t = 2.77 s); run status: "
             f"{c2['run']['status']}"
-            + (f", stopped at t = {_fmt(c2['run'].get('stop_time_s'), '.3f')} s "
-               f"({c2['run'].get('stop_reason')})" if c2["run"]["status"] == "diverged" else "")
+            + (
+                f", stopped at t = {_fmt(c2['run'].get('stop_time_s'), '.3f')} s "
+                f"({c2['run'].get('stop_reason')})"
+                if c2["run"]["status"] == "diverged"
+                else ""
+            )
             + ".",
             f"At that instant the coupling |P^T G n| of the self-motion to the modes is "
             f"{_fmt(at.get('coupling'))} "
@@ -245,60 +270,113 @@ def findings(cfg: Config, results: dict[str, Result], sums: dict[str, dict[str, 
             div = [r for r in rows if r["status"] == "diverged"]
             if div and len(div) == len(rows):
                 ts = [float(r["stop_time_s"]) for r in div]
-                lead = (f"Every Case 2 run of the sweep diverged, between t = {min(ts):.3f} and "
-                        f"{max(ts):.3f} s: the blow-up is a property of the path and the arm "
-                        "(where the coupling collapses), not of the xi_c or dt that the paper "
-                        "does not give:")
+                lead = (
+                    f"Every Case 2 run of the sweep diverged, between t = {min(ts):.3f} and "
+                    f"{max(ts):.3f} s: the blow-up is a property of the path and the arm "
+                    "(where the coupling collapses), not of the xi_c or dt that the paper "
+                    "does not give:"
+                )
             elif div:
-                lead = (f"{len(div)} of {len(rows)} Case 2 runs of the sweep diverged; whether "
-                        "the spike appears depends on xi_c and dt, which the paper does not "
-                        "give:")
+                lead = (
+                    f"{len(div)} of {len(rows)} Case 2 runs of the sweep diverged; whether "
+                    "the spike appears depends on xi_c and dt, which the paper does not "
+                    "give:"
+                )
             else:
-                lead = ("No Case 2 run of the sweep diverged; the peak joint speed depends on "
-                        "xi_c and dt, which the paper does not give:")
-            text += ["", lead, "",
-                     _table(rows, [("parameter", "parameter", ""), ("value", "value", ".3g"),
-                                   ("status", "status", ""),
-                                   ("peak_qd_deg_s", "peak joint speed [deg/s]", ".1f"),
-                                   ("peak_qd_time_s", "at t [s]", ".3f"),
-                                   ("max_ee_vibration_mm", "max EE vibration [mm]", ".3g"),
-                                   ("max_err_nominal_mm", "max nominal error [mm]", ".3g")])]
+                lead = (
+                    "No Case 2 run of the sweep diverged; the peak joint speed depends on "
+                    "xi_c and dt, which the paper does not give:"
+                )
+            text += [
+                "",
+                lead,
+                "",
+                _table(
+                    rows,
+                    [
+                        ("parameter", "parameter", ""),
+                        ("value", "value", ".3g"),
+                        ("status", "status", ""),
+                        ("peak_qd_deg_s", "peak joint speed [deg/s]", ".1f"),
+                        ("peak_qd_time_s", "at t [s]", ".3f"),
+                        ("max_ee_vibration_mm", "max EE vibration [mm]", ".3g"),
+                        ("max_err_nominal_mm", "max nominal error [mm]", ".3g"),
+                    ],
+                ),
+            ]
         out.append(("The Case 2 joint-speed spike (NOTES.md item 4)", "\n".join(text)))
 
     if sens:
         rows = [r for r in sens if r["study"] == "Case 1 vs structural damping"]
         if rows:
-            out.append(("Case 1 vs the structural damping the paper does not give",
-                        _table(rows, [("value", "damping ratio", ".3g"),
-                                      ("max_ee_vibration_mm", "max EE vibration [mm]", ".3g"),
-                                      ("residual_ee_vibration_mm", "residual [mm]", ".3g")])))
+            out.append(
+                (
+                    "Case 1 vs the structural damping the paper does not give",
+                    _table(
+                        rows,
+                        [
+                            ("value", "damping ratio", ".3g"),
+                            ("max_ee_vibration_mm", "max EE vibration [mm]", ".3g"),
+                            ("residual_ee_vibration_mm", "residual [mm]", ".3g"),
+                        ],
+                    ),
+                )
+            )
     if c1:
         tips = [v["max_tip_deflection_m"] for v in c1["vibration"]["links"].values()]
-        out.append(("Case 1 against the paper", (
-            "The paper reports end-effector vibration of order 1e-3 m without self-motion; "
-            "flexarm finds a maximum of "
-            f"{_fmt(1e3 * c1['vibration']['max_ee_deflection_m'])} mm, a residual (after the "
-            f"motion) of {_fmt(1e3 * c1['vibration']['residual_vibration_m'])} mm, and a "
-            f"maximum tip deflection of the flexible link of {_fmt(1e3 * max(tips))} mm.")))
+        out.append(
+            (
+                "Case 1 against the paper",
+                (
+                    "The paper reports end-effector vibration of order 1e-3 m without self-motion; "
+                    "flexarm finds a maximum of "
+                    f"{_fmt(1e3 * c1['vibration']['max_ee_deflection_m'])} mm, a residual "
+                    f"(after the motion) of "
+                    f"{_fmt(1e3 * c1['vibration']['residual_vibration_m'])} mm, and a "
+                    f"maximum tip deflection of the flexible link of {_fmt(1e3 * max(tips))} mm."
+                ),
+            )
+        )
     if five:
         vib, mob = five.get("vibration"), five.get("vibration_mobility")
         if vib and mob:
             rows = []
             for name, s in (("vibration", vib), ("vibration_mobility", mob)):
                 v, t, j = _peak(s)
-                rows.append({"strategy": name, "peak": v, "rms": s["mobility"].get(
-                    "rms_qd_norm_deg_s", math.nan),
-                    "vib": 1e3 * s["vibration"]["max_ee_deflection_m"],
-                    "rankQ": s["run"].get("max_rank_Q"), "status": s["run"]["status"]})
-            out.append(("Where the mobility term does work: a five-joint arm", "\n".join([
-                "With three redundant joints and one mode (examples/five_joint.toml), "
-                "n_R - m = 3 > rank(A) = 1, Q has rank 2, and eps2 = -Q^+ H lowers the joint "
-                "speeds at the same vibration:", "",
-                _table(rows, [("strategy", "strategy", ""), ("peak", "peak joint speed [deg/s]",
-                                                             ".1f"),
-                              ("rms", "RMS norm of q' [deg/s]", ".1f"),
-                              ("vib", "max EE vibration [mm]", ".3g"),
-                              ("rankQ", "max rank(Q)", ""), ("status", "status", "")])])))
+                rows.append(
+                    {
+                        "strategy": name,
+                        "peak": v,
+                        "rms": s["mobility"].get("rms_qd_norm_deg_s", math.nan),
+                        "vib": 1e3 * s["vibration"]["max_ee_deflection_m"],
+                        "rankQ": s["run"].get("max_rank_Q"),
+                        "status": s["run"]["status"],
+                    }
+                )
+            out.append(
+                (
+                    "Where the mobility term does work: a five-joint arm",
+                    "\n".join(
+                        [
+                            "With three redundant joints and one mode (examples/five_joint.toml), "
+                            "n_R - m = 3 > rank(A) = 1, Q has rank 2, and eps2 = -Q^+ H lowers "
+                            "the joint speeds at the same vibration:",
+                            "",
+                            _table(
+                                rows,
+                                [
+                                    ("strategy", "strategy", ""),
+                                    ("peak", "peak joint speed [deg/s]", ".1f"),
+                                    ("rms", "RMS norm of q' [deg/s]", ".1f"),
+                                    ("vib", "max EE vibration [mm]", ".3g"),
+                                    ("rankQ", "max rank(Q)", ""),
+                                    ("status", "status", ""),
+                                ],
+                            ),
+                        ]
+                    ),
+                )
+            )
     return out
 
 
@@ -377,16 +455,23 @@ def reproduce(
         from flexarm.plotting import animate
 
         for case in (PAPER_CASES[0], PAPER_CASES[2]):
-            figures[f"Animation: {case.label}"] = animate(results[case.label],
-                                                          figdir / f"arm_{case.key}.gif")
+            figures[f"Animation: {case.label}"] = animate(
+                results[case.label], figdir / f"arm_{case.key}.gif"
+            )
     if sens:
         tab = pd.DataFrame([r for r in sens if r["parameter"] == "xi_c"])
         if len(tab):
             figures["Case 2: peak joint speed vs xi_c"] = save_figure(
-                plot_sensitivity(tab, "value", "peak_qd_deg_s", xlabel="xi_c [-]",
-                                 ylabel="peak joint speed [deg/s]",
-                                 title="Case 2: peak joint speed vs selected damping xi_c"),
-                figdir / "sensitivity_xi_c.png")
+                plot_sensitivity(
+                    tab,
+                    "value",
+                    "peak_qd_deg_s",
+                    xlabel="xi_c [-]",
+                    ylabel="peak joint speed [deg/s]",
+                    title="Case 2: peak joint speed vs selected damping xi_c",
+                ),
+                figdir / "sensitivity_xi_c.png",
+            )
     files += list(figures.values())
     sections = findings(cfg, results, sums, sens, matlab, five)
     all_results = dict(results)
@@ -394,9 +479,15 @@ def reproduce(
     if matlab is not None:
         all_results[MATLAB_CASE.label] = matlab[0]
         all_sums[MATLAB_CASE.label] = matlab[1]
-    report = write_report(all_results, all_sums, out, figures, sections=sections,
-                          title="flexarm reproduce: vibration reduction and mobility "
-                                "improvement via redundancy resolution (section 7)")
+    report = write_report(
+        all_results,
+        all_sums,
+        out,
+        figures,
+        sections=sections,
+        title="flexarm reproduce: vibration reduction and mobility "
+        "improvement via redundancy resolution (section 7)",
+    )
     files.append(report)
     files.append(atomic_write_text(out / "summary.json", summary_to_json(all_sums)))
     return ReproduceOutput(out, results, sums, report, files, sens)
