@@ -16,8 +16,8 @@ import xarray as xr
 from flexarm.exceptions import FlexarmError
 from flexarm.results import (
     OPTIONAL_ATTRS,
-    REQUIRED_ATTRS,
     OPTIONAL_VARS,
+    REQUIRED_ATTRS,
     VAR_DIMS,
     Result,
     atomic_path,
@@ -94,7 +94,7 @@ def test_csv_has_documented_columns_and_one_row_per_step(synthetic_result, tmp_p
 
 
 def test_every_csv_column_is_listed_in_docs(synthetic_result):
-    """docs/results.md lists every CSV column (indexed ones by their <j>/<flex>/<n>/<xy> pattern)."""
+    """docs/results.md lists every CSV column (indexed ones by their <j>, <flex>, <n>, <xy>)."""
     text = DOCS.read_text(encoding="utf-8")
     for col in synthetic_result.to_dataframe().columns:
         token = re.sub(r"^(qdd|qd|q|tau)\d+_", r"\1<j>_", col)
@@ -220,7 +220,7 @@ def test_load_missing_or_garbage_file_raises(tmp_path):
 
 
 def test_docs_tables_are_generated_from_the_schema():
-    """docs/results.md holds the variable and CSV tables exactly as schema_markdown() writes them."""
+    """docs/results.md holds the variable and CSV tables exactly as schema_markdown() writes."""
     from pathlib import Path
 
     from flexarm.results import schema_markdown

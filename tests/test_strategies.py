@@ -8,8 +8,8 @@ import flexarm
 from flexarm import kinematics as kin
 from flexarm.exceptions import FlexarmWarning, InvalidConfig
 from flexarm.runner import simulate
-from flexarm.step import resolve, step_context
 from flexarm.spec import AccelerationProfile, SimulationSpec
+from flexarm.step import resolve, step_context
 from flexarm.strategies import available, make
 from flexarm.tasks import compile_task
 from helpers import built_arm, random_state, rod

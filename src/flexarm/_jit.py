@@ -26,13 +26,58 @@ ENABLED: bool = os.environ.get("FLEXARM_JIT", "1").strip().lower() not in (
     "off",
 )
 
+
+def _source_key() -> str:
+    """A hash of the package's source files: the key of its numba cache.
+
+    numba keys a cached function by its own file's modification time only, not by the
+    functions it calls or inlines from other files, so an edited kernel could leave a stale
+    compiled loop behind.  flexarm therefore keeps its cache in a directory of its own per
+    version of the whole source tree.
+    """
+    import hashlib
+    from pathlib import Path
+
+    h = hashlib.sha1()
+    root = Path(__file__).resolve().parent
+    for path in sorted(root.rglob("*.py")):
+        h.update(path.relative_to(root).as_posix().encode())
+        h.update(path.read_bytes())
+    return h.hexdigest()[:16]
+
+
+def cache_dir() -> str:
+    """Where flexarm's compiled kernels are cached (under ``NUMBA_CACHE_DIR`` if set)."""
+    from pathlib import Path
+
+    base = os.environ.get("NUMBA_CACHE_DIR") or os.path.join(
+        os.environ.get("XDG_CACHE_HOME") or os.path.join(Path.home(), ".cache"), "flexarm"
+    )
+    path = os.path.join(base, f"numba-{_source_key()}")
+    try:
+        os.makedirs(path, exist_ok=True)
+    except OSError:  # an unwritable home: a per-user temporary directory instead
+        import tempfile
+
+        path = os.path.join(tempfile.gettempdir(), f"flexarm-numba-{_source_key()}")
+    return path
+
+
 if ENABLED:
     import numba as _numba
+
+    _numba.config.CACHE_DIR = cache_dir()  # type: ignore[attr-defined]
 
     prange = _numba.prange
 
     def njit(fn: F | None = None, **options: Any) -> Any:
-        """Compile ``fn`` with numba (nopython, cached); usable bare or with options."""
+        """Compile ``fn`` with numba (nopython, cached); usable bare or with options.
+
+        ``inline="always"`` (numba IR inlining) marks the small kernels of the per-step path:
+        a call that is not inlined passes every array of its tuple arguments (the arm model,
+        the work arrays) and costs about 10 ns per array in reference counting, more than the
+        arithmetic of such a kernel.
+        """
         options.setdefault("cache", True)
         options.setdefault("nogil", True)
         if fn is None:
@@ -41,14 +86,15 @@ if ENABLED:
 
     def set_threads(n: int) -> None:
         """Number of threads for ``prange`` loops (batch runs)."""
-        _numba.set_num_threads(max(1, min(int(n), _numba.config.NUMBA_NUM_THREADS)))
+        limit = int(_numba.config.NUMBA_NUM_THREADS)  # type: ignore[attr-defined]
+        _numba.set_num_threads(max(1, min(int(n), limit)))
 
     def get_threads() -> int:
         """Number of threads ``prange`` loops use."""
         return int(_numba.get_num_threads())
 
 else:
-    prange = range
+    prange = range  # type: ignore[misc]
 
     def njit(fn: F | None = None, **options: Any) -> Any:
         """Plain Python: return ``fn`` unchanged (``FLEXARM_JIT=0``)."""
@@ -64,4 +110,4 @@ else:
         return 1
 
 
-__all__ = ["ENABLED", "get_threads", "njit", "prange", "set_threads"]
+__all__ = ["ENABLED", "cache_dir", "get_threads", "njit", "prange", "set_threads"]

@@ -179,7 +179,7 @@ def norm2(A: FloatArray) -> float:
     return float(svd(A)[1][0])
 
 
-@njit
+@njit(inline="always")
 def sym_eig2(a: float, b: float, c: float) -> tuple[float, float, float, float]:
     """Eigen-decomposition of the symmetric 2 x 2 matrix [[a, b], [b, c]].
 
@@ -199,8 +199,8 @@ def sym_eig2(a: float, b: float, c: float) -> tuple[float, float, float, float]:
     return l1, l2, math.cos(phi), math.sin(phi)
 
 
-@njit
-def pinv_2xn(J: FloatArray, atol: float) -> tuple[FloatArray, float, float]:
+@njit(inline="always")
+def pinv_2xn_into(J: FloatArray, atol: float, out: FloatArray) -> tuple[float, float]:
     """Closed-form pseudo-inverse of a 2 x n matrix with an absolute singular-value floor.
 
     ``J^+ = J^T U diag(1/s_k^2) U^T`` over the singular values ``s_k > atol`` of J, with
@@ -210,9 +210,10 @@ def pinv_2xn(J: FloatArray, atol: float) -> tuple[FloatArray, float, float]:
     Args:
         J: (2, n) [m/rad].
         atol: absolute floor on the kept singular values [m/rad].
+        out: (n, 2), receives J^+.
 
     Returns:
-        ``(J_pinv, s_max, s_min)``: (n, 2), and the two singular values of J.
+        ``(s_max, s_min)``, the two singular values of J.
     """
     n = J.shape[1]
     a = 0.0
@@ -239,11 +240,36 @@ def pinv_2xn(J: FloatArray, atol: float) -> tuple[FloatArray, float, float]:
         w00 += k * u1 * u1
         w01 -= k * u0 * u1
         w11 += k * u0 * u0
-    out = np.empty((n, 2))
     for j in range(n):
         out[j, 0] = J[0, j] * w00 + J[1, j] * w01
         out[j, 1] = J[0, j] * w01 + J[1, j] * w11
+    return s1, s2
+
+
+@njit
+def pinv_2xn(J: FloatArray, atol: float) -> tuple[FloatArray, float, float]:
+    """:func:`pinv_2xn_into` into a new array: ``(J_pinv, s_max, s_min)``."""
+    out = np.empty((J.shape[1], 2))
+    s1, s2 = pinv_2xn_into(J, atol, out)
     return out, s1, s2
+
+
+@njit(inline="always")
+def null_projector_into(J: FloatArray, J_pinv: FloatArray, N: FloatArray) -> None:
+    """Null-space projector ``N = I - J^+ J`` of eq. (3) into ``N``, symmetrised."""
+    m, n = J.shape
+    for i in range(n):
+        for j in range(i, n):
+            pij = 0.0
+            pji = 0.0
+            for k in range(m):
+                pij += J_pinv[i, k] * J[k, j]
+                pji += J_pinv[j, k] * J[k, i]
+            v = -0.5 * (pij + pji)
+            if i == j:
+                v += 1.0
+            N[i, j] = v
+            N[j, i] = v
 
 
 @njit
@@ -257,32 +283,20 @@ def null_projector(J: FloatArray, J_pinv: FloatArray) -> FloatArray:
     Returns:
         ``N``, shape (n, n): symmetric, idempotent, ``J N = 0`` to rounding.
     """
-    m, n = J.shape
-    N = np.empty((n, n))
-    for i in range(n):
-        for j in range(i, n):
-            pij = 0.0
-            pji = 0.0
-            for k in range(m):
-                pij += J_pinv[i, k] * J[k, j]
-                pji += J_pinv[j, k] * J[k, i]
-            v = -0.5 * (pij + pji)
-            if i == j:
-                v += 1.0
-            N[i, j] = v
-            N[j, i] = v
+    N = np.empty((J.shape[1], J.shape[1]))
+    null_projector_into(J, J_pinv, N)
     return N
 
 
-@njit
-def cholesky(M: FloatArray) -> FloatArray:
-    """Lower Cholesky factor of a small symmetric positive-definite matrix.
+@njit(inline="always")
+def cholesky_into(M: FloatArray, Lc: FloatArray) -> None:
+    """Lower Cholesky factor of a small symmetric positive-definite matrix, into ``Lc``.
 
-    A non-positive pivot (M not positive definite) gives NaN entries, which the simulation's
-    finite-state check turns into a clean divergence.
+    Only the lower triangle of ``Lc`` is written (the upper is never read).  A non-positive
+    pivot (M not positive definite) gives NaN entries, which the simulation's finite-state
+    check turns into a clean divergence.
     """
     n = M.shape[0]
-    Lc = np.zeros((n, n))
     for j in range(n):
         acc = M[j, j]
         for k in range(j):
@@ -294,14 +308,20 @@ def cholesky(M: FloatArray) -> FloatArray:
             for k in range(j):
                 acc -= Lc[i, k] * Lc[j, k]
             Lc[i, j] = acc / d
-    return Lc
 
 
 @njit
-def cho_solve(Lc: FloatArray, b: FloatArray) -> FloatArray:
-    """Solve ``L L^T x = b`` for x with the Cholesky factor L."""
+def cholesky(M: FloatArray) -> FloatArray:
+    """Lower Cholesky factor of a small SPD matrix (see :func:`cholesky_into`)."""
+    Lc = np.zeros(M.shape)
+    cholesky_into(M, Lc)
+    return Lc
+
+
+@njit(inline="always")
+def cho_solve_into(Lc: FloatArray, b: FloatArray, y: FloatArray) -> None:
+    """Solve ``L L^T y = b`` for y (into ``y``; ``y`` may be ``b``)."""
     n = Lc.shape[0]
-    y = np.empty(n)
     for i in range(n):
         acc = b[i]
         for k in range(i):
@@ -312,6 +332,13 @@ def cho_solve(Lc: FloatArray, b: FloatArray) -> FloatArray:
         for k in range(i + 1, n):
             acc -= Lc[k, i] * y[k]
         y[i] = acc / Lc[i, i]
+
+
+@njit
+def cho_solve(Lc: FloatArray, b: FloatArray) -> FloatArray:
+    """Solve ``L L^T x = b`` for x with the Cholesky factor L."""
+    y = np.empty(Lc.shape[0])
+    cho_solve_into(Lc, b, y)
     return y
 
 

@@ -35,6 +35,12 @@ from flexarm.model import ArmModel
 
 FloatArray = NDArray[np.float64]
 
+#: The scratch arrays of :func:`dynamics_into` (see :func:`workspace`).
+Workspace = tuple[
+    FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray,
+    FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, NDArray[np.int64],
+]
+
 
 class Dynamics(NamedTuple):
     """The terms of eq. (4) at one state.
@@ -76,12 +82,15 @@ def dynamics_into(
     M: FloatArray,
     h: FloatArray,
     g: FloatArray,
-    ws: tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray],
+    ws: Workspace,
 ) -> None:
     """Mass matrix, velocity terms and gravity forces of eq. (4) into ``M``, ``h``, ``g``.
 
     The closed forms of Kane's method per link (see the module docstring), written as loops so
-    that they compile.  ``ws`` is the chain workspace from :func:`workspace` (overwritten).
+    that they compile.  ``ws`` is the workspace from :func:`workspace` (overwritten): the
+    chain's arrays and this kernel's scratch, so that a call allocates nothing.  The model's
+    fields are bound to locals (trailing underscore) once per call: in numba, reading a
+    NamedTuple field inside a loop costs an atomic reference-count pair per access.
     """
     m_ = model.m
     s1_ = model.s1
@@ -100,7 +109,7 @@ def dynamics_into(
     gravity_ = model.gravity
     nl, nq = model.n_links, model.n_q
     n = nq + model.n_f
-    O, A, Th, arem, theta, thd = ws
+    O, A, Th, arem, theta, thd, Sbd, Sbdd, vpB, pB, T3ddd, T4dd, Ab, act = ws
     A[:] = 0.0
     Th[:] = 0.0
     chain_into(model, psi, psid, True, O, A, Th, arem, theta, thd)
@@ -109,14 +118,6 @@ def dynamics_into(
     g[:] = 0.0
     gx = gravity_[0]
     gy = gravity_[1]
-    km = model.nmax
-    Sbd = np.empty(km)
-    Sbdd = np.empty(km)
-    vpB = np.empty(km)
-    pB = np.empty(km)
-    T3ddd = np.empty(km)
-    T4dd = np.empty((km, km))
-    Ab = np.empty((2, n))
     for i in range(nl):
         w = thd[i]
         ax = arem[i, 0]
@@ -202,16 +203,31 @@ def dynamics_into(
                 acc += 0.5 * T4dd[cc, a] * psi[o + a]
             pB[cc] = acc
         # ---- mass matrix: int (Ab + E p Th + B Dl)^T (Ab + E p Th + B Dl)
-        # E Pbar = [-P1, P0]
-        for r in range(n):
-            v1 = -Ab[0, r] * P1 + Ab[1, r] * P0  # (Ab^T E Pbar)_r
-            for s in range(n):
-                M[r, s] += (
+        # Ab and Th of link i are non-zero only on the joints 0..i and the flexural
+        # coordinates of the links before it (its own enter through Bbar): the active set.
+        na = 0
+        for j in range(i + 1):
+            act[na] = j
+            na += 1
+        for j in range(nq, nq + off_[i]):
+            act[na] = j
+            na += 1
+        # E Pbar = [-P1, P0]; the link's term is symmetric in (r, s)
+        for ia in range(na):
+            r = act[ia]
+            v1r = -Ab[0, r] * P1 + Ab[1, r] * P0  # (Ab^T E Pbar)_r
+            for ib in range(ia, na):
+                s = act[ib]
+                v1s = -Ab[0, s] * P1 + Ab[1, s] * P0
+                val = (
                     m * (Ab[0, r] * Ab[0, s] + Ab[1, r] * Ab[1, s])
-                    + v1 * Th[i, s]
-                    + Th[i, r] * (-Ab[0, s] * P1 + Ab[1, s] * P0)
+                    + v1r * Th[i, s]
+                    + Th[i, r] * v1s
                     + pp * Th[i, r] * Th[i, s]
                 )
+                M[r, s] += val
+                if s != r:
+                    M[s, r] += val
             for cc in range(k):
                 # (Ab^T Bbar)_{r c}, Bbar = [-(Sbar d)^T; sphi^T]
                 x = -Ab[0, r] * Sbd[cc] + Ab[1, r] * sphi_[i, cc] + Th[i, r] * vpB[cc]
@@ -241,7 +257,8 @@ def dynamics_into(
             dT3 += psi[o + a] * T3ddd[a]
         th_row = (-P1 * ab0 + P0 * ab1) + 2.0 * w * pBdd + dT3
         th_g = -P1 * gb0 + P0 * gb1
-        for r in range(n):
+        for ia in range(na):
+            r = act[ia]
             h[r] += Ab[0, r] * rb0 + Ab[1, r] * rb1 + Th[i, r] * th_row
             g[r] += m * (Ab[0, r] * gb0 + Ab[1, r] * gb1) + Th[i, r] * th_g
         for cc in range(k):
@@ -285,12 +302,15 @@ def dynamics_into(
 
 
 @njit
-def workspace(
-    model: ArmModel,
-) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
-    """The chain arrays ``(O, A, Th, arem, theta, thd)`` that :func:`dynamics_into` reuses."""
+def workspace(model: ArmModel) -> Workspace:
+    """The arrays :func:`dynamics_into` reuses: the chain's and the kernel's scratch.
+
+    The chain's ``(O, A, Th, arem, theta, thd)``, then the kernel's scratch vectors, the
+    rotated partial velocities and the active-set indices.
+    """
     nl = model.n_links
     n = model.n_q + model.n_f
+    km = max(model.nmax, 1)
     return (
         np.zeros((nl + 1, 2)),
         np.zeros((nl + 1, 2, n)),
@@ -298,6 +318,14 @@ def workspace(
         np.zeros((nl + 1, 2)),
         np.zeros(nl),
         np.zeros(nl),
+        np.zeros(km),
+        np.zeros(km),
+        np.zeros(km),
+        np.zeros(km),
+        np.zeros(km),
+        np.zeros((km, km)),
+        np.zeros((2, n)),
+        np.zeros(n, dtype=np.int64),
     )
 
 

@@ -228,35 +228,39 @@ def joint_positions(model: ArmModel, q: FloatArray) -> FloatArray:
     return pts
 
 
-@njit
-def jacobian(model: ArmModel, q: FloatArray) -> FloatArray:
-    """Rigid Jacobian J = d xi / d q of eq. (2), (2, n) [m/rad]."""
+@njit(inline="always")
+def jacobian_into(model: ArmModel, q: FloatArray, J: FloatArray) -> None:
+    """Rigid Jacobian J = d xi / d q of eq. (2) into ``J``, (2, n) [m/rad]."""
     L_ = model.L
     n = model.n_links
-    J = np.zeros((2, n))
-    cx = np.empty(n)
-    cy = np.empty(n)
+    sx = 0.0
+    sy = 0.0
     th = 0.0
     for i in range(n):
         th += q[i]
-        cx[i] = L_[i] * math.cos(th)
-        cy[i] = L_[i] * math.sin(th)
-    # column j: sum over links i >= j
-    sx = 0.0
-    sy = 0.0
+    # column j: the sum over links i >= j, accumulated from the tip
     for j in range(n - 1, -1, -1):
-        sx += cx[j]
-        sy += cy[j]
+        sx += L_[j] * math.cos(th)
+        sy += L_[j] * math.sin(th)
         J[0, j] = -sy
         J[1, j] = sx
-    return J
+        th -= q[j]
 
 
 @njit
-def jacobian_dot_qd(model: ArmModel, q: FloatArray, qd: FloatArray) -> FloatArray:
-    """The velocity-product term J' q' of eq. (2), (2,) [m/s^2]."""
+def jacobian(model: ArmModel, q: FloatArray) -> FloatArray:
+    """Rigid Jacobian J = d xi / d q of eq. (2), (2, n) [m/rad]."""
+    J = np.zeros((2, model.n_links))
+    jacobian_into(model, q, J)
+    return J
+
+
+@njit(inline="always")
+def jacobian_dot_qd_into(model: ArmModel, q: FloatArray, qd: FloatArray, out: FloatArray) -> None:
+    """The velocity-product term J' q' of eq. (2) into ``out``, (2,) [m/s^2]."""
     L_ = model.L
-    out = np.zeros(2)
+    out[0] = 0.0
+    out[1] = 0.0
     th = 0.0
     w = 0.0
     for i in range(model.n_links):
@@ -264,6 +268,13 @@ def jacobian_dot_qd(model: ArmModel, q: FloatArray, qd: FloatArray) -> FloatArra
         w += qd[i]
         out[0] -= L_[i] * w * w * math.cos(th)
         out[1] -= L_[i] * w * w * math.sin(th)
+
+
+@njit
+def jacobian_dot_qd(model: ArmModel, q: FloatArray, qd: FloatArray) -> FloatArray:
+    """The velocity-product term J' q' of eq. (2), (2,) [m/s^2]."""
+    out = np.zeros(2)
+    jacobian_dot_qd_into(model, q, qd, out)
     return out
 
 

@@ -28,7 +28,7 @@ from flexarm._linalg import norm2, null_projector, pinv_2xn, rank_abs, svd, sym_
 from flexarm.kinematics import chain_into, forward, jacobian
 from flexarm.modal import modes
 from flexarm.model import ArmModel, BuiltArm
-from flexarm.step import J_ATOL, flex_force, flexural_acc, make_work, prepare, torques
+from flexarm.step import J_ATOL, flexural_acc, make_work, prepare, torques
 from flexarm.tasks import TaskArrays, task_eval
 
 FloatArray = NDArray[np.float64]
@@ -120,12 +120,10 @@ def _torques(
     tau: FloatArray,
 ) -> None:
     work = make_work(model)
-    xdd = np.zeros(2)
     for r in range(Q.shape[0]):
-        prepare(model, Q[r], QD[r], D[r], DD[r], xdd, work)
-        f = flex_force(model, work)
-        ddd = flexural_acc(model, work, f, QDD[r], D[r], DD[r])
-        tau[r] = torques(model, work, QDD[r], ddd)
+        prepare(model, Q[r], QD[r], D[r], DD[r], work)
+        flexural_acc(model, work, QDD[r], D[r], DD[r], work.ddd)
+        tau[r] = torques(model, work, QDD[r], work.ddd)
 
 
 @njit
@@ -146,9 +144,9 @@ def _modal(
     nq = model.n_q
     nf = model.n_f
     work = make_work(model)
-    xdd = np.zeros(2)
+    N = work.N
     for r in range(Q.shape[0]):
-        J, J_pinv, N, _ = prepare(model, Q[r], QD[r], D[r], DD[r], xdd, work)
+        prepare(model, Q[r], QD[r], D[r], DD[r], work)
         Mf = np.ascontiguousarray(work.Ms[nq:, nq:])
         G = np.ascontiguousarray(work.Ms[nq:, :nq])
         w, P = modes(Mf, K_)

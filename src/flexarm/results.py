@@ -360,12 +360,13 @@ def csv_columns(ds: xr.Dataset) -> list[tuple[str, str, Any, str]]:
         for label in ds[dim].values:
             lab = _py(label)
             cols.append((spec.csv.format(**{dim: _slug(lab)}), var, {dim: lab}, spec.units))
-    for var in ds.data_vars:
-        if var in SCHEMA or tuple(ds[var].dims) != ("time",):
+    for key in ds.data_vars:
+        name = str(key)
+        if name in SCHEMA or tuple(ds[name].dims) != ("time",):
             continue
-        unit = str(ds[var].attrs.get("units", ""))
+        unit = str(ds[name].attrs.get("units", ""))
         suffix = _slug(unit) if unit not in ("", "1", "-") else ""
-        cols.append((f"{var}_{suffix}" if suffix else str(var), str(var), None, unit))
+        cols.append((f"{name}_{suffix}" if suffix else name, name, None, unit))
     return cols
 
 

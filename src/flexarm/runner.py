@@ -24,7 +24,8 @@ import math
 import time as _time
 import warnings
 from collections.abc import Callable, Sequence
-from typing import TYPE_CHECKING
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -34,9 +35,10 @@ from flexarm.exceptions import FlexarmWarning, InvalidConfig, SimulationError, U
 from flexarm.kinematics import forward, jacobian
 from flexarm.model import ArmModel, BuiltArm, build
 from flexarm.outputs import GROUPS
-from flexarm.schemes.base import Outcome, scheme_info
+from flexarm.schemes.base import Outcome, SchemeInfo, scheme_info
 from flexarm.spec import Arm, Config, JointMotion, SimulationSpec
 from flexarm.strategies import Strategy, make
+from flexarm.strategies.base import Diagnostic
 from flexarm.tasks import CompiledJointMotion, Task, TaskArrays, compile_task, task_eval
 
 if TYPE_CHECKING:
@@ -106,43 +108,58 @@ def _reason(out: Outcome, time: FloatArray, qd_max: float) -> str:
     return out.message
 
 
-def simulate(
+@dataclass
+class _Run:
+    """One run set up for a loop: its inputs as arrays and the state arrays it fills."""
+
+    built: BuiltArm
+    task: Task
+    ta: TaskArrays
+    strategy: Strategy | None
+    prescribed: bool
+    scheme: SchemeInfo
+    settings: SimulationSpec
+    t_end: float
+    n_steps: int
+    code: int
+    params: FloatArray
+    q_prev0: FloatArray
+    kp: float
+    kd: float
+    diag_defs: tuple[Diagnostic, ...]
+    arrays: tuple[FloatArray, ...]  # time, Q, QD, QDD, D, DD, XDD, DIAG
+    groups: tuple[str, ...]
+    case_label: str
+    config_text: str
+    wall0: float
+
+    @property
+    def compiled(self) -> bool:
+        """True if the run can go through a compiled loop (paper, rk4) or the adaptive one."""
+        return self.prescribed or (self.strategy is not None and self.strategy.compiled)
+
+    def batch_key(self) -> tuple[Any, ...] | None:
+        """Runs with equal keys can be stepped together (:mod:`flexarm.schemes.batch`)."""
+        if not (self.compiled and self.scheme.compiled):
+            return None
+        return (id(self.built.model), self.scheme.name, self.prescribed, self.code,
+                self.params.shape, self.settings.dt, self.n_steps, self.ta.kind,
+                self.ta.times.shape, self.ta.vecs.shape, len(self.diag_defs))
+
+
+def _setup(
     built: BuiltArm,
     task: Task,
     strategy: Strategy | None,
     q0: FloatArray,
     qd0: FloatArray,
     settings: SimulationSpec,
-    progress: Progress | None = None,
-    case_label: str = "",
-    config_text: str = "",
-    phi0: FloatArray | None = None,
-    phid0: FloatArray | None = None,
-    outputs: Sequence[str] = GROUPS,
-) -> Result:
-    """Simulate one run and return its :class:`~flexarm.results.Result`.
-
-    Args:
-        built: the compiled arm (:func:`flexarm.model.build`).
-        task: compiled task (:func:`flexarm.tasks.compile_task`); a joint-motion task
-            prescribes q(t) and only the flexural equations (8) are integrated.
-        strategy: the redundancy-resolution strategy (ignored for joint motion).
-        q0: initial joint angles, (n_R,) [rad].
-        qd0: initial joint rates, (n_R,) [rad/s].
-        settings: step, horizon, scheme, divergence bound, feedback gains, tolerances.
-        progress: called with the completed fraction in [0, 1].
-        case_label: a label for reports ("Case 2: vibration only").
-        config_text: the TOML the run came from, stored in the result.
-        phi0: initial flexural coordinates, (n_F,) [m] (default: undeformed).
-        phid0: initial flexural rates, (n_F,) [m/s] (default: at rest).
-        outputs: the derived output groups of :data:`flexarm.outputs.GROUPS` the Result
-            holds (computed when its dataset is first used).
-
-    Returns:
-        The result; ``status`` is ``"diverged"`` if the run stopped early.
-    """
-    from flexarm.results import Result
-
+    phi0: FloatArray | None,
+    phid0: FloatArray | None,
+    outputs: Sequence[str],
+    case_label: str,
+    config_text: str,
+) -> _Run:
     wall0 = _time.perf_counter()
     model = built.model
     nq, nf = model.n_q, model.n_f
@@ -179,43 +196,48 @@ def simulate(
     ta = task.arrays
     if prescribed:
         q0, qd0, _ = task_eval(ta, 0.0)
-    diag_defs = () if prescribed or strategy is None else strategy.diagnostics
+    diag_defs = () if prescribed or strategy is None else tuple(strategy.diagnostics)
     T = n_steps + 1
-    Q = np.full((T, nq), np.nan)
-    QD = np.full((T, nq), np.nan)
-    QDD = np.full((T, nq), np.nan)
-    D = np.full((T, nf), np.nan)
-    DD = np.full((T, nf), np.nan)
+    Q, QD, QDD = (np.full((T, nq), np.nan) for _ in range(3))
+    D, DD = (np.full((T, nf), np.nan) for _ in range(2))
     XDD = np.full((T, 2), np.nan)
     DIAG = np.full((T, len(diag_defs)), np.nan)
     Q[0], QD[0], D[0], DD[0] = q0, qd0, d0, dd0
-    q_prev0 = q0 - dt * qd0  # q_{-1}: consistent with q'(0)
     kp, kd = (float(g) for g in settings.feedback)
-    compiled = prescribed or (strategy is not None and strategy.compiled)
-    code = -1 if prescribed or strategy is None or strategy.kernel_code is None else int(
-        strategy.kernel_code)
-    params = (np.zeros(0) if prescribed or strategy is None
-              else np.ascontiguousarray(strategy.kernel_params(nq, nf), dtype=float))
-    arrays = (time, Q, QD, QDD, D, DD, XDD, DIAG)
-    if info.name == "adaptive":
+    code = -1
+    params = np.zeros(0)
+    if not prescribed and strategy is not None:
+        code = -1 if strategy.kernel_code is None else int(strategy.kernel_code)
+        params = np.ascontiguousarray(strategy.kernel_params(nq, nf), dtype=float)
+    return _Run(built, task, ta, strategy, prescribed, info, settings, float(t_end), n_steps,
+                code, params, q0 - dt * qd0, kp, kd, diag_defs,
+                (time, Q, QD, QDD, D, DD, XDD, DIAG), groups, case_label, config_text, wall0)
+
+
+def _execute(run: _Run, progress: Progress | None) -> Outcome:
+    """Run the scheme's loop over the run's arrays."""
+    model = run.built.model
+    st = run.settings
+    T = run.n_steps + 1
+    if run.scheme.name == "adaptive":
         from flexarm.schemes import adaptive
 
-        if not compiled:
-            raise InvalidConfig(f"strategy {strategy.name!r} has no compiled kernel; the "  # type: ignore[union-attr]
-                                "adaptive scheme needs one (use paper or rk4)",
-                                "simulation.scheme", info.name)
-        out = adaptive.run(model, ta, prescribed, code, params, breakpoints(task, t_end),
-                           settings.qd_max, kp, kd, settings.rtol, settings.atol, *arrays)
-        if progress is not None:
-            progress(1.0)
-    elif compiled:
-        loop = importlib.import_module(info.module).loop
+        if not run.compiled:
+            name = run.strategy.name if run.strategy is not None else "?"
+            raise InvalidConfig(f"strategy {name!r} has no compiled kernel; the adaptive scheme "
+                                "needs one (use paper or rk4)", "simulation.scheme", "adaptive")
+        out = adaptive.run(model, run.ta, run.prescribed, run.code, run.params,
+                           breakpoints(run.task, run.t_end), st.qd_max, run.kp, run.kd, st.rtol,
+                           st.atol, *run.arrays)
+    elif run.compiled:
+        loop = importlib.import_module(run.scheme.module).loop
         chunk = T if progress is None else max(1, T // _PROGRESS_CHUNKS)
         n0 = 0
         while True:
             n1 = min(T, n0 + chunk)
-            stop, rows, joint, speed = loop(model, ta, prescribed, code, params, dt, n0, n1,
-                                            n_steps, settings.qd_max, kp, kd, q_prev0, *arrays)
+            stop, rows, joint, speed = loop(model, run.ta, run.prescribed, run.code, run.params,
+                                            st.dt, n0, n1, run.n_steps, st.qd_max, run.kp,
+                                            run.kd, run.q_prev0, *run.arrays)
             if progress is not None:
                 progress(min(rows, T) / T)
             if stop != 0 or n1 >= T:
@@ -225,24 +247,35 @@ def simulate(
     else:
         from flexarm.schemes import driven
 
-        out = driven.run(info.name, strategy, model, ta, dt, n_steps, settings.qd_max,  # type: ignore[arg-type]
-                         kp, kd, q_prev0, *arrays)
-        if progress is not None:
-            progress(1.0)
+        assert run.strategy is not None
+        out = driven.run(run.scheme.name, run.strategy, model, run.ta, st.dt, run.n_steps,
+                         st.qd_max, run.kp, run.kd, run.q_prev0, *run.arrays)
+    if progress is not None:
+        progress(1.0)  # also when the run stopped early: it is over (the result says why)
+    return out
+
+
+def _result(run: _Run, out: Outcome) -> Result:
+    """Wrap a finished run's states as a :class:`~flexarm.results.Result`."""
+    from flexarm.results import Result
+
+    time, Q, QD, QDD, D, DD, XDD, DIAG = run.arrays
     rows = out.rows
-    if progress is not None and out.stop != 0:
-        progress(1.0)  # the run is over (it stopped early; the result says when and why)
+    T = run.n_steps + 1
+    qd_max = run.settings.qd_max
     status = "completed" if out.stop == 0 else "diverged"
-    reason = "" if out.stop == 0 else _reason(out, time, settings.qd_max)
+    reason = "" if out.stop == 0 else _reason(out, time, qd_max)
     stop_time = math.nan if out.stop == 0 else float(time[min(rows, T - 1)])
     states = {
         "time": time[:rows], "q": Q[:rows], "qd": QD[:rows], "qdd": QDD[:rows],
         "phi": D[:rows], "phid": DD[:rows], "xdd_cmd": XDD[:rows],
     }
-    diags = {dg.name: DIAG[:rows, k] for k, dg in enumerate(diag_defs)}
+    diags = {dg.name: DIAG[:rows, k] for k, dg in enumerate(run.diag_defs)}
+    strategy = run.strategy
     warn_list: list[str] = []
     eps2_ineffective = 0
-    if strategy is not None and strategy.uses_eps2 and not prescribed and "rank_Q" in diags:
+    nq = run.built.model.n_q
+    if strategy is not None and strategy.uses_eps2 and not run.prescribed and "rank_Q" in diags:
         rq = diags["rank_Q"]
         if np.any(np.isfinite(rq)) and np.nanmax(rq) == 0:
             eps2_ineffective = 1
@@ -255,29 +288,71 @@ def simulate(
                 f"redundant joint')."
             )
             warn_list.append(msg)
-            warnings.warn(msg, FlexarmWarning, stacklevel=2)
+            warnings.warn(msg, FlexarmWarning, stacklevel=3)
     if status == "diverged":
         warn_list.append(f"run stopped: {reason}")
     attrs = {
-        "strategy": "prescribed" if prescribed else strategy.name,  # type: ignore[union-attr]
-        "strategy_params": json.dumps({} if prescribed or strategy is None else strategy.params()),
-        "scheme": info.name,
-        "dt": dt,
-        "t_end": float(t_end),
-        "motion_end": float(task.motion_end),
+        "strategy": "prescribed" if run.prescribed or strategy is None else strategy.name,
+        "strategy_params": json.dumps(
+            {} if run.prescribed or strategy is None else strategy.params()),
+        "scheme": run.scheme.name,
+        "dt": run.settings.dt,
+        "t_end": run.t_end,
+        "motion_end": float(run.task.motion_end),
         "status": status,
         "stop_time": stop_time,
         "stop_reason": reason,
         "eps2_ineffective": eps2_ineffective,
         "n_joints": nq,
-        "n_flex": nf,
-        "arm_name": built.spec.name,
-        "case_label": case_label,
-        "config_toml": config_text,
-        "wall_time_s": _time.perf_counter() - wall0,
+        "n_flex": run.built.model.n_f,
+        "arm_name": run.built.spec.name,
+        "case_label": run.case_label,
+        "config_toml": run.config_text,
+        "wall_time_s": _time.perf_counter() - run.wall0,
         "warnings": json.dumps(warn_list),
     }
-    return Result.from_states(built, ta, prescribed, states, diags, diag_defs, attrs, groups)
+    return Result.from_states(run.built, run.ta, run.prescribed, states, diags, run.diag_defs,
+                              attrs, run.groups)
+
+
+def simulate(
+    built: BuiltArm,
+    task: Task,
+    strategy: Strategy | None,
+    q0: FloatArray,
+    qd0: FloatArray,
+    settings: SimulationSpec,
+    progress: Progress | None = None,
+    case_label: str = "",
+    config_text: str = "",
+    phi0: FloatArray | None = None,
+    phid0: FloatArray | None = None,
+    outputs: Sequence[str] = GROUPS,
+) -> Result:
+    """Simulate one run and return its :class:`~flexarm.results.Result`.
+
+    Args:
+        built: the compiled arm (:func:`flexarm.model.build`).
+        task: compiled task (:func:`flexarm.tasks.compile_task`); a joint-motion task
+            prescribes q(t) and only the flexural equations (8) are integrated.
+        strategy: the redundancy-resolution strategy (ignored for joint motion).
+        q0: initial joint angles, (n_R,) [rad].
+        qd0: initial joint rates, (n_R,) [rad/s].
+        settings: step, horizon, scheme, divergence bound, feedback gains, tolerances.
+        progress: called with the completed fraction in [0, 1].
+        case_label: a label for reports ("Case 2: vibration only").
+        config_text: the TOML the run came from, stored in the result.
+        phi0: initial flexural coordinates, (n_F,) [m] (default: undeformed).
+        phid0: initial flexural rates, (n_F,) [m/s] (default: at rest).
+        outputs: the derived output groups of :data:`flexarm.outputs.GROUPS` the Result
+            holds (computed when its dataset is first used).
+
+    Returns:
+        The result; ``status`` is ``"diverged"`` if the run stopped early.
+    """
+    run = _setup(built, task, strategy, q0, qd0, settings, phi0, phid0, outputs, case_label,
+                 config_text)
+    return _result(run, _execute(run, progress))
 
 
 @functools.lru_cache(maxsize=32)
@@ -313,6 +388,11 @@ def run_config(
     Returns:
         The :class:`~flexarm.results.Result`.
     """
+    run = _setup_config(config, outputs, case_label)
+    return _result(run, _execute(run, progress))
+
+
+def _setup_config(config: Config, outputs: Sequence[str], case_label: str) -> _Run:
     if not isinstance(config, Config):
         raise InvalidConfig(
             f"flexarm.run needs a Config (from flexarm.load), got {type(config).__name__}; "
@@ -326,9 +406,79 @@ def run_config(
     strategy = None if isinstance(config.task, JointMotion) else make(
         config.strategy.name, config.strategy.params)
     task = start_task(built, config)
-    return simulate(built, task, strategy, np.asarray(config.initial.q),
-                    np.asarray(config.initial.qd), config.simulation, progress=progress,
-                    case_label=case_label, config_text=config.text, outputs=outputs)
+    return _setup(built, task, strategy, np.asarray(config.initial.q),
+                  np.asarray(config.initial.qd), config.simulation, None, None, outputs,
+                  case_label, config.text)
 
 
-__all__ = ["build_cached", "check_reachable", "run_config", "simulate", "start_task"]
+def run_batch(
+    configs: Sequence[Config],
+    outputs: Sequence[str] = GROUPS,
+    threads: int | None = None,
+    progress: Progress | None = None,
+) -> list[Result]:
+    """Run many configs; those that share an arm and a loop are stepped together, in parallel.
+
+    Runs that differ only in what the batch kernel takes (start state, strategy parameters,
+    task arrays of one kind and size, divergence bound, feedback gains) are grouped and run by
+    :func:`flexarm.schemes.batch.loop_batch` with ``prange`` over the runs; the others run one
+    by one.  The results equal those of :func:`run_config` run by run.
+
+    Args:
+        configs: the run descriptions.
+        outputs: derived output groups of every Result.
+        threads: threads for the batch kernel (default: numba's, i.e. the cores).
+        progress: called with the fraction of runs done.
+
+    Returns:
+        One Result per config, in order.
+    """
+    from flexarm._jit import get_threads, set_threads
+    from flexarm.schemes.batch import loop_batch
+
+    runs = [_setup_config(c, outputs, "") for c in configs]
+    outcomes: list[Outcome | None] = [None] * len(runs)
+    groups: dict[tuple[Any, ...], list[int]] = {}
+    for i, r in enumerate(runs):
+        key = r.batch_key()
+        if key is None:
+            outcomes[i] = _execute(r, None)
+        else:
+            groups.setdefault(key, []).append(i)
+    done = sum(o is not None for o in outcomes)
+    previous = get_threads()
+    if threads is not None:
+        set_threads(threads)
+    try:
+        for idx in groups.values():
+            rs = [runs[i] for i in idx]
+            r0 = rs[0]
+            stack = [np.stack([r.arrays[k] for r in rs]) for k in range(1, 8)]
+            out = np.zeros((len(rs), 3), dtype=np.int64)
+            speed = np.zeros(len(rs))
+            loop_batch(
+                r0.built.model, 0 if r0.scheme.name == "paper" else 1, r0.prescribed,
+                r0.ta.kind, np.stack([r.ta.times for r in rs]), np.stack([r.ta.vecs for r in rs]),
+                np.stack([r.ta.x0 for r in rs]), np.stack([r.ta.xd0 for r in rs]),
+                np.array([r.ta.T for r in rs]), r0.code, np.stack([r.params for r in rs]),
+                r0.settings.dt, r0.n_steps, np.array([r.settings.qd_max for r in rs]),
+                np.array([r.kp for r in rs]), np.array([r.kd for r in rs]),
+                np.stack([r.q_prev0 for r in rs]), r0.arrays[0], *stack, out, speed,
+            )
+            for j, (i, r) in enumerate(zip(idx, rs, strict=True)):
+                for k in range(1, 8):
+                    r.arrays[k][...] = stack[k - 1][j]
+                outcomes[i] = Outcome(int(out[j, 0]), int(out[j, 1]), int(out[j, 2]),
+                                      float(speed[j]))
+            done += len(idx)
+            if progress is not None:
+                progress(done / len(runs))
+    finally:
+        if threads is not None:
+            set_threads(previous)
+    return [_result(r, o) for r, o in zip(runs, outcomes, strict=True) if o is not None]
+
+
+__all__ = [
+    "build_cached", "check_reachable", "run_batch", "run_config", "simulate", "start_task",
+]

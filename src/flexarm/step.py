@@ -5,7 +5,8 @@ At a state ``(t, q, q', phi, phi')``:
 1. the commanded end-effector acceleration ``x''_c`` (the task, plus optional feedback on
    the nominal tip) (:func:`command`);
 2. the rigid task map: ``J``, ``J^+`` (closed form, absolute floor :data:`J_ATOL`),
-   ``N = I - J^+ J`` and the particular joint acceleration ``J^+ (x''_c - J' q')`` (:func:`prepare`);
+   ``N = I - J^+ J`` and the particular joint acceleration ``J^+ (x''_c - J' q')``
+   (:func:`prepare`);
 3. the coupled blocks of eqs. (5)-(8) from the dynamics kernel;
 4. the strategy's self-motion eps1 (:mod:`flexarm.strategies.kernels`);
 5. ``q'' = J^+ (x''_c - J' q') + N eps1``, eq. (3): **the only place ``N eps1`` is applied**,
@@ -25,13 +26,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from flexarm._jit import njit
-from flexarm._linalg import null_projector, pinv_2xn, spd_solve
-from flexarm.dynamics import dynamics_into
-from flexarm.kinematics import forward, jacobian, jacobian_dot_qd
+from flexarm._linalg import cho_solve_into, cholesky_into, null_projector_into, pinv_2xn_into
+from flexarm.dynamics import Workspace, dynamics_into, workspace
+from flexarm.kinematics import forward, jacobian, jacobian_dot_qd_into, jacobian_into
 from flexarm.model import ArmModel
 from flexarm.strategies.base import StepContext, Strategy
 from flexarm.strategies.kernels import eps1_of
-from flexarm.tasks import TaskArrays, task_eval
+from flexarm.tasks import TaskArrays, task_acc_into, task_eval
 
 FloatArray = NDArray[np.float64]
 
@@ -40,39 +41,63 @@ J_ATOL = 1e-9
 
 
 class Work(NamedTuple):
-    """Per-run scratch arrays reused by every evaluation (no allocation per step for them)."""
+    """Per-run scratch arrays reused by every evaluation: the hot path allocates nothing.
 
-    Ms: FloatArray  # (n, n) system mass matrix of eq. (4)
-    h: FloatArray  # (n,) velocity terms
-    g: FloatArray  # (n,) gravity forces
-    psi: FloatArray  # (n,) [q; phi]
-    psid: FloatArray  # (n,) [q'; phi']
-    chain: tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]
+    Attributes (n = n_R + n_F):
+        Ms, h, g: system mass matrix (n, n), velocity terms and gravity forces (n,) of (4).
+        psi, psid: [q; phi] and [q'; phi'], (n,).
+        ws: the dynamics kernel's workspace (:func:`flexarm.dynamics.workspace`).
+        J, Jp, N: J (2, n_R), J^+ (n_R, 2), N = I - J^+ J (n_R, n_R).
+        jd, xdd: J' q' and the commanded x'', (2,).
+        qddp: J^+ (x''_c - J' q'), (n_R,).
+        f: flexible force of eq. (6), (n_F,).
+        eps1, qdd: the self-motion and the joint accelerations of eq. (3), (n_R,).
+        ddd: the flexural accelerations of eq. (8), (n_F,).
+        Mf, Lc, rhs: flexural mass block, its Cholesky factor (n_F, n_F), a right-hand side.
+        d1, dd1, q1, qd1: the state at the end of a step.
+    """
+
+    Ms: FloatArray
+    h: FloatArray
+    g: FloatArray
+    psi: FloatArray
+    psid: FloatArray
+    ws: Workspace
+    J: FloatArray
+    Jp: FloatArray
+    N: FloatArray
+    jd: FloatArray
+    xdd: FloatArray
+    qddp: FloatArray
+    f: FloatArray
+    eps1: FloatArray
+    qdd: FloatArray
+    ddd: FloatArray
+    Mf: FloatArray
+    Lc: FloatArray
+    rhs: FloatArray
+    d1: FloatArray
+    dd1: FloatArray
+    q1: FloatArray
+    qd1: FloatArray
 
 
 @njit
 def make_work(model: ArmModel) -> Work:
     """Allocate the scratch arrays of one run."""
-    n = model.n_q + model.n_f
-    nl = model.n_links
+    nq = model.n_q
+    nf = model.n_f
+    n = nq + nf
     return Work(
-        np.zeros((n, n)),
-        np.zeros(n),
-        np.zeros(n),
-        np.zeros(n),
-        np.zeros(n),
-        (
-            np.zeros((nl + 1, 2)),
-            np.zeros((nl + 1, 2, n)),
-            np.zeros((nl + 1, n)),
-            np.zeros((nl + 1, 2)),
-            np.zeros(nl),
-            np.zeros(nl),
-        ),
+        np.zeros((n, n)), np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n), workspace(model),
+        np.zeros((2, nq)), np.zeros((nq, 2)), np.zeros((nq, nq)), np.zeros(2), np.zeros(2),
+        np.zeros(nq), np.zeros(nf), np.zeros(nq), np.zeros(nq), np.zeros(nf),
+        np.zeros((nf, nf)), np.zeros((nf, nf)), np.zeros(nf), np.zeros(nf), np.zeros(nf),
+        np.zeros(nq), np.zeros(nq),
     )
 
 
-@njit
+@njit(inline="always")
 def command(
     model: ArmModel,
     task: TaskArrays,
@@ -83,130 +108,115 @@ def command(
     qd: FloatArray,
     kp: float,
     kd: float,
-) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """Desired x, x' and the commanded x'' (with optional feedback on the nominal tip).
+    out: FloatArray,
+) -> None:
+    """The commanded end-effector acceleration x''_c into ``out``, (2,) [m/s^2].
 
-    ``[lo, hi]`` is the step being taken: the desired acceleration is read inside it, so that
-    a step starting exactly at a jump of a piecewise-constant profile uses the new value.
-
-    Returns:
-        ``(x_d, xd_d, xdd_c)``, each (2,) [m, m/s, m/s^2].
+    The task's desired acceleration, read inside the step being taken ``[lo, hi]`` (so that
+    a step starting exactly at a jump of a piecewise-constant profile uses the new value),
+    plus optional feedback on the nominal tip, ``kd (x'_d - J q') + kp (x_d - xi(q))``.
     """
-    x_d, xd_d, xdd_d = task_eval(task, t)
+    tt = t
     if hi > lo:
         eps = 1e-9 * (hi - lo)
-        xdd_d = task_eval(task, min(max(t, lo + eps), hi - eps))[2]
-    xdd_c = xdd_d.copy()
+        tt = min(max(t, lo + eps), hi - eps)
+    task_acc_into(task, tt, out)
     if kp != 0.0 or kd != 0.0:
+        x_d, xd_d, _ = task_eval(task, t)
         x = forward(model, q)
         J = jacobian(model, q)
         for r in range(2):
             xd = 0.0
             for j in range(q.shape[0]):
                 xd += J[r, j] * qd[j]
-            xdd_c[r] += kd * (xd_d[r] - xd) + kp * (x_d[r] - x[r])
-    return x_d, xd_d, xdd_c
+            out[r] += kd * (xd_d[r] - xd) + kp * (x_d[r] - x[r])
 
 
-@njit
+@njit(inline="always")
 def prepare(
-    model: ArmModel,
-    q: FloatArray,
-    qd: FloatArray,
-    d: FloatArray,
-    dd: FloatArray,
-    xdd_c: FloatArray,
-    work: Work,
-) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
-    """The task map at a state and the coupled dynamics into ``work``.
+    model: ArmModel, q: FloatArray, qd: FloatArray, d: FloatArray, dd: FloatArray, work: Work
+) -> None:
+    """The task map and the coupled dynamics at a state, into ``work``.
 
-    Returns:
-        ``(J, J_pinv, N, qdd_p)``: (2, n_R), (n_R, 2), (n_R, n_R), and the particular joint
-        acceleration J^+ (x''_c - J' q') of eq. (3), (n_R,) [rad/s^2].  The blocks of eqs.
-        (5)-(8) are then views of ``work`` (:func:`blocks_of`).
+    Fills J, J^+ (closed form, floor :data:`J_ATOL`), N = I - J^+ J, the particular joint
+    acceleration J^+ (x''_c - J' q') of eq. (3) from ``work.xdd``, the blocks of eqs.
+    (4)-(8) (``work.Ms``, ``h``, ``g``) and f of eq. (6).
     """
     nq = model.n_q
     nf = model.n_f
-    J = jacobian(model, q)
-    J_pinv = pinv_2xn(J, J_ATOL)[0]
-    N = null_projector(J, J_pinv)
-    Jd = jacobian_dot_qd(model, q, qd)
-    r0 = xdd_c[0] - Jd[0]
-    r1 = xdd_c[1] - Jd[1]
-    qdd_p = np.empty(nq)
+    J = work.J
+    Jp = work.Jp
+    jd = work.jd
+    xdd = work.xdd
+    qddp = work.qddp
+    psi = work.psi
+    psid = work.psid
+    h = work.h
+    g = work.g
+    f = work.f
+    jacobian_into(model, q, J)
+    pinv_2xn_into(J, J_ATOL, Jp)
+    null_projector_into(J, Jp, work.N)
+    jacobian_dot_qd_into(model, q, qd, jd)
+    r0 = xdd[0] - jd[0]
+    r1 = xdd[1] - jd[1]
     for i in range(nq):
-        qdd_p[i] = J_pinv[i, 0] * r0 + J_pinv[i, 1] * r1
-    for i in range(nq):
-        work.psi[i] = q[i]
-        work.psid[i] = qd[i]
+        qddp[i] = Jp[i, 0] * r0 + Jp[i, 1] * r1
+        psi[i] = q[i]
+        psid[i] = qd[i]
     for a in range(nf):
-        work.psi[nq + a] = d[a]
-        work.psid[nq + a] = dd[a]
-    dynamics_into(model, work.psi, work.psid, work.Ms, work.h, work.g, work.chain)
-    return J, J_pinv, N, qdd_p
+        psi[nq + a] = d[a]
+        psid[nq + a] = dd[a]
+    dynamics_into(model, psi, psid, work.Ms, h, g, work.ws)
+    for a in range(nf):
+        f[a] = -h[nq + a] + g[nq + a]
 
 
-@njit
-def flex_force(model: ArmModel, work: Work) -> FloatArray:
-    """Flexible component of the nonlinear force, f = -h_f + g_f of eq. (6), (n_F,)."""
-    h_ = work.h
-    g_ = work.g
-    nq = model.n_q
-    f = np.empty(model.n_f)
-    for a in range(model.n_f):
-        f[a] = -h_[nq + a] + g_[nq + a]
-    return f
-
-
-@njit
+@njit(inline="always")
 def flexural_acc(
-    model: ArmModel, work: Work, f: FloatArray, qdd: FloatArray, d: FloatArray, dd: FloatArray
-) -> FloatArray:
-    """Eq. (8): M phi'' = f - G q'' - C phi' - K phi with the blocks in ``work``, (n_F,)."""
-    Ms_ = work.Ms
-    K_ = model.K
+    model: ArmModel, work: Work, qdd: FloatArray, d: FloatArray, dd: FloatArray, out: FloatArray
+) -> None:
+    """Eq. (8): M phi'' = f - G q'' - C phi' - K phi with the blocks in ``work``, into ``out``."""
     C_ = model.C
+    K_ = model.K
+    Ms = work.Ms
+    f = work.f
+    Mf = work.Mf
+    rhs = work.rhs
     nq = model.n_q
     nf = model.n_f
-    rhs = np.empty(nf)
     for a in range(nf):
         acc = f[a]
         for j in range(nq):
-            acc -= Ms_[nq + a, j] * qdd[j]
+            acc -= Ms[nq + a, j] * qdd[j]
         for b in range(nf):
             acc -= C_[a, b] * dd[b] + K_[a, b] * d[b]
+            Mf[a, b] = Ms[nq + a, nq + b]
         rhs[a] = acc
-    Mf = np.ascontiguousarray(Ms_[nq:, nq:])
-    return spd_solve(Mf, rhs)
+    cholesky_into(Mf, work.Lc)
+    cho_solve_into(work.Lc, rhs, out)
 
 
-@njit
-def finish(
-    model: ArmModel,
-    work: Work,
-    f: FloatArray,
-    qdd_p: FloatArray,
-    N: FloatArray,
-    eps1: FloatArray,
-    d: FloatArray,
-    dd: FloatArray,
-) -> tuple[FloatArray, FloatArray]:
+@njit(inline="always")
+def finish(model: ArmModel, work: Work, d: FloatArray, dd: FloatArray) -> None:
     """Eq. (3), ``q'' = J^+ (x''_c - J' q') + N eps1`` (the one place N eps1 is applied), and (8).
 
-    Returns:
-        ``(qdd, ddd)``: (n_R,) [rad/s^2] and (n_F,) [m/s^2].
+    Reads ``work.qddp``, ``work.N`` and ``work.eps1``; writes ``work.qdd`` and ``work.ddd``.
     """
     nq = model.n_q
-    qdd = np.empty(nq)
+    N = work.N
+    eps1 = work.eps1
+    qddp = work.qddp
+    qdd = work.qdd
     for i in range(nq):
-        acc = qdd_p[i]
+        acc = qddp[i]
         for j in range(nq):
             acc += N[i, j] * eps1[j]
         qdd[i] = acc
-    return qdd, flexural_acc(model, work, f, qdd, d, dd)
+    flexural_acc(model, work, qdd, d, dd, work.ddd)
 
 
-@njit
+@njit(inline="always")
 def evaluate(
     model: ArmModel,
     task: TaskArrays,
@@ -225,36 +235,38 @@ def evaluate(
     kd: float,
     work: Work,
     diag: FloatArray,
-) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
-    """The resolved accelerations at a state with a compiled strategy.
+) -> None:
+    """The resolved accelerations at a state with a compiled strategy, into ``work``.
 
     Args:
         model: the arm.
         task: the compiled end-effector task.
         code: the strategy's kernel code (:mod:`flexarm.strategies.kernels`).
         params: the strategy's parameters as an array.
-        t: time [s]; ``[lo, hi]`` the step being taken [s] (see :func:`command`).
-        q, qd, d, dd: the state [rad, rad/s, m, m/s].
-        qd_base, qd_gain: the scheme's velocity map q'_new = qd_base + qd_gain q''
-            (NaN gain for continuous schemes: the strategy then uses its own horizon).
-        kp, kd: feedback gains on the nominal tip [1/s^2, 1/s].
-        work: scratch arrays (:func:`make_work`); holds the blocks of the state afterwards.
+        t: time [s].
+        lo: start of the step being taken [s] (see :func:`command`).
+        hi: its end [s].
+        q: joint angles, (n_R,) [rad].
+        qd: joint rates, (n_R,) [rad/s].
+        d: flexural coordinates, (n_F,) [m].
+        dd: flexural rates, (n_F,) [m/s].
+        qd_base: the scheme's velocity map q'_new = qd_base + qd_gain q'', (n_R,) [rad/s].
+        qd_gain: its gain [s] (NaN for continuous schemes: the strategy then uses its own
+            horizon).
+        kp: feedback gain on the nominal tip position [1/s^2].
+        kd: feedback gain on the nominal tip velocity [1/s].
+        work: scratch arrays (:func:`make_work`); afterwards ``work.qdd``, ``work.ddd``,
+            ``work.xdd`` (x''_c) and the blocks of the state.
         diag: the strategy's diagnostics of this step (written).
-
-    Returns:
-        ``(qdd, ddd, xdd_c, f)``: joint and flexural accelerations, the commanded end-effector
-        acceleration, and the flexible force f of eq. (6).
     """
-    xdd_c = command(model, task, t, lo, hi, q, qd, kp, kd)[2]
-    J, J_pinv, N, qdd_p = prepare(model, q, qd, d, dd, xdd_c, work)
-    f = flex_force(model, work)
-    eps1 = eps1_of(code, params, model, q, qd, d, dd, J, J_pinv, N, qdd_p, work.Ms, f,
-                   qd_base, qd_gain, diag)
-    qdd, ddd = finish(model, work, f, qdd_p, N, eps1, d, dd)
-    return qdd, ddd, xdd_c, f
+    command(model, task, t, lo, hi, q, qd, kp, kd, work.xdd)
+    prepare(model, q, qd, d, dd, work)
+    eps1_of(code, params, model, q, qd, d, dd, work.J, work.Jp, work.N, work.qddp, work.Ms,
+            work.f, qd_base, qd_gain, diag, work.eps1)
+    finish(model, work, d, dd)
 
 
-@njit
+@njit(inline="always")
 def evaluate_prescribed(
     model: ArmModel,
     task: TaskArrays,
@@ -264,39 +276,34 @@ def evaluate_prescribed(
     d: FloatArray,
     dd: FloatArray,
     work: Work,
-) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """Prescribed joint motion: q'' from the task and phi'' from eq. (8).
-
-    Returns:
-        ``(qdd, ddd, f)``.
-    """
-    qdd = task_eval(task, t)[2]
-    xdd = np.zeros(2)
-    prepare(model, q, qd, d, dd, xdd, work)
-    f = flex_force(model, work)
-    return qdd, flexural_acc(model, work, f, qdd, d, dd), f
+) -> None:
+    """Prescribed joint motion: q'' from the task and phi'' from eq. (8), into ``work``."""
+    task_acc_into(task, t, work.qdd)
+    work.xdd[:] = 0.0
+    prepare(model, q, qd, d, dd, work)
+    flexural_acc(model, work, work.qdd, d, dd, work.ddd)
 
 
 @njit
 def torques(model: ArmModel, work: Work, qdd: FloatArray, ddd: FloatArray) -> FloatArray:
     """Joint torques of eq. (10): tau = D q'' + U phi'' - tau_R, tau_R = -h_q + g_q (7)."""
-    Ms_ = work.Ms
-    h_ = work.h
-    g_ = work.g
+    Ms = work.Ms
+    h = work.h
+    g = work.g
     nq = model.n_q
     nf = model.n_f
     tau = np.empty(nq)
     for i in range(nq):
-        acc = h_[i] - g_[i]
+        acc = h[i] - g[i]
         for j in range(nq):
-            acc += Ms_[i, j] * qdd[j]
+            acc += Ms[i, j] * qdd[j]
         for a in range(nf):
-            acc += Ms_[i, nq + a] * ddd[a]
+            acc += Ms[i, nq + a] * ddd[a]
         tau[i] = acc
     return tau
 
 
-@njit
+@njit(inline="always")
 def check_state(
     q: FloatArray, qd: FloatArray, d: FloatArray, dd: FloatArray, qd_max: float
 ) -> tuple[int, int, float]:
@@ -306,10 +313,13 @@ def check_state(
         ``(code, joint, speed)``: code 0 fine, 1 non-finite state, 2 a joint speed beyond
         ``qd_max`` (the 0-based joint and its speed [rad/s]).
     """
-    for x in (q, qd, d, dd):
-        for v in x:
-            if not math.isfinite(v):
-                return 1, -1, math.nan
+    ok = True
+    for i in range(q.shape[0]):
+        ok = ok and math.isfinite(q[i]) and math.isfinite(qd[i])
+    for a in range(d.shape[0]):
+        ok = ok and math.isfinite(d[a]) and math.isfinite(dd[a])
+    if not ok:
+        return 1, -1, math.nan
     j = 0
     big = 0.0
     for i in range(qd.shape[0]):
@@ -337,8 +347,10 @@ def step_context(
     Args:
         model: the arm.
         t: time [s].
-        q, qd: joint angles [rad] and rates [rad/s], (n_R,).
-        d, dd: flexural coordinates [m] and rates [m/s], (n_F,).
+        q: joint angles, (n_R,) [rad].
+        qd: joint rates, (n_R,) [rad/s].
+        d: flexural coordinates, (n_F,) [m].
+        dd: flexural rates, (n_F,) [m/s].
         xdd_cmd: commanded end-effector acceleration, (2,) [m/s^2].
         qd_base: the scheme's velocity map offset, (n_R,) [rad/s].
         qd_gain: the scheme's velocity map gain [s] (NaN for continuous schemes).
@@ -351,8 +363,9 @@ def step_context(
     f64 = np.float64
     q, qd, d, dd = (np.ascontiguousarray(x, dtype=f64) for x in (q, qd, d, dd))
     work = make_work(model)
-    J, J_pinv, N, qdd_p = prepare(model, q, qd, d, dd, np.asarray(xdd_cmd, dtype=f64), work)
-    f = flex_force(model, work)
+    work.xdd[:] = np.asarray(xdd_cmd, dtype=f64)
+    prepare(model, q, qd, d, dd, work)
+    J, J_pinv, N, qdd_p, f = (x.copy() for x in (work.J, work.Jp, work.N, work.qddp, work.f))
     nq = model.n_q
     Ms = work.Ms
     M = Ms[nq:, nq:].copy()
@@ -378,22 +391,24 @@ class Command(NamedTuple):
 
 
 def _work_of(ctx: StepContext) -> Work:
+    """A :class:`Work` holding a step context's blocks (for :func:`finish`)."""
     nq = ctx.q.shape[0]
-    n = nq + ctx.phi.shape[0]
-    Ms = np.block([[ctx.D, ctx.U], [ctx.G, ctx.M]])
-    h = np.zeros(n)
-    g = np.zeros(n)
-    h[:nq] = -ctx.tau_R
-    h[nq:] = -ctx.f
-    psi = np.concatenate((ctx.q, ctx.phi))
-    psid = np.concatenate((ctx.qd, ctx.phid))
-    return Work(Ms, h, g, psi, psid, make_work(ctx.model).chain)
+    work = make_work(ctx.model)
+    work.Ms[:] = np.block([[ctx.D, ctx.U], [ctx.G, ctx.M]])
+    work.h[:nq] = -ctx.tau_R
+    work.h[nq:] = -ctx.f
+    work.g[:] = 0.0
+    work.f[:] = ctx.f
+    work.N[:] = ctx.N
+    work.qddp[:] = ctx.qdd_p
+    return work
 
 
 def resolve(strategy: Strategy, ctx: StepContext) -> Command:
     """Eqs. (3), (8) and (10) at a step with a strategy's self-motion (through :func:`finish`)."""
     sm = strategy.self_motion(ctx)
     work = _work_of(ctx)
-    eps1 = np.ascontiguousarray(sm.eps1, dtype=np.float64)
-    qdd, ddd = finish(ctx.model, work, ctx.f, ctx.qdd_p, ctx.N, eps1, ctx.phi, ctx.phid)
+    work.eps1[:] = np.asarray(sm.eps1, dtype=np.float64)
+    finish(ctx.model, work, ctx.phi, ctx.phid)
+    qdd, ddd = work.qdd.copy(), work.ddd.copy()
     return Command(ctx, qdd, ddd, torques(ctx.model, work, qdd, ddd), dict(sm.diagnostics))

@@ -94,7 +94,44 @@ def task_eval(ta: TaskArrays, t: float) -> tuple[FloatArray, FloatArray, FloatAr
     return ta.x0 + s * d, ds / ta.T * d, dds / ta.T**2 * d
 
 
-@njit
+@njit(inline="always")
+def task_acc_into(ta: TaskArrays, t: float, out: FloatArray) -> None:
+    """The desired acceleration of a compiled task at time t into ``out`` (no allocation).
+
+    The same values as the third output of :func:`task_eval`.
+    """
+    vecs = ta.vecs
+    times = ta.times
+    dim = out.shape[0]
+    if ta.kind == ACCELERATION:
+        for r in range(dim):
+            out[r] = 0.0
+        for k in range(times.shape[0]):
+            if t <= times[k]:
+                for r in range(dim):
+                    out[r] = vecs[k, r]
+                return
+        return
+    if ta.kind == WAYPOINTS:
+        last = times.shape[0] - 1
+        if t >= times[last]:
+            for r in range(dim):
+                out[r] = 0.0
+            return
+        k = 0
+        while k < last - 1 and times[k + 1] <= t:
+            k += 1
+        T = times[k + 1] - times[k]
+        dds = min_jerk((t - times[k]) / T)[2]
+        for r in range(dim):
+            out[r] = dds / T**2 * (vecs[k + 1, r] - vecs[k, r])
+        return
+    dds = min_jerk(t / ta.T)[2]
+    for r in range(dim):
+        out[r] = dds / ta.T**2 * (vecs[0, r] - ta.x0[r])
+
+
+@njit(inline="always")
 def min_jerk(tau: float) -> tuple[float, float, float]:
     """Minimum-jerk timing law s(tau) = 10 tau^3 - 15 tau^4 + 6 tau^5 and its derivatives.
 

@@ -23,7 +23,6 @@ from flexarm.step import (
     check_state,
     command,
     finish,
-    flex_force,
     make_work,
     prepare,
     step_context,
@@ -53,16 +52,17 @@ def evaluate_py(
     diag: FloatArray,
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
     """:func:`flexarm.step.evaluate` with a Python strategy; the same return values."""
-    xdd_c = command(model, task, t, lo, hi, q, qd, kp, kd)[2]
+    xdd_c = np.zeros(2)
+    command(model, task, t, lo, hi, q, qd, kp, kd, xdd_c)
     ctx = step_context(model, t, q, qd, d, dd, xdd_c, qd_base, qd_gain)
     sm = strategy.self_motion(ctx)
     for k, dg in enumerate(strategy.diagnostics):
         diag[k] = float(sm.diagnostics.get(dg.name, math.nan))
-    J, J_pinv, N, qdd_p = prepare(model, q, qd, d, dd, xdd_c, work)
-    f = flex_force(model, work)
-    eps1 = np.ascontiguousarray(sm.eps1, dtype=np.float64)
-    qdd, ddd = finish(model, work, f, qdd_p, N, eps1, d, dd)
-    return qdd, ddd, xdd_c, f
+    work.xdd[:] = xdd_c
+    prepare(model, q, qd, d, dd, work)
+    work.eps1[:] = np.asarray(sm.eps1, dtype=np.float64)
+    finish(model, work, d, dd)
+    return work.qdd.copy(), work.ddd.copy(), xdd_c, work.f
 
 
 def run(
@@ -99,26 +99,32 @@ def run(
             QDD[n], XDD[n] = qdd, xdd_c
             if n == n_steps:
                 break
-            q1, qd1 = joint_update(q_prev, q, qdd, dt)
-            d1, dd1 = newmark(model, work, f, qdd, d, dd, ddd, dt)
+            q1, qd1 = joint_update(q_prev, q, qdd, dt, work)
+            d1, dd1 = newmark(model, work, qdd, d, dd, ddd, dt)
         else:
 
-            def rhs(tt: float, y: tuple[FloatArray, ...], dg: FloatArray
-                    ) -> tuple[FloatArray, ...]:
-                a, b, _, _ = evaluate_py(strategy, model, task, tt, t, t + dt, y[0], y[1], y[2],
-                                         y[3], y[1], nan, kp, kd, work, dg)
+            xdd_rec = np.zeros(2)
+
+            def rhs(tt: float, y: tuple[FloatArray, ...], dg: FloatArray, rec: FloatArray,
+                    lo: float = t) -> tuple[FloatArray, ...]:
+                a, b, xc, _ = evaluate_py(strategy, model, task, tt, lo, lo + dt, y[0], y[1],
+                                          y[2], y[3], y[1], nan, kp, kd, work, dg)
+                rec[:] = xc
                 return y[1], a, y[3], b
 
             y0 = (q, qd, d, dd)
-            k1 = rhs(t, y0, DIAG[n])
+            k1 = rhs(t, y0, DIAG[n], xdd_rec)
             QDD[n] = k1[1]
-            XDD[n] = command(model, task, t, t, t + dt, q, qd, kp, kd)[2]
+            XDD[n] = xdd_rec
             if n == n_steps:
                 break
             h2 = 0.5 * dt
-            k2 = rhs(t + h2, tuple(a + h2 * b for a, b in zip(y0, k1, strict=True)), scratch)
-            k3 = rhs(t + h2, tuple(a + h2 * b for a, b in zip(y0, k2, strict=True)), scratch)
-            k4 = rhs(t + dt, tuple(a + dt * b for a, b in zip(y0, k3, strict=True)), scratch)
+            k2 = rhs(t + h2, tuple(a + h2 * b for a, b in zip(y0, k1, strict=True)), scratch,
+                     xdd_rec)
+            k3 = rhs(t + h2, tuple(a + h2 * b for a, b in zip(y0, k2, strict=True)), scratch,
+                     xdd_rec)
+            k4 = rhs(t + dt, tuple(a + dt * b for a, b in zip(y0, k3, strict=True)), scratch,
+                     xdd_rec)
             q1, qd1, d1, dd1 = (
                 a + dt / 6.0 * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
                 for a, b1, b2, b3, b4 in zip(y0, k1, k2, k3, k4, strict=True)

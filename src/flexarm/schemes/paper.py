@@ -17,7 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from flexarm._jit import njit
-from flexarm._linalg import spd_solve
+from flexarm._linalg import cho_solve_into, cholesky_into
 from flexarm.model import ArmModel
 from flexarm.step import Work, check_state, evaluate, evaluate_prescribed, make_work
 from flexarm.tasks import TaskArrays, task_eval
@@ -25,11 +25,10 @@ from flexarm.tasks import TaskArrays, task_eval
 FloatArray = NDArray[np.float64]
 
 
-@njit
+@njit(inline="always")
 def newmark(
     model: ArmModel,
     work: Work,
-    f: FloatArray,
     qdd: FloatArray,
     d: FloatArray,
     dd: FloatArray,
@@ -39,42 +38,52 @@ def newmark(
     """One average-acceleration Newmark step of eq. (8) with the blocks in ``work``.
 
     Returns:
-        ``(d1, dd1)``, the flexural coordinates [m] and rates [m/s] at the step's end.
+        ``(d1, dd1)``, the flexural coordinates [m] and rates [m/s] at the step's end
+        (``work.d1``, ``work.dd1``).
     """
-    Ms_ = work.Ms
-    K_ = model.K
     C_ = model.C
+    K_ = model.K
+    Ms = work.Ms
+    f = work.f
+    Keff = work.Mf
+    rhs = work.rhs
+    d1 = work.d1
+    dd1 = work.dd1
     nq = model.n_q
     nf = model.n_f
-    Keff = np.empty((nf, nf))
-    rhs = np.empty(nf)
+    h2 = 0.25 * dt * dt
     for a in range(nf):
         acc = f[a]
         for j in range(nq):
-            acc -= Ms_[nq + a, j] * qdd[j]
+            acc -= Ms[nq + a, j] * qdd[j]
         for b in range(nf):
-            Keff[a, b] = (
-                Ms_[nq + a, nq + b] + 0.5 * dt * C_[a, b] + 0.25 * dt * dt * K_[a, b]
-            )
+            Keff[a, b] = Ms[nq + a, nq + b] + 0.5 * dt * C_[a, b] + h2 * K_[a, b]
             acc -= C_[a, b] * (dd[b] + 0.5 * dt * acc0[b])
-            acc -= K_[a, b] * (d[b] + dt * dd[b] + 0.25 * dt * dt * acc0[b])
+            acc -= K_[a, b] * (d[b] + dt * dd[b] + h2 * acc0[b])
         rhs[a] = acc
-    acc1 = spd_solve(Keff, rhs)
-    d1 = np.empty(nf)
-    dd1 = np.empty(nf)
+    cholesky_into(Keff, work.Lc)
+    cho_solve_into(work.Lc, rhs, rhs)  # rhs now holds the end-of-step acceleration
     for a in range(nf):
-        d1[a] = d[a] + dt * dd[a] + 0.25 * dt * dt * (acc0[a] + acc1[a])
-        dd1[a] = dd[a] + 0.5 * dt * (acc0[a] + acc1[a])
+        d1[a] = d[a] + dt * dd[a] + h2 * (acc0[a] + rhs[a])
+        dd1[a] = dd[a] + 0.5 * dt * (acc0[a] + rhs[a])
     return d1, dd1
 
 
-@njit
+@njit(inline="always")
 def joint_update(
-    q_prev: FloatArray, q: FloatArray, qdd: FloatArray, dt: float
+    q_prev: FloatArray, q: FloatArray, qdd: FloatArray, dt: float, work: Work
 ) -> tuple[FloatArray, FloatArray]:
-    """Eqs. (30)-(31): q'_n = (q_{n-1} - q_{n-2})/dt + 3 dt/2 q'', and the consistent q_n."""
-    qd1 = (q - q_prev) / dt + 1.5 * dt * qdd
-    q1 = (4.0 * q - q_prev + 2.0 * dt * qd1) / 3.0
+    """Eqs. (30)-(31): q'_n = (q_{n-1} - q_{n-2})/dt + 3 dt/2 q'', and the consistent q_n.
+
+    Returns:
+        ``(q1, qd1)`` (``work.q1``, ``work.qd1``).
+    """
+    q1 = work.q1
+    qd1 = work.qd1
+    for i in range(q.shape[0]):
+        v = (q[i] - q_prev[i]) / dt + 1.5 * dt * qdd[i]
+        qd1[i] = v
+        q1[i] = (4.0 * q[i] - q_prev[i] + 2.0 * dt * v) / 3.0
     return q1, qd1
 
 
@@ -113,6 +122,8 @@ def loop(
         number of valid rows; the 0-based joint and speed [rad/s] for a speed stop.
     """
     work = make_work(model)
+    nq = model.n_q
+    qd_base = np.empty(nq)
     for n in range(n0, n1):
         t = time[n]
         q = Q[n]
@@ -121,23 +132,25 @@ def loop(
         dd = DD[n]
         q_prev = Q[n - 1] if n > 0 else q_prev0
         if prescribed:
-            qdd, ddd, f = evaluate_prescribed(model, task, t, q, qd, d, dd, work)
+            evaluate_prescribed(model, task, t, q, qd, d, dd, work)
         else:
-            qd_base = (q - q_prev) / dt
-            qdd, ddd, xdd_c, f = evaluate(model, task, code, params, t, t, t + dt, q, qd, d, dd,
-                                          qd_base, 1.5 * dt, kp, kd, work, DIAG[n])
-            XDD[n] = xdd_c
-        QDD[n] = qdd
+            for i in range(nq):
+                qd_base[i] = (q[i] - q_prev[i]) / dt
+            evaluate(model, task, code, params, t, t, t + dt, q, qd, d, dd, qd_base, 1.5 * dt,
+                     kp, kd, work, DIAG[n])
+            XDD[n] = work.xdd
+        QDD[n] = work.qdd
         if n == n_steps:
             return 0, n + 1, -1, 0.0
-        t1 = time[n + 1]
         if prescribed:
-            qs = task_eval(task, t1)
-            q1 = qs[0]
-            qd1 = qs[1]
+            x, v, _ = task_eval(task, time[n + 1])
+            work.q1[:] = x
+            work.qd1[:] = v
+            q1 = work.q1
+            qd1 = work.qd1
         else:
-            q1, qd1 = joint_update(q_prev, q, qdd, dt)
-        d1, dd1 = newmark(model, work, f, qdd, d, dd, ddd, dt)
+            q1, qd1 = joint_update(q_prev, q, work.qdd, dt, work)
+        d1, dd1 = newmark(model, work, work.qdd, d, dd, work.ddd, dt)
         stop, joint, speed = check_state(q1, qd1, d1, dd1, qd_max)
         if stop != 0:
             return stop, n + 1, joint, speed

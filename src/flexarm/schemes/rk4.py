@@ -40,13 +40,13 @@ def stage(
     work: Work,
     diag: FloatArray,
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """One right-hand-side evaluation: ``(qdd, ddd, xdd_c)`` at a state."""
+    """One right-hand-side evaluation: copies of ``(qdd, ddd, xdd_c)`` at a state."""
     if prescribed:
-        qdd, ddd, _ = evaluate_prescribed(model, task, t, q, qd, d, dd, work)
-        return qdd, ddd, np.zeros(2)
-    qdd, ddd, xdd_c, _ = evaluate(model, task, code, params, t, lo, hi, q, qd, d, dd, qd,
-                                  math.nan, kp, kd, work, diag)
-    return qdd, ddd, xdd_c
+        evaluate_prescribed(model, task, t, q, qd, d, dd, work)
+    else:
+        evaluate(model, task, code, params, t, lo, hi, q, qd, d, dd, qd, math.nan, kp, kd,
+                 work, diag)
+    return work.qdd.copy(), work.ddd.copy(), work.xdd.copy()
 
 
 @njit

@@ -19,7 +19,7 @@ from flexarm.strategies.paper import vibration_kernel, vibration_mobility_kernel
 FloatArray = NDArray[np.float64]
 
 
-@njit
+@njit(inline="always")
 def eps1_of(
     code: int,
     params: FloatArray,
@@ -37,17 +37,19 @@ def eps1_of(
     qd_base: FloatArray,
     qd_gain: float,
     diag: FloatArray,
-) -> FloatArray:
-    """The self-motion eps1 of eq. (3) of the compiled strategy ``code`` [rad/s^2].
+    out: FloatArray,
+) -> None:
+    """The self-motion eps1 of eq. (3) of the compiled strategy ``code`` into ``out`` [rad/s^2].
 
     Codes: 0 ``pseudoinverse``, 1 ``vibration``, 2 ``vibration_mobility``.  ``diag`` receives
     the strategy's declared diagnostics in order.
     """
     if code == 1:
-        return vibration_kernel(params, model, dd, N, qdd_p, Ms, f, diag)
-    if code == 2:
-        return vibration_mobility_kernel(params, model, dd, N, qdd_p, Ms, f, qd_base, qd_gain,
-                                         diag)
-    if diag.shape[0] > 0:
-        diag[0] = 0.0
-    return np.zeros(q.shape[0])
+        out[:] = vibration_kernel(params, model, dd, N, qdd_p, Ms, f, diag)
+    elif code == 2:
+        out[:] = vibration_mobility_kernel(params, model, dd, N, qdd_p, Ms, f, qd_base, qd_gain,
+                                           diag)
+    else:
+        out[:] = 0.0
+        if diag.shape[0] > 0:
+            diag[0] = 0.0
