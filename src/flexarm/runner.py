@@ -20,6 +20,7 @@ from __future__ import annotations
 import functools
 import importlib
 import json
+import threading
 import math
 import time as _time
 import warnings
@@ -138,14 +139,6 @@ class _Run:
         """True if the run can go through a compiled loop (paper, rk4) or the adaptive one."""
         return self.prescribed or (self.strategy is not None and self.strategy.compiled)
 
-    def batch_key(self) -> tuple[Any, ...] | None:
-        """Runs with equal keys can be stepped together (:mod:`flexarm.schemes.batch`)."""
-        if not (self.compiled and self.scheme.compiled):
-            return None
-        return (id(self.built.model), self.scheme.name, self.prescribed, self.code,
-                self.params.shape, self.settings.dt, self.n_steps, self.ta.kind,
-                self.ta.times.shape, self.ta.vecs.shape, len(self.diag_defs))
-
 
 def _setup(
     built: BuiltArm,
@@ -214,9 +207,10 @@ def _setup(
                 (time, Q, QD, QDD, D, DD, XDD, DIAG), groups, case_label, config_text, wall0)
 
 
-def _execute(run: _Run, progress: Progress | None) -> Outcome:
-    """Run the scheme's loop over the run's arrays."""
-    model = run.built.model
+def _execute(run: _Run, progress: Progress | None, model: ArmModel | None = None) -> Outcome:
+    """Run the scheme's loop over the run's arrays (on ``model``, default the run's arm)."""
+    if model is None:
+        model = run.built.model
     st = run.settings
     T = run.n_steps + 1
     if run.scheme.name == "adaptive":
@@ -411,72 +405,68 @@ def _setup_config(config: Config, outputs: Sequence[str], case_label: str) -> _R
                   case_label, config.text)
 
 
+def _copy_model(model: ArmModel) -> ArmModel:
+    """A copy of the arm's arrays (read-only like the original)."""
+    fields = {}
+    for name, value in model._asdict().items():
+        if isinstance(value, np.ndarray):
+            value = value.copy()
+            value.setflags(write=False)
+        fields[name] = value
+    return ArmModel(**fields)
+
+
 def run_batch(
     configs: Sequence[Config],
     outputs: Sequence[str] = GROUPS,
     threads: int | None = None,
     progress: Progress | None = None,
 ) -> list[Result]:
-    """Run many configs; those that share an arm and a loop are stepped together, in parallel.
+    """Run many configs, in parallel threads over the compiled loops.
 
-    Runs that differ only in what the batch kernel takes (start state, strategy parameters,
-    task arrays of one kind and size, divergence bound, feedback gains) are grouped and run by
-    :func:`flexarm.schemes.batch.loop_batch` with ``prange`` over the runs; the others run one
-    by one.  The results equal those of :func:`run_config` run by run.
+    The compiled loops release the GIL (``nogil``), so ``threads`` runs step at the same time
+    on as many cores, each in its own arrays, with no extra compilation: a batch reuses the
+    cached single-run loop.  Runs that need the Python-driven loop (a Python strategy, the
+    adaptive scheme) run in the same pool, one GIL at a time.  The results equal those of
+    :func:`run_config` run by run, bit for bit.
 
     Args:
         configs: the run descriptions.
         outputs: derived output groups of every Result.
-        threads: threads for the batch kernel (default: numba's, i.e. the cores).
+        threads: worker threads (default: the number of cores).
         progress: called with the fraction of runs done.
 
     Returns:
         One Result per config, in order.
     """
-    from flexarm._jit import get_threads, set_threads
-    from flexarm.schemes.batch import loop_batch
+    import os
+    from concurrent.futures import ThreadPoolExecutor
 
     runs = [_setup_config(c, outputs, "") for c in configs]
-    outcomes: list[Outcome | None] = [None] * len(runs)
-    groups: dict[tuple[Any, ...], list[int]] = {}
-    for i, r in enumerate(runs):
-        key = r.batch_key()
-        if key is None:
-            outcomes[i] = _execute(r, None)
-        else:
-            groups.setdefault(key, []).append(i)
-    done = sum(o is not None for o in outcomes)
-    previous = get_threads()
-    if threads is not None:
-        set_threads(threads)
-    try:
-        for idx in groups.values():
-            rs = [runs[i] for i in idx]
-            r0 = rs[0]
-            stack = [np.stack([r.arrays[k] for r in rs]) for k in range(1, 8)]
-            out = np.zeros((len(rs), 3), dtype=np.int64)
-            speed = np.zeros(len(rs))
-            loop_batch(
-                r0.built.model, 0 if r0.scheme.name == "paper" else 1, r0.prescribed,
-                r0.ta.kind, np.stack([r.ta.times for r in rs]), np.stack([r.ta.vecs for r in rs]),
-                np.stack([r.ta.x0 for r in rs]), np.stack([r.ta.xd0 for r in rs]),
-                np.array([r.ta.T for r in rs]), r0.code, np.stack([r.params for r in rs]),
-                r0.settings.dt, r0.n_steps, np.array([r.settings.qd_max for r in rs]),
-                np.array([r.kp for r in rs]), np.array([r.kd for r in rs]),
-                np.stack([r.q_prev0 for r in rs]), r0.arrays[0], *stack, out, speed,
-            )
-            for j, (i, r) in enumerate(zip(idx, rs, strict=True)):
-                for k in range(1, 8):
-                    r.arrays[k][...] = stack[k - 1][j]
-                outcomes[i] = Outcome(int(out[j, 0]), int(out[j, 1]), int(out[j, 2]),
-                                      float(speed[j]))
-            done += len(idx)
+    n = len(runs)
+    if n == 0:
+        return []
+    workers = max(1, min(n, threads if threads is not None else (os.cpu_count() or 1)))
+    local = threading.local()
+
+    def work(run: _Run) -> Outcome:
+        # each thread steps on its own copy of the arm's arrays: numba counts references to
+        # an array atomically, and threads sharing one array would contend for its counter
+        copies = getattr(local, "models", None)
+        if copies is None:
+            copies = local.models = {}
+        key = id(run.built.model)
+        if key not in copies:
+            copies[key] = _copy_model(run.built.model)
+        return _execute(run, None, copies[key])
+
+    outcomes: list[Outcome] = []
+    with ThreadPoolExecutor(max_workers=workers) as pool:
+        for k, out in enumerate(pool.map(work, runs)):
+            outcomes.append(out)
             if progress is not None:
-                progress(done / len(runs))
-    finally:
-        if threads is not None:
-            set_threads(previous)
-    return [_result(r, o) for r, o in zip(runs, outcomes, strict=True) if o is not None]
+                progress((k + 1) / n)
+    return [_result(r, o) for r, o in zip(runs, outcomes, strict=True)]
 
 
 __all__ = [

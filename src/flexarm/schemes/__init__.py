@@ -15,7 +15,9 @@ name          what                                                         loop
 ============  ==========================================================  ==========
 
 A strategy with a compiled kernel runs inside the compiled loops; a Python strategy runs in a
-Python-driven loop (:mod:`flexarm.schemes.driven`) over the same compiled evaluation.
+Python-driven loop (:mod:`flexarm.schemes.driven`) over the same compiled evaluation.  The
+compiled loops release the GIL, so a batch of runs (:func:`flexarm.runner.run_batch`) steps on
+every core from a thread pool.
 """
 
 from __future__ import annotations

@@ -1,0 +1,89 @@
+"""The run entry point: batches, output groups, the lazy Result, bad inputs."""
+
+import warnings
+
+import numpy as np
+import pytest
+
+import flexarm
+from flexarm.exceptions import InvalidConfig
+from flexarm.runner import run_batch
+
+
+def _config(strategy: str = "pseudoinverse", t_end: float = 0.3, q0=(75.0, -150.0, 60.0),
+            scheme: str = "paper"):
+    d = flexarm.to_dict(flexarm.load("examples/paper.toml"))
+    d["strategy"] = {"name": strategy} if strategy == "pseudoinverse" else dict(
+        d["strategy"], name=strategy)
+    d["simulation"]["t_end"] = t_end
+    d["simulation"]["scheme"] = scheme
+    d["initial"]["q_deg"] = list(q0)
+    return flexarm.from_dict(d)
+
+
+def test_batch_equals_runs_one_by_one():
+    """run_batch gives bit-identical states to run_config, for every strategy and scheme mixed."""
+    cfgs = [
+        _config(q0=(75.0 + k, -150.0, 60.0)) for k in range(3)
+    ] + [_config("vibration"), _config("vibration_mobility", scheme="rk4"),
+         _config(scheme="adaptive")]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", flexarm.FlexarmWarning)
+        batch = run_batch(cfgs, outputs=(), threads=2)
+        single = [flexarm.run(c, outputs=()) for c in cfgs]
+    assert len(batch) == len(cfgs)
+    for b, s in zip(batch, single, strict=True):
+        assert b.status == s.status
+        for var in ("q", "qd", "qdd", "phi", "phid"):
+            np.testing.assert_array_equal(b.ds[var].values, s.ds[var].values)
+
+
+def test_batch_threads_do_not_change_results():
+    """One thread and two threads give the same runs."""
+    cfgs = [_config(q0=(70.0 + 2 * k, -150.0, 60.0)) for k in range(4)]
+    a = run_batch(cfgs, outputs=(), threads=1)
+    b = run_batch(cfgs, outputs=(), threads=2)
+    for x, y in zip(a, b, strict=True):
+        np.testing.assert_array_equal(x.ds["q"].values, y.ds["q"].values)
+
+
+def test_output_groups_are_computed_only_when_asked():
+    """A run with outputs=("kinematics",) has the kinematics and NaN torques and modes."""
+    r = flexarm.run(_config(), outputs=("kinematics",))
+    ds = r.ds
+    assert np.all(np.isfinite(ds["x_nominal"].values))
+    assert np.all(np.isnan(ds["tau"].values))
+    assert np.all(np.isnan(ds["omega"].values))
+    full = flexarm.run(_config()).ds
+    np.testing.assert_array_equal(ds["x_actual"].values, full["x_actual"].values)
+    assert np.all(np.isfinite(full["tau"].values))
+
+
+def test_result_status_without_building_the_dataset():
+    """Status, time and attributes come from the run; the dataset is built on first use."""
+    r = flexarm.run(_config(), outputs=())
+    assert r._ds is None
+    assert r.status == "completed" and r.time.shape == (301,)
+    assert r.attrs["scheme"] == "paper"
+    assert r.ds is r.ds  # built once
+
+
+def test_unknown_output_group_is_named():
+    """An unknown output group is an InvalidConfig naming it and the valid ones."""
+    with pytest.raises(InvalidConfig, match="centerlines.*valid: kinematics"):
+        flexarm.run(_config(), outputs=("centerlines",))
+
+
+def test_run_needs_a_config():
+    """flexarm.run(config.arm) names what it got and what it needs."""
+    cfg = _config()
+    with pytest.raises(InvalidConfig, match="needs a Config.*got Arm"):
+        flexarm.run(cfg.arm)
+
+
+def test_unknown_scheme_is_named():
+    """A scheme that is not registered is rejected with the valid names."""
+    from flexarm.schemes import scheme_info
+
+    with pytest.raises(InvalidConfig, match="valid: paper, rk4, adaptive"):
+        scheme_info("euler")
