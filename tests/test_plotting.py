@@ -285,6 +285,38 @@ def test_sensitivity_plot():
         plotting.plot_sensitivity(table, "dt_s", "nope")
 
 
+@pytest.mark.parametrize("gif", [False, True])
+def test_save_standard_figures_reports_progress(cases, tmp_path, monkeypatch, gif):
+    """save_standard_figures writes every figure in report order and reports one progress step
+    per file: fractions increasing to exactly 1.0, one per caption."""
+    gifs: list[Path] = []
+
+    def fake_animate(result, path, **kwargs):  # the GIF itself is tested above
+        gifs.append(Path(path))
+        Path(path).write_bytes(b"GIF89a")
+        return Path(path)
+
+    monkeypatch.setattr(plotting, "animate", fake_animate)
+    fractions: list[float] = []
+    figs = plotting.save_standard_figures(cases, tmp_path, gif=gif, progress=fractions.append)
+    n = 5 + len(cases) * (3 if gif else 2)
+    assert len(figs) == n == len(fractions)
+    assert fractions == sorted(fractions) and fractions[-1] == 1.0 and fractions[0] > 0
+    assert list(figs)[:5] == [
+        "End-effector vibration",
+        "Tip deflection",
+        "Tracking errors",
+        "Joint speeds",
+        "Manipulability",
+    ]
+    assert all(p.is_file() for p in figs.values())
+    assert len(gifs) == (len(cases) if gif else 0)
+    assert (
+        plotting.save_standard_figures(cases, tmp_path / "quiet").keys()
+        == {k: v for k, v in figs.items() if not k.startswith("Animation")}.keys()
+    )
+
+
 def test_core_modules_do_not_import_matplotlib():
     """Importing results/metrics/report/plotting does not import matplotlib (lazy import)."""
     code = (

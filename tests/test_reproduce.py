@@ -12,6 +12,7 @@ import re
 import time
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pytest
 from typer.testing import CliRunner
@@ -219,8 +220,81 @@ def test_progress_bars_show_each_case(rep):
         "Case 2, dt_s = 0.0005",
         "Case 1, damping_ratio = 0.02",
         "five-joint arm, vibration_mobility",
+        "Results (nc, csv, json)",
+        "Figures",
+        "GIF: Case 1: eps1 = 0",
+        "GIF: Case 3: vibration + mobility",
     ]:
         assert any(label in ln and "100.0 %" in ln for ln in err.splitlines()), label
+
+
+def test_progress_bars_follow_the_job(rep):
+    """The bars come in the order of the work: runs, results, sweep, figures, GIFs; the runs
+    of the sweep that equal a paper case are marked as reused, not simulated again."""
+    err = rep[0].stderr
+    order = [
+        "Case 1: eps1 = 0",
+        "five-joint arm, vibration_mobility",
+        "Results (nc, csv, json)",
+        "Case 2, xi_c = 0.1",
+        "Figures",
+        "GIF: Case 1: eps1 = 0",
+        "GIF: Case 3: vibration + mobility",
+    ]
+    pos = [err.find(label) for label in order]
+    assert -1 not in pos and pos == sorted(pos), dict(zip(order, pos, strict=True))
+    for label in (
+        "Case 2, xi_c = 0.7 (= Case 2)",
+        "Case 2, dt_s = 0.001 (= Case 2)",
+        "Case 1, damping_ratio = 0.005 (= Case 1)",
+    ):
+        assert any(label in ln and "100.0 %" in ln for ln in err.splitlines()), label
+
+
+def test_reused_sweep_rows_equal_the_paper_cases(rep):
+    """The sweep's rows at the file's own xi_c, dt and damping hold the paper cases' numbers."""
+    out = rep[1]
+    df = pd.read_csv(out / "sensitivity.csv")
+    c1, c2 = (json.loads((out / f"{k}.json").read_text()) for k in ("case1", "case2"))
+    for param, value, s in (("xi_c", 0.7, c2), ("dt_s", 1e-3, c2), ("damping_ratio", 0.005, c1)):
+        row = df[(df["parameter"] == param) & np.isclose(df["value"], value)].iloc[0]
+        assert row["peak_qd_deg_s"] == pytest.approx(s["mobility"]["peak_qd_deg_s"], rel=1e-12)
+        assert row["max_ee_vibration_mm"] == pytest.approx(
+            1e3 * s["vibration"]["max_ee_deflection_m"], rel=1e-12
+        )
+        assert row["status"] == s["run"]["status"]
+
+
+def test_sensitivity_reuse_and_kinematics_only_rows_are_exact(monkeypatch):
+    """A sweep row from a reused full-output run equals the same row simulated afresh with only
+    the kinematics outputs (SENSITIVITY_OUTPUTS), and reusing simulates nothing."""
+    from flexarm import reproduce as rp
+    from flexarm.config import load
+
+    cfg = load(rp.packaged_config())
+    extra = ["simulation.t_end=0.1"]
+    sweep = {"xi_values": (0.7,), "dt_values": (), "zeta_values": (0.005,), "extra": extra}
+    fresh = rp.sensitivity(cfg, **sweep)
+    known = [
+        (rp.case_config(cfg, c, extra), rp.run_case(cfg, c, extra=extra))
+        for c in rp.PAPER_CASES[:2]
+    ]
+    runs: list[str] = []
+    real = rp.run_config
+    monkeypatch.setattr(
+        rp, "run_config", lambda c, **kw: runs.append(kw["case_label"]) or real(c, **kw)
+    )
+    labels: list[str] = []
+
+    def factory(label):
+        labels.append(label)
+        return lambda frac: None
+
+    reused = rp.sensitivity(cfg, factory, reuse=known, **sweep)
+    assert runs == []
+    assert labels == ["Case 2, xi_c = 0.7 (= Case 2)", "Case 1, damping_ratio = 0.005 (= Case 1)"]
+    assert pd.DataFrame(reused).equals(pd.DataFrame(fresh))
+    assert rp.SENSITIVITY_OUTPUTS == ("kinematics",)
 
 
 def test_reproduce_api_without_studies(tmp_path):
@@ -233,3 +307,9 @@ def test_reproduce_api_without_studies(tmp_path):
     text = outcome.report.read_text()
     assert "five-joint" not in text and not list((tmp_path / "quick").glob("*.gif"))
     assert "## The Q = 0 degeneracy" in text
+    from flexarm.reproduce import PHASES
+
+    t = outcome.timings
+    assert list(t) == [*PHASES, "total"] and all(v >= 0 for v in t.values())
+    assert sum(t[p] for p in PHASES) <= t["total"]
+    assert t["sensitivity"] == t["gifs"] == 0.0 and t["simulations"] > 0 and t["figures"] > 0

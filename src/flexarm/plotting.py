@@ -889,7 +889,10 @@ def save_figure(fig: Figure, path: str | os.PathLike[str], dpi: int = DPI) -> Pa
 
 
 def save_standard_figures(
-    results: Results, out_dir: str | os.PathLike[str], gif: bool = False
+    results: Results,
+    out_dir: str | os.PathLike[str],
+    gif: bool = False,
+    progress: Callable[[float], None] | None = None,
 ) -> dict[str, Path]:
     """Write the standard set of figures for a group of cases into ``out_dir``.
 
@@ -897,25 +900,33 @@ def save_standard_figures(
         results: one result or ``{label: result}``.
         out_dir: output directory (created).
         gif: also write one animation per case (slower).
+        progress: called with the completed fraction (figures written / figures to write)
+            after each figure.
 
     Returns:
         ``{caption: path}`` in report order, ready for :func:`flexarm.report.write_report`.
     """
     rs = _as_results(results)
     out = Path(out_dir)
+    total = 5 + len(rs) * (3 if gif else 2)
     figs: dict[str, Path] = {}
-    figs["End-effector vibration"] = save_figure(plot_ee_vibration(rs), out / "ee_vibration.png")
-    figs["Tip deflection"] = save_figure(plot_tip_deflection(rs), out / "tip_deflection.png")
-    figs["Tracking errors"] = save_figure(plot_tracking_errors(rs), out / "tracking_errors.png")
-    figs["Joint speeds"] = save_figure(plot_joint_speeds(rs), out / "joint_speeds.png")
-    figs["Manipulability"] = save_figure(plot_manipulability(rs), out / "manipulability.png")
+
+    def put(caption: str, path: Path) -> None:
+        figs[caption] = path
+        if progress is not None:
+            progress(min(1.0, len(figs) / total))
+
+    put("End-effector vibration", save_figure(plot_ee_vibration(rs), out / "ee_vibration.png"))
+    put("Tip deflection", save_figure(plot_tip_deflection(rs), out / "tip_deflection.png"))
+    put("Tracking errors", save_figure(plot_tracking_errors(rs), out / "tracking_errors.png"))
+    put("Joint speeds", save_figure(plot_joint_speeds(rs), out / "joint_speeds.png"))
+    put("Manipulability", save_figure(plot_manipulability(rs), out / "manipulability.png"))
     for n, (label, r) in enumerate(rs.items(), start=1):
-        figs[f"Stick figures: {label}"] = save_figure(
-            plot_stick_figures(r), out / f"stick_figures_{n}.png"
+        put(
+            f"Stick figures: {label}",
+            save_figure(plot_stick_figures(r), out / f"stick_figures_{n}.png"),
         )
-        figs[f"Diagnostics: {label}"] = save_figure(
-            plot_diagnostics(r), out / f"diagnostics_{n}.png"
-        )
+        put(f"Diagnostics: {label}", save_figure(plot_diagnostics(r), out / f"diagnostics_{n}.png"))
         if gif:
-            figs[f"Animation: {label}"] = animate(r, out / f"arm_{n}.gif")
+            put(f"Animation: {label}", animate(r, out / f"arm_{n}.gif"))
     return figs

@@ -19,9 +19,10 @@ This module is an edge (it imports plotting and report); the core never imports 
 from __future__ import annotations
 
 import math
+import time
 import warnings
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -32,6 +33,7 @@ import pandas as pd
 from flexarm.config import apply_overrides, from_dict, load, to_dict
 from flexarm.exceptions import FlexarmWarning
 from flexarm.metrics import save_summary, summarize, summary_to_json
+from flexarm.outputs import GROUPS
 from flexarm.results import Result, atomic_path, atomic_write_text
 from flexarm.runner import run_config
 from flexarm.spec import Config
@@ -81,14 +83,27 @@ def case_config(cfg: Config, case: Case, extra: Sequence[str] = ()) -> Config:
 
 
 def run_case(
-    cfg: Config, case: Case, progress: ProgressFactory | None = None, extra: Sequence[str] = ()
+    cfg: Config,
+    case: Case,
+    progress: ProgressFactory | None = None,
+    extra: Sequence[str] = (),
+    outputs: Sequence[str] = GROUPS,
 ) -> Result:
-    """Run one case; FlexarmWarnings are recorded in the result, not printed here."""
-    c = case_config(cfg, case, extra)
-    cb = progress(case.label) if progress else None
+    """Run one case; FlexarmWarnings are recorded in the result, not printed here.
+
+    ``outputs`` are the derived output groups the result holds (:data:`flexarm.outputs.GROUPS`,
+    all by default).
+    """
+    return _run(case_config(cfg, case, extra), case.label, progress, outputs)
+
+
+def _run(
+    c: Config, label: str, progress: ProgressFactory | None, outputs: Sequence[str] = GROUPS
+) -> Result:
+    cb = progress(label) if progress else None
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", FlexarmWarning)
-        return run_config(c, progress=cb, case_label=case.label)
+        return run_config(c, progress=cb, case_label=label, outputs=outputs)
 
 
 def _peak(s: dict[str, Any]) -> tuple[float, float, Any]:
@@ -104,6 +119,12 @@ def _fmt(x: Any, spec: str = ".3g") -> str:
     return "n/a" if not math.isfinite(xf) else format(xf, spec)
 
 
+#: The output groups a row of :func:`sensitivity` needs: it reads the joint speeds (a state),
+#: the end-effector vibration and the nominal tracking error (``kinematics``) and nothing else
+#: that :func:`flexarm.metrics.summarize` derives (torques, modes, Jacobian, centrelines).
+SENSITIVITY_OUTPUTS: tuple[str, ...] = ("kinematics",)
+
+
 def sensitivity(
     cfg: Config,
     progress: ProgressFactory | None = None,
@@ -111,8 +132,14 @@ def sensitivity(
     dt_values: Sequence[float] = (2e-3, 1e-3, 5e-4),
     zeta_values: Sequence[float] = (0.0, 0.005, 0.02),
     extra: Sequence[str] = (),
+    reuse: Sequence[tuple[Config, Result]] = (),
 ) -> list[dict[str, Any]]:
     """Sweep what the paper does not give: xi_c and dt for Case 2, structural damping for Case 1.
+
+    Each run computes only the outputs its row needs (:data:`SENSITIVITY_OUTPUTS`).  A swept
+    configuration equal to one in ``reuse`` (runs already made, e.g. the paper's cases: the
+    sweep passes through the file's own xi_c, dt and damping) takes that run's result instead
+    of simulating it again; its progress bar is completed at once, its label marked "(= ...)".
 
     Returns:
         One row per run: parameters, status, stop time, peak joint speed and its time,
@@ -120,10 +147,17 @@ def sensitivity(
     """
     rows: list[dict[str, Any]] = []
     flex = [i for i, lk in enumerate(cfg.arm.links) if lk.flexible]
+    known = list(reuse)
 
     def row(study: str, param: str, value: float, case: Case, ov: list[str]) -> None:
-        case = Case(case.key, f"{case.label.split(':')[0]}, {param} = {value:g}", case.strategy)
-        r = run_case(cfg, case, progress, list(extra) + ov)
+        label = f"{case.label.split(':')[0]}, {param} = {value:g}"
+        c = case_config(cfg, case, list(extra) + ov)
+        r = next((r0 for c0, r0 in known if c0 == c), None)
+        if r is None:
+            r = _run(c, label, progress, SENSITIVITY_OUTPUTS)
+            known.append((c, r))
+        elif progress:
+            progress(f"{label} (= {r.name.split(':')[0]})")(1.0)
         s = summarize(r)
         v, t, j = _peak(s)
         rows.append(
@@ -380,9 +414,26 @@ def findings(
     return out
 
 
+#: Phases of :func:`reproduce`, in order, as keys of :attr:`ReproduceOutput.timings`.
+PHASES: tuple[str, ...] = (
+    "simulations",
+    "outputs",
+    "files",
+    "sensitivity",
+    "figures",
+    "gifs",
+    "report",
+)
+
+
 @dataclass
 class ReproduceOutput:
-    """What :func:`reproduce` wrote and computed."""
+    """What :func:`reproduce` wrote and computed.
+
+    ``timings`` holds the wall time [s] of each phase (:data:`PHASES`: the simulations of the
+    paper's cases and studies, their derived outputs, their files, the sensitivity sweep,
+    the figures, the GIFs, the report) and of the whole call (``"total"``).
+    """
 
     out_dir: Path
     results: dict[str, Result]
@@ -390,6 +441,22 @@ class ReproduceOutput:
     report: Path
     files: list[Path]
     sensitivity: list[dict[str, Any]] | None
+    timings: dict[str, float] = field(default_factory=dict)
+
+
+def _steps(progress: ProgressFactory | None, label: str, n: int) -> Callable[[], None]:
+    """A callback advancing the ``label`` bar by one of ``n`` steps (shown at 0 % at once)."""
+    cb = progress(label) if progress else None
+    done = [0]
+    if cb is not None:
+        cb(0.0)
+
+    def step() -> None:
+        done[0] += 1
+        if cb is not None:
+            cb(min(1.0, done[0] / max(1, n)))
+
+    return step
 
 
 def reproduce(
@@ -401,6 +468,10 @@ def reproduce(
     progress: ProgressFactory | None = None,
 ) -> ReproduceOutput:
     """Run the paper's three cases and the studies; write results, figures and report.md.
+
+    Progress (when ``progress`` is given): one bar per simulation, then "Results (nc, csv,
+    json)" for the derived outputs and files, the sweep's runs, "Figures" (one step per
+    PNG) and one bar per GIF, so that the whole job is covered.
 
     Args:
         out_dir: output directory (created).
@@ -415,6 +486,15 @@ def reproduce(
         A :class:`ReproduceOutput`.  Diverged runs are results too: their files, figures
         and report sections are written like any other.
     """
+    t_start = time.perf_counter()
+    timings = dict.fromkeys(PHASES, 0.0)
+    clock = [t_start]
+
+    def lap(phase: str) -> None:
+        now = time.perf_counter()
+        timings[phase] += now - clock[0]
+        clock[0] = now
+
     from flexarm.plotting import plot_sensitivity, save_figure, save_standard_figures
     from flexarm.report import write_report
 
@@ -422,57 +502,87 @@ def reproduce(
     out.mkdir(parents=True, exist_ok=True)
     cfg = config if isinstance(config, Config) else load(config or packaged_config())
     extra = [f"simulation.t_end={t_end}"] if t_end is not None else []
-    files: list[Path] = []
-    results: dict[str, Result] = {}
-    sums: dict[str, dict[str, Any]] = {}
-    for case in PAPER_CASES:
-        r = run_case(cfg, case, progress, extra)
-        results[case.label] = r
-        sums[case.label] = summarize(r)
-        files += list(r.save(out, case.key).values())
-        files.append(save_summary(sums[case.label], out / f"{case.key}.json"))
-    matlab = None
-    sens = None
-    five = None
+
+    # -- simulations: the paper's cases, the MATLAB-pinv case, the five-joint arm --------------
+    configs = {case.label: case_config(cfg, case, extra) for case in PAPER_CASES}
+    results = {label: _run(c, label, progress) for label, c in configs.items()}
+    # (file stem, result, with a JSON summary) of every result written
+    saved: list[tuple[str, Result, bool]] = [(c.key, results[c.label], True) for c in PAPER_CASES]
+    matlab_run: Result | None = None
+    five_runs: dict[str, Result] = {}
     if studies:
-        rm = run_case(cfg, MATLAB_CASE, progress, extra)
-        matlab = (rm, summarize(rm))
-        files += list(rm.save(out, MATLAB_CASE.key).values())
-        sens = sensitivity(cfg, progress, extra=extra)
-        with atomic_path(out / "sensitivity.csv") as tmp:
-            pd.DataFrame(sens).to_csv(tmp, index=False)
-        files.append(out / "sensitivity.csv")
+        matlab_run = run_case(cfg, MATLAB_CASE, progress, extra)
+        saved.append((MATLAB_CASE.key, matlab_run, False))
         five_cfg = load(packaged_config("five_joint.toml"))
-        five = {}
         for name in ("vibration", "vibration_mobility"):
             case = Case(f"five_joint_{name}", f"five-joint arm, {name}", name)
-            r5 = run_case(five_cfg, case, progress, extra)
-            five[name] = summarize(r5)
-            files += list(r5.save(out, case.key).values())
+            five_runs[name] = run_case(five_cfg, case, progress, extra)
+    lap("simulations")
+
+    # -- derived outputs, summaries, NetCDF / CSV / JSON files ---------------------------------
+    saved += [(f"five_joint_{name}", r, False) for name, r in five_runs.items()]
+    result_step = _steps(progress, "Results (nc, csv, json)", 2 * len(saved))
+    files: dict[str, list[Path]] = {}
+    summaries: dict[str, dict[str, Any]] = {}
+    for key, r, with_json in saved:
+        _ = r.ds  # the dataset is lazy: this derives the outputs (timed apart from the files)
+        lap("outputs")
+        result_step()
+        summaries[key] = summarize(r)
+        files[key] = list(r.save(out, key).values())
+        if with_json:
+            files[key].append(save_summary(summaries[key], out / f"{key}.json"))
+        lap("files")
+        result_step()
+    sums = {c.label: summaries[c.key] for c in PAPER_CASES}
+    matlab = None if matlab_run is None else (matlab_run, summaries[MATLAB_CASE.key])
+    five = {name: summaries[f"five_joint_{name}"] for name in five_runs} if studies else None
+
+    # -- sensitivity sweep ---------------------------------------------------------------------
+    sens = None
+    if studies:
+        reuse = [(configs[label], results[label]) for label in configs]
+        sens = sensitivity(cfg, progress, extra=extra, reuse=reuse)
+        with atomic_path(out / "sensitivity.csv") as tmp:
+            pd.DataFrame(sens).to_csv(tmp, index=False)
+        files["sensitivity"] = [out / "sensitivity.csv"]
+        lap("sensitivity")
+
+    # -- figures and GIFs ----------------------------------------------------------------------
     figdir = out / "figures"
-    figures = save_standard_figures(results, figdir, gif=False)
+    tab = pd.DataFrame([r for r in sens or [] if r["parameter"] == "xi_c"])
+    # save_standard_figures: five multi-case figures and two per case, one step each
+    n_figs = 5 + 2 * len(results) + (1 if len(tab) else 0)
+    figure_step = _steps(progress, "Figures", n_figs)
+    figures = save_standard_figures(results, figdir, gif=False, progress=lambda _: figure_step())
+    extra_figs: dict[str, Path] = {}
+    if len(tab):
+        extra_figs["Case 2: peak joint speed vs xi_c"] = save_figure(
+            plot_sensitivity(
+                tab,
+                "value",
+                "peak_qd_deg_s",
+                xlabel="xi_c [-]",
+                ylabel="peak joint speed [deg/s]",
+                title="Case 2: peak joint speed vs selected damping xi_c",
+            ),
+            figdir / "sensitivity_xi_c.png",
+        )
+        figure_step()
+    lap("figures")
     if animation:
         from flexarm.plotting import animate
 
         for case in (PAPER_CASES[0], PAPER_CASES[2]):
+            done = _steps(progress, f"GIF: {case.label}", 1)
             figures[f"Animation: {case.label}"] = animate(
                 results[case.label], figdir / f"arm_{case.key}.gif"
             )
-    if sens:
-        tab = pd.DataFrame([r for r in sens if r["parameter"] == "xi_c"])
-        if len(tab):
-            figures["Case 2: peak joint speed vs xi_c"] = save_figure(
-                plot_sensitivity(
-                    tab,
-                    "value",
-                    "peak_qd_deg_s",
-                    xlabel="xi_c [-]",
-                    ylabel="peak joint speed [deg/s]",
-                    title="Case 2: peak joint speed vs selected damping xi_c",
-                ),
-                figdir / "sensitivity_xi_c.png",
-            )
-    files += list(figures.values())
+            done()
+        lap("gifs")
+    figures.update(extra_figs)
+
+    # -- report --------------------------------------------------------------------------------
     sections = findings(cfg, results, sums, sens, matlab, five)
     all_results = dict(results)
     all_sums = dict(sums)
@@ -488,6 +598,13 @@ def reproduce(
         title="flexarm reproduce: vibration reduction and mobility "
         "improvement via redundancy resolution (section 7)",
     )
-    files.append(report)
-    files.append(atomic_write_text(out / "summary.json", summary_to_json(all_sums)))
-    return ReproduceOutput(out, results, sums, report, files, sens)
+    summary = atomic_write_text(out / "summary.json", summary_to_json(all_sums))
+    lap("report")
+    # files in the study's order: cases, MATLAB case, sweep, five-joint arm, figures, report
+    order = [c.key for c in PAPER_CASES] + (
+        [MATLAB_CASE.key, "sensitivity", *(f"five_joint_{n}" for n in five_runs)] if studies else []
+    )
+    listed = [p for key in order for p in files[key]]
+    listed += [*figures.values(), report, summary]
+    timings["total"] = time.perf_counter() - t_start
+    return ReproduceOutput(out, results, sums, report, listed, sens, timings)
