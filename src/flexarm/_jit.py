@@ -110,4 +110,57 @@ else:
         return 1
 
 
-__all__ = ["ENABLED", "cache_dir", "get_threads", "njit", "prange", "set_threads"]
+__all__ = [
+    "ENABLED", "borrow", "cache_dir", "get_threads", "keep_alive", "njit", "prange", "set_threads",
+]
+
+
+if ENABLED:
+    from numba.core import cgutils as _cgutils
+    from numba.core import types as _types
+    from numba.extending import intrinsic as _intrinsic
+
+    @_intrinsic
+    def _borrow_array(typingctx: Any, arr: Any) -> Any:
+        if not isinstance(arr, _types.Array):
+            return None
+
+        def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
+            aryty = signature.args[0]
+            src = context.make_array(aryty)(context, builder, value=args[0])
+            dst = context.make_array(aryty)(context, builder)
+            dst.meminfo = _cgutils.get_null_value(dst.meminfo.type)
+            dst.parent = _cgutils.get_null_value(dst.parent.type)
+            dst.nitems = src.nitems
+            dst.itemsize = src.itemsize
+            dst.data = src.data
+            dst.shape = src.shape
+            dst.strides = src.strides
+            return dst._getvalue()
+
+        return arr(arr), codegen
+
+    borrow = njit(inline="always")(lambda a: _borrow_array(a))
+
+    @njit
+    def keep_alive(*objects: Any) -> None:
+        """Use ``objects`` here, so that numba keeps them alive until this point."""
+
+else:
+
+    def borrow(a: Any) -> Any:
+        """Plain Python: the array itself."""
+        return a
+
+    def keep_alive(*objects: Any) -> None:
+        """Plain Python: nothing to do."""
+
+
+borrow.__doc__ = """A view of an array that numba does not reference-count (compiled mode).
+
+numba increments and decrements an atomic reference count each time an array is passed,
+sliced, or read out of a tuple; in the per-step loop these operations cost more than the
+arithmetic (three quarters of a step, measured with perf).  A borrowed view carries no
+memory-info pointer, so none of them happen.  The owner of the memory must outlive the view:
+the loops borrow only arrays that their caller or a variable kept alive to the end holds.
+"""

@@ -25,7 +25,7 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
-from flexarm._jit import njit
+from flexarm._jit import borrow, njit
 from flexarm._linalg import cho_solve_into, cholesky_into, null_projector_into, pinv_2xn_into
 from flexarm.dynamics import Workspace, dynamics_into, workspace
 from flexarm.kinematics import forward, jacobian, jacobian_dot_qd_into, jacobian_into
@@ -94,6 +94,76 @@ def make_work(model: ArmModel) -> Work:
         np.zeros(nq), np.zeros(nf), np.zeros(nq), np.zeros(nq), np.zeros(nf),
         np.zeros((nf, nf)), np.zeros((nf, nf)), np.zeros(nf), np.zeros(nf), np.zeros(nf),
         np.zeros(nq), np.zeros(nq),
+    )
+
+
+@njit(inline="always")
+def borrow_model(model: ArmModel) -> ArmModel:
+    """The arm with every array borrowed (:func:`flexarm._jit.borrow`): no reference counting.
+
+    The caller's ``model`` must stay alive while the borrowed one is used.
+    """
+    b = borrow
+    return ArmModel(
+        model.n_links,
+        model.n_q,
+        model.n_f,
+        model.nmax,
+        b(model.L),
+        b(model.m),
+        b(model.s1),
+        b(model.J0),
+        b(model.nmodes),
+        b(model.off),
+        b(model.sphi),
+        b(model.xphi),
+        b(model.Mpp),
+        b(model.phiL),
+        b(model.dphiL),
+        b(model.SL),
+        b(model.Sbar),
+        b(model.XS),
+        b(model.T3),
+        b(model.T4),
+        b(model.hub_m),
+        b(model.hub_I),
+        model.pay_m,
+        model.pay_I,
+        b(model.K),
+        b(model.C),
+        b(model.gravity),
+    )
+
+
+@njit(inline="always")
+def borrow_work(work: Work) -> Work:
+    """The work arrays borrowed (:func:`flexarm._jit.borrow`); ``work`` must outlive them."""
+    b = borrow
+    ws = work.ws
+    return Work(
+        b(work.Ms),
+        b(work.h),
+        b(work.g),
+        b(work.psi),
+        b(work.psid),
+        (b(ws[0]), b(ws[1]), b(ws[2]), b(ws[3]), b(ws[4]), b(ws[5]), b(ws[6]), b(ws[7]), b(ws[8]), b(ws[9]), b(ws[10]), b(ws[11]), b(ws[12]), b(ws[13])),
+        b(work.J),
+        b(work.Jp),
+        b(work.N),
+        b(work.jd),
+        b(work.xdd),
+        b(work.qddp),
+        b(work.f),
+        b(work.eps1),
+        b(work.qdd),
+        b(work.ddd),
+        b(work.Mf),
+        b(work.Lc),
+        b(work.rhs),
+        b(work.d1),
+        b(work.dd1),
+        b(work.q1),
+        b(work.qd1),
     )
 
 

@@ -16,10 +16,18 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from flexarm._jit import njit
+from flexarm._jit import borrow, keep_alive, njit
 from flexarm._linalg import cho_solve_into, cholesky_into
 from flexarm.model import ArmModel
-from flexarm.step import Work, check_state, evaluate, evaluate_prescribed, make_work
+from flexarm.step import (
+    Work,
+    borrow_model,
+    borrow_work,
+    check_state,
+    evaluate,
+    evaluate_prescribed,
+    make_work,
+)
 from flexarm.tasks import TaskArrays, task_eval
 
 FloatArray = NDArray[np.float64]
@@ -121,9 +129,19 @@ def loop(
         :func:`~flexarm.step.check_state` for the state after row ``rows - 1``; ``rows`` the
         number of valid rows; the 0-based joint and speed [rad/s] for a speed stop.
     """
-    work = make_work(model)
+    owner = make_work(model)
+    # borrowed views: no reference counting in the loop (the owners live until the return)
+    work = borrow_work(owner)
+    arm = model
+    model = borrow_model(arm)
+    Q, QD, QDD, D, DD = borrow(Q), borrow(QD), borrow(QDD), borrow(D), borrow(DD)
+    XDD, DIAG, time, q_prev0 = borrow(XDD), borrow(DIAG), borrow(time), borrow(q_prev0)
+    params = borrow(params)
+    task = TaskArrays(task.kind, borrow(task.times), borrow(task.vecs), borrow(task.x0),
+                      borrow(task.xd0), task.T)
     nq = model.n_q
     qd_base = np.empty(nq)
+    result = (0, n1, -1, 0.0)
     for n in range(n0, n1):
         t = time[n]
         q = Q[n]
@@ -141,7 +159,8 @@ def loop(
             XDD[n] = work.xdd
         QDD[n] = work.qdd
         if n == n_steps:
-            return 0, n + 1, -1, 0.0
+            result = (0, n + 1, -1, 0.0)
+            break
         if prescribed:
             x, v, _ = task_eval(task, time[n + 1])
             work.q1[:] = x
@@ -153,9 +172,11 @@ def loop(
         d1, dd1 = newmark(model, work, work.qdd, d, dd, work.ddd, dt)
         stop, joint, speed = check_state(q1, qd1, d1, dd1, qd_max)
         if stop != 0:
-            return stop, n + 1, joint, speed
+            result = (stop, n + 1, joint, speed)
+            break
         Q[n + 1] = q1
         QD[n + 1] = qd1
         D[n + 1] = d1
         DD[n + 1] = dd1
-    return 0, n1, -1, 0.0
+    keep_alive(owner, arm)
+    return result

@@ -13,9 +13,17 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from flexarm._jit import njit
+from flexarm._jit import borrow, keep_alive, njit
 from flexarm.model import ArmModel
-from flexarm.step import Work, check_state, evaluate, evaluate_prescribed, make_work
+from flexarm.step import (
+    Work,
+    borrow_model,
+    borrow_work,
+    check_state,
+    evaluate,
+    evaluate_prescribed,
+    make_work,
+)
 from flexarm.tasks import TaskArrays
 
 FloatArray = NDArray[np.float64]
@@ -74,9 +82,19 @@ def loop(
     DIAG: FloatArray,
 ) -> tuple[int, int, int, float]:
     """Rows ``n0 .. n1 - 1`` of an RK4 run (same contract as :func:`flexarm.schemes.paper.loop`)."""
-    work = make_work(model)
-    scratch = np.zeros(DIAG.shape[1])
+    owner = make_work(model)
+    # borrowed views: no reference counting in the loop (the owners live until the return)
+    work = borrow_work(owner)
+    arm = model
+    model = borrow_model(arm)
+    Q, QD, QDD, D, DD = borrow(Q), borrow(QD), borrow(QDD), borrow(D), borrow(DD)
+    XDD, DIAG, time, params = borrow(XDD), borrow(DIAG), borrow(time), borrow(params)
+    task = TaskArrays(task.kind, borrow(task.times), borrow(task.vecs), borrow(task.x0),
+                      borrow(task.xd0), task.T)
+    scratch_owner = np.zeros(DIAG.shape[1])
+    scratch = borrow(scratch_owner)
     h2 = 0.5 * dt
+    result = (0, n1, -1, 0.0)
     for n in range(n0, n1):
         t = time[n]
         lo = t
@@ -90,7 +108,8 @@ def loop(
         QDD[n] = a1
         XDD[n] = xdd_c
         if n == n_steps:
-            return 0, n + 1, -1, 0.0
+            result = (0, n + 1, -1, 0.0)
+            break
         q2 = q + h2 * qd
         qd2 = qd + h2 * a1
         d2 = d + h2 * dd
@@ -116,9 +135,11 @@ def loop(
         dd1 = dd + c * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
         stop, joint, speed = check_state(q1, qd1, d1, dd1, qd_max)
         if stop != 0:
-            return stop, n + 1, joint, speed
+            result = (stop, n + 1, joint, speed)
+            break
         Q[n + 1] = q1
         QD[n + 1] = qd1
         D[n + 1] = d1
         DD[n + 1] = dd1
-    return 0, n1, -1, 0.0
+    keep_alive(owner, arm, scratch_owner)
+    return result
