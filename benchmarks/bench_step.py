@@ -47,15 +47,22 @@ def main() -> None:
     q = np.asarray(cfg.initial.q)
     psi = np.r_[q, 0.01, 0.001]
     psid = np.r_[0.3, -0.2, 0.4, 0.05, 0.01]
-    ctx = step_context(m, 0.0, q, psid[:3], psi[3:], psid[3:], np.array([0.5, 0.5]),
-                       psid[:3], 1.5e-3)
+    ctx = step_context(
+        m, 0.0, q, psid[:3], psi[3:], psid[3:], np.array([0.5, 0.5]), psid[:3], 1.5e-3
+    )
     strat = make("vibration_mobility")
     rows = [
         ("chain kinematics", per_call(lambda: chain(m, psi, psid), args.repeat)),
         ("dynamics (M, h, g)", per_call(lambda: dynamics(m, psi, psid), args.repeat)),
-        ("step context", per_call(lambda: step_context(m, 0.0, q, psid[:3], psi[3:], psid[3:],
-                                                       np.array([0.5, 0.5]), psid[:3], 1.5e-3),
-                                  args.repeat)),
+        (
+            "step context",
+            per_call(
+                lambda: step_context(
+                    m, 0.0, q, psid[:3], psi[3:], psid[3:], np.array([0.5, 0.5]), psid[:3], 1.5e-3
+                ),
+                args.repeat,
+            ),
+        ),
         ("resolve (vibration_mobility)", per_call(lambda: resolve(strat, ctx), args.repeat)),
     ]
     ref = rows[1][1]

@@ -36,8 +36,9 @@ def undamped_arm(config: Path, stiffening: bool) -> tuple[flexarm.BuiltArm, np.n
     return flexarm.build(arm), np.asarray(cfg.initial.q, dtype=float)
 
 
-def initial_state(built: flexarm.BuiltArm, q0: np.ndarray, qd0: np.ndarray,
-                  delta_last: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def initial_state(
+    built: flexarm.BuiltArm, q0: np.ndarray, qd0: np.ndarray, delta_last: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """psi0 = [q0; delta], psid0 = [qd0; 0]; the last flexible link gets ``delta_last``."""
     m = built.model
     d = np.zeros(m.n_f)
@@ -48,8 +49,15 @@ def initial_state(built: flexarm.BuiltArm, q0: np.ndarray, qd0: np.ndarray,
     return np.concatenate((q0, d)), np.concatenate((qd0, np.zeros(m.n_f)))
 
 
-def drift(built: flexarm.BuiltArm, psi0: np.ndarray, psid0: np.ndarray, t_end: float,
-          rtol: float, atol: float, samples: int) -> tuple[float, float, float]:
+def drift(
+    built: flexarm.BuiltArm,
+    psi0: np.ndarray,
+    psid0: np.ndarray,
+    t_end: float,
+    rtol: float,
+    atol: float,
+    samples: int,
+) -> tuple[float, float, float]:
     """(E0 [J], max |E - E0| / |E0|, wall time [s]) of one free run."""
     t_eval = np.linspace(0.0, t_end, samples)
     t0 = time.perf_counter()
@@ -66,16 +74,24 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--rtol", type=float, nargs="+", default=[1e-9, 1e-10])
     ap.add_argument("--atol", type=float, default=1e-12)
     ap.add_argument("--samples", type=int, default=301, help="energy samples over the run")
-    ap.add_argument("--qd", type=float, nargs=3, default=[0.5, -0.8, 1.2],
-                    help="initial joint rates [rad/s]")
-    ap.add_argument("--delta", type=float, nargs="+", default=[0.01, 0.0005],
-                    help="initial flexural coordinates of the last flexible link [m]")
+    ap.add_argument(
+        "--qd", type=float, nargs=3, default=[0.5, -0.8, 1.2], help="initial joint rates [rad/s]"
+    )
+    ap.add_argument(
+        "--delta",
+        type=float,
+        nargs="+",
+        default=[0.01, 0.0005],
+        help="initial flexural coordinates of the last flexible link [m]",
+    )
     args = ap.parse_args(argv)
 
     qd0 = np.asarray(args.qd, dtype=float)
     delta = np.asarray(args.delta, dtype=float)
-    print(f"free undamped motion of {args.config.name}: q' = {qd0.tolist()} rad/s, "
-          f"delta = {delta.tolist()} m, {args.t_end:g} s, atol = {args.atol:g}")
+    print(
+        f"free undamped motion of {args.config.name}: q' = {qd0.tolist()} rad/s, "
+        f"delta = {delta.tolist()} m, {args.t_end:g} s, atol = {args.atol:g}"
+    )
     header = f"{'stiffening':>10} {'rtol':>8} {'E0 [J]':>12} {'max |dE|/E0':>12} {'wall [s]':>9}"
     print(header)
     print("-" * len(header))
@@ -85,8 +101,10 @@ def main(argv: list[str] | None = None) -> None:
         for rtol in args.rtol:
             E0, rel, wall = drift(built, psi0, psid0, args.t_end, rtol, args.atol, args.samples)
             flag = "" if math.isfinite(rel) else "  (non-finite)"
-            print(f"{'on' if stiff else 'off':>10} {rtol:>8.0e} {E0:>12.6g} {rel:>12.3e} "
-                  f"{wall:>9.2f}{flag}")
+            print(
+                f"{'on' if stiff else 'off':>10} {rtol:>8.0e} {E0:>12.6g} {rel:>12.3e} "
+                f"{wall:>9.2f}{flag}"
+            )
 
 
 if __name__ == "__main__":

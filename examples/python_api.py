@@ -38,9 +38,11 @@ for name in ("pseudoinverse", "vibration"):
 
 for name, r in results.items():
     s = flexarm.summarize(r)
-    print(f"{name:14s} status={s['run']['status']:9s} "
-          f"max EE vibration={1e3 * s['vibration']['max_ee_deflection_m']:.3f} mm  "
-          f"peak joint speed={s['mobility']['peak_qd_deg_s']:.1f} deg/s")
+    print(
+        f"{name:14s} status={s['run']['status']:9s} "
+        f"max EE vibration={1e3 * s['vibration']['max_ee_deflection_m']:.3f} mm  "
+        f"peak joint speed={s['mobility']['peak_qd_deg_s']:.1f} deg/s"
+    )
     r.save("api-out", name)  # NetCDF + CSV, written atomically
 
 save_figure(plot_ee_vibration(results), "api-out/ee_vibration.png")

@@ -120,9 +120,7 @@ def make_dataset(
 
     phi = np.stack([0.95 * w, 0.05 * w], axis=1)
     phid = np.stack([0.95 * wd, 0.05 * wd], axis=1)
-    omega = np.stack(
-        [p["w_vib"] * (1 + 0.01 * np.sin(t)), 2 * math.pi * 9.0 * np.ones(n)], axis=1
-    )
+    omega = np.stack([p["w_vib"] * (1 + 0.01 * np.sin(t)), 2 * math.pi * 9.0 * np.ones(n)], axis=1)
     a1, a2, a3 = p["tau_amp"]
     tau = np.stack(
         [

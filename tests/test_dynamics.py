@@ -65,8 +65,17 @@ def closed_form_3link(q, m, L, hub_m=(0, 0, 0), hub_I=(0, 0, 0), pay_m=0.0, pay_
     M13 = M23 + s3 * a1 * c23
     M22 = J2 + J3 + M3 * a2**2 + 2 * s3 * a2 * c3
     M12 = M22 + s2 * a1 * c2 + M3 * a1 * a2 * c2 + s3 * a1 * c23
-    M11 = (J1 + J2 + J3 + (M2 + M3) * a1**2 + M3 * a2**2 + 2 * s2 * a1 * c2
-           + 2 * M3 * a1 * a2 * c2 + 2 * s3 * a1 * c23 + 2 * s3 * a2 * c3)
+    M11 = (
+        J1
+        + J2
+        + J3
+        + (M2 + M3) * a1**2
+        + M3 * a2**2
+        + 2 * s2 * a1 * c2
+        + 2 * M3 * a1 * a2 * c2
+        + 2 * s3 * a1 * c23
+        + 2 * s3 * a2 * c3
+    )
     return np.array([[M11, M12, M13], [M12, M22, M23], [M13, M23, M33]])
 
 
@@ -74,8 +83,10 @@ def test_rigid_arm_mass_matrix_equals_closed_form():
     """With all links rigid, M_s equals the closed-form planar 3-link mass matrix."""
     L, rhoA = (0.9, 0.7, 0.5), (2.0, 1.5, 1.0)
     hub_m, hub_I = (0.0, 0.4, 0.3), (0.05, 0.02, 0.01)
-    b = built_arm([rod(L[i], rhoA[i], hub_mass=hub_m[i], hub_inertia=hub_I[i]) for i in range(3)],
-                  payload=(0.25, 0.003))
+    b = built_arm(
+        [rod(L[i], rhoA[i], hub_mass=hub_m[i], hub_inertia=hub_I[i]) for i in range(3)],
+        payload=(0.25, 0.003),
+    )
     masses = [L[i] * rhoA[i] for i in range(3)]
     rng = np.random.default_rng(7)
     for _ in range(10):
@@ -91,22 +102,40 @@ def _reference_for(b, stiffening=True, n_particles=12):
     links = []
     for _i, (link, ms) in enumerate(zip(b.spec.links, b.modesets, strict=False)):
         if ms is None:
-            links.append(RefLink(L=link.length, rhoA=link.rhoA, hub_mass=link.hub_mass,
-                                 hub_inertia=link.hub_inertia))
+            links.append(
+                RefLink(
+                    L=link.length,
+                    rhoA=link.rhoA,
+                    hub_mass=link.hub_mass,
+                    hub_inertia=link.hub_inertia,
+                )
+            )
         else:
-            links.append(RefLink(
-                L=link.length, rhoA=link.rhoA, n_modes=ms.n,
-                phi=lambda x, ms=ms: ms.shape(np.atleast_1d(x))[:, 0],
-                dphi=lambda x, ms=ms: ms.shape(np.atleast_1d(x), 1)[:, 0],
-                hub_mass=link.hub_mass, hub_inertia=link.hub_inertia))
-    return build_reference(links, b.spec.payload.mass, b.spec.payload.inertia,
-                           gravity=b.spec.gravity, stiffening=stiffening,
-                           n_particles=n_particles)
+            links.append(
+                RefLink(
+                    L=link.length,
+                    rhoA=link.rhoA,
+                    n_modes=ms.n,
+                    phi=lambda x, ms=ms: ms.shape(np.atleast_1d(x))[:, 0],
+                    dphi=lambda x, ms=ms: ms.shape(np.atleast_1d(x), 1)[:, 0],
+                    hub_mass=link.hub_mass,
+                    hub_inertia=link.hub_inertia,
+                )
+            )
+    return build_reference(
+        links,
+        b.spec.payload.mass,
+        b.spec.payload.inertia,
+        gravity=b.spec.gravity,
+        stiffening=stiffening,
+        n_particles=n_particles,
+    )
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize(("order", "n_modes"), [("rigid-flexible", 1), ("rigid-flexible", 2),
-                                                ("flexible-rigid", 2)])
+@pytest.mark.parametrize(
+    ("order", "n_modes"), [("rigid-flexible", 1), ("rigid-flexible", 2), ("flexible-rigid", 2)]
+)
 def test_matches_independent_sympy_kane_derivation(order, n_modes):
     """M_s, velocity terms and gravity equal sympy's KanesMethod derivation to 1e-9."""
     a = rod(0.7, 1.2, hub_inertia=0.02)
@@ -148,10 +177,15 @@ def test_free_motion_conserves_energy(gravity, stiffening):
     whose 26 Hz mode makes the integration 10x longer, is in benchmarks/energy_drift.py.)
     """
     b = built_arm(
-        [rod(0.8, 1.5, True, 2, EI=4.0, hub_inertia=0.01),
-         rod(0.6, 1.0, hub_mass=0.4, hub_inertia=0.02),
-         rod(0.5, 0.7, True, 2, EI=2.0, hub_mass=0.3, hub_inertia=0.01)],
-        payload=(0.2, 0.002), gravity=gravity, stiffening=stiffening)
+        [
+            rod(0.8, 1.5, True, 2, EI=4.0, hub_inertia=0.01),
+            rod(0.6, 1.0, hub_mass=0.4, hub_inertia=0.02),
+            rod(0.5, 0.7, True, 2, EI=2.0, hub_mass=0.3, hub_inertia=0.01),
+        ],
+        payload=(0.2, 0.002),
+        gravity=gravity,
+        stiffening=stiffening,
+    )
     m = b.model
     psi0 = np.r_[0.3, -0.5, 0.8, 0.01, 0.001, 0.01, 0.0]
     psid0 = np.r_[0.5, -0.8, 1.2, 0.0, 0.0, 0.0, 0.0]
@@ -175,7 +209,7 @@ def test_stiffening_switch_removes_only_the_foreshortening_terms():
     h_off = dynamics(off.model, psi, psid).h[1:]
     I = on.integrals[0]
     # first order in delta: centrifugal stiffening w^2 XS delta (plus cubic terms)
-    assert np.allclose(h_off, -w**2 * I.Mpp @ d, rtol=1e-12)
+    assert np.allclose(h_off, -(w**2) * I.Mpp @ d, rtol=1e-12)
     lin = w**2 * I.XS @ d
     assert np.allclose(h_on - h_off, lin, rtol=2e-3, atol=1e-3 * np.abs(lin).max())
 

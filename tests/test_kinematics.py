@@ -32,8 +32,12 @@ def test_jacobian_matches_finite_differences(paper):
         q = rng.uniform(-np.pi, np.pi, 3)
         J = kin.jacobian(b.model, q)
         h = 1e-6
-        Jfd = np.column_stack([(kin.forward(b.model, q + h * e) - kin.forward(b.model, q - h * e))
-                               / (2 * h) for e in np.eye(3)])
+        Jfd = np.column_stack(
+            [
+                (kin.forward(b.model, q + h * e) - kin.forward(b.model, q - h * e)) / (2 * h)
+                for e in np.eye(3)
+            ]
+        )
         assert np.allclose(J, Jfd, atol=1e-9)
 
 
@@ -57,14 +61,19 @@ def test_tip_jacobian_with_flexural_columns_matches_finite_differences():
     Jt = kin.tip_jacobian(m, psi)
     h = 1e-6
     n = psi.size
-    fd = np.column_stack([(kin.tip_position(m, psi + h * e) - kin.tip_position(m, psi - h * e))
-                          / (2 * h) for e in np.eye(n)])
+    fd = np.column_stack(
+        [
+            (kin.tip_position(m, psi + h * e) - kin.tip_position(m, psi - h * e)) / (2 * h)
+            for e in np.eye(n)
+        ]
+    )
     assert np.allclose(Jt, fd, atol=1e-8)
     # with zero deflection, the joint columns are the rigid J of eq. (2)
     psi0 = psi.copy()
-    psi0[m.n_q:] = 0
-    assert np.allclose(kin.tip_jacobian(m, psi0)[:, : m.n_q], kin.jacobian(m, psi0[: m.n_q]),
-                       atol=1e-12)
+    psi0[m.n_q :] = 0
+    assert np.allclose(
+        kin.tip_jacobian(m, psi0)[:, : m.n_q], kin.jacobian(m, psi0[: m.n_q]), atol=1e-12
+    )
 
 
 def test_mvr_bounds_and_manipulability(paper):
@@ -107,7 +116,7 @@ def test_deformed_centreline_ends_at_the_deformed_tip():
     pts = kin.link_points(m, psi, phis, Ss, xs)
     assert np.allclose(pts[-1], kin.tip_position(m, psi), atol=1e-12)
     psi0 = psi.copy()
-    psi0[m.n_q:] = 0
+    psi0[m.n_q :] = 0
     pts0 = kin.link_points(m, psi0, phis, Ss, xs)
     assert np.allclose(pts0[-1], kin.forward(m, psi[: m.n_q]), atol=1e-12)
 

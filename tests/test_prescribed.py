@@ -49,8 +49,9 @@ def _tip_history(scheme: str, dt: float, modes3: int | None) -> tuple[np.ndarray
     built = flexarm.build(arm)
     q0 = np.asarray(cfg.initial.q, dtype=float)
     goal = q0 + np.radians(DQ_DEG)
-    task = compile_task(JointMotion(tuple(goal), MOTION, HOLD), kin.forward(built.model, q0),
-                        np.zeros(2), q0)
+    task = compile_task(
+        JointMotion(tuple(goal), MOTION, HOLD), kin.forward(built.model, q0), np.zeros(2), q0
+    )
     settings = SimulationSpec(dt=dt, scheme=scheme, rtol=1e-9, atol=1e-12)
     res = simulate(built, task, None, q0, np.zeros(3), settings)
     ds = res.ds
@@ -82,9 +83,11 @@ def test_paper_scheme_converges_to_adaptive_at_a_consistent_order():
         errs.append(float(np.max(np.abs(on_reference_grid(dt, t, w) - w_ref))))
     ratios = [a / b for a, b in zip(errs[:-1], errs[1:], strict=True)]
     orders = [math.log2(r) for r in ratios]
-    print(f"\npeak {peak * 1e3:.3f} mm; paper-scheme errors / peak "
-          f"{[f'{e / peak:.2e}' for e in errs]}; halving ratios {[f'{r:.3f}' for r in ratios]}; "
-          f"observed orders {[f'{p:.2f}' for p in orders]}")
+    print(
+        f"\npeak {peak * 1e3:.3f} mm; paper-scheme errors / peak "
+        f"{[f'{e / peak:.2e}' for e in errs]}; halving ratios {[f'{r:.3f}' for r in ratios]}; "
+        f"observed orders {[f'{p:.2f}' for p in orders]}"
+    )
     assert 8e-3 < peak < 2e-2  # a centimetre-size tip deflection: a meaningful signal
     assert all(r > 1.8 for r in ratios)  # at least first order, every halving
     assert max(ratios) / min(ratios) < 1.25  # the same order at every halving: asymptotic
@@ -100,10 +103,11 @@ def test_tip_deflection_converges_with_modes_of_link3():
     hist = {k: tip_history("paper", dt, k)[1] for k in (1, 2, 3, 4, 6)}
     peak = float(np.max(np.abs(hist[6])))
     ks = sorted(hist)
-    diffs = [float(np.max(np.abs(hist[b] - hist[a]))) / peak
-             for a, b in zip(ks[:-1], ks[1:], strict=True)]
-    print(f"\nsuccessive mode-count differences / peak ({ks}): "
-          f"{[f'{d:.2e}' for d in diffs]}")
+    diffs = [
+        float(np.max(np.abs(hist[b] - hist[a]))) / peak
+        for a, b in zip(ks[:-1], ks[1:], strict=True)
+    ]
+    print(f"\nsuccessive mode-count differences / peak ({ks}): {[f'{d:.2e}' for d in diffs]}")
     assert all(b < 0.5 * a for a, b in zip(diffs[:-1], diffs[1:], strict=True))
     assert diffs[-1] < 1e-3  # 4 vs 6 modes: far below the 1 % asked for
     assert diffs[0] > 1e-3  # one mode is visibly not enough: the comparison has teeth

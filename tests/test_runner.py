@@ -10,11 +10,16 @@ from flexarm.exceptions import InvalidConfig
 from flexarm.runner import run_batch
 
 
-def _config(strategy: str = "pseudoinverse", t_end: float = 0.3, q0=(75.0, -150.0, 60.0),
-            scheme: str = "paper"):
+def _config(
+    strategy: str = "pseudoinverse",
+    t_end: float = 0.3,
+    q0=(75.0, -150.0, 60.0),
+    scheme: str = "paper",
+):
     d = flexarm.to_dict(flexarm.load("examples/paper.toml"))
-    d["strategy"] = {"name": strategy} if strategy == "pseudoinverse" else dict(
-        d["strategy"], name=strategy)
+    d["strategy"] = (
+        {"name": strategy} if strategy == "pseudoinverse" else dict(d["strategy"], name=strategy)
+    )
     d["simulation"]["t_end"] = t_end
     d["simulation"]["scheme"] = scheme
     d["initial"]["q_deg"] = list(q0)
@@ -23,10 +28,11 @@ def _config(strategy: str = "pseudoinverse", t_end: float = 0.3, q0=(75.0, -150.
 
 def test_batch_equals_runs_one_by_one():
     """run_batch gives bit-identical states to run_config, for every strategy and scheme mixed."""
-    cfgs = [
-        _config(q0=(75.0 + k, -150.0, 60.0)) for k in range(3)
-    ] + [_config("vibration"), _config("vibration_mobility", scheme="rk4"),
-         _config(scheme="adaptive")]
+    cfgs = [_config(q0=(75.0 + k, -150.0, 60.0)) for k in range(3)] + [
+        _config("vibration"),
+        _config("vibration_mobility", scheme="rk4"),
+        _config(scheme="adaptive"),
+    ]
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", flexarm.FlexarmWarning)
         batch = run_batch(cfgs, outputs=(), threads=2)

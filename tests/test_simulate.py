@@ -22,8 +22,9 @@ def paper():
 
 def rigid_paper_arm():
     """The paper's arm with link 3 rigid (same masses)."""
-    return built_arm([rod(1.0, 7850 * 0.05**2), rod(1.0, 7850 * 0.05**2),
-                      rod(1.0, 2710 * 0.05 * 0.005)])
+    return built_arm(
+        [rod(1.0, 7850 * 0.05**2), rod(1.0, 7850 * 0.05**2), rod(1.0, 2710 * 0.05 * 0.005)]
+    )
 
 
 def run(b, cfg, name, dt, scheme, t_end, **kw):
@@ -31,8 +32,14 @@ def run(b, cfg, name, dt, scheme, t_end, **kw):
     task = compile_task(cfg.task, kin.forward(b.model, q0), np.zeros(2), q0)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", FlexarmWarning)
-        return simulate(b, task, make(name, kw or None), q0, np.zeros(3),
-                        SimulationSpec(dt=dt, t_end=t_end, scheme=scheme))
+        return simulate(
+            b,
+            task,
+            make(name, kw or None),
+            q0,
+            np.zeros(3),
+            SimulationSpec(dt=dt, t_end=t_end, scheme=scheme),
+        )
 
 
 def test_case1_on_a_rigid_arm_is_resolved_acceleration_pseudoinverse(paper):
@@ -57,8 +64,10 @@ def test_nominal_tracking_error_shrinks_at_the_schemes_order(paper):
     cfg, _ = paper
     b = rigid_paper_arm()
     dts = {"paper": (4e-3, 2e-3, 1e-3), "rk4": (2e-2, 1e-2, 5e-3)}  # rk4 hits rounding at 1e-3
-    err = {s: [float(run(b, cfg, "pseudoinverse", dt, s, 2.0).ds.err_nominal.max())
-               for dt in dts[s]] for s in ("paper", "rk4")}
+    err = {
+        s: [float(run(b, cfg, "pseudoinverse", dt, s, 2.0).ds.err_nominal.max()) for dt in dts[s]]
+        for s in ("paper", "rk4")
+    }
     order = {s: np.log2(np.array(e[:-1]) / np.array(e[1:])) for s, e in err.items()}
     assert np.allclose(order["paper"], 1.0, atol=0.05)  # measured 1.000
     assert np.all(order["rk4"] > 3.7)  # measured 4.0
@@ -66,7 +75,7 @@ def test_nominal_tracking_error_shrinks_at_the_schemes_order(paper):
 
 
 def test_joint_update_is_consistent_with_eq30(paper):
-    """NOTES item 6: the nominal end-effector's second difference equals x''_d (not 1.5 x''_d)."""
+    """Eq. (30)'s consistent update: the nominal tip's 2nd difference is x''_d, not 1.5 x''_d."""
     cfg, _ = paper
     b = rigid_paper_arm()
     dt = 1e-3
@@ -115,8 +124,14 @@ def test_a_diverging_run_stops_cleanly_and_says_why(paper, tmp_path):
     task = compile_task(cfg.task, kin.forward(b.model, q0), np.zeros(2), q0)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", FlexarmWarning)
-        r = simulate(b, task, make("vibration"), q0, np.zeros(3),
-                     SimulationSpec(dt=1e-3, t_end=3.0, qd_max=np.radians(200.0)))
+        r = simulate(
+            b,
+            task,
+            make("vibration"),
+            q0,
+            np.zeros(3),
+            SimulationSpec(dt=1e-3, t_end=3.0, qd_max=np.radians(200.0)),
+        )
     a = r.ds.attrs
     assert a["status"] == "diverged" and 0 < a["stop_time"] < 3.0
     assert "exceeds qd_max = 200 deg/s" in a["stop_reason"]
@@ -133,8 +148,14 @@ def test_q_zero_is_reported_once_as_a_warning(paper):
     q0 = np.asarray(cfg.initial.q)
     task = compile_task(cfg.task, kin.forward(b.model, q0), np.zeros(2), q0)
     with pytest.warns(FlexarmWarning, match="Q = 0") as rec:
-        r = simulate(b, task, make("vibration_mobility"), q0, np.zeros(3),
-                     SimulationSpec(dt=1e-3, t_end=0.05))
+        r = simulate(
+            b,
+            task,
+            make("vibration_mobility"),
+            q0,
+            np.zeros(3),
+            SimulationSpec(dt=1e-3, t_end=0.05),
+        )
     assert len([w for w in rec if "Q = 0" in str(w.message)]) == 1
     assert r.ds.attrs["eps2_ineffective"] == 1
 
@@ -143,8 +164,9 @@ def test_unreachable_path_is_refused_before_running(paper):
     """A line beyond the arm's reach raises UnreachableTask naming the time and the position."""
     cfg, b = paper
     q0 = np.asarray(cfg.initial.q)
-    task = compile_task(LinePath(goal=(3.5, 0.0), duration=1.0), kin.forward(b.model, q0),
-                        np.zeros(2), q0)
+    task = compile_task(
+        LinePath(goal=(3.5, 0.0), duration=1.0), kin.forward(b.model, q0), np.zeros(2), q0
+    )
     with pytest.raises(UnreachableTask, match=r"outside the workspace \[0, 3\] m"):
         simulate(b, task, make("pseudoinverse"), q0, np.zeros(3), SimulationSpec())
 
@@ -156,7 +178,8 @@ def test_end_effector_feedback_removes_the_schemes_drift(paper):
     cfg, _ = paper
     err = {}
     for fb in ("[0.0, 0.0]", "[100.0, 20.0]"):
-        r = run_case(cfg, PAPER_CASES[0], extra=["simulation.t_end=1.5",
-                                                 f"simulation.feedback={fb}"])
+        r = run_case(
+            cfg, PAPER_CASES[0], extra=["simulation.t_end=1.5", f"simulation.feedback={fb}"]
+        )
         err[fb] = float(r.ds.err_nominal.max())
     assert err["[100.0, 20.0]"] < 0.1 * err["[0.0, 0.0]"]  # measured 26 um vs 530 um over 3 s

@@ -2,7 +2,7 @@
 
 (a) the spin-up benchmark of Kane, Ryan & Banerjee (1987), (b) the natural frequencies of a
 beam spinning at constant rate against an independent Chebyshev solution of the rotating-beam
-equation (Southwell), (c) the size of the effect on the paper's arm (NOTES.md item 7).
+equation (Southwell), (c) the size of the effect on the paper's arm (docs/method.md, section 1).
 """
 
 from __future__ import annotations
@@ -48,14 +48,22 @@ def spin_profile(t: float, omega_s: float, ts: float = KRB_TS) -> tuple[float, f
     if t <= ts:
         a = 2.0 * math.pi / ts
         k = omega_s / ts
-        return (k * (0.5 * t * t + (math.cos(a * t) - 1.0) / a**2),
-                k * (t - math.sin(a * t) / a),
-                k * (1.0 - math.cos(a * t)))
+        return (
+            k * (0.5 * t * t + (math.cos(a * t) - 1.0) / a**2),
+            k * (t - math.sin(a * t) / a),
+            k * (1.0 - math.cos(a * t)),
+        )
     return omega_s * (t - 0.5 * ts), omega_s, 0.0
 
 
-def spin_up(omega_s: float, n_modes: int, stiffening: bool, t_end: float = 25.0,
-            blowup: float = KRB_L, rtol: float = 1e-7):
+def spin_up(
+    omega_s: float,
+    n_modes: int,
+    stiffening: bool,
+    t_end: float = 25.0,
+    blowup: float = KRB_L,
+    rtol: float = 1e-7,
+):
     """Integrate the flexural equations (8) under the prescribed KRB hub motion.
 
     Returns (t, tip deflection w(L, t) [m], stopped_by_blowup); the run stops when the tip
@@ -67,8 +75,9 @@ def spin_up(omega_s: float, n_modes: int, stiffening: bool, t_end: float = 25.0,
 
     def rhs(t, y):
         th, thd, thdd = spin_profile(t, omega_s)
-        acc = flexural_accelerations(m, np.array([th]), np.array([thd]), np.array([thdd]),
-                                     y[:n], y[n:])
+        acc = flexural_accelerations(
+            m, np.array([th]), np.array([thd]), np.array([thdd]), y[:n], y[n:]
+        )
         return np.concatenate((y[n:], acc))
 
     def runaway(t, y):
@@ -76,8 +85,16 @@ def spin_up(omega_s: float, n_modes: int, stiffening: bool, t_end: float = 25.0,
 
     runaway.terminal = True
     t_eval = np.linspace(0.0, t_end, int(round(t_end / 0.01)) + 1)
-    sol = scipy.integrate.solve_ivp(rhs, (0.0, t_end), np.zeros(2 * n), method="DOP853",
-                                    t_eval=t_eval, rtol=rtol, atol=1e-10, events=runaway)
+    sol = scipy.integrate.solve_ivp(
+        rhs,
+        (0.0, t_end),
+        np.zeros(2 * n),
+        method="DOP853",
+        t_eval=t_eval,
+        rtol=rtol,
+        atol=1e-10,
+        events=runaway,
+    )
     assert sol.status in (0, 1), sol.message
     return sol.t, phiL @ sol.y[:n], sol.status == 1
 
@@ -123,9 +140,11 @@ def test_spinup_with_stiffening_stays_bounded(omega_s, modes):
     peak = w[i]
     qs = quasi_static_tip(omega_s)
     late = float(np.max(np.abs(w[t >= KRB_TS + 3.0])))
-    print(f"\nOmega_s = {omega_s} rad/s, {modes[0]} modes: peak tip deflection {peak:.4f} m at "
-          f"t = {t[i]:.2f} s (quasi-static {qs:.4f} m, ratio {abs(peak) / qs:.3f}); "
-          f"max |w| after T_s + 3 s: {late * 1e3:.2f} mm")
+    print(
+        f"\nOmega_s = {omega_s} rad/s, {modes[0]} modes: peak tip deflection {peak:.4f} m at "
+        f"t = {t[i]:.2f} s (quasi-static {qs:.4f} m, ratio {abs(peak) / qs:.3f}); "
+        f"max |w| after T_s + 3 s: {late * 1e3:.2f} mm"
+    )
     assert peak < 0.0  # the beam lags behind the accelerating hub
     assert 0.85 * qs < abs(peak) < qs
     assert 0.4 * KRB_TS < t[i] < 0.6 * KRB_TS  # around the acceleration peak at T_s / 2
@@ -134,8 +153,10 @@ def test_spinup_with_stiffening_stays_bounded(omega_s, modes):
         _, w_hi, _ = runs[modes[1]]
         d_hist = float(np.max(np.abs(w_hi - w))) / abs(peak)
         d_peak = abs(np.max(np.abs(w_hi)) - abs(peak)) / abs(peak)
-        print(f"{modes[0]} vs {modes[1]} modes: peak differs by {d_peak:.2e}, history by "
-              f"{d_hist:.2e} of the peak")
+        print(
+            f"{modes[0]} vs {modes[1]} modes: peak differs by {d_peak:.2e}, history by "
+            f"{d_hist:.2e} of the peak"
+        )
         assert d_peak < 1e-3
         assert d_hist < 1e-2
 
@@ -148,11 +169,12 @@ def test_spinup_without_stiffening_diverges(omega_s):
     # which loses definiteness at theta' = omega_1: both KRB rates (4 and 6 rad/s) exceed it.
     # The run is stopped when the tip deflection reaches the beam length (10 m, 17 times the
     # stiffened peak); measured at t = 9.2 s (6 rad/s) and 13.4 s (4 rad/s).
-    t_cross = scipy.optimize.brentq(lambda t: spin_profile(t, omega_s)[1] - KRB_OMEGA1,
-                                    0.0, KRB_TS)
+    t_cross = scipy.optimize.brentq(lambda t: spin_profile(t, omega_s)[1] - KRB_OMEGA1, 0.0, KRB_TS)
     t, w, blew = spin_up(omega_s, 2, False, t_end=KRB_TS + 10.0)
-    print(f"\nOmega_s = {omega_s}: theta' passes omega_1 at t = {t_cross:.2f} s; without "
-          f"stiffening |w(L)| reaches {np.max(np.abs(w)):.2f} m at t = {t[-1]:.2f} s")
+    print(
+        f"\nOmega_s = {omega_s}: theta' passes omega_1 at t = {t_cross:.2f} s; without "
+        f"stiffening |w(L)| reaches {np.max(np.abs(w)):.2f} m at t = {t[-1]:.2f} s"
+    )
     assert blew, f"no divergence: max |w| = {np.max(np.abs(w)):.3g} m"
     assert t[-1] > t_cross  # no runaway while the softened stiffness is still positive
     assert t[-1] < KRB_TS + 5.0
@@ -265,8 +287,10 @@ def test_spinning_beam_frequencies_match_rotating_beam_equation(ratio):
         err[n] = (om - ref) / ref
         # no gyroscopic coupling of in-plane bending about the undeformed state
         assert np.max(np.abs(Jv)) <= 1e-6 * max(1.0, Omega) * KRB_RHOA * KRB_L
-    print(f"\nOmega = {ratio:g} omega_1: reference {ref} rad/s; relative error 6 modes "
-          f"{err[6]}, 16 modes {err[16]}")
+    print(
+        f"\nOmega = {ratio:g} omega_1: reference {ref} rad/s; relative error 6 modes "
+        f"{err[6]}, 16 modes {err[16]}"
+    )
     assert np.all(np.abs(err[16]) < 1e-4)
     assert np.all(err[6] > -1e-6) and np.all(err[16] > -1e-6)  # Ritz upper bounds
     if ratio == 0.0:
@@ -290,17 +314,19 @@ def test_southwell_coefficient_of_lead_lag_bending():
 
 
 # ------------------------------------------------------------------------------------------
-# (c) the paper's arm: does stiffening matter at its speeds? (NOTES.md item 7)
+# (c) the paper's arm: does stiffening matter at its speeds? (docs/method.md, section 1)
 # ------------------------------------------------------------------------------------------
-def residual_amplitude(stiffening: bool, dq_deg: float, duration: float, hold: float = 1.0
-                       ) -> float:
+def residual_amplitude(
+    stiffening: bool, dq_deg: float, duration: float, hold: float = 1.0
+) -> float:
     """Max |tip deflection| of link 3 [m] while holding after a quintic rotation of joint 3."""
     cfg = flexarm.load(PAPER)
     built = flexarm.build(dataclasses.replace(cfg.arm, stiffening=stiffening))
     q0 = np.asarray(cfg.initial.q, dtype=float)
     goal = q0 + np.radians([0.0, 0.0, dq_deg])
-    task = compile_task(JointMotion(tuple(goal), duration, hold), kin.forward(built.model, q0),
-                        np.zeros(2), q0)
+    task = compile_task(
+        JointMotion(tuple(goal), duration, hold), kin.forward(built.model, q0), np.zeros(2), q0
+    )
     res = simulate(built, task, None, q0, np.zeros(3), SimulationSpec(dt=1e-3, scheme="paper"))
     ds = res.ds
     assert ds.attrs["status"] == "completed"
@@ -317,7 +343,7 @@ def test_stiffening_effect_on_residual_vibration_of_paper_arm():
     # residual-amplitude-versus-duration curve (it nearly vanishes near 0.45, 0.70, 0.95 s, ...),
     # where the ~1 % frequency shift from theta'^2 stiffening moves the amplitude a lot:
     # measured 40.46 mm with stiffening, 37.33 mm without, so leaving it out LOWERS it by
-    # 7.7 % (NOTES.md item 7 says "about 10 %"; sign and size depend on the timing: +10 % at
+    # 7.7 % (a commonly quoted "about 10 %"; sign and size depend on the timing: +10 % at
     # 0.40 s, -61 % at 0.45 s next to a near-zero, -3 % at 0.55 s).  At 1.05 s (a lobe
     # maximum, peak rate 1.9 rad/s) the difference is only -0.5 %.
     out = {}
@@ -325,7 +351,9 @@ def test_stiffening_effect_on_residual_vibration_of_paper_arm():
         on = residual_amplitude(True, 60.0, duration)
         off = residual_amplitude(False, 60.0, duration)
         out[duration] = (off - on) / on
-        print(f"\n60 deg in {duration} s: residual {on * 1e3:.3f} mm with, {off * 1e3:.3f} mm "
-              f"without stiffening: (without - with) / with = {out[duration] * 100:+.2f} %")
+        print(
+            f"\n60 deg in {duration} s: residual {on * 1e3:.3f} mm with, {off * 1e3:.3f} mm "
+            f"without stiffening: (without - with) / with = {out[duration] * 100:+.2f} %"
+        )
     assert -0.11 < out[0.5] < -0.05
     assert abs(out[1.05]) < 0.015

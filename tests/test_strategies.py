@@ -25,8 +25,9 @@ def paper():
 
 def five_joint():
     """Five joints (three redundant), the last link flexible with one mode."""
-    return built_arm([rod(0.5, 1.0) for _ in range(4)] + [rod(0.5, 0.68, True, 1, EI=37.0,
-                                                              damping=0.01)])
+    return built_arm(
+        [rod(0.5, 1.0) for _ in range(4)] + [rod(0.5, 0.68, True, 1, EI=37.0, damping=0.01)]
+    )
 
 
 def contexts(b, n=8, seed=0):
@@ -34,8 +35,8 @@ def contexts(b, n=8, seed=0):
     rng = np.random.default_rng(seed)
     for _ in range(n):
         psi, psid = random_state(rng, m.n_q, m.n_f, defl=0.01, rate=1.0)
-        q, d = psi[: m.n_q], psi[m.n_q:]
-        qd, dd = psid[: m.n_q], psid[m.n_q:]
+        q, d = psi[: m.n_q], psi[m.n_q :]
+        qd, dd = psid[: m.n_q], psid[m.n_q :]
         yield step_context(m, 0.0, q, qd, d, dd, rng.normal(size=2), qd, 1.5e-3)
 
 
@@ -56,7 +57,7 @@ def test_self_motion_is_invisible_at_the_end_effector(name, arm, paper):
 
 
 def test_one_redundant_joint_makes_Q_vanish(paper):
-    """NOTES item 3: n_R - m = 1 gives A^+ A = N, so Q = (3 dt/2) N (I - A^+ A) = 0 (rank 0)."""
+    """One redundant joint: A^+ A = N, so Q = (3 dt/2) N (I - A^+ A) = 0 (rank 0)."""
     strat = make("vibration_mobility")
     for ctx in contexts(paper[1]):
         sm = strat.self_motion(ctx)
@@ -83,7 +84,7 @@ def test_more_redundancy_than_modes_gives_Q_rank_two():
 
 
 def test_relative_cutoff_inverts_noise_and_leaves_the_null_space(paper):
-    """NOTES item 5: a MATLAB-style relative cut-off inverts Q's rounding noise (rank > 0)."""
+    """Absolute cut-offs: a MATLAB-style relative cut-off inverts Q's rounding noise (rank > 0)."""
     loose = make("vibration_mobility", {"atol": 0.0, "q_tol": 0.0, "rtol": 6.7e-16})
     ranks = [loose.self_motion(ctx).diagnostics["rank_Q"] for ctx in contexts(paper[1])]
     assert max(ranks) > 0  # the absolute floor (test above) reports 0 at the same states
@@ -108,19 +109,26 @@ def _hold_run(b, name, xi_c, t_end=1.0, dt=5e-4, phi0=0.004, scheme="rk4"):
     m = b.model
     q0 = np.array([0.6, -0.9, 0.7, -0.5])[: m.n_q]
     x0 = kin.forward(m, q0)
-    task = compile_task(AccelerationProfile(segments=((t_end, (0.0, 0.0)),)), x0, np.zeros(2),
-                        q0)
+    task = compile_task(AccelerationProfile(segments=((t_end, (0.0, 0.0)),)), x0, np.zeros(2), q0)
     strat = make(name, {"xi_c": xi_c}) if name != "pseudoinverse" else make(name)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", FlexarmWarning)
-        return simulate(b, task, strat, q0, np.zeros(m.n_q),
-                        SimulationSpec(dt=dt, scheme=scheme), phi0=np.full(m.n_f, phi0))
+        return simulate(
+            b,
+            task,
+            strat,
+            q0,
+            np.zeros(m.n_q),
+            SimulationSpec(dt=dt, scheme=scheme),
+            phi0=np.full(m.n_f, phi0),
+        )
 
 
 def exactly_solvable_arm():
     """Four joints (m = 2), one flexible link with one mode: A eps1 = b is exactly solvable."""
-    return built_arm([rod(0.6, 1.0), rod(0.5, 1.0), rod(0.4, 1.0),
-                      rod(0.5, 0.5, True, 1, EI=4.0, damping=0.0)])
+    return built_arm(
+        [rod(0.6, 1.0), rod(0.5, 1.0), rod(0.4, 1.0), rod(0.5, 0.5, True, 1, EI=4.0, damping=0.0)]
+    )
 
 
 def _modal_error(ds, xi_c):
@@ -129,8 +137,7 @@ def _modal_error(ds, xi_c):
     w = float(ds.omega.values[0, 0])
     e0, v0 = eta[0], ds.etad.values[0, 0]
     wd = w * math.sqrt(1 - xi_c**2)
-    ref = np.exp(-xi_c * w * t) * (e0 * np.cos(wd * t) + (v0 + xi_c * w * e0) / wd
-                                   * np.sin(wd * t))
+    ref = np.exp(-xi_c * w * t) * (e0 * np.cos(wd * t) + (v0 + xi_c * w * e0) / wd * np.sin(wd * t))
     return np.max(np.abs(eta - ref)) / abs(e0)
 
 
@@ -175,10 +182,11 @@ def test_mobility_lowers_joint_speeds_at_the_same_vibration():
     res = {c.strategy: run_case(cfg, c, extra=["simulation.t_end=2.0"]) for c in PAPER_CASES}
     ds_v, ds_m, ds_1 = (res[k].ds for k in ("vibration", "vibration_mobility", "pseudoinverse"))
     assert float(ds_m.rank_Q.max()) == 2
-    speed = {k: np.linalg.norm(ds.qd.values, axis=1) for k, ds in
-             (("v", ds_v), ("m", ds_m))}
+    speed = {k: np.linalg.norm(ds.qd.values, axis=1) for k, ds in (("v", ds_v), ("m", ds_m))}
     assert speed["m"].max() < speed["v"].max()
     assert np.sqrt(np.mean(speed["m"] ** 2)) < np.sqrt(np.mean(speed["v"] ** 2))
-    vib = {k: float(np.abs(ds.tip_deflection.values).max()) for k, ds in
-           (("v", ds_v), ("m", ds_m), ("1", ds_1))}
+    vib = {
+        k: float(np.abs(ds.tip_deflection.values).max())
+        for k, ds in (("v", ds_v), ("m", ds_m), ("1", ds_1))
+    }
     assert vib["v"] < 1e-3 * vib["1"] and vib["m"] < 1e-3 * vib["1"]

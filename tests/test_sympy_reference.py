@@ -10,6 +10,9 @@ try:  # rootdir/tests on sys.path (no tests/__init__.py)
 except ImportError:  # pragma: no cover - tests is a package
     from tests.sympy_reference import RefLink, build_reference
 
+#: Symbolic derivations take tens of seconds: outside the fast lane (``-m "not slow"``).
+pytestmark = pytest.mark.slow
+
 
 # --------------------------------------------------------------------------- #
 # helpers

@@ -34,8 +34,10 @@ def test_acceleration_profile_integrates_exactly():
 def test_acceleration_matches_finite_differences_of_position():
     """x' and x'' of a task are the derivatives of its x (line, waypoints)."""
     x0 = np.array([1.0, 0.5])
-    for spec in (LinePath(goal=(1.3, 0.9), duration=2.0, hold=0.5),
-                 WaypointPath(points=((1.2, 0.5), (1.2, 0.8)), durations=(1.0, 1.5))):
+    for spec in (
+        LinePath(goal=(1.3, 0.9), duration=2.0, hold=0.5),
+        WaypointPath(points=((1.2, 0.5), (1.2, 0.8)), durations=(1.0, 1.5)),
+    ):
         task = compile_task(spec, x0, np.zeros(2), np.zeros(3))
         h = 1e-5
         for t in (0.3, 0.9, 1.7):
@@ -44,8 +46,9 @@ def test_acceleration_matches_finite_differences_of_position():
             assert np.allclose((xp - xm) / (2 * h), v, atol=1e-8)
             vm, vp = task.at(t - h)[1], task.at(t + h)[1]
             assert np.allclose((vp - vm) / (2 * h), a, atol=1e-6)
-        assert np.allclose(task.at(spec.duration)[0], spec.goal if hasattr(spec, "goal")
-                           else spec.points[-1])
+        assert np.allclose(
+            task.at(spec.duration)[0], spec.goal if hasattr(spec, "goal") else spec.points[-1]
+        )
 
 
 def test_joint_motion_reaches_the_goal_and_holds():

@@ -111,7 +111,14 @@ else:
 
 
 __all__ = [
-    "ENABLED", "borrow", "cache_dir", "get_threads", "keep_alive", "njit", "prange", "set_threads",
+    "ENABLED",
+    "borrow",
+    "cache_dir",
+    "get_threads",
+    "keep_alive",
+    "njit",
+    "prange",
+    "set_threads",
 ]
 
 
@@ -140,7 +147,7 @@ if ENABLED:
 
         return arr(arr), codegen
 
-    borrow = njit(inline="always")(lambda a: _borrow_array(a))
+    borrow = njit(inline="always")(lambda a: _borrow_array(a))  # type: ignore[call-arg]
 
     @njit
     def keep_alive(*objects: Any) -> None:

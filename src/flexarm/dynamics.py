@@ -37,8 +37,20 @@ FloatArray = NDArray[np.float64]
 
 #: The scratch arrays of :func:`dynamics_into` (see :func:`workspace`).
 Workspace = tuple[
-    FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray,
-    FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, NDArray[np.int64],
+    FloatArray,
+    FloatArray,
+    FloatArray,
+    FloatArray,
+    FloatArray,
+    FloatArray,
+    FloatArray,
+    FloatArray,
+    FloatArray,
+    FloatArray,
+    FloatArray,
+    FloatArray,
+    FloatArray,
+    NDArray[np.int64],
 ]
 
 
@@ -272,9 +284,7 @@ def dynamics_into(
                 Ydd += ycd * psid[o + dd_]
                 for a in range(k):
                     for b in range(k):
-                        quart += T4_[i, cc, a, b, dd_] * psi[o + a] * psid[o + b] * psid[
-                            o + dd_
-                        ]
+                        quart += T4_[i, cc, a, b, dd_] * psi[o + a] * psid[o + b] * psid[o + dd_]
             h[o + cc] += (
                 -Sbd[cc] * ab0 + sphi_[i, cc] * ab1 - w * w * pB[cc] + 2.0 * w * Ydd + quart
             )
@@ -458,7 +468,15 @@ def flexural_accelerations(
     return solve_flexural(b.M, b.G, b.C, b.K, b.f, qdd, d, dd)
 
 
-def solve_flexural(M: FloatArray, G: FloatArray, C: FloatArray, K: FloatArray, f: FloatArray,
-                   qdd: FloatArray, d: FloatArray, dd: FloatArray) -> FloatArray:
+def solve_flexural(
+    M: FloatArray,
+    G: FloatArray,
+    C: FloatArray,
+    K: FloatArray,
+    f: FloatArray,
+    qdd: FloatArray,
+    d: FloatArray,
+    dd: FloatArray,
+) -> FloatArray:
     """Eq. (8) for phi'' given the blocks: M phi'' = f - G q'' - C phi' - K phi, (n_F,) [m/s^2]."""
     return cast(FloatArray, np.linalg.solve(M, f - G @ qdd - C @ dd - K @ d))

@@ -310,7 +310,10 @@ def global_conditioning_index(model: ArmModel, poses: FloatArray) -> float:
 
 
 def link_points(
-    model: ArmModel, psi: FloatArray, phi_at: list[FloatArray], S_at: list[FloatArray],
+    model: ArmModel,
+    psi: FloatArray,
+    phi_at: list[FloatArray],
+    S_at: list[FloatArray],
     xs: list[FloatArray],
 ) -> FloatArray:
     """Deformed centreline points of every link at the given abscissae.
@@ -360,13 +363,15 @@ def points(built: BuiltArm, psi: FloatArray, link: int, x: FloatArray) -> FloatA
     from flexarm.beam import S_at
 
     if not 0 <= link < built.model.n_links:
-        raise InvalidConfig(f"link must be in 0..{built.model.n_links - 1}, got {link}",
-                            "link", link)
+        raise InvalidConfig(
+            f"link must be in 0..{built.model.n_links - 1}, got {link}", "link", link
+        )
     psi = np.asarray(psi, dtype=float)
     n = built.model.n_q + built.model.n_f
     if psi.shape != (n,):
-        raise InvalidConfig(f"psi must have {n} entries [q; delta], got shape {psi.shape}",
-                            "psi", psi.shape)
+        raise InvalidConfig(
+            f"psi must have {n} entries [q; delta], got shape {psi.shape}", "psi", psi.shape
+        )
     x = np.atleast_1d(np.asarray(x, dtype=float))
     xs, phis, Ss = [], [], []
     for i, ms in enumerate(built.modesets):

@@ -148,9 +148,7 @@ def summarize(result: Result) -> dict[str, Any]:
         "links": links,
         "max_tip_deflection_m": _max([v["max_tip_deflection_m"] for v in links.values()]),
         "rms_tip_deflection_m": _max([v["rms_tip_deflection_m"] for v in links.values()]),
-        "residual_tip_deflection_m": _max(
-            [v["residual_tip_deflection_m"] for v in links.values()]
-        ),
+        "residual_tip_deflection_m": _max([v["residual_tip_deflection_m"] for v in links.values()]),
         "max_ee_deflection_m": _max(ee),
         "rms_ee_deflection_m": _rms(t, ee),
         "residual_vibration_m": _max(ee[after]) if after.any() else NAN,

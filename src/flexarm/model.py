@@ -213,8 +213,10 @@ def build(arm: Arm | Config) -> BuiltArm:
         arm = arm.arm
     if not isinstance(arm, Arm):
         raise InvalidConfig(
-            f"flexarm.build needs an Arm or a Config (from flexarm.load), got "
-            f"{type(arm).__name__}", "arm", type(arm).__name__)
+            f"flexarm.build needs an Arm or a Config (from flexarm.load), got {type(arm).__name__}",
+            "arm",
+            type(arm).__name__,
+        )
     nl = len(arm.links)
     modesets = tuple(_modeset(arm, i) for i in range(nl))
     integrals = tuple(

@@ -203,9 +203,7 @@ def centreline_samples(built: BuiltArm) -> tuple[list[FloatArray], list[int]]:
     return xs, joint_points
 
 
-def centrelines(
-    built: BuiltArm, Q: FloatArray, D: FloatArray, deformed: bool = True
-) -> FloatArray:
+def centrelines(built: BuiltArm, Q: FloatArray, D: FloatArray, deformed: bool = True) -> FloatArray:
     """The arm's centreline at every stored state, vectorised over time.
 
     Args:
@@ -297,8 +295,9 @@ def derive(
     if unknown:
         from flexarm.exceptions import InvalidConfig
 
-        raise InvalidConfig(f"outputs {unknown} unknown; valid: {', '.join(GROUPS)}", "outputs",
-                            unknown)
+        raise InvalidConfig(
+            f"outputs {unknown} unknown; valid: {', '.join(GROUPS)}", "outputs", unknown
+        )
     m = built.model
     time = states["time"]
     Q, QD, QDD = states["q"], states["qd"], states["qdd"]
@@ -310,8 +309,11 @@ def derive(
         nfl = len(built.flexible_links)
         arrs = [np.zeros((T, 2)) for _ in range(5)] + [np.zeros((T, nfl))]
         _kinematics(m, task, prescribed, time, Q, QD, D, *arrs)
-        for name, a in zip(("x_nominal", "xd_nominal", "x_actual", "x_desired", "xd_desired",
-                            "tip_deflection"), arrs, strict=True):
+        for name, a in zip(
+            ("x_nominal", "xd_nominal", "x_actual", "x_desired", "xd_desired", "tip_deflection"),
+            arrs,
+            strict=True,
+        ):
             out[name] = a
     if "torques" in groups:
         tau = np.zeros((T, m.n_q))

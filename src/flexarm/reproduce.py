@@ -3,7 +3,7 @@
 Runs the paper's arm under Case 1 (eps1 = 0), Case 2 (vibration only) and Case 3 (vibration +
 mobility); writes each result (NetCDF, CSV, JSON summary), the figures that correspond to the
 paper's Figs. 2-8, an animation, and ``report.md`` with the metrics beside what the paper
-reports.  Then it studies what the paper leaves open (NOTES.md):
+reports.  Then it studies what the paper leaves open (docs/method.md):
 
 * the parameters the paper does not give (time step, structural and selected damping): a
   sensitivity sweep of Case 2;
@@ -224,14 +224,14 @@ def findings(
     lines = [
         f"- time step dt = {cfg.simulation.dt:g} s, scheme `{cfg.simulation.scheme}` (the "
         "paper's discrete scheme (29)-(31) with the joint update consistent with (30), "
-        "q_n = (4 q_{n-1} - q_{n-2} + 2 dt q'_n)/3; NOTES.md item 6);",
+        "q_n = (4 q_{n-1} - q_{n-2} + 2 dt q'_n)/3; docs/method.md#the-joint-update);",
         f"- structural modal damping ratio xi = "
         f"{', '.join(f'{lk.damping_ratio:g}' for lk in flex)} (paper: not given);",
         f"- selected damping ratio xi_c = {xi_c} (paper: not given);",
         "- steel E = 210 GPa, density 7850 kg/m^3 for links 1-2 (paper: not given);",
         f"- geometric stiffening {'on' if cfg.arm.stiffening else 'off'}; the flexural "
         "equations integrated with Newmark's average-acceleration rule;",
-        "- eq. (18) read with xi_c (NOTES.md item 1); pseudo-inverses with an absolute "
+        "- eq. (18) read with xi_c (docs/method.md#eq-18); pseudo-inverses with an absolute "
         "singular-value floor (A: 1e-9, Q/(3 dt/2): 1e-8).",
     ]
     out.append(("Parameters chosen where the paper gives none", "\n".join(lines)))
@@ -273,7 +273,9 @@ def findings(
                 "not follow the prescribed trajectory. This is a likely explanation of the "
                 "paper's Case 3; it is not a mobility improvement.",
             ]
-        out.append(("The Q = 0 degeneracy (NOTES.md item 3)", "\n".join(text)))
+        out.append(
+            ("The Q = 0 degeneracy (docs/method.md#eps2-with-one-redundant-joint)", "\n".join(text))
+        )
 
     if c2:
         v, t, j = _peak(c2)
@@ -297,7 +299,8 @@ def findings(
             "The spike is therefore not a kinematic singularity of J. It is an algorithmic "
             "singularity of the vibration task: as the self-motion direction n decouples from "
             "the modes, the least-squares eps1 = n (a . b)/|a|^2 with a = P^T G n blows up "
-            "(NOTES.md item 4). The diagnostics figure of Case 2 shows both quantities over time.",
+            "(docs/method.md#the-case-2-spike). The diagnostics figure of Case 2 shows both "
+            "quantities over time.",
         ]
         if sens:
             rows = [r for r in sens if r["study"] != "Case 1 vs structural damping"]
@@ -338,7 +341,9 @@ def findings(
                     ],
                 ),
             ]
-        out.append(("The Case 2 joint-speed spike (NOTES.md item 4)", "\n".join(text)))
+        out.append(
+            ("The Case 2 joint-speed spike (docs/method.md#the-case-2-spike)", "\n".join(text))
+        )
 
     if sens:
         rows = [r for r in sens if r["study"] == "Case 1 vs structural damping"]

@@ -57,6 +57,7 @@ __all__ = [
 #: Coordinates every result must have.
 COORDS: tuple[str, ...] = ("time", "joint", "flex", "mode", "flink", "xy", "point")
 
+
 class Var(NamedTuple):
     """One data variable of the result contract.
 
@@ -91,35 +92,47 @@ SCHEMA: dict[str, Var] = {
     "eta": Var(("mode",), "kg^0.5 m", "modal coordinate", "", "modal"),
     "etad": Var(("mode",), "kg^0.5 m/s", "modal rate", "", "modal"),
     "omega": Var(("mode",), "rad/s", "natural frequency, joints locked", "", "modal"),
-    "tip_deflection": Var(("flink",), "m", "tip deflection of the flexible link in its frame",
-                          "tip_defl_link{flink}_m", "kinematics"),
-    "x_nominal": Var(("xy",), "m", "nominal (rigid) end-effector position", "{xy}_nom_m",
-                     "kinematics"),
-    "x_actual": Var(("xy",), "m", "actual (deformed) end-effector position", "{xy}_act_m",
-                    "kinematics"),
-    "x_desired": Var(("xy",), "m", "desired end-effector position", "{xy}_des_m",
-                     "kinematics"),
+    "tip_deflection": Var(
+        ("flink",),
+        "m",
+        "tip deflection of the flexible link in its frame",
+        "tip_defl_link{flink}_m",
+        "kinematics",
+    ),
+    "x_nominal": Var(
+        ("xy",), "m", "nominal (rigid) end-effector position", "{xy}_nom_m", "kinematics"
+    ),
+    "x_actual": Var(
+        ("xy",), "m", "actual (deformed) end-effector position", "{xy}_act_m", "kinematics"
+    ),
+    "x_desired": Var(("xy",), "m", "desired end-effector position", "{xy}_des_m", "kinematics"),
     "xd_nominal": Var(("xy",), "m/s", "nominal end-effector velocity", "", "kinematics"),
     "xd_desired": Var(("xy",), "m/s", "desired end-effector velocity", "", "kinematics"),
-    "deflection_ee": Var(("xy",), "m", "end-effector vibration (actual - nominal)",
-                         "ee_defl_{xy}_m", "derived"),
+    "deflection_ee": Var(
+        ("xy",), "m", "end-effector vibration (actual - nominal)", "ee_defl_{xy}_m", "derived"
+    ),
     "err_nominal": Var((), "m", "nominal tracking error", "err_nom_m", "derived"),
     "err_actual": Var((), "m", "actual tracking error", "err_act_m", "derived"),
     "tau": Var(("joint",), "N m", "joint torque, eq. (10)", "tau{joint}_Nm", "torques"),
-    "manipulability": Var((), "m^2", "manipulability sqrt(det(J J^T))", "manipulability_m2",
-                          "jacobian"),
-    "sigma_min": Var((), "m/rad", "smallest singular value of J", "sigma_min_m_rad",
-                     "jacobian"),
-    "sigma_max": Var((), "m/rad", "largest singular value of J", "sigma_max_m_rad",
-                     "jacobian"),
-    "coupling": Var((), "kg^0.5 m", "weakest singular value of P^T G Z (|P^T G n|)",
-                    "coupling_kg05_m", "modal"),
+    "manipulability": Var(
+        (), "m^2", "manipulability sqrt(det(J J^T))", "manipulability_m2", "jacobian"
+    ),
+    "sigma_min": Var((), "m/rad", "smallest singular value of J", "sigma_min_m_rad", "jacobian"),
+    "sigma_max": Var((), "m/rad", "largest singular value of J", "sigma_max_m_rad", "jacobian"),
+    "coupling": Var(
+        (), "kg^0.5 m", "weakest singular value of P^T G Z (|P^T G n|)", "coupling_kg05_m", "modal"
+    ),
     "rank_A": Var((), "1", "numerical rank of A = P^T G N", "rank_A", "modal"),
     "norm_A": Var((), "kg^0.5 m", "spectral norm of A", "norm_A_kg05_m", "modal"),
     "rank_Q": Var((), "1", "numerical rank of Q, eq. (31)", "rank_Q", "diagnostic"),
     "norm_Q": Var((), "s", "spectral norm of Q, eq. (31)", "norm_Q_s", "diagnostic"),
-    "residual": Var((), "kg^0.5 m/s^2", "least-squares residual |A eps1 - b|",
-                    "residual_kg05_m_s2", "diagnostic"),
+    "residual": Var(
+        (),
+        "kg^0.5 m/s^2",
+        "least-squares residual |A eps1 - b|",
+        "residual_kg05_m_s2",
+        "diagnostic",
+    ),
     "eps1_norm": Var((), "rad/s^2", "norm of eps1", "eps1_norm_rad_s2", "diagnostic"),
     "arm_nominal": Var(("point", "xy"), "m", "nominal arm centreline", "", "centrelines"),
     "arm_deformed": Var(("point", "xy"), "m", "deformed arm centreline", "", "centrelines"),
@@ -426,8 +439,11 @@ class Result:
             if name not in self._ds.data_vars:
                 spec = SCHEMA[name]
                 shape = (ds.sizes["time"], *(ds.sizes[d] for d in spec.dims))
-                self._ds[name] = (("time", *spec.dims), np.full(shape, np.nan),
-                                  {"units": spec.units, "long_name": spec.long_name})
+                self._ds[name] = (
+                    ("time", *spec.dims),
+                    np.full(shape, np.nan),
+                    {"units": spec.units, "long_name": spec.long_name},
+                )
         self._attrs: dict[str, Any] = self._ds.attrs
         self._time = np.asarray(ds["time"].values, dtype=float)
         self._lazy: tuple[Any, ...] | None = None
@@ -466,8 +482,15 @@ class Result:
         self._ds = None
         self._attrs = dict(attrs, joint_points=centreline_samples(built)[1])
         self._time = np.asarray(states["time"], dtype=float)
-        self._lazy = (built, task, prescribed, dict(states), dict(diagnostics),
-                      tuple(diagnostic_defs), tuple(groups))
+        self._lazy = (
+            built,
+            task,
+            prescribed,
+            dict(states),
+            dict(diagnostics),
+            tuple(diagnostic_defs),
+            tuple(groups),
+        )
         return self
 
     def _build(self) -> xr.Dataset:
@@ -481,8 +504,7 @@ class Result:
         nq, nf = built.model.n_q, built.model.n_f
         flinks = [i + 1 for i in built.flexible_links]
         npts = int(self._attrs["joint_points"][-1]) + 1
-        sizes = {"joint": nq, "flex": nf, "mode": nf, "flink": len(flinks), "xy": 2,
-                 "point": npts}
+        sizes = {"joint": nq, "flex": nf, "mode": nf, "flink": len(flinks), "xy": 2, "point": npts}
         coords = {
             "time": ("time", self._time, {"units": "s", "long_name": "time"}),
             "joint": ("joint", np.arange(1, nq + 1)),
@@ -495,10 +517,10 @@ class Result:
         values: dict[str, np.ndarray] = {**states, **derived, **diags}
         if "x_actual" in values and "x_nominal" in values:
             values["deflection_ee"] = values["x_actual"] - values["x_nominal"]
-            values["err_nominal"] = np.linalg.norm(values["x_nominal"] - values["x_desired"],
-                                                   axis=1)
-            values["err_actual"] = np.linalg.norm(values["x_actual"] - values["x_desired"],
-                                                  axis=1)
+            values["err_nominal"] = np.linalg.norm(
+                values["x_nominal"] - values["x_desired"], axis=1
+            )
+            values["err_actual"] = np.linalg.norm(values["x_actual"] - values["x_desired"], axis=1)
         schema = dict(SCHEMA)
         for dg in defs:
             if dg.name not in schema:
@@ -510,8 +532,11 @@ class Result:
             shape = (T, *(sizes[d] for d in spec.dims))
             arr = values.get(name)
             arr = np.full(shape, np.nan) if arr is None else np.asarray(arr).reshape(shape)
-            data[name] = (("time", *spec.dims), arr,
-                          {"units": spec.units, "long_name": spec.long_name})
+            data[name] = (
+                ("time", *spec.dims),
+                arr,
+                {"units": spec.units, "long_name": spec.long_name},
+            )
         attrs = dict(self._attrs, flexarm_version=__version__)
         ds = xr.Dataset(data, coords=coords, attrs=attrs)
         ds.attrs = _normalise_attrs(ds.attrs, ds)

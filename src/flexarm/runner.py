@@ -20,13 +20,13 @@ from __future__ import annotations
 import functools
 import importlib
 import json
-import threading
 import math
+import threading
 import time as _time
 import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
@@ -104,8 +104,10 @@ def _reason(out: Outcome, time: FloatArray, qd_max: float) -> str:
     if out.stop == 1:
         return f"non-finite state at t = {t1:.6g} s"
     if out.stop == 2:
-        return (f"joint {out.joint + 1} speed {math.degrees(out.speed):.6g} deg/s exceeds "
-                f"qd_max = {math.degrees(qd_max):.6g} deg/s at t = {t1:.6g} s")
+        return (
+            f"joint {out.joint + 1} speed {math.degrees(out.speed):.6g} deg/s exceeds "
+            f"qd_max = {math.degrees(qd_max):.6g} deg/s at t = {t1:.6g} s"
+        )
     return out.message
 
 
@@ -166,14 +168,21 @@ def _setup(
         raise InvalidConfig(f"outputs {bad} unknown; valid: {', '.join(GROUPS)}", "outputs", bad)
     info = scheme_info(settings.scheme)
     if not info.from_config:
-        raise InvalidConfig(f"simulation.scheme {settings.scheme!r} needs joint torques; use "
-                            "flexarm.forward_dynamics", "simulation.scheme", settings.scheme)
+        raise InvalidConfig(
+            f"simulation.scheme {settings.scheme!r} needs joint torques; use "
+            "flexarm.forward_dynamics",
+            "simulation.scheme",
+            settings.scheme,
+        )
     dt = settings.dt
     t_end = settings.t_end if settings.t_end is not None else task.duration
     n_steps = int(round(t_end / dt))
     if n_steps < 1:
-        raise InvalidConfig(f"simulation.t_end = {t_end} s is shorter than one step dt = {dt} s",
-                            "simulation.t_end", t_end)
+        raise InvalidConfig(
+            f"simulation.t_end = {t_end} s is shorter than one step dt = {dt} s",
+            "simulation.t_end",
+            t_end,
+        )
     time = dt * np.arange(n_steps + 1, dtype=float)
     check_reachable(model, task, time[:: max(1, n_steps // 200)])
     prescribed = isinstance(task, CompiledJointMotion)
@@ -184,8 +193,10 @@ def _setup(
     d0 = np.zeros(nf) if phi0 is None else np.asarray(phi0, dtype=float)
     dd0 = np.zeros(nf) if phid0 is None else np.asarray(phid0, dtype=float)
     if d0.shape != (nf,) or dd0.shape != (nf,):
-        raise SimulationError(f"phi0 and phid0 must have {nf} entries (the arm's flexural "
-                              f"coordinates), got {d0.shape} and {dd0.shape}")
+        raise SimulationError(
+            f"phi0 and phid0 must have {nf} entries (the arm's flexural "
+            f"coordinates), got {d0.shape} and {dd0.shape}"
+        )
     ta = task.arrays
     if prescribed:
         q0, qd0, _ = task_eval(ta, 0.0)
@@ -202,9 +213,28 @@ def _setup(
     if not prescribed and strategy is not None:
         code = -1 if strategy.kernel_code is None else int(strategy.kernel_code)
         params = np.ascontiguousarray(strategy.kernel_params(nq, nf), dtype=float)
-    return _Run(built, task, ta, strategy, prescribed, info, settings, float(t_end), n_steps,
-                code, params, q0 - dt * qd0, kp, kd, diag_defs,
-                (time, Q, QD, QDD, D, DD, XDD, DIAG), groups, case_label, config_text, wall0)
+    return _Run(
+        built,
+        task,
+        ta,
+        strategy,
+        prescribed,
+        info,
+        settings,
+        float(t_end),
+        n_steps,
+        code,
+        params,
+        q0 - dt * qd0,
+        kp,
+        kd,
+        diag_defs,
+        (time, Q, QD, QDD, D, DD, XDD, DIAG),
+        groups,
+        case_label,
+        config_text,
+        wall0,
+    )
 
 
 def _execute(run: _Run, progress: Progress | None, model: ArmModel | None = None) -> Outcome:
@@ -218,20 +248,48 @@ def _execute(run: _Run, progress: Progress | None, model: ArmModel | None = None
 
         if not run.compiled:
             name = run.strategy.name if run.strategy is not None else "?"
-            raise InvalidConfig(f"strategy {name!r} has no compiled kernel; the adaptive scheme "
-                                "needs one (use paper or rk4)", "simulation.scheme", "adaptive")
-        out = adaptive.run(model, run.ta, run.prescribed, run.code, run.params,
-                           breakpoints(run.task, run.t_end), st.qd_max, run.kp, run.kd, st.rtol,
-                           st.atol, *run.arrays)
+            raise InvalidConfig(
+                f"strategy {name!r} has no compiled kernel; the adaptive scheme "
+                "needs one (use paper or rk4)",
+                "simulation.scheme",
+                "adaptive",
+            )
+        out = adaptive.run(
+            model,
+            run.ta,
+            run.prescribed,
+            run.code,
+            run.params,
+            breakpoints(run.task, run.t_end),
+            st.qd_max,
+            run.kp,
+            run.kd,
+            st.rtol,
+            st.atol,
+            *run.arrays,
+        )
     elif run.compiled:
         loop = importlib.import_module(run.scheme.module).loop
         chunk = T if progress is None else max(1, T // _PROGRESS_CHUNKS)
         n0 = 0
         while True:
             n1 = min(T, n0 + chunk)
-            stop, rows, joint, speed = loop(model, run.ta, run.prescribed, run.code, run.params,
-                                            st.dt, n0, n1, run.n_steps, st.qd_max, run.kp,
-                                            run.kd, run.q_prev0, *run.arrays)
+            stop, rows, joint, speed = loop(
+                model,
+                run.ta,
+                run.prescribed,
+                run.code,
+                run.params,
+                st.dt,
+                n0,
+                n1,
+                run.n_steps,
+                st.qd_max,
+                run.kp,
+                run.kd,
+                run.q_prev0,
+                *run.arrays,
+            )
             if progress is not None:
                 progress(min(rows, T) / T)
             if stop != 0 or n1 >= T:
@@ -242,8 +300,19 @@ def _execute(run: _Run, progress: Progress | None, model: ArmModel | None = None
         from flexarm.schemes import driven
 
         assert run.strategy is not None
-        out = driven.run(run.scheme.name, run.strategy, model, run.ta, st.dt, run.n_steps,
-                         st.qd_max, run.kp, run.kd, run.q_prev0, *run.arrays)
+        out = driven.run(
+            run.scheme.name,
+            run.strategy,
+            model,
+            run.ta,
+            st.dt,
+            run.n_steps,
+            st.qd_max,
+            run.kp,
+            run.kd,
+            run.q_prev0,
+            *run.arrays,
+        )
     if progress is not None:
         progress(1.0)  # also when the run stopped early: it is over (the result says why)
     return out
@@ -261,8 +330,13 @@ def _result(run: _Run, out: Outcome) -> Result:
     reason = "" if out.stop == 0 else _reason(out, time, qd_max)
     stop_time = math.nan if out.stop == 0 else float(time[min(rows, T - 1)])
     states = {
-        "time": time[:rows], "q": Q[:rows], "qd": QD[:rows], "qdd": QDD[:rows],
-        "phi": D[:rows], "phid": DD[:rows], "xdd_cmd": XDD[:rows],
+        "time": time[:rows],
+        "q": Q[:rows],
+        "qd": QD[:rows],
+        "qdd": QDD[:rows],
+        "phi": D[:rows],
+        "phid": DD[:rows],
+        "xdd_cmd": XDD[:rows],
     }
     diags = {dg.name: DIAG[:rows, k] for k, dg in enumerate(run.diag_defs)}
     strategy = run.strategy
@@ -288,7 +362,8 @@ def _result(run: _Run, out: Outcome) -> Result:
     attrs = {
         "strategy": "prescribed" if run.prescribed or strategy is None else strategy.name,
         "strategy_params": json.dumps(
-            {} if run.prescribed or strategy is None else strategy.params()),
+            {} if run.prescribed or strategy is None else strategy.params()
+        ),
         "scheme": run.scheme.name,
         "dt": run.settings.dt,
         "t_end": run.t_end,
@@ -305,8 +380,9 @@ def _result(run: _Run, out: Outcome) -> Result:
         "wall_time_s": _time.perf_counter() - run.wall0,
         "warnings": json.dumps(warn_list),
     }
-    return Result.from_states(run.built, run.ta, run.prescribed, states, diags, run.diag_defs,
-                              attrs, run.groups)
+    return Result.from_states(
+        run.built, run.ta, run.prescribed, states, diags, run.diag_defs, attrs, run.groups
+    )
 
 
 def simulate(
@@ -344,8 +420,9 @@ def simulate(
     Returns:
         The result; ``status`` is ``"diverged"`` if the run stopped early.
     """
-    run = _setup(built, task, strategy, q0, qd0, settings, phi0, phid0, outputs, case_label,
-                 config_text)
+    run = _setup(
+        built, task, strategy, q0, qd0, settings, phi0, phid0, outputs, case_label, config_text
+    )
     return _result(run, _execute(run, progress))
 
 
@@ -390,19 +467,35 @@ def _setup_config(config: Config, outputs: Sequence[str], case_label: str) -> _R
     if not isinstance(config, Config):
         raise InvalidConfig(
             f"flexarm.run needs a Config (from flexarm.load), got {type(config).__name__}; "
-            "to simulate a built arm use flexarm.simulate", "config", type(config).__name__)
+            "to simulate a built arm use flexarm.simulate",
+            "config",
+            type(config).__name__,
+        )
     if config.task is None:
         raise InvalidConfig("the config has no [task] table; a run needs one", "task", None)
     try:
         built = build_cached(config.arm)
     except TypeError:  # an unhashable arm description: build it afresh
         built = build(config.arm)
-    strategy = None if isinstance(config.task, JointMotion) else make(
-        config.strategy.name, config.strategy.params)
+    strategy = (
+        None
+        if isinstance(config.task, JointMotion)
+        else make(config.strategy.name, config.strategy.params)
+    )
     task = start_task(built, config)
-    return _setup(built, task, strategy, np.asarray(config.initial.q),
-                  np.asarray(config.initial.qd), config.simulation, None, None, outputs,
-                  case_label, config.text)
+    return _setup(
+        built,
+        task,
+        strategy,
+        np.asarray(config.initial.q),
+        np.asarray(config.initial.qd),
+        config.simulation,
+        None,
+        None,
+        outputs,
+        case_label,
+        config.text,
+    )
 
 
 def _copy_model(model: ArmModel) -> ArmModel:
@@ -470,5 +563,10 @@ def run_batch(
 
 
 __all__ = [
-    "build_cached", "check_reachable", "run_batch", "run_config", "simulate", "start_task",
+    "build_cached",
+    "check_reachable",
+    "run_batch",
+    "run_config",
+    "simulate",
+    "start_task",
 ]

@@ -89,11 +89,29 @@ def make_work(model: ArmModel) -> Work:
     nf = model.n_f
     n = nq + nf
     return Work(
-        np.zeros((n, n)), np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n), workspace(model),
-        np.zeros((2, nq)), np.zeros((nq, 2)), np.zeros((nq, nq)), np.zeros(2), np.zeros(2),
-        np.zeros(nq), np.zeros(nf), np.zeros(nq), np.zeros(nq), np.zeros(nf),
-        np.zeros((nf, nf)), np.zeros((nf, nf)), np.zeros(nf), np.zeros(nf), np.zeros(nf),
-        np.zeros(nq), np.zeros(nq),
+        np.zeros((n, n)),
+        np.zeros(n),
+        np.zeros(n),
+        np.zeros(n),
+        np.zeros(n),
+        workspace(model),
+        np.zeros((2, nq)),
+        np.zeros((nq, 2)),
+        np.zeros((nq, nq)),
+        np.zeros(2),
+        np.zeros(2),
+        np.zeros(nq),
+        np.zeros(nf),
+        np.zeros(nq),
+        np.zeros(nq),
+        np.zeros(nf),
+        np.zeros((nf, nf)),
+        np.zeros((nf, nf)),
+        np.zeros(nf),
+        np.zeros(nf),
+        np.zeros(nf),
+        np.zeros(nq),
+        np.zeros(nq),
     )
 
 
@@ -146,7 +164,22 @@ def borrow_work(work: Work) -> Work:
         b(work.g),
         b(work.psi),
         b(work.psid),
-        (b(ws[0]), b(ws[1]), b(ws[2]), b(ws[3]), b(ws[4]), b(ws[5]), b(ws[6]), b(ws[7]), b(ws[8]), b(ws[9]), b(ws[10]), b(ws[11]), b(ws[12]), b(ws[13])),
+        (
+            b(ws[0]),
+            b(ws[1]),
+            b(ws[2]),
+            b(ws[3]),
+            b(ws[4]),
+            b(ws[5]),
+            b(ws[6]),
+            b(ws[7]),
+            b(ws[8]),
+            b(ws[9]),
+            b(ws[10]),
+            b(ws[11]),
+            b(ws[12]),
+            b(ws[13]),
+        ),
         b(work.J),
         b(work.Jp),
         b(work.N),
@@ -331,8 +364,25 @@ def evaluate(
     """
     command(model, task, t, lo, hi, q, qd, kp, kd, work.xdd)
     prepare(model, q, qd, d, dd, work)
-    eps1_of(code, params, model, q, qd, d, dd, work.J, work.Jp, work.N, work.qddp, work.Ms,
-            work.f, qd_base, qd_gain, diag, work.eps1)
+    eps1_of(
+        code,
+        params,
+        model,
+        q,
+        qd,
+        d,
+        dd,
+        work.J,
+        work.Jp,
+        work.N,
+        work.qddp,
+        work.Ms,
+        work.f,
+        qd_base,
+        qd_gain,
+        diag,
+        work.eps1,
+    )
     finish(model, work, d, dd)
 
 
@@ -444,9 +494,31 @@ def step_context(
     PtM = P.T @ M
     tau_R = -work.h[:nq] + work.g[:nq]
     return StepContext(
-        t, q, qd, d, dd, J, J_pinv, N, qdd_p, Ms[:nq, :nq].copy(), Ms[:nq, nq:].copy(), G, M,
-        model.C, model.K, f, tau_R, P, omega, PtM @ d, PtM @ dd, P.T @ G @ N,
-        np.asarray(qd_base, dtype=f64), float(qd_gain), model,
+        t,
+        q,
+        qd,
+        d,
+        dd,
+        J,
+        J_pinv,
+        N,
+        qdd_p,
+        Ms[:nq, :nq].copy(),
+        Ms[:nq, nq:].copy(),
+        G,
+        M,
+        model.C,
+        model.K,
+        f,
+        tau_R,
+        P,
+        omega,
+        PtM @ d,
+        PtM @ dd,
+        P.T @ G @ N,
+        np.asarray(qd_base, dtype=f64),
+        float(qd_gain),
+        model,
     )
 
 

@@ -181,10 +181,14 @@ class CompiledAcceleration(EndEffectorTask):
     @property
     def arrays(self) -> TaskArrays:
         """The task as arrays for the compiled loop."""
-        return TaskArrays(ACCELERATION, np.ascontiguousarray(self.t_ends, dtype=float),
-                          np.ascontiguousarray(self.xdds, dtype=float).reshape(-1, 2),
-                          np.ascontiguousarray(self.x0, dtype=float),
-                          np.ascontiguousarray(self.xd0, dtype=float), 1.0)
+        return TaskArrays(
+            ACCELERATION,
+            np.ascontiguousarray(self.t_ends, dtype=float),
+            np.ascontiguousarray(self.xdds, dtype=float).reshape(-1, 2),
+            np.ascontiguousarray(self.x0, dtype=float),
+            np.ascontiguousarray(self.xd0, dtype=float),
+            1.0,
+        )
 
     def accel_at(self, t: float) -> FloatArray:
         """Commanded acceleration at time t [m/s^2] (right-continuous at segment ends)."""
@@ -201,10 +205,14 @@ class CompiledWaypoints(EndEffectorTask):
     @property
     def arrays(self) -> TaskArrays:
         """The task as arrays for the compiled loop."""
-        return TaskArrays(WAYPOINTS, np.ascontiguousarray(self.t_nodes, dtype=float),
-                          np.ascontiguousarray(self.points, dtype=float),
-                          np.ascontiguousarray(self.x0, dtype=float),
-                          np.ascontiguousarray(self.xd0, dtype=float), 1.0)
+        return TaskArrays(
+            WAYPOINTS,
+            np.ascontiguousarray(self.t_nodes, dtype=float),
+            np.ascontiguousarray(self.points, dtype=float),
+            np.ascontiguousarray(self.x0, dtype=float),
+            np.ascontiguousarray(self.xd0, dtype=float),
+            1.0,
+        )
 
 
 @dataclass(frozen=True)
@@ -221,9 +229,14 @@ class CompiledJointMotion:
     def arrays(self) -> TaskArrays:
         """The task as arrays for the compiled loop."""
         q0 = np.ascontiguousarray(self.q0, dtype=float)
-        return TaskArrays(JOINT_QUINTIC, np.zeros(1),
-                          np.ascontiguousarray(self.q_goal, dtype=float).reshape(1, -1), q0,
-                          np.zeros_like(q0), float(self.T))
+        return TaskArrays(
+            JOINT_QUINTIC,
+            np.zeros(1),
+            np.ascontiguousarray(self.q_goal, dtype=float).reshape(1, -1),
+            q0,
+            np.zeros_like(q0),
+            float(self.T),
+        )
 
     def joint_at(self, t: float) -> tuple[FloatArray, FloatArray, FloatArray]:
         """Joint positions [rad], rates [rad/s], accelerations [rad/s^2] at time t [s]."""
@@ -259,8 +272,14 @@ def compile_task(
     if isinstance(spec, AccelerationProfile):
         t_ends = np.array([s[0] for s in spec.segments], dtype=float)
         xdds = np.array([s[1] for s in spec.segments], dtype=float)
-        return CompiledAcceleration(x0=x0, xd0=xd0, motion_end=float(t_ends[-1]),
-                                    duration=spec.duration, t_ends=t_ends, xdds=xdds)
+        return CompiledAcceleration(
+            x0=x0,
+            xd0=xd0,
+            motion_end=float(t_ends[-1]),
+            duration=spec.duration,
+            t_ends=t_ends,
+            xdds=xdds,
+        )
     if isinstance(spec, LinePath | WaypointPath):
         if np.linalg.norm(xd0) > 1e-12:
             raise InvalidConfig(
@@ -276,8 +295,14 @@ def compile_task(
             pts = np.vstack((x0, np.asarray(spec.points, dtype=float)))
             durs = np.asarray(spec.durations, dtype=float)
         t_nodes = np.concatenate(([0.0], np.cumsum(durs)))
-        return CompiledWaypoints(x0=x0, xd0=xd0, motion_end=float(t_nodes[-1]),
-                                 duration=spec.duration, points=pts, t_nodes=t_nodes)
+        return CompiledWaypoints(
+            x0=x0,
+            xd0=xd0,
+            motion_end=float(t_nodes[-1]),
+            duration=spec.duration,
+            points=pts,
+            t_nodes=t_nodes,
+        )
     if isinstance(spec, JointMotion):
         qg = np.asarray(spec.q_goal, dtype=float)
         if qg.shape != np.shape(q0):

@@ -55,8 +55,24 @@ def run(
         y = np.ascontiguousarray(y)
         q, qd = y[:nq], y[nq : 2 * nq]
         d, dd = y[2 * nq : 2 * nq + nf], y[2 * nq + nf :]
-        qdd, ddd, _ = stage(model, task, prescribed, code, params, t, window[0], window[1],
-                            q, qd, d, dd, kp, kd, work, scratch)
+        qdd, ddd, _ = stage(
+            model,
+            task,
+            prescribed,
+            code,
+            params,
+            t,
+            window[0],
+            window[1],
+            q,
+            qd,
+            d,
+            dd,
+            kp,
+            kd,
+            work,
+            scratch,
+        )
         return np.concatenate((qd, qdd, dd, ddd))
 
     n_rows = time.shape[0]
@@ -69,8 +85,9 @@ def run(
         if sel.size == 0:
             continue
         window[0], window[1] = a, b
-        sol = scipy.integrate.solve_ivp(rhs, (a, b), y, method="DOP853",
-                                        t_eval=np.minimum(time[sel], b), rtol=rtol, atol=atol)
+        sol = scipy.integrate.solve_ivp(
+            rhs, (a, b), y, method="DOP853", t_eval=np.minimum(time[sel], b), rtol=rtol, atol=atol
+        )
         got = sol.y.shape[1]
         for j in range(got):
             yv = sol.y[:, j]
@@ -87,8 +104,24 @@ def run(
         if stop != 0:
             return Outcome(stop, n, joint, speed)
         t = float(time[n])
-        qdd, _, xdd_c = stage(model, task, prescribed, code, params, t, t, t + dt, Q[n], QD[n],
-                              D[n], DD[n], kp, kd, work, DIAG[n])
+        qdd, _, xdd_c = stage(
+            model,
+            task,
+            prescribed,
+            code,
+            params,
+            t,
+            t,
+            t + dt,
+            Q[n],
+            QD[n],
+            D[n],
+            DD[n],
+            kp,
+            kd,
+            work,
+            DIAG[n],
+        )
         QDD[n] = qdd
         XDD[n] = xdd_c
     return outcome

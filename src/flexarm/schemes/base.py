@@ -50,15 +50,35 @@ class SchemeInfo:
 SCHEMES: dict[str, SchemeInfo] = {
     s.name: s
     for s in (
-        SchemeInfo("paper", "eqs. (29)-(31), consistent joint update, Newmark for (8)",
-                   "flexarm.schemes.paper", compiled=True, continuous=False),
-        SchemeInfo("rk4", "classical Runge-Kutta on (3) + (8)", "flexarm.schemes.rk4",
-                   compiled=True, continuous=True),
-        SchemeInfo("adaptive", "scipy DOP853 on (3) + (8), sampled every dt",
-                   "flexarm.schemes.adaptive", compiled=False, continuous=True),
-        SchemeInfo("forward", "the coupled system (4) under given joint torques",
-                   "flexarm.schemes.forward", compiled=False, continuous=True,
-                   from_config=False),
+        SchemeInfo(
+            "paper",
+            "eqs. (29)-(31), consistent joint update, Newmark for (8)",
+            "flexarm.schemes.paper",
+            compiled=True,
+            continuous=False,
+        ),
+        SchemeInfo(
+            "rk4",
+            "classical Runge-Kutta on (3) + (8)",
+            "flexarm.schemes.rk4",
+            compiled=True,
+            continuous=True,
+        ),
+        SchemeInfo(
+            "adaptive",
+            "scipy DOP853 on (3) + (8), sampled every dt",
+            "flexarm.schemes.adaptive",
+            compiled=False,
+            continuous=True,
+        ),
+        SchemeInfo(
+            "forward",
+            "the coupled system (4) under given joint torques",
+            "flexarm.schemes.forward",
+            compiled=False,
+            continuous=True,
+            from_config=False,
+        ),
     )
 }
 
@@ -67,6 +87,7 @@ def scheme_info(name: str) -> SchemeInfo:
     """The registered scheme ``name``; InvalidConfig listing the valid names otherwise."""
     if name not in SCHEMES:
         valid = ", ".join(n for n, s in SCHEMES.items() if s.from_config)
-        raise InvalidConfig(f"simulation.scheme {name!r} is not a scheme; valid: {valid}",
-                            "simulation.scheme", name)
+        raise InvalidConfig(
+            f"simulation.scheme {name!r} is not a scheme; valid: {valid}", "simulation.scheme", name
+        )
     return SCHEMES[name]

@@ -94,21 +94,53 @@ def run(
         q, qd, d, dd = Q[n], QD[n], D[n], DD[n]
         if scheme == "paper":
             q_prev = Q[n - 1] if n > 0 else q_prev0
-            qdd, ddd, xdd_c, f = evaluate_py(strategy, model, task, t, t, t + dt, q, qd, d, dd,
-                                             (q - q_prev) / dt, 1.5 * dt, kp, kd, work, DIAG[n])
+            qdd, ddd, xdd_c, f = evaluate_py(
+                strategy,
+                model,
+                task,
+                t,
+                t,
+                t + dt,
+                q,
+                qd,
+                d,
+                dd,
+                (q - q_prev) / dt,
+                1.5 * dt,
+                kp,
+                kd,
+                work,
+                DIAG[n],
+            )
             QDD[n], XDD[n] = qdd, xdd_c
             if n == n_steps:
                 break
             q1, qd1 = joint_update(q_prev, q, qdd, dt, work)
             d1, dd1 = newmark(model, work, qdd, d, dd, ddd, dt)
         else:
-
             xdd_rec = np.zeros(2)
 
-            def rhs(tt: float, y: tuple[FloatArray, ...], dg: FloatArray, rec: FloatArray,
-                    lo: float = t) -> tuple[FloatArray, ...]:
-                a, b, xc, _ = evaluate_py(strategy, model, task, tt, lo, lo + dt, y[0], y[1],
-                                          y[2], y[3], y[1], nan, kp, kd, work, dg)
+            def rhs(
+                tt: float, y: tuple[FloatArray, ...], dg: FloatArray, rec: FloatArray, lo: float = t
+            ) -> tuple[FloatArray, ...]:
+                a, b, xc, _ = evaluate_py(
+                    strategy,
+                    model,
+                    task,
+                    tt,
+                    lo,
+                    lo + dt,
+                    y[0],
+                    y[1],
+                    y[2],
+                    y[3],
+                    y[1],
+                    nan,
+                    kp,
+                    kd,
+                    work,
+                    dg,
+                )
                 rec[:] = xc
                 return y[1], a, y[3], b
 
@@ -119,12 +151,15 @@ def run(
             if n == n_steps:
                 break
             h2 = 0.5 * dt
-            k2 = rhs(t + h2, tuple(a + h2 * b for a, b in zip(y0, k1, strict=True)), scratch,
-                     xdd_rec)
-            k3 = rhs(t + h2, tuple(a + h2 * b for a, b in zip(y0, k2, strict=True)), scratch,
-                     xdd_rec)
-            k4 = rhs(t + dt, tuple(a + dt * b for a, b in zip(y0, k3, strict=True)), scratch,
-                     xdd_rec)
+            k2 = rhs(
+                t + h2, tuple(a + h2 * b for a, b in zip(y0, k1, strict=True)), scratch, xdd_rec
+            )
+            k3 = rhs(
+                t + h2, tuple(a + h2 * b for a, b in zip(y0, k2, strict=True)), scratch, xdd_rec
+            )
+            k4 = rhs(
+                t + dt, tuple(a + dt * b for a, b in zip(y0, k3, strict=True)), scratch, xdd_rec
+            )
             q1, qd1, d1, dd1 = (
                 a + dt / 6.0 * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
                 for a, b1, b2, b3, b4 in zip(y0, k1, k2, k3, k4, strict=True)

@@ -52,8 +52,15 @@ def forward_dynamics(
         tq = zero if tau is None else tau(t, psi, psid)
         return np.concatenate((psid, accelerations(model, psi, psid, tq)))
 
-    sol = scipy.integrate.solve_ivp(rhs, (t_eval[0], t_eval[-1]), np.concatenate((psi0, psid0)),
-                                    method="DOP853", t_eval=t_eval, rtol=rtol, atol=atol)
+    sol = scipy.integrate.solve_ivp(
+        rhs,
+        (t_eval[0], t_eval[-1]),
+        np.concatenate((psi0, psid0)),
+        method="DOP853",
+        t_eval=t_eval,
+        rtol=rtol,
+        atol=atol,
+    )
     if not sol.success:
         raise SimulationError(f"forward dynamics failed: {sol.message}")
     return sol.t, sol.y[:n].T, sol.y[n:].T

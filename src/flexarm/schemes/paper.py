@@ -137,8 +137,9 @@ def loop(
     Q, QD, QDD, D, DD = borrow(Q), borrow(QD), borrow(QDD), borrow(D), borrow(DD)
     XDD, DIAG, time, q_prev0 = borrow(XDD), borrow(DIAG), borrow(time), borrow(q_prev0)
     params = borrow(params)
-    task = TaskArrays(task.kind, borrow(task.times), borrow(task.vecs), borrow(task.x0),
-                      borrow(task.xd0), task.T)
+    task = TaskArrays(
+        task.kind, borrow(task.times), borrow(task.vecs), borrow(task.x0), borrow(task.xd0), task.T
+    )
     nq = model.n_q
     qd_base = np.empty(nq)
     result = (0, n1, -1, 0.0)
@@ -154,8 +155,25 @@ def loop(
         else:
             for i in range(nq):
                 qd_base[i] = (q[i] - q_prev[i]) / dt
-            evaluate(model, task, code, params, t, t, t + dt, q, qd, d, dd, qd_base, 1.5 * dt,
-                     kp, kd, work, DIAG[n])
+            evaluate(
+                model,
+                task,
+                code,
+                params,
+                t,
+                t,
+                t + dt,
+                q,
+                qd,
+                d,
+                dd,
+                qd_base,
+                1.5 * dt,
+                kp,
+                kd,
+                work,
+                DIAG[n],
+            )
             XDD[n] = work.xdd
         QDD[n] = work.qdd
         if n == n_steps:

@@ -52,8 +52,9 @@ def stage(
     if prescribed:
         evaluate_prescribed(model, task, t, q, qd, d, dd, work)
     else:
-        evaluate(model, task, code, params, t, lo, hi, q, qd, d, dd, qd, math.nan, kp, kd,
-                 work, diag)
+        evaluate(
+            model, task, code, params, t, lo, hi, q, qd, d, dd, qd, math.nan, kp, kd, work, diag
+        )
     return work.qdd.copy(), work.ddd.copy(), work.xdd.copy()
 
 
@@ -89,8 +90,9 @@ def loop(
     model = borrow_model(arm)
     Q, QD, QDD, D, DD = borrow(Q), borrow(QD), borrow(QDD), borrow(D), borrow(DD)
     XDD, DIAG, time, params = borrow(XDD), borrow(DIAG), borrow(time), borrow(params)
-    task = TaskArrays(task.kind, borrow(task.times), borrow(task.vecs), borrow(task.x0),
-                      borrow(task.xd0), task.T)
+    task = TaskArrays(
+        task.kind, borrow(task.times), borrow(task.vecs), borrow(task.x0), borrow(task.xd0), task.T
+    )
     scratch_owner = np.zeros(DIAG.shape[1])
     scratch = borrow(scratch_owner)
     h2 = 0.5 * dt
@@ -103,8 +105,9 @@ def loop(
         qd = QD[n]
         d = D[n]
         dd = DD[n]
-        a1, b1, xdd_c = stage(model, task, prescribed, code, params, t, lo, hi, q, qd, d, dd,
-                              kp, kd, work, DIAG[n])
+        a1, b1, xdd_c = stage(
+            model, task, prescribed, code, params, t, lo, hi, q, qd, d, dd, kp, kd, work, DIAG[n]
+        )
         QDD[n] = a1
         XDD[n] = xdd_c
         if n == n_steps:
@@ -114,20 +117,68 @@ def loop(
         qd2 = qd + h2 * a1
         d2 = d + h2 * dd
         dd2 = dd + h2 * b1
-        a2, b2, _ = stage(model, task, prescribed, code, params, t + h2, lo, hi, q2, qd2, d2,
-                          dd2, kp, kd, work, scratch)
+        a2, b2, _ = stage(
+            model,
+            task,
+            prescribed,
+            code,
+            params,
+            t + h2,
+            lo,
+            hi,
+            q2,
+            qd2,
+            d2,
+            dd2,
+            kp,
+            kd,
+            work,
+            scratch,
+        )
         q3 = q + h2 * qd2
         qd3 = qd + h2 * a2
         d3 = d + h2 * dd2
         dd3 = dd + h2 * b2
-        a3, b3, _ = stage(model, task, prescribed, code, params, t + h2, lo, hi, q3, qd3, d3,
-                          dd3, kp, kd, work, scratch)
+        a3, b3, _ = stage(
+            model,
+            task,
+            prescribed,
+            code,
+            params,
+            t + h2,
+            lo,
+            hi,
+            q3,
+            qd3,
+            d3,
+            dd3,
+            kp,
+            kd,
+            work,
+            scratch,
+        )
         q4 = q + dt * qd3
         qd4 = qd + dt * a3
         d4 = d + dt * dd3
         dd4 = dd + dt * b3
-        a4, b4, _ = stage(model, task, prescribed, code, params, t + dt, lo, hi, q4, qd4, d4,
-                          dd4, kp, kd, work, scratch)
+        a4, b4, _ = stage(
+            model,
+            task,
+            prescribed,
+            code,
+            params,
+            t + dt,
+            lo,
+            hi,
+            q4,
+            qd4,
+            d4,
+            dd4,
+            kp,
+            kd,
+            work,
+            scratch,
+        )
         c = dt / 6.0
         q1 = q + c * (qd + 2.0 * qd2 + 2.0 * qd3 + qd4)
         qd1 = qd + c * (a1 + 2.0 * a2 + 2.0 * a3 + a4)

@@ -212,8 +212,11 @@ def check_positive(name: str, value: Any, allow_zero: bool = False) -> None:
     ok = ok and (value >= 0 if allow_zero else value > 0)
     if not ok:
         rel = ">= 0" if allow_zero else "> 0"
-        raise InvalidConfig(f"strategy.{name} must be a finite number {rel}, got {value!r}",
-                            f"strategy.{name}", value)
+        raise InvalidConfig(
+            f"strategy.{name} must be a finite number {rel}, got {value!r}",
+            f"strategy.{name}",
+            value,
+        )
 
 
 __all__ = [

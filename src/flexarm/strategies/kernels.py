@@ -47,8 +47,9 @@ def eps1_of(
     if code == 1:
         out[:] = vibration_kernel(params, model, dd, N, qdd_p, Ms, f, diag)
     elif code == 2:
-        out[:] = vibration_mobility_kernel(params, model, dd, N, qdd_p, Ms, f, qd_base, qd_gain,
-                                           diag)
+        out[:] = vibration_mobility_kernel(
+            params, model, dd, N, qdd_p, Ms, f, qd_base, qd_gain, diag
+        )
     else:
         out[:] = 0.0
         if diag.shape[0] > 0:

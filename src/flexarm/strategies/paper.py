@@ -158,8 +158,9 @@ def vibration_kernel(
 ) -> FloatArray:
     """Case 2, eq. (26) with eps2 = 0; params ``[atol, rtol, xi_c...]``; diag (residual, |eps1|)."""
     nf = model.n_f
-    eps1, _, _, _, res = vibration_solve(model, params[0], params[1], params[2 : 2 + nf], dd, N,
-                                         qdd_p, Ms, f)
+    eps1, _, _, _, res = vibration_solve(
+        model, params[0], params[1], params[2 : 2 + nf], dd, N, qdd_p, Ms, f
+    )
     diag[0] = res
     diag[1] = math.sqrt(np.sum(eps1 * eps1))
     return eps1
@@ -186,8 +187,9 @@ def vibration_mobility_kernel(
     """
     nq = model.n_q
     nf = model.n_f
-    eps1_v, A_pinv, A, _, res = vibration_solve(model, params[0], params[1],
-                                                params[4 : 4 + nf], dd, N, qdd_p, Ms, f)
+    eps1_v, A_pinv, A, _, res = vibration_solve(
+        model, params[0], params[1], params[4 : 4 + nf], dd, N, qdd_p, Ms, f
+    )
     hz = params[3]
     if not math.isfinite(hz):
         hz = qd_gain if math.isfinite(qd_gain) else DEFAULT_HORIZON
@@ -297,8 +299,12 @@ class Vibration(Strategy):
         check_positive("atol", self.atol, allow_zero=True)
         check_positive("rtol", self.rtol, allow_zero=True)
         if self.atol == 0 and self.rtol == 0:
-            raise InvalidConfig("strategy.atol and strategy.rtol cannot both be 0: a "
-                                "pseudo-inverse needs a cut-off", "strategy.atol", self.atol)
+            raise InvalidConfig(
+                "strategy.atol and strategy.rtol cannot both be 0: a "
+                "pseudo-inverse needs a cut-off",
+                "strategy.atol",
+                self.atol,
+            )
 
     def bind(self, n_q: int, n_f: int) -> None:
         """Check a per-mode xi_c list against the number of modes."""
@@ -322,9 +328,16 @@ class Vibration(Strategy):
     def self_motion(self, step: StepContext) -> SelfMotion:
         """eps1 = A^+ b, eq. (26) with eps2 = 0 (the compiled kernel)."""
         diag = np.zeros(2)
-        eps1 = vibration_kernel(self.kernel_params(step.q.shape[0], step.phi.shape[0]),
-                                _model_of(step), step.phid, step.N, step.qdd_p,
-                                _blocks_matrix(step), step.f, diag)
+        eps1 = vibration_kernel(
+            self.kernel_params(step.q.shape[0], step.phi.shape[0]),
+            _model_of(step),
+            step.phid,
+            step.N,
+            step.qdd_p,
+            _blocks_matrix(step),
+            step.f,
+            diag,
+        )
         return SelfMotion(eps1, {"residual": float(diag[0]), "eps1_norm": float(diag[1])})
 
 
@@ -361,26 +374,44 @@ class VibrationMobility(Vibration):
         super().__post_init__()
         check_positive("q_tol", self.q_tol, allow_zero=True)
         if self.q_tol == 0 and self.rtol == 0:
-            raise InvalidConfig("strategy.q_tol and strategy.rtol cannot both be 0: Q's "
-                                "pseudo-inverse needs a cut-off", "strategy.q_tol", self.q_tol)
+            raise InvalidConfig(
+                "strategy.q_tol and strategy.rtol cannot both be 0: Q's "
+                "pseudo-inverse needs a cut-off",
+                "strategy.q_tol",
+                self.q_tol,
+            )
         if self.horizon is not None:
             check_positive("horizon", self.horizon)
 
     def kernel_params(self, n_q: int, n_f: int) -> FloatArray:
         """``[atol, rtol, q_tol, horizon (NaN: the scheme's), xi_c (n_F)]``."""
         hz = math.nan if self.horizon is None else float(self.horizon)
-        return np.concatenate(([self.atol, self.rtol, self.q_tol, hz],
-                               _xi_vector(self.xi_c, n_f)))
+        return np.concatenate(([self.atol, self.rtol, self.q_tol, hz], _xi_vector(self.xi_c, n_f)))
 
     def self_motion(self, step: StepContext) -> SelfMotion:
         """eps1 = A^+ b + (I - A^+ A)(-Q^+ H), eqs. (25), (31), (33) (the compiled kernel)."""
         diag = np.zeros(4)
         eps1 = vibration_mobility_kernel(
-            self.kernel_params(step.q.shape[0], step.phi.shape[0]), _model_of(step), step.phid,
-            step.N, step.qdd_p, _blocks_matrix(step), step.f, step.qd_base,
-            float(step.qd_gain), diag)
-        return SelfMotion(eps1, {"residual": float(diag[0]), "eps1_norm": float(diag[1]),
-                                 "rank_Q": float(diag[2]), "norm_Q": float(diag[3])})
+            self.kernel_params(step.q.shape[0], step.phi.shape[0]),
+            _model_of(step),
+            step.phid,
+            step.N,
+            step.qdd_p,
+            _blocks_matrix(step),
+            step.f,
+            step.qd_base,
+            float(step.qd_gain),
+            diag,
+        )
+        return SelfMotion(
+            eps1,
+            {
+                "residual": float(diag[0]),
+                "eps1_norm": float(diag[1]),
+                "rank_Q": float(diag[2]),
+                "norm_Q": float(diag[3]),
+            },
+        )
 
 
 def _model_of(step: StepContext) -> ArmModel:
