@@ -26,6 +26,8 @@ from numpy.typing import NDArray
 from flexarm._jit import njit
 
 FloatArray = NDArray[np.float64]
+#: A scratch arena: a float buffer and the position of its first free entry (:func:`take`).
+Arena = tuple[FloatArray, NDArray[np.int64]]
 
 #: Default absolute singular-value floor [same unit as the matrix entries].
 ATOL = 1e-10
@@ -36,18 +38,58 @@ _MAX_SWEEPS = 60
 
 
 @njit
-def _hestenes(A: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+def arena(size: int) -> Arena:
+    """A scratch arena of ``size`` floats: views are carved out of it instead of allocated."""
+    return np.zeros(max(int(size), 0)), np.zeros(1, dtype=np.int64)
+
+
+#: An arena with no room: every :func:`take` falls back to a fresh allocation.
+@njit(inline="always")
+def no_arena() -> Arena:
+    """An empty arena (every :func:`take` allocates)."""
+    return np.zeros(0), np.zeros(1, dtype=np.int64)
+
+
+@njit(inline="always")
+def take(ar: Arena, m: int, n: int) -> FloatArray:
+    """A zeroed (m, n) array from the arena, or a new one when the arena is full."""
+    buf, pos = ar
+    p = pos[0]
+    k = m * n
+    if p + k <= buf.shape[0]:
+        pos[0] = p + k
+        out = buf[p : p + k].reshape((m, n))
+        out[:] = 0.0
+        return out
+    return np.zeros((m, n))
+
+
+@njit(inline="always")
+def take1(ar: Arena, n: int) -> FloatArray:
+    """A zeroed (n,) array from the arena, or a new one when the arena is full."""
+    buf, pos = ar
+    p = pos[0]
+    if p + n <= buf.shape[0]:
+        pos[0] = p + n
+        out = buf[p : p + n]
+        out[:] = 0.0
+        return out
+    return np.zeros(n)
+
+
+@njit
+def _hestenes(A: FloatArray, ar: Arena) -> tuple[FloatArray, FloatArray, FloatArray]:
     """One-sided Jacobi SVD of an m x n matrix with m >= n: ``A = U diag(s) V^T``.
 
     Returns U (m, n) with orthonormal columns (zero columns for zero singular values),
-    s (n,) descending, V (n, n).
+    s (n,) descending, V (n, n); all from the arena ``ar``.
     """
     m, n = A.shape
-    U = np.empty((m, n))
+    U = take(ar, m, n)
     for i in range(m):
         for j in range(n):
             U[i, j] = A[i, j]
-    V = np.zeros((n, n))
+    V = take(ar, n, n)
     for j in range(n):
         V[j, j] = 1.0
     for _sweep in range(_MAX_SWEEPS):
@@ -82,25 +124,41 @@ def _hestenes(A: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
                     V[i, q] = s * vp + c * vq
         if not rotated:
             break
-    sv = np.empty(n)
+    sv = take1(ar, n)
     for j in range(n):
         acc = 0.0
         for i in range(m):
             acc += U[i, j] * U[i, j]
         sv[j] = math.sqrt(acc)
-    order = np.argsort(-sv, kind="mergesort")
-    Us = np.zeros((m, n))
-    Vs = np.empty((n, n))
-    ss = np.empty(n)
-    for jj in range(n):
-        j = order[jj]
-        ss[jj] = sv[j]
+    # stable insertion sort by descending singular value, swapping the columns along
+    for j in range(1, n):
+        k = j
+        while k > 0 and sv[k] > sv[k - 1]:
+            sv[k], sv[k - 1] = sv[k - 1], sv[k]
+            for i in range(m):
+                U[i, k], U[i, k - 1] = U[i, k - 1], U[i, k]
+            for i in range(n):
+                V[i, k], V[i, k - 1] = V[i, k - 1], V[i, k]
+            k -= 1
+    for j in range(n):
         inv = 1.0 / sv[j] if sv[j] > 0.0 else 0.0
         for i in range(m):
-            Us[i, jj] = U[i, j] * inv
-        for i in range(n):
-            Vs[i, jj] = V[i, j]
-    return Us, ss, Vs
+            U[i, j] *= inv
+    return U, sv, V
+
+
+@njit
+def svd_a(A: FloatArray, ar: Arena) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """:func:`svd` with its arrays from the arena ``ar``."""
+    m, n = A.shape
+    if m >= n:
+        return _hestenes(A, ar)
+    At = take(ar, n, m)
+    for i in range(m):
+        for j in range(n):
+            At[j, i] = A[i, j]
+    U, s, V = _hestenes(At, ar)
+    return V, s, U
 
 
 @njit
@@ -113,11 +171,30 @@ def svd(A: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
     Returns:
         ``(U, s, V)`` with shapes (m, r), (r,), (n, r), r = min(m, n).
     """
+    return svd_a(A, no_arena())
+
+
+@njit
+def pinv_abs_a(
+    A: FloatArray, atol: float, rtol: float, ar: Arena
+) -> tuple[FloatArray, int, FloatArray]:
+    """:func:`pinv_abs` with its arrays from the arena ``ar``."""
     m, n = A.shape
-    if m >= n:
-        return _hestenes(A)
-    U, s, V = _hestenes(np.ascontiguousarray(A.T))
-    return V, s, U
+    out = take(ar, n, m)
+    if m == 0 or n == 0:
+        return out, 0, take1(ar, 0)
+    U, s, V = svd_a(A, ar)
+    tol = atol + rtol * s[0]
+    rank = 0
+    for k in range(s.shape[0]):
+        if s[k] > tol:
+            rank += 1
+            inv = 1.0 / s[k]
+            for i in range(n):
+                vik = V[i, k] * inv
+                for j in range(m):
+                    out[i, j] += vik * U[j, k]
+    return out, rank, s
 
 
 @njit
@@ -137,22 +214,7 @@ def pinv_abs(
         ``(A_pinv, rank, s)``: the pseudo-inverse, shape (n, m); the numerical rank; the
         singular values of ``A`` in descending order, (min(m, n),).
     """
-    m, n = A.shape
-    out = np.zeros((n, m))
-    if m == 0 or n == 0:
-        return out, 0, np.zeros(0)
-    U, s, V = svd(A)
-    tol = atol + rtol * s[0]
-    rank = 0
-    for k in range(s.shape[0]):
-        if s[k] > tol:
-            rank += 1
-            inv = 1.0 / s[k]
-            for i in range(n):
-                vik = V[i, k] * inv
-                for j in range(m):
-                    out[i, j] += vik * U[j, k]
-    return out, rank, s
+    return pinv_abs_a(A, atol, rtol, no_arena())
 
 
 @njit
@@ -349,18 +411,14 @@ def spd_solve(M: FloatArray, b: FloatArray) -> FloatArray:
 
 
 @njit
-def sym_eigh(S: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """Eigen-decomposition of a small symmetric matrix by cyclic Jacobi rotations.
-
-    Returns:
-        ``(w, V)``: eigenvalues ascending, (n,); orthonormal eigenvectors as columns, (n, n).
-    """
+def sym_eigh_a(S: FloatArray, ar: Arena) -> tuple[FloatArray, FloatArray]:
+    """:func:`sym_eigh` with its arrays from the arena ``ar``."""
     n = S.shape[0]
-    A = np.empty((n, n))
+    A = take(ar, n, n)
     for i in range(n):
         for j in range(n):
             A[i, j] = 0.5 * (S[i, j] + S[j, i])
-    V = np.zeros((n, n))
+    V = take(ar, n, n)
     for i in range(n):
         V[i, i] = 1.0
     for _sweep in range(_MAX_SWEEPS):
@@ -396,18 +454,70 @@ def sym_eigh(S: FloatArray) -> tuple[FloatArray, FloatArray]:
                     vkq = V[k, q]
                     V[k, p] = c * vkp - s * vkq
                     V[k, q] = s * vkp + c * vkq
-    w = np.empty(n)
+    w = take1(ar, n)
     for i in range(n):
         w[i] = A[i, i]
-    order = np.argsort(w, kind="mergesort")
-    ws = np.empty(n)
-    Vs = np.empty((n, n))
-    for jj in range(n):
-        j = order[jj]
-        ws[jj] = w[j]
-        for i in range(n):
-            Vs[i, jj] = V[i, j]
-    return ws, Vs
+    # stable insertion sort, ascending, swapping the eigenvectors along
+    for j in range(1, n):
+        k = j
+        while k > 0 and w[k] < w[k - 1]:
+            w[k], w[k - 1] = w[k - 1], w[k]
+            for i in range(n):
+                V[i, k], V[i, k - 1] = V[i, k - 1], V[i, k]
+            k -= 1
+    return w, V
+
+
+@njit
+def sym_eigh(S: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Eigen-decomposition of a small symmetric matrix by cyclic Jacobi rotations.
+
+    Returns:
+        ``(w, V)``: eigenvalues ascending, (n,); orthonormal eigenvectors as columns, (n, n).
+    """
+    return sym_eigh_a(S, no_arena())
+
+
+@njit
+def gen_eigh_a(K: FloatArray, M: FloatArray, ar: Arena) -> tuple[FloatArray, FloatArray]:
+    """:func:`gen_eigh` with its arrays from the arena ``ar``."""
+    n = M.shape[0]
+    Lc = take(ar, n, n)
+    cholesky_into(M, Lc)
+    # Li = L^-1 (lower triangular)
+    Li = take(ar, n, n)
+    for j in range(n):
+        Li[j, j] = 1.0 / Lc[j, j]
+        for i in range(j + 1, n):
+            acc = 0.0
+            for k in range(j, i):
+                acc -= Lc[i, k] * Li[k, j]
+            Li[i, j] = acc / Lc[i, i]
+    # S = Li K Li^T
+    T = take(ar, n, n)
+    for i in range(n):
+        for j in range(n):
+            acc = 0.0
+            for k in range(i + 1):
+                acc += Li[i, k] * K[k, j]
+            T[i, j] = acc
+    S = take(ar, n, n)
+    for i in range(n):
+        for j in range(n):
+            acc = 0.0
+            for k in range(j + 1):
+                acc += T[i, k] * Li[j, k]
+            S[i, j] = acc
+    w, V = sym_eigh_a(S, ar)
+    # P = Li^T V
+    P = take(ar, n, n)
+    for i in range(n):
+        for j in range(n):
+            acc = 0.0
+            for k in range(i, n):
+                acc += Li[k, i] * V[k, j]
+            P[i, j] = acc
+    return w, P
 
 
 @njit
@@ -419,39 +529,4 @@ def gen_eigh(K: FloatArray, M: FloatArray) -> tuple[FloatArray, FloatArray]:
     Returns:
         ``(w, P)``: eigenvalues ascending, (n,); mass-normalised eigenvectors, (n, n).
     """
-    n = M.shape[0]
-    Lc = cholesky(M)
-    # Li = L^-1 (lower triangular)
-    Li = np.zeros((n, n))
-    for j in range(n):
-        Li[j, j] = 1.0 / Lc[j, j]
-        for i in range(j + 1, n):
-            acc = 0.0
-            for k in range(j, i):
-                acc -= Lc[i, k] * Li[k, j]
-            Li[i, j] = acc / Lc[i, i]
-    # S = Li K Li^T
-    T = np.zeros((n, n))
-    for i in range(n):
-        for j in range(n):
-            acc = 0.0
-            for k in range(i + 1):
-                acc += Li[i, k] * K[k, j]
-            T[i, j] = acc
-    S = np.zeros((n, n))
-    for i in range(n):
-        for j in range(n):
-            acc = 0.0
-            for k in range(j + 1):
-                acc += T[i, k] * Li[j, k]
-            S[i, j] = acc
-    w, V = sym_eigh(S)
-    # P = Li^T V
-    P = np.zeros((n, n))
-    for i in range(n):
-        for j in range(n):
-            acc = 0.0
-            for k in range(i, n):
-                acc += Li[k, i] * V[k, j]
-            P[i, j] = acc
-    return w, P
+    return gen_eigh_a(K, M, no_arena())

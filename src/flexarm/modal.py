@@ -14,11 +14,34 @@ import numpy as np
 from numpy.typing import NDArray
 
 from flexarm._jit import njit
-from flexarm._linalg import gen_eigh
+from flexarm._linalg import Arena, gen_eigh_a, no_arena, take, take1
 from flexarm.dynamics import dynamics
 from flexarm.model import ArmModel
 
 FloatArray = NDArray[np.float64]
+
+
+@njit
+def modes_a(M: FloatArray, K: FloatArray, ar: Arena) -> tuple[FloatArray, FloatArray]:
+    """:func:`modes` with its arrays from the scratch arena ``ar``."""
+    n = M.shape[0]
+    if n == 0:
+        return take1(ar, 0), take(ar, 0, 0)
+    w2, P = gen_eigh_a(K, M, ar)
+    omega = take1(ar, n)
+    for j in range(n):
+        omega[j] = math.sqrt(max(w2[j], 0.0))
+        # deterministic sign: the largest-magnitude entry of each mode positive
+        big = 0.0
+        sgn = 1.0
+        for i in range(n):
+            if abs(P[i, j]) > big:
+                big = abs(P[i, j])
+                sgn = 1.0 if P[i, j] >= 0.0 else -1.0
+        if sgn < 0.0:
+            for i in range(n):
+                P[i, j] = -P[i, j]
+    return omega, P
 
 
 @njit
@@ -35,24 +58,7 @@ def modes(M: FloatArray, K: FloatArray) -> tuple[FloatArray, FloatArray]:
         ``(omega, P)``: frequencies in ascending order, (n_F,) [rad/s]; mode matrix with
         ``P^T M P = I``, (n_F, n_F), each column's largest-magnitude entry made positive.
     """
-    n = M.shape[0]
-    if n == 0:
-        return np.zeros(0), np.zeros((0, 0))
-    w2, P = gen_eigh(K, M)
-    omega = np.empty(n)
-    for j in range(n):
-        omega[j] = math.sqrt(max(w2[j], 0.0))
-        # deterministic sign: the largest-magnitude entry of each mode positive
-        big = 0.0
-        sgn = 1.0
-        for i in range(n):
-            if abs(P[i, j]) > big:
-                big = abs(P[i, j])
-                sgn = 1.0 if P[i, j] >= 0.0 else -1.0
-        if sgn < 0.0:
-            for i in range(n):
-                P[i, j] = -P[i, j]
-    return omega, P
+    return modes_a(M, K, no_arena())
 
 
 def locked_joint_frequencies(model: ArmModel, q: FloatArray) -> tuple[FloatArray, FloatArray]:

@@ -26,7 +26,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from flexarm._jit import borrow, njit
-from flexarm._linalg import cho_solve_into, cholesky_into, null_projector_into, pinv_2xn_into
+from flexarm._linalg import (
+    Arena,
+    arena,
+    cho_solve_into,
+    cholesky_into,
+    null_projector_into,
+    pinv_2xn_into,
+)
 from flexarm.dynamics import Workspace, dynamics_into, workspace
 from flexarm.kinematics import forward, jacobian, jacobian_dot_qd_into, jacobian_into
 from flexarm.model import ArmModel
@@ -38,6 +45,10 @@ FloatArray = NDArray[np.float64]
 
 #: Absolute singular-value floor for J^+ [m/rad].
 J_ATOL = 1e-9
+
+#: The strategies' scratch arena holds this many times (n + 2)^2 floats, n = n_R + n_F (the
+#: paper's strategies use about 20 (n_R + n_F)^2; a larger arm falls back to allocation).
+ARENA_PER_SIZE = 32
 
 
 class Work(NamedTuple):
@@ -55,6 +66,7 @@ class Work(NamedTuple):
         ddd: the flexural accelerations of eq. (8), (n_F,).
         Mf, Lc, rhs: flexural mass block, its Cholesky factor (n_F, n_F), a right-hand side.
         d1, dd1, q1, qd1: the state at the end of a step.
+        ar: the strategies' scratch arena (:func:`flexarm._linalg.take`).
     """
 
     Ms: FloatArray
@@ -80,6 +92,7 @@ class Work(NamedTuple):
     dd1: FloatArray
     q1: FloatArray
     qd1: FloatArray
+    ar: Arena
 
 
 @njit
@@ -112,6 +125,7 @@ def make_work(model: ArmModel) -> Work:
         np.zeros(nf),
         np.zeros(nq),
         np.zeros(nq),
+        arena(ARENA_PER_SIZE * (n + 2) * (n + 2)),
     )
 
 
@@ -197,6 +211,7 @@ def borrow_work(work: Work) -> Work:
         b(work.dd1),
         b(work.q1),
         b(work.qd1),
+        (b(work.ar[0]), b(work.ar[1])),
     )
 
 
@@ -382,6 +397,7 @@ def evaluate(
         qd_gain,
         diag,
         work.eps1,
+        work.ar,
     )
     finish(model, work, d, dd)
 

@@ -13,6 +13,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from flexarm._jit import njit
+from flexarm._linalg import Arena
 from flexarm.model import ArmModel
 from flexarm.strategies.paper import vibration_kernel, vibration_mobility_kernel
 
@@ -38,17 +39,20 @@ def eps1_of(
     qd_gain: float,
     diag: FloatArray,
     out: FloatArray,
+    ar: Arena,
 ) -> None:
     """The self-motion eps1 of eq. (3) of the compiled strategy ``code`` into ``out`` [rad/s^2].
 
     Codes: 0 ``pseudoinverse``, 1 ``vibration``, 2 ``vibration_mobility``.  ``diag`` receives
-    the strategy's declared diagnostics in order.
+    the strategy's declared diagnostics in order.  The kernels take their scratch arrays from
+    the arena ``ar`` (emptied here), so that a step allocates nothing.
     """
+    ar[1][0] = 0
     if code == 1:
-        out[:] = vibration_kernel(params, model, dd, N, qdd_p, Ms, f, diag)
+        out[:] = vibration_kernel(params, model, dd, N, qdd_p, Ms, f, diag, ar)
     elif code == 2:
         out[:] = vibration_mobility_kernel(
-            params, model, dd, N, qdd_p, Ms, f, qd_base, qd_gain, diag
+            params, model, dd, N, qdd_p, Ms, f, qd_base, qd_gain, diag, ar
         )
     else:
         out[:] = 0.0

@@ -34,9 +34,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from flexarm._jit import njit
-from flexarm._linalg import pinv_abs
+from flexarm._linalg import Arena, arena, pinv_abs_a, take, take1
 from flexarm.exceptions import InvalidConfig
-from flexarm.modal import modes
+from flexarm.modal import modes_a
 from flexarm.model import ArmModel
 from flexarm.strategies.base import (
     EPS1_NORM,
@@ -69,6 +69,7 @@ def vibration_solve(
     qdd_p: FloatArray,
     Ms: FloatArray,
     f: FloatArray,
+    ar: Arena,
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, float]:
     """The least-squares self-motion of eqs. (17)-(26): eps1 = A^+ b.
 
@@ -77,32 +78,36 @@ def vibration_solve(
     ``f_m = (P^T C P - diag(2 xi_c omega)) eta'`` (eqs. (17), (19), (20)).
 
     Returns:
-        ``(eps1, A_pinv, A, b, residual)`` with ``residual = |A eps1 - b|``.
+        ``(eps1, A_pinv, A, b, residual)`` with ``residual = |A eps1 - b|``; every array
+        comes from the scratch arena ``ar``.
     """
     K_ = model.K
     C_ = model.C
     nq = model.n_q
     nf = model.n_f
-    Mf = np.ascontiguousarray(Ms[nq:, nq:])
-    omega, P = modes(Mf, K_)
+    Mf = take(ar, nf, nf)
+    for a in range(nf):
+        for b_ in range(nf):
+            Mf[a, b_] = Ms[nq + a, nq + b_]
+    omega, P = modes_a(Mf, K_, ar)
     # eta' = P^T M phi' (P^T M P = I)
-    Mdd = np.zeros(nf)
+    Mdd = take1(ar, nf)
     for a in range(nf):
         for b_ in range(nf):
             Mdd[a] += Mf[a, b_] * dd[b_]
-    etad = np.zeros(nf)
+    etad = take1(ar, nf)
     for i in range(nf):
         for a in range(nf):
             etad[i] += P[a, i] * Mdd[a]
     # PtG = P^T G, (nf, nq)
-    PtG = np.zeros((nf, nq))
+    PtG = take(ar, nf, nq)
     for i in range(nf):
         for j in range(nq):
             acc = 0.0
             for a in range(nf):
                 acc += P[a, i] * Ms[nq + a, j]
             PtG[i, j] = acc
-    A = np.zeros((nf, nq))
+    A = take(ar, nf, nq)
     for i in range(nf):
         for j in range(nq):
             acc = 0.0
@@ -110,14 +115,14 @@ def vibration_solve(
                 acc += PtG[i, k] * N[k, j]
             A[i, j] = acc
     # modal damping P^T C P
-    CP = np.zeros((nf, nf))
+    CP = take(ar, nf, nf)
     for a in range(nf):
         for j in range(nf):
             acc = 0.0
             for b_ in range(nf):
                 acc += C_[a, b_] * P[b_, j]
             CP[a, j] = acc
-    b = np.zeros(nf)
+    b = take1(ar, nf)
     for i in range(nf):
         acc = 0.0
         for a in range(nf):
@@ -131,8 +136,8 @@ def vibration_solve(
                 cij += P[a, i] * CP[a, j]
             fm += cij * etad[j]
         b[i] = acc - fm
-    A_pinv = pinv_abs(A, atol, rtol)[0]
-    eps1 = np.zeros(nq)
+    A_pinv = pinv_abs_a(A, atol, rtol, ar)[0]
+    eps1 = take1(ar, nq)
     for j in range(nq):
         for i in range(nf):
             eps1[j] += A_pinv[j, i] * b[i]
@@ -145,6 +150,14 @@ def vibration_solve(
     return eps1, A_pinv, A, b, math.sqrt(res)
 
 
+@njit(inline="always")
+def _norm(x: FloatArray) -> float:
+    acc = 0.0
+    for v in x:
+        acc += v * v
+    return math.sqrt(acc)
+
+
 @njit
 def vibration_kernel(
     params: FloatArray,
@@ -155,14 +168,15 @@ def vibration_kernel(
     Ms: FloatArray,
     f: FloatArray,
     diag: FloatArray,
+    ar: Arena,
 ) -> FloatArray:
     """Case 2, eq. (26) with eps2 = 0; params ``[atol, rtol, xi_c...]``; diag (residual, |eps1|)."""
     nf = model.n_f
     eps1, _, _, _, res = vibration_solve(
-        model, params[0], params[1], params[2 : 2 + nf], dd, N, qdd_p, Ms, f
+        model, params[0], params[1], params[2 : 2 + nf], dd, N, qdd_p, Ms, f, ar
     )
     diag[0] = res
-    diag[1] = math.sqrt(np.sum(eps1 * eps1))
+    diag[1] = _norm(eps1)
     return eps1
 
 
@@ -178,6 +192,7 @@ def vibration_mobility_kernel(
     qd_base: FloatArray,
     qd_gain: float,
     diag: FloatArray,
+    ar: Arena,
 ) -> FloatArray:
     """Case 3, eqs. (25), (31), (33): eps1 = A^+ b + (I - A^+ A)(-Q^+ H).
 
@@ -188,42 +203,43 @@ def vibration_mobility_kernel(
     nq = model.n_q
     nf = model.n_f
     eps1_v, A_pinv, A, _, res = vibration_solve(
-        model, params[0], params[1], params[4 : 4 + nf], dd, N, qdd_p, Ms, f
+        model, params[0], params[1], params[4 : 4 + nf], dd, N, qdd_p, Ms, f, ar
     )
     hz = params[3]
     if not math.isfinite(hz):
         hz = qd_gain if math.isfinite(qd_gain) else DEFAULT_HORIZON
-    free = np.zeros((nq, nq))  # I - A^+ A
+    free = take(ar, nq, nq)  # I - A^+ A
     for i in range(nq):
         for j in range(nq):
             acc = 1.0 if i == j else 0.0
             for a in range(nf):
                 acc -= A_pinv[i, a] * A[a, j]
             free[i, j] = acc
-    Pi = np.zeros((nq, nq))  # Q / horizon, eq. (31)
+    Pi = take(ar, nq, nq)  # Q / horizon, eq. (31)
     for i in range(nq):
         for j in range(nq):
             acc = 0.0
             for k in range(nq):
                 acc += N[i, k] * free[k, j]
             Pi[i, j] = acc
-    Pi_pinv, rank_Q, sQ = pinv_abs(Pi, params[2], params[1])
-    H = np.zeros(nq)
+    Pi_pinv, rank_Q, sQ = pinv_abs_a(Pi, params[2], params[1], ar)
+    H = take1(ar, nq)
     for i in range(nq):
         acc = qdd_p[i]
         for j in range(nq):
             acc += N[i, j] * eps1_v[j]
         H[i] = qd_base[i] + hz * acc
-    eps2 = np.zeros(nq)
+    eps2 = take1(ar, nq)
     for i in range(nq):
         for j in range(nq):
             eps2[i] -= Pi_pinv[i, j] * H[j] / hz  # eq. (33): -Q^+ H
-    eps1 = eps1_v.copy()
+    eps1 = take1(ar, nq)
+    eps1[:] = eps1_v
     for i in range(nq):
         for j in range(nq):
             eps1[i] += free[i, j] * eps2[j]
     diag[0] = res
-    diag[1] = math.sqrt(np.sum(eps1 * eps1))
+    diag[1] = _norm(eps1)
     diag[2] = float(rank_Q)
     diag[3] = hz * sQ[0]
     return eps1
@@ -337,6 +353,7 @@ class Vibration(Strategy):
             _blocks_matrix(step),
             step.f,
             diag,
+            arena(0),
         )
         return SelfMotion(eps1, {"residual": float(diag[0]), "eps1_norm": float(diag[1])})
 
@@ -402,6 +419,7 @@ class VibrationMobility(Vibration):
             step.qd_base,
             float(step.qd_gain),
             diag,
+            arena(0),
         )
         return SelfMotion(
             eps1,
