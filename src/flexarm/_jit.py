@@ -149,6 +149,34 @@ if ENABLED:
 
     borrow = njit(inline="always")(lambda a: _borrow_array(a))  # type: ignore[call-arg]
 
+    @_intrinsic
+    def _matrix_view(typingctx: Any, buf: Any, m: Any, n: Any) -> Any:
+        if not (isinstance(buf, _types.Array) and buf.ndim == 1):
+            return None
+        out_ty = _types.Array(buf.dtype, 2, "C", readonly=not buf.mutable)
+
+        def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
+            src = context.make_array(signature.args[0])(context, builder, value=args[0])
+            dst = context.make_array(out_ty)(context, builder)
+            intp = context.get_value_type(_types.intp)
+            mm = context.cast(builder, args[1], signature.args[1], _types.intp)
+            nn = context.cast(builder, args[2], signature.args[2], _types.intp)
+            item = context.get_constant(
+                _types.intp, context.get_abi_sizeof(context.get_data_type(buf.dtype))
+            )
+            shape = _cgutils.pack_array(builder, [mm, nn], ty=intp)
+            strides = _cgutils.pack_array(builder, [builder.mul(nn, item), item], ty=intp)
+            context.populate_array(
+                dst, data=src.data, shape=shape, strides=strides, itemsize=item, meminfo=None
+            )
+            return dst._getvalue()
+
+        return out_ty(buf, m, n), codegen
+
+    matrix_view = njit(inline="always")(  # type: ignore[call-arg]
+        lambda buf, m, n: _matrix_view(buf, m, n)
+    )
+
     @njit
     def keep_alive(*objects: Any) -> None:
         """Use ``objects`` here, so that numba keeps them alive until this point."""
@@ -161,6 +189,10 @@ else:
 
     def keep_alive(*objects: Any) -> None:
         """Plain Python: nothing to do."""
+
+    def matrix_view(buf: Any, m: int, n: int) -> Any:
+        """Plain Python: the first m * n entries of ``buf`` as an (m, n) array."""
+        return buf[: m * n].reshape((m, n))
 
 
 borrow.__doc__ = """A view of an array that numba does not reference-count (compiled mode).

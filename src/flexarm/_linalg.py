@@ -23,7 +23,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from flexarm._jit import njit
+from flexarm._jit import matrix_view, njit
 
 FloatArray = NDArray[np.float64]
 #: A scratch arena: a float buffer and the position of its first free entry (:func:`take`).
@@ -58,8 +58,10 @@ def take(ar: Arena, m: int, n: int) -> FloatArray:
     k = m * n
     if p + k <= buf.shape[0]:
         pos[0] = p + k
-        out = buf[p : p + k].reshape((m, n))
-        out[:] = 0.0
+        out = matrix_view(buf[p:], m, n)  # an (m, n) view of buf[p : p + k], not counted
+        for i in range(m):
+            for j in range(n):
+                out[i, j] = 0.0
         return out
     return np.zeros((m, n))
 
@@ -72,7 +74,8 @@ def take1(ar: Arena, n: int) -> FloatArray:
     if p + n <= buf.shape[0]:
         pos[0] = p + n
         out = buf[p : p + n]
-        out[:] = 0.0
+        for i in range(n):
+            out[i] = 0.0
         return out
     return np.zeros(n)
 
