@@ -173,8 +173,8 @@ if ENABLED:
 
         return out_ty(buf, m, n), codegen
 
-    matrix_view = njit(inline="always")(  # type: ignore[call-arg]
-        lambda buf, m, n: _matrix_view(buf, m, n)
+    matrix_view = njit(inline="always")(
+        lambda buf, m, n: _matrix_view(buf, m, n)  # type: ignore[call-arg]
     )
 
     @njit
