@@ -16,8 +16,7 @@ from __future__ import annotations
 
 from typing import Any
 
-__version__ = "0.1.0"
-
+from flexarm._version import __version__
 from flexarm.config import apply_overrides, dumps, from_dict, load, loads, to_dict
 from flexarm.exceptions import (
     ConfigFileError,

@@ -47,7 +47,7 @@ def main() -> None:
 
 def _print_version(value: bool) -> None:
     if value:
-        from flexarm import __version__
+        from flexarm._version import __version__
 
         typer.echo(f"flexarm {__version__}")
         raise typer.Exit()
@@ -226,9 +226,11 @@ def strategies() -> None:
     t.add_column("name")
     t.add_column("parameters (default)")
     t.add_column("what it does")
+    t.add_column("loop")
     for name, cls in sorted(available().items()):
         params = ", ".join(f"{f.name}={f.default!r}" for f in fields(cls))
-        t.add_row(escape(name), escape(params or "-"), escape(cls.description))
+        loop = "compiled" if cls.kernel_code is not None else "Python-driven"
+        t.add_row(escape(name), escape(params or "-"), escape(cls.description), loop)
     console.print(t)
 
 

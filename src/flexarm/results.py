@@ -494,7 +494,7 @@ class Result:
         return self
 
     def _build(self) -> xr.Dataset:
-        from flexarm import __version__
+        from flexarm._version import __version__
         from flexarm.outputs import derive
 
         assert self._lazy is not None
