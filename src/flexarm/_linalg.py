@@ -37,6 +37,13 @@ RTOL = 1e-10
 _MAX_SWEEPS = 60
 
 
+@njit(inline="always")
+def copy_into(dst: FloatArray, src: FloatArray) -> None:
+    """``dst[:] = src`` for 1-D arrays of equal length, as a loop (no broadcasting checks)."""
+    for i in range(src.shape[0]):
+        dst[i] = src[i]
+
+
 @njit
 def arena(size: int) -> Arena:
     """A scratch arena of ``size`` floats: views are carved out of it instead of allocated."""

@@ -17,7 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from flexarm._jit import borrow, keep_alive, njit
-from flexarm._linalg import cho_solve_into, cholesky_into
+from flexarm._linalg import cho_solve_into, cholesky_into, copy_into
 from flexarm.model import ArmModel
 from flexarm.step import (
     Work,
@@ -174,15 +174,15 @@ def loop(
                 work,
                 DIAG[n],
             )
-            XDD[n] = work.xdd
-        QDD[n] = work.qdd
+            copy_into(XDD[n], work.xdd)
+        copy_into(QDD[n], work.qdd)
         if n == n_steps:
             result = (0, n + 1, -1, 0.0)
             break
         if prescribed:
             x, v, _ = task_eval(task, time[n + 1])
-            work.q1[:] = x
-            work.qd1[:] = v
+            copy_into(work.q1, x)
+            copy_into(work.qd1, v)
             q1 = work.q1
             qd1 = work.qd1
         else:
@@ -192,9 +192,9 @@ def loop(
         if stop != 0:
             result = (stop, n + 1, joint, speed)
             break
-        Q[n + 1] = q1
-        QD[n + 1] = qd1
-        D[n + 1] = d1
-        DD[n + 1] = dd1
+        copy_into(Q[n + 1], q1)
+        copy_into(QD[n + 1], qd1)
+        copy_into(D[n + 1], d1)
+        copy_into(DD[n + 1], dd1)
     keep_alive(owner, arm)
     return result

@@ -14,6 +14,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from flexarm._jit import borrow, keep_alive, njit
+from flexarm._linalg import copy_into
 from flexarm.model import ArmModel
 from flexarm.step import (
     Work,
@@ -108,8 +109,8 @@ def loop(
         a1, b1, xdd_c = stage(
             model, task, prescribed, code, params, t, lo, hi, q, qd, d, dd, kp, kd, work, DIAG[n]
         )
-        QDD[n] = a1
-        XDD[n] = xdd_c
+        copy_into(QDD[n], a1)
+        copy_into(XDD[n], xdd_c)
         if n == n_steps:
             result = (0, n + 1, -1, 0.0)
             break
@@ -188,9 +189,9 @@ def loop(
         if stop != 0:
             result = (stop, n + 1, joint, speed)
             break
-        Q[n + 1] = q1
-        QD[n + 1] = qd1
-        D[n + 1] = d1
-        DD[n + 1] = dd1
+        copy_into(Q[n + 1], q1)
+        copy_into(QD[n + 1], qd1)
+        copy_into(D[n + 1], d1)
+        copy_into(DD[n + 1], dd1)
     keep_alive(owner, arm, scratch_owner)
     return result

@@ -13,7 +13,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from flexarm._jit import njit
-from flexarm._linalg import Arena
+from flexarm._linalg import Arena, copy_into
 from flexarm.model import ArmModel
 from flexarm.strategies.paper import vibration_kernel, vibration_mobility_kernel
 
@@ -49,12 +49,16 @@ def eps1_of(
     """
     ar[1][0] = 0
     if code == 1:
-        out[:] = vibration_kernel(params, model, dd, N, qdd_p, Ms, f, diag, ar)
+        copy_into(out, vibration_kernel(params, model, dd, N, qdd_p, Ms, f, diag, ar))
     elif code == 2:
-        out[:] = vibration_mobility_kernel(
-            params, model, dd, N, qdd_p, Ms, f, qd_base, qd_gain, diag, ar
+        copy_into(
+            out,
+            vibration_mobility_kernel(
+                params, model, dd, N, qdd_p, Ms, f, qd_base, qd_gain, diag, ar
+            ),
         )
     else:
-        out[:] = 0.0
+        for i in range(out.shape[0]):
+            out[i] = 0.0
         if diag.shape[0] > 0:
             diag[0] = 0.0
