@@ -407,20 +407,6 @@ def cho_solve_into(Lc: FloatArray, b: FloatArray, y: FloatArray) -> None:
 
 
 @njit
-def cho_solve(Lc: FloatArray, b: FloatArray) -> FloatArray:
-    """Solve ``L L^T x = b`` for x with the Cholesky factor L."""
-    y = np.empty(Lc.shape[0])
-    cho_solve_into(Lc, b, y)
-    return y
-
-
-@njit
-def spd_solve(M: FloatArray, b: FloatArray) -> FloatArray:
-    """Solve ``M x = b`` for a small symmetric positive-definite M (Cholesky)."""
-    return cho_solve(cholesky(M), b)
-
-
-@njit
 def sym_eigh_a(S: FloatArray, ar: Arena) -> tuple[FloatArray, FloatArray]:
     """:func:`sym_eigh` with its arrays from the arena ``ar``."""
     n = S.shape[0]

@@ -24,7 +24,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from flexarm._jit import njit
-from flexarm._linalg import norm2, null_projector, pinv_2xn, rank_abs, svd, sym_eigh
+from flexarm._linalg import norm2, pinv_2xn, rank_abs, svd, sym_eigh
 from flexarm.kinematics import chain_into, forward, jacobian
 from flexarm.modal import modes
 from flexarm.model import ArmModel, BuiltArm
@@ -182,12 +182,6 @@ def _jacobian(
         smax[r] = s1
         smin[r] = s2
         manip[r] = s1 * s2
-
-
-def null_projector_of(model: ArmModel, q: FloatArray) -> FloatArray:
-    """N = I - J^+ J at a configuration (the same cut-off as the simulation)."""
-    J = jacobian(model, np.ascontiguousarray(q, dtype=np.float64))
-    return null_projector(J, pinv_2xn(J, J_ATOL)[0])
 
 
 def centreline_samples(built: BuiltArm) -> tuple[list[FloatArray], list[int]]:

@@ -168,6 +168,19 @@ def borrow_model(model: ArmModel) -> ArmModel:
 
 
 @njit(inline="always")
+def borrow_task(task: TaskArrays) -> TaskArrays:
+    """The task with its arrays borrowed (:func:`flexarm._jit.borrow`)."""
+    return TaskArrays(
+        task.kind,
+        borrow(task.times),
+        borrow(task.vecs),
+        borrow(task.x0),
+        borrow(task.xd0),
+        task.T,
+    )
+
+
+@njit(inline="always")
 def borrow_work(work: Work) -> Work:
     """The work arrays borrowed (:func:`flexarm._jit.borrow`); ``work`` must outlive them."""
     b = borrow

@@ -22,6 +22,7 @@ from flexarm.model import ArmModel
 from flexarm.step import (
     Work,
     borrow_model,
+    borrow_task,
     borrow_work,
     check_state,
     evaluate,
@@ -137,9 +138,7 @@ def loop(
     Q, QD, QDD, D, DD = borrow(Q), borrow(QD), borrow(QDD), borrow(D), borrow(DD)
     XDD, DIAG, time, q_prev0 = borrow(XDD), borrow(DIAG), borrow(time), borrow(q_prev0)
     params = borrow(params)
-    task = TaskArrays(
-        task.kind, borrow(task.times), borrow(task.vecs), borrow(task.x0), borrow(task.xd0), task.T
-    )
+    task = borrow_task(task)
     nq = model.n_q
     qd_base = np.empty(nq)
     result = (0, n1, -1, 0.0)

@@ -19,6 +19,7 @@ from flexarm.model import ArmModel
 from flexarm.step import (
     Work,
     borrow_model,
+    borrow_task,
     borrow_work,
     check_state,
     evaluate,
@@ -91,9 +92,7 @@ def loop(
     model = borrow_model(arm)
     Q, QD, QDD, D, DD = borrow(Q), borrow(QD), borrow(QDD), borrow(D), borrow(DD)
     XDD, DIAG, time, params = borrow(XDD), borrow(DIAG), borrow(time), borrow(params)
-    task = TaskArrays(
-        task.kind, borrow(task.times), borrow(task.vecs), borrow(task.x0), borrow(task.xd0), task.T
-    )
+    task = borrow_task(task)
     scratch_owner = np.zeros(DIAG.shape[1])
     scratch = borrow(scratch_owner)
     h2 = 0.5 * dt
