@@ -127,15 +127,11 @@ if ENABLED:
     from numba.core import types as _types
     from numba.extending import intrinsic as _intrinsic
 
-    @_intrinsic
-    def _borrow_array(typingctx: Any, arr: Any) -> Any:
-        if not isinstance(arr, _types.Array):
-            return None
-
-        def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
-            aryty = signature.args[0]
-            src = context.make_array(aryty)(context, builder, value=args[0])
-            dst = context.make_array(aryty)(context, builder)
+    def _borrow_ir(context: Any, builder: Any, ty: Any, val: Any) -> Any:
+        """The value with every array in it (recursively through tuples) not counted."""
+        if isinstance(ty, _types.Array):
+            src = context.make_array(ty)(context, builder, value=val)
+            dst = context.make_array(ty)(context, builder)
             dst.meminfo = _cgutils.get_null_value(dst.meminfo.type)
             dst.parent = _cgutils.get_null_value(dst.parent.type)
             dst.nitems = src.nitems
@@ -144,10 +140,22 @@ if ENABLED:
             dst.shape = src.shape
             dst.strides = src.strides
             return dst._getvalue()
+        if isinstance(ty, _types.BaseTuple):
+            items = [
+                _borrow_ir(context, builder, t, builder.extract_value(val, i))
+                for i, t in enumerate(ty.types)  # type: ignore[attr-defined]
+            ]
+            return context.make_tuple(builder, ty, items)
+        return val
 
-        return arr(arr), codegen
+    @_intrinsic
+    def _borrow(typingctx: Any, value: Any) -> Any:
+        def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
+            return _borrow_ir(context, builder, signature.args[0], args[0])
 
-    borrow = njit(inline="always")(lambda a: _borrow_array(a))  # type: ignore[call-arg]
+        return value(value), codegen
+
+    borrow = njit(inline="always")(lambda a: _borrow(a))  # type: ignore[call-arg]
 
     @_intrinsic
     def _matrix_view(typingctx: Any, buf: Any, m: Any, n: Any) -> Any:
@@ -195,7 +203,7 @@ else:
         return buf[: m * n].reshape((m, n))
 
 
-borrow.__doc__ = """A view of an array that numba does not reference-count (compiled mode).
+borrow.__doc__ = """A view of an array, or of every array in a tuple, that numba does not count.
 
 numba increments and decrements an atomic reference count each time an array is passed,
 sliced, or read out of a tuple; in the per-step loop these operations cost more than the

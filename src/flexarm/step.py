@@ -135,97 +135,19 @@ def borrow_model(model: ArmModel) -> ArmModel:
 
     The caller's ``model`` must stay alive while the borrowed one is used.
     """
-    b = borrow
-    return ArmModel(
-        model.n_links,
-        model.n_q,
-        model.n_f,
-        model.nmax,
-        b(model.L),
-        b(model.m),
-        b(model.s1),
-        b(model.J0),
-        b(model.nmodes),
-        b(model.off),
-        b(model.sphi),
-        b(model.xphi),
-        b(model.Mpp),
-        b(model.phiL),
-        b(model.dphiL),
-        b(model.SL),
-        b(model.Sbar),
-        b(model.XS),
-        b(model.T3),
-        b(model.T4),
-        b(model.hub_m),
-        b(model.hub_I),
-        model.pay_m,
-        model.pay_I,
-        b(model.K),
-        b(model.C),
-        b(model.gravity),
-    )
+    return borrow(model)
 
 
 @njit(inline="always")
 def borrow_task(task: TaskArrays) -> TaskArrays:
     """The task with its arrays borrowed (:func:`flexarm._jit.borrow`)."""
-    return TaskArrays(
-        task.kind,
-        borrow(task.times),
-        borrow(task.vecs),
-        borrow(task.x0),
-        borrow(task.xd0),
-        task.T,
-    )
+    return borrow(task)
 
 
 @njit(inline="always")
 def borrow_work(work: Work) -> Work:
     """The work arrays borrowed (:func:`flexarm._jit.borrow`); ``work`` must outlive them."""
-    b = borrow
-    ws = work.ws
-    return Work(
-        b(work.Ms),
-        b(work.h),
-        b(work.g),
-        b(work.psi),
-        b(work.psid),
-        (
-            b(ws[0]),
-            b(ws[1]),
-            b(ws[2]),
-            b(ws[3]),
-            b(ws[4]),
-            b(ws[5]),
-            b(ws[6]),
-            b(ws[7]),
-            b(ws[8]),
-            b(ws[9]),
-            b(ws[10]),
-            b(ws[11]),
-            b(ws[12]),
-            b(ws[13]),
-        ),
-        b(work.J),
-        b(work.Jp),
-        b(work.N),
-        b(work.jd),
-        b(work.xdd),
-        b(work.qddp),
-        b(work.f),
-        b(work.eps1),
-        b(work.qdd),
-        b(work.ddd),
-        b(work.Mf),
-        b(work.Lc),
-        b(work.rhs),
-        b(work.d1),
-        b(work.dd1),
-        b(work.q1),
-        b(work.qd1),
-        (b(work.ar[0]), b(work.ar[1])),
-    )
+    return borrow(work)
 
 
 @njit(inline="always")
