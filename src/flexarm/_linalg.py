@@ -208,6 +208,32 @@ def pinv_abs_a(
 
 
 @njit
+def pinv_lapack(A: FloatArray, atol: float, rtol: float) -> tuple[FloatArray, int, FloatArray]:
+    """:func:`pinv_abs` through LAPACK's SVD (``gesdd``), as MATLAB's and numpy's ``pinv`` do.
+
+    Only for imitating those tools: LAPACK resolves the small singular values of a
+    rank-deficient matrix less accurately than the Jacobi SVD, so a pseudo-inverse with a
+    relative cut-off inverts LAPACK's rounding noise, which is what such a tool does.
+    """
+    m, n = A.shape
+    out = np.zeros((n, m))
+    if m == 0 or n == 0:
+        return out, 0, np.zeros(0)
+    U, s, Vt = np.linalg.svd(np.ascontiguousarray(A), full_matrices=False)
+    tol = atol + rtol * s[0]
+    rank = 0
+    for k in range(s.shape[0]):
+        if s[k] > tol:
+            rank += 1
+            inv = 1.0 / s[k]
+            for i in range(n):
+                vik = Vt[k, i] * inv
+                for j in range(m):
+                    out[i, j] += vik * U[j, k]
+    return out, rank, s
+
+
+@njit
 def pinv_abs(
     A: FloatArray, atol: float = ATOL, rtol: float = RTOL
 ) -> tuple[FloatArray, int, FloatArray]:

@@ -64,7 +64,12 @@ MATLAB_CASE = Case(
     "case3_matlab_pinv",
     "Case 3 with MATLAB-style pinv",
     "vibration_mobility",
-    ("strategy.atol=0.0", "strategy.q_tol=0.0", "strategy.rtol=6.7e-16"),
+    (
+        "strategy.atol=0.0",
+        "strategy.q_tol=0.0",
+        "strategy.rtol=6.7e-16",
+        "strategy.lapack_svd=true",
+    ),
 )
 
 
@@ -254,9 +259,20 @@ def findings(
         if matlab is not None:
             rm, sm = matlab
             v, t, j = _peak(sm)
+            if sm["run"]["status"] == "completed":
+                outcome = (
+                    "The motion looks smooth, but it does not follow the prescribed trajectory."
+                )
+            else:
+                outcome = (
+                    f"The run does not even finish: it {rm.attrs.get('stop_reason') or 'diverged'}"
+                    " (which rounding noise is inverted, and so what happens, depends on the "
+                    "SVD's rounding; MATLAB's would differ again)."
+                )
             text += [
                 "flexarm ran Case 3 again with MATLAB's default `pinv` tolerance "
-                "(max(size) * eps * norm, no absolute floor):",
+                "(max(size) * eps * norm, no absolute floor) through LAPACK's SVD, as MATLAB "
+                "does:",
                 "",
                 f"- spurious max rank(Q) = {sm['run'].get('max_rank_Q')} (should be 0);",
                 f"- peak joint speed {_fmt(v, '.1f')} deg/s (joint {j}, t = {_fmt(t, '.3f')} s), "
@@ -269,9 +285,9 @@ def findings(
                 "",
                 "Once Q's noise is inverted, the 'minimum joint velocity' eps2 cancels components "
                 "of the joint velocity that the null-space projector should have protected, and "
-                "the nominal end-effector leaves its path. The motion looks smooth, but it does "
-                "not follow the prescribed trajectory. This is a likely explanation of the "
-                "paper's Case 3; it is not a mobility improvement.",
+                f"the nominal end-effector leaves its path. {outcome} A Case 3 that differs "
+                "from Case 2 on this arm can only come from such inverted noise; it is not a "
+                "mobility improvement.",
             ]
         out.append(
             ("The Q = 0 degeneracy (docs/method.md#eps2-with-one-redundant-joint)", "\n".join(text))

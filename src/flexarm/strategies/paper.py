@@ -34,7 +34,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from flexarm._jit import njit
-from flexarm._linalg import Arena, arena, pinv_abs_a, take, take1
+from flexarm._linalg import Arena, arena, pinv_abs_a, pinv_lapack, take, take1
 from flexarm.exceptions import InvalidConfig
 from flexarm.modal import modes_a
 from flexarm.model import ArmModel
@@ -70,6 +70,7 @@ def vibration_solve(
     Ms: FloatArray,
     f: FloatArray,
     ar: Arena,
+    lapack: bool = False,
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, float]:
     """The least-squares self-motion of eqs. (17)-(26): eps1 = A^+ b.
 
@@ -136,7 +137,10 @@ def vibration_solve(
                 cij += P[a, i] * CP[a, j]
             fm += cij * etad[j]
         b[i] = acc - fm
-    A_pinv = pinv_abs_a(A, atol, rtol, ar)[0]
+    if lapack:
+        A_pinv = pinv_lapack(A, atol, rtol)[0]
+    else:
+        A_pinv = pinv_abs_a(A, atol, rtol, ar)[0]
     eps1 = take1(ar, nq)
     for j in range(nq):
         for i in range(nf):
@@ -170,10 +174,10 @@ def vibration_kernel(
     diag: FloatArray,
     ar: Arena,
 ) -> FloatArray:
-    """Case 2, eq. (26) with eps2 = 0; params ``[atol, rtol, xi_c...]``; diag (residual, |eps1|)."""
+    """Case 2, eq. (26) with eps2 = 0; params ``[atol, rtol, lapack, xi_c...]``; diag."""
     nf = model.n_f
     eps1, _, _, _, res = vibration_solve(
-        model, params[0], params[1], params[2 : 2 + nf], dd, N, qdd_p, Ms, f, ar
+        model, params[0], params[1], params[3 : 3 + nf], dd, N, qdd_p, Ms, f, ar, params[2] != 0.0
     )
     diag[0] = res
     diag[1] = _norm(eps1)
@@ -196,14 +200,14 @@ def vibration_mobility_kernel(
 ) -> FloatArray:
     """Case 3, eqs. (25), (31), (33): eps1 = A^+ b + (I - A^+ A)(-Q^+ H).
 
-    params ``[atol, rtol, q_tol, horizon, xi_c...]`` (horizon NaN: the scheme's own velocity
+    params ``[atol, rtol, q_tol, horizon, lapack, xi_c...]`` (horizon NaN: the scheme's own velocity
     map, or :data:`DEFAULT_HORIZON` for continuous schemes); diag (residual, |eps1|, rank Q,
     |Q|).
     """
     nq = model.n_q
     nf = model.n_f
     eps1_v, A_pinv, A, _, res = vibration_solve(
-        model, params[0], params[1], params[4 : 4 + nf], dd, N, qdd_p, Ms, f, ar
+        model, params[0], params[1], params[5 : 5 + nf], dd, N, qdd_p, Ms, f, ar, params[4] != 0.0
     )
     hz = params[3]
     if not math.isfinite(hz):
@@ -222,7 +226,10 @@ def vibration_mobility_kernel(
             for k in range(nq):
                 acc += N[i, k] * free[k, j]
             Pi[i, j] = acc
-    Pi_pinv, rank_Q, sQ = pinv_abs_a(Pi, params[2], params[1], ar)
+    if params[4] != 0.0:
+        Pi_pinv, rank_Q, sQ = pinv_lapack(Pi, params[2], params[1])
+    else:
+        Pi_pinv, rank_Q, sQ = pinv_abs_a(Pi, params[2], params[1], ar)
     H = take1(ar, nq)
     for i in range(nq):
         acc = qdd_p[i]
@@ -300,11 +307,15 @@ class Vibration(Strategy):
             the strategy.  Zero by default; ``rtol = 6.7e-16, atol = q_tol = 0`` imitates
             MATLAB's ``pinv`` (``max(size) * eps * norm``) for the comparison in the report:
             it inverts rounding noise (docs/method.md, "Absolute cut-offs").
+        lapack_svd: take the pseudo-inverses through LAPACK's SVD, as MATLAB and numpy do,
+            instead of the Jacobi SVD.  Only meaningful with a relative cut-off, to imitate
+            those tools: which rounding noise gets inverted depends on the SVD.
     """
 
     xi_c: float | tuple[float, ...] = 0.7
     atol: float = 1e-9
     rtol: float = 0.0
+    lapack_svd: bool = False
     name: ClassVar[str] = "vibration"
     description: ClassVar[str] = "Case 2: self-motion damps the modes (eps1 = A^+ b, eps2 = 0)"
     kernel_code: ClassVar[int | None] = 1
@@ -314,6 +325,12 @@ class Vibration(Strategy):
         _check_xi(self.xi_c)
         check_positive("atol", self.atol, allow_zero=True)
         check_positive("rtol", self.rtol, allow_zero=True)
+        if not isinstance(self.lapack_svd, bool):
+            raise InvalidConfig(
+                f"strategy.lapack_svd must be true or false, got {self.lapack_svd!r}",
+                "strategy.lapack_svd",
+                self.lapack_svd,
+            )
         if self.atol == 0 and self.rtol == 0:
             raise InvalidConfig(
                 "strategy.atol and strategy.rtol cannot both be 0: a "
@@ -338,8 +355,10 @@ class Vibration(Strategy):
             )
 
     def kernel_params(self, n_q: int, n_f: int) -> FloatArray:
-        """``[atol, rtol, xi_c (n_F)]``."""
-        return np.concatenate(([self.atol, self.rtol], _xi_vector(self.xi_c, n_f)))
+        """``[atol, rtol, lapack_svd, xi_c (n_F)]``."""
+        return np.concatenate(
+            ([self.atol, self.rtol, float(self.lapack_svd)], _xi_vector(self.xi_c, n_f))
+        )
 
     def self_motion(self, step: StepContext) -> SelfMotion:
         """eps1 = A^+ b, eq. (26) with eps2 = 0 (the compiled kernel)."""
@@ -401,9 +420,14 @@ class VibrationMobility(Vibration):
             check_positive("horizon", self.horizon)
 
     def kernel_params(self, n_q: int, n_f: int) -> FloatArray:
-        """``[atol, rtol, q_tol, horizon (NaN: the scheme's), xi_c (n_F)]``."""
+        """``[atol, rtol, q_tol, horizon (NaN: the scheme's), lapack_svd, xi_c (n_F)]``."""
         hz = math.nan if self.horizon is None else float(self.horizon)
-        return np.concatenate(([self.atol, self.rtol, self.q_tol, hz], _xi_vector(self.xi_c, n_f)))
+        return np.concatenate(
+            (
+                [self.atol, self.rtol, self.q_tol, hz, float(self.lapack_svd)],
+                _xi_vector(self.xi_c, n_f),
+            )
+        )
 
     def self_motion(self, step: StepContext) -> SelfMotion:
         """eps1 = A^+ b + (I - A^+ A)(-Q^+ H), eqs. (25), (31), (33) (the compiled kernel)."""
