@@ -23,7 +23,6 @@ The paper's blocks (5)-(8): ``D = M_s[q, q]``, ``U = M_s[q, f]``, ``G = M_s[f, q
 
 from __future__ import annotations
 
-import math
 from typing import NamedTuple, cast
 
 import numpy as np
@@ -51,6 +50,8 @@ Workspace = tuple[
     FloatArray,
     FloatArray,
     NDArray[np.int64],
+    FloatArray,
+    FloatArray,
 ]
 
 
@@ -121,10 +122,10 @@ def dynamics_into(
     gravity_ = model.gravity
     nl, nq = model.n_links, model.n_q
     n = nq + model.n_f
-    O, A, Th, arem, theta, thd, Sbd, Sbdd, vpB, pB, T3ddd, T4dd, Ab, act = ws
+    O, A, Th, arem, theta, thd, Sbd, Sbdd, vpB, pB, T3ddd, T4dd, Ab, act, cth, sth = ws
     A[:] = 0.0
     Th[:] = 0.0
-    chain_into(model, psi, psid, True, O, A, Th, arem, theta, thd)
+    chain_into(model, psi, psid, True, O, A, Th, arem, theta, thd, cth, sth)
     M[:] = 0.0
     h[:] = 0.0
     g[:] = 0.0
@@ -148,8 +149,8 @@ def dynamics_into(
                 for s in range(n):
                     M[r, s] += hI * Th[i, r] * Th[i, s]
         # the link in its base frame: J_r = R (Ab + E p Th + B Delta)
-        c = math.cos(theta[i])
-        s_ = math.sin(theta[i])
+        c = cth[i]
+        s_ = sth[i]
         for r in range(n):
             Ab[0, r] = c * A[i, 0, r] + s_ * A[i, 1, r]
             Ab[1, r] = -s_ * A[i, 0, r] + c * A[i, 1, r]
@@ -316,7 +317,7 @@ def workspace(model: ArmModel) -> Workspace:
     """The arrays :func:`dynamics_into` reuses: the chain's and the kernel's scratch.
 
     The chain's ``(O, A, Th, arem, theta, thd)``, then the kernel's scratch vectors, the
-    rotated partial velocities and the active-set indices.
+    rotated partial velocities, the active-set indices, and cos and sin of the link angles.
     """
     nl = model.n_links
     n = model.n_q + model.n_f
@@ -336,6 +337,8 @@ def workspace(model: ArmModel) -> Workspace:
         np.zeros((km, km)),
         np.zeros((2, n)),
         np.zeros(n, dtype=np.int64),
+        np.zeros(nl),
+        np.zeros(nl),
     )
 
 

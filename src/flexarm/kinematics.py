@@ -79,6 +79,8 @@ def chain_into(
     arem: FloatArray,
     theta: FloatArray,
     thd: FloatArray,
+    cth: FloatArray,
+    sth: FloatArray,
 ) -> float:
     """The recursive chain kinematics into preallocated arrays (see :class:`Chain`).
 
@@ -87,7 +89,8 @@ def chain_into(
     already visited), i.e. freshly zeroed by the caller.
 
     Returns:
-        ``theta_tip``, the absolute angle of the tip frame [rad].
+        ``theta_tip``, the absolute angle of the tip frame [rad]; ``cth``, ``sth`` receive
+        cos and sin of each link's angle (for the dynamics, which would recompute them).
     """
     L_ = model.L
     nmodes_ = model.nmodes
@@ -105,6 +108,8 @@ def chain_into(
         theta[i] = th_i
         c = math.cos(th_i)
         s = math.sin(th_i)
+        cth[i] = c
+        sth[i] = s
         k = nmodes_[i]
         o = nq + off_[i]
         # body-frame tip position p(L) = [L - 1/2 d^T S(L) d, phi(L)^T d]
@@ -188,7 +193,9 @@ def chain(model: ArmModel, psi: FloatArray, psid: FloatArray, rates: bool = True
     thd = np.zeros(nl)
     psi = np.ascontiguousarray(psi, dtype=np.float64)
     psid = np.ascontiguousarray(psid, dtype=np.float64)
-    tip = chain_into(model, psi, psid, rates, O, A, Th, arem, theta, thd)
+    tip = chain_into(
+        model, psi, psid, rates, O, A, Th, arem, theta, thd, np.zeros(nl), np.zeros(nl)
+    )
     return Chain(theta, float(tip), O, A, Th, arem, thd)
 
 
@@ -253,6 +260,35 @@ def jacobian(model: ArmModel, q: FloatArray) -> FloatArray:
     J = np.zeros((2, model.n_links))
     jacobian_into(model, q, J)
     return J
+
+
+@njit(inline="always")
+def jacobian_and_jdot_into(
+    model: ArmModel, q: FloatArray, qd: FloatArray, J: FloatArray, jd: FloatArray
+) -> None:
+    """J of eq. (2) into ``J`` and J' q' into ``jd``, from one cos/sin per link."""
+    L_ = model.L
+    n = model.n_links
+    jd[0] = 0.0
+    jd[1] = 0.0
+    th = 0.0
+    w = 0.0
+    for i in range(n):
+        th += q[i]
+        w += qd[i]
+        cx = L_[i] * math.cos(th)
+        cy = L_[i] * math.sin(th)
+        J[0, i] = cx  # the link terms; summed from the tip below
+        J[1, i] = cy
+        jd[0] -= w * w * cx
+        jd[1] -= w * w * cy
+    sx = 0.0
+    sy = 0.0
+    for j in range(n - 1, -1, -1):
+        sx += J[0, j]
+        sy += J[1, j]
+        J[0, j] = -sy
+        J[1, j] = sx
 
 
 @njit(inline="always")

@@ -70,6 +70,8 @@ def _kinematics(
     arem = np.zeros((1, 2))
     theta = np.zeros(nl)
     thd = np.zeros(1)
+    cth = np.zeros(nl)
+    sth = np.zeros(nl)
     psi = np.zeros(n)
     for r in range(time.shape[0]):
         q = Q[r]
@@ -82,7 +84,7 @@ def _kinematics(
             xd_nom[r, c] = acc
         psi[: model.n_q] = q
         psi[model.n_q :] = D[r]
-        chain_into(model, psi, psi, False, O, A, Th, arem, theta, thd)
+        chain_into(model, psi, psi, False, O, A, Th, arem, theta, thd, cth, sth)
         x_act[r] = O[nl]
         xs, vs, _ = task_eval(task, time[r])
         if prescribed:
@@ -256,11 +258,13 @@ def _positions(model: ArmModel, Q: FloatArray, D: FloatArray) -> tuple[FloatArra
     arem = np.zeros((1, 2))
     theta = np.zeros(nl)
     thd = np.zeros(1)
+    cth = np.zeros(nl)
+    sth = np.zeros(nl)
     psi = np.zeros(n)
     for r in range(T):
         psi[: model.n_q] = Q[r]
         psi[model.n_q :] = D[r]
-        chain_into(model, psi, psi, False, O, A, Th, arem, theta, thd)
+        chain_into(model, psi, psi, False, O, A, Th, arem, theta, thd, cth, sth)
         Oall[r] = O
         thall[r] = theta
     return Oall, thall

@@ -35,7 +35,7 @@ from flexarm._linalg import (
     pinv_2xn_into,
 )
 from flexarm.dynamics import Workspace, dynamics_into, workspace
-from flexarm.kinematics import forward, jacobian, jacobian_dot_qd_into, jacobian_into
+from flexarm.kinematics import forward, jacobian, jacobian_and_jdot_into
 from flexarm.model import ArmModel
 from flexarm.strategies.base import StepContext, Strategy
 from flexarm.strategies.kernels import eps1_of
@@ -207,10 +207,9 @@ def prepare(
     h = work.h
     g = work.g
     f = work.f
-    jacobian_into(model, q, J)
+    jacobian_and_jdot_into(model, q, qd, J, jd)
     pinv_2xn_into(J, J_ATOL, Jp)
     null_projector_into(J, Jp, work.N)
-    jacobian_dot_qd_into(model, q, qd, jd)
     r0 = xdd[0] - jd[0]
     r1 = xdd[1] - jd[1]
     for i in range(nq):
