@@ -760,3 +760,12 @@ def test_packaged_model_files_are_the_examples(name: str) -> None:
     from flexarm.reproduce import packaged_config
 
     assert packaged_config(name).read_text() == (EXAMPLES / name).read_text()
+
+
+def test_utf8_byte_order_mark_is_accepted(tmp_path):
+    """A model file saved with a UTF-8 BOM (as some Windows editors do) loads like one without."""
+    paper = EXAMPLES / "paper.toml"
+    bom = tmp_path / "bom.toml"
+    bom.write_bytes(b"\xef\xbb\xbf" + paper.read_bytes())
+    assert load(bom).arm == load(paper).arm
+    assert loads("\ufeff" + paper.read_text(encoding="utf-8")).arm == load(paper).arm

@@ -380,11 +380,12 @@ def loads(text: str, source: str = "<string>") -> Config:
     """
     if isinstance(text, (bytes, bytearray)):
         try:
-            text = bytes(text).decode("utf-8")
+            text = bytes(text).decode("utf-8-sig")  # a byte-order mark is not an error
         except UnicodeDecodeError as error:
             raise ConfigFileError(f"{source}: not UTF-8 text ({error})", value=source) from None
     if not isinstance(text, str):
         raise ConfigFileError(f"{source}: model text must be a string, got {_typed(text)}")
+    text = text.removeprefix("\ufeff")
     try:
         d = tomllib.loads(text)
     except tomllib.TOMLDecodeError as error:
