@@ -354,3 +354,24 @@ def test_cli_module_imports_only_typer_and_rich_at_startup():
     assert p.returncode == 0, p.stderr
     assert "Usage" in p.stdout
     assert p.stdout.strip().splitlines()[-1] == "imported:"
+
+
+def test_example_prints_a_packaged_model_file_that_loads(tmp_path):
+    """`flexarm example NAME` prints the shipped model file; it loads and equals examples/."""
+    listing = invoke("example")
+    assert listing.exit_code == 0
+    assert {"paper", "five_joint", "two_link_deluca"} <= set(listing.output.split())
+    r = invoke("example", "paper")
+    assert r.exit_code == 0
+    out = tmp_path / "paper.toml"
+    out.write_text(r.output, encoding="utf-8")
+    from flexarm.config import load
+
+    assert load(out).arm == load(PAPER).arm
+
+
+def test_example_unknown_name_is_a_one_line_error():
+    """An unknown example exits 2 with one line listing the valid names."""
+    r = invoke("example", "papr")
+    assert r.exit_code == 2
+    assert "valid: five_joint, paper, two_link_deluca" in r.output

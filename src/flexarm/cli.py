@@ -218,6 +218,34 @@ def modes(
 
 
 @app.command()
+def example(
+    name: Annotated[
+        str | None,
+        typer.Argument(help="example to print (omit to list them): paper, five_joint, ..."),
+    ] = None,
+) -> None:
+    """Print a model file shipped with flexarm, e.g. `flexarm example paper > paper.toml`."""
+    from importlib import resources
+
+    from flexarm.exceptions import InvalidConfig
+
+    data = resources.files("flexarm") / "data"
+    names = sorted(p.name.removesuffix(".toml") for p in data.iterdir() if p.name.endswith(".toml"))
+    if name is None:
+        console.print("\n".join(names), markup=False, highlight=False)
+        return
+    key = name.removesuffix(".toml")
+    with _friendly_errors():
+        if key not in names:
+            raise InvalidConfig(
+                f"example {name!r} is not shipped with flexarm; valid: {', '.join(names)}",
+                "example",
+                name,
+            )
+    sys.stdout.write((data / f"{key}.toml").read_text(encoding="utf-8"))
+
+
+@app.command()
 def strategies() -> None:
     """List the registered redundancy-resolution strategies and their parameters."""
     from flexarm.strategies import available
