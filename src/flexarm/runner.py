@@ -53,14 +53,8 @@ _PROGRESS_CHUNKS = 100
 
 
 @njit
-def _first_unreachable(L: FloatArray, task: TaskArrays, times: FloatArray) -> int:
-    """Index of the first time whose desired point leaves the annulus the arm can reach."""
-    reach = 0.0
-    longest = 0.0
-    for v in L:
-        reach += v
-        longest = max(longest, v)
-    inner = max(0.0, 2.0 * longest - reach)
+def _first_unreachable(inner: float, reach: float, task: TaskArrays, times: FloatArray) -> int:
+    """Index of the first time whose desired point leaves the annulus [inner, reach] [m]."""
     for k in range(times.shape[0]):
         x = task_eval(task, times[k])[0]
         r = math.hypot(x[0], x[1])
@@ -73,13 +67,13 @@ def check_reachable(model: ArmModel, task: Task, times: FloatArray) -> None:
     """Raise UnreachableTask if the desired end-effector leaves the annulus the arm can reach."""
     if isinstance(task, CompiledJointMotion):
         return
-    k = _first_unreachable(model.L, task.arrays, np.ascontiguousarray(times, dtype=float))
+    reach = float(np.sum(model.L))
+    inner = max(0.0, 2.0 * float(np.max(model.L)) - reach)
+    k = _first_unreachable(inner, reach, task.arrays, np.ascontiguousarray(times, dtype=float))
     if k >= 0:
         t = float(times[k])
         x = task.at(t)[0]
         r = float(np.hypot(*x))
-        reach = float(np.sum(model.L))
-        inner = max(0.0, 2.0 * float(np.max(model.L)) - reach)
         raise UnreachableTask(
             f"task: the desired end-effector reaches ({x[0]:.4g}, {x[1]:.4g}) m at "
             f"t = {t:.4g} s, {r:.4g} m from the base, outside the workspace "

@@ -25,7 +25,7 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
-from flexarm._jit import borrow, njit
+from flexarm._jit import njit
 from flexarm._linalg import (
     Arena,
     arena,
@@ -127,27 +127,6 @@ def make_work(model: ArmModel) -> Work:
         np.zeros(nq),
         arena(ARENA_PER_SIZE * (n + 2) * (n + 2)),
     )
-
-
-@njit(inline="always")
-def borrow_model(model: ArmModel) -> ArmModel:
-    """The arm with every array borrowed (:func:`flexarm._jit.borrow`): no reference counting.
-
-    The caller's ``model`` must stay alive while the borrowed one is used.
-    """
-    return borrow(model)
-
-
-@njit(inline="always")
-def borrow_task(task: TaskArrays) -> TaskArrays:
-    """The task with its arrays borrowed (:func:`flexarm._jit.borrow`)."""
-    return borrow(task)
-
-
-@njit(inline="always")
-def borrow_work(work: Work) -> Work:
-    """The work arrays borrowed (:func:`flexarm._jit.borrow`); ``work`` must outlive them."""
-    return borrow(work)
 
 
 @njit(inline="always")
@@ -486,7 +465,7 @@ def _work_of(ctx: StepContext) -> Work:
     """A :class:`Work` holding a step context's blocks (for :func:`finish`)."""
     nq = ctx.q.shape[0]
     work = make_work(ctx.model)
-    work.Ms[:] = np.block([[ctx.D, ctx.U], [ctx.G, ctx.M]])
+    work.Ms[:] = ctx.mass_matrix()
     work.h[:nq] = -ctx.tau_R
     work.h[nq:] = -ctx.f
     work.g[:] = 0.0

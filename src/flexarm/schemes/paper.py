@@ -21,9 +21,6 @@ from flexarm._linalg import cho_solve_into, cholesky_into, copy_into
 from flexarm.model import ArmModel
 from flexarm.step import (
     Work,
-    borrow_model,
-    borrow_task,
-    borrow_work,
     check_state,
     evaluate,
     evaluate_prescribed,
@@ -131,14 +128,10 @@ def loop(
         number of valid rows; the 0-based joint and speed [rad/s] for a speed stop.
     """
     owner = make_work(model)
-    # borrowed views: no reference counting in the loop (the owners live until the return)
-    work = borrow_work(owner)
     arm = model
-    model = borrow_model(arm)
-    Q, QD, QDD, D, DD = borrow(Q), borrow(QD), borrow(QDD), borrow(D), borrow(DD)
-    XDD, DIAG, time, q_prev0 = borrow(XDD), borrow(DIAG), borrow(time), borrow(q_prev0)
-    params = borrow(params)
-    task = borrow_task(task)
+    # borrowed views: no reference counting in the loop (the owners live until the return)
+    work, model, task, params, q_prev0 = borrow((owner, arm, task, params, q_prev0))
+    time, Q, QD, QDD, D, DD, XDD, DIAG = borrow((time, Q, QD, QDD, D, DD, XDD, DIAG))
     nq = model.n_q
     qd_base = np.empty(nq)
     result = (0, n1, -1, 0.0)

@@ -18,9 +18,6 @@ from flexarm._linalg import copy_into
 from flexarm.model import ArmModel
 from flexarm.step import (
     Work,
-    borrow_model,
-    borrow_task,
-    borrow_work,
     check_state,
     evaluate,
     evaluate_prescribed,
@@ -86,15 +83,11 @@ def loop(
 ) -> tuple[int, int, int, float]:
     """Rows ``n0 .. n1 - 1`` of an RK4 run (same contract as :func:`flexarm.schemes.paper.loop`)."""
     owner = make_work(model)
-    # borrowed views: no reference counting in the loop (the owners live until the return)
-    work = borrow_work(owner)
     arm = model
-    model = borrow_model(arm)
-    Q, QD, QDD, D, DD = borrow(Q), borrow(QD), borrow(QDD), borrow(D), borrow(DD)
-    XDD, DIAG, time, params = borrow(XDD), borrow(DIAG), borrow(time), borrow(params)
-    task = borrow_task(task)
     scratch_owner = np.zeros(DIAG.shape[1])
-    scratch = borrow(scratch_owner)
+    # borrowed views: no reference counting in the loop (the owners live until the return)
+    work, model, task, params, scratch = borrow((owner, arm, task, params, scratch_owner))
+    time, Q, QD, QDD, D, DD, XDD, DIAG = borrow((time, Q, QD, QDD, D, DD, XDD, DIAG))
     h2 = 0.5 * dt
     result = (0, n1, -1, 0.0)
     for n in range(n0, n1):

@@ -70,6 +70,10 @@ class StepContext(NamedTuple):
     qd_gain: float
     model: Any = None
 
+    def mass_matrix(self) -> FloatArray:
+        """The system mass matrix M_s of eq. (4) from the blocks D, U, G, M."""
+        return np.block([[self.D, self.U], [self.G, self.M]])
+
 
 class Diagnostic(NamedTuple):
     """A per-step diagnostic a strategy declares: it reaches the Result, NetCDF and CSV.

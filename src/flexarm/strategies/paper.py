@@ -252,11 +252,6 @@ def vibration_mobility_kernel(
     return eps1
 
 
-def _blocks_matrix(step: StepContext) -> FloatArray:
-    """The system mass matrix M_s of eq. (4) from a step's blocks D, U, G, M."""
-    return np.block([[step.D, step.U], [step.G, step.M]])
-
-
 @register
 @dataclass(frozen=True)
 class Pseudoinverse(Strategy):
@@ -369,7 +364,7 @@ class Vibration(Strategy):
             step.phid,
             step.N,
             step.qdd_p,
-            _blocks_matrix(step),
+            step.mass_matrix(),
             step.f,
             diag,
             arena(0),
@@ -438,7 +433,7 @@ class VibrationMobility(Vibration):
             step.phid,
             step.N,
             step.qdd_p,
-            _blocks_matrix(step),
+            step.mass_matrix(),
             step.f,
             step.qd_base,
             float(step.qd_gain),
