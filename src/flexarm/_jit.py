@@ -28,7 +28,7 @@ ENABLED: bool = os.environ.get("FLEXARM_JIT", "1").strip().lower() not in (
 
 
 def _source_key() -> str:
-    """A hash of the package's source files: the key of its numba cache.
+    """A hash of the package's kernel source files: the key of its numba cache.
 
     numba keys a cached function by its own file's modification time only, not by the
     functions it calls or inlines from other files, so an edited kernel could leave a stale
@@ -41,9 +41,17 @@ def _source_key() -> str:
     h = hashlib.sha1()
     root = Path(__file__).resolve().parent
     for path in sorted(root.rglob("*.py")):
-        h.update(path.relative_to(root).as_posix().encode())
-        h.update(path.read_bytes())
+        text = path.read_bytes()
+        # only the kernel modules (they import this one) and the arrays' types they read:
+        # editing the CLI, the reports or the plots does not force a recompilation
+        if b"flexarm._jit" in text or path.name in _TYPE_MODULES:
+            h.update(path.relative_to(root).as_posix().encode())
+            h.update(text)
     return h.hexdigest()[:16]
+
+
+#: Modules without kernels whose types the kernels take as arguments (ArmModel).
+_TYPE_MODULES = ("model.py", "_jit.py")
 
 
 def cache_dir() -> str:
