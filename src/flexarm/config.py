@@ -32,6 +32,7 @@ import tomli_w
 
 from flexarm.exceptions import ConfigFileError, InvalidConfig
 from flexarm.spec import (
+    LIMIT_KEYS,
     MATERIALS,
     SECTION_SHAPES,
     TASK_KINDS,
@@ -39,6 +40,7 @@ from flexarm.spec import (
     Arm,
     Config,
     InitialState,
+    JointLimits,
     JointMotion,
     LinePath,
     Link,
@@ -68,7 +70,7 @@ __all__ = [
 ]
 
 #: Valid top-level tables of a model file.
-TOP_TABLES: tuple[str, ...] = ("arm", "initial", "task", "strategy", "simulation")
+TOP_TABLES: tuple[str, ...] = ("arm", "initial", "task", "strategy", "simulation", "limits")
 _ARM_KEYS = ("name", "stiffening", "gravity", "payload", "links")
 _PAYLOAD_KEYS = ("mass", "inertia")
 _LINK_KEYS = (
@@ -303,6 +305,43 @@ def _read_strategy(value: object) -> StrategySpec:
         return StrategySpec(name=name, params=params)
 
 
+#: Unit of each ``[limits]`` key and the factor to SI.
+_LIMIT_UNITS: Mapping[str, tuple[str, float]] = {
+    "q_min_deg": ("deg", math.pi / 180.0),
+    "q_max_deg": ("deg", math.pi / 180.0),
+    "qd_deg_s": ("deg/s", math.pi / 180.0),
+    "qdd_deg_s2": ("deg/s^2", math.pi / 180.0),
+    "tau_Nm": ("N m", 1.0),
+}
+
+
+def _read_limits(value: object, n: int) -> JointLimits:
+    """The ``[limits]`` table: each key one number (every joint) or one per joint."""
+    keys = tuple(LIMIT_KEYS.values())
+    table = _table(value, "limits", keys)
+    kwargs: dict[str, tuple[float, ...]] = {}
+    for name, key in LIMIT_KEYS.items():
+        if key not in table:
+            continue
+        unit, factor = _LIMIT_UNITS[key]
+        raw = table[key]
+        path = f"limits.{key}"
+        if isinstance(raw, int | float) and not isinstance(raw, bool):
+            raw = [raw] * n
+        v = _joint_vector(raw, path, n, unit)
+        if name in ("qd", "qdd", "tau") and not all(x > 0 for x in v):
+            _fail(path, f"entries must be > 0 [{unit}]", list(v))
+        kwargs[name] = tuple(x * factor for x in v)
+    try:
+        return JointLimits(**kwargs)
+    except InvalidConfig as error:
+        key = LIMIT_KEYS.get(error.field or "", error.field or "")
+        message = str(error)
+        if error.field and message.startswith(error.field):
+            message = key + message[len(error.field) :]
+        raise InvalidConfig(f"limits.{message}", field=f"limits.{key}", value=error.value) from None
+
+
 def _read_simulation(value: object) -> SimulationSpec:
     table = _table(value, "simulation", _SIMULATION_KEYS)
     if "qd_max_deg_s" in table:
@@ -355,12 +394,14 @@ def from_dict(d: Mapping[str, Any], *, source: str = "", text: str = "") -> Conf
     task = _read_task(d["task"], n) if "task" in d else None
     strategy = _read_strategy(d.get("strategy", {}))
     simulation = _read_simulation(d.get("simulation", {}))
+    limits = _read_limits(d["limits"], n) if "limits" in d else JointLimits()
     return Config(
         arm=arm,
         initial=initial,
         task=task,
         strategy=strategy,
         simulation=simulation,
+        limits=limits,
         source=source,
         text=text,
     )
@@ -530,6 +571,14 @@ def to_dict(config: Config) -> dict[str, Any]:
         atol=sim.atol,
     )
     out["simulation"] = simulation
+    limits: dict[str, Any] = {}
+    for name, key in LIMIT_KEYS.items():
+        lv = getattr(config.limits, name)
+        if lv is not None:
+            factor = _LIMIT_UNITS[key][1]
+            limits[key] = [float(f"{x / factor:.15g}") for x in lv]
+    if limits:
+        out["limits"] = limits
     return out
 
 

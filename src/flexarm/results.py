@@ -175,7 +175,7 @@ OPTIONAL_ATTRS: dict[str, Any] = {
 }
 
 #: Allowed values of ``attrs["status"]``.
-STATUSES: tuple[str, ...] = ("completed", "diverged")
+STATUSES: tuple[str, ...] = ("completed", "diverged", "limit exceeded")
 
 _INT_ATTRS = ("eps2_ineffective", "n_joints", "n_flex")
 _FLOAT_ATTRS = ("dt", "t_end", "motion_end", "stop_time", "wall_time_s")
@@ -564,8 +564,13 @@ class Result:
 
     @property
     def status(self) -> str:
-        """``"completed"`` or ``"diverged"``."""
+        """``"completed"``, ``"diverged"`` or ``"limit exceeded"``."""
         return str(self._attrs["status"])
+
+    @property
+    def stopped(self) -> bool:
+        """True if the run ended before its end time (diverged or a joint limit exceeded)."""
+        return self.status != "completed"
 
     @property
     def diverged(self) -> bool:

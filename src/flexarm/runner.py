@@ -37,12 +37,13 @@ from flexarm.kinematics import forward, jacobian
 from flexarm.model import ArmModel, BuiltArm, build
 from flexarm.outputs import GROUPS
 from flexarm.schemes.base import Outcome, SchemeInfo, scheme_info
-from flexarm.spec import Arm, Config, JointMotion, SimulationSpec
+from flexarm.spec import Arm, Config, JointLimits, JointMotion, SimulationSpec
 from flexarm.strategies import Strategy, make
 from flexarm.strategies.base import Diagnostic
 from flexarm.tasks import CompiledJointMotion, Task, TaskArrays, compile_task, task_eval
 
 if TYPE_CHECKING:
+    from flexarm.limits import LimitHit
     from flexarm.results import Result
 
 FloatArray = NDArray[np.float64]
@@ -129,6 +130,7 @@ class _Run:
     case_label: str
     config_text: str
     wall0: float
+    limits: JointLimits
 
     @property
     def compiled(self) -> bool:
@@ -148,6 +150,7 @@ def _setup(
     outputs: Sequence[str],
     case_label: str,
     config_text: str,
+    limits: JointLimits | None = None,
 ) -> _Run:
     wall0 = _time.perf_counter()
     model = built.model
@@ -228,6 +231,7 @@ def _setup(
         case_label,
         config_text,
         wall0,
+        limits if limits is not None else JointLimits(),
     )
 
 
@@ -323,6 +327,12 @@ def _result(run: _Run, out: Outcome) -> Result:
     status = "completed" if out.stop == 0 else "diverged"
     reason = "" if out.stop == 0 else _reason(out, time, qd_max)
     stop_time = math.nan if out.stop == 0 else float(time[min(rows, T - 1)])
+    hit = _limit_hit(run, rows)
+    if hit is not None:
+        rows = hit.row + 1
+        status = "limit exceeded"
+        reason = hit.message()
+        stop_time = hit.time
     states = {
         "time": time[:rows],
         "q": Q[:rows],
@@ -351,8 +361,10 @@ def _result(run: _Run, out: Outcome) -> Result:
             )
             warn_list.append(msg)
             warnings.warn(msg, FlexarmWarning, stacklevel=3)
-    if status == "diverged":
-        warn_list.append(f"run stopped: {reason}")
+    if status != "completed":
+        msg = f"run stopped ({status}): {reason}"
+        warn_list.append(msg)
+        warnings.warn(msg, FlexarmWarning, stacklevel=3)
     attrs = {
         "strategy": "prescribed" if run.prescribed or strategy is None else strategy.name,
         "strategy_params": json.dumps(
@@ -379,6 +391,22 @@ def _result(run: _Run, out: Outcome) -> Result:
     )
 
 
+def _limit_hit(run: _Run, rows: int) -> LimitHit | None:
+    """The first sample of the run's valid rows that leaves the joint limits (or None)."""
+    if not run.limits.any or rows == 0:
+        return None
+    from flexarm.limits import first_violation
+
+    time, Q, QD, QDD, D, DD, _, _ = run.arrays
+    tau = None
+    if run.limits.tau is not None:
+        from flexarm.outputs import _torques
+
+        tau = np.zeros((rows, run.built.model.n_q))
+        _torques(run.built.model, Q[:rows], QD[:rows], QDD[:rows], D[:rows], DD[:rows], tau)
+    return first_violation(run.limits, time[:rows], Q[:rows], QD[:rows], QDD[:rows], tau)
+
+
 def simulate(
     built: BuiltArm,
     task: Task,
@@ -392,6 +420,7 @@ def simulate(
     phi0: FloatArray | None = None,
     phid0: FloatArray | None = None,
     outputs: Sequence[str] = GROUPS,
+    limits: JointLimits | None = None,
 ) -> Result:
     """Simulate one run and return its :class:`~flexarm.results.Result`.
 
@@ -410,12 +439,25 @@ def simulate(
         phid0: initial flexural rates, (n_F,) [m/s] (default: at rest).
         outputs: the derived output groups of :data:`flexarm.outputs.GROUPS` the Result
             holds (computed when its dataset is first used).
+        limits: joint limits; a run that leaves them is cut at the first violating sample.
 
     Returns:
-        The result; ``status`` is ``"diverged"`` if the run stopped early.
+        The result; ``status`` is ``"diverged"`` or ``"limit exceeded"`` if the run stopped
+        early (a FlexarmWarning says why).
     """
     run = _setup(
-        built, task, strategy, q0, qd0, settings, phi0, phid0, outputs, case_label, config_text
+        built,
+        task,
+        strategy,
+        q0,
+        qd0,
+        settings,
+        phi0,
+        phid0,
+        outputs,
+        case_label,
+        config_text,
+        limits,
     )
     return _result(run, _execute(run, progress))
 
@@ -489,6 +531,7 @@ def _setup_config(config: Config, outputs: Sequence[str], case_label: str) -> _R
         outputs,
         case_label,
         config.text,
+        config.limits,
     )
 
 

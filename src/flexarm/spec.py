@@ -21,7 +21,7 @@ import json
 import math
 import numbers
 from collections.abc import Iterable, Iterator, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from types import MappingProxyType
 from typing import Any, ClassVar, TypeAlias
 
@@ -38,6 +38,7 @@ __all__ = [
     "Config",
     "FrozenMap",
     "InitialState",
+    "JointLimits",
     "JointMotion",
     "LinePath",
     "Link",
@@ -61,6 +62,16 @@ SECTION_SHAPES: Mapping[str, tuple[str, ...]] = MappingProxyType(
 )
 #: Allowed values of :attr:`Link.mode_shape`.
 MODE_SHAPES: tuple[str, ...] = ("auto", "clamped-free", "clamped-loaded")
+#: Model-file keys of the :class:`JointLimits` fields (angles in degrees in the file).
+LIMIT_KEYS: Mapping[str, str] = MappingProxyType(
+    {
+        "q_min": "q_min_deg",
+        "q_max": "q_max_deg",
+        "qd": "qd_deg_s",
+        "qdd": "qdd_deg_s2",
+        "tau": "tau_Nm",
+    }
+)
 #: Allowed values of :attr:`SimulationSpec.scheme`.
 SCHEMES: tuple[str, ...] = ("paper", "rk4", "adaptive")
 
@@ -1075,6 +1086,70 @@ class SimulationSpec:
         _set(self, "atol", _real(self.atol, "atol", gt=0))
 
 
+@dataclass(frozen=True)
+class JointLimits:
+    """Per-joint limits (model file ``[limits]``); ``None``: that quantity is not limited.
+
+    A run whose joint positions, speeds, accelerations or torques leave these bounds ends with
+    status ``"limit exceeded"`` (which limit, which joint, when); the ``qp`` strategy keeps to
+    them.  Each vector has one entry per joint.
+
+    Attributes:
+        q_min, q_max: joint position bounds [rad], ``q_min < q_max``.
+        qd: joint speed bounds |q'| <= qd [rad/s], > 0.
+        qdd: joint acceleration bounds |q''| <= qdd [rad/s^2], > 0.
+        tau: joint torque bounds |tau| <= tau [N m], > 0.
+    """
+
+    q_min: tuple[float, ...] | None = None
+    q_max: tuple[float, ...] | None = None
+    qd: tuple[float, ...] | None = None
+    qdd: tuple[float, ...] | None = None
+    tau: tuple[float, ...] | None = None
+
+    def __post_init__(self) -> None:
+        for name, unit in (("q_min", "rad"), ("q_max", "rad")):
+            v = getattr(self, name)
+            if v is not None:
+                _set(self, name, _vector(v, name, unit=unit))
+        for name, unit in (("qd", "rad/s"), ("qdd", "rad/s^2"), ("tau", "N m")):
+            v = getattr(self, name)
+            if v is not None:
+                v = _vector(v, name, unit=unit)
+                for x in v:
+                    if not x > 0:
+                        _fail(name, f"entries must be > 0 [{unit}]", list(v))
+                _set(self, name, v)
+        if self.q_min is not None and self.q_max is not None:
+            if len(self.q_min) != len(self.q_max):
+                n_min = len(self.q_min)
+                _fail("q_max", f"must have as many entries as q_min ({n_min})", self.q_max)
+            for k, (lo, hi) in enumerate(zip(self.q_min, self.q_max, strict=True)):
+                if not lo < hi:
+                    _fail(
+                        "q_max",
+                        f"must exceed q_min at every joint; joint {k + 1} has "
+                        f"q_min = {math.degrees(lo):.6g} deg >= q_max = {math.degrees(hi):.6g} deg",
+                        _deg_list(self.q_max),
+                    )
+
+    @property
+    def any(self) -> bool:
+        """True if at least one quantity is limited."""
+        return any(getattr(self, f.name) is not None for f in fields(self))
+
+    def vectors(self, n: int) -> dict[str, Any]:
+        """The limits as float arrays of n entries (inf where not limited; q_min -inf)."""
+        import numpy as np
+
+        out: dict[str, Any] = {}
+        for name in ("q_min", "q_max", "qd", "qdd", "tau"):
+            v = getattr(self, name)
+            fill = -math.inf if name == "q_min" else math.inf
+            out[name] = np.full(n, fill) if v is None else np.asarray(v, dtype=float)
+        return out
+
+
 def _deg_list(values: Sequence[float]) -> list[float]:
     """Radians -> degrees for display, shortest decimal form."""
     return [float(f"{math.degrees(v):.12g}") for v in values]
@@ -1093,6 +1168,7 @@ class Config:
         task: the desired motion, or ``None`` (model-only files).
         strategy: redundancy-resolution strategy.
         simulation: integration settings.
+        limits: joint position, speed, acceleration and torque limits (none by default).
         source: where the configuration came from (file path), or ``""``.
         text: the file text, or ``""``.
     """
@@ -1102,6 +1178,7 @@ class Config:
     task: Task | None = None
     strategy: StrategySpec = field(default_factory=StrategySpec)
     simulation: SimulationSpec = field(default_factory=SimulationSpec)
+    limits: JointLimits = field(default_factory=JointLimits)
     source: str = field(default="", compare=False)
     text: str = field(default="", compare=False, repr=False)
 
@@ -1112,6 +1189,7 @@ class Config:
             _instance(self.task, "task", tuple(TASK_KINDS.values()), "a task or None")
         _instance(self.strategy, "strategy", StrategySpec, "a StrategySpec")
         _instance(self.simulation, "simulation", SimulationSpec, "a SimulationSpec")
+        _instance(self.limits, "limits", JointLimits, "a JointLimits")
         _str(self.source, "source")
         _str(self.text, "text")
         n = self.arm.n_joints
@@ -1119,10 +1197,14 @@ class Config:
         checks = [("initial.q_deg", self.initial.q), ("initial.qd_deg_s", self.initial.qd)]
         if isinstance(self.task, JointMotion):
             checks.append(("task.q_goal_deg", self.task.q_goal))
+        for lname, key in LIMIT_KEYS.items():
+            lv = getattr(self.limits, lname)
+            if lv is not None:
+                checks.append((f"limits.{key}", lv))
         for name, values in checks:
             assert values is not None
             if len(values) != n:
-                shown = _deg_list(values)
+                shown = _deg_list(values) if "_deg" in name else list(values)
                 raise InvalidConfig(
                     f"{name} must have {_entries(n)} ({what}), got {_entries(len(values))}: "
                     f"{_show(shown)}",
