@@ -4,6 +4,7 @@
     flexarm run CONFIG [--strategy NAME] [--set key=value ...] [--out DIR]
     flexarm reproduce [--out DIR]            the paper's example, figures and report
     flexarm strategies                       the registered strategies and their parameters
+    flexarm map CONFIG [--out DIR]           the self-motion map of the initial tip
     flexarm --version                        the version
 
 Errors in the input are printed as one clear message (exit code 2), never a traceback.
@@ -356,6 +357,157 @@ def reproduce(
                 )
         console.print(f"report: {escape(str(outcome.report))}", soft_wrap=True)
         console.print(f"wrote {len(outcome.files)} files to {escape(str(out))}/", soft_wrap=True)
+
+
+@app.command("map")
+def map_(
+    config: Annotated[Path, typer.Argument(help="model file (TOML); its initial.q fixes the tip")],
+    out: Annotated[Path, typer.Option(help="output directory")] = Path("flexarm-map"),
+    points: Annotated[
+        int | None,
+        typer.Option(help="samples along the curve (default 361) or per grid axis (default 41)"),
+    ] = None,
+    result: Annotated[
+        Path | None, typer.Option(help="a saved run (.nc) of the same arm to overlay")
+    ] = None,
+    fraction: Annotated[
+        float, typer.Option(help="ill-conditioned below this fraction of the median coupling")
+    ] = 0.1,
+    set_: Annotated[list[str] | None, typer.Option("--set", help="override key=value")] = None,
+) -> None:
+    """Self-motion map of the initial tip: manipulability, coupling, frequencies along it.
+
+    The configurations reaching the tip xi(initial.q) (a curve for one redundant joint, a
+    (q1, q2) grid otherwise), with manipulability, sigma_min(J), the coupling |P^T G n| of the
+    self-motion to each mode and the locked-arm frequencies; where the vibration task is
+    ill-conditioned; optionally a run's trajectory.  Writes map.png and map.csv.
+    """
+    with _friendly_errors():
+        import numpy as np
+        import pandas as pd
+
+        from flexarm.model import build
+        from flexarm.plotting import plot_self_motion_map, save_figure
+        from flexarm.results import Result, atomic_path
+        from flexarm.selfmotion import self_motion_map
+
+        cfg = _load(config, set_)
+        res = Result.load(result) if result is not None else None
+        b = build(cfg.arm)
+        if res is not None and int(res.ds.sizes["joint"]) != b.n_q:
+            from flexarm.exceptions import InvalidConfig
+
+            raise InvalidConfig(
+                f"--result has {int(res.ds.sizes['joint'])} joints, the arm of {config} has "
+                f"{b.n_q}: not a run of this arm",
+                "result",
+                str(result),
+            )
+        lim = getattr(cfg, "limits", None)  # joint limits, if the model file has any
+        q_min = getattr(lim, "q_min", None)
+        q_max = getattr(lim, "q_max", None)
+        smap = self_motion_map(
+            b,
+            np.asarray(cfg.initial.q),
+            points,
+            fraction=fraction,
+            q_min=None if q_min is None else np.asarray(q_min, dtype=float),
+            q_max=None if q_max is None else np.asarray(q_max, dtype=float),
+        )
+        out.mkdir(parents=True, exist_ok=True)
+        png = save_figure(plot_self_motion_map(smap, res), out / "map.png")
+        csv = out / "map.csv"
+        with atomic_path(csv) as tmp:
+            pd.DataFrame(smap.columns()).to_csv(tmp, index=False)
+
+        deg = 180.0 / math.pi
+        ok = smap.valid
+        what = (
+            f"{int(ok.sum())} points along the "
+            + ("closed " if smap.closed else "")
+            + "self-motion curve"
+            if smap.kind == "curve"
+            else f"{int(ok.sum())} of {ok.size} grid points (q1, q2) reach x0"
+        )
+        console.print(
+            f"{escape(cfg.arm.name)}: tip fixed at x0 = ({smap.x0[0]:.4f}, {smap.x0[1]:.4f}) m; "
+            f"{what}",
+            soft_wrap=True,
+        )
+        flat_q = smap.q.reshape(-1, smap.n_q)
+        m = smap.manipulability.reshape(-1)
+        k = int(np.nanargmin(m))
+        q_at = ", ".join(f"{v * deg:.1f}" for v in flat_q[k])
+        console.print(
+            f"min manipulability {m[k]:.4g} m^2 at q = ({q_at}) deg; "
+            f"min sigma_min(J) {np.nanmin(smap.sigma_min):.4g} m/rad",
+            soft_wrap=True,
+        )
+        for note in smap.notes:
+            console.print(f"note: {escape(note)}", soft_wrap=True)
+        if smap.coupling_defined:
+            c = smap.coupling_index.reshape(-1)
+            kc = int(np.nanargmin(c))
+            qc = ", ".join(f"{v * deg:.1f}" for v in flat_q[kc])
+            console.print(
+                f"min coupling {c[kc]:.3g} kg^0.5 m at q = ({qc}) deg "
+                f"(median {np.nanmedian(c):.3g}; ill-conditioned below {smap.threshold:.3g})",
+                soft_wrap=True,
+            )
+            ill = smap.ill_conditioned
+            if not ill.any():
+                console.print("ill-conditioned: nowhere", soft_wrap=True)
+            elif smap.kind == "curve":
+                t = Table(title=f"ill-conditioned (coupling < {smap.fraction:g} x median)")
+                t.add_column(escape("q1 [deg]"))
+                t.add_column(escape("q2 [deg]"))
+                t.add_column(escape("q3 [deg]"))
+                if smap.parameter_name == "s":
+                    t.add_column(escape("s [deg]"))
+                for lo, hi in smap.ill_conditioned_ranges():
+                    sel = (smap.parameter >= lo) & (smap.parameter <= hi)
+                    qs = smap.q[sel] * deg
+
+                    def span(a: Any) -> str:
+                        return f"{a[0]:.1f} .. {a[-1]:.1f}"
+
+                    row = [span(qs[:, j]) for j in range(3)]
+                    if smap.parameter_name == "s":
+                        row.append(f"{lo * deg:.1f} .. {hi * deg:.1f}")
+                    t.add_row(*row)
+                console.print(t)
+            else:
+                ranges = ", ".join(
+                    f"{lo * deg:.1f} .. {hi * deg:.1f}" for lo, hi in smap.ill_conditioned_ranges()
+                )
+                console.print(
+                    f"ill-conditioned on {int(ill.sum())} of {int(ok.sum())} grid points; "
+                    f"q1 in {ranges} deg",
+                    soft_wrap=True,
+                )
+        if res is not None:
+            state = "diverged" if res.diverged else res.status
+            console.print(
+                f"overlaid run {escape(res.name)} ({state}, t = {res.time[0]:.3f} .. "
+                f"{res.time[-1]:.3f} s)",
+                soft_wrap=True,
+            )
+            q_run = np.asarray(res.ds["q"].values, dtype=float)
+            fin = np.flatnonzero(np.all(np.isfinite(q_run), axis=1))
+            if res.diverged and fin.size:
+                from flexarm.selfmotion import project
+
+                q_end = q_run[fin[-1]]
+                _coord, dist = project(smap, q_end[None, :])
+                console.print(
+                    "the run stopped at q = ("
+                    + ", ".join(f"{v * deg:.1f}" for v in q_end)
+                    + f") deg, {dist[0] * deg:.0f} deg (joint space) from the map's nearest point",
+                    soft_wrap=True,
+                )
+        console.print(
+            f"wrote {escape(png.name)}, {escape(csv.name)} to {escape(str(out))}/", soft_wrap=True
+        )
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -39,6 +39,7 @@ __all__ = [
     "plot_ee_vibration",
     "plot_joint_speeds",
     "plot_manipulability",
+    "plot_self_motion_map",
     "plot_sensitivity",
     "plot_stick_figures",
     "plot_tip_deflection",
@@ -930,3 +931,312 @@ def save_standard_figures(
         if gif:
             put(f"Animation: {label}", animate(r, out / f"arm_{n}.gif"))
     return figs
+
+
+# --------------------------------------------------------------------------------------------
+# self-motion map
+# --------------------------------------------------------------------------------------------
+def plot_self_motion_map(smap: Any, result: Result | None = None) -> Figure:
+    """The self-motion map of a fixed tip (:func:`flexarm.selfmotion.self_motion_map`).
+
+    A curve (one redundant joint) is drawn against its parameter in degrees (``q1``, or the
+    joint-space arc length ``s`` from ``q0`` when ``q1`` turns back), in panels: manipulability
+    and sigma_min(J); the coupling ``|P^T G n|`` of the self-motion to each mode (log y) with
+    the ill-conditioning threshold; the locked-arm frequencies [Hz]; the joint angles.  A grid
+    (two or more redundant joints) is drawn as heat maps over ``(q1, q2)`` [deg] of the
+    manipulability, sigma_min(J), the coupling index (log colour) and the lowest frequency.
+    Ill-conditioned samples (coupling index below ``fraction`` x its median) are shaded red.
+
+    With ``result``, the run's trajectory is overlaid: for a curve, each sample q(t) goes to the
+    nearest curve point in joint space (:func:`flexarm.selfmotion.project`; the run's tip moves,
+    so it is in general off this manifold) and a last panel shows that parameter against time;
+    for a grid, the run's (q1, q2) path is drawn on every map.  Time markers every ~0.5 s; a
+    diverged run's stop is a red cross (and a dotted line on the curve panels).
+
+    Args:
+        smap: a :class:`~flexarm.selfmotion.SelfMotionMap`.
+        result: a run of the same arm to overlay, or None.
+
+    Returns:
+        The figure.
+    """
+    _mpl()
+    from flexarm.selfmotion import project
+
+    deg = 180.0 / math.pi
+    q_run: np.ndarray | None = None
+    t_run = np.zeros(0)
+    if result is not None:
+        q_run = np.asarray(result.ds["q"].values, dtype=float)
+        t_run = np.asarray(result.time, dtype=float)
+        if q_run.ndim != 2 or q_run.shape[1] != smap.n_q:
+            raise ValueError(
+                f"the result has {q_run.shape[-1]} joints, the map {smap.n_q}: not the same arm"
+            )
+
+    def time_marks(t: np.ndarray) -> np.ndarray:
+        if t.size < 2:
+            return np.arange(t.size)
+        span = float(t[-1] - t[0])
+        dt_mark = 0.5 if span > 1.0 else max(span / 4.0, 1e-9)
+        marks = np.arange(t[0], t[-1] + 1e-12, dt_mark)
+        return np.unique(np.searchsorted(t, marks).clip(0, t.size - 1))
+
+    title = (
+        f"Self-motion map of {smap.arm_name}: tip fixed at "
+        f"x0 = ({smap.x0[0]:.3f}, {smap.x0[1]:.3f}) m"
+    )
+
+    if smap.kind == "curve":
+        x = np.asarray(smap.parameter, dtype=float) * deg
+        xlabel = (
+            "q1 [deg]"
+            if smap.parameter_name == "q1"
+            else "arc length s along the self-motion curve from q0 [deg]"
+        )
+        n_panels = 4 + (1 if q_run is not None else 0)
+        fig = _figure(FIG_WIDTH + 1.2, PANEL_HEIGHT * n_panels + 0.9)
+        axes = list(fig.subplots(n_panels, 1, sharex=True, squeeze=False)[:, 0])
+        ill = np.asarray(smap.ill_conditioned, dtype=bool)
+
+        def shade(ax: Axes, label: bool) -> None:
+            i, n = 0, ill.size
+            first = True
+            while i < n:
+                if ill[i]:
+                    j = i
+                    while j + 1 < n and ill[j + 1]:
+                        j += 1
+                    lo = x[max(i - 1, 0)] if i > 0 else x[i]
+                    hi = x[min(j + 1, n - 1)]
+                    ax.axvspan(
+                        0.5 * (lo + x[i]),
+                        0.5 * (hi + x[j]),
+                        color="red",
+                        alpha=0.15,
+                        lw=0,
+                        label=(
+                            f"ill-conditioned (coupling < {smap.fraction:g} x median)"
+                            if label and first
+                            else None
+                        ),
+                    )
+                    first = False
+                    i = j + 1
+                else:
+                    i += 1
+
+        ax_m, ax_c, ax_f, ax_q = axes[:4]
+        ax_m.plot(x, smap.manipulability, color="C0", lw=1.4, label="manipulability [m^2]")
+        ax_m.plot(x, smap.sigma_min, color="C1", lw=1.4, ls="--", label="sigma_min(J) [m/rad]")
+        k_m = int(np.nanargmin(smap.manipulability))
+        ax_m.plot(
+            [x[k_m]],
+            [smap.manipulability[k_m]],
+            ls="none",
+            marker="v",
+            color="C0",
+            label=f"min manipulability {smap.manipulability[k_m]:.3g} m^2",
+        )
+        if smap.coupling_defined:
+            for k in range(smap.n_modes):
+                ax_c.plot(x, smap.coupling[:, k], lw=1.3, label=f"mode {k + 1}")
+            if math.isfinite(smap.threshold):
+                ax_c.axhline(
+                    smap.threshold,
+                    color="red",
+                    ls=":",
+                    lw=1.0,
+                    label=f"threshold {smap.fraction:g} x median",
+                )
+            _set_log(ax_c, smap.coupling)
+            for k in range(smap.n_modes):
+                ax_f.plot(x, smap.frequencies[:, k], lw=1.3, label=f"mode {k + 1}")
+            _set_log(ax_f, smap.frequencies, min_decades=1.0)
+        else:
+            _no_data(ax_c, "coupling not defined: the arm has no flexible link")
+            _no_data(ax_f, "no flexible link: no vibration modes")
+        for j in range(smap.n_q):
+            ax_q.plot(x, smap.q[:, j] * deg, lw=1.3, label=f"q{j + 1}")
+        ax_q.axhline(0.0, color="0.5", lw=0.8)
+        for n_ax, ax in enumerate(axes[:4]):
+            shade(ax, label=n_ax == 1 or (n_ax == 0 and not smap.coupling_defined))
+            ax.axvline(
+                0.0 if smap.parameter_name == "s" else smap.q0[0] * deg,
+                color="0.35",
+                ls="--",
+                lw=0.9,
+                label="q0 (the config's initial.q)" if n_ax == 0 else None,
+            )
+        if q_run is not None:
+            ax_t = axes[4]
+            coord, dist = project(smap, q_run)
+            xr_ = np.asarray(coord, dtype=float) * deg
+            ax_t.plot(xr_, t_run, ".", ms=2.0, color="0.3", label="run, projected on the curve")
+            marks = time_marks(t_run)
+            ax_t.plot(xr_[marks], t_run[marks], "o", ms=5, color="C2", label="every 0.5 s")
+            for i in marks:
+                if np.isfinite(xr_[i]):
+                    ax_t.annotate(
+                        f"{t_run[i]:.1f} s",
+                        xy=(xr_[i], t_run[i]),
+                        xytext=(4, 2),
+                        textcoords="offset points",
+                        fontsize="x-small",
+                    )
+            shade(ax_t, label=False)
+            finite = np.flatnonzero(np.isfinite(xr_))
+            if result is not None and result.diverged and finite.size:
+                i_end = int(finite[-1])
+                ts = _stop_time(result)
+                note = (
+                    f"diverged at t = {ts:.3f} s (q2 = {q_run[i_end, 1] * deg:.1f} deg; "
+                    f"{dist[i_end] * deg:.0f} deg from the curve)"
+                )
+                ax_t.plot(
+                    [xr_[i_end]],
+                    [t_run[i_end]],
+                    ls="none",
+                    marker="X",
+                    ms=10,
+                    color="red",
+                    label=note,
+                    zorder=5,
+                )
+                for ax in axes[:4]:
+                    ax.axvline(xr_[i_end], color="red", ls=":", lw=1.2)
+            _finish(
+                ax_t,
+                xlabel=xlabel,
+                ylabel="t [s]",
+                title=f"trajectory of {result.name if result is not None else 'the run'}",
+                legend_loc="outside",
+            )
+        _finish(
+            ax_m,
+            xlabel=xlabel,
+            ylabel="[m^2], [m/rad]",
+            title="manipulability sqrt(det(J J^T)) and sigma_min(J)",
+            legend_loc="outside",
+        )
+        _finish(
+            ax_c,
+            xlabel=xlabel,
+            ylabel="|P^T G n| [kg^0.5 m]",
+            title="coupling of the self-motion to each mode",
+            legend_loc="outside",
+        )
+        _finish(
+            ax_f,
+            xlabel=xlabel,
+            ylabel="f [Hz]",
+            title="locked-arm natural frequencies",
+            legend_loc="outside",
+        )
+        _finish(
+            ax_q,
+            xlabel=xlabel,
+            ylabel="q [deg]",
+            title="joint angles along the curve",
+            legend_loc="outside",
+        )
+        for ax in axes[:-1]:
+            ax.set_xlabel("")
+        axes[0].set_xlim(float(np.nanmin(x)), float(np.nanmax(x)))
+        fig.suptitle(title + (" (closed curve)" if smap.closed else ""))
+        return fig
+
+    # grid: heat maps over (q1, q2)
+    assert smap.parameter2 is not None
+    from matplotlib.colors import LogNorm
+
+    x1 = np.asarray(smap.parameter, dtype=float) * deg
+    x2 = np.asarray(smap.parameter2, dtype=float) * deg
+    fig = _figure(FIG_WIDTH + 2.0, 2 * (PANEL_HEIGHT + 1.4) + 0.6)
+    axes = list(fig.subplots(2, 2, sharex=True, sharey=True).ravel())
+    f1 = smap.frequencies[..., 0] if smap.n_modes else np.full(smap.manipulability.shape, np.nan)
+    panels: list[tuple[np.ndarray, str, str, bool]] = [
+        (smap.manipulability, "manipulability [m^2]", "sqrt(det(J J^T))", False),
+        (smap.sigma_min, "sigma_min(J) [m/rad]", "sigma_min(J)", False),
+        (
+            smap.coupling_index,
+            "coupling index [kg^0.5 m]",
+            "weakest singular value of P^T G Z",
+            True,
+        ),
+        (f1, "f1 [Hz]", "lowest locked-arm frequency", False),
+    ]
+    grid_xy: np.ndarray | None = None
+    if q_run is not None:
+        grid_xy, _dist = project(smap, q_run)
+    for ax, (z, clabel, ptitle, log) in zip(axes, panels, strict=True):
+        zz = np.asarray(z, dtype=float)
+        fin = zz[np.isfinite(zz)]
+        if not fin.size:
+            _no_data(
+                ax,
+                "coupling not defined: the arm has no flexible link"
+                if not smap.coupling_defined
+                else "no data",
+            )
+        else:
+            norm = None
+            if log and np.all(fin > 0) and fin.max() > fin.min():
+                norm = LogNorm(vmin=float(fin.min()), vmax=float(fin.max()))
+            mesh = ax.pcolormesh(x1, x2, zz.T, shading="nearest", cmap="viridis", norm=norm)
+            fig.colorbar(mesh, ax=ax, label=clabel)
+        ill = np.asarray(smap.ill_conditioned, dtype=bool)
+        if ill.any():
+            ax.contourf(
+                x1, x2, ill.T.astype(float), levels=[0.5, 1.5], colors="none", hatches=["////"]
+            )
+            ax.contour(x1, x2, ill.T.astype(float), levels=[0.5], colors="red", linewidths=1.0)
+        ax.plot(
+            [smap.q0[0] * deg],
+            [smap.q0[1] * deg],
+            marker="*",
+            ms=11,
+            color="white",
+            markeredgecolor="black",
+            ls="none",
+            label="q0",
+        )
+        if grid_xy is not None:
+            c1, c2 = grid_xy[:, 0] * deg, grid_xy[:, 1] * deg
+            # break the line where it wraps around the period
+            jump = np.flatnonzero(np.abs(np.diff(c1)) + np.abs(np.diff(c2)) > 90.0)
+            c1p, c2p = np.insert(c1, jump + 1, np.nan), np.insert(c2, jump + 1, np.nan)
+            ax.plot(c1p, c2p, color="white", lw=1.6)
+            ax.plot(
+                c1p, c2p, color="C3", lw=0.9, label=result.name if result is not None else "run"
+            )
+            marks = time_marks(t_run)
+            ax.plot(c1[marks], c2[marks], "o", ms=4, color="C1", label="every 0.5 s")
+            if result is not None and result.diverged:
+                fin_i = np.flatnonzero(np.isfinite(c1))
+                if fin_i.size:
+                    i_end = int(fin_i[-1])
+                    ax.plot(
+                        [c1[i_end]],
+                        [c2[i_end]],
+                        ls="none",
+                        marker="X",
+                        ms=10,
+                        color="red",
+                        label=f"diverged at t = {_stop_time(result):.3f} s",
+                    )
+        ax.set_title(ptitle, fontsize="medium")
+        ax.set_xlabel("q1 [deg]")
+        ax.set_ylabel("q2 [deg]")
+    axes[0].set_xlim(float(x1.min()), float(x1.max()))
+    axes[0].set_ylim(float(x2.min()), float(x2.max()))
+    handles, labels = axes[0].get_legend_handles_labels()
+    if handles:
+        axes[0].legend(handles, labels, loc="best", fontsize="small", framealpha=0.8)
+    note = (
+        f"; hatched: coupling index < {smap.fraction:g} x median"
+        if smap.ill_conditioned.any()
+        else ""
+    )
+    fig.suptitle(title + "\n(blank: no configuration reaches x0" + note + ")")
+    return fig
