@@ -96,12 +96,12 @@ def jit_cases() -> dict[str, dict[str, Any]]:
     sim = {"t_end": 0.3, "dt": 1e-3}
     cases = {
         f"paper-{s}": with_strategy(paper, s, **sim)
-        for s in ("pseudoinverse", "vibration", "vibration_mobility")
+        for s in ("pseudoinverse", "vibration", "vibration_mobility", "weighted")
     }
     cases.update(
         {
             f"two_flex-{s}": with_strategy(two, s, **sim)
-            for s in ("pseudoinverse", "vibration", "vibration_mobility")
+            for s in ("pseudoinverse", "vibration", "vibration_mobility", "weighted")
         }
     )
     cases["two_flex-vibration-rk4"] = with_strategy(
@@ -297,6 +297,8 @@ def test_python_strategy_evaluation_count_and_equality_with_compiled(scheme):
         ("paper", "vibration"),
         ("paper", "vibration_mobility"),
         ("five_joint", "vibration_mobility"),
+        ("paper", "weighted"),
+        ("four_link", "weighted"),
     ],
 )
 def test_recorded_nominal_acceleration_is_the_command(arm, strategy, scheme):

@@ -209,7 +209,7 @@ def _setup(
     params = np.zeros(0)
     if not prescribed and strategy is not None:
         code = -1 if strategy.kernel_code is None else int(strategy.kernel_code)
-        params = np.ascontiguousarray(strategy.kernel_params(nq, nf), dtype=float)
+        params = strategy.packed_params(nq, nf)
     return _Run(
         built,
         task,

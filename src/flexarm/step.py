@@ -308,6 +308,7 @@ def evaluate(
         work.f,
         qd_base,
         qd_gain,
+        work.ws[1],
         diag,
         work.eps1,
         work.ar,
@@ -480,6 +481,8 @@ def resolve(strategy: Strategy, ctx: StepContext) -> Command:
     sm = strategy.self_motion(ctx)
     work = _work_of(ctx)
     work.eps1[:] = np.asarray(sm.eps1, dtype=np.float64)
+    if strategy.null_damping > 0:  # as the compiled loop does (flexarm.strategies.kernels)
+        work.eps1[:] -= ctx.qd / strategy.null_damping
     finish(ctx.model, work, ctx.phi, ctx.phid)
     qdd, ddd = work.qdd.copy(), work.ddd.copy()
     return Command(ctx, qdd, ddd, torques(ctx.model, work, qdd, ddd), dict(sm.diagnostics))

@@ -61,6 +61,8 @@ def evaluate_py(
     work.xdd[:] = xdd_c
     prepare(model, q, qd, d, dd, work)
     work.eps1[:] = np.asarray(sm.eps1, dtype=np.float64)
+    if strategy.null_damping > 0:  # as eps1_of does for the compiled strategies
+        work.eps1[:] -= qd / strategy.null_damping
     finish(model, work, d, dd)
     return work.qdd.copy(), work.ddd.copy(), xdd_c, work.f
 

@@ -113,7 +113,15 @@ class Strategy(abc.ABC):
     ``__post_init__``), a ``name`` ClassVar (the key in configs, the CLI and sweeps) and
     :meth:`self_motion`.  For strategies with ``uses_eps2``, the simulator checks whether eps2
     had any effect (Q = 0 at every step) and reports it once per run.
+
+    Attributes:
+        null_damping: null-space velocity damping, a time constant T [s] (0: off), for every
+            strategy: ``eps1 - q' / T`` replaces the strategy's eps1, so that after projection
+            the self-motion velocity ``N q'`` decays with T wherever the strategy itself does
+            not drive it.  It stops the self-motion when the task does (docs/strategies.md).
     """
+
+    null_damping: float = 0.0
 
     name: ClassVar[str]
     description: ClassVar[str] = ""
@@ -133,6 +141,12 @@ class Strategy(abc.ABC):
     def kernel_params(self, n_q: int, n_f: int) -> FloatArray:
         """The parameters as the array the compiled kernel reads (override with a kernel)."""
         return np.zeros(0)
+
+    def packed_params(self, n_q: int, n_f: int) -> FloatArray:
+        """:meth:`kernel_params` and, last, ``null_damping`` [s] (0: off): what the loop reads."""
+        check_positive("null_damping", self.null_damping, allow_zero=True)
+        own = np.asarray(self.kernel_params(n_q, n_f), dtype=float)
+        return np.ascontiguousarray(np.concatenate((own, [float(self.null_damping)])))
 
     @abc.abstractmethod
     def self_motion(self, step: StepContext) -> SelfMotion:
@@ -184,16 +198,21 @@ def make(name: str, params: Mapping[str, Any] | None = None) -> Strategy:
             name,
         )
     cls = _REGISTRY[name]
-    valid = [f_.name for f_ in fields(cls)]
+    # the strategy's own parameters first, the common null_damping last
+    valid = sorted((f_.name for f_ in fields(cls)), key=lambda k: k == "null_damping")
     for key in params:
         if key not in valid:
+            import difflib
+
+            close = difflib.get_close_matches(key, valid, n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
             raise InvalidConfig(
-                f"strategy.{key} is not a parameter of strategy {name!r}; "
-                f"valid: {', '.join(valid) if valid else '(none)'}",
+                f"strategy.{key} is not a parameter of strategy {name!r}{hint}; "
+                f"valid: {', '.join(valid)}",
                 f"strategy.{key}",
                 params[key],
             )
-    kw = {k: tuple(v) if isinstance(v, list) else v for k, v in params.items()}
+    kw: dict[str, Any] = {k: tuple(v) if isinstance(v, list) else v for k, v in params.items()}
     return cls(**kw)
 
 

@@ -16,6 +16,7 @@ from flexarm._jit import njit
 from flexarm._linalg import Arena, copy_into
 from flexarm.model import ArmModel
 from flexarm.strategies.paper import vibration_kernel, vibration_mobility_kernel
+from flexarm.strategies.weighted import weighted_kernel
 
 FloatArray = NDArray[np.float64]
 
@@ -37,15 +38,18 @@ def eps1_of(
     f: FloatArray,
     qd_base: FloatArray,
     qd_gain: float,
+    Apv: FloatArray,
     diag: FloatArray,
     out: FloatArray,
     ar: Arena,
 ) -> None:
     """The self-motion eps1 of eq. (3) of the compiled strategy ``code`` into ``out`` [rad/s^2].
 
-    Codes: 0 ``pseudoinverse``, 1 ``vibration``, 2 ``vibration_mobility``.  ``diag`` receives
-    the strategy's declared diagnostics in order.  The kernels take their scratch arrays from
-    the arena ``ar`` (emptied here), so that a step allocates nothing.
+    Codes: 0 ``pseudoinverse``, 1 ``vibration``, 2 ``vibration_mobility``, 3 ``weighted``.
+    ``diag`` receives the strategy's declared diagnostics in order.  The kernels take their
+    scratch arrays from the arena ``ar`` (emptied here), so that a step allocates nothing.
+    ``Apv`` are the chain's partial velocities at the state (the dynamics' workspace).  The
+    last parameter is every strategy's ``null_damping`` T [s]: ``eps1 -= q' / T`` if T > 0.
     """
     ar[1][0] = 0
     if code == 1:
@@ -57,8 +61,14 @@ def eps1_of(
                 params, model, dd, N, qdd_p, Ms, f, qd_base, qd_gain, diag, ar
             ),
         )
+    elif code == 3:
+        copy_into(out, weighted_kernel(params, model, qd, dd, N, qdd_p, Ms, f, Apv, diag, ar))
     else:
         for i in range(out.shape[0]):
             out[i] = 0.0
         if diag.shape[0] > 0:
             diag[0] = 0.0
+    T = params[params.shape[0] - 1] if params.shape[0] > 0 else 0.0
+    if T > 0.0:
+        for i in range(out.shape[0]):
+            out[i] -= qd[i] / T

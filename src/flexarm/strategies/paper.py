@@ -59,10 +59,8 @@ DEFAULT_HORIZON = 1.5e-3
 
 
 @njit
-def vibration_solve(
+def vibration_task(
     model: ArmModel,
-    atol: float,
-    rtol: float,
     xi_c: FloatArray,
     dd: FloatArray,
     N: FloatArray,
@@ -70,17 +68,16 @@ def vibration_solve(
     Ms: FloatArray,
     f: FloatArray,
     ar: Arena,
-    lapack: bool = False,
-) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, float]:
-    """The least-squares self-motion of eqs. (17)-(26): eps1 = A^+ b.
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """The vibration task ``A eps1 = b`` of eqs. (17)-(21) at a state.
 
     The modes of the flexural block (11)-(12) at the state, ``A = P^T G N`` (21) and
     ``b = P^T f - P^T G J^+ (x''_c - J' q') - f_m`` with the modal control target
     ``f_m = (P^T C P - diag(2 xi_c omega)) eta'`` (eqs. (17), (19), (20)).
 
     Returns:
-        ``(eps1, A_pinv, A, b, residual)`` with ``residual = |A eps1 - b|``; every array
-        comes from the scratch arena ``ar``.
+        ``(A, b, omega, P)``: A (n_F, n_R) [sqrt(kg) m], b (n_F,) [sqrt(kg) m/s^2], the modal
+        frequencies [rad/s] and the mass-normalised modes; every array from the arena ``ar``.
     """
     K_ = model.K
     C_ = model.C
@@ -137,6 +134,32 @@ def vibration_solve(
                 cij += P[a, i] * CP[a, j]
             fm += cij * etad[j]
         b[i] = acc - fm
+    return A, b, omega, P
+
+
+@njit
+def vibration_solve(
+    model: ArmModel,
+    atol: float,
+    rtol: float,
+    xi_c: FloatArray,
+    dd: FloatArray,
+    N: FloatArray,
+    qdd_p: FloatArray,
+    Ms: FloatArray,
+    f: FloatArray,
+    ar: Arena,
+    lapack: bool = False,
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, float]:
+    """The least-squares self-motion of eqs. (17)-(26): eps1 = A^+ b (:func:`vibration_task`).
+
+    Returns:
+        ``(eps1, A_pinv, A, b, residual)`` with ``residual = |A eps1 - b|``; every array
+        comes from the scratch arena ``ar``.
+    """
+    nq = model.n_q
+    nf = model.n_f
+    A, b, _, _ = vibration_task(model, xi_c, dd, N, qdd_p, Ms, f, ar)
     if lapack:
         A_pinv = pinv_lapack(A, atol, rtol)[0]
     else:

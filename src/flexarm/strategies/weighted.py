@@ -1,0 +1,206 @@
+"""``weighted``: one per-step objective trading the vibration task against the self-motion speed.
+
+The paper's Case 2 solves the vibration task ``A eps1 = b`` of eqs. (17)-(21) exactly in the
+least-squares sense, and A^+ blows up where the coupling |P^T G n| of the self-motion to the
+modes vanishes (docs/method.md, "The Case 2 spike").  ``weighted`` minimises instead, at every
+step, in the velocity-level form of eq. (31) with a horizon ``tau``::
+
+    || W (A eps - b) ||^2  +  w L^2 || N (q' + tau eps) / tau ||^2  +  lambda^2 L^2 || eps ||^2
+
+* ``W = diag(c_i (omega_1 / omega_i)^2)`` weights the modes by what they do at the tip:
+  ``c_i = |J_delta P_i|`` is the end-effector displacement per unit of modal coordinate i (the
+  elastic part of the end-effector Jacobian times the mass-normalised mode), and a residual
+  modal force r_i moves the tip quasi-statically by ``c_i r_i / omega_i^2``; the factor
+  ``omega_1^2`` gives the term the unit of a tip acceleration [m/s^2].  Without it the least
+  squares over n_F modes with a rank-deficient A serves mostly the stiff modes, whose modal
+  forces are large and whose tip motion is small.
+* ``N (q' + tau eps)`` is the self-motion velocity ``tau`` seconds ahead (eq. (31) with the
+  horizon ``tau`` instead of 3 dt / 2: the result does not depend on dt); ``L`` is the arm's
+  reach, so ``w`` and ``lambda`` are dimensionless.
+* ``lambda`` regularises where A loses rank (the algorithmic singularity).
+
+The minimiser is closed form, ``eps = H^-1 (A^T W^2 b - w L^2 N q' / tau)`` with
+``H = A^T W^2 A + w L^2 N + lambda^2 L^2 I`` (symmetric positive definite for lambda > 0),
+solved by Cholesky in the compiled kernel.  ``null_damping`` (on by default) then stops the
+self-motion once the task has ended.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import ClassVar
+
+import numpy as np
+from numpy.typing import NDArray
+
+from flexarm._jit import njit
+from flexarm._linalg import Arena, arena, cho_solve_into, cholesky_into, take, take1
+from flexarm.model import ArmModel
+from flexarm.strategies.base import (
+    EPS1_NORM,
+    RESIDUAL,
+    Diagnostic,
+    SelfMotion,
+    StepContext,
+    Strategy,
+    check_positive,
+    register,
+)
+from flexarm.strategies.paper import _check_xi, _model_of, _xi_vector, vibration_task
+
+FloatArray = NDArray[np.float64]
+
+
+@njit
+def tip_mode_weights(
+    model: ArmModel, Apv: FloatArray, omega: FloatArray, P: FloatArray, ar: Arena
+) -> FloatArray:
+    """``W_i = |J_delta P_i| (omega_1 / omega_i)^2`` of each mode [1/sqrt(kg)].
+
+    ``Apv`` are the chain's partial velocities (``flexarm.dynamics`` workspace), whose last
+    row holds the end-effector Jacobian; its columns beyond n_R are J_delta.
+    """
+    nq = model.n_q
+    nf = model.n_f
+    nl = model.n_links
+    W = take1(ar, nf)
+    w1 = omega[0] if omega[0] > 0.0 else 1.0
+    for i in range(nf):
+        x = 0.0
+        y = 0.0
+        for a in range(nf):
+            x += Apv[nl, 0, nq + a] * P[a, i]
+            y += Apv[nl, 1, nq + a] * P[a, i]
+        r = w1 / omega[i] if omega[i] > 0.0 else 1.0
+        W[i] = math.sqrt(x * x + y * y) * r * r
+    return W
+
+
+@njit
+def weighted_kernel(
+    params: FloatArray,
+    model: ArmModel,
+    qd: FloatArray,
+    dd: FloatArray,
+    N: FloatArray,
+    qdd_p: FloatArray,
+    Ms: FloatArray,
+    f: FloatArray,
+    Apv: FloatArray,
+    diag: FloatArray,
+    ar: Arena,
+) -> FloatArray:
+    """The closed-form minimiser (module docstring); params ``[w, lambda, tau, xi_c...]``.
+
+    diag: the residual |A eps - b| [sqrt(kg) m/s^2] and |eps| [rad/s^2].
+    """
+    nq = model.n_q
+    nf = model.n_f
+    w = params[0]
+    lam = params[1]
+    tau = params[2]
+    A, b, omega, P = vibration_task(model, params[3 : 3 + nf], dd, N, qdd_p, Ms, f, ar)
+    W = tip_mode_weights(model, Apv, omega, P, ar)
+    L2 = 0.0
+    for i in range(model.n_links):
+        L2 += model.L[i]
+    L2 = L2 * L2
+    H = take(ar, nq, nq)
+    g = take1(ar, nq)
+    for i in range(nq):
+        nqd = 0.0
+        for j in range(nq):
+            acc = w * L2 * N[i, j]
+            for k in range(nf):
+                acc += W[k] * W[k] * A[k, i] * A[k, j]
+            H[i, j] = acc
+            nqd += N[i, j] * qd[j]
+        H[i, i] += lam * lam * L2
+        acc = -w * L2 * nqd / tau
+        for k in range(nf):
+            acc += W[k] * W[k] * A[k, i] * b[k]
+        g[i] = acc
+    Lc = take(ar, nq, nq)
+    cholesky_into(H, Lc)
+    eps = take1(ar, nq)
+    cho_solve_into(Lc, g, eps)
+    res = 0.0
+    for k in range(nf):
+        r = -b[k]
+        for j in range(nq):
+            r += A[k, j] * eps[j]
+        res += r * r
+    n2 = 0.0
+    for j in range(nq):
+        n2 += eps[j] * eps[j]
+    diag[0] = math.sqrt(res)
+    diag[1] = math.sqrt(n2)
+    return eps
+
+
+@register
+@dataclass(frozen=True)
+class Weighted(Strategy):
+    """Vibration task against self-motion speed, weighted per step (module docstring).
+
+    Attributes:
+        w: weight of the self-motion speed term [-] (larger: slower joints, less vibration
+            control).
+        lam: regularisation lambda [-] (keeps the step bounded where A loses rank).
+        tau: horizon of the self-motion speed term [s].
+        xi_c: the modal damping ratio the vibration task imposes, one number or one per mode.
+        null_damping: null-space velocity damping time [s] (see :class:`Strategy`).
+    """
+
+    w: float = 0.1
+    lam: float = 0.02
+    tau: float = 0.5
+    xi_c: float | tuple[float, ...] = 0.7
+    null_damping: float = 0.5
+    name: ClassVar[str] = "weighted"
+    description: ClassVar[str] = (
+        "tip-weighted vibration task vs self-motion speed, regularised, closed form"
+    )
+    kernel_code: ClassVar[int | None] = 3
+    diagnostics: ClassVar[tuple[Diagnostic, ...]] = (RESIDUAL, EPS1_NORM)
+
+    def __post_init__(self) -> None:
+        check_positive("w", self.w, allow_zero=True)
+        check_positive("lam", self.lam)
+        check_positive("tau", self.tau)
+        check_positive("null_damping", self.null_damping, allow_zero=True)
+        _check_xi(self.xi_c)
+
+    def bind(self, n_q: int, n_f: int) -> None:
+        """Check xi_c against the modes; the strategy needs a flexible link."""
+        from flexarm.strategies.paper import Vibration
+
+        Vibration.bind(self, n_q, n_f)  # type: ignore[arg-type]
+
+    def kernel_params(self, n_q: int, n_f: int) -> FloatArray:
+        """``[w, lam, tau, xi_c (n_F)]``."""
+        return np.concatenate(([self.w, self.lam, self.tau], _xi_vector(self.xi_c, n_f)))
+
+    def self_motion(self, step: StepContext) -> SelfMotion:
+        """The compiled kernel at a step (the Python-level API)."""
+        from flexarm.kinematics import chain
+
+        model = _model_of(step)
+        psi = np.concatenate((step.q, step.phi))
+        Apv = chain(model, psi, np.zeros_like(psi)).A
+        diag = np.zeros(2)
+        eps1 = weighted_kernel(
+            self.kernel_params(step.q.shape[0], step.phi.shape[0]),
+            model,
+            step.qd,
+            step.phid,
+            step.N,
+            step.qdd_p,
+            step.mass_matrix(),
+            step.f,
+            Apv,
+            diag,
+            arena(0),
+        )
+        return SelfMotion(eps1, {"residual": float(diag[0]), "eps1_norm": float(diag[1])})
