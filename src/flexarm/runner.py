@@ -171,6 +171,11 @@ def _setup(
             "simulation.scheme",
             settings.scheme,
         )
+    shaper = getattr(strategy, "shaper_design", None)  # an input-shaping strategy
+    if shaper is not None and not isinstance(task, CompiledJointMotion):
+        from flexarm.shaping import shape
+
+        task = shape(task, *shaper(built, q0))
     dt = settings.dt
     t_end = settings.t_end if settings.t_end is not None else task.duration
     n_steps = int(round(t_end / dt))

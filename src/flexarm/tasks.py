@@ -3,6 +3,16 @@
 A task is compiled from its spec and the arm's start state into an object with a method
 ``at(t) -> (x, xd, xdd)`` (end-effector tasks) or ``joint_at(t) -> (q, qd, qdd)`` (joint
 motion).  Timing laws are closed form (minimum-jerk quintics), so a task is exact at any t.
+
+A task may carry an input shaper (:mod:`flexarm.shaping`): impulses of amplitudes ``A_k``
+(``sum A_k = 1``) at delays ``t_k``, and the command is the convolution
+``x_s(t) = sum_k A_k x_d(t - t_k)`` (the same sum for x' and x'', so the three stay
+consistent and a rest-to-rest task stays rest-to-rest).  Before its delayed start
+(``t - t_k < 0``) the base task is at its start state, extrapolated at the start velocity
+(``x0 + xd0 (t - t_k)``, velocity ``xd0``, zero acceleration); the shaped position is offset
+by ``xd0 sum_k A_k t_k`` so that it starts at ``x0`` even from a moving start (what is
+shaped is the deviation from the coasting motion ``x0 + xd0 t``).  An unshaped task has one
+impulse, ``t = [0]``, ``A = [1]``.
 """
 
 from __future__ import annotations
@@ -36,6 +46,8 @@ class TaskArrays(NamedTuple):
         x0: start position, (dim,).
         xd0: start velocity, (dim,).
         T: motion duration of a quintic [s].
+        sh_t: input-shaper delays, (K,) [s] (``[0.0]``: unshaped).
+        sh_a: input-shaper amplitudes, (K,), summing to 1 (``[1.0]``: unshaped).
     """
 
     kind: int
@@ -44,17 +56,18 @@ class TaskArrays(NamedTuple):
     x0: FloatArray
     xd0: FloatArray
     T: float
+    sh_t: FloatArray
+    sh_a: FloatArray
 
 
-@njit
-def task_eval(ta: TaskArrays, t: float) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """Desired position, velocity and acceleration of a compiled task at time t [s].
-
-    End-effector tasks give x [m], x' [m/s], x'' [m/s^2]; a joint motion q, q', q''.
-    """
+@njit(inline="always")
+def _base_eval(ta: TaskArrays, t: float) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """The unshaped task at time t [s] (fresh arrays); before t = 0 its start state."""
     vecs = ta.vecs
     times = ta.times
     dim = ta.x0.shape[0]
+    if t < 0.0:  # before the (delayed) start: the start state, coasting at xd0
+        return ta.x0 + ta.xd0 * t, ta.xd0.copy(), np.zeros(dim)
     if ta.kind == ACCELERATION:
         x = ta.x0.copy()
         v = ta.xd0.copy()
@@ -94,29 +107,58 @@ def task_eval(ta: TaskArrays, t: float) -> tuple[FloatArray, FloatArray, FloatAr
     return ta.x0 + s * d, ds / ta.T * d, dds / ta.T**2 * d
 
 
-@njit(inline="always")
-def task_acc_into(ta: TaskArrays, t: float, out: FloatArray) -> None:
-    """The desired acceleration of a compiled task at time t into ``out`` (no allocation).
+@njit
+def task_eval(ta: TaskArrays, t: float) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Desired position, velocity and acceleration of a compiled task at time t [s].
 
-    The same values as the third output of :func:`task_eval`.
+    End-effector tasks give x [m], x' [m/s], x'' [m/s^2]; a joint motion q, q', q''.  A shaped
+    task gives the shaped command ``sum_k A_k x_d(t - t_k)`` (module docstring).
     """
+    sh_t = ta.sh_t
+    sh_a = ta.sh_a
+    n = sh_t.shape[0]
+    x, v, acc = _base_eval(ta, t - sh_t[0])
+    if n == 1 and sh_t[0] == 0.0 and sh_a[0] == 1.0:  # unshaped
+        return x, v, acc
+    dim = x.shape[0]
+    a0 = sh_a[0]
+    for r in range(dim):
+        x[r] *= a0
+        v[r] *= a0
+        acc[r] *= a0
+    lag = a0 * sh_t[0]
+    for k in range(1, n):
+        ak = sh_a[k]
+        xk, vk, acck = _base_eval(ta, t - sh_t[k])
+        for r in range(dim):
+            x[r] += ak * xk[r]
+            v[r] += ak * vk[r]
+            acc[r] += ak * acck[r]
+        lag += ak * sh_t[k]
+    xd0 = ta.xd0
+    for r in range(dim):  # start at x0 from a moving start (module docstring)
+        x[r] += xd0[r] * lag
+    return x, v, acc
+
+
+@njit(inline="always")
+def _base_acc_add(ta: TaskArrays, t: float, a: float, out: FloatArray) -> None:
+    """Add ``a`` times the unshaped task's acceleration at time t [s] to ``out``."""
+    if t < 0.0:  # before the (delayed) start: at rest relative to the start state
+        return
     vecs = ta.vecs
     times = ta.times
     dim = out.shape[0]
     if ta.kind == ACCELERATION:
-        for r in range(dim):
-            out[r] = 0.0
         for k in range(times.shape[0]):
             if t <= times[k]:
                 for r in range(dim):
-                    out[r] = vecs[k, r]
+                    out[r] += a * vecs[k, r]
                 return
         return
     if ta.kind == WAYPOINTS:
         last = times.shape[0] - 1
         if t >= times[last]:
-            for r in range(dim):
-                out[r] = 0.0
             return
         k = 0
         while k < last - 1 and times[k + 1] <= t:
@@ -124,11 +166,26 @@ def task_acc_into(ta: TaskArrays, t: float, out: FloatArray) -> None:
         T = times[k + 1] - times[k]
         dds = min_jerk((t - times[k]) / T)[2]
         for r in range(dim):
-            out[r] = dds / T**2 * (vecs[k + 1, r] - vecs[k, r])
+            out[r] += a * (dds / T**2 * (vecs[k + 1, r] - vecs[k, r]))
         return
     dds = min_jerk(t / ta.T)[2]
     for r in range(dim):
-        out[r] = dds / ta.T**2 * (vecs[0, r] - ta.x0[r])
+        out[r] += a * (dds / ta.T**2 * (vecs[0, r] - ta.x0[r]))
+
+
+@njit(inline="always")
+def task_acc_into(ta: TaskArrays, t: float, out: FloatArray) -> None:
+    """The desired acceleration of a compiled task at time t into ``out`` (no allocation).
+
+    The same values as the third output of :func:`task_eval` (the shaped sum for a shaped
+    task; one impulse of amplitude 1 for an unshaped one).
+    """
+    sh_t = ta.sh_t
+    sh_a = ta.sh_a
+    for r in range(out.shape[0]):
+        out[r] = 0.0
+    for k in range(sh_t.shape[0]):
+        _base_acc_add(ta, t - sh_t[k], sh_a[k], out)
 
 
 @njit(inline="always")
@@ -148,14 +205,28 @@ def min_jerk(tau: float) -> tuple[float, float, float]:
     return s, ds, dds
 
 
+def _shaper_arrays(
+    delays: tuple[float, ...], amplitudes: tuple[float, ...]
+) -> tuple[FloatArray, FloatArray]:
+    """The fields ``sh_t, sh_a`` of :class:`TaskArrays`."""
+    return np.array(delays, dtype=float), np.array(amplitudes, dtype=float)
+
+
 @dataclass(frozen=True, kw_only=True)
 class EndEffectorTask:
-    """Base of the compiled end-effector tasks; ``motion_end`` is when commanded motion stops."""
+    """Base of the compiled end-effector tasks; ``motion_end`` is when commanded motion stops.
+
+    ``shaper_delays`` [s] and ``shaper_amplitudes`` are the input shaper the command is
+    convolved with (module docstring; :func:`flexarm.shaping.shape`); by default none.  A
+    shaped task's ``motion_end`` and ``duration`` include the last delay.
+    """
 
     x0: FloatArray
     xd0: FloatArray
     motion_end: float
     duration: float
+    shaper_delays: tuple[float, ...] = (0.0,)
+    shaper_amplitudes: tuple[float, ...] = (1.0,)
 
     @property
     def arrays(self) -> TaskArrays:
@@ -188,6 +259,7 @@ class CompiledAcceleration(EndEffectorTask):
             np.ascontiguousarray(self.x0, dtype=float),
             np.ascontiguousarray(self.xd0, dtype=float),
             1.0,
+            *_shaper_arrays(self.shaper_delays, self.shaper_amplitudes),
         )
 
     def accel_at(self, t: float) -> FloatArray:
@@ -212,6 +284,7 @@ class CompiledWaypoints(EndEffectorTask):
             np.ascontiguousarray(self.x0, dtype=float),
             np.ascontiguousarray(self.xd0, dtype=float),
             1.0,
+            *_shaper_arrays(self.shaper_delays, self.shaper_amplitudes),
         )
 
 
@@ -224,6 +297,8 @@ class CompiledJointMotion:
     T: float
     motion_end: float
     duration: float
+    shaper_delays: tuple[float, ...] = (0.0,)
+    shaper_amplitudes: tuple[float, ...] = (1.0,)
 
     @property
     def arrays(self) -> TaskArrays:
@@ -236,6 +311,7 @@ class CompiledJointMotion:
             q0,
             np.zeros_like(q0),
             float(self.T),
+            *_shaper_arrays(self.shaper_delays, self.shaper_amplitudes),
         )
 
     def joint_at(self, t: float) -> tuple[FloatArray, FloatArray, FloatArray]:
