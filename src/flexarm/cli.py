@@ -5,6 +5,7 @@
     flexarm reproduce [--out DIR]            the paper's example, figures and report
     flexarm strategies                       the registered strategies and their parameters
     flexarm map CONFIG [--out DIR]           the self-motion map of the initial tip
+    flexarm compare CONFIG [--strategies a,b] [--out DIR]   strategies side by side
     flexarm --version                        the version
 
 Errors in the input are printed as one clear message (exit code 2), never a traceback.
@@ -513,3 +514,50 @@ def map_(
 if __name__ == "__main__":  # pragma: no cover
     main()  # exits through typer; main() itself returns None
     sys.exit()
+
+
+@app.command()
+def compare(
+    config: Annotated[Path, typer.Argument(help="model + task file (TOML)")],
+    strategies: Annotated[
+        str | None,
+        typer.Option(help="comma-separated strategy names (default: every one that applies)"),
+    ] = None,
+    set_: Annotated[
+        list[str] | None,
+        typer.Option("--set", help="override applied to every run, e.g. --set simulation.dt=5e-4"),
+    ] = None,
+    out: Annotated[Path, typer.Option(help="output directory")] = Path("flexarm-compare"),
+    results: Annotated[bool, typer.Option(help="also write each run's NetCDF")] = False,
+) -> None:
+    """Run several strategies on one arm and task: a table, overlay plots and a report."""
+    with _friendly_errors():
+        from flexarm.compare import COLUMNS
+        from flexarm.compare import compare as run_compare
+
+        cfg = _load(config)
+        names = [s.strip() for s in strategies.split(",") if s.strip()] if strategies else None
+        with _progress() as factory:
+            cmp = run_compare(
+                cfg, names, out, list(set_ or []), progress=factory, save_results=results
+            )
+        tab = Table(title=f"{Path(config).stem}: strategies compared")
+        shown = ("status", "max_ee_mm", "residual_mm", "peak_qd_deg_s", "qd_after_1s_deg_s")
+        heads = {k: h for k, h, _ in COLUMNS}
+        tab.add_column("strategy")
+        for k in shown:
+            tab.add_column(heads[k], justify="right" if k != "status" else "left")
+        for name, row in cmp.table.iterrows():
+            cells = [str(name)]
+            for k in shown:
+                v = row[k]
+                cells.append(
+                    v if isinstance(v, str) else ("n/a" if not math.isfinite(v) else f"{v:.3g}")
+                )
+            tab.add_row(*cells)
+        console.print(tab)
+        for line in cmp.findings:
+            console.print(f"- {escape(line)}", soft_wrap=True)
+        for name, why in cmp.skipped.items():
+            err_console.print(f"[yellow]skipped[/] {name}: {escape(why)}", soft_wrap=True)
+        console.print(f"wrote {len(cmp.files)} files to {escape(str(out))}/", soft_wrap=True)

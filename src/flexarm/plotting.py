@@ -34,6 +34,7 @@ if TYPE_CHECKING:  # pragma: no cover
 
 __all__ = [
     "animate",
+    "plot_comparison",
     "auto_exaggeration",
     "plot_diagnostics",
     "plot_ee_vibration",
@@ -163,14 +164,15 @@ def _mark_divergence(ax: Axes, r: Result, y: float) -> None:
 def _finish(ax: Axes, *, xlabel: str, ylabel: str, title: str, legend_loc: str = "best") -> None:
     """Labels, title, grid and (with more than one labelled line) a legend.
 
-    ``legend_loc="outside"`` puts the legend to the right of the axes, clear of the data.
+    ``legend_loc="outside"`` puts the legend to the right of the axes, clear of the data;
+    ``"none"`` draws none.
     """
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
     ax.set_title(title, fontsize="medium")
     ax.grid(True, alpha=0.3)
     handles, _labels = ax.get_legend_handles_labels()
-    if len(handles) > 1:
+    if len(handles) > 1 and legend_loc != "none":
         if legend_loc == "outside":
             ax.legend(
                 loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize="small", borderaxespad=0.0
@@ -1239,4 +1241,49 @@ def plot_self_motion_map(smap: Any, result: Result | None = None) -> Figure:
         else ""
     )
     fig.suptitle(title + "\n(blank: no configuration reaches x0" + note + ")")
+    return fig
+
+
+def plot_comparison(results: Results) -> Figure:
+    """Several strategies overlaid: end-effector vibration, joint speed and manipulability.
+
+    Three stacked axes against time: the end-effector vibration ``|x_actual - x_nominal|``
+    [mm], the norm of the joint speeds [deg/s] (log scale when the runs span more than two
+    decades, so a blow-up does not flatten the rest) and the manipulability [m^2].  A run that
+    stopped early ends with a cross at its stop; the motion's end is marked.
+
+    Args:
+        results: ``{label: result}`` (the strategies, on one arm and task).
+
+    Returns:
+        The figure.
+    """
+    rs = _as_results(results)
+    fig = _figure(9.0, 8.0)
+    axes = fig.subplots(3, 1, sharex=True)
+    colors = _case_colors(len(rs))
+    speeds = []
+    for (label, r), color in zip(rs.items(), colors, strict=True):
+        t = r.time
+        ee = 1e3 * np.linalg.norm(np.asarray(r.ds["deflection_ee"].values, dtype=float), axis=1)
+        qd = np.degrees(np.linalg.norm(np.asarray(r.ds["qd"].values, dtype=float), axis=1))
+        man = np.asarray(r.ds["manipulability"].values, dtype=float)
+        speeds.append(qd)
+        for ax, y in zip(axes, (ee, qd, man), strict=True):
+            ax.plot(t, y, lw=1.1, color=color, label=label)
+            if r.stopped and t.size:
+                ax.plot([t[-1]], [_last_finite(y)], marker="x", ms=8, mew=2, color=color)
+    first = next(iter(rs.values()))
+    for ax in axes:
+        _mark_motion_end(ax, first)
+    allq = np.concatenate(speeds) if speeds else np.zeros(0)
+    allq = allq[np.isfinite(allq) & (allq > 0)]
+    if allq.size and allq.max() > 100.0 * np.median(allq):  # a blow-up: log scale
+        axes[1].set_yscale("log", nonpositive="mask")
+        axes[1].set_ylim(bottom=max(np.percentile(allq, 5), allq.max() * 1e-6))
+    _finish(axes[0], xlabel="", ylabel="EE vibration [mm]", title="", legend_loc="outside")
+    _finish(axes[1], xlabel="", ylabel="|joint speed| [deg/s]", title="", legend_loc="none")
+    _finish(axes[2], xlabel="t [s]", ylabel="manipulability [m^2]", title="", legend_loc="none")
+    axes[0].set_xlim(*_t_limits(rs))
+    fig.suptitle("Strategies compared (x: run stopped early)")
     return fig
