@@ -511,11 +511,6 @@ def map_(
         )
 
 
-if __name__ == "__main__":  # pragma: no cover
-    main()  # exits through typer; main() itself returns None
-    sys.exit()
-
-
 @app.command()
 def compare(
     config: Annotated[Path, typer.Argument(help="model + task file (TOML)")],
@@ -561,3 +556,8 @@ def compare(
         for name, why in cmp.skipped.items():
             err_console.print(f"[yellow]skipped[/] {name}: {escape(why)}", soft_wrap=True)
         console.print(f"wrote {len(cmp.files)} files to {escape(str(out))}/", soft_wrap=True)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    main()  # exits through typer; main() itself returns None
+    sys.exit()
