@@ -141,6 +141,8 @@ def test_format_table_rows_and_paper_option(synthetic_result, diverged_result):
     assert custom[2].endswith("| spike |")
     assert math.isnan(sums["Case 3"]["vibration"]["residual_vibration_m"])
     assert "| n/a |" in lines[3]
+    # the diverged case's metrics are marked, the completed case's are not
+    assert lines[3].count("†") >= 5 and "†" not in lines[2]
 
 
 def test_report_written_atomically_without_leftovers(cases, tmp_path):

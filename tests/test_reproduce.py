@@ -18,7 +18,7 @@ import pytest
 from typer.testing import CliRunner
 
 from flexarm.cli import app
-from flexarm.reproduce import PAPER_CASES, reproduce
+from flexarm.reproduce import CASES, PAPER_CASES, reproduce
 from flexarm.results import Result
 
 T_END = 0.2
@@ -27,7 +27,11 @@ CASE_LABELS = [c.label for c in PAPER_CASES]
 MATLAB_LABEL = "Case 3 with MATLAB-style pinv"
 
 EXPECTED_FILES = [
-    *(f"{k}.{ext}" for k in ("case1", "case2", "case3") for ext in ("nc", "csv", "json")),
+    *(
+        f"{k}.{ext}"
+        for k in ("case1", "case2", "case3", "flexarm_weighted")
+        for ext in ("nc", "csv", "json")
+    ),
     "case3_matlab_pinv.nc",
     "case3_matlab_pinv.csv",
     "sensitivity.csv",
@@ -48,7 +52,7 @@ EXPECTED_FILES = [
             "sensitivity_xi_c",
         )
     ),
-    *(f"figures/{kind}_{i}.png" for kind in ("stick_figures", "diagnostics") for i in (1, 2, 3)),
+    *(f"figures/{kind}_{i}.png" for kind in ("stick_figures", "diagnostics") for i in (1, 2, 3, 4)),
     "figures/arm_case1.gif",
     "figures/arm_case3.gif",
 ]
@@ -174,6 +178,9 @@ def test_report_metrics_table_has_paper_column(report):
         row = next(ln for ln in table if ln.startswith(f"| {label} |"))
         assert len(row.strip("|").split("|")) == len(cells), row
         assert row.rstrip().rstrip("|").strip().split("|")[-1].strip(), "empty paper cell"
+    # flexarm's fourth row: no claim of the paper beside it, and it completed (no dagger)
+    row = next(ln for ln in table if ln.startswith("| flexarm: weighted |"))
+    assert row.rstrip().endswith("| - |") and "†" not in row and "| completed |" in row
 
 
 @pytest.mark.parametrize(
@@ -302,7 +309,7 @@ def test_reproduce_api_without_studies(tmp_path):
     outcome = reproduce(tmp_path / "quick", t_end=0.05, studies=False, animation=False)
     on_disk = {p for p in (tmp_path / "quick").rglob("*") if p.is_file()}
     assert {Path(p) for p in outcome.files} == on_disk
-    assert set(outcome.summaries) == set(CASE_LABELS)
+    assert set(outcome.summaries) == {c.label for c in CASES}
     assert outcome.sensitivity is None
     text = outcome.report.read_text()
     assert "five-joint" not in text and not list((tmp_path / "quick").glob("*.gif"))

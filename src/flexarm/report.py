@@ -121,9 +121,9 @@ def _paper_for(label: str, summary: Mapping[str, Any], paper: Mapping[str, str])
 def _status_text(summary: Mapping[str, Any]) -> str:
     run = summary.get("run", {})
     status = str(run.get("status", ""))
-    if status != "diverged":
+    if status in ("", "completed"):
         return status
-    text = f"diverged at t = {_t(run.get('stop_time_s'))} s"
+    text = f"{status} at t = {_t(run.get('stop_time_s'))} s"
     reason = str(run.get("stop_reason", ""))
     return f"{text}: {reason}" if reason else text
 
@@ -135,6 +135,12 @@ def _resolve_paper(paper: Mapping[str, str] | None) -> Mapping[str, str]:
 # --------------------------------------------------------------------------------------------
 # metrics table
 # --------------------------------------------------------------------------------------------
+#: The note under a metrics table with a run that stopped early.
+STOPPED_NOTE = (
+    "† the run stopped early (diverged or a joint limit exceeded): the value covers the run up "
+    "to its stop only and is not comparable with those of completed runs."
+)
+
 TABLE_HEADER: tuple[str, ...] = (
     "case",
     "max EE vibration [mm]",
@@ -187,6 +193,9 @@ def format_table(
             tau,
             _status_text(s),
         ]
+        if str(s.get("run", {}).get("status", "completed")) != "completed":
+            # a stopped run's metrics cover the run up to its stop only: mark them
+            row[1:9] = [c if c == _NA else f"{c} †" for c in row[1:9]]
         if pap:
             row.append(_paper_for(label, s, pap))
         rows.append(row)
@@ -420,6 +429,8 @@ def write_report(
         "",
     ]
     lines += [format_table(sums, paper), ""]
+    if any(str(v.get("run", {}).get("status", "completed")) != "completed" for v in sums.values()):
+        lines += [STOPPED_NOTE, ""]
 
     # figures
     if figures:

@@ -59,6 +59,12 @@ PAPER_CASES: tuple[Case, ...] = (
     Case("case3", "Case 3: vibration + mobility", "vibration_mobility"),
 )
 
+#: flexarm's strategy beside the paper's cases (a fourth row and its figures).
+BEST_CASE = Case("flexarm_weighted", "flexarm: weighted", "weighted")
+
+#: The rows of the report's main table: the paper's three cases, then flexarm's.
+CASES: tuple[Case, ...] = (*PAPER_CASES, BEST_CASE)
+
 #: Case 3 with a MATLAB-style pseudo-inverse (relative cut-off max(size) eps |X|, no floor).
 MATLAB_CASE = Case(
     "case3_matlab_pinv",
@@ -212,6 +218,23 @@ def _max_diff(a: Result, b: Result, var: str) -> float:
     return float(np.nanmax(np.abs(x - y))) if n else math.nan
 
 
+def _materials(cfg: Config) -> str:
+    """The links' materials as read from the config, grouped: "steel E = 210 GPa, ... links 1-2"."""
+    groups: dict[str, list[int]] = {}
+    for i, link in enumerate(cfg.arm.links, start=1):
+        m = link.material
+        if m is None:
+            key = f"EI = {link.section.EI:g} N m^2, rhoA = {link.section.rhoA:g} kg/m (direct)"
+        else:
+            key = f"{m.name} E = {m.E / 1e9:.4g} GPa, density {m.density:.5g} kg/m^3"
+        groups.setdefault(key, []).append(i)
+    parts = []
+    for key, links in groups.items():
+        which = f"link {links[0]}" if len(links) == 1 else "links " + ", ".join(map(str, links))
+        parts.append(f"{key} for {which}")
+    return "; ".join(parts)
+
+
 def findings(
     cfg: Config,
     results: dict[str, Result],
@@ -233,7 +256,7 @@ def findings(
         f"- structural modal damping ratio xi = "
         f"{', '.join(f'{lk.damping_ratio:g}' for lk in flex)} (paper: not given);",
         f"- selected damping ratio xi_c = {xi_c} (paper: not given);",
-        "- steel E = 210 GPa, density 7850 kg/m^3 for links 1-2 (paper: not given);",
+        f"- materials {_materials(cfg)} (paper: not given);",
         f"- geometric stiffening {'on' if cfg.arm.stiffening else 'off'}; the flexural "
         "equations integrated with Newmark's average-acceleration rule;",
         "- eq. (18) read with xi_c (docs/method.md#eq-18); pseudo-inverses with an absolute "
@@ -392,6 +415,10 @@ def findings(
                 ),
             )
         )
+    best = sums.get(BEST_CASE.label)
+    if best and c1:
+        title = f"{BEST_CASE.label.capitalize()} beside the paper's cases"
+        out.append((title, _best_text(best, c1, c2)))
     if five:
         vib, mob = five.get("vibration"), five.get("vibration_mobility")
         if vib and mob:
@@ -433,6 +460,52 @@ def findings(
                 )
             )
     return out
+
+
+def _best_text(best: dict[str, Any], c1: dict[str, Any], c2: dict[str, Any] | None) -> str:
+    """The fourth row's paragraph, from its numbers and Case 1's (and Case 2's status)."""
+    vb, v1 = best["vibration"], c1["vibration"]
+    mb, m1 = best["mobility"], c1["mobility"]
+    rb, r1 = vb["residual_vibration_m"], v1["residual_vibration_m"]
+    status = best["run"]["status"]
+    lines = [
+        "`weighted` (docs/strategies.md) trades the tip-weighted vibration task of eq. (21) "
+        "against the self-motion speed at every step, with a regularisation that keeps the "
+        "step bounded where the coupling |P^T G n| vanishes, and damps the self-motion once the "
+        "task no longer needs it."
+    ]
+    if status != "completed":
+        lines.append(
+            f"On this run it did not complete ({status} at t = "
+            f"{_fmt(best['run'].get('stop_time_s'), '.3f')} s: {best['run'].get('stop_reason')}); "
+            "its metrics cover the run up to the stop."
+        )
+        return "\n".join(lines)
+    c2_text = ""
+    if c2 and c2["run"]["status"] != "completed":
+        c2_text = (
+            f" Case 2 {c2['run']['status']} at t = {_fmt(c2['run'].get('stop_time_s'), '.3f')} s; "
+            "`weighted` ran the whole motion."
+        )
+    if math.isfinite(rb) and math.isfinite(r1) and r1 > 0:
+        change = "lowers" if rb < r1 else "raises"
+        res_text = (
+            f"It {change} the residual end-effector vibration after the motion from "
+            f"{_fmt(1e3 * r1)} mm (Case 1) to {_fmt(1e3 * rb)} mm ({_fmt(100 * rb / r1, '.0f')} %)"
+        )
+    else:
+        res_text = "The run has no samples after the motion, so no residual is measured"
+    lines.append(
+        f"{res_text}, with a peak joint speed of {_fmt(mb['peak_qd_deg_s'], '.1f')} deg/s "
+        f"(Case 1: {_fmt(m1['peak_qd_deg_s'], '.1f')} deg/s) and a maximum nominal tracking "
+        f"error of {_fmt(1e3 * best['tracking']['max_err_nominal_m'])} mm (Case 1: "
+        f"{_fmt(1e3 * c1['tracking']['max_err_nominal_m'])} mm).{c2_text}"
+    )
+    lines.append(
+        "`flexarm compare` runs every strategy on this arm, the input shapers included, and "
+        "ranks them from the same metrics."
+    )
+    return "\n".join(lines)
 
 
 #: Phases of :func:`reproduce`, in order, as keys of :attr:`ReproduceOutput.timings`.
@@ -525,10 +598,10 @@ def reproduce(
     extra = [f"simulation.t_end={t_end}"] if t_end is not None else []
 
     # -- simulations: the paper's cases, the MATLAB-pinv case, the five-joint arm --------------
-    configs = {case.label: case_config(cfg, case, extra) for case in PAPER_CASES}
+    configs = {case.label: case_config(cfg, case, extra) for case in CASES}
     results = {label: _run(c, label, progress) for label, c in configs.items()}
     # (file stem, result, with a JSON summary) of every result written
-    saved: list[tuple[str, Result, bool]] = [(c.key, results[c.label], True) for c in PAPER_CASES]
+    saved: list[tuple[str, Result, bool]] = [(c.key, results[c.label], True) for c in CASES]
     matlab_run: Result | None = None
     five_runs: dict[str, Result] = {}
     if studies:
@@ -555,14 +628,14 @@ def reproduce(
             files[key].append(save_summary(summaries[key], out / f"{key}.json"))
         lap("files")
         result_step()
-    sums = {c.label: summaries[c.key] for c in PAPER_CASES}
+    sums = {c.label: summaries[c.key] for c in CASES}
     matlab = None if matlab_run is None else (matlab_run, summaries[MATLAB_CASE.key])
     five = {name: summaries[f"five_joint_{name}"] for name in five_runs} if studies else None
 
     # -- sensitivity sweep ---------------------------------------------------------------------
     sens = None
     if studies:
-        reuse = [(configs[label], results[label]) for label in configs]
+        reuse = [(configs[c.label], results[c.label]) for c in PAPER_CASES]
         sens = sensitivity(cfg, progress, extra=extra, reuse=reuse)
         with atomic_path(out / "sensitivity.csv") as tmp:
             pd.DataFrame(sens).to_csv(tmp, index=False)
@@ -622,7 +695,7 @@ def reproduce(
     summary = atomic_write_text(out / "summary.json", summary_to_json(all_sums))
     lap("report")
     # files in the study's order: cases, MATLAB case, sweep, five-joint arm, figures, report
-    order = [c.key for c in PAPER_CASES] + (
+    order = [c.key for c in CASES] + (
         [MATLAB_CASE.key, "sensitivity", *(f"five_joint_{n}" for n in five_runs)] if studies else []
     )
     listed = [p for key in order for p in files[key]]
