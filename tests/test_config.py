@@ -754,7 +754,9 @@ def test_docs_example_is_the_paper_file(paper: Config) -> None:
     assert loads(block) == paper
 
 
-@pytest.mark.parametrize("name", ["paper.toml", "five_joint.toml", "two_link_deluca.toml"])
+@pytest.mark.parametrize(
+    "name", ["paper.toml", "five_joint.toml", "four_link.toml", "two_link_deluca.toml"]
+)
 def test_packaged_model_files_are_the_examples(name: str) -> None:
     """The copies shipped inside the package (for `flexarm reproduce`) equal examples/."""
     from flexarm.reproduce import packaged_config
