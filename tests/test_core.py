@@ -94,21 +94,30 @@ def jit_cases() -> dict[str, dict[str, Any]]:
     two = two_flex_arm()
     five = example("five_joint.toml")
     sim = {"t_end": 0.3, "dt": 1e-3}
+    baselines = ("damped_vibration", "manipulability_gradient", "switching")
     cases = {
         f"paper-{s}": with_strategy(paper, s, **sim)
-        for s in ("pseudoinverse", "vibration", "vibration_mobility", "weighted")
+        for s in ("pseudoinverse", "vibration", "vibration_mobility", "weighted") + baselines
     }
     cases.update(
         {
             f"two_flex-{s}": with_strategy(two, s, **sim)
             for s in ("pseudoinverse", "vibration", "vibration_mobility", "weighted")
+            + baselines
+            + ("task_priority",)
         }
     )
+    # the damped and the blended branches (the paper arm's coupling starts at 0.096)
+    cases["paper-damped_vibration-damped"] = with_strategy(paper, "damped_vibration", **sim)
+    cases["paper-damped_vibration-damped"]["strategy"]["sigma0"] = 0.2
+    cases["paper-switching-blend"] = with_strategy(paper, "switching", **sim)
+    cases["paper-switching-blend"]["strategy"]["sigma0"] = 0.1
     cases["two_flex-vibration-rk4"] = with_strategy(
         two, "vibration", scheme="rk4", t_end=0.1, dt=1e-3
     )
     # five joints, one mode: rank Q > 0, so the eps2 branch of Case 3 runs too
     cases["five_joint-vibration_mobility"] = with_strategy(five, "vibration_mobility", **sim)
+    cases["five_joint-task_priority"] = with_strategy(five, "task_priority", **sim)
     return cases
 
 

@@ -15,7 +15,10 @@ from numpy.typing import NDArray
 from flexarm._jit import njit
 from flexarm._linalg import Arena, copy_into
 from flexarm.model import ArmModel
+from flexarm.strategies.damped import damped_vibration_kernel
+from flexarm.strategies.gradient import manipulability_gradient_kernel, switching_kernel
 from flexarm.strategies.paper import vibration_kernel, vibration_mobility_kernel
+from flexarm.strategies.priority import task_priority_kernel
 from flexarm.strategies.weighted import weighted_kernel
 
 FloatArray = NDArray[np.float64]
@@ -45,7 +48,9 @@ def eps1_of(
 ) -> None:
     """The self-motion eps1 of eq. (3) of the compiled strategy ``code`` into ``out`` [rad/s^2].
 
-    Codes: 0 ``pseudoinverse``, 1 ``vibration``, 2 ``vibration_mobility``, 3 ``weighted``.
+    Codes: 0 ``pseudoinverse``, 1 ``vibration``, 2 ``vibration_mobility``, 3 ``weighted``,
+    4 ``damped_vibration``, 5 ``task_priority``, 6 ``manipulability_gradient``,
+    7 ``switching``.
     ``diag`` receives the strategy's declared diagnostics in order.  The kernels take their
     scratch arrays from the arena ``ar`` (emptied here), so that a step allocates nothing.
     ``Apv`` are the chain's partial velocities at the state (the dynamics' workspace).  The
@@ -63,6 +68,17 @@ def eps1_of(
         )
     elif code == 3:
         copy_into(out, weighted_kernel(params, model, qd, dd, N, qdd_p, Ms, f, Apv, diag, ar))
+    elif code == 4:
+        copy_into(out, damped_vibration_kernel(params, model, dd, N, qdd_p, Ms, f, diag, ar))
+    elif code == 5:
+        copy_into(
+            out,
+            task_priority_kernel(params, model, dd, N, qdd_p, Ms, f, qd_base, qd_gain, diag, ar),
+        )
+    elif code == 6:
+        copy_into(out, manipulability_gradient_kernel(params, J, N, qd, diag, ar))
+    elif code == 7:
+        copy_into(out, switching_kernel(params, model, qd, J, dd, N, qdd_p, Ms, f, diag, ar))
     else:
         for i in range(out.shape[0]):
             out[i] = 0.0

@@ -1,0 +1,337 @@
+"""``manipulability_gradient`` and ``switching``: gradient projection on Yoshikawa's measure.
+
+**manipulability_gradient.**  The classical gradient projection (Liegeois 1977) at the
+acceleration level: the self-motion accelerates up the gradient of the manipulability
+``w(q) = sqrt(det(J J^T))`` (Yoshikawa 1985) with a velocity damping ``c``, so that it settles
+instead of oscillating about a maximum::
+
+    eps1 = k grad_q w - c q',        q'' = J^+ (x''_c - J' q') + N eps1     (eq. (3)).
+
+Projected by N, the self-motion velocity ``N q'`` relaxes with the time constant 1 / c
+towards ``(k / c) N grad_q w``: the arm drifts up the gradient along its self-motion manifold.
+(``- c q'`` is the same term as ``null_damping = 1 / c`` of every strategy; it is part of this
+strategy so that its defaults come together.)  It ignores the modes entirely: a kinematic
+baseline, for arms with or without flexible links.
+
+The gradient is analytic.  For a planar chain, column j of J is the sum of the link terms
+``L_i [-sin theta_i, cos theta_i]`` over i >= j, and ``theta_i`` depends on ``q_k`` iff k <= i, so
+
+    dJ[:, j] / dq_k = E J[:, max(j, k)],     E = [[0, -1], [1, 0]],
+
+i.e. ``dJ[0, j]/dq_k = -J[1, m]``, ``dJ[1, j]/dq_k = J[0, m]`` with m = max(j, k).  With
+``J J^T = [[a, b], [b, c]]``, ``d det / dq_k = a' c + a c' - 2 b b'`` and
+``dw / dq_k = (d det / dq_k) / (2 w)`` (0 where w = 0, at a kinematic singularity, where w is
+not differentiable).  :func:`manipulability_gradient_into` computes it from J alone in
+O(n_R^2); the tests compare it with central differences of ``sqrt(det(J J^T))``.
+
+Units: w [m^2], ``grad_q w`` [m^2/rad], so the gain k is in [rad^2/(m^2 s^2)] (1/(m^2 s^2) with
+rad = 1) and the damping c in [1/s].
+
+**switching.**  The vibration task (Case 2 least squares, ``eps_v = A^+ b``) away from the
+algorithmic singularity, the manipulability gradient near it::
+
+    eps1 = beta eps_v + (1 - beta) (k grad_q w - c q'),
+    beta = smoothstep((s - sigma0 (1 - band)) / (sigma0 band)),   smoothstep(x) = 3x^2 - 2x^3
+
+on [0, 1] (clamped), with s the coupling of the task: the smallest singular value of A above
+the absolute floor ``atol`` (with one redundant joint, A has rank 1 and s = |P^T G n|).  beta is
+1 (pure Case 2) for ``s >= sigma0`` and 0 (pure gradient) for ``s <= sigma0 (1 - band)``.
+
+Why a blend and not a switch: a hard switch at ``s = sigma0`` makes eps1, and so q'', jump
+each time the coupling crosses the threshold; near it the state crosses back and forth from
+step to step (chattering), and every jump of q'' is a step input to the modes -- the very
+excitation the vibration task is meant to remove -- and a jump of the joint torques.  The
+smoothstep makes eps1 a C^1 function of the state.  It also bounds Case 2's gain where it
+still acts: beta > 0 only for ``s > sigma0 (1 - band)``, so ``|beta eps_v| <= |b| / (sigma0
+(1 - band))``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import ClassVar
+
+import numpy as np
+from numpy.typing import NDArray
+
+from flexarm._jit import njit
+from flexarm._linalg import Arena, arena, take1
+from flexarm.exceptions import InvalidConfig
+from flexarm.model import ArmModel
+from flexarm.strategies.base import (
+    EPS1_NORM,
+    RESIDUAL,
+    Diagnostic,
+    SelfMotion,
+    StepContext,
+    Strategy,
+    check_positive,
+    register,
+)
+from flexarm.strategies.damped import DEFAULT_SIGMA0, dls_solve, task_residual
+from flexarm.strategies.paper import _check_xi, _model_of, _xi_vector, vibration_task
+
+FloatArray = NDArray[np.float64]
+
+#: The null-space share of the manipulability gradient, per step.
+GRAD_NORM = Diagnostic(
+    "grad_w_null", "m^2/rad", "norm of N grad_q sqrt(det(J J^T)), the self-motion's share"
+)
+#: The blend factor of ``switching``: 1 vibration task, 0 manipulability gradient.
+BLEND = Diagnostic("blend", "1", "switching blend factor (1: vibration task, 0: gradient)")
+
+#: Default gain k of the manipulability gradient [1/(m^2 s^2)].
+DEFAULT_GAIN = 2.0
+#: Default velocity damping c of the manipulability gradient [1/s].
+DEFAULT_DAMPING = 2.0
+
+
+@njit
+def manipulability_gradient_into(J: FloatArray, grad: FloatArray) -> float:
+    """Yoshikawa's w = sqrt(det(J J^T)) [m^2] and, into ``grad``, dw/dq [m^2/rad], analytic.
+
+    ``J`` is the planar chain's rigid Jacobian (2, n) of eq. (2) (module docstring); the
+    gradient is 0 where ``det(J J^T) <= 0`` (a kinematic singularity).
+    """
+    n = J.shape[1]
+    a = 0.0
+    b = 0.0
+    c = 0.0
+    for j in range(n):
+        a += J[0, j] * J[0, j]
+        b += J[0, j] * J[1, j]
+        c += J[1, j] * J[1, j]
+    det = a * c - b * b
+    if not det > 0.0:
+        for k in range(n):
+            grad[k] = 0.0
+        return 0.0
+    w = math.sqrt(det)
+    for k in range(n):
+        da = 0.0
+        db = 0.0
+        dc = 0.0
+        for j in range(n):
+            m = j if j > k else k
+            d0 = -J[1, m]  # dJ[0, j] / dq_k
+            d1 = J[0, m]  # dJ[1, j] / dq_k
+            da += 2.0 * J[0, j] * d0
+            dc += 2.0 * J[1, j] * d1
+            db += d0 * J[1, j] + J[0, j] * d1
+        grad[k] = (da * c + a * dc - 2.0 * b * db) / (2.0 * w)
+    return w
+
+
+@njit
+def _gradient_step(
+    J: FloatArray,
+    N: FloatArray,
+    qd: FloatArray,
+    gain: float,
+    damping: float,
+    ar: Arena,
+) -> tuple[FloatArray, float]:
+    """``k grad_q w - c q'`` and ``|N grad_q w|``."""
+    nq = J.shape[1]
+    grad = take1(ar, nq)
+    manipulability_gradient_into(J, grad)
+    eps = take1(ar, nq)
+    g2 = 0.0
+    for i in range(nq):
+        eps[i] = gain * grad[i] - damping * qd[i]
+        acc = 0.0
+        for j in range(nq):
+            acc += N[i, j] * grad[j]
+        g2 += acc * acc
+    return eps, math.sqrt(g2)
+
+
+@njit
+def manipulability_gradient_kernel(
+    params: FloatArray,
+    J: FloatArray,
+    N: FloatArray,
+    qd: FloatArray,
+    diag: FloatArray,
+    ar: Arena,
+) -> FloatArray:
+    """``eps1 = k grad_q w - c q'``; params ``[gain, damping]``; diag |eps1|, |N grad w|."""
+    eps, gnull = _gradient_step(J, N, qd, params[0], params[1], ar)
+    n2 = 0.0
+    for i in range(eps.shape[0]):
+        n2 += eps[i] * eps[i]
+    diag[0] = math.sqrt(n2)
+    diag[1] = gnull
+    return eps
+
+
+@njit
+def switching_kernel(
+    params: FloatArray,
+    model: ArmModel,
+    qd: FloatArray,
+    J: FloatArray,
+    dd: FloatArray,
+    N: FloatArray,
+    qdd_p: FloatArray,
+    Ms: FloatArray,
+    f: FloatArray,
+    diag: FloatArray,
+    ar: Arena,
+) -> FloatArray:
+    """The blend of Case 2 and the gradient (module docstring).
+
+    params ``[atol, sigma0, band, gain, damping, xi_c...]``; diag: the residual |A eps1 - b|,
+    |eps1|, the blend factor beta.
+    """
+    nq = model.n_q
+    nf = model.n_f
+    sigma0 = params[1]
+    A, b, _, _ = vibration_task(model, params[5 : 5 + nf], dd, N, qdd_p, Ms, f, ar)
+    eps_v, s_c, _, _, _, _ = dls_solve(A, b, params[0], sigma0, 0.0, ar)
+    lo = sigma0 * (1.0 - params[2])
+    x = (s_c - lo) / (sigma0 - lo)
+    x = min(max(x, 0.0), 1.0)
+    beta = x * x * (3.0 - 2.0 * x)
+    eps1 = take1(ar, nq)
+    if beta < 1.0:
+        eps_g, _ = _gradient_step(J, N, qd, params[3], params[4], ar)
+        for i in range(nq):
+            eps1[i] = beta * eps_v[i] + (1.0 - beta) * eps_g[i]
+    else:
+        for i in range(nq):
+            eps1[i] = eps_v[i]
+    n2 = 0.0
+    for i in range(nq):
+        n2 += eps1[i] * eps1[i]
+    diag[0] = task_residual(A, b, eps1)
+    diag[1] = math.sqrt(n2)
+    diag[2] = beta
+    return eps1
+
+
+def _check_gradient(gain: float, damping: float) -> None:
+    check_positive("gain", gain)
+    check_positive("damping", damping, allow_zero=True)
+
+
+@register
+@dataclass(frozen=True)
+class ManipulabilityGradient(Strategy):
+    """Gradient projection on Yoshikawa's manipulability, with damping (module docstring).
+
+    Attributes:
+        gain: k, the self-motion acceleration per unit gradient [1/(m^2 s^2)] (rad = 1).
+        damping: c, the velocity damping of the self-motion [1/s].
+        null_damping: null-space velocity damping time [s] (see :class:`Strategy`), off (the
+            strategy's own ``damping`` does this).
+    """
+
+    gain: float = DEFAULT_GAIN
+    damping: float = DEFAULT_DAMPING
+    name: ClassVar[str] = "manipulability_gradient"
+    description: ClassVar[str] = (
+        "self-motion up the gradient of sqrt(det(J J^T)), damped (eps1 = k grad w - c q')"
+    )
+    kernel_code: ClassVar[int | None] = 6
+    diagnostics: ClassVar[tuple[Diagnostic, ...]] = (EPS1_NORM, GRAD_NORM)
+
+    def __post_init__(self) -> None:
+        _check_gradient(self.gain, self.damping)
+        check_positive("null_damping", self.null_damping, allow_zero=True)
+
+    def kernel_params(self, n_q: int, n_f: int) -> FloatArray:
+        """``[gain, damping]``."""
+        return np.array([self.gain, self.damping], dtype=float)
+
+    def self_motion(self, step: StepContext) -> SelfMotion:
+        """The compiled kernel at a step (the Python-level API)."""
+        diag = np.zeros(2)
+        eps1 = manipulability_gradient_kernel(
+            self.kernel_params(step.q.shape[0], step.phi.shape[0]),
+            np.ascontiguousarray(step.J),
+            step.N,
+            step.qd,
+            diag,
+            arena(0),
+        )
+        return SelfMotion(eps1, {"eps1_norm": float(diag[0]), "grad_w_null": float(diag[1])})
+
+
+@register
+@dataclass(frozen=True)
+class Switching(Strategy):
+    """Case 2 away from the algorithmic singularity, the gradient near it (module docstring).
+
+    Attributes:
+        sigma0: coupling threshold: pure Case 2 above it [sqrt(kg) m].
+        band: relative width of the blend below ``sigma0`` (0 < band <= 1): pure gradient
+            below ``sigma0 (1 - band)`` [-].
+        gain: k of the manipulability gradient [1/(m^2 s^2)].
+        damping: c of the manipulability gradient [1/s].
+        xi_c: the modal damping ratio the vibration task imposes, one number or one per mode.
+        atol: absolute singular-value floor of A [sqrt(kg) m].
+        null_damping: null-space velocity damping time [s] (see :class:`Strategy`), off.
+    """
+
+    sigma0: float = DEFAULT_SIGMA0
+    band: float = 0.5
+    gain: float = DEFAULT_GAIN
+    damping: float = DEFAULT_DAMPING
+    xi_c: float | tuple[float, ...] = 0.7
+    atol: float = 1e-9
+    name: ClassVar[str] = "switching"
+    description: ClassVar[str] = (
+        "Case 2 where the self-motion couples to the modes, manipulability gradient where not"
+    )
+    kernel_code: ClassVar[int | None] = 7
+    diagnostics: ClassVar[tuple[Diagnostic, ...]] = (RESIDUAL, EPS1_NORM, BLEND)
+
+    def __post_init__(self) -> None:
+        check_positive("sigma0", self.sigma0)
+        check_positive("band", self.band)
+        if self.band > 1.0:
+            raise InvalidConfig(
+                f"strategy.band must be in (0, 1], got {self.band!r}", "strategy.band", self.band
+            )
+        check_positive("atol", self.atol)
+        _check_gradient(self.gain, self.damping)
+        check_positive("null_damping", self.null_damping, allow_zero=True)
+        _check_xi(self.xi_c)
+
+    def bind(self, n_q: int, n_f: int) -> None:
+        """Check xi_c against the modes; the strategy needs a flexible link."""
+        from flexarm.strategies.paper import Vibration
+
+        Vibration.bind(self, n_q, n_f)  # type: ignore[arg-type]
+
+    def kernel_params(self, n_q: int, n_f: int) -> FloatArray:
+        """``[atol, sigma0, band, gain, damping, xi_c (n_F)]``."""
+        return np.concatenate(
+            (
+                [self.atol, self.sigma0, self.band, self.gain, self.damping],
+                _xi_vector(self.xi_c, n_f),
+            )
+        )
+
+    def self_motion(self, step: StepContext) -> SelfMotion:
+        """The compiled kernel at a step (the Python-level API)."""
+        diag = np.zeros(3)
+        eps1 = switching_kernel(
+            self.kernel_params(step.q.shape[0], step.phi.shape[0]),
+            _model_of(step),
+            step.qd,
+            np.ascontiguousarray(step.J),
+            step.phid,
+            step.N,
+            step.qdd_p,
+            step.mass_matrix(),
+            step.f,
+            diag,
+            arena(0),
+        )
+        return SelfMotion(
+            eps1,
+            {"residual": float(diag[0]), "eps1_norm": float(diag[1]), "blend": float(diag[2])},
+        )

@@ -1,0 +1,240 @@
+"""``task_priority``: the vibration task first, joint-speed minimisation strictly in its null space.
+
+For an arm with several redundant joints (n_R - 2 >= 2)::
+
+    eps1 = eps_v + (I - A^+ A) z,
+    eps_v = the damped least squares of A eps = b        (damped_vibration's, eqs. (20)-(21)),
+    z     = -(N (I - A^+ A))^+ (qd_base + h (qdd_p + N eps_v)) / h,
+
+so that ``z`` minimises the next joint velocity ``q'_new = qd_base + h q''`` (the velocity-level
+form of the paper's eq. (31)-(33)) over the directions the vibration task leaves free, with
+``h`` the scheme's velocity horizon ``qd_gain`` (3 dt / 2 for the paper scheme) or, for the
+continuous schemes (``qd_gain`` NaN), the parameter ``horizon`` (1.5 ms).  ``I - A^+ A`` is
+the projector onto the null space of A taken with the absolute floor ``atol`` (from the same
+SVD as eps_v), so ``A (I - A^+ A) z = 0`` exactly: the mobility term never disturbs the modal
+control.  ``N (I - A^+ A) = N - A^+ A`` is an orthogonal projector of rank
+``n_R - 2 - rank(A)`` (the row space of A lies in the range of N); it is pseudo-inverted with
+the floor ``q_tol``.
+
+**Why not ``vibration_mobility``.**  Read closely, ``vibration_mobility_kernel`` (Case 3)
+already *is* this two-level priority with a consistent null-space projector: it computes
+``I - A^+ A`` from the floored A^+, forms ``N (I - A^+ A)``, and is meaningful whenever
+n_R - 2 > rank(A) (``examples/five_joint.toml``: rank Q = 2).  A copy would add nothing.
+``task_priority`` differs where Case 3 fails: its first level is the *damped* least squares
+of ``damped_vibration`` (threshold ``sigma0``, damping up to ``mu_max``) instead of A^+ b, so
+it stays bounded at the algorithmic singularity (``s_min(A) -> 0``), where Case 2 and Case 3
+have the gain 1 / s_min; the damped eps_v still lies in the row space of A, so the second
+level is unchanged.  Away from the singularity (``s_min >= sigma0``) it *is* Case 3; with
+``mu_max = 0`` it is Case 3 everywhere (tested).  Its default ``sigma0 = 0.02 sqrt(kg) m``
+is lower than ``damped_vibration``'s 0.05 because the first level must stay exact where the
+task is well posed: on the five-joint arm the coupling stays within 0.030-0.049 over the run
+(Case 3), so a threshold of 0.05 would damp it at every step and give up the vibration task.
+
+**Why ``null_damping`` stays off.**  A null-space velocity damping ``eps1 - q' / T`` acts on
+top of both levels and so perturbs the vibration task by ``A q' / T``: it breaks the
+priority.  Measured on the five-joint arm with ``null_damping = 0.5`` s: the end-effector
+vibration is 0.032 mm at most, as much as with no vibration control (pseudoinverse: 0.039 mm;
+``null_damping = 0``: 0, as ``vibration``).  In the free directions the second level already
+zeroes the next self-motion velocity at every step, and along the row space of A the velocity
+is fixed by the task, so a damping that respects the priority has nothing left to act on.
+
+With two redundant joints and more than one mode (``four_link.toml``), A has the full rank
+n_R - 2, ``N (I - A^+ A) = 0`` and z has no effect (``rank_Q = 0``): the strategy is then
+``damped_vibration`` with null-space damping.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import ClassVar
+
+import numpy as np
+from numpy.typing import NDArray
+
+from flexarm._jit import njit
+from flexarm._linalg import Arena, arena, pinv_abs_a, take, take1
+from flexarm.exceptions import InvalidConfig
+from flexarm.model import ArmModel
+from flexarm.strategies.base import (
+    EPS1_NORM,
+    NORM_Q,
+    RANK_Q,
+    RESIDUAL,
+    Diagnostic,
+    SelfMotion,
+    StepContext,
+    Strategy,
+    check_positive,
+    register,
+)
+from flexarm.strategies.damped import (
+    DLS_MU,
+    check_dls,
+    dls_solve,
+    task_residual,
+)
+from flexarm.strategies.paper import (
+    DEFAULT_HORIZON,
+    _check_xi,
+    _model_of,
+    _xi_vector,
+    vibration_task,
+)
+
+FloatArray = NDArray[np.float64]
+
+#: Default threshold and largest damping of the damped first level [sqrt(kg) m] (module
+#: docstring: below the five-joint arm's coupling, so that the first level stays exact there).
+PRIORITY_SIGMA0 = 0.02
+PRIORITY_MU_MAX = 0.02
+
+
+@njit
+def task_priority_kernel(
+    params: FloatArray,
+    model: ArmModel,
+    dd: FloatArray,
+    N: FloatArray,
+    qdd_p: FloatArray,
+    Ms: FloatArray,
+    f: FloatArray,
+    qd_base: FloatArray,
+    qd_gain: float,
+    diag: FloatArray,
+    ar: Arena,
+) -> FloatArray:
+    """The two-level solution (module docstring).
+
+    params ``[atol, sigma0, mu_max, q_tol, horizon (NaN: the scheme's), xi_c...]``; diag: the
+    residual |A eps1 - b|, |eps1|, rank and spectral norm of Q = h N (I - A^+ A) [s], mu.
+    """
+    nq = model.n_q
+    nf = model.n_f
+    A, b, _, _ = vibration_task(model, params[5 : 5 + nf], dd, N, qdd_p, Ms, f, ar)
+    eps_v, _, mu2, rank, _, V = dls_solve(A, b, params[0], params[1], params[2], ar)
+    hz = params[4]
+    if not math.isfinite(hz):
+        hz = qd_gain if math.isfinite(qd_gain) else DEFAULT_HORIZON
+    free = take(ar, nq, nq)  # I - A^+ A = I - sum_{s_k > atol} v_k v_k^T
+    for i in range(nq):
+        for j in range(nq):
+            acc = 1.0 if i == j else 0.0
+            for k in range(rank):
+                acc -= V[i, k] * V[j, k]
+            free[i, j] = acc
+    Pi = take(ar, nq, nq)  # N (I - A^+ A) = Q / h
+    for i in range(nq):
+        for j in range(nq):
+            acc = 0.0
+            for k in range(nq):
+                acc += N[i, k] * free[k, j]
+            Pi[i, j] = acc
+    Pi_pinv, rank_Q, sQ = pinv_abs_a(Pi, params[3], 0.0, ar)
+    H = take1(ar, nq)
+    for i in range(nq):
+        acc = qdd_p[i]
+        for j in range(nq):
+            acc += N[i, j] * eps_v[j]
+        H[i] = qd_base[i] + hz * acc
+    z = take1(ar, nq)
+    for i in range(nq):
+        for j in range(nq):
+            z[i] -= Pi_pinv[i, j] * H[j] / hz
+    eps1 = take1(ar, nq)
+    n2 = 0.0
+    for i in range(nq):
+        acc = eps_v[i]
+        for j in range(nq):
+            acc += free[i, j] * z[j]
+        eps1[i] = acc
+        n2 += acc * acc
+    diag[0] = task_residual(A, b, eps1)
+    diag[1] = math.sqrt(n2)
+    diag[2] = float(rank_Q)
+    diag[3] = hz * sQ[0] if sQ.shape[0] > 0 else 0.0
+    diag[4] = math.sqrt(mu2)
+    return eps1
+
+
+@register
+@dataclass(frozen=True)
+class TaskPriority(Strategy):
+    """The vibration task first, joint speed in its null space (module docstring).
+
+    Attributes:
+        sigma0: conditioning threshold of the damped first level [sqrt(kg) m].
+        mu_max: its damping at ``s_min(A) = 0`` [sqrt(kg) m] (0: Case 3's undamped A^+ b).
+        q_tol: absolute singular-value floor of the projector N (I - A^+ A) [-].
+        horizon: the velocity horizon h [s]; None (default): the scheme's own velocity map
+            (3 dt / 2 for the paper scheme), and ``DEFAULT_HORIZON`` = 1.5 ms for the
+            continuous schemes, which have none (as ``vibration_mobility``).
+        xi_c: the modal damping ratio the vibration task imposes, one number or one per mode.
+        atol: absolute singular-value floor of A [sqrt(kg) m].
+        null_damping: null-space velocity damping time [s] (see :class:`Strategy`), off: it
+            would break the priority (module docstring).
+    """
+
+    sigma0: float = PRIORITY_SIGMA0
+    mu_max: float = PRIORITY_MU_MAX
+    q_tol: float = 1e-8
+    horizon: float | None = None
+    xi_c: float | tuple[float, ...] = 0.7
+    atol: float = 1e-9
+    name: ClassVar[str] = "task_priority"
+    description: ClassVar[str] = (
+        "damped vibration task first, next joint speed minimised in its null space"
+    )
+    kernel_code: ClassVar[int | None] = 5
+    diagnostics: ClassVar[tuple[Diagnostic, ...]] = (RESIDUAL, EPS1_NORM, RANK_Q, NORM_Q, DLS_MU)
+
+    def __post_init__(self) -> None:
+        check_dls(self.atol, self.sigma0, self.mu_max)
+        check_positive("q_tol", self.q_tol)
+        if self.horizon is not None:
+            check_positive("horizon", self.horizon)
+        check_positive("null_damping", self.null_damping, allow_zero=True)
+        _check_xi(self.xi_c)
+
+    def bind(self, n_q: int, n_f: int) -> None:
+        """Needs two redundant joints or more and a flexible link; xi_c against the modes."""
+        from flexarm.strategies.paper import Vibration
+
+        if n_q - 2 < 2:
+            raise InvalidConfig(
+                f"strategy {self.name!r} needs at least 2 redundant joints (n_R - 2 >= 2 for "
+                f"the 2-D position task); the arm has {n_q} joints, {n_q - 2} redundant: use "
+                f"'damped_vibration' (with one redundant joint its second level is empty)",
+                "strategy.name",
+                self.name,
+            )
+        Vibration.bind(self, n_q, n_f)  # type: ignore[arg-type]
+
+    def kernel_params(self, n_q: int, n_f: int) -> FloatArray:
+        """``[atol, sigma0, mu_max, q_tol, horizon (NaN: the scheme's), xi_c (n_F)]``."""
+        hz = math.nan if self.horizon is None else float(self.horizon)
+        return np.concatenate(
+            (
+                [self.atol, self.sigma0, self.mu_max, self.q_tol, hz],
+                _xi_vector(self.xi_c, n_f),
+            )
+        )
+
+    def self_motion(self, step: StepContext) -> SelfMotion:
+        """The compiled kernel at a step (the Python-level API)."""
+        diag = np.zeros(5)
+        eps1 = task_priority_kernel(
+            self.kernel_params(step.q.shape[0], step.phi.shape[0]),
+            _model_of(step),
+            step.phid,
+            step.N,
+            step.qdd_p,
+            step.mass_matrix(),
+            step.f,
+            step.qd_base,
+            float(step.qd_gain),
+            diag,
+            arena(0),
+        )
+        keys = ("residual", "eps1_norm", "rank_Q", "norm_Q", "dls_mu")
+        return SelfMotion(eps1, {k: float(v) for k, v in zip(keys, diag, strict=True)})
