@@ -6,6 +6,8 @@
     flexarm strategies                       the registered strategies and their parameters
     flexarm map CONFIG [--out DIR]           the self-motion map of the initial tip
     flexarm compare CONFIG [--strategies a,b] [--out DIR]   strategies side by side
+    flexarm sweep CONFIG --grid KEY=V1,V2 [--scheduler ADDR] [--resume]   many runs, one table
+    flexarm sweep-report TABLE [--x KEY --y KEY --metric M]    figures of a sweep
     flexarm --version                        the version
 
 Errors in the input are printed as one clear message (exit code 2), never a traceback.
@@ -556,6 +558,136 @@ def compare(
         for name, why in cmp.skipped.items():
             err_console.print(f"[yellow]skipped[/] {name}: {escape(why)}", soft_wrap=True)
         console.print(f"wrote {len(cmp.files)} files to {escape(str(out))}/", soft_wrap=True)
+
+
+@app.command()
+def sweep(
+    config: Annotated[Path, typer.Argument(help="the base model + task file (TOML)")],
+    grid: Annotated[
+        list[str] | None,
+        typer.Option(help="KEY=V1,V2,... swept as a product with the other --grid keys"),
+    ] = None,
+    random: Annotated[int, typer.Option(help="number of random (Latin hypercube) samples")] = 0,
+    range_: Annotated[
+        list[str] | None,
+        typer.Option("--range", help="KEY=LO:HI sampled by --random (in the file's units)"),
+    ] = None,
+    seed: Annotated[int, typer.Option(help="seed of the random samples")] = 0,
+    strategies: Annotated[
+        str | None, typer.Option(help="comma-separated strategies, crossed with the points")
+    ] = None,
+    workers: Annotated[
+        int | None, typer.Option(help="worker processes (default: the cores; 1: serial)")
+    ] = None,
+    scheduler: Annotated[
+        str | None,
+        typer.Option(help="dask scheduler tcp://HOST:PORT, or 'local' for a LocalCluster"),
+    ] = None,
+    out: Annotated[Path, typer.Option(help="output directory")] = Path("flexarm-sweep"),
+    resume: Annotated[bool, typer.Option(help="skip the runs already in --out")] = False,
+    keep_series: Annotated[
+        bool, typer.Option(help="also write every run's time series (series/<run_id>.nc)")
+    ] = False,
+    csv: Annotated[bool, typer.Option(help="also write sweep.csv")] = False,
+) -> None:
+    """Run many variants of one model file; one table (Parquet), resumable."""
+    with _friendly_errors():
+        from rich.progress import (
+            BarColumn,
+            MofNCompleteColumn,
+            Progress,
+            TextColumn,
+            TimeElapsedColumn,
+            TimeRemainingColumn,
+        )
+
+        from flexarm.sweep import SweepSpec, parse_grid, parse_ranges
+        from flexarm.sweep import sweep as run_sweep
+
+        spec = SweepSpec(
+            grid=parse_grid(grid or []),
+            ranges=parse_ranges(range_ or []),
+            n_random=random,
+            seed=seed,
+            strategies=[s.strip() for s in strategies.split(",") if s.strip()]
+            if strategies
+            else (),
+        )
+        prog = Progress(
+            TextColumn("sweep"),
+            BarColumn(),
+            MofNCompleteColumn(),
+            TextColumn("{task.fields[failed]} failed"),
+            TextColumn("{task.fields[rate]}"),
+            TimeElapsedColumn(),
+            TimeRemainingColumn(),
+            console=err_console,
+        )
+        bar: list[Any] = []
+        t0 = [0.0]
+
+        def report(p: Any) -> None:
+            import time
+
+            if not bar:
+                prog.start()
+                t0[0] = time.perf_counter()
+                bar.append(prog.add_task("sweep", total=p.total, failed=0, rate=""))
+            dt = max(time.perf_counter() - t0[0], 1e-9)
+            prog.update(bar[0], completed=p.done, failed=p.failed, rate=f"{p.done / dt:.1f} runs/s")
+
+        try:
+            res = run_sweep(
+                config,
+                spec,
+                out,
+                workers=workers,
+                scheduler=scheduler,
+                resume=resume,
+                keep_series=keep_series,
+                csv=csv,
+                progress=report,
+            )
+        finally:
+            if bar:
+                prog.stop()
+        df = res.table
+        counts = df["status"].value_counts().to_dict() if len(df) else {}
+        text = ", ".join(f"{v} {k}" for k, v in counts.items()) or "no rows"
+        console.print(
+            f"{res.n_points} points: {res.n_run} run now ({res.executor}), {res.n_skipped} "
+            f"already done; {text}; {res.wall_s:.1f} s",
+            soft_wrap=True,
+        )
+        if res.interrupted:
+            err_console.print(
+                f"[yellow]interrupted:[/] {len(df)} rows kept in {escape(str(out))}/parts; "
+                "run again with --resume to finish",
+                soft_wrap=True,
+            )
+            raise typer.Exit(130)
+        console.print(f"wrote {', '.join(escape(str(p)) for p in res.files)}", soft_wrap=True)
+
+
+@app.command("sweep-report")
+def sweep_report(
+    table: Annotated[Path, typer.Argument(help="sweep.parquet, sweep.csv or a sweep's --out")],
+    x: Annotated[str | None, typer.Option(help="swept key on the x axis")] = None,
+    y: Annotated[str | None, typer.Option(help="second swept key: a heat map")] = None,
+    metric: Annotated[str, typer.Option(help="metric column")] = "residual_mm",
+    out: Annotated[
+        Path | None, typer.Option(help="output directory (default: beside TABLE)")
+    ] = None,
+) -> None:
+    """Figures and a summary of a sweep's table: a metric over one or two swept keys."""
+    with _friendly_errors():
+        from flexarm.sweep import load_table, report_sweep
+
+        df = load_table(table)
+        dest = out if out is not None else (table if table.is_dir() else table.parent)
+        rep = report_sweep(df, dest, x=x, y=y, metric=metric)
+        console.print(rep.summary, markup=False, highlight=False, soft_wrap=True)
+        console.print(f"wrote {', '.join(escape(str(p)) for p in rep.files)}", soft_wrap=True)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -34,6 +34,7 @@ if TYPE_CHECKING:  # pragma: no cover
 
 __all__ = [
     "animate",
+    "plot_sweep",
     "plot_comparison",
     "auto_exaggeration",
     "plot_diagnostics",
@@ -1286,4 +1287,83 @@ def plot_comparison(results: Results) -> Figure:
     _finish(axes[2], xlabel="t [s]", ylabel="manipulability [m^2]", title="", legend_loc="none")
     axes[0].set_xlim(*_t_limits(rs))
     fig.suptitle("Strategies compared (x: run stopped early)")
+    return fig
+
+
+def plot_sweep(table: Any, x: str, metric: str, y: str | None = None) -> Figure:
+    """A sweep's metric over one swept key (a line per strategy) or two (a heat map each).
+
+    Runs that did not complete are never drawn as values: crosses mark them on the lines (at
+    the bottom of the axes) and hatched cells in the heat maps.
+
+    Args:
+        table: the sweep's table (:func:`flexarm.sweep.load_table`).
+        x: swept key on the x axis.
+        metric: the metric column.
+        y: a second swept key (heat maps).
+
+    Returns:
+        The figure.
+    """
+    import pandas as pd
+
+    df = table
+    strategies = list(dict.fromkeys(df["strategy"]))
+    if y is None:
+        fig = _figure(8.0, 4.8)
+        ax = fig.add_subplot(1, 1, 1)
+        colors = _case_colors(len(strategies))
+        numeric = pd.api.types.is_numeric_dtype(df[x])
+        cats = list(dict.fromkeys(df[x])) if not numeric else []
+        for name, color in zip(strategies, colors, strict=True):
+            g = df[df["strategy"] == name].copy()
+            g["_x"] = g[x] if numeric else g[x].map(cats.index)
+            g = g.sort_values("_x")
+            good = g[g["status"] == "completed"]
+            ax.plot(good["_x"], good[metric], marker="o", ms=4, lw=1.2, color=color, label=name)
+            bad = g[g["status"] != "completed"]
+            if len(bad):
+                ax.plot(
+                    bad["_x"],
+                    np.zeros(len(bad)),
+                    ls="none",
+                    marker="x",
+                    ms=8,
+                    mew=2,
+                    color=color,
+                    transform=ax.get_xaxis_transform(),
+                    clip_on=False,
+                    label=f"{name}: stopped early",
+                )
+        if not numeric:
+            ax.set_xticks(range(len(cats)), [str(c) for c in cats])
+        _finish(ax, xlabel=x, ylabel=metric, title=f"{metric} over {x}", legend_loc="outside")
+        return fig
+    from matplotlib.patches import Rectangle
+
+    n = len(strategies)
+    fig = _figure(5.0 * n + 1.0, 4.4)
+    axes = fig.subplots(1, n, squeeze=False)[0]
+    for ax, name in zip(axes, strategies, strict=True):
+        g = df[df["strategy"] == name]
+        xs = sorted(dict.fromkeys(g[x]))
+        ys = sorted(dict.fromkeys(g[y]))
+        Z = np.full((len(ys), len(xs)), np.nan)
+        bad = np.zeros_like(Z, dtype=bool)
+        for _, row in g.iterrows():
+            i, j = ys.index(row[y]), xs.index(row[x])
+            if row["status"] == "completed":
+                Z[i, j] = row[metric]
+            else:
+                bad[i, j] = True
+        im = ax.imshow(Z, origin="lower", aspect="auto", cmap="viridis")
+        fig.colorbar(im, ax=ax, label=metric)
+        for i, j in zip(*np.nonzero(bad), strict=True):
+            ax.add_patch(
+                Rectangle((j - 0.5, i - 0.5), 1, 1, fill=False, hatch="xx", ec="tab:red", lw=0)
+            )
+        ax.set_xticks(range(len(xs)), [f"{v:g}" if isinstance(v, float) else str(v) for v in xs])
+        ax.set_yticks(range(len(ys)), [f"{v:g}" if isinstance(v, float) else str(v) for v in ys])
+        _finish(ax, xlabel=x, ylabel=y, title=f"{name} (hatched: stopped early)", legend_loc="none")
+    fig.suptitle(f"{metric} over {x} and {y}")
     return fig

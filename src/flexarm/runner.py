@@ -535,9 +535,16 @@ def _setup_config(config: Config, outputs: Sequence[str], case_label: str) -> _R
         None,
         outputs,
         case_label,
-        config.text,
+        config.text or _config_text(config),
         config.limits,
     )
+
+
+def _config_text(config: Config) -> str:
+    """The model-file text of a config built in code (stored in the result, as a file's is)."""
+    from flexarm.config import dumps
+
+    return dumps(config)
 
 
 def _copy_model(model: ArmModel) -> ArmModel:

@@ -1,0 +1,801 @@
+"""`flexarm sweep`: many runs of one model file, on local processes or a Dask cluster, resumable.
+
+A sweep is the base model file and a set of points: a grid (``--grid KEY=V1,V2``, the product
+of every grid key), random samples (``--random N --seed S`` over ``--range KEY=LO:HI``, a Latin
+hypercube) and strategies (``--strategies a,b``, crossed with both).  Every key is a dotted path
+of the model file, as for ``--set``.  Each point is one run through :func:`flexarm.run`; its
+row in the table holds the swept values, the status, the metrics of
+:func:`flexarm.compare.row_of`, the wall time and, for a failed run, the error.
+
+The table is written incrementally: rows are flushed in chunks to ``DIR/parts/part-*.parquet``
+(each written to a temporary file and renamed, so a part is whole or absent), and the parts
+are joined into ``DIR/sweep.parquet`` (and ``sweep.csv`` on request) at the end.  A run is
+keyed by a hash of its full configuration, so ``--resume`` skips every run whose row is
+already in a part, and an interrupted sweep keeps what it finished.
+
+Executors: ``serial`` (in this process), local worker processes (the default), or a
+``dask.distributed`` cluster (``--scheduler tcp://HOST:PORT``; ``local`` starts a
+``LocalCluster``).  A failing run is recorded (status ``failed`` and its error) and the sweep
+goes on; a worker that dies is retried once, then its run is recorded as failed.
+
+This module is an edge: the core never imports it.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import signal
+import time
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from flexarm.exceptions import FlexarmError, InvalidConfig
+
+#: Runs per task sent to a worker (amortises the inter-process cost of a 30 ms run).
+CHUNK = 8
+
+#: Rows per part file of the table.
+PART_ROWS = 64
+
+#: Metric columns of a row (from :func:`flexarm.compare.row_of`), in table order.
+METRICS: tuple[str, ...] = (
+    "max_ee_mm",
+    "rms_ee_mm",
+    "residual_mm",
+    "locked_residual_mm",
+    "max_err_nominal_mm",
+    "max_err_actual_mm",
+    "peak_qd_deg_s",
+    "rms_qd_deg_s",
+    "qd_after_1s_deg_s",
+    "qd_final_deg_s",
+    "motion_end_s",
+    "min_manipulability_m2",
+    "peak_tau_Nm",
+)
+
+#: The derived outputs a sweep computes for its metrics (no centrelines: they cost the most).
+OUTPUTS: tuple[str, ...] = ("kinematics", "torques")
+
+
+# --------------------------------------------------------------------------------------------
+# points
+# --------------------------------------------------------------------------------------------
+def split_values(text: str) -> list[str]:
+    """Split ``V1,V2,...`` at the commas outside brackets and quotes (``[1, 2],[3, 4]``)."""
+    out: list[str] = []
+    depth = 0
+    quote = ""
+    cur = ""
+    for ch in text:
+        if quote:
+            quote = "" if ch == quote else quote
+        elif ch in "\"'":
+            quote = ch
+        elif ch in "[{":
+            depth += 1
+        elif ch in "]}":
+            depth -= 1
+        elif ch == "," and depth == 0:
+            out.append(cur.strip())
+            cur = ""
+            continue
+        cur += ch
+    out.append(cur.strip())
+    return [v for v in out if v]
+
+
+def _literal(text: str) -> Any:
+    """A value as the model file would read it (TOML literal), else the text itself."""
+    import tomllib
+
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text
+
+
+def parse_grid(items: Sequence[str]) -> dict[str, list[Any]]:
+    """``["KEY=V1,V2", ...]`` -> ``{KEY: [V1, V2]}`` (values as TOML literals)."""
+    grid: dict[str, list[Any]] = {}
+    for item in items:
+        key, sep, values = item.partition("=")
+        key = key.strip()
+        if not sep or not key or not values.strip():
+            raise InvalidConfig(
+                f"--grid {item!r} must be KEY=V1,V2,... (e.g. strategy.xi_c=0.3,0.5,0.7)",
+                "grid",
+                item,
+            )
+        if key in grid:
+            raise InvalidConfig(f"--grid key {key!r} is given twice", "grid", item)
+        grid[key] = [_literal(v) for v in split_values(values)]
+    return grid
+
+
+def parse_ranges(items: Sequence[str]) -> dict[str, tuple[float, float]]:
+    """``["KEY=LO:HI", ...]`` -> ``{KEY: (LO, HI)}`` with finite LO < HI."""
+    ranges: dict[str, tuple[float, float]] = {}
+    for item in items:
+        key, sep, rng = item.partition("=")
+        lo_s, sep2, hi_s = rng.partition(":")
+        try:
+            lo, hi = float(lo_s), float(hi_s)
+        except ValueError:
+            lo = hi = math.nan
+        key = key.strip()
+        if not (sep and sep2 and key and math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+            raise InvalidConfig(
+                f"--range {item!r} must be KEY=LO:HI with finite numbers LO < HI "
+                "(e.g. strategy.xi_c=0.2:0.9)",
+                "range",
+                item,
+            )
+        ranges[key] = (lo, hi)
+    return ranges
+
+
+@dataclass(frozen=True)
+class SweepSpec:
+    """What to sweep.
+
+    Attributes:
+        grid: key -> values; every combination is a point.
+        ranges: key -> (lo, hi); ``n_random`` Latin-hypercube samples over them.
+        n_random: number of random samples (0: none).
+        seed: seed of the random samples.
+        strategies: strategy names crossed with the points (empty: the file's).
+    """
+
+    grid: Mapping[str, Sequence[Any]] = field(default_factory=dict)
+    ranges: Mapping[str, tuple[float, float]] = field(default_factory=dict)
+    n_random: int = 0
+    seed: int = 0
+    strategies: Sequence[str] = ()
+
+    def points(self) -> list[dict[str, Any]]:
+        """The points: one dict of ``key -> value`` per run (``strategy.name`` included)."""
+        import itertools
+
+        if self.n_random < 0:
+            raise InvalidConfig(
+                f"--random must be >= 0, got {self.n_random}", "random", self.n_random
+            )
+        if self.ranges and self.n_random == 0:
+            raise InvalidConfig(
+                "--range needs --random N (how many samples to draw)", "random", self.n_random
+            )
+        if self.n_random and not self.ranges:
+            raise InvalidConfig("--random needs at least one --range KEY=LO:HI", "range", None)
+        overlap = set(self.grid) & set(self.ranges)
+        if overlap:
+            raise InvalidConfig(
+                f"key {sorted(overlap)[0]!r} is both a --grid and a --range key", "range", None
+            )
+        grid_pts: list[dict[str, Any]] = [
+            dict(zip(self.grid, combo, strict=True))
+            for combo in itertools.product(*self.grid.values())
+        ]
+        rand_pts: list[dict[str, Any]] = [{}]
+        if self.n_random:
+            from scipy.stats import qmc
+
+            keys = list(self.ranges)
+            sample = qmc.LatinHypercube(d=len(keys), seed=self.seed).random(self.n_random)
+            lo = np.array([self.ranges[k][0] for k in keys])
+            hi = np.array([self.ranges[k][1] for k in keys])
+            vals = qmc.scale(sample, lo, hi)
+            rand_pts = [
+                {k: float(f"{v:.12g}") for k, v in zip(keys, row, strict=True)} for row in vals
+            ]
+        strat = [{"strategy.name": s} for s in self.strategies] or [{}]
+        return [{**s, **g, **r} for s in strat for g in grid_pts for r in rand_pts]
+
+
+def _toml_value(value: Any) -> str:
+    import tomli_w
+
+    return tomli_w.dumps({"v": value}).split("=", 1)[1].strip()
+
+
+def point_config(base: Mapping[str, Any], point: Mapping[str, Any]) -> dict[str, Any]:
+    """The model-file dict of one point: the strategy swapped first, then the overrides."""
+    from flexarm.config import apply_overrides
+    from flexarm.strategies import applicable_params
+
+    d = json.loads(json.dumps(base))
+    name = point.get("strategy.name")
+    if name is not None:
+        params = {k: v for k, v in d.get("strategy", {}).items() if k != "name"}
+        d["strategy"] = {"name": name, **applicable_params(str(name), params)}
+    overrides = [f"{k}={_toml_value(v)}" for k, v in point.items() if k != "strategy.name"]
+    return apply_overrides(d, overrides)
+
+
+def run_key(d: Mapping[str, Any]) -> str:
+    """A hash of a run's full configuration (the key ``--resume`` matches rows by)."""
+    text = json.dumps(d, sort_keys=True, separators=(",", ":"), default=str)
+    return hashlib.sha256(text.encode()).hexdigest()[:20]
+
+
+# --------------------------------------------------------------------------------------------
+# one run -> one row
+# --------------------------------------------------------------------------------------------
+def run_point(
+    index: int, key: str, d: Mapping[str, Any], point: Mapping[str, Any], series_dir: str = ""
+) -> dict[str, Any]:
+    """Run one point and return its row; an error becomes a row with status ``failed``."""
+    import warnings
+
+    from flexarm.exceptions import FlexarmWarning
+
+    t0 = time.perf_counter()
+    row: dict[str, Any] = {"index": index, "run_id": key, **_columns(point)}
+    try:
+        from flexarm.compare import row_of
+        from flexarm.config import from_dict
+        from flexarm.runner import run_config
+
+        cfg = from_dict(d)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", FlexarmWarning)
+            res = run_config(cfg, outputs=OUTPUTS)
+            metrics = row_of(res, math.nan)
+        row["strategy"] = cfg.strategy.name
+        row["status"] = res.status
+        row["stop_time_s"] = float(res.ds.attrs.get("stop_time", math.nan))
+        row["stop_reason"] = str(res.ds.attrs.get("stop_reason", ""))
+        row["error"] = ""
+        for m in METRICS:
+            row[m] = float(metrics[m])
+        if series_dir:
+            res.to_netcdf(Path(series_dir) / f"{key}.nc")
+    except (FlexarmError, ValueError, ArithmeticError, MemoryError) as error:
+        row.update(
+            strategy=str(d.get("strategy", {}).get("name", "")),
+            status="failed",
+            stop_time_s=math.nan,
+            stop_reason="",
+            error=f"{type(error).__name__}: {error}".splitlines()[0][:500],
+        )
+        for m in METRICS:
+            row[m] = math.nan
+    row["wall_s"] = time.perf_counter() - t0
+    row["worker"] = f"{os.uname().nodename}:{os.getpid()}"
+    return row
+
+
+def run_chunk(
+    items: Sequence[tuple[int, str, Mapping[str, Any], Mapping[str, Any]]], series_dir: str = ""
+) -> list[dict[str, Any]]:
+    """Rows of several points, run one after the other in this process (one task)."""
+    return [run_point(i, k, d, p, series_dir) for i, k, d, p in items]
+
+
+def _columns(point: Mapping[str, Any]) -> dict[str, Any]:
+    """A point's values as table columns (lists as their TOML text, so a column has one type)."""
+    out: dict[str, Any] = {}
+    for k, v in point.items():
+        if k == "strategy.name":
+            continue
+        if isinstance(v, bool) or not isinstance(v, int | float):
+            v = v if isinstance(v, str) else _toml_value(v)
+        else:
+            v = float(v)
+        out[k] = v
+    return out
+
+
+# --------------------------------------------------------------------------------------------
+# the table on disk
+# --------------------------------------------------------------------------------------------
+def _parts_dir(out: Path) -> Path:
+    return out / "parts"
+
+
+def read_parts(out: Path) -> pd.DataFrame:
+    """Every row written so far (an empty frame if none)."""
+    parts = sorted(_parts_dir(out).glob("part-*.parquet"))
+    if not parts:
+        return pd.DataFrame()
+    return pd.concat([pd.read_parquet(p) for p in parts], ignore_index=True)
+
+
+def _write_part(out: Path, rows: list[dict[str, Any]]) -> Path:
+    pdir = _parts_dir(out)
+    pdir.mkdir(parents=True, exist_ok=True)
+    stamp = f"{time.time_ns():x}-{os.getpid()}"
+    path = pdir / f"part-{stamp}.parquet"
+    tmp = pdir / f".tmp-{stamp}.parquet"
+    try:
+        pd.DataFrame(rows).to_parquet(tmp, index=False)
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+    return path
+
+
+def _write_table(out: Path, df: pd.DataFrame, csv: bool) -> list[Path]:
+    from flexarm.results import atomic_path
+
+    files = []
+    with atomic_path(out / "sweep.parquet") as tmp:
+        df.to_parquet(tmp, index=False)
+    files.append(out / "sweep.parquet")
+    if csv:
+        with atomic_path(out / "sweep.csv") as tmp:
+            df.to_csv(tmp, index=False)
+        files.append(out / "sweep.csv")
+    return files
+
+
+def load_table(path: str | os.PathLike[str]) -> pd.DataFrame:
+    """A sweep's table from ``sweep.parquet``, ``sweep.csv`` or its output directory."""
+    p = Path(path)
+    if p.is_dir():
+        p = p / "sweep.parquet" if (p / "sweep.parquet").exists() else p / "sweep.csv"
+    if not p.exists():
+        raise InvalidConfig(f"sweep table {str(p)!r} does not exist", "table", str(p))
+    if p.suffix == ".csv":
+        return pd.read_csv(p)
+    return pd.read_parquet(p)
+
+
+# --------------------------------------------------------------------------------------------
+# executors
+# --------------------------------------------------------------------------------------------
+Task = list[tuple[int, str, dict[str, Any], dict[str, Any]]]
+RunChunk = Callable[[Task, str], list[dict[str, Any]]]
+
+
+class _Serial:
+    """Runs the tasks in this process."""
+
+    name = "serial"
+
+    def __init__(self, fn: RunChunk) -> None:
+        self.fn = fn
+
+    def run(self, tasks: list[Task], series: str) -> Iterator[list[dict[str, Any]]]:
+        for task in tasks:
+            yield self.fn(task, series)
+
+    def close(self) -> None:
+        pass
+
+
+class _Processes:
+    """Local worker processes (spawned); a task lost with a dying worker is retried once."""
+
+    name = "processes"
+
+    def __init__(self, fn: RunChunk, workers: int) -> None:
+        self.fn = fn
+        self.workers = workers
+        self.pool: Any = None
+
+    def _pool(self, workers: int) -> Any:
+        import multiprocessing as mp
+        from concurrent.futures import ProcessPoolExecutor
+
+        return ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"))
+
+    def run(self, tasks: list[Task], series: str) -> Iterator[list[dict[str, Any]]]:
+        from concurrent.futures import FIRST_COMPLETED, wait
+        from concurrent.futures.process import BrokenProcessPool
+
+        self.pool = self._pool(self.workers)
+        pending = {self.pool.submit(self.fn, t, series): t for t in tasks}
+        lost: list[Task] = []
+        while pending:
+            done, _ = wait(pending, return_when=FIRST_COMPLETED)
+            for fut in done:
+                task = pending.pop(fut)
+                try:
+                    yield fut.result()
+                except BrokenProcessPool:
+                    lost.append(task)
+            if lost and any(isinstance(f.exception(), BrokenProcessPool) for f in done if f.done()):
+                # the pool is broken: every pending task is lost with it
+                for fut, task in list(pending.items()):
+                    lost.append(task)
+                    pending.pop(fut)
+        self.pool.shutdown(cancel_futures=True)
+        # retry the lost tasks once, point by point in a single worker, so that a second loss
+        # is attributed to the point that caused it
+        for task in lost:
+            for item in task:
+                pool = self._pool(1)
+                try:
+                    yield pool.submit(self.fn, [item], series).result()
+                except BrokenProcessPool:
+                    yield [_lost_row(item)]
+                finally:
+                    pool.shutdown(cancel_futures=True)
+
+    def close(self) -> None:
+        if self.pool is not None:
+            self.pool.shutdown(wait=False, cancel_futures=True)
+
+
+class _Dask:
+    """A ``dask.distributed`` cluster: an existing scheduler or a LocalCluster."""
+
+    name = "dask"
+
+    def __init__(self, fn: RunChunk, address: str, workers: int) -> None:
+        try:
+            import dask
+            from dask.distributed import Client, LocalCluster
+        except ImportError as error:  # pragma: no cover - dask is a dependency
+            raise InvalidConfig(
+                f"--scheduler needs dask.distributed ({error}); pip install 'dask[distributed]'",
+                "scheduler",
+                address,
+            ) from None
+        self.fn = fn
+        self.cluster = None
+        # a worker that dies is retried once (on another worker), then its task fails
+        dask.config.set({"distributed.scheduler.allowed-failures": 1})
+        if address == "local":
+            self.cluster = LocalCluster(
+                n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None
+            )
+            self.client = Client(self.cluster)
+        else:
+            try:
+                self.client = Client(address, timeout=10)
+            except (OSError, TimeoutError, ValueError) as error:
+                raise InvalidConfig(
+                    f"--scheduler {address!r}: cannot connect ({error}); start one with "
+                    "`dask scheduler` and `dask worker ADDRESS` (docs/sweeps.md)",
+                    "scheduler",
+                    address,
+                ) from None
+
+    def run(self, tasks: list[Task], series: str) -> Iterator[list[dict[str, Any]]]:
+        from dask.distributed import as_completed
+
+        futures = {self.client.submit(self.fn, t, series, pure=False): t for t in tasks}
+        for fut in as_completed(list(futures)):
+            task = futures[fut]
+            try:
+                yield fut.result()
+            except Exception:  # KilledWorker and the like: the worker died twice
+                yield [_lost_row(item) for item in task]
+
+    def close(self) -> None:
+        self.client.close()
+        if self.cluster is not None:
+            self.cluster.close()
+
+
+def _lost_row(item: tuple[int, str, Mapping[str, Any], Mapping[str, Any]]) -> dict[str, Any]:
+    index, key, d, point = item
+    row: dict[str, Any] = {
+        "index": index,
+        "run_id": key,
+        **_columns(point),
+        "strategy": str(d.get("strategy", {}).get("name", "")),
+        "status": "failed",
+        "stop_time_s": math.nan,
+        "stop_reason": "",
+        "error": "worker died twice while running this point",
+    }
+    row.update({m: math.nan for m in METRICS})
+    row.update(wall_s=math.nan, worker="")
+    return row
+
+
+# --------------------------------------------------------------------------------------------
+# the sweep
+# --------------------------------------------------------------------------------------------
+@dataclass
+class SweepOutput:
+    """What :func:`sweep` did.
+
+    Attributes:
+        table: every row (this run's and those resumed), ordered by point index.
+        files: the table files written.
+        n_points: points of the sweep.
+        n_run: runs made by this call.
+        n_skipped: runs skipped because their rows were already written (``resume``).
+        interrupted: True if the sweep was stopped (Ctrl-C / SIGTERM) before the end.
+        executor: ``serial``, ``processes`` or ``dask``.
+        wall_s: wall time of the call [s].
+    """
+
+    table: pd.DataFrame
+    files: list[Path]
+    n_points: int
+    n_run: int
+    n_skipped: int
+    interrupted: bool
+    executor: str
+    wall_s: float
+
+
+class Progress:
+    """What the sweep reports as it goes (done, failed, running, total)."""
+
+    def __init__(self, total: int) -> None:
+        self.total = total
+        self.done = 0
+        self.failed = 0
+        self.running = 0
+
+    def update(self, rows: list[dict[str, Any]]) -> None:  # noqa: D102
+        self.done += len(rows)
+        self.failed += sum(1 for r in rows if r["status"] == "failed")
+
+
+@contextmanager
+def _sigterm_as_interrupt() -> Iterator[None]:
+    """SIGTERM stops the sweep like Ctrl-C (what is finished is kept)."""
+    try:
+        old = signal.signal(signal.SIGTERM, signal.default_int_handler)
+    except ValueError:  # not the main thread
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, old)
+
+
+def sweep(
+    config: str | os.PathLike[str] | Any,
+    spec: SweepSpec,
+    out_dir: str | os.PathLike[str],
+    workers: int | None = None,
+    scheduler: str | None = None,
+    resume: bool = False,
+    keep_series: bool = False,
+    csv: bool = False,
+    progress: Callable[[Progress], None] | None = None,
+    run_chunk_fn: RunChunk | None = None,
+    chunk: int = CHUNK,
+) -> SweepOutput:
+    """Run a sweep; write its table (and series on request) into ``out_dir``.
+
+    Args:
+        config: the base model file (path) or a :class:`~flexarm.spec.Config`.
+        spec: the points.
+        out_dir: output directory (``parts/``, ``sweep.parquet``, ``series/``).
+        workers: worker processes (default: the number of cores; 1: in this process).
+        scheduler: ``None`` (local processes), ``"local"`` (a dask LocalCluster of
+            ``workers`` workers) or a dask scheduler address ``tcp://HOST:PORT``.
+        resume: keep the rows already in ``out_dir/parts`` and skip their runs; without it
+            an existing table in ``out_dir`` is an error (so nothing is overwritten by
+            accident).
+        keep_series: also write each run's full time series as ``series/<run_id>.nc``.
+        csv: also write ``sweep.csv``.
+        progress: called with a :class:`Progress` after every finished task.
+        run_chunk_fn: what runs a task (default :func:`run_chunk`; tests inject failures).
+        chunk: runs per task.
+
+    Returns:
+        A :class:`SweepOutput`; an interrupted sweep returns what it finished.
+    """
+    from flexarm.config import load, to_dict
+    from flexarm.spec import Config
+
+    t0 = time.perf_counter()
+    cfg = config if isinstance(config, Config) else load(config)
+    base = to_dict(cfg)
+    out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise InvalidConfig(f"--out {str(out)!r} exists and is not a directory", "out", str(out))
+    existing = read_parts(out) if out.is_dir() else pd.DataFrame()
+    if len(existing) and not resume:
+        raise InvalidConfig(
+            f"--out {str(out)!r} already holds a sweep ({len(existing)} rows); use --resume to "
+            "continue it or another --out",
+            "out",
+            str(out),
+        )
+    points = spec.points()
+    items: list[tuple[int, str, dict[str, Any], dict[str, Any]]] = []
+    for i, p in enumerate(points):
+        try:
+            d = point_config(base, p)
+        except InvalidConfig as error:
+            raise InvalidConfig(f"sweep point {i} {p}: {error}", error.field, error.value) from None
+        items.append((i, run_key(d), d, dict(p)))
+    done_ids = set(existing["run_id"]) if len(existing) else set()
+    todo = [it for it in items if it[1] not in done_ids]
+    out.mkdir(parents=True, exist_ok=True)
+    series = ""
+    if keep_series:
+        (out / "series").mkdir(exist_ok=True)
+        series = str(out / "series")
+    n_cpu = os.cpu_count() or 1
+    workers = max(1, workers if workers is not None else n_cpu)
+    fn = run_chunk_fn or run_chunk
+    executor: Any
+    if scheduler:
+        executor = _Dask(fn, scheduler, workers)
+    elif workers == 1:
+        executor = _Serial(fn)
+    else:
+        executor = _Processes(fn, workers)
+    tasks = [todo[k : k + chunk] for k in range(0, len(todo), chunk)]
+    prog = Progress(len(todo))
+    buffer: list[dict[str, Any]] = []
+    new_rows: list[dict[str, Any]] = []
+    interrupted = False
+    try:
+        with _sigterm_as_interrupt():
+            try:
+                for rows in executor.run(tasks, series):
+                    buffer += rows
+                    new_rows += rows
+                    prog.update(rows)
+                    if len(buffer) >= PART_ROWS:
+                        _write_part(out, buffer)
+                        buffer = []
+                    if progress is not None:
+                        progress(prog)
+            except KeyboardInterrupt:
+                interrupted = True
+    finally:
+        if buffer:
+            _write_part(out, buffer)
+        executor.close()
+    table = read_parts(out)
+    if len(table):
+        table = table.drop_duplicates("run_id", keep="first").sort_values("index")
+        table = table.reset_index(drop=True)
+    files = [] if interrupted else _write_table(out, table, csv)
+    return SweepOutput(
+        table,
+        files,
+        len(items),
+        len(new_rows),
+        len(items) - len(todo),
+        interrupted,
+        executor.name,
+        time.perf_counter() - t0,
+    )
+
+
+# --------------------------------------------------------------------------------------------
+# sweep-report
+# --------------------------------------------------------------------------------------------
+#: Columns of a sweep table that are not swept keys.
+FIXED_COLUMNS: tuple[str, ...] = (
+    "index",
+    "run_id",
+    "strategy",
+    "status",
+    "stop_time_s",
+    "stop_reason",
+    "error",
+    *METRICS,
+    "wall_s",
+    "worker",
+)
+
+
+def swept_keys(df: pd.DataFrame) -> list[str]:
+    """The swept keys of a sweep table (its columns that are not fixed)."""
+    return [c for c in df.columns if c not in FIXED_COLUMNS]
+
+
+@dataclass
+class SweepReport:
+    """What :func:`report_sweep` wrote: the summary text (Markdown) and the files."""
+
+    summary: str
+    files: list[Path]
+
+
+def _check_key(df: pd.DataFrame, key: str | None, what: str) -> None:
+    if key is not None and key not in swept_keys(df):
+        valid = ", ".join(swept_keys(df)) or "(none: the sweep only crossed strategies)"
+        raise InvalidConfig(
+            f"--{what} {key!r} is not a swept key of this table; valid: {valid}", what, key
+        )
+
+
+def summary_table(df: pd.DataFrame, metric: str) -> str:
+    """Per strategy: runs by status and the metric over the completed runs (min/median/max)."""
+    lines = [
+        f"| strategy | runs | completed | diverged | limit exceeded | failed | {metric} min | "
+        f"median | max | best point |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    keys = swept_keys(df)
+    for name, g in df.groupby("strategy", sort=False):
+        ok = g[g["status"] == "completed"]
+        vals = pd.to_numeric(ok[metric], errors="coerce").dropna()
+        counts = g["status"].value_counts()
+        if len(vals):
+            best = ok.loc[vals.idxmin()]
+            where = ", ".join(f"{k} = {best[k]}" for k in keys) or "-"
+            stats = [f"{vals.min():.4g}", f"{vals.median():.4g}", f"{vals.max():.4g}", where]
+        else:
+            stats = ["n/a", "n/a", "n/a", "-"]
+        lines.append(
+            f"| `{name}` | {len(g)} | {counts.get('completed', 0)} | {counts.get('diverged', 0)} "
+            f"| {counts.get('limit exceeded', 0)} | {counts.get('failed', 0)} | "
+            + " | ".join(stats)
+            + " |"
+        )
+    return "\n".join(lines)
+
+
+def report_sweep(
+    df: pd.DataFrame,
+    out_dir: str | os.PathLike[str],
+    x: str | None = None,
+    y: str | None = None,
+    metric: str = "residual_mm",
+) -> SweepReport:
+    """A figure of ``metric`` over one swept key (lines per strategy) or two (heat maps).
+
+    Runs that did not complete are marked (crosses on the lines, hatched cells in the heat
+    maps) and never drawn as values: their metrics cover the run up to its stop.
+
+    Raises:
+        InvalidConfig: ``x``, ``y`` or ``metric`` is not a column of the table.
+    """
+    from flexarm.plotting import plot_sweep, save_figure
+    from flexarm.results import atomic_write_text
+
+    if len(df) == 0:
+        raise InvalidConfig("the sweep table has no rows", "table", None)
+    if metric not in df.columns:
+        raise InvalidConfig(
+            f"--metric {metric!r} is not a column; valid: {', '.join(METRICS)}", "metric", metric
+        )
+    keys = swept_keys(df)
+    x = x or (keys[0] if keys else None)
+    _check_key(df, x, "x")
+    _check_key(df, y, "y")
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    files = []
+    if x is not None:
+        name = f"sweep_{metric}_{x}" + (f"_{y}" if y else "") + ".png"
+        files.append(save_figure(plot_sweep(df, x, metric, y=y), out / name.replace("/", "_")))
+    summary = summary_table(df, metric)
+    text = "\n".join(
+        [
+            "# flexarm sweep",
+            "",
+            f"{len(df)} runs; swept: {', '.join(keys) or 'strategies only'}; metric `{metric}` "
+            "over the completed runs (a run that stopped early is not ranked).",
+            "",
+            summary,
+            "",
+            *[f"![{metric}]({p.name})" for p in files],
+            "",
+        ]
+    )
+    files.append(atomic_write_text(out / "sweep_report.md", text))
+    return SweepReport(summary, files)
+
+
+__all__ = [
+    "METRICS",
+    "report_sweep",
+    "SweepOutput",
+    "SweepSpec",
+    "load_table",
+    "parse_grid",
+    "parse_ranges",
+    "point_config",
+    "run_key",
+    "run_point",
+    "sweep",
+]

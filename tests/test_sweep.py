@@ -1,0 +1,180 @@
+"""`flexarm sweep`: points, executors, failures, interruption and resume, the report."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+from typer.testing import CliRunner
+
+from flexarm.cli import app
+from flexarm.exceptions import InvalidConfig
+from flexarm.sweep import (
+    METRICS,
+    SweepSpec,
+    load_table,
+    parse_grid,
+    parse_ranges,
+    run_chunk,
+    split_values,
+    sweep,
+)
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+PAPER = EXAMPLES / "paper.toml"
+SHORT = ["simulation.t_end=3.5"]
+
+
+def spec(**kw) -> SweepSpec:
+    grid = parse_grid(["strategy.xi_c=0.4,0.7", "simulation.t_end=3.5", *kw.pop("grid", [])])
+    return SweepSpec(grid=grid, strategies=kw.pop("strategies", ["weighted"]), **kw)
+
+
+def comparable(df: pd.DataFrame) -> pd.DataFrame:
+    """The table without what legitimately differs between executions (time, worker)."""
+    return df.drop(columns=["wall_s", "worker"]).sort_values("index").reset_index(drop=True)
+
+
+def test_split_and_parse():
+    assert split_values("0.1, 0.2,[1, 2],'a,b'") == ["0.1", "0.2", "[1, 2]", "'a,b'"]
+    assert parse_grid(["initial.q_deg=[70, -140, 50],[75, -150, 60]"]) == {
+        "initial.q_deg": [[70, -140, 50], [75, -150, 60]]
+    }
+    assert parse_ranges(["strategy.xi_c=0.2:0.9"]) == {"strategy.xi_c": (0.2, 0.9)}
+    for bad in (["xi"], ["k="]):
+        with pytest.raises(InvalidConfig, match="--grid"):
+            parse_grid(bad)
+    for bad in (["k=1"], ["k=2:1"], ["k=a:b"]):
+        with pytest.raises(InvalidConfig, match="--range"):
+            parse_ranges(bad)
+
+
+def test_grid_is_a_product_crossed_with_strategies():
+    s = SweepSpec(
+        grid=parse_grid(["a.b=1,2,3", "c.d=x,y"]), strategies=["pseudoinverse", "weighted"]
+    )
+    pts = s.points()
+    assert len(pts) == 2 * 3 * 2
+    assert pts[0] == {"strategy.name": "pseudoinverse", "a.b": 1, "c.d": "x"}
+    assert len({tuple(sorted(p.items())) for p in pts}) == len(pts)
+
+
+def test_random_sampling_is_reproducible_and_stratified():
+    ranges = parse_ranges(["strategy.xi_c=0.2:0.9", "simulation.dt=5e-4:2e-3"])
+    a = SweepSpec(ranges=ranges, n_random=16, seed=3).points()
+    b = SweepSpec(ranges=ranges, n_random=16, seed=3).points()
+    c = SweepSpec(ranges=ranges, n_random=16, seed=4).points()
+    assert a == b and a != c
+    x = np.array([p["strategy.xi_c"] for p in a])
+    assert x.min() >= 0.2 and x.max() <= 0.9
+    # a Latin hypercube: one sample in each of the 16 equal bins of each range
+    bins = np.floor((x - 0.2) / (0.7 / 16)).astype(int)
+    assert sorted(bins) == list(range(16))
+    with pytest.raises(InvalidConfig, match="--random needs"):
+        SweepSpec(n_random=3).points()
+
+
+def test_failing_run_is_recorded_and_the_sweep_goes_on(tmp_path):
+    s = SweepSpec(
+        grid=parse_grid(["strategy.xi_c=0.5,-1.0", "simulation.t_end=3.5"]), strategies=["weighted"]
+    )
+    out = sweep(PAPER, s, tmp_path / "s", workers=1)
+    df = out.table
+    assert list(df["status"]) == ["completed", "failed"]
+    assert "strategy.xi_c must be a finite number > 0" in df.loc[1, "error"]
+    assert np.isfinite(df.loc[0, "residual_mm"]) and np.isnan(df.loc[1, "residual_mm"])
+    assert (tmp_path / "s" / "sweep.parquet").is_file()
+
+
+def test_interrupt_then_resume_equals_an_uninterrupted_sweep(tmp_path):
+    s = spec(strategies=["pseudoinverse", "weighted"])
+    full = sweep(PAPER, s, tmp_path / "full", workers=1)
+
+    calls = []
+
+    def stop_after_first(p):
+        calls.append(p.done)
+        raise KeyboardInterrupt
+
+    part = sweep(PAPER, s, tmp_path / "part", workers=1, chunk=1, progress=stop_after_first)
+    assert part.interrupted and len(part.table) == 1 and part.files == []
+    assert not (tmp_path / "part" / "sweep.parquet").exists()
+    with pytest.raises(InvalidConfig, match="--resume"):
+        sweep(PAPER, s, tmp_path / "part", workers=1)
+    rest = sweep(PAPER, s, tmp_path / "part", workers=1, resume=True)
+    assert rest.n_skipped == 1 and rest.n_run == full.n_points - 1
+    pd.testing.assert_frame_equal(comparable(rest.table), comparable(full.table))
+
+
+def kill_on_xi_04(items, series):
+    """A run function whose worker dies on the point xi_c = 0.4 (a crash, not an error)."""
+    if any(p.get("strategy.xi_c") == 0.4 for _, _, _, p in items):
+        os._exit(3)
+    return run_chunk(items, series)
+
+
+@pytest.mark.slow
+def test_a_killed_worker_loses_no_finished_row(tmp_path):
+    s = SweepSpec(
+        grid=parse_grid(["strategy.xi_c=0.3,0.4,0.5,0.6", "simulation.t_end=3.5"]),
+        strategies=["weighted"],
+    )
+    out = sweep(PAPER, s, tmp_path / "k", workers=2, chunk=1, run_chunk_fn=kill_on_xi_04)
+    df = out.table.set_index("strategy.xi_c")
+    assert df.loc[0.4, "status"] == "failed" and "worker died twice" in df.loc[0.4, "error"]
+    assert (df.drop(index=0.4)["status"] == "completed").all()
+    assert len(df) == 4
+
+
+@pytest.mark.slow
+def test_local_processes_and_a_dask_local_cluster_give_the_same_table(tmp_path):
+    s = spec(strategies=["pseudoinverse", "weighted"])
+    serial = sweep(PAPER, s, tmp_path / "serial", workers=1)
+    procs = sweep(PAPER, s, tmp_path / "procs", workers=2)
+    dask = sweep(PAPER, s, tmp_path / "dask", workers=2, scheduler="local")
+    assert (procs.executor, dask.executor) == ("processes", "dask")
+    for other in (procs, dask):
+        pd.testing.assert_frame_equal(comparable(other.table), comparable(serial.table))
+    assert set(METRICS) <= set(serial.table.columns)
+
+
+def test_cli_sweep_and_report(tmp_path):
+    runner = CliRunner()
+    out = tmp_path / "cli"
+    res = runner.invoke(
+        app,
+        [
+            "sweep",
+            str(PAPER),
+            "--grid",
+            "strategy.xi_c=0.4,0.7",
+            "--grid",
+            "simulation.t_end=3.5",
+            "--strategies",
+            "weighted,vibration",
+            "--workers",
+            "1",
+            "--out",
+            str(out),
+            "--csv",
+        ],
+    )
+    assert res.exit_code == 0, res.output
+    df = load_table(out)
+    assert len(df) == 4 and set(df["status"]) == {"completed", "diverged"}
+    assert pd.read_csv(out / "sweep.csv").shape[0] == 4
+    again = runner.invoke(
+        app,
+        ["sweep", str(PAPER), "--grid", "strategy.xi_c=0.4", "--workers", "1", "--out", str(out)],
+    )
+    assert again.exit_code == 2 and "--resume" in again.output
+    rep = runner.invoke(app, ["sweep-report", str(out), "--x", "strategy.xi_c"])
+    assert rep.exit_code == 0, rep.output
+    assert "| `vibration` | 2 | 0 | 2 |" in rep.output  # both diverged runs counted, not ranked
+    assert (out / "sweep_report.md").is_file()
+    assert list(out.glob("sweep_residual_mm_strategy.xi_c.png"))
+    bad = runner.invoke(app, ["sweep-report", str(out), "--x", "nope"])
+    assert bad.exit_code == 2 and "not a swept key" in bad.output
