@@ -623,15 +623,14 @@ def sweep(
             TimeRemainingColumn(),
             console=err_console,
         )
+        import time
+
         bar: list[Any] = []
-        t0 = [0.0]
+        t0 = [time.perf_counter()]
 
         def report(p: Any) -> None:
-            import time
-
             if not bar:
                 prog.start()
-                t0[0] = time.perf_counter()
                 bar.append(prog.add_task("sweep", total=p.total, failed=0, rate=""))
             dt = max(time.perf_counter() - t0[0], 1e-9)
             prog.update(bar[0], completed=p.done, failed=p.failed, rate=f"{p.done / dt:.1f} runs/s")

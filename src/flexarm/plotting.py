@@ -1339,11 +1339,19 @@ def plot_sweep(table: Any, x: str, metric: str, y: str | None = None) -> Figure:
             ax.set_xticks(range(len(cats)), [str(c) for c in cats])
         _finish(ax, xlabel=x, ylabel=metric, title=f"{metric} over {x}", legend_loc="outside")
         return fig
+    from matplotlib.colors import LogNorm, Normalize
     from matplotlib.patches import Rectangle
 
     n = len(strategies)
     fig = _figure(5.0 * n + 1.0, 4.4)
     axes = fig.subplots(1, n, squeeze=False)[0]
+    # one colour scale for every strategy (log when the values span more than a decade)
+    vals = pd.to_numeric(df.loc[df["status"] == "completed", metric], errors="coerce")
+    vals = vals[np.isfinite(vals)]
+    norm: Any = None
+    if len(vals):
+        lo, hi = float(vals.min()), float(vals.max())
+        norm = LogNorm(lo, hi) if lo > 0 and hi > 10 * lo else Normalize(lo, max(hi, lo + 1e-300))
     for ax, name in zip(axes, strategies, strict=True):
         g = df[df["strategy"] == name]
         xs = sorted(dict.fromkeys(g[x]))
@@ -1356,7 +1364,7 @@ def plot_sweep(table: Any, x: str, metric: str, y: str | None = None) -> Figure:
                 Z[i, j] = row[metric]
             else:
                 bad[i, j] = True
-        im = ax.imshow(Z, origin="lower", aspect="auto", cmap="viridis")
+        im = ax.imshow(Z, origin="lower", aspect="auto", cmap="viridis", norm=norm)
         fig.colorbar(im, ax=ax, label=metric)
         for i, j in zip(*np.nonzero(bad), strict=True):
             ax.add_patch(
