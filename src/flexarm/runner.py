@@ -192,6 +192,9 @@ def _setup(
         if strategy is None:
             raise SimulationError("an end-effector task needs a strategy")
         strategy.bind(nq, nf)
+        bind_limits = getattr(strategy, "bind_limits", None)  # the qp strategy keeps to them
+        if bind_limits is not None:
+            bind_limits(limits or JointLimits())
     d0 = np.zeros(nf) if phi0 is None else np.asarray(phi0, dtype=float)
     dd0 = np.zeros(nf) if phid0 is None else np.asarray(phid0, dtype=float)
     if d0.shape != (nf,) or dd0.shape != (nf,):
