@@ -1,6 +1,6 @@
 """The baseline strategies: damped_vibration, task_priority, manipulability_gradient, switching.
 
-Physics tests on the example arms (docs/strategies_baselines.md has the measured table).
+Physics tests on the example arms (docs/strategies.md has the measured table).
 """
 
 from __future__ import annotations
@@ -140,7 +140,7 @@ def test_damped_vibration_is_case_2_where_well_conditioned_and_bounded_where_not
 
 
 def test_damped_vibration_on_the_paper_arm_delays_the_blow_up_and_null_damping_stops_it():
-    """What the baseline does where Case 2 diverges (documented in strategies_baselines.md).
+    """What the baseline does where Case 2 diverges (documented in docs/strategies.md).
 
     Damping the gain does not stop Case 2's blow-up on the paper's task: the self-motion
     speed builds up while the coupling is still high; the run diverges later than Case 2.

@@ -19,7 +19,7 @@ singular values are rounding noise.
 
 The damping trades tracking of the vibration task for a bounded self-motion; it does not move
 the nominal end-effector (``N`` is applied by the caller).  It is kept as a baseline whatever
-it does on the examples: docs/strategies_baselines.md gives the measured numbers.  On the
+it does on the examples: docs/strategies.md gives the measured numbers.  On the
 paper's arm it does not prevent the blow-up (it only delays it, from 1.83 s to 2.52 s): Case
 2's self-motion speed builds up steadily while the coupling is still well above sigma0, and the
 arm reaches the algorithmic singularity (near q2 = 0) at several hundred deg/s; bounding the

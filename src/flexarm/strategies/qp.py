@@ -28,7 +28,7 @@ much; the step is marked ``qp_infeasible = 1`` with ``qp_slack`` its largest sla
 first one in a run warns.  A run whose state then leaves a limit ends ``limit exceeded``.
 
 Backend: DAQP through ``qpsolvers`` (measured against quadprog, ProxQP and OSQP; see
-docs/strategies_qp.md).  A Python strategy: it runs in the Python-driven loop, measured on the
+docs/strategies.md, "qp").  A Python strategy: it runs in the Python-driven loop, measured on the
 paper's arm at 0.25 ms per step without limits and 0.32 ms with all four kinds (the solve
 about an eighth of it), against 2.2 us for the compiled ``weighted``: the paper's 4 s task at
 dt = 1 ms takes 1.3 s.
