@@ -374,4 +374,4 @@ def test_example_unknown_name_is_a_one_line_error():
     """An unknown example exits 2 with one line listing the valid names."""
     r = invoke("example", "papr")
     assert r.exit_code == 2
-    assert "valid: five_joint, paper, two_link_deluca" in r.output
+    assert "valid: five_joint, four_link, paper, two_link_deluca" in r.output

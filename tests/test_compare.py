@@ -49,6 +49,7 @@ def test_diverged_metrics_are_marked(paper_cmp):
     assert any("`vibration` did not complete: diverged" in s for s in cmp.findings)
 
 
+@pytest.mark.filterwarnings("ignore::flexarm.FlexarmWarning")
 def test_locked_residual_is_the_free_vibration_bound():
     """Locked at rest with the links bent, the end-effector amplitude is |J_delta P| |eta|."""
     cfg = flexarm.load(EXAMPLES / "paper.toml")
