@@ -51,7 +51,7 @@ def main() -> None:
         for label, ov in settings:
             m = metrics(strategy_config(base, "weighted", ov))
 
-            def pct(k: str, m: dict[str, float] = m) -> str:
+            def pct(k: str, m: dict[str, float] = m, ref: dict[str, float] = ref) -> str:
                 a, b = m[k], ref[k]
                 return f"{100 * a / b:.0f}" if np.isfinite(a) and np.isfinite(b) and b else "n/a"
 
