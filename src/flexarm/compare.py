@@ -145,6 +145,8 @@ def row_of(result: Result, wall: float) -> dict[str, Any]:
         "max_err_nominal_mm": 1e3 * tr["max_err_nominal_m"],
         "max_err_actual_mm": 1e3 * tr["max_err_actual_m"],
         "peak_qd_deg_s": mo["peak_qd_deg_s"],
+        "peak_qd_time_s": mo["peak_qd_time_s"],
+        "peak_joint": math.nan if mo["peak_joint"] is None else float(mo["peak_joint"]),
         "rms_qd_deg_s": mo["rms_qd_norm_deg_s"],
         "qd_after_1s_deg_s": qd_after,
         "qd_final_deg_s": float(np.degrees(qd[-1].max())) if t.size else math.nan,

@@ -147,7 +147,9 @@ def sensitivity(
 ) -> list[dict[str, Any]]:
     """Sweep what the paper does not give: xi_c and dt for Case 2, structural damping for Case 1.
 
-    Each run computes only the outputs its row needs (:data:`SENSITIVITY_OUTPUTS`).  A swept
+    The points run through the sweep engine (:func:`flexarm.sweep.run_point`: the same config,
+    key and row as ``flexarm sweep``), in this process.  Each run computes only the outputs
+    its row needs (:data:`SENSITIVITY_OUTPUTS`).  A swept
     configuration equal to one in ``reuse`` (runs already made, e.g. the paper's cases: the
     sweep passes through the file's own xi_c, dt and damping) takes that run's result instead
     of simulating it again; its progress bar is completed at once, its label marked "(= ...)".
@@ -156,35 +158,46 @@ def sensitivity(
         One row per run: parameters, status, stop time, peak joint speed and its time,
         max and residual end-effector vibration, max nominal tracking error.
     """
+    from flexarm.sweep import row_from_result, run_key, run_point
+
     rows: list[dict[str, Any]] = []
     flex = [i for i, lk in enumerate(cfg.arm.links) if lk.flexible]
     known = list(reuse)
+    done: dict[str, dict[str, Any]] = {}  # the sweep's rows by run key (a repeated point)
 
     def row(study: str, param: str, value: float, case: Case, ov: list[str]) -> None:
+        # one point of the sweep engine (flexarm.sweep): its config, its key, its row
         label = f"{case.label.split(':')[0]}, {param} = {value:g}"
         c = case_config(cfg, case, list(extra) + ov)
+        d = to_dict(c)
+        key = run_key(d)
+        point = {param: value}
         r = next((r0 for c0, r0 in known if c0 == c), None)
-        if r is None:
-            r = _run(c, label, progress, SENSITIVITY_OUTPUTS)
-            known.append((c, r))
-        elif progress:
-            progress(f"{label} (= {r.name.split(':')[0]})")(1.0)
-        s = summarize(r)
-        v, t, j = _peak(s)
+        if r is not None:
+            if progress:
+                progress(f"{label} (= {r.name.split(':')[0]})")(1.0)
+            got = row_from_result(len(rows), key, r, point)
+        elif key in done:
+            got = done[key]
+        else:
+            cb = progress(label) if progress else None
+            got = run_point(len(rows), key, d, point, progress=cb, outputs=SENSITIVITY_OUTPUTS)
+        done[key] = got
+        j = got["peak_joint"]
         rows.append(
             {
                 "study": study,
                 "parameter": param,
                 "value": value,
                 "strategy": case.strategy,
-                "status": s["run"]["status"],
-                "stop_time_s": s["run"].get("stop_time_s"),
-                "peak_qd_deg_s": v,
-                "peak_qd_time_s": t,
-                "peak_joint": j,
-                "max_ee_vibration_mm": 1e3 * s["vibration"]["max_ee_deflection_m"],
-                "residual_ee_vibration_mm": 1e3 * s["vibration"]["residual_vibration_m"],
-                "max_err_nominal_mm": 1e3 * s["tracking"]["max_err_nominal_m"],
+                "status": got["status"],
+                "stop_time_s": got["stop_time_s"],
+                "peak_qd_deg_s": got["peak_qd_deg_s"],
+                "peak_qd_time_s": got["peak_qd_time_s"],
+                "peak_joint": int(j) if math.isfinite(j) else None,
+                "max_ee_vibration_mm": got["max_ee_mm"],
+                "residual_ee_vibration_mm": got["residual_mm"],
+                "max_err_nominal_mm": got["max_err_nominal_mm"],
             }
         )
 

@@ -55,6 +55,8 @@ METRICS: tuple[str, ...] = (
     "max_err_nominal_mm",
     "max_err_actual_mm",
     "peak_qd_deg_s",
+    "peak_qd_time_s",
+    "peak_joint",
     "rms_qd_deg_s",
     "qd_after_1s_deg_s",
     "qd_final_deg_s",
@@ -230,36 +232,66 @@ def run_key(d: Mapping[str, Any]) -> str:
 # --------------------------------------------------------------------------------------------
 # one run -> one row
 # --------------------------------------------------------------------------------------------
-def run_point(
-    index: int, key: str, d: Mapping[str, Any], point: Mapping[str, Any], series_dir: str = ""
+def row_from_result(
+    index: int, key: str, result: Any, point: Mapping[str, Any], wall: float = math.nan
 ) -> dict[str, Any]:
-    """Run one point and return its row; an error becomes a row with status ``failed``."""
+    """The table row of a finished run (what :func:`run_point` records)."""
+    from flexarm.compare import row_of
+
+    metrics = row_of(result, math.nan)
+    row: dict[str, Any] = {"index": index, "run_id": key, **_columns(point)}
+    row["strategy"] = str(result.ds.attrs.get("strategy", ""))
+    row["status"] = result.status
+    row["stop_time_s"] = float(result.ds.attrs.get("stop_time", math.nan))
+    row["stop_reason"] = str(result.ds.attrs.get("stop_reason", ""))
+    row["error"] = ""
+    for m in METRICS:
+        row[m] = float(metrics[m])
+    row["wall_s"] = wall
+    row["worker"] = f"{os.uname().nodename}:{os.getpid()}"
+    return row
+
+
+def run_point(
+    index: int,
+    key: str,
+    d: Mapping[str, Any],
+    point: Mapping[str, Any],
+    series_dir: str = "",
+    progress: Callable[[float], None] | None = None,
+    outputs: Sequence[str] = OUTPUTS,
+    label: str = "",
+) -> dict[str, Any]:
+    """Run one point and return its row; an error becomes a row with status ``failed``.
+
+    Args:
+        index: the point's number.
+        key: its run key (:func:`run_key`).
+        d: its model-file dict.
+        point: its swept values.
+        series_dir: where to write its time series (empty: nowhere).
+        progress: called with the run's completed fraction.
+        outputs: the derived output groups the metrics are computed from.
+        label: the run's case label.
+    """
     import warnings
 
     from flexarm.exceptions import FlexarmWarning
 
     t0 = time.perf_counter()
-    row: dict[str, Any] = {"index": index, "run_id": key, **_columns(point)}
     try:
-        from flexarm.compare import row_of
         from flexarm.config import from_dict
         from flexarm.runner import run_config
 
         cfg = from_dict(d)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", FlexarmWarning)
-            res = run_config(cfg, outputs=OUTPUTS)
-            metrics = row_of(res, math.nan)
-        row["strategy"] = cfg.strategy.name
-        row["status"] = res.status
-        row["stop_time_s"] = float(res.ds.attrs.get("stop_time", math.nan))
-        row["stop_reason"] = str(res.ds.attrs.get("stop_reason", ""))
-        row["error"] = ""
-        for m in METRICS:
-            row[m] = float(metrics[m])
+            res = run_config(cfg, progress=progress, case_label=label, outputs=outputs)
+            row = row_from_result(index, key, res, point)
         if series_dir:
             res.to_netcdf(Path(series_dir) / f"{key}.nc")
     except (FlexarmError, ValueError, ArithmeticError, MemoryError) as error:
+        row = {"index": index, "run_id": key, **_columns(point)}
         row.update(
             strategy=str(d.get("strategy", {}).get("name", "")),
             status="failed",
@@ -269,16 +301,44 @@ def run_point(
         )
         for m in METRICS:
             row[m] = math.nan
+        row["worker"] = f"{os.uname().nodename}:{os.getpid()}"
     row["wall_s"] = time.perf_counter() - t0
-    row["worker"] = f"{os.uname().nodename}:{os.getpid()}"
     return row
 
 
 def run_chunk(
     items: Sequence[tuple[int, str, Mapping[str, Any], Mapping[str, Any]]], series_dir: str = ""
 ) -> list[dict[str, Any]]:
-    """Rows of several points, run one after the other in this process (one task)."""
-    return [run_point(i, k, d, p, series_dir) for i, k, d, p in items]
+    """Rows of several points: one task, run in this process.
+
+    The points go through the batch path together (:func:`flexarm.runner.run_batch`: each
+    arm built once, the runs stepped in the compiled loop one after the other); if any of them
+    cannot be set up (an invalid value), each point is run on its own so that only that one
+    is recorded as failed.
+    """
+    import warnings
+
+    from flexarm.config import from_dict
+    from flexarm.exceptions import FlexarmWarning
+    from flexarm.runner import run_batch
+
+    t0 = time.perf_counter()
+    try:
+        configs = [from_dict(d) for _, _, d, _ in items]
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", FlexarmWarning)
+            results = run_batch(configs, outputs=OUTPUTS, threads=1)
+            rows = [
+                row_from_result(i, k, r, p) for (i, k, _, p), r in zip(items, results, strict=True)
+            ]
+    except (FlexarmError, ValueError, ArithmeticError, MemoryError):
+        return [run_point(i, k, d, p, series_dir) for i, k, d, p in items]
+    wall = (time.perf_counter() - t0) / max(1, len(items))
+    for row, r in zip(rows, results, strict=True):
+        row["wall_s"] = wall  # the task's time, shared evenly by its runs
+        if series_dir:
+            r.to_netcdf(Path(series_dir) / f"{row['run_id']}.nc")
+    return rows
 
 
 def _columns(point: Mapping[str, Any]) -> dict[str, Any]:
