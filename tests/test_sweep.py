@@ -178,3 +178,16 @@ def test_cli_sweep_and_report(tmp_path):
     assert list(out.glob("sweep_residual_mm_strategy.xi_c.png"))
     bad = runner.invoke(app, ["sweep-report", str(out), "--x", "nope"])
     assert bad.exit_code == 2 and "not a swept key" in bad.output
+
+
+def test_keep_series_writes_one_netcdf_per_run(tmp_path):
+    import xarray as xr
+
+    s = SweepSpec(
+        grid=parse_grid(["strategy.xi_c=0.4,0.7", "simulation.t_end=0.5"]), strategies=["weighted"]
+    )
+    out = sweep(PAPER, s, tmp_path / "ks", workers=1, keep_series=True)
+    files = sorted((tmp_path / "ks" / "series").glob("*.nc"))
+    assert [f.stem for f in files] == sorted(out.table["run_id"])
+    with xr.open_dataset(files[0]) as ds:
+        assert ds.sizes["time"] == 501 and ds.attrs["strategy"] == "weighted"
