@@ -201,30 +201,36 @@ def test_unreachable_line_task_writes_nothing(tmp_path):
 
 
 def test_run_writes_result_summary_and_figures(tmp_path):
-    """`run` writes paper.nc/.csv/.json and PNG figures; CSV and JSON have the documented keys."""
+    """`run` writes paper-<strategy>.nc/.csv/.json and PNG figures prefixed the same way."""
     out = tmp_path / "out"
     r = invoke(
         "run", PAPER, "--strategy", "pseudoinverse", "--set", "simulation.t_end=0.2", "--out", out
     )
     assert r.exit_code == 0, r.output
     assert r.exception is None
-    for name in ("paper.nc", "paper.csv", "paper.json"):
+    for name in ("paper-pseudoinverse.nc", "paper-pseudoinverse.csv", "paper-pseudoinverse.json"):
         assert (out / name).stat().st_size > 0, name
     pngs = sorted((out / "figures").glob("*.png"))
     assert pngs and all(p.stat().st_size > 0 for p in pngs)
-    df = pd.read_csv(out / "paper.csv")
+    assert all(p.name.startswith("paper-pseudoinverse_") for p in pngs)
+    df = pd.read_csv(out / "paper-pseudoinverse.csv")
     assert {"t_s", "q1_rad"} <= set(df.columns)
     assert df["t_s"].iloc[0] == 0.0 and df["t_s"].iloc[-1] == pytest.approx(0.2)
-    summary = json.loads((out / "paper.json").read_text())
+    summary = json.loads((out / "paper-pseudoinverse.json").read_text())
     assert {"vibration", "tracking", "mobility", "effort", "run"} <= set(summary)
     assert summary["run"]["status"] == "completed"
     assert summary["run"]["strategy"] == "pseudoinverse"
-    # the metrics table is printed whole: units kept, rows not wrapped
-    assert "max EE vibration [mm]" in r.stdout
-    assert any(
-        ln.startswith("| paper: pseudoinverse |") and ln.endswith("| completed |")
-        for ln in r.stdout.splitlines()
+    # the metrics as a terminal table, units kept
+    assert "max EE vibration [mm]" in r.stdout and "paper: pseudoinverse" in r.stdout
+    status = next(ln for ln in r.stdout.splitlines() if ln.startswith("│ status"))
+    assert "completed" in status
+    # a second strategy into the same --out adds its own files, overwriting none
+    r2 = invoke(
+        "run", PAPER, "--strategy", "weighted", "--set", "simulation.t_end=0.2", "--out", out
     )
+    assert r2.exit_code == 0, r2.output
+    assert (out / "paper-pseudoinverse.nc").is_file() and (out / "paper-weighted.nc").is_file()
+    assert len(list((out / "figures").glob("*.png"))) == 2 * len(pngs)
 
 
 def test_run_vibration_mobility_warns_q_zero_once(tmp_path):
@@ -264,18 +270,18 @@ def test_diverging_run_still_writes_its_files(tmp_path):
     )
     assert r.exit_code == 0, r.output
     assert r.exception is None
-    assert "run stopped" in r.output
-    summary = json.loads((out / "paper.json").read_text())
+    assert r.output.count("exceeds qd_max") == 2  # once in the warning, once in the table
+    summary = json.loads((out / "paper-vibration.json").read_text())
     run = summary["run"]
     assert run["status"] == "diverged"
     assert isinstance(run["stop_time_s"], float) and 0 < run["stop_time_s"] < t_end
     assert isinstance(run["stop_reason"], str) and run["stop_reason"]
-    res = Result.load(out / "paper.nc")
+    res = Result.load(out / "paper-vibration.nc")
     assert res.status == "diverged"
     dt = run["dt_s"]
     assert res.time.size < round(t_end / dt) + 1
     assert res.time[-1] < run["stop_time_s"] + 1e-12
-    assert len(pd.read_csv(out / "paper.csv")) == res.time.size
+    assert len(pd.read_csv(out / "paper-vibration.csv")) == res.time.size
 
 
 # --------------------------------------------------------------------------------------------

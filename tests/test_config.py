@@ -436,7 +436,7 @@ BAD_CASES: list[tuple[str, Callable[[], str], str, tuple[str, ...]]] = [
         "negative_length",
         _edit(LINK3, 'name = "link3"\nlength = -1.0'),
         "arm.links[2].length",
-        ("arm.links[2].length must be a finite number > 0 [m], got -1.0",),
+        ("arm.links[2].length must be a finite number in (0, 1000] [m], got -1.0",),
     ),
     (
         "zero_length",
@@ -720,7 +720,9 @@ def test_material_registry_and_alias() -> None:
 
 def test_python_api_errors_name_the_field() -> None:
     """Specs built in Python report the field relative to the object, with the value."""
-    with pytest.raises(InvalidConfig, match=r"^length must be a finite number > 0 \[m\], got -1.0"):
+    with pytest.raises(
+        InvalidConfig, match=r"^length must be a finite number in \(0, 1000\] \[m\], got -1.0"
+    ):
         Link(-1.0, Section.circle(0.01), "steel")
     with pytest.raises(InvalidConfig, match=r"^material is required"):
         Link(1.0, Section.circle(0.01))

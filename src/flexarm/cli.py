@@ -18,6 +18,7 @@ flexarm modules that need numpy, scipy, xarray or numba are imported inside the 
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import sys
@@ -45,7 +46,16 @@ err_console = Console(stderr=True)
 
 
 def main() -> None:
-    """Console-script entry point."""
+    """Console-script entry point.
+
+    SIGTERM is handled like Ctrl-C: the Python-level unwinding runs, so every atomic write in
+    progress removes its temporary file, and the command ends with one "interrupted" line and
+    exit code 130 (:func:`_friendly_errors`; sweeps keep their finished rows).
+    """
+    import signal
+
+    with contextlib.suppress(ValueError):  # not the main thread (embedded use)
+        signal.signal(signal.SIGTERM, signal.default_int_handler)
     app()
 
 
@@ -81,13 +91,57 @@ def _friendly_errors() -> Iterator[None]:
         # soft_wrap: one line, whatever the terminal width
         err_console.print(f"[bold red]error:[/] {escape(str(exc))}", soft_wrap=True)
         raise typer.Exit(code=2) from None
+    except KeyboardInterrupt:
+        # Ctrl-C or SIGTERM (main): the atomic writes in progress have removed their files
+        err_console.print("[yellow]interrupted[/]: no partial file left", soft_wrap=True)
+        raise typer.Exit(code=130) from None
 
 
-def _load(config: Path, overrides: list[str] | None = None, strategy: str | None = None):
-    from flexarm.config import apply_overrides, from_dict, load, to_dict
+def _check_out(out: Path, option: str = "--out") -> None:
+    """Fail (exit 2) before any work if ``out`` cannot become an output directory.
+
+    It must not be an existing file, nor lie under /proc, /sys or /dev, and its nearest
+    existing ancestor must be a writable directory.  Nothing is created here.
+    """
+    import os
+
+    from flexarm.exceptions import InvalidConfig
+
+    path = Path(os.path.abspath(out))
+    for system in ("/proc", "/sys", "/dev"):
+        if path == Path(system) or Path(system) in path.parents:
+            raise InvalidConfig(
+                f"{option} {str(out)!r} is under {system}, not a place for results",
+                option,
+                str(out),
+            )
+    if path.exists() and not path.is_dir():
+        raise InvalidConfig(
+            f"{option} {str(out)!r} exists and is not a directory", option, str(out)
+        )
+    parent = path
+    while not parent.exists():
+        parent = parent.parent
+    if not parent.is_dir():
+        raise InvalidConfig(
+            f"{option} {str(out)!r}: {str(parent)!r} is a file, not a directory", option, str(out)
+        )
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise InvalidConfig(
+            f"{option} {str(out)!r}: {str(parent)!r} is not writable", option, str(out)
+        )
+
+
+def _load(
+    config: Path,
+    overrides: list[str] | None = None,
+    strategy: str | None = None,
+    unset: list[str] | None = None,
+):
+    from flexarm.config import apply_overrides, from_dict, load, to_dict, unset_keys
 
     cfg = load(config)
-    if not strategy and not overrides:
+    if not strategy and not overrides and not unset:
         return cfg
     d = to_dict(cfg)
     if strategy:
@@ -95,7 +149,20 @@ def _load(config: Path, overrides: list[str] | None = None, strategy: str | None
 
         params = {k: v for k, v in d.get("strategy", {}).items() if k != "name"}
         d["strategy"] = {"name": strategy, **applicable_params(strategy, params)}
+    # --unset first, so that a removed key can be set anew (a whole task replaced)
+    d = unset_keys(d, list(unset or []))
     return from_dict(apply_overrides(d, list(overrides or [])), source=cfg.source, text=cfg.text)
+
+
+#: The --unset option of the commands that take a model file.
+UnsetOption = Annotated[
+    list[str] | None,
+    typer.Option(
+        "--unset",
+        help="remove a key before the --set overrides, e.g. --unset task.segments "
+        "--set task.kind=line --set task.goal=[1.2,0.8] --set task.duration=2",
+    ),
+]
 
 
 @contextmanager
@@ -114,18 +181,28 @@ def _progress() -> Iterator[Callable[[str], Callable[[float], None]]]:
     # it starts (bad strategy parameter, unreachable task) prints its error and nothing else
     started: list[bool] = []
 
-    def factory(label: str) -> Callable[[float], None]:
-        task: list[Any] = []
+    class Bar:
+        """One bar: called with the completed fraction; :meth:`stopped` relabels it."""
 
-        def cb(frac: float) -> None:
-            if not task:
+        def __init__(self, label: str) -> None:
+            self.label = label
+            self.task: Any = None
+
+        def __call__(self, frac: float) -> None:
+            if self.task is None:
                 if not started:
                     prog.start()
                     started.append(True)
-                task.append(prog.add_task(label, total=1.0))
-            prog.update(task[0], completed=frac)
+                self.task = prog.add_task(self.label, total=1.0)
+            prog.update(self.task, completed=frac)
 
-        return cb
+        def stopped(self, status: str) -> None:
+            """A run that ended early: the bar says so instead of a plain 100 %."""
+            if self.task is not None:
+                prog.update(self.task, description=f"{self.label} [{status}]")
+
+    def factory(label: str) -> Callable[[float], None]:
+        return Bar(label)
 
     try:
         yield factory
@@ -267,11 +344,22 @@ def strategies() -> None:
 
 
 def _print_summary_table(summaries: dict[str, dict[str, Any]]) -> None:
-    from flexarm.report import format_table
+    """The headline metrics as a terminal table: a row per metric, a column per case."""
+    from flexarm.report import TABLE_HEADER, format_table
 
-    # plain text: the Markdown table's units ([mm], [deg/s]) are not rich markup, and its
-    # rows must not be wrapped
-    console.print(format_table(summaries, paper={}), markup=False, highlight=False, soft_wrap=True)
+    lines = format_table(summaries, paper={}).splitlines()
+    rows = [[c.strip() for c in ln.strip().strip("|").split("|")] for ln in lines[2:]]
+    tab = Table(title="summary", title_justify="left")
+    tab.add_column("metric")
+    for row in rows:
+        tab.add_column(escape(row[0]), overflow="fold")
+    for k, name in enumerate(TABLE_HEADER[1:], start=1):
+        tab.add_row(escape(name), *[escape(row[k]) for row in rows])
+    console.print(tab)
+    if any("†" in c for row in rows for c in row):
+        from flexarm.report import STOPPED_NOTE
+
+        console.print(STOPPED_NOTE, soft_wrap=True, markup=False)
 
 
 @app.command()
@@ -286,42 +374,44 @@ def run(
             "--set", help="override, e.g. --set strategy.xi_c=0.5 --set simulation.dt=5e-4"
         ),
     ] = None,
+    unset: UnsetOption = None,
     out: Annotated[Path, typer.Option(help="output directory")] = Path("flexarm-out"),
     figures: Annotated[bool, typer.Option(help="write figures")] = True,
     animation: Annotated[bool, typer.Option(help="write a GIF animation")] = False,
 ) -> None:
     """Simulate one run; write its result (NetCDF, CSV), summary (JSON) and figures."""
     with _friendly_errors():
+        _check_out(out)
         from flexarm.metrics import save_summary, summarize
         from flexarm.runner import run_config
 
-        cfg = _load(config, set_, strategy)
-        stem = Path(config).stem
+        cfg = _load(config, set_, strategy, unset)
         from flexarm.spec import JointMotion
 
-        what = "prescribed joint motion" if isinstance(cfg.task, JointMotion) else cfg.strategy.name
-        label = f"{stem}: {what}"
+        joint = isinstance(cfg.task, JointMotion)
+        what = "prescribed joint motion" if joint else cfg.strategy.name
+        # file names carry the run: several runs share an --out without overwriting
+        stem = f"{Path(config).stem}-{'prescribed' if joint else cfg.strategy.name}"
+        label = f"{Path(config).stem}: {what}"
         with warnings.catch_warnings():
             warnings.simplefilter("always", FlexarmWarning)
             warnings.showwarning = _warn_once()
             with _progress() as factory:
-                res = run_config(cfg, progress=factory(label), case_label=label)
+                bar = factory(label)
+                res = run_config(cfg, progress=bar, case_label=label)
+                if res.stopped:
+                    getattr(bar, "stopped", lambda _: None)(res.status)
         s = summarize(res)
         paths = list(res.save(out, stem).values())
         paths.append(save_summary(s, out / f"{stem}.json"))
         if figures:
             from flexarm.plotting import animate, save_standard_figures
 
-            figs = save_standard_figures({label: res}, out / "figures")
+            figs = save_standard_figures({label: res}, out / "figures", prefix=f"{stem}_")
             paths += list(figs.values())
             if animation:
                 paths.append(animate(res, out / "figures" / f"{stem}.gif"))
-        _print_summary_table({label: s})
-        if res.status != "completed":
-            err_console.print(
-                f"[yellow]run stopped:[/] {escape(str(res.ds.attrs['stop_reason']))}",
-                soft_wrap=True,
-            )
+        _print_summary_table({label: s})  # a stopped run: its status row, and the warning above
         console.print(f"wrote {len(paths)} files to {escape(str(out))}/", soft_wrap=True)
 
 
@@ -342,6 +432,7 @@ def reproduce(
 ) -> None:
     """Reproduce the paper's example (section 7): three cases, Figs. 2-8, animation, report.md."""
     with _friendly_errors():
+        _check_out(out)
         from flexarm.reproduce import reproduce as _reproduce
 
         with _progress() as factory:
@@ -386,6 +477,7 @@ def map_(
     ill-conditioned; optionally a run's trajectory.  Writes map.png and map.csv.
     """
     with _friendly_errors():
+        _check_out(out)
         import numpy as np
         import pandas as pd
 
@@ -524,15 +616,17 @@ def compare(
         list[str] | None,
         typer.Option("--set", help="override applied to every run, e.g. --set simulation.dt=5e-4"),
     ] = None,
+    unset: UnsetOption = None,
     out: Annotated[Path, typer.Option(help="output directory")] = Path("flexarm-compare"),
     results: Annotated[bool, typer.Option(help="also write each run's NetCDF")] = False,
 ) -> None:
     """Run several strategies on one arm and task: a table, overlay plots and a report."""
     with _friendly_errors():
+        _check_out(out)
         from flexarm.compare import COLUMNS
         from flexarm.compare import compare as run_compare
 
-        cfg = _load(config)
+        cfg = _load(config, None, None, unset)
         names = [s.strip() for s in strategies.split(",") if s.strip()] if strategies else None
         with _progress() as factory:
             cmp = run_compare(
@@ -592,6 +686,7 @@ def sweep(
 ) -> None:
     """Run many variants of one model file; one table (Parquet), resumable."""
     with _friendly_errors():
+        _check_out(out)
         from rich.progress import (
             BarColumn,
             MofNCompleteColumn,
@@ -680,6 +775,8 @@ def sweep_report(
 ) -> None:
     """Figures and a summary of a sweep's table: a metric over one or two swept keys."""
     with _friendly_errors():
+        if out is not None:
+            _check_out(out)
         from flexarm.sweep import load_table, report_sweep
 
         df = load_table(table)

@@ -62,6 +62,7 @@ from flexarm.spec import (
 __all__ = [
     "TOP_TABLES",
     "apply_overrides",
+    "unset_keys",
     "dumps",
     "from_dict",
     "load",
@@ -655,6 +656,47 @@ def _parse_value(text: str) -> object:
     except tomllib.TOMLDecodeError:
         return text
     return parsed["v"] if list(parsed) == ["v"] else text
+
+
+def unset_keys(d: Mapping[str, Any], keys: Sequence[str]) -> dict[str, Any]:
+    """Remove keys (dotted paths) from a model-file dict.
+
+    The file's defaults then apply, or a table can be replaced whole
+    (``--unset task.segments --set task.kind=line --set task.goal=[1,1] ...``); e.g.
+    ``task.segments``, ``arm.links[2].hub_mass``.
+
+    Args:
+        d: a model-file dict (not modified).
+        keys: the paths to remove.
+
+    Returns:
+        A new dict (deep copy) without them.
+
+    Raises:
+        InvalidConfig: a path that does not exist (naming it and what is there).
+    """
+    out: dict[str, Any] = copy.deepcopy(dict(d))
+    for key in [keys] if isinstance(keys, str) else keys:
+        steps = _parse_path(key.strip(), key)
+        node: Any = out
+        for j, step in enumerate(steps[:-1]):
+            here = _show_path(steps[: j + 1])
+            ok = (isinstance(step, str) and isinstance(node, dict) and step in node) or (
+                isinstance(step, int) and isinstance(node, list) and step < len(node)
+            )
+            if not ok:
+                raise InvalidConfig(
+                    f"--unset {key!r}: {here} does not exist", field=here, value=key
+                )
+            node = node[step]
+        last = steps[-1]
+        if not isinstance(last, str) or not isinstance(node, dict) or last not in node:
+            valid = ", ".join(sorted(node)) if isinstance(node, dict) else "(not a table)"
+            raise InvalidConfig(
+                f"--unset {key!r}: no such key; the table holds: {valid}", field=key, value=key
+            )
+        del node[last]
+    return out
 
 
 def apply_overrides(d: Mapping[str, Any], overrides: Sequence[str]) -> dict[str, Any]:

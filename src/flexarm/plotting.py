@@ -897,6 +897,7 @@ def save_standard_figures(
     out_dir: str | os.PathLike[str],
     gif: bool = False,
     progress: Callable[[float], None] | None = None,
+    prefix: str = "",
 ) -> dict[str, Path]:
     """Write the standard set of figures for a group of cases into ``out_dir``.
 
@@ -906,6 +907,8 @@ def save_standard_figures(
         gif: also write one animation per case (slower).
         progress: called with the completed fraction (figures written / figures to write)
             after each figure.
+        prefix: prepended to every file name (``"paper-vibration_"``), so that the figures
+            of several runs share a directory.
 
     Returns:
         ``{caption: path}`` in report order, ready for :func:`flexarm.report.write_report`.
@@ -920,19 +923,22 @@ def save_standard_figures(
         if progress is not None:
             progress(min(1.0, len(figs) / total))
 
-    put("End-effector vibration", save_figure(plot_ee_vibration(rs), out / "ee_vibration.png"))
-    put("Tip deflection", save_figure(plot_tip_deflection(rs), out / "tip_deflection.png"))
-    put("Tracking errors", save_figure(plot_tracking_errors(rs), out / "tracking_errors.png"))
-    put("Joint speeds", save_figure(plot_joint_speeds(rs), out / "joint_speeds.png"))
-    put("Manipulability", save_figure(plot_manipulability(rs), out / "manipulability.png"))
+    def to(name: str) -> Path:
+        return out / f"{prefix}{name}"
+
+    put("End-effector vibration", save_figure(plot_ee_vibration(rs), to("ee_vibration.png")))
+    put("Tip deflection", save_figure(plot_tip_deflection(rs), to("tip_deflection.png")))
+    put("Tracking errors", save_figure(plot_tracking_errors(rs), to("tracking_errors.png")))
+    put("Joint speeds", save_figure(plot_joint_speeds(rs), to("joint_speeds.png")))
+    put("Manipulability", save_figure(plot_manipulability(rs), to("manipulability.png")))
     for n, (label, r) in enumerate(rs.items(), start=1):
         put(
             f"Stick figures: {label}",
-            save_figure(plot_stick_figures(r), out / f"stick_figures_{n}.png"),
+            save_figure(plot_stick_figures(r), to(f"stick_figures_{n}.png")),
         )
-        put(f"Diagnostics: {label}", save_figure(plot_diagnostics(r), out / f"diagnostics_{n}.png"))
+        put(f"Diagnostics: {label}", save_figure(plot_diagnostics(r), to(f"diagnostics_{n}.png")))
         if gif:
-            put(f"Animation: {label}", animate(r, out / f"arm_{n}.gif"))
+            put(f"Animation: {label}", animate(r, to(f"arm_{n}.gif")))
     return figs
 
 

@@ -37,7 +37,7 @@ from flexarm.kinematics import forward, jacobian
 from flexarm.model import ArmModel, BuiltArm, build
 from flexarm.outputs import GROUPS
 from flexarm.schemes.base import Outcome, SchemeInfo, scheme_info
-from flexarm.spec import Arm, Config, JointLimits, JointMotion, SimulationSpec
+from flexarm.spec import Arm, Config, JointLimits, JointMotion, SimulationSpec, check_steps
 from flexarm.strategies import Strategy, make
 from flexarm.strategies.base import Diagnostic
 from flexarm.tasks import CompiledJointMotion, Task, TaskArrays, compile_task, task_eval
@@ -178,6 +178,10 @@ def _setup(
         task = shape(task, *shaper(built, q0))
     dt = settings.dt
     t_end = settings.t_end if settings.t_end is not None else task.duration
+    try:
+        check_steps(t_end, dt)
+    except InvalidConfig as error:
+        raise InvalidConfig(f"simulation.{error}", "simulation.t_end", t_end) from None
     n_steps = int(round(t_end / dt))
     if n_steps < 1:
         raise InvalidConfig(

@@ -62,6 +62,36 @@ SECTION_SHAPES: Mapping[str, tuple[str, ...]] = MappingProxyType(
 )
 #: Allowed values of :attr:`Link.mode_shape`.
 MODE_SHAPES: tuple[str, ...] = ("auto", "clamped-free", "clamped-loaded")
+#: Largest modes per flexible link: the stiffening integrals hold 8 modes^4 bytes per link
+#: (800 MB at 100 modes) and a build at 100 modes takes seconds.
+MAX_MODES = 100
+#: Largest number of time steps of one run (t_end / dt): 1e7 steps of a 5-link arm already
+#: hold about 4 GB of states.
+MAX_STEPS = 10_000_000
+#: Plausibility bounds: no arm has a link longer than 1 km, a material stiffer than 10 TPa or
+#: denser than 1e6 kg/m^3, a cross-section dimension above 100 m; beyond them the beam
+#: integrals overflow.  Direct EI [N m^2] and rhoA [kg/m], masses [kg] and inertias [kg m^2]:
+#: at most 1e15 and 1e9.
+MAX_LENGTH = 1e3
+MAX_MODULUS = 1e13
+MAX_DENSITY = 1e6
+MAX_SECTION = 100.0
+MAX_DIRECT = 1e15
+MAX_MASS = 1e9
+
+
+def check_steps(t_end: float, dt: float) -> None:
+    """Raise InvalidConfig naming ``t_end`` if ``t_end / dt`` exceeds :data:`MAX_STEPS`."""
+    n = t_end / dt
+    if not n <= MAX_STEPS:
+        raise InvalidConfig(
+            f"t_end / dt = {t_end:g} s / {dt:g} s = {n:.3g} steps exceeds the limit of "
+            f"{MAX_STEPS:.0e} steps of one run (a larger dt, or a shorter t_end)",
+            field="t_end",
+            value=t_end,
+        )
+
+
 #: Model-file keys of the :class:`JointLimits` fields (angles in degrees in the file).
 LIMIT_KEYS: Mapping[str, str] = MappingProxyType(
     {
@@ -319,8 +349,8 @@ class Material:
     name: str = "custom"
 
     def __post_init__(self) -> None:
-        _set(self, "E", _real(self.E, "E", gt=0, unit="Pa"))
-        _set(self, "density", _real(self.density, "density", gt=0, unit="kg/m^3"))
+        _set(self, "E", _real(self.E, "E", gt=0, le=MAX_MODULUS, unit="Pa"))
+        _set(self, "density", _real(self.density, "density", gt=0, le=MAX_DENSITY, unit="kg/m^3"))
         _set(self, "name", _str(self.name, "name", nonempty=True))
 
     @classmethod
@@ -430,10 +460,11 @@ class Section:
                     f"is required for a {shape} section [{_SECTION_UNITS[name]}]",
                     show_value=False,
                 )
+            top = MAX_SECTION if _SECTION_UNITS[name] == "m" else MAX_DIRECT
             if name == "inner_diameter":
-                x = _real(value, name, ge=0, unit="m")
+                x = _real(value, name, ge=0, le=top, unit="m")
             else:
-                x = _real(value, name, gt=0, unit=_SECTION_UNITS[name])
+                x = _real(value, name, gt=0, le=top, unit=_SECTION_UNITS[name])
             _set(self, name, x)
         if shape == "tube":
             assert self.inner_diameter is not None and self.outer_diameter is not None
@@ -542,7 +573,7 @@ class Link:
     name: str = ""
 
     def __post_init__(self) -> None:
-        _set(self, "length", _real(self.length, "length", gt=0, unit="m"))
+        _set(self, "length", _real(self.length, "length", gt=0, le=MAX_LENGTH, unit="m"))
         _instance(self.section, "section", Section, "a Section")
         material = self.material
         if isinstance(material, str):
@@ -568,6 +599,8 @@ class Link:
                 )
         flexible = _bool(self.flexible, "flexible")
         modes = _int(self.modes, "modes", ge=0)
+        if modes > MAX_MODES:
+            _fail("modes", f"must be <= {MAX_MODES} (the documented maximum per link)", modes)
         if flexible and modes < 1:
             _fail("modes", "must be >= 1 for a flexible link (flexible = true)", modes)
         if not flexible and modes != 0:
@@ -580,8 +613,12 @@ class Link:
         shape = _choice(self.mode_shape, "mode_shape", MODE_SHAPES)
         if not flexible and shape != "auto":
             _fail("mode_shape", 'must be "auto" for a rigid link (flexible = false)', shape)
-        _set(self, "hub_mass", _real(self.hub_mass, "hub_mass", ge=0, unit="kg"))
-        _set(self, "hub_inertia", _real(self.hub_inertia, "hub_inertia", ge=0, unit="kg m^2"))
+        _set(self, "hub_mass", _real(self.hub_mass, "hub_mass", ge=0, le=MAX_MASS, unit="kg"))
+        _set(
+            self,
+            "hub_inertia",
+            _real(self.hub_inertia, "hub_inertia", ge=0, le=MAX_MASS, unit="kg m^2"),
+        )
         _str(self.name, "name")
 
     @property
@@ -619,8 +656,8 @@ class Payload:
     inertia: float = 0.0
 
     def __post_init__(self) -> None:
-        _set(self, "mass", _real(self.mass, "mass", ge=0, unit="kg"))
-        _set(self, "inertia", _real(self.inertia, "inertia", ge=0, unit="kg m^2"))
+        _set(self, "mass", _real(self.mass, "mass", ge=0, le=MAX_MASS, unit="kg"))
+        _set(self, "inertia", _real(self.inertia, "inertia", ge=0, le=MAX_MASS, unit="kg m^2"))
 
     @property
     def is_zero(self) -> bool:
@@ -1074,6 +1111,7 @@ class SimulationSpec:
             t_end = _real(self.t_end, "t_end", gt=0, unit="s")
             if t_end < dt:
                 _fail("t_end", f"must be >= dt = {dt!r} [s]", t_end)
+            check_steps(t_end, dt)
             _set(self, "t_end", t_end)
         _choice(self.scheme, "scheme", SCHEMES)
         _set(self, "qd_max", _real(self.qd_max, "qd_max", gt=0, unit="rad/s"))

@@ -1,0 +1,169 @@
+"""Bad input at the command line: exit 2, one line naming the field or path and the value,
+and nothing written.  One row per input (the model file's own table is in test_config.py)."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from flexarm.cli import app
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+PAPER = str(EXAMPLES / "paper.toml")
+FIVE = str(EXAMPLES / "five_joint.toml")
+
+# (id, arguments after the command and model file, expected fragment of the one error line)
+RUN_SET = [
+    ("typo_key", ["--set", "simulation.dtt=1e-3"], "simulation.dtt is not a valid key"),
+    ("negative_length", ["--set", "arm.links[0].length=-1"], "arm.links[0].length must be"),
+    ("zero_length", ["--set", "arm.links[0].length=0"], "arm.links[0].length must be"),
+    ("huge_length", ["--set", "arm.links[2].length=1e300"], "(0, 1000] [m], got 1e+300"),
+    ("huge_modulus", ["--set", "arm.links[2].material.E=1e300"], "material.E must be"),
+    ("huge_density", ["--set", "arm.links[2].material.density=1e300"], "material.density"),
+    ("nan_density", ["--set", "arm.links[2].material.density=nan"], "material.density"),
+    ("huge_section", ["--set", "arm.links[2].section.width=1e9"], "section.width"),
+    ("too_many_modes", ["--set", "arm.links[2].modes=1000000000"], "must be <= 100"),
+    ("modes_200", ["--set", "arm.links[2].modes=200"], "arm.links[2].modes must be <= 100"),
+    ("float_modes", ["--set", "arm.links[2].modes=2.5"], "arm.links[2].modes must be an integer"),
+    ("rigid_with_modes", ["--set", "arm.links[0].modes=2"], "must be 0 for a rigid link"),
+    ("damping_one", ["--set", "arm.links[2].damping_ratio=1.0"], "damping_ratio"),
+    ("negative_hub", ["--set", "arm.links[0].hub_mass=-1"], "arm.links[0].hub_mass"),
+    ("huge_payload", ["--set", "arm.payload.mass=1e300"], "arm.payload.mass"),
+    ("unknown_material", ["--set", "arm.links[0].material=unobtainium"], "unobtainium"),
+    ("bad_shape", ["--set", "arm.links[0].section.shape=hexagon"], "hexagon"),
+    ("gravity_size", ["--set", "arm.gravity=[0,0,9.81]"], "arm.gravity"),
+    ("q_size", ["--set", "initial.q_deg=[1,2]"], "initial.q_deg must have 3 entries"),
+    ("q_nan", ["--set", "initial.q_deg=[nan,0,0]"], "initial.q_deg"),
+    ("qd_string", ["--set", "initial.qd_deg_s=fast"], "initial.qd_deg_s"),
+    ("dt_zero", ["--set", "simulation.dt=0"], "simulation.dt must be"),
+    ("dt_tiny", ["--set", "simulation.dt=1e-15"], "steps exceeds the limit"),
+    ("t_end_huge", ["--set", "simulation.t_end=1e300"], "steps exceeds the limit"),
+    ("t_end_below_dt", ["--set", "simulation.t_end=1e-5"], "simulation.t_end must be >= dt"),
+    ("scheme", ["--set", "simulation.scheme=euler"], "simulation.scheme"),
+    ("feedback_negative", ["--set", "simulation.feedback=[-1,0]"], "simulation.feedback"),
+    ("qd_max_zero", ["--set", "simulation.qd_max_deg_s=0"], "simulation.qd_max_deg_s"),
+    ("task_kind", ["--set", "task.kind=circle"], "task.kind"),
+    ("segment_until", ["--set", "task.segments[0].until=-1"], "task.segments"),
+    ("line_without_goal", ["--set", "task.kind=line"], "task"),
+    ("unreachable", ["--set", "initial.q_deg=[0,0,0]"], "outside the workspace"),
+    ("unknown_strategy", ["--strategy", "vibraton"], "did you mean 'vibration'"),
+    ("strategy_param", ["--set", "strategy.xi=0.5"], "strategy.xi is not a parameter"),
+    ("xi_negative", ["--set", "strategy.xi_c=-0.5"], "strategy.xi_c must be"),
+    ("xi_list_size", ["--set", "strategy.xi_c=[0.5]"], "strategy.xi_c has 1 entries"),
+    ("null_damping", ["--set", "strategy.null_damping=-1"], "strategy.null_damping"),
+    ("weighted_lam", ["--strategy", "weighted", "--set", "strategy.lam=0"], "strategy.lam"),
+    ("limit_negative", ["--set", "limits.qd_deg_s=-5"], "limits.qd_deg_s entries must be > 0"),
+    ("limit_size", ["--set", "limits.tau_Nm=[1,2]"], "limits.tau_Nm must have 3 entries"),
+    ("limit_key", ["--set", "limits.speed=5"], "limits.speed is not a valid key"),
+    ("limit_order", ["--set", "limits.q_min_deg=10", "--set", "limits.q_max_deg=0"], "q_max"),
+    ("bad_override", ["--set", "simulation.dt"], "dotted.path=value"),
+    ("override_index", ["--set", "arm.links[9].length=1"], "out of range"),
+    ("unset_missing", ["--unset", "task.segmnts"], "no such key"),
+    ("top_table", ["--set", "simulaton.dt=1e-3"], "[simulaton] is not a valid top-level table"),
+]
+
+
+def one_error_line(res, fragment: str) -> None:
+    assert res.exit_code == 2, res.output
+    lines = [ln for ln in res.output.splitlines() if ln.strip()]
+    errors = [ln for ln in lines if ln.startswith("error:")]
+    assert len(errors) == 1, res.output
+    assert fragment in errors[0], errors[0]
+    assert "Traceback" not in res.output
+
+
+@pytest.mark.parametrize(("args", "fragment"), [pytest.param(a, f, id=i) for i, a, f in RUN_SET])
+def test_bad_run_input_is_one_line_and_writes_nothing(tmp_path, args, fragment):
+    out = tmp_path / "out"
+    res = CliRunner().invoke(app, ["run", PAPER, *args, "--out", str(out)])
+    one_error_line(res, fragment)
+    assert not out.exists()
+
+
+OUT_CASES = [
+    ("out_is_file", "file", "exists and is not a directory"),
+    ("out_under_file", "file/sub", "is a file, not a directory"),
+    ("out_proc", "/proc/flexarm", "is under /proc"),
+    ("out_sys", "/sys/flexarm", "is under /sys"),
+]
+
+
+@pytest.mark.parametrize("command", ["run", "compare", "sweep"])
+@pytest.mark.parametrize(("out", "fragment"), [pytest.param(o, f, id=i) for i, o, f in OUT_CASES])
+def test_bad_out_is_refused_before_any_run(tmp_path, command, out, fragment):
+    (tmp_path / "file").write_text("keep me")
+    target = out if out.startswith("/") else str(tmp_path / out)
+    extra = ["--grid", "strategy.xi_c=0.5"] if command == "sweep" else []
+    res = CliRunner().invoke(app, [command, PAPER, *extra, "--out", target])
+    one_error_line(res, fragment)
+    assert (tmp_path / "file").read_text() == "keep me"
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="root writes into read-only directories")
+def test_unwritable_out_is_refused(tmp_path):
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    ro.chmod(0o555)
+    res = CliRunner().invoke(app, ["run", PAPER, "--out", str(ro / "x")])
+    one_error_line(res, "is not writable")
+
+
+OTHER = [
+    ("compare_unknown", ["compare", PAPER, "--strategies", "wieghted"], "did you mean 'weighted'"),
+    ("sweep_grid", ["sweep", PAPER, "--grid", "strategy.xi_c"], "--grid"),
+    ("sweep_range", ["sweep", PAPER, "--random", "3", "--range", "strategy.xi_c=1:0"], "--range"),
+    ("sweep_random", ["sweep", PAPER, "--random", "3"], "--random needs"),
+    ("modes_missing_file", ["modes", "nope.toml"], "nope.toml"),
+    ("run_missing_file", ["run", "nope.toml"], "nope.toml"),
+    ("five_xi_size", ["run", FIVE, "--set", "strategy.xi_c=[0.5,0.5]"], "strategy.xi_c has 2"),
+    ("example_unknown", ["example", "papr"], "is not shipped with flexarm"),
+]
+
+
+@pytest.mark.parametrize(("args", "fragment"), [pytest.param(a, f, id=i) for i, a, f in OTHER])
+def test_other_bad_inputs(tmp_path, monkeypatch, args, fragment):
+    monkeypatch.chdir(tmp_path)
+    res = CliRunner().invoke(app, args)
+    one_error_line(res, fragment)
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.slow
+def test_sigterm_while_writing_leaves_no_partial_file(tmp_path):
+    """SIGTERM during the figures: one 'interrupted' line, exit 130, no temporary file."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "out"
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-c",
+            "from flexarm.cli import main; main()",
+            "run",
+            PAPER,
+            "--strategy",
+            "pseudoinverse",
+            "--out",
+            str(out),
+            "--animation",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    deadline = time.time() + 300
+    while time.time() < deadline and not list(out.glob("*.nc")):
+        time.sleep(0.05)
+    assert list(out.glob("*.nc")), "the run never wrote its result"
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert "interrupted" in err and "Traceback" not in err
+    leftovers = [p for p in out.rglob("*") if ".tmp" in p.name]
+    assert leftovers == []
