@@ -118,6 +118,11 @@ def jit_cases() -> dict[str, dict[str, Any]]:
     # five joints, one mode: rank Q > 0, so the eps2 branch of Case 3 runs too
     cases["five_joint-vibration_mobility"] = with_strategy(five, "vibration_mobility", **sim)
     cases["five_joint-task_priority"] = with_strategy(five, "task_priority", **sim)
+    # a time-varying planned self-motion, its spline ending inside the run (s = 0 after it)
+    cases["paper-planned"] = with_strategy(paper, "planned", **sim)
+    cases["paper-planned"]["strategy"].update(
+        coefficients=[0.8, -0.4, 1.2, 0.3, -0.9, 0.5, 0.1, -0.2], horizon=0.25
+    )
     return cases
 
 

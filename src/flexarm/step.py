@@ -295,6 +295,7 @@ def evaluate(
     eps1_of(
         code,
         params,
+        t,
         model,
         q,
         qd,

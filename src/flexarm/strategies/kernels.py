@@ -18,6 +18,7 @@ from flexarm.model import ArmModel
 from flexarm.strategies.damped import damped_vibration_kernel
 from flexarm.strategies.gradient import manipulability_gradient_kernel, switching_kernel
 from flexarm.strategies.paper import vibration_kernel, vibration_mobility_kernel
+from flexarm.strategies.planned import planned_kernel
 from flexarm.strategies.priority import task_priority_kernel
 from flexarm.strategies.weighted import weighted_kernel
 
@@ -28,6 +29,7 @@ FloatArray = NDArray[np.float64]
 def eps1_of(
     code: int,
     params: FloatArray,
+    t: float,
     model: ArmModel,
     q: FloatArray,
     qd: FloatArray,
@@ -50,7 +52,8 @@ def eps1_of(
 
     Codes: 0 ``pseudoinverse``, 1 ``vibration``, 2 ``vibration_mobility``, 3 ``weighted``,
     4 ``damped_vibration``, 5 ``task_priority``, 6 ``manipulability_gradient``,
-    7 ``switching``.
+    7 ``switching``, 8 ``planned``.
+    ``t`` is the time [s] (only ``planned``, whose self-motion is a function of time, reads it).
     ``diag`` receives the strategy's declared diagnostics in order.  The kernels take their
     scratch arrays from the arena ``ar`` (emptied here), so that a step allocates nothing.
     ``Apv`` are the chain's partial velocities at the state (the dynamics' workspace).  The
@@ -79,6 +82,8 @@ def eps1_of(
         copy_into(out, manipulability_gradient_kernel(params, J, N, qd, diag, ar))
     elif code == 7:
         copy_into(out, switching_kernel(params, model, qd, J, dd, N, qdd_p, Ms, f, diag, ar))
+    elif code == 8:
+        copy_into(out, planned_kernel(params, t, J, diag, ar))
     else:
         for i in range(out.shape[0]):
             out[i] = 0.0

@@ -1,0 +1,260 @@
+"""``planned``: a self-motion planned over the whole motion, ``eps1(t) = B(q) s(t)``.
+
+The greedy strategies choose eps1 from the state of each step; ``planned`` plays back a
+self-motion chosen beforehand for the whole horizon (``flexarm optimal`` computes one by
+direct shooting over the compiled simulator, :mod:`flexarm.optimal`)::
+
+    eps1(t) = B(q) s(t),        q'' = J^+ (x''_c - J' q') + N eps1     (eq. (3), step.finish)
+
+* ``s(t)`` has one component per redundant direction (``n_d = n_R - 2``), each a clamped cubic
+  B-spline with ``K`` coefficients on uniform knots over ``[0, horizon]``:
+  the knot vector is ``0, 0, 0, 0, h, 2h, ..., (K - 4) h, horizon x 4`` with
+  ``h = horizon / (K - 3)``, so ``s(0)`` is the first coefficient and ``s`` tends to the last
+  one at the horizon.  From ``horizon`` on, ``s = 0`` (the plain pseudo-inverse, plus the
+  null-space damping if one is set).  The coefficients are stored direction-major,
+  ``coefficients[d K + k]``, in rad/s^2.
+* ``B(q)``, the self-motion directions, (n_R, n_d):
+
+  - one redundant joint (n_R = 3, ``basis`` empty): the unit null-space vector of J with its
+    sign fixed continuously, the cofactor (cross) product of J's two rows,
+    ``n = J[0, :] x J[1, :] / |J[0, :] x J[1, :]|``.  ``J n = 0`` and ``|n| = 1``; the
+    unnormalised vector is a polynomial in J (so it never flips sign) and its norm is the
+    manipulability ``sqrt(det(J J^T))``, zero only at a kinematic singularity (there
+    ``eps1 = 0``).  Then ``N eps1 = eps1`` and ``s`` is the self-motion acceleration itself.
+  - otherwise ``B = E``, a fixed (n_R, n_d) matrix (``basis``, row-major; default: the last
+    ``n_d`` unit vectors), projected by N in ``step.finish``: ``N E s``.  It spans the null
+    space wherever ``E^T Z(q)`` (Z an orthonormal null-space basis) is nonsingular;
+    :mod:`flexarm.optimal` takes for E the null-space basis at the initial configuration.
+
+With no coefficients (the default) or all of them zero, ``planned`` is ``pseudoinverse`` exactly.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import ClassVar
+
+import numpy as np
+from numpy.typing import NDArray
+
+from flexarm._jit import njit
+from flexarm._linalg import Arena, arena, take1
+from flexarm.exceptions import InvalidConfig
+from flexarm.strategies.base import (
+    EPS1_NORM,
+    Diagnostic,
+    SelfMotion,
+    StepContext,
+    Strategy,
+    check_positive,
+    register,
+)
+
+FloatArray = NDArray[np.float64]
+
+#: Below this |J[0] x J[1]| [m^2] (a kinematic singularity) the direction is not defined: eps1 = 0.
+N_FLOOR = 1e-12
+
+#: s = 0 from ``horizon (1 - HORIZON_RTOL)`` on (so that a sample at the horizon, k dt up to
+#: rounding, already has the plain pseudo-inverse, as the task's acceleration does).
+HORIZON_RTOL = 1e-10
+
+
+@njit(inline="always")
+def _knot(i: int, K: int, T: float) -> float:
+    """Knot i of the clamped uniform cubic knot vector of K coefficients over [0, T]."""
+    x = (i - 3) * T / (K - 3)
+    return min(max(x, 0.0), T)
+
+
+@njit
+def bspline_value(c: FloatArray, T: float, u: float) -> float:
+    """The clamped uniform cubic B-spline with coefficients ``c`` over [0, T] at ``u`` (de Boor).
+
+    Zero outside ``[0, T (1 - HORIZON_RTOL))``; K = ``c.shape[0]`` >= 4.
+    """
+    K = c.shape[0]
+    if K < 4 or u < 0.0 or u >= T * (1.0 - HORIZON_RTOL):
+        return 0.0
+    h = T / (K - 3)
+    j = int(u / h)
+    if j > K - 4:
+        j = K - 4
+    mu = j + 3
+    d0 = c[mu - 3]
+    d1 = c[mu - 2]
+    d2 = c[mu - 1]
+    d3 = c[mu]
+    for r in range(1, 4):
+        # jj = 3 .. r, downwards (unrolled over the four de Boor points)
+        i = mu
+        a = (u - _knot(i, K, T)) / max(_knot(i + 4 - r, K, T) - _knot(i, K, T), 1e-300)
+        d3 = (1.0 - a) * d2 + a * d3
+        if r <= 2:
+            i = mu - 1
+            a = (u - _knot(i, K, T)) / max(_knot(i + 4 - r, K, T) - _knot(i, K, T), 1e-300)
+            d2 = (1.0 - a) * d1 + a * d2
+        if r <= 1:
+            i = mu - 2
+            a = (u - _knot(i, K, T)) / max(_knot(i + 4 - r, K, T) - _knot(i, K, T), 1e-300)
+            d1 = (1.0 - a) * d0 + a * d1
+    return d3
+
+
+@njit
+def planned_kernel(
+    params: FloatArray, t: float, J: FloatArray, diag: FloatArray, ar: Arena
+) -> FloatArray:
+    """eps1 = B(q) s(t) (module docstring).
+
+    params: ``[horizon, K, n_d, use_basis, E (n_R n_d, row-major), coefficients (n_d K)]``.
+    diag: |eps1| [rad/s^2].
+    """
+    nq = J.shape[1]
+    T = params[0]
+    K = int(params[1])
+    nd = int(params[2])
+    use_basis = params[3] > 0.5
+    e0 = 4
+    c0 = e0 + nq * nd
+    eps = take1(ar, nq)
+    for i in range(nq):
+        eps[i] = 0.0
+    if K >= 4 and T > 0.0:
+        if not use_basis:
+            n0 = J[0, 1] * J[1, 2] - J[0, 2] * J[1, 1]
+            n1 = J[0, 2] * J[1, 0] - J[0, 0] * J[1, 2]
+            n2 = J[0, 0] * J[1, 1] - J[0, 1] * J[1, 0]
+            nn = math.sqrt(n0 * n0 + n1 * n1 + n2 * n2)
+            if nn > N_FLOOR:
+                s = bspline_value(params[c0 : c0 + K], T, t)
+                eps[0] = s * n0 / nn
+                eps[1] = s * n1 / nn
+                eps[2] = s * n2 / nn
+        else:
+            for d in range(nd):
+                s = bspline_value(params[c0 + d * K : c0 + (d + 1) * K], T, t)
+                for i in range(nq):
+                    eps[i] += params[e0 + i * nd + d] * s
+    n2_ = 0.0
+    for i in range(nq):
+        n2_ += eps[i] * eps[i]
+    if diag.shape[0] > 0:
+        diag[0] = math.sqrt(n2_)
+    return eps
+
+
+def default_basis(n_q: int) -> FloatArray:
+    """The default fixed basis E for n_R > 3: the last n_R - 2 unit vectors, (n_R, n_d)."""
+    nd = n_q - 2
+    E = np.zeros((n_q, nd))
+    for d in range(nd):
+        E[2 + d, d] = 1.0
+    return E
+
+
+@register
+@dataclass(frozen=True)
+class Planned(Strategy):
+    """A self-motion planned over the whole motion, ``eps1 = B(q) s(t)`` (module docstring).
+
+    Attributes:
+        coefficients: the B-spline coefficients of s [rad/s^2], direction-major
+            (``n_d K`` values, K >= 4 per direction; empty: s = 0).
+        horizon: the spline's end [s] (``flexarm optimal``: the motion's end); s = 0 after it.
+        basis: the fixed directions E, (n_R, n_d) row-major (empty: the unit null-space vector
+            for n_R = 3, the last n_d unit vectors otherwise).
+        null_damping: null-space velocity damping time [s] (see :class:`Strategy`; 0 here).
+    """
+
+    coefficients: tuple[float, ...] = ()
+    horizon: float = 0.0
+    basis: tuple[float, ...] = ()
+    null_damping: float = 0.0
+    name: ClassVar[str] = "planned"
+    description: ClassVar[str] = (
+        "self-motion planned over the whole motion: eps1 = B(q) s(t), s a cubic B-spline "
+        "(flexarm optimal)"
+    )
+    kernel_code: ClassVar[int | None] = 8
+    diagnostics: ClassVar[tuple[Diagnostic, ...]] = (EPS1_NORM,)
+
+    def __post_init__(self) -> None:
+        check_positive("horizon", self.horizon, allow_zero=True)
+        check_positive("null_damping", self.null_damping, allow_zero=True)
+        for key in ("coefficients", "basis"):
+            values = getattr(self, key)
+            if not isinstance(values, tuple) or not all(
+                isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+                for v in values
+            ):
+                raise InvalidConfig(
+                    f"strategy.{key} must be a list of finite numbers, got {values!r}",
+                    f"strategy.{key}",
+                    values,
+                )
+        if self.coefficients and self.horizon <= 0:
+            raise InvalidConfig(
+                "strategy.horizon must be > 0 when strategy.coefficients are given (the "
+                f"spline's end [s]), got {self.horizon!r}",
+                "strategy.horizon",
+                self.horizon,
+            )
+
+    def n_knots(self, n_q: int) -> int:
+        """K, the coefficients per self-motion direction."""
+        return len(self.coefficients) // max(1, n_q - 2)
+
+    def bind(self, n_q: int, n_f: int) -> None:
+        """Check the coefficients and the basis against the arm's redundancy."""
+        if n_q < 3:
+            raise InvalidConfig(
+                f"strategy 'planned' needs a redundant arm (>= 3 joints), this one has {n_q}",
+                "strategy.name",
+                "planned",
+            )
+        nd = n_q - 2
+        nc = len(self.coefficients)
+        if nc and (nc % nd != 0 or nc // nd < 4):
+            raise InvalidConfig(
+                f"strategy.coefficients has {nc} entries; the arm has {nd} self-motion "
+                f"direction{'s' if nd != 1 else ''}, so it needs {nd} x K entries with K >= 4",
+                "strategy.coefficients",
+                nc,
+            )
+        if self.basis and len(self.basis) != n_q * nd:
+            raise InvalidConfig(
+                f"strategy.basis has {len(self.basis)} entries but needs n_R x n_d = "
+                f"{n_q} x {nd} = {n_q * nd}",
+                "strategy.basis",
+                len(self.basis),
+            )
+
+    def kernel_params(self, n_q: int, n_f: int) -> FloatArray:
+        """``[horizon, K, n_d, use_basis, E (n_R n_d), coefficients]``."""
+        nd = max(1, n_q - 2)
+        K = self.n_knots(n_q)
+        use_basis = bool(self.basis) or n_q != 3
+        if self.basis:
+            E = np.asarray(self.basis, dtype=float)
+        elif n_q != 3:
+            E = default_basis(n_q).ravel()
+        else:
+            E = np.zeros(n_q * nd)
+        coefs = np.asarray(self.coefficients, dtype=float) if K else np.zeros(0)
+        head = [float(self.horizon), float(K), float(nd), 1.0 if use_basis else 0.0]
+        return np.concatenate((head, E, coefs))
+
+    def self_motion(self, step: StepContext) -> SelfMotion:
+        """The compiled kernel at a step (the Python-level API)."""
+        n_q = step.q.shape[0]
+        diag = np.zeros(1)
+        eps1 = planned_kernel(
+            self.kernel_params(n_q, step.phi.shape[0]),
+            float(step.t),
+            np.ascontiguousarray(step.J),
+            diag,
+            arena(4 * n_q + 16),
+        )
+        return SelfMotion(np.array(eps1), {"eps1_norm": float(diag[0])})

@@ -1,0 +1,123 @@
+"""``planned``: a self-motion planned over the motion, on the paper's arm."""
+
+from __future__ import annotations
+
+import copy
+import math
+import warnings
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+import flexarm
+from flexarm.kinematics import jacobian, jacobian_dot_qd
+from flexarm.step import resolve, step_context
+from flexarm.strategies import make
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+COEFS = [0.8, -0.4, 1.2, 0.3, -0.9, 0.5, 0.1, -0.2, 0.7, -1.1]
+
+
+def paper(strategy: dict[str, Any] | None = None, **sim: Any) -> flexarm.Config:
+    d = flexarm.to_dict(flexarm.load(EXAMPLES / "paper.toml"))
+    d["strategy"] = copy.deepcopy(strategy or {"name": "pseudoinverse"})
+    d["simulation"].update(sim)
+    return flexarm.from_dict(d)
+
+
+def run(cfg: flexarm.Config, outputs: tuple[str, ...] = ()) -> flexarm.Result:
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", flexarm.FlexarmWarning)
+        return flexarm.run(cfg, outputs=outputs)
+
+
+# ---------------------------------------------------------------------------------- planned
+@pytest.mark.parametrize("coefficients", [[0.0] * 12, []])
+def test_planned_with_zero_coefficients_is_the_pseudoinverse(coefficients):
+    p = run(paper())
+    z = run(paper({"name": "planned", "coefficients": coefficients, "horizon": 3.0}))
+    assert z.status == p.status == "completed"
+    for v in ("q", "qd", "qdd", "phi", "phid"):
+        np.testing.assert_array_equal(z.ds[v].values, p.ds[v].values)
+
+
+def test_bspline_is_scipys_clamped_uniform_spline():
+    from scipy.interpolate import BSpline
+
+    from flexarm.strategies.planned import bspline_value
+
+    def knot_vector(K, T):
+        return np.concatenate(([0.0] * 3, np.linspace(0.0, T, K - 2), [T] * 3))
+
+    rng = np.random.default_rng(1)
+    for K, T in ((4, 1.0), (7, 2.5), (30, 3.0)):
+        c = rng.normal(size=K)
+        spline = BSpline(knot_vector(K, T), c, 3)
+        u = np.linspace(0.0, T * (1 - 1e-9), 501)
+        got = np.array([bspline_value(c, T, x) for x in u])
+        np.testing.assert_allclose(got, spline(u), atol=1e-12)
+        assert bspline_value(c, T, T) == 0.0 and bspline_value(c, T, T + 0.1) == 0.0
+        assert bspline_value(c, T, 0.0) == pytest.approx(c[0])
+
+
+def test_planned_self_motion_is_the_unit_null_vector_times_s():
+    """eps1 = s(t) n(q): J eps1 = 0, |eps1| = |s(t)|, and the sign of n is continuous."""
+    from flexarm.strategies.planned import bspline_value
+
+    cfg = paper()
+    model = flexarm.build(cfg).model
+    strategy = make("planned", {"coefficients": COEFS, "horizon": 3.0})
+    rng = np.random.default_rng(3)
+    prev = None
+    q = np.asarray(cfg.initial.q)
+    for k in range(40):
+        t = 3.0 * k / 40
+        q = q + rng.normal(0.0, 0.02, 3)  # a small step: n must not flip
+        ctx = step_context(model, t, q, np.zeros(3), np.zeros(2), np.zeros(2), np.zeros(2),
+                           np.zeros(3), math.nan)  # fmt: skip
+        eps1 = strategy.self_motion(ctx).eps1
+        s = bspline_value(np.asarray(COEFS), 3.0, t)
+        np.testing.assert_allclose(jacobian(model, q) @ eps1, 0.0, atol=1e-12)
+        assert np.linalg.norm(eps1) == pytest.approx(abs(s), rel=1e-12)
+        n = eps1 / s
+        if prev is not None:
+            assert float(n @ prev) > 0.9
+        prev = n
+
+
+def test_planned_leaves_the_nominal_end_effector():
+    """J q'' + J' q' = x''_c on every row of a planned run (N eps1 is applied in step.finish)."""
+    cfg = paper({"name": "planned", "coefficients": COEFS, "horizon": 3.0})
+    r = run(cfg)
+    p = run(paper())
+    model = flexarm.build(cfg).model
+    q, qd, qdd, xdd = (r.ds[v].values for v in ("q", "qd", "qdd", "xdd_cmd"))
+    assert r.status == "completed"
+    assert float(np.max(np.abs(q - p.ds["q"].values))) > 1e-2  # it does move the joints
+    for k in range(0, q.shape[0], 37):
+        nominal = jacobian(model, q[k]) @ qdd[k] + jacobian_dot_qd(model, q[k], qd[k])
+        np.testing.assert_allclose(nominal, xdd[k], atol=1e-9)
+    # and through the Python-level resolve
+    strategy = make("planned", {"coefficients": COEFS, "horizon": 3.0})
+    ctx = step_context(model, 1.3, q[1300], qd[1300], r.ds["phi"].values[1300],
+                       r.ds["phid"].values[1300], xdd[1300], qd[1300], math.nan)  # fmt: skip
+    cmd = resolve(strategy, ctx)
+    nominal = jacobian(model, q[1300]) @ cmd.qdd + jacobian_dot_qd(model, q[1300], qd[1300])
+    np.testing.assert_allclose(nominal, xdd[1300], atol=1e-9)
+
+
+@pytest.mark.parametrize(
+    ("params", "fragment"),
+    [
+        ({"coefficients": [1.0, 2.0, 3.0], "horizon": 3.0}, "needs 1 x K entries with K >= 4"),
+        ({"coefficients": [1.0] * 6}, "strategy.horizon must be > 0"),
+        ({"coefficients": [1.0] * 6, "horizon": 3.0, "basis": [1.0, 0.0]}, "strategy.basis"),
+        ({"coefficients": [1.0, math.nan, 0, 0], "horizon": 3.0}, "must be a finite number"),
+    ],
+)
+def test_bad_planned_parameters_name_the_field(params, fragment):
+    with pytest.raises(flexarm.InvalidConfig) as err:
+        run(paper({"name": "planned", **params}))
+    assert fragment in str(err.value)
