@@ -63,6 +63,7 @@ RUN_SET = [
     ("override_index", ["--set", "arm.links[9].length=1"], "out of range"),
     ("unset_missing", ["--unset", "task.segmnts"], "no such key"),
     ("top_table", ["--set", "simulaton.dt=1e-3"], "[simulaton] is not a valid top-level table"),
+    ("result_format", ["--format", "nc,xls"], "--format 'nc,xls': valid formats are nc, csv, mat"),
 ]
 
 

@@ -381,3 +381,41 @@ def test_example_unknown_name_is_a_one_line_error():
     r = invoke("example", "papr")
     assert r.exit_code == 2
     assert "valid: five_joint, four_link, paper, two_link_deluca" in r.output
+
+
+def test_mat_export_plot_and_report_from_saved_runs(tmp_path):
+    """run --format nc,csv,mat; plot and report overlay saved runs; the .mat holds the states."""
+    import scipy.io as sio
+
+    runs = tmp_path / "runs"
+    for strategy in ("weighted", "pseudoinverse"):
+        r = invoke(
+            "run",
+            PAPER,
+            "--strategy",
+            strategy,
+            "--set",
+            "simulation.t_end=0.5",
+            "--out",
+            runs,
+            "--no-figures",
+            "--format",
+            "nc,csv,mat",
+        )
+        assert r.exit_code == 0, r.output
+    mat = sio.loadmat(runs / "paper-weighted.mat")
+    res = Result.load(runs / "paper-weighted.nc")
+    assert mat["q"].shape == (res.time.size, 3)
+    assert abs(mat["q"] - res.ds["q"].values).max() == 0.0
+    assert str(mat["units"]["q"][0, 0][0]) == "rad"
+    ncs = sorted(runs.glob("*.nc"))
+    p = invoke("plot", *ncs, "--out", tmp_path / "figs", "--format", "png,svg", "--dpi", "80")
+    assert p.exit_code == 0, p.output
+    assert (tmp_path / "figs" / "ee_vibration.svg").is_file()
+    assert (tmp_path / "figs" / "ee_vibration.png").is_file()
+    rep = invoke("report", *ncs, "--out", tmp_path / "rep")
+    assert rep.exit_code == 0, rep.output
+    text = (tmp_path / "rep" / "report.md").read_text()
+    assert "paper: weighted" in text and "paper: pseudoinverse" in text
+    bad = invoke("plot", tmp_path / "nope.nc", "--out", tmp_path / "x")
+    assert bad.exit_code == 2 and "does not exist" in bad.output

@@ -6,6 +6,8 @@
     flexarm strategies                       the registered strategies and their parameters
     flexarm map CONFIG [--out DIR]           the self-motion map of the initial tip
     flexarm compare CONFIG [--strategies a,b] [--out DIR]   strategies side by side
+    flexarm plot RESULT.nc... [--format png,pdf] [--dpi N]  figures of saved runs
+    flexarm report RESULT.nc... [--out DIR]                 a report of saved runs
     flexarm sweep CONFIG --grid KEY=V1,V2 [--scheduler ADDR] [--resume]   many runs, one table
     flexarm sweep-report TABLE [--x KEY --y KEY --metric M]    figures of a sweep
     flexarm --version                        the version
@@ -39,6 +41,8 @@ from flexarm.exceptions import FlexarmError, FlexarmWarning
 app = typer.Typer(
     add_completion=False,
     no_args_is_help=True,
+    # plain help: flags shown as flags (--json, not --json <bool>), units in brackets kept
+    rich_markup_mode=None,
     help="flexarm: flexible redundant manipulators (model, resolve, simulate, report).",
 )
 console = Console()
@@ -362,6 +366,51 @@ def _print_summary_table(summaries: dict[str, dict[str, Any]]) -> None:
         console.print(STOPPED_NOTE, soft_wrap=True, markup=False)
 
 
+_RESULT_FORMATS = ("nc", "csv", "mat")
+
+
+def _result_formats(text: str) -> list[str]:
+    """``"nc,csv,mat"`` -> the formats, checked (an input error names a wrong one)."""
+    from flexarm.exceptions import InvalidConfig
+
+    formats = [f.strip().lower() for f in text.split(",") if f.strip()]
+    bad = [f for f in formats if f not in _RESULT_FORMATS]
+    if bad or not formats:
+        raise InvalidConfig(
+            f"--format {text!r}: valid formats are {', '.join(_RESULT_FORMATS)}", "format", text
+        )
+    return formats
+
+
+def _write_result(res: Any, out: Path, stem: str, formats: list[str]) -> list[Path]:
+    """A result's files in the given formats (each written atomically)."""
+    out.mkdir(parents=True, exist_ok=True)
+    writers = {"nc": res.to_netcdf, "csv": res.to_csv, "mat": res.to_mat}
+    return [writers[f](out / f"{stem}.{f}") for f in formats]
+
+
+def _load_results(paths: list[Path]) -> dict[str, Any]:
+    """Saved results by a unique label (their case label, else the file name)."""
+    from flexarm.exceptions import InvalidConfig
+    from flexarm.results import Result
+
+    results: dict[str, Any] = {}
+    for p in paths:
+        if not p.is_file():
+            raise InvalidConfig(f"result {str(p)!r} does not exist", "result", str(p))
+        try:
+            r = Result.load(p)
+        except (OSError, ValueError, KeyError, TypeError) as error:
+            raise InvalidConfig(
+                f"result {str(p)!r} is not a flexarm result file ({error})", "result", str(p)
+            ) from None
+        label = str(r.ds.attrs.get("case_label") or p.stem)
+        if label in results:
+            label = f"{label} ({p.stem})"
+        results[label] = r
+    return results
+
+
 @app.command()
 def run(
     config: Annotated[Path, typer.Argument(help="model + task file (TOML)")],
@@ -376,12 +425,17 @@ def run(
     ] = None,
     unset: UnsetOption = None,
     out: Annotated[Path, typer.Option(help="output directory")] = Path("flexarm-out"),
+    format_: Annotated[
+        str,
+        typer.Option("--format", help="result files, comma-separated: nc, csv, mat (MATLAB)"),
+    ] = "nc,csv",
     figures: Annotated[bool, typer.Option(help="write figures")] = True,
     animation: Annotated[bool, typer.Option(help="write a GIF animation")] = False,
 ) -> None:
     """Simulate one run; write its result (NetCDF, CSV), summary (JSON) and figures."""
     with _friendly_errors():
         _check_out(out)
+        formats = _result_formats(format_)
         from flexarm.metrics import save_summary, summarize
         from flexarm.runner import run_config
 
@@ -402,7 +456,7 @@ def run(
                 if res.stopped:
                     getattr(bar, "stopped", lambda _: None)(res.status)
         s = summarize(res)
-        paths = list(res.save(out, stem).values())
+        paths = _write_result(res, out, stem, formats)
         paths.append(save_summary(s, out / f"{stem}.json"))
         if figures:
             from flexarm.plotting import animate, save_standard_figures
@@ -603,6 +657,59 @@ def map_(
         console.print(
             f"wrote {escape(png.name)}, {escape(csv.name)} to {escape(str(out))}/", soft_wrap=True
         )
+
+
+@app.command()
+def plot(
+    results: Annotated[list[Path], typer.Argument(help="saved results (.nc), overlaid")],
+    out: Annotated[Path, typer.Option(help="output directory")] = Path("flexarm-plots"),
+    format_: Annotated[
+        str, typer.Option("--format", help="figure formats, comma-separated: png, pdf, svg")
+    ] = "png",
+    dpi: Annotated[int, typer.Option(help="resolution of PNG figures [dots per inch]")] = 150,
+) -> None:
+    """Figures of saved runs, several runs overlaid (the figures of `flexarm run`)."""
+    with _friendly_errors():
+        from flexarm.exceptions import InvalidConfig
+
+        _check_out(out)
+        exts = [f.strip().lower() for f in format_.split(",") if f.strip()]
+        if not exts or any(e not in ("png", "pdf", "svg") for e in exts):
+            raise InvalidConfig(
+                f"--format {format_!r}: valid formats are png, pdf, svg", "format", format_
+            )
+        if not 10 <= dpi <= 1200:
+            raise InvalidConfig(f"--dpi must be in [10, 1200], got {dpi}", "dpi", dpi)
+        rs = _load_results(results)
+        from flexarm.plotting import save_standard_figures
+
+        paths: list[Path] = []
+        with _progress() as factory:
+            for ext in exts:
+                paths += list(
+                    save_standard_figures(
+                        rs, out, progress=factory(f"figures ({ext})"), ext=ext, dpi=dpi
+                    ).values()
+                )
+        console.print(f"wrote {len(paths)} figures to {escape(str(out))}/", soft_wrap=True)
+
+
+@app.command()
+def report(
+    results: Annotated[list[Path], typer.Argument(help="saved results (.nc) to report on")],
+    out: Annotated[Path, typer.Option(help="output directory")] = Path("flexarm-report"),
+) -> None:
+    """A Markdown report (metrics table, figures, diagnostics) of saved runs."""
+    with _friendly_errors():
+        _check_out(out)
+        rs = _load_results(results)
+        from flexarm.plotting import save_standard_figures
+        from flexarm.report import write_report
+
+        with _progress() as factory:
+            figs = save_standard_figures(rs, out / "figures", progress=factory("figures"))
+        path = write_report(rs, None, out, figs, paper={})
+        console.print(f"report: {escape(str(path))}", soft_wrap=True)
 
 
 @app.command()

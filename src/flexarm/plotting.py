@@ -898,6 +898,8 @@ def save_standard_figures(
     gif: bool = False,
     progress: Callable[[float], None] | None = None,
     prefix: str = "",
+    ext: str = "png",
+    dpi: int = DPI,
 ) -> dict[str, Path]:
     """Write the standard set of figures for a group of cases into ``out_dir``.
 
@@ -909,6 +911,8 @@ def save_standard_figures(
             after each figure.
         prefix: prepended to every file name (``"paper-vibration_"``), so that the figures
             of several runs share a directory.
+        ext: the figures' format (``"png"``, ``"pdf"``, ``"svg"``).
+        dpi: resolution of raster formats [dots per inch].
 
     Returns:
         ``{caption: path}`` in report order, ready for :func:`flexarm.report.write_report`.
@@ -924,21 +928,21 @@ def save_standard_figures(
             progress(min(1.0, len(figs) / total))
 
     def to(name: str) -> Path:
-        return out / f"{prefix}{name}"
+        return out / f"{prefix}{name}.{ext}"
 
-    put("End-effector vibration", save_figure(plot_ee_vibration(rs), to("ee_vibration.png")))
-    put("Tip deflection", save_figure(plot_tip_deflection(rs), to("tip_deflection.png")))
-    put("Tracking errors", save_figure(plot_tracking_errors(rs), to("tracking_errors.png")))
-    put("Joint speeds", save_figure(plot_joint_speeds(rs), to("joint_speeds.png")))
-    put("Manipulability", save_figure(plot_manipulability(rs), to("manipulability.png")))
+    def save(fig: Figure, name: str) -> Path:
+        return save_figure(fig, to(name), dpi=dpi)
+
+    put("End-effector vibration", save(plot_ee_vibration(rs), "ee_vibration"))
+    put("Tip deflection", save(plot_tip_deflection(rs), "tip_deflection"))
+    put("Tracking errors", save(plot_tracking_errors(rs), "tracking_errors"))
+    put("Joint speeds", save(plot_joint_speeds(rs), "joint_speeds"))
+    put("Manipulability", save(plot_manipulability(rs), "manipulability"))
     for n, (label, r) in enumerate(rs.items(), start=1):
-        put(
-            f"Stick figures: {label}",
-            save_figure(plot_stick_figures(r), to(f"stick_figures_{n}.png")),
-        )
-        put(f"Diagnostics: {label}", save_figure(plot_diagnostics(r), to(f"diagnostics_{n}.png")))
+        put(f"Stick figures: {label}", save(plot_stick_figures(r), f"stick_figures_{n}"))
+        put(f"Diagnostics: {label}", save(plot_diagnostics(r), f"diagnostics_{n}"))
         if gif:
-            put(f"Animation: {label}", animate(r, to(f"arm_{n}.gif")))
+            put(f"Animation: {label}", animate(r, out / f"{prefix}arm_{n}.gif"))
     return figs
 
 

@@ -627,6 +627,45 @@ class Result:
             self.to_dataframe().to_csv(tmp, index=False)
         return dest
 
+    def to_mat(self, path: str | os.PathLike[str]) -> Path:
+        """Write the dataset as a MATLAB ``.mat`` file (``scipy.io.savemat``), atomically.
+
+        Every data variable and coordinate becomes a MATLAB variable of the same name, time
+        along the first dimension (``q`` is T x n_R, ``arm_deformed`` T x points x 2); the
+        units and descriptions go into a struct ``units`` / ``long_names`` (one field per
+        variable) and the run's attributes into a struct ``attrs``.  In MATLAB:
+        ``r = load("paper-vibration.mat"); plot(r.time, r.q)``.
+
+        Args:
+            path: destination ``.mat`` file; its directory must exist.
+
+        Returns:
+            The destination path.
+        """
+        from scipy.io import savemat
+
+        ds = _nc3_ready(self.ds)
+        data: dict[str, Any] = {}
+        units: dict[str, str] = {}
+        names: dict[str, str] = {}
+        for name, var in {**ds.coords, **ds.data_vars}.items():
+            key = str(name)
+            values = np.asarray(var.values)
+            if values.dtype.kind in "US":
+                values = np.asarray(values, dtype=object)
+            data[key] = values
+            units[key] = str(var.attrs.get("units", ""))
+            names[key] = str(var.attrs.get("long_name", ""))
+        data["units"] = units
+        data["long_names"] = names
+        data["attrs"] = {
+            str(k): (v if isinstance(v, int | float | str) else str(v)) for k, v in ds.attrs.items()
+        }
+        dest = Path(path)
+        with atomic_path(dest) as tmp:
+            savemat(tmp, data, long_field_names=True, do_compression=True, oned_as="column")
+        return dest
+
     # -- files --------------------------------------------------------------------------------
     def to_netcdf(self, path: str | os.PathLike[str]) -> Path:
         """Write the dataset as netCDF3 (scipy engine), atomically.
