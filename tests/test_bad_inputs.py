@@ -121,6 +121,8 @@ OTHER = [
     ("run_missing_file", ["run", "nope.toml"], "nope.toml"),
     ("five_xi_size", ["run", FIVE, "--set", "strategy.xi_c=[0.5,0.5]"], "strategy.xi_c has 2"),
     ("example_unknown", ["example", "papr"], "is not shipped with flexarm"),
+    ("linearize_at", ["linearize", PAPER, "--at", "q=75,-150"], "must be q=Q1,...,Q3 in degrees"),
+    ("plot_missing", ["plot", "nope.nc"], "result 'nope.nc' does not exist"),
 ]
 
 

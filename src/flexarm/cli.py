@@ -7,6 +7,7 @@
     flexarm map CONFIG [--out DIR]           the self-motion map of the initial tip
     flexarm compare CONFIG [--strategies a,b] [--out DIR]   strategies side by side
     flexarm plot RESULT.nc... [--format png,pdf] [--dpi N]  figures of saved runs
+    flexarm linearize CONFIG [--at q=...]                   the state-space model (A, B, C, D)
     flexarm report RESULT.nc... [--out DIR]                 a report of saved runs
     flexarm sweep CONFIG --grid KEY=V1,V2 [--scheduler ADDR] [--resume]   many runs, one table
     flexarm sweep-report TABLE [--x KEY --y KEY --metric M]    figures of a sweep
@@ -710,6 +711,84 @@ def report(
             figs = save_standard_figures(rs, out / "figures", progress=factory("figures"))
         path = write_report(rs, None, out, figs, paper={})
         console.print(f"report: {escape(str(path))}", soft_wrap=True)
+
+
+@app.command()
+def linearize(
+    config: Annotated[Path, typer.Argument(help="model file (TOML)")],
+    at: Annotated[
+        str | None,
+        typer.Option(help="the configuration, q=Q1,Q2,... [deg] (default: initial.q_deg)"),
+    ] = None,
+    set_: Annotated[list[str] | None, typer.Option("--set", help="override key=value")] = None,
+    out: Annotated[Path, typer.Option(help="output directory")] = Path("flexarm-linearize"),
+    format_: Annotated[
+        str, typer.Option("--format", help="files, comma-separated: npz, mat")
+    ] = "npz,mat",
+) -> None:
+    """The linearised state-space model (A, B, C, D) about rest at a configuration."""
+    with _friendly_errors():
+        import numpy as np
+
+        from flexarm.exceptions import InvalidConfig
+        from flexarm.linearize import linearize as lin
+        from flexarm.model import build
+        from flexarm.results import atomic_path
+
+        _check_out(out)
+        formats = [f.strip().lower() for f in format_.split(",") if f.strip()]
+        if not formats or any(f not in ("npz", "mat") for f in formats):
+            raise InvalidConfig(
+                f"--format {format_!r}: valid formats are npz, mat", "format", format_
+            )
+        cfg = _load(config, set_)
+        q = np.asarray(cfg.initial.q, dtype=float)
+        if at is not None:
+            key, sep, values = at.partition("=")
+            try:
+                q_deg = [float(v) for v in values.split(",")] if sep and key.strip() == "q" else []
+            except ValueError:
+                q_deg = []
+            if len(q_deg) != q.size or not all(math.isfinite(v) for v in q_deg):
+                raise InvalidConfig(
+                    f"--at {at!r} must be q=Q1,...,Q{q.size} in degrees ({q.size} finite numbers)",
+                    "at",
+                    at,
+                )
+            q = np.radians(q_deg)
+        lm = lin(build(cfg), q)
+        out.mkdir(parents=True, exist_ok=True)
+        stem = f"{Path(config).stem}-linear"
+        paths = []
+        if "npz" in formats:
+            with atomic_path(out / f"{stem}.npz") as tmp:
+                with open(tmp, "wb") as fh:
+                    np.savez(fh, **lm.arrays())
+            paths.append(out / f"{stem}.npz")
+        if "mat" in formats:
+            from scipy.io import savemat
+
+            with atomic_path(out / f"{stem}.mat") as tmp:
+                savemat(tmp, lm.arrays())
+            paths.append(out / f"{stem}.mat")
+        tab = Table(
+            title=f"{Path(config).stem}: linearised at q = {np.degrees(q).round(3).tolist()} deg"
+        )
+        tab.add_column("mode")
+        tab.add_column("frequency [Hz]", justify="right")
+        tab.add_column("damping ratio", justify="right")
+        poles = lm.poles()
+        osc = poles[poles.imag > 1e-9]
+        for k, p in enumerate(sorted(osc, key=abs), start=1):
+            tab.add_row(str(k), f"{abs(p) / (2 * math.pi):.6g}", f"{-p.real / abs(p):.4g}")
+        console.print(tab)
+        n_rigid = int(np.sum(np.abs(poles) < 1e-6))
+        console.print(
+            f"{lm.A.shape[0]} states, {lm.B.shape[1]} inputs (joint torques), "
+            f"{lm.C.shape[0]} outputs (end-effector x, y and the joint angles); {n_rigid} "
+            f"poles at 0 (the free joints); wrote {', '.join(escape(str(p)) for p in paths)}",
+            soft_wrap=True,
+        )
 
 
 @app.command()
