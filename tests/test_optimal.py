@@ -1,4 +1,9 @@
-"""``planned``: a self-motion planned over the motion, on the paper's arm."""
+"""``planned`` (a self-motion planned over the motion) and ``flexarm optimal`` on the paper's arm.
+
+The optimisation tests share one optimisation of the paper's example (the joints at rest at
+the end, the peak joint speed bounded by the pseudo-inverse's); the objectives other than the
+residual are slow (about a minute each) and marked so.
+"""
 
 from __future__ import annotations
 
@@ -12,6 +17,7 @@ import numpy as np
 import pytest
 
 import flexarm
+from flexarm.compare import row_of, strategy_config
 from flexarm.kinematics import jacobian, jacobian_dot_qd
 from flexarm.step import resolve, step_context
 from flexarm.strategies import make
@@ -46,10 +52,8 @@ def test_planned_with_zero_coefficients_is_the_pseudoinverse(coefficients):
 def test_bspline_is_scipys_clamped_uniform_spline():
     from scipy.interpolate import BSpline
 
+    from flexarm.optimal import knot_vector
     from flexarm.strategies.planned import bspline_value
-
-    def knot_vector(K, T):
-        return np.concatenate(([0.0] * 3, np.linspace(0.0, T, K - 2), [T] * 3))
 
     rng = np.random.default_rng(1)
     for K, T in ((4, 1.0), (7, 2.5), (30, 3.0)):
@@ -121,3 +125,109 @@ def test_bad_planned_parameters_name_the_field(params, fragment):
     with pytest.raises(flexarm.InvalidConfig) as err:
         run(paper({"name": "planned", **params}))
     assert fragment in str(err.value)
+
+
+# ---------------------------------------------------------------------------------- optimal
+@pytest.fixture(scope="module")
+def greedy() -> dict[str, flexarm.Result]:
+    cfg = flexarm.load(EXAMPLES / "paper.toml")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", flexarm.FlexarmWarning)
+        return {n: flexarm.run(strategy_config(cfg, n)) for n in ("pseudoinverse", "weighted")}
+
+
+def optimise(objective: str, greedy: dict[str, Any], **kw: Any) -> Any:
+    from flexarm.optimal import optimise as opt
+
+    cfg = flexarm.load(EXAMPLES / "paper.toml")
+    return opt(cfg, objective, None, True, 30, threads=2, greedy=greedy, **kw)
+
+
+@pytest.fixture(scope="module")
+def residual_plan(greedy):
+    return optimise("residual", greedy)
+
+
+def rows(plan, greedy):
+    return (
+        plan.table.loc["optimal"],
+        row_of(greedy["pseudoinverse"], 0),
+        row_of(greedy["weighted"], 0),
+    )
+
+
+def test_optimal_residual_is_at_most_5_percent_of_the_pseudoinverse(residual_plan, greedy):
+    """Peak joint speed bounded by the pseudo-inverse's, joints at rest at the end."""
+    opt, pinv, wtd = rows(residual_plan, greedy)
+    assert opt["status"] == "completed"
+    for key in ("residual_mm", "locked_residual_mm"):
+        assert opt[key] <= 0.05 * pinv[key], key
+        assert opt[key] <= wtd[key], key
+
+
+def test_optimal_plan_meets_its_constraints(residual_plan, greedy):
+    opt, pinv, wtd = rows(residual_plan, greedy)
+    assert residual_plan.violation <= 1e-5
+    assert opt["peak_qd_deg_s"] <= pinv["peak_qd_deg_s"] * (1 + 1e-5)  # the bound
+    assert opt["qd_after_1s_deg_s"] < 0.01  # at rest (pseudo-inverse: 27.9 deg/s)
+    assert opt["qd_final_deg_s"] < 0.01
+
+
+def test_optimal_nominal_tracking_is_the_greedy_runs(residual_plan, greedy):
+    """The self-motion cannot move the nominal end-effector: its error is theirs (within 1 %)."""
+    opt, pinv, wtd = rows(residual_plan, greedy)
+    for ref in (pinv, wtd):
+        assert opt["max_err_nominal_mm"] == pytest.approx(ref["max_err_nominal_mm"], rel=0.01)
+
+
+def test_optimal_plan_is_a_reproducible_planned_run(residual_plan):
+    """The Result is a planned run of the plan's model file; the shooter measured the same."""
+    from flexarm.compare import locked_residual
+    from flexarm.config import dumps, loads
+    from flexarm.optimal import Shooter
+
+    r = residual_plan.result
+    assert r.ds.attrs["strategy"] == "planned"
+    again = run(loads(dumps(residual_plan.config)))
+    np.testing.assert_array_equal(again.ds["q"].values, r.ds["q"].values)
+    with Shooter(residual_plan.config, 30, threads=1) as sh:
+        ev = sh.evaluate([residual_plan.coefficients])[0]
+    k = int(np.searchsorted(r.time, 3.0 - 1e-9))
+    assert ev.locked == pytest.approx(locked_residual(r, k), rel=1e-9)
+    assert ev.peak == pytest.approx(float(np.abs(r.ds["qd"].values).max()), rel=1e-12)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("objective", "key"), [("rms", "rms_ee_mm"), ("peak", "peak_qd_deg_s")])
+def test_optimal_is_never_worse_than_the_greedy_strategies(objective, key, greedy):
+    """On its own objective at the same peak-speed bound (and at rest at the end)."""
+    plan = optimise(objective, greedy, starts=("zero",), maxiter=40)
+    opt, pinv, wtd = rows(plan, greedy)
+    assert opt["status"] == "completed"
+    assert opt[key] <= pinv[key] and opt[key] <= wtd[key]
+    assert opt["peak_qd_deg_s"] <= pinv["peak_qd_deg_s"] * (1 + 1e-4)
+    assert opt["qd_after_1s_deg_s"] < 0.05
+
+
+@pytest.mark.slow
+def test_optimal_command_writes_a_reproducible_plan(tmp_path):
+    from typer.testing import CliRunner
+
+    from flexarm.cli import app
+
+    out = tmp_path / "plan"
+    res = CliRunner().invoke(
+        app,
+        ["optimal", str(EXAMPLES / "paper.toml"), "--rest", "--knots", "12", "--maxiter", "8",
+         "--out", str(out)],
+    )  # fmt: skip
+    assert res.exit_code == 0, res.output
+    for name in ("optimal.toml", "optimal.nc", "optimal.csv", "optimal_table.csv"):
+        assert (out / name).is_file(), name
+    plan = flexarm.load(out / "optimal.toml")
+    assert plan.strategy.name == "planned" and len(plan.strategy.params["coefficients"]) == 12
+    again = run(plan)
+    saved = flexarm.Result.load(out / "optimal.nc")
+    np.testing.assert_allclose(again.ds["q"].values, saved.ds["q"].values, rtol=0, atol=1e-12)
+    bad = CliRunner().invoke(app, ["optimal", str(EXAMPLES / "paper.toml"), "--objective", "x"])
+    assert bad.exit_code == 2

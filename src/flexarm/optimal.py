@@ -1,0 +1,1006 @@
+"""``flexarm optimal``: the self-motion optimised over the whole motion, by direct shooting.
+
+The greedy strategies choose eps1 step by step from the current state.  Here the self-motion
+is a function of time chosen for the whole horizon (the strategy ``planned``,
+:mod:`flexarm.strategies.planned`)::
+
+    eps1(t) = B(q) s(t),      s(t) = sum_k c_k N_k(t)   (clamped uniform cubic B-spline, K knots)
+
+so the nominal end-effector still follows the task exactly (``step.finish`` applies N), and
+the coefficients ``c`` are chosen by a nonlinear program over the compiled simulator (one
+source of truth for the dynamics): every evaluation is one run of the scheme's compiled loop on
+preallocated arrays, and the gradients are forward differences computed as one batch of runs
+in parallel threads (the loop releases the GIL), without building a Result.
+
+Objectives (each normalised by the plain pseudo-inverse's value on the same arm and task):
+
+* ``residual``: the squared tip amplitude the arm keeps if its joints stop at the motion end,
+  ``R^2 = sum_i (|J_delta P_i| a_i)^2``, ``a_i = sqrt(eta_i^2 + (eta'_i / omega_i)^2)`` of the
+  locked-arm modes at the motion's end (the terms of :func:`flexarm.compare.locked_residual`,
+  whose sum ``sum_i |J_delta P_i| a_i`` is reported).  With ``rest`` the joints do stop there
+  (after the motion x''_c = 0 and s = 0, so q' = 0 gives q'' = 0): the free vibration after
+  the motion is then exactly that of the locked arm, and this one state measures it.  It is a
+  smooth (quadratic) function of the final state, where the largest deflection after the
+  motion is a maximum over a thousand samples (not differentiable) and needs the simulation of
+  the rest period; the squared sum is smooth even at zero, where the amplitudes' sum is not;
+* ``rms``: the mean square end-effector deflection ``|x_actual - x_nominal|^2`` over the motion
+  (sampled every 5 ms);
+* ``peak``: the peak joint speed, in epigraph form (an extra variable z >= every window's peak);
+* ``weighted``: ``w_res R^2 + w_rms RMS^2 + w_peak z`` of the normalised terms.
+
+Constraints (SLSQP inequality constraints ``g >= 0``, each normalised by its bound):
+
+* the peak joint speed: ``|q'_j(t)| <= bound`` on windows of :data:`WINDOW` s (one
+  constraint per window: the largest ``|q'_j|`` of its samples and joints; exact at the
+  samples, a kink only where the window's maximum moves to another sample);
+* the model file's joint limits (``config.limits``: position, speed, acceleration, torque),
+  on the same windows;
+* with ``rest``: the self-motion velocity at the first sample after the motion is zero,
+  ``B(q)^T q' = 0`` (n_R - 2 equalities, in ``planned``'s own directions B(q), evaluated at
+  that sample's configuration; after the motion ``J q' = x'_d = 0``, so q' lies in the null
+  space and this is q' = 0).  A fixed direction would not do: the optimiser found plans that
+  end with the joints turning at 35 deg/s along a null direction that had rotated until it
+  was orthogonal to the fixed one.  The first sample after the motion, not the motion end's:
+  with the paper scheme the velocity that carries on is the difference ``(q_n - q_{n-1}) /
+  dt``, which differs from the stored q'_n by ``dt q''_{n-1} / 2`` (0.03 deg/s on the paper's
+  arm); after the motion nothing drives the self-motion (s = 0), so it stays at rest.
+
+The optimiser is scipy's SLSQP, from several starts: zero (the pseudo-inverse) and the
+``weighted`` strategy's self-motion ``s_w(t) = B(q)^+ q''_w(t)`` fitted by least squares on the
+spline.  The best feasible end point wins; the plan is then run once more through
+:func:`flexarm.runner.run_config` with strategy ``planned`` and the optimal coefficients, so it
+is a Result like any other run and reproducible from its model file.
+"""
+
+from __future__ import annotations
+
+import copy
+import importlib
+import math
+import os
+import threading
+import time as _time
+import warnings
+from collections.abc import Callable, Sequence
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+from numpy.typing import NDArray
+
+from flexarm.config import from_dict, to_dict
+from flexarm.exceptions import FlexarmWarning, InvalidConfig
+from flexarm.spec import Config
+
+FloatArray = NDArray[np.float64]
+
+#: The objectives.
+OBJECTIVES = ("residual", "rms", "peak", "weighted")
+
+#: Default spline coefficients per self-motion direction.
+DEFAULT_KNOTS = 30
+
+#: Constraint windows [s] (one peak-speed constraint per window).
+WINDOW = 0.02
+
+#: Sampling of the RMS objective [s].
+RMS_STEP = 0.005
+
+#: Forward-difference step in the scaled variables (coefficients in rad/s^2 / COEF_SCALE).
+FD_STEP = 1e-6
+
+#: Scale of the coefficients [rad/s^2]: the optimiser's variables are c / COEF_SCALE.
+COEF_SCALE = 1.0
+
+#: A constraint counts as met within this (normalised) violation.
+FEAS_TOL = 1e-6
+
+#: The Pareto front's peak-speed bounds, as multiples of the pseudo-inverse's peak.
+PARETO_FACTORS = (0.75, 0.8, 0.85, 0.9, 0.95, 1.0)
+
+
+# --------------------------------------------------------------------------------------------
+# the shooting evaluator: the compiled loop on preallocated arrays, several threads
+# --------------------------------------------------------------------------------------------
+@dataclass
+class Evaluation:
+    """What one run gives the optimiser (SI units).
+
+    Attributes:
+        ok: the run completed (no divergence).
+        res2: the locked-arm squared residual R^2 at the motion end [m^2].
+        locked: the locked residual ``sum_i |J_delta P_i| a_i`` [m] (compare's column).
+        rms2: mean square end-effector deflection over the motion [m^2] (NaN: not computed).
+        peak: the peak joint speed over the run [rad/s].
+        windows: each window's largest joint speed [rad/s].
+        rest: the self-motion velocity ``B(q)^T q'`` just after the motion [rad/s].
+        limits: the normalised joint-limit constraints (>= 0 when met).
+    """
+
+    ok: bool
+    res2: float
+    locked: float
+    rms2: float
+    peak: float
+    windows: FloatArray
+    rest: FloatArray
+    limits: FloatArray
+
+
+def _window_max(a: FloatArray, w: int) -> FloatArray:
+    """The maximum of each block of ``w`` rows of a 1-D array (the last block may be short)."""
+    n = a.shape[0]
+    nb = -(-n // w)
+    pad = np.full(nb * w, -np.inf)
+    pad[:n] = a
+    return pad.reshape(nb, w).max(axis=1)
+
+
+def null_basis(J: FloatArray) -> FloatArray:
+    """A null-space basis of a 2 x n_R Jacobian, (n_R, n_R - 2).
+
+    The unit cofactor vector for n_R = 3 (the direction ``planned`` uses), the right singular
+    vectors otherwise.
+    """
+    if J.shape[1] == 3:
+        n = np.cross(J[0], J[1])
+        return (n / max(float(np.linalg.norm(n)), 1e-300))[:, None]
+    _, _, vt = np.linalg.svd(J)
+    return np.ascontiguousarray(vt[2:].T)
+
+
+def _copy_task(ta: Any) -> Any:
+    return type(ta)(*[np.array(v, copy=True) if isinstance(v, np.ndarray) else v for v in ta])
+
+
+class Shooter:
+    """Runs the ``planned`` strategy for many coefficient vectors on the compiled loop.
+
+    Each worker thread owns a copy of the arm's and the task's arrays and its own state arrays
+    (numba counts references to an array atomically: threads sharing one would contend), so
+    runs step in parallel; nothing is allocated per run but the results' small arrays.
+
+    Args:
+        cfg: the arm, task and settings (any strategy: it is replaced by ``planned``).
+        knots: K, spline coefficients per self-motion direction (>= 4).
+        threads: worker threads (default: the cores).
+        rms: compute the RMS end-effector deflection of every run.
+    """
+
+    def __init__(
+        self, cfg: Config, knots: int = DEFAULT_KNOTS, threads: int | None = None, rms: bool = True
+    ) -> None:
+        from flexarm import runner
+        from flexarm.kinematics import jacobian
+
+        if knots < 4:
+            raise InvalidConfig(f"--knots must be >= 4, got {knots}", "knots", knots)
+        self.cfg = cfg
+        self.knots = int(knots)
+        ref = runner._setup_config(_with_strategy(cfg, {"name": "pseudoinverse"}), (), "")
+        if ref.prescribed:
+            raise InvalidConfig(
+                "flexarm optimal needs an end-effector task (a joint-motion task has no "
+                "self-motion)",
+                "task.kind",
+                "joint",
+            )
+        if ref.scheme.name not in ("paper", "rk4"):
+            raise InvalidConfig(
+                f"flexarm optimal needs a fixed-step compiled scheme (paper or rk4), got "
+                f"{ref.scheme.name!r}",
+                "simulation.scheme",
+                ref.scheme.name,
+            )
+        model = ref.built.model
+        self.n_q, self.n_f = int(model.n_q), int(model.n_f)
+        if self.n_q < 3:
+            raise InvalidConfig(
+                f"flexarm optimal needs a redundant arm (>= 3 joints), this one has {self.n_q}",
+                "arm.links",
+                self.n_q,
+            )
+        self.n_d = self.n_q - 2
+        self.motion_end = float(ref.task.motion_end)
+        if not self.motion_end > 0:
+            raise InvalidConfig("the task has no motion to plan (motion end 0)", "task", None)
+        q0 = np.asarray(cfg.initial.q, dtype=float)
+        self.basis: tuple[float, ...] = ()
+        if self.n_q != 3:
+            self.basis = tuple(float(v) for v in null_basis(jacobian(model, q0)).ravel())
+        self.template = self.plan_config(np.zeros(self.n_d * self.knots))
+        self.run = runner._setup_config(self.template, (), "")
+        self.loop = importlib.import_module(self.run.scheme.module).loop
+        self.c0 = 4 + self.n_q * self.n_d  # the coefficients' offset in the packed params
+        self.n_c = self.n_d * self.knots
+        time = self.run.arrays[0]
+        self.dt = float(self.run.settings.dt)
+        self.k_end = min(int(np.searchsorted(time, self.motion_end - 1e-9 * self.motion_end)),
+                         time.shape[0] - 1)  # fmt: skip
+        self.window = max(1, int(round(WINDOW / self.dt)))
+        self.rms_rows = np.arange(0, self.k_end + 1, max(1, int(round(RMS_STEP / self.dt))))
+        self.want_rms = rms
+        self.limits = cfg.limits
+        self.lim = cfg.limits.vectors(self.n_q)
+        self.threads = max(1, threads if threads is not None else (os.cpu_count() or 1))
+        self._local = threading.local()
+        self._pool = ThreadPoolExecutor(max_workers=self.threads)
+        self.runs = 0
+        self.sim_time = 0.0
+        self.reference: Evaluation = self.evaluate([np.zeros(self.n_c)])[0]
+
+    def close(self) -> None:
+        """Stop the worker threads."""
+        self._pool.shutdown(wait=True)
+
+    def __enter__(self) -> Shooter:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def plan_config(self, coefficients: FloatArray) -> Config:
+        """The model file of the plan: ``cfg`` with strategy ``planned`` and these coefficients."""
+        strat: dict[str, Any] = {
+            "name": "planned",
+            "coefficients": [float(c) for c in coefficients],
+            "horizon": self.motion_end,
+        }
+        if self.basis:
+            strat["basis"] = list(self.basis)
+        return _with_strategy(self.cfg, strat)
+
+    def _workspace(self) -> dict[str, Any]:
+        ws = getattr(self._local, "ws", None)
+        if ws is None:
+            from flexarm.runner import _copy_model
+
+            r = self.run
+            ws = {
+                "model": _copy_model(r.built.model),
+                "ta": _copy_task(r.ta),
+                "params": r.params.copy(),
+                "q_prev0": r.q_prev0.copy(),
+                "arrays": tuple(a.copy() for a in r.arrays),
+            }
+            self._local.ws = ws
+        return ws
+
+    def _one(self, coefs: FloatArray) -> tuple[Evaluation, float]:
+        ws = self._workspace()
+        r = self.run
+        st = r.settings
+        params = ws["params"]
+        params[self.c0 : self.c0 + self.n_c] = coefs
+        t0 = _time.perf_counter()
+        stop, rows, _, _ = self.loop(
+            ws["model"], ws["ta"], False, r.code, params, st.dt, 0, r.n_steps + 1, r.n_steps,
+            st.qd_max, r.kp, r.kd, ws["q_prev0"], *ws["arrays"],
+        )  # fmt: skip
+        wall = _time.perf_counter() - t0
+        return self._measure(ws, int(stop), int(rows)), wall
+
+    def _measure(self, ws: dict[str, Any], stop: int, rows: int) -> Evaluation:
+        model = ws["model"]
+        time, Q, QD, QDD, D, DD, _, _ = ws["arrays"]
+        T = self.run.n_steps + 1
+        ok = stop == 0 and rows == T
+        rows = max(1, min(rows, T))
+        ke = min(self.k_end, rows - 1)
+        amp, cw = locked_modes(model, Q[ke], D[ke], DD[ke])
+        res2 = float(np.sum((cw * amp) ** 2))
+        locked = float(np.sum(cw * amp))
+        rms2 = math.nan
+        if self.want_rms:
+            rms2 = self._rms2(ws, rows)
+        aqd = np.abs(QD[:rows])
+        speed = aqd.max(axis=1)
+        windows = _window_max(speed, self.window)
+        rest = self._rest(model, Q[min(ke + 1, rows - 1)], QD[min(ke + 1, rows - 1)])
+        lim = self._limits(ws, rows)
+        if not ok:  # a diverged run: mark every constraint violated, the objective large
+            res2, rms2 = 1e6 * max(res2, 1e-12), 1e6
+            windows = np.full(-(-T // self.window), 1e3)
+        return Evaluation(ok, res2, locked, rms2, float(speed.max()), windows, rest, lim)
+
+    def _rest(self, model: Any, q: FloatArray, qd: FloatArray) -> FloatArray:
+        """The self-motion velocity ``B(q)^T q'`` at a state, in ``planned``'s own directions.
+
+        B is the unit cofactor vector for n_R = 3, ``N(q) E`` otherwise.
+        """
+        from flexarm.kinematics import jacobian
+
+        J = jacobian(model, q)
+        if not self.basis:
+            return null_basis(J).T @ qd
+        E = np.asarray(self.basis).reshape(self.n_q, self.n_d)
+        N = np.eye(self.n_q) - np.linalg.pinv(J) @ J
+        return (N @ E).T @ qd
+
+    def _rms2(self, ws: dict[str, Any], rows: int) -> float:
+        from flexarm.outputs import _kinematics
+
+        time, Q, QD, _, D, _, _, _ = ws["arrays"]
+        if self.n_f == 0:
+            return 0.0
+        idx = self.rms_rows[self.rms_rows < rows]
+        n = idx.shape[0]
+        nfl = int(np.sum(np.asarray(ws["model"].nmodes) > 0))
+        out = [np.zeros((n, 2)) for _ in range(5)] + [np.zeros((n, nfl))]
+        _kinematics(
+            ws["model"], ws["ta"], False, np.ascontiguousarray(time[idx]),
+            np.ascontiguousarray(Q[idx]), np.ascontiguousarray(QD[idx]),
+            np.ascontiguousarray(D[idx]), *out,
+        )  # fmt: skip
+        ee = np.sum((out[2] - out[0]) ** 2, axis=1)
+        t = time[idx]
+        if n < 2 or t[-1] <= t[0]:
+            return float(np.mean(ee))
+        return float(np.trapezoid(ee, t) / (t[-1] - t[0]))
+
+    def _limits(self, ws: dict[str, Any], rows: int) -> FloatArray:
+        v = self.lim
+        if not self.limits.any:
+            return np.zeros(0)
+        _, Q, QD, QDD, D, DD, _, _ = ws["arrays"]
+        w = self.window
+        parts: list[FloatArray] = []
+        for j in range(self.n_q):
+            q = Q[:rows, j]
+            if math.isfinite(v["q_max"][j]):
+                parts.append(v["q_max"][j] - _window_max(q, w))
+            if math.isfinite(v["q_min"][j]):
+                parts.append(_window_max(-q, w) * -1.0 - v["q_min"][j])
+            if math.isfinite(v["qd"][j]):
+                parts.append(1.0 - _window_max(np.abs(QD[:rows, j]), w) / v["qd"][j])
+            if math.isfinite(v["qdd"][j]):
+                a = np.nan_to_num(np.abs(QDD[:rows, j]))
+                parts.append(1.0 - _window_max(a, w) / v["qdd"][j])
+        if np.any(np.isfinite(v["tau"])):
+            from flexarm.outputs import _torques
+
+            tau = np.zeros((rows, self.n_q))
+            qdd = np.nan_to_num(QDD[:rows])
+            _torques(ws["model"], Q[:rows], QD[:rows], qdd, D[:rows], DD[:rows], tau)
+            for j in range(self.n_q):
+                if math.isfinite(v["tau"][j]):
+                    parts.append(1.0 - _window_max(np.abs(tau[:, j]), w) / v["tau"][j])
+        return np.concatenate(parts) if parts else np.zeros(0)
+
+    def evaluate(self, coefs: Sequence[FloatArray]) -> list[Evaluation]:
+        """Run every coefficient vector (in rad/s^2), in parallel; one Evaluation each."""
+        jobs = [np.ascontiguousarray(c, dtype=float) for c in coefs]
+        out = list(self._pool.map(self._one, jobs))
+        self.runs += len(jobs)
+        self.sim_time += sum(w for _, w in out)
+        return [e for e, _ in out]
+
+
+def locked_modes(
+    model: Any, q: FloatArray, phi: FloatArray, phid: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    """The locked-arm modes' free amplitudes ``a_i`` and tip gains ``|J_delta P_i|`` at a state.
+
+    The terms of :func:`flexarm.compare.locked_residual` (joints locked: q' = 0; damping
+    neglected), from raw state rows.
+    """
+    from flexarm.dynamics import dynamics
+    from flexarm.kinematics import chain
+    from flexarm.modal import modes
+
+    nq, nf = int(model.n_q), int(model.n_f)
+    if nf == 0:
+        return np.zeros(0), np.zeros(0)
+    psi = np.concatenate((q, phi))
+    M = np.ascontiguousarray(dynamics(model, psi, np.zeros_like(psi)).M[nq:, nq:])
+    omega, P = modes(M, model.K)
+    eta = P.T @ M @ phi
+    etad = P.T @ M @ phid
+    amp = np.sqrt(eta**2 + (etad / omega) ** 2)
+    Jd = chain(model, psi, np.zeros_like(psi)).A[-1][:, nq:]
+    return amp, np.linalg.norm(Jd @ P, axis=0)
+
+
+def _with_strategy(cfg: Config, strategy: dict[str, Any]) -> Config:
+    d = to_dict(cfg)
+    d["strategy"] = copy.deepcopy(strategy)
+    return from_dict(d, source=cfg.source)
+
+
+# --------------------------------------------------------------------------------------------
+# the nonlinear program
+# --------------------------------------------------------------------------------------------
+@dataclass
+class Problem:
+    """The NLP over the scaled coefficients (and z for a peak objective)."""
+
+    shooter: Shooter
+    objective: str = "residual"
+    bound: float | None = None  # rad/s
+    rest: bool = False
+    weights: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    _cache: dict[bytes, tuple[Evaluation, FloatArray | None]] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if self.objective not in OBJECTIVES:
+            raise InvalidConfig(
+                f"--objective {self.objective!r} unknown; valid: {', '.join(OBJECTIVES)}",
+                "objective",
+                self.objective,
+            )
+        ref = self.shooter.reference
+        self.res2_ref = max(ref.res2, 1e-30)
+        self.rms2_ref = max(ref.rms2, 1e-30) if math.isfinite(ref.rms2) else 1.0
+        self.peak_ref = max(ref.peak, 1e-9)
+        self.qd_ref = self.peak_ref
+        w = self.weights
+        self.w_res, self.w_rms, self.w_peak = {
+            "residual": (1.0, 0.0, 0.0),
+            "rms": (0.0, 1.0, 0.0),
+            "peak": (0.0, 0.0, 1.0),
+            "weighted": (float(w[0]), float(w[1]), float(w[2])),
+        }[self.objective]
+        self.has_z = self.w_peak > 0
+        self.n_c = self.shooter.n_c
+
+    @property
+    def n_x(self) -> int:
+        """The number of variables (the coefficients, and z for a peak objective)."""
+        return self.n_c + (1 if self.has_z else 0)
+
+    def coefs(self, x: FloatArray) -> FloatArray:
+        """The coefficients [rad/s^2] of the variables x."""
+        return np.asarray(x[: self.n_c], dtype=float) * COEF_SCALE
+
+    def x_of(self, coefs: FloatArray) -> FloatArray:
+        """Scaled variables of a coefficient vector (z: the run's own normalised peak)."""
+        x = np.asarray(coefs, dtype=float) / COEF_SCALE
+        if self.has_z:
+            ev = self.shooter.evaluate([np.asarray(coefs, dtype=float)])[0]
+            x = np.concatenate((x, [ev.peak / self.peak_ref]))
+        return x
+
+    def _vector(self, ev: Evaluation) -> FloatArray:
+        """[objective without z, inequalities without z, equalities] of a run."""
+        f = 0.0
+        if self.w_res:
+            f += self.w_res * ev.res2 / self.res2_ref
+        if self.w_rms:
+            f += self.w_rms * ev.rms2 / self.rms2_ref
+        parts = [np.array([f])]
+        if self.bound is not None:
+            parts.append(1.0 - ev.windows / self.bound)
+        if self.has_z:
+            parts.append(-ev.windows / self.peak_ref)  # + z
+        parts.append(ev.limits)
+        if self.rest:
+            parts.append(ev.rest / self.qd_ref)
+        return np.concatenate(parts)
+
+    def _sizes(self, ev: Evaluation) -> tuple[int, int, int, int]:
+        nb = ev.windows.shape[0] if self.bound is not None else 0
+        nz = ev.windows.shape[0] if self.has_z else 0
+        return nb, nz, ev.limits.shape[0], ev.rest.shape[0] if self.rest else 0
+
+    def at(self, x: FloatArray, grad: bool = False) -> tuple[Evaluation, FloatArray, Any]:
+        """The run at x, its vector and (with ``grad``) the vector's Jacobian in x's coefs."""
+        key = np.asarray(x, dtype=float).tobytes()
+        hit = self._cache.get(key)
+        if hit is not None and (hit[1] is not None or not grad):
+            ev, jac = hit
+            return ev, self._vector(ev), jac
+        c = self.coefs(x)
+        if grad:
+            h = FD_STEP
+            batch = [c] + [c + h * COEF_SCALE * e for e in np.eye(self.n_c)]
+            evs = self.shooter.evaluate(batch)
+            ev = evs[0]
+            v0 = self._vector(ev)
+            jac = np.stack([(self._vector(e) - v0) / h for e in evs[1:]], axis=1)
+        else:
+            ev = hit[0] if hit is not None else self.shooter.evaluate([c])[0]
+            jac = None
+        if len(self._cache) > 64:
+            self._cache.clear()
+        self._cache[key] = (ev, jac)
+        return ev, self._vector(ev), jac
+
+    # the SLSQP callables -------------------------------------------------------------------
+    def fun(self, x: FloatArray) -> float:
+        """The objective."""
+        _, v, _ = self.at(x)
+        return float(v[0] + (self.w_peak * x[-1] if self.has_z else 0.0))
+
+    def jac(self, x: FloatArray) -> FloatArray:
+        """The objective's gradient (forward differences, one batch of runs)."""
+        _, _, J = self.at(x, grad=True)
+        g = np.zeros(self.n_x)
+        g[: self.n_c] = J[0]
+        if self.has_z:
+            g[-1] = self.w_peak
+        return g
+
+    def _split(self, ev: Evaluation, v: FloatArray) -> tuple[slice, slice, slice]:
+        nb, nz, nl, ne = self._sizes(ev)
+        i0 = 1
+        ineq = slice(i0, i0 + nb + nz + nl)
+        eq = slice(i0 + nb + nz + nl, i0 + nb + nz + nl + ne)
+        zs = slice(i0 + nb, i0 + nb + nz)
+        return ineq, eq, zs
+
+    def ineq(self, x: FloatArray) -> FloatArray:
+        """The inequality constraints (>= 0 when met)."""
+        ev, v, _ = self.at(x)
+        ineq, _, zs = self._split(ev, v)
+        out = v[ineq].copy()
+        if self.has_z:
+            out[zs.start - ineq.start : zs.stop - ineq.start] += x[-1]
+        return out
+
+    def ineq_jac(self, x: FloatArray) -> FloatArray:
+        """Their Jacobian."""
+        ev, v, J = self.at(x, grad=True)
+        ineq, _, zs = self._split(ev, v)
+        out = np.zeros((ineq.stop - ineq.start, self.n_x))
+        out[:, : self.n_c] = J[ineq]
+        if self.has_z:
+            out[zs.start - ineq.start : zs.stop - ineq.start, -1] = 1.0
+        return out
+
+    def eq(self, x: FloatArray) -> FloatArray:
+        """The equality constraints (the rest at the end)."""
+        ev, v, _ = self.at(x)
+        _, eq, _ = self._split(ev, v)
+        return v[eq].copy()
+
+    def eq_jac(self, x: FloatArray) -> FloatArray:
+        """Their Jacobian."""
+        ev, v, J = self.at(x, grad=True)
+        _, eq, _ = self._split(ev, v)
+        out = np.zeros((eq.stop - eq.start, self.n_x))
+        out[:, : self.n_c] = J[eq]
+        return out
+
+    def violation(self, x: FloatArray) -> float:
+        """The largest normalised constraint violation at x (0: feasible)."""
+        g = self.ineq(x)
+        e = self.eq(x)
+        worst = float(max(0.0, -g.min())) if g.size else 0.0
+        if e.size:
+            worst = max(worst, float(np.abs(e).max()))
+        ev = self.at(x)[0]
+        return worst if ev.ok else math.inf
+
+    def constraints(self) -> list[dict[str, Any]]:
+        """The constraints in scipy's form."""
+        ev = self.shooter.reference
+        nb, nz, nl, ne = self._sizes(ev)
+        cons: list[dict[str, Any]] = []
+        if nb + nz + nl:
+            cons.append({"type": "ineq", "fun": self.ineq, "jac": self.ineq_jac})
+        if ne:
+            cons.append({"type": "eq", "fun": self.eq, "jac": self.eq_jac})
+        return cons
+
+
+# --------------------------------------------------------------------------------------------
+# starts, the optimisation, the plan
+# --------------------------------------------------------------------------------------------
+def knot_vector(K: int, horizon: float) -> FloatArray:
+    """The clamped uniform cubic knot vector of ``planned`` (K coefficients over [0, horizon])."""
+    return np.concatenate(([0.0] * 3, np.linspace(0.0, horizon, K - 2), [horizon] * 3))
+
+
+def fit_self_motion(
+    result: Any, knots: int, horizon: float, basis: FloatArray | None
+) -> FloatArray:
+    """The spline coefficients that fit a run's self-motion ``s(t) = B(q)^+ q''`` on [0, horizon).
+
+    ``B(q)`` is ``planned``'s direction (the unit cofactor vector, or ``N(q) E``).
+    """
+    from scipy.interpolate import BSpline
+
+    from flexarm.kinematics import jacobian
+    from flexarm.runner import build_cached
+
+    built = build_cached(result_config(result).arm)
+    model = built.model
+    t = np.asarray(result.time, dtype=float)
+    q = np.asarray(result.ds["q"].values, dtype=float)
+    qdd = np.asarray(result.ds["qdd"].values, dtype=float)
+    keep = (t < horizon * (1 - 1e-10)) & np.all(np.isfinite(qdd), axis=1)
+    t, q, qdd = t[keep], q[keep], qdd[keep]
+    nq = q.shape[1]
+    nd = nq - 2
+    s = np.zeros((t.shape[0], nd))
+    for k in range(t.shape[0]):
+        J = jacobian(model, q[k])
+        if basis is None:
+            B = null_basis(J)
+        else:
+            Jp = np.linalg.pinv(J)
+            B = (np.eye(nq) - Jp @ J) @ basis
+        s[k] = np.linalg.lstsq(B, qdd[k], rcond=None)[0]
+    Bm = BSpline.design_matrix(t, knot_vector(knots, horizon), 3).toarray()
+    c = np.linalg.lstsq(Bm, s, rcond=None)[0]  # (K, nd)
+    return np.ascontiguousarray(c.T.ravel())
+
+
+def result_config(result: Any) -> Config:
+    from flexarm.config import loads
+
+    return loads(str(result.ds.attrs["config_toml"]))
+
+
+@dataclass
+class StartOutcome:
+    """One start's end point."""
+
+    name: str
+    coefficients: FloatArray
+    objective: float
+    violation: float
+    iterations: int
+    message: str
+
+
+@dataclass
+class OptimalPlan:
+    """What :func:`optimise` found.
+
+    Attributes:
+        config: the plan as a model file (strategy ``planned`` with the coefficients).
+        coefficients: the spline coefficients [rad/s^2] (direction-major).
+        result: the plan's Result (through :func:`flexarm.runner.run_config`).
+        objective: the normalised objective (1: the pseudo-inverse's value).
+        violation: the largest normalised constraint violation (0: feasible).
+        bound: the peak joint speed bound [rad/s] (None: unbounded).
+        starts: every start's end point.
+        history: one dict per iteration (start, iteration, objective, violation, runs, time).
+        table: compare's rows of the plan, ``pseudoinverse`` and ``weighted``.
+        wall: the optimisation's wall time [s]; runs: simulations; sim_time: their loop time.
+    """
+
+    config: Config
+    coefficients: FloatArray
+    result: Any
+    objective: float
+    violation: float
+    bound: float | None
+    rest: bool
+    objective_name: str
+    knots: int
+    starts: list[StartOutcome]
+    history: list[dict[str, Any]]
+    table: pd.DataFrame
+    wall: float
+    runs: int
+    sim_time: float
+
+
+Report = Callable[[dict[str, Any]], None]
+
+
+def _greedy(cfg: Config, names: Sequence[str]) -> dict[str, Any]:
+    from flexarm.compare import strategy_config
+    from flexarm.runner import run_config
+
+    out = {}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", FlexarmWarning)
+        for name in names:
+            out[name] = run_config(strategy_config(cfg, name), case_label=name)
+    return out
+
+
+def optimise(
+    cfg: Config,
+    objective: str = "residual",
+    peak_speed: float | None = None,
+    rest: bool = False,
+    knots: int = DEFAULT_KNOTS,
+    weights: tuple[float, float, float] = (1.0, 1.0, 1.0),
+    starts: Sequence[str | FloatArray] = ("zero", "weighted"),
+    maxiter: int = 100,
+    ftol: float = 1e-7,
+    threads: int | None = None,
+    progress: Report | None = None,
+    shooter: Shooter | None = None,
+    greedy: dict[str, Any] | None = None,
+) -> OptimalPlan:
+    """Optimise the self-motion over the whole motion (module docstring).
+
+    Args:
+        cfg: arm, task and settings.
+        objective: ``residual``, ``rms``, ``peak`` or ``weighted``.
+        peak_speed: bound on every joint's speed [deg/s]; None: the pseudo-inverse's peak;
+            ``math.inf``: no bound.
+        rest: the joints at rest at the motion's end.
+        knots: K, spline coefficients per self-motion direction.
+        weights: ``(w_res, w_rms, w_peak)`` of the ``weighted`` objective.
+        starts: ``"zero"``, ``"weighted"`` (its self-motion fitted) or coefficient vectors.
+        maxiter: SLSQP iterations per start.
+        ftol: SLSQP's precision goal on the (normalised) objective.
+        threads: worker threads (default: the cores).
+        progress: called once per iteration with a dict (start, iteration, objective,
+            violation, runs, elapsed).
+        shooter: a :class:`Shooter` to reuse (the Pareto front shares one).
+        greedy: results of ``pseudoinverse`` and ``weighted`` already run (else they are run).
+
+    Returns:
+        The :class:`OptimalPlan`.
+    """
+    from scipy.optimize import minimize
+
+    from flexarm.compare import row_of
+    from flexarm.runner import run_config
+
+    t_start = _time.perf_counter()
+    own = shooter is None
+    sh = shooter if shooter is not None else Shooter(cfg, knots, threads, rms=True)
+    try:
+        if greedy is None:
+            greedy = _greedy(cfg, ("pseudoinverse", "weighted"))
+        runs0 = sh.runs
+        sim0 = sh.sim_time
+        bound = None
+        if peak_speed is None:
+            bound = sh.reference.peak
+        elif math.isfinite(peak_speed):
+            bound = math.radians(float(peak_speed))
+        prob = Problem(sh, objective, bound, rest, tuple(weights))  # type: ignore[arg-type]
+        outcomes: list[StartOutcome] = []
+        history: list[dict[str, Any]] = []
+        for k, st in enumerate(starts):
+            if isinstance(st, str):
+                if st == "zero":
+                    c0 = np.zeros(sh.n_c)
+                elif st == "weighted":
+                    c0 = fit_self_motion(
+                        greedy["weighted"], sh.knots, sh.motion_end,
+                        np.asarray(sh.basis).reshape(sh.n_q, sh.n_d) if sh.basis else None,
+                    )  # fmt: skip
+                else:
+                    raise InvalidConfig(f"unknown start {st!r}", "starts", st)
+                label = st
+            else:
+                c0 = np.asarray(st, dtype=float)
+                label = f"start {k + 1}"
+            x0 = prob.x_of(c0)
+            it = [0]
+
+            def callback(xk: FloatArray, label: str = label, it: list[int] = it) -> None:
+                it[0] += 1
+                info = {
+                    "start": label,
+                    "iteration": it[0],
+                    "objective": prob.fun(xk),
+                    "violation": prob.violation(xk),
+                    "runs": sh.runs - runs0,
+                    "elapsed_s": _time.perf_counter() - t_start,
+                }
+                history.append(info)
+                if progress is not None:
+                    progress(info)
+
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", RuntimeWarning)
+                res = minimize(
+                    prob.fun, x0, jac=prob.jac, method="SLSQP",
+                    constraints=prob.constraints(), callback=callback,
+                    options={"maxiter": maxiter, "ftol": ftol},
+                )  # fmt: skip
+            x = np.asarray(res.x, dtype=float)
+            outcomes.append(
+                StartOutcome(
+                    label, prob.coefs(x), prob.fun(x), prob.violation(x), it[0], str(res.message)
+                )
+            )
+        best = min(outcomes, key=lambda o: (o.violation > FEAS_TOL * 10, o.objective))
+        plan_cfg = sh.plan_config(best.coefficients)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", FlexarmWarning)
+            result = run_config(plan_cfg, case_label="optimal")
+        wall = _time.perf_counter() - t_start
+        rows = {"optimal": row_of(result, wall)}
+        for name in ("pseudoinverse", "weighted"):
+            rows[name] = row_of(greedy[name], math.nan)
+        table = pd.DataFrame.from_dict(rows, orient="index")
+        return OptimalPlan(
+            plan_cfg, best.coefficients, result, best.objective, best.violation, bound, rest,
+            objective, sh.knots, outcomes, history, table, wall, sh.runs - runs0,
+            sh.sim_time - sim0,
+        )  # fmt: skip
+    finally:
+        if own:
+            sh.close()
+
+
+def write_plan(plan: OptimalPlan, out_dir: str | Path, figures: bool = True) -> list[Path]:
+    """Write the plan's files into ``out_dir``.
+
+    ``optimal.toml`` (the model file), ``optimal.nc``/``.csv`` (the Result),
+    ``optimal_table.csv`` (the plan beside ``pseudoinverse`` and ``weighted``),
+    ``optimal_history.csv`` and the standard figures under ``figures/``.
+    """
+    from flexarm.config import dumps
+    from flexarm.results import atomic_path, atomic_write_text
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    files = [atomic_write_text(out / "optimal.toml", dumps(plan.config))]
+    files += list(plan.result.save(out, "optimal").values())
+    with atomic_path(out / "optimal_table.csv") as tmp:
+        plan.table.drop(columns=["completed"]).to_csv(tmp, index_label="strategy")
+    files.append(out / "optimal_table.csv")
+    with atomic_path(out / "optimal_history.csv") as tmp:
+        pd.DataFrame(plan.history).to_csv(tmp, index=False)
+    files.append(out / "optimal_history.csv")
+    if figures:
+        from flexarm.plotting import save_standard_figures
+
+        files += list(save_standard_figures({"optimal": plan.result}, out / "figures").values())
+    return files
+
+
+# --------------------------------------------------------------------------------------------
+# the Pareto front
+# --------------------------------------------------------------------------------------------
+@dataclass
+class Pareto:
+    """The trade-off of the vibration against the peak-speed bound.
+
+    Attributes:
+        table: one row per bound (the bound, the plan's compare row, objective, violation).
+        greedy: compare's table of the greedy strategies.
+        plans: the plans, by bound [deg/s].
+    """
+
+    table: pd.DataFrame
+    greedy: pd.DataFrame
+    plans: dict[float, OptimalPlan]
+    wall: float
+
+
+def pareto(
+    cfg: Config,
+    bounds: Sequence[float] | None = None,
+    objective: str = "residual",
+    rest: bool = True,
+    knots: int = DEFAULT_KNOTS,
+    maxiter: int = 100,
+    threads: int | None = None,
+    progress: Report | None = None,
+    strategies: Sequence[str] | None = None,
+) -> Pareto:
+    """The optimal plan at each peak-speed bound, and every greedy strategy on the same axes.
+
+    Bounds [deg/s], default :data:`PARETO_FACTORS` times the pseudo-inverse's peak; each plan
+    starts from zero, from ``weighted`` and from the tighter neighbouring bound's plan (feasible
+    for it, so the front does not rise as the bound loosens).  The
+    greedy strategies are :func:`flexarm.compare.run_strategies`'s.
+    """
+    from flexarm.compare import run_strategies, table
+
+    t0 = _time.perf_counter()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", FlexarmWarning)
+        results, walls, _ = run_strategies(cfg, strategies)
+    results.pop("planned", None)  # with no coefficients: the pseudo-inverse again
+    greedy_df = table(results, walls)
+    plans: dict[float, OptimalPlan] = {}
+    with Shooter(cfg, knots, threads, rms=True) as sh:
+        peak0 = math.degrees(sh.reference.peak)
+        bs = sorted(bounds if bounds is not None else [f * peak0 for f in PARETO_FACTORS])
+        greedy: dict[str, Any] = {
+            n: results[n] for n in ("pseudoinverse", "weighted") if n in results
+        }
+        if len(greedy) < 2:
+            greedy = _greedy(cfg, ("pseudoinverse", "weighted"))
+        warm: FloatArray | None = None
+        for b in bs:  # the tightest bound first: its plan is feasible for the next, looser one
+            starts: list[str | FloatArray] = ["zero", "weighted"]
+            if warm is not None:
+                starts.append(warm)
+            plan = optimise(
+                cfg, objective, b, rest, knots, starts=starts, maxiter=maxiter,
+                progress=progress, shooter=sh, greedy=greedy,
+            )  # fmt: skip
+            plans[b] = plan
+            warm = plan.coefficients
+    rows = []
+    for b in bs:
+        p = plans[b]
+        r = p.table.loc["optimal"].to_dict()
+        rows.append({"bound_deg_s": b, "objective": p.objective, "violation": p.violation, **r})
+    df = pd.DataFrame(rows).drop(columns=["completed"])
+    return Pareto(df, greedy_df, plans, _time.perf_counter() - t0)
+
+
+def write_pareto(front: Pareto, out_dir: str | Path) -> list[Path]:
+    """Write ``pareto.csv`` (the plans), ``pareto_greedy.csv`` and ``figures/pareto.png``."""
+    from flexarm.results import atomic_path
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    with atomic_path(out / "pareto.csv") as tmp:
+        front.table.to_csv(tmp, index=False)
+    with atomic_path(out / "pareto_greedy.csv") as tmp:
+        front.greedy.drop(columns=["completed"]).to_csv(tmp, index_label="strategy")
+    fig = plot_pareto(front, out / "figures" / "pareto.png")
+    return [out / "pareto.csv", out / "pareto_greedy.csv", fig]
+
+
+def plot_pareto(front: Pareto, path: str | Path) -> Path:
+    """Residual and RMS vibration against the peak joint speed, as a figure.
+
+    The optimal plans are a line over the bounds, every completed greedy strategy a labelled
+    point (those beyond three times the largest bound are listed, not drawn).
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from flexarm.plotting import save_figure
+
+    df = front.table
+    g = front.greedy[front.greedy["completed"]]
+    xmax = 3.0 * float(df["bound_deg_s"].max())
+    shown = g[g["peak_qd_deg_s"] <= xmax]
+    hidden = g[g["peak_qd_deg_s"] > xmax]
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.8))
+    panels = (
+        ("residual_mm", "residual after the motion [mm]"),
+        ("rms_ee_mm", "RMS EE vibration over the run [mm]"),
+    )
+    for ax, (key, label) in zip(axes, panels, strict=True):
+        ax.plot(df["peak_qd_deg_s"], df[key], "o-", color="C3", label="optimal (bound met)")
+        if key == "residual_mm":
+            ax.plot(
+                df["peak_qd_deg_s"], df["locked_residual_mm"], "s--", color="C3", alpha=0.5,
+                label="optimal, residual if locked",
+            )  # fmt: skip
+        for k, (name, row) in enumerate(shown.iterrows()):
+            ax.plot(row["peak_qd_deg_s"], row[key], "x", color=f"C{k % 10}", ms=8)
+            ax.annotate(
+                str(name), (row["peak_qd_deg_s"], row[key]), textcoords="offset points",
+                xytext=(4, 4), fontsize=7,
+            )  # fmt: skip
+        ax.set_xlabel("peak joint speed [deg/s]")
+        ax.set_ylabel(label)
+        ax.set_yscale("log")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=8, loc="best")
+    if not hidden.empty:
+        fig.text(
+            0.01, 0.01,
+            "not drawn (peak speed beyond the axes): "
+            + ", ".join(f"{n} ({r['peak_qd_deg_s']:.0f} deg/s)" for n, r in hidden.iterrows()),
+            fontsize=7,
+        )  # fmt: skip
+    fig.suptitle("Optimal self-motion vs greedy strategies: vibration against peak joint speed")
+    fig.tight_layout(rect=(0, 0.03, 1, 1))
+    return save_figure(fig, Path(path))
+
+
+__all__ = [
+    "DEFAULT_KNOTS",
+    "OBJECTIVES",
+    "OptimalPlan",
+    "Pareto",
+    "Problem",
+    "Shooter",
+    "fit_self_motion",
+    "knot_vector",
+    "locked_modes",
+    "null_basis",
+    "optimise",
+    "pareto",
+    "plot_pareto",
+    "write_pareto",
+    "write_plan",
+]
