@@ -42,17 +42,20 @@ from flexarm.spec import (
     InitialState,
     JointLimits,
     JointMotion,
+    JointTable,
     LinePath,
     Link,
     Material,
     Payload,
     Section,
     SimulationSpec,
+    SpinUp,
     StrategySpec,
     Task,
     WaypointPath,
     _choice,
     _fail,
+    _is_number,
     _real,
     _show,
     _typed,
@@ -88,12 +91,14 @@ _LINK_KEYS = (
 )
 _SECTION_KEYS = ("shape",) + tuple(k for keys in SECTION_SHAPES.values() for k in keys)
 _MATERIAL_KEYS = ("E", "density", "name")
-_INITIAL_KEYS = ("q_deg", "qd_deg_s")
+_INITIAL_KEYS = ("q_deg", "qd_deg_s", "deflection")
 _TASK_KEYS: Mapping[str, tuple[str, ...]] = {
     "acceleration": ("kind", "segments"),
     "line": ("kind", "goal", "duration", "hold"),
     "waypoints": ("kind", "points", "durations", "hold"),
     "joint": ("kind", "q_goal_deg", "duration", "hold"),
+    "spinup": ("kind", "rate_deg_s", "duration", "hold"),
+    "table": ("kind", "file", "times", "q_deg", "hold"),
 }
 _SEGMENT_KEYS = ("until", "xdd")
 _SIMULATION_KEYS = ("dt", "t_end", "scheme", "qd_max_deg_s", "feedback", "rtol", "atol")
@@ -254,10 +259,47 @@ def _read_initial(value: object, n: int) -> InitialState:
     q = _joint_vector(table["q_deg"], "initial.q_deg", n, "deg")
     qd = _joint_vector(table.get("qd_deg_s", [0.0] * n), "initial.qd_deg_s", n, "deg/s")
     with _at("initial"):
-        return InitialState(q=_radians(q), qd=_radians(qd))
+        return InitialState(
+            q=_radians(q), qd=_radians(qd), deflection=table.get("deflection", "undeformed")
+        )
 
 
-def _read_task(value: object, n: int) -> Task:
+def _read_table_csv(path: Path, n: int) -> tuple[list[float], list[list[float]]]:
+    """The rows of a joint-motion CSV: a header, then ``t [s], q1 .. qn [deg]`` per line."""
+    import csv
+
+    try:
+        with path.open(newline="", encoding="utf-8-sig") as handle:
+            rows = [r for r in csv.reader(handle) if r and any(c.strip() for c in r)]
+    except OSError as error:
+        reason = error.strerror or str(error)
+        raise InvalidConfig(
+            f"task.file: cannot read {path}: {reason}", field="task.file", value=str(path)
+        ) from None
+    times: list[float] = []
+    q: list[list[float]] = []
+    for k, row in enumerate(rows[1:], start=2):
+        if len(row) != n + 1:
+            raise InvalidConfig(
+                f"task.file: {path} line {k} must have {n + 1} columns (t [s], then one "
+                f"angle [deg] per joint of the {n}-joint arm), got {len(row)}",
+                field="task.file",
+                value=str(path),
+            )
+        try:
+            values = [float(c) for c in row]
+        except ValueError:
+            raise InvalidConfig(
+                f"task.file: {path} line {k} has a value that is not a number: {row}",
+                field="task.file",
+                value=str(path),
+            ) from None
+        times.append(values[0])
+        q.append(values[1:])
+    return times, q
+
+
+def _read_task(value: object, n: int, base: Path | None = None) -> Task:
     if not isinstance(value, Mapping):
         _fail("task", "must be a table", value)
     assert isinstance(value, Mapping)
@@ -289,6 +331,43 @@ def _read_task(value: object, n: int) -> Task:
         durations = _require(table, "durations", "task", "one duration per segment [s]")
         with _at("task"):
             return WaypointPath(points=points, durations=durations, hold=hold)
+    if kind == "spinup":
+        what = "final joint rate(s) [deg/s]: one number (joint 1) or one per joint"
+        rate = _require(table, "rate_deg_s", "task", what)
+        if _is_number(rate):
+            rates = (_real(rate, "task.rate_deg_s", unit="deg/s"),) + (0.0,) * (n - 1)
+        else:
+            rates = _joint_vector(rate, "task.rate_deg_s", n, "deg/s")
+        duration = _require(table, "duration", "task", "spin-up time [s]")
+        with _at("task"):
+            return SpinUp(rate=_radians(rates), duration=duration, hold=hold)
+    if kind == "table":
+        if "file" in table:
+            if "times" in table or "q_deg" in table:
+                raise InvalidConfig(
+                    "task: give either file or times and q_deg, not both",
+                    field="task.file",
+                    value=table["file"],
+                )
+            name = table["file"]
+            if not isinstance(name, str) or not name:
+                _fail("task.file", "must be the path of a CSV file", name)
+            csv_path = Path(name)
+            if not csv_path.is_absolute() and base is not None:
+                csv_path = base / csv_path
+            times, rows = _read_table_csv(csv_path, n)
+        else:
+            times = _require(table, "times", "task", "sample times [s] (or a CSV file)")
+            rows = _array(
+                _require(table, "q_deg", "task", "joint angles [deg], one row per time"),
+                "task.q_deg",
+                "an array of rows of joint angles [deg]",
+            )
+        q_rows = []
+        for k, row in enumerate(rows):
+            q_rows.append(_radians(_joint_vector(row, f"task.q_deg[{k}]", n, "deg")))
+        with _at("task"):
+            return JointTable(times=times, q=q_rows, hold=hold)
     q_goal = _require(table, "q_goal_deg", "task", f"goal joint angles [deg], {n} entries")
     q_goal = _joint_vector(q_goal, "task.q_goal_deg", n, "deg")
     duration = _require(table, "duration", "task", "motion time [s]")
@@ -392,7 +471,8 @@ def from_dict(d: Mapping[str, Any], *, source: str = "", text: str = "") -> Conf
             field="initial",
         )
     initial = _read_initial(d["initial"], n)
-    task = _read_task(d["task"], n) if "task" in d else None
+    base = Path(source).parent if source and not source.startswith("<") else None
+    task = _read_task(d["task"], n, base) if "task" in d else None
     strategy = _read_strategy(d.get("strategy", {}))
     simulation = _read_simulation(d.get("simulation", {}))
     limits = _read_limits(d["limits"], n) if "limits" in d else JointLimits()
@@ -526,6 +606,16 @@ def _task_dict(task: Task) -> dict[str, object]:
         out.update(
             points=[list(p) for p in task.points], durations=list(task.durations), hold=task.hold
         )
+    elif isinstance(task, SpinUp):
+        out.update(
+            rate_deg_s=[_deg(v) for v in task.rate],
+            duration=task.motion_duration,
+            hold=task.hold,
+        )
+    elif isinstance(task, JointTable):
+        out.update(
+            times=list(task.times), q_deg=[[_deg(v) for v in row] for row in task.q], hold=task.hold
+        )
     elif isinstance(task, JointMotion):
         out.update(
             q_goal_deg=[_deg(v) for v in task.q_goal],
@@ -554,6 +644,11 @@ def to_dict(config: Config) -> dict[str, Any]:
         "initial": {
             "q_deg": [_deg(v) for v in config.initial.q],
             "qd_deg_s": [_deg(v) for v in config.initial.qd or ()],
+            **(
+                {"deflection": config.initial.deflection}
+                if config.initial.deflection != "undeformed"
+                else {}
+            ),
         },
     }
     if config.task is not None:

@@ -20,7 +20,7 @@ import difflib
 import json
 import math
 import numbers
-from collections.abc import Iterable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field, fields
 from types import MappingProxyType
 from typing import Any, ClassVar, TypeAlias
@@ -40,12 +40,14 @@ __all__ = [
     "InitialState",
     "JointLimits",
     "JointMotion",
+    "JointTable",
     "LinePath",
     "Link",
     "Material",
     "Payload",
     "Section",
     "SimulationSpec",
+    "SpinUp",
     "StrategySpec",
     "Task",
     "WaypointPath",
@@ -721,15 +723,19 @@ class Arm:
 
 @dataclass(frozen=True)
 class InitialState:
-    """Initial joint positions and speeds (elastic coordinates start at rest, undeformed).
+    """Initial joint positions and speeds, and how the links start.
 
     Attributes:
         q: joint angles [rad]; one per joint (checked by :class:`Config`).
         qd: joint speeds [rad/s]; defaults to zeros.
+        deflection: ``"undeformed"`` (default: the links start straight, at rest) or
+            ``"static"`` (in their static deflection under gravity at ``q``, at rest: no sag
+            transient at the start).
     """
 
     q: tuple[float, ...]
     qd: tuple[float, ...] | None = None
+    deflection: str = "undeformed"
 
     def __post_init__(self) -> None:
         q = _vector(self.q, "q", unit="rad")
@@ -741,6 +747,7 @@ class InitialState:
         else:
             qd = _vector(self.qd, "qd", len(q), unit="rad/s", what="one per entry of q")
             _set(self, "qd", qd)
+        _choice(self.deflection, "deflection", ("undeformed", "static"))
 
 
 # --------------------------------------------------------------------------------------------
@@ -942,11 +949,141 @@ class JointMotion:
         return self.motion_duration + self.hold
 
 
+@dataclass(frozen=True, init=False)
+class SpinUp(JointMotion):  # type: ignore[misc]  # own __init__: field order is free
+    """Kane-Ryan-Banerjee spin-up of the joints from rest, then constant rate (model checks).
+
+    Joint ``j`` turns from its initial angle by
+    ``W_j / T (t^2 / 2 + (T / (2 pi))^2 (cos(2 pi t / T) - 1))`` for ``t <= T`` and at the
+    constant rate ``W_j`` afterwards (``W_j (t - T / 2)``); its acceleration
+    ``W_j / T (1 - cos(2 pi t / T))`` is continuous and zero at both ends of the spin-up.
+
+    Constructed as ``SpinUp(rate, duration, hold=0.0)``.  A ``SpinUp`` is a
+    :class:`JointMotion` (a prescribed joint motion: only the flexural equations (8) are
+    integrated); its inherited ``q_goal`` is unused (empty).
+
+    Attributes:
+        rate: final rates ``W_j`` [rad/s], one per joint (checked by :class:`Config`).
+        motion_duration: the spin-up time ``T`` [s] (the ``duration`` constructor argument).
+        hold: time run at the constant rate after the spin-up [s].
+    """
+
+    q_goal: tuple[float, ...] = field(default=(), repr=False, compare=False)
+    rate: tuple[float, ...] = ()
+    kind: ClassVar[str] = "spinup"
+
+    def __init__(
+        self,
+        rate: Sequence[float],
+        duration: float | None = None,
+        hold: float = 0.0,
+        *,
+        motion_duration: float | None = None,
+    ) -> None:
+        _set(self, "rate", rate)
+        _set(self, "q_goal", ())
+        _motion_init(self, duration, motion_duration, hold)
+        self.__post_init__()
+
+    def __post_init__(self) -> None:
+        rate = _vector(self.rate, "rate", unit="rad/s")
+        if not rate:
+            _fail("rate", "must have at least one entry", [])
+        _set(self, "rate", rate)
+        _set(self, "motion_duration", _real(self.motion_duration, "duration", gt=0, unit="s"))
+        _set(self, "hold", _real(self.hold, "hold", ge=0, unit="s"))
+
+
+@dataclass(frozen=True, init=False)
+class JointTable(JointMotion):  # type: ignore[misc]  # own __init__: field order is free
+    """Tabulated joint motion, interpolated with continuous acceleration (model checks).
+
+    The samples ``(times[k], q[k])`` are joined by a natural cubic spline per joint
+    (``scipy.interpolate.CubicSpline``, ``bc_type="natural"``: q, q', q'' continuous, q'' = 0
+    at both ends); after the last sample the joints go on at the spline's end rate (zero
+    acceleration, so q'' stays continuous), for ``hold`` seconds.  A table that ends at rest
+    holds its last angles.  ``times[0]`` must be 0 and ``q[0]`` the initial joint angles
+    (checked when the task is compiled).
+
+    Constructed as ``JointTable(times, q, hold=0.0)`` or from a Python function with
+    :meth:`from_callable` (sampled, then interpolated).  A ``JointTable`` is a
+    :class:`JointMotion` (a prescribed joint motion); its inherited ``q_goal`` is the last
+    sample.
+
+    Attributes:
+        times: sample times [s], ``times[0] = 0``, strictly increasing, at least 2.
+        q: joint angles [rad] at each sample, one row per time, one entry per joint.
+        motion_duration: the last sample time [s].
+        hold: time after the last sample [s].
+    """
+
+    q_goal: tuple[float, ...] = field(default=(), repr=False, compare=False)
+    times: tuple[float, ...] = ()
+    q: tuple[tuple[float, ...], ...] = ()
+    kind: ClassVar[str] = "table"
+
+    def __init__(
+        self, times: Sequence[float], q: Sequence[Sequence[float]], hold: float = 0.0
+    ) -> None:
+        _set(self, "times", times)
+        _set(self, "q", q)
+        _set(self, "hold", hold)
+        self.__post_init__()
+
+    def __post_init__(self) -> None:
+        times = _vector(self.times, "times", unit="s")
+        if len(times) < 2:
+            _fail("times", "must have at least 2 samples", list(times))
+        if times[0] != 0.0:
+            _fail("times[0]", "must be 0 (the table starts the run)", times[0])
+        for k in range(1, len(times)):
+            if not times[k] > times[k - 1]:
+                _fail(f"times[{k}]", f"must be greater than times[{k - 1}] [s]", times[k])
+        rows = _as_list(self.q)
+        if rows is None or len(rows) != len(times):
+            _fail("q", f"must have one row per sample time ({len(times)} rows)", self.q)
+        assert rows is not None
+        first = _vector(rows[0], "q[0]", unit="rad")
+        if not first:
+            _fail("q[0]", "must have at least one entry (one per joint)", [])
+        q = tuple(
+            _vector(r, f"q[{k}]", len(first), unit="rad", what="one per joint")
+            for k, r in enumerate(rows)
+        )
+        _set(self, "times", times)
+        _set(self, "q", q)
+        _set(self, "q_goal", q[-1])
+        _set(self, "motion_duration", times[-1])
+        _set(self, "hold", _real(self.hold, "hold", ge=0, unit="s"))
+
+    @classmethod
+    def from_callable(
+        cls,
+        fn: Callable[[float], Sequence[float]],
+        duration: float,
+        step: float,
+        hold: float = 0.0,
+    ) -> JointTable:
+        """Sample ``q = fn(t)`` [rad] every ``step`` [s] over ``[0, duration]`` into a table.
+
+        The motion is the table's spline through the samples, not ``fn`` itself: with a step
+        well below the shortest period of interest the two differ by O(step^4 q'''').
+        """
+        step = _real(step, "step", gt=0, unit="s")
+        duration = _real(duration, "duration", gt=0, unit="s")
+        n = max(2, int(math.ceil(duration / step - 1e-9)) + 1)
+        times = [duration * k / (n - 1) for k in range(n)]
+        return cls(times, [tuple(float(v) for v in fn(t)) for t in times], hold)
+
+
 #: Any task.
-Task: TypeAlias = AccelerationProfile | LinePath | WaypointPath | JointMotion
+Task: TypeAlias = AccelerationProfile | LinePath | WaypointPath | JointMotion | SpinUp | JointTable
 #: ``kind -> task class``.
 TASK_KINDS: Mapping[str, type] = MappingProxyType(
-    {cls.kind: cls for cls in (AccelerationProfile, LinePath, WaypointPath, JointMotion)}
+    {
+        cls.kind: cls
+        for cls in (AccelerationProfile, LinePath, WaypointPath, JointMotion, SpinUp, JointTable)
+    }
 )
 
 
@@ -1233,7 +1370,11 @@ class Config:
         n = self.arm.n_joints
         what = f"one per joint of the {n}-joint arm"
         checks = [("initial.q_deg", self.initial.q), ("initial.qd_deg_s", self.initial.qd)]
-        if isinstance(self.task, JointMotion):
+        if isinstance(self.task, SpinUp):
+            checks.append(("task.rate_deg_s", self.task.rate))
+        elif isinstance(self.task, JointTable):
+            checks.append(("task.q_deg[0]", self.task.q[0]))
+        elif isinstance(self.task, JointMotion):
             checks.append(("task.q_goal_deg", self.task.q_goal))
         for lname, key in LIMIT_KEYS.items():
             lv = getattr(self.limits, lname)

@@ -17,7 +17,8 @@ impulse, ``t = [0]``, ``A = [1]``.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, field
 from typing import NamedTuple
 
 import numpy as np
@@ -25,13 +26,20 @@ from numpy.typing import NDArray
 
 from flexarm._jit import njit
 from flexarm.exceptions import InvalidConfig
-from flexarm.spec import AccelerationProfile, JointMotion, LinePath, WaypointPath
+from flexarm.spec import (
+    AccelerationProfile,
+    JointMotion,
+    JointTable,
+    LinePath,
+    SpinUp,
+    WaypointPath,
+)
 
 FloatArray = NDArray[np.float64]
 
 
 #: Task kinds of :class:`TaskArrays`.
-ACCELERATION, WAYPOINTS, JOINT_QUINTIC = 0, 1, 2
+ACCELERATION, WAYPOINTS, JOINT_QUINTIC, JOINT_SPINUP, JOINT_TABLE = 0, 1, 2, 3, 4
 
 
 class TaskArrays(NamedTuple):
@@ -39,8 +47,11 @@ class TaskArrays(NamedTuple):
 
     Attributes:
         kind: :data:`ACCELERATION` (times = segment ends, vecs = accelerations),
-            :data:`WAYPOINTS` (times = node times, vecs = points) or :data:`JOINT_QUINTIC`
-            (x0 = q0, vecs[0] = q_goal, T = duration).
+            :data:`WAYPOINTS` (times = node times, vecs = points), :data:`JOINT_QUINTIC`
+            (x0 = q0, vecs[0] = q_goal, T = duration), :data:`JOINT_SPINUP` (x0 = q0,
+            vecs[0] = the final rates W, T = spin-up time) or :data:`JOINT_TABLE` (times =
+            the K + 1 knots, vecs[4 k + p] = the coefficient of (t - times[k])^p of the cubic
+            on knot interval k, T = the last knot; beyond it the end rate is kept).
         times: (K,) [s].
         vecs: (K, dim).
         x0: start position, (dim,).
@@ -101,10 +112,40 @@ def _base_eval(ta: TaskArrays, t: float) -> tuple[FloatArray, FloatArray, FloatA
         s, ds, dds = min_jerk((t - tn[k]) / T)
         d = vecs[k + 1] - vecs[k]
         return vecs[k] + s * d, ds / T * d, dds / T**2 * d
+    if ta.kind == JOINT_SPINUP:
+        s, ds, dds = spin_up(t, ta.T)
+        w = vecs[0]
+        return ta.x0 + s * w, ds * w, dds * w
+    if ta.kind == JOINT_TABLE:
+        k, h = _table_interval(times, t)
+        c0, c1, c2, c3 = vecs[4 * k], vecs[4 * k + 1], vecs[4 * k + 2], vecs[4 * k + 3]
+        if h > times[k + 1] - times[k]:  # beyond the last knot: its rate, no acceleration
+            hl = times[k + 1] - times[k]
+            v = c1 + hl * (2.0 * c2 + 3.0 * hl * c3)
+            return c0 + hl * (c1 + hl * (c2 + hl * c3)) + (h - hl) * v, v, np.zeros(dim)
+        return (
+            c0 + h * (c1 + h * (c2 + h * c3)),
+            c1 + h * (2.0 * c2 + 3.0 * h * c3),
+            2.0 * c2 + 6.0 * h * c3,
+        )
     # joint quintic
     s, ds, dds = min_jerk(t / ta.T)
     d = vecs[0] - ta.x0
     return ta.x0 + s * d, ds / ta.T * d, dds / ta.T**2 * d
+
+
+@njit(inline="always")
+def _table_interval(times: FloatArray, t: float) -> tuple[int, float]:
+    """The knot interval k holding t (the last one beyond the end) and t - times[k]."""
+    last = times.shape[0] - 2
+    lo, hi = 0, last
+    while lo < hi:  # the largest k <= last with times[k] <= t
+        mid = (lo + hi + 1) // 2
+        if times[mid] <= t:
+            lo = mid
+        else:
+            hi = mid - 1
+    return lo, t - times[lo]
 
 
 @njit
@@ -168,6 +209,18 @@ def _base_acc_add(ta: TaskArrays, t: float, a: float, out: FloatArray) -> None:
         for r in range(dim):
             out[r] += a * (dds / T**2 * (vecs[k + 1, r] - vecs[k, r]))
         return
+    if ta.kind == JOINT_SPINUP:
+        dds = spin_up(t, ta.T)[2]
+        for r in range(dim):
+            out[r] += a * dds * vecs[0, r]
+        return
+    if ta.kind == JOINT_TABLE:
+        k, h = _table_interval(times, t)
+        if h > times[k + 1] - times[k]:
+            return
+        for r in range(dim):
+            out[r] += a * (2.0 * vecs[4 * k + 2, r] + 6.0 * h * vecs[4 * k + 3, r])
+        return
     dds = min_jerk(t / ta.T)[2]
     for r in range(dim):
         out[r] += a * (dds / ta.T**2 * (vecs[0, r] - ta.x0[r]))
@@ -203,6 +256,31 @@ def min_jerk(tau: float) -> tuple[float, float, float]:
     ds = 30.0 * tau**2 * (1.0 - tau) ** 2
     dds = 60.0 * tau * (1.0 - tau) * (1.0 - 2.0 * tau)
     return s, ds, dds
+
+
+@njit(inline="always")
+def spin_up(t: float, T: float) -> tuple[float, float, float]:
+    """Kane-Ryan-Banerjee spin-up law per unit final rate, and its derivatives.
+
+    ``s(t) = (t^2 / 2 + (T / (2 pi))^2 (cos(2 pi t / T) - 1)) / T`` for ``0 <= t <= T``,
+    ``t - T / 2`` afterwards; ``s' = (t - sin(2 pi t / T) T / (2 pi)) / T`` then 1;
+    ``s'' = (1 - cos(2 pi t / T)) / T`` then 0 (continuous, zero at 0 and T).
+
+    Args:
+        t: time [s], ``>= 0``.
+        T: spin-up time [s].
+
+    Returns:
+        ``(s [s], s' [1], s'' [1/s])``: multiply by the final rate W [rad/s].
+    """
+    if t >= T:
+        return t - 0.5 * T, 1.0, 0.0
+    a = 2.0 * math.pi / T
+    return (
+        (0.5 * t * t + (math.cos(a * t) - 1.0) / (a * a)) / T,
+        (t - math.sin(a * t) / a) / T,
+        (1.0 - math.cos(a * t)) / T,
+    )
 
 
 def _shaper_arrays(
@@ -319,11 +397,75 @@ class CompiledJointMotion:
         return task_eval(self.arrays, float(t))
 
 
+@dataclass(frozen=True)
+class CompiledSpinUp(CompiledJointMotion):
+    """KRB spin-up from q0 to the final rates ``rate`` over ``T``, then constant rate.
+
+    A :class:`CompiledJointMotion` (the runner integrates eq. (8) only); ``q_goal`` is where
+    the spin-up ends, ``q0 + rate T / 2``.
+    """
+
+    rate: FloatArray = field(default_factory=lambda: np.zeros(0))
+
+    @property
+    def arrays(self) -> TaskArrays:
+        """The task as arrays for the compiled loop."""
+        q0 = np.ascontiguousarray(self.q0, dtype=float)
+        return TaskArrays(
+            JOINT_SPINUP,
+            np.zeros(1),
+            np.ascontiguousarray(self.rate, dtype=float).reshape(1, -1),
+            q0,
+            np.zeros_like(q0),
+            float(self.T),
+            *_shaper_arrays(self.shaper_delays, self.shaper_amplitudes),
+        )
+
+
+@dataclass(frozen=True)
+class CompiledJointTable(CompiledJointMotion):
+    """Tabulated joint motion as a piecewise cubic (a natural spline through the samples).
+
+    ``knots`` (K + 1,) [s]; ``coeffs`` (4 K, n): row ``4 k + p`` is the coefficient of
+    ``(t - knots[k])^p`` on interval k.  ``T`` is the last knot.
+    """
+
+    knots: FloatArray = field(default_factory=lambda: np.zeros(0))
+    coeffs: FloatArray = field(default_factory=lambda: np.zeros((0, 0)))
+
+    @property
+    def arrays(self) -> TaskArrays:
+        """The task as arrays for the compiled loop."""
+        q0 = np.ascontiguousarray(self.q0, dtype=float)
+        return TaskArrays(
+            JOINT_TABLE,
+            np.ascontiguousarray(self.knots, dtype=float),
+            np.ascontiguousarray(self.coeffs, dtype=float),
+            q0,
+            np.zeros_like(q0),
+            float(self.T),
+            *_shaper_arrays(self.shaper_delays, self.shaper_amplitudes),
+        )
+
+
+def table_coefficients(times: FloatArray, q: FloatArray) -> FloatArray:
+    """The (4 K, n) power-basis coefficients of the natural cubic spline through (times, q)."""
+    from scipy.interpolate import CubicSpline
+
+    spline = CubicSpline(np.asarray(times, float), np.asarray(q, float), bc_type="natural")
+    c = np.asarray(spline.c)  # (4, K, n), highest power first
+    K, n = c.shape[1], c.shape[2]
+    out = np.empty((4 * K, n))
+    for p in range(4):
+        out[p::4] = c[3 - p]
+    return out
+
+
 Task = CompiledAcceleration | CompiledWaypoints | CompiledJointMotion
 
 
 def compile_task(
-    spec: AccelerationProfile | LinePath | WaypointPath | JointMotion,
+    spec: AccelerationProfile | LinePath | WaypointPath | JointMotion | SpinUp | JointTable,
     x0: FloatArray,
     xd0: FloatArray,
     q0: FloatArray,
@@ -378,6 +520,44 @@ def compile_task(
             duration=spec.duration,
             points=pts,
             t_nodes=t_nodes,
+        )
+    if isinstance(spec, SpinUp):
+        rate = np.asarray(spec.rate, dtype=float)
+        if rate.shape != np.shape(q0):
+            raise InvalidConfig(
+                f"task.rate_deg_s must have {len(q0)} entries, got {rate.size}",
+                "task.rate_deg_s",
+                rate.tolist(),
+            )
+        T = spec.motion_duration
+        q0a = np.asarray(q0, float)
+        return CompiledSpinUp(q0a, q0a + 0.5 * T * rate, T, T, spec.duration, rate=rate)
+    if isinstance(spec, JointTable):
+        tq = np.asarray(spec.q, dtype=float)
+        if tq.shape[1:] != np.shape(q0):
+            raise InvalidConfig(
+                f"task.q_deg rows must have {len(q0)} entries, got {tq.shape[1]}",
+                "task.q_deg",
+                np.degrees(tq[0]).tolist(),
+            )
+        if np.max(np.abs(tq[0] - np.asarray(q0, float))) > 1e-9:
+            raise InvalidConfig(
+                "task.q_deg[0] must equal initial.q_deg (the table starts at the initial "
+                f"pose), got {np.degrees(tq[0]).round(6).tolist()} deg against "
+                f"{np.degrees(q0).round(6).tolist()} deg",
+                "task.q_deg[0]",
+                np.degrees(tq[0]).tolist(),
+            )
+        knots = np.asarray(spec.times, dtype=float)
+        T = float(knots[-1])
+        return CompiledJointTable(
+            tq[0].copy(),
+            tq[-1].copy(),
+            T,
+            T,
+            spec.duration,
+            knots=knots,
+            coeffs=table_coefficients(knots, tq),
         )
     if isinstance(spec, JointMotion):
         qg = np.asarray(spec.q_goal, dtype=float)
