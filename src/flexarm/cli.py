@@ -972,6 +972,118 @@ def sweep_report(
         console.print(f"wrote {', '.join(escape(str(p)) for p in rep.files)}", soft_wrap=True)
 
 
+@app.command()
+def optimal(
+    config: Annotated[Path, typer.Argument(help="model + task file (TOML)")],
+    objective: Annotated[
+        str, typer.Option(help="residual | rms | peak | weighted (docs/optimal.md)")
+    ] = "residual",
+    peak_speed: Annotated[
+        float | None,
+        typer.Option(
+            "--peak-speed",
+            help="bound on every joint's speed [deg/s] (default: the pseudo-inverse's peak; "
+            "inf: none)",
+        ),
+    ] = None,
+    rest: Annotated[bool, typer.Option("--rest", help="the joints at rest at the end")] = False,
+    knots: Annotated[int, typer.Option(help="spline coefficients per self-motion direction")] = 30,
+    weights: Annotated[
+        str, typer.Option(help="w_res,w_rms,w_peak of --objective weighted")
+    ] = "1,1,1",
+    maxiter: Annotated[int, typer.Option(help="SLSQP iterations per start")] = 100,
+    threads: Annotated[int | None, typer.Option(help="threads (default: the cores)")] = None,
+    set_: Annotated[
+        list[str] | None, typer.Option("--set", help="override key=value, e.g. simulation.dt=5e-4")
+    ] = None,
+    out: Annotated[Path, typer.Option(help="output directory")] = Path("flexarm-optimal"),
+    pareto: Annotated[
+        bool,
+        typer.Option(
+            "--pareto",
+            help="the vibration against 6 peak-speed bounds, with every greedy strategy",
+        ),
+    ] = False,
+) -> None:
+    """The self-motion optimised over the whole motion (direct shooting, SLSQP)."""
+    with _friendly_errors():
+        _check_out(out)
+        import time
+
+        from flexarm.compare import COLUMNS
+        from flexarm.exceptions import InvalidConfig
+        from flexarm.optimal import optimise, write_pareto, write_plan
+        from flexarm.optimal import pareto as run_pareto
+
+        try:
+            w = tuple(float(v) for v in weights.split(","))
+        except ValueError:
+            w = ()
+        if len(w) != 3:
+            raise InvalidConfig(
+                f"--weights needs three numbers w_res,w_rms,w_peak, got {weights!r}",
+                "weights",
+                weights,
+            )
+        cfg = _load(config, set_)
+        t0 = time.perf_counter()
+
+        def report(info: dict[str, Any]) -> None:
+            err_console.print(
+                f"[dim]{info['start']:>9}[/] iteration {info['iteration']:>3}  objective "
+                f"{info['objective']:.5g}  violation {info['violation']:.2g}  runs "
+                f"{info['runs']:>5}  {info['elapsed_s']:.1f} s",
+                soft_wrap=True,
+                highlight=False,
+            )
+
+        heads = {k: h for k, h, _ in COLUMNS}
+        shown = (
+            "residual_mm",
+            "locked_residual_mm",
+            "rms_ee_mm",
+            "peak_qd_deg_s",
+            "qd_after_1s_deg_s",
+            "max_err_nominal_mm",
+        )
+        if pareto:
+            front = run_pareto(
+                cfg, objective=objective, rest=rest, knots=knots, maxiter=maxiter,
+                threads=threads, progress=report,
+            )  # fmt: skip
+            files = write_pareto(front, out)
+            tab = Table(title=f"{Path(config).stem}: optimal {objective} per peak-speed bound")
+            tab.add_column("bound [deg/s]", justify="right")
+            for k in shown:
+                tab.add_column(heads[k], justify="right")
+            for _, row in front.table.iterrows():
+                tab.add_row(f"{row['bound_deg_s']:.3g}", *[f"{float(row[k]):.3g}" for k in shown])
+            console.print(tab)
+        else:
+            plan = optimise(
+                cfg, objective, peak_speed, rest, knots, weights=w,  # type: ignore[arg-type]
+                maxiter=maxiter, threads=threads, progress=report,
+            )  # fmt: skip
+            files = write_plan(plan, out)
+            tab = Table(title=f"{Path(config).stem}: optimal {objective} vs greedy")
+            tab.add_column("strategy")
+            for k in shown:
+                tab.add_column(heads[k], justify="right")
+            for name, row in plan.table.iterrows():
+                tab.add_row(str(name), *[f"{float(row[k]):.3g}" for k in shown])
+            console.print(tab)
+            bound = "none" if plan.bound is None else f"{math.degrees(plan.bound):.4g} deg/s"
+            console.print(
+                f"objective {plan.objective:.4g} (pseudo-inverse: 1), constraint violation "
+                f"{plan.violation:.2g}, peak-speed bound {bound}, {plan.runs} runs",
+                soft_wrap=True,
+            )
+        console.print(
+            f"{time.perf_counter() - t0:.1f} s; wrote {len(files)} files to {escape(str(out))}/",
+            soft_wrap=True,
+        )
+
+
 if __name__ == "__main__":  # pragma: no cover
     main()  # exits through typer; main() itself returns None
     sys.exit()
