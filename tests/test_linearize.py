@@ -104,3 +104,20 @@ def test_state_space_object_and_cli_files(tmp_path):
 
     assert loadmat(out / "paper-linear.mat")["B"].shape == (10, 3)
     assert "frequency [Hz]" in res.output
+
+
+def test_static_start_has_no_sag_transient():
+    """initial.deflection = "static": the run starts in the static deflection, at rest."""
+    d = to_dict(paper("arm.gravity=[0.0, -9.81]", "simulation.t_end=0.5"))
+    d["strategy"] = {"name": "pseudoinverse"}
+    swings = {}
+    for how in ("undeformed", "static"):
+        d["initial"]["deflection"] = how
+        cfg = from_dict(d)
+        assert from_dict(to_dict(cfg)) == cfg
+        tip = flexarm.run(cfg, outputs=("kinematics",)).ds["tip_deflection"].values[:, 0]
+        swings[how] = float(tip.max() - tip.min())
+    built = flexarm.build(cfg)
+    sag = static_deflection(built.model, np.asarray(cfg.initial.q))[0]
+    assert abs(float(built.model.phiL[2, :2] @ sag)) > 0.01  # a 2 cm static sag
+    assert swings["static"] < 0.1 * swings["undeformed"]

@@ -531,6 +531,11 @@ def _setup_config(config: Config, outputs: Sequence[str], case_label: str) -> _R
         else make(config.strategy.name, config.strategy.params)
     )
     task = start_task(built, config)
+    phi0 = None
+    if config.initial.deflection == "static":
+        from flexarm.linearize import static_deflection
+
+        phi0 = static_deflection(built.model, np.asarray(config.initial.q, dtype=float))[0]
     return _setup(
         built,
         task,
@@ -538,7 +543,7 @@ def _setup_config(config: Config, outputs: Sequence[str], case_label: str) -> _R
         np.asarray(config.initial.q),
         np.asarray(config.initial.qd),
         config.simulation,
-        None,
+        phi0,
         None,
         outputs,
         case_label,
