@@ -76,9 +76,14 @@ MEANING: dict[str, str] = {
 }
 
 
+#: Registered strategies left out of the default list: ``planned`` needs the coefficients of
+#: ``flexarm optimal`` (with none it is the pseudo-inverse again).
+NOT_BY_DEFAULT: tuple[str, ...] = ("planned",)
+
+
 def default_strategies() -> list[str]:
-    """Every registered strategy, the reference first."""
-    names = sorted(available())
+    """Every registered strategy (but :data:`NOT_BY_DEFAULT`), the reference first."""
+    names = sorted(n for n in available() if n not in NOT_BY_DEFAULT)
     return [REFERENCE, *[n for n in names if n != REFERENCE]] if REFERENCE in names else names
 
 
