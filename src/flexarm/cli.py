@@ -11,6 +11,7 @@
     flexarm report RESULT.nc... [--out DIR]                 a report of saved runs
     flexarm sweep CONFIG --grid KEY=V1,V2 [--scheduler ADDR] [--resume]   many runs, one table
     flexarm sweep-report TABLE [--x KEY --y KEY --metric M]    figures of a sweep
+    flexarm optimal CONFIG [--rest] [--pareto]              the best self-motion over the motion
     flexarm --version                        the version
 
 Errors in the input are printed as one clear message (exit code 2), never a traceback.
@@ -1080,6 +1081,65 @@ def optimal(
             )
         console.print(
             f"{time.perf_counter() - t0:.1f} s; wrote {len(files)} files to {escape(str(out))}/",
+            soft_wrap=True,
+        )
+
+
+@app.command()
+def validate(
+    source: Annotated[
+        Path, typer.Argument(help="a result (.nc) or a model file (TOML), run first")
+    ],
+    elements: Annotated[int, typer.Option(min=1, help="ANCF cable elements per flexible link")] = 8,
+    step: Annotated[float, typer.Option(min=1e-7, help="Exudyn's time step [s]")] = 1e-3,
+    set_: Annotated[
+        list[str] | None,
+        typer.Option("--set", help="override for a model file, e.g. --set simulation.dt=5e-4"),
+    ] = None,
+    converge: Annotated[
+        bool, typer.Option(help="also run Exudyn with elements doubled and the step halved")
+    ] = True,
+    out: Annotated[Path, typer.Option(help="output directory")] = Path("flexarm-validate"),
+) -> None:
+    """Rebuild the arm in Exudyn (ANCF cables) under the run's joint motion and compare."""
+    with _friendly_errors():
+        _check_out(out)
+        import time
+
+        from flexarm.validate import exudyn_missing
+        from flexarm.validate import validate as run_validate
+
+        missing = exudyn_missing()
+        if missing is not None:
+            err_console.print(f"[bold red]error:[/] {escape(missing)}", soft_wrap=True)
+            raise typer.Exit(code=2)
+        t0 = time.perf_counter()
+        cmp = run_validate(source, elements, step, out, converge, list(set_ or []))
+        tab = Table(title=f"{Path(source).stem}: flexarm against Exudyn")
+        for head in ("link", "quantity", "metric", "flexarm", "Exudyn", "error", "Exudyn conv."):
+            left = head in ("link", "quantity", "metric")
+            tab.add_column(head, justify="left" if left else "right")
+
+        def num(v: float) -> str:
+            return "n/a" if not math.isfinite(v) else f"{v:.5g}"
+
+        def pct(v: float) -> str:
+            return "n/a" if not math.isfinite(v) else f"{100 * v:+.3f} %"
+
+        for row in cmp.rows:
+            tab.add_row(
+                row["link"],
+                row["quantity"],
+                row["metric"],
+                f"{num(row['flexarm'])} {row['unit']}",
+                f"{num(row['exudyn'])} {row['unit']}",
+                pct(row["rel_error"]),
+                pct(row["exudyn_convergence"]),
+            )
+        console.print(tab)
+        console.print(
+            f"{time.perf_counter() - t0:.1f} s; wrote validate.md, validate.csv and figures "
+            f"to {escape(str(out))}/",
             soft_wrap=True,
         )
 
