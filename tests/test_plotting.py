@@ -23,6 +23,8 @@ MULTI_CASE = [
     plotting.plot_tip_deflection,
     plotting.plot_tracking_errors,
     plotting.plot_joint_speeds,
+    plotting.plot_joint_angles,
+    plotting.plot_torques,
     plotting.plot_manipulability,
 ]
 
@@ -299,14 +301,17 @@ def test_save_standard_figures_reports_progress(cases, tmp_path, monkeypatch, gi
     monkeypatch.setattr(plotting, "animate", fake_animate)
     fractions: list[float] = []
     figs = plotting.save_standard_figures(cases, tmp_path, gif=gif, progress=fractions.append)
-    n = 5 + len(cases) * (3 if gif else 2)
+    n = 8 + len(cases) * (3 if gif else 2)
     assert len(figs) == n == len(fractions)
     assert fractions == sorted(fractions) and fractions[-1] == 1.0 and fractions[0] > 0
-    assert list(figs)[:5] == [
+    assert list(figs)[:8] == [
         "End-effector vibration",
         "Tip deflection",
         "Tracking errors",
         "Joint speeds",
+        "Joint angles",
+        "Joint torques",
+        "End-effector path",
         "Manipulability",
     ]
     assert all(p.is_file() for p in figs.values())
@@ -328,3 +333,87 @@ def test_core_modules_do_not_import_matplotlib():
         [sys.executable, "-c", code], capture_output=True, text=True, env=env, check=True
     )
     assert out.stdout.strip() == "False"
+
+
+def _label_boxes(fig):
+    """Window extents of every title, axis label and legend of a drawn figure."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    canvas = FigureCanvasAgg(fig)
+    canvas.draw()
+    renderer = canvas.get_renderer()
+    boxes = []
+    if fig._suptitle is not None and fig._suptitle.get_text():
+        boxes.append(("suptitle", fig._suptitle.get_window_extent(renderer)))
+    for k, ax in enumerate(fig.axes):
+        for name, artist in (
+            ("title", ax.title),
+            ("xlabel", ax.xaxis.label),
+            ("ylabel", ax.yaxis.label),
+        ):
+            if artist.get_text() and artist.get_visible():
+                boxes.append((f"axes{k}.{name}", artist.get_window_extent(renderer)))
+        leg = ax.get_legend()
+        if leg is not None:
+            boxes.append((f"axes{k}.legend", leg.get_window_extent(renderer)))
+    return boxes
+
+
+def _overlaps(fig):
+    boxes = _label_boxes(fig)
+    bad = []
+    for i, (na, a) in enumerate(boxes):
+        for nb, b in boxes[i + 1 :]:
+            if a.overlaps(b) and a.intersection(a, b).width * a.intersection(a, b).height > 4:
+                bad.append((na, nb))
+    return bad
+
+
+@pytest.mark.parametrize(
+    "make",
+    [
+        *[lambda c, f=f: f(c) for f in MULTI_CASE],
+        lambda c: plotting.plot_ee_path(c),
+        lambda c: plotting.plot_comparison(c),
+        lambda c: plotting.plot_stick_figures(c["Case 2"]),
+        lambda c: plotting.plot_diagnostics(c["Case 2"]),
+        lambda c: plotting.plot_diagnostics(c["Case 3"]),
+    ],
+    ids=[f.__name__ for f in MULTI_CASE]
+    + ["ee_path", "comparison", "stick_figures", "diagnostics", "diagnostics_diverged"],
+)
+def test_figure_labels_do_not_overlap(cases, make):
+    """Every figure type renders, and no title, axis label or legend covers another."""
+    fig = make(cases)
+    assert _overlaps(fig) == []
+
+
+def test_ee_path_figure(cases, tmp_path):
+    fig = plotting.plot_ee_path(cases)
+    _check_labelled_ee = [ax for ax in fig.axes if ax.get_label() != "<colorbar>"]
+    ax = _check_labelled_ee[0]
+    assert ax.get_xlabel() == "x [m]" and ax.get_ylabel() == "y [m]"
+    labels = ax.get_legend_handles_labels()[1]
+    assert "desired" in labels and "Case 2: actual" in labels
+    assert plotting.save_figure(fig, tmp_path / "p.png").read_bytes().startswith(PNG_MAGIC)
+
+
+def test_sweep_figures_mark_stopped_runs_and_do_not_overlap():
+    df = pd.DataFrame(
+        {
+            "strategy": ["a"] * 4 + ["b"] * 4,
+            "status": ["completed"] * 4 + ["completed", "diverged", "completed", "diverged"],
+            "k": [0.1, 0.2, 0.1, 0.2] * 2,
+            "m": [1, 1, 2, 2] * 2,
+            "residual_mm": [1.0, 2.0, 3.0, 4.0, 0.5, 9e9, 0.7, 9e9],
+        }
+    )
+    lines = plotting.plot_sweep(df, "k", "residual_mm")
+    assert _overlaps(lines) == []
+    ax = lines.axes[0]
+    # the diverged runs' values (9e9) are never drawn as values
+    assert all(np.nanmax(np.asarray(ln.get_ydata(), dtype=float)) < 1e3 for ln in ax.lines)
+    assert any("stopped early" in lb for lb in ax.get_legend_handles_labels()[1])
+    heat = plotting.plot_sweep(df, "k", "residual_mm", y="m")
+    assert _overlaps(heat) == []
+    assert len([p for p in heat.axes[1].patches if p.get_hatch() == "xx"]) == 2

@@ -48,6 +48,9 @@ EXPECTED_FILES = [
             "ee_vibration",
             "tracking_errors",
             "joint_speeds",
+            "joint_angles",
+            "joint_torques",
+            "ee_path",
             "manipulability",
             "sensitivity_xi_c",
         )

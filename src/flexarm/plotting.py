@@ -34,6 +34,9 @@ if TYPE_CHECKING:  # pragma: no cover
 
 __all__ = [
     "animate",
+    "plot_ee_path",
+    "plot_joint_angles",
+    "plot_torques",
     "plot_sweep",
     "plot_comparison",
     "auto_exaggeration",
@@ -297,6 +300,72 @@ def plot_tracking_errors(results: Results, log: bool = False, sharey: bool = Tru
         _finish(ax, xlabel="t [s]", ylabel="tracking error [mm]", title=label, legend_loc="outside")
     axes[0].set_xlim(*_t_limits(rs))
     fig.suptitle("End-effector tracking errors")
+    return fig
+
+
+def plot_joint_angles(results: Results, sharey: bool = False) -> Figure:
+    """Joint angles q(t) [deg], a line per joint, a panel per case."""
+    rs = _as_results(results)
+    fig, axes = _panels(len(rs), sharey)
+    for ax, (label, r) in zip(axes, rs.items(), strict=True):
+        q = np.degrees(np.asarray(r.ds["q"].values, dtype=float))
+        for k, j in enumerate(r.ds["joint"].values):
+            ax.plot(r.time, q[:, k], lw=1.1, label=f"joint {int(j)}")
+        _mark_motion_end(ax, r)
+        _mark_divergence(ax, r, _last_finite(q[:, 0]) if q.size else 0.0)
+        _finish(ax, xlabel="t [s]", ylabel="joint angle [deg]", title=label, legend_loc="outside")
+    axes[0].set_xlim(*_t_limits(rs))
+    fig.suptitle("Joint angles")
+    return fig
+
+
+def plot_torques(results: Results, sharey: bool = False) -> Figure:
+    """Joint torques tau(t) of eq. (10) [N m], a line per joint, a panel per case."""
+    rs = _as_results(results)
+    fig, axes = _panels(len(rs), sharey)
+    for ax, (label, r) in zip(axes, rs.items(), strict=True):
+        tau = np.asarray(r.ds["tau"].values, dtype=float)
+        for k, j in enumerate(r.ds["joint"].values):
+            ax.plot(r.time, tau[:, k], lw=1.1, label=f"joint {int(j)}")
+        if np.isfinite(tau).any() and np.nanmax(np.abs(tau)) > 0:
+            lim = np.nanpercentile(np.abs(tau), 99.5)
+            if np.nanmax(np.abs(tau)) > 20 * max(lim, 1e-300):  # a blow-up: keep the rest visible
+                ax.set_ylim(-1.5 * lim, 1.5 * lim)
+                ax.set_title(f"{label} (clipped: peak {np.nanmax(np.abs(tau)):.3g} N m)")
+        _mark_motion_end(ax, r)
+        _mark_divergence(ax, r, 0.0)
+        _finish(
+            ax,
+            xlabel="t [s]",
+            ylabel="joint torque [N m]",
+            title=ax.get_title() or label,
+            legend_loc="outside",
+        )
+    axes[0].set_xlim(*_t_limits(rs))
+    fig.suptitle("Joint torques, eq. (10)")
+    return fig
+
+
+def plot_ee_path(results: Results) -> Figure:
+    """The end-effector in the plane: desired, nominal xi(q) and actual (deformed) paths [m]."""
+    rs = _as_results(results)
+    fig = _figure(7.5, 6.0)
+    ax = fig.add_subplot(1, 1, 1)
+    colors = _case_colors(len(rs))
+    first = True
+    for (label, r), color in zip(rs.items(), colors, strict=True):
+        xd = np.asarray(r.ds["x_desired"].values, dtype=float)
+        xa = np.asarray(r.ds["x_actual"].values, dtype=float)
+        if first:
+            ax.plot(xd[:, 0], xd[:, 1], color="k", lw=2.5, alpha=0.25, label="desired")
+            ax.plot(xd[:1, 0], xd[:1, 1], "ko", ms=5, label="start")
+            first = False
+        ax.plot(xa[:, 0], xa[:, 1], color=color, lw=1.0, label=f"{label}: actual")
+        if r.stopped and xa.size:
+            ax.plot(xa[-1:, 0], xa[-1:, 1], marker="x", ms=9, mew=2, color=color)
+    ax.set_aspect("equal", adjustable="datalim")
+    _finish(ax, xlabel="x [m]", ylabel="y [m]", title="", legend_loc="outside")
+    fig.suptitle("End-effector path (x: run stopped early)")
     return fig
 
 
@@ -919,7 +988,7 @@ def save_standard_figures(
     """
     rs = _as_results(results)
     out = Path(out_dir)
-    total = 5 + len(rs) * (3 if gif else 2)
+    total = 8 + len(rs) * (3 if gif else 2)
     figs: dict[str, Path] = {}
 
     def put(caption: str, path: Path) -> None:
@@ -937,6 +1006,9 @@ def save_standard_figures(
     put("Tip deflection", save(plot_tip_deflection(rs), "tip_deflection"))
     put("Tracking errors", save(plot_tracking_errors(rs), "tracking_errors"))
     put("Joint speeds", save(plot_joint_speeds(rs), "joint_speeds"))
+    put("Joint angles", save(plot_joint_angles(rs), "joint_angles"))
+    put("Joint torques", save(plot_torques(rs), "joint_torques"))
+    put("End-effector path", save(plot_ee_path(rs), "ee_path"))
     put("Manipulability", save(plot_manipulability(rs), "manipulability"))
     for n, (label, r) in enumerate(rs.items(), start=1):
         put(f"Stick figures: {label}", save(plot_stick_figures(r), f"stick_figures_{n}"))

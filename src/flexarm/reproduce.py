@@ -658,8 +658,8 @@ def reproduce(
     # -- figures and GIFs ----------------------------------------------------------------------
     figdir = out / "figures"
     tab = pd.DataFrame([r for r in sens or [] if r["parameter"] == "xi_c"])
-    # save_standard_figures: five multi-case figures and two per case, one step each
-    n_figs = 5 + 2 * len(results) + (1 if len(tab) else 0)
+    # save_standard_figures: eight multi-case figures and two per case, one step each
+    n_figs = 8 + 2 * len(results) + (1 if len(tab) else 0)
     figure_step = _steps(progress, "Figures", n_figs)
     figures = save_standard_figures(results, figdir, gif=False, progress=lambda _: figure_step())
     extra_figs: dict[str, Path] = {}
