@@ -6,8 +6,8 @@ answers:
 
 * tip deflection of link 3:  w(t) = A exp(-t) sin(w_v t); since link 3 is the last link, the
   end-effector deflection is w(t) times the link's unit normal, so |deflection_ee| = |w(t)|;
-* joint 2 speed: a Gaussian spike S exp(-((t - t_c)/s)^2) with S = 1003.6 deg/s, t_c = 2.77 s
-  (the paper's Case 2 spike); joints 1 and 3 move slowly;
+* joint 2 speed: a Gaussian spike S exp(-((t - t_c)/s)^2) with S = 812.3 deg/s, t_c = 2.41 s
+  (a synthetic spike, deliberately not the paper's numbers); joints 1 and 3 move slowly;
 * nominal tracking error: e(t) = E t / t_end (x_desired = x_nominal - e(t) e_x);
 * torques: sinusoids with known amplitudes over whole periods;
 * coupling |P^T G n|: ~1 but collapsing to 1 % at t_c (NaN at the first step), while
@@ -35,8 +35,8 @@ SPEC: dict[str, float] = {
     "motion_end": 2.45,  # a residual-vibration peak (t = 2.49 s) lies after it
     "A": 2.0e-3,  # tip-deflection amplitude [m]
     "w_vib": 2.0 * math.pi * 1.5,  # vibration angular frequency [rad/s]
-    "spike_speed": math.radians(1003.6),  # joint 2 peak speed [rad/s]
-    "spike_time": 2.77,  # [s]
+    "spike_speed": math.radians(812.3),  # joint 2 peak speed [rad/s]
+    "spike_time": 2.41,  # [s]
     "spike_width": 0.03,  # [s]
     "E": 1.0e-4,  # final nominal tracking error [m]
     "tau_amp": (10.0, 4.0, 1.5),  # [N m]

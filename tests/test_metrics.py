@@ -70,12 +70,12 @@ def test_tracking_errors_equal_analytic(synthetic_result, synthetic_spec):
 
 
 def test_peak_joint_speed_and_time_are_found(synthetic_result):
-    """The joint-2 spike of 1003.6 deg/s at t = 2.77 s is the overall peak."""
+    """The joint-2 spike of 812.3 deg/s at t = 2.41 s is the overall peak."""
     mob = summarize(synthetic_result)["mobility"]
     assert mob["peak_joint"] == 2
-    assert mob["peak_qd_deg_s"] == pytest.approx(1003.6, rel=1e-9)
-    assert mob["peak_qd_rad_s"] == pytest.approx(math.radians(1003.6), rel=1e-9)
-    assert mob["peak_qd_time_s"] == pytest.approx(2.77, abs=1e-9)
+    assert mob["peak_qd_deg_s"] == pytest.approx(812.3, rel=1e-9)
+    assert mob["peak_qd_rad_s"] == pytest.approx(math.radians(812.3), rel=1e-9)
+    assert mob["peak_qd_time_s"] == pytest.approx(2.41, abs=1e-9)
     assert mob["joints"]["joint1"]["peak_qd_rad_s"] == pytest.approx(0.15)
     assert mob["joints"]["joint1"]["peak_qd_time_s"] == pytest.approx(0.0)
 
@@ -166,7 +166,7 @@ def test_compare_one_row_per_case(synthetic_result, diverged_result):
     sums = {"Case 2": summarize(synthetic_result), "Case 3": summarize(diverged_result)}
     df = compare(sums)
     assert list(df.index) == ["Case 2", "Case 3"]
-    assert df.loc["Case 2", "peak_qd_deg_s"] == pytest.approx(1003.6)
+    assert df.loc["Case 2", "peak_qd_deg_s"] == pytest.approx(812.3)
     assert df.loc["Case 3", "status"] == "diverged"
     assert math.isnan(df.loc["Case 3", "residual_vibration_m"])
 

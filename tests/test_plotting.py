@@ -85,12 +85,12 @@ def test_ee_vibration_marks_motion_end_and_divergence(cases):
 
 
 def test_joint_speeds_in_deg_s_with_peak_annotation(synthetic_result):
-    """Joint speeds are in [deg/s] and the 1003.6 deg/s peak of joint 2 at 2.77 s is annotated."""
+    """Joint speeds are in [deg/s] and the 812.3 deg/s peak of joint 2 at 2.41 s is annotated."""
     fig = plotting.plot_joint_speeds(synthetic_result)
     ax = fig.axes[0]
     assert "[deg/s]" in ax.get_ylabel()
-    assert any("joint 2" in s and "1003.6 deg/s" in s and "2.77 s" in s for s in _texts(fig))
-    assert max(np.max(ln.get_ydata()) for ln in ax.lines[:3]) == pytest.approx(1003.6)
+    assert any("joint 2" in s and "812.3 deg/s" in s and "2.41 s" in s for s in _texts(fig))
+    assert max(np.max(ln.get_ydata()) for ln in ax.lines[:3]) == pytest.approx(812.3)
 
 
 def test_tracking_errors_log_axis(cases):

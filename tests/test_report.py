@@ -52,7 +52,7 @@ def test_report_has_metrics_table_with_paper_column(report_text):
     assert sum(r.startswith("| Case 3 |") for r in metric_rows) == 1
     case2 = next(r for r in metric_rows if r.startswith("| Case 2 |"))
     assert PAPER_RESULTS["Case 2"] in case2
-    assert "1003.6 (joint 2, t = 2.770 s)" in case2  # peak joint speed [deg/s]
+    assert "812.3 (joint 2, t = 2.410 s)" in case2  # peak joint speed [deg/s]
     assert "1.701" in case2  # max EE vibration [mm]
 
 

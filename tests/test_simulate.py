@@ -55,7 +55,7 @@ def test_case1_on_a_rigid_arm_is_resolved_acceleration_pseudoinverse(paper):
         J = kin.jacobian(b.model, q)
         ref = np.linalg.pinv(J) @ (xdd - kin.jacobian_dot_qd(b.model, q, qd))
         assert np.allclose(ds.qdd.values[k], ref, atol=1e-12)
-    assert np.all(np.isnan(ds.phi.values)) or ds.phi.size == 0
+    assert ds.phi.shape == (ds.sizes["time"], 0)  # a rigid arm has no flexural coordinates
 
 
 @pytest.mark.slow
