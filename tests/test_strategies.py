@@ -86,8 +86,19 @@ def test_more_redundancy_than_modes_gives_Q_rank_two():
 def test_relative_cutoff_inverts_noise_and_leaves_the_null_space(paper):
     """Absolute cut-offs: a MATLAB-style relative cut-off inverts Q's rounding noise (rank > 0)."""
     loose = make("vibration_mobility", {"atol": 0.0, "q_tol": 0.0, "rtol": 6.7e-16})
-    ranks = [loose.self_motion(ctx).diagnostics["rank_Q"] for ctx in contexts(paper[1])]
+    strict = make("vibration_mobility")
+    ranks, changes = [], []
+    for ctx in contexts(paper[1]):
+        sm = loose.self_motion(ctx)
+        ranks.append(sm.diagnostics["rank_Q"])
+        # inverting the noise changes the self-motion (where the floor leaves Q = 0) ...
+        changes.append(float(np.linalg.norm(ctx.N @ (sm.eps1 - strict.self_motion(ctx).eps1))))
+        # ... by inverting rounding noise (eps1 grows to ~1e18 rad/s^2), and the projected
+        # self-motion still leaves the end-effector where it is, to rounding of its size
+        scale = max(1.0, float(np.linalg.norm(sm.eps1)))
+        assert np.linalg.norm(ctx.J @ (ctx.N @ sm.eps1)) <= 1e-12 * scale
     assert max(ranks) > 0  # the absolute floor (test above) reports 0 at the same states
+    assert max(changes) > 1e-9
 
 
 def test_registry_errors_name_the_field():
