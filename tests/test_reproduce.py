@@ -323,3 +323,36 @@ def test_reproduce_api_without_studies(tmp_path):
     assert list(t) == [*PHASES, "total"] and all(v >= 0 for v in t.values())
     assert sum(t[p] for p in PHASES) <= t["total"]
     assert t["sensitivity"] == t["gifs"] == 0.0 and t["simulations"] > 0 and t["figures"] > 0
+
+
+def test_reproduce_on_another_arm_says_what_its_numbers_say(tmp_path):
+    """`reproduce --config` on the four-link arm: every sentence follows that arm's run."""
+    import json as _json
+    import re as _re
+
+    from flexarm.config import load
+
+    cfg = load(Path(__file__).resolve().parents[1] / "examples" / "four_link.toml")
+    outcome = reproduce(tmp_path / "four", config=cfg, studies=False, animation=False)
+    text = outcome.report.read_text()
+    # not the paper's experiment: none of its claims or numbers beside these runs
+    assert "1003.6" not in text and "2.77 s" not in text
+    header = next(ln for ln in text.splitlines() if ln.startswith("| case | max EE vibration"))
+    assert not header.rstrip().endswith("| paper |")
+    assert "Case 1 against the paper" not in text
+    # the arm's own facts
+    assert "2 redundant joints (n_R - m = 2)" in text and "(n_R - m = 1)" not in text
+    assert "aluminium E = 70 GPa, density 2700 kg/m^3 for links 1, 2, 3, 4" in text
+    # the spike verdict follows the coupling ratio printed beside it (20 % criterion)
+    c2 = outcome.summaries["Case 2: vibration only"]["run"]["at_peak_qd"]
+    ratio = c2["coupling_over_median"]
+    m = _re.search(
+        r"coupling \|P\^T G n\| of the self-motion to the modes is \S+ \(([\d.]+) %", text
+    )
+    assert m and float(m.group(1)) == pytest.approx(100 * ratio, abs=0.06)
+    if ratio < 0.2:
+        assert "algorithmic singularity of the vibration task" in text
+    else:
+        assert "the peak joint speed is not associated with a singularity" in text
+    summary = _json.loads((tmp_path / "four" / "summary.json").read_text())
+    assert "flexarm: weighted" in summary

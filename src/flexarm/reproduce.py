@@ -248,6 +248,16 @@ def _materials(cfg: Config) -> str:
     return "; ".join(parts)
 
 
+def is_paper_experiment(cfg: Config) -> bool:
+    """True if ``cfg`` is the paper's example (its arm, start and task; any t_end or dt).
+
+    Only then do the paper's statements sit beside flexarm's numbers.
+    """
+    ref = to_dict(load(packaged_config()))
+    d = to_dict(cfg)
+    return all(d.get(k) == ref.get(k) for k in ("arm", "initial", "task"))
+
+
 def findings(
     cfg: Config,
     results: dict[str, Result],
@@ -260,6 +270,7 @@ def findings(
     out: list[tuple[str, str]] = []
     labels = [c.label for c in PAPER_CASES]
     c1, c2, c3 = (sums.get(lb) for lb in labels)
+    same = is_paper_experiment(cfg)
     flex = [lk for lk in cfg.arm.links if lk.flexible]
     xi_c = cfg.strategy.params.get("xi_c", "0.7 (default)")
     lines = [
@@ -281,17 +292,39 @@ def findings(
         r2, r3 = results[labels[1]], results[labels[2]]
         rq = c3["run"].get("max_rank_Q")
         dq = _max_diff(r2, r3, "q")
-        text = [
-            f"With one redundant joint (n_R - m = 1), N = n n^T has rank 1, so A = (P^T G n) "
-            f"n^T has rank 1, A^+ A = N and Q = (3 dt/2) N (I - A^+ A) = 0. flexarm measured "
-            f"max rank(Q) = {rq} over the whole Case 3 run, flagged eps2 as ineffective "
-            f"(eps2_ineffective = {c3['run'].get('eps2_ineffective')}), and Case 3 equals "
-            f"Case 2: the largest difference of their joint angles is {_fmt(dq)} rad.",
-            "",
-            "The paper nonetheless shows Case 3 differing from Case 2. A pseudo-inverse with a "
-            "relative cut-off inverts the rounding noise of Q and produces exactly such a "
-            "difference.",
-        ]
+        n_red = cfg.arm.n_joints - 2
+        ra = c3["run"].get("max_rank_A")
+        if n_red == 1:
+            why = (
+                "With one redundant joint (n_R - m = 1), N = n n^T has rank 1, so A = (P^T G n) "
+                "n^T has rank 1, A^+ A = N and Q = (3 dt/2) N (I - A^+ A) = 0."
+            )
+        else:
+            why = (
+                f"This arm has {n_red} redundant joints (n_R - m = {n_red}) and A = P^T G N had "
+                f"rank up to {ra}: where rank(A) equals the redundancy, A^+ A = N and Q = (3 dt/2)"
+                " N (I - A^+ A) = 0, so eps2 can act only where A loses rank."
+            )
+        if rq == 0:
+            result = (
+                f"flexarm measured max rank(Q) = 0 over the whole Case 3 run, flagged eps2 as "
+                f"ineffective (eps2_ineffective = {c3['run'].get('eps2_ineffective')}), and "
+                f"Case 3 equals Case 2: the largest difference of their joint angles is "
+                f"{_fmt(dq)} rad."
+            )
+        else:
+            result = (
+                f"flexarm measured max rank(Q) = {rq} in the Case 3 run, so eps2 acted: the "
+                f"largest difference of the joint angles of Cases 3 and 2 is {_fmt(dq)} rad."
+            )
+        text = [f"{why} {result}"]
+        if same and rq == 0:
+            text += [
+                "",
+                "The paper nonetheless shows Case 3 differing from Case 2. A pseudo-inverse with "
+                "a relative cut-off inverts the rounding noise of Q and produces exactly such a "
+                "difference.",
+            ]
         if matlab is not None:
             rm, sm = matlab
             v, t, j = _peak(sm)
@@ -332,28 +365,55 @@ def findings(
     if c2:
         v, t, j = _peak(c2)
         at = c2["run"].get("at_peak_qd", {})
+        cr = at.get("coupling_over_median", math.nan)
+        sr = at.get("sigma_min_over_median", math.nan)
+        paper_peak = " (paper: 1003.6 deg/s, joint 2, t = 2.77 s)" if same else ""
+        stopped = c2["run"]["status"] != "completed"
         text = [
-            f"Case 2 here peaks at {_fmt(v, '.1f')} deg/s (joint {j}) at t = {_fmt(t, '.3f')} s "
-            f"(paper: 1003.6 deg/s, joint 2, t = 2.77 s); run status: "
-            f"{c2['run']['status']}"
+            f"Case 2 here peaks at {_fmt(v, '.1f')} deg/s (joint {j}) at t = {_fmt(t, '.3f')} s"
+            f"{paper_peak}; run status: {c2['run']['status']}"
             + (
                 f", stopped at t = {_fmt(c2['run'].get('stop_time_s'), '.3f')} s "
                 f"({c2['run'].get('stop_reason')})"
-                if c2["run"]["status"] == "diverged"
+                if stopped
                 else ""
             )
             + ".",
             f"At that instant the coupling |P^T G n| of the self-motion to the modes is "
-            f"{_fmt(at.get('coupling'))} "
-            f"({_fmt(100 * at.get('coupling_over_median', math.nan), '.1f')} % "
-            f"of its median), while sigma_min(J) = {_fmt(at.get('sigma_min'))} m/rad "
-            f"({_fmt(100 * at.get('sigma_min_over_median', math.nan), '.0f')} % of its median).",
-            "The spike is therefore not a kinematic singularity of J. It is an algorithmic "
-            "singularity of the vibration task: as the self-motion direction n decouples from "
-            "the modes, the least-squares eps1 = n (a . b)/|a|^2 with a = P^T G n blows up "
-            "(docs/method.md#the-case-2-spike). The diagnostics figure of Case 2 shows both "
-            "quantities over time.",
+            f"{_fmt(at.get('coupling'))} ({_fmt(100 * cr, '.1f')} % of its median), while "
+            f"sigma_min(J) = {_fmt(at.get('sigma_min'))} m/rad ({_fmt(100 * sr, '.0f')} % of "
+            "its median).",
         ]
+        # the verdict follows the same 20 % criterion as the diagnostics below
+        if math.isfinite(cr) and cr < 0.2:
+            text.append(
+                "The spike is therefore not a kinematic singularity of J"
+                + (" (sigma_min(J) did not collapse)" if not (sr < 0.2) else "")
+                + ". It is an algorithmic singularity of the vibration task: as the "
+                "self-motion direction n decouples from the modes, the least-squares "
+                "eps1 = n (a . b)/|a|^2 with a = P^T G n blows up "
+                "(docs/method.md#the-case-2-spike). The diagnostics figure of Case 2 shows both "
+                "quantities over time."
+            )
+        elif math.isfinite(sr) and sr < 0.2:
+            text.append(
+                "The peak comes with a collapse of sigma_min(J): a kinematic singularity of the "
+                "task, not of the vibration task."
+            )
+        else:
+            text.append(
+                "Neither collapsed (below 20 % of its median): the peak joint speed is not "
+                "associated with a singularity; it is the speed the vibration task asks for."
+            )
+        if same:
+            text.append(
+                f"flexarm does not reproduce the paper's spike at 2.77 s: here Case 2 "
+                f"{'stops' if stopped else 'peaks'} at t = "
+                f"{_fmt(c2['run'].get('stop_time_s') if stopped else t, '.3f')} s. Tried: "
+                "the parameters the paper does not give (xi_c, dt, structural damping: the "
+                "sweep below), the scheme's joint update, MATLAB-style pseudo-inverses "
+                "(above); none moves the blow-up to 2.77 s."
+            )
         if sens:
             rows = [r for r in sens if r["study"] != "Case 1 vs structural damping"]
             div = [r for r in rows if r["status"] == "diverged"]
@@ -413,7 +473,7 @@ def findings(
                     ),
                 )
             )
-    if c1:
+    if c1 and same:
         tips = [v["max_tip_deflection_m"] for v in c1["vibration"]["links"].values()]
         out.append(
             (
@@ -430,7 +490,7 @@ def findings(
         )
     best = sums.get(BEST_CASE.label)
     if best and c1:
-        title = f"{BEST_CASE.label.capitalize()} beside the paper's cases"
+        title = f"{BEST_CASE.label} beside the paper's cases"
         out.append((title, _best_text(best, c1, c2)))
     if five:
         vib, mob = five.get("vibration"), five.get("vibration_mobility")
@@ -696,14 +756,18 @@ def reproduce(
     if matlab is not None:
         all_results[MATLAB_CASE.label] = matlab[0]
         all_sums[MATLAB_CASE.label] = matlab[1]
+    same = is_paper_experiment(cfg)
     report = write_report(
         all_results,
         all_sums,
         out,
         figures,
+        # the paper's statements only beside the same experiment
+        paper=None if same else {},
         sections=sections,
         title="flexarm reproduce: vibration reduction and mobility "
-        "improvement via redundancy resolution (section 7)",
+        "improvement via redundancy resolution (section 7)"
+        + ("" if same else f", on {cfg.arm.name or 'another arm'}"),
     )
     summary = atomic_write_text(out / "summary.json", summary_to_json(all_sums))
     lap("report")
