@@ -170,3 +170,25 @@ def test_sigterm_while_writing_leaves_no_partial_file(tmp_path):
     assert "interrupted" in err and "Traceback" not in err
     leftovers = [p for p in out.rglob("*") if ".tmp" in p.name]
     assert leftovers == []
+
+
+def test_singular_start_is_reported():
+    import warnings
+
+    import flexarm
+    from flexarm.config import from_dict, to_dict
+
+    d = to_dict(flexarm.load(PAPER))
+    d["initial"]["q_deg"] = [30.0, 180.0, 180.0]  # every link on one line: J has rank 1
+    d["strategy"] = {"name": "pseudoinverse"}
+    d["simulation"]["t_end"] = 0.05
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        flexarm.run(from_dict(d), outputs=())
+    texts = [str(w.message) for w in caught if issubclass(w.category, flexarm.FlexarmWarning)]
+    assert any("at or near a singularity" in t and "sigma_min(J)" in t for t in texts)
+    d["initial"]["q_deg"] = [75.0, -150.0, 60.0]
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        flexarm.run(from_dict(d), outputs=())
+    assert not any("singularity" in str(w.message) for w in caught)

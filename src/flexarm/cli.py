@@ -899,7 +899,7 @@ def sweep(
             TextColumn("sweep"),
             BarColumn(),
             MofNCompleteColumn(),
-            TextColumn("{task.fields[failed]} failed"),
+            TextColumn("{task.fields[failed]} failed, {task.fields[running]} running"),
             TextColumn("{task.fields[rate]}"),
             TimeElapsedColumn(),
             TimeRemainingColumn(),
@@ -913,9 +913,15 @@ def sweep(
         def report(p: Any) -> None:
             if not bar:
                 prog.start()
-                bar.append(prog.add_task("sweep", total=p.total, failed=0, rate=""))
+                bar.append(prog.add_task("sweep", total=p.total, failed=0, running=0, rate=""))
             dt = max(time.perf_counter() - t0[0], 1e-9)
-            prog.update(bar[0], completed=p.done, failed=p.failed, rate=f"{p.done / dt:.1f} runs/s")
+            prog.update(
+                bar[0],
+                completed=p.done,
+                failed=p.failed,
+                running=p.running,
+                rate=f"{p.done / dt:.1f} runs/s",
+            )
 
         try:
             res = run_sweep(

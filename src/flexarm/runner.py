@@ -193,6 +193,8 @@ def _setup(
     check_reachable(model, task, time[:: max(1, n_steps // 200)])
     prescribed = isinstance(task, CompiledJointMotion)
     if not prescribed:
+        _warn_singular_start(model, q0)
+    if not prescribed:
         if strategy is None:
             raise SimulationError("an end-effector task needs a strategy")
         strategy.bind(nq, nf)
@@ -401,6 +403,25 @@ def _result(run: _Run, out: Outcome) -> Result:
     return Result.from_states(
         run.built, run.ta, run.prescribed, states, diags, run.diag_defs, attrs, run.groups
     )
+
+
+#: A start with sigma_min(J) below this fraction of the arm's reach is reported [-].
+SINGULAR_START = 1e-3
+
+
+def _warn_singular_start(model: ArmModel, q0: FloatArray) -> None:
+    """Warn (FlexarmWarning) if the start configuration is at or near a singularity of J."""
+    s = np.linalg.svd(jacobian(model, np.asarray(q0, dtype=float)), compute_uv=False)
+    reach = float(np.sum(model.L))
+    if s[-1] < SINGULAR_START * reach:
+        warnings.warn(
+            f"initial.q_deg = {np.degrees(q0).round(4).tolist()} is at or near a singularity of "
+            f"the task Jacobian: sigma_min(J) = {s[-1]:.3g} m/rad ({s[-1] / reach:.2g} of the "
+            "reach): the end-effector cannot move along one direction there, and a task that asks "
+            "for it drives the joints without bound",
+            FlexarmWarning,
+            stacklevel=4,
+        )
 
 
 def _limit_hit(run: _Run, rows: int) -> LimitHit | None:

@@ -585,7 +585,11 @@ class SweepOutput:
 
 
 class Progress:
-    """What the sweep reports as it goes (done, failed, running, total)."""
+    """What the sweep reports as it goes (done, failed, running, total).
+
+    ``running`` counts the runs in flight: the tasks the workers hold (a task is ``chunk``
+    runs), or one in this process.
+    """
 
     def __init__(self, total: int) -> None:
         self.total = total
@@ -700,6 +704,9 @@ def sweep(
                     buffer += rows
                     new_rows += rows
                     prog.update(rows)
+                    # in flight: a task per worker (one run at a time in this process)
+                    slots = 1 if executor.name == "serial" else workers * chunk
+                    prog.running = min(slots, prog.total - prog.done)
                     if len(buffer) >= PART_ROWS:
                         _write_part(out, buffer)
                         buffer = []
