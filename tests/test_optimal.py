@@ -231,3 +231,21 @@ def test_optimal_command_writes_a_reproducible_plan(tmp_path):
     np.testing.assert_allclose(again.ds["q"].values, saved.ds["q"].values, rtol=0, atol=1e-12)
     bad = CliRunner().invoke(app, ["optimal", str(EXAMPLES / "paper.toml"), "--objective", "x"])
     assert bad.exit_code == 2
+
+
+@pytest.mark.slow
+def test_optimal_with_two_redundant_joints_uses_the_null_space_basis():
+    """The four-link arm (two redundant joints, a two-column basis): with the peak joint speed
+    bounded by the pseudo-inverse's and the joints at rest, the residual is <= 5 % of its."""
+    from flexarm.optimal import optimise
+
+    cfg = flexarm.load(Path(__file__).resolve().parents[1] / "examples" / "four_link.toml")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", flexarm.FlexarmWarning)
+        plan = optimise(cfg, rest=True, knots=10, starts=("zero",))
+    t = plan.table
+    assert plan.coefficients.size == 2 * 10  # K coefficients per null-space direction
+    assert t.loc["optimal", "status"] == "completed"
+    assert t.loc["optimal", "residual_mm"] <= 0.05 * t.loc["pseudoinverse", "residual_mm"]
+    assert t.loc["optimal", "peak_qd_deg_s"] <= t.loc["pseudoinverse", "peak_qd_deg_s"] * (1 + 1e-3)
+    assert t.loc["optimal", "qd_after_1s_deg_s"] < 1.0
