@@ -155,3 +155,15 @@ def test_cli_compare_unknown_strategy_is_an_input_error(tmp_path):
     assert res.exit_code == 2
     assert "did you mean 'weighted'" in res.output
     assert not (tmp_path / "x").exists()
+
+
+@pytest.mark.slow
+def test_compare_gains_an_optimal_row_when_asked():
+    cfg = flexarm.load(EXAMPLES / "paper.toml")
+    cmp = compare(cfg, ["pseudoinverse", "weighted"], optimal=True)
+    df = cmp.table
+    assert list(df.index) == ["pseudoinverse", "weighted", "optimal"]
+    assert df.loc["optimal", "status"] == "completed"
+    assert df.loc["optimal", "residual_mm"] < 0.05 * df.loc["pseudoinverse", "residual_mm"]
+    assert df.loc["optimal", "peak_qd_deg_s"] <= df.loc["pseudoinverse", "peak_qd_deg_s"] * 1.001
+    assert any("`optimal`" in s and "residual" in s for s in cmp.findings)

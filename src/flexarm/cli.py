@@ -806,6 +806,10 @@ def compare(
     unset: UnsetOption = None,
     out: Annotated[Path, typer.Option(help="output directory")] = Path("flexarm-compare"),
     results: Annotated[bool, typer.Option(help="also write each run's NetCDF")] = False,
+    optimal: Annotated[
+        bool,
+        typer.Option(help="add a row 'optimal': the self-motion optimised over the motion"),
+    ] = False,
 ) -> None:
     """Run several strategies on one arm and task: a table, overlay plots and a report."""
     with _friendly_errors():
@@ -817,7 +821,13 @@ def compare(
         names = [s.strip() for s in strategies.split(",") if s.strip()] if strategies else None
         with _progress() as factory:
             cmp = run_compare(
-                cfg, names, out, list(set_ or []), progress=factory, save_results=results
+                cfg,
+                names,
+                out,
+                list(set_ or []),
+                progress=factory,
+                save_results=results,
+                optimal=optimal,
             )
         tab = Table(title=f"{Path(config).stem}: strategies compared")
         shown = ("status", "max_ee_mm", "residual_mm", "peak_qd_deg_s", "qd_after_1s_deg_s")

@@ -334,6 +334,7 @@ def compare(
     overrides: Sequence[str] = (),
     progress: ProgressFactory | None = None,
     save_results: bool = False,
+    optimal: bool = False,
 ) -> Comparison:
     """Run the strategies on one arm and task; write the table, overlays and ``compare.md``.
 
@@ -345,11 +346,28 @@ def compare(
         overrides: ``key=value`` overrides applied to every run.
         progress: ``progress(label)`` returns a callback taking the completed fraction.
         save_results: also write each run's NetCDF (``<strategy>.nc``).
+        optimal: add a row ``optimal``: the self-motion optimised over the whole motion
+            (:func:`flexarm.optimal.optimise`, residual objective, the pseudo-inverse's peak
+            joint speed as the bound, the joints at rest at the end).
 
     Returns:
         A :class:`Comparison`.
     """
     results, walls, skipped = run_strategies(cfg, strategies, overrides, progress)
+    if optimal:
+        from flexarm.config import apply_overrides, from_dict, to_dict
+        from flexarm.optimal import optimise
+
+        base = from_dict(apply_overrides(to_dict(cfg), list(overrides)), source=cfg.source)
+        cb = progress("optimal") if progress else None
+        t0 = time.perf_counter()
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", FlexarmWarning)
+            plan = optimise(base, rest=True)
+        if cb is not None:
+            cb(1.0)
+        results["optimal"] = plan.result
+        walls["optimal"] = time.perf_counter() - t0
     df = table(results, walls)
     findings = verdict(df)
     files: list[Path] = []
