@@ -222,6 +222,26 @@ def run_exudyn(
 ) -> Series:
     """Simulate the config's arm in Exudyn under the prescribed joint motion.
 
+    Exudyn >= 1.12 deprecates the ``physics*`` parameter names that flexarm keeps so that
+    Exudyn 1.9-1.11 still work; those DeprecationWarnings are Exudyn's business, not the
+    user's, and are not shown.  See :func:`_run_exudyn` for the arguments.
+    """
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeprecationWarning)
+        return _run_exudyn(config, motion, t_end, settings, out_dt)
+
+
+def _run_exudyn(
+    config: Config,
+    motion: MotionFn,
+    t_end: float,
+    settings: ExudynSettings,
+    out_dt: float,
+) -> Series:
+    """Simulate the config's arm in Exudyn under the prescribed joint motion.
+
     Args:
         config: the arm (links, hubs, payload, gravity, damping ratios).
         motion: ``t -> (q, q')`` [rad, rad/s], the prescribed joint angles.
