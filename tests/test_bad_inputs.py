@@ -136,34 +136,34 @@ def test_other_bad_inputs(tmp_path, monkeypatch, args, fragment):
 
 @pytest.mark.slow
 def test_sigterm_while_writing_leaves_no_partial_file(tmp_path):
-    """SIGTERM during the figures: one 'interrupted' line, exit 130, no temporary file."""
+    """SIGTERM while the files are written: one 'interrupted' line, exit 130, no temp file."""
     import signal
     import subprocess
     import sys
     import time
 
     out = tmp_path / "out"
+    # reproduce writes for seconds (results, figures, GIFs): the signal lands mid-writing
     proc = subprocess.Popen(
         [
             sys.executable,
             "-c",
             "from flexarm.cli import main; main()",
-            "run",
-            PAPER,
-            "--strategy",
-            "pseudoinverse",
+            "reproduce",
             "--out",
             str(out),
-            "--animation",
+            "--t-end",
+            "1.0",
+            "--no-studies",
         ],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
     )
     deadline = time.time() + 300
-    while time.time() < deadline and not list(out.glob("*.nc")):
-        time.sleep(0.05)
-    assert list(out.glob("*.nc")), "the run never wrote its result"
+    while time.time() < deadline and not list(out.glob("*.nc")) and proc.poll() is None:
+        time.sleep(0.01)
+    assert proc.poll() is None, "reproduce finished before it could be interrupted"
     proc.send_signal(signal.SIGTERM)
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, err
