@@ -383,6 +383,7 @@ def test_example_unknown_name_is_a_one_line_error():
     assert "valid: five_joint, four_link, paper, two_link_deluca" in r.output
 
 
+@pytest.mark.slow
 def test_mat_export_plot_and_report_from_saved_runs(tmp_path):
     """run --format nc,csv,mat; plot and report overlay saved runs; the .mat holds the states."""
     import scipy.io as sio

@@ -287,7 +287,7 @@ def test_sensitivity_plot():
         plotting.plot_sensitivity(table, "dt_s", "nope")
 
 
-@pytest.mark.parametrize("gif", [False, True])
+@pytest.mark.parametrize("gif", [False, pytest.param(True, marks=pytest.mark.slow)])
 def test_save_standard_figures_reports_progress(cases, tmp_path, monkeypatch, gif):
     """save_standard_figures writes every figure in report order and reports one progress step
     per file: fractions increasing to exactly 1.0, one per caption."""

@@ -307,6 +307,7 @@ def test_sensitivity_reuse_and_kinematics_only_rows_are_exact(monkeypatch):
     assert rp.SENSITIVITY_OUTPUTS == ("kinematics",)
 
 
+@pytest.mark.slow
 def test_reproduce_api_without_studies(tmp_path):
     """reproduce(studies=False, animation=False) lists exactly the files it wrote."""
     outcome = reproduce(tmp_path / "quick", t_end=0.05, studies=False, animation=False)
@@ -325,6 +326,7 @@ def test_reproduce_api_without_studies(tmp_path):
     assert t["sensitivity"] == t["gifs"] == 0.0 and t["simulations"] > 0 and t["figures"] > 0
 
 
+@pytest.mark.slow
 def test_reproduce_on_another_arm_says_what_its_numbers_say(tmp_path):
     """`reproduce --config` on the four-link arm: every sentence follows that arm's run."""
     import json as _json
