@@ -738,12 +738,22 @@ def reproduce(
         figure_step()
     lap("figures")
     if animation:
-        from flexarm.plotting import animate
+        from flexarm.plotting import animate, auto_exaggeration
 
-        for case in (PAPER_CASES[0], PAPER_CASES[2]):
+        gif_cases = (PAPER_CASES[0], PAPER_CASES[2])
+        # one exaggeration factor for the study's GIFs (the one that suits the completed case
+        # that bends most; a blow-up's deflection would flatten the rest), so that their
+        # deflections compare by eye
+        ks = [
+            auto_exaggeration(results[c.label])
+            for c in gif_cases
+            if results[c.label].status == "completed"
+        ]
+        k = min(ks) if ks else None
+        for case in gif_cases:
             done = _steps(progress, f"GIF: {case.label}", 1)
             figures[f"Animation: {case.label}"] = animate(
-                results[case.label], figdir / f"arm_{case.key}.gif"
+                results[case.label], figdir / f"arm_{case.key}.gif", exaggeration=k
             )
             done()
         lap("gifs")
