@@ -191,3 +191,22 @@ def test_keep_series_writes_one_netcdf_per_run(tmp_path):
     assert [f.stem for f in files] == sorted(out.table["run_id"])
     with xr.open_dataset(files[0]) as ds:
         assert ds.sizes["time"] == 501 and ds.attrs["strategy"] == "weighted"
+
+
+def raise_on_xi_04(items, series):
+    """A run function that fails unexpectedly (not a flexarm error) on xi_c = 0.4."""
+    if any(p.get("strategy.xi_c") == 0.4 for _, _, _, p in items):
+        raise RuntimeError("unexpected failure")
+    return run_chunk(items, series)
+
+
+def test_an_unexpected_exception_is_recorded_and_the_sweep_goes_on(tmp_path):
+    s = SweepSpec(
+        grid=parse_grid(["strategy.xi_c=0.3,0.4,0.5", "simulation.t_end=0.5"]),
+        strategies=["weighted"],
+    )
+    out = sweep(PAPER, s, tmp_path / "u", workers=1, chunk=1, run_chunk_fn=raise_on_xi_04)
+    df = out.table.set_index("strategy.xi_c")
+    assert df.loc[0.4, "status"] == "failed"
+    assert df.loc[0.4, "error"] == "RuntimeError: unexpected failure"
+    assert (df.drop(index=0.4)["status"] == "completed").all()

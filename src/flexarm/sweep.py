@@ -38,7 +38,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from flexarm.exceptions import FlexarmError, InvalidConfig
+from flexarm.exceptions import InvalidConfig
 
 #: Runs per task sent to a worker (amortises the inter-process cost of a 30 ms run).
 CHUNK = 8
@@ -290,7 +290,7 @@ def run_point(
             row = row_from_result(index, key, res, point)
         if series_dir:
             res.to_netcdf(Path(series_dir) / f"{key}.nc")
-    except (FlexarmError, ValueError, ArithmeticError, MemoryError) as error:
+    except Exception as error:  # noqa: BLE001 - any failure of one run is its row, not the sweep's
         row = {"index": index, "run_id": key, **_columns(point)}
         row.update(
             strategy=str(d.get("strategy", {}).get("name", "")),
@@ -331,7 +331,7 @@ def run_chunk(
             rows = [
                 row_from_result(i, k, r, p) for (i, k, _, p), r in zip(items, results, strict=True)
             ]
-    except (FlexarmError, ValueError, ArithmeticError, MemoryError):
+    except Exception:  # noqa: BLE001 - run each point alone: only the failing one is recorded
         return [run_point(i, k, d, p, series_dir) for i, k, d, p in items]
     wall = (time.perf_counter() - t0) / max(1, len(items))
     for row, r in zip(rows, results, strict=True):
@@ -427,7 +427,11 @@ class _Serial:
 
     def run(self, tasks: list[Task], series: str) -> Iterator[list[dict[str, Any]]]:
         for task in tasks:
-            yield self.fn(task, series)
+            try:
+                rows = self.fn(task, series)
+            except Exception as error:  # noqa: BLE001 - the task's runs are recorded as failed
+                rows = [_lost_row(item, f"{type(error).__name__}: {error}") for item in task]
+            yield rows
 
     def close(self) -> None:
         pass
@@ -461,9 +465,13 @@ class _Processes:
             for fut in done:
                 task = pending.pop(fut)
                 try:
-                    yield fut.result()
+                    rows = fut.result()
                 except BrokenProcessPool:
                     lost.append(task)
+                    continue
+                except Exception as error:  # noqa: BLE001 - e.g. a task that cannot be pickled
+                    rows = [_lost_row(item, f"{type(error).__name__}: {error}") for item in task]
+                yield rows
             if lost and any(isinstance(f.exception(), BrokenProcessPool) for f in done if f.done()):
                 # the pool is broken: every pending task is lost with it
                 for fut, task in list(pending.items()):
@@ -539,7 +547,10 @@ class _Dask:
             self.cluster.close()
 
 
-def _lost_row(item: tuple[int, str, Mapping[str, Any], Mapping[str, Any]]) -> dict[str, Any]:
+def _lost_row(
+    item: tuple[int, str, Mapping[str, Any], Mapping[str, Any]],
+    error: str = "worker died twice while running this point",
+) -> dict[str, Any]:
     index, key, d, point = item
     row: dict[str, Any] = {
         "index": index,
@@ -549,7 +560,7 @@ def _lost_row(item: tuple[int, str, Mapping[str, Any], Mapping[str, Any]]) -> di
         "status": "failed",
         "stop_time_s": math.nan,
         "stop_reason": "",
-        "error": "worker died twice while running this point",
+        "error": error[:500],
     }
     row.update({m: math.nan for m in METRICS})
     row.update(wall_s=math.nan, worker="")
