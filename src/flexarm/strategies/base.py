@@ -148,9 +148,20 @@ class Strategy(abc.ABC):
         own = np.asarray(self.kernel_params(n_q, n_f), dtype=float)
         return np.ascontiguousarray(np.concatenate((own, [float(self.null_damping)])))
 
-    @abc.abstractmethod
     def self_motion(self, step: StepContext) -> SelfMotion:
-        """Return eps1 [rad/s^2] and diagnostics for the current step."""
+        """Return eps1 [rad/s^2] and diagnostics for the current step.
+
+        A compiled strategy needs no override: this calls the same dispatch the compiled loop
+        calls (:func:`flexarm.strategies.kernels.self_motion_of`).  A Python strategy
+        (``kernel_code`` None) must override it.
+        """
+        if self.kernel_code is None:
+            raise NotImplementedError(
+                f"strategy {self.name!r} has no compiled kernel: it must define self_motion"
+            )
+        from flexarm.strategies.kernels import self_motion_of
+
+        return self_motion_of(self, step)
 
     def bind(self, n_q: int, n_f: int) -> None:  # noqa: B027 - optional hook
         """Check the parameters against the arm's sizes (override when needed)."""

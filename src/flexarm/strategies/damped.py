@@ -39,19 +39,17 @@ import numpy as np
 from numpy.typing import NDArray
 
 from flexarm._jit import njit
-from flexarm._linalg import Arena, arena, svd_a, take1
+from flexarm._linalg import Arena, svd_a, take1
 from flexarm.model import ArmModel
 from flexarm.strategies.base import (
     EPS1_NORM,
     RESIDUAL,
     Diagnostic,
-    SelfMotion,
-    StepContext,
     Strategy,
     check_positive,
     register,
 )
-from flexarm.strategies.paper import _check_xi, _model_of, _xi_vector, vibration_task
+from flexarm.strategies.paper import _check_xi, _xi_vector, vibration_task
 
 FloatArray = NDArray[np.float64]
 
@@ -197,22 +195,3 @@ class DampedVibration(Strategy):
     def kernel_params(self, n_q: int, n_f: int) -> FloatArray:
         """``[atol, sigma0, mu_max, xi_c (n_F)]``."""
         return np.concatenate(([self.atol, self.sigma0, self.mu_max], _xi_vector(self.xi_c, n_f)))
-
-    def self_motion(self, step: StepContext) -> SelfMotion:
-        """The compiled kernel at a step (the Python-level API)."""
-        diag = np.zeros(3)
-        eps1 = damped_vibration_kernel(
-            self.kernel_params(step.q.shape[0], step.phi.shape[0]),
-            _model_of(step),
-            step.phid,
-            step.N,
-            step.qdd_p,
-            step.mass_matrix(),
-            step.f,
-            diag,
-            arena(0),
-        )
-        return SelfMotion(
-            eps1,
-            {"residual": float(diag[0]), "eps1_norm": float(diag[1]), "dls_mu": float(diag[2])},
-        )

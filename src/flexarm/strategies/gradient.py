@@ -56,21 +56,19 @@ import numpy as np
 from numpy.typing import NDArray
 
 from flexarm._jit import njit
-from flexarm._linalg import Arena, arena, take1
+from flexarm._linalg import Arena, take1
 from flexarm.exceptions import InvalidConfig
 from flexarm.model import ArmModel
 from flexarm.strategies.base import (
     EPS1_NORM,
     RESIDUAL,
     Diagnostic,
-    SelfMotion,
-    StepContext,
     Strategy,
     check_positive,
     register,
 )
 from flexarm.strategies.damped import DEFAULT_SIGMA0, dls_solve, task_residual
-from flexarm.strategies.paper import _check_xi, _model_of, _xi_vector, vibration_task
+from flexarm.strategies.paper import _check_xi, _xi_vector, vibration_task
 
 FloatArray = NDArray[np.float64]
 
@@ -245,19 +243,6 @@ class ManipulabilityGradient(Strategy):
         """``[gain, damping]``."""
         return np.array([self.gain, self.damping], dtype=float)
 
-    def self_motion(self, step: StepContext) -> SelfMotion:
-        """The compiled kernel at a step (the Python-level API)."""
-        diag = np.zeros(2)
-        eps1 = manipulability_gradient_kernel(
-            self.kernel_params(step.q.shape[0], step.phi.shape[0]),
-            np.ascontiguousarray(step.J),
-            step.N,
-            step.qd,
-            diag,
-            arena(0),
-        )
-        return SelfMotion(eps1, {"eps1_norm": float(diag[0]), "grad_w_null": float(diag[1])})
-
 
 @register
 @dataclass(frozen=True)
@@ -313,25 +298,4 @@ class Switching(Strategy):
                 [self.atol, self.sigma0, self.band, self.gain, self.damping],
                 _xi_vector(self.xi_c, n_f),
             )
-        )
-
-    def self_motion(self, step: StepContext) -> SelfMotion:
-        """The compiled kernel at a step (the Python-level API)."""
-        diag = np.zeros(3)
-        eps1 = switching_kernel(
-            self.kernel_params(step.q.shape[0], step.phi.shape[0]),
-            _model_of(step),
-            step.qd,
-            np.ascontiguousarray(step.J),
-            step.phid,
-            step.N,
-            step.qdd_p,
-            step.mass_matrix(),
-            step.f,
-            diag,
-            arena(0),
-        )
-        return SelfMotion(
-            eps1,
-            {"residual": float(diag[0]), "eps1_norm": float(diag[1]), "blend": float(diag[2])},
         )

@@ -13,8 +13,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from flexarm._jit import njit
-from flexarm._linalg import Arena, copy_into
+from flexarm._linalg import Arena, arena, copy_into
 from flexarm.model import ArmModel
+from flexarm.strategies.base import SelfMotion, StepContext, Strategy
 from flexarm.strategies.damped import damped_vibration_kernel
 from flexarm.strategies.gradient import manipulability_gradient_kernel, switching_kernel
 from flexarm.strategies.paper import vibration_kernel, vibration_mobility_kernel
@@ -93,3 +94,48 @@ def eps1_of(
     if T > 0.0:
         for i in range(out.shape[0]):
             out[i] -= qd[i] / T
+
+
+def self_motion_of(strategy: Strategy, step: StepContext) -> SelfMotion:
+    """A compiled strategy's eps1 and diagnostics at a step, through :func:`eps1_of`.
+
+    The Python-level API (:meth:`Strategy.self_motion`) of every compiled strategy: the same
+    dispatch and parameters as the compiled loop, but without ``null_damping`` (the callers,
+    :func:`flexarm.step.resolve` and the Python-driven loop, apply it).
+    """
+    from flexarm.kinematics import chain
+
+    assert strategy.kernel_code is not None
+    c = np.ascontiguousarray
+    q, qd, d, dd = (c(x, dtype=np.float64) for x in (step.q, step.qd, step.phi, step.phid))
+    n_q, n_f = q.shape[0], d.shape[0]
+    own = np.asarray(strategy.kernel_params(n_q, n_f), dtype=np.float64)
+    params = c(np.concatenate((own, [0.0])))  # null_damping off here
+    psi = np.concatenate((q, d))
+    Apv = chain(step.model, psi, np.zeros_like(psi)).A  # the partial velocities (weighted)
+    diag = np.zeros(len(strategy.diagnostics))
+    out = np.zeros(n_q)
+    eps1_of(
+        int(strategy.kernel_code),
+        params,
+        float(step.t),
+        step.model,
+        q,
+        qd,
+        d,
+        dd,
+        c(step.J),
+        c(step.J_pinv),
+        c(step.N),
+        c(step.qdd_p),
+        c(step.mass_matrix()),
+        c(step.f),
+        c(step.qd_base, dtype=np.float64),
+        float(step.qd_gain),
+        Apv,
+        diag,
+        out,
+        arena(0),
+    )
+    names = [dg.name for dg in strategy.diagnostics]
+    return SelfMotion(out, {k: float(v) for k, v in zip(names, diag, strict=True)})

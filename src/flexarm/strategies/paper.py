@@ -20,8 +20,8 @@ Departures from the printed paper, on purpose:
   run reports it.
 
 Each strategy has a compiled kernel (``kernel_code``, dispatched by
-:mod:`flexarm.strategies.kernels`) and declares its per-step diagnostics; ``self_motion`` calls
-the same kernel for the Python-level API.
+:mod:`flexarm.strategies.kernels`) and declares its per-step diagnostics; the Python-level
+``self_motion`` (:class:`~flexarm.strategies.base.Strategy`) goes through the same dispatch.
 """
 
 from __future__ import annotations
@@ -34,7 +34,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from flexarm._jit import njit
-from flexarm._linalg import Arena, arena, pinv_abs_a, pinv_lapack, take, take1
+from flexarm._linalg import Arena, pinv_abs_a, pinv_lapack, take, take1
 from flexarm.exceptions import InvalidConfig
 from flexarm.modal import modes_a
 from flexarm.model import ArmModel
@@ -44,8 +44,6 @@ from flexarm.strategies.base import (
     RANK_Q,
     RESIDUAL,
     Diagnostic,
-    SelfMotion,
-    StepContext,
     Strategy,
     check_positive,
     register,
@@ -285,10 +283,6 @@ class Pseudoinverse(Strategy):
     kernel_code: ClassVar[int | None] = 0
     diagnostics: ClassVar[tuple[Diagnostic, ...]] = (EPS1_NORM,)
 
-    def self_motion(self, step: StepContext) -> SelfMotion:
-        """Return eps1 = 0."""
-        return SelfMotion(np.zeros(step.q.shape[0]), {"eps1_norm": 0.0})
-
 
 def _xi_vector(xi_c: float | tuple[float, ...], n_f: int) -> FloatArray:
     if isinstance(xi_c, tuple):
@@ -378,22 +372,6 @@ class Vibration(Strategy):
             ([self.atol, self.rtol, float(self.lapack_svd)], _xi_vector(self.xi_c, n_f))
         )
 
-    def self_motion(self, step: StepContext) -> SelfMotion:
-        """eps1 = A^+ b, eq. (26) with eps2 = 0 (the compiled kernel)."""
-        diag = np.zeros(2)
-        eps1 = vibration_kernel(
-            self.kernel_params(step.q.shape[0], step.phi.shape[0]),
-            _model_of(step),
-            step.phid,
-            step.N,
-            step.qdd_p,
-            step.mass_matrix(),
-            step.f,
-            diag,
-            arena(0),
-        )
-        return SelfMotion(eps1, {"residual": float(diag[0]), "eps1_norm": float(diag[1])})
-
 
 @register
 @dataclass(frozen=True)
@@ -446,34 +424,3 @@ class VibrationMobility(Vibration):
                 _xi_vector(self.xi_c, n_f),
             )
         )
-
-    def self_motion(self, step: StepContext) -> SelfMotion:
-        """eps1 = A^+ b + (I - A^+ A)(-Q^+ H), eqs. (25), (31), (33) (the compiled kernel)."""
-        diag = np.zeros(4)
-        eps1 = vibration_mobility_kernel(
-            self.kernel_params(step.q.shape[0], step.phi.shape[0]),
-            _model_of(step),
-            step.phid,
-            step.N,
-            step.qdd_p,
-            step.mass_matrix(),
-            step.f,
-            step.qd_base,
-            float(step.qd_gain),
-            diag,
-            arena(0),
-        )
-        return SelfMotion(
-            eps1,
-            {
-                "residual": float(diag[0]),
-                "eps1_norm": float(diag[1]),
-                "rank_Q": float(diag[2]),
-                "norm_Q": float(diag[3]),
-            },
-        )
-
-
-def _model_of(step: StepContext) -> ArmModel:
-    """The arm a step was evaluated on (carried by the step context)."""
-    return step.model

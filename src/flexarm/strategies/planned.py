@@ -39,13 +39,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from flexarm._jit import njit
-from flexarm._linalg import Arena, arena, take1
+from flexarm._linalg import Arena, take1
 from flexarm.exceptions import InvalidConfig
 from flexarm.strategies.base import (
     EPS1_NORM,
     Diagnostic,
-    SelfMotion,
-    StepContext,
     Strategy,
     check_positive,
     register,
@@ -245,16 +243,3 @@ class Planned(Strategy):
         coefs = np.asarray(self.coefficients, dtype=float) if K else np.zeros(0)
         head = [float(self.horizon), float(K), float(nd), 1.0 if use_basis else 0.0]
         return np.concatenate((head, E, coefs))
-
-    def self_motion(self, step: StepContext) -> SelfMotion:
-        """The compiled kernel at a step (the Python-level API)."""
-        n_q = step.q.shape[0]
-        diag = np.zeros(1)
-        eps1 = planned_kernel(
-            self.kernel_params(n_q, step.phi.shape[0]),
-            float(step.t),
-            np.ascontiguousarray(step.J),
-            diag,
-            arena(4 * n_q + 16),
-        )
-        return SelfMotion(np.array(eps1), {"eps1_norm": float(diag[0])})

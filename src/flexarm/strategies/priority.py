@@ -53,7 +53,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from flexarm._jit import njit
-from flexarm._linalg import Arena, arena, pinv_abs_a, take, take1
+from flexarm._linalg import Arena, pinv_abs_a, take, take1
 from flexarm.exceptions import InvalidConfig
 from flexarm.model import ArmModel
 from flexarm.strategies.base import (
@@ -62,8 +62,6 @@ from flexarm.strategies.base import (
     RANK_Q,
     RESIDUAL,
     Diagnostic,
-    SelfMotion,
-    StepContext,
     Strategy,
     check_positive,
     register,
@@ -77,7 +75,6 @@ from flexarm.strategies.damped import (
 from flexarm.strategies.paper import (
     DEFAULT_HORIZON,
     _check_xi,
-    _model_of,
     _xi_vector,
     vibration_task,
 )
@@ -219,22 +216,3 @@ class TaskPriority(Strategy):
                 _xi_vector(self.xi_c, n_f),
             )
         )
-
-    def self_motion(self, step: StepContext) -> SelfMotion:
-        """The compiled kernel at a step (the Python-level API)."""
-        diag = np.zeros(5)
-        eps1 = task_priority_kernel(
-            self.kernel_params(step.q.shape[0], step.phi.shape[0]),
-            _model_of(step),
-            step.phid,
-            step.N,
-            step.qdd_p,
-            step.mass_matrix(),
-            step.f,
-            step.qd_base,
-            float(step.qd_gain),
-            diag,
-            arena(0),
-        )
-        keys = ("residual", "eps1_norm", "rank_Q", "norm_Q", "dls_mu")
-        return SelfMotion(eps1, {k: float(v) for k, v in zip(keys, diag, strict=True)})

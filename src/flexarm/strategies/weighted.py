@@ -35,19 +35,17 @@ import numpy as np
 from numpy.typing import NDArray
 
 from flexarm._jit import njit
-from flexarm._linalg import Arena, arena, cho_solve_into, cholesky_into, take, take1
+from flexarm._linalg import Arena, cho_solve_into, cholesky_into, take, take1
 from flexarm.model import ArmModel
 from flexarm.strategies.base import (
     EPS1_NORM,
     RESIDUAL,
     Diagnostic,
-    SelfMotion,
-    StepContext,
     Strategy,
     check_positive,
     register,
 )
-from flexarm.strategies.paper import _check_xi, _model_of, _xi_vector, vibration_task
+from flexarm.strategies.paper import _check_xi, _xi_vector, vibration_task
 
 FloatArray = NDArray[np.float64]
 
@@ -181,26 +179,3 @@ class Weighted(Strategy):
     def kernel_params(self, n_q: int, n_f: int) -> FloatArray:
         """``[w, lam, tau, xi_c (n_F)]``."""
         return np.concatenate(([self.w, self.lam, self.tau], _xi_vector(self.xi_c, n_f)))
-
-    def self_motion(self, step: StepContext) -> SelfMotion:
-        """The compiled kernel at a step (the Python-level API)."""
-        from flexarm.kinematics import chain
-
-        model = _model_of(step)
-        psi = np.concatenate((step.q, step.phi))
-        Apv = chain(model, psi, np.zeros_like(psi)).A
-        diag = np.zeros(2)
-        eps1 = weighted_kernel(
-            self.kernel_params(step.q.shape[0], step.phi.shape[0]),
-            model,
-            step.qd,
-            step.phid,
-            step.N,
-            step.qdd_p,
-            step.mass_matrix(),
-            step.f,
-            Apv,
-            diag,
-            arena(0),
-        )
-        return SelfMotion(eps1, {"residual": float(diag[0]), "eps1_norm": float(diag[1])})
