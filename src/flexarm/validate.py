@@ -15,8 +15,8 @@ joint motion q(t), and rebuilds the arm in `Exudyn <https://github.com/jgerstmay
   (theta_i = sum q + sum of the tip slopes of the flexible links before i);
 * hubs of links behind the first joint are masses (and inertias) at the joint, rotating
   with their link; the payload sits at the last tip; gravity acts on every mass;
-* time integration: generalised-alpha with spectral radius 1 (no numerical dissipation),
-  index-3 constraints, Newton tolerances from :class:`ExudynSettings`.
+* time integration: generalised-alpha (spectral radius from :class:`ExudynSettings`,
+  0.9 by default), index-3 constraints, Newton tolerances from :class:`ExudynSettings`.
 
 It then compares, link by link, the tip deflection and the axial tip displacement in the
 link's undeformed frame (the joint frame), their peak, free-vibration amplitude (half the
@@ -82,12 +82,20 @@ class ExudynSettings:
     Attributes:
         elements: ANCF cable elements per flexible link.
         step: time step [s].
-        spectral_radius: generalised-alpha spectral radius.  1 (no numerical dissipation)
-            makes Newton diverge with index-3 constraints and undamped axial modes (the KRB
-            beam after about 10 s at steps of 1-5 ms; 0.995 too); 0.98 runs, and damps only
-            frequencies near 1 / step: at the bending modes (omega h < 0.1) its damping ratio
-            is O((omega h)^3), below 1e-4 (the late KRB amplitude changes by < 2 % when h is
-            halved, as much as the element count explains).
+        spectral_radius: generalised-alpha spectral radius (0.9, Exudyn's own default).
+            Close to 1 a step-to-step oscillation (omega h = pi) at the clamped first node
+            grows: its slope length (the stiff axial mode there) and the clamp's reaction
+            (Lagrange multiplier of the index-3 constraint) alternate in sign every step,
+            and the more so the faster the joint turns.  It grows until Newton fails and
+            the clamp's rotation equation t_x0 . t_y1 = 0 jumps to its 180-degree root: the
+            beam flips.  On the KRB beam (16 elements, h = 2.5 ms) with 0.98 it grows after
+            the spin-up at 8 and 10 rad/s (x2.4 and x5 per second; the flip at 21.4 s, tip
+            deflection 50 m), stays neutral at 6 rad/s; with 1 it grows at 4 rad/s already.
+            0.9 and 0.95 damp it (0.9 still at 30 rad/s).
+            The numerical damping acts near 1 / step only: at the bending modes
+            (omega h < 0.1) the results hardly move (0.98 -> 0.9: KRB late amplitude
+            < 0.003 % at 4 and 6 rad/s, the paper and four-link cases < 0.012 %;
+            0.9 -> 0.8, 0.6: 0.005 %, 0.04 % at 10 rad/s).
         newton_rtol: Newton's relative tolerance (on the residual, relative to the step's
             first one).  Exudyn's default, 1e-8, is below the round-off floor of a slender
             cable's stiff axial terms (EA / EI ~ 1e5-1e7): Newton stalls at relative errors
@@ -103,7 +111,7 @@ class ExudynSettings:
 
     elements: int = 8
     step: float = 1e-3
-    spectral_radius: float = 0.98
+    spectral_radius: float = 0.9
     newton_rtol: float = 1e-6
     newton_atol: float | None = None
     modified_newton: bool = False
