@@ -37,6 +37,7 @@ def built_arm(
     payload: tuple[float, float] = (0.0, 0.0),
     gravity: tuple[float, float] = (0.0, 0.0),
     stiffening: bool = True,
+    truncation: str = "quadratic",
 ):
     """Build an arm from links."""
     arm = Arm(
@@ -44,6 +45,7 @@ def built_arm(
         payload=Payload(mass=payload[0], inertia=payload[1]),
         gravity=gravity,
         stiffening=stiffening,
+        truncation=truncation,
     )
     return build(arm)
 

@@ -16,6 +16,12 @@ Model (all angles absolute from the base x axis)
 * ``r_i(x) = O_i + R(theta_i) [x + u_i(x), w_i(x)]``,
   ``u_i(x) = -1/2 delta_i^T S_i(x) delta_i``, ``S_i(x) = int_0^x dphi dphi^T``.
   ``stiffening=False`` sets ``u = 0``.  ``O_{i+1} = r_i(L_i)``.
+* ``truncation="quadratic"`` (flexarm's default): each flexible link's own particles keep
+  their kinetic energy to second order in that link's deflection.  With ``v`` the particle's
+  velocity split by powers of the link's own ``(delta, delta')``, the dropped part is
+  ``1/2 m (2 v1 . v2 + |v2|^2) = 1/2 m (2 theta' (w' u - w u') + u'^2 + theta'^2 u^2)``
+  (primes on ``u, w`` are time derivatives here), and its Lagrange equations are subtracted
+  from KanesMethod's.  ``"kinetic-quartic"`` keeps the particles' kinetic energy whole.
 * Hub ``i``: point mass ``hub_mass`` at ``O_i`` plus rotary inertia
   ``hub_inertia`` rotating with ``theta_i``.  Payload: point mass at ``O_{n+1}``
   plus rotary inertia rotating with ``theta_n + alpha_n``.
@@ -137,7 +143,13 @@ def _quad(S, d) -> sp.Expr:
 
 
 @functools.lru_cache(maxsize=32)
-def _build(data: tuple, payload_mass: float, payload_inertia: float, stiffening: bool):
+def _build(
+    data: tuple,
+    payload_mass: float,
+    payload_inertia: float,
+    stiffening: bool,
+    truncation: str = "quadratic",
+):
     t = me.dynamicsymbols._t
     n = len(data)
     N = me.ReferenceFrame("N")
@@ -186,10 +198,25 @@ def _build(data: tuple, payload_mass: float, payload_inertia: float, stiffening:
     Ox, Oy = sp.Integer(0), sp.Integer(0)
     theta = sp.Integer(0)
     alpha_prev = sp.Integer(0)
+    dropped = sp.Integer(0)  # the kinetic energy beyond second order in each link's own delta
     for i, ld in enumerate(data):
         L, rhoA, nm, xs, ws, phi_n, S_n, phi_L, S_L, dphi_L, mh, Ih = ld
         d = deltas[i]
         theta = theta + q[i] + alpha_prev
+        if nm and stiffening and truncation == "quadratic":
+            thd = theta.diff(t)
+            dd = [di.diff(t) for di in d]
+            for xk, wk, phik, Sk in zip(xs, ws, phi_n, S_n, strict=True):
+                del xk
+                u_k = -sp.Rational(1, 2) * _quad(Sk, d)
+                ud_k = -sp.Add(
+                    *[sp.Float(Sk[a][b]) * d[a] * dd[b] for a in range(nm) for b in range(nm)]
+                )
+                w_k = _dot(phik, d)
+                wd_k = _dot(phik, dd)
+                dropped += sp.Float(rhoA * wk / 2.0) * (
+                    2 * thd * (wd_k * u_k - w_k * ud_k) + ud_k**2 + thd**2 * u_k**2
+                )
         c, s = sp.cos(theta), sp.sin(theta)
         if mh != 0.0 or Ih != 0.0:
             add_point_mass(f"H{i + 1}", mh, (Ox, Oy), Ih, theta)
@@ -218,6 +245,22 @@ def _build(data: tuple, payload_mass: float, payload_inertia: float, stiffening:
     MM = kane.mass_matrix
     F = kane.forcing
     T = me.kinetic_energy(N, *bodies)
+    if dropped != 0:
+        # Lagrange's equations of the dropped part, d/dt dT/dpsi' - dT/dpsi = dM psi'' + dh,
+        # come off M and h (forcing = -h + gravity)
+        cd = [c_.diff(t) for c_ in coords]
+        grad = [dropped.diff(v) for v in cd]
+        dM = sp.Matrix([[g_.diff(v) for v in cd] for g_ in grad])
+        dh = sp.Matrix(
+            [
+                sp.Add(*[g_.diff(c_) * v for c_, v in zip(coords, cd, strict=True)])
+                - dropped.diff(c_r)
+                for g_, c_r in zip(grad, coords, strict=True)
+            ]
+        )
+        MM = MM - dM
+        F = F + dh
+        T = T - dropped
 
     # replace time functions by plain symbols for lambdify
     qs = sp.symbols(f"psi0:{len(coords)}")
@@ -318,8 +361,11 @@ def build_reference(
     gravity: tuple[float, float] = (0.0, 0.0),
     stiffening: bool = True,
     n_particles: int = 12,
+    truncation: str = "quadratic",
 ) -> Reference:
     """Build (cached) the KanesMethod reference model of the chain ``links``."""
+    if truncation not in ("quadratic", "kinetic-quartic"):
+        raise ValueError(f"truncation must be quadratic or kinetic-quartic, got {truncation!r}")
     data = tuple(_link_data(lk, int(n_particles)) for lk in links)
-    built = _build(data, float(payload_mass), float(payload_inertia), bool(stiffening))
+    built = _build(data, float(payload_mass), float(payload_inertia), bool(stiffening), truncation)
     return Reference(built, gravity)

@@ -35,6 +35,7 @@ RUN_SET = [
     ("unknown_material", ["--set", "arm.links[0].material=unobtainium"], "unobtainium"),
     ("bad_shape", ["--set", "arm.links[0].section.shape=hexagon"], "hexagon"),
     ("gravity_size", ["--set", "arm.gravity=[0,0,9.81]"], "arm.gravity"),
+    ("truncation", ["--set", "arm.truncation=quadric"], 'did you mean "quadratic"'),
     ("q_size", ["--set", "initial.q_deg=[1,2]"], "initial.q_deg must have 3 entries"),
     ("q_nan", ["--set", "initial.q_deg=[nan,0,0]"], "initial.q_deg"),
     ("qd_string", ["--set", "initial.qd_deg_s=fast"], "initial.qd_deg_s"),

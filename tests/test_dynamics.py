@@ -129,19 +129,32 @@ def _reference_for(b, stiffening=True, n_particles=12):
         gravity=b.spec.gravity,
         stiffening=stiffening,
         n_particles=n_particles,
+        truncation=b.spec.truncation,
     )
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize(
-    ("order", "n_modes"), [("rigid-flexible", 1), ("rigid-flexible", 2), ("flexible-rigid", 2)]
+    ("order", "n_modes", "truncation"),
+    [
+        ("rigid-flexible", 1, "quadratic"),
+        ("rigid-flexible", 2, "quadratic"),
+        ("flexible-rigid", 2, "quadratic"),
+        ("rigid-flexible", 2, "kinetic-quartic"),
+        ("flexible-rigid", 2, "kinetic-quartic"),
+    ],
 )
-def test_matches_independent_sympy_kane_derivation(order, n_modes):
-    """M_s, velocity terms and gravity equal sympy's KanesMethod derivation to 1e-9."""
+def test_matches_independent_sympy_kane_derivation(order, n_modes, truncation):
+    """M_s, velocity terms and gravity equal sympy's KanesMethod derivation to 1e-9.
+
+    For the default truncation the reference subtracts the Lagrange equations of the
+    particles' kinetic energy beyond second order in their own link's deflection; flexarm
+    drops the T3 and T4 integrals.  Two derivations of one Lagrangian.
+    """
     a = rod(0.7, 1.2, hub_inertia=0.02)
     f = rod(0.6, 0.8, True, n_modes, EI=30.0, hub_mass=0.3, hub_inertia=0.01)
     links = [a, f] if order == "rigid-flexible" else [f, a]
-    b = built_arm(links, payload=(0.2, 0.002), gravity=(0.5, -9.81))
+    b = built_arm(links, payload=(0.2, 0.002), gravity=(0.5, -9.81), truncation=truncation)
     ref = _reference_for(b)
     m = b.model
     rng = np.random.default_rng(11)
@@ -199,19 +212,26 @@ def test_free_motion_conserves_energy(gravity, stiffening):
 
 
 def test_stiffening_switch_removes_only_the_foreshortening_terms():
-    """One link spinning at delta' = 0: h_delta(stiff) - h_delta(soft) = w^2 int rhoA x S delta."""
-    on = built_arm([rod(1.0, 1.0, True, 3, EI=10.0)], stiffening=True)
+    """One link spinning at delta' = 0: h_delta(stiff) - h_delta(soft) = w^2 int rhoA x S delta.
+
+    Exactly so with the default (quadratic) truncation, the Kane-Ryan-Banerjee stiffening;
+    the kinetic-quartic model adds cubic terms, of relative size ~ |delta|^2 / L^2.
+    """
     off = built_arm([rod(1.0, 1.0, True, 3, EI=10.0)], stiffening=False)
     d = np.array([0.01, -0.003, 0.001])
     w = 2.5
     psi, psid = np.r_[0.3, d], np.r_[w, 0.0, 0.0, 0.0]
-    h_on = dynamics(on.model, psi, psid).h[1:]
     h_off = dynamics(off.model, psi, psid).h[1:]
-    I = on.integrals[0]
-    # first order in delta: centrifugal stiffening w^2 XS delta (plus cubic terms)
+    I = off.integrals[0]
     assert np.allclose(h_off, -(w**2) * I.Mpp @ d, rtol=1e-12)
     lin = w**2 * I.XS @ d
-    assert np.allclose(h_on - h_off, lin, rtol=2e-3, atol=1e-3 * np.abs(lin).max())
+    on = built_arm([rod(1.0, 1.0, True, 3, EI=10.0)], stiffening=True)
+    h_on = dynamics(on.model, psi, psid).h[1:]
+    assert np.allclose(h_on - h_off, lin, rtol=1e-12, atol=1e-12 * np.abs(lin).max())
+    quartic = built_arm([rod(1.0, 1.0, True, 3, EI=10.0)], truncation="kinetic-quartic")
+    h_q = dynamics(quartic.model, psi, psid).h[1:]
+    cubic = h_q - h_on
+    assert 0 < np.abs(cubic).max() < 2e-3 * np.abs(lin).max()
 
 
 def test_deluca_siciliano_link_frequencies_from_the_model_file():

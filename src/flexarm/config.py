@@ -75,7 +75,7 @@ __all__ = [
 
 #: Valid top-level tables of a model file.
 TOP_TABLES: tuple[str, ...] = ("arm", "initial", "task", "strategy", "simulation", "limits")
-_ARM_KEYS = ("name", "stiffening", "gravity", "payload", "links")
+_ARM_KEYS = ("name", "stiffening", "truncation", "gravity", "payload", "links")
 _PAYLOAD_KEYS = ("mass", "inertia")
 _LINK_KEYS = (
     "name",
@@ -240,7 +240,7 @@ def _read_arm(value: object) -> Arm:
     if not items:
         _fail("arm.links", "must contain at least one link ([[arm.links]] table)", items)
     links = tuple(_read_link(item, f"arm.links[{i}]") for i, item in enumerate(items))
-    kwargs = {k: table[k] for k in ("name", "stiffening", "gravity") if k in table}
+    kwargs = {k: table[k] for k in ("name", "stiffening", "truncation", "gravity") if k in table}
     if "payload" in table:
         payload_table = _table(table["payload"], "arm.payload", _PAYLOAD_KEYS)
         with _at("arm.payload"):
@@ -637,6 +637,7 @@ def to_dict(config: Config) -> dict[str, Any]:
         "arm": {
             "name": arm.name,
             "stiffening": arm.stiffening,
+            "truncation": arm.truncation,
             "gravity": list(arm.gravity),
             "payload": {"mass": arm.payload.mass, "inertia": arm.payload.inertia},
             "links": [_link_dict(link) for link in arm.links],

@@ -48,8 +48,10 @@ class ArmModel(NamedTuple):
         SL: S(L) = int_0^L phi' phi'^T, (nl, nmax, nmax) [1/m] (zero without stiffening).
         Sbar: int rhoA S, (nl, nmax, nmax) [kg/m] (zero without stiffening).
         XS: int rhoA x S, (nl, nmax, nmax) [kg] (zero without stiffening).
-        T3: int rhoA phi_a S_bc, (nl, nmax, nmax, nmax) [kg/m] (zero without stiffening).
-        T4: int rhoA S_ab S_cd, (nl, nmax, nmax, nmax, nmax) [kg/m^2] (zero without stiffening).
+        T3: int rhoA phi_a S_bc, (nl, nmax, nmax, nmax) [kg/m] (zero without stiffening and
+            with ``truncation = "quadratic"``, the default).
+        T4: int rhoA S_ab S_cd, (nl, nmax, nmax, nmax, nmax) [kg/m^2] (zero without stiffening
+            and with ``truncation = "quadratic"``).
         hub_m: hub mass at each joint (at the link's base), (nl,) [kg].
         hub_I: hub rotary inertia, rotating with the link, (nl,) [kg m^2].
         pay_m: payload mass at the end-effector [kg].
@@ -238,6 +240,7 @@ def build(arm: Arm | Config) -> BuiltArm:
     C = np.zeros((n_f, n_f))
     labels: list[str] = []
     stiff = 1.0 if arm.stiffening else 0.0
+    quartic = stiff if arm.truncation == "kinetic-quartic" else 0.0
     for i, (ms, I, link) in enumerate(zip(modesets, integrals, arm.links, strict=True)):
         k = int(nmodes[i])
         if ms is None or k == 0:
@@ -251,8 +254,10 @@ def build(arm: Arm | Config) -> BuiltArm:
         SL[i, s, s] = stiff * np.asarray(I.SL)
         Sbar[i, s, s] = stiff * np.asarray(I.Sbar)
         XS[i, s, s] = stiff * np.asarray(I.XS)
-        T3[i, s, s, s] = stiff * np.asarray(I.T3)
-        T4[i, s, s, s, s] = stiff * np.asarray(I.T4)
+        # the link's own kinetic energy to second order in its deflection (the default,
+        # consistent with the quadratic strain energy) drops exactly the terms of T3 and T4
+        T3[i, s, s, s] = quartic * np.asarray(I.T3)
+        T4[i, s, s, s, s] = quartic * np.asarray(I.T4)
         o = int(off[i])
         K[o : o + k, o : o + k] = I.Kpp
         C[o : o + k, o : o + k] = _link_damping(ms, I, link.damping_ratio)

@@ -281,7 +281,9 @@ def findings(
         f"{', '.join(f'{lk.damping_ratio:g}' for lk in flex)} (paper: not given);",
         f"- selected damping ratio xi_c = {xi_c} (paper: not given);",
         f"- materials {_materials(cfg)} (paper: not given);",
-        f"- geometric stiffening {'on' if cfg.arm.stiffening else 'off'}; the flexural "
+        f"- geometric stiffening {'on' if cfg.arm.stiffening else 'off'}, the links' kinetic "
+        f"energy truncated at {'second' if cfg.arm.truncation == 'quadratic' else 'fourth'} "
+        "order in their deflection (docs/method.md#consistent-truncation); the flexural "
         "equations integrated with Newmark's average-acceleration rule;",
         "- eq. (18) read with xi_c (docs/method.md#eq-18); pseudo-inverses with an absolute "
         "singular-value floor (A: 1e-9, Q/(3 dt/2): 1e-8).",

@@ -30,6 +30,7 @@ from flexarm.exceptions import InvalidConfig
 __all__ = [
     "MATERIALS",
     "MODE_SHAPES",
+    "TRUNCATIONS",
     "SCHEMES",
     "SECTION_SHAPES",
     "TASK_KINDS",
@@ -64,6 +65,8 @@ SECTION_SHAPES: Mapping[str, tuple[str, ...]] = MappingProxyType(
 )
 #: Allowed values of :attr:`Link.mode_shape`.
 MODE_SHAPES: tuple[str, ...] = ("auto", "clamped-free", "clamped-loaded")
+#: Allowed values of :attr:`Arm.truncation` (docs/method.md, "Consistent truncation").
+TRUNCATIONS: tuple[str, ...] = ("quadratic", "kinetic-quartic")
 #: Largest modes per flexible link: the stiffening integrals hold 8 modes^4 bytes per link
 #: (800 MB at 100 modes) and a build at 100 modes takes seconds.
 MAX_MODES = 100
@@ -556,8 +559,9 @@ class Link:
         damping_ratio: modal structural damping ratio in ``[0, 1)``; ``0`` for a rigid link.
         mode_shape: ``"clamped-free"`` (cantilever), ``"clamped-loaded"`` (clamped with the
             tip mass and inertia of everything beyond the link, extended configuration) or
-            ``"auto"`` (clamped-loaded with the payload for the last link if it carries one,
-            else clamped-free).  Must be ``"auto"`` for a rigid link.
+            ``"auto"`` (clamped-loaded for every link that carries links or a payload,
+            clamped-free for the last link without a payload; docs/method.md, "Which modes
+            converge").  Must be ``"auto"`` for a rigid link.
         hub_mass: mass of the actuator at this link's base, rotating with the link [kg].
         hub_inertia: rotor/hub inertia at this link's base about the joint axis [kg m^2].
         name: optional label.
@@ -676,6 +680,13 @@ class Arm:
         payload: payload at the tip.
         gravity: gravity vector in the base frame [m/s^2]; ``(0, 0)`` for a horizontal plane.
         stiffening: include the centrifugal (geometric) stiffening of flexible links.
+        truncation: the order of each flexible link's own kinetic energy in its deflection.
+            ``"quadratic"`` (default): to second order, as the strain energy
+            ``1/2 int EI w''^2`` and the shortening ``-1/2 int w'^2`` are; one consistent
+            Lagrangian.  ``"kinetic-quartic"``: the shortening kept to all orders in the
+            kinetic energy (its cubic and quartic terms), the strain energy still quadratic:
+            the model of flexarm 0.1, inconsistent at third order in the equations of motion
+            and several per cent off a nonlinear beam spun up fast.
         name: a label.
     """
 
@@ -683,6 +694,7 @@ class Arm:
     payload: Payload = field(default_factory=Payload)
     gravity: tuple[float, float] = (0.0, 0.0)
     stiffening: bool = True
+    truncation: str = "quadratic"
     name: str = "arm"
 
     def __post_init__(self) -> None:
@@ -698,6 +710,7 @@ class Arm:
         _instance(self.payload, "payload", Payload, "a Payload")
         _set(self, "gravity", _vector(self.gravity, "gravity", 2, unit="m/s^2"))
         _bool(self.stiffening, "stiffening")
+        _choice(self.truncation, "truncation", TRUNCATIONS)
         _str(self.name, "name")
 
     @property
