@@ -1,10 +1,9 @@
 """flexarm against Exudyn (an independent engine: ANCF cables, generalised-alpha).
 
-The tolerances are the tracker's.  Cases that fail because of flexarm's model (its energy
-keeps the axial foreshortening exactly in the kinetic energy but only 1/2 int EI w''^2 in
-the strain energy) are strict xfails with the measured numbers: they flip when the model
-is fixed.  Exudyn's own convergence (elements and step halved once) was checked for every
-case (docs/validation.md, "Against Exudyn").
+The tolerances are the tracker's.  A case that fails because of flexarm's model is a
+strict xfail with the measured numbers, so that it flips when the model is fixed.
+Exudyn's own convergence (elements and step halved once) was checked for every case
+(docs/validation.md, "Against Exudyn").
 """
 
 from __future__ import annotations
@@ -116,29 +115,14 @@ def test_paper_link3_under_a_quintic_matches_exudyn():
 
 @needs_exudyn
 @pytest.mark.slow
-@pytest.mark.parametrize(
-    "omega_s",
-    [
-        4.0,
-        pytest.param(
-            6.0,
-            marks=pytest.mark.xfail(
-                strict=True,
-                reason="energy truncation defect: late amplitude measured +4.96 % vs 3 % "
-                "(peak +0.35 %); Exudyn converged to 2 % on it, moving away from flexarm",
-            ),
-        ),
-        pytest.param(
-            10.0,
-            marks=pytest.mark.skip(
-                reason="no valid reference yet: the Exudyn model goes unstable at 10 rad/s "
-                "(tip deflection grows to 50 m at 8-16 elements, h = 5-2.5 ms, rho_inf 0.98)"
-            ),
-        ),
-    ],
-)
+@pytest.mark.parametrize("omega_s", [4.0, 6.0, 10.0])
 def test_krb_spinup_matches_exudyn(omega_s):
-    """KRB spin-up to omega_s in 15 s, 10 s at constant rate: peak 1 %, late amplitude 3 %."""
+    """KRB spin-up to omega_s in 15 s, 10 s at constant rate: peak 1 %, late amplitude 3 %.
+
+    Measured (docs/method.md, "Consistent truncation"): peak +0.05, +0.09, +0.18 %, late
+    amplitude -0.06, -0.25, -1.3 % at 4, 6, 10 rad/s.  The earlier model (the shortening kept
+    to all orders in the kinetic energy only) was +4.96 % late at 6 rad/s.
+    """
     c = _compare(KRB.format(rate=math.degrees(omega_s)), ExudynSettings(16, 2.5e-3))
     assert _err(c, "beam", "peak") < 0.01
     assert _err(c, "beam", "free_amplitude") < 0.03
@@ -155,15 +139,13 @@ FOUR_LINK = [
 
 @needs_exudyn
 @pytest.mark.slow
-@pytest.mark.xfail(
-    strict=True,
-    reason="flexarm model: free amplitude measured -27.0 % (link2) and -26.7 % (link4), "
-    "frequency +4.3 %, vs 2 % (peaks +0.19 %, -0.05 %; EE 20.9 mm vs 0.5 mm); Exudyn "
-    "converged to 0.4 %; 2 clamped-free modes per link, cause not yet separated from the "
-    "energy truncation",
-)
 def test_two_flexible_links_one_in_the_middle_match_exudyn():
-    """four_link.toml under a joint quintic: both tips 2 % on peak and free, EE 0.5 mm."""
+    """four_link.toml under a joint quintic: both tips 2 % on peak and free, EE 0.5 mm.
+
+    Link 2 carries links 3-4: its default (``auto``) modes are clamped-loaded.  With two
+    clamped-free modes this case measured free amplitudes -27 % and frequency +4.3 %
+    (docs/method.md, "Which modes converge").
+    """
     c = _compare((EXAMPLES / "four_link.toml").read_text(), ExudynSettings(8, 1e-3), FOUR_LINK)
     for link in ("link2", "link4"):
         assert _err(c, link, "peak") < 0.02
