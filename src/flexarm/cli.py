@@ -12,6 +12,7 @@
     flexarm sweep CONFIG --grid KEY=V1,V2 [--scheduler ADDR] [--resume]   many runs, one table
     flexarm sweep-report TABLE [--x KEY --y KEY --metric M]    figures of a sweep
     flexarm optimal CONFIG [--rest] [--pareto]              the best self-motion over the motion
+    flexarm replay RESULT [--closed-loop] [--out DIR]       the run's torques on the full plant
     flexarm --version                        the version
 
 Errors in the input are printed as one clear message (exit code 2), never a traceback.
@@ -810,6 +811,14 @@ def compare(
         bool,
         typer.Option(help="add a row 'optimal': the self-motion optimised over the motion"),
     ] = False,
+    replay: Annotated[
+        bool,
+        typer.Option(
+            "--replay",
+            help="add each run's plant replay (its torques on the full plant, open and closed "
+            "loop; seconds per run)",
+        ),
+    ] = False,
 ) -> None:
     """Run several strategies on one arm and task: a table, overlay plots and a report."""
     with _friendly_errors():
@@ -828,13 +837,22 @@ def compare(
                 progress=factory,
                 save_results=results,
                 optimal=optimal,
+                replay=replay,
             )
         tab = Table(title=f"{Path(config).stem}: strategies compared")
-        shown = ("status", "max_ee_mm", "residual_mm", "peak_qd_deg_s", "qd_after_1s_deg_s")
+        shown: tuple[str, ...] = (
+            "status",
+            "max_ee_mm",
+            "residual_mm",
+            "peak_qd_deg_s",
+            "qd_after_1s_deg_s",
+        )
+        if replay:
+            shown += ("replay_open_mm", "replay_closed_mm")
         heads = {k: h for k, h, _ in COLUMNS}
         tab.add_column("strategy")
         for k in shown:
-            tab.add_column(heads[k], justify="right" if k != "status" else "left")
+            tab.add_column(escape(heads[k]), justify="right" if k != "status" else "left")
         for name, row in cmp.table.iterrows():
             cells = [str(name)]
             for k in shown:
@@ -1158,6 +1176,145 @@ def validate(
             f"to {escape(str(out))}/",
             soft_wrap=True,
         )
+
+
+@app.command()
+def replay(
+    source: Annotated[
+        Path, typer.Argument(help="a result (.nc) or a model file (TOML), run first")
+    ],
+    closed_loop: Annotated[
+        bool,
+        typer.Option(
+            "--closed-loop",
+            help="also replay with the joint servo tau = tau_plan + D (Kp e + Kd e')",
+        ),
+    ] = False,
+    frequency_hz: Annotated[
+        float, typer.Option("--frequency-hz", help="servo natural frequency f_n [Hz]")
+    ] = 20.0,
+    damping_ratio: Annotated[
+        float, typer.Option("--damping-ratio", help="servo damping ratio zeta [-]")
+    ] = 1.0,
+    limits: Annotated[
+        bool,
+        typer.Option(help="saturate the torque at the model file's limits.tau_Nm"),
+    ] = True,
+    tau_max_nm: Annotated[
+        str | None,
+        typer.Option(
+            "--tau-max-nm",
+            help="torque bounds |tau| [N m], one or one per joint, comma-separated "
+            "(instead of the model file's)",
+        ),
+    ] = None,
+    interpolation: Annotated[
+        str, typer.Option(help="torque samples between the steps: cubic | linear")
+    ] = "cubic",
+    set_: Annotated[
+        list[str] | None,
+        typer.Option("--set", help="override for a model file, e.g. --set simulation.dt=5e-4"),
+    ] = None,
+    out: Annotated[Path, typer.Option(help="output directory")] = Path("flexarm-replay"),
+) -> None:
+    """Apply the run's joint torques of eq. (10) to the full plant: does the plan happen?"""
+    with _friendly_errors():
+        _check_out(out)
+        from flexarm.exceptions import InvalidConfig
+        from flexarm.replay import Gains, figure, summary_rows
+        from flexarm.replay import replay as run_replay
+
+        gains = Gains(frequency_hz, damping_ratio)
+        bounds: Any = "model" if limits else None
+        if tau_max_nm is not None:
+            try:
+                bounds = [float(v) for v in tau_max_nm.split(",") if v.strip()]
+            except ValueError:
+                bounds = []
+            if not bounds:
+                raise InvalidConfig(
+                    f"--tau-max-nm needs numbers [N m], got {tau_max_nm!r}",
+                    "tau-max-nm",
+                    tau_max_nm,
+                )
+            if len(bounds) == 1:
+                bounds = bounds[0]
+        with warnings.catch_warnings():
+            warnings.simplefilter("always", FlexarmWarning)
+            warnings.showwarning = _warn_once()
+            from flexarm.validate import load_run
+
+            cfg, res, _, _ = load_run(source, list(set_ or []))
+            loops = [False, True] if closed_loop else [False]
+            replays = []
+            with _progress() as factory:
+                for loop in loops:
+                    label = f"{source.stem}: {'closed' if loop else 'open'} loop"
+                    bar = factory(label)
+                    replays.append(
+                        run_replay(
+                            res,
+                            cfg,
+                            closed_loop=loop,
+                            gains=gains,
+                            limits=bounds,
+                            interpolation=interpolation,
+                            progress=bar,
+                        )
+                    )
+                    if replays[-1].status != "completed":
+                        getattr(bar, "stopped", lambda _: None)(replays[-1].status)
+        stem = f"{source.stem}-replay"
+        paths: list[Path] = []
+        for r in replays:
+            paths += list(r.save(out, f"{stem}-{'closed' if r.closed_loop else 'open'}").values())
+        from flexarm.metrics import save_summary
+        from flexarm.plotting import save_figure
+
+        metrics = {("closed" if r.closed_loop else "open"): r.metrics() for r in replays}
+        paths.append(save_summary(metrics, out / f"{stem}.json"))  # strict JSON: NaN -> null
+        paths.append(save_figure(figure(replays), out / "figures" / f"{stem}.png"))
+        first = replays[0]
+        tab = Table(
+            title=f"{source.stem}: plant replay ({first.scheme}, dt = {first.plan_dt:g} s, "
+            f"plan {first.plan_status})"
+        )
+        heads = (
+            ("loop", "loop"),
+            ("max_ee_mm", "EE max [mm]"),
+            ("final_ee_mm", "EE final [mm]"),
+            ("max_joint_deg", "joint max [deg]"),
+            ("final_joint_deg", "joint final [deg]"),
+            ("saturated_pct", "saturated [%]"),
+            ("first_saturation_s", "from [s]"),
+            ("status", "status"),
+        )
+        for key, head in heads:
+            tab.add_column(escape(head), justify="left" if key in ("loop", "status") else "right")
+        for row in summary_rows(replays):
+            cells = []
+            for key, _ in heads:
+                v = row[key]
+                cells.append(
+                    v if isinstance(v, str) else ("n/a" if not math.isfinite(v) else f"{v:.4g}")
+                )
+            tab.add_row(*cells)
+        console.print(tab)
+        console.print(
+            "drift of the replayed actual end-effector (EE) and joints from the plan; "
+            "saturated: samples with a torque at its bound",
+            soft_wrap=True,
+        )
+        for r in replays:
+            if r.message:
+                err_console.print(f"[yellow]{r.loop}:[/] {escape(r.message)}", soft_wrap=True)
+        if closed_loop:
+            console.print(
+                f"closed loop: f_n = {gains.frequency_hz:g} Hz, zeta = {gains.damping_ratio:g} "
+                f"(Kp = {gains.kp:.4g} 1/s^2, Kd = {gains.kd:.4g} 1/s, times D(q))",
+                soft_wrap=True,
+            )
+        console.print(f"wrote {len(paths)} files to {escape(str(out))}/", soft_wrap=True)
 
 
 if __name__ == "__main__":  # pragma: no cover

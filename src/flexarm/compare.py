@@ -5,10 +5,12 @@ model file where they apply, :func:`flexarm.strategies.applicable_params`).  The
 per strategy: status, end-effector vibration (max, RMS, residual after the motion, and the
 residual the arm would keep if its joints were locked at the end of the motion), nominal and
 actual tracking, peak and RMS joint speed, joints still moving one second after the motion,
-minimum manipulability, peak torque, the limit hit and the wall time.  The report's sentences
-are computed from that table: which strategy wins on what, which raise the vibration above the
-plain pseudo-inverse's, which diverged (their metrics cover the run up to the stop and are
-marked so).
+minimum manipulability, peak torque, the limit hit and the wall time; with ``replay=True`` also
+each run's plant replay (:mod:`flexarm.replay`): how far the actual end-effector drifts from the
+plan when the run's torques of eq. (10) drive the full plant, open loop and with the joint
+servo.  The report's sentences are computed from that table: which strategy wins on what, which
+raise the vibration above the plain pseudo-inverse's, which diverged (their metrics cover the
+run up to the stop and are marked so).
 
 This module is an edge (it imports plotting); the core never imports it.
 """
@@ -55,6 +57,8 @@ COLUMNS: tuple[tuple[str, str, str | None], ...] = (
     ("min_manipulability_m2", "min manipulability [m^2]", "higher"),
     ("peak_tau_Nm", "peak torque [N m]", "lower"),
     ("limit", "limit hit", None),
+    ("replay_open_mm", "open-loop replay drift [mm]", "lower"),
+    ("replay_closed_mm", "closed-loop replay deviation [mm]", "lower"),
     ("wall_s", "wall time [s]", None),
 )
 
@@ -73,6 +77,8 @@ MEANING: dict[str, str] = {
     "motion_end_s": "motion end (an input shaper delays it)",
     "min_manipulability_m2": "minimum manipulability",
     "peak_tau_Nm": "peak joint torque",
+    "replay_open_mm": "open-loop plant replay (the torques of eq. (10) on the plant)",
+    "replay_closed_mm": "closed-loop plant replay (the same with the joint servo)",
 }
 
 
@@ -220,6 +226,29 @@ def table(results: dict[str, Result], walls: dict[str, float]) -> pd.DataFrame:
     return pd.DataFrame.from_dict(rows, orient="index")
 
 
+def add_replay(
+    df: pd.DataFrame, results: dict[str, Result], progress: ProgressFactory | None = None
+) -> pd.DataFrame:
+    """The table with each run's plant replay: max end-effector deviation [mm], both loops.
+
+    A run that stopped early is replayed up to its stop (its row carries the dagger).
+    """
+    from flexarm.replay import replay
+
+    out = df.copy()
+    for key, closed in (("replay_open_mm", False), ("replay_closed_mm", True)):
+        values = {}
+        loop = "closed" if closed else "open"
+        for name, r in results.items():
+            cb = progress(f"{name}: replay, {loop} loop") if progress else None
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", FlexarmWarning)
+                rp = replay(r, closed_loop=closed, progress=cb)
+            values[name] = 1e3 * rp.metrics()["max_ee_error_m"]
+        out[key] = pd.Series(values)
+    return out
+
+
 def _fmt(x: Any) -> str:
     if isinstance(x, str):
         return x
@@ -294,6 +323,20 @@ def verdict(df: pd.DataFrame) -> list[str]:
                     f"the pseudo-inverse's at a peak joint speed of {_fmt(row['peak_qd_deg_s'])} "
                     f"deg/s (pseudo-inverse: {_fmt(ref['peak_qd_deg_s'])} deg/s)."
                 )
+    if "replay_open_mm" in done.columns and "replay_closed_mm" in done.columns:
+        o = pd.to_numeric(done["replay_open_mm"], errors="coerce")
+        c = pd.to_numeric(done["replay_closed_mm"], errors="coerce")
+        if np.isfinite(o).any() and np.isfinite(c).any():
+            from flexarm.replay import Gains
+
+            servo = Gains()
+            out.append(
+                f"Plant replay of the completed runs (their torques of eq. (10) on the full "
+                f"plant): open loop the actual end-effector drifts {_fmt(o.min())} to "
+                f"{_fmt(o.max())} mm from the plans (the scheme's discretisation error, carried "
+                f"on by the free joints); with the joint servo ({servo.frequency_hz:g} Hz, "
+                f"damping ratio {servo.damping_ratio:g}) it stays within {_fmt(c.max())} mm."
+            )
     moving = done[pd.to_numeric(done["qd_after_1s_deg_s"], errors="coerce") > 1.0]
     for name, row in moving.iterrows():
         out.append(
@@ -335,6 +378,7 @@ def compare(
     progress: ProgressFactory | None = None,
     save_results: bool = False,
     optimal: bool = False,
+    replay: bool = False,
 ) -> Comparison:
     """Run the strategies on one arm and task; write the table, overlays and ``compare.md``.
 
@@ -349,6 +393,10 @@ def compare(
         optimal: add a row ``optimal``: the self-motion optimised over the whole motion
             (:func:`flexarm.optimal.optimise`, residual objective, the pseudo-inverse's peak
             joint speed as the bound, the joints at rest at the end).
+        replay: add the columns ``replay_open_mm`` and ``replay_closed_mm``: the largest
+            distance [mm] of the actual end-effector from the plan when each run's torques
+            of eq. (10) drive the full plant, open loop and with the default joint servo
+            (:func:`flexarm.replay.replay`; seconds per run and loop).
 
     Returns:
         A :class:`Comparison`.
@@ -369,6 +417,8 @@ def compare(
         results["optimal"] = plan.result
         walls["optimal"] = time.perf_counter() - t0
     df = table(results, walls)
+    if replay:
+        df = add_replay(df, results, progress)
     findings = verdict(df)
     files: list[Path] = []
     if out_dir is not None:
@@ -411,6 +461,7 @@ def compare(
 __all__ = [
     "COLUMNS",
     "Comparison",
+    "add_replay",
     "compare",
     "locked_residual",
     "markdown_table",

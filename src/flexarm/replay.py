@@ -1,0 +1,904 @@
+"""Plant replay: does the plan really happen?  A run's torques of eq. (10) on the full plant.
+
+A resolved run computes the joint motion q(t) from the end-effector task and the modal
+deflections delta(t) from the coupled assumed-modes dynamics; its joint torques are those of
+eq. (10), ``tau = D q'' + U delta'' - tau_R``, evaluated afterwards at the stored states
+(:func:`flexarm.step.torques`).  :func:`replay` applies them to the full coupled forward
+dynamics (4), ``M_s psi'' + h + C_s psi' + K_s psi = [tau; 0] + g``, from the run's own
+initial state (q, q', delta, delta' at t = 0), and reports how far the plant drifts from the
+plan: the actual (deformed) end-effector and the joint angles, over time.
+
+* **Open loop** (``closed_loop=False``): ``tau(t) = tau_plan(t)``.  This is a check of
+  eq. (10) against the forward dynamics: at every sample, eq. (10) and eq. (4) are exact
+  inverses of each other, so the drift is the run's discretisation error (and the torque
+  interpolation's) carried forward by the plant.  It must shrink as the run's step dt is
+  refined, at the scheme's order.  A free joint under open-loop torque is a double
+  integrator (neutrally stable), so any error grows with time: the drift is reported, not
+  hidden.
+* **Closed loop** (``closed_loop=True``): a joint-level computed-torque + PD servo,
+
+      tau = tau_plan(t) + D(q, delta) [Kp (q_plan - q) + Kd (q'_plan - q')],
+      Kp = omega_n^2,  Kd = 2 zeta omega_n,  omega_n = 2 pi f_n,
+
+  with D the joint block M_qq of the system mass matrix at the plant's current state.  On a
+  rigid arm near the plan the joint error then obeys ``e'' + 2 zeta omega_n e' +
+  omega_n^2 e = 0`` (the inertia is cancelled, so f_n and zeta are the loop's natural
+  frequency and damping ratio, whatever the arm).  The feedback is collocated (joint
+  torque on joint angle), which keeps a flexible arm stable for any positive gains.
+  Defaults (:class:`Gains`): f_n = 20 Hz, zeta = 1.  20 Hz is about five times the paper
+  arm's first bending frequency (4.13 Hz clamped), so the servo holds the joints close to
+  the plan's motion (the plan computes delta(t) as the response to that motion), and far
+  above the task's bandwidth (segments of 1.5 s); critical damping gives no overshoot.
+
+* **Torque limits** (``limits``): the commanded torque (plan, plus feedback in closed loop)
+  is saturated at ``|tau_j| <= tau_max_j``, by default the model file's
+  ``limits.tau_Nm``; the result says at which samples, for how long, and from when.
+
+**Torque interpolation.**  The run's torques are samples every dt; the integrator needs
+tau(t) between them.  By default (``interpolation="cubic"``) a not-a-knot cubic spline is
+fitted *piecewise between the task's breakpoints* (where the commanded acceleration, and so
+tau, jumps: the ends of acceleration segments, waypoint nodes, the end of a joint motion,
+shifted by an input shaper's delays), so it never rings across a jump.  Within a piece it is
+C2 and fourth-order accurate: its error stays far below the run's own (the paper scheme is
+first order), and DOP853 sees a smooth right-hand side (about 11 000 evaluations for a
+second of the paper's example at dt = 1 ms, against 147 000 for piecewise-linear, whose kink
+at every sample forces small steps; both give the same drift to 1.3 % at that step, but linear
+torques cap the observed order of an RK4 run at 2); ``"linear"`` is there to check that.  A
+sample at a breakpoint belongs to the piece that starts there (the runs record the
+acceleration of the step that starts at the sample).
+
+**A run that stopped early** (diverged, or a joint limit exceeded) is replayed up to its
+last stored sample; the result says so (:attr:`ReplayResult.plan_status`) and a
+FlexarmWarning is issued.  A replay whose own joint speed exceeds the run's ``qd_max``
+stops there with status ``"diverged"``.
+
+Integration: scipy's ``solve_ivp`` (rtol 1e-10, atol 1e-12 by default) over the compiled
+dynamics kernel (:func:`flexarm.dynamics.dynamics_into`), piecewise between the breakpoints,
+sampled at the run's sample times: DOP853 in open loop; LSODA in closed loop, where the rate
+term on a light flexible link is a stiff pole (paper arm: apparent inertia 1.0e-3 kg m^2 at
+joint 3 against D_33 = 0.226 kg m^2, a real pole near -5.5e4 rad/s; LSODA agrees with DOP853
+to 2e-12 rad there, 15 times faster).
+
+Measured on the paper's example (vibration_mobility, paper scheme, its first second):
+
+==========  ======================  ================  =============================
+dt          open loop: EE drift     joint drift       closed loop: EE deviation
+==========  ======================  ================  =============================
+2 ms        0.811 mm                0.129 deg         0.0150 mm
+1 ms        0.399 mm (order 1.02)   0.0635 deg        0.00745 mm
+0.5 ms      0.198 mm (order 1.01)   0.0315 deg        0.00370 mm
+==========  ======================  ================  =============================
+
+Order 1 is the paper scheme's; almost all of it comes from the scheme's start (the joints drift
+by about dt/2 |q''_0| t).  RK4 runs replay at order 4.7 (5.2e-3 / 2.0e-4 / 7.8e-6 mm at
+dt = 4 / 2 / 1 ms), a rigid arm's RK4 run to 1.2e-11 m.  ``flexarm replay examples/paper.toml
+--closed-loop --set simulation.t_end=1 --set simulation.dt=2e-3`` gives the first row;
+docs/validation.md, "Plant replay", has the rest.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from bisect import bisect_right
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from flexarm.exceptions import FlexarmWarning, InvalidConfig, SimulationError
+from flexarm.spec import Config, JointMotion
+
+if TYPE_CHECKING:
+    import pandas as pd
+    import xarray as xr
+    from matplotlib.figure import Figure
+
+    from flexarm.model import BuiltArm
+    from flexarm.results import Result
+
+FloatArray = NDArray[np.float64]
+BoolArray = NDArray[np.bool_]
+Progress = Callable[[float], None]
+Limits = Literal["model"] | float | Sequence[float] | None
+
+#: The interpolations of the run's torque samples.
+INTERPOLATIONS: tuple[str, ...] = ("cubic", "linear")
+
+#: Relative distance [in units of the sample step] within which a breakpoint is a sample.
+_SNAP = 1e-6
+
+#: scipy integrators a replay may use; default DOP853 open loop, LSODA closed loop.
+METHODS: tuple[str, ...] = ("DOP853", "LSODA", "Radau", "BDF", "RK45")
+
+
+@dataclass(frozen=True)
+class Gains:
+    """The closed-loop joint servo, as a natural frequency and a damping ratio.
+
+    The servo is ``tau = tau_plan + D (Kp e + Kd e')`` with ``e = q_plan - q``; the gains
+    follow from ``Kp = omega_n^2`` and ``Kd = 2 zeta omega_n``, ``omega_n = 2 pi f_n``.
+
+    Attributes:
+        frequency_hz: natural frequency f_n of the joint error dynamics [Hz], > 0.
+        damping_ratio: damping ratio zeta of the joint error dynamics [-], >= 0.
+    """
+
+    frequency_hz: float = 20.0
+    damping_ratio: float = 1.0
+
+    def __post_init__(self) -> None:
+        for name, low, strict in (("frequency_hz", 0.0, True), ("damping_ratio", 0.0, False)):
+            v = getattr(self, name)
+            ok = isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+            ok = ok and (v > low if strict else v >= low)
+            if not ok:
+                rel = "> 0" if strict else ">= 0"
+                unit = " [Hz]" if name == "frequency_hz" else ""
+                raise InvalidConfig(
+                    f"replay gains: {name} must be a finite number {rel}{unit}, got {v!r}",
+                    f"gains.{name}",
+                    v,
+                )
+
+    @property
+    def omega(self) -> float:
+        """Natural angular frequency omega_n = 2 pi f_n [rad/s]."""
+        return 2.0 * math.pi * float(self.frequency_hz)
+
+    @property
+    def kp(self) -> float:
+        """Position gain Kp = omega_n^2 [1/s^2] (times D: N m/rad)."""
+        return self.omega**2
+
+    @property
+    def kd(self) -> float:
+        """Rate gain Kd = 2 zeta omega_n [1/s] (times D: N m s/rad)."""
+        return 2.0 * float(self.damping_ratio) * self.omega
+
+
+@dataclass(frozen=True, eq=False)
+class ReplayResult:
+    """A replayed run: the plan, the plant's response, and how far they differ.
+
+    Arrays are sampled at the run's sample times (up to where the replay or the run
+    stopped); SI units throughout.
+
+    Attributes:
+        name: the run's display name (its case label or strategy).
+        closed_loop: True for the computed-torque + PD servo, False for open loop.
+        gains: the servo (None in open loop).
+        tau_max: the torque bounds applied, (n_R,) [N m] (None: unlimited).
+        interpolation: how the torque samples were interpolated (``cubic``, ``linear``).
+        method: the scipy integrator (``DOP853``, ``LSODA`` ...).
+        status: ``"completed"``, or ``"diverged"`` if the replay stopped early.
+        message: why the replay stopped (empty if it completed).
+        plan_status: the run's own status (a stopped run is replayed up to its stop).
+        plan_dt: the run's step [s].
+        scheme: the run's scheme.
+        strategy: the run's strategy.
+        time: sample times, (T,) [s].
+        q_plan, q: planned and replayed joint angles, (T, n_R) [rad].
+        qd_plan, qd: planned and replayed joint rates, (T, n_R) [rad/s].
+        phi_plan, phi: planned and replayed flexural coordinates, (T, n_F) [m].
+        x_plan, x: planned and replayed actual (deformed) end-effector, (T, 2) [m].
+        tau_plan: the run's torques of eq. (10), (T, n_R) [N m].
+        tau: the torque commanded to the plant at the samples (saturated), (T, n_R) [N m].
+        saturated: where the command was cut at a bound, (T, n_R).
+    """
+
+    name: str
+    closed_loop: bool
+    gains: Gains | None
+    tau_max: tuple[float, ...] | None
+    interpolation: str
+    method: str
+    status: str
+    message: str
+    plan_status: str
+    plan_dt: float
+    scheme: str
+    strategy: str
+    time: FloatArray = field(repr=False)
+    q_plan: FloatArray = field(repr=False)
+    q: FloatArray = field(repr=False)
+    qd_plan: FloatArray = field(repr=False)
+    qd: FloatArray = field(repr=False)
+    phi_plan: FloatArray = field(repr=False)
+    phi: FloatArray = field(repr=False)
+    x_plan: FloatArray = field(repr=False)
+    x: FloatArray = field(repr=False)
+    tau_plan: FloatArray = field(repr=False)
+    tau: FloatArray = field(repr=False)
+    saturated: BoolArray = field(repr=False)
+
+    # -- errors -------------------------------------------------------------------------------
+    @property
+    def loop(self) -> str:
+        """``"closed loop"`` or ``"open loop"``."""
+        return "closed loop" if self.closed_loop else "open loop"
+
+    @property
+    def ee_error(self) -> FloatArray:
+        """Distance of the replayed actual end-effector from the planned one, (T,) [m]."""
+        return np.asarray(np.linalg.norm(self.x - self.x_plan, axis=1), dtype=float)
+
+    @property
+    def joint_error(self) -> FloatArray:
+        """Replayed minus planned joint angles, (T, n_R) [rad]."""
+        return self.q - self.q_plan
+
+    @property
+    def deflection_error(self) -> FloatArray:
+        """Replayed minus planned flexural coordinates, (T, n_F) [m]."""
+        return self.phi - self.phi_plan
+
+    def metrics(self) -> dict[str, Any]:
+        """The replay's numbers (SI, names carry the unit).
+
+        Returns:
+            ``max_ee_error_m`` / ``final_ee_error_m`` (actual end-effector), the time of the
+            maximum, ``max_joint_error_rad`` / ``final_joint_error_rad`` (largest joint),
+            ``max_deflection_error_m`` (largest flexural coordinate), torque saturation
+            (``saturated_samples``, ``saturated_fraction``, ``saturated_time_s`` (samples
+            times dt), ``first_saturation_s``, per joint ``saturated_fraction_joints``),
+            ``replayed_s`` (the time covered) and the statuses.
+        """
+        e = self.ee_error
+        je = np.abs(self.joint_error)
+        de = np.abs(self.deflection_error)
+        sat = self.saturated
+        T = self.time.shape[0]
+        any_sat = sat.any(axis=1) if sat.size else np.zeros(T, dtype=bool)
+        first = float(self.time[np.argmax(any_sat)]) if any_sat.any() else math.nan
+        k = int(np.argmax(e)) if T else 0
+        return {
+            "loop": "closed" if self.closed_loop else "open",
+            "status": self.status,
+            "plan_status": self.plan_status,
+            "replayed_s": float(self.time[-1] - self.time[0]) if T else 0.0,
+            "max_ee_error_m": float(e.max()) if T else math.nan,
+            "max_ee_error_time_s": float(self.time[k]) if T else math.nan,
+            "final_ee_error_m": float(e[-1]) if T else math.nan,
+            "max_joint_error_rad": float(je.max()) if je.size else math.nan,
+            "final_joint_error_rad": float(je[-1].max()) if je.size else math.nan,
+            "max_deflection_error_m": float(de.max()) if de.size else 0.0,
+            "saturated_samples": int(any_sat.sum()),
+            "saturated_fraction": float(any_sat.mean()) if T else 0.0,
+            "saturated_time_s": float(any_sat.sum() * self.plan_dt),
+            "first_saturation_s": first,
+            "saturated_fraction_joints": [float(x) for x in sat.mean(axis=0)] if T else [],
+        }
+
+    # -- tables and files ---------------------------------------------------------------------
+    def to_dataset(self) -> xr.Dataset:
+        """The replayed series as an :class:`xarray.Dataset` (units in ``attrs``)."""
+        import json
+
+        import xarray as xr
+
+        from flexarm.metrics import summary_to_json
+
+        nq = self.q.shape[1]
+        nf = self.phi.shape[1]
+        TJ, TF, TX = ("time", "joint"), ("time", "flex"), ("time", "xy")
+        spec: dict[str, tuple[tuple[str, ...], Any, str, str]] = {
+            "q_plan": (TJ, self.q_plan, "rad", "planned joint angle"),
+            "q": (TJ, self.q, "rad", "replayed joint angle"),
+            "qd_plan": (TJ, self.qd_plan, "rad/s", "planned joint rate"),
+            "qd": (TJ, self.qd, "rad/s", "replayed joint rate"),
+            "phi_plan": (TF, self.phi_plan, "m", "planned flexural coordinate"),
+            "phi": (TF, self.phi, "m", "replayed flexural coordinate"),
+            "x_plan": (TX, self.x_plan, "m", "planned actual end-effector"),
+            "x": (TX, self.x, "m", "replayed actual end-effector"),
+            "ee_error": (("time",), self.ee_error, "m", "end-effector deviation from the plan"),
+            "tau_plan": (TJ, self.tau_plan, "N m", "planned joint torque, eq. (10)"),
+            "tau": (TJ, self.tau, "N m", "commanded joint torque (saturated)"),
+            "saturated": (TJ, self.saturated.astype(np.int8), "1", "torque at its bound"),
+        }
+        data = {k: (d, v, {"units": u, "long_name": ln}) for k, (d, v, u, ln) in spec.items()}
+        m = self.metrics()
+        attrs: dict[str, Any] = {
+            "name": self.name,
+            "loop": m["loop"],
+            "interpolation": self.interpolation,
+            "method": self.method,
+            "status": self.status,
+            "message": self.message,
+            "plan_status": self.plan_status,
+            "plan_dt": self.plan_dt,
+            "scheme": self.scheme,
+            "strategy": self.strategy,
+            "frequency_hz": self.gains.frequency_hz if self.gains else math.nan,
+            "damping_ratio": self.gains.damping_ratio if self.gains else math.nan,
+            "tau_max_Nm": json.dumps(list(self.tau_max) if self.tau_max else None),
+            "metrics": summary_to_json(m, indent=0).strip(),
+        }
+        coords = {
+            "time": ("time", self.time, {"units": "s", "long_name": "time"}),
+            "joint": ("joint", np.arange(1, nq + 1)),
+            "flex": ("flex", np.arange(1, nf + 1)),
+            "xy": ("xy", np.array(["x", "y"])),
+        }
+        return xr.Dataset(data, coords=coords, attrs=attrs)
+
+    def to_dataframe(self) -> pd.DataFrame:
+        """One row per sample, unit-suffixed columns (``t_s``, ``q1_rad``, ``x_m`` ...)."""
+        import pandas as pd
+
+        cols: dict[str, Any] = {"t_s": self.time}
+        nq = self.q.shape[1]
+        for name, arr, unit in (
+            ("q{j}_plan", self.q_plan, "rad"),
+            ("q{j}", self.q, "rad"),
+            ("tau{j}_plan", self.tau_plan, "Nm"),
+            ("tau{j}", self.tau, "Nm"),
+        ):
+            for j in range(nq):
+                cols[f"{name.format(j=j + 1)}_{unit}"] = arr[:, j]
+        for c, xy in enumerate("xy"):
+            cols[f"{xy}_plan_m"] = self.x_plan[:, c]
+            cols[f"{xy}_m"] = self.x[:, c]
+        cols["ee_error_m"] = self.ee_error
+        for j in range(nq):
+            cols[f"saturated{j + 1}"] = self.saturated[:, j].astype(int)
+        return pd.DataFrame(cols)
+
+    def save(self, out_dir: str | Path, stem: str) -> dict[str, Path]:
+        """Write ``<stem>.nc`` and ``<stem>.csv`` into ``out_dir`` (created), atomically."""
+        from flexarm.results import atomic_path
+
+        out = Path(out_dir)
+        out.mkdir(parents=True, exist_ok=True)
+        paths = {"nc": out / f"{stem}.nc", "csv": out / f"{stem}.csv"}
+        with atomic_path(paths["nc"]) as tmp_nc, atomic_path(paths["csv"]) as tmp_csv:
+            self.to_dataset().to_netcdf(tmp_nc, engine="scipy")
+            self.to_dataframe().to_csv(tmp_csv, index=False)
+        return paths
+
+
+# --------------------------------------------------------------------------------------------
+# inputs
+# --------------------------------------------------------------------------------------------
+def _config_of(result: Result, config: Config | None) -> Config:
+    if config is not None:
+        if not isinstance(config, Config):
+            raise InvalidConfig(
+                f"replay: config must be a Config (flexarm.load), got {type(config).__name__}",
+                "config",
+                type(config).__name__,
+            )
+        return config
+    from flexarm.config import loads
+
+    text = str(result.attrs.get("config_toml", "") or "")
+    if not text:
+        raise InvalidConfig(
+            "replay: the result stores no model file (attribute config_toml); pass config=",
+            "config_toml",
+            None,
+        )
+    return loads(text, source=f"<{result.name}: config_toml>")
+
+
+def _tau_bounds(limits: Limits, config: Config, nq: int) -> FloatArray | None:
+    if isinstance(limits, str):
+        if limits != "model":
+            raise InvalidConfig(
+                f"replay: limits must be 'model', None or torque bounds [N m], got {limits!r}",
+                "limits",
+                limits,
+            )
+        tau = config.limits.tau
+        return None if tau is None else np.asarray(config.limits.vectors(nq)["tau"], dtype=float)
+    if limits is None:
+        return None
+    try:
+        v = np.asarray(limits, dtype=float)
+    except (TypeError, ValueError):
+        raise InvalidConfig(
+            f"replay: torque bounds must be numbers [N m], got {limits!r}", "limits", limits
+        ) from None
+    v = np.broadcast_to(v, (nq,)).copy() if v.ndim == 0 else v
+    if v.shape != (nq,) or not np.all(v > 0) or np.any(np.isnan(v)):
+        raise InvalidConfig(
+            f"replay: torque bounds must be one number > 0 per joint ({nq}) [N m], got "
+            f"{np.asarray(limits).tolist()!r}",
+            "limits",
+            limits,
+        )
+    return v
+
+
+def _finite_block(ds: Any, names: Sequence[str], rows: int) -> dict[str, FloatArray]:
+    out = {}
+    for name in names:
+        if name not in ds.data_vars:
+            raise SimulationError(f"replay: the result has no variable {name!r}")
+        v = np.asarray(ds[name].values[:rows], dtype=float)
+        if not np.all(np.isfinite(v)):
+            bad = int(np.flatnonzero((~np.isfinite(v.reshape(rows, -1))).any(axis=1))[0])
+            raise SimulationError(
+                f"replay: the result's {name!r} is not finite at t = {float(ds.time[bad]):.6g} s "
+                f"(row {bad}); replay needs the stored states q, qd, phi, phid and qdd or tau"
+            )
+        out[name] = v
+    return out
+
+
+def _task_of(built: BuiltArm, config: Config) -> Any:
+    """The run's compiled task as the runner builds it (an input shaper applied)."""
+    from flexarm.runner import start_task
+    from flexarm.strategies import make
+
+    task = start_task(built, config)
+    if not isinstance(config.task, JointMotion):
+        strategy = make(config.strategy.name, config.strategy.params)
+        shaper = getattr(strategy, "shaper_design", None)
+        if shaper is not None:
+            from flexarm.shaping import shape
+
+            task = shape(task, *shaper(built, np.asarray(config.initial.q, dtype=float)))
+    return task
+
+
+def _breaks(task: Any, t0: float, t1: float, time: FloatArray) -> list[float]:
+    """Breakpoints of the task in (t0, t1), shifted by a shaper's delays, snapped to samples."""
+    from flexarm.runner import breakpoints
+
+    base = breakpoints(task, t1 + 1.0)  # its end point t1 + 1 falls outside (t0, t1)
+    delays = tuple(getattr(task, "shaper_delays", (0.0,))) or (0.0,)
+    dt = float(np.min(np.diff(time))) if time.size > 1 else 1.0
+    pts = set()
+    for b in base:
+        for d in delays:
+            t = float(b) + float(d)
+            if t0 < t < t1:
+                k = int(np.argmin(np.abs(time - t)))
+                pts.add(float(time[k]) if abs(time[k] - t) < _SNAP * dt else t)
+    return sorted(p for p in pts if t0 < p < t1)
+
+
+class _Poly:
+    """A piecewise polynomial of one piece, evaluated cheaply (it runs at every RHS call).
+
+    ``x`` holds the piece's sample times, ``c`` the coefficients, highest power first,
+    shape (degree + 1, intervals, columns) (scipy's :class:`~scipy.interpolate.PPoly`
+    layout); outside ``[x[0], x[-1]]`` the end polynomials are extended.
+    """
+
+    def __init__(self, x: FloatArray, c: FloatArray) -> None:
+        self.x = [float(v) for v in x]
+        c = np.asarray(c, dtype=float)
+        # cubic: pad lower degrees with zero leading coefficients (one evaluation path)
+        full = np.zeros((4, *c.shape[1:]))
+        full[4 - c.shape[0] :] = c
+        self.c = np.ascontiguousarray(np.moveaxis(full, 1, 0))  # (intervals, 4, columns)
+        self.last = self.c.shape[0] - 1
+
+    def __call__(self, t: float) -> FloatArray:
+        i = min(max(bisect_right(self.x, t) - 1, 0), self.last)
+        s = t - self.x[i]
+        c = self.c[i]
+        return ((c[0] * s + c[1]) * s + c[2]) * s + c[3]
+
+
+class _Piecewise:
+    """Interpolants of sampled series, piecewise between breakpoints (right-continuous).
+
+    A sample at a breakpoint belongs to the piece that starts there; the piece before it is
+    extended up to the breakpoint by its last polynomial.
+    """
+
+    def __init__(self, time: FloatArray, values: FloatArray, edges: list[float], kind: str):
+        from scipy.interpolate import CubicSpline
+
+        self.parts: list[_Poly] = []
+        for a, b in zip(edges[:-1], edges[1:], strict=True):
+            last = b == edges[-1]
+            sel = (time >= a) & ((time <= b) if last else (time < b))
+            t, v = time[sel], values[sel]
+            if t.size == 0:  # a piece shorter than a sample step: hold the nearest sample
+                k = int(np.argmin(np.abs(time - a)))
+                self.parts.append(_Poly(np.array([a, b]), values[k][None, None, :]))
+            elif t.size == 1:
+                self.parts.append(_Poly(np.array([a, b]), v[None, :, :]))
+            elif kind == "linear" or t.size == 2:
+                slope = np.diff(v, axis=0) / np.diff(t)[:, None]
+                self.parts.append(_Poly(t, np.stack((slope, v[:-1]))))
+            else:
+                cs = CubicSpline(t, v, axis=0, bc_type="not-a-knot")
+                self.parts.append(_Poly(cs.x, cs.c))
+
+    def piece(self, k: int) -> _Poly:
+        """The interpolant of piece ``k`` (between ``edges[k]`` and ``edges[k + 1]``)."""
+        return self.parts[k]
+
+
+# --------------------------------------------------------------------------------------------
+# the replay
+# --------------------------------------------------------------------------------------------
+def replay(
+    result: Result,
+    config: Config | None = None,
+    closed_loop: bool = False,
+    gains: Gains | None = None,
+    limits: Limits = "model",
+    interpolation: str = "cubic",
+    rtol: float = 1e-10,
+    atol: float = 1e-12,
+    method: str | None = None,
+    progress: Progress | None = None,
+) -> ReplayResult:
+    """Apply a run's joint torques of eq. (10) to the full coupled plant (4) and compare.
+
+    Open loop, ``tau(t) = tau_plan(t)`` (interpolated, see the module docstring); closed
+    loop, ``tau = tau_plan(t) + D(q, delta) [Kp (q_plan - q) + Kd (q'_plan - q')]``; either
+    saturated at the torque bounds.  The plant starts from the run's first sample
+    (q, q', delta, delta').
+
+    Args:
+        result: a run (:func:`flexarm.run`, or :meth:`flexarm.Result.load`) of an
+            end-effector task or a prescribed joint motion.  Its torques ``tau`` are used if
+            stored, else computed from the states by eq. (10).
+        config: the run's model file (default: the one stored in the result).
+        closed_loop: add the computed-torque + PD joint servo.
+        gains: the servo (default :class:`Gains`: 20 Hz, damping ratio 1); ignored in open
+            loop.
+        limits: torque bounds |tau_j| <= tau_max_j: ``"model"`` (the model file's
+            ``limits.tau_Nm``, none if it has none), None (unlimited), or one bound or one
+            per joint [N m].
+        interpolation: ``"cubic"`` (piecewise not-a-knot spline) or ``"linear"``.
+        rtol: the integrator's relative tolerance.
+        atol: the integrator's absolute tolerance (on rad, m, rad/s and m/s alike).
+        method: the scipy integrator (:data:`METHODS`); default DOP853 in open loop and
+            LSODA in closed loop, where the servo makes the plant stiff.
+        progress: called with the replayed fraction in [0, 1].
+
+    Returns:
+        The :class:`ReplayResult` (its :meth:`~ReplayResult.metrics` hold the drift).
+
+    Raises:
+        InvalidConfig: bad gains, limits, interpolation or tolerances, or a config that does
+            not match the result.
+        SimulationError: the result lacks the states (or torques) a replay needs.
+    """
+    import scipy.integrate
+    from scipy.linalg.lapack import dposv
+
+    from flexarm.dynamics import dynamics_into, workspace
+    from flexarm.kinematics import tip_position
+    from flexarm.results import Result as _Result
+    from flexarm.runner import build_cached
+
+    if not isinstance(result, _Result):
+        raise InvalidConfig(
+            f"replay needs a flexarm Result, got {type(result).__name__}",
+            "result",
+            type(result).__name__,
+        )
+    if interpolation not in INTERPOLATIONS:
+        raise InvalidConfig(
+            f"replay: interpolation {interpolation!r} unknown; valid: {', '.join(INTERPOLATIONS)}",
+            "interpolation",
+            interpolation,
+        )
+    for name, tol in (("rtol", rtol), ("atol", atol)):
+        if not (isinstance(tol, int | float) and math.isfinite(tol) and tol > 0):
+            raise InvalidConfig(f"replay: {name} must be a number > 0, got {tol!r}", name, tol)
+    if method is None:
+        method = "LSODA" if closed_loop else "DOP853"
+    elif method not in METHODS:
+        raise InvalidConfig(
+            f"replay: method {method!r} unknown; valid: {', '.join(METHODS)}", "method", method
+        )
+    if gains is None:
+        gains = Gains()
+    elif not isinstance(gains, Gains):
+        raise InvalidConfig(
+            f"replay: gains must be a flexarm.replay.Gains, got {type(gains).__name__}",
+            "gains",
+            gains,
+        )
+    cfg = _config_of(result, config)
+    built = build_cached(cfg.arm)
+    model = built.model
+    nq, nf = model.n_q, model.n_f
+    n = nq + nf
+    ds = result.ds
+    if ds.sizes.get("joint") != nq or ds.sizes.get("flex") != nf:
+        raise InvalidConfig(
+            f"replay: the model file's arm has {nq} joints and {nf} flexural coordinates, the "
+            f"result {ds.sizes.get('joint')} and {ds.sizes.get('flex')}",
+            "config",
+            None,
+        )
+    time = np.asarray(result.time, dtype=float)
+    rows = time.shape[0]
+    if rows < 2:
+        raise SimulationError(
+            f"replay: the result has {rows} sample(s); a replay needs at least two"
+        )
+    states = _finite_block(ds, ("q", "qd", "phi", "phid"), rows)
+    tau_all = np.asarray(ds["tau"].values, dtype=float)
+    if not np.all(np.isfinite(tau_all)):  # the torques group was not computed: eq. (10) now
+        from flexarm.outputs import derive
+
+        st = _finite_block(ds, ("qdd",), rows)
+        full = dict(states, qdd=st["qdd"], time=time)
+        tau_all = np.asarray(
+            derive(
+                built,
+                _task_of(built, cfg).arrays,
+                isinstance(cfg.task, JointMotion),
+                full,
+                ("torques",),
+            )["tau"],
+            dtype=float,
+        )
+        if not np.all(np.isfinite(tau_all)):
+            raise SimulationError("replay: the torques of eq. (10) are not finite at the states")
+    plan_status = result.status
+    if result.stopped:
+        warnings.warn(
+            f"replay: the run stopped early ({plan_status} at t = "
+            f"{float(result.attrs.get('stop_time', time[-1])):.6g} s); replaying its "
+            f"{time[-1] - time[0]:.6g} s up to the last stored sample",
+            FlexarmWarning,
+            stacklevel=2,
+        )
+    tau_max = _tau_bounds(limits, cfg, nq)
+    q_plan, qd_plan = states["q"], states["qd"]
+    phi_plan, phid_plan = states["phi"], states["phid"]
+    t0, t1 = float(time[0]), float(time[-1])
+    try:
+        inner = _breaks(_task_of(built, cfg), t0, t1, time)
+    except Exception as error:  # a task the model file cannot rebuild: one smooth piece
+        warnings.warn(
+            f"replay: the task's breakpoints are unknown ({error}); the torque is interpolated "
+            "as one piece",
+            FlexarmWarning,
+            stacklevel=2,
+        )
+        inner = []
+    edges = [t0, *inner, t1]
+    series = np.hstack((tau_all, q_plan, qd_plan)) if closed_loop else tau_all
+    interp = _Piecewise(time, series, edges, interpolation)
+    kp, kd = gains.kp, gains.kd
+    KC = np.zeros((nf, 2 * n))  # K delta + C delta' = KC @ [q; delta; q'; delta']
+    KC[:, nq:n] = np.asarray(model.K, dtype=float)
+    KC[:, n + nq :] = np.asarray(model.C, dtype=float)
+    M = np.zeros((n, n))
+    h = np.zeros(n)
+    g = np.zeros(n)
+    ws = workspace(model)
+    qd_max = float(cfg.simulation.qd_max)
+    current: list[_Poly] = [interp.piece(0)]
+    shown = [0.0]
+    span = max(t1 - t0, 1e-300)
+
+    def command(t: float, psi: FloatArray, psid: FloatArray) -> FloatArray:
+        """The torque commanded at a state (``M`` must hold the state's mass matrix)."""
+        s = current[0](t)
+        tau = s[:nq]
+        if closed_loop:
+            e = kp * (s[nq : 2 * nq] - psi[:nq]) + kd * (s[2 * nq :] - psid[:nq])
+            tau = tau + M[:nq, :nq] @ e
+        if tau_max is not None:
+            tau = np.clip(tau, -tau_max, tau_max)
+        return tau
+
+    def rhs(t: float, y: FloatArray) -> FloatArray:
+        y = np.ascontiguousarray(y, dtype=float)
+        psi, psid = y[:n], y[n:]
+        dynamics_into(model, psi, psid, M, h, g, ws)
+        b = g - h
+        b[:nq] += command(t, psi, psid)
+        if nf:
+            b[nq:] -= KC @ y
+        if progress is not None and t - shown[0] > 0.01 * span:
+            shown[0] = t
+            progress(min(1.0, (t - t0) / span))
+        _, acc, info = dposv(M, b)  # M is symmetric positive definite
+        if info != 0:
+            raise np.linalg.LinAlgError(f"mass matrix not positive definite (dposv {info})")
+        return np.concatenate((psid, acc))
+
+    def too_fast(t: float, y: FloatArray) -> float:
+        return qd_max - float(np.max(np.abs(y[n : n + nq])))
+
+    too_fast.terminal = True  # type: ignore[attr-defined]
+
+    Y = np.full((rows, 2 * n), np.nan)
+    Y[0] = np.concatenate((q_plan[0], phi_plan[0], qd_plan[0], phid_plan[0]))
+    status, message = "completed", ""
+    filled = 1
+    y = Y[0].copy()
+    for k, (a, b) in enumerate(zip(edges[:-1], edges[1:], strict=True)):
+        current[0] = interp.piece(k)
+        sel = np.flatnonzero((time > a) & (time <= b))  # the state is continuous at b
+        at_b = bool(sel.size) and float(time[sel[-1]]) == b
+        t_eval = time[sel] if at_b else np.concatenate((time[sel], [b]))
+        try:
+            sol = scipy.integrate.solve_ivp(
+                rhs, (a, b), y, method=method, t_eval=t_eval, rtol=rtol, atol=atol, events=too_fast
+            )
+        except np.linalg.LinAlgError:  # a non-finite state reached the mass matrix
+            status = "diverged"
+            message = f"the mass matrix became singular after t = {float(time[filled - 1]):.6g} s"
+            break
+        got = np.asarray(sol.y.T, dtype=float)
+        finite = np.all(np.isfinite(got), axis=1)
+        good = got.shape[0] if finite.all() else int(np.argmin(finite))
+        m = min(sel.size, good)
+        Y[sel[:m]] = got[:m]
+        if m:
+            filled = int(sel[m - 1]) + 1
+        if sol.status == 1:
+            te = float(sol.t_events[0][0]) if len(sol.t_events[0]) else float(sol.t[-1])
+            status = "diverged"
+            message = (
+                f"a joint speed exceeds qd_max = {math.degrees(qd_max):.6g} deg/s at t = {te:.6g} s"
+            )
+            break
+        if sol.status != 0 or got.shape[0] < t_eval.size or not finite.all():
+            t_fail = float(sol.t[-1]) if sol.t.size else a
+            status = "diverged"
+            message = f"the integration failed at t = {t_fail:.6g} s: {sol.message}"
+            break
+        y = got[-1].copy()
+    if progress is not None:
+        progress(1.0)
+    T = filled
+    Yv = Y[:T]
+    q, phi, qd = Yv[:, :nq], Yv[:, nq:n], Yv[:, n : n + nq]
+    x = np.array([tip_position(model, np.ascontiguousarray(Yv[r, :n])) for r in range(T)])
+    x_plan = _plan_tip(ds, model, q_plan, phi_plan, T, tip_position)
+    tau_cmd = np.zeros((T, nq))
+    sat = np.zeros((T, nq), dtype=bool)
+    for r in range(T):
+        k = max(0, int(np.searchsorted(edges, time[r], side="right")) - 1)
+        current[0] = interp.piece(min(k, len(edges) - 2))
+        psi = np.ascontiguousarray(Yv[r, :n])
+        psid = np.ascontiguousarray(Yv[r, n:])
+        dynamics_into(model, psi, psid, M, h, g, ws)
+        tau_cmd[r] = command(float(time[r]), psi, psid)
+        if tau_max is not None:
+            sat[r] = np.abs(tau_cmd[r]) >= tau_max * (1 - 1e-12)
+    return ReplayResult(
+        name=result.name,
+        closed_loop=bool(closed_loop),
+        gains=gains if closed_loop else None,
+        tau_max=None if tau_max is None else tuple(float(v) for v in tau_max),
+        interpolation=interpolation,
+        method=method,
+        status=status,
+        message=message,
+        plan_status=plan_status,
+        plan_dt=float(result.attrs.get("dt", np.diff(time).mean())),
+        scheme=str(result.attrs.get("scheme", "")),
+        strategy=str(result.attrs.get("strategy", "")),
+        time=time[:T].copy(),
+        q_plan=q_plan[:T].copy(),
+        q=q.copy(),
+        qd_plan=qd_plan[:T].copy(),
+        qd=qd.copy(),
+        phi_plan=phi_plan[:T].copy(),
+        phi=phi.copy(),
+        x_plan=x_plan,
+        x=x,
+        tau_plan=tau_all[:T].copy(),
+        tau=tau_cmd,
+        saturated=sat,
+    )
+
+
+def _plan_tip(
+    ds: Any, model: Any, q: FloatArray, phi: FloatArray, T: int, tip: Callable[..., Any]
+) -> FloatArray:
+    """The planned actual end-effector: the result's ``x_actual``, or from its states."""
+    if "x_actual" in ds.data_vars:
+        x = np.asarray(ds["x_actual"].values[:T], dtype=float)
+        if np.all(np.isfinite(x)):
+            return x.copy()
+    return np.array([tip(model, np.concatenate((q[r], phi[r]))) for r in range(T)])
+
+
+def both(
+    result: Result,
+    config: Config | None = None,
+    gains: Gains | None = None,
+    limits: Limits = "model",
+    progress: Callable[[str], Progress] | None = None,
+) -> tuple[ReplayResult, ReplayResult]:
+    """Open-loop and closed-loop replay of one run (``progress(label)`` gives a callback)."""
+    open_ = replay(
+        result, config, False, None, limits, progress=progress("open loop") if progress else None
+    )
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", FlexarmWarning)  # the early stop: said once above
+        closed = replay(
+            result,
+            config,
+            True,
+            gains,
+            limits,
+            progress=progress("closed loop") if progress else None,
+        )
+    return open_, closed
+
+
+def summary_rows(replays: Sequence[ReplayResult]) -> list[dict[str, Any]]:
+    """One table row per replay, in display units (mm, deg, %)."""
+    rows = []
+    for r in replays:
+        m = r.metrics()
+        rows.append(
+            {
+                "loop": r.loop,
+                "status": r.status,
+                "message": r.message,
+                "max_ee_mm": 1e3 * m["max_ee_error_m"],
+                "final_ee_mm": 1e3 * m["final_ee_error_m"],
+                "max_joint_deg": math.degrees(m["max_joint_error_rad"]),
+                "final_joint_deg": math.degrees(m["final_joint_error_rad"]),
+                "saturated_pct": 100.0 * m["saturated_fraction"],
+                "first_saturation_s": m["first_saturation_s"],
+            }
+        )
+    return rows
+
+
+def figure(replays: Sequence[ReplayResult]) -> Figure:
+    """Planned vs replayed end-effector path, its deviation and the joint error over time."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(2, 2, figsize=(11, 8), layout="constrained")
+    ax_path, ax_err, ax_joint, ax_tau = axes.ravel()
+    first = replays[0]
+    ax_path.plot(first.x_plan[:, 0], first.x_plan[:, 1], "k-", lw=2.0, label="plan (actual tip)")
+    for r, style in zip(replays, ("--", ":", "-."), strict=False):
+        ax_path.plot(r.x[:, 0], r.x[:, 1], style, label=f"replayed, {r.loop}")
+        ax_err.plot(r.time, 1e3 * r.ee_error, style, label=r.loop)
+        ax_joint.plot(r.time, np.degrees(np.abs(r.joint_error).max(axis=1)), style, label=r.loop)
+    ax_path.set(xlabel="x [m]", ylabel="y [m]", title="end-effector path in the plane")
+    ax_path.set_aspect("equal", adjustable="datalim")
+    ax_path.legend(fontsize=8)
+    ax_err.set(xlabel="time [s]", ylabel="deviation [mm]", title="end-effector deviation")
+    ax_err.legend(fontsize=8)
+    ax_joint.set(
+        xlabel="time [s]", ylabel="max |q - q_plan| [deg]", title="joint drift (largest joint)"
+    )
+    ax_joint.legend(fontsize=8)
+    last = replays[-1]
+    for j in range(last.q.shape[1]):
+        (line,) = ax_tau.plot(last.time, last.tau_plan[:, j], lw=1.0, label=f"plan, joint {j + 1}")
+        ax_tau.plot(last.time, last.tau[:, j], "--", color=line.get_color(), lw=1.0)
+        if last.tau_max is not None:
+            for s in (-1, 1):
+                ax_tau.axhline(s * last.tau_max[j], color=line.get_color(), lw=0.6, ls=":")
+    ax_tau.set(
+        xlabel="time [s]",
+        ylabel="torque [N m]",
+        title=f"joint torque: plan, eq. (10) (solid), commanded {last.loop} (dashed)",
+    )
+    ax_tau.legend(fontsize=8)
+    fig.suptitle(f"plant replay: {first.name} ({first.scheme}, dt = {first.plan_dt:g} s)")
+    return fig
+
+
+__all__ = [
+    "INTERPOLATIONS",
+    "Gains",
+    "ReplayResult",
+    "both",
+    "figure",
+    "replay",
+    "summary_rows",
+]
