@@ -198,6 +198,27 @@ def test_optimal_plan_is_a_reproducible_planned_run(residual_plan):
 
 
 @pytest.mark.slow
+def test_the_optimal_plan_replays_on_the_plant(residual_plan):
+    """The plan's torques of eq. (10) drive the full coupled plant (flexarm.replay).  With the
+    joint servo (20 Hz, damping ratio 1) the actual end-effector stays within 15.4 um of the
+    plan over the 4 s at dt = 1 ms; open loop, at the refined step dt = 0.5 ms, it drifts
+    0.231 mm (0.463 mm at 1 ms, 0.925 mm at 2 ms: the paper scheme's first order)."""
+    from flexarm.replay import replay
+
+    closed = replay(residual_plan.result, closed_loop=True).metrics()
+    assert closed["status"] == "completed"
+    assert closed["max_ee_error_m"] < 3e-5
+    d = flexarm.to_dict(residual_plan.config)
+    d["simulation"]["dt"] = 5e-4
+    fine = run(flexarm.from_dict(d))
+    assert fine.status == "completed"
+    opened = replay(fine).metrics()
+    assert opened["status"] == "completed"
+    assert opened["max_ee_error_m"] < 4e-4
+    assert math.degrees(opened["max_joint_error_rad"]) < 0.03
+
+
+@pytest.mark.slow
 @pytest.mark.parametrize(("objective", "key"), [("rms", "rms_ee_mm"), ("peak", "peak_qd_deg_s")])
 def test_optimal_is_never_worse_than_the_greedy_strategies(objective, key, greedy):
     """On its own objective at the same peak-speed bound (and at rest at the end)."""
