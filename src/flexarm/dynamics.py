@@ -117,6 +117,7 @@ def dynamics_into(
     XS_ = model.XS
     T3_ = model.T3
     T4_ = model.T4
+    quartic_ = model.quartic
     hub_m_ = model.hub_m
     hub_I_ = model.hub_I
     gravity_ = model.gravity
@@ -161,6 +162,7 @@ def dynamics_into(
         k = nmodes_[i]
         o = nq + off_[i]
         m = m_[i]
+        kq = k if quartic_ else 0  # T3 and T4 are zero with the default truncation: skip them
         # contractions of the precomputed integrals with d and dd
         dSbd = 0.0
         sphid = 0.0
@@ -184,13 +186,13 @@ def dynamics_into(
         for a in range(k):
             for b in range(k):
                 acc = 0.0
-                for c4 in range(k):
-                    for d4 in range(k):
+                for c4 in range(kq):
+                    for d4 in range(kq):
                         acc += T4_[i, a, b, c4, d4] * psi[o + c4] * psi[o + d4]
                 T4dd[a, b] = acc  # int S_ab (d^T S d)
         dT4d = 0.0
-        for a in range(k):
-            for b in range(k):
+        for a in range(kq):
+            for b in range(kq):
                 dT4d += psi[o + a] * T4dd[a, b] * psi[o + b]
         # int p = [s1 - 1/2 d^T Sbar d, sphi . d]
         P0 = s1_[i] - 0.5 * dSbd
@@ -201,8 +203,8 @@ def dynamics_into(
             first = 0.0  # int phi_c (d^T S d)
             mid = 0.0  # int w (S d)_c
             t3 = 0.0  # int phi_c (dd^T S dd)
-            for a in range(k):
-                for b in range(k):
+            for a in range(kq):
+                for b in range(kq):
                     first += T3_[i, cc, a, b] * psi[o + a] * psi[o + b]
                     mid += T3_[i, a, cc, b] * psi[o + a] * psi[o + b]
                     t3 += T3_[i, cc, a, b] * psid[o + a] * psid[o + b]
@@ -249,8 +251,8 @@ def dynamics_into(
         for a in range(k):
             for b in range(k):
                 acc = 0.0
-                for c4 in range(k):
-                    for d4 in range(k):
+                for c4 in range(kq):
+                    for d4 in range(kq):
                         acc += T4_[i, a, c4, b, d4] * psi[o + c4] * psi[o + d4]
                 M[o + a, o + b] += Mpp_[i, a, b] + acc
         # ---- velocity terms: int (Ab + E p Th + B Dl)^T r_b,
@@ -278,7 +280,7 @@ def dynamics_into(
             # Delta rows: Bbar^T ab - w^2 int B^T p + 2 w int B^T E B dd + int (S d)(dd^T S dd)
             Ydd = 0.0
             quart = 0.0
-            for dd_ in range(k):
+            for dd_ in range(kq):
                 ycd = 0.0
                 for a in range(k):
                     ycd += (T3_[i, dd_, cc, a] - T3_[i, cc, dd_, a]) * psi[o + a]

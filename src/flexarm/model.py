@@ -52,6 +52,8 @@ class ArmModel(NamedTuple):
             with ``truncation = "quadratic"``, the default).
         T4: int rhoA S_ab S_cd, (nl, nmax, nmax, nmax, nmax) [kg/m^2] (zero without stiffening
             and with ``truncation = "quadratic"``).
+        quartic: 1 if T3 and T4 may be non-zero (``truncation = "kinetic-quartic"``), else 0:
+            the dynamics kernel then skips their contractions.
         hub_m: hub mass at each joint (at the link's base), (nl,) [kg].
         hub_I: hub rotary inertia, rotating with the link, (nl,) [kg m^2].
         pay_m: payload mass at the end-effector [kg].
@@ -81,6 +83,7 @@ class ArmModel(NamedTuple):
     XS: FloatArray
     T3: FloatArray
     T4: FloatArray
+    quartic: int
     hub_m: FloatArray
     hub_I: FloatArray
     pay_m: float
@@ -285,6 +288,7 @@ def build(arm: Arm | Config) -> BuiltArm:
         XS=XS,
         T3=T3,
         T4=T4,
+        quartic=int(quartic != 0.0),
         hub_m=np.array([lk.hub_mass for lk in arm.links], dtype=float),
         hub_I=np.array([lk.hub_inertia for lk in arm.links], dtype=float),
         pay_m=float(arm.payload.mass),
