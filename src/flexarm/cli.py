@@ -777,7 +777,7 @@ def linearize(
             title=f"{Path(config).stem}: linearised at q = {np.degrees(q).round(3).tolist()} deg"
         )
         tab.add_column("mode")
-        tab.add_column("frequency [Hz]", justify="right")
+        tab.add_column(escape("frequency [Hz]"), justify="right")
         tab.add_column("damping ratio", justify="right")
         poles = lm.poles()
         osc = poles[poles.imag > 1e-9]
@@ -1088,9 +1088,9 @@ def optimal(
             )  # fmt: skip
             files = write_pareto(front, out)
             tab = Table(title=f"{Path(config).stem}: optimal {objective} per peak-speed bound")
-            tab.add_column("bound [deg/s]", justify="right")
+            tab.add_column(escape("bound [deg/s]"), justify="right")
             for k in shown:
-                tab.add_column(heads[k], justify="right")
+                tab.add_column(escape(heads[k]), justify="right")
             for _, row in front.table.iterrows():
                 tab.add_row(f"{row['bound_deg_s']:.3g}", *[f"{float(row[k]):.3g}" for k in shown])
             console.print(tab)
@@ -1103,7 +1103,7 @@ def optimal(
             tab = Table(title=f"{Path(config).stem}: optimal {objective} vs greedy")
             tab.add_column("strategy")
             for k in shown:
-                tab.add_column(heads[k], justify="right")
+                tab.add_column(escape(heads[k]), justify="right")
             for name, row in plan.table.iterrows():
                 tab.add_row(str(name), *[f"{float(row[k]):.3g}" for k in shown])
             console.print(tab)
