@@ -336,24 +336,25 @@ def residual_amplitude(
 
 
 @pytest.mark.slow
-def test_stiffening_effect_on_residual_vibration_of_paper_arm():
-    """Omitting stiffening lowers link 3's residual ~8 % after a 0.5 s turn, < 1.5 % at 1.05 s."""
-    # Joint 3 alone turns 60 deg (quintic, peak rate 3.9 rad/s against omega_1 = 26 rad/s of
-    # link 3), then holds 1 s.  After 0.5 s the residual lies on the flank of a lobe of the
-    # residual-amplitude-versus-duration curve (it nearly vanishes near 0.45, 0.70, 0.95 s, ...),
-    # where the ~1 % frequency shift from theta'^2 stiffening moves the amplitude a lot:
-    # measured 40.46 mm with stiffening, 37.33 mm without, so leaving it out LOWERS it by
-    # 7.7 % (a commonly quoted "about 10 %"; sign and size depend on the timing: +10 % at
-    # 0.40 s, -61 % at 0.45 s next to a near-zero, -3 % at 0.55 s).  At 1.05 s (a lobe
-    # maximum, peak rate 1.9 rad/s) the difference is only -0.5 %.
-    out = {}
-    for duration in (0.5, 1.05):
-        on = residual_amplitude(True, 60.0, duration)
-        off = residual_amplitude(False, 60.0, duration)
-        out[duration] = (off - on) / on
-        print(
-            f"\n60 deg in {duration} s: residual {on * 1e3:.3f} mm with, {off * 1e3:.3f} mm "
-            f"without stiffening: (without - with) / with = {out[duration] * 100:+.2f} %"
-        )
-    assert -0.11 < out[0.5] < -0.05
-    assert abs(out[1.05]) < 0.015
+@pytest.mark.parametrize("duration", [0.5, 1.05])
+def test_stiffening_effect_on_residual_vibration_of_paper_arm_scales_with_the_rate_squared(
+    duration,
+):
+    """The stiffening's effect on link 3's residual is second order in the joint rate.
+
+    Joint 3 alone turns dq (quintic), then holds 1 s.  The only difference between the two
+    models is the theta'^2 XS delta term (exactly, with the default truncation), so by
+    first-order perturbation its relative effect on the residual scales as theta'^2 ~ dq^2:
+    halving dq quarters it, whatever the timing (the sign and size do depend on where the
+    duration falls on the residual-versus-duration lobes).  Measured: (without - with) / with
+    = -8.5, -2.1, -0.53 % for 60, 30, 15 deg in 0.5 s (ratios 0.2498, 0.2497); -0.51, -0.12,
+    -0.03 % in 1.05 s (0.243, 0.248).  The deviation from 1/4 is the next order, ~ the effect.
+    """
+    effect = {}
+    for dq in (60.0, 30.0):
+        on = residual_amplitude(True, dq, duration)
+        off = residual_amplitude(False, dq, duration)
+        effect[dq] = (off - on) / on
+        print(f"\n{dq} deg in {duration} s: (without - with) / with = {effect[dq] * 100:+.3f} %")
+    ratio = effect[30.0] / effect[60.0]
+    assert ratio == pytest.approx(0.25, abs=max(0.01, 2 * abs(effect[60.0])))
