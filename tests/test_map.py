@@ -251,8 +251,12 @@ def test_four_link_grid(four) -> None:
     assert np.all(sm.coupling_index[ok] > 0)
     assert np.all(np.isfinite(sm.frequencies[ok])) and np.all(sm.frequencies[ok] > 0)
     assert sm.frequencies.shape == (21, 21, 4) and sm.coupling.shape == (21, 21, 4)
-    # the coupling index is the weakest singular value of P^T G Z: at most any mode's row norm
-    assert np.all(sm.coupling_index[ok] <= sm.coupling[ok].max(axis=-1) + 1e-15)
+    # the coupling index is the weakest of the 2 singular values of P^T G Z (4 x 2): at most
+    # their RMS ||P^T G Z||_F / sqrt(2), and ||.||_F^2 is the sum of the squared row norms.
+    # (The largest row norm is no bound: rows (1, 0), (0, 1), (1, 0), (0, 1) have sigma_min =
+    # sqrt(2); with the loaded modes of link 2 two nodes of this grid exceed it by 7 %.)
+    fro = np.sqrt(np.sum(sm.coupling[ok] ** 2, axis=-1))
+    assert np.all(sm.coupling_index[ok] <= fro / np.sqrt(2.0) + 1e-15)
     assert not sm.ill_conditioned[~ok].any()
     # columns flatten the grid row-major
     cols = sm.columns()

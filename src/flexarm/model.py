@@ -156,6 +156,17 @@ def outboard_load(arm: Arm, i: int) -> tuple[float, float]:
 
 
 def _modeset(arm: Arm, i: int) -> ModeSet | None:
+    """The assumed modes of link ``i`` (None for a rigid link), by its ``mode_shape``.
+
+    ``"auto"`` is clamped-loaded (:func:`outboard_load`: everything beyond the link as its tip
+    body) for every flexible link that carries something, links or a payload, and
+    clamped-free for the last link without a payload (whose load is zero: the same modes).
+    The loaded modes converge much faster for a link that carries an arm: on
+    ``examples/four_link.toml`` two of them per link put the first two locked-arm
+    frequencies 6e-4 % and 0.035 % high, two clamped-free ones 4.4 % and 28 %, and ten
+    clamped-free ones still 0.75 % and 4.6 % (``benchmarks/mode_convergence.py``,
+    docs/method.md).
+    """
     link = arm.links[i]
     if not link.flexible:
         return None
@@ -163,11 +174,7 @@ def _modeset(arm: Arm, i: int) -> ModeSet | None:
     if kind == "auto":
         last = i == len(arm.links) - 1
         has_payload = arm.payload.mass > 0 or arm.payload.inertia > 0
-        if last and has_payload:
-            return ModeSet.clamped_mass(
-                link.modes, link.length, link.rhoA, link.EI, arm.payload.mass, arm.payload.inertia
-            )
-        kind = "clamped-free"
+        kind = "clamped-free" if last and not has_payload else "clamped-loaded"
     if kind == "clamped-free":
         return ModeSet.clamped_free(link.modes, link.length, link.rhoA, link.EI)
     if kind == "clamped-loaded":
