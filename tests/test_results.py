@@ -31,7 +31,7 @@ EXPECTED_COLUMNS = (
     + [f"q{j}_rad" for j in (1, 2, 3)]
     + [f"qd{j}_rad_s" for j in (1, 2, 3)]
     + [f"qdd{j}_rad_s2" for j in (1, 2, 3)]
-    + ["phi_link3_mode1_m", "phi_link3_mode2_m", "tip_defl_link3_m"]
+    + ["phi_link3_mode1_m", "phi_link3_mode2_m", "tip_defl_link3_m", "tip_axial_link3_m"]
     + ["x_nom_m", "y_nom_m", "x_act_m", "y_act_m", "x_des_m", "y_des_m"]
     + ["ee_defl_x_m", "ee_defl_y_m", "err_nom_m", "err_act_m"]
     + [f"tau{j}_Nm" for j in (1, 2, 3)]
@@ -99,7 +99,7 @@ def test_every_csv_column_is_listed_in_docs(synthetic_result):
     for col in synthetic_result.to_dataframe().columns:
         token = re.sub(r"^(qdd|qd|q|tau)\d+_", r"\1<j>_", col)
         token = re.sub(r"^phi_.*_m$", "phi_<flex>_m", token)
-        token = re.sub(r"^tip_defl_link\d+_m$", "tip_defl_link<n>_m", token)
+        token = re.sub(r"^tip_(defl|axial)_link\d+_m$", r"tip_\1_link<n>_m", token)
         token = re.sub(r"^[xy]_(nom|act|des)_m$", r"<xy>_\1_m", token)
         token = re.sub(r"^ee_defl_[xy]_m$", "ee_defl_<xy>_m", token)
         assert f"`{token}`" in text, col

@@ -5,7 +5,8 @@ else a Result holds is computed here, afterwards, from those rows, in groups tha
 can choose (:data:`GROUPS`):
 
 * ``kinematics``: nominal end-effector x = xi(q) (1) and x' = J q' (2), the actual (deformed)
-  tip, the desired path, the tip deflection of every flexible link;
+  tip, the desired path, the tip deflection and the axial tip displacement
+  (:func:`axial_tip_displacement`) of every flexible link;
 * ``torques``: the joint torques of eq. (10), tau = D q'' + U phi'' - tau_R, with phi'' from
   eq. (8) at the stored state and q'';
 * ``modal``: the modes of the flexural block (11)-(12) (omega, eta, eta'), rank and norm of
@@ -109,6 +110,37 @@ def _kinematics(
                 w += phiL_[i, a] * D[r, o + a]
             tip[r, col] = w
             col += 1
+
+
+def axial_tip_displacement(model: ArmModel, delta: FloatArray) -> FloatArray:
+    """The axial tip displacement u(L) of every flexible link in its own frame, over time.
+
+    The foreshortening of the inextensible centreline at the tip,
+    ``u_i(L_i) = -1/2 delta_i^T S_i(L_i) delta_i`` with ``S_i(L_i) = int_0^L phi_i' phi_i'^T``
+    (``model.SL``; zero with ``stiffening = false``, where the model has no foreshortening),
+    so ``u <= 0``.  This is the one place the Result's ``tip_axial`` is computed: a
+    higher-order shortening changes only this function.
+
+    Args:
+        model: the arm.
+        delta: flexural coordinates, (T, n_F) or (n_F,) [m].
+
+    Returns:
+        (T, n_flex) or (n_flex,) [m], one column per flexible link in link order (the
+        ``flink`` coordinate).
+    """
+    D = np.asarray(delta, dtype=float)
+    rows = np.atleast_2d(D)
+    cols = []
+    for i in range(model.n_links):
+        k = int(model.nmodes[i])
+        if k == 0:
+            continue
+        o = int(model.off[i])
+        d = rows[:, o : o + k]
+        cols.append(-0.5 * np.einsum("ta,ab,tb->t", d, model.SL[i, :k, :k], d))
+    out = np.stack(cols, axis=1) if cols else np.zeros((rows.shape[0], 0))
+    return out[0] if D.ndim == 1 else out
 
 
 @njit
@@ -313,6 +345,7 @@ def derive(
             strict=True,
         ):
             out[name] = a
+        out["tip_axial"] = axial_tip_displacement(m, D)
     if "torques" in groups:
         tau = np.zeros((T, m.n_q))
         _torques(m, Q, QD, QDD, D, DD, tau)

@@ -99,6 +99,13 @@ SCHEMA: dict[str, Var] = {
         "tip_defl_link{flink}_m",
         "kinematics",
     ),
+    "tip_axial": Var(
+        ("flink",),
+        "m",
+        "axial tip displacement of the flexible link in its frame (foreshortening, <= 0)",
+        "tip_axial_link{flink}_m",
+        "kinematics",
+    ),
     "x_nominal": Var(
         ("xy",), "m", "nominal (rigid) end-effector position", "{xy}_nom_m", "kinematics"
     ),
@@ -140,7 +147,7 @@ SCHEMA: dict[str, Var] = {
 
 #: Variables of :data:`SCHEMA` that a dataset may lack (results written before they existed);
 #: :class:`Result` fills them with NaN.
-OPTIONAL_VARS: tuple[str, ...] = ("xdd_cmd",)
+OPTIONAL_VARS: tuple[str, ...] = ("xdd_cmd", "tip_axial")
 
 #: Required data variables and their dimensions (the contract), from :data:`SCHEMA`.
 VAR_DIMS: dict[str, tuple[str, ...]] = {

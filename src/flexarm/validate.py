@@ -543,19 +543,16 @@ def _run_exudyn(
 
 def flexarm_series(result: Any, config: Config) -> Series:
     """Tip deflection, axial tip displacement (foreshortening) and end effector of a run."""
-    from flexarm.runner import build_cached
-
-    model = build_cached(config.arm).model
     ds = result.ds
-    D = np.asarray(ds["phi"].values, dtype=float)
     w = np.asarray(ds["tip_deflection"].values, dtype=float).reshape(len(ds.time), -1)
-    u = np.zeros_like(w)
-    for col, i in enumerate(config.arm.flexible_links):
-        k = int(model.nmodes[i])
-        o = int(model.off[i])
-        S = np.asarray(model.SL[i, :k, :k])
-        d = D[:, o : o + k]
-        u[:, col] = -0.5 * np.einsum("ta,ab,tb->t", d, S, d)
+    # the Result's own u(L) (flexarm.outputs.axial_tip_displacement), not a copy of it
+    u = np.asarray(ds["tip_axial"].values, dtype=float).reshape(w.shape)
+    if u.size and not np.isfinite(u).any():  # a result file written before tip_axial existed
+        from flexarm.outputs import axial_tip_displacement
+        from flexarm.runner import build_cached
+
+        phi = np.asarray(ds["phi"].values, dtype=float)
+        u = axial_tip_displacement(build_cached(config.arm).model, phi).reshape(w.shape)
     return Series(
         time=np.asarray(ds.time.values, dtype=float),
         tip_w=w,
