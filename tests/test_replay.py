@@ -123,6 +123,21 @@ def test_closed_loop_follows_the_plan_where_open_loop_drifts():
     assert math.degrees(c["max_joint_error_rad"]) < 1e-3
 
 
+def test_closed_loop_holds_the_plan_on_a_plant_it_was_not_made_for():
+    """The same plan on a plant with an unmodelled 50 g payload at the tip (a config with the
+    same coordinates is a model mismatch): open loop 57.8 mm (3.3 deg) off, the 20 Hz servo
+    0.79 mm (1.2e-3 deg)."""
+    r = run(paper(t_end=1.0, dt=2e-3))
+    d = flexarm.to_dict(paper(t_end=1.0, dt=2e-3))
+    d["arm"]["payload"] = {"mass": 0.05, "inertia": 0.0}
+    plant = flexarm.from_dict(d)
+    o = replay(r, config=plant).metrics()
+    c = replay(r, config=plant, closed_loop=True).metrics()
+    assert o["max_ee_error_m"] > 1e-2
+    assert c["max_ee_error_m"] < 2e-3 and c["max_ee_error_m"] < o["max_ee_error_m"] / 20
+    assert math.degrees(c["max_joint_error_rad"]) < 5e-3
+
+
 def test_stiffer_servo_tracks_the_joints_closer(short):
     """5 Hz: 7.1e-4 deg; 40 Hz: 9.7e-5 deg (max joint error over the first 0.3 s)."""
     soft = replay(short, closed_loop=True, gains=Gains(5.0, 1.0)).metrics()

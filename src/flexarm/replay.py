@@ -544,7 +544,9 @@ def replay(
         result: a run (:func:`flexarm.run`, or :meth:`flexarm.Result.load`) of an
             end-effector task or a prescribed joint motion.  Its torques ``tau`` are used if
             stored, else computed from the states by eq. (10).
-        config: the run's model file (default: the one stored in the result).
+        config: the run's model file (default: the one stored in the result).  Another
+            one with the same joints and modes is a plant the plan was not made for (a model
+            mismatch: an unmodelled payload, other damping), the realistic test of a plan.
         closed_loop: add the computed-torque + PD joint servo.
         gains: the servo (default :class:`Gains`: 20 Hz, damping ratio 1); ignored in open
             loop.
