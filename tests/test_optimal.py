@@ -216,6 +216,13 @@ def test_the_optimal_plan_replays_on_the_plant(residual_plan):
     assert opened["status"] == "completed"
     assert opened["max_ee_error_m"] < 4e-4
     assert math.degrees(opened["max_joint_error_rad"]) < 0.03
+    # open loop at the plan's own step, beside the pseudo-inverse's plan at the same step:
+    # the drift of any other plan (0.463 against 0.504 mm at 1 ms)
+    d = flexarm.to_dict(residual_plan.config)
+    d["strategy"] = {"name": "pseudoinverse"}
+    own = replay(residual_plan.result).metrics()["max_ee_error_m"]
+    other = replay(run(flexarm.from_dict(d))).metrics()["max_ee_error_m"]
+    assert 0.5 < own / other < 2.0
 
 
 @pytest.mark.slow
