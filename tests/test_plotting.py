@@ -38,7 +38,18 @@ def _texts(fig):
     return [t.get_text() for ax in fig.axes for t in ax.texts]
 
 
+def _shows_ticklabels(axis):
+    """Whether an axis draws its tick labels (stacked panels that share x hide the inner ones)."""
+    return any(t.get_visible() and t.get_text() for t in axis.get_ticklabels()) or (
+        axis.get_tick_params()["labelbottom"]
+        if axis.axis_name == "x"
+        else axis.get_tick_params()["labelleft"]
+    )
+
+
 def _check_labelled(fig, x_unit="[s]"):
+    """Every panel has a title, its axes (where their tick labels show) units in their labels,
+    and its labelled lines a legend: the panel's own or one legend for the whole figure."""
     from matplotlib.figure import Figure
 
     assert isinstance(fig, Figure)
@@ -46,10 +57,14 @@ def _check_labelled(fig, x_unit="[s]"):
     assert axes
     for ax in axes:
         assert ax.get_title(), "axis without title"
-        assert x_unit in ax.get_xlabel(), ax.get_xlabel()
-        assert "[" in ax.get_ylabel() and "]" in ax.get_ylabel(), ax.get_ylabel()
+        if _shows_ticklabels(ax.xaxis):
+            assert x_unit in ax.get_xlabel(), ax.get_xlabel()
+        if _shows_ticklabels(ax.yaxis):
+            assert "[" in ax.get_ylabel() and "]" in ax.get_ylabel(), ax.get_ylabel()
         n_labelled = len(ax.get_legend_handles_labels()[0])
-        assert (ax.get_legend() is not None) == (n_labelled > 1), ax.get_title()
+        if n_labelled > 1:
+            assert ax.get_legend() is not None or fig.legends, ax.get_title()
+    assert any(x_unit in ax.get_xlabel() for ax in axes)
 
 
 @pytest.mark.parametrize("func", MULTI_CASE, ids=lambda f: f.__name__)
@@ -356,7 +371,19 @@ def _label_boxes(fig):
         leg = ax.get_legend()
         if leg is not None:
             boxes.append((f"axes{k}.legend", leg.get_window_extent(renderer)))
+    for k, leg in enumerate(fig.legends):
+        boxes.append((f"figure.legend{k}", leg.get_window_extent(renderer)))
     return boxes
+
+
+def _outside_figure(fig):
+    """Titles, labels and legends that stick out of the figure (cut off in the PNG)."""
+    box = fig.bbox
+    return [
+        name
+        for name, b in _label_boxes(fig)
+        if b.x0 < box.x0 - 1 or b.y0 < box.y0 - 1 or b.x1 > box.x1 + 1 or b.y1 > box.y1 + 1
+    ]
 
 
 def _overlaps(fig):
@@ -383,9 +410,11 @@ def _overlaps(fig):
     + ["ee_path", "comparison", "stick_figures", "diagnostics", "diagnostics_diverged"],
 )
 def test_figure_labels_do_not_overlap(cases, make):
-    """Every figure type renders, and no title, axis label or legend covers another."""
+    """Every figure type renders, and no title, axis label or legend covers another or is cut
+    off at the figure's edge."""
     fig = make(cases)
     assert _overlaps(fig) == []
+    assert _outside_figure(fig) == []
 
 
 def test_ee_path_figure(cases, tmp_path):
@@ -417,3 +446,18 @@ def test_sweep_figures_mark_stopped_runs_and_do_not_overlap():
     heat = plotting.plot_sweep(df, "k", "residual_mm", y="m")
     assert _overlaps(heat) == []
     assert len([p for p in heat.axes[1].patches if p.get_hatch() == "xx"]) == 2
+
+
+@pytest.mark.parametrize("func", [*MULTI_CASE, plotting.plot_comparison], ids=lambda f: f.__name__)
+def test_panels_keep_the_width(func, cases):
+    """The legend is no longer beside each panel: every panel spans most of the figure's width,
+    and the x label is on the bottom panel only."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    fig = func(cases)
+    FigureCanvasAgg(fig).draw()
+    for ax in fig.axes:
+        assert ax.get_position().width > 0.75, (func.__name__, ax.get_title())
+    assert [bool(ax.get_xlabel()) for ax in fig.axes][-1]
+    assert sum(bool(ax.get_xlabel()) for ax in fig.axes) == 1
+    assert _outside_figure(fig) == []

@@ -16,7 +16,7 @@ from __future__ import annotations
 import math
 import os
 import sys
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, cast
 
@@ -185,6 +185,49 @@ def _finish(ax: Axes, *, xlabel: str, ylabel: str, title: str, legend_loc: str =
             ax.legend(loc=cast("LegendLocType", legend_loc), fontsize="small", framealpha=0.8)
 
 
+def _figure_legend(fig: Figure, axes: Iterable[Axes], ncol: int | None = None) -> None:
+    """One legend for the whole figure, centred below the panels, across the full width.
+
+    It holds each distinct label of ``axes`` once (panels that repeat the same lines share
+    it), in ``ncol`` columns (default: as many as fit, at most 5), so that no panel loses a
+    quarter of its width to a legend of its own.  With a single label there is none.
+    """
+    seen: dict[str, Artist] = {}
+    for ax in axes:
+        for h, lb in zip(*ax.get_legend_handles_labels(), strict=True):
+            if lb and not lb.startswith("_") and lb not in seen:
+                seen[lb] = h
+    if len(seen) < 2:
+        return
+    labels = list(seen)
+    if ncol is None:
+        ncol = 1
+        for n in range(min(len(labels), 5), 1, -1):
+            rows = -(-len(labels) // n)  # matplotlib fills the columns one after the other
+            cols = [labels[k * rows : (k + 1) * rows] for k in range(n)]
+            # "small" text: ~0.065 in a character; handle, padding and spacing ~0.5 in
+            need = sum(0.065 * max(map(len, c)) + 0.5 for c in cols if c)
+            if need <= 0.95 * fig.get_figwidth():
+                ncol = n
+                break
+    fig.legend(
+        list(seen.values()),
+        labels,
+        loc="outside lower center",
+        ncol=ncol,
+        fontsize="small",
+        frameon=False,
+        handlelength=1.8,
+        columnspacing=1.2,
+    )
+
+
+def _bottom_xlabel(axes: Sequence[Axes]) -> None:
+    """Keep the x label on the bottom panel only (stacked panels share their x axis)."""
+    for ax in axes[:-1]:
+        ax.set_xlabel("")
+
+
 def _set_log(ax: Axes, *arrays: np.ndarray, min_decades: float = 0.0) -> bool:
     """Log y scale if the data has positive finite values spanning >= ``min_decades``.
 
@@ -238,8 +281,10 @@ def plot_ee_vibration(results: Results, sharey: bool = True) -> Figure:
         ax.plot(t, nrm, lw=1.3, color="k", label="norm")
         _mark_motion_end(ax, r)
         _mark_divergence(ax, r, _last_finite(nrm))
-        _finish(ax, xlabel="t [s]", ylabel="deflection [mm]", title=label, legend_loc="outside")
+        _finish(ax, xlabel="t [s]", ylabel="deflection [mm]", title=label, legend_loc="none")
     axes[0].set_xlim(*_t_limits(rs))
+    _bottom_xlabel(axes)
+    _figure_legend(fig, axes)
     fig.suptitle("End-effector vibration (actual - nominal position)")
     return fig
 
@@ -268,8 +313,10 @@ def plot_tip_deflection(results: Results, sharey: bool = True) -> Figure:
             _no_data(ax, "no flexible links")
         _mark_motion_end(ax, r)
         _mark_divergence(ax, r, last)
-        _finish(ax, xlabel="t [s]", ylabel="tip deflection [mm]", title=label, legend_loc="outside")
+        _finish(ax, xlabel="t [s]", ylabel="tip deflection [mm]", title=label, legend_loc="none")
     axes[0].set_xlim(*_t_limits(rs))
+    _bottom_xlabel(axes)
+    _figure_legend(fig, axes)
     fig.suptitle("Tip deflection of the flexible links")
     return fig
 
@@ -297,8 +344,10 @@ def plot_tracking_errors(results: Results, log: bool = False, sharey: bool = Tru
             _set_log(ax, en, ea)
         _mark_motion_end(ax, r)
         _mark_divergence(ax, r, _last_finite(ea))
-        _finish(ax, xlabel="t [s]", ylabel="tracking error [mm]", title=label, legend_loc="outside")
+        _finish(ax, xlabel="t [s]", ylabel="tracking error [mm]", title=label, legend_loc="none")
     axes[0].set_xlim(*_t_limits(rs))
+    _bottom_xlabel(axes)
+    _figure_legend(fig, axes)
     fig.suptitle("End-effector tracking errors")
     return fig
 
@@ -313,8 +362,10 @@ def plot_joint_angles(results: Results, sharey: bool = False) -> Figure:
             ax.plot(r.time, q[:, k], lw=1.1, label=f"joint {int(j)}")
         _mark_motion_end(ax, r)
         _mark_divergence(ax, r, _last_finite(q[:, 0]) if q.size else 0.0)
-        _finish(ax, xlabel="t [s]", ylabel="joint angle [deg]", title=label, legend_loc="outside")
+        _finish(ax, xlabel="t [s]", ylabel="joint angle [deg]", title=label, legend_loc="none")
     axes[0].set_xlim(*_t_limits(rs))
+    _bottom_xlabel(axes)
+    _figure_legend(fig, axes)
     fig.suptitle("Joint angles")
     return fig
 
@@ -339,9 +390,11 @@ def plot_torques(results: Results, sharey: bool = False) -> Figure:
             xlabel="t [s]",
             ylabel="joint torque [N m]",
             title=ax.get_title() or label,
-            legend_loc="outside",
+            legend_loc="none",
         )
     axes[0].set_xlim(*_t_limits(rs))
+    _bottom_xlabel(axes)
+    _figure_legend(fig, axes)
     fig.suptitle("Joint torques, eq. (10)")
     return fig
 
@@ -364,7 +417,8 @@ def plot_ee_path(results: Results) -> Figure:
         if r.stopped and xa.size:
             ax.plot(xa[-1:, 0], xa[-1:, 1], marker="x", ms=9, mew=2, color=color)
     ax.set_aspect("equal", adjustable="datalim")
-    _finish(ax, xlabel="x [m]", ylabel="y [m]", title="", legend_loc="outside")
+    _finish(ax, xlabel="x [m]", ylabel="y [m]", title="", legend_loc="none")
+    _figure_legend(fig, [ax], ncol=2)
     fig.suptitle("End-effector path (x: run stopped early)")
     return fig
 
@@ -406,8 +460,10 @@ def plot_joint_speeds(results: Results, sharey: bool = False) -> Figure:
             )
         _mark_motion_end(ax, r)
         _mark_divergence(ax, r, _last_finite(qd[:, 0]) if qd.size else 0.0)
-        _finish(ax, xlabel="t [s]", ylabel="joint speed [deg/s]", title=label, legend_loc="outside")
+        _finish(ax, xlabel="t [s]", ylabel="joint speed [deg/s]", title=label, legend_loc="none")
     axes[0].set_xlim(*_t_limits(rs))
+    _bottom_xlabel(axes)
+    _figure_legend(fig, axes)
     fig.suptitle("Joint speeds")
     return fig
 
@@ -451,15 +507,17 @@ def plot_manipulability(results: Results) -> Figure:
         xlabel="t [s]",
         ylabel="manipulability [m^2]",
         title="sqrt(det(J J^T))",
-        legend_loc="outside",
+        legend_loc="none",
     )
     _finish(
         ax_s,
         xlabel="t [s]",
         ylabel="sigma_min(J) [m/rad]",
         title="smallest singular value of J",
-        legend_loc="outside",
+        legend_loc="none",
     )
+    _bottom_xlabel([ax_m, ax_s])
+    _figure_legend(fig, [ax_m, ax_s])  # both panels show the same cases
     ax_m.set_xlim(*_t_limits(rs))
     fig.suptitle("Manipulability")
     return fig
@@ -493,12 +551,14 @@ def plot_diagnostics(result: Result) -> Figure:
         t_peak = float(t[i])
 
     def series(ax: Axes, names: list[tuple[str, str]], ylabel: str, title: str, kind: str) -> None:
-        arrays = []
+        arrays, lines = [], []
         for var, lab in names:
             y = np.asarray(ds[var].values, dtype=float)
             if np.isfinite(y).any():
                 drawstyle = "steps-post" if kind == "rank" else "default"
-                ax.plot(t, y, lw=1.1, label=lab, drawstyle=drawstyle)
+                # a panel's one series is named by its title; only several need a legend
+                label = lab if len(names) > 1 else None
+                lines += ax.plot(t, y, lw=1.1, label=label, drawstyle=drawstyle)
                 arrays.append(y)
         if not arrays:
             _no_data(ax)
@@ -506,12 +566,16 @@ def plot_diagnostics(result: Result) -> Figure:
             _set_log(ax, *arrays, min_decades=1.0)
         if kind == "rank":
             ax.yaxis.set_major_locator(MaxNLocator(integer=True))
+            top = max((float(np.nanmax(y)) for y in arrays), default=1.0)
+            ax.set_ylim(-0.3, max(top, 1.0) + 0.3)  # whole ranks, 0 included
         if math.isfinite(t_peak):
             ax.axvline(
                 t_peak, color="red", ls=":", lw=1.2, label=f"peak joint speed ({t_peak:.2f} s)"
             )
         _mark_motion_end(ax, result)
-        _finish(ax, xlabel="t [s]", ylabel=ylabel, title=title, legend_loc="best")
+        _finish(ax, xlabel="t [s]", ylabel=ylabel, title=title, legend_loc="none")
+        if len(lines) > 1:  # the series only; the time marks are in the figure's legend
+            ax.legend(handles=lines, loc="best", fontsize="small", framealpha=0.8)
 
     def unit(var: str) -> str:
         u = str(ds[var].attrs.get("units", "") or "")
@@ -534,6 +598,9 @@ def plot_diagnostics(result: Result) -> Figure:
         "log",
     )
     axes[0, 0].set_xlim(*_t_limits({result.name: result}))
+    for ax in axes[0]:
+        ax.set_xlabel("")
+    _figure_legend(fig, [axes[0, 0]])  # the time marks, the same in every panel
     title = f"Diagnostics: {result.name}"
     if result.diverged:
         title += f" (diverged at t = {_stop_time(result):.3f} s)"
@@ -1364,9 +1431,10 @@ def plot_comparison(results: Results) -> Figure:
     if allq.size and allq.max() > 100.0 * np.median(allq):  # a blow-up: log scale
         axes[1].set_yscale("log", nonpositive="mask")
         axes[1].set_ylim(bottom=max(np.percentile(allq, 5), allq.max() * 1e-6))
-    _finish(axes[0], xlabel="", ylabel="EE vibration [mm]", title="", legend_loc="outside")
+    _finish(axes[0], xlabel="", ylabel="EE vibration [mm]", title="", legend_loc="none")
     _finish(axes[1], xlabel="", ylabel="|joint speed| [deg/s]", title="", legend_loc="none")
     _finish(axes[2], xlabel="t [s]", ylabel="manipulability [m^2]", title="", legend_loc="none")
+    _figure_legend(fig, axes)
     axes[0].set_xlim(*_t_limits(rs))
     fig.suptitle("Strategies compared (x: run stopped early)")
     return fig
