@@ -442,10 +442,60 @@ def test_sweep_figures_mark_stopped_runs_and_do_not_overlap():
     ax = lines.axes[0]
     # the diverged runs' values (9e9) are never drawn as values
     assert all(np.nanmax(np.asarray(ln.get_ydata(), dtype=float)) < 1e3 for ln in ax.lines)
-    assert any("stopped early" in lb for lb in ax.get_legend_handles_labels()[1])
+    assert "b: diverged, stopped early (no value)" in ax.get_legend_handles_labels()[1]
+    b_line = next(ln for ln in ax.lines if ln.get_label() == "b")
+    assert np.isnan(np.asarray(b_line.get_ydata(), dtype=float)).sum() == 2  # broken there
+    assert _outside_figure(lines) == []
     heat = plotting.plot_sweep(df, "k", "residual_mm", y="m")
     assert _overlaps(heat) == []
     assert len([p for p in heat.axes[1].patches if p.get_hatch() == "xx"]) == 2
+
+
+def _sweep_table(statuses):
+    n = len(statuses)
+    return pd.DataFrame(
+        {
+            "value": [0.1 * (k + 1) for k in range(n)],
+            "peak_qd_deg_s": [
+                100.0 + k if s == "completed" else 9e9 for k, s in enumerate(statuses)
+            ],
+            "status": statuses,
+            "stop_time_s": [
+                np.nan if s == "completed" else 1.8 + 0.001 * k for k, s in enumerate(statuses)
+            ],
+        }
+    )
+
+
+def test_sensitivity_marks_stopped_runs_never_as_values():
+    """plot_sensitivity draws a stopped run as a marker on the axes' bottom edge with a legend
+    entry (a red x for 'diverged'), breaks the line there, and shows the stop times below."""
+    table = _sweep_table(["completed", "diverged", "completed", "limit exceeded", "completed"])
+    fig = plotting.plot_sensitivity(table, "value", "peak_qd_deg_s")
+    ax, ax_t = fig.axes
+    data_lines = [ln for ln in ax.lines if ln.get_transform() is ax.transData]
+    assert all(np.nanmax(np.asarray(ln.get_ydata(), dtype=float)) < 1e3 for ln in data_lines)
+    y = np.asarray(data_lines[0].get_ydata(), dtype=float)
+    assert np.isnan(y[1]) and np.isnan(y[3])  # the line breaks at the stopped runs
+    labels = ax.get_legend_handles_labels()[1]
+    assert (
+        "diverged (stopped: no value)" in labels and "limit exceeded (stopped: no value)" in labels
+    )
+    red = [ln for ln in ax.lines if ln.get_label().startswith("diverged")][0]
+    assert red.get_marker() == "x" and red.get_color() == "red"
+    assert list(red.get_ydata()) == [0.0]  # axes units: on the bottom edge
+    assert ax_t.get_ylabel() == "stop time [s]"
+    assert sorted(np.concatenate([ln.get_ydata() for ln in ax_t.lines])) == pytest.approx(
+        [1.801, 1.803]
+    )
+    assert _overlaps(fig) == [] and _outside_figure(fig) == []
+    # every run stopped: no value at all, and the panel says so
+    allgone = plotting.plot_sensitivity(_sweep_table(["diverged"] * 3), "value", "peak_qd_deg_s")
+    assert any("no run completed" in t.get_text() for t in allgone.axes[0].texts)
+    assert _overlaps(allgone) == []
+    # a table without a status column: every row is a value, one panel
+    plain = plotting.plot_sensitivity(table.drop(columns="status"), "value", "peak_qd_deg_s")
+    assert len(plain.axes) == 1
 
 
 @pytest.mark.parametrize("func", [*MULTI_CASE, plotting.plot_comparison], ids=lambda f: f.__name__)

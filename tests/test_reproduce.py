@@ -219,6 +219,48 @@ def test_report_tables_are_well_formed(report):
         assert len(widths) == 1, "\n".join(block)
 
 
+def test_sensitivity_figure_marks_diverged_runs():
+    """The report's sensitivity figure (reproduce.sensitivity_figure) never draws a diverged
+    run's peak joint speed (where the divergence bound cut it) as a value: a red x on the
+    axes' edge marks it, with a legend entry, and the stop times are shown below."""
+    from flexarm.reproduce import sensitivity_figure
+
+    def row(xi, status, peak, stop):
+        return {
+            "study": "Case 2 vs xi_c",
+            "parameter": "xi_c",
+            "value": xi,
+            "strategy": "vibration",
+            "status": status,
+            "stop_time_s": stop,
+            "peak_qd_deg_s": peak,
+            "peak_qd_time_s": 1.0,
+            "peak_joint": 2,
+            "max_ee_vibration_mm": 1.0,
+            "residual_ee_vibration_mm": float("nan"),
+            "max_err_nominal_mm": 0.5,
+        }
+
+    rows = [
+        row(0.1, "diverged", 3256.5, 1.828),
+        row(0.5, "completed", 120.0, float("nan")),
+        row(0.7, "diverged", 2960.5, 1.827),
+        row(1.0, "completed", 110.0, float("nan")),
+        {**row(0.005, "completed", 57.8, float("nan")), "parameter": "damping_ratio"},
+    ]
+    fig = sensitivity_figure(rows)
+    ax, ax_t = fig.axes
+    drawn = np.concatenate(
+        [ln.get_ydata() for ln in ax.lines if ln.get_transform() is ax.transData]
+    ).astype(float)
+    assert np.nanmax(drawn) == pytest.approx(120.0)  # never 3256.5 or 2960.5
+    marks = [ln for ln in ax.lines if ln.get_label() == "diverged (stopped: no value)"]
+    assert marks and marks[0].get_color() == "red" and list(marks[0].get_xdata()) == [0.1, 0.7]
+    assert ax.get_legend() is not None
+    assert sorted(np.concatenate([ln.get_ydata() for ln in ax_t.lines])) == [1.827, 1.828]
+    assert sensitivity_figure([rows[-1]]) is None  # no xi_c study
+
+
 def test_progress_bars_show_each_case(rep):
     """The rich progress output on stderr names every run, finished at 100 %."""
     result = rep[0]

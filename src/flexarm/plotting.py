@@ -952,6 +952,18 @@ def _label(column: str) -> str:
     return f"{column} [-]"
 
 
+#: How a run that did not complete is marked in the sweep figures: ``status -> (marker, colour)``.
+_STOP_MARKS: dict[str, tuple[str, str]] = {
+    "diverged": ("x", "red"),
+    "limit exceeded": ("^", "darkorange"),
+    "failed": ("s", "0.35"),
+}
+
+
+def _stop_mark(status: str) -> tuple[str, str]:
+    return _STOP_MARKS.get(status, ("x", "red"))
+
+
 def plot_sensitivity(
     table: pd.DataFrame,
     x: str,
@@ -963,11 +975,20 @@ def plot_sensitivity(
     xlabel: str | None = None,
     ylabel: str | None = None,
     title: str | None = None,
+    status: str | None = "status",
+    stop_time: str | None = "stop_time_s",
 ) -> Figure:
     """Line plot of a parameter sweep: ``y`` vs ``x``, one line per value of ``hue``.
 
     Axis labels default to the column names with their unit suffix turned into brackets
     (``"dt_s"`` -> ``"dt [s]"``, no suffix -> ``"[-]"``).
+
+    A run that did not complete (its ``status`` column is not ``"completed"``) is never drawn
+    as a value: its metric is only what the run reached when the divergence bound or a limit
+    stopped it.  It is a marker on the bottom edge of the axes instead (a red x for
+    ``"diverged"``, a triangle for ``"limit exceeded"``), with a legend entry, and the line
+    breaks there.  When the table has a ``stop_time`` column, a second panel shows when each
+    such run stopped.
 
     Args:
         table: one row per run.
@@ -979,6 +1000,9 @@ def plot_sensitivity(
         xlabel: x axis label override.
         ylabel: y axis label override.
         title: title override.
+        status: column of the runs' status (``None`` or absent: every run completed).
+        stop_time: column of the time a stopped run stopped [s] (``None`` or absent: no
+            second panel).
 
     Returns:
         The figure.
@@ -986,24 +1010,89 @@ def plot_sensitivity(
     for col in (x, y) + ((hue,) if hue else ()):
         if col not in table.columns:
             raise KeyError(f"column {col!r} not in table (columns: {list(table.columns)})")
-    fig = _figure(6.5, 4.0)
-    ax = fig.subplots()
+    ok = np.ones(len(table), dtype=bool)
+    if status is not None and status in table.columns:
+        ok = (table[status].astype(str) == "completed").to_numpy()
+    else:
+        status = None
+    with_stops = bool((~ok).any() and stop_time is not None and stop_time in table.columns)
+    fig = _figure(6.5, 5.6 if with_stops else 4.0)
+    if with_stops:
+        ax, ax_t = fig.subplots(
+            2, 1, sharex=True, gridspec_kw={"height_ratios": (2.0, 1.0)}, squeeze=True
+        )
+    else:
+        ax, ax_t = fig.subplots(), None
+    table = table.assign(_ok=ok)
     groups = [(None, table)] if hue is None else list(table.groupby(hue, sort=True))
-    for key, sub in groups:
+    colors = _case_colors(len(groups))
+    for (key, sub), color in zip(groups, colors, strict=True):
         sub = sub.sort_values(x)
-        label = y if key is None else f"{hue} = {key}"
-        ax.plot(sub[x].to_numpy(), sub[y].to_numpy(), marker="o", ms=4, lw=1.2, label=label)
+        label = ("completed runs" if status else y) if key is None else f"{hue} = {key}"
+        xs = sub[x].to_numpy()
+        good = sub["_ok"].to_numpy(dtype=bool)
+        # the line breaks at a stopped run: it is not interpolated across
+        ys = np.where(good, _numeric(sub[y]), np.nan)
+        shown = label if good.any() else None  # no legend entry for a line with no point
+        ax.plot(xs, ys, marker="o", ms=4, lw=1.2, color=color, label=shown)
+        for st in dict.fromkeys(sub.loc[~good, status].astype(str)) if status else ():
+            rows = sub[(~good) & (sub[status].astype(str) == st)]
+            marker, mcolor = _stop_mark(st)
+            mcolor = mcolor if key is None else color
+            what = st if key is None else f"{label}: {st}"
+            ax.plot(
+                rows[x].to_numpy(),
+                np.zeros(len(rows)),
+                ls="none",
+                marker=marker,
+                ms=9,
+                mew=2,
+                color=mcolor,
+                transform=ax.get_xaxis_transform(),  # y in axes units: the bottom edge
+                clip_on=False,
+                zorder=5,
+                label=f"{what} (stopped: no value)",
+            )
+            if ax_t is not None:
+                ax_t.plot(
+                    rows[x].to_numpy(),
+                    _numeric(rows[stop_time]),
+                    ls="none",
+                    marker=marker,
+                    ms=8,
+                    mew=2,
+                    color=mcolor,
+                    label=what,
+                )
+    if not ok.any():
+        _no_data(ax, "no run completed: each stopped before the end (marks below)")
+        ax.set_yticks([])
     if logx:
         ax.set_xscale("log")
-    if logy:
-        _set_log(ax, table[y].to_numpy(dtype=float))
+    if logy and ok.any():
+        _set_log(ax, _numeric(table.loc[ok, y]))
     _finish(
         ax,
-        xlabel=xlabel or _label(x),
+        xlabel="" if ax_t is not None else xlabel or _label(x),
         ylabel=ylabel or _label(y),
         title=title or f"Sensitivity of {y} to {x}",
     )
+    if ax_t is not None:
+        _finish(
+            ax_t,
+            xlabel=xlabel or _label(x),
+            ylabel="stop time [s]",
+            title="when the stopped runs stopped",
+            legend_loc="none",
+        )
     return fig
+
+
+def _numeric(values: Any) -> np.ndarray:
+    """A column as floats (non-numbers -> NaN)."""
+    import pandas as pd
+
+    return np.asarray(pd.to_numeric(values, errors="coerce"), dtype=float)
 
 
 # --------------------------------------------------------------------------------------------
@@ -1443,8 +1532,10 @@ def plot_comparison(results: Results) -> Figure:
 def plot_sweep(table: Any, x: str, metric: str, y: str | None = None) -> Figure:
     """A sweep's metric over one swept key (a line per strategy) or two (a heat map each).
 
-    Runs that did not complete are never drawn as values: crosses mark them on the lines (at
-    the bottom of the axes) and hatched cells in the heat maps.
+    Runs that did not complete are never drawn as values: markers in the strategy's colour on
+    the bottom edge of the axes (a cross for ``"diverged"``, a triangle for ``"limit
+    exceeded"``), one legend entry per status, the line broken there; hatched cells in the
+    heat maps.
 
     Args:
         table: the sweep's table (:func:`flexarm.sweep.load_table`).
@@ -1469,21 +1560,23 @@ def plot_sweep(table: Any, x: str, metric: str, y: str | None = None) -> Figure:
             g = df[df["strategy"] == name].copy()
             g["_x"] = g[x] if numeric else g[x].map(cats.index)
             g = g.sort_values("_x")
-            good = g[g["status"] == "completed"]
-            ax.plot(good["_x"], good[metric], marker="o", ms=4, lw=1.2, color=color, label=name)
-            bad = g[g["status"] != "completed"]
-            if len(bad):
+            done = (g["status"] == "completed").to_numpy()
+            # the line breaks at a stopped run: it is not interpolated across
+            yv = np.where(done, _numeric(g[metric]), np.nan)
+            ax.plot(g["_x"], yv, marker="o", ms=4, lw=1.2, color=color, label=name)
+            for st in dict.fromkeys(g.loc[~done, "status"].astype(str)):
+                bad = g[g["status"].astype(str) == st]
                 ax.plot(
                     bad["_x"],
                     np.zeros(len(bad)),
                     ls="none",
-                    marker="x",
+                    marker=_stop_mark(st)[0],
                     ms=8,
                     mew=2,
                     color=color,
-                    transform=ax.get_xaxis_transform(),
+                    transform=ax.get_xaxis_transform(),  # the bottom edge
                     clip_on=False,
-                    label=f"{name}: stopped early",
+                    label=f"{name}: {st}, stopped early (no value)",
                 )
         if not numeric:
             ax.set_xticks(range(len(cats)), [str(c) for c in cats])

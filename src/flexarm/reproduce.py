@@ -25,7 +25,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pandas as pd
@@ -38,6 +38,9 @@ from flexarm.results import Result, atomic_path, atomic_write_text
 from flexarm.runner import run_config
 from flexarm.spec import Config
 from flexarm.strategies import applicable_params
+
+if TYPE_CHECKING:  # pragma: no cover
+    from matplotlib.figure import Figure
 
 ProgressFactory = Callable[[str], Callable[[float], None]]
 
@@ -210,6 +213,36 @@ def sensitivity(
         ov = [f"arm.links[{i}].damping_ratio={z}" for i in flex]
         row("Case 1 vs structural damping", "damping_ratio", z, PAPER_CASES[0], ov)
     return rows
+
+
+def sensitivity_figure(sens: Sequence[dict[str, Any]]) -> Figure | None:
+    """The report's sensitivity figure: Case 2's peak joint speed over xi_c.
+
+    A run of the sweep that stopped early (diverged, or a limit exceeded) is marked as such,
+    never drawn as a value: its peak is only the speed the divergence bound cut it at
+    (:func:`flexarm.plotting.plot_sensitivity`); a second panel shows when each stopped.
+
+    Args:
+        sens: the rows of :func:`sensitivity`.
+
+    Returns:
+        The figure, or None when the rows have no xi_c study.
+    """
+    from flexarm.plotting import plot_sensitivity
+
+    tab = pd.DataFrame([r for r in sens if r["parameter"] == "xi_c"])
+    if not len(tab):
+        return None
+    return plot_sensitivity(
+        tab,
+        "value",
+        "peak_qd_deg_s",
+        xlabel="xi_c [-]",
+        ylabel="peak joint speed [deg/s]",
+        title="Case 2: peak joint speed vs selected damping xi_c",
+        status="status",
+        stop_time="stop_time_s",
+    )
 
 
 def _table(rows: list[dict[str, Any]], cols: Sequence[tuple[str, str, str]]) -> str:
@@ -664,7 +697,7 @@ def reproduce(
         timings[phase] += now - clock[0]
         clock[0] = now
 
-    from flexarm.plotting import plot_sensitivity, save_figure, save_standard_figures
+    from flexarm.plotting import save_figure, save_standard_figures
     from flexarm.report import write_report
 
     out = Path(out_dir)
@@ -719,23 +752,16 @@ def reproduce(
 
     # -- figures and GIFs ----------------------------------------------------------------------
     figdir = out / "figures"
-    tab = pd.DataFrame([r for r in sens or [] if r["parameter"] == "xi_c"])
-    # save_standard_figures: eight multi-case figures and two per case, one step each
-    n_figs = 8 + 2 * len(results) + (1 if len(tab) else 0)
+    # save_standard_figures: eight multi-case figures and two per case, one step each; the
+    # sensitivity figure
+    n_figs = 8 + 2 * len(results) + any(r["parameter"] == "xi_c" for r in sens or [])
     figure_step = _steps(progress, "Figures", n_figs)
     figures = save_standard_figures(results, figdir, gif=False, progress=lambda _: figure_step())
     extra_figs: dict[str, Path] = {}
-    if len(tab):
+    sens_fig = sensitivity_figure(sens or [])
+    if sens_fig is not None:
         extra_figs["Case 2: peak joint speed vs xi_c"] = save_figure(
-            plot_sensitivity(
-                tab,
-                "value",
-                "peak_qd_deg_s",
-                xlabel="xi_c [-]",
-                ylabel="peak joint speed [deg/s]",
-                title="Case 2: peak joint speed vs selected damping xi_c",
-            ),
-            figdir / "sensitivity_xi_c.png",
+            sens_fig, figdir / "sensitivity_xi_c.png"
         )
         figure_step()
     lap("figures")
