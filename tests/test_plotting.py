@@ -405,9 +405,19 @@ def _overlaps(fig):
         lambda c: plotting.plot_stick_figures(c["Case 2"]),
         lambda c: plotting.plot_diagnostics(c["Case 2"]),
         lambda c: plotting.plot_diagnostics(c["Case 3"]),
+        lambda c: plotting.plot_side_by_side(c),
+        lambda c: plotting.plot_joint_speed_comparison(c),
     ],
     ids=[f.__name__ for f in MULTI_CASE]
-    + ["ee_path", "comparison", "stick_figures", "diagnostics", "diagnostics_diverged"],
+    + [
+        "ee_path",
+        "comparison",
+        "stick_figures",
+        "diagnostics",
+        "diagnostics_diverged",
+        "side_by_side",
+        "joint_speed_comparison",
+    ],
 )
 def test_figure_labels_do_not_overlap(cases, make):
     """Every figure type renders, and no title, axis label or legend covers another or is cut
@@ -449,6 +459,74 @@ def test_sweep_figures_mark_stopped_runs_and_do_not_overlap():
     heat = plotting.plot_sweep(df, "k", "residual_mm", y="m")
     assert _overlaps(heat) == []
     assert len([p for p in heat.axes[1].patches if p.get_hatch() == "xx"]) == 2
+
+
+# --------------------------------------------------------------------------------------------
+# the studies' figures, stopped runs in sweeps, the standard figures' layout
+# --------------------------------------------------------------------------------------------
+@pytest.fixture
+def blowup(make_synthetic, synthetic_spec):
+    """A completed run (joint 2 peaks at 50 deg/s) and one that stopped right after joint 2
+    blew up to 5000 deg/s (its 99th speed percentile is far below that)."""
+    calm = Result(make_synthetic({**synthetic_spec, "spike_speed": np.radians(50.0)}))
+    wild = Result(
+        make_synthetic(
+            {**synthetic_spec, "spike_speed": np.radians(5000.0)},
+            stop_index=245,
+            case_label="blew up",
+        )
+    )
+    return {"calm": calm, "blew up": wild}
+
+
+def test_side_by_side_columns_share_rows_and_zoom_past_a_blowup(blowup, cases):
+    """A column per run; the joint-speed row zooms to the calm run and names the blow-up's
+    speed; the stopped run ends with a red X; every row is one scale across the columns."""
+    fig = plotting.plot_side_by_side(blowup)
+    axes = np.array(fig.axes).reshape(4, 2)
+    assert [ax.get_title().split("\n")[0] for ax in axes[0]] == ["calm", "blew up"]
+    assert "diverged at t = " in axes[0, 1].get_title()
+    top = axes[0, 0].get_ylim()[1]
+    assert 50.0 < top < 1000.0  # about the range below the blow-up, not its 5000 deg/s
+    assert axes[0, 1].get_ylim() == axes[0, 0].get_ylim()  # shared row
+    note = [t.get_text() for t in axes[0, 1].texts]
+    assert any("off scale: joint 2 reaches 5000 deg/s" in n for n in note), note
+    xs = [ln for ln in axes[0, 1].lines if ln.get_marker() == "X"]
+    assert xs and xs[0].get_ydata()[0] < top  # the stop's mark inside the zoomed axes
+    assert axes[3, 0].get_ylabel() == "rank(Q) [-]"
+    assert fig.legends and "joint 1" in [t.get_text() for t in fig.legends[0].get_texts()]
+    assert _overlaps(fig) == [] and _outside_figure(fig) == []
+    # without a blow-up nothing is zoomed: the peaks are in range
+    calm = plotting.plot_side_by_side(cases)
+    assert calm.axes[0].get_ylim()[1] >= 812.3
+    assert _overlaps(calm) == [] and _outside_figure(calm) == []
+
+
+def test_joint_speed_comparison_bars_are_the_summary_peaks(cases, blowup):
+    """Bars per joint and for the RMS of |q'|, at the values of flexarm.metrics.summarize; a
+    stopped run has no bars but red crosses and a legend entry saying so."""
+    from flexarm.metrics import summarize
+
+    fig = plotting.plot_joint_speed_comparison(cases)
+    ax_q, ax_v, ax_b = fig.axes
+    done = cases["Case 2"]
+    mob = summarize(done)["mobility"]
+    want = [mob["joints"][f"joint{j}"]["peak_qd_deg_s"] for j in (1, 2, 3)]
+    want.append(mob["rms_qd_norm_deg_s"])
+    heights = [p.get_height() for p in ax_b.patches]
+    assert heights == pytest.approx(want)  # the diverged Case 3 has no bars
+    assert [t.get_text() for t in ax_b.get_xticklabels()] == [
+        "joint 1",
+        "joint 2",
+        "joint 3",
+        "RMS of |q'|",
+    ]
+    labels = [t.get_text() for t in fig.legends[0].get_texts()]
+    assert "Case 3: diverged at t = 2.000 s (no bars)" in labels
+    assert _overlaps(fig) == [] and _outside_figure(fig) == []
+    zoomed = plotting.plot_joint_speed_comparison(blowup)
+    assert zoomed.axes[0].get_ylim()[1] < 1000.0
+    assert any("off scale" in t.get_text() for t in zoomed.axes[0].texts)
 
 
 def _sweep_table(statuses):

@@ -53,6 +53,8 @@ EXPECTED_FILES = [
             "ee_path",
             "manipulability",
             "sensitivity_xi_c",
+            "case3_matlab_pinv",
+            "five_joint",
         )
     ),
     *(f"figures/{kind}_{i}.png" for kind in ("stick_figures", "diagnostics") for i in (1, 2, 3, 4)),
@@ -163,7 +165,40 @@ def test_report_images_exist(rep, report):
         "figures/arm_case1.gif",
         "figures/arm_case3.gif",
         "figures/sensitivity_xi_c.png",
+        "figures/case3_matlab_pinv.png",
+        "figures/five_joint.png",
     } <= set(refs)
+
+
+def _section(report: str, heading: str) -> str:
+    m = re.search(rf"^## {re.escape(heading)}.*?\n(.*?)(?=^## |\Z)", report, flags=re.M | re.S)
+    assert m, heading
+    return m.group(1)
+
+
+def test_study_figures_sit_in_their_sections_with_their_numbers(rep, report):
+    """The MATLAB-pinv figure is in the Q = 0 section, the five-joint one in its section, each
+    followed by a sentence whose numbers are the runs' own (summary.json, the five-joint CSV)."""
+    out = rep[1]
+    q0 = _section(report, "The Q = 0 degeneracy")
+    assert "![Case 3 with MATLAB-style pinv beside Case 3](figures/case3_matlab_pinv.png)" in q0
+    summary = json.loads((out / "summary.json").read_text())
+    sm, s3 = summary[MATLAB_LABEL], summary[CASE_LABELS[2]]
+    sentence = q0.split("figures/case3_matlab_pinv.png)")[1]
+    assert f"rank(Q) reaches {sm['run']['max_rank_Q']} where flexarm's stays at 0" in sentence
+    em = 1e3 * sm["tracking"]["max_err_nominal_m"]
+    assert f"the nominal tracking error grows to {em:.3g} mm" in sentence
+    assert f"({1e3 * s3['tracking']['max_err_nominal_m']:.3g} mm" in sentence
+    five = _section(report, "Where the mobility term does work")
+    assert "(figures/five_joint.png)" in five
+    vib, mob = (
+        Result.load(out / f"five_joint_{n}.nc") for n in ("vibration", "vibration_mobility")
+    )
+    from flexarm.metrics import summarize
+
+    rv, rm = (summarize(r)["mobility"]["rms_qd_norm_deg_s"] for r in (vib, mob))
+    verb = "lowers" if rm < rv else "raises"
+    assert f"eps2 {verb} the RMS norm of q' from {rv:.1f} to {rm:.1f} deg/s" in five
 
 
 def test_report_metrics_table_has_paper_column(report):

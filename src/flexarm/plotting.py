@@ -39,6 +39,8 @@ __all__ = [
     "plot_torques",
     "plot_sweep",
     "plot_comparison",
+    "plot_joint_speed_comparison",
+    "plot_side_by_side",
     "auto_exaggeration",
     "plot_diagnostics",
     "plot_ee_vibration",
@@ -1526,6 +1528,279 @@ def plot_comparison(results: Results) -> Figure:
     _figure_legend(fig, axes)
     axes[0].set_xlim(*_t_limits(rs))
     fig.suptitle("Strategies compared (x: run stopped early)")
+    return fig
+
+
+def _peak(a: np.ndarray) -> float:
+    """Largest finite |a| (0 when there is none)."""
+    fin = np.abs(np.asarray(a, dtype=float))
+    fin = fin[np.isfinite(fin)]
+    return float(fin.max()) if fin.size else 0.0
+
+
+def _blowup_zoom(
+    runs: Sequence[tuple[Result, np.ndarray]], factor: float = 3.0, margin: float = 0.08
+) -> tuple[float, float] | None:
+    """The y limits that keep a stopped run's blow-up from flattening every other curve.
+
+    ``runs`` are ``(result, values)`` pairs, the values along the result's time.  The
+    reference scale is the largest |value| of the completed runs and, of a run that stopped
+    early, the largest before the last 5 % of its duration (a blow-up fills only the last
+    samples before the stop).  When a stopped run exceeds ``factor`` times that scale, the
+    limits span the data clipped to it (with a ``margin``).
+
+    Returns:
+        ``(low, high)``, or None (nothing to zoom: autoscale).
+    """
+    arrays = [(r, np.asarray(a, dtype=float)) for r, a in runs]
+    scales = []
+    for r, a in arrays:
+        if r.stopped and r.time.size:
+            t = np.asarray(r.time, dtype=float)
+            a = a[t < t[0] + 0.95 * (_stop_time(r) - t[0])]
+        scales.append(_peak(a))
+    ref = max(scales, default=0.0)
+    if ref <= 0 or not any(r.stopped and _peak(a) > factor * ref for r, a in arrays):
+        return None
+    vals = np.concatenate([a.ravel() for _, a in arrays])
+    vals = vals[np.isfinite(vals)]
+    lo, hi = max(float(vals.min()), -ref), min(float(vals.max()), ref)
+    pad = margin * max(hi - lo, abs(hi), 1e-12)
+    return lo - pad, hi + pad
+
+
+def _inside(y: float, limits: tuple[float, float], inset: float = 0.06) -> float:
+    """``y`` moved just inside ``limits`` (a marker for an off-scale value, at the edge)."""
+    d = inset * (limits[1] - limits[0])
+    return min(max(y, limits[0] + d), limits[1] - d)
+
+
+def plot_side_by_side(results: Results) -> Figure:
+    """A few runs of one arm side by side, a column each, on shared axes row by row.
+
+    Rows: the joint speeds [deg/s]; the end-effector vibration ``|x_actual - x_nominal|``
+    [mm]; the nominal tracking error ``|xi(q) - x_d|`` [mm]; rank(Q) of eq. (31).  The
+    vibration and the error go on a log axis when the runs span more than a decade.  When a
+    run that stopped early blew up (beyond three times the fastest completed run and the
+    speeds of the stopped ones before their last 5 %), the joint-speed row is zoomed to the rest,
+    the blow-up leaves the axes and a note gives the speed it reached; a stopped run ends
+    with a red X (at the edge if off scale).
+
+    ``flexarm reproduce`` draws its Case 3 with flexarm's absolute cut-off beside Case 3 with
+    MATLAB's relative one (``pinv``'s default tolerance) with it.
+
+    Args:
+        results: ``{label: result}``, one column each.
+
+    Returns:
+        The figure.
+    """
+    from matplotlib.ticker import MaxNLocator
+
+    rs = _as_results(results)
+    n = len(rs)
+    fig = _figure(max(FIG_WIDTH, 4.4 * n + 0.9), 4 * 2.0 + 1.4)
+    axes = fig.subplots(4, n, sharex=True, sharey="row", squeeze=False)
+    speeds = {lb: np.degrees(np.asarray(r.ds["qd"].values, dtype=float)) for lb, r in rs.items()}
+    zoom = _blowup_zoom([(r, speeds[lb]) for lb, r in rs.items()])
+    vib, err = [], []
+    for col, (label, r) in enumerate(rs.items()):
+        ax_q, ax_v, ax_e, ax_r = axes[:, col]
+        t = r.time
+        qd = speeds[label]
+        for k, j in enumerate(r.ds["joint"].values):
+            ax_q.plot(t, qd[:, k], lw=1.0, color=f"C{k}", label=f"joint {int(j)}")
+        v = 1e3 * np.linalg.norm(np.asarray(r.ds["deflection_ee"].values, dtype=float), axis=1)
+        e = 1e3 * np.asarray(r.ds["err_nominal"].values, dtype=float)
+        vib.append(v)
+        err.append(e)
+        ax_v.plot(t, v, lw=1.0, color="k")
+        ax_e.plot(t, e, lw=1.2, color="tab:purple")
+        rq = np.asarray(r.ds["rank_Q"].values, dtype=float)
+        if np.isfinite(rq).any():
+            ax_r.plot(t, rq, lw=1.0, color="tab:brown", drawstyle="steps-post")
+        else:
+            _no_data(ax_r, "rank(Q): not computed by this strategy")
+        for ax in axes[:, col]:
+            _mark_motion_end(ax, r)
+        title = label
+        if r.stopped:
+            ts = _stop_time(r)
+            title += f"\n{r.status} at t = {ts:.3f} s"
+            last = np.flatnonzero(np.all(np.isfinite(qd), axis=1))
+            yq = 0.0
+            if last.size:
+                row = qd[last[-1]]
+                yq = float(row[int(np.argmax(np.abs(row)))])
+            if zoom is not None:  # off scale: at the edge, just inside
+                yq = _inside(yq, zoom)
+            for ax, y in ((ax_q, yq), (ax_v, _last_finite(v)), (ax_e, _last_finite(e))):
+                ax.plot(
+                    [ts],
+                    [y],
+                    ls="none",
+                    marker="X",
+                    ms=9,
+                    color="red",
+                    clip_on=False,
+                    zorder=5,
+                    label=f"{r.status} (run stopped)",
+                )
+        if zoom is not None and _peak(qd) > zoom[1]:
+            a = np.where(np.isfinite(qd), np.abs(qd), -np.inf)
+            i, k = cast(tuple[int, int], np.unravel_index(int(np.argmax(a)), a.shape))
+            ax_q.text(
+                0.02,
+                0.04,
+                f"off scale: joint {int(r.ds['joint'].values[k])} reaches "
+                f"{abs(qd[i, k]):.0f} deg/s at t = {t[i]:.3f} s",
+                transform=ax_q.transAxes,
+                va="bottom",
+                fontsize="small",
+                color="red",
+                bbox={"boxstyle": "round,pad=0.2", "fc": "white", "ec": "none", "alpha": 0.8},
+            )
+        ax_q.set_title(title, fontsize="medium")
+        for ax in axes[:, col]:
+            ax.grid(True, alpha=0.3)
+    if zoom is not None:
+        axes[0, 0].set_ylim(*zoom)
+    for ax_row, arrays in ((axes[1, 0], vib), (axes[2, 0], err)):
+        if _set_log(ax_row, *arrays, min_decades=1.0):
+            hi = max(_peak(a) for a in arrays)
+            low = min(_peak(a) for a in arrays if _peak(a) > 0)
+            ax_row.set_ylim(min(1e-4 * hi, 0.01 * low), 2.0 * hi)
+    axes[3, 0].yaxis.set_major_locator(MaxNLocator(integer=True))
+    rq_all = [np.asarray(r.ds["rank_Q"].values, dtype=float) for r in rs.values()]
+    rq_top = max((_peak(a) for a in rq_all), default=0.0)
+    axes[3, 0].set_ylim(-0.3, max(rq_top, 1.0) + 0.3)
+    ylabels = (
+        "joint speed [deg/s]",
+        "EE vibration [mm]",
+        "nominal error |xi(q) - x_d| [mm]",
+        "rank(Q) [-]",
+    )
+    for ax, lab in zip(axes[:, 0], ylabels, strict=True):
+        ax.set_ylabel(lab)
+    for ax in axes[-1]:
+        ax.set_xlabel("t [s]")
+    axes[0, 0].set_xlim(*_t_limits(rs))
+    _figure_legend(fig, axes.ravel())
+    fig.suptitle("Side by side: joint speeds, vibration, nominal tracking error, rank(Q)")
+    return fig
+
+
+def plot_joint_speed_comparison(results: Results) -> Figure:
+    """Strategies on one arm and task: how fast the joints turn, and at what vibration.
+
+    Three panels: the norm of the joint speeds ``|q'|`` [deg/s] against time, a line per run;
+    the end-effector vibration ``|x_actual - x_nominal|`` [mm] (log when it spans more than
+    a decade); grouped bars of each joint's peak ``|q'_j|`` and of the RMS of ``|q'|`` over
+    the run (:func:`flexarm.metrics.summarize`), the values written on the bars.  A run that
+    stopped early ends with a red X on the lines and has no bars (its peaks are only what it
+    reached before the stop): red crosses on the bars' axis mark it.  When such a run blew up,
+    the speed panel is zoomed to the rest (as in :func:`plot_side_by_side`) and a note gives
+    the speed it reached.
+
+    ``flexarm reproduce`` draws its five-joint arm's ``vibration`` and ``vibration_mobility``
+    with it.
+
+    Args:
+        results: ``{label: result}`` (runs of one arm: the joints are matched by label).
+
+    Returns:
+        The figure.
+    """
+    from flexarm.metrics import summarize
+
+    rs = _as_results(results)
+    fig = _figure(FIG_WIDTH, 3 * PANEL_HEIGHT + 1.3)
+    ax_q, ax_v, ax_b = fig.subplots(3, 1, gridspec_kw={"height_ratios": (1.0, 1.0, 1.1)})
+    ax_v.sharex(ax_q)
+    colors = _case_colors(len(rs))
+    norms = {
+        lb: np.linalg.norm(np.degrees(np.asarray(r.ds["qd"].values, dtype=float)), axis=1)
+        for lb, r in rs.items()
+    }
+    vib = {
+        lb: 1e3 * np.linalg.norm(np.asarray(r.ds["deflection_ee"].values, dtype=float), axis=1)
+        for lb, r in rs.items()
+    }
+    zoom = _blowup_zoom([(r, norms[lb]) for lb, r in rs.items()])
+    joints = list(dict.fromkeys(int(j) for r in rs.values() for j in r.ds["joint"].values))
+    groups = [f"joint {j}" for j in joints] + ["RMS of |q'|"]
+    width = 0.8 / len(rs)
+    notes = []
+    for m, ((label, r), color) in enumerate(zip(rs.items(), colors, strict=True)):
+        t, nq, v = r.time, norms[label], vib[label]
+        ax_q.plot(t, nq, lw=1.3, color=color, label=label)
+        ax_v.plot(t, v, lw=1.1, color=color, label=label)
+        if zoom is not None and _peak(nq) > zoom[1]:
+            i = int(np.nanargmax(nq))
+            notes.append(f"{label} off scale: {nq[i]:.0f} deg/s at t = {t[i]:.3f} s")
+        pos = np.arange(len(groups)) + (m - (len(rs) - 1) / 2) * width
+        if r.stopped:
+            ts = _stop_time(r)
+            yq = _last_finite(nq) if zoom is None else _inside(_last_finite(nq), zoom)
+            for ax, y in ((ax_q, yq), (ax_v, _last_finite(v))):
+                ax.plot([ts], [y], ls="none", marker="X", ms=9, color="red", zorder=5)
+            ax_b.plot(
+                pos,
+                np.zeros(len(pos)),
+                ls="none",
+                marker="x",
+                ms=9,
+                mew=2,
+                color="red",
+                transform=ax_b.get_xaxis_transform(),
+                clip_on=False,
+                label=f"{label}: {r.status} at t = {ts:.3f} s (no bars)",
+            )
+            continue
+        mob = summarize(r)["mobility"]
+        vals = [
+            float(mob["joints"].get(f"joint{j}", {}).get("peak_qd_deg_s", math.nan)) for j in joints
+        ] + [float(mob.get("rms_qd_norm_deg_s", math.nan))]
+        bars = ax_b.bar(pos, vals, width, color=color, label=label)
+        ax_b.bar_label(bars, fmt="%.0f", fontsize="x-small", padding=1)
+    if zoom is not None:
+        ax_q.set_ylim(*zoom)
+    for k, note in enumerate(notes):
+        ax_q.text(
+            0.01,
+            0.96 - 0.11 * k,
+            note,
+            transform=ax_q.transAxes,
+            va="top",
+            fontsize="small",
+            color="red",
+            bbox={"boxstyle": "round,pad=0.2", "fc": "white", "ec": "none", "alpha": 0.8},
+        )
+    first = next(iter(rs.values()))
+    _mark_motion_end(ax_q, first)
+    _mark_motion_end(ax_v, first)
+    _set_log(ax_v, *vib.values(), min_decades=1.0)
+    title = "end-effector vibration |x - xi(q)|"
+    maxima = "; ".join(f"{lb} {_peak(v):.3g} mm" for lb, v in vib.items())
+    if len(maxima) <= 60:  # the maxima in the title when they fit (the report has them all)
+        title += f", max: {maxima}"
+    ax_b.set_xticks(range(len(groups)), groups)
+    ax_b.margins(y=0.12)
+    _finish(
+        ax_q, xlabel="", ylabel="|q'| [deg/s]", title="norm of the joint speeds", legend_loc="none"
+    )
+    _finish(ax_v, xlabel="t [s]", ylabel="EE vibration [mm]", title=title, legend_loc="none")
+    _finish(
+        ax_b,
+        xlabel="",
+        ylabel="[deg/s]",
+        title="peak joint speed per joint, and the RMS of |q'| over the run",
+        legend_loc="none",
+    )
+    ax_q.tick_params(labelbottom=False)
+    ax_q.set_xlim(*_t_limits(rs))
+    _figure_legend(fig, [ax_q, ax_b])
+    fig.suptitle("Joint speeds and vibration of each strategy")
     return fig
 
 

@@ -21,7 +21,7 @@ from __future__ import annotations
 import math
 import time
 import warnings
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -298,8 +298,15 @@ def findings(
     sens: list[dict[str, Any]] | None,
     matlab: tuple[Result, dict] | None,
     five: dict[str, dict[str, Any]] | None,
+    figures: Mapping[str, str] | None = None,
 ) -> list[tuple[str, str]]:
-    """The report's analysis sections, each generated from the data."""
+    """The report's analysis sections, each generated from the data.
+
+    ``figures`` holds the studies' figures, as paths relative to the report: ``"matlab"``
+    (Case 3 beside its MATLAB-style run) and ``"five"`` (the five-joint arm's strategies);
+    each is embedded in its section with a sentence of the numbers it shows.
+    """
+    figures = figures or {}
     out: list[tuple[str, str]] = []
     labels = [c.label for c in PAPER_CASES]
     c1, c2, c3 = (sums.get(lb) for lb in labels)
@@ -364,14 +371,14 @@ def findings(
             rm, sm = matlab
             v, t, j = _peak(sm)
             if sm["run"]["status"] == "completed":
-                outcome = (
-                    "The motion looks smooth, but it does not follow the prescribed trajectory."
-                )
+                outcome = "The run completes, but it does not follow the prescribed trajectory."
             else:
                 outcome = (
-                    f"The run does not even finish: it {rm.attrs.get('stop_reason') or 'diverged'}"
-                    " (which rounding noise is inverted, and so what happens, depends on the "
-                    "SVD's rounding; MATLAB's would differ again)."
+                    f"The run does not even finish: it {rm.status} at t = "
+                    f"{_fmt(sm['run'].get('stop_time_s'), '.3f')} s "
+                    f"({rm.attrs.get('stop_reason') or rm.status}; which rounding noise is "
+                    "inverted, and so what happens, depends on the SVD's rounding; MATLAB's "
+                    "would differ again)."
                 )
             text += [
                 "flexarm ran Case 3 again with MATLAB's default `pinv` tolerance "
@@ -393,6 +400,9 @@ def findings(
                 "from Case 2 on this arm can only come from such inverted noise; it is not a "
                 "mobility improvement.",
             ]
+            if "matlab" in figures:
+                text += ["", f"![{MATLAB_CASE.label} beside Case 3]({figures['matlab']})", ""]
+                text.append(_matlab_figure_text(c3, sm))
         out.append(
             ("The Q = 0 degeneracy (docs/method.md#eps2-with-one-redundant-joint)", "\n".join(text))
         )
@@ -563,11 +573,84 @@ def findings(
                                     ("status", "status", ""),
                                 ],
                             ),
+                            *(
+                                [
+                                    "",
+                                    f"![five-joint arm: vibration and vibration_mobility]"
+                                    f"({figures['five']})",
+                                    "",
+                                    _five_joint_text(vib, mob),
+                                ]
+                                if "five" in figures
+                                else []
+                            ),
                         ]
                     ),
                 )
             )
     return out
+
+
+def _stop_note(s: dict[str, Any], what: str = "up to its stop") -> str:
+    """The clause ", {what} at t = ... s" for a run that stopped early, "" otherwise."""
+    if s["run"]["status"] == "completed":
+        return ""
+    return f", {what} at t = {_fmt(s['run'].get('stop_time_s'), '.3f')} s"
+
+
+def _matlab_figure_text(c3: dict[str, Any], sm: dict[str, Any]) -> str:
+    """The sentence under the MATLAB-pinv figure, from the two runs' summaries."""
+    e3, em = (1e3 * s["tracking"]["max_err_nominal_m"] for s in (c3, sm))
+    v3, vm = (1e3 * s["vibration"]["max_ee_deflection_m"] for s in (c3, sm))
+    p, t, j = _peak(sm)
+    ratio = em / e3 if math.isfinite(e3) and e3 > 0 else math.nan
+    times = f", {_fmt(ratio)} times flexarm's" if math.isfinite(ratio) else ""
+    return (
+        "The figure sets the two runs side by side (each row on one scale): with the relative "
+        f"cut-off rank(Q) reaches {sm['run'].get('max_rank_Q')} where flexarm's stays at "
+        f"{c3['run'].get('max_rank_Q')}, the nominal tracking error grows to {_fmt(em)} mm"
+        f"{times} ({_fmt(e3)} mm{_stop_note(c3)}), the end-effector vibration reaches "
+        f"{_fmt(vm)} mm (flexarm: {_fmt(v3)} mm) and the joint speeds peak at {_fmt(p, '.1f')} "
+        f"deg/s (joint {j}, t = {_fmt(t, '.3f')} s; flexarm: {_fmt(_peak(c3)[0], '.1f')} deg/s"
+        f"{_stop_note(c3, 'where it stopped')})."
+    )
+
+
+def _five_joint_text(vib: dict[str, Any], mob: dict[str, Any]) -> str:
+    """The sentence under the five-joint figure: what eps2 did to each joint's peak speed."""
+    pv = {k: j["peak_qd_deg_s"] for k, j in vib["mobility"]["joints"].items()}
+    pm = {k: j["peak_qd_deg_s"] for k, j in mob["mobility"]["joints"].items()}
+    rv = vib["mobility"].get("rms_qd_norm_deg_s", math.nan)
+    rm = mob["mobility"].get("rms_qd_norm_deg_s", math.nan)
+    top = vib["mobility"].get("peak_joint")
+    key = f"joint{top}"
+
+    def verb(a: float, b: float) -> str:
+        return "lowers" if b < a else "raises" if b > a else "keeps"
+
+    parts = [
+        f"In the figure, eps2 {verb(rv, rm)} the RMS norm of q' from {_fmt(rv, '.1f')} to "
+        f"{_fmt(rm, '.1f')} deg/s"
+    ]
+    if key in pv and key in pm:
+        parts.append(
+            f"and {verb(pv[key], pm[key])} the peak of the fastest joint (joint {top}) from "
+            f"{_fmt(pv[key], '.1f')} to {_fmt(pm[key], '.1f')} deg/s"
+        )
+    up = [k for k in pv if k in pm and pm[k] > pv[k] and k != key]
+    sentence = " ".join(parts)
+    if up:
+        rise = max(100 * (pm[k] / pv[k] - 1) for k in up if pv[k] > 0)
+        names = ", ".join(k.removeprefix("joint") for k in up)
+        sentence += (
+            f", while the peaks of joint{'s' if len(up) > 1 else ''} {names} rise "
+            f"(by up to {_fmt(rise, '.0f')} %): it spreads the motion over the joints"
+        )
+    vv, vm = (1e3 * s["vibration"]["max_ee_deflection_m"] for s in (vib, mob))
+    return (
+        f"{sentence}; the maximum end-effector vibration is {_fmt(vv)} mm without and "
+        f"{_fmt(vm)} mm with it{_stop_note(mob, 'vibration_mobility stopped')}."
+    )
 
 
 def _best_text(best: dict[str, Any], c1: dict[str, Any], c2: dict[str, Any] | None) -> str:
@@ -697,7 +780,12 @@ def reproduce(
         timings[phase] += now - clock[0]
         clock[0] = now
 
-    from flexarm.plotting import save_figure, save_standard_figures
+    from flexarm.plotting import (
+        plot_joint_speed_comparison,
+        plot_side_by_side,
+        save_figure,
+        save_standard_figures,
+    )
     from flexarm.report import write_report
 
     out = Path(out_dir)
@@ -753,8 +841,9 @@ def reproduce(
     # -- figures and GIFs ----------------------------------------------------------------------
     figdir = out / "figures"
     # save_standard_figures: eight multi-case figures and two per case, one step each; the
-    # sensitivity figure
+    # sensitivity figure; the MATLAB-pinv and the five-joint figures
     n_figs = 8 + 2 * len(results) + any(r["parameter"] == "xi_c" for r in sens or [])
+    n_figs += (matlab_run is not None) + bool(five_runs)
     figure_step = _steps(progress, "Figures", n_figs)
     figures = save_standard_figures(results, figdir, gif=False, progress=lambda _: figure_step())
     extra_figs: dict[str, Path] = {}
@@ -762,6 +851,26 @@ def reproduce(
     if sens_fig is not None:
         extra_figs["Case 2: peak joint speed vs xi_c"] = save_figure(
             sens_fig, figdir / "sensitivity_xi_c.png"
+        )
+        figure_step()
+    # the studies' figures sit in their report sections (findings), not in the figure list
+    study_figs: dict[str, Path] = {}
+    if matlab_run is not None:
+        study_figs["matlab"] = save_figure(
+            plot_side_by_side(
+                {
+                    f"{PAPER_CASES[2].label} (flexarm: absolute cut-off)": results[
+                        PAPER_CASES[2].label
+                    ],
+                    f"{MATLAB_CASE.label} (relative cut-off)": matlab_run,
+                }
+            ),
+            figdir / f"{MATLAB_CASE.key}.png",
+        )
+        figure_step()
+    if five_runs:
+        study_figs["five"] = save_figure(
+            plot_joint_speed_comparison(five_runs), figdir / "five_joint.png"
         )
         figure_step()
     lap("figures")
@@ -788,7 +897,8 @@ def reproduce(
     figures.update(extra_figs)
 
     # -- report --------------------------------------------------------------------------------
-    sections = findings(cfg, results, sums, sens, matlab, five)
+    rel = {key: path.relative_to(out).as_posix() for key, path in study_figs.items()}
+    sections = findings(cfg, results, sums, sens, matlab, five, figures=rel)
     all_results = dict(results)
     all_sums = dict(sums)
     if matlab is not None:
@@ -814,6 +924,6 @@ def reproduce(
         [MATLAB_CASE.key, "sensitivity", *(f"five_joint_{n}" for n in five_runs)] if studies else []
     )
     listed = [p for key in order for p in files[key]]
-    listed += [*figures.values(), report, summary]
+    listed += [*figures.values(), *study_figs.values(), report, summary]
     timings["total"] = time.perf_counter() - t_start
     return ReproduceOutput(out, results, sums, report, listed, sens, timings)
