@@ -1,11 +1,14 @@
 """flexarm from Python: load the paper's arm, look at its modes, run two strategies, compare.
 
-Run from the repository root:  python examples/python_api.py  (writes into ./api-out/)
+Run from any directory:  python path/to/examples/python_api.py  (writes into ./api-out/ of the
+current directory).  The model file is the paper.toml beside this script; `flexarm example
+paper > paper.toml` prints the copy shipped with flexarm.
 """
 
 from __future__ import annotations
 
 import warnings
+from pathlib import Path
 
 import numpy as np
 
@@ -14,7 +17,9 @@ from flexarm.dynamics import blocks
 from flexarm.modal import locked_joint_frequencies
 from flexarm.plotting import plot_ee_vibration, save_figure
 
-cfg = flexarm.load("examples/paper.toml")  # validated specs; errors name the field
+# the model file next to this script, wherever it is run from; validated specs, errors name
+# the field
+cfg = flexarm.load(Path(__file__).resolve().with_name("paper.toml"))
 built = flexarm.build(cfg.arm)  # arrays for the kernels, beam integrals computed once
 q0 = np.asarray(cfg.initial.q)
 
