@@ -570,6 +570,8 @@ def test_sensitivity_marks_stopped_runs_never_as_values():
     # every run stopped: no value at all, and the panel says so
     allgone = plotting.plot_sensitivity(_sweep_table(["diverged"] * 3), "value", "peak_qd_deg_s")
     assert any("no run completed" in t.get_text() for t in allgone.axes[0].texts)
+    legend = allgone.axes[0].get_legend()  # the one entry, the stop marks, has its legend
+    assert [t.get_text() for t in legend.get_texts()] == ["diverged (stopped: no value)"]
     assert _overlaps(allgone) == []
     # a table without a status column: every row is a value, one panel
     plain = plotting.plot_sensitivity(table.drop(columns="status"), "value", "peak_qd_deg_s")

@@ -1079,6 +1079,8 @@ def plot_sensitivity(
         ylabel=ylabel or _label(y),
         title=title or f"Sensitivity of {y} to {x}",
     )
+    if ax.get_legend() is None and (~ok).any():  # the stop marks always say what they are
+        ax.legend(loc="best", fontsize="small", framealpha=0.8)
     if ax_t is not None:
         _finish(
             ax_t,
