@@ -135,11 +135,13 @@ def test_rigid_three_link_spd():
 GRAV = (0.4, -9.81)
 
 
-def _flex_arm(order):
+def _flex_arm(order, truncation="quadratic"):
     rigid = RefLink(0.8, 2.0, hub_mass=1.0, hub_inertia=0.1)
     flex = flex_link(1.2, 1.5, 2, hub_mass=0.5, hub_inertia=0.05)
     links = [rigid, flex] if order == "rigid-flex" else [flex, rigid]
-    return build_reference(links, payload_mass=0.7, payload_inertia=0.02, gravity=GRAV)
+    return build_reference(
+        links, payload_mass=0.7, payload_inertia=0.02, gravity=GRAV, truncation=truncation
+    )
 
 
 @pytest.fixture(scope="module", params=["rigid-flex", "flex-rigid"])
@@ -157,9 +159,13 @@ def test_flex_mass_matrix_spd(flex_arm):
         assert np.linalg.eigvalsh(M).min() > 1e-6
 
 
-def test_flex_kinetic_energy_matches_particles(flex_arm):
-    """Flexible arm: 1/2 psid^T M psid equals the particle/rotary energy from finite differences."""
-    ref, eps = flex_arm, 1e-6
+@pytest.mark.parametrize("order", ["rigid-flex", "flex-rigid"])
+def test_flex_kinetic_energy_matches_particles(order):
+    """Flexible arm: 1/2 psid^T M psid equals the particle/rotary energy from finite differences.
+
+    With the kinetic energy kept whole (``kinetic-quartic``): the particles' own energy.
+    """
+    ref, eps = _flex_arm(order, "kinetic-quartic"), 1e-6
     for _ in range(3):
         psi, psid = random_state(ref, RNG)
         v = (ref.positions(psi + eps * psid) - ref.positions(psi - eps * psid)) / (2 * eps)
@@ -173,6 +179,32 @@ def test_flex_kinetic_energy_matches_particles(flex_arm):
         assert ref.kinetic_energy(psi, psid) == pytest.approx(T_M, rel=1e-12)
     # payload is the last point mass and sits at the tip
     np.testing.assert_allclose(ref.positions(psi)[-1], ref.tip(psi), atol=1e-14)
+
+
+@pytest.mark.parametrize("order", ["rigid-flex", "flex-rigid"])
+def test_quadratic_truncation_drops_only_third_and_fourth_order_terms(order):
+    """The default truncation's kinetic energy differs from the whole one by terms of third and
+    fourth order in the flexible link's own (delta, delta') only (a cubic plus a quartic in
+    their common scale), and the mass matrices agree at delta = 0."""
+    quad, whole = _flex_arm(order), _flex_arm(order, "kinetic-quartic")
+    nj = quad.n_joints
+
+    def gap(psi, psid, scale):
+        p, v = psi.copy(), psid.copy()
+        p[nj:] *= scale
+        v[nj:] *= scale
+        return whole.kinetic_energy(p, v) - quad.kinetic_energy(p, v)
+
+    for _ in range(3):
+        psi, psid = random_state(quad, RNG)
+        # gap(s) = a s^3 + b s^4: gap(s) / s^3 is linear in s (three scales, two unknowns)
+        r = {sc: gap(psi, psid, sc) / sc**3 for sc in (1.0, 0.5, 0.25)}
+        assert abs(r[1.0]) > 1e-9 * whole.kinetic_energy(psi, psid)
+        b = (r[1.0] - r[0.5]) / 0.5
+        assert r[0.25] == pytest.approx(r[0.5] - 0.25 * b, rel=1e-6, abs=1e-9 * abs(r[1.0]))
+        rest = psi.copy()
+        rest[nj:] = 0.0
+        np.testing.assert_allclose(quad.M(rest), whole.M(rest), rtol=1e-13, atol=1e-14)
 
 
 def test_flex_h_consistent_with_lagrange(flex_arm):
@@ -241,8 +273,11 @@ def _beam_integrals(n=40):
 
 
 def test_stiffening_changes_h_as_expected(spinning):
-    """Spinning link: h_d = thd^2 (XS - Mdd + int rho u S) delta; unstiffened -thd^2 Mdd delta."""
-    stiff, soft = spinning
+    """Spinning link: h_d = thd^2 (XS - Mdd + int rho u S) delta with the whole kinetic energy,
+    thd^2 (XS - Mdd) delta with the default truncation; unstiffened -thd^2 Mdd delta."""
+    _, soft = spinning
+    stiff = build_reference([flex_link(LS, RHOS, NMS)], truncation="kinetic-quartic")
+    quad = spinning[0]
     x, w, P, S = _beam_integrals()
     Mdd = RHOS * (w * P.T) @ P
     XS = RHOS * np.einsum("k,k,kab->ab", w, x, S)
@@ -255,6 +290,9 @@ def test_stiffening_changes_h_as_expected(spinning):
         np.testing.assert_allclose(h_soft, -(thd**2) * Mdd @ delta, rtol=1e-10, atol=1e-14)
         np.testing.assert_allclose(
             h_st, thd**2 * ((XS - Mdd) @ delta + uS @ delta), rtol=1e-10, atol=1e-14
+        )
+        np.testing.assert_allclose(
+            quad.h(psi, psid)[1:], thd**2 * (XS - Mdd) @ delta, rtol=1e-10, atol=1e-14
         )
         assert np.abs(h_st - h_soft).max() > 1e-3 * thd**2 * np.abs(delta).max()
 
