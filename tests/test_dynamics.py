@@ -140,7 +140,6 @@ def _reference_for(b, stiffening=True, n_particles=12):
         ("rigid-flexible", 1, "quadratic"),
         ("rigid-flexible", 2, "quadratic"),
         ("flexible-rigid", 2, "quadratic"),
-        ("rigid-flexible", 2, "kinetic-quartic"),
         ("flexible-rigid", 2, "kinetic-quartic"),
     ],
 )

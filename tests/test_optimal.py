@@ -201,28 +201,23 @@ def test_optimal_plan_is_a_reproducible_planned_run(residual_plan):
 def test_the_optimal_plan_replays_on_the_plant(residual_plan):
     """The plan's torques of eq. (10) drive the full coupled plant (flexarm.replay).  With the
     joint servo (20 Hz, damping ratio 1) the actual end-effector stays within 15.4 um of the
-    plan over the 4 s at dt = 1 ms; open loop, at the refined step dt = 0.5 ms, it drifts
-    0.231 mm (0.463 mm at 1 ms, 0.925 mm at 2 ms: the paper scheme's first order)."""
+    plan over the 4 s at dt = 1 ms.  Open loop it drifts as any other plan does at that step:
+    0.463 mm, the pseudo-inverse's plan 0.504 mm (the paper scheme's first-order drift,
+    halved with the step: 0.925 / 0.463 / 0.231 mm at 2 / 1 / 0.5 ms; tests/test_replay.py
+    checks that order)."""
     from flexarm.replay import replay
 
     closed = replay(residual_plan.result, closed_loop=True).metrics()
     assert closed["status"] == "completed"
     assert closed["max_ee_error_m"] < 3e-5
-    d = flexarm.to_dict(residual_plan.config)
-    d["simulation"]["dt"] = 5e-4
-    fine = run(flexarm.from_dict(d))
-    assert fine.status == "completed"
-    opened = replay(fine).metrics()
+    opened = replay(residual_plan.result).metrics()
     assert opened["status"] == "completed"
-    assert opened["max_ee_error_m"] < 4e-4
-    assert math.degrees(opened["max_joint_error_rad"]) < 0.03
-    # open loop at the plan's own step, beside the pseudo-inverse's plan at the same step:
-    # the drift of any other plan (0.463 against 0.504 mm at 1 ms)
+    assert opened["max_ee_error_m"] < 8e-4
+    assert math.degrees(opened["max_joint_error_rad"]) < 0.06
     d = flexarm.to_dict(residual_plan.config)
     d["strategy"] = {"name": "pseudoinverse"}
-    own = replay(residual_plan.result).metrics()["max_ee_error_m"]
     other = replay(run(flexarm.from_dict(d))).metrics()["max_ee_error_m"]
-    assert 0.5 < own / other < 2.0
+    assert 0.5 < opened["max_ee_error_m"] / other < 2.0
 
 
 @pytest.mark.slow

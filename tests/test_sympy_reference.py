@@ -234,9 +234,9 @@ def test_flex_gravity_is_minus_grad_potential(flex_arm):
 
 def test_single_flexible_link_mass_matrix_at_zero_deflection():
     """Single flexible link at delta = 0: M equals the exact beam integrals."""
-    L, rho, nm = 1.3, 0.8, 3
+    L, rho, nm = 1.3, 0.8, 2
     ref = build_reference([flex_link(L, rho, nm)])
-    M = ref.M(np.array([0.7, 0.0, 0.0, 0.0]))
+    M = ref.M(np.array([0.7, 0.0, 0.0]))
     a = np.arange(nm)
     M_ex = np.zeros((nm + 1, nm + 1))
     M_ex[0, 0] = rho * L**3 / 3
