@@ -591,3 +591,19 @@ def test_panels_keep_the_width(func, cases):
     assert [bool(ax.get_xlabel()) for ax in fig.axes][-1]
     assert sum(bool(ax.get_xlabel()) for ax in fig.axes) == 1
     assert _outside_figure(fig) == []
+
+
+def test_joint_speeds_zoom_past_a_stopped_runs_blowup(blowup):
+    """A stopped run's panel zooms to its speeds before the blow-up and names the peak it
+    reached; the stop's X stays inside; a completed run's panel keeps its peak marker."""
+    fig = plotting.plot_joint_speeds(blowup)
+    ax_calm, ax_wild = fig.axes[:2]
+    top = ax_wild.get_ylim()[1]
+    assert top < 1000.0  # not the 5000 deg/s of the blow-up
+    notes = [t.get_text() for t in ax_wild.texts]
+    assert any("off scale: joint 2 reaches 5000.0 deg/s" in n for n in notes), notes
+    xs = [ln for ln in ax_wild.lines if ln.get_marker() == "X"]
+    assert xs and ax_wild.get_ylim()[0] < xs[0].get_ydata()[0] < top
+    assert ax_calm.get_ylim()[1] >= 50.0
+    assert any(t.get_text().startswith("peak: joint 2") for t in ax_calm.texts)
+    assert _overlaps(fig) == [] and _outside_figure(fig) == []

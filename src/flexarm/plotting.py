@@ -428,6 +428,9 @@ def plot_ee_path(results: Results) -> Figure:
 def plot_joint_speeds(results: Results, sharey: bool = False) -> Figure:
     """Joint speeds [deg/s] per joint vs time, annotating the peak |speed| and its time.
 
+    A run that stopped after a blow-up (beyond three times its speeds before the last 5 % of
+    its duration) is zoomed to the speeds before it, and a note gives the peak it reached.
+
     Args:
         results: one result or ``{label: result}``.
         sharey: share the y axis between panels (off by default: a spike would flatten the
@@ -443,25 +446,41 @@ def plot_joint_speeds(results: Results, sharey: bool = False) -> Figure:
         qd = np.degrees(np.asarray(r.ds["qd"].values, dtype=float))
         for k, j in enumerate(r.ds["joint"].values):
             ax.plot(t, qd[:, k], lw=1.0, label=f"joint {int(j)}")
+        # a run that blew up before it stopped: zoom to the speeds before the blow-up
+        zoom = None if sharey else _blowup_zoom([(r, qd)])
         a = np.where(np.isfinite(qd), np.abs(qd), -np.inf)
         if a.size and np.isfinite(a).any() and a.max() > -np.inf:
             i, k = cast(tuple[int, int], np.unravel_index(int(np.argmax(a)), a.shape))
             j, v, tp = int(r.ds["joint"].values[k]), float(qd[i, k]), float(t[i])
-            ax.plot([tp], [v], ls="none", marker="o", mfc="none", mec="k", ms=8)
             t_lo, t_hi = _t_limits(rs)
             left = (tp - t_lo) > 0.5 * (t_hi - t_lo)
-            ax.annotate(
-                f"peak: joint {j}, {abs(v):.1f} deg/s at t = {tp:.2f} s",
-                xy=(tp, v),
-                xytext=(-12 if left else 12, -14 if v > 0 else 14),
-                textcoords="offset points",
-                ha="right" if left else "left",
-                va="center",
-                fontsize="small",
-                arrowprops={"arrowstyle": "-", "color": "0.3", "lw": 0.8},
-            )
+            if zoom is None:
+                ax.plot([tp], [v], ls="none", marker="o", mfc="none", mec="k", ms=8)
+                ax.annotate(
+                    f"peak: joint {j}, {abs(v):.1f} deg/s at t = {tp:.2f} s",
+                    xy=(tp, v),
+                    xytext=(-12 if left else 12, -14 if v > 0 else 14),
+                    textcoords="offset points",
+                    ha="right" if left else "left",
+                    va="center",
+                    fontsize="small",
+                    arrowprops={"arrowstyle": "-", "color": "0.3", "lw": 0.8},
+                )
+            else:
+                ax.set_ylim(*zoom)
+                ax.text(
+                    0.02,
+                    0.95,
+                    f"off scale: joint {j} reaches {abs(v):.1f} deg/s at t = {tp:.3f} s",
+                    transform=ax.transAxes,
+                    va="top",
+                    fontsize="small",
+                    color="red",
+                    bbox={"boxstyle": "round,pad=0.2", "fc": "white", "ec": "none", "alpha": 0.8},
+                )
         _mark_motion_end(ax, r)
-        _mark_divergence(ax, r, _last_finite(qd[:, 0]) if qd.size else 0.0)
+        y_stop = _last_finite(qd[:, 0]) if qd.size else 0.0
+        _mark_divergence(ax, r, y_stop if zoom is None else _inside(y_stop, zoom))
         _finish(ax, xlabel="t [s]", ylabel="joint speed [deg/s]", title=label, legend_loc="none")
     axes[0].set_xlim(*_t_limits(rs))
     _bottom_xlabel(axes)
