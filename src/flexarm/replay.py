@@ -431,18 +431,14 @@ def _finite_block(ds: Any, names: Sequence[str], rows: int) -> dict[str, FloatAr
 
 def _task_of(built: BuiltArm, config: Config) -> Any:
     """The run's compiled task as the runner builds it (an input shaper applied)."""
-    from flexarm.runner import start_task
+    from flexarm.runner import shaped_task, start_task
     from flexarm.strategies import make
 
     task = start_task(built, config)
-    if not isinstance(config.task, JointMotion):
-        strategy = make(config.strategy.name, config.strategy.params)
-        shaper = getattr(strategy, "shaper_design", None)
-        if shaper is not None:
-            from flexarm.shaping import shape
-
-            task = shape(task, *shaper(built, np.asarray(config.initial.q, dtype=float)))
-    return task
+    if isinstance(config.task, JointMotion):
+        return task
+    strategy = make(config.strategy.name, config.strategy.params)
+    return shaped_task(built, task, strategy, np.asarray(config.initial.q, dtype=float))
 
 
 def _breaks(task: Any, t0: float, t1: float, time: FloatArray) -> list[float]:
@@ -625,16 +621,24 @@ def replay(
             f"replay: the result has {rows} sample(s); a replay needs at least two"
         )
     states = _finite_block(ds, ("q", "qd", "phi", "phid"), rows)
+    task: Any = None
+    task_error: Exception | None = None
+    try:  # compiled once: for eq. (10) if the torques are missing, and for the breakpoints
+        task = _task_of(built, cfg)
+    except Exception as error:  # noqa: BLE001 - raised or reported where the task is needed
+        task_error = error
     tau_all = np.asarray(ds["tau"].values, dtype=float)
     if not np.all(np.isfinite(tau_all)):  # the torques group was not computed: eq. (10) now
         from flexarm.outputs import derive
 
         st = _finite_block(ds, ("qdd",), rows)
+        if task_error is not None:
+            raise task_error
         full = dict(states, qdd=st["qdd"], time=time)
         tau_all = np.asarray(
             derive(
                 built,
-                _task_of(built, cfg).arrays,
+                task.arrays,
                 isinstance(cfg.task, JointMotion),
                 full,
                 ("torques",),
@@ -657,7 +661,9 @@ def replay(
     phi_plan, phid_plan = states["phi"], states["phid"]
     t0, t1 = float(time[0]), float(time[-1])
     try:
-        inner = _breaks(_task_of(built, cfg), t0, t1, time)
+        if task_error is not None:
+            raise task_error
+        inner = _breaks(task, t0, t1, time)
     except Exception as error:  # a task the model file cannot rebuild: one smooth piece
         warnings.warn(
             f"replay: the task's breakpoints are unknown ({error}); the torque is interpolated "

@@ -171,11 +171,7 @@ def _setup(
             "simulation.scheme",
             settings.scheme,
         )
-    shaper = getattr(strategy, "shaper_design", None)  # an input-shaping strategy
-    if shaper is not None and not isinstance(task, CompiledJointMotion):
-        from flexarm.shaping import shape
-
-        task = shape(task, *shaper(built, q0))
+    task = shaped_task(built, task, strategy, q0)
     dt = settings.dt
     t_end = settings.t_end if settings.t_end is not None else task.duration
     try:
@@ -499,6 +495,20 @@ def simulate(
 def build_cached(arm: Arm) -> BuiltArm:
     """:func:`flexarm.model.build`, cached per (frozen, hashable) arm description."""
     return build(arm)
+
+
+def shaped_task(built: BuiltArm, task: Task, strategy: Strategy | None, q0: FloatArray) -> Task:
+    """The task a strategy runs: its shaper applied to an end-effector task.
+
+    An input-shaping strategy (:mod:`flexarm.shaping`) runs the shaped command; any other
+    strategy, and a joint motion, run the task unchanged.
+    """
+    shaper = getattr(strategy, "shaper_design", None)  # an input-shaping strategy
+    if shaper is None or isinstance(task, CompiledJointMotion):
+        return task
+    from flexarm.shaping import shape
+
+    return shape(task, *shaper(built, q0))
 
 
 def start_task(built: BuiltArm, config: Config) -> Task:
