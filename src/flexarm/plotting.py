@@ -149,6 +149,20 @@ def _mark_motion_end(ax: Axes, r: Result) -> None:
         ax.axvline(te, color="0.35", ls="--", lw=1.0, label=f"motion end ({te:g} s)")
 
 
+def _red_note(ax: Axes, x: float, y: float, text: str, va: str) -> None:
+    """A red note on a white box at axes coordinates (x, y): an off-scale value, a stop."""
+    ax.text(
+        x,
+        y,
+        text,
+        transform=ax.transAxes,
+        va=va,
+        fontsize="small",
+        color="red",
+        bbox={"boxstyle": "round,pad=0.2", "fc": "white", "ec": "none", "alpha": 0.8},
+    )
+
+
 def _mark_divergence(ax: Axes, r: Result, y: float) -> None:
     if not r.diverged:
         return
@@ -468,15 +482,12 @@ def plot_joint_speeds(results: Results, sharey: bool = False) -> Figure:
                 )
             else:
                 ax.set_ylim(*zoom)
-                ax.text(
+                _red_note(
+                    ax,
                     0.02,
                     0.95,
                     f"off scale: joint {j} reaches {abs(v):.1f} deg/s at t = {tp:.3f} s",
-                    transform=ax.transAxes,
-                    va="top",
-                    fontsize="small",
-                    color="red",
-                    bbox={"boxstyle": "round,pad=0.2", "fc": "white", "ec": "none", "alpha": 0.8},
+                    "top",
                 )
         _mark_motion_end(ax, r)
         y_stop = _last_finite(qd[:, 0]) if qd.size else 0.0
@@ -1670,16 +1681,13 @@ def plot_side_by_side(results: Results) -> Figure:
         if zoom is not None and _peak(qd) > zoom[1]:
             a = np.where(np.isfinite(qd), np.abs(qd), -np.inf)
             i, k = cast(tuple[int, int], np.unravel_index(int(np.argmax(a)), a.shape))
-            ax_q.text(
+            _red_note(
+                ax_q,
                 0.02,
                 0.04,
                 f"off scale: joint {int(r.ds['joint'].values[k])} reaches "
                 f"{abs(qd[i, k]):.0f} deg/s at t = {t[i]:.3f} s",
-                transform=ax_q.transAxes,
-                va="bottom",
-                fontsize="small",
-                color="red",
-                bbox={"boxstyle": "round,pad=0.2", "fc": "white", "ec": "none", "alpha": 0.8},
+                "bottom",
             )
         ax_q.set_title(title, fontsize="medium")
         for ax in axes[:, col]:
@@ -1787,16 +1795,7 @@ def plot_joint_speed_comparison(results: Results) -> Figure:
     if zoom is not None:
         ax_q.set_ylim(*zoom)
     for k, note in enumerate(notes):
-        ax_q.text(
-            0.01,
-            0.96 - 0.11 * k,
-            note,
-            transform=ax_q.transAxes,
-            va="top",
-            fontsize="small",
-            color="red",
-            bbox={"boxstyle": "round,pad=0.2", "fc": "white", "ec": "none", "alpha": 0.8},
-        )
+        _red_note(ax_q, 0.01, 0.96 - 0.11 * k, note, "top")
     first = next(iter(rs.values()))
     _mark_motion_end(ax_q, first)
     _mark_motion_end(ax_v, first)
