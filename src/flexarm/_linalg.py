@@ -500,10 +500,45 @@ def sym_eigh(S: FloatArray) -> tuple[FloatArray, FloatArray]:
     return sym_eigh_a(S, no_arena())
 
 
+@njit(inline="always")
+def _gen_eigh2(K: FloatArray, M: FloatArray, ar: Arena) -> tuple[FloatArray, FloatArray]:
+    """:func:`gen_eigh_a` of a 2 x 2 pencil in closed form (the one Jacobi rotation exactly).
+
+    ``M = L L^T`` (2 x 2 Cholesky), ``S = L^-1 K L^-T`` decomposed by :func:`sym_eig2`,
+    ``P = L^-T V``.
+    """
+    l00 = math.sqrt(M[0, 0]) if M[0, 0] > 0.0 else math.nan
+    l10 = M[1, 0] / l00
+    r = M[1, 1] - l10 * l10
+    l11 = math.sqrt(r) if r > 0.0 else math.nan
+    # L^-1 = [[i00, 0], [i10, i11]]
+    i00 = 1.0 / l00
+    i11 = 1.0 / l11
+    i10 = -l10 * i00 * i11
+    # S = L^-1 K L^-T (symmetric; K symmetrised)
+    k01 = 0.5 * (K[0, 1] + K[1, 0])
+    s00 = i00 * i00 * K[0, 0]
+    s01 = i00 * (i10 * K[0, 0] + i11 * k01)
+    s11 = i10 * i10 * K[0, 0] + 2.0 * i10 * i11 * k01 + i11 * i11 * K[1, 1]
+    l1, l2, u0, u1 = sym_eig2(s00, s01, s11)
+    w = take1(ar, 2)
+    w[0] = l2  # ascending
+    w[1] = l1
+    # V = [[-u1, u0], [u0, u1]] (columns: the eigenvectors of l2, l1); P = L^-T V
+    P = take(ar, 2, 2)
+    P[0, 0] = i00 * -u1 + i10 * u0
+    P[1, 0] = i11 * u0
+    P[0, 1] = i00 * u0 + i10 * u1
+    P[1, 1] = i11 * u1
+    return w, P
+
+
 @njit
 def gen_eigh_a(K: FloatArray, M: FloatArray, ar: Arena) -> tuple[FloatArray, FloatArray]:
     """:func:`gen_eigh` with its arrays from the arena ``ar``."""
     n = M.shape[0]
+    if n == 2:
+        return _gen_eigh2(K, M, ar)
     Lc = take(ar, n, n)
     cholesky_into(M, Lc)
     # Li = L^-1 (lower triangular)

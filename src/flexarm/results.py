@@ -132,7 +132,13 @@ SCHEMA: dict[str, Var] = {
     "rank_A": Var((), "1", "numerical rank of A = P^T G N", "rank_A", "modal"),
     "norm_A": Var((), "kg^0.5 m", "spectral norm of A", "norm_A_kg05_m", "modal"),
     "rank_Q": Var((), "1", "numerical rank of Q, eq. (31)", "rank_Q", "diagnostic"),
-    "norm_Q": Var((), "s", "spectral norm of Q, eq. (31)", "norm_Q_s", "diagnostic"),
+    "norm_Q": Var(
+        (),
+        "s",
+        "spectral norm of Q, eq. (31) (its Frobenius bound below q_tol)",
+        "norm_Q_s",
+        "diagnostic",
+    ),
     "residual": Var(
         (),
         "kg^0.5 m/s^2",

@@ -138,7 +138,7 @@ def damped_vibration_kernel(
     diag: the residual |A eps1 - b| [sqrt(kg) m/s^2], |eps1| [rad/s^2], mu [sqrt(kg) m].
     """
     nf = model.n_f
-    A, b, _, _ = vibration_task(model, params[3 : 3 + nf], dd, N, qdd_p, Ms, f, ar)
+    A, b, _, _ = vibration_task(model.K, model.C, params[3 : 3 + nf], dd, N, qdd_p, Ms, f, ar)
     eps, _, mu2, _, _, _ = dls_solve(A, b, params[0], params[1], params[2], ar)
     n2 = 0.0
     for j in range(eps.shape[0]):

@@ -186,7 +186,7 @@ def switching_kernel(
     nq = model.n_q
     nf = model.n_f
     sigma0 = params[1]
-    A, b, _, _ = vibration_task(model, params[5 : 5 + nf], dd, N, qdd_p, Ms, f, ar)
+    A, b, _, _ = vibration_task(model.K, model.C, params[5 : 5 + nf], dd, N, qdd_p, Ms, f, ar)
     eps_v, s_c, _, _, _, _ = dls_solve(A, b, params[0], sigma0, 0.0, ar)
     lo = sigma0 * (1.0 - params[2])
     x = (s_c - lo) / (sigma0 - lo)

@@ -58,7 +58,8 @@ DEFAULT_HORIZON = 1.5e-3
 
 @njit
 def vibration_task(
-    model: ArmModel,
+    K_: FloatArray,
+    C_: FloatArray,
     xi_c: FloatArray,
     dd: FloatArray,
     N: FloatArray,
@@ -77,10 +78,8 @@ def vibration_task(
         ``(A, b, omega, P)``: A (n_F, n_R) [sqrt(kg) m], b (n_F,) [sqrt(kg) m/s^2], the modal
         frequencies [rad/s] and the mass-normalised modes; every array from the arena ``ar``.
     """
-    K_ = model.K
-    C_ = model.C
-    nq = model.n_q
-    nf = model.n_f
+    nq = N.shape[0]
+    nf = K_.shape[0]
     Mf = take(ar, nf, nf)
     for a in range(nf):
         for b_ in range(nf):
@@ -135,9 +134,10 @@ def vibration_task(
     return A, b, omega, P
 
 
-@njit
+@njit(inline="always")
 def vibration_solve(
-    model: ArmModel,
+    K: FloatArray,
+    C: FloatArray,
     atol: float,
     rtol: float,
     xi_c: FloatArray,
@@ -155,9 +155,9 @@ def vibration_solve(
         ``(eps1, A_pinv, A, b, residual)`` with ``residual = |A eps1 - b|``; every array
         comes from the scratch arena ``ar``.
     """
-    nq = model.n_q
-    nf = model.n_f
-    A, b, _, _ = vibration_task(model, xi_c, dd, N, qdd_p, Ms, f, ar)
+    nq = N.shape[0]
+    nf = K.shape[0]
+    A, b, _, _ = vibration_task(K, C, xi_c, dd, N, qdd_p, Ms, f, ar)
     if lapack:
         A_pinv = pinv_lapack(A, atol, rtol)[0]
     else:
@@ -198,7 +198,18 @@ def vibration_kernel(
     """Case 2, eq. (26) with eps2 = 0; params ``[atol, rtol, lapack, xi_c...]``; diag."""
     nf = model.n_f
     eps1, _, _, _, res = vibration_solve(
-        model, params[0], params[1], params[3 : 3 + nf], dd, N, qdd_p, Ms, f, ar, params[2] != 0.0
+        model.K,
+        model.C,
+        params[0],
+        params[1],
+        params[3 : 3 + nf],
+        dd,
+        N,
+        qdd_p,
+        Ms,
+        f,
+        ar,
+        params[2] != 0.0,
     )
     diag[0] = res
     diag[1] = _norm(eps1)
@@ -223,12 +234,23 @@ def vibration_mobility_kernel(
 
     params ``[atol, rtol, q_tol, horizon, lapack, xi_c...]`` (horizon NaN: the scheme's own velocity
     map, or :data:`DEFAULT_HORIZON` for continuous schemes); diag (residual, |eps1|, rank Q,
-    |Q|).
+    |Q|: its spectral norm, or its Frobenius norm where that is below ``q_tol``).
     """
     nq = model.n_q
     nf = model.n_f
     eps1_v, A_pinv, A, _, res = vibration_solve(
-        model, params[0], params[1], params[5 : 5 + nf], dd, N, qdd_p, Ms, f, ar, params[4] != 0.0
+        model.K,
+        model.C,
+        params[0],
+        params[1],
+        params[5 : 5 + nf],
+        dd,
+        N,
+        qdd_p,
+        Ms,
+        f,
+        ar,
+        params[4] != 0.0,
     )
     hz = params[3]
     if not math.isfinite(hz):
@@ -247,8 +269,21 @@ def vibration_mobility_kernel(
             for k in range(nq):
                 acc += N[i, k] * free[k, j]
             Pi[i, j] = acc
+    # every singular value is at most the Frobenius norm: below the absolute floor q_tol,
+    # Q^+ = 0 and rank 0 without an SVD (with one redundant joint Q is rounding noise at every
+    # step); |Q| is then reported as that norm, an upper bound of the spectral norm
+    fro = 0.0
+    for i in range(nq):
+        for j in range(nq):
+            fro += Pi[i, j] * Pi[i, j]
+    fro = math.sqrt(fro)
     if params[4] != 0.0:
         Pi_pinv, rank_Q, sQ = pinv_lapack(Pi, params[2], params[1])
+    elif fro <= params[2]:
+        Pi_pinv = take(ar, nq, nq)
+        rank_Q = 0
+        sQ = take1(ar, nq)
+        sQ[0] = fro
     else:
         Pi_pinv, rank_Q, sQ = pinv_abs_a(Pi, params[2], params[1], ar)
     H = take1(ar, nq)

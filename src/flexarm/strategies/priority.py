@@ -108,7 +108,7 @@ def task_priority_kernel(
     """
     nq = model.n_q
     nf = model.n_f
-    A, b, _, _ = vibration_task(model, params[5 : 5 + nf], dd, N, qdd_p, Ms, f, ar)
+    A, b, _, _ = vibration_task(model.K, model.C, params[5 : 5 + nf], dd, N, qdd_p, Ms, f, ar)
     eps_v, _, mu2, rank, _, V = dls_solve(A, b, params[0], params[1], params[2], ar)
     hz = params[4]
     if not math.isfinite(hz):

@@ -98,7 +98,7 @@ def weighted_kernel(
     w = params[0]
     lam = params[1]
     tau = params[2]
-    A, b, omega, P = vibration_task(model, params[3 : 3 + nf], dd, N, qdd_p, Ms, f, ar)
+    A, b, omega, P = vibration_task(model.K, model.C, params[3 : 3 + nf], dd, N, qdd_p, Ms, f, ar)
     W = tip_mode_weights(model, Apv, omega, P, ar)
     L2 = 0.0
     for i in range(model.n_links):
