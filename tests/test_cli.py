@@ -420,3 +420,28 @@ def test_mat_export_plot_and_report_from_saved_runs(tmp_path):
     assert "paper: weighted" in text and "paper: pseudoinverse" in text
     bad = invoke("plot", tmp_path / "nope.nc", "--out", tmp_path / "x")
     assert bad.exit_code == 2 and "does not exist" in bad.output
+
+
+def test_a_cold_kernel_cache_is_announced_at_a_terminal(tmp_path, monkeypatch):
+    """The first run of a version compiles for a minute: a terminal user is told, once."""
+    import io
+
+    from rich.console import Console
+
+    import flexarm.cli as cli
+    from flexarm import _jit
+
+    if not _jit.ENABLED:
+        pytest.skip("kernels are not compiled (FLEXARM_JIT=0)")
+    buf = io.StringIO()
+    monkeypatch.setattr(cli, "err_console", Console(file=buf, force_terminal=True, width=300))
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
+    with cli._progress():
+        pass
+    assert "compiling the simulation kernels" in buf.getvalue()
+    assert _jit.cache_dir().startswith(str(tmp_path))
+    (Path(_jit.cache_dir()) / "loop-1.py311.nbi").write_bytes(b"")  # a cached kernel
+    buf.truncate(0)
+    with cli._progress():
+        pass
+    assert "compiling" not in buf.getvalue()

@@ -176,6 +176,17 @@ UnsetOption = Annotated[
 def _progress() -> Iterator[Callable[[str], Callable[[float], None]]]:
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
+    from flexarm import _jit
+
+    # at a terminal, the bars would sit still for the minute numba takes: say why
+    if err_console.is_terminal and _jit.cache_is_cold():
+        err_console.print(
+            "flexarm: first run of this version: compiling the simulation kernels for this "
+            "machine (once, about 1-2 minutes); later runs load them in about a second from "
+            f"{escape(_jit.cache_dir())}",
+            soft_wrap=True,
+        )
+
     prog = Progress(
         TextColumn("{task.description:<34}"),
         BarColumn(),
