@@ -219,7 +219,7 @@ def _setup(
     params = np.zeros(0)
     if not prescribed and strategy is not None:
         code = -1 if strategy.kernel_code is None else int(strategy.kernel_code)
-        params = strategy.packed_params(nq, nf)
+        params = strategy.packed_params(nq, nf, float(task.motion_end))
     return _Run(
         built,
         task,
@@ -320,6 +320,7 @@ def _execute(run: _Run, progress: Progress | None, model: ArmModel | None = None
             run.kd,
             run.q_prev0,
             *run.arrays,
+            motion_end=float(run.task.motion_end),
         )
     if progress is not None:
         progress(1.0)  # also when the run stopped early: it is over (the result says why)

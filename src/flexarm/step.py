@@ -392,6 +392,7 @@ def step_context(
     xdd_cmd: FloatArray,
     qd_base: FloatArray,
     qd_gain: float,
+    motion_end: float = math.inf,
 ) -> StepContext:
     """Everything a Python strategy may use at one state (the compiled kernels, evaluated).
 
@@ -405,6 +406,7 @@ def step_context(
         xdd_cmd: commanded end-effector acceleration, (2,) [m/s^2].
         qd_base: the scheme's velocity map offset, (n_R,) [rad/s].
         qd_gain: the scheme's velocity map gain [s] (NaN for continuous schemes).
+        motion_end: when the task's commanded motion ends [s] (inf: not known).
 
     Returns:
         The :class:`~flexarm.strategies.StepContext`.
@@ -450,6 +452,7 @@ def step_context(
         np.asarray(qd_base, dtype=f64),
         float(qd_gain),
         model,
+        float(motion_end),
     )
 
 

@@ -50,11 +50,12 @@ def evaluate_py(
     kd: float,
     work: Work,
     diag: FloatArray,
+    motion_end: float = math.inf,
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
     """:func:`flexarm.step.evaluate` with a Python strategy; the same return values."""
     xdd_c = np.zeros(2)
     command(model, task, t, lo, hi, q, qd, kp, kd, xdd_c)
-    ctx = step_context(model, t, q, qd, d, dd, xdd_c, qd_base, qd_gain)
+    ctx = step_context(model, t, q, qd, d, dd, xdd_c, qd_base, qd_gain, motion_end)
     sm = strategy.self_motion(ctx)
     for k, dg in enumerate(strategy.diagnostics):
         diag[k] = float(sm.diagnostics.get(dg.name, math.nan))
@@ -86,8 +87,14 @@ def run(
     DD: FloatArray,
     XDD: FloatArray,
     DIAG: FloatArray,
+    *,
+    motion_end: float = math.inf,
 ) -> Outcome:
-    """Rows 0 .. n_steps of a run with a Python strategy under ``paper`` or ``rk4``."""
+    """Rows 0 .. n_steps of a run with a Python strategy under ``paper`` or ``rk4``.
+
+    ``motion_end`` [s] is the task's: every step's
+    :attr:`~flexarm.strategies.StepContext.motion_end`.
+    """
     work = make_work(model)
     scratch = np.zeros(DIAG.shape[1])
     nan = math.nan
@@ -113,6 +120,7 @@ def run(
                 kd,
                 work,
                 DIAG[n],
+                motion_end,
             )
             QDD[n], XDD[n] = qdd, xdd_c
             if n == n_steps:
@@ -142,6 +150,7 @@ def run(
                     kd,
                     work,
                     dg,
+                    motion_end,
                 )
                 rec[:] = xc
                 return y[1], a, y[3], b

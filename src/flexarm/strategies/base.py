@@ -42,6 +42,7 @@ class StepContext(NamedTuple):
         A: P^T G N, eq. (21), (n_F, n_R).
         qd_base, qd_gain: the scheme's velocity map q'_new = qd_base + qd_gain q''.
         model: the :class:`~flexarm.model.ArmModel` the step was evaluated on.
+        motion_end: when the task's commanded motion ends [s] (inf: not known).
     """
 
     t: float
@@ -69,6 +70,7 @@ class StepContext(NamedTuple):
     qd_base: FloatArray
     qd_gain: float
     model: Any = None
+    motion_end: float = math.inf
 
     def mass_matrix(self) -> FloatArray:
         """The system mass matrix M_s of eq. (4) from the blocks D, U, G, M."""
@@ -142,11 +144,16 @@ class Strategy(abc.ABC):
         """The parameters as the array the compiled kernel reads (override with a kernel)."""
         return np.zeros(0)
 
-    def packed_params(self, n_q: int, n_f: int) -> FloatArray:
-        """:meth:`kernel_params` and, last, ``null_damping`` [s] (0: off): what the loop reads."""
+    def packed_params(self, n_q: int, n_f: int, motion_end: float = math.inf) -> FloatArray:
+        """What the loop reads: :meth:`kernel_params`, then ``motion_end`` and ``null_damping``.
+
+        ``motion_end`` [s] is when the task's commanded motion ends (inf: not known; the runner
+        passes the task's), ``null_damping`` [s] the strategy's (0: off), last.
+        """
         check_positive("null_damping", self.null_damping, allow_zero=True)
         own = np.asarray(self.kernel_params(n_q, n_f), dtype=float)
-        return np.ascontiguousarray(np.concatenate((own, [float(self.null_damping)])))
+        tail = [float(motion_end), float(self.null_damping)]
+        return np.ascontiguousarray(np.concatenate((own, tail)))
 
     def self_motion(self, step: StepContext) -> SelfMotion:
         """Return eps1 [rad/s^2] and diagnostics for the current step.

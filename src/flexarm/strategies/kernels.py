@@ -58,7 +58,8 @@ def eps1_of(
     ``diag`` receives the strategy's declared diagnostics in order.  The kernels take their
     scratch arrays from the arena ``ar`` (emptied here), so that a step allocates nothing.
     ``Apv`` are the chain's partial velocities at the state (the dynamics' workspace).  The
-    last parameter is every strategy's ``null_damping`` T [s]: ``eps1 -= q' / T`` if T > 0.
+    last two parameters are every strategy's (:meth:`Strategy.packed_params`): the task's
+    ``motion_end`` [s] (inf: not known) and ``null_damping`` T [s]: ``eps1 -= q' / T`` if T > 0.
     """
     ar[1][0] = 0
     if code == 1:
@@ -100,8 +101,9 @@ def self_motion_of(strategy: Strategy, step: StepContext) -> SelfMotion:
     """A compiled strategy's eps1 and diagnostics at a step, through :func:`eps1_of`.
 
     The Python-level API (:meth:`Strategy.self_motion`) of every compiled strategy: the same
-    dispatch and parameters as the compiled loop, but without ``null_damping`` (the callers,
-    :func:`flexarm.step.resolve` and the Python-driven loop, apply it).
+    dispatch and parameters as the compiled loop (the motion end from ``step.motion_end``), but
+    without ``null_damping`` (the callers, :func:`flexarm.step.resolve` and the Python-driven
+    loop, apply it).
     """
     from flexarm.kinematics import chain
 
@@ -110,7 +112,7 @@ def self_motion_of(strategy: Strategy, step: StepContext) -> SelfMotion:
     q, qd, d, dd = (c(x, dtype=np.float64) for x in (step.q, step.qd, step.phi, step.phid))
     n_q, n_f = q.shape[0], d.shape[0]
     own = np.asarray(strategy.kernel_params(n_q, n_f), dtype=np.float64)
-    params = c(np.concatenate((own, [0.0])))  # null_damping off here
+    params = c(np.concatenate((own, [float(step.motion_end), 0.0])))  # null_damping off here
     psi = np.concatenate((q, d))
     Apv = chain(step.model, psi, np.zeros_like(psi)).A  # the partial velocities (weighted)
     diag = np.zeros(len(strategy.diagnostics))
