@@ -84,15 +84,21 @@ def test_locked_residual_is_the_free_vibration_bound():
     assert ee.max() >= 0.8 * amp
 
 
-def test_a_strategy_that_raises_the_vibration_is_reported():
-    """On the five-joint arm weighted's defaults leave slightly more vibration: it says so."""
+def test_the_five_joint_findings_follow_the_numbers():
+    """On the five-joint arm weighted lowers the peak and RMS vibration but raises the residual.
+
+    The findings say what the numbers say: "raises" names the residual only.
+    """
     cfg = flexarm.load(EXAMPLES / "five_joint.toml")
     cmp = compare(cfg, ["pseudoinverse", "weighted"])
     df = cmp.table
-    raised = df.loc["weighted", "max_ee_mm"] > df.loc["pseudoinverse", "max_ee_mm"] * (1 + 1e-3)
-    said = any(s.startswith("`weighted` raises the vibration") for s in cmp.findings)
-    assert raised == said
-    assert raised  # measured: 0.0392 vs 0.0391 mm
+    w, p = df.loc["weighted"], df.loc["pseudoinverse"]
+    assert w["max_ee_mm"] < p["max_ee_mm"] and w["rms_ee_mm"] < p["rms_ee_mm"]
+    assert w["residual_mm"] > 1.5 * p["residual_mm"]  # measured: 0.0054 vs 0.0025 mm
+    said = [s for s in cmp.findings if s.startswith("`weighted` raises the vibration")]
+    assert len(said) == 1
+    assert "residual vibration after the motion" in said[0]
+    assert "peak end-effector vibration" not in said[0] and "RMS" not in said[0]
 
 
 def test_verdict_on_a_table():

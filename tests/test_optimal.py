@@ -140,7 +140,7 @@ def optimise(objective: str, greedy: dict[str, Any], **kw: Any) -> Any:
     from flexarm.optimal import optimise as opt
 
     cfg = flexarm.load(EXAMPLES / "paper.toml")
-    return opt(cfg, objective, None, True, 30, threads=2, greedy=greedy, **kw)
+    return opt(cfg, objective, kw.pop("peak_speed", None), True, 30, threads=2, greedy=greedy, **kw)
 
 
 @pytest.fixture(scope="module")
@@ -223,12 +223,17 @@ def test_the_optimal_plan_replays_on_the_plant(residual_plan):
 @pytest.mark.slow
 @pytest.mark.parametrize(("objective", "key"), [("rms", "rms_ee_mm"), ("peak", "peak_qd_deg_s")])
 def test_optimal_is_never_worse_than_the_greedy_strategies(objective, key, greedy):
-    """On its own objective at the same peak-speed bound (and at rest at the end)."""
-    plan = optimise(objective, greedy, starts=("zero",), maxiter=40)
+    """On its own objective at a peak-speed bound both greedy runs keep (and at rest at the end).
+
+    The bound is the larger greedy peak: weighted's (61.5 deg/s) is above the pseudo-inverse's
+    (57.8) since its light speed weight during the motion (w_task).
+    """
+    bound = max(row_of(greedy[n], 0)["peak_qd_deg_s"] for n in greedy)
+    plan = optimise(objective, greedy, starts=("zero",), maxiter=40, peak_speed=bound)
     opt, pinv, wtd = rows(plan, greedy)
     assert opt["status"] == "completed"
     assert opt[key] <= pinv[key] and opt[key] <= wtd[key]
-    assert opt["peak_qd_deg_s"] <= pinv["peak_qd_deg_s"] * (1 + 1e-4)
+    assert opt["peak_qd_deg_s"] <= bound * (1 + 1e-4)
     assert opt["qd_after_1s_deg_s"] < 0.05
 
 

@@ -70,7 +70,7 @@ def limited():
     [
         "",
         # limits twice the peaks weighted reaches: never active
-        "qd_deg_s = [45, 120, 35]\nqdd_deg_s2 = [80, 160, 90]\ntau_Nm = [23, 14, 0.7]\n"
+        "qd_deg_s = [50, 125, 55]\nqdd_deg_s2 = [85, 165, 215]\ntau_Nm = [43, 15, 0.55]\n"
         "q_min_deg = [0, -170, 0]\nq_max_deg = [120, 0, 80]",
     ],
     ids=["no limits", "inactive limits"],

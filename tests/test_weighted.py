@@ -77,12 +77,8 @@ def test_weighted_lowers_the_vibration_of_the_four_link_arm():
     assert w["peak_qd"] <= 1.5 * p["peak_qd"]
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="on the five-joint arm the pseudo-inverse leaves 0.04 mm of end-effector vibration "
-    "and weighted's defaults leave as much (within 0.5 %): a known shortfall",
-)
 def test_weighted_lowers_the_vibration_of_the_five_joint_arm():
+    """The light speed weight during the motion (w_task) lowers it (measured: -1.0 %, -1.1 %)."""
     w = metrics(config("five_joint.toml", "weighted"))
     p = metrics(config("five_joint.toml", "pseudoinverse"))
     assert w["max_ee"] < p["max_ee"] and w["rms_ee"] < p["rms_ee"]
@@ -119,10 +115,25 @@ def test_weighted_terms_each_change_the_motion():
         assert float(np.max(np.abs(q - base))) > 1e-4, key
 
 
+def test_w_task_alone_sets_the_motion_during_the_task():
+    """Before motion_end only w_task acts: changing w leaves q(t) as it is, changing w_task not."""
+    cfg = config("four_link.toml", "weighted", t_end=0.9)  # the motion ends at 1 s
+
+    def q_with(**params: float) -> np.ndarray:
+        d = flexarm.to_dict(cfg)
+        d["strategy"].update(params)
+        return flexarm.run(flexarm.from_dict(d), outputs=()).ds["q"].values
+
+    base = q_with()
+    assert float(np.max(np.abs(q_with(w=1.0) - base))) == 0.0
+    assert float(np.max(np.abs(q_with(w_task=0.1) - base))) > 1e-3
+
+
 @pytest.mark.parametrize(
     ("params", "fragment"),
     [
         ({"w": -1.0}, "strategy.w must be a finite number >= 0"),
+        ({"w_task": -0.01}, "strategy.w_task must be a finite number >= 0"),
         ({"lam": 0.0}, "strategy.lam must be a finite number > 0"),
         ({"tau": math.nan}, "strategy.tau must be a finite number"),
         ({"null_damping": -0.1}, "strategy.null_damping must be a finite number >= 0"),

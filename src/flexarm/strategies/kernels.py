@@ -54,7 +54,8 @@ def eps1_of(
     Codes: 0 ``pseudoinverse``, 1 ``vibration``, 2 ``vibration_mobility``, 3 ``weighted``,
     4 ``damped_vibration``, 5 ``task_priority``, 6 ``manipulability_gradient``,
     7 ``switching``, 8 ``planned``.
-    ``t`` is the time [s] (only ``planned``, whose self-motion is a function of time, reads it).
+    ``t`` is the time [s] (``planned``, whose self-motion is a function of time, and
+    ``weighted``, whose speed weight depends on the task's phase, read it).
     ``diag`` receives the strategy's declared diagnostics in order.  The kernels take their
     scratch arrays from the arena ``ar`` (emptied here), so that a step allocates nothing.
     ``Apv`` are the chain's partial velocities at the state (the dynamics' workspace).  The
@@ -72,7 +73,7 @@ def eps1_of(
             ),
         )
     elif code == 3:
-        copy_into(out, weighted_kernel(params, model, qd, dd, N, qdd_p, Ms, f, Apv, diag, ar))
+        copy_into(out, weighted_kernel(params, t, model, qd, dd, N, qdd_p, Ms, f, Apv, diag, ar))
     elif code == 4:
         copy_into(out, damped_vibration_kernel(params, model, dd, N, qdd_p, Ms, f, diag, ar))
     elif code == 5:

@@ -1,7 +1,8 @@
 """``qp``: the ``weighted`` objective as a quadratic program per step, with the joint limits.
 
 Each step minimises ``weighted``'s objective (:mod:`flexarm.strategies.weighted`: the
-tip-weighted vibration task, the self-motion speed at the horizon ``tau``, the regularisation)
+tip-weighted vibration task, the self-motion speed at the horizon ``tau`` with the weight
+``w_task`` during the commanded motion and ``w`` after it, the regularisation)
 over eps1, subject to the model file's ``[limits]`` on the joint accelerations the step
 produces, ``q'' = q''_0 + N eps1`` with ``q''_0 = J^+ (x''_c - J' q') - N q' / T`` (``T``:
 ``null_damping``, which the caller applies after the strategy)::
@@ -168,8 +169,9 @@ class QP(Strategy):
     """``weighted``'s objective as a QP with the joint limits (module docstring).
 
     Attributes:
-        w, lam, tau, xi_c: ``weighted``'s objective
-            (:class:`~flexarm.strategies.weighted.Weighted`).
+        w, w_task, lam, tau, xi_c: ``weighted``'s objective
+            (:class:`~flexarm.strategies.weighted.Weighted`; ``w_task`` is the speed weight
+            while ``t <= motion_end``, ``w`` after).
         horizon: look-ahead h of the speed rows ``|q' + h q''| <= qd`` (and, for the continuous
             schemes, of the position rows) [s]; 0: ``max(qd_gain, 10 ms)``.
         brake: the deceleration the position rows plan to stop with [rad/s^2]; 0: half the
@@ -181,6 +183,7 @@ class QP(Strategy):
     """
 
     w: float = 0.1
+    w_task: float = 0.012
     lam: float = 0.02
     tau: float = 0.5
     xi_c: float | tuple[float, ...] = 0.7
@@ -203,6 +206,7 @@ class QP(Strategy):
 
     def __post_init__(self) -> None:
         check_positive("w", self.w, allow_zero=True)
+        check_positive("w_task", self.w_task, allow_zero=True)
         check_positive("lam", self.lam)
         check_positive("tau", self.tau)
         check_positive("horizon", self.horizon, allow_zero=True)
@@ -320,8 +324,9 @@ class QP(Strategy):
         """Solve the step's QP; relax the limit rows by the least slack if it is infeasible."""
         ctx = step
         nq = ctx.q.shape[0]
+        w = self.w_task if ctx.t <= ctx.motion_end else self.w  # as weighted: by the phase
         obj = weighted_objective(
-            ctx, self.w, self.lam, self.tau, _xi_vector(self.xi_c, ctx.phi.shape[0])
+            ctx, w, self.lam, self.tau, _xi_vector(self.xi_c, ctx.phi.shape[0])
         )
         qdd0 = ctx.qdd_p.copy()
         if self.null_damping > 0:  # the caller applies eps1 - q' / T

@@ -18,11 +18,18 @@ step, in the velocity-level form of eq. (31) with a horizon ``tau``::
   horizon ``tau`` instead of 3 dt / 2: the result does not depend on dt); ``L`` is the arm's
   reach, so ``w`` and ``lambda`` are dimensionless.
 * ``lambda`` regularises where A loses rank (the algorithmic singularity).
+* The speed weight follows the task's phase: ``w_task`` while the end-effector motion is
+  commanded (``t <= motion_end`` of the task, shaper delays included), ``w`` after it.  During
+  the motion the joints must move anyway and a light weight leaves the self-motion to the
+  vibration task; after it the arm must settle, and the heavier ``w`` (with ``null_damping``)
+  stops the self-motion.  One constant weight cannot serve both: on the four-link arm the
+  joints come to rest only for ``w >= ~0.055``, on the five-joint arm the vibration is lower
+  than the pseudo-inverse's only for ``w <= ~0.03`` (docs/strategies.md, "weighted").
 
 The minimiser is closed form, ``eps = H^-1 (A^T W^2 b - w L^2 N q' / tau)`` with
 ``H = A^T W^2 A + w L^2 N + lambda^2 L^2 I`` (symmetric positive definite for lambda > 0),
-solved by Cholesky in the compiled kernel.  ``null_damping`` (on by default) then stops the
-self-motion once the task has ended.
+solved by Cholesky in the compiled kernel (``w`` standing for ``w_task`` during the motion).
+``null_damping`` (on by default) then stops the self-motion once the task has ended.
 """
 
 from __future__ import annotations
@@ -78,6 +85,7 @@ def tip_mode_weights(
 @njit
 def weighted_kernel(
     params: FloatArray,
+    t: float,
     model: ArmModel,
     qd: FloatArray,
     dd: FloatArray,
@@ -89,8 +97,11 @@ def weighted_kernel(
     diag: FloatArray,
     ar: Arena,
 ) -> FloatArray:
-    """The closed-form minimiser (module docstring); params ``[w, lambda, tau, xi_c...]``.
+    """The closed-form minimiser (module docstring) at time ``t`` [s].
 
+    params: ``[w, lambda, tau, xi_c (n_F), w_task]``, then the task's ``motion_end`` [s] and
+    ``null_damping`` (the tail of :meth:`Strategy.packed_params`): ``w_task`` replaces ``w``
+    while ``t <= motion_end``.
     diag: the residual |A eps - b| [sqrt(kg) m/s^2] and |eps| [rad/s^2].
     """
     nq = model.n_q
@@ -98,6 +109,8 @@ def weighted_kernel(
     w = params[0]
     lam = params[1]
     tau = params[2]
+    if t <= params[params.shape[0] - 2]:  # during the commanded motion (motion_end)
+        w = params[3 + nf]  # w_task
     A, b, omega, P = vibration_task(model, params[3 : 3 + nf], dd, N, qdd_p, Ms, f, ar)
     W = tip_mode_weights(model, Apv, omega, P, ar)
     L2 = 0.0
@@ -143,8 +156,9 @@ class Weighted(Strategy):
     """Vibration task against self-motion speed, weighted per step (module docstring).
 
     Attributes:
-        w: weight of the self-motion speed term [-] (larger: slower joints, less vibration
-            control).
+        w: weight of the self-motion speed term after the commanded motion [-] (larger: slower
+            joints, less vibration control).
+        w_task: the same weight during the commanded motion (``t <= motion_end``) [-].
         lam: regularisation lambda [-] (keeps the step bounded where A loses rank).
         tau: horizon of the self-motion speed term [s].
         xi_c: the modal damping ratio the vibration task imposes, one number or one per mode.
@@ -152,6 +166,7 @@ class Weighted(Strategy):
     """
 
     w: float = 0.1
+    w_task: float = 0.012
     lam: float = 0.02
     tau: float = 0.5
     xi_c: float | tuple[float, ...] = 0.7
@@ -165,6 +180,7 @@ class Weighted(Strategy):
 
     def __post_init__(self) -> None:
         check_positive("w", self.w, allow_zero=True)
+        check_positive("w_task", self.w_task, allow_zero=True)
         check_positive("lam", self.lam)
         check_positive("tau", self.tau)
         check_positive("null_damping", self.null_damping, allow_zero=True)
@@ -177,5 +193,6 @@ class Weighted(Strategy):
         Vibration.bind(self, n_q, n_f)  # type: ignore[arg-type]
 
     def kernel_params(self, n_q: int, n_f: int) -> FloatArray:
-        """``[w, lam, tau, xi_c (n_F)]``."""
-        return np.concatenate(([self.w, self.lam, self.tau], _xi_vector(self.xi_c, n_f)))
+        """``[w, lam, tau, xi_c (n_F), w_task]``."""
+        xi = _xi_vector(self.xi_c, n_f)
+        return np.concatenate(([self.w, self.lam, self.tau], xi, [self.w_task]))
