@@ -22,7 +22,7 @@ import flexarm
 from flexarm.compare import row_of, strategy_config
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
-DEFAULTS = {"w": 0.1, "lam": 0.02, "tau": 0.5, "null_damping": 0.5}
+DEFAULTS = {"w": 0.1, "w_task": 0.012, "lam": 0.02, "tau": 0.5, "null_damping": 0.5}
 
 
 def metrics(cfg: flexarm.Config) -> dict[str, float]:
