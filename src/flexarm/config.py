@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import copy
 import difflib
+import functools
 import math
 import os
 import re
@@ -631,17 +632,25 @@ def to_dict(config: Config) -> dict[str, Any]:
     ``from_dict(to_dict(c)) == c``.  Keys whose value is ``None`` (``simulation.t_end``) are
     omitted.
     """
-    arm = config.arm
+    return {"arm": _arm_dict(config.arm), **_body_dict(config)}
+
+
+def _arm_dict(arm: Arm) -> dict[str, Any]:
+    """The ``[arm]`` table of :func:`to_dict`."""
+    return {
+        "name": arm.name,
+        "stiffening": arm.stiffening,
+        "truncation": arm.truncation,
+        "gravity": list(arm.gravity),
+        "payload": {"mass": arm.payload.mass, "inertia": arm.payload.inertia},
+        "links": [_link_dict(link) for link in arm.links],
+    }
+
+
+def _body_dict(config: Config) -> dict[str, Any]:
+    """The tables of :func:`to_dict` after ``[arm]`` (initial, task, strategy, simulation...)."""
     sim = config.simulation
     out: dict[str, Any] = {
-        "arm": {
-            "name": arm.name,
-            "stiffening": arm.stiffening,
-            "truncation": arm.truncation,
-            "gravity": list(arm.gravity),
-            "payload": {"mass": arm.payload.mass, "inertia": arm.payload.inertia},
-            "links": [_link_dict(link) for link in arm.links],
-        },
         "initial": {
             "q_deg": [_deg(v) for v in config.initial.q],
             "qd_deg_s": [_deg(v) for v in config.initial.qd or ()],
@@ -705,14 +714,37 @@ def dumps(config: Config | Mapping[str, Any]) -> str:
     Raises:
         InvalidConfig: for a value TOML cannot hold (``None``, an object).
     """
-    d = to_dict(config) if isinstance(config, Config) else config
+    cached = isinstance(config, Config) and _hashable(config.arm)
+    d = {} if cached else to_dict(config) if isinstance(config, Config) else config
     if not isinstance(d, Mapping):
         raise InvalidConfig(f"dumps needs a Config or a table, got {_typed(d)}", value=d)
     try:
-        body = tomli_w.dumps(_plain(d))  # type: ignore[arg-type]
+        if cached:
+            assert isinstance(config, Config)
+            # the [arm] table, most of the text, is written once per arm: runs set up from
+            # code (a sweep, a batch) store their model file without rewriting the same arm
+            body = _arm_toml(config.arm) + "\n" + tomli_w.dumps(_plain(_body_dict(config)))  # type: ignore[arg-type]
+        else:
+            body = tomli_w.dumps(_plain(d))  # type: ignore[arg-type]
     except TypeError as exc:
-        raise InvalidConfig(f"the model cannot be written to TOML: {exc}", value=d) from None
+        raise InvalidConfig(
+            f"the model cannot be written to TOML: {exc}", value=config if cached else d
+        ) from None
     return "# flexarm model file (written by flexarm.config.dumps)\n\n" + body
+
+
+@functools.lru_cache(maxsize=32)
+def _arm_toml(arm: Arm) -> str:
+    """The ``[arm]`` table as TOML (what ``tomli_w`` writes first for :func:`to_dict`)."""
+    return tomli_w.dumps(_plain({"arm": _arm_dict(arm)}))  # type: ignore[arg-type]
+
+
+def _hashable(value: object) -> bool:
+    try:
+        hash(value)
+    except TypeError:
+        return False
+    return True
 
 
 # --------------------------------------------------------------------------------------------

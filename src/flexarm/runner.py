@@ -614,7 +614,8 @@ def run_batch(
     on as many cores, each in its own arrays, with no extra compilation: a batch reuses the
     cached single-run loop.  Runs that need the Python-driven loop (a Python strategy, the
     adaptive scheme) run in the same pool, one GIL at a time.  The results equal those of
-    :func:`run_config` run by run, bit for bit.
+    :func:`run_config` run by run, bit for bit.  The runs are set up (Python) in the calling
+    thread while the workers step the ones set up before, so the setup overlaps the stepping.
 
     Args:
         configs: the run descriptions.
@@ -628,8 +629,7 @@ def run_batch(
     import os
     from concurrent.futures import ThreadPoolExecutor
 
-    runs = [_setup_config(c, outputs, "") for c in configs]
-    n = len(runs)
+    n = len(configs)
     if n == 0:
         return []
     workers = max(1, min(n, threads if threads is not None else (os.cpu_count() or 1)))
@@ -646,10 +646,17 @@ def run_batch(
             copies[key] = _copy_model(run.built.model)
         return _execute(run, None, copies[key])
 
+    runs: list[_Run] = []
     outcomes: list[Outcome] = []
     with ThreadPoolExecutor(max_workers=workers) as pool:
-        for k, out in enumerate(pool.map(work, runs)):
-            outcomes.append(out)
+        futures = []
+        for c in configs:
+            # set up in this thread (its warnings and errors are the caller's, in order) while
+            # the workers step the runs already submitted: the compiled loops release the GIL
+            runs.append(_setup_config(c, outputs, ""))
+            futures.append(pool.submit(work, runs[-1]))
+        for k, fut in enumerate(futures):
+            outcomes.append(fut.result())
             if progress is not None:
                 progress((k + 1) / n)
     return [_result(r, o) for r, o in zip(runs, outcomes, strict=True)]
