@@ -614,8 +614,9 @@ def run_batch(
     on as many cores, each in its own arrays, with no extra compilation: a batch reuses the
     cached single-run loop.  Runs that need the Python-driven loop (a Python strategy, the
     adaptive scheme) run in the same pool, one GIL at a time.  The results equal those of
-    :func:`run_config` run by run, bit for bit.  The runs are set up (Python) in the calling
-    thread while the workers step the ones set up before, so the setup overlaps the stepping.
+    :func:`run_config` run by run, bit for bit.  With several threads the runs are set up
+    (Python) in the calling thread while the workers step the ones set up before, so the setup
+    overlaps the stepping; with one, everything runs in the calling thread.
 
     Args:
         configs: the run descriptions.
@@ -648,6 +649,13 @@ def run_batch(
 
     runs: list[_Run] = []
     outcomes: list[Outcome] = []
+    if workers == 1:  # in this thread: a worker would wait for the GIL the setup holds
+        runs = [_setup_config(c, outputs, "") for c in configs]
+        for k, run in enumerate(runs):
+            outcomes.append(_execute(run, None))
+            if progress is not None:
+                progress((k + 1) / n)
+        return [_result(r, o) for r, o in zip(runs, outcomes, strict=True)]
     with ThreadPoolExecutor(max_workers=workers) as pool:
         futures = []
         for c in configs:
