@@ -135,7 +135,7 @@ SCHEMA: dict[str, Var] = {
     "norm_Q": Var(
         (),
         "s",
-        "spectral norm of Q, eq. (31) (its Frobenius bound below q_tol)",
+        "spectral norm of Q, eq. (31)",
         "norm_Q_s",
         "diagnostic",
     ),

@@ -94,7 +94,7 @@ class Diagnostic(NamedTuple):
 RESIDUAL = Diagnostic("residual", "kg^0.5 m/s^2", "least-squares residual |A eps1 - b|")
 EPS1_NORM = Diagnostic("eps1_norm", "rad/s^2", "norm of eps1")
 RANK_Q = Diagnostic("rank_Q", "1", "numerical rank of Q, eq. (31)")
-NORM_Q = Diagnostic("norm_Q", "s", "spectral norm of Q, eq. (31) (its Frobenius bound below q_tol)")
+NORM_Q = Diagnostic("norm_Q", "s", "spectral norm of Q, eq. (31)")
 
 #: The diagnostics of the paper's strategies (NaN in a Result whose strategy has not them).
 DIAGNOSTIC_KEYS = ("residual", "eps1_norm", "rank_Q", "norm_Q")

@@ -148,20 +148,20 @@ def vibration_solve(
     f: FloatArray,
     ar: Arena,
     lapack: bool = False,
-) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, float]:
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, float, int]:
     """The least-squares self-motion of eqs. (17)-(26): eps1 = A^+ b (:func:`vibration_task`).
 
     Returns:
-        ``(eps1, A_pinv, A, b, residual)`` with ``residual = |A eps1 - b|``; every array
-        comes from the scratch arena ``ar``.
+        ``(eps1, A_pinv, A, b, residual, rank)`` with ``residual = |A eps1 - b|`` and the
+        numerical rank of A; every array comes from the scratch arena ``ar``.
     """
     nq = N.shape[0]
     nf = K.shape[0]
     A, b, _, _ = vibration_task(K, C, xi_c, dd, N, qdd_p, Ms, f, ar)
     if lapack:
-        A_pinv = pinv_lapack(A, atol, rtol)[0]
+        A_pinv, rank = pinv_lapack(A, atol, rtol)[:2]
     else:
-        A_pinv = pinv_abs_a(A, atol, rtol, ar)[0]
+        A_pinv, rank = pinv_abs_a(A, atol, rtol, ar)[:2]
     eps1 = take1(ar, nq)
     for j in range(nq):
         for i in range(nf):
@@ -172,7 +172,7 @@ def vibration_solve(
         for j in range(nq):
             r += A[i, j] * eps1[j]
         res += r * r
-    return eps1, A_pinv, A, b, math.sqrt(res)
+    return eps1, A_pinv, A, b, math.sqrt(res), rank
 
 
 @njit(inline="always")
@@ -197,7 +197,7 @@ def vibration_kernel(
 ) -> FloatArray:
     """Case 2, eq. (26) with eps2 = 0; params ``[atol, rtol, lapack, xi_c...]``; diag."""
     nf = model.n_f
-    eps1, _, _, _, res = vibration_solve(
+    eps1, _, _, _, res, _ = vibration_solve(
         model.K,
         model.C,
         params[0],
@@ -234,11 +234,11 @@ def vibration_mobility_kernel(
 
     params ``[atol, rtol, q_tol, horizon, lapack, xi_c...]`` (horizon NaN: the scheme's own velocity
     map, or :data:`DEFAULT_HORIZON` for continuous schemes); diag (residual, |eps1|, rank Q,
-    |Q|: its spectral norm, or its Frobenius norm where that is below ``q_tol``).
+    |Q|), rank and norm 0 where rank A = rank N (then Q = 0 exactly).
     """
     nq = model.n_q
     nf = model.n_f
-    eps1_v, A_pinv, A, _, res = vibration_solve(
+    eps1_v, A_pinv, A, _, res, rank_A = vibration_solve(
         model.K,
         model.C,
         params[0],
@@ -252,6 +252,19 @@ def vibration_mobility_kernel(
         ar,
         params[4] != 0.0,
     )
+    if params[4] == 0.0:
+        # the rows of A = P^T G N lie in the range of the projector N, whose rank is its trace
+        # (n_R - rank J); when A has that rank, A^+ A = N and Q = N (I - A^+ A) = 0 exactly, so
+        # eps2 has no effect (with one redundant joint, at every step): no need to form Q
+        tr_N = 0.0
+        for i in range(nq):
+            tr_N += N[i, i]
+        if rank_A == int(tr_N + 0.5):
+            diag[0] = res
+            diag[1] = _norm(eps1_v)
+            diag[2] = 0.0
+            diag[3] = 0.0
+            return eps1_v
     hz = params[3]
     if not math.isfinite(hz):
         hz = qd_gain if math.isfinite(qd_gain) else DEFAULT_HORIZON
@@ -269,21 +282,8 @@ def vibration_mobility_kernel(
             for k in range(nq):
                 acc += N[i, k] * free[k, j]
             Pi[i, j] = acc
-    # every singular value is at most the Frobenius norm: below the absolute floor q_tol,
-    # Q^+ = 0 and rank 0 without an SVD (with one redundant joint Q is rounding noise at every
-    # step); |Q| is then reported as that norm, an upper bound of the spectral norm
-    fro = 0.0
-    for i in range(nq):
-        for j in range(nq):
-            fro += Pi[i, j] * Pi[i, j]
-    fro = math.sqrt(fro)
     if params[4] != 0.0:
         Pi_pinv, rank_Q, sQ = pinv_lapack(Pi, params[2], params[1])
-    elif fro <= params[2]:
-        Pi_pinv = take(ar, nq, nq)
-        rank_Q = 0
-        sQ = take1(ar, nq)
-        sQ[0] = fro
     else:
         Pi_pinv, rank_Q, sQ = pinv_abs_a(Pi, params[2], params[1], ar)
     H = take1(ar, nq)
