@@ -436,6 +436,9 @@ def test_a_cold_kernel_cache_is_announced_at_a_terminal(tmp_path, monkeypatch):
     buf = io.StringIO()
     monkeypatch.setattr(cli, "err_console", Console(file=buf, force_terminal=True, width=300))
     monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
+    with cli._progress(simulates=False):  # plot and report: nothing is compiled
+        pass
+    assert buf.getvalue() == ""
     with cli._progress():
         pass
     assert "compiling the simulation kernels" in buf.getvalue()

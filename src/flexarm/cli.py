@@ -173,19 +173,22 @@ UnsetOption = Annotated[
 
 
 @contextmanager
-def _progress() -> Iterator[Callable[[str], Callable[[float], None]]]:
+def _progress(simulates: bool = True) -> Iterator[Callable[[str], Callable[[float], None]]]:
+    """Progress bars on stderr; ``simulates``: the command runs the compiled kernels."""
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
-    from flexarm import _jit
+    # at a terminal, the bars would sit still for the minute numba takes: say why (commands
+    # that only draw saved results neither compile nor import numba)
+    if simulates and err_console.is_terminal:
+        from flexarm import _jit
 
-    # at a terminal, the bars would sit still for the minute numba takes: say why
-    if err_console.is_terminal and _jit.cache_is_cold():
-        err_console.print(
-            "flexarm: first run of this version: compiling the simulation kernels for this "
-            "machine (once, about 1-2 minutes); later runs load them in about a second from "
-            f"{escape(_jit.cache_dir())}",
-            soft_wrap=True,
-        )
+        if _jit.cache_is_cold():
+            err_console.print(
+                "flexarm: first run of this version: compiling the simulation kernels for "
+                "this machine (once, about 1-2 minutes); later runs load them in about a "
+                f"second from {escape(_jit.cache_dir())}",
+                soft_wrap=True,
+            )
 
     prog = Progress(
         TextColumn("{task.description:<34}"),
@@ -698,7 +701,7 @@ def plot(
         from flexarm.plotting import save_standard_figures
 
         paths: list[Path] = []
-        with _progress() as factory:
+        with _progress(simulates=False) as factory:
             for ext in exts:
                 paths += list(
                     save_standard_figures(
@@ -720,7 +723,7 @@ def report(
         from flexarm.plotting import save_standard_figures
         from flexarm.report import write_report
 
-        with _progress() as factory:
+        with _progress(simulates=False) as factory:
             figs = save_standard_figures(rs, out / "figures", progress=factory("figures"))
         path = write_report(rs, None, out, figs, paper={})
         console.print(f"report: {escape(str(path))}", soft_wrap=True)
