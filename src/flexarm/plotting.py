@@ -163,12 +163,18 @@ def _red_note(ax: Axes, x: float, y: float, text: str, va: str) -> None:
     )
 
 
+def _plot_stop(ax: Axes, x: float, y: float, ms: float = 10, **style: Any) -> None:
+    """The X that marks where a run stopped (``style``: colour, label, zorder, ...; red)."""
+    style.setdefault("color", "red")
+    ax.plot([x], [y], ls="none", marker="X", ms=ms, **style)
+
+
 def _mark_divergence(ax: Axes, r: Result, y: float) -> None:
     if not r.diverged:
         return
     ts = _stop_time(r)
     note = f"diverged at t = {ts:.3f} s"
-    ax.plot([ts], [y], ls="none", marker="X", ms=10, color="red", label=note, zorder=5)
+    _plot_stop(ax, ts, y, label=note, zorder=5)
     ax.annotate(
         note,
         xy=(ts, y),
@@ -524,11 +530,10 @@ def plot_manipulability(results: Results) -> Figure:
             # in the legend, not as text: several cases may stop at the same place
             ts = _stop_time(r)
             for ax, y in ((ax_m, m), (ax_s, s)):
-                ax.plot(
-                    [ts],
-                    [_last_finite(y)],
-                    ls="none",
-                    marker="X",
+                _plot_stop(
+                    ax,
+                    ts,
+                    _last_finite(y),
                     ms=9,
                     color=color,
                     markeredgecolor="red",
@@ -1368,16 +1373,7 @@ def plot_self_motion_map(smap: Any, result: Result | None = None) -> Figure:
                     f"diverged at t = {ts:.3f} s (q2 = {q_run[i_end, 1] * deg:.1f} deg; "
                     f"{dist[i_end] * deg:.0f} deg from the curve)"
                 )
-                ax_t.plot(
-                    [xr_[i_end]],
-                    [t_run[i_end]],
-                    ls="none",
-                    marker="X",
-                    ms=10,
-                    color="red",
-                    label=note,
-                    zorder=5,
-                )
+                _plot_stop(ax_t, xr_[i_end], t_run[i_end], label=note, zorder=5)
                 for ax in axes[:4]:
                     ax.axvline(xr_[i_end], color="red", ls=":", lw=1.2)
             _finish(
@@ -1491,15 +1487,8 @@ def plot_self_motion_map(smap: Any, result: Result | None = None) -> Figure:
                 fin_i = np.flatnonzero(np.isfinite(c1))
                 if fin_i.size:
                     i_end = int(fin_i[-1])
-                    ax.plot(
-                        [c1[i_end]],
-                        [c2[i_end]],
-                        ls="none",
-                        marker="X",
-                        ms=10,
-                        color="red",
-                        label=f"diverged at t = {_stop_time(result):.3f} s",
-                    )
+                    note = f"diverged at t = {_stop_time(result):.3f} s"
+                    _plot_stop(ax, c1[i_end], c2[i_end], label=note)
         ax.set_title(ptitle, fontsize="medium")
         ax.set_xlabel("q1 [deg]")
         ax.set_ylabel("q2 [deg]")
@@ -1667,16 +1656,8 @@ def plot_side_by_side(results: Results) -> Figure:
             if zoom is not None:  # off scale: at the edge, just inside
                 yq = _inside(yq, zoom)
             for ax, y in ((ax_q, yq), (ax_v, _last_finite(v)), (ax_e, _last_finite(e))):
-                ax.plot(
-                    [ts],
-                    [y],
-                    ls="none",
-                    marker="X",
-                    ms=9,
-                    color="red",
-                    clip_on=False,
-                    zorder=5,
-                    label=f"{r.status} (run stopped)",
+                _plot_stop(
+                    ax, ts, y, ms=9, clip_on=False, zorder=5, label=f"{r.status} (run stopped)"
                 )
         if zoom is not None and _peak(qd) > zoom[1]:
             a = np.where(np.isfinite(qd), np.abs(qd), -np.inf)
@@ -1772,7 +1753,7 @@ def plot_joint_speed_comparison(results: Results) -> Figure:
             ts = _stop_time(r)
             yq = _last_finite(nq) if zoom is None else _inside(_last_finite(nq), zoom)
             for ax, y in ((ax_q, yq), (ax_v, _last_finite(v))):
-                ax.plot([ts], [y], ls="none", marker="X", ms=9, color="red", zorder=5)
+                _plot_stop(ax, ts, y, ms=9, zorder=5)
             ax_b.plot(
                 pos,
                 np.zeros(len(pos)),
