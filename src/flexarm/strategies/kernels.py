@@ -112,8 +112,8 @@ def self_motion_of(strategy: Strategy, step: StepContext) -> SelfMotion:
     c = np.ascontiguousarray
     q, qd, d, dd = (c(x, dtype=np.float64) for x in (step.q, step.qd, step.phi, step.phid))
     n_q, n_f = q.shape[0], d.shape[0]
-    own = np.asarray(strategy.kernel_params(n_q, n_f), dtype=np.float64)
-    params = c(np.concatenate((own, [float(step.motion_end), 0.0])))  # null_damping off here
+    params = strategy.packed_params(n_q, n_f, float(step.motion_end))  # the loop's layout
+    params[-1] = 0.0  # null_damping off here
     psi = np.concatenate((q, d))
     Apv = chain(step.model, psi, np.zeros_like(psi)).A  # the partial velocities (weighted)
     diag = np.zeros(len(strategy.diagnostics))
