@@ -456,6 +456,9 @@ def child_compile() -> dict[str, Any]:
     from flexarm import _jit
 
     out["flexarm_file"] = flexarm.__file__
+    from flexarm import _aot
+
+    out["aot"] = _aot.available()
     out["cache_dir"] = _jit.cache_dir()
     out["source_key"] = _jit._source_key()
     cfgs = {case: case_config(case) for case in CASES}
@@ -799,9 +802,14 @@ def section_compile(cfg: Settings) -> None:
     header(4, "compile time (child processes, NUMBA_CACHE_DIR = a fresh empty directory)")
     cold = run_child("compile", env=snapshot_env())
     warm = run_child("compile", env=snapshot_env())
+    env = snapshot_env()
+    jit_cache = Path(env["NUMBA_CACHE_DIR"]).parent / "cache-jit"
+    jit_cache.mkdir(exist_ok=True)
+    jit = run_child("compile", env={**env, "NUMBA_CACHE_DIR": str(jit_cache), "FLEXARM_AOT": "0"})
     print(
         f"  on a copy of the source taken at the start (key {cold['source_key']}), imported "
-        f"from {Path(cold['flexarm_file']).parent.parent}"
+        f"from {Path(cold['flexarm_file']).parent.parent}; kernels compiled at install: "
+        f"{'yes' if cold['aot'] else 'NO (the first two columns are the JIT path too)'}"
     )
     labels = (
         ("import_runner", "import flexarm.runner (numba, kernels' modules)"),
@@ -812,16 +820,19 @@ def section_compile(cfg: Settings) -> None:
         ("ds_first", "then first run(...).ds (derived outputs)"),
         ("batch_first", "then first run_batch (2 runs, 2 threads)"),
     )
-    print(f"  {'':<50} {'cold [s]':>10} {'cached [s]':>11}   (wall; cpu in the JSON)")
+    print(
+        f"  {'':<50} {'cold [s]':>10} {'cached [s]':>11} {'cold, JIT only':>15}"
+        "   (wall; cpu in the JSON; JIT only: FLEXARM_AOT=0)"
+    )
     for key, label in labels:
-        print(f"  {label:<50} {cold[key][0]:>10.3f} {warm[key][0]:>11.3f}")
+        print(f"  {label:<50} {cold[key][0]:>10.3f} {warm[key][0]:>11.3f} {jit[key][0]:>15.3f}")
     print(
         f"  {'whole child process':<50} {cold['process_wall_s']:>10.3f} "
-        f"{warm['process_wall_s']:>11.3f}"
+        f"{warm['process_wall_s']:>11.3f} {jit['process_wall_s']:>15.3f}"
     )
     print(
         f"  peak resident memory of the child: cold {cold['vm']['peak']:.0f} MB, cached "
-        f"{warm['vm']['peak']:.0f} MB"
+        f"{warm['vm']['peak']:.0f} MB, cold JIT only {jit['vm']['peak']:.0f} MB"
     )
     print(
         f"  cache after the cold run: {cold['cache_files']} files, {cold['cache_mb']:.1f} MB "
@@ -834,11 +845,13 @@ def section_compile(cfg: Settings) -> None:
         )
     record("compile", "cold", cold)
     record("compile", "cached", warm)
+    record("compile", "cold_jit_only", jit)
     target(
         "cold compile (first Case 1 run)",
         cold["case1_first"][0],
-        f"then Case 2 {cold['case2_first'][0]:.3f} s, Case 3 {cold['case3_first'][0]:.3f} s, "
-        f".ds {cold['ds_first'][0]:.3f} s",
+        f"{'compiled at install' if cold['aot'] else 'JIT'}; then Case 2 "
+        f"{cold['case2_first'][0]:.3f} s, Case 3 {cold['case3_first'][0]:.3f} s, .ds "
+        f"{cold['ds_first'][0]:.3f} s; JIT only (FLEXARM_AOT=0) {jit['case1_first'][0]:.1f} s",
     )
     target(
         "cached start (first Case 1 run)",

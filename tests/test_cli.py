@@ -433,6 +433,9 @@ def test_a_cold_kernel_cache_is_announced_at_a_terminal(tmp_path, monkeypatch):
 
     if not _jit.ENABLED:
         pytest.skip("kernels are not compiled (FLEXARM_JIT=0)")
+    from flexarm import _aot
+
+    monkeypatch.setattr(_aot, "available", lambda: False)  # as without the install's build
     buf = io.StringIO()
     monkeypatch.setattr(cli, "err_console", Console(file=buf, force_terminal=True, width=300))
     monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
@@ -445,6 +448,11 @@ def test_a_cold_kernel_cache_is_announced_at_a_terminal(tmp_path, monkeypatch):
     assert _jit.cache_dir().startswith(str(tmp_path))
     (Path(_jit.cache_dir()) / "loop-1.py311.nbi").write_bytes(b"")  # a cached kernel
     buf.truncate(0)
+    with cli._progress():
+        pass
+    assert "compiling" not in buf.getvalue()
+    (Path(_jit.cache_dir()) / "loop-1.py311.nbi").unlink()  # cold again, but compiled at install
+    monkeypatch.setattr(_aot, "available", lambda: True)
     with cli._progress():
         pass
     assert "compiling" not in buf.getvalue()

@@ -23,6 +23,7 @@ import flexarm._jit
 import flexarm.schemes.paper
 import flexarm.schemes.rk4
 import flexarm.step
+from flexarm._aot import entry
 from flexarm.kinematics import jacobian, jacobian_dot_qd
 from flexarm.runner import simulate, start_task
 from flexarm.strategies.base import (
@@ -187,10 +188,11 @@ def test_compiled_and_uncompiled_runs_agree(tmp_path):
     assert flexarm._jit.ENABLED is True
     # evaluate is a numba dispatcher; it is compiled inside the scheme loops (which may be
     # loaded from numba's cache without compiling evaluate on its own), so the loops that were
-    # called from Python carry the signatures
+    # called from Python carry the signatures, or the calls went to the loops compiled at
+    # install (flexarm._aot)
     assert type(flexarm.step.evaluate).__name__ == "CPUDispatcher"
-    assert len(flexarm.schemes.paper.loop.signatures) >= 1
-    assert len(flexarm.schemes.rk4.loop.signatures) >= 1
+    for loop in (flexarm.schemes.paper.loop, flexarm.schemes.rk4.loop):
+        assert len(loop.signatures) >= 1 or entry(loop).used_compiled, loop
     bad = {k: e for k, e in errors.items() if not e <= 1e-10}
     assert not bad, bad
 

@@ -75,11 +75,16 @@ def cache_is_cold() -> bool:
     """True when kernels are compiled and none is cached yet for this source (a first run).
 
     The first run of a new version (or of an edited kernel module) compiles every kernel of
-    its path, about a minute on two cores; the command line says so before it starts.
+    its path, about a minute on two cores; the command line says so before it starts.  Not
+    cold when the kernels were compiled at install (:mod:`flexarm._aot`).
     """
     from pathlib import Path
 
-    return ENABLED and not any(Path(cache_dir()).rglob("*.nbi"))
+    if not ENABLED:
+        return False
+    from flexarm import _aot
+
+    return not _aot.available() and not any(Path(cache_dir()).rglob("*.nbi"))
 
 
 if ENABLED:

@@ -71,6 +71,7 @@ import numpy as np
 import pandas as pd
 from numpy.typing import NDArray
 
+from flexarm._aot import entry
 from flexarm.config import from_dict, to_dict
 from flexarm.exceptions import FlexarmWarning, InvalidConfig
 from flexarm.spec import Config
@@ -330,7 +331,7 @@ class Shooter:
         n = idx.shape[0]
         nfl = int(np.sum(np.asarray(ws["model"].nmodes) > 0))
         out = [np.zeros((n, 2)) for _ in range(5)] + [np.zeros((n, nfl))]
-        _kinematics(
+        entry(_kinematics)(
             ws["model"], ws["ta"], False, np.ascontiguousarray(time[idx]),
             np.ascontiguousarray(Q[idx]), np.ascontiguousarray(QD[idx]),
             np.ascontiguousarray(D[idx]), *out,
@@ -364,7 +365,7 @@ class Shooter:
 
             tau = np.zeros((rows, self.n_q))
             qdd = np.nan_to_num(QDD[:rows])
-            _torques(ws["model"], Q[:rows], QD[:rows], qdd, D[:rows], DD[:rows], tau)
+            entry(_torques)(ws["model"], Q[:rows], QD[:rows], qdd, D[:rows], DD[:rows], tau)
             for j in range(self.n_q):
                 if math.isfinite(v["tau"][j]):
                     parts.append(1.0 - _window_max(np.abs(tau[:, j]), w) / v["tau"][j])

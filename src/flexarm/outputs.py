@@ -24,6 +24,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
+from flexarm._aot import entry
 from flexarm._jit import njit
 from flexarm._linalg import norm2, pinv_2xn, rank_abs, svd, sym_eigh
 from flexarm.kinematics import chain_into, forward, jacobian
@@ -250,7 +251,7 @@ def centrelines(built: BuiltArm, Q: FloatArray, D: FloatArray, deformed: bool = 
     Dv = D if deformed else np.zeros_like(D)
     xs, _ = centreline_samples(built)
     # joint positions and link angles over time (the chain, positions only)
-    O, theta = _positions(m, np.ascontiguousarray(Q), np.ascontiguousarray(Dv))
+    O, theta = entry(_positions)(m, np.ascontiguousarray(Q), np.ascontiguousarray(Dv))
     out = [np.zeros((T, 1, 2))]
     for i, ms in enumerate(built.modesets):
         x = xs[i]
@@ -338,7 +339,7 @@ def derive(
     if "kinematics" in groups:
         nfl = len(built.flexible_links)
         arrs = [np.zeros((T, 2)) for _ in range(5)] + [np.zeros((T, nfl))]
-        _kinematics(m, task, prescribed, time, Q, QD, D, *arrs)
+        entry(_kinematics)(m, task, prescribed, time, Q, QD, D, *arrs)
         for name, a in zip(
             ("x_nominal", "xd_nominal", "x_actual", "x_desired", "xd_desired", "tip_deflection"),
             arrs,
@@ -348,19 +349,19 @@ def derive(
         out["tip_axial"] = axial_tip_displacement(m, D)
     if "torques" in groups:
         tau = np.zeros((T, m.n_q))
-        _torques(m, Q, QD, QDD, D, DD, tau)
+        entry(_torques)(m, Q, QD, QDD, D, DD, tau)
         out["tau"] = tau
     if "modal" in groups:
         om, eta, etad = np.zeros((T, nf)), np.zeros((T, nf)), np.zeros((T, nf))
         rA, nA, cp = np.zeros(T), np.zeros(T), np.zeros(T)
         if nf:
-            _modal(m, Q, QD, D, DD, om, eta, etad, rA, nA, cp)
+            entry(_modal)(m, Q, QD, D, DD, om, eta, etad, rA, nA, cp)
         else:
             rA[:], nA[:], cp[:] = np.nan, np.nan, np.nan
         out.update(omega=om, eta=eta, etad=etad, rank_A=rA, norm_A=nA, coupling=cp)
     if "jacobian" in groups:
         smin, smax, man = np.zeros(T), np.zeros(T), np.zeros(T)
-        _jacobian(m, Q, smin, smax, man)
+        entry(_jacobian)(m, Q, smin, smax, man)
         out.update(sigma_min=smin, sigma_max=smax, manipulability=man)
     if "centrelines" in groups:
         out["arm_nominal"] = centrelines(built, Q, D, deformed=False)

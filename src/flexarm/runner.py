@@ -31,6 +31,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
+from flexarm._aot import entry
 from flexarm._jit import njit
 from flexarm.exceptions import FlexarmWarning, InvalidConfig, SimulationError, UnreachableTask
 from flexarm.kinematics import forward, jacobian
@@ -70,7 +71,8 @@ def check_reachable(model: ArmModel, task: Task, times: FloatArray) -> None:
         return
     reach = float(np.sum(model.L))
     inner = max(0.0, 2.0 * float(np.max(model.L)) - reach)
-    k = _first_unreachable(inner, reach, task.arrays, np.ascontiguousarray(times, dtype=float))
+    times = np.ascontiguousarray(times, dtype=float)
+    k = entry(_first_unreachable)(inner, reach, task.arrays, times)
     if k >= 0:
         t = float(times[k])
         x = task.at(t)[0]
@@ -277,7 +279,7 @@ def _execute(run: _Run, progress: Progress | None, model: ArmModel | None = None
             *run.arrays,
         )
     elif run.compiled:
-        loop = importlib.import_module(run.scheme.module).loop
+        loop = entry(importlib.import_module(run.scheme.module).loop)
         chunk = T if progress is None else max(1, T // _PROGRESS_CHUNKS)
         n0 = 0
         while True:
@@ -408,7 +410,7 @@ SINGULAR_START = 1e-3
 
 def _warn_singular_start(model: ArmModel, q0: FloatArray) -> None:
     """Warn (FlexarmWarning) if the start configuration is at or near a singularity of J."""
-    s = np.linalg.svd(jacobian(model, np.asarray(q0, dtype=float)), compute_uv=False)
+    s = np.linalg.svd(entry(jacobian)(model, np.asarray(q0, dtype=float)), compute_uv=False)
     reach = float(np.sum(model.L))
     if s[-1] < SINGULAR_START * reach:
         warnings.warn(
@@ -433,7 +435,7 @@ def _limit_hit(run: _Run, rows: int) -> LimitHit | None:
         from flexarm.outputs import _torques
 
         tau = np.zeros((rows, run.built.model.n_q))
-        _torques(run.built.model, Q[:rows], QD[:rows], QDD[:rows], D[:rows], DD[:rows], tau)
+        entry(_torques)(run.built.model, Q[:rows], QD[:rows], QDD[:rows], D[:rows], DD[:rows], tau)
     return first_violation(run.limits, time[:rows], Q[:rows], QD[:rows], QDD[:rows], tau)
 
 
@@ -516,8 +518,8 @@ def start_task(built: BuiltArm, config: Config) -> Task:
     """Compile the config's task against its initial state."""
     q0 = np.asarray(config.initial.q, dtype=float)
     qd0 = np.asarray(config.initial.qd, dtype=float)
-    x0 = forward(built.model, q0)
-    xd0 = jacobian(built.model, q0) @ qd0
+    x0 = entry(forward)(built.model, q0)
+    xd0 = entry(jacobian)(built.model, q0) @ qd0
     assert config.task is not None
     return compile_task(config.task, x0, xd0, q0)
 

@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from flexarm._aot import entry
 from flexarm.model import ArmModel
 from flexarm.schemes.base import Outcome
 from flexarm.schemes.rk4 import stage
@@ -47,7 +48,9 @@ def run(
 
     nq = model.n_q
     nf = model.n_f
-    work = make_work(model)
+    work = entry(make_work)(model)
+    stage_ = entry(stage)
+    check_state_ = entry(check_state)
     scratch = np.zeros(DIAG.shape[1])
     window = [0.0, 0.0]
 
@@ -55,7 +58,7 @@ def run(
         y = np.ascontiguousarray(y)
         q, qd = y[:nq], y[nq : 2 * nq]
         d, dd = y[2 * nq : 2 * nq + nf], y[2 * nq + nf :]
-        qdd, ddd, _ = stage(
+        qdd, ddd, _ = stage_(
             model,
             task,
             prescribed,
@@ -100,11 +103,11 @@ def run(
         y = sol.y[:, -1]
     # evaluate the recorded accelerations at the samples, with the step after each as window
     for n in range(row):
-        stop, joint, speed = check_state(Q[n], QD[n], D[n], DD[n], qd_max)
+        stop, joint, speed = check_state_(Q[n], QD[n], D[n], DD[n], qd_max)
         if stop != 0:
             return Outcome(stop, n, joint, speed)
         t = float(time[n])
-        qdd, _, xdd_c = stage(
+        qdd, _, xdd_c = stage_(
             model,
             task,
             prescribed,

@@ -1,0 +1,268 @@
+"""Kernels compiled ahead of time, at install: a first run without a minute of numba.
+
+numba compiles the simulation core at the first call of a process with an empty cache: about
+70-90 s on two cores for the time loop, whose nine strategy kernels and inlined step are one
+large function (docs/performance.md, "Where the cold compile goes").  Later processes load it
+from the on-disk cache in under a second.  To spare a new user that minute, ``pip install``
+compiles the *entries* (the kernels that Python calls: the schemes' time loops, the
+reachability check, the output kernels) once more, ahead of time, into one extension module,
+``flexarm._aot_<key>``, with ``numba.pycc``:
+
+1. :func:`build` runs a short paper example under each scheme with every entry recording the
+   numba types of its arguments (the example's types are every arm's types: float64 arrays
+   of fixed rank and layout, the model's arrays read-only); the time loops themselves are not
+   run while recording;
+2. it exports each entry once per recorded signature, under a symbol that carries a hash of
+   that signature, and compiles the module for the installing machine's CPU, with the GIL
+   released around each call (as the JIT kernels' ``nogil``), so batches still run in
+   parallel threads.
+
+``<key>`` is the hash of the kernel sources (``_jit._source_key``; this file is not part of
+it): after an edit of any kernel module the name no longer matches and the JIT path takes
+over, so a stale compiled kernel is never called.  At run time :func:`entry` wraps a
+dispatcher.  A call whose argument types have a compiled symbol goes to it (the types are
+looked up once per numba fingerprint of the argument tuple, a C call of about a microsecond).
+Any other call, and every call without the module (``FLEXARM_AOT=0``, an edited source, a
+build without a C compiler), goes to the dispatcher, which compiles as before.  Both give the
+same results bit for bit (``tests/test_aot.py``).
+
+``python -m flexarm._aot [DIR]`` builds the module into DIR (default: next to this file, for
+an editable checkout).
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import importlib
+import os
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from flexarm import _jit
+
+#: Set ``FLEXARM_AOT=0`` to ignore the compiled module (always the JIT path).
+USE: bool = os.environ.get("FLEXARM_AOT", "1").strip().lower() not in ("0", "false", "no", "off")
+
+_MISSING = object()
+
+#: While :func:`build` runs: entry name -> {signature string: (kernel, argument types)}.
+_RECORD: dict[str, dict[str, tuple[Any, tuple[Any, ...]]]] | None = None
+
+#: The time loops: while recording they are not run (their JIT compile would be thrown away,
+#: the module compiles them itself) but return "row 1 not finite", so the run goes on with its
+#: initial row and the output kernels are still called.
+_DRY = {"flexarm.schemes.paper.loop": (1, 1, -1, 0.0), "flexarm.schemes.rk4.loop": (1, 1, -1, 0.0)}
+
+
+def module_name() -> str:
+    """The compiled module's name for this source: ``_aot_<hash of the kernel sources>``."""
+    return f"_aot_{_jit._source_key()}"
+
+
+@functools.cache
+def compiled_module() -> Any | None:
+    """The ahead-of-time module for this source, or None (not built, stale, or disabled)."""
+    if not (_jit.ENABLED and USE):
+        return None
+    try:
+        return importlib.import_module(f"flexarm.{module_name()}")
+    except ImportError:  # not built, or built for another source: the JIT path
+        return None
+    except Exception as exc:  # noqa: BLE001 - e.g. built against another NumPy's ABI
+        import warnings
+
+        from flexarm.exceptions import FlexarmWarning
+
+        warnings.warn(
+            f"flexarm: the kernels compiled at install do not load ({type(exc).__name__}: "
+            f"{exc}); they compile at first use instead (reinstall flexarm to rebuild them)",
+            FlexarmWarning,
+            stacklevel=2,
+        )
+        return None
+
+
+def available() -> bool:
+    """True when the kernels of this source were compiled at install."""
+    return compiled_module() is not None
+
+
+def _signature(args: tuple[Any, ...]) -> tuple[str, tuple[Any, ...]]:
+    import numba
+
+    types = tuple(numba.typeof(a, numba.core.typing.typeof.Purpose.argument) for a in args)
+    return ", ".join(str(t) for t in types), types
+
+
+def _symbol(name: str, signature: str) -> str:
+    digest = hashlib.sha1(signature.encode()).hexdigest()[:12]
+    return f"{name.removeprefix('flexarm.').replace('.', '_')}_{digest}"
+
+
+class Entry:
+    """A kernel as Python calls it: the compiled-at-install copy where there is one."""
+
+    __slots__ = ("_seen", "kernel", "name")
+
+    def __init__(self, kernel: Callable[..., Any]) -> None:
+        self.kernel = kernel
+        fn = getattr(kernel, "py_func", kernel)
+        self.name = f"{fn.__module__}.{fn.__qualname__}"
+        #: argument fingerprint -> the compiled function, or None (use the dispatcher)
+        self._seen: dict[bytes, Any] = {}
+
+    @property
+    def used_compiled(self) -> bool:
+        """True once a call of this process went to the compiled-at-install module."""
+        return any(fn is not None for fn in self._seen.values())
+
+    def compiled_for(self, *args: Any) -> Any | None:
+        """The compiled-at-install function these arguments would call, or None."""
+        mod = compiled_module()
+        if mod is None:
+            return None
+        from numba._dispatcher import compute_fingerprint
+
+        try:
+            fp = compute_fingerprint(args)
+        except (TypeError, ValueError, NotImplementedError):
+            return None
+        fn = self._seen.get(fp, _MISSING)
+        if fn is _MISSING:
+            fn = getattr(mod, _symbol(self.name, _signature(args)[0]), None)
+            self._seen[fp] = fn
+        return fn
+
+    def __call__(self, *args: Any) -> Any:
+        if _RECORD is not None:
+            sig, types = _signature(args)
+            _RECORD.setdefault(self.name, {})[sig] = (self.kernel, types)
+            dry = _DRY.get(self.name)
+            return self.kernel(*args) if dry is None else dry
+        fn = self.compiled_for(*args)
+        return (self.kernel if fn is None else fn)(*args)
+
+    def __repr__(self) -> str:
+        return f"Entry({self.name})"
+
+
+_ENTRIES: dict[int, Entry] = {}
+
+
+def entry(kernel: Callable[..., Any]) -> Callable[..., Any]:
+    """What Python calls for ``kernel`` (a kernel decorated with ``_jit.njit``).
+
+    With kernels not compiled (``FLEXARM_JIT=0``) it is ``kernel`` itself.
+    """
+    if not _jit.ENABLED:
+        return kernel
+    e = _ENTRIES.get(id(kernel))
+    if e is None or e.kernel is not kernel:
+        e = _ENTRIES[id(kernel)] = Entry(kernel)
+    return e
+
+
+# -- the build ---------------------------------------------------------------------------------
+
+
+def _scenarios(say: Callable[[str], None]) -> None:
+    """Run what a user runs first, so that every entry records its argument types."""
+    import warnings
+
+    import flexarm
+    from flexarm.config import from_dict, to_dict
+    from flexarm.reproduce import packaged_config
+
+    cfg = flexarm.load(packaged_config("paper.toml"))
+    base = to_dict(cfg)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        for scheme in ("paper", "rk4", "adaptive"):
+            d = dict(base)
+            d["simulation"] = {**base["simulation"], "scheme": scheme, "t_end": 0.05}
+            t0 = time.perf_counter()
+            res = flexarm.run(from_dict(d))
+            _ = res.ds
+            say(f"  {scheme} scheme: {time.perf_counter() - t0:.1f} s")
+
+
+def _release_gil_flags() -> Any:
+    """numba.pycc's Flags with the GIL released around each call (as the JIT's ``nogil``)."""
+    from numba.pycc import compiler
+
+    original = compiler.Flags
+
+    class Flags(original):  # type: ignore[misc, valid-type]
+        def __init__(self, *a: Any, **k: Any) -> None:
+            super().__init__(*a, **k)
+            self.release_gil = True
+
+    setattr(compiler, "Flags", Flags)  # noqa: B010 - a build-time patch of numba.pycc
+    return original
+
+
+def build(out_dir: str | os.PathLike[str], say: Callable[[str], None] = print) -> Path:
+    """Compile every entry of a first run into ``out_dir/_aot_<key>.<ext>``; return its path.
+
+    Takes a few minutes (the JIT compile of the example, then the module's own).  Older
+    ``_aot_*`` modules in ``out_dir`` are removed.
+    """
+    global _RECORD
+    if not _jit.ENABLED:
+        raise RuntimeError("FLEXARM_JIT=0: nothing to compile ahead of time")
+    import warnings
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    _RECORD = {}
+    try:
+        _scenarios(say)
+        record = _RECORD
+    finally:
+        _RECORD = None
+    say(f"flexarm: argument types recorded in {time.perf_counter() - t0:.0f} s")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # pycc's pending deprecation
+        from numba.pycc import CC, compiler
+
+    name = module_name()
+    cc = CC(name)
+    cc.output_dir = str(out)
+    cc.target_cpu = "host"
+    cc.verbose = False
+    n = 0
+    for entry_name, sigs in sorted(record.items()):
+        for sig, (kernel, types) in sorted(sigs.items()):
+            cc.export(_symbol(entry_name, sig), types)(kernel.py_func)
+            n += 1
+    t1 = time.perf_counter()
+    original = _release_gil_flags()
+    try:
+        cc.compile()
+    finally:
+        setattr(compiler, "Flags", original)  # noqa: B010
+    for old in out.glob("_aot_*"):
+        if not old.name.startswith(name + "."):
+            old.unlink()
+    path = next(out.glob(name + ".*"))
+    say(f"flexarm: {n} kernels compiled ahead of time in {time.perf_counter() - t1:.0f} s: {path}")
+    return path
+
+
+def main(argv: list[str] | None = None) -> None:
+    """``python -m flexarm._aot [DIR]``."""
+    args = sys.argv[1:] if argv is None else argv
+    build(args[0] if args else Path(__file__).parent)
+
+
+if __name__ == "__main__":
+    # run as a script this file is ``__main__``: build through the package's own module, whose
+    # ``_RECORD`` the entries read
+    from flexarm._aot import main as _main
+
+    _main()
