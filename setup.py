@@ -21,19 +21,12 @@ from setuptools.command.build_py import build_py
 HERE = Path(__file__).resolve().parent
 
 
-def _off(value: str) -> bool:
-    return value.strip().lower() in ("0", "false", "no", "off")
-
-
 class BuildPyAOT(build_py):
     """build_py, then the ahead-of-time kernel module beside the copied sources."""
 
     def run(self) -> None:
         """Copy the sources, then compile the kernels (unless ``FLEXARM_AOT=0``)."""
         super().run()
-        if _off(os.environ.get("FLEXARM_AOT", "1")) or _off(os.environ.get("FLEXARM_JIT", "1")):
-            print("flexarm: FLEXARM_AOT=0, kernels will compile at first use", file=sys.stderr)
-            return
         target = (
             HERE / "src" / "flexarm" if self.editable_mode else Path(self.build_lib) / "flexarm"
         )
@@ -41,10 +34,16 @@ class BuildPyAOT(build_py):
         os.environ["NUMBA_CACHE_DIR"] = cache  # the build's JIT cache: thrown away after
         sys.path.insert(0, str(HERE / "src"))
         try:
-            from flexarm._aot import build
+            from flexarm import _aot, _jit
 
+            if not (_jit.ENABLED and _aot.USE):  # the switches as flexarm reads them
+                print(
+                    "flexarm: FLEXARM_AOT=0 or FLEXARM_JIT=0, kernels compile at first use",
+                    file=sys.stderr,
+                )
+                return
             print("flexarm: compiling the kernels ahead of time (about 2-3 min)", file=sys.stderr)
-            build(target, say=lambda s: print(s, file=sys.stderr))
+            _aot.build(target, say=lambda s: print(s, file=sys.stderr))
         except Exception as exc:  # noqa: BLE001 - any failure leaves the JIT path, never a broken install
             print(
                 f"flexarm: WARNING: ahead-of-time kernels not built ({type(exc).__name__}: {exc}); "

@@ -32,20 +32,22 @@ an editable checkout).
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import hashlib
 import importlib
 import os
 import sys
 import time
-from collections.abc import Callable
+import warnings
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
 from flexarm import _jit
 
 #: Set ``FLEXARM_AOT=0`` to ignore the compiled module (always the JIT path).
-USE: bool = os.environ.get("FLEXARM_AOT", "1").strip().lower() not in ("0", "false", "no", "off")
+USE: bool = _jit.env_on("FLEXARM_AOT")
 
 _MISSING = object()
 
@@ -73,8 +75,6 @@ def compiled_module() -> Any | None:
     except ImportError:  # not built, or built for another source: the JIT path
         return None
     except Exception as exc:  # noqa: BLE001 - e.g. built against another NumPy's ABI
-        import warnings
-
         from flexarm.exceptions import FlexarmWarning
 
         warnings.warn(
@@ -171,8 +171,6 @@ def entry(kernel: Callable[..., Any]) -> Callable[..., Any]:
 
 def _scenarios(say: Callable[[str], None]) -> None:
     """Run what a user runs first, so that every entry records its argument types."""
-    import warnings
-
     import flexarm
     from flexarm.config import from_dict, to_dict
     from flexarm.reproduce import packaged_config
@@ -190,9 +188,12 @@ def _scenarios(say: Callable[[str], None]) -> None:
             say(f"  {scheme} scheme: {time.perf_counter() - t0:.1f} s")
 
 
-def _release_gil_flags() -> Any:
-    """numba.pycc's Flags with the GIL released around each call (as the JIT's ``nogil``)."""
-    from numba.pycc import compiler
+@contextlib.contextmanager
+def _gil_released_exports() -> Iterator[None]:
+    """Within: numba.pycc's exports release the GIL around each call (as the JIT's ``nogil``)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # pycc's pending deprecation
+        from numba.pycc import compiler
 
     original = compiler.Flags
 
@@ -202,20 +203,21 @@ def _release_gil_flags() -> Any:
             self.release_gil = True
 
     setattr(compiler, "Flags", Flags)  # noqa: B010 - a build-time patch of numba.pycc
-    return original
+    try:
+        yield
+    finally:
+        setattr(compiler, "Flags", original)  # noqa: B010
 
 
 def build(out_dir: str | os.PathLike[str], say: Callable[[str], None] = print) -> Path:
     """Compile every entry of a first run into ``out_dir/_aot_<key>.<ext>``; return its path.
 
-    Takes a few minutes (the JIT compile of the example, then the module's own).  Older
-    ``_aot_*`` modules in ``out_dir`` are removed.
+    Takes a few minutes (the JIT compile of the kernels the example calls outside the loops,
+    then the module's own).  Older ``_aot_*`` modules in ``out_dir`` are removed.
     """
     global _RECORD
     if not _jit.ENABLED:
         raise RuntimeError("FLEXARM_JIT=0: nothing to compile ahead of time")
-    import warnings
-
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
@@ -228,7 +230,7 @@ def build(out_dir: str | os.PathLike[str], say: Callable[[str], None] = print) -
     say(f"flexarm: argument types recorded in {time.perf_counter() - t0:.0f} s")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # pycc's pending deprecation
-        from numba.pycc import CC, compiler
+        from numba.pycc import CC
 
     name = module_name()
     cc = CC(name)
@@ -241,11 +243,8 @@ def build(out_dir: str | os.PathLike[str], say: Callable[[str], None] = print) -
             cc.export(_symbol(entry_name, sig), types)(kernel.py_func)
             n += 1
     t1 = time.perf_counter()
-    original = _release_gil_flags()
-    try:
+    with _gil_released_exports():
         cc.compile()
-    finally:
-        setattr(compiler, "Flags", original)  # noqa: B010
     for old in out.glob("_aot_*"):
         if not old.name.startswith(name + "."):
             old.unlink()

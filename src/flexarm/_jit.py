@@ -18,13 +18,14 @@ from typing import Any, TypeVar
 
 F = TypeVar("F", bound=Callable[..., Any])
 
+
+def env_on(name: str) -> bool:
+    """A switch from the environment: on unless ``name`` is set to 0/false/no/off."""
+    return os.environ.get(name, "1").strip().lower() not in ("0", "false", "no", "off")
+
+
 #: True when kernels are compiled (``FLEXARM_JIT`` not set to 0/false/no/off).
-ENABLED: bool = os.environ.get("FLEXARM_JIT", "1").strip().lower() not in (
-    "0",
-    "false",
-    "no",
-    "off",
-)
+ENABLED: bool = env_on("FLEXARM_JIT")
 
 
 def _source_key() -> str:
