@@ -98,10 +98,10 @@ if ENABLED:
     def njit(fn: F | None = None, **options: Any) -> Any:
         """Compile ``fn`` with numba (nopython, cached); usable bare or with options.
 
-        ``inline="always"`` (numba IR inlining) marks the small kernels of the per-step path:
-        a call that is not inlined passes every array of its tuple arguments (the arm model,
-        the work arrays) and costs about 10 ns per array in reference counting, more than the
-        arithmetic of such a kernel.
+        ``inline="always"`` (numba IR inlining) marks the kernels of the per-step path, the
+        dynamics of eq. (4) included: a call that is not inlined passes every array of its
+        tuple arguments (the arm model, the work arrays) and costs about 10 ns per array in
+        reference counting, more than the arithmetic of a small kernel.
         """
         options.setdefault("cache", True)
         options.setdefault("nogil", True)

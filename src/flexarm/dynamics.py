@@ -87,7 +87,7 @@ class Blocks(NamedTuple):
     tau_R: FloatArray
 
 
-@njit
+@njit(inline="always")
 def dynamics_into(
     model: ArmModel,
     psi: FloatArray,
@@ -104,6 +104,10 @@ def dynamics_into(
     chain's arrays and this kernel's scratch, so that a call allocates nothing.  The model's
     fields are bound to locals (trailing underscore) once per call: in numba, reading a
     NamedTuple field inside a loop costs an atomic reference-count pair per access.
+
+    Inlined into its callers (numba IR): a call boundary binds the model's and the workspace's
+    arrays afresh, about a hundred reference-count calls, which cost a third of a paper step
+    (docs/performance.md, "Inlined dynamics").
     """
     m_ = model.m
     s1_ = model.s1

@@ -67,7 +67,7 @@ class Chain(NamedTuple):
     thd: FloatArray
 
 
-@njit
+@njit(inline="always")
 def chain_into(
     model: ArmModel,
     psi: FloatArray,
