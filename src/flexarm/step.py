@@ -251,6 +251,7 @@ def finish(model: ArmModel, work: Work, d: FloatArray, dd: FloatArray) -> None:
 def evaluate(
     model: ArmModel,
     task: TaskArrays,
+    prescribed: bool,
     code: int,
     params: FloatArray,
     t: float,
@@ -269,9 +270,14 @@ def evaluate(
 ) -> None:
     """The resolved accelerations at a state with a compiled strategy, into ``work``.
 
+    One call of :func:`prepare` for both kinds of task, so that a loop holds one inlined copy
+    of the dynamics kernel (its compile time is most of the build's).
+
     Args:
         model: the arm.
-        task: the compiled end-effector task.
+        task: the compiled task.
+        prescribed: True for a prescribed joint motion: q'' is the task's (read at ``t``),
+            only the flexural equations (8) are solved, and the strategy is not called.
         code: the strategy's kernel code (:mod:`flexarm.strategies.kernels`).
         params: the strategy's parameters as an array.
         t: time [s].
@@ -287,52 +293,41 @@ def evaluate(
         kp: feedback gain on the nominal tip position [1/s^2].
         kd: feedback gain on the nominal tip velocity [1/s].
         work: scratch arrays (:func:`make_work`); afterwards ``work.qdd``, ``work.ddd``,
-            ``work.xdd`` (x''_c) and the blocks of the state.
-        diag: the strategy's diagnostics of this step (written).
+            ``work.xdd`` (x''_c; zero for a prescribed motion) and the blocks of the state.
+        diag: the strategy's diagnostics of this step (written; untouched when prescribed).
     """
-    command(model, task, t, lo, hi, q, qd, kp, kd, work.xdd)
+    if prescribed:
+        task_acc_into(task, t, work.qdd)
+        work.xdd[:] = 0.0
+    else:
+        command(model, task, t, lo, hi, q, qd, kp, kd, work.xdd)
     prepare(model, q, qd, d, dd, work)
-    eps1_of(
-        code,
-        params,
-        t,
-        model,
-        q,
-        qd,
-        d,
-        dd,
-        work.J,
-        work.Jp,
-        work.N,
-        work.qddp,
-        work.Ms,
-        work.f,
-        qd_base,
-        qd_gain,
-        work.ws[1],
-        diag,
-        work.eps1,
-        work.ar,
-    )
-    finish(model, work, d, dd)
-
-
-@njit(inline="always")
-def evaluate_prescribed(
-    model: ArmModel,
-    task: TaskArrays,
-    t: float,
-    q: FloatArray,
-    qd: FloatArray,
-    d: FloatArray,
-    dd: FloatArray,
-    work: Work,
-) -> None:
-    """Prescribed joint motion: q'' from the task and phi'' from eq. (8), into ``work``."""
-    task_acc_into(task, t, work.qdd)
-    work.xdd[:] = 0.0
-    prepare(model, q, qd, d, dd, work)
-    flexural_acc(model, work, work.qdd, d, dd, work.ddd)
+    if prescribed:
+        flexural_acc(model, work, work.qdd, d, dd, work.ddd)
+    else:
+        eps1_of(
+            code,
+            params,
+            t,
+            model,
+            q,
+            qd,
+            d,
+            dd,
+            work.J,
+            work.Jp,
+            work.N,
+            work.qddp,
+            work.Ms,
+            work.f,
+            qd_base,
+            qd_gain,
+            work.ws[1],
+            diag,
+            work.eps1,
+            work.ar,
+        )
+        finish(model, work, d, dd)
 
 
 @njit

@@ -23,7 +23,6 @@ from flexarm.step import (
     Work,
     check_state,
     evaluate,
-    evaluate_prescribed,
     make_work,
 )
 from flexarm.tasks import TaskArrays, task_eval
@@ -142,30 +141,30 @@ def loop(
         d = D[n]
         dd = DD[n]
         q_prev = Q[n - 1] if n > 0 else q_prev0
-        if prescribed:
-            evaluate_prescribed(model, task, t, q, qd, d, dd, work)
-        else:
+        if not prescribed:
             for i in range(nq):
                 qd_base[i] = (q[i] - q_prev[i]) / dt
-            evaluate(
-                model,
-                task,
-                code,
-                params,
-                t,
-                t,
-                t + dt,
-                q,
-                qd,
-                d,
-                dd,
-                qd_base,
-                1.5 * dt,
-                kp,
-                kd,
-                work,
-                DIAG[n],
-            )
+        evaluate(
+            model,
+            task,
+            prescribed,
+            code,
+            params,
+            t,
+            t,
+            t + dt,
+            q,
+            qd,
+            d,
+            dd,
+            qd_base,
+            1.5 * dt,
+            kp,
+            kd,
+            work,
+            DIAG[n],
+        )
+        if not prescribed:
             copy_into(XDD[n], work.xdd)
         copy_into(QDD[n], work.qdd)
         if n == n_steps:

@@ -20,7 +20,6 @@ from flexarm.step import (
     Work,
     check_state,
     evaluate,
-    evaluate_prescribed,
     make_work,
 )
 from flexarm.tasks import TaskArrays
@@ -48,12 +47,26 @@ def stage(
     diag: FloatArray,
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
     """One right-hand-side evaluation: copies of ``(qdd, ddd, xdd_c)`` at a state."""
-    if prescribed:
-        evaluate_prescribed(model, task, t, q, qd, d, dd, work)
-    else:
-        evaluate(
-            model, task, code, params, t, lo, hi, q, qd, d, dd, qd, math.nan, kp, kd, work, diag
-        )
+    evaluate(
+        model,
+        task,
+        prescribed,
+        code,
+        params,
+        t,
+        lo,
+        hi,
+        q,
+        qd,
+        d,
+        dd,
+        qd,
+        math.nan,
+        kp,
+        kd,
+        work,
+        diag,
+    )
     return work.qdd.copy(), work.ddd.copy(), work.xdd.copy()
 
 
