@@ -4,6 +4,8 @@ import warnings
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import flexarm
 from flexarm.exceptions import InvalidConfig
@@ -93,3 +95,43 @@ def test_unknown_scheme_is_named():
 
     with pytest.raises(InvalidConfig, match="valid: paper, rk4, adaptive"):
         scheme_info("euler")
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    n=st.integers(2, 6),
+    data=st.data(),
+)
+def test_singular_values_2xn_match_the_svd(n, data):
+    """The closed-form singular values of a 2 x n matrix equal numpy's SVD, also near rank 1."""
+    from flexarm.runner import singular_values_2xn
+
+    # lengths of a Jacobian [m/rad]: zero, or far above the squares' underflow (1e-154)
+    entry = st.one_of(st.just(0.0), st.floats(1e-6, 5), st.floats(-5, -1e-6))
+    row = st.lists(entry, min_size=n, max_size=n)
+    J = np.array([data.draw(row), data.draw(row)])
+    if data.draw(st.booleans()):  # nearly rank one: the second row almost along the first
+        J[1] = data.draw(st.floats(-3, 3)) * J[0] + 1e-9 * J[1]
+    ref = np.linalg.svd(J, compute_uv=False)
+    got = singular_values_2xn(J)
+    scale = max(float(ref[0]), 1e-300)
+    assert abs(got[0] - ref[0]) <= 1e-12 * scale
+    assert abs(got[1] - ref[1]) <= 3e-8 * scale  # sqrt(eps): l_min from the determinant
+    assert got[0] >= got[1] >= 0.0
+
+
+def test_config_text_of_a_config_built_in_code_is_stored_and_pickles():
+    """A config built in code stores its TOML (made on first read of the attributes); the
+    Result pickles before and after, and the text loads back to the same config."""
+    import pickle
+
+    cfg = _config(t_end=0.05)
+    assert not cfg.text
+    r = flexarm.run(cfg, outputs=())
+    r2 = pickle.loads(pickle.dumps(r))
+    text = r.attrs["config_toml"]
+    assert isinstance(text, str) and "[arm]" in text
+    assert r2.attrs["config_toml"] == text == r.ds.attrs["config_toml"]
+    back = flexarm.loads(text)
+    assert back.arm == cfg.arm and back.simulation == cfg.simulation
+    np.testing.assert_array_equal(back.initial.q, cfg.initial.q)

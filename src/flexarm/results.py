@@ -486,7 +486,10 @@ class Result:
             states: ``time, q, qd, qdd, phi, phid, xdd_cmd``.
             diagnostics: the strategy's per-step diagnostics by name.
             diagnostic_defs: their declarations (units, long names).
-            attrs: run attributes (:data:`REQUIRED_ATTRS`, :data:`OPTIONAL_ATTRS`).
+            attrs: run attributes (:data:`REQUIRED_ATTRS`, :data:`OPTIONAL_ATTRS`); a value may
+                be a callable without arguments, called when the attributes are first read
+                (the TOML text of a config built in code: a dump costs about 0.1 ms, a
+                third of the setup of a batch run).
             groups: output groups to compute.
         """
         from flexarm.outputs import centreline_samples
@@ -511,6 +514,7 @@ class Result:
         from flexarm.outputs import derive
 
         assert self._lazy is not None
+        self._settle()
         built, task, prescribed, states, diags, defs, groups = self._lazy
         derived = derive(built, task, prescribed, states, groups)
         T = self._time.shape[0]
@@ -568,7 +572,14 @@ class Result:
     @property
     def attrs(self) -> Mapping[str, Any]:
         """The run's attributes (without building the dataset)."""
+        self._settle()
         return self._attrs
+
+    def _settle(self) -> None:
+        """Replace the attributes given as callables by their values (see :meth:`from_states`)."""
+        for key, value in self._attrs.items():
+            if callable(value):
+                self._attrs[key] = value()
 
     @property
     def time(self) -> np.ndarray:

@@ -32,7 +32,6 @@ import numpy as np
 from numpy.typing import NDArray
 
 from flexarm._aot import entry
-from flexarm._jit import njit
 from flexarm.exceptions import FlexarmWarning, InvalidConfig, SimulationError, UnreachableTask
 from flexarm.kinematics import forward, jacobian
 from flexarm.model import ArmModel, BuiltArm, build
@@ -41,7 +40,14 @@ from flexarm.schemes.base import Outcome, SchemeInfo, scheme_info
 from flexarm.spec import Arm, Config, JointLimits, JointMotion, SimulationSpec, check_steps
 from flexarm.strategies import Strategy, make
 from flexarm.strategies.base import Diagnostic
-from flexarm.tasks import CompiledJointMotion, Task, TaskArrays, compile_task, task_eval
+from flexarm.tasks import (
+    CompiledJointMotion,
+    Task,
+    TaskArrays,
+    compile_task,
+    first_unreachable,
+    task_eval,
+)
 
 if TYPE_CHECKING:
     from flexarm.limits import LimitHit
@@ -54,17 +60,6 @@ Progress = Callable[[float], None]
 _PROGRESS_CHUNKS = 100
 
 
-@njit
-def _first_unreachable(inner: float, reach: float, task: TaskArrays, times: FloatArray) -> int:
-    """Index of the first time whose desired point leaves the annulus [inner, reach] [m]."""
-    for k in range(times.shape[0]):
-        x = task_eval(task, times[k])[0]
-        r = math.hypot(x[0], x[1])
-        if r > reach * (1 - 1e-9) or r < inner * (1 + 1e-9):
-            return k
-    return -1
-
-
 def check_reachable(model: ArmModel, task: Task, times: FloatArray) -> None:
     """Raise UnreachableTask if the desired end-effector leaves the annulus the arm can reach."""
     if isinstance(task, CompiledJointMotion):
@@ -72,7 +67,7 @@ def check_reachable(model: ArmModel, task: Task, times: FloatArray) -> None:
     reach = float(np.sum(model.L))
     inner = max(0.0, 2.0 * float(np.max(model.L)) - reach)
     times = np.ascontiguousarray(times, dtype=float)
-    k = entry(_first_unreachable)(inner, reach, task.arrays, times)
+    k = entry(first_unreachable)(inner, reach, task.arrays, times)
     if k >= 0:
         t = float(times[k])
         x = task.at(t)[0]
@@ -130,7 +125,7 @@ class _Run:
     arrays: tuple[FloatArray, ...]  # time, Q, QD, QDD, D, DD, XDD, DIAG
     groups: tuple[str, ...]
     case_label: str
-    config_text: str
+    config_text: str | Callable[[], str]  # a callable: the dump of a config built in code
     wall0: float
     limits: JointLimits
 
@@ -151,7 +146,7 @@ def _setup(
     phid0: FloatArray | None,
     outputs: Sequence[str],
     case_label: str,
-    config_text: str,
+    config_text: str | Callable[[], str],
     limits: JointLimits | None = None,
 ) -> _Run:
     wall0 = _time.perf_counter()
@@ -408,9 +403,23 @@ def _result(run: _Run, out: Outcome) -> Result:
 SINGULAR_START = 1e-3
 
 
+def singular_values_2xn(J: FloatArray) -> tuple[float, float]:
+    """The two singular values of a 2 x n matrix, largest first, in closed form.
+
+    The eigenvalues of the 2 x 2 ``J J^T = [[a, b], [b, c]]``: ``l_max = (a + c)/2 +
+    hypot((a - c)/2, b)`` and ``l_min = (a c - b^2) / l_max`` (the product of the two, so no
+    cancellation in ``l_min``'s own formula).  A tenth of the cost of ``np.linalg.svd`` on a
+    matrix this small, which was a sixth of a batch run's setup.
+    """
+    a, b, c = float(J[0] @ J[0]), float(J[0] @ J[1]), float(J[1] @ J[1])
+    lam_max = 0.5 * (a + c) + math.hypot(0.5 * (a - c), b)
+    lam_min = (a * c - b * b) / lam_max if lam_max > 0 else 0.0
+    return math.sqrt(lam_max), math.sqrt(max(lam_min, 0.0))
+
+
 def _warn_singular_start(model: ArmModel, q0: FloatArray) -> None:
     """Warn (FlexarmWarning) if the start configuration is at or near a singularity of J."""
-    s = np.linalg.svd(entry(jacobian)(model, np.asarray(q0, dtype=float)), compute_uv=False)
+    s = singular_values_2xn(entry(jacobian)(model, np.asarray(q0, dtype=float)))
     reach = float(np.sum(model.L))
     if s[-1] < SINGULAR_START * reach:
         warnings.warn(
@@ -581,7 +590,7 @@ def _setup_config(config: Config, outputs: Sequence[str], case_label: str) -> _R
         None,
         outputs,
         case_label,
-        config.text or _config_text(config),
+        config.text or functools.partial(_config_text, config),
         config.limits,
     )
 

@@ -182,6 +182,20 @@ def task_eval(ta: TaskArrays, t: float) -> tuple[FloatArray, FloatArray, FloatAr
     return x, v, acc
 
 
+@njit
+def first_unreachable(inner: float, reach: float, task: TaskArrays, times: FloatArray) -> int:
+    """Index of the first time whose desired point leaves the annulus [inner, reach] [m], or -1.
+
+    The reachability check of a run (:func:`flexarm.runner.check_reachable`).
+    """
+    for k in range(times.shape[0]):
+        x = task_eval(task, times[k])[0]
+        r = math.hypot(x[0], x[1])
+        if r > reach * (1 - 1e-9) or r < inner * (1 + 1e-9):
+            return k
+    return -1
+
+
 @njit(inline="always")
 def _base_acc_add(ta: TaskArrays, t: float, a: float, out: FloatArray) -> None:
     """Add ``a`` times the unshaped task's acceleration at time t [s] to ``out``."""
