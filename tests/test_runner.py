@@ -135,3 +135,14 @@ def test_config_text_of_a_config_built_in_code_is_stored_and_pickles():
     back = flexarm.loads(text)
     assert back.arm == cfg.arm and back.simulation == cfg.simulation
     np.testing.assert_array_equal(back.initial.q, cfg.initial.q)
+
+
+def test_batch_progress_counts_every_run_once_in_order():
+    """With two threads (the caller steps runs too) progress rises to 1 in n equal steps."""
+    cfgs = [_config(t_end=0.05, q0=(70.0 + k, -150.0, 60.0)) for k in range(7)]
+    seen: list[float] = []
+    rs = run_batch(cfgs, outputs=(), threads=2, progress=seen.append)
+    assert seen == [pytest.approx((k + 1) / 7) for k in range(7)]
+    single = [flexarm.run(c, outputs=()) for c in cfgs]
+    for b, s in zip(rs, single, strict=True):
+        np.testing.assert_array_equal(b.ds["q"].values, s.ds["q"].values)
