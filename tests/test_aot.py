@@ -65,9 +65,11 @@ def test_compiled_at_install_equals_the_jit_bit_for_bit(compiled, jit_only, case
     assert aot.ds["q"].shape[0] > 900
     jit_only()
     jit = flexarm.run(cfg)
-    for name in ("q", "qd", "qdd", "delta", "x", "tau"):
-        if name in aot.ds:
-            np.testing.assert_array_equal(aot.ds[name].values, jit.ds[name].values, err_msg=name)
+    # every variable of the dataset: the states and all derived outputs (NaN where equal)
+    assert set(aot.ds.data_vars) == set(jit.ds.data_vars)
+    assert {"q", "phi", "phid", "x_actual", "tau", "omega"} <= set(aot.ds.data_vars)
+    for name in aot.ds.data_vars:
+        np.testing.assert_array_equal(aot.ds[name].values, jit.ds[name].values, err_msg=name)
     # the arm really moved and bent
     assert float(np.ptp(aot.ds["q"].values, axis=0).max()) > 1e-2
 

@@ -211,10 +211,11 @@ class Shooter:
         q0 = np.asarray(cfg.initial.q, dtype=float)
         self.basis: tuple[float, ...] = ()
         if self.n_q != 3:
-            self.basis = tuple(float(v) for v in null_basis(jacobian(model, q0)).ravel())
+            self.basis = tuple(float(v) for v in null_basis(entry(jacobian)(model, q0)).ravel())
         self.template = self.plan_config(np.zeros(self.n_d * self.knots))
         self.run = runner._setup_config(self.template, (), "")
-        self.loop = importlib.import_module(self.run.scheme.module).loop
+        # the loop compiled at install where the types match (else the JIT dispatcher)
+        self.loop = entry(importlib.import_module(self.run.scheme.module).loop)
         self.c0 = 4 + self.n_q * self.n_d  # the coefficients' offset in the packed params
         self.n_c = self.n_d * self.knots
         time = self.run.arrays[0]
