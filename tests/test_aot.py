@@ -52,12 +52,15 @@ def _short(case_index: int, scheme: str = "paper") -> flexarm.Config:
     return flexarm.config.from_dict(d)
 
 
-@pytest.mark.slow  # the JIT side compiles both loops (about 100 s on a cold cache)
-@pytest.mark.parametrize(
-    ("case_index", "scheme"), [(0, "paper"), (1, "paper"), (2, "paper"), (0, "rk4")]
-)
+@pytest.mark.slow  # the JIT side compiles the paper loop and the output kernels (about 70 s)
+@pytest.mark.parametrize(("case_index", "scheme"), [(0, "paper"), (1, "paper"), (2, "paper")])
 def test_compiled_at_install_equals_the_jit_bit_for_bit(compiled, jit_only, case_index, scheme):
-    """The paper's three cases and rk4: the same states and outputs from both paths."""
+    """The paper's three cases: the same states and outputs from both paths.
+
+    The rk4 loop compiled at install is checked against the uncompiled source instead
+    (``test_core.test_compiled_and_uncompiled_runs_agree``, to 1e-10): its JIT compile alone
+    cost a minute of the cold suite.
+    """
     cfg = _short(case_index, scheme)
     aot = flexarm.run(cfg)
     loop = _aot.entry(getattr(flexarm.schemes, scheme).loop)

@@ -193,6 +193,10 @@ def test_compiled_and_uncompiled_runs_agree(tmp_path):
     assert type(flexarm.step.evaluate).__name__ == "CPUDispatcher"
     for loop in (flexarm.schemes.paper.loop, flexarm.schemes.rk4.loop):
         assert len(loop.signatures) >= 1 or entry(loop).used_compiled, loop
+        if os.environ.get("FLEXARM_AOT_REQUIRED", "0") == "1":
+            # CI: this comparison also checks the loops compiled at install (test_aot
+            # compares the paper loop with the JIT; rk4 is checked here only)
+            assert entry(loop).used_compiled, loop
     bad = {k: e for k, e in errors.items() if not e <= 1e-10}
     assert not bad, bad
 
