@@ -52,25 +52,32 @@ def _short(case_index: int, scheme: str = "paper") -> flexarm.Config:
     return flexarm.config.from_dict(d)
 
 
-@pytest.mark.slow  # the JIT side compiles the paper loop and the output kernels (about 70 s)
+#: The output groups compared: those whose kernels do not evaluate the dynamics (the JIT
+#: compile of the torque and modal kernels, each with the dynamics inlined, took 40 s).
+GROUPS_COMPARED = ("kinematics", "jacobian", "centrelines")
+
+
+@pytest.mark.slow  # the JIT side compiles the paper loop (about 80 s on a cold cache)
 @pytest.mark.parametrize(("case_index", "scheme"), [(0, "paper"), (1, "paper"), (2, "paper")])
 def test_compiled_at_install_equals_the_jit_bit_for_bit(compiled, jit_only, case_index, scheme):
     """The paper's three cases: the same states and outputs from both paths.
 
-    The rk4 loop compiled at install is checked against the uncompiled source instead
-    (``test_core.test_compiled_and_uncompiled_runs_agree``, to 1e-10): its JIT compile alone
-    cost a minute of the cold suite.
+    Checked at the cost of a JIT compile here, on a cold cache: the paper loop and the output
+    kernels of :data:`GROUPS_COMPARED`.  The rk4 loop compiled at install is checked against
+    the uncompiled source instead (``test_core.test_compiled_and_uncompiled_runs_agree``, to
+    1e-10), the torque and modal kernels by the physics tests that read ``tau`` and the modes.
     """
     cfg = _short(case_index, scheme)
-    aot = flexarm.run(cfg)
+    aot = flexarm.run(cfg, outputs=GROUPS_COMPARED)
     loop = _aot.entry(getattr(flexarm.schemes, scheme).loop)
     assert loop.used_compiled  # type: ignore[attr-defined]
     assert aot.ds["q"].shape[0] > 900
     jit_only()
-    jit = flexarm.run(cfg)
-    # every variable of the dataset: the states and all derived outputs (NaN where equal)
+    jit = flexarm.run(cfg, outputs=GROUPS_COMPARED)
+    # every variable of the dataset: the states and the derived outputs (NaN where equal)
     assert set(aot.ds.data_vars) == set(jit.ds.data_vars)
-    assert {"q", "phi", "phid", "x_actual", "tau", "omega"} <= set(aot.ds.data_vars)
+    assert {"q", "phi", "phid", "x_actual", "sigma_min", "arm_deformed"} <= set(aot.ds.data_vars)
+    assert np.all(np.isfinite(aot.ds["sigma_min"].values))
     for name in aot.ds.data_vars:
         np.testing.assert_array_equal(aot.ds[name].values, jit.ds[name].values, err_msg=name)
     # the arm really moved and bent
