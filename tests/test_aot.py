@@ -65,7 +65,8 @@ def test_compiled_at_install_equals_the_jit_bit_for_bit(compiled, jit_only, case
     Checked at the cost of a JIT compile here, on a cold cache: the paper loop and the output
     kernels of :data:`GROUPS_COMPARED`.  The rk4 loop compiled at install is checked against
     the uncompiled source instead (``test_core.test_compiled_and_uncompiled_runs_agree``, to
-    1e-10), the torque and modal kernels by the physics tests that read ``tau`` and the modes.
+    1e-10), the torque kernel by the plant replays of ``tau`` (``tests/test_replay.py``) and
+    the modal kernel by the imposed-damping test of ``tests/test_strategies.py``.
     """
     cfg = _short(case_index, scheme)
     aot = flexarm.run(cfg, outputs=GROUPS_COMPARED)
