@@ -2,7 +2,7 @@
 
 ``pip install .`` runs :func:`flexarm._aot.build` after copying the sources, so that a new
 user's first run starts in a second instead of a minute of numba compiling (see the module's
-docstring and docs/performance.md, "Compiled at install").  It adds about two and a half
+docstring and docs/performance.md, "Compiled at install").  It adds about four and a half
 minutes to the install on two cores.  ``FLEXARM_AOT=0 pip install .`` skips it; a failed build
 (no C compiler, say) only warns: the kernels then compile at first use, as before.
 """
@@ -42,7 +42,7 @@ class BuildPyAOT(build_py):
                     file=sys.stderr,
                 )
                 return
-            print("flexarm: compiling the kernels ahead of time (about 2-3 min)", file=sys.stderr)
+            print("flexarm: compiling the kernels ahead of time (about 4-5 min)", file=sys.stderr)
             _aot.build(target, say=lambda s: print(s, file=sys.stderr))
         except Exception as exc:  # noqa: BLE001 - any failure leaves the JIT path, never a broken install
             print(

@@ -663,9 +663,9 @@ def run_batch(
         return _execute(run, None, copies[key])
 
     runs: list[_Run] = []
-    outcomes: list[Outcome] = []
     if workers == 1:  # in this thread: a worker would wait for the GIL the setup holds
         runs = [_setup_config(c, outputs, "") for c in configs]
+        outcomes: list[Outcome] = []
         for k, run in enumerate(runs):
             outcomes.append(_execute(run, None))
             if progress is not None:
@@ -691,8 +691,7 @@ def run_batch(
                 done[k] = fut.result()
                 if progress is not None:
                     progress(len(done) / n)
-    outcomes = [done[k] for k in range(n)]
-    return [_result(r, o) for r, o in zip(runs, outcomes, strict=True)]
+    return [_result(runs[k], done[k]) for k in range(n)]
 
 
 __all__ = [
