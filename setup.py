@@ -1,6 +1,6 @@
 """Build hook: flexarm's kernels compiled ahead of time into the installed package.
 
-``pip install .`` runs :func:`flexarm._aot.build` after copying the sources, so that a new
+``pip install .`` runs :func:`flexarm._compile.build` after copying the sources, so that a new
 user's first run starts in a second instead of a minute of numba compiling (see the module's
 docstring and docs/performance.md, "Compiled at install").  It adds about four and a half
 minutes to the install on two cores.  ``FLEXARM_AOT=0 pip install .`` skips it; a failed build
@@ -34,7 +34,7 @@ class BuildPyAOT(build_py):
         os.environ["NUMBA_CACHE_DIR"] = cache  # the build's JIT cache: thrown away after
         sys.path.insert(0, str(HERE / "src"))
         try:
-            from flexarm import _aot, _jit
+            from flexarm import _aot, _compile, _jit
 
             if not (_jit.ENABLED and _aot.USE):  # the switches as flexarm reads them
                 print(
@@ -43,7 +43,7 @@ class BuildPyAOT(build_py):
                 )
                 return
             print("flexarm: compiling the kernels ahead of time (about 4-5 min)", file=sys.stderr)
-            _aot.build(target, say=lambda s: print(s, file=sys.stderr))
+            _compile.build(target, say=lambda s: print(s, file=sys.stderr))
         except Exception as exc:  # noqa: BLE001 - any failure leaves the JIT path, never a broken install
             print(
                 f"flexarm: WARNING: ahead-of-time kernels not built ({type(exc).__name__}: {exc}); "

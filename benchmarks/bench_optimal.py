@@ -22,7 +22,7 @@ import time
 from pathlib import Path
 
 import flexarm
-from flexarm.optimal import optimise, pareto, write_pareto
+from flexarm.studies.optimal import optimise, pareto, write_pareto
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "paper.toml"
 COLS = ["residual_mm", "locked_residual_mm", "rms_ee_mm", "peak_qd_deg_s", "qd_after_1s_deg_s",

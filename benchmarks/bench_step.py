@@ -17,12 +17,13 @@ import warnings
 import numpy as np
 
 import flexarm
+from flexarm.config import packaged_config
 from flexarm.dynamics import dynamics
 from flexarm.exceptions import FlexarmWarning
 from flexarm.kinematics import chain
-from flexarm.reproduce import PAPER_CASES, packaged_config, run_case
 from flexarm.step import resolve, step_context
 from flexarm.strategies import make
+from flexarm.studies.reproduce import PAPER_CASES, run_case
 
 
 def per_call(fn, repeat: int) -> float:

@@ -22,7 +22,7 @@ import numpy as np
 
 import flexarm
 from flexarm.runner import run_batch
-from flexarm.sweep import SweepSpec, point_config, sweep
+from flexarm.studies.sweep import SweepSpec, point_config, sweep
 
 PAPER = Path(__file__).resolve().parents[1] / "examples" / "paper.toml"
 

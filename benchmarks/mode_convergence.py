@@ -162,7 +162,7 @@ def flexarm_frequencies(arm: Arm, q0: np.ndarray) -> np.ndarray:
 def tip_metrics(name: str, family: str, n: int) -> dict[str, tuple[float, float]]:
     """Per flexible link: (peak tip deflection, free amplitude) [m] of the joint motion."""
     from flexarm.runner import run_config
-    from flexarm.validate import signal_metrics
+    from flexarm.studies.validate import signal_metrics
 
     d = tomllib.loads((ROOT / "examples" / f"{name}.toml").read_text())
     arm = from_dict(apply_overrides(d, MOTIONS[name])).arm

@@ -23,7 +23,7 @@ sys.path.insert(0, str(ROOT / "tests"))
 
 from flexarm.config import apply_overrides, from_dict  # noqa: E402
 from flexarm.runner import run_config  # noqa: E402
-from flexarm.validate import (  # noqa: E402
+from flexarm.studies.validate import (  # noqa: E402
     Comparison,
     ExudynSettings,
     compare,

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 import flexarm
-from flexarm.compare import row_of, strategy_config
+from flexarm.studies.compare import row_of, strategy_config
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 DEFAULTS = {"w": 0.1, "w_task": 0.012, "lam": 0.02, "tau": 0.5, "null_damping": 0.5}

@@ -16,8 +16,9 @@ import flexarm
 import flexarm.schemes.paper
 import flexarm.schemes.rk4
 from flexarm import _aot, _jit
+from flexarm.config import packaged_config
 from flexarm.kinematics import forward, jacobian
-from flexarm.reproduce import CASES, case_config, packaged_config
+from flexarm.studies.reproduce import CASES, case_config
 
 REQUIRED = os.environ.get("FLEXARM_AOT_REQUIRED", "0") == "1"
 

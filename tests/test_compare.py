@@ -12,8 +12,8 @@ from typer.testing import CliRunner
 
 import flexarm
 from flexarm.cli import app
-from flexarm.compare import compare, locked_residual, markdown_table, verdict
 from flexarm.metrics import summarize
+from flexarm.studies.compare import compare, locked_residual, markdown_table, verdict
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 

@@ -761,7 +761,7 @@ def test_docs_example_is_the_paper_file(paper: Config) -> None:
 )
 def test_packaged_model_files_are_the_examples(name: str) -> None:
     """The copies shipped inside the package (for `flexarm reproduce`) equal examples/."""
-    from flexarm.reproduce import packaged_config
+    from flexarm.config import packaged_config
 
     assert packaged_config(name).read_text() == (EXAMPLES / name).read_text()
 

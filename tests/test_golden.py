@@ -18,8 +18,9 @@ import numpy as np
 import pytest
 
 import flexarm
+from flexarm.config import packaged_config
 from flexarm.metrics import summarize
-from flexarm.reproduce import PAPER_CASES, packaged_config, run_case
+from flexarm.studies.reproduce import PAPER_CASES, run_case
 
 GOLDEN = json.loads((Path(__file__).parent / "golden" / "paper_cases.json").read_text())
 

@@ -9,10 +9,9 @@ import numpy as np
 import pytest
 
 import flexarm
-from flexarm.config import from_dict, loads, to_dict
+from flexarm.config import from_dict, loads, packaged_config, to_dict
 from flexarm.exceptions import FlexarmWarning, InvalidConfig
 from flexarm.limits import first_violation
-from flexarm.reproduce import packaged_config
 from flexarm.spec import JointLimits
 
 PAPER = packaged_config().read_text(encoding="utf-8")

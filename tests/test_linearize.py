@@ -13,8 +13,9 @@ import flexarm
 from flexarm.cli import app
 from flexarm.config import apply_overrides, from_dict, to_dict
 from flexarm.dynamics import accelerations, dynamics
-from flexarm.linearize import linearize, static_deflection
+from flexarm.modal import static_deflection
 from flexarm.schemes.forward import forward_dynamics
+from flexarm.studies.linearize import linearize
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 

@@ -1,4 +1,4 @@
-"""The self-motion map (flexarm.selfmotion, plot_self_motion_map, `flexarm map`).
+"""The self-motion map (flexarm.studies.selfmotion, plot_self_motion_map, `flexarm map`).
 
 Physics checked:
 
@@ -35,7 +35,7 @@ from flexarm.kinematics import forward, jacobian, joint_positions
 from flexarm.modal import modes
 from flexarm.model import build
 from flexarm.results import Result
-from flexarm.selfmotion import (
+from flexarm.studies.selfmotion import (
     SelfMotionMap,
     project,
     sample_grid,

@@ -17,10 +17,10 @@ import numpy as np
 import pytest
 
 import flexarm
-from flexarm.compare import row_of, strategy_config
 from flexarm.kinematics import jacobian, jacobian_dot_qd
 from flexarm.step import resolve, step_context
 from flexarm.strategies import make
+from flexarm.studies.compare import row_of, strategy_config
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 COEFS = [0.8, -0.4, 1.2, 0.3, -0.9, 0.5, 0.1, -0.2, 0.7, -1.1]
@@ -52,8 +52,8 @@ def test_planned_with_zero_coefficients_is_the_pseudoinverse(coefficients):
 def test_bspline_is_scipys_clamped_uniform_spline():
     from scipy.interpolate import BSpline
 
-    from flexarm.optimal import knot_vector
     from flexarm.strategies.planned import bspline_value
+    from flexarm.studies.optimal import knot_vector
 
     rng = np.random.default_rng(1)
     for K, T in ((4, 1.0), (7, 2.5), (30, 3.0)):
@@ -137,7 +137,7 @@ def greedy() -> dict[str, flexarm.Result]:
 
 
 def optimise(objective: str, greedy: dict[str, Any], **kw: Any) -> Any:
-    from flexarm.optimal import optimise as opt
+    from flexarm.studies.optimal import optimise as opt
 
     cfg = flexarm.load(EXAMPLES / "paper.toml")
     return opt(cfg, objective, kw.pop("peak_speed", None), True, 30, threads=2, greedy=greedy, **kw)
@@ -182,9 +182,9 @@ def test_optimal_nominal_tracking_is_the_greedy_runs(residual_plan, greedy):
 
 def test_optimal_plan_is_a_reproducible_planned_run(residual_plan):
     """The Result is a planned run of the plan's model file; the shooter measured the same."""
-    from flexarm.compare import locked_residual
     from flexarm.config import dumps, loads
-    from flexarm.optimal import Shooter
+    from flexarm.studies.compare import locked_residual
+    from flexarm.studies.optimal import Shooter
 
     r = residual_plan.result
     assert r.ds.attrs["strategy"] == "planned"
@@ -199,13 +199,13 @@ def test_optimal_plan_is_a_reproducible_planned_run(residual_plan):
 
 @pytest.mark.slow
 def test_the_optimal_plan_replays_on_the_plant(residual_plan):
-    """The plan's torques of eq. (10) drive the full coupled plant (flexarm.replay).  With the
-    joint servo (20 Hz, damping ratio 1) the actual end-effector stays within 15.4 um of the
+    """The plan's torques of eq. (10) drive the full coupled plant (flexarm.studies.replay).  With
+    the joint servo (20 Hz, damping ratio 1) the actual end-effector stays within 15.4 um of the
     plan over the 4 s at dt = 1 ms.  Open loop it drifts as any other plan does at that step:
     0.463 mm, the pseudo-inverse's plan 0.504 mm (the paper scheme's first-order drift,
     halved with the step: 0.925 / 0.463 / 0.231 mm at 2 / 1 / 0.5 ms; tests/test_replay.py
     checks that order)."""
-    from flexarm.replay import replay
+    from flexarm.studies.replay import replay
 
     closed = replay(residual_plan.result, closed_loop=True).metrics()
     assert closed["status"] == "completed"
@@ -265,7 +265,7 @@ def test_optimal_command_writes_a_reproducible_plan(tmp_path):
 def test_optimal_with_two_redundant_joints_uses_the_null_space_basis():
     """The four-link arm (two redundant joints, a two-column basis): with the peak joint speed
     bounded by the pseudo-inverse's and the joints at rest, the residual is <= 5 % of its."""
-    from flexarm.optimal import optimise
+    from flexarm.studies.optimal import optimise
 
     cfg = flexarm.load(Path(__file__).resolve().parents[1] / "examples" / "four_link.toml")
     with warnings.catch_warnings():

@@ -9,9 +9,8 @@ import numpy as np
 import pytest
 
 import flexarm
-from flexarm.config import loads
+from flexarm.config import loads, packaged_config
 from flexarm.kinematics import jacobian, jacobian_dot_qd
-from flexarm.reproduce import packaged_config
 from flexarm.spec import JointLimits
 from flexarm.step import resolve, step_context
 from flexarm.strategies import make

@@ -1,4 +1,4 @@
-"""Plant replay (``flexarm.replay``): a run's torques of eq. (10) on the full coupled plant.
+"""Plant replay (``flexarm.studies.replay``): a run's torques of eq. (10) on the full coupled plant.
 
 The numbers in the docstrings were measured on the paper's example (vibration_mobility, the
 paper scheme unless said otherwise) and are quoted in docs/validation.md.
@@ -19,9 +19,9 @@ from typer.testing import CliRunner
 
 import flexarm
 from flexarm.cli import app
-from flexarm.compare import strategy_config
 from flexarm.exceptions import FlexarmWarning, InvalidConfig, SimulationError
-from flexarm.replay import Gains, replay
+from flexarm.studies.compare import strategy_config
+from flexarm.studies.replay import Gains, replay
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
@@ -184,7 +184,7 @@ def test_a_run_that_stopped_is_replayed_up_to_its_stop():
 @pytest.mark.parametrize(
     ("kwargs", "fragment"),
     [
-        ({"gains": Gains}, "gains must be a flexarm.replay.Gains"),
+        ({"gains": Gains}, "gains must be a flexarm.studies.replay.Gains"),
         ({"limits": [1.0, -2.0, 3.0]}, "one number > 0 per joint"),
         ({"limits": [1.0, 2.0]}, "one number > 0 per joint (3)"),
         ({"limits": "tight"}, "limits must be 'model'"),
@@ -267,7 +267,7 @@ def test_replay_command_reports_bad_options(short, tmp_path, args, needle):
 
 
 def test_compare_reports_the_replay_of_each_strategy():
-    from flexarm.compare import compare
+    from flexarm.studies.compare import compare
 
     cfg = flexarm.load(EXAMPLES / "paper.toml")
     cmp = compare(cfg, ["pseudoinverse", "vibration"], None, ["simulation.t_end=0.3"], replay=True)

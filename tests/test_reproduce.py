@@ -18,8 +18,8 @@ import pytest
 from typer.testing import CliRunner
 
 from flexarm.cli import app
-from flexarm.reproduce import CASES, PAPER_CASES, reproduce
 from flexarm.results import Result
+from flexarm.studies.reproduce import CASES, PAPER_CASES, reproduce
 
 T_END = 0.2
 
@@ -258,7 +258,7 @@ def test_sensitivity_figure_marks_diverged_runs():
     """The report's sensitivity figure (reproduce.sensitivity_figure) never draws a diverged
     run's peak joint speed (where the divergence bound cut it) as a value: a red x on the
     axes' edge marks it, with a legend entry, and the stop times are shown below."""
-    from flexarm.reproduce import sensitivity_figure
+    from flexarm.studies.reproduce import sensitivity_figure
 
     def row(xi, status, peak, stop):
         return {
@@ -355,8 +355,8 @@ def test_reused_sweep_rows_equal_the_paper_cases(rep):
 def test_sensitivity_reuse_and_kinematics_only_rows_are_exact(monkeypatch):
     """A sweep row from a reused full-output run equals the same row simulated afresh with only
     the kinematics outputs (SENSITIVITY_OUTPUTS), and reusing simulates nothing."""
-    from flexarm import reproduce as rp
     from flexarm.config import load
+    from flexarm.studies import reproduce as rp
 
     cfg = load(rp.packaged_config())
     extra = ["simulation.t_end=0.1"]
@@ -395,7 +395,7 @@ def test_reproduce_api_without_studies(tmp_path):
     text = outcome.report.read_text()
     assert "five-joint" not in text and not list((tmp_path / "quick").glob("*.gif"))
     assert "## The Q = 0 degeneracy" in text
-    from flexarm.reproduce import PHASES
+    from flexarm.studies.reproduce import PHASES
 
     t = outcome.timings
     assert list(t) == [*PHASES, "total"] and all(v >= 0 for v in t.values())

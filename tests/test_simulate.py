@@ -173,7 +173,7 @@ def test_unreachable_path_is_refused_before_running(paper):
 
 def test_end_effector_feedback_removes_the_schemes_drift(paper):
     """Optional feedback x''_d + kd e' + kp e (simulation.feedback) shrinks the nominal error."""
-    from flexarm.reproduce import PAPER_CASES, run_case
+    from flexarm.studies.reproduce import PAPER_CASES, run_case
 
     cfg, _ = paper
     err = {}

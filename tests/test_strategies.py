@@ -188,7 +188,7 @@ def test_mobility_lowers_joint_speeds_at_the_same_vibration():
     """Five joints, one mode: Q != 0 and vibration_mobility moves the joints slower than
     vibration, with the same (suppressed) vibration."""
     cfg = flexarm.load("examples/five_joint.toml")
-    from flexarm.reproduce import PAPER_CASES, run_case
+    from flexarm.studies.reproduce import PAPER_CASES, run_case
 
     res = {c.strategy: run_case(cfg, c, extra=["simulation.t_end=2.0"]) for c in PAPER_CASES}
     ds_v, ds_m, ds_1 = (res[k].ds for k in ("vibration", "vibration_mobility", "pseudoinverse"))

@@ -12,7 +12,7 @@ from typer.testing import CliRunner
 
 from flexarm.cli import app
 from flexarm.exceptions import InvalidConfig
-from flexarm.sweep import (
+from flexarm.studies.sweep import (
     METRICS,
     SweepSpec,
     load_table,

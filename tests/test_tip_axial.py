@@ -122,7 +122,7 @@ def test_tip_axial_reaches_the_result_and_the_csv(paper_run):
 def test_validate_uses_the_results_tip_axial_and_recomputes_it_for_old_files(paper_run):
     """flexarm validate's u(L) is the Result's; a file without it gets the same from phi."""
     from flexarm.results import Result
-    from flexarm.validate import flexarm_series
+    from flexarm.studies.validate import flexarm_series
 
     cfg, res = paper_run
     u = res.ds["tip_axial"].values

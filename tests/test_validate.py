@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from flexarm.validate import ExudynSettings, exudyn_missing
+from flexarm.studies.validate import ExudynSettings, exudyn_missing
 
 MISSING = exudyn_missing()
 needs_exudyn = pytest.mark.skipif(MISSING is not None, reason=MISSING or "")
@@ -51,7 +51,7 @@ def _compare(text: str, settings: ExudynSettings, overrides=()):
 
     from flexarm.config import apply_overrides, from_dict
     from flexarm.runner import run_config
-    from flexarm.validate import compare, motion_of_config
+    from flexarm.studies.validate import compare, motion_of_config
 
     config = from_dict(apply_overrides(tomllib.loads(text), list(overrides)))
     result = run_config(config)
@@ -81,7 +81,7 @@ def test_missing_exudyn_is_reported_with_the_install_command(monkeypatch):
 
 def test_metrics_of_a_known_signal():
     """Peak, free amplitude (half peak-to-peak) and frequency of a decaying sinusoid."""
-    from flexarm.validate import signal_metrics
+    from flexarm.studies.validate import signal_metrics
 
     t = np.arange(0.0, 6.0, 1e-3)
     x = np.where(t < 1.0, 0.05 * t, 0.01 * np.sin(2 * np.pi * 4.1 * (t - 1.0)) + 0.05)

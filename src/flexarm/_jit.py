@@ -72,22 +72,6 @@ def cache_dir() -> str:
     return path
 
 
-def cache_is_cold() -> bool:
-    """True when kernels are compiled and none is cached yet for this source (a first run).
-
-    The first run of a new version (or of an edited kernel module) compiles every kernel of
-    its path, about a minute on two cores; the command line says so before it starts.  Not
-    cold when the kernels were compiled at install (:mod:`flexarm._aot`).
-    """
-    from pathlib import Path
-
-    if not ENABLED:
-        return False
-    from flexarm import _aot
-
-    return not _aot.available() and not any(Path(cache_dir()).rglob("*.nbi"))
-
-
 if ENABLED:
     import numba as _numba
 
@@ -139,7 +123,6 @@ __all__ = [
     "ENABLED",
     "borrow",
     "cache_dir",
-    "cache_is_cold",
     "get_threads",
     "keep_alive",
     "njit",

@@ -172,6 +172,22 @@ UnsetOption = Annotated[
 ]
 
 
+def _cache_is_cold() -> bool:
+    """True when kernels are compiled and none is cached yet for this source (a first run).
+
+    The first run of a new version (or of an edited kernel module) compiles every kernel of
+    its path; the command line says so before it starts.  Not cold when the kernels were
+    compiled ahead of time (:mod:`flexarm._aot`).
+    """
+    from pathlib import Path
+
+    from flexarm import _aot, _jit
+
+    if not _jit.ENABLED:
+        return False
+    return not _aot.available() and not any(Path(_jit.cache_dir()).rglob("*.nbi"))
+
+
 @contextmanager
 def _progress(simulates: bool = True) -> Iterator[Callable[[str], Callable[[float], None]]]:
     """Progress bars on stderr; ``simulates``: the command runs the compiled kernels."""
@@ -182,7 +198,7 @@ def _progress(simulates: bool = True) -> Iterator[Callable[[str], Callable[[floa
     if simulates and err_console.is_terminal:
         from flexarm import _jit
 
-        if _jit.cache_is_cold():
+        if _cache_is_cold():
             err_console.print(
                 "flexarm: first run of this version: compiling the simulation kernels for "
                 "this machine (once, about 1-2 minutes); later runs load them in about a "
@@ -504,7 +520,7 @@ def reproduce(
     """Reproduce the paper's example (section 7): three cases, Figs. 2-8, animation, report.md."""
     with _friendly_errors():
         _check_out(out)
-        from flexarm.reproduce import reproduce as _reproduce
+        from flexarm.studies.reproduce import reproduce as _reproduce
 
         with _progress() as factory:
             outcome = _reproduce(
@@ -555,7 +571,7 @@ def map_(
         from flexarm.model import build
         from flexarm.plotting import plot_self_motion_map, save_figure
         from flexarm.results import Result, atomic_path
-        from flexarm.selfmotion import self_motion_map
+        from flexarm.studies.selfmotion import self_motion_map
 
         cfg = _load(config, set_)
         res = Result.load(result) if result is not None else None
@@ -661,7 +677,7 @@ def map_(
             q_run = np.asarray(res.ds["q"].values, dtype=float)
             fin = np.flatnonzero(np.all(np.isfinite(q_run), axis=1))
             if res.diverged and fin.size:
-                from flexarm.selfmotion import project
+                from flexarm.studies.selfmotion import project
 
                 q_end = q_run[fin[-1]]
                 _coord, dist = project(smap, q_end[None, :])
@@ -747,9 +763,9 @@ def linearize(
         import numpy as np
 
         from flexarm.exceptions import InvalidConfig
-        from flexarm.linearize import linearize as lin
         from flexarm.model import build
         from flexarm.results import atomic_path
+        from flexarm.studies.linearize import linearize as lin
 
         _check_out(out)
         formats = [f.strip().lower() for f in format_.split(",") if f.strip()]
@@ -837,8 +853,8 @@ def compare(
     """Run several strategies on one arm and task: a table, overlay plots and a report."""
     with _friendly_errors():
         _check_out(out)
-        from flexarm.compare import COLUMNS
-        from flexarm.compare import compare as run_compare
+        from flexarm.studies.compare import COLUMNS
+        from flexarm.studies.compare import compare as run_compare
 
         cfg = _load(config, None, None, unset)
         names = [s.strip() for s in strategies.split(",") if s.strip()] if strategies else None
@@ -925,8 +941,8 @@ def sweep(
             TimeRemainingColumn,
         )
 
-        from flexarm.sweep import SweepSpec, parse_grid, parse_ranges
-        from flexarm.sweep import sweep as run_sweep
+        from flexarm.studies.sweep import SweepSpec, parse_grid, parse_ranges
+        from flexarm.studies.sweep import sweep as run_sweep
 
         spec = SweepSpec(
             grid=parse_grid(grid or []),
@@ -1012,7 +1028,7 @@ def sweep_report(
     with _friendly_errors():
         if out is not None:
             _check_out(out)
-        from flexarm.sweep import load_table, report_sweep
+        from flexarm.studies.sweep import load_table, report_sweep
 
         df = load_table(table)
         dest = out if out is not None else (table if table.is_dir() else table.parent)
@@ -1059,10 +1075,10 @@ def optimal(
         _check_out(out)
         import time
 
-        from flexarm.compare import COLUMNS
         from flexarm.exceptions import InvalidConfig
-        from flexarm.optimal import optimise, write_pareto, write_plan
-        from flexarm.optimal import pareto as run_pareto
+        from flexarm.studies.compare import COLUMNS
+        from flexarm.studies.optimal import optimise, write_pareto, write_plan
+        from flexarm.studies.optimal import pareto as run_pareto
 
         try:
             w = tuple(float(v) for v in weights.split(","))
@@ -1154,8 +1170,8 @@ def validate(
         _check_out(out)
         import time
 
-        from flexarm.validate import exudyn_missing
-        from flexarm.validate import validate as run_validate
+        from flexarm.studies.validate import exudyn_missing
+        from flexarm.studies.validate import validate as run_validate
 
         missing = exudyn_missing()
         if missing is not None:
@@ -1235,8 +1251,8 @@ def replay(
     with _friendly_errors():
         _check_out(out)
         from flexarm.exceptions import InvalidConfig
-        from flexarm.replay import Gains, figure, summary_rows
-        from flexarm.replay import replay as run_replay
+        from flexarm.studies.replay import Gains, figure, summary_rows
+        from flexarm.studies.replay import replay as run_replay
 
         gains = Gains(frequency_hz, damping_ratio)
         bounds: Any = "model" if limits else None
@@ -1256,7 +1272,7 @@ def replay(
         with warnings.catch_warnings():
             warnings.simplefilter("always", FlexarmWarning)
             warnings.showwarning = _warn_once()
-            from flexarm.validate import load_run
+            from flexarm.studies.validate import load_run
 
             cfg, res, _, _ = load_run(source, list(set_ or []))
             loops = [False, True] if closed_loop else [False]

@@ -71,6 +71,7 @@ __all__ = [
     "from_dict",
     "load",
     "loads",
+    "packaged_config",
     "to_dict",
 ]
 
@@ -519,6 +520,13 @@ def loads(text: str, source: str = "<string>") -> Config:
         if source == "<string>":
             raise
         raise type(error)(f"{source}: {error}", field=error.field, value=error.value) from None
+
+
+def packaged_config(name: str = "paper.toml") -> Path:
+    """Path of a model file shipped with flexarm (``paper.toml``, ``five_joint.toml``)."""
+    from importlib import resources
+
+    return Path(str(resources.files("flexarm") / "data" / name))
 
 
 def load(path: str | os.PathLike[str]) -> Config:

@@ -16,6 +16,7 @@ from numpy.typing import NDArray
 from flexarm._jit import njit
 from flexarm._linalg import Arena, gen_eigh_a, no_arena, take, take1
 from flexarm.dynamics import dynamics
+from flexarm.exceptions import SimulationError
 from flexarm.model import ArmModel
 
 FloatArray = NDArray[np.float64]
@@ -81,3 +82,39 @@ def locked_joint_frequencies(model: ArmModel, q: FloatArray) -> tuple[FloatArray
 def modal_damping(P: FloatArray, C: FloatArray) -> FloatArray:
     """Modal damping matrix P^T C P; diagonal ``2 xi_i omega_i`` for proportional damping (12)."""
     return P.T @ C @ P
+
+
+def static_deflection(
+    model: ArmModel, q: FloatArray, tol: float = 1e-13, max_iter: int = 100
+) -> tuple[FloatArray, FloatArray]:
+    """The links' static deflection at ``q`` and the joint torques that hold the arm there.
+
+    Solves ``K delta = g_delta(q, delta)`` by fixed-point iteration (the gravity forces depend
+    on the deflection only through the small change of the links' shape), then
+    ``tau = -g_q(q, delta)``.
+
+    Returns:
+        ``(delta [m], tau [N m])``.
+
+    Raises:
+        SimulationError: the iteration does not converge (a link too soft to carry itself).
+    """
+    nq, nf = model.n_q, model.n_f
+    delta = np.zeros(nf)
+    zero = np.zeros(nq + nf)
+    if nf:
+        K = np.asarray(model.K)
+        for _ in range(max_iter):
+            g = dynamics(model, np.concatenate((q, delta)), zero).g
+            new = np.asarray(np.linalg.solve(K, g[nq:]), dtype=float)
+            step = float(np.max(np.abs(new - delta)))
+            delta = new
+            if step <= tol * max(1.0, float(np.max(np.abs(delta)))):
+                break
+        else:
+            raise SimulationError(
+                f"static deflection at q = {np.degrees(q).round(3).tolist()} deg did not "
+                f"converge in {max_iter} iterations (a link too soft to carry its own weight?)"
+            )
+    g = dynamics(model, np.concatenate((q, delta)), zero).g
+    return delta, -g[:nq]

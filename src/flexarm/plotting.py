@@ -1217,7 +1217,7 @@ def save_standard_figures(
 # self-motion map
 # --------------------------------------------------------------------------------------------
 def plot_self_motion_map(smap: Any, result: Result | None = None) -> Figure:
-    """The self-motion map of a fixed tip (:func:`flexarm.selfmotion.self_motion_map`).
+    """The self-motion map of a fixed tip (:func:`flexarm.studies.selfmotion.self_motion_map`).
 
     A curve (one redundant joint) is drawn against its parameter in degrees (``q1``, or the
     joint-space arc length ``s`` from ``q0`` when ``q1`` turns back), in panels: manipulability
@@ -1228,21 +1228,19 @@ def plot_self_motion_map(smap: Any, result: Result | None = None) -> Figure:
     Ill-conditioned samples (coupling index below ``fraction`` x its median) are shaded red.
 
     With ``result``, the run's trajectory is overlaid: for a curve, each sample q(t) goes to the
-    nearest curve point in joint space (:func:`flexarm.selfmotion.project`; the run's tip moves,
-    so it is in general off this manifold) and a last panel shows that parameter against time;
+    nearest curve point in joint space (``smap.project``; the run's tip moves, so it is in
+    general off this manifold) and a last panel shows that parameter against time;
     for a grid, the run's (q1, q2) path is drawn on every map.  Time markers every ~0.5 s; a
     diverged run's stop is a red cross (and a dotted line on the curve panels).
 
     Args:
-        smap: a :class:`~flexarm.selfmotion.SelfMotionMap`.
+        smap: a :class:`~flexarm.studies.selfmotion.SelfMotionMap`.
         result: a run of the same arm to overlay, or None.
 
     Returns:
         The figure.
     """
     _mpl()
-    from flexarm.selfmotion import project
-
     deg = 180.0 / math.pi
     q_run: np.ndarray | None = None
     t_run = np.zeros(0)
@@ -1350,7 +1348,7 @@ def plot_self_motion_map(smap: Any, result: Result | None = None) -> Figure:
             )
         if q_run is not None:
             ax_t = axes[4]
-            coord, dist = project(smap, q_run)
+            coord, dist = smap.project(q_run)
             xr_ = np.asarray(coord, dtype=float) * deg
             ax_t.plot(xr_, t_run, ".", ms=2.0, color="0.3", label="run, projected on the curve")
             marks = time_marks(t_run)
@@ -1439,7 +1437,7 @@ def plot_self_motion_map(smap: Any, result: Result | None = None) -> Figure:
     ]
     grid_xy: np.ndarray | None = None
     if q_run is not None:
-        grid_xy, _dist = project(smap, q_run)
+        grid_xy, _dist = smap.project(q_run)
     for ax, (z, clabel, ptitle, log) in zip(axes, panels, strict=True):
         zz = np.asarray(z, dtype=float)
         fin = zz[np.isfinite(zz)]
@@ -1814,7 +1812,7 @@ def plot_sweep(table: Any, x: str, metric: str, y: str | None = None) -> Figure:
     heat maps.
 
     Args:
-        table: the sweep's table (:func:`flexarm.sweep.load_table`).
+        table: the sweep's table (:func:`flexarm.studies.sweep.load_table`).
         x: swept key on the x axis.
         metric: the metric column.
         y: a second swept key (heat maps).

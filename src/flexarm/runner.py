@@ -576,7 +576,7 @@ def _setup_config(config: Config, outputs: Sequence[str], case_label: str) -> _R
     task = start_task(built, config)
     phi0 = None
     if config.initial.deflection == "static":
-        from flexarm.linearize import static_deflection
+        from flexarm.modal import static_deflection
 
         phi0 = static_deflection(built.model, np.asarray(config.initial.q, dtype=float))[0]
     return _setup(

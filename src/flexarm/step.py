@@ -37,7 +37,7 @@ from flexarm._linalg import (
 from flexarm.dynamics import Workspace, dynamics_into, workspace
 from flexarm.kinematics import forward, jacobian, jacobian_and_jdot_into
 from flexarm.model import ArmModel
-from flexarm.strategies.base import StepContext, Strategy
+from flexarm.strategies.base import StepArrays, StepContext, Strategy
 from flexarm.strategies.kernels import eps1_of
 from flexarm.tasks import TaskArrays, task_acc_into, task_eval
 
@@ -305,11 +305,8 @@ def evaluate(
     if prescribed:
         flexural_acc(model, work, work.qdd, d, dd, work.ddd)
     else:
-        eps1_of(
-            code,
-            params,
+        st = StepArrays(
             t,
-            model,
             q,
             qd,
             d,
@@ -323,10 +320,8 @@ def evaluate(
             qd_base,
             qd_gain,
             work.ws[1],
-            diag,
-            work.eps1,
-            work.ar,
         )
+        eps1_of(code, params, model, st, diag, work.eps1, work.ar)
         finish(model, work, d, dd)
 
 

@@ -77,6 +77,40 @@ class StepContext(NamedTuple):
         return np.block([[self.D, self.U], [self.G, self.M]])
 
 
+class StepArrays(NamedTuple):
+    """What a compiled strategy kernel reads at one step (arrays in SI units).
+
+    Every kernel takes ``(params, model, st, diag, ar)`` with ``st`` this tuple, so one call
+    serves every strategy: the compiled loop's (:func:`flexarm.step.evaluate`) and the
+    Python-level :meth:`Strategy.self_motion`.
+
+    Attributes:
+        t: time [s].
+        q, qd: joint positions [rad] and rates [rad/s], (n_R,).
+        d, dd: flexural coordinates [m] and rates [m/s], (n_F,).
+        J, Jp, N: J (2, n_R), J^+ (n_R, 2), N = I - J^+ J (n_R, n_R).
+        qdd_p: J^+ (x''_c - J' q'), (n_R,) [rad/s^2].
+        Ms: the system mass matrix M_s of eq. (4), (n, n); f: f of eq. (6), (n_F,).
+        qd_base, qd_gain: the scheme's velocity map q'_new = qd_base + qd_gain q''.
+        Apv: the chain's partial velocities (:func:`flexarm.kinematics.chain`).
+    """
+
+    t: float
+    q: FloatArray
+    qd: FloatArray
+    d: FloatArray
+    dd: FloatArray
+    J: FloatArray
+    Jp: FloatArray
+    N: FloatArray
+    qdd_p: FloatArray
+    Ms: FloatArray
+    f: FloatArray
+    qd_base: FloatArray
+    qd_gain: float
+    Apv: FloatArray
+
+
 class Diagnostic(NamedTuple):
     """A per-step diagnostic a strategy declares: it reaches the Result, NetCDF and CSV.
 
@@ -132,13 +166,16 @@ class Strategy(abc.ABC):
     #: Code of the compiled kernel (:mod:`flexarm.strategies.kernels`); None: the strategy
     #: is Python (its ``self_motion`` runs in a Python-driven loop over the compiled kernels).
     kernel_code: ClassVar[int | None] = None
+    #: The compiled kernel ``kernel(params, model, st, diag, ar) -> eps1`` (:class:`StepArrays`);
+    #: None for a Python strategy.
+    kernel: ClassVar[Any] = None
     #: The per-step diagnostics the strategy fills, in the order of its kernel's ``diag``.
     diagnostics: ClassVar[tuple[Diagnostic, ...]] = ()
 
     @property
     def compiled(self) -> bool:
         """True if the strategy runs inside the compiled time loop."""
-        return self.kernel_code is not None
+        return self.kernel is not None
 
     def kernel_params(self, n_q: int, n_f: int) -> FloatArray:
         """The parameters as the array the compiled kernel reads (override with a kernel)."""
@@ -158,17 +195,45 @@ class Strategy(abc.ABC):
     def self_motion(self, step: StepContext) -> SelfMotion:
         """Return eps1 [rad/s^2] and diagnostics for the current step.
 
-        A compiled strategy needs no override: this calls the same dispatch the compiled loop
-        calls (:func:`flexarm.strategies.kernels.self_motion_of`).  A Python strategy
-        (``kernel_code`` None) must override it.
+        A compiled strategy needs no override: this calls its kernel with the parameters and
+        arrays the compiled loop passes it (the motion end from ``step.motion_end``), but
+        without ``null_damping`` (the callers, :func:`flexarm.step.resolve` and the
+        Python-driven loop, apply it).  A Python strategy (``kernel`` None) must override it.
         """
-        if self.kernel_code is None:
+        if self.kernel is None:
             raise NotImplementedError(
                 f"strategy {self.name!r} has no compiled kernel: it must define self_motion"
             )
-        from flexarm.strategies.kernels import self_motion_of
+        from flexarm._linalg import arena
+        from flexarm.kinematics import chain
 
-        return self_motion_of(self, step)
+        c = np.ascontiguousarray
+        q, qd, d, dd = (c(x, dtype=np.float64) for x in (step.q, step.qd, step.phi, step.phid))
+        n_q, n_f = q.shape[0], d.shape[0]
+        params = self.packed_params(n_q, n_f, float(step.motion_end))  # the loop's layout
+        params[-1] = 0.0  # null_damping off here
+        psi = np.concatenate((q, d))
+        Apv = chain(step.model, psi, np.zeros_like(psi)).A  # the partial velocities (weighted)
+        st = StepArrays(
+            float(step.t),
+            q,
+            qd,
+            d,
+            dd,
+            c(step.J),
+            c(step.J_pinv),
+            c(step.N),
+            c(step.qdd_p),
+            c(step.mass_matrix()),
+            c(step.f),
+            c(step.qd_base, dtype=np.float64),
+            float(step.qd_gain),
+            Apv,
+        )
+        diag = np.zeros(len(self.diagnostics))
+        eps1 = np.array(type(self).kernel(params, step.model, st, diag, arena(0)), dtype=float)
+        names = [dg.name for dg in self.diagnostics]
+        return SelfMotion(eps1, {k: float(v) for k, v in zip(names, diag, strict=True)})
 
     def bind(self, n_q: int, n_f: int) -> None:  # noqa: B027 - optional hook
         """Check the parameters against the arm's sizes (override when needed)."""
@@ -265,6 +330,7 @@ __all__ = [
     "Diagnostic",
     "applicable_params",
     "SelfMotion",
+    "StepArrays",
     "StepContext",
     "Strategy",
     "available",

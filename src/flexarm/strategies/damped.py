@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import ClassVar
+from typing import Any, ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -45,6 +45,7 @@ from flexarm.strategies.base import (
     EPS1_NORM,
     RESIDUAL,
     Diagnostic,
+    StepArrays,
     Strategy,
     check_positive,
     register,
@@ -123,20 +124,17 @@ def task_residual(A: FloatArray, b: FloatArray, x: FloatArray) -> float:
 
 @njit
 def damped_vibration_kernel(
-    params: FloatArray,
-    model: ArmModel,
-    dd: FloatArray,
-    N: FloatArray,
-    qdd_p: FloatArray,
-    Ms: FloatArray,
-    f: FloatArray,
-    diag: FloatArray,
-    ar: Arena,
+    params: FloatArray, model: ArmModel, st: StepArrays, diag: FloatArray, ar: Arena
 ) -> FloatArray:
     """The damped least squares of the vibration task; params ``[atol, sigma0, mu_max, xi_c...]``.
 
     diag: the residual |A eps1 - b| [sqrt(kg) m/s^2], |eps1| [rad/s^2], mu [sqrt(kg) m].
     """
+    dd = st.dd
+    N = st.N
+    qdd_p = st.qdd_p
+    Ms = st.Ms
+    f = st.f
     nf = model.n_f
     A, b, _, _ = vibration_task(model.K, model.C, params[3 : 3 + nf], dd, N, qdd_p, Ms, f, ar)
     eps, _, mu2, _, _, _ = dls_solve(A, b, params[0], params[1], params[2], ar)
@@ -179,6 +177,7 @@ class DampedVibration(Strategy):
         "vibration task by damped least squares, damping from its smallest singular value"
     )
     kernel_code: ClassVar[int | None] = 4
+    kernel: ClassVar[Any] = staticmethod(damped_vibration_kernel)
     diagnostics: ClassVar[tuple[Diagnostic, ...]] = (RESIDUAL, EPS1_NORM, DLS_MU)
 
     def __post_init__(self) -> None:

@@ -50,7 +50,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import ClassVar
+from typing import Any, ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -63,6 +63,7 @@ from flexarm.strategies.base import (
     EPS1_NORM,
     RESIDUAL,
     Diagnostic,
+    StepArrays,
     Strategy,
     check_positive,
     register,
@@ -147,14 +148,12 @@ def _gradient_step(
 
 @njit
 def manipulability_gradient_kernel(
-    params: FloatArray,
-    J: FloatArray,
-    N: FloatArray,
-    qd: FloatArray,
-    diag: FloatArray,
-    ar: Arena,
+    params: FloatArray, model: ArmModel, st: StepArrays, diag: FloatArray, ar: Arena
 ) -> FloatArray:
     """``eps1 = k grad_q w - c q'``; params ``[gain, damping]``; diag |eps1|, |N grad w|."""
+    J = st.J
+    N = st.N
+    qd = st.qd
     eps, gnull = _gradient_step(J, N, qd, params[0], params[1], ar)
     n2 = 0.0
     for i in range(eps.shape[0]):
@@ -166,23 +165,20 @@ def manipulability_gradient_kernel(
 
 @njit
 def switching_kernel(
-    params: FloatArray,
-    model: ArmModel,
-    qd: FloatArray,
-    J: FloatArray,
-    dd: FloatArray,
-    N: FloatArray,
-    qdd_p: FloatArray,
-    Ms: FloatArray,
-    f: FloatArray,
-    diag: FloatArray,
-    ar: Arena,
+    params: FloatArray, model: ArmModel, st: StepArrays, diag: FloatArray, ar: Arena
 ) -> FloatArray:
     """The blend of Case 2 and the gradient (module docstring).
 
     params ``[atol, sigma0, band, gain, damping, xi_c...]``; diag: the residual |A eps1 - b|,
     |eps1|, the blend factor beta.
     """
+    qd = st.qd
+    J = st.J
+    dd = st.dd
+    N = st.N
+    qdd_p = st.qdd_p
+    Ms = st.Ms
+    f = st.f
     nq = model.n_q
     nf = model.n_f
     sigma0 = params[1]
@@ -233,6 +229,7 @@ class ManipulabilityGradient(Strategy):
         "self-motion up the gradient of sqrt(det(J J^T)), damped (eps1 = k grad w - c q')"
     )
     kernel_code: ClassVar[int | None] = 6
+    kernel: ClassVar[Any] = staticmethod(manipulability_gradient_kernel)
     diagnostics: ClassVar[tuple[Diagnostic, ...]] = (EPS1_NORM, GRAD_NORM)
 
     def __post_init__(self) -> None:
@@ -271,6 +268,7 @@ class Switching(Strategy):
         "Case 2 where the self-motion couples to the modes, manipulability gradient where not"
     )
     kernel_code: ClassVar[int | None] = 7
+    kernel: ClassVar[Any] = staticmethod(switching_kernel)
     diagnostics: ClassVar[tuple[Diagnostic, ...]] = (RESIDUAL, EPS1_NORM, BLEND)
 
     def __post_init__(self) -> None:

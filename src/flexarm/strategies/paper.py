@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import ClassVar
+from typing import Any, ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -44,6 +44,7 @@ from flexarm.strategies.base import (
     RANK_Q,
     RESIDUAL,
     Diagnostic,
+    StepArrays,
     Strategy,
     check_positive,
     register,
@@ -185,17 +186,14 @@ def _norm(x: FloatArray) -> float:
 
 @njit
 def vibration_kernel(
-    params: FloatArray,
-    model: ArmModel,
-    dd: FloatArray,
-    N: FloatArray,
-    qdd_p: FloatArray,
-    Ms: FloatArray,
-    f: FloatArray,
-    diag: FloatArray,
-    ar: Arena,
+    params: FloatArray, model: ArmModel, st: StepArrays, diag: FloatArray, ar: Arena
 ) -> FloatArray:
     """Case 2, eq. (26) with eps2 = 0; params ``[atol, rtol, lapack, xi_c...]``; diag."""
+    dd = st.dd
+    N = st.N
+    qdd_p = st.qdd_p
+    Ms = st.Ms
+    f = st.f
     nf = model.n_f
     eps1, _, _, _, res, _ = vibration_solve(
         model.K,
@@ -218,17 +216,7 @@ def vibration_kernel(
 
 @njit
 def vibration_mobility_kernel(
-    params: FloatArray,
-    model: ArmModel,
-    dd: FloatArray,
-    N: FloatArray,
-    qdd_p: FloatArray,
-    Ms: FloatArray,
-    f: FloatArray,
-    qd_base: FloatArray,
-    qd_gain: float,
-    diag: FloatArray,
-    ar: Arena,
+    params: FloatArray, model: ArmModel, st: StepArrays, diag: FloatArray, ar: Arena
 ) -> FloatArray:
     """Case 3, eqs. (25), (31), (33): eps1 = A^+ b + (I - A^+ A)(-Q^+ H).
 
@@ -236,6 +224,13 @@ def vibration_mobility_kernel(
     map, or :data:`DEFAULT_HORIZON` for continuous schemes); diag (residual, |eps1|, rank Q,
     |Q|), rank and norm 0 where rank A = rank N (then Q = 0 exactly).
     """
+    dd = st.dd
+    N = st.N
+    qdd_p = st.qdd_p
+    Ms = st.Ms
+    f = st.f
+    qd_base = st.qd_base
+    qd_gain = st.qd_gain
     nq = model.n_q
     nf = model.n_f
     eps1_v, A_pinv, A, _, res, rank_A = vibration_solve(
@@ -308,6 +303,19 @@ def vibration_mobility_kernel(
     return eps1
 
 
+@njit
+def pseudoinverse_kernel(
+    params: FloatArray, model: ArmModel, st: StepArrays, diag: FloatArray, ar: Arena
+) -> FloatArray:
+    """Case 1, eps1 = 0; diag |eps1| = 0."""
+    eps = take1(ar, st.q.shape[0])
+    for i in range(eps.shape[0]):
+        eps[i] = 0.0
+    if diag.shape[0] > 0:
+        diag[0] = 0.0
+    return eps
+
+
 @register
 @dataclass(frozen=True)
 class Pseudoinverse(Strategy):
@@ -316,6 +324,7 @@ class Pseudoinverse(Strategy):
     name: ClassVar[str] = "pseudoinverse"
     description: ClassVar[str] = "Case 1: minimum-norm joint acceleration, eps1 = 0"
     kernel_code: ClassVar[int | None] = 0
+    kernel: ClassVar[Any] = staticmethod(pseudoinverse_kernel)
     diagnostics: ClassVar[tuple[Diagnostic, ...]] = (EPS1_NORM,)
 
 
@@ -366,6 +375,7 @@ class Vibration(Strategy):
     name: ClassVar[str] = "vibration"
     description: ClassVar[str] = "Case 2: self-motion damps the modes (eps1 = A^+ b, eps2 = 0)"
     kernel_code: ClassVar[int | None] = 1
+    kernel: ClassVar[Any] = staticmethod(vibration_kernel)
     diagnostics: ClassVar[tuple[Diagnostic, ...]] = (RESIDUAL, EPS1_NORM)
 
     def __post_init__(self) -> None:
@@ -435,6 +445,7 @@ class VibrationMobility(Vibration):
         "Case 3: vibration reduction, then the smallest next joint velocity (eps2 = -Q^+ H)"
     )
     kernel_code: ClassVar[int | None] = 2
+    kernel: ClassVar[Any] = staticmethod(vibration_mobility_kernel)
     diagnostics: ClassVar[tuple[Diagnostic, ...]] = (RESIDUAL, EPS1_NORM, RANK_Q, NORM_Q)
 
     def __post_init__(self) -> None:

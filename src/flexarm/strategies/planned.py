@@ -2,7 +2,7 @@
 
 The greedy strategies choose eps1 from the state of each step; ``planned`` plays back a
 self-motion chosen beforehand for the whole horizon (``flexarm optimal`` computes one by
-direct shooting over the compiled simulator, :mod:`flexarm.optimal`)::
+direct shooting over the compiled simulator, :mod:`flexarm.studies.optimal`)::
 
     eps1(t) = B(q) s(t),        q'' = J^+ (x''_c - J' q') + N eps1     (eq. (3), step.finish)
 
@@ -24,7 +24,7 @@ direct shooting over the compiled simulator, :mod:`flexarm.optimal`)::
   - otherwise ``B = E``, a fixed (n_R, n_d) matrix (``basis``, row-major; default: the last
     ``n_d`` unit vectors), projected by N in ``step.finish``: ``N E s``.  It spans the null
     space wherever ``E^T Z(q)`` (Z an orthonormal null-space basis) is nonsingular;
-    :mod:`flexarm.optimal` takes for E the null-space basis at the initial configuration.
+    :mod:`flexarm.studies.optimal` takes for E the null-space basis at the initial configuration.
 
 With no coefficients (the default) or all of them zero, ``planned`` is ``pseudoinverse`` exactly.
 """
@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import ClassVar
+from typing import Any, ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -41,9 +41,11 @@ from numpy.typing import NDArray
 from flexarm._jit import njit
 from flexarm._linalg import Arena, take1
 from flexarm.exceptions import InvalidConfig
+from flexarm.model import ArmModel
 from flexarm.strategies.base import (
     EPS1_NORM,
     Diagnostic,
+    StepArrays,
     Strategy,
     check_positive,
     register,
@@ -102,13 +104,15 @@ def bspline_value(c: FloatArray, T: float, u: float) -> float:
 
 @njit
 def planned_kernel(
-    params: FloatArray, t: float, J: FloatArray, diag: FloatArray, ar: Arena
+    params: FloatArray, model: ArmModel, st: StepArrays, diag: FloatArray, ar: Arena
 ) -> FloatArray:
     """eps1 = B(q) s(t) (module docstring).
 
     params: ``[horizon, K, n_d, use_basis, E (n_R n_d, row-major), coefficients (n_d K)]``.
     diag: |eps1| [rad/s^2].
     """
+    t = st.t
+    J = st.J
     nq = J.shape[1]
     T = params[0]
     K = int(params[1])
@@ -176,6 +180,7 @@ class Planned(Strategy):
         "(flexarm optimal)"
     )
     kernel_code: ClassVar[int | None] = 8
+    kernel: ClassVar[Any] = staticmethod(planned_kernel)
     diagnostics: ClassVar[tuple[Diagnostic, ...]] = (EPS1_NORM,)
 
     def __post_init__(self) -> None:

@@ -47,7 +47,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import ClassVar
+from typing import Any, ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -62,6 +62,7 @@ from flexarm.strategies.base import (
     RANK_Q,
     RESIDUAL,
     Diagnostic,
+    StepArrays,
     Strategy,
     check_positive,
     register,
@@ -89,23 +90,20 @@ PRIORITY_MU_MAX = 0.02
 
 @njit
 def task_priority_kernel(
-    params: FloatArray,
-    model: ArmModel,
-    dd: FloatArray,
-    N: FloatArray,
-    qdd_p: FloatArray,
-    Ms: FloatArray,
-    f: FloatArray,
-    qd_base: FloatArray,
-    qd_gain: float,
-    diag: FloatArray,
-    ar: Arena,
+    params: FloatArray, model: ArmModel, st: StepArrays, diag: FloatArray, ar: Arena
 ) -> FloatArray:
     """The two-level solution (module docstring).
 
     params ``[atol, sigma0, mu_max, q_tol, horizon (NaN: the scheme's), xi_c...]``; diag: the
     residual |A eps1 - b|, |eps1|, rank and spectral norm of Q = h N (I - A^+ A) [s], mu.
     """
+    dd = st.dd
+    N = st.N
+    qdd_p = st.qdd_p
+    Ms = st.Ms
+    f = st.f
+    qd_base = st.qd_base
+    qd_gain = st.qd_gain
     nq = model.n_q
     nf = model.n_f
     A, b, _, _ = vibration_task(model.K, model.C, params[5 : 5 + nf], dd, N, qdd_p, Ms, f, ar)
@@ -183,6 +181,7 @@ class TaskPriority(Strategy):
         "damped vibration task first, next joint speed minimised in its null space"
     )
     kernel_code: ClassVar[int | None] = 5
+    kernel: ClassVar[Any] = staticmethod(task_priority_kernel)
     diagnostics: ClassVar[tuple[Diagnostic, ...]] = (RESIDUAL, EPS1_NORM, RANK_Q, NORM_Q, DLS_MU)
 
     def __post_init__(self) -> None:

@@ -36,7 +36,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import ClassVar
+from typing import Any, ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -48,6 +48,7 @@ from flexarm.strategies.base import (
     EPS1_NORM,
     RESIDUAL,
     Diagnostic,
+    StepArrays,
     Strategy,
     check_positive,
     register,
@@ -84,18 +85,7 @@ def tip_mode_weights(
 
 @njit
 def weighted_kernel(
-    params: FloatArray,
-    t: float,
-    model: ArmModel,
-    qd: FloatArray,
-    dd: FloatArray,
-    N: FloatArray,
-    qdd_p: FloatArray,
-    Ms: FloatArray,
-    f: FloatArray,
-    Apv: FloatArray,
-    diag: FloatArray,
-    ar: Arena,
+    params: FloatArray, model: ArmModel, st: StepArrays, diag: FloatArray, ar: Arena
 ) -> FloatArray:
     """The closed-form minimiser (module docstring) at time ``t`` [s].
 
@@ -104,6 +94,14 @@ def weighted_kernel(
     while ``t <= motion_end``.
     diag: the residual |A eps - b| [sqrt(kg) m/s^2] and |eps| [rad/s^2].
     """
+    t = st.t
+    qd = st.qd
+    dd = st.dd
+    N = st.N
+    qdd_p = st.qdd_p
+    Ms = st.Ms
+    f = st.f
+    Apv = st.Apv
     nq = model.n_q
     nf = model.n_f
     w = params[0]
@@ -176,6 +174,7 @@ class Weighted(Strategy):
         "tip-weighted vibration task vs self-motion speed, regularised, closed form"
     )
     kernel_code: ClassVar[int | None] = 3
+    kernel: ClassVar[Any] = staticmethod(weighted_kernel)
     diagnostics: ClassVar[tuple[Diagnostic, ...]] = (RESIDUAL, EPS1_NORM)
 
     def __post_init__(self) -> None:

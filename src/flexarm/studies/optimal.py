@@ -16,7 +16,7 @@ Objectives (each normalised by the plain pseudo-inverse's value on the same arm 
 
 * ``residual``: the squared tip amplitude the arm keeps if its joints stop at the motion end,
   ``R^2 = sum_i (|J_delta P_i| a_i)^2``, ``a_i = sqrt(eta_i^2 + (eta'_i / omega_i)^2)`` of the
-  locked-arm modes at the motion's end (the terms of :func:`flexarm.compare.locked_residual`,
+  locked-arm modes at the motion's end (the terms of :func:`flexarm.studies.common.locked_residual`,
   whose sum ``sum_i |J_delta P_i| a_i`` is reported).  With ``rest`` the joints do stop there
   (after the motion x''_c = 0 and s = 0, so q' = 0 gives q'' = 0): the free vibration after
   the motion is then exactly that of the locked arm, and this one state measures it.  It is a
@@ -386,7 +386,7 @@ def locked_modes(
 ) -> tuple[FloatArray, FloatArray]:
     """The locked-arm modes' free amplitudes ``a_i`` and tip gains ``|J_delta P_i|`` at a state.
 
-    The terms of :func:`flexarm.compare.locked_residual` (joints locked: q' = 0; damping
+    The terms of :func:`flexarm.studies.common.locked_residual` (joints locked: q' = 0; damping
     neglected), from raw state rows.
     """
     from flexarm.dynamics import dynamics
@@ -687,8 +687,8 @@ Report = Callable[[dict[str, Any]], None]
 
 
 def _greedy(cfg: Config, names: Sequence[str]) -> dict[str, Any]:
-    from flexarm.compare import strategy_config
     from flexarm.runner import run_config
+    from flexarm.studies.common import strategy_config
 
     out = {}
     with warnings.catch_warnings():
@@ -737,8 +737,8 @@ def optimise(
     """
     from scipy.optimize import minimize
 
-    from flexarm.compare import row_of
     from flexarm.runner import run_config
+    from flexarm.studies.common import row_of
 
     t_start = _time.perf_counter()
     own = shooter is None
@@ -883,9 +883,9 @@ def pareto(
     Bounds [deg/s], default :data:`PARETO_FACTORS` times the pseudo-inverse's peak; each plan
     starts from zero, from ``weighted`` and from the tighter neighbouring bound's plan (feasible
     for it, so the front does not rise as the bound loosens).  The
-    greedy strategies are :func:`flexarm.compare.run_strategies`'s.
+    greedy strategies are :func:`flexarm.studies.common.run_strategies`'s.
     """
-    from flexarm.compare import run_strategies, table
+    from flexarm.studies.common import run_strategies, table
 
     t0 = _time.perf_counter()
     with warnings.catch_warnings():

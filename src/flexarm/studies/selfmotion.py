@@ -229,6 +229,10 @@ class SelfMotionMap:
                 i += 1
         return out
 
+    def project(self, q: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Joint configurations onto this map (:func:`project`): ``(coordinates, distances)``."""
+        return project(self, q)
+
     def columns(self) -> dict[str, FloatArray]:
         """The sampled arrays as flat columns with units in their names (for CSV).
 

@@ -597,7 +597,7 @@ def replay(
         gains = Gains()
     elif not isinstance(gains, Gains):
         raise InvalidConfig(
-            f"replay: gains must be a flexarm.replay.Gains, got {type(gains).__name__}",
+            f"replay: gains must be a flexarm.studies.replay.Gains, got {type(gains).__name__}",
             "gains",
             gains,
         )

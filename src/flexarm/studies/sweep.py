@@ -5,7 +5,7 @@ of every grid key), random samples (``--random N --seed S`` over ``--range KEY=L
 hypercube) and strategies (``--strategies a,b``, crossed with both).  Every key is a dotted path
 of the model file, as for ``--set``.  Each point is one run through :func:`flexarm.run`; its
 row in the table holds the swept values, the status, the metrics of
-:func:`flexarm.compare.row_of`, the wall time and, for a failed run, the error.
+:func:`flexarm.studies.common.row_of`, the wall time and, for a failed run, the error.
 
 The table is written incrementally: rows are flushed in chunks to ``DIR/parts/part-*.parquet``
 (each written to a temporary file and renamed, so a part is whole or absent), and the parts
@@ -46,7 +46,7 @@ CHUNK = 8
 #: Rows per part file of the table.
 PART_ROWS = 64
 
-#: Metric columns of a row (from :func:`flexarm.compare.row_of`), in table order.
+#: Metric columns of a row (from :func:`flexarm.studies.common.row_of`), in table order.
 METRICS: tuple[str, ...] = (
     "max_ee_mm",
     "rms_ee_mm",
@@ -236,7 +236,7 @@ def row_from_result(
     index: int, key: str, result: Any, point: Mapping[str, Any], wall: float = math.nan
 ) -> dict[str, Any]:
     """The table row of a finished run (what :func:`run_point` records)."""
-    from flexarm.compare import row_of
+    from flexarm.studies.common import row_of
 
     metrics = row_of(result, math.nan)
     row: dict[str, Any] = {"index": index, "run_id": key, **_columns(point)}

@@ -23,14 +23,13 @@ import time
 import warnings
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
-from importlib import resources
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pandas as pd
 
-from flexarm.config import apply_overrides, from_dict, load, to_dict
+from flexarm.config import apply_overrides, from_dict, load, packaged_config, to_dict
 from flexarm.exceptions import FlexarmWarning
 from flexarm.metrics import save_summary, summarize, summary_to_json
 from flexarm.outputs import GROUPS
@@ -80,11 +79,6 @@ MATLAB_CASE = Case(
         "strategy.lapack_svd=true",
     ),
 )
-
-
-def packaged_config(name: str = "paper.toml") -> Path:
-    """Path of a model file shipped with flexarm (``paper.toml``, ``five_joint.toml``)."""
-    return Path(str(resources.files("flexarm") / "data" / name))
 
 
 def case_config(cfg: Config, case: Case, extra: Sequence[str] = ()) -> Config:
@@ -150,8 +144,8 @@ def sensitivity(
 ) -> list[dict[str, Any]]:
     """Sweep what the paper does not give: xi_c and dt for Case 2, structural damping for Case 1.
 
-    The points run through the sweep engine (:func:`flexarm.sweep.run_point`: the same config,
-    key and row as ``flexarm sweep``), in this process.  Each run computes only the outputs
+    The points run through the sweep engine (:func:`flexarm.studies.sweep.run_point`: the same
+    config, key and row as ``flexarm sweep``), in this process.  Each run computes only the outputs
     its row needs (:data:`SENSITIVITY_OUTPUTS`).  A swept
     configuration equal to one in ``reuse`` (runs already made, e.g. the paper's cases: the
     sweep passes through the file's own xi_c, dt and damping) takes that run's result instead
@@ -161,7 +155,7 @@ def sensitivity(
         One row per run: parameters, status, stop time, peak joint speed and its time,
         max and residual end-effector vibration, max nominal tracking error.
     """
-    from flexarm.sweep import row_from_result, run_key, run_point
+    from flexarm.studies.sweep import row_from_result, run_key, run_point
 
     rows: list[dict[str, Any]] = []
     flex = [i for i, lk in enumerate(cfg.arm.links) if lk.flexible]
@@ -169,7 +163,7 @@ def sensitivity(
     done: dict[str, dict[str, Any]] = {}  # the sweep's rows by run key (a repeated point)
 
     def row(study: str, param: str, value: float, case: Case, ov: list[str]) -> None:
-        # one point of the sweep engine (flexarm.sweep): its config, its key, its row
+        # one point of the sweep engine (flexarm.studies.sweep): its config, its key, its row
         label = f"{case.label.split(':')[0]}, {param} = {value:g}"
         c = case_config(cfg, case, list(extra) + ov)
         d = to_dict(c)

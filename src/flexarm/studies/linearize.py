@@ -23,7 +23,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from flexarm.exceptions import InvalidConfig, SimulationError
+from flexarm.exceptions import InvalidConfig
+from flexarm.modal import static_deflection
 
 FloatArray = NDArray[np.float64]
 
@@ -96,44 +97,6 @@ class LinearModel:
         }
 
 
-def static_deflection(
-    model: Any, q: FloatArray, tol: float = 1e-13, max_iter: int = 100
-) -> tuple[FloatArray, FloatArray]:
-    """The links' static deflection at ``q`` and the joint torques that hold the arm there.
-
-    Solves ``K delta = g_delta(q, delta)`` by fixed-point iteration (the gravity forces depend
-    on the deflection only through the small change of the links' shape), then
-    ``tau = -g_q(q, delta)``.
-
-    Returns:
-        ``(delta [m], tau [N m])``.
-
-    Raises:
-        SimulationError: the iteration does not converge (a link too soft to carry itself).
-    """
-    from flexarm.dynamics import dynamics
-
-    nq, nf = model.n_q, model.n_f
-    delta = np.zeros(nf)
-    zero = np.zeros(nq + nf)
-    if nf:
-        K = np.asarray(model.K)
-        for _ in range(max_iter):
-            g = dynamics(model, np.concatenate((q, delta)), zero).g
-            new = np.linalg.solve(K, g[nq:])
-            step = float(np.max(np.abs(new - delta)))
-            delta = new
-            if step <= tol * max(1.0, float(np.max(np.abs(delta)))):
-                break
-        else:
-            raise SimulationError(
-                f"static deflection at q = {np.degrees(q).round(3).tolist()} deg did not "
-                f"converge in {max_iter} iterations (a link too soft to carry its own weight?)"
-            )
-    g = dynamics(model, np.concatenate((q, delta)), zero).g
-    return delta, -g[:nq]
-
-
 def linearize(built: Any, q: FloatArray, eps: float = 1e-6) -> LinearModel:
     """Linearise the arm about rest at ``q`` in its static deflection (module docstring).
 
@@ -201,4 +164,4 @@ def linearize(built: Any, q: FloatArray, eps: float = 1e-6) -> LinearModel:
     return LinearModel(A, B, C, D, x0, tau0, y(x0), states, inputs, outputs)
 
 
-__all__ = ["LinearModel", "linearize", "static_deflection"]
+__all__ = ["LinearModel", "linearize"]
