@@ -587,8 +587,8 @@ def section_paper(cfg: Settings) -> dict[int, dict[str, Any]]:
     for case, c in cfgs.items():
 
         def setup_result(c: Any = c) -> Any:
-            r = runner._setup_config(c, (), "")
-            return r, runner._execute(r, None)
+            r = runner.prepare(c, ())
+            return r, runner.advance(r)
 
         # (key, label, fn, setup, per-step?); the build cache is cleared and refilled by
         # "run_nocache", so every later variant of the round finds it filled
@@ -608,27 +608,27 @@ def section_paper(cfg: Settings) -> dict[int, dict[str, Any]]:
                 True,
             ),
         ]
-        private = all(hasattr(runner, n) for n in ("_setup_config", "_execute", "_result"))
-        if private:  # private runner functions: the parts of one run
+        waist = all(hasattr(runner, n) for n in ("prepare", "advance", "finish"))
+        if waist:  # the three doors of a run: its parts
             variants += [
                 (
                     "setup",
                     "  setup (build cached, task, strategy, arrays)",
-                    lambda _, c=c: runner._setup_config(c, (), ""),
+                    lambda _, c=c: runner.prepare(c, ()),
                     None,
                     True,
                 ),
                 (
                     "loop",
                     "  time loop only (compiled)",
-                    lambda r: runner._execute(r, None),
-                    lambda c=c: runner._setup_config(c, (), ""),
+                    lambda r: runner.advance(r),
+                    lambda c=c: runner.prepare(c, ()),
                     True,
                 ),
                 (
                     "result",
                     "  Result (lazy wrap)",
-                    lambda ro: runner._result(*ro),
+                    lambda ro: runner.finish(*ro),
                     setup_result,
                     True,
                 ),
@@ -663,8 +663,8 @@ def section_paper(cfg: Settings) -> dict[int, dict[str, Any]]:
         for key in order:
             if key in res:
                 row(labels[key][0], res[key], 1, rows if labels[key][1] else None)
-        if not private:
-            print("  (breakdown skipped: the private runner functions moved)")
+        if not waist:
+            print("  (breakdown skipped: no runner.prepare / advance / finish)")
         res["rows"] = rows
         res["status"] = status
         out[case] = res
@@ -876,9 +876,7 @@ def section_batch(cfg: Settings) -> None:
     ss = measure(lambda _: [flexarm.run(c, outputs=()) for c in cfgs], cfg.repeat_batch)
     s_setup = None
     try:
-        s_setup = measure(
-            lambda _: [runner._setup_config(c, (), "") for c in cfgs], cfg.repeat_batch
-        )
+        s_setup = measure(lambda _: [runner.prepare(c, ()) for c in cfgs], cfg.repeat_batch)
     except (AttributeError, TypeError) as exc:
         print(f"  (setup timing skipped: {exc})")
     rows = sum(len(r.time) for r in ss.value)
@@ -966,9 +964,9 @@ def section_scaling(cfg: Settings) -> None:
                     entry["n_f"] = int(s.value.attrs["n_flex"])
                     try:
                         s_loop = measure(
-                            lambda r: runner._execute(r, None),
+                            lambda r: runner.advance(r),
                             cfg.repeat_scaling,
-                            setup=lambda c=c: runner._setup_config(c, (), ""),
+                            setup=lambda c=c: runner.prepare(c, ()),
                         )
                         loop = f"{s_loop.med / rows * 1e6:6.1f}"
                         entry[f"case{case}_loop"] = s_loop.json(rows=rows)

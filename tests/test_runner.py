@@ -91,10 +91,10 @@ def test_run_needs_a_config():
 
 def test_unknown_scheme_is_named():
     """A scheme that is not registered is rejected with the valid names."""
-    from flexarm.schemes import scheme_info
+    from flexarm.schemes import scheme
 
     with pytest.raises(InvalidConfig, match="valid: paper, rk4, adaptive"):
-        scheme_info("euler")
+        scheme("euler")
 
 
 @settings(max_examples=200, deadline=None)

@@ -375,7 +375,7 @@ def strategies() -> None:
     t.add_column("loop")
     for name, cls in sorted(available().items()):
         params = ", ".join(f"{f.name}={f.default!r}" for f in fields(cls))
-        loop = "compiled" if cls.kernel_code is not None else "Python-driven"
+        loop = "compiled" if cls.kernel is not None else "Python-driven"
         t.add_row(escape(name), escape(params or "-"), escape(cls.description), loop)
     console.print(t)
 

@@ -1,15 +1,20 @@
-"""The one entry point: Config -> model, task, strategy, scheme -> loop -> Result.
+"""The narrow waist: ``prepare(config) -> Plan``, ``advance(plan, n0, n1)``, ``finish -> Result``.
 
-The CLI, ``reproduce``, sweeps and the Python API (``flexarm.run``) all come through
-:func:`run_config` (or :func:`simulate` for a built arm and a compiled task):
+Everything that runs the core (the CLI, the studies, sweeps, the optimiser and the Python API
+``flexarm.run``) comes through these three functions:
 
-1. ``build`` the arm (cached per arm description: a sweep over task or strategy parameters
-   builds it once), compile the task to arrays, make the strategy and pack its parameters;
-2. run the scheme's loop over preallocated state arrays: compiled for ``paper`` and ``rk4``
-   with a compiled strategy, Python-driven otherwise (:mod:`flexarm.schemes`);
-3. wrap the states in a :class:`~flexarm.results.Result`; the derived outputs
-   (:mod:`flexarm.outputs`) are computed when the dataset is first used, and only the groups
-   asked for.
+1. :func:`prepare` builds the arm (cached per arm description: a sweep over task or strategy
+   parameters builds it once), compiles the task to arrays, makes the strategy, packs its
+   parameters and allocates the state buffers: a :class:`Plan`, the run as one typed value
+   (its :class:`~flexarm.schemes.base.RunInputs` and :class:`~flexarm.schemes.base.States`);
+2. :func:`advance` runs rows ``n0 .. n1 - 1`` through the scheme's loop (compiled with a
+   compiled strategy, Python-driven with a Python one: :mod:`flexarm.schemes`);
+3. :func:`finish` wraps the states in a :class:`~flexarm.results.Result`; the derived outputs
+   (:mod:`flexarm.outputs`) are computed when they are first read, and only the groups asked
+   for.
+
+:func:`run_config` (``flexarm.run``), :func:`simulate` (a built arm and a compiled task) and
+:func:`run_batch` (many runs on every core) are those three in a row.
 
 This module is named ``runner`` so that neither it nor ``flexarm.simulate`` is shadowed by the
 functions ``flexarm.run`` and ``flexarm.simulate``.
@@ -17,8 +22,8 @@ functions ``flexarm.run`` and ``flexarm.simulate``.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
-import importlib
 import json
 import math
 import threading
@@ -26,7 +31,7 @@ import time as _time
 import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -36,14 +41,14 @@ from flexarm.exceptions import FlexarmWarning, InvalidConfig, SimulationError, U
 from flexarm.kinematics import forward, jacobian
 from flexarm.model import ArmModel, BuiltArm, build
 from flexarm.outputs import GROUPS
-from flexarm.schemes.base import Outcome, SchemeInfo, scheme_info
+from flexarm.schemes import Scheme, scheme
+from flexarm.schemes.base import Outcome, RunInputs, States
 from flexarm.spec import Arm, Config, JointLimits, JointMotion, SimulationSpec, check_steps
 from flexarm.strategies import Strategy, make
 from flexarm.strategies.base import Diagnostic
 from flexarm.tasks import (
     CompiledJointMotion,
     Task,
-    TaskArrays,
     compile_task,
     first_unreachable,
     task_eval,
@@ -103,53 +108,111 @@ def _reason(out: Outcome, time: FloatArray, qd_max: float) -> str:
     return out.message
 
 
-@dataclass
-class _Run:
-    """One run set up for a loop: its inputs as arrays and the state arrays it fills."""
+@dataclass(frozen=True)
+class Plan:
+    """A prepared run: everything :func:`advance` and :func:`finish` need, as one value.
+
+    The loops read :attr:`inputs` and fill :attr:`states` (two NamedTuples of arrays); the
+    rest is what :func:`finish` puts into the Result.  A plan is filled once: to run it again
+    (the optimiser's shooter), :meth:`copy` it.
+
+    Attributes:
+        built: the arm (:func:`flexarm.model.build`).
+        task: the compiled task (:func:`flexarm.tasks.compile_task`), shaped for an
+            input-shaping strategy.
+        strategy: the strategy (None for a prescribed joint motion).
+        scheme: the registered scheme (:mod:`flexarm.schemes`).
+        settings: the simulation settings.
+        inputs: the loops' inputs (:class:`~flexarm.schemes.base.RunInputs`).
+        states: the state buffers (:class:`~flexarm.schemes.base.States`), row 0 filled.
+        diagnostics: the strategy's per-step diagnostics (the columns of ``states.DIAG``).
+        groups: the derived output groups the Result holds.
+        limits: the joint limits checked after the run.
+        t_end: the end time [s] (the settings', or the task's duration).
+        case_label: a label for reports.
+        config_text: the model file of the run (a callable: the dump of a config built in code,
+            made when the Result's attributes are first read).
+        started: :func:`time.perf_counter` when the plan was prepared [s].
+    """
 
     built: BuiltArm
     task: Task
-    ta: TaskArrays
     strategy: Strategy | None
-    prescribed: bool
-    scheme: SchemeInfo
+    scheme: Scheme
     settings: SimulationSpec
-    t_end: float
-    n_steps: int
-    code: int
-    params: FloatArray
-    q_prev0: FloatArray
-    kp: float
-    kd: float
-    diag_defs: tuple[Diagnostic, ...]
-    arrays: tuple[FloatArray, ...]  # time, Q, QD, QDD, D, DD, XDD, DIAG
+    inputs: RunInputs
+    states: States
+    diagnostics: tuple[Diagnostic, ...]
     groups: tuple[str, ...]
-    case_label: str
-    config_text: str | Callable[[], str]  # a callable: the dump of a config built in code
-    wall0: float
     limits: JointLimits
+    t_end: float
+    case_label: str = ""
+    config_text: str | Callable[[], str] = ""
+    started: float = 0.0
+
+    @property
+    def prescribed(self) -> bool:
+        """True for a prescribed joint motion."""
+        return self.inputs.prescribed
 
     @property
     def compiled(self) -> bool:
-        """True if the run can go through a compiled loop (paper, rk4) or the adaptive one."""
+        """True if the run goes through the scheme's compiled ``loop`` (not ``python_loop``)."""
         return self.prescribed or (self.strategy is not None and self.strategy.compiled)
 
+    @property
+    def rows(self) -> int:
+        """Rows of the state buffers, ``n_steps + 1``."""
+        return self.inputs.n_steps + 1
 
-def _setup(
+    def on(self, model: ArmModel) -> Plan:
+        """The same plan, its loops reading ``model`` (a copy of the arm's arrays)."""
+        return dataclasses.replace(self, inputs=self.inputs._replace(model=model))
+
+    def copy(self, model: ArmModel | None = None) -> Plan:
+        """A plan with its own arrays (the model's too unless ``model`` is given).
+
+        Threads that step plans at the same time must not share arrays: numba counts
+        references to an array atomically, and threads sharing one contend for its counter.
+        """
+        inputs = self.inputs._replace(
+            model=_copy_model(self.inputs.model) if model is None else model,
+            task=type(self.inputs.task)(*(_copy(v) for v in self.inputs.task)),
+            params=self.inputs.params.copy(),
+            q_prev0=self.inputs.q_prev0.copy(),
+        )
+        states = States(*(a.copy() for a in self.states))
+        return dataclasses.replace(self, inputs=inputs, states=states)
+
+
+def _copy(value: Any) -> Any:
+    return value.copy() if isinstance(value, np.ndarray) else value
+
+
+def prepare_run(
     built: BuiltArm,
     task: Task,
     strategy: Strategy | None,
     q0: FloatArray,
     qd0: FloatArray,
     settings: SimulationSpec,
-    phi0: FloatArray | None,
-    phid0: FloatArray | None,
-    outputs: Sequence[str],
-    case_label: str,
-    config_text: str | Callable[[], str],
+    phi0: FloatArray | None = None,
+    phid0: FloatArray | None = None,
+    outputs: Sequence[str] = GROUPS,
+    case_label: str = "",
+    config_text: str | Callable[[], str] = "",
     limits: JointLimits | None = None,
-) -> _Run:
-    wall0 = _time.perf_counter()
+) -> Plan:
+    """A :class:`Plan` from a built arm, a compiled task and a strategy (see :func:`simulate`).
+
+    Raises:
+        InvalidConfig: an unknown output group or scheme, a scheme that cannot run this
+            strategy, an end time of less than one step, or a strategy that does not fit the
+            arm.
+        UnreachableTask: the desired end-effector leaves the workspace.
+        SimulationError: initial states of the wrong size.
+    """
+    started = _time.perf_counter()
     model = built.model
     nq, nf = model.n_q, model.n_f
     q0 = np.asarray(q0, dtype=float)
@@ -160,7 +223,7 @@ def _setup(
     bad = [g for g in groups if g not in GROUPS]
     if bad:
         raise InvalidConfig(f"outputs {bad} unknown; valid: {', '.join(GROUPS)}", "outputs", bad)
-    info = scheme_info(settings.scheme)
+    info = scheme(settings.scheme)
     if not info.from_config:
         raise InvalidConfig(
             f"simulation.scheme {settings.scheme!r} needs joint torques; use "
@@ -187,13 +250,19 @@ def _setup(
     prescribed = isinstance(task, CompiledJointMotion)
     if not prescribed:
         _warn_singular_start(model, q0)
-    if not prescribed:
         if strategy is None:
             raise SimulationError("an end-effector task needs a strategy")
         strategy.bind(nq, nf)
         bind_limits = getattr(strategy, "bind_limits", None)  # the qp strategy keeps to them
         if bind_limits is not None:
             bind_limits(limits or JointLimits())
+        if not strategy.compiled and info.python_loop is None:
+            raise InvalidConfig(
+                f"strategy {strategy.name!r} has no compiled kernel; the {info.name} scheme "
+                "runs compiled strategies only (use paper or rk4)",
+                "simulation.scheme",
+                info.name,
+            )
     d0 = np.zeros(nf) if phi0 is None else np.asarray(phi0, dtype=float)
     dd0 = np.zeros(nf) if phid0 is None else np.asarray(phid0, dtype=float)
     if d0.shape != (nf,) or dd0.shape != (nf,):
@@ -217,125 +286,97 @@ def _setup(
     if not prescribed and strategy is not None:
         code = -1 if strategy.kernel_code is None else int(strategy.kernel_code)
         params = strategy.packed_params(nq, nf, float(task.motion_end))
-    return _Run(
-        built,
-        task,
+    inputs = RunInputs(
+        model,
         ta,
-        strategy,
         prescribed,
-        info,
-        settings,
-        float(t_end),
-        n_steps,
         code,
         params,
-        q0 - dt * qd0,
+        dt,
+        n_steps,
+        settings.qd_max,
         kp,
         kd,
+        q0 - dt * qd0,
+        settings.rtol,
+        settings.atol,
+        np.asarray(breakpoints(task, float(t_end)), dtype=float),
+        float(task.motion_end),
+    )
+    return Plan(
+        built,
+        task,
+        strategy,
+        info,
+        settings,
+        inputs,
+        States(time, Q, QD, QDD, D, DD, XDD, DIAG),
         diag_defs,
-        (time, Q, QD, QDD, D, DD, XDD, DIAG),
         groups,
+        limits if limits is not None else JointLimits(),
+        float(t_end),
         case_label,
         config_text,
-        wall0,
-        limits if limits is not None else JointLimits(),
+        started,
     )
 
 
-def _execute(run: _Run, progress: Progress | None, model: ArmModel | None = None) -> Outcome:
-    """Run the scheme's loop over the run's arrays (on ``model``, default the run's arm)."""
-    if model is None:
-        model = run.built.model
-    st = run.settings
-    T = run.n_steps + 1
-    if run.scheme.name == "adaptive":
-        from flexarm.schemes import adaptive
+def advance(
+    plan: Plan, n0: int = 0, n1: int | None = None, progress: Progress | None = None
+) -> Outcome:
+    """Run rows ``n0 .. n1 - 1`` of a plan (default: all, from row 0) through its scheme.
 
-        if not run.compiled:
-            name = run.strategy.name if run.strategy is not None else "?"
-            raise InvalidConfig(
-                f"strategy {name!r} has no compiled kernel; the adaptive scheme "
-                "needs one (use paper or rk4)",
-                "simulation.scheme",
-                "adaptive",
-            )
-        out = adaptive.run(
-            model,
-            run.ta,
-            run.prescribed,
-            run.code,
-            run.params,
-            breakpoints(run.task, run.t_end),
-            st.qd_max,
-            run.kp,
-            run.kd,
-            st.rtol,
-            st.atol,
-            *run.arrays,
-        )
-    elif run.compiled:
-        loop = entry(importlib.import_module(run.scheme.module).loop)
-        chunk = T if progress is None else max(1, T // _PROGRESS_CHUNKS)
-        n0 = 0
-        while True:
-            n1 = min(T, n0 + chunk)
-            stop, rows, joint, speed = loop(
-                model,
-                run.ta,
-                run.prescribed,
-                run.code,
-                run.params,
-                st.dt,
-                n0,
-                n1,
-                run.n_steps,
-                st.qd_max,
-                run.kp,
-                run.kd,
-                run.q_prev0,
-                *run.arrays,
-            )
-            if progress is not None:
-                progress(min(rows, T) / T)
-            if stop != 0 or n1 >= T:
-                out = Outcome(int(stop), int(rows), int(joint), float(speed))
-                break
-            n0 = n1
+    Row ``n0`` must be filled (row 0 is, by :func:`prepare`).  With ``progress``, a chunked
+    scheme runs in about 100 calls and reports the completed fraction after each.
+
+    Returns:
+        The :class:`~flexarm.schemes.base.Outcome`: how the rows ended, how many are valid.
+    """
+    T = plan.rows
+    n1 = T if n1 is None else min(int(n1), T)
+    info = plan.scheme
+    if plan.compiled:
+        loop = entry(info.loop)
     else:
-        from flexarm.schemes import driven
+        assert plan.strategy is not None
+        strategy = plan.strategy
+        py_loop = info.python_loop
 
-        assert run.strategy is not None
-        out = driven.run(
-            run.scheme.name,
-            run.strategy,
-            model,
-            run.ta,
-            st.dt,
-            run.n_steps,
-            st.qd_max,
-            run.kp,
-            run.kd,
-            run.q_prev0,
-            *run.arrays,
-            motion_end=float(run.task.motion_end),
+        def loop(inputs: RunInputs, states: States, a: int, b: int) -> Outcome:
+            return py_loop(strategy, inputs, states, a, b)  # type: ignore[no-any-return]
+
+    chunk = n1 - n0 if progress is None or not info.chunks else max(1, T // _PROGRESS_CHUNKS)
+    start = n0
+    while True:
+        stop_ = min(n1, start + chunk)
+        got = loop(plan.inputs, plan.states, start, stop_)
+        out = (
+            got
+            if isinstance(got, Outcome)
+            else Outcome(int(got[0]), int(got[1]), int(got[2]), float(got[3]))
         )
+        if progress is not None:
+            progress(min(out.rows, T) / T)
+        if out.stop != 0 or stop_ >= n1 or not info.chunks:
+            break
+        start = stop_
     if progress is not None:
         progress(1.0)  # also when the run stopped early: it is over (the result says why)
     return out
 
 
-def _result(run: _Run, out: Outcome) -> Result:
-    """Wrap a finished run's states as a :class:`~flexarm.results.Result`."""
+def finish(plan: Plan, out: Outcome) -> Result:
+    """Wrap a plan's states after :func:`advance` as a :class:`~flexarm.results.Result`."""
     from flexarm.results import Result
 
-    time, Q, QD, QDD, D, DD, XDD, DIAG = run.arrays
+    time, Q, QD, QDD, D, DD, XDD, DIAG = plan.states
     rows = out.rows
-    T = run.n_steps + 1
-    qd_max = run.settings.qd_max
+    T = plan.rows
+    qd_max = plan.settings.qd_max
     status = "completed" if out.stop == 0 else "diverged"
     reason = "" if out.stop == 0 else _reason(out, time, qd_max)
     stop_time = math.nan if out.stop == 0 else float(time[min(rows, T - 1)])
-    hit = _limit_hit(run, rows)
+    hit = _limit_hit(plan, rows)
     if hit is not None:
         rows = hit.row + 1
         status = "limit exceeded"
@@ -350,12 +391,12 @@ def _result(run: _Run, out: Outcome) -> Result:
         "phid": DD[:rows],
         "xdd_cmd": XDD[:rows],
     }
-    diags = {dg.name: DIAG[:rows, k] for k, dg in enumerate(run.diag_defs)}
-    strategy = run.strategy
+    diags = {dg.name: DIAG[:rows, k] for k, dg in enumerate(plan.diagnostics)}
+    strategy = plan.strategy
     warn_list: list[str] = []
     eps2_ineffective = 0
-    nq = run.built.model.n_q
-    if strategy is not None and strategy.uses_eps2 and not run.prescribed and "rank_Q" in diags:
+    nq = plan.built.model.n_q
+    if strategy is not None and strategy.uses_eps2 and not plan.prescribed and "rank_Q" in diags:
         rq = diags["rank_Q"]
         if np.any(np.isfinite(rq)) and np.nanmax(rq) == 0:
             eps2_ineffective = 1
@@ -374,28 +415,35 @@ def _result(run: _Run, out: Outcome) -> Result:
         warn_list.append(msg)
         warnings.warn(msg, FlexarmWarning, stacklevel=3)
     attrs = {
-        "strategy": "prescribed" if run.prescribed or strategy is None else strategy.name,
+        "strategy": "prescribed" if plan.prescribed or strategy is None else strategy.name,
         "strategy_params": json.dumps(
-            {} if run.prescribed or strategy is None else strategy.params()
+            {} if plan.prescribed or strategy is None else strategy.params()
         ),
-        "scheme": run.scheme.name,
-        "dt": run.settings.dt,
-        "t_end": run.t_end,
-        "motion_end": float(run.task.motion_end),
+        "scheme": plan.scheme.name,
+        "dt": plan.settings.dt,
+        "t_end": plan.t_end,
+        "motion_end": float(plan.task.motion_end),
         "status": status,
         "stop_time": stop_time,
         "stop_reason": reason,
         "eps2_ineffective": eps2_ineffective,
         "n_joints": nq,
-        "n_flex": run.built.model.n_f,
-        "arm_name": run.built.spec.name,
-        "case_label": run.case_label,
-        "config_toml": run.config_text,
-        "wall_time_s": _time.perf_counter() - run.wall0,
+        "n_flex": plan.built.model.n_f,
+        "arm_name": plan.built.spec.name,
+        "case_label": plan.case_label,
+        "config_toml": plan.config_text,
+        "wall_time_s": _time.perf_counter() - plan.started,
         "warnings": json.dumps(warn_list),
     }
     return Result.from_states(
-        run.built, run.ta, run.prescribed, states, diags, run.diag_defs, attrs, run.groups
+        plan.built,
+        plan.inputs.task,
+        plan.prescribed,
+        states,
+        diags,
+        plan.diagnostics,
+        attrs,
+        plan.groups,
     )
 
 
@@ -432,20 +480,21 @@ def _warn_singular_start(model: ArmModel, q0: FloatArray) -> None:
         )
 
 
-def _limit_hit(run: _Run, rows: int) -> LimitHit | None:
+def _limit_hit(plan: Plan, rows: int) -> LimitHit | None:
     """The first sample of the run's valid rows that leaves the joint limits (or None)."""
-    if not run.limits.any or rows == 0:
+    if not plan.limits.any or rows == 0:
         return None
     from flexarm.limits import first_violation
 
-    time, Q, QD, QDD, D, DD, _, _ = run.arrays
+    time, Q, QD, QDD, D, DD, _, _ = plan.states
     tau = None
-    if run.limits.tau is not None:
+    if plan.limits.tau is not None:
         from flexarm.outputs import _torques
 
-        tau = np.zeros((rows, run.built.model.n_q))
-        entry(_torques)(run.built.model, Q[:rows], QD[:rows], QDD[:rows], D[:rows], DD[:rows], tau)
-    return first_violation(run.limits, time[:rows], Q[:rows], QD[:rows], QDD[:rows], tau)
+        m = plan.built.model
+        tau = np.zeros((rows, m.n_q))
+        entry(_torques)(m, Q[:rows], QD[:rows], QDD[:rows], D[:rows], DD[:rows], tau)
+    return first_violation(plan.limits, time[:rows], Q[:rows], QD[:rows], QDD[:rows], tau)
 
 
 def simulate(
@@ -486,7 +535,7 @@ def simulate(
         The result; ``status`` is ``"diverged"`` or ``"limit exceeded"`` if the run stopped
         early (a FlexarmWarning says why).
     """
-    run = _setup(
+    plan = prepare_run(
         built,
         task,
         strategy,
@@ -500,7 +549,7 @@ def simulate(
         config_text,
         limits,
     )
-    return _result(run, _execute(run, progress))
+    return finish(plan, advance(plan, progress=progress))
 
 
 @functools.lru_cache(maxsize=32)
@@ -550,11 +599,21 @@ def run_config(
     Returns:
         The :class:`~flexarm.results.Result`.
     """
-    run = _setup_config(config, outputs, case_label)
-    return _result(run, _execute(run, progress))
+    plan = prepare(config, outputs, case_label)
+    return finish(plan, advance(plan, progress=progress))
 
 
-def _setup_config(config: Config, outputs: Sequence[str], case_label: str) -> _Run:
+def prepare(config: Config, outputs: Sequence[str] = GROUPS, case_label: str = "") -> Plan:
+    """The :class:`Plan` of everything a :class:`~flexarm.spec.Config` describes.
+
+    Args:
+        config: the validated description (:func:`flexarm.load`).
+        outputs: derived output groups the Result holds (:data:`flexarm.outputs.GROUPS`).
+        case_label: a label for reports.
+
+    Raises:
+        InvalidConfig: not a Config, no task, or what :func:`prepare_run` raises.
+    """
     if not isinstance(config, Config):
         raise InvalidConfig(
             f"flexarm.run needs a Config (from flexarm.load), got {type(config).__name__}; "
@@ -579,7 +638,7 @@ def _setup_config(config: Config, outputs: Sequence[str], case_label: str) -> _R
         from flexarm.modal import static_deflection
 
         phi0 = static_deflection(built.model, np.asarray(config.initial.q, dtype=float))[0]
-    return _setup(
+    return prepare_run(
         built,
         task,
         strategy,
@@ -651,39 +710,39 @@ def run_batch(
     workers = max(1, min(n, threads if threads is not None else (os.cpu_count() or 1)))
     local = threading.local()
 
-    def work(run: _Run) -> Outcome:
+    def work(plan: Plan) -> Outcome:
         # each thread steps on its own copy of the arm's arrays: numba counts references to
         # an array atomically, and threads sharing one array would contend for its counter
         copies = getattr(local, "models", None)
         if copies is None:
             copies = local.models = {}
-        key = id(run.built.model)
+        key = id(plan.built.model)
         if key not in copies:
-            copies[key] = _copy_model(run.built.model)
-        return _execute(run, None, copies[key])
+            copies[key] = _copy_model(plan.built.model)
+        return advance(plan.on(copies[key]))
 
-    runs: list[_Run] = []
+    plans: list[Plan] = []
     if workers == 1:  # in this thread: a worker would wait for the GIL the setup holds
-        runs = [_setup_config(c, outputs, "") for c in configs]
+        plans = [prepare(c, outputs) for c in configs]
         outcomes: list[Outcome] = []
-        for k, run in enumerate(runs):
-            outcomes.append(_execute(run, None))
+        for k, plan in enumerate(plans):
+            outcomes.append(advance(plan))
             if progress is not None:
                 progress((k + 1) / n)
-        return [_result(r, o) for r, o in zip(runs, outcomes, strict=True)]
+        return [finish(p, o) for p, o in zip(plans, outcomes, strict=True)]
     done: dict[int, Outcome] = {}
     with ThreadPoolExecutor(max_workers=workers - 1) as pool:
         futures = []
         for c in configs:
             # set up in this thread (its warnings and errors are the caller's, in order) while
             # the workers step the runs already submitted: the compiled loops release the GIL
-            runs.append(_setup_config(c, outputs, ""))
-            futures.append(pool.submit(work, runs[-1]))
+            plans.append(prepare(c, outputs))
+            futures.append(pool.submit(work, plans[-1]))
         # then step here too: the runs not started yet, from the end (the workers go on from
         # the front); this thread's arrays are the arm's own
         for k in range(n - 1, -1, -1):
             if futures[k].cancel():
-                done[k] = _execute(runs[k], None)
+                done[k] = advance(plans[k])
                 if progress is not None:
                     progress(len(done) / n)
         for k, fut in enumerate(futures):
@@ -691,12 +750,17 @@ def run_batch(
                 done[k] = fut.result()
                 if progress is not None:
                     progress(len(done) / n)
-    return [_result(runs[k], done[k]) for k in range(n)]
+    return [finish(plans[k], done[k]) for k in range(n)]
 
 
 __all__ = [
+    "Plan",
+    "advance",
     "build_cached",
     "check_reachable",
+    "finish",
+    "prepare",
+    "prepare_run",
     "run_batch",
     "run_config",
     "simulate",

@@ -446,6 +446,56 @@ def step_context(
     )
 
 
+def python_eps1(strategy: Strategy, ctx: StepContext) -> tuple[FloatArray, dict[str, float]]:
+    """A strategy's eps1 at a step with its null-space damping applied, and its diagnostics.
+
+    ``eps1 - q' / T`` for ``null_damping`` T > 0, as :func:`flexarm.strategies.kernels.eps1_of`
+    does in the compiled loop (:meth:`Strategy.self_motion` leaves it out).
+    """
+    sm = strategy.self_motion(ctx)
+    eps1 = np.array(sm.eps1, dtype=np.float64)
+    if strategy.null_damping > 0:
+        eps1 -= ctx.qd / strategy.null_damping
+    return eps1, dict(sm.diagnostics)
+
+
+def evaluate_python(
+    strategy: Strategy,
+    model: ArmModel,
+    task: TaskArrays,
+    t: float,
+    lo: float,
+    hi: float,
+    q: FloatArray,
+    qd: FloatArray,
+    d: FloatArray,
+    dd: FloatArray,
+    qd_base: FloatArray,
+    qd_gain: float,
+    kp: float,
+    kd: float,
+    work: Work,
+    diag: FloatArray,
+    motion_end: float = math.inf,
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """:func:`evaluate` with a Python strategy (the Python-driven loops of the schemes).
+
+    Returns:
+        Copies of ``(qdd, ddd, xdd_c)``; ``diag`` holds the strategy's diagnostics.
+    """
+    xdd_c = np.zeros(2)
+    command(model, task, t, lo, hi, q, qd, kp, kd, xdd_c)
+    ctx = step_context(model, t, q, qd, d, dd, xdd_c, qd_base, qd_gain, motion_end)
+    eps1, diagnostics = python_eps1(strategy, ctx)
+    for k, dg in enumerate(strategy.diagnostics):
+        diag[k] = float(diagnostics.get(dg.name, math.nan))
+    work.xdd[:] = xdd_c
+    prepare(model, q, qd, d, dd, work)
+    work.eps1[:] = eps1
+    finish(model, work, d, dd)
+    return work.qdd.copy(), work.ddd.copy(), xdd_c
+
+
 class Command(NamedTuple):
     """What one evaluation of the resolved dynamics gives (the Python-level API)."""
 
@@ -472,11 +522,9 @@ def _work_of(ctx: StepContext) -> Work:
 
 def resolve(strategy: Strategy, ctx: StepContext) -> Command:
     """Eqs. (3), (8) and (10) at a step with a strategy's self-motion (through :func:`finish`)."""
-    sm = strategy.self_motion(ctx)
+    eps1, diagnostics = python_eps1(strategy, ctx)
     work = _work_of(ctx)
-    work.eps1[:] = np.asarray(sm.eps1, dtype=np.float64)
-    if strategy.null_damping > 0:  # as the compiled loop does (flexarm.strategies.kernels)
-        work.eps1[:] -= ctx.qd / strategy.null_damping
+    work.eps1[:] = eps1
     finish(ctx.model, work, ctx.phi, ctx.phid)
     qdd, ddd = work.qdd.copy(), work.ddd.copy()
-    return Command(ctx, qdd, ddd, torques(ctx.model, work, qdd, ddd), dict(sm.diagnostics))
+    return Command(ctx, qdd, ddd, torques(ctx.model, work, qdd, ddd), diagnostics)

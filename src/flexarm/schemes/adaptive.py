@@ -13,38 +13,32 @@ import numpy as np
 from numpy.typing import NDArray
 
 from flexarm._aot import entry
-from flexarm.model import ArmModel
-from flexarm.schemes.base import Outcome
+from flexarm.schemes.base import Outcome, RunInputs, States
 from flexarm.schemes.rk4 import stage
 from flexarm.step import check_state, make_work
-from flexarm.tasks import TaskArrays
 
 FloatArray = NDArray[np.float64]
 
 
-def run(
-    model: ArmModel,
-    task: TaskArrays,
-    prescribed: bool,
-    code: int,
-    params: FloatArray,
-    breaks: list[float],
-    qd_max: float,
-    kp: float,
-    kd: float,
-    rtol: float,
-    atol: float,
-    time: FloatArray,
-    Q: FloatArray,
-    QD: FloatArray,
-    QDD: FloatArray,
-    D: FloatArray,
-    DD: FloatArray,
-    XDD: FloatArray,
-    DIAG: FloatArray,
-) -> Outcome:
-    """Integrate from row 0 (filled) over ``time``; same arrays as the compiled loops."""
+def loop(inputs: RunInputs, states: States, n0: int = 0, n1: int = -1) -> Outcome:
+    """Integrate from row 0 (filled) over ``time``; same arrays as the compiled loops.
+
+    The whole run at once (the registry marks the scheme ``chunks=False``): ``n0`` must be 0
+    and ``n1`` is ignored.  A strategy needs a compiled kernel here.
+    """
     import scipy.integrate
+
+    assert n0 == 0, "the adaptive scheme integrates a whole run"
+    model, task, prescribed, code, params = (
+        inputs.model,
+        inputs.task,
+        inputs.prescribed,
+        inputs.code,
+        inputs.params,
+    )
+    qd_max, kp, kd, rtol, atol = inputs.qd_max, inputs.kp, inputs.kd, inputs.rtol, inputs.atol
+    breaks = [float(b) for b in inputs.breaks]
+    time, Q, QD, QDD, D, DD, XDD, DIAG = states
 
     nq = model.n_q
     nf = model.n_f
@@ -128,3 +122,7 @@ def run(
         QDD[n] = qdd
         XDD[n] = xdd_c
     return outcome
+
+
+#: The kernels Python calls (the ahead-of-time compiler exports them).
+ENTRIES = (stage, check_state, make_work)

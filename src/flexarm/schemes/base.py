@@ -1,11 +1,79 @@
-"""The scheme registry and the outcome of a run (no compiled code here)."""
+"""What a scheme's loop reads and fills: the run's inputs, its state buffers, its outcome.
+
+A prepared run (:class:`flexarm.runner.Plan`) holds one :class:`RunInputs` and one
+:class:`States`; every loop takes both, ``loop(inputs, states, n0, n1)``, so the run's arrays
+travel as two typed values instead of a long positional list.  No compiled code here.
+"""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import NamedTuple
 
-from flexarm.exceptions import InvalidConfig
+import numpy as np
+from numpy.typing import NDArray
+
+from flexarm.model import ArmModel
+from flexarm.tasks import TaskArrays
+
+FloatArray = NDArray[np.float64]
+
+
+class RunInputs(NamedTuple):
+    """The run's inputs, as the loops read them (arrays in SI units).
+
+    Attributes:
+        model: the arm's arrays.
+        task: the compiled task's arrays.
+        prescribed: True for a prescribed joint motion (only eq. (8) is integrated).
+        code: the strategy's kernel code (-1: none, a Python strategy or a prescribed motion).
+        params: the strategy's parameters as its kernel reads them
+            (:meth:`~flexarm.strategies.Strategy.packed_params`).
+        dt: the time step [s] (the output step of continuous schemes).
+        n_steps: the number of steps; the run has ``n_steps + 1`` rows.
+        qd_max: the divergence bound on every joint speed [rad/s].
+        kp: feedback gain on the nominal tip position [1/s^2].
+        kd: feedback gain on the nominal tip velocity [1/s].
+        q_prev0: ``q_{-1} = q_0 - dt q'_0`` [rad] (the paper scheme's start).
+        rtol: relative tolerance (``adaptive``).
+        atol: absolute tolerance (``adaptive``).
+        breaks: the times where the task's acceleration may jump [s] (``adaptive``).
+        motion_end: when the task's commanded motion ends [s].
+    """
+
+    model: ArmModel
+    task: TaskArrays
+    prescribed: bool
+    code: int
+    params: FloatArray
+    dt: float
+    n_steps: int
+    qd_max: float
+    kp: float
+    kd: float
+    q_prev0: FloatArray
+    rtol: float
+    atol: float
+    breaks: FloatArray
+    motion_end: float
+
+
+class States(NamedTuple):
+    """The state buffers a run fills, one row per sample (row 0: the initial state).
+
+    Attributes:
+        time: (T,) [s]; Q, QD, QDD: (T, n_R) [rad, rad/s, rad/s^2]; D, DD: (T, n_F) [m, m/s];
+        XDD: the commanded end-effector acceleration (T, 2) [m/s^2]; DIAG: the strategy's
+        diagnostics (T, n_diag).
+    """
+
+    time: FloatArray
+    Q: FloatArray
+    QD: FloatArray
+    QDD: FloatArray
+    D: FloatArray
+    DD: FloatArray
+    XDD: FloatArray
+    DIAG: FloatArray
 
 
 class Outcome(NamedTuple):
@@ -26,68 +94,4 @@ class Outcome(NamedTuple):
     message: str = ""
 
 
-@dataclass(frozen=True)
-class SchemeInfo:
-    """A registered scheme.
-
-    Attributes:
-        name: the key in model files (``simulation.scheme``) and the CLI.
-        description: one line.
-        module: the module holding its ``loop`` (compiled) or ``run`` (Python-driven).
-        compiled: True if its loop is compiled (strategies with kernels run inside it).
-        continuous: True if it has no velocity map of its own (qd_gain NaN).
-        from_config: True if a model file can select it (``forward`` needs torques).
-    """
-
-    name: str
-    description: str
-    module: str
-    compiled: bool
-    continuous: bool
-    from_config: bool = True
-
-
-SCHEMES: dict[str, SchemeInfo] = {
-    s.name: s
-    for s in (
-        SchemeInfo(
-            "paper",
-            "eqs. (29)-(31), consistent joint update, Newmark for (8)",
-            "flexarm.schemes.paper",
-            compiled=True,
-            continuous=False,
-        ),
-        SchemeInfo(
-            "rk4",
-            "classical Runge-Kutta on (3) + (8)",
-            "flexarm.schemes.rk4",
-            compiled=True,
-            continuous=True,
-        ),
-        SchemeInfo(
-            "adaptive",
-            "scipy DOP853 on (3) + (8), sampled every dt",
-            "flexarm.schemes.adaptive",
-            compiled=False,
-            continuous=True,
-        ),
-        SchemeInfo(
-            "forward",
-            "the coupled system (4) under given joint torques",
-            "flexarm.schemes.forward",
-            compiled=False,
-            continuous=True,
-            from_config=False,
-        ),
-    )
-}
-
-
-def scheme_info(name: str) -> SchemeInfo:
-    """The registered scheme ``name``; InvalidConfig listing the valid names otherwise."""
-    if name not in SCHEMES:
-        valid = ", ".join(n for n, s in SCHEMES.items() if s.from_config)
-        raise InvalidConfig(
-            f"simulation.scheme {name!r} is not a scheme; valid: {valid}", "simulation.scheme", name
-        )
-    return SCHEMES[name]
+__all__ = ["Outcome", "RunInputs", "States"]

@@ -19,13 +19,16 @@ from numpy.typing import NDArray
 from flexarm._jit import borrow, keep_alive, njit
 from flexarm._linalg import cho_solve_into, cholesky_into, copy_into
 from flexarm.model import ArmModel
+from flexarm.schemes.base import Outcome, RunInputs, States
 from flexarm.step import (
     Work,
     check_state,
     evaluate,
+    evaluate_python,
     make_work,
 )
-from flexarm.tasks import TaskArrays, task_eval
+from flexarm.strategies.base import Strategy
+from flexarm.tasks import task_eval
 
 FloatArray = NDArray[np.float64]
 
@@ -93,44 +96,31 @@ def joint_update(
 
 
 @njit
-def loop(
-    model: ArmModel,
-    task: TaskArrays,
-    prescribed: bool,
-    code: int,
-    params: FloatArray,
-    dt: float,
-    n0: int,
-    n1: int,
-    n_steps: int,
-    qd_max: float,
-    kp: float,
-    kd: float,
-    q_prev0: FloatArray,
-    time: FloatArray,
-    Q: FloatArray,
-    QD: FloatArray,
-    QDD: FloatArray,
-    D: FloatArray,
-    DD: FloatArray,
-    XDD: FloatArray,
-    DIAG: FloatArray,
-) -> tuple[int, int, int, float]:
+def loop(inputs: RunInputs, states: States, n0: int, n1: int) -> tuple[int, int, int, float]:
     """Rows ``n0 .. n1 - 1`` of a run: evaluate row n, record, advance to row n + 1.
 
     Row n's state (``Q, QD, D, DD``) must be filled on entry (row 0: the initial state);
-    ``q_prev0`` is ``q_{-1} = q_0 - dt q'_0``.  The recorded arrays are the state only.
+    ``inputs.q_prev0`` is ``q_{-1} = q_0 - dt q'_0``.  The recorded arrays are the state only.
 
     Returns:
         ``(stop, rows, joint, speed)``: stop 0 if every row ran, else the code of
         :func:`~flexarm.step.check_state` for the state after row ``rows - 1``; ``rows`` the
         number of valid rows; the 0-based joint and speed [rad/s] for a speed stop.
     """
-    owner = make_work(model)
-    arm = model
+    prescribed = inputs.prescribed
+    code = inputs.code
+    dt = inputs.dt
+    n_steps = inputs.n_steps
+    qd_max = inputs.qd_max
+    kp = inputs.kp
+    kd = inputs.kd
+    owner = make_work(inputs.model)
+    arm = inputs.model
     # borrowed views: no reference counting in the loop (the owners live until the return)
-    work, model, task, params, q_prev0 = borrow((owner, arm, task, params, q_prev0))
-    time, Q, QD, QDD, D, DD, XDD, DIAG = borrow((time, Q, QD, QDD, D, DD, XDD, DIAG))
+    work, model, task, params, q_prev0 = borrow(
+        (owner, arm, inputs.task, inputs.params, inputs.q_prev0)
+    )
+    time, Q, QD, QDD, D, DD, XDD, DIAG = borrow(states)
     nq = model.n_q
     qd_base = np.empty(nq)
     result = (0, n1, -1, 0.0)
@@ -189,3 +179,52 @@ def loop(
         copy_into(DD[n + 1], dd1)
     keep_alive(owner, arm)
     return result
+
+
+def python_loop(strategy: Strategy, inputs: RunInputs, states: States, n0: int, n1: int) -> Outcome:
+    """Rows ``n0 .. n1 - 1`` with a Python strategy: the loop above, driven from Python.
+
+    The same compiled pieces (:func:`flexarm.step.evaluate_python`, :func:`joint_update`,
+    :func:`newmark`), so no equation has a second copy; about 100x slower per step.
+    """
+    model = inputs.model
+    dt = inputs.dt
+    time, Q, QD, QDD, D, DD, XDD, DIAG = states
+    work = make_work(model)
+    for n in range(n0, n1):
+        t = float(time[n])
+        q, qd, d, dd = Q[n], QD[n], D[n], DD[n]
+        q_prev = Q[n - 1] if n > 0 else inputs.q_prev0
+        qdd, ddd, xdd_c = evaluate_python(
+            strategy,
+            model,
+            inputs.task,
+            t,
+            t,
+            t + dt,
+            q,
+            qd,
+            d,
+            dd,
+            (q - q_prev) / dt,
+            1.5 * dt,
+            inputs.kp,
+            inputs.kd,
+            work,
+            DIAG[n],
+            inputs.motion_end,
+        )
+        QDD[n], XDD[n] = qdd, xdd_c
+        if n == inputs.n_steps:
+            return Outcome(0, n + 1)
+        q1, qd1 = joint_update(q_prev, q, qdd, dt, work)
+        d1, dd1 = newmark(model, work, qdd, d, dd, ddd, dt)
+        stop, joint, speed = check_state(q1, qd1, d1, dd1, inputs.qd_max)
+        if stop != 0:
+            return Outcome(stop, n + 1, joint, speed)
+        Q[n + 1], QD[n + 1], D[n + 1], DD[n + 1] = q1, qd1, d1, dd1
+    return Outcome(0, n1)
+
+
+#: The kernels Python calls (the ahead-of-time compiler exports them).
+ENTRIES = (loop,)

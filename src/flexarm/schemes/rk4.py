@@ -16,12 +16,15 @@ from numpy.typing import NDArray
 from flexarm._jit import borrow, keep_alive, njit
 from flexarm._linalg import copy_into
 from flexarm.model import ArmModel
+from flexarm.schemes.base import Outcome, RunInputs, States
 from flexarm.step import (
     Work,
     check_state,
     evaluate,
+    evaluate_python,
     make_work,
 )
+from flexarm.strategies.base import Strategy
 from flexarm.tasks import TaskArrays
 
 FloatArray = NDArray[np.float64]
@@ -71,36 +74,23 @@ def stage(
 
 
 @njit
-def loop(
-    model: ArmModel,
-    task: TaskArrays,
-    prescribed: bool,
-    code: int,
-    params: FloatArray,
-    dt: float,
-    n0: int,
-    n1: int,
-    n_steps: int,
-    qd_max: float,
-    kp: float,
-    kd: float,
-    q_prev0: FloatArray,
-    time: FloatArray,
-    Q: FloatArray,
-    QD: FloatArray,
-    QDD: FloatArray,
-    D: FloatArray,
-    DD: FloatArray,
-    XDD: FloatArray,
-    DIAG: FloatArray,
-) -> tuple[int, int, int, float]:
+def loop(inputs: RunInputs, states: States, n0: int, n1: int) -> tuple[int, int, int, float]:
     """Rows ``n0 .. n1 - 1`` of an RK4 run (same contract as :func:`flexarm.schemes.paper.loop`)."""
-    owner = make_work(model)
-    arm = model
-    scratch_owner = np.zeros(DIAG.shape[1])
+    prescribed = inputs.prescribed
+    code = inputs.code
+    dt = inputs.dt
+    n_steps = inputs.n_steps
+    qd_max = inputs.qd_max
+    kp = inputs.kp
+    kd = inputs.kd
+    owner = make_work(inputs.model)
+    arm = inputs.model
+    scratch_owner = np.zeros(states.DIAG.shape[1])
     # borrowed views: no reference counting in the loop (the owners live until the return)
-    work, model, task, params, scratch = borrow((owner, arm, task, params, scratch_owner))
-    time, Q, QD, QDD, D, DD, XDD, DIAG = borrow((time, Q, QD, QDD, D, DD, XDD, DIAG))
+    work, model, task, params, scratch = borrow(
+        (owner, arm, inputs.task, inputs.params, scratch_owner)
+    )
+    time, Q, QD, QDD, D, DD, XDD, DIAG = borrow(states)
     h2 = 0.5 * dt
     result = (0, n1, -1, 0.0)
     for n in range(n0, n1):
@@ -200,3 +190,69 @@ def loop(
         copy_into(DD[n + 1], dd1)
     keep_alive(owner, arm, scratch_owner)
     return result
+
+
+def python_loop(strategy: Strategy, inputs: RunInputs, states: States, n0: int, n1: int) -> Outcome:
+    """Rows ``n0 .. n1 - 1`` of an RK4 run with a Python strategy, driven from Python.
+
+    The stages are :func:`flexarm.step.evaluate_python`, the compiled evaluation with the
+    strategy's ``self_motion``; the first stage is the row's record, as in :func:`loop`.
+    """
+    model = inputs.model
+    dt = inputs.dt
+    time, Q, QD, QDD, D, DD, XDD, DIAG = states
+    work = make_work(model)
+    scratch = np.zeros(DIAG.shape[1])
+    nan = math.nan
+    for n in range(n0, n1):
+        t = float(time[n])
+        xdd_rec = np.zeros(2)
+
+        def rhs(
+            tt: float, y: tuple[FloatArray, ...], dg: FloatArray, rec: FloatArray, lo: float = t
+        ) -> tuple[FloatArray, ...]:
+            a, b, xc = evaluate_python(
+                strategy,
+                model,
+                inputs.task,
+                tt,
+                lo,
+                lo + dt,
+                y[0],
+                y[1],
+                y[2],
+                y[3],
+                y[1],
+                nan,
+                inputs.kp,
+                inputs.kd,
+                work,
+                dg,
+                inputs.motion_end,
+            )
+            rec[:] = xc
+            return y[1], a, y[3], b
+
+        y0 = (Q[n], QD[n], D[n], DD[n])
+        k1 = rhs(t, y0, DIAG[n], xdd_rec)
+        QDD[n] = k1[1]
+        XDD[n] = xdd_rec
+        if n == inputs.n_steps:
+            return Outcome(0, n + 1)
+        h2 = 0.5 * dt
+        k2 = rhs(t + h2, tuple(a + h2 * b for a, b in zip(y0, k1, strict=True)), scratch, xdd_rec)
+        k3 = rhs(t + h2, tuple(a + h2 * b for a, b in zip(y0, k2, strict=True)), scratch, xdd_rec)
+        k4 = rhs(t + dt, tuple(a + dt * b for a, b in zip(y0, k3, strict=True)), scratch, xdd_rec)
+        q1, qd1, d1, dd1 = (
+            a + dt / 6.0 * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
+            for a, b1, b2, b3, b4 in zip(y0, k1, k2, k3, k4, strict=True)
+        )
+        stop, joint, speed = check_state(q1, qd1, d1, dd1, inputs.qd_max)
+        if stop != 0:
+            return Outcome(stop, n + 1, joint, speed)
+        Q[n + 1], QD[n + 1], D[n + 1], DD[n + 1] = q1, qd1, d1, dd1
+    return Outcome(0, n1)
+
+
+#: The kernels Python calls (the ahead-of-time compiler exports them).
+ENTRIES = (loop,)

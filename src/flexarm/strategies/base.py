@@ -12,6 +12,8 @@ step's joint acceleration to the joint velocity it produces,
 from __future__ import annotations
 
 import abc
+import collections
+import functools
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, fields
@@ -141,6 +143,78 @@ class SelfMotion(NamedTuple):
     diagnostics: dict[str, float]
 
 
+Size = int | str
+
+
+@dataclass(frozen=True, init=False)
+class Layout:
+    """The named slots of a strategy's parameter vector, stated once.
+
+    Every vector starts with the slots every strategy has (:data:`COMMON`: the task's
+    ``motion_end`` [s] and the strategy's ``null_damping`` [s]), then the strategy's own, in
+    order.  A slot's size is 1, an int, or a product of named sizes (``"n_f"``, ``"n_q*n_d"``)
+    given when the vector is packed.  :attr:`at` holds the offset of every slot that does not
+    follow a slot of variable size: the compiled kernel reads ``params[at.xi_c]`` (numba
+    freezes the global NamedTuple into constants), :meth:`pack` writes the vector and
+    :meth:`slices` tells a caller (the optimiser) where a slot lies.
+
+    Args:
+        *slots: slot names (size 1) or ``(name, size)`` pairs.
+    """
+
+    slots: tuple[tuple[str, Size], ...]
+
+    def __init__(self, *slots: str | tuple[str, Size]) -> None:
+        own = tuple((s, 1) if isinstance(s, str) else (s[0], s[1]) for s in slots)
+        object.__setattr__(self, "slots", (("motion_end", 1), ("null_damping", 1), *own))
+
+    @functools.cached_property
+    def at(self) -> Any:
+        """The fixed offsets by slot name (a NamedTuple), up to the first after a variable slot."""
+        names: list[str] = []
+        offsets: list[int] = []
+        o = 0
+        for name, size in self.slots:
+            names.append(name)
+            offsets.append(o)
+            if not isinstance(size, int):
+                break
+            o += size
+        return collections.namedtuple("Offsets", names)._make(offsets)  # type: ignore[attr-defined]
+
+    def slices(self, **sizes: int) -> dict[str, slice]:
+        """Where each slot lies, for the named sizes (``n_q``, ``n_f``, ...)."""
+        out: dict[str, slice] = {}
+        o = 0
+        for name, size in self.slots:
+            n = size if isinstance(size, int) else math.prod(sizes[k] for k in size.split("*"))
+            out[name] = slice(o, o + n)
+            o += n
+        return out
+
+    def pack(self, values: Mapping[str, Any], **sizes: int) -> FloatArray:
+        """The parameter vector, each slot's value in order.
+
+        A value is a number (broadcast to the slot's size), a bool (0 / 1), None (NaN: the
+        kernel's default) or a sequence of the slot's size.
+        """
+        where = self.slices(**sizes)
+        out = np.empty(max((s.stop for s in where.values()), default=0))
+        for name, sl in where.items():
+            value = values[name]
+            v = np.asarray(math.nan if value is None else value, dtype=float).ravel()
+            if v.size == 1:
+                v = np.full(sl.stop - sl.start, v[0])
+            if v.size != sl.stop - sl.start:
+                raise ValueError(f"parameter slot {name!r} has {v.size} values, expected {sl}")
+            out[sl] = v
+        return out
+
+
+#: The slots every strategy's parameter vector starts with (:class:`Layout`).
+COMMON = Layout().at
+
+
 @dataclass(frozen=True)
 class Strategy(abc.ABC):
     """Chooses the self-motion eps1 of eq. (3); the projection N is applied by the caller.
@@ -171,26 +245,39 @@ class Strategy(abc.ABC):
     kernel: ClassVar[Any] = None
     #: The per-step diagnostics the strategy fills, in the order of its kernel's ``diag``.
     diagnostics: ClassVar[tuple[Diagnostic, ...]] = ()
+    #: The named slots of the kernel's parameter vector (:class:`Layout`).
+    layout: ClassVar[Layout] = Layout()
 
     @property
     def compiled(self) -> bool:
         """True if the strategy runs inside the compiled time loop."""
         return self.kernel is not None
 
-    def kernel_params(self, n_q: int, n_f: int) -> FloatArray:
-        """The parameters as the array the compiled kernel reads (override with a kernel)."""
-        return np.zeros(0)
+    def slot_values(self, n_q: int, n_f: int) -> dict[str, Any]:
+        """The value of each of the strategy's own slots (override for computed slots).
+
+        By default the dataclass field of the slot's name (:meth:`Layout.pack` turns it into
+        floats).
+        """
+        return {name: getattr(self, name) for name, _ in self.layout.slots[2:]}
+
+    def slot_sizes(self, n_q: int, n_f: int) -> dict[str, int]:
+        """The named sizes of the layout's variable slots (``n_q``, ``n_f``; override for more)."""
+        return {"n_q": n_q, "n_f": n_f}
 
     def packed_params(self, n_q: int, n_f: int, motion_end: float = math.inf) -> FloatArray:
-        """What the loop reads: :meth:`kernel_params`, then ``motion_end`` and ``null_damping``.
+        """What the kernel reads: the :attr:`layout`'s slots packed, the common ones first.
 
         ``motion_end`` [s] is when the task's commanded motion ends (inf: not known; the runner
-        passes the task's), ``null_damping`` [s] the strategy's (0: off), last.
+        passes the task's), ``null_damping`` [s] the strategy's (0: off).
         """
         check_positive("null_damping", self.null_damping, allow_zero=True)
-        own = np.asarray(self.kernel_params(n_q, n_f), dtype=float)
-        tail = [float(motion_end), float(self.null_damping)]
-        return np.ascontiguousarray(np.concatenate((own, tail)))
+        values = {
+            "motion_end": float(motion_end),
+            "null_damping": float(self.null_damping),
+            **self.slot_values(n_q, n_f),
+        }
+        return self.layout.pack(values, **self.slot_sizes(n_q, n_f))
 
     def self_motion(self, step: StepContext) -> SelfMotion:
         """Return eps1 [rad/s^2] and diagnostics for the current step.
@@ -211,7 +298,7 @@ class Strategy(abc.ABC):
         q, qd, d, dd = (c(x, dtype=np.float64) for x in (step.q, step.qd, step.phi, step.phid))
         n_q, n_f = q.shape[0], d.shape[0]
         params = self.packed_params(n_q, n_f, float(step.motion_end))  # the loop's layout
-        params[-1] = 0.0  # null_damping off here
+        params[COMMON.null_damping] = 0.0  # off here
         psi = np.concatenate((q, d))
         Apv = chain(step.model, psi, np.zeros_like(psi)).A  # the partial velocities (weighted)
         st = StepArrays(
@@ -326,8 +413,10 @@ def check_positive(name: str, value: Any, allow_zero: bool = False) -> None:
 
 
 __all__ = [
+    "COMMON",
     "DIAGNOSTIC_KEYS",
     "Diagnostic",
+    "Layout",
     "applicable_params",
     "SelfMotion",
     "StepArrays",

@@ -45,12 +45,13 @@ from flexarm.strategies.base import (
     EPS1_NORM,
     RESIDUAL,
     Diagnostic,
+    Layout,
     StepArrays,
     Strategy,
     check_positive,
     register,
 )
-from flexarm.strategies.paper import _check_xi, _xi_vector, vibration_task
+from flexarm.strategies.paper import _check_xi, vibration_task
 
 FloatArray = NDArray[np.float64]
 
@@ -122,11 +123,17 @@ def task_residual(A: FloatArray, b: FloatArray, x: FloatArray) -> float:
     return math.sqrt(res)
 
 
+#: The parameters of ``damped_vibration``: A's cut-off, the coupling below which the damping
+#: starts, the largest damping and the selected damping per mode.
+DAMPED = Layout("atol", "sigma0", "mu_max", ("xi_c", "n_f"))
+_D = DAMPED.at
+
+
 @njit
 def damped_vibration_kernel(
     params: FloatArray, model: ArmModel, st: StepArrays, diag: FloatArray, ar: Arena
 ) -> FloatArray:
-    """The damped least squares of the vibration task; params ``[atol, sigma0, mu_max, xi_c...]``.
+    """The damped least squares of the vibration task; params :data:`DAMPED`.
 
     diag: the residual |A eps1 - b| [sqrt(kg) m/s^2], |eps1| [rad/s^2], mu [sqrt(kg) m].
     """
@@ -136,8 +143,11 @@ def damped_vibration_kernel(
     Ms = st.Ms
     f = st.f
     nf = model.n_f
-    A, b, _, _ = vibration_task(model.K, model.C, params[3 : 3 + nf], dd, N, qdd_p, Ms, f, ar)
-    eps, _, mu2, _, _, _ = dls_solve(A, b, params[0], params[1], params[2], ar)
+    xi_c = params[_D.xi_c : _D.xi_c + nf]
+    A, b, _, _ = vibration_task(model.K, model.C, xi_c, dd, N, qdd_p, Ms, f, ar)
+    eps, _, mu2, _, _, _ = dls_solve(
+        A, b, params[_D.atol], params[_D.sigma0], params[_D.mu_max], ar
+    )
     n2 = 0.0
     for j in range(eps.shape[0]):
         n2 += eps[j] * eps[j]
@@ -178,6 +188,7 @@ class DampedVibration(Strategy):
     )
     kernel_code: ClassVar[int | None] = 4
     kernel: ClassVar[Any] = staticmethod(damped_vibration_kernel)
+    layout: ClassVar[Layout] = DAMPED
     diagnostics: ClassVar[tuple[Diagnostic, ...]] = (RESIDUAL, EPS1_NORM, DLS_MU)
 
     def __post_init__(self) -> None:
@@ -190,7 +201,3 @@ class DampedVibration(Strategy):
         from flexarm.strategies.paper import Vibration
 
         Vibration.bind(self, n_q, n_f)  # type: ignore[arg-type]
-
-    def kernel_params(self, n_q: int, n_f: int) -> FloatArray:
-        """``[atol, sigma0, mu_max, xi_c (n_F)]``."""
-        return np.concatenate(([self.atol, self.sigma0, self.mu_max], _xi_vector(self.xi_c, n_f)))

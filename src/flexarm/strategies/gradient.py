@@ -63,13 +63,14 @@ from flexarm.strategies.base import (
     EPS1_NORM,
     RESIDUAL,
     Diagnostic,
+    Layout,
     StepArrays,
     Strategy,
     check_positive,
     register,
 )
 from flexarm.strategies.damped import DEFAULT_SIGMA0, dls_solve, task_residual
-from flexarm.strategies.paper import _check_xi, _xi_vector, vibration_task
+from flexarm.strategies.paper import _check_xi, vibration_task
 
 FloatArray = NDArray[np.float64]
 
@@ -146,15 +147,24 @@ def _gradient_step(
     return eps, math.sqrt(g2)
 
 
+#: The parameters of ``manipulability_gradient``: the gain k and the damping c.
+GRADIENT = Layout("gain", "damping")
+_G = GRADIENT.at
+#: The parameters of ``switching``: A's cut-off, the coupling threshold, the blend's band, the
+#: gradient's gain and damping, the selected damping per mode.
+SWITCHING = Layout("atol", "sigma0", "band", "gain", "damping", ("xi_c", "n_f"))
+_S = SWITCHING.at
+
+
 @njit
 def manipulability_gradient_kernel(
     params: FloatArray, model: ArmModel, st: StepArrays, diag: FloatArray, ar: Arena
 ) -> FloatArray:
-    """``eps1 = k grad_q w - c q'``; params ``[gain, damping]``; diag |eps1|, |N grad w|."""
+    """``eps1 = k grad_q w - c q'``; params :data:`GRADIENT`; diag |eps1|, |N grad w|."""
     J = st.J
     N = st.N
     qd = st.qd
-    eps, gnull = _gradient_step(J, N, qd, params[0], params[1], ar)
+    eps, gnull = _gradient_step(J, N, qd, params[_G.gain], params[_G.damping], ar)
     n2 = 0.0
     for i in range(eps.shape[0]):
         n2 += eps[i] * eps[i]
@@ -169,7 +179,7 @@ def switching_kernel(
 ) -> FloatArray:
     """The blend of Case 2 and the gradient (module docstring).
 
-    params ``[atol, sigma0, band, gain, damping, xi_c...]``; diag: the residual |A eps1 - b|,
+    params :data:`SWITCHING`; diag: the residual |A eps1 - b|,
     |eps1|, the blend factor beta.
     """
     qd = st.qd
@@ -181,16 +191,17 @@ def switching_kernel(
     f = st.f
     nq = model.n_q
     nf = model.n_f
-    sigma0 = params[1]
-    A, b, _, _ = vibration_task(model.K, model.C, params[5 : 5 + nf], dd, N, qdd_p, Ms, f, ar)
-    eps_v, s_c, _, _, _, _ = dls_solve(A, b, params[0], sigma0, 0.0, ar)
-    lo = sigma0 * (1.0 - params[2])
+    sigma0 = params[_S.sigma0]
+    xi_c = params[_S.xi_c : _S.xi_c + nf]
+    A, b, _, _ = vibration_task(model.K, model.C, xi_c, dd, N, qdd_p, Ms, f, ar)
+    eps_v, s_c, _, _, _, _ = dls_solve(A, b, params[_S.atol], sigma0, 0.0, ar)
+    lo = sigma0 * (1.0 - params[_S.band])
     x = (s_c - lo) / (sigma0 - lo)
     x = min(max(x, 0.0), 1.0)
     beta = x * x * (3.0 - 2.0 * x)
     eps1 = take1(ar, nq)
     if beta < 1.0:
-        eps_g, _ = _gradient_step(J, N, qd, params[3], params[4], ar)
+        eps_g, _ = _gradient_step(J, N, qd, params[_S.gain], params[_S.damping], ar)
         for i in range(nq):
             eps1[i] = beta * eps_v[i] + (1.0 - beta) * eps_g[i]
     else:
@@ -230,15 +241,12 @@ class ManipulabilityGradient(Strategy):
     )
     kernel_code: ClassVar[int | None] = 6
     kernel: ClassVar[Any] = staticmethod(manipulability_gradient_kernel)
+    layout: ClassVar[Layout] = GRADIENT
     diagnostics: ClassVar[tuple[Diagnostic, ...]] = (EPS1_NORM, GRAD_NORM)
 
     def __post_init__(self) -> None:
         _check_gradient(self.gain, self.damping)
         check_positive("null_damping", self.null_damping, allow_zero=True)
-
-    def kernel_params(self, n_q: int, n_f: int) -> FloatArray:
-        """``[gain, damping]``."""
-        return np.array([self.gain, self.damping], dtype=float)
 
 
 @register
@@ -269,6 +277,7 @@ class Switching(Strategy):
     )
     kernel_code: ClassVar[int | None] = 7
     kernel: ClassVar[Any] = staticmethod(switching_kernel)
+    layout: ClassVar[Layout] = SWITCHING
     diagnostics: ClassVar[tuple[Diagnostic, ...]] = (RESIDUAL, EPS1_NORM, BLEND)
 
     def __post_init__(self) -> None:
@@ -288,12 +297,3 @@ class Switching(Strategy):
         from flexarm.strategies.paper import Vibration
 
         Vibration.bind(self, n_q, n_f)  # type: ignore[arg-type]
-
-    def kernel_params(self, n_q: int, n_f: int) -> FloatArray:
-        """``[atol, sigma0, band, gain, damping, xi_c (n_F)]``."""
-        return np.concatenate(
-            (
-                [self.atol, self.sigma0, self.band, self.gain, self.damping],
-                _xi_vector(self.xi_c, n_f),
-            )
-        )

@@ -16,7 +16,7 @@ from numpy.typing import NDArray
 from flexarm._jit import njit
 from flexarm._linalg import Arena, copy_into
 from flexarm.model import ArmModel
-from flexarm.strategies.base import StepArrays
+from flexarm.strategies.base import COMMON, StepArrays
 from flexarm.strategies.damped import damped_vibration_kernel
 from flexarm.strategies.gradient import manipulability_gradient_kernel, switching_kernel
 from flexarm.strategies.paper import (
@@ -47,9 +47,9 @@ def eps1_of(
     4 ``damped_vibration``, 5 ``task_priority``, 6 ``manipulability_gradient``,
     7 ``switching``, 8 ``planned``.  ``diag`` receives the strategy's declared diagnostics in
     order.  The kernels take their scratch arrays from the arena ``ar`` (emptied here), so
-    that a step allocates nothing.  The last two parameters are every strategy's
-    (:meth:`Strategy.packed_params`): the task's ``motion_end`` [s] (inf: not known) and
-    ``null_damping`` T [s]: ``eps1 -= q' / T`` if T > 0.
+    that a step allocates nothing.  Every parameter vector starts with the slots every
+    strategy has (:data:`~flexarm.strategies.base.COMMON`): the task's ``motion_end`` [s] (inf:
+    not known) and ``null_damping`` T [s]: ``eps1 -= q' / T`` if T > 0.
     """
     ar[1][0] = 0
     if code == 1:
@@ -71,7 +71,7 @@ def eps1_of(
     else:
         copy_into(out, pseudoinverse_kernel(params, model, st, diag, ar))
     qd = st.qd
-    T = params[params.shape[0] - 1] if params.shape[0] > 0 else 0.0
+    T = params[COMMON.null_damping]
     if T > 0.0:
         for i in range(out.shape[0]):
             out[i] -= qd[i] / T

@@ -44,6 +44,7 @@ from flexarm.strategies.base import (
     RANK_Q,
     RESIDUAL,
     Diagnostic,
+    Layout,
     StepArrays,
     Strategy,
     check_positive,
@@ -55,6 +56,16 @@ FloatArray = NDArray[np.float64]
 #: The velocity horizon of eq. (31) for continuous schemes, which have no velocity map of
 #: their own [s]: 3 dt / 2 of the paper scheme at its example's dt = 1 ms.
 DEFAULT_HORIZON = 1.5e-3
+
+
+#: The parameters of ``vibration``: the absolute and relative cut-offs of A^+, LAPACK's SVD
+#: (0 / 1) and the selected damping per mode.
+VIBRATION = Layout("atol", "rtol", "lapack_svd", ("xi_c", "n_f"))
+_V = VIBRATION.at
+#: The parameters of ``vibration_mobility``: those of ``vibration`` and Q's cut-off and the
+#: velocity horizon (NaN: the scheme's own).
+VIBRATION_MOBILITY = Layout("atol", "rtol", "q_tol", "horizon", "lapack_svd", ("xi_c", "n_f"))
+_VM = VIBRATION_MOBILITY.at
 
 
 @njit
@@ -188,7 +199,7 @@ def _norm(x: FloatArray) -> float:
 def vibration_kernel(
     params: FloatArray, model: ArmModel, st: StepArrays, diag: FloatArray, ar: Arena
 ) -> FloatArray:
-    """Case 2, eq. (26) with eps2 = 0; params ``[atol, rtol, lapack, xi_c...]``; diag."""
+    """Case 2, eq. (26) with eps2 = 0; params :data:`VIBRATION`; diag residual, |eps1|."""
     dd = st.dd
     N = st.N
     qdd_p = st.qdd_p
@@ -198,16 +209,16 @@ def vibration_kernel(
     eps1, _, _, _, res, _ = vibration_solve(
         model.K,
         model.C,
-        params[0],
-        params[1],
-        params[3 : 3 + nf],
+        params[_V.atol],
+        params[_V.rtol],
+        params[_V.xi_c : _V.xi_c + nf],
         dd,
         N,
         qdd_p,
         Ms,
         f,
         ar,
-        params[2] != 0.0,
+        params[_V.lapack_svd] != 0.0,
     )
     diag[0] = res
     diag[1] = _norm(eps1)
@@ -220,9 +231,9 @@ def vibration_mobility_kernel(
 ) -> FloatArray:
     """Case 3, eqs. (25), (31), (33): eps1 = A^+ b + (I - A^+ A)(-Q^+ H).
 
-    params ``[atol, rtol, q_tol, horizon, lapack, xi_c...]`` (horizon NaN: the scheme's own velocity
-    map, or :data:`DEFAULT_HORIZON` for continuous schemes); diag (residual, |eps1|, rank Q,
-    |Q|), rank and norm 0 where rank A = rank N (then Q = 0 exactly).
+    params :data:`VIBRATION_MOBILITY` (horizon NaN: the scheme's own velocity map, or
+    :data:`DEFAULT_HORIZON` for continuous schemes); diag (residual, |eps1|, rank Q, |Q|),
+    rank and norm 0 where rank A = rank N (then Q = 0 exactly).
     """
     dd = st.dd
     N = st.N
@@ -233,21 +244,22 @@ def vibration_mobility_kernel(
     qd_gain = st.qd_gain
     nq = model.n_q
     nf = model.n_f
+    lapack = params[_VM.lapack_svd] != 0.0
     eps1_v, A_pinv, A, _, res, rank_A = vibration_solve(
         model.K,
         model.C,
-        params[0],
-        params[1],
-        params[5 : 5 + nf],
+        params[_VM.atol],
+        params[_VM.rtol],
+        params[_VM.xi_c : _VM.xi_c + nf],
         dd,
         N,
         qdd_p,
         Ms,
         f,
         ar,
-        params[4] != 0.0,
+        lapack,
     )
-    if params[4] == 0.0:
+    if not lapack:
         # the rows of A = P^T G N lie in the range of the projector N, whose rank is its trace
         # (n_R - rank J); when A has that rank, A^+ A = N and Q = N (I - A^+ A) = 0 exactly, so
         # eps2 has no effect (with one redundant joint, at every step): no need to form Q
@@ -260,7 +272,7 @@ def vibration_mobility_kernel(
             diag[2] = 0.0
             diag[3] = 0.0
             return eps1_v
-    hz = params[3]
+    hz = params[_VM.horizon]
     if not math.isfinite(hz):
         hz = qd_gain if math.isfinite(qd_gain) else DEFAULT_HORIZON
     free = take(ar, nq, nq)  # I - A^+ A
@@ -277,10 +289,10 @@ def vibration_mobility_kernel(
             for k in range(nq):
                 acc += N[i, k] * free[k, j]
             Pi[i, j] = acc
-    if params[4] != 0.0:
-        Pi_pinv, rank_Q, sQ = pinv_lapack(Pi, params[2], params[1])
+    if lapack:
+        Pi_pinv, rank_Q, sQ = pinv_lapack(Pi, params[_VM.q_tol], params[_VM.rtol])
     else:
-        Pi_pinv, rank_Q, sQ = pinv_abs_a(Pi, params[2], params[1], ar)
+        Pi_pinv, rank_Q, sQ = pinv_abs_a(Pi, params[_VM.q_tol], params[_VM.rtol], ar)
     H = take1(ar, nq)
     for i in range(nq):
         acc = qdd_p[i]
@@ -376,6 +388,7 @@ class Vibration(Strategy):
     description: ClassVar[str] = "Case 2: self-motion damps the modes (eps1 = A^+ b, eps2 = 0)"
     kernel_code: ClassVar[int | None] = 1
     kernel: ClassVar[Any] = staticmethod(vibration_kernel)
+    layout: ClassVar[Layout] = VIBRATION
     diagnostics: ClassVar[tuple[Diagnostic, ...]] = (RESIDUAL, EPS1_NORM)
 
     def __post_init__(self) -> None:
@@ -411,12 +424,6 @@ class Vibration(Strategy):
                 self.name,
             )
 
-    def kernel_params(self, n_q: int, n_f: int) -> FloatArray:
-        """``[atol, rtol, lapack_svd, xi_c (n_F)]``."""
-        return np.concatenate(
-            ([self.atol, self.rtol, float(self.lapack_svd)], _xi_vector(self.xi_c, n_f))
-        )
-
 
 @register
 @dataclass(frozen=True)
@@ -446,6 +453,7 @@ class VibrationMobility(Vibration):
     )
     kernel_code: ClassVar[int | None] = 2
     kernel: ClassVar[Any] = staticmethod(vibration_mobility_kernel)
+    layout: ClassVar[Layout] = VIBRATION_MOBILITY
     diagnostics: ClassVar[tuple[Diagnostic, ...]] = (RESIDUAL, EPS1_NORM, RANK_Q, NORM_Q)
 
     def __post_init__(self) -> None:
@@ -460,13 +468,3 @@ class VibrationMobility(Vibration):
             )
         if self.horizon is not None:
             check_positive("horizon", self.horizon)
-
-    def kernel_params(self, n_q: int, n_f: int) -> FloatArray:
-        """``[atol, rtol, q_tol, horizon (NaN: the scheme's), lapack_svd, xi_c (n_F)]``."""
-        hz = math.nan if self.horizon is None else float(self.horizon)
-        return np.concatenate(
-            (
-                [self.atol, self.rtol, self.q_tol, hz, float(self.lapack_svd)],
-                _xi_vector(self.xi_c, n_f),
-            )
-        )

@@ -45,6 +45,7 @@ from flexarm.model import ArmModel
 from flexarm.strategies.base import (
     EPS1_NORM,
     Diagnostic,
+    Layout,
     StepArrays,
     Strategy,
     check_positive,
@@ -102,23 +103,32 @@ def bspline_value(c: FloatArray, T: float, u: float) -> float:
     return d3
 
 
+#: The parameters of ``planned``: the spline's end [s], K, n_d, whether the fixed basis E is
+#: used (else the unit null-space vector of a 3-joint arm), E (n_R n_d, row-major) and the
+#: coefficients (n_d K, direction-major).
+PLANNED = Layout(
+    "horizon", "K", "n_d", "use_basis", ("basis", "n_q*n_d"), ("coefficients", "n_d*K")
+)
+_PL = PLANNED.at
+
+
 @njit
 def planned_kernel(
     params: FloatArray, model: ArmModel, st: StepArrays, diag: FloatArray, ar: Arena
 ) -> FloatArray:
     """eps1 = B(q) s(t) (module docstring).
 
-    params: ``[horizon, K, n_d, use_basis, E (n_R n_d, row-major), coefficients (n_d K)]``.
+    params: :data:`PLANNED`.
     diag: |eps1| [rad/s^2].
     """
     t = st.t
     J = st.J
     nq = J.shape[1]
-    T = params[0]
-    K = int(params[1])
-    nd = int(params[2])
-    use_basis = params[3] > 0.5
-    e0 = 4
+    T = params[_PL.horizon]
+    K = int(params[_PL.K])
+    nd = int(params[_PL.n_d])
+    use_basis = params[_PL.use_basis] > 0.5
+    e0 = _PL.basis
     c0 = e0 + nq * nd
     eps = take1(ar, nq)
     for i in range(nq):
@@ -181,6 +191,7 @@ class Planned(Strategy):
     )
     kernel_code: ClassVar[int | None] = 8
     kernel: ClassVar[Any] = staticmethod(planned_kernel)
+    layout: ClassVar[Layout] = PLANNED
     diagnostics: ClassVar[tuple[Diagnostic, ...]] = (EPS1_NORM,)
 
     def __post_init__(self) -> None:
@@ -234,17 +245,25 @@ class Planned(Strategy):
                 len(self.basis),
             )
 
-    def kernel_params(self, n_q: int, n_f: int) -> FloatArray:
-        """``[horizon, K, n_d, use_basis, E (n_R n_d), coefficients]``."""
+    def slot_values(self, n_q: int, n_f: int) -> dict[str, Any]:
+        """:data:`PLANNED`: the horizon, K, n_d, whether the basis is used, E, the coefficients."""
         nd = max(1, n_q - 2)
         K = self.n_knots(n_q)
-        use_basis = bool(self.basis) or n_q != 3
         if self.basis:
             E = np.asarray(self.basis, dtype=float)
         elif n_q != 3:
             E = default_basis(n_q).ravel()
         else:
             E = np.zeros(n_q * nd)
-        coefs = np.asarray(self.coefficients, dtype=float) if K else np.zeros(0)
-        head = [float(self.horizon), float(K), float(nd), 1.0 if use_basis else 0.0]
-        return np.concatenate((head, E, coefs))
+        return {
+            "horizon": float(self.horizon),
+            "K": float(K),
+            "n_d": float(nd),
+            "use_basis": bool(self.basis) or n_q != 3,
+            "basis": E,
+            "coefficients": np.asarray(self.coefficients, dtype=float) if K else np.zeros(0),
+        }
+
+    def slot_sizes(self, n_q: int, n_f: int) -> dict[str, int]:
+        """The sizes of the basis and the coefficients: n_d = n_R - 2 and K."""
+        return {"n_q": n_q, "n_d": max(1, n_q - 2), "K": self.n_knots(n_q)}

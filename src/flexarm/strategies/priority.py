@@ -62,6 +62,7 @@ from flexarm.strategies.base import (
     RANK_Q,
     RESIDUAL,
     Diagnostic,
+    Layout,
     StepArrays,
     Strategy,
     check_positive,
@@ -76,7 +77,6 @@ from flexarm.strategies.damped import (
 from flexarm.strategies.paper import (
     DEFAULT_HORIZON,
     _check_xi,
-    _xi_vector,
     vibration_task,
 )
 
@@ -88,13 +88,19 @@ PRIORITY_SIGMA0 = 0.02
 PRIORITY_MU_MAX = 0.02
 
 
+#: The parameters of ``task_priority``: those of ``damped_vibration``, Q's cut-off and the
+#: velocity horizon (NaN: the scheme's own).
+PRIORITY = Layout("atol", "sigma0", "mu_max", "q_tol", "horizon", ("xi_c", "n_f"))
+_P = PRIORITY.at
+
+
 @njit
 def task_priority_kernel(
     params: FloatArray, model: ArmModel, st: StepArrays, diag: FloatArray, ar: Arena
 ) -> FloatArray:
     """The two-level solution (module docstring).
 
-    params ``[atol, sigma0, mu_max, q_tol, horizon (NaN: the scheme's), xi_c...]``; diag: the
+    params :data:`PRIORITY`; diag: the
     residual |A eps1 - b|, |eps1|, rank and spectral norm of Q = h N (I - A^+ A) [s], mu.
     """
     dd = st.dd
@@ -106,9 +112,12 @@ def task_priority_kernel(
     qd_gain = st.qd_gain
     nq = model.n_q
     nf = model.n_f
-    A, b, _, _ = vibration_task(model.K, model.C, params[5 : 5 + nf], dd, N, qdd_p, Ms, f, ar)
-    eps_v, _, mu2, rank, _, V = dls_solve(A, b, params[0], params[1], params[2], ar)
-    hz = params[4]
+    xi_c = params[_P.xi_c : _P.xi_c + nf]
+    A, b, _, _ = vibration_task(model.K, model.C, xi_c, dd, N, qdd_p, Ms, f, ar)
+    eps_v, _, mu2, rank, _, V = dls_solve(
+        A, b, params[_P.atol], params[_P.sigma0], params[_P.mu_max], ar
+    )
+    hz = params[_P.horizon]
     if not math.isfinite(hz):
         hz = qd_gain if math.isfinite(qd_gain) else DEFAULT_HORIZON
     free = take(ar, nq, nq)  # I - A^+ A = I - sum_{s_k > atol} v_k v_k^T
@@ -125,7 +134,7 @@ def task_priority_kernel(
             for k in range(nq):
                 acc += N[i, k] * free[k, j]
             Pi[i, j] = acc
-    Pi_pinv, rank_Q, sQ = pinv_abs_a(Pi, params[3], 0.0, ar)
+    Pi_pinv, rank_Q, sQ = pinv_abs_a(Pi, params[_P.q_tol], 0.0, ar)
     H = take1(ar, nq)
     for i in range(nq):
         acc = qdd_p[i]
@@ -182,6 +191,7 @@ class TaskPriority(Strategy):
     )
     kernel_code: ClassVar[int | None] = 5
     kernel: ClassVar[Any] = staticmethod(task_priority_kernel)
+    layout: ClassVar[Layout] = PRIORITY
     diagnostics: ClassVar[tuple[Diagnostic, ...]] = (RESIDUAL, EPS1_NORM, RANK_Q, NORM_Q, DLS_MU)
 
     def __post_init__(self) -> None:
@@ -205,13 +215,3 @@ class TaskPriority(Strategy):
                 self.name,
             )
         Vibration.bind(self, n_q, n_f)  # type: ignore[arg-type]
-
-    def kernel_params(self, n_q: int, n_f: int) -> FloatArray:
-        """``[atol, sigma0, mu_max, q_tol, horizon (NaN: the scheme's), xi_c (n_F)]``."""
-        hz = math.nan if self.horizon is None else float(self.horizon)
-        return np.concatenate(
-            (
-                [self.atol, self.sigma0, self.mu_max, self.q_tol, hz],
-                _xi_vector(self.xi_c, n_f),
-            )
-        )

@@ -45,15 +45,17 @@ from flexarm._jit import njit
 from flexarm._linalg import Arena, cho_solve_into, cholesky_into, take, take1
 from flexarm.model import ArmModel
 from flexarm.strategies.base import (
+    COMMON,
     EPS1_NORM,
     RESIDUAL,
     Diagnostic,
+    Layout,
     StepArrays,
     Strategy,
     check_positive,
     register,
 )
-from flexarm.strategies.paper import _check_xi, _xi_vector, vibration_task
+from flexarm.strategies.paper import _check_xi, vibration_task
 
 FloatArray = NDArray[np.float64]
 
@@ -83,15 +85,20 @@ def tip_mode_weights(
     return W
 
 
+#: The parameters of ``weighted``: the speed weight after and during the motion, the
+#: regularisation, the speed horizon and the selected damping per mode.
+WEIGHTED = Layout("w", "w_task", "lam", "tau", ("xi_c", "n_f"))
+_W = WEIGHTED.at
+
+
 @njit
 def weighted_kernel(
     params: FloatArray, model: ArmModel, st: StepArrays, diag: FloatArray, ar: Arena
 ) -> FloatArray:
     """The closed-form minimiser (module docstring) at time ``t`` [s].
 
-    params: ``[w, lambda, tau, xi_c (n_F), w_task]``, then the task's ``motion_end`` [s] and
-    ``null_damping`` (the tail of :meth:`Strategy.packed_params`): ``w_task`` replaces ``w``
-    while ``t <= motion_end``.
+    params: :data:`WEIGHTED`: ``w_task`` replaces ``w`` while ``t <= motion_end`` (the task's
+    motion end, a slot every strategy has).
     diag: the residual |A eps - b| [sqrt(kg) m/s^2] and |eps| [rad/s^2].
     """
     t = st.t
@@ -104,12 +111,13 @@ def weighted_kernel(
     Apv = st.Apv
     nq = model.n_q
     nf = model.n_f
-    w = params[0]
-    lam = params[1]
-    tau = params[2]
-    if t <= params[params.shape[0] - 2]:  # during the commanded motion (motion_end)
-        w = params[3 + nf]  # w_task
-    A, b, omega, P = vibration_task(model.K, model.C, params[3 : 3 + nf], dd, N, qdd_p, Ms, f, ar)
+    w = params[_W.w]
+    lam = params[_W.lam]
+    tau = params[_W.tau]
+    if t <= params[COMMON.motion_end]:  # during the commanded motion
+        w = params[_W.w_task]
+    xi_c = params[_W.xi_c : _W.xi_c + nf]
+    A, b, omega, P = vibration_task(model.K, model.C, xi_c, dd, N, qdd_p, Ms, f, ar)
     W = tip_mode_weights(model, Apv, omega, P, ar)
     L2 = 0.0
     for i in range(model.n_links):
@@ -175,6 +183,7 @@ class Weighted(Strategy):
     )
     kernel_code: ClassVar[int | None] = 3
     kernel: ClassVar[Any] = staticmethod(weighted_kernel)
+    layout: ClassVar[Layout] = WEIGHTED
     diagnostics: ClassVar[tuple[Diagnostic, ...]] = (RESIDUAL, EPS1_NORM)
 
     def __post_init__(self) -> None:
@@ -190,8 +199,3 @@ class Weighted(Strategy):
         from flexarm.strategies.paper import Vibration
 
         Vibration.bind(self, n_q, n_f)  # type: ignore[arg-type]
-
-    def kernel_params(self, n_q: int, n_f: int) -> FloatArray:
-        """``[w, lam, tau, xi_c (n_F), w_task]``."""
-        xi = _xi_vector(self.xi_c, n_f)
-        return np.concatenate(([self.w, self.lam, self.tau], xi, [self.w_task]))

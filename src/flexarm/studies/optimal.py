@@ -55,7 +55,6 @@ is a Result like any other run and reproducible from its model file.
 from __future__ import annotations
 
 import copy
-import importlib
 import math
 import os
 import threading
@@ -74,6 +73,7 @@ from numpy.typing import NDArray
 from flexarm._aot import entry
 from flexarm.config import from_dict, to_dict
 from flexarm.exceptions import FlexarmWarning, InvalidConfig
+from flexarm.runner import Plan
 from flexarm.spec import Config
 
 FloatArray = NDArray[np.float64]
@@ -153,10 +153,6 @@ def null_basis(J: FloatArray) -> FloatArray:
     return np.ascontiguousarray(vt[2:].T)
 
 
-def _copy_task(ta: Any) -> Any:
-    return type(ta)(*[np.array(v, copy=True) if isinstance(v, np.ndarray) else v for v in ta])
-
-
 class Shooter:
     """Runs the ``planned`` strategy for many coefficient vectors on the compiled loop.
 
@@ -181,7 +177,7 @@ class Shooter:
             raise InvalidConfig(f"--knots must be >= 4, got {knots}", "knots", knots)
         self.cfg = cfg
         self.knots = int(knots)
-        ref = runner._setup_config(_with_strategy(cfg, {"name": "pseudoinverse"}), (), "")
+        ref = runner.prepare(_with_strategy(cfg, {"name": "pseudoinverse"}), ())
         if ref.prescribed:
             raise InvalidConfig(
                 "flexarm optimal needs an end-effector task (a joint-motion task has no "
@@ -213,13 +209,16 @@ class Shooter:
         if self.n_q != 3:
             self.basis = tuple(float(v) for v in null_basis(entry(jacobian)(model, q0)).ravel())
         self.template = self.plan_config(np.zeros(self.n_d * self.knots))
-        self.run = runner._setup_config(self.template, (), "")
-        # the loop compiled at install where the types match (else the JIT dispatcher)
-        self.loop = entry(importlib.import_module(self.run.scheme.module).loop)
-        self.c0 = 4 + self.n_q * self.n_d  # the coefficients' offset in the packed params
+        self.plan = runner.prepare(self.template, ())
+        strategy = self.plan.strategy
+        assert strategy is not None
+        # where the coefficients lie in the plan's parameter vector
+        self.coefficients = strategy.layout.slices(**strategy.slot_sizes(self.n_q, self.n_f))[
+            "coefficients"
+        ]
         self.n_c = self.n_d * self.knots
-        time = self.run.arrays[0]
-        self.dt = float(self.run.settings.dt)
+        time = self.plan.states.time
+        self.dt = float(self.plan.settings.dt)
         self.k_end = min(int(np.searchsorted(time, self.motion_end - 1e-9 * self.motion_end)),
                          time.shape[0] - 1)  # fmt: skip
         self.window = max(1, int(round(WINDOW / self.dt)))
@@ -255,40 +254,27 @@ class Shooter:
             strat["basis"] = list(self.basis)
         return _with_strategy(self.cfg, strat)
 
-    def _workspace(self) -> dict[str, Any]:
+    def _workspace(self) -> Plan:
+        # each thread steps its own copy of the plan (arm, task, parameters, state buffers)
         ws = getattr(self._local, "ws", None)
         if ws is None:
-            from flexarm.runner import _copy_model
-
-            r = self.run
-            ws = {
-                "model": _copy_model(r.built.model),
-                "ta": _copy_task(r.ta),
-                "params": r.params.copy(),
-                "q_prev0": r.q_prev0.copy(),
-                "arrays": tuple(a.copy() for a in r.arrays),
-            }
-            self._local.ws = ws
+            ws = self._local.ws = self.plan.copy()
         return ws
 
     def _one(self, coefs: FloatArray) -> tuple[Evaluation, float]:
-        ws = self._workspace()
-        r = self.run
-        st = r.settings
-        params = ws["params"]
-        params[self.c0 : self.c0 + self.n_c] = coefs
-        t0 = _time.perf_counter()
-        stop, rows, _, _ = self.loop(
-            ws["model"], ws["ta"], False, r.code, params, st.dt, 0, r.n_steps + 1, r.n_steps,
-            st.qd_max, r.kp, r.kd, ws["q_prev0"], *ws["arrays"],
-        )  # fmt: skip
-        wall = _time.perf_counter() - t0
-        return self._measure(ws, int(stop), int(rows)), wall
+        from flexarm.runner import advance
 
-    def _measure(self, ws: dict[str, Any], stop: int, rows: int) -> Evaluation:
-        model = ws["model"]
-        time, Q, QD, QDD, D, DD, _, _ = ws["arrays"]
-        T = self.run.n_steps + 1
+        ws = self._workspace()
+        ws.inputs.params[self.coefficients] = coefs
+        t0 = _time.perf_counter()
+        out = advance(ws)
+        wall = _time.perf_counter() - t0
+        return self._measure(ws, out.stop, out.rows), wall
+
+    def _measure(self, ws: Plan, stop: int, rows: int) -> Evaluation:
+        model = ws.inputs.model
+        time, Q, QD, QDD, D, DD, _, _ = ws.states
+        T = self.plan.rows
         ok = stop == 0 and rows == T
         rows = max(1, min(rows, T))
         ke = min(self.k_end, rows - 1)
@@ -322,18 +308,18 @@ class Shooter:
         N = np.eye(self.n_q) - np.linalg.pinv(J) @ J
         return (N @ E).T @ qd
 
-    def _rms2(self, ws: dict[str, Any], rows: int) -> float:
+    def _rms2(self, ws: Plan, rows: int) -> float:
         from flexarm.outputs import _kinematics
 
-        time, Q, QD, _, D, _, _, _ = ws["arrays"]
+        time, Q, QD, _, D, _, _, _ = ws.states
         if self.n_f == 0:
             return 0.0
         idx = self.rms_rows[self.rms_rows < rows]
         n = idx.shape[0]
-        nfl = int(np.sum(np.asarray(ws["model"].nmodes) > 0))
+        nfl = int(np.sum(np.asarray(ws.inputs.model.nmodes) > 0))
         out = [np.zeros((n, 2)) for _ in range(5)] + [np.zeros((n, nfl))]
         entry(_kinematics)(
-            ws["model"], ws["ta"], False, np.ascontiguousarray(time[idx]),
+            ws.inputs.model, ws.inputs.task, False, np.ascontiguousarray(time[idx]),
             np.ascontiguousarray(Q[idx]), np.ascontiguousarray(QD[idx]),
             np.ascontiguousarray(D[idx]), *out,
         )  # fmt: skip
@@ -343,11 +329,11 @@ class Shooter:
             return float(np.mean(ee))
         return float(np.trapezoid(ee, t) / (t[-1] - t[0]))
 
-    def _limits(self, ws: dict[str, Any], rows: int) -> FloatArray:
+    def _limits(self, ws: Plan, rows: int) -> FloatArray:
         v = self.lim
         if not self.limits.any:
             return np.zeros(0)
-        _, Q, QD, QDD, D, DD, _, _ = ws["arrays"]
+        _, Q, QD, QDD, D, DD, _, _ = ws.states
         w = self.window
         parts: list[FloatArray] = []
         for j in range(self.n_q):
@@ -366,7 +352,7 @@ class Shooter:
 
             tau = np.zeros((rows, self.n_q))
             qdd = np.nan_to_num(QDD[:rows])
-            entry(_torques)(ws["model"], Q[:rows], QD[:rows], qdd, D[:rows], DD[:rows], tau)
+            entry(_torques)(ws.inputs.model, Q[:rows], QD[:rows], qdd, D[:rows], DD[:rows], tau)
             for j in range(self.n_q):
                 if math.isfinite(v["tau"][j]):
                     parts.append(1.0 - _window_max(np.abs(tau[:, j]), w) / v["tau"][j])
