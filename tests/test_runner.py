@@ -104,7 +104,7 @@ def test_unknown_scheme_is_named():
 )
 def test_singular_values_2xn_match_the_svd(n, data):
     """The closed-form singular values of a 2 x n matrix equal numpy's SVD, also near rank 1."""
-    from flexarm.runner import singular_values_2xn
+    from flexarm._linalg import singular_values_2xn
 
     # lengths of a Jacobian [m/rad]: zero, or far above the squares' underflow (1e-154)
     entry = st.one_of(st.just(0.0), st.floats(1e-6, 5), st.floats(-5, -1e-6))

@@ -23,7 +23,8 @@ import flexarm
 from flexarm.config import from_dict, load, to_dict
 from flexarm.exceptions import InvalidConfig
 from flexarm.metrics import summarize
-from flexarm.runner import build_cached, start_task
+from flexarm.model import build_cached
+from flexarm.runner import start_task
 from flexarm.shaping import design, first_mode, residual_vibration, shape
 from flexarm.spec import AccelerationProfile, LinePath, WaypointPath
 from flexarm.strategies import make

@@ -298,6 +298,25 @@ def sym_eig2(a: float, b: float, c: float) -> tuple[float, float, float, float]:
 
 
 @njit(inline="always")
+def singular_values_2xn(J: FloatArray) -> tuple[float, float]:
+    """The two singular values of a 2 x n matrix, largest first, in closed form.
+
+    The square roots of the eigenvalues of the 2 x 2 ``J J^T`` (:func:`sym_eig2`), as
+    :func:`pinv_2xn_into` computes them: the ``sigma_min(J)`` and manipulability ``s_max
+    s_min`` of eq. (28), without an SVD.
+    """
+    a = 0.0
+    b = 0.0
+    c = 0.0
+    for j in range(J.shape[1]):
+        a += J[0, j] * J[0, j]
+        b += J[0, j] * J[1, j]
+        c += J[1, j] * J[1, j]
+    l1, l2, _, _ = sym_eig2(a, b, c)
+    return math.sqrt(max(l1, 0.0)), math.sqrt(max(l2, 0.0))
+
+
+@njit(inline="always")
 def pinv_2xn_into(J: FloatArray, atol: float, out: FloatArray) -> tuple[float, float]:
     """Closed-form pseudo-inverse of a 2 x n matrix with an absolute singular-value floor.
 

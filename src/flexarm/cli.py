@@ -152,10 +152,9 @@ def _load(
         return cfg
     d = to_dict(cfg)
     if strategy:
-        from flexarm.strategies import applicable_params
+        from flexarm.strategies import swap
 
-        params = {k: v for k, v in d.get("strategy", {}).items() if k != "name"}
-        d["strategy"] = {"name": strategy, **applicable_params(strategy, params)}
+        d["strategy"] = swap(d.get("strategy", {}), strategy)
     # --unset first, so that a removed key can be set anew (a whole task replaced)
     d = unset_keys(d, list(unset or []))
     return from_dict(apply_overrides(d, list(overrides or [])), source=cfg.source, text=cfg.text)

@@ -125,8 +125,7 @@ def summarize(result: Result) -> dict[str, Any]:
         docstring for conventions and ``docs/results.md`` for every key.  Missing values are
         ``float("nan")`` (``null`` once written by :func:`save_summary`).
     """
-    ds = result.ds
-    a = ds.attrs
+    a = result.attrs
     t = result.time
     motion_end = _f(a["motion_end"])
     # strictly after motion_end; the tolerance keeps a sample at motion_end (up to rounding of
@@ -135,15 +134,15 @@ def summarize(result: Result) -> dict[str, Any]:
 
     # -- vibration ----------------------------------------------------------------------------
     links: dict[str, dict[str, float]] = {}
-    tip = np.abs(np.asarray(ds["tip_deflection"].values, dtype=float))
-    for k, n in enumerate(ds["flink"].values):
+    tip = np.abs(np.asarray(result["tip_deflection"], dtype=float))
+    for k, n in enumerate(result.labels("flink")):
         d = tip[:, k]
         links[f"link{int(n)}"] = {
             "max_tip_deflection_m": _max(d),
             "rms_tip_deflection_m": _rms(t, d),
             "residual_tip_deflection_m": _max(d[after]) if after.any() else NAN,
         }
-    ee = np.linalg.norm(np.asarray(ds["deflection_ee"].values, dtype=float), axis=1)
+    ee = np.linalg.norm(np.asarray(result["deflection_ee"], dtype=float), axis=1)
     vibration = {
         "links": links,
         "max_tip_deflection_m": _max([v["max_tip_deflection_m"] for v in links.values()]),
@@ -158,16 +157,17 @@ def summarize(result: Result) -> dict[str, Any]:
     # -- tracking -----------------------------------------------------------------------------
     tracking: dict[str, float] = {}
     for key, var in (("nominal", "err_nominal"), ("actual", "err_actual")):
-        e = np.abs(np.asarray(ds[var].values, dtype=float))
+        e = np.abs(np.asarray(result[var], dtype=float))
         tracking[f"max_err_{key}_m"] = _max(e)
         tracking[f"rms_err_{key}_m"] = _rms(t, e)
         tracking[f"final_err_{key}_m"] = _f(e[-1]) if e.size else NAN
 
     # -- mobility -----------------------------------------------------------------------------
-    qd = np.abs(np.asarray(ds["qd"].values, dtype=float))
+    qd = np.abs(np.asarray(result["qd"], dtype=float))
+    joint_labels = result.labels("joint")
     joints: dict[str, dict[str, float]] = {}
     best_j, best_v, best_i = None, -np.inf, None
-    for k, j in enumerate(ds["joint"].values):
+    for k, j in enumerate(joint_labels):
         i = _argmax(qd[:, k])
         v = _at(qd[:, k], i)
         joints[f"joint{int(j)}"] = {
@@ -178,8 +178,8 @@ def summarize(result: Result) -> dict[str, Any]:
         }
         if i is not None and v > best_v:
             best_j, best_v, best_i = int(j), v, i
-    manip = np.asarray(ds["manipulability"].values, dtype=float)
-    smin = np.asarray(ds["sigma_min"].values, dtype=float)
+    manip = np.asarray(result["manipulability"], dtype=float)
+    smin = np.asarray(result["sigma_min"], dtype=float)
     i_mm, i_sm = _argmin(manip), _argmin(smin)
     peak_v = best_v if best_i is not None else NAN
     rms_norm = _rms(t, np.linalg.norm(qd, axis=1)) if qd.size else NAN
@@ -198,9 +198,9 @@ def summarize(result: Result) -> dict[str, Any]:
     }
 
     # -- effort -------------------------------------------------------------------------------
-    tau = np.asarray(ds["tau"].values, dtype=float)
+    tau = np.asarray(result["tau"], dtype=float)
     ejoints: dict[str, dict[str, float]] = {}
-    for k, j in enumerate(ds["joint"].values):
+    for k, j in enumerate(joint_labels):
         ejoints[f"joint{int(j)}"] = {
             "peak_tau_Nm": _max(np.abs(tau[:, k])),
             "rms_tau_Nm": _rms(t, tau[:, k]),
@@ -210,11 +210,11 @@ def summarize(result: Result) -> dict[str, Any]:
     effort = {
         "joints": ejoints,
         "peak_tau_Nm": _max(peaks),
-        "peak_tau_joint": None if k_tau is None else int(ds["joint"].values[k_tau]),
+        "peak_tau_joint": None if k_tau is None else int(joint_labels[k_tau]),
     }
 
     # -- run ----------------------------------------------------------------------------------
-    coupling = np.asarray(ds["coupling"].values, dtype=float)
+    coupling = np.asarray(result["coupling"], dtype=float)
     try:
         params: Any = json.loads(a.get("strategy_params", "{}") or "{}")
     except json.JSONDecodeError:
@@ -242,13 +242,13 @@ def summarize(result: Result) -> dict[str, Any]:
         "motion_end_s": motion_end,
         "flexarm_version": str(a.get("flexarm_version", "")),
         "eps2_ineffective": bool(int(a.get("eps2_ineffective", 0))),
-        "max_rank_A": _int_or_none(_max(ds["rank_A"].values)),
-        "max_rank_Q": _int_or_none(_max(ds["rank_Q"].values)),
+        "max_rank_A": _int_or_none(_max(result["rank_A"])),
+        "max_rank_Q": _int_or_none(_max(result["rank_Q"])),
         "min_coupling": _min(coupling),
         "median_coupling": med_c,
         "median_sigma_min": med_s,
         "median_manipulability_m2": med_m,
-        "max_residual": _max(np.abs(np.asarray(ds["residual"].values, dtype=float))),
+        "max_residual": _max(np.abs(np.asarray(result["residual"], dtype=float))),
         "at_peak_qd": {
             "time_s": _at(t, best_i),
             "joint": best_j,

@@ -1,9 +1,17 @@
-"""Modal analysis of the flexural equations: mode matrix P and frequencies, eqs. (11)-(12).
+"""Modal analysis of the flexural equations, eqs. (11)-(12) and (21): THE home of their formulas.
 
 At a configuration, the flexural block of eq. (6) has the mass matrix ``M(psi)`` and the
 stiffness ``K``.  The mode matrix ``P`` solves ``K P = M P diag(omega^2)`` with the mass
 normalisation ``P^T M P = I`` and ``P^T K P = diag(omega^2)``, so that ``phi = P eta`` (11)
 turns eq. (9) into the uncoupled form (12) with the modal force ``f_g = P^T u``.
+
+The per-state formulas every other module uses are here, compiled: the modes
+(:func:`modes`), the modal coordinates ``eta = P^T M phi`` (:func:`modal_coordinates_a`), the
+coupling of the joints to the modes ``P^T G`` and the vibration task's ``A = P^T G N`` of
+eq. (21) (:func:`task_matrix_a`), the end-effector gain of each mode ``|J_delta P_i|``
+(:func:`tip_gains_a`), and the coupling index of the self-motion to the modes
+(:func:`coupling_index`).  The strategies call them at every step, :mod:`flexarm.outputs`
+along a run.
 """
 
 from __future__ import annotations
@@ -14,7 +22,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from flexarm._jit import njit
-from flexarm._linalg import Arena, gen_eigh_a, no_arena, take, take1
+from flexarm._linalg import Arena, gen_eigh_a, no_arena, svd, sym_eigh, take, take1
 from flexarm.dynamics import dynamics
 from flexarm.exceptions import SimulationError
 from flexarm.model import ArmModel
@@ -60,6 +68,118 @@ def modes(M: FloatArray, K: FloatArray) -> tuple[FloatArray, FloatArray]:
         ``P^T M P = I``, (n_F, n_F), each column's largest-magnitude entry made positive.
     """
     return modes_a(M, K, no_arena())
+
+
+@njit(inline="always")
+def modal_coordinates_a(Mf: FloatArray, P: FloatArray, x: FloatArray, ar: Arena) -> FloatArray:
+    """Modal coordinates ``P^T M x`` of eq. (11) (``P^T M P = I``: x = P eta).
+
+    ``x`` is the flexural state phi [m] (giving eta) or its rate phi' [m/s] (giving eta').
+
+    Args:
+        Mf: the flexural mass block M, (n_F, n_F).
+        P: the mass-normalised modes (:func:`modes`), (n_F, n_F).
+        x: flexural coordinates or rates, (n_F,).
+        ar: scratch arena.
+
+    Returns:
+        (n_F,) [kg^0.5 m] or [kg^0.5 m/s], from the arena.
+    """
+    nf = P.shape[0]
+    Mx = take1(ar, nf)
+    for a in range(nf):
+        for b in range(nf):
+            Mx[a] += Mf[a, b] * x[b]
+    eta = take1(ar, nf)
+    for i in range(nf):
+        for a in range(nf):
+            eta[i] += P[a, i] * Mx[a]
+    return eta
+
+
+@njit(inline="always")
+def task_matrix_a(
+    P: FloatArray, Ms: FloatArray, N: FloatArray, ar: Arena
+) -> tuple[FloatArray, FloatArray]:
+    """The coupling ``P^T G`` of the joints to the modes and ``A = P^T G N`` of eq. (21).
+
+    Args:
+        P: the mass-normalised modes, (n_F, n_F).
+        Ms: the system mass matrix M_s of eq. (4), (n, n); G = M_s[f, q].
+        N: the null-space projector I - J^+ J, (n_R, n_R).
+        ar: scratch arena.
+
+    Returns:
+        ``(PtG, A)``, both (n_F, n_R) [kg^0.5 m], from the arena.
+    """
+    nq = N.shape[0]
+    nf = P.shape[0]
+    PtG = take(ar, nf, nq)
+    for i in range(nf):
+        for j in range(nq):
+            acc = 0.0
+            for a in range(nf):
+                acc += P[a, i] * Ms[nq + a, j]
+            PtG[i, j] = acc
+    A = take(ar, nf, nq)
+    for i in range(nf):
+        for j in range(nq):
+            acc = 0.0
+            for k in range(nq):
+                acc += PtG[i, k] * N[k, j]
+            A[i, j] = acc
+    return PtG, A
+
+
+@njit(inline="always")
+def tip_gains_a(Apv: FloatArray, P: FloatArray, nq: int, ar: Arena) -> FloatArray:
+    """The end-effector displacement per unit of each mode, ``|J_delta P_i|`` [1/kg^0.5].
+
+    ``J_delta`` are the columns beyond n_R of the end-effector's partial velocities, the last
+    row of the chain's ``Apv`` (:func:`flexarm.kinematics.chain`, (n_links + 1, 2, n)).
+    """
+    nl = Apv.shape[0] - 1
+    nf = P.shape[0]
+    gains = take1(ar, nf)
+    for i in range(nf):
+        x = 0.0
+        y = 0.0
+        for a in range(nf):
+            x += Apv[nl, 0, nq + a] * P[a, i]
+            y += Apv[nl, 1, nq + a] * P[a, i]
+        gains[i] = math.sqrt(x * x + y * y)
+    return gains
+
+
+@njit
+def coupling_index(PtG: FloatArray, N: FloatArray) -> float:
+    """How strongly the self-motion moves the modes: the weakest singular value of P^T G Z.
+
+    ``Z`` is an orthonormal basis of the null space of J (the eigenvectors of N with
+    eigenvalue 1); the nonzero singular values of ``A = P^T G N`` are those of ``P^T G Z``,
+    and the ``min(n_Z, n_F)``-th is the one whose collapse makes ``A^+`` blow up (the
+    algorithmic singularity of the vibration task, docs/method.md, "The Case 2 spike").  With
+    one redundant joint it is ``|P^T G n|``.  NaN where J has no null space.
+
+    Args:
+        PtG: P^T G, (n_F, n_R) [kg^0.5 m].
+        N: the null-space projector, (n_R, n_R).
+
+    Returns:
+        The coupling index [kg^0.5 m].
+    """
+    nq = N.shape[0]
+    nf = PtG.shape[0]
+    wn, Vn = sym_eigh(N)
+    nz = 0
+    for j in range(nq):
+        if wn[j] > 0.5:
+            nz += 1
+    if nz == 0 or nf == 0:
+        return math.nan
+    Z = np.ascontiguousarray(Vn[:, nq - nz :])
+    s = svd(np.ascontiguousarray(PtG @ Z))[1]
+    return float(s[min(nz, nf) - 1])
 
 
 def locked_joint_frequencies(model: ArmModel, q: FloatArray) -> tuple[FloatArray, FloatArray]:

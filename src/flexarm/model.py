@@ -12,6 +12,7 @@ rigid link has ``nmodes[i] == 0`` and zero-filled arrays.  Link ``i``'s flexural
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -308,3 +309,23 @@ def build(arm: Arm | Config) -> BuiltArm:
         if isinstance(arr, np.ndarray):
             arr.setflags(write=False)
     return BuiltArm(arm, model, modesets, integrals, tuple(labels))
+
+
+@functools.lru_cache(maxsize=32)
+def _build_hashable(arm: Arm) -> BuiltArm:
+    return build(arm)
+
+
+def build_cached(arm: Arm) -> BuiltArm:
+    """:func:`build`, cached per (frozen, hashable) arm description.
+
+    A sweep over task or strategy parameters builds its arm once; an unhashable arm
+    description (one holding a list) is built afresh.
+    """
+    try:
+        return _build_hashable(arm)
+    except TypeError:
+        return build(arm)
+
+
+build_cached.cache_clear = _build_hashable.cache_clear  # type: ignore[attr-defined]

@@ -1,8 +1,8 @@
-"""What is derived after a run from its stored states, vectorised and compiled.
+"""What is derived from stored states, vectorised and compiled: THE home of derived quantities.
 
 The time loop records the state only (q, q', q'', phi, phi', the commanded x'').  Everything
 else a Result holds is computed here, afterwards, from those rows, in groups that a caller
-can choose (:data:`GROUPS`):
+can choose (:data:`~flexarm.results.GROUPS`; :func:`derive` is the callback a Result holds):
 
 * ``kinematics``: nominal end-effector x = xi(q) (1) and x' = J q' (2), the actual (deformed)
   tip, the desired path, the tip deflection and the axial tip displacement
@@ -15,6 +15,13 @@ can choose (:data:`GROUPS`):
 * ``jacobian``: singular values of J (28) and the manipulability sqrt(det J J^T);
 * ``centrelines``: the nominal and deformed centreline of the whole arm (for figures and
   animations).
+
+The studies and edges take what they need from here too, never a formula of their own: the
+torques of eq. (10) at given states (:func:`torques_at`), the kinematics of sampled states
+(:func:`kinematics_at`), the residual vibration of the arm locked at a state
+(:func:`locked_modes`, :func:`locked_residual`), and the arm a stored result belongs to
+(:func:`arm_of`).  The per-state formulas are the kernels' (:mod:`flexarm.modal`,
+:mod:`flexarm.kinematics`, :mod:`flexarm.step`).
 """
 
 from __future__ import annotations
@@ -26,17 +33,15 @@ from numpy.typing import NDArray
 
 from flexarm._aot import entry
 from flexarm._jit import njit
-from flexarm._linalg import norm2, pinv_2xn, rank_abs, svd, sym_eigh
+from flexarm._linalg import no_arena, norm2, rank_abs, singular_values_2xn
 from flexarm.kinematics import chain_into, forward, jacobian
-from flexarm.modal import modes
-from flexarm.model import ArmModel, BuiltArm
-from flexarm.step import J_ATOL, flexural_acc, make_work, prepare, torques
+from flexarm.modal import coupling_index, modal_coordinates_a, modes, task_matrix_a, tip_gains_a
+from flexarm.model import ArmModel, BuiltArm, build_cached
+from flexarm.results import GROUPS, Result
+from flexarm.step import flexural_acc, make_work, prepare, torques
 from flexarm.tasks import TaskArrays, task_eval
 
 FloatArray = NDArray[np.float64]
-
-#: The output groups, in the order they are computed.
-GROUPS: tuple[str, ...] = ("kinematics", "torques", "modal", "jacobian", "centrelines")
 
 #: Absolute floor for the rank of A in the outputs [sqrt(kg) m].
 A_ATOL = 1e-9
@@ -177,34 +182,20 @@ def _modal(
 ) -> None:
     K_ = model.K
     nq = model.n_q
-    nf = model.n_f
     work = make_work(model)
     N = work.N
     for r in range(Q.shape[0]):
         prepare(model, Q[r], QD[r], D[r], DD[r], work)
+        ar = no_arena()
         Mf = np.ascontiguousarray(work.Ms[nq:, nq:])
-        G = np.ascontiguousarray(work.Ms[nq:, :nq])
         w, P = modes(Mf, K_)
         omega[r] = w
-        PtM = P.T @ Mf
-        eta[r] = PtM @ D[r]
-        etad[r] = PtM @ DD[r]
-        PtG = P.T @ G
-        A = PtG @ N
+        eta[r] = modal_coordinates_a(Mf, P, D[r], ar)
+        etad[r] = modal_coordinates_a(Mf, P, DD[r], ar)
+        PtG, A = task_matrix_a(P, work.Ms, N, ar)
         rank_A[r] = rank_abs(A, A_ATOL, 0.0)
         norm_A[r] = norm2(A)
-        # orthonormal null-space basis Z of J: the eigenvectors of N with eigenvalue 1
-        wn, Vn = sym_eigh(N)
-        nz = 0
-        for j in range(nq):
-            if wn[j] > 0.5:
-                nz += 1
-        if nz == 0:
-            coupling[r] = math.nan
-            continue
-        Z = np.ascontiguousarray(Vn[:, nq - nz :])
-        s = svd(np.ascontiguousarray(PtG @ Z))[1]
-        coupling[r] = s[min(nz, nf) - 1]
+        coupling[r] = coupling_index(PtG, N)
 
 
 @njit
@@ -212,8 +203,7 @@ def _jacobian(
     model: ArmModel, Q: FloatArray, smin: FloatArray, smax: FloatArray, manip: FloatArray
 ) -> None:
     for r in range(Q.shape[0]):
-        J = jacobian(model, Q[r])
-        _, s1, s2 = pinv_2xn(J, J_ATOL)
+        s1, s2 = singular_values_2xn(jacobian(model, Q[r]))
         smax[r] = s1
         smin[r] = s2
         manip[r] = s1 * s2
@@ -303,6 +293,99 @@ def _positions(model: ArmModel, Q: FloatArray, D: FloatArray) -> tuple[FloatArra
     return Oall, thall
 
 
+def torques_at(
+    model: ArmModel, Q: FloatArray, QD: FloatArray, QDD: FloatArray, D: FloatArray, DD: FloatArray
+) -> FloatArray:
+    """The joint torques of eq. (10) at stored states (rows), (T, n_R) [N m].
+
+    ``tau = D q'' + U phi'' - tau_R`` with phi'' from eq. (8) at each state and q''.
+    """
+    tau = np.zeros((Q.shape[0], model.n_q))
+    c = np.ascontiguousarray
+    entry(_torques)(model, c(Q), c(QD), c(QDD), c(D), c(DD), tau)
+    return tau
+
+
+def kinematics_at(
+    model: ArmModel, task: TaskArrays, prescribed: bool, time: FloatArray, Q: FloatArray,
+    QD: FloatArray, D: FloatArray,
+) -> dict[str, FloatArray]:  # fmt: skip
+    """The nominal, actual and desired end-effector and the tip deflections at sampled states.
+
+    Returns:
+        ``x_nominal, xd_nominal, x_actual, x_desired, xd_desired`` (T, 2) [m, m/s] and
+        ``tip_deflection`` (T, n_flex) [m], as in a Result.
+    """
+    T = time.shape[0]
+    nfl = int(np.sum(np.asarray(model.nmodes) > 0))
+    arrs = [np.zeros((T, 2)) for _ in range(5)] + [np.zeros((T, nfl))]
+    c = np.ascontiguousarray
+    entry(_kinematics)(model, task, prescribed, c(time), c(Q), c(QD), c(D), *arrs)
+    names = ("x_nominal", "xd_nominal", "x_actual", "x_desired", "xd_desired", "tip_deflection")
+    return dict(zip(names, arrs, strict=True))
+
+
+def locked_modes(
+    model: ArmModel, q: FloatArray, phi: FloatArray, phid: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    """The free amplitude ``a_i`` and end-effector gain ``|J_delta P_i|`` of each locked mode.
+
+    With the joints locked at the state (q' = 0), the links vibrate freely in the locked-arm
+    modes: each keeps the amplitude ``a_i = sqrt(eta_i^2 + (eta'_i / omega_i)^2)`` of its
+    modal state (eq. (11); damping neglected, so this bounds the residual from above) and
+    moves the end-effector by ``|J_delta P_i|`` per unit.
+
+    Returns:
+        ``(a [kg^0.5 m], gains [1/kg^0.5])``, (n_F,) each; empty for a rigid arm.
+    """
+    if int(model.n_f) == 0:
+        return np.zeros(0), np.zeros(0)
+    q, phi, phid = (np.ascontiguousarray(x, dtype=float) for x in (q, phi, phid))
+    return entry(_locked_modes)(model, q, phi, phid)
+
+
+@njit
+def _locked_modes(
+    model: ArmModel, q: FloatArray, phi: FloatArray, phid: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    nq = model.n_q
+    nf = model.n_f
+    work = make_work(model)
+    prepare(model, q, np.zeros(nq), phi, np.zeros(nf), work)
+    ar = no_arena()
+    Mf = np.ascontiguousarray(work.Ms[nq:, nq:])
+    omega, P = modes(Mf, model.K)
+    eta = modal_coordinates_a(Mf, P, phi, ar)
+    etad = modal_coordinates_a(Mf, P, phid, ar)
+    amp = np.empty(nf)
+    for i in range(nf):
+        amp[i] = math.sqrt(eta[i] ** 2 + (etad[i] / omega[i]) ** 2)
+    return amp, tip_gains_a(work.ws[1], P, nq, ar)  # the partial velocities at the state
+
+
+def locked_residual(model: ArmModel, q: FloatArray, phi: FloatArray, phid: FloatArray) -> float:
+    """End-effector vibration amplitude [m] if the joints were locked at the state.
+
+    ``sum_i |J_delta P_i| a_i`` (:func:`locked_modes`): the amplitudes add in the worst case.
+    """
+    amp, gains = locked_modes(model, q, phi, phid)
+    return float(np.sum(gains * amp))
+
+
+def arm_of(result: Result) -> BuiltArm:
+    """The arm of a result: the run's own, or rebuilt (once) from the model file it stores."""
+    if result.built is not None:
+        return result.built
+    from flexarm.config import loads
+    from flexarm.exceptions import FlexarmError
+
+    text = str(result.attrs.get("config_toml", "") or "")
+    if not text:
+        raise FlexarmError(f"result {result.name!r} stores no model file (attribute config_toml)")
+    result.built = build_cached(loads(text, source=f"<{result.name}: config_toml>").arm)
+    return result.built
+
+
 def derive(
     built: BuiltArm,
     task: TaskArrays,
@@ -347,6 +430,9 @@ def derive(
         ):
             out[name] = a
         out["tip_axial"] = axial_tip_displacement(m, D)
+        out["deflection_ee"] = out["x_actual"] - out["x_nominal"]
+        out["err_nominal"] = np.linalg.norm(out["x_nominal"] - out["x_desired"], axis=1)
+        out["err_actual"] = np.linalg.norm(out["x_actual"] - out["x_desired"], axis=1)
     if "torques" in groups:
         tau = np.zeros((T, m.n_q))
         entry(_torques)(m, Q, QD, QDD, D, DD, tau)

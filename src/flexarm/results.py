@@ -11,7 +11,8 @@ which is renamed over the destination only once it is complete (:func:`atomic_pa
 therefore sees either the old file or the new one, never a half-written one, also when the
 writer raises midway.
 
-This module imports neither matplotlib nor the simulation core.
+This module imports neither matplotlib nor the simulation core: a Result holds data and computes
+nothing; the derived outputs come from the callback the runner hands it (:mod:`flexarm.outputs`).
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ import math
 import os
 import re
 import tempfile
-from collections.abc import Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, NamedTuple
 
@@ -36,11 +37,15 @@ if TYPE_CHECKING:
     from collections.abc import Sequence
 
     from flexarm.model import BuiltArm
-    from flexarm.strategies.base import Diagnostic
-    from flexarm.tasks import TaskArrays
+
+#: A per-step diagnostic a strategy declares: ``(name, units, long_name)``
+#: (:class:`flexarm.strategies.base.Diagnostic`).
+Diagnostic = tuple[str, str, str]
 
 __all__ = [
     "COORDS",
+    "GROUPS",
+    "Coords",
     "OPTIONAL_ATTRS",
     "REQUIRED_ATTRS",
     "SCHEMA",
@@ -68,8 +73,8 @@ class Var(NamedTuple):
         csv: CSV column template (``{joint}``, ``{flex}``, ``{flink}``, ``{xy}`` filled from the
             coordinate), or ``""`` for a variable that is not in the CSV.
         group: who fills it: ``state`` (the time loop), ``diagnostic`` (a strategy: NaN if
-            the run's strategy does not declare it), ``derived`` (computed from the others),
-            or an output group of :mod:`flexarm.outputs`.
+            the run's strategy does not declare it), or an output group of
+            :mod:`flexarm.outputs` (:data:`GROUPS`).
     """
 
     dims: tuple[str, ...]
@@ -116,10 +121,10 @@ SCHEMA: dict[str, Var] = {
     "xd_nominal": Var(("xy",), "m/s", "nominal end-effector velocity", "", "kinematics"),
     "xd_desired": Var(("xy",), "m/s", "desired end-effector velocity", "", "kinematics"),
     "deflection_ee": Var(
-        ("xy",), "m", "end-effector vibration (actual - nominal)", "ee_defl_{xy}_m", "derived"
+        ("xy",), "m", "end-effector vibration (actual - nominal)", "ee_defl_{xy}_m", "kinematics"
     ),
-    "err_nominal": Var((), "m", "nominal tracking error", "err_nom_m", "derived"),
-    "err_actual": Var((), "m", "actual tracking error", "err_act_m", "derived"),
+    "err_nominal": Var((), "m", "nominal tracking error", "err_nom_m", "kinematics"),
+    "err_actual": Var((), "m", "actual tracking error", "err_act_m", "kinematics"),
     "tau": Var(("joint",), "N m", "joint torque, eq. (10)", "tau{joint}_Nm", "torques"),
     "manipulability": Var(
         (), "m^2", "manipulability sqrt(det(J J^T))", "manipulability_m2", "jacobian"
@@ -150,6 +155,10 @@ SCHEMA: dict[str, Var] = {
     "arm_nominal": Var(("point", "xy"), "m", "nominal arm centreline", "", "centrelines"),
     "arm_deformed": Var(("point", "xy"), "m", "deformed arm centreline", "", "centrelines"),
 }
+
+#: The output groups of :mod:`flexarm.outputs`, in the order they are computed: the
+#: variables of :data:`SCHEMA` whose ``group`` is one of them are derived from the states.
+GROUPS: tuple[str, ...] = ("kinematics", "torques", "modal", "jacobian", "centrelines")
 
 #: Variables of :data:`SCHEMA` that a dataset may lack (results written before they existed);
 #: :class:`Result` fills them with NaN.
@@ -399,11 +408,37 @@ def csv_columns(ds: xr.Dataset) -> list[tuple[str, str, Any, str]]:
 # --------------------------------------------------------------------------------------------
 # Result
 # --------------------------------------------------------------------------------------------
-class Result:
-    """A validated simulation result (a thin wrapper around the result :class:`xarray.Dataset`).
+class Coords(NamedTuple):
+    """The labels of a result's dimensions, as the runner gives them (no arm needed).
 
-    The constructor checks the contract (coordinates, data variables with their dimensions,
-    required attributes, ``status`` value, increasing ``time``) and raises
+    Attributes:
+        flex: a label per flexural coordinate (``"link3.mode1"``).
+        flink: the 1-based number of each flexible link.
+        joint_points: the indices along ``point`` of the joints, the tip last.
+    """
+
+    flex: tuple[str, ...]
+    flink: tuple[int, ...]
+    joint_points: tuple[int, ...]
+
+
+#: ``derive(groups) -> {variable: array}``: the derived outputs of a run (:mod:`flexarm.outputs`).
+Derive = Callable[[tuple[str, ...]], Mapping[str, np.ndarray]]
+
+
+class Result:
+    """A simulation result: its states, attributes and derived outputs; data, no computation.
+
+    A Result is made either by the runner from a run's state arrays
+    (:meth:`from_states`), or from a result dataset (``Result(ds)``, :meth:`load`).  Its
+    arrays are read by name, ``result["q"]`` (NumPy, time first); the labelled
+    :class:`xarray.Dataset` of the contract (``docs/results.md``) is built only when asked for
+    (:attr:`ds`: save, plot).  The derived outputs of a run (:mod:`flexarm.outputs`) are
+    computed by the callback the runner hands it, a group at a time, when one of their
+    variables is first read; the variables of groups the run did not ask for are NaN.
+
+    The constructor checks the dataset's contract (coordinates, data variables with their
+    dimensions, required attributes, ``status`` value, increasing ``time``) and raises
     :class:`~flexarm.exceptions.FlexarmError` naming everything that is missing.  Attributes
     are normalised to plain Python types (``eps2_ineffective`` -> int, ``joint_points`` -> list
     of int, ``strategy_params`` / ``warnings`` -> JSON str) and optional attributes get their
@@ -459,30 +494,34 @@ class Result:
                 )
         self._attrs: dict[str, Any] = self._ds.attrs
         self._time = np.asarray(ds["time"].values, dtype=float)
-        self._lazy: tuple[Any, ...] | None = None
+        self._values: dict[str, np.ndarray] = {}
+        self._derive: Derive | None = None
+        self._groups: tuple[str, ...] = ()
+        self._defs: tuple[Diagnostic, ...] = ()
+        self._coords: Coords | None = None
+        #: The run's arm (:class:`flexarm.model.BuiltArm`), when the result comes from a run of
+        #: this process; None for a result read from a file.
+        self.built: BuiltArm | None = None
 
     @classmethod
     def from_states(
         cls,
-        built: BuiltArm,
-        task: TaskArrays,
-        prescribed: bool,
         states: Mapping[str, np.ndarray],
         diagnostics: Mapping[str, np.ndarray],
         diagnostic_defs: Sequence[Diagnostic],
         attrs: Mapping[str, Any],
+        coords: Coords,
+        derive: Derive | None,
         groups: Sequence[str],
+        built: BuiltArm | None = None,
     ) -> Result:
-        """A Result from a run's stored states; its dataset is built when first used.
+        """A Result from a run's stored states (what :func:`flexarm.runner.finish` makes).
 
-        The derived outputs (:mod:`flexarm.outputs`) of ``groups`` are computed then, from the
-        states; variables of groups not asked for are NaN.  Status, time and the attributes are
-        available at once, without building the dataset.
+        Status, time, the attributes and the states are there at once; a derived output of
+        ``groups`` is computed by ``derive`` when one of its group's variables is first read,
+        and the dataset is built when :attr:`ds` is first used.
 
         Args:
-            built: the arm.
-            task: the run's compiled task.
-            prescribed: True for a prescribed joint motion.
             states: ``time, q, qd, qdd, phi, phid, xdd_cmd``.
             diagnostics: the strategy's per-step diagnostics by name.
             diagnostic_defs: their declarations (units, long names).
@@ -490,64 +529,89 @@ class Result:
                 be a callable without arguments, called when the attributes are first read
                 (the TOML text of a config built in code: a dump costs about 0.1 ms, a
                 third of the setup of a batch run).
-            groups: output groups to compute.
+            coords: the labels of the dimensions.
+            derive: ``derive(groups) -> {variable: array}`` (None: no derived outputs).
+            groups: the output groups ``derive`` may compute (:data:`GROUPS`).
+            built: the run's arm (kept for the edges that draw or analyse it).
         """
-        from flexarm.outputs import centreline_samples
-
         self = cls.__new__(cls)
         self._ds = None
-        self._attrs = dict(attrs, joint_points=centreline_samples(built)[1])
+        self._attrs = dict(attrs, joint_points=list(coords.joint_points))
         self._time = np.asarray(states["time"], dtype=float)
-        self._lazy = (
-            built,
-            task,
-            prescribed,
-            dict(states),
-            dict(diagnostics),
-            tuple(diagnostic_defs),
-            tuple(groups),
-        )
+        self._values = {**states, **diagnostics}
+        self._derive = derive
+        self._groups = tuple(g for g in groups if derive is not None)
+        self._defs = tuple(diagnostic_defs)
+        self._coords = coords
+        self.built = built
         return self
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        """The variable ``name`` of the contract as a NumPy array, time first.
+
+        A derived output is computed (its whole group) when first read; one of a group the
+        run did not compute is NaN.  Reading does not build the dataset.
+
+        Raises:
+            KeyError: ``name`` is not a variable of this result.
+        """
+        if self._ds is not None:
+            return np.asarray(self._ds[name].values)
+        got = self._values.get(name)
+        if got is not None:
+            return got
+        spec = SCHEMA.get(name)
+        if spec is None:
+            raise KeyError(f"{name!r} is not a variable of this result")
+        if spec.group in self._groups:
+            assert self._derive is not None
+            self._values.update(self._derive((spec.group,)))
+            self._groups = tuple(g for g in self._groups if g != spec.group)
+            got = self._values.get(name)
+            if got is not None:
+                return got
+        shape = (self._time.shape[0], *(self._size(d) for d in spec.dims))
+        return np.full(shape, np.nan)
+
+    def labels(self, dim: str) -> np.ndarray:
+        """The labels of a dimension (``joint``: 1..n_R, ``flink``: the flexible links, ...)."""
+        if self._ds is not None:
+            return np.asarray(self._ds[dim].values)
+        assert self._coords is not None
+        c = self._coords
+        return {
+            "joint": np.arange(1, int(self._attrs["n_joints"]) + 1),
+            "flex": np.array(c.flex, dtype=str),
+            "mode": np.arange(1, len(c.flex) + 1),
+            "flink": np.array(c.flink, dtype=int),
+            "xy": np.array(["x", "y"]),
+            "point": np.arange(int(c.joint_points[-1]) + 1 if c.joint_points else 0),
+        }[dim]
+
+    def _size(self, dim: str) -> int:
+        return int(self.labels(dim).shape[0])
 
     def _build(self) -> xr.Dataset:
         from flexarm._version import __version__
-        from flexarm.outputs import derive
 
-        assert self._lazy is not None
         self._settle()
-        built, task, prescribed, states, diags, defs, groups = self._lazy
-        derived = derive(built, task, prescribed, states, groups)
+        if self._groups:
+            assert self._derive is not None
+            self._values.update(self._derive(self._groups))
+            self._groups = ()
         T = self._time.shape[0]
-        nq, nf = built.model.n_q, built.model.n_f
-        flinks = [i + 1 for i in built.flexible_links]
-        npts = int(self._attrs["joint_points"][-1]) + 1
-        sizes = {"joint": nq, "flex": nf, "mode": nf, "flink": len(flinks), "xy": 2, "point": npts}
         coords = {
             "time": ("time", self._time, {"units": "s", "long_name": "time"}),
-            "joint": ("joint", np.arange(1, nq + 1)),
-            "flex": ("flex", np.array(built.flex_labels, dtype=str)),
-            "mode": ("mode", np.arange(1, nf + 1)),
-            "flink": ("flink", np.array(flinks, dtype=int)),
-            "xy": ("xy", np.array(["x", "y"])),
-            "point": ("point", np.arange(npts)),
+            **{d: (d, self.labels(d)) for d in COORDS if d != "time"},
         }
-        values: dict[str, np.ndarray] = {**states, **derived, **diags}
-        if "x_actual" in values and "x_nominal" in values:
-            values["deflection_ee"] = values["x_actual"] - values["x_nominal"]
-            values["err_nominal"] = np.linalg.norm(
-                values["x_nominal"] - values["x_desired"], axis=1
-            )
-            values["err_actual"] = np.linalg.norm(values["x_actual"] - values["x_desired"], axis=1)
         schema = dict(SCHEMA)
-        for dg in defs:
-            if dg.name not in schema:
-                schema[dg.name] = Var((), dg.units, dg.long_name, "", "diagnostic")
+        for dg_name, dg_units, dg_long in self._defs:
+            if dg_name not in schema:
+                schema[dg_name] = Var((), dg_units, dg_long, "", "diagnostic")
         data = {}
         for name, spec in schema.items():
-            if name == "time":
-                continue
-            shape = (T, *(sizes[d] for d in spec.dims))
-            arr = values.get(name)
+            shape = (T, *(self._size(d) for d in spec.dims))
+            arr = self._values.get(name)
             arr = np.full(shape, np.nan) if arr is None else np.asarray(arr).reshape(shape)
             data[name] = (
                 ("time", *spec.dims),
@@ -562,11 +626,11 @@ class Result:
     # -- properties ---------------------------------------------------------------------------
     @property
     def ds(self) -> xr.Dataset:
-        """The underlying dataset (attributes normalised); built on first use."""
+        """The labelled dataset of the contract (attributes normalised); built on first use."""
         if self._ds is None:
             self._ds = self._build()
             self._attrs = self._ds.attrs
-            self._lazy = None
+            self._values = {}
         return self._ds
 
     @property
@@ -761,7 +825,6 @@ class Result:
 _ORIGIN = {
     "state": "the time loop",
     "diagnostic": "the strategy (NaN if it has none)",
-    "derived": "computed from the others",
 }
 
 

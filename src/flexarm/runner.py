@@ -37,13 +37,16 @@ import numpy as np
 from numpy.typing import NDArray
 
 from flexarm._aot import entry
+from flexarm._linalg import singular_values_2xn
+from flexarm._version import __version__
 from flexarm.exceptions import FlexarmWarning, InvalidConfig, SimulationError, UnreachableTask
 from flexarm.kinematics import forward, jacobian
-from flexarm.model import ArmModel, BuiltArm, build
-from flexarm.outputs import GROUPS
+from flexarm.model import ArmModel, BuiltArm, build_cached
+from flexarm.outputs import centreline_samples, derive, torques_at
+from flexarm.results import GROUPS, Coords, Result
 from flexarm.schemes import Scheme, scheme
 from flexarm.schemes.base import Outcome, RunInputs, States
-from flexarm.spec import Arm, Config, JointLimits, JointMotion, SimulationSpec, check_steps
+from flexarm.spec import Config, JointLimits, JointMotion, SimulationSpec, check_steps
 from flexarm.strategies import Strategy, make
 from flexarm.strategies.base import Diagnostic
 from flexarm.tasks import (
@@ -56,7 +59,6 @@ from flexarm.tasks import (
 
 if TYPE_CHECKING:
     from flexarm.limits import LimitHit
-    from flexarm.results import Result
 
 FloatArray = NDArray[np.float64]
 Progress = Callable[[float], None]
@@ -367,8 +369,6 @@ def advance(
 
 def finish(plan: Plan, out: Outcome) -> Result:
     """Wrap a plan's states after :func:`advance` as a :class:`~flexarm.results.Result`."""
-    from flexarm.results import Result
-
     time, Q, QD, QDD, D, DD, XDD, DIAG = plan.states
     rows = out.rows
     T = plan.rows
@@ -434,35 +434,22 @@ def finish(plan: Plan, out: Outcome) -> Result:
         "config_toml": plan.config_text,
         "wall_time_s": _time.perf_counter() - plan.started,
         "warnings": json.dumps(warn_list),
+        "flexarm_version": __version__,
     }
+    built = plan.built
+    coords = Coords(
+        built.flex_labels,
+        tuple(i + 1 for i in built.flexible_links),
+        tuple(centreline_samples(built)[1]),
+    )
+    derive_ = functools.partial(derive, built, plan.inputs.task, plan.prescribed, states)
     return Result.from_states(
-        plan.built,
-        plan.inputs.task,
-        plan.prescribed,
-        states,
-        diags,
-        plan.diagnostics,
-        attrs,
-        plan.groups,
+        states, diags, plan.diagnostics, attrs, coords, derive_, plan.groups, built
     )
 
 
 #: A start with sigma_min(J) below this fraction of the arm's reach is reported [-].
 SINGULAR_START = 1e-3
-
-
-def singular_values_2xn(J: FloatArray) -> tuple[float, float]:
-    """The two singular values of a 2 x n matrix, largest first, in closed form.
-
-    The eigenvalues of the 2 x 2 ``J J^T = [[a, b], [b, c]]``: ``l_max = (a + c)/2 +
-    hypot((a - c)/2, b)`` and ``l_min = (a c - b^2) / l_max`` (the product of the two, so no
-    cancellation in ``l_min``'s own formula).  A tenth of the cost of ``np.linalg.svd`` on a
-    matrix this small, which was a sixth of a batch run's setup.
-    """
-    a, b, c = float(J[0] @ J[0]), float(J[0] @ J[1]), float(J[1] @ J[1])
-    lam_max = 0.5 * (a + c) + math.hypot(0.5 * (a - c), b)
-    lam_min = (a * c - b * b) / lam_max if lam_max > 0 else 0.0
-    return math.sqrt(lam_max), math.sqrt(max(lam_min, 0.0))
 
 
 def _warn_singular_start(model: ArmModel, q0: FloatArray) -> None:
@@ -489,11 +476,7 @@ def _limit_hit(plan: Plan, rows: int) -> LimitHit | None:
     time, Q, QD, QDD, D, DD, _, _ = plan.states
     tau = None
     if plan.limits.tau is not None:
-        from flexarm.outputs import _torques
-
-        m = plan.built.model
-        tau = np.zeros((rows, m.n_q))
-        entry(_torques)(m, Q[:rows], QD[:rows], QDD[:rows], D[:rows], DD[:rows], tau)
+        tau = torques_at(plan.built.model, Q[:rows], QD[:rows], QDD[:rows], D[:rows], DD[:rows])
     return first_violation(plan.limits, time[:rows], Q[:rows], QD[:rows], QDD[:rows], tau)
 
 
@@ -550,12 +533,6 @@ def simulate(
         limits,
     )
     return finish(plan, advance(plan, progress=progress))
-
-
-@functools.lru_cache(maxsize=32)
-def build_cached(arm: Arm) -> BuiltArm:
-    """:func:`flexarm.model.build`, cached per (frozen, hashable) arm description."""
-    return build(arm)
 
 
 def shaped_task(built: BuiltArm, task: Task, strategy: Strategy | None, q0: FloatArray) -> Task:
@@ -623,10 +600,7 @@ def prepare(config: Config, outputs: Sequence[str] = GROUPS, case_label: str = "
         )
     if config.task is None:
         raise InvalidConfig("the config has no [task] table; a run needs one", "task", None)
-    try:
-        built = build_cached(config.arm)
-    except TypeError:  # an unhashable arm description: build it afresh
-        built = build(config.arm)
+    built = build_cached(config.arm)
     strategy = (
         None
         if isinstance(config.task, JointMotion)

@@ -38,7 +38,7 @@ from flexarm.dynamics import Workspace, dynamics_into, workspace
 from flexarm.kinematics import forward, jacobian, jacobian_and_jdot_into
 from flexarm.model import ArmModel
 from flexarm.strategies.base import StepArrays, StepContext, Strategy
-from flexarm.strategies.kernels import eps1_of
+from flexarm.strategies.kernels import eps1_of, null_damping_into
 from flexarm.tasks import TaskArrays, task_acc_into, task_eval
 
 FloatArray = NDArray[np.float64]
@@ -401,7 +401,8 @@ def step_context(
     Returns:
         The :class:`~flexarm.strategies.StepContext`.
     """
-    from flexarm.modal import modes
+    from flexarm._linalg import no_arena
+    from flexarm.modal import modal_coordinates_a, modes, task_matrix_a
 
     f64 = np.float64
     q, qd, d, dd = (np.ascontiguousarray(x, dtype=f64) for x in (q, qd, d, dd))
@@ -414,7 +415,8 @@ def step_context(
     M = Ms[nq:, nq:].copy()
     G = Ms[nq:, :nq].copy()
     omega, P = modes(M, model.K)
-    PtM = P.T @ M
+    ar = no_arena()
+    _, A = task_matrix_a(P, Ms, N, ar)
     tau_R = -work.h[:nq] + work.g[:nq]
     return StepContext(
         t,
@@ -436,9 +438,9 @@ def step_context(
         tau_R,
         P,
         omega,
-        PtM @ d,
-        PtM @ dd,
-        P.T @ G @ N,
+        modal_coordinates_a(M, P, d, ar),
+        modal_coordinates_a(M, P, dd, ar),
+        A,
         np.asarray(qd_base, dtype=f64),
         float(qd_gain),
         model,
@@ -449,13 +451,12 @@ def step_context(
 def python_eps1(strategy: Strategy, ctx: StepContext) -> tuple[FloatArray, dict[str, float]]:
     """A strategy's eps1 at a step with its null-space damping applied, and its diagnostics.
 
-    ``eps1 - q' / T`` for ``null_damping`` T > 0, as :func:`flexarm.strategies.kernels.eps1_of`
-    does in the compiled loop (:meth:`Strategy.self_motion` leaves it out).
+    :func:`~flexarm.strategies.kernels.null_damping_into`, as the compiled loop applies it
+    (:meth:`Strategy.self_motion` leaves it out).
     """
     sm = strategy.self_motion(ctx)
     eps1 = np.array(sm.eps1, dtype=np.float64)
-    if strategy.null_damping > 0:
-        eps1 -= ctx.qd / strategy.null_damping
+    null_damping_into(eps1, ctx.qd, float(strategy.null_damping))
     return eps1, dict(sm.diagnostics)
 
 

@@ -17,6 +17,7 @@ from flexarm.strategies.base import (
     available,
     make,
     register,
+    swap,
 )
 
 __all__ = [
@@ -28,4 +29,5 @@ __all__ = [
     "available",
     "make",
     "register",
+    "swap",
 ]

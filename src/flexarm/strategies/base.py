@@ -399,6 +399,16 @@ def applicable_params(name: str, params: Mapping[str, Any]) -> dict[str, Any]:
     return {k: v for k, v in params.items() if k in valid}
 
 
+def swap(table: Mapping[str, Any], name: str) -> dict[str, Any]:
+    """A model file's ``[strategy]`` table with the strategy swapped to ``name``.
+
+    The parameters that ``name`` takes are carried over (:func:`applicable_params`), the rest
+    dropped: ``--strategy``, the reproduce cases, compare and sweeps all swap this way.
+    """
+    params = {k: v for k, v in table.items() if k != "name"}
+    return {"name": name, **applicable_params(name, params)}
+
+
 def check_positive(name: str, value: Any, allow_zero: bool = False) -> None:
     """Raise InvalidConfig unless ``value`` is a finite number > 0 (or >= 0)."""
     ok = isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
@@ -425,4 +435,5 @@ __all__ = [
     "available",
     "make",
     "register",
+    "swap",
 ]

@@ -70,8 +70,12 @@ def eps1_of(
         copy_into(out, planned_kernel(params, model, st, diag, ar))
     else:
         copy_into(out, pseudoinverse_kernel(params, model, st, diag, ar))
-    qd = st.qd
-    T = params[COMMON.null_damping]
+    null_damping_into(out, st.qd, params[COMMON.null_damping])
+
+
+@njit(inline="always")
+def null_damping_into(eps1: FloatArray, qd: FloatArray, T: float) -> None:
+    """Every strategy's null-space damping: ``eps1 -= q' / T`` if T > 0 [s] (in place)."""
     if T > 0.0:
-        for i in range(out.shape[0]):
-            out[i] -= qd[i] / T
+        for i in range(eps1.shape[0]):
+            eps1[i] -= qd[i] / T

@@ -36,7 +36,7 @@ from numpy.typing import NDArray
 from flexarm._jit import njit
 from flexarm._linalg import Arena, pinv_abs_a, pinv_lapack, take, take1
 from flexarm.exceptions import InvalidConfig
-from flexarm.modal import modes_a
+from flexarm.modal import modal_coordinates_a, modes_a, task_matrix_a
 from flexarm.model import ArmModel
 from flexarm.strategies.base import (
     EPS1_NORM,
@@ -97,30 +97,8 @@ def vibration_task(
         for b_ in range(nf):
             Mf[a, b_] = Ms[nq + a, nq + b_]
     omega, P = modes_a(Mf, K_, ar)
-    # eta' = P^T M phi' (P^T M P = I)
-    Mdd = take1(ar, nf)
-    for a in range(nf):
-        for b_ in range(nf):
-            Mdd[a] += Mf[a, b_] * dd[b_]
-    etad = take1(ar, nf)
-    for i in range(nf):
-        for a in range(nf):
-            etad[i] += P[a, i] * Mdd[a]
-    # PtG = P^T G, (nf, nq)
-    PtG = take(ar, nf, nq)
-    for i in range(nf):
-        for j in range(nq):
-            acc = 0.0
-            for a in range(nf):
-                acc += P[a, i] * Ms[nq + a, j]
-            PtG[i, j] = acc
-    A = take(ar, nf, nq)
-    for i in range(nf):
-        for j in range(nq):
-            acc = 0.0
-            for k in range(nq):
-                acc += PtG[i, k] * N[k, j]
-            A[i, j] = acc
+    etad = modal_coordinates_a(Mf, P, dd, ar)  # eta' of eq. (11)
+    PtG, A = task_matrix_a(P, Ms, N, ar)  # eq. (21)
     # modal damping P^T C P
     CP = take(ar, nf, nf)
     for a in range(nf):

@@ -109,20 +109,20 @@ def weighted_objective(
     the tip weights ``W_i = |J_delta P_i| (omega_1 / omega_i)^2``, and
     ``H = A^T W^2 A + w L^2 N + lam^2 L^2 I``, ``g = A^T W^2 b - w L^2 N q' / tau``.
     """
+    from flexarm._linalg import no_arena
     from flexarm.kinematics import chain
+    from flexarm.modal import tip_gains_a
 
     model = ctx.model
     nq = ctx.q.shape[0]
-    P, omega = ctx.P, ctx.omega
-    PtG = P.T @ ctx.G
-    A = PtG @ ctx.N
+    P, omega, A = ctx.P, ctx.omega, ctx.A
     fm = (P.T @ ctx.C @ P) @ ctx.etad - 2.0 * xi_c * omega * ctx.etad
-    b = P.T @ ctx.f - PtG @ ctx.qdd_p - fm
+    b = P.T @ ctx.f - (P.T @ ctx.G) @ ctx.qdd_p - fm
     psi = np.concatenate((ctx.q, ctx.phi))
-    Jd = chain(model, psi, np.zeros_like(psi)).A[-1][:, nq:]
+    gains = tip_gains_a(chain(model, psi, np.zeros_like(psi)).A, P, nq, no_arena())
     w1 = omega[0] if omega[0] > 0 else 1.0
     r = np.where(omega > 0, w1 / np.where(omega > 0, omega, 1.0), 1.0)
-    W2 = (np.linalg.norm(Jd @ P, axis=0) * r * r) ** 2
+    W2 = (gains * r * r) ** 2
     L2 = float(np.sum(model.L)) ** 2
     H = A.T @ (W2[:, None] * A) + w * L2 * ctx.N + lam * lam * L2 * np.eye(nq)
     g = A.T @ (W2 * b) - w * L2 * (ctx.N @ ctx.qd) / tau

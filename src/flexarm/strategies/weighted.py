@@ -43,6 +43,7 @@ from numpy.typing import NDArray
 
 from flexarm._jit import njit
 from flexarm._linalg import Arena, cho_solve_into, cholesky_into, take, take1
+from flexarm.modal import tip_gains_a
 from flexarm.model import ArmModel
 from flexarm.strategies.base import (
     COMMON,
@@ -69,19 +70,12 @@ def tip_mode_weights(
     ``Apv`` are the chain's partial velocities (``flexarm.dynamics`` workspace), whose last
     row holds the end-effector Jacobian; its columns beyond n_R are J_delta.
     """
-    nq = model.n_q
     nf = model.n_f
-    nl = model.n_links
-    W = take1(ar, nf)
+    W = tip_gains_a(Apv, P, model.n_q, ar)
     w1 = omega[0] if omega[0] > 0.0 else 1.0
     for i in range(nf):
-        x = 0.0
-        y = 0.0
-        for a in range(nf):
-            x += Apv[nl, 0, nq + a] * P[a, i]
-            y += Apv[nl, 1, nq + a] * P[a, i]
         r = w1 / omega[i] if omega[i] > 0.0 else 1.0
-        W[i] = math.sqrt(x * x + y * y) * r * r
+        W[i] = W[i] * r * r
     return W
 
 

@@ -17,12 +17,14 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from flexarm import outputs
 from flexarm.config import apply_overrides, from_dict, to_dict
 from flexarm.exceptions import FlexarmWarning, InvalidConfig
 from flexarm.metrics import summarize
+from flexarm.outputs import arm_of
 from flexarm.results import Result
 from flexarm.spec import Config
-from flexarm.strategies import applicable_params, available
+from flexarm.strategies import available, swap
 
 ProgressFactory = Callable[[str], Callable[[float], None]]
 
@@ -85,40 +87,18 @@ def default_strategies() -> list[str]:
 def strategy_config(cfg: Config, name: str, overrides: Sequence[str] = ()) -> Config:
     """``cfg`` with its strategy swapped to ``name`` (the parameters that apply kept)."""
     d = to_dict(cfg)
-    params = {k: v for k, v in d.get("strategy", {}).items() if k != "name"}
-    d["strategy"] = {"name": name, **applicable_params(name, params)}
+    d["strategy"] = swap(d.get("strategy", {}), name)
     return from_dict(apply_overrides(d, list(overrides)), source=cfg.source, text=cfg.text)
 
 
 def locked_residual(result: Result, row: int) -> float:
     """End-effector vibration amplitude [m] if the joints were locked at sample ``row``.
 
-    With the joints locked the links vibrate freely in the locked-arm modes: each mode keeps
-    the amplitude ``sqrt(eta_i^2 + (eta'_i / omega_i)^2)`` of its state (damping neglected, so
-    this bounds the residual from above), and moves the end-effector by ``|J_delta P_i|`` per
-    unit; the amplitudes add in the worst case.
+    :func:`flexarm.outputs.locked_residual` at the result's stored state.
     """
-    from flexarm.config import loads
-    from flexarm.dynamics import dynamics
-    from flexarm.kinematics import chain
-    from flexarm.modal import modes
-    from flexarm.runner import build_cached
-
-    built = build_cached(loads(str(result.ds.attrs["config_toml"])).arm)
-    model = built.model
-    nq, nf = model.n_q, model.n_f
-    if nf == 0:
-        return 0.0
-    ds = result.ds
-    psi = np.concatenate((ds["q"].values[row], ds["phi"].values[row]))
-    psid = np.concatenate((np.zeros(nq), ds["phid"].values[row]))
-    M = dynamics(model, psi, np.zeros_like(psi)).M[nq:, nq:]
-    omega, P = modes(M, model.K)
-    eta = P.T @ M @ psi[nq:]
-    etad = P.T @ M @ psid[nq:]
-    amp = np.sqrt(eta**2 + (etad / omega) ** 2)
-    Jd = chain(model, psi, np.zeros_like(psi)).A[-1][:, nq:]
-    return float(np.sum(np.linalg.norm(Jd @ P, axis=0) * amp))
+    model = arm_of(result).model
+    q, phi, phid = (np.asarray(result[k][row], dtype=float) for k in ("q", "phi", "phid"))
+    return outputs.locked_residual(model, q, phi, np.asarray(phid))
 
 
 def row_of(result: Result, wall: float) -> dict[str, Any]:
@@ -126,11 +106,11 @@ def row_of(result: Result, wall: float) -> dict[str, Any]:
     s = summarize(result)
     v, tr, mo, ef, run = (s[k] for k in ("vibration", "tracking", "mobility", "effort", "run"))
     t = result.time
-    me = float(result.ds.attrs["motion_end"])
+    me = result.motion_end
     k_end = int(np.searchsorted(t, me - 1e-9 * max(1.0, me)))
     locked = locked_residual(result, k_end) if k_end < t.size else math.nan
     after = t >= me + 1.0 - 1e-9
-    qd = np.abs(np.asarray(result.ds["qd"].values, dtype=float))
+    qd = np.abs(np.asarray(result["qd"], dtype=float))
     qd_after = float(np.degrees(qd[after].max())) if after.any() else math.nan
     status = result.status
     limit = str(run["stop_reason"]) if status == "limit exceeded" else ""

@@ -73,6 +73,7 @@ from numpy.typing import NDArray
 from flexarm._aot import entry
 from flexarm.config import from_dict, to_dict
 from flexarm.exceptions import FlexarmWarning, InvalidConfig
+from flexarm.outputs import arm_of, kinematics_at, locked_modes, torques_at
 from flexarm.runner import Plan
 from flexarm.spec import Config
 
@@ -309,21 +310,15 @@ class Shooter:
         return (N @ E).T @ qd
 
     def _rms2(self, ws: Plan, rows: int) -> float:
-        from flexarm.outputs import _kinematics
-
         time, Q, QD, _, D, _, _, _ = ws.states
         if self.n_f == 0:
             return 0.0
         idx = self.rms_rows[self.rms_rows < rows]
         n = idx.shape[0]
-        nfl = int(np.sum(np.asarray(ws.inputs.model.nmodes) > 0))
-        out = [np.zeros((n, 2)) for _ in range(5)] + [np.zeros((n, nfl))]
-        entry(_kinematics)(
-            ws.inputs.model, ws.inputs.task, False, np.ascontiguousarray(time[idx]),
-            np.ascontiguousarray(Q[idx]), np.ascontiguousarray(QD[idx]),
-            np.ascontiguousarray(D[idx]), *out,
-        )  # fmt: skip
-        ee = np.sum((out[2] - out[0]) ** 2, axis=1)
+        k = kinematics_at(
+            ws.inputs.model, ws.inputs.task, False, time[idx], Q[idx], QD[idx], D[idx]
+        )
+        ee = np.sum((k["x_actual"] - k["x_nominal"]) ** 2, axis=1)
         t = time[idx]
         if n < 2 or t[-1] <= t[0]:
             return float(np.mean(ee))
@@ -348,11 +343,8 @@ class Shooter:
                 a = np.nan_to_num(np.abs(QDD[:rows, j]))
                 parts.append(1.0 - _window_max(a, w) / v["qdd"][j])
         if np.any(np.isfinite(v["tau"])):
-            from flexarm.outputs import _torques
-
-            tau = np.zeros((rows, self.n_q))
             qdd = np.nan_to_num(QDD[:rows])
-            entry(_torques)(ws.inputs.model, Q[:rows], QD[:rows], qdd, D[:rows], DD[:rows], tau)
+            tau = torques_at(ws.inputs.model, Q[:rows], QD[:rows], qdd, D[:rows], DD[:rows])
             for j in range(self.n_q):
                 if math.isfinite(v["tau"][j]):
                     parts.append(1.0 - _window_max(np.abs(tau[:, j]), w) / v["tau"][j])
@@ -365,31 +357,6 @@ class Shooter:
         self.runs += len(jobs)
         self.sim_time += sum(w for _, w in out)
         return [e for e, _ in out]
-
-
-def locked_modes(
-    model: Any, q: FloatArray, phi: FloatArray, phid: FloatArray
-) -> tuple[FloatArray, FloatArray]:
-    """The locked-arm modes' free amplitudes ``a_i`` and tip gains ``|J_delta P_i|`` at a state.
-
-    The terms of :func:`flexarm.studies.common.locked_residual` (joints locked: q' = 0; damping
-    neglected), from raw state rows.
-    """
-    from flexarm.dynamics import dynamics
-    from flexarm.kinematics import chain
-    from flexarm.modal import modes
-
-    nq, nf = int(model.n_q), int(model.n_f)
-    if nf == 0:
-        return np.zeros(0), np.zeros(0)
-    psi = np.concatenate((q, phi))
-    M = np.ascontiguousarray(dynamics(model, psi, np.zeros_like(psi)).M[nq:, nq:])
-    omega, P = modes(M, model.K)
-    eta = P.T @ M @ phi
-    etad = P.T @ M @ phid
-    amp = np.sqrt(eta**2 + (etad / omega) ** 2)
-    Jd = chain(model, psi, np.zeros_like(psi)).A[-1][:, nq:]
-    return amp, np.linalg.norm(Jd @ P, axis=0)
 
 
 def _with_strategy(cfg: Config, strategy: dict[str, Any]) -> Config:
@@ -592,13 +559,11 @@ def fit_self_motion(
     from scipy.interpolate import BSpline
 
     from flexarm.kinematics import jacobian
-    from flexarm.runner import build_cached
 
-    built = build_cached(result_config(result).arm)
-    model = built.model
+    model = arm_of(result).model
     t = np.asarray(result.time, dtype=float)
-    q = np.asarray(result.ds["q"].values, dtype=float)
-    qdd = np.asarray(result.ds["qdd"].values, dtype=float)
+    q = np.asarray(result["q"], dtype=float)
+    qdd = np.asarray(result["qdd"], dtype=float)
     keep = (t < horizon * (1 - 1e-10)) & np.all(np.isfinite(qdd), axis=1)
     t, q, qdd = t[keep], q[keep], qdd[keep]
     nq = q.shape[1]
@@ -615,12 +580,6 @@ def fit_self_motion(
     Bm = BSpline.design_matrix(t, knot_vector(knots, horizon), 3).toarray()
     c = np.linalg.lstsq(Bm, s, rcond=None)[0]  # (K, nd)
     return np.ascontiguousarray(c.T.ravel())
-
-
-def result_config(result: Any) -> Config:
-    from flexarm.config import loads
-
-    return loads(str(result.ds.attrs["config_toml"]))
 
 
 @dataclass
@@ -984,7 +943,6 @@ __all__ = [
     "Shooter",
     "fit_self_motion",
     "knot_vector",
-    "locked_modes",
     "null_basis",
     "optimise",
     "pareto",

@@ -413,17 +413,18 @@ def _tau_bounds(limits: Limits, config: Config, nq: int) -> FloatArray | None:
     return v
 
 
-def _finite_block(ds: Any, names: Sequence[str], rows: int) -> dict[str, FloatArray]:
+def _finite_block(result: Result, names: Sequence[str], rows: int) -> dict[str, FloatArray]:
     out = {}
     for name in names:
-        if name not in ds.data_vars:
-            raise SimulationError(f"replay: the result has no variable {name!r}")
-        v = np.asarray(ds[name].values[:rows], dtype=float)
+        try:
+            v = np.asarray(result[name][:rows], dtype=float)
+        except KeyError:
+            raise SimulationError(f"replay: the result has no variable {name!r}") from None
         if not np.all(np.isfinite(v)):
             bad = int(np.flatnonzero((~np.isfinite(v.reshape(rows, -1))).any(axis=1))[0])
             raise SimulationError(
-                f"replay: the result's {name!r} is not finite at t = {float(ds.time[bad]):.6g} s "
-                f"(row {bad}); replay needs the stored states q, qd, phi, phid and qdd or tau"
+                f"replay: the result's {name!r} is not finite at t = {float(result.time[bad]):.6g}"
+                f" s (row {bad}); replay needs the stored states q, qd, phi, phid and qdd or tau"
             )
         out[name] = v
     return out
@@ -569,8 +570,8 @@ def replay(
 
     from flexarm.dynamics import dynamics_into, workspace
     from flexarm.kinematics import tip_position
+    from flexarm.model import build_cached
     from flexarm.results import Result as _Result
-    from flexarm.runner import build_cached
 
     if not isinstance(result, _Result):
         raise InvalidConfig(
@@ -606,11 +607,11 @@ def replay(
     model = built.model
     nq, nf = model.n_q, model.n_f
     n = nq + nf
-    ds = result.ds
-    if ds.sizes.get("joint") != nq or ds.sizes.get("flex") != nf:
+    n_joint, n_flex = (result.labels(d).shape[0] for d in ("joint", "flex"))
+    if n_joint != nq or n_flex != nf:
         raise InvalidConfig(
             f"replay: the model file's arm has {nq} joints and {nf} flexural coordinates, the "
-            f"result {ds.sizes.get('joint')} and {ds.sizes.get('flex')}",
+            f"result {n_joint} and {n_flex}",
             "config",
             None,
         )
@@ -620,31 +621,19 @@ def replay(
         raise SimulationError(
             f"replay: the result has {rows} sample(s); a replay needs at least two"
         )
-    states = _finite_block(ds, ("q", "qd", "phi", "phid"), rows)
+    states = _finite_block(result, ("q", "qd", "phi", "phid"), rows)
     task: Any = None
     task_error: Exception | None = None
     try:  # compiled once: for eq. (10) if the torques are missing, and for the breakpoints
         task = _task_of(built, cfg)
     except Exception as error:  # noqa: BLE001 - raised or reported where the task is needed
         task_error = error
-    tau_all = np.asarray(ds["tau"].values, dtype=float)
+    tau_all = np.asarray(result["tau"], dtype=float)
     if not np.all(np.isfinite(tau_all)):  # the torques group was not computed: eq. (10) now
-        from flexarm.outputs import derive
+        from flexarm.outputs import torques_at
 
-        st = _finite_block(ds, ("qdd",), rows)
-        if task_error is not None:
-            raise task_error
-        full = dict(states, qdd=st["qdd"], time=time)
-        tau_all = np.asarray(
-            derive(
-                built,
-                task.arrays,
-                isinstance(cfg.task, JointMotion),
-                full,
-                ("torques",),
-            )["tau"],
-            dtype=float,
-        )
+        qdd = _finite_block(result, ("qdd",), rows)["qdd"]
+        tau_all = torques_at(model, states["q"], states["qd"], qdd, states["phi"], states["phid"])
         if not np.all(np.isfinite(tau_all)):
             raise SimulationError("replay: the torques of eq. (10) are not finite at the states")
     plan_status = result.status
@@ -764,7 +753,7 @@ def replay(
     Yv = Y[:T]
     q, phi, qd = Yv[:, :nq], Yv[:, nq:n], Yv[:, n : n + nq]
     x = np.array([tip_position(model, np.ascontiguousarray(Yv[r, :n])) for r in range(T)])
-    x_plan = _plan_tip(ds, model, q_plan, phi_plan, T, tip_position)
+    x_plan = _plan_tip(result, model, q_plan, phi_plan, T, tip_position)
     tau_cmd = np.zeros((T, nq))
     sat = np.zeros((T, nq), dtype=bool)
     for r in range(T):
@@ -805,13 +794,12 @@ def replay(
 
 
 def _plan_tip(
-    ds: Any, model: Any, q: FloatArray, phi: FloatArray, T: int, tip: Callable[..., Any]
+    result: Result, model: Any, q: FloatArray, phi: FloatArray, T: int, tip: Callable[..., Any]
 ) -> FloatArray:
     """The planned actual end-effector: the result's ``x_actual``, or from its states."""
-    if "x_actual" in ds.data_vars:
-        x = np.asarray(ds["x_actual"].values[:T], dtype=float)
-        if np.all(np.isfinite(x)):
-            return x.copy()
+    x = np.asarray(result["x_actual"][:T], dtype=float)
+    if np.all(np.isfinite(x)):
+        return x.copy()
     return np.array([tip(model, np.concatenate((q[r], phi[r]))) for r in range(T)])
 
 

@@ -36,7 +36,7 @@ from flexarm.outputs import GROUPS
 from flexarm.results import Result, atomic_path, atomic_write_text
 from flexarm.runner import run_config
 from flexarm.spec import Config
-from flexarm.strategies import applicable_params
+from flexarm.strategies import swap
 
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.figure import Figure
@@ -84,8 +84,7 @@ MATLAB_CASE = Case(
 def case_config(cfg: Config, case: Case, extra: Sequence[str] = ()) -> Config:
     """The config of one case: the strategy swapped, its parameters kept where they apply."""
     d = to_dict(cfg)
-    params = {k: v for k, v in d.get("strategy", {}).items() if k != "name"}
-    d["strategy"] = {"name": case.strategy, **applicable_params(case.strategy, params)}
+    d["strategy"] = swap(d.get("strategy", {}), case.strategy)
     d = apply_overrides(d, list(case.overrides) + list(extra))
     return from_dict(d, source=cfg.source, text=cfg.text)
 

@@ -18,10 +18,9 @@ can only be solved well where the self-motion still moves the modes: where the c
 collapses, ``A^+`` blows up (the Case 2 joint-speed spike of the paper, docs/method.md).  The
 *coupling index* measures that:
 
-* one redundant joint (``n_R = 3``): the largest per-mode coupling ``max_k |(P^T G n)_k|``;
-* more (``n_R >= 4``): the smallest singular value of ``P^T G Z`` in the rank it has,
-  ``min(n_R - 2, n_F)`` (the nonzero singular values of ``A = P^T G N`` are those of
-  ``P^T G Z``), as :mod:`flexarm.outputs` computes it for a run.
+the ``min(n_R - 2, n_F)``-th singular value of ``P^T G Z`` (the nonzero singular values of
+``A = P^T G N`` are those of ``P^T G Z``): ``|P^T G n|`` with one redundant joint.  It is
+:func:`flexarm.modal.coupling_index`, the same quantity a run's ``coupling`` output holds.
 
 A sample is *ill-conditioned* where the coupling index falls below ``fraction`` (default 0.1)
 of its median over the manifold.
@@ -62,10 +61,11 @@ from typing import Literal, NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
+from flexarm._linalg import singular_values_2xn
 from flexarm.dynamics import dynamics
 from flexarm.exceptions import InvalidConfig
 from flexarm.kinematics import forward, jacobian
-from flexarm.modal import modes
+from flexarm.modal import coupling_index, modes
 from flexarm.model import ArmModel, BuiltArm
 
 FloatArray = NDArray[np.float64]
@@ -592,10 +592,10 @@ def _metrics(
     """
     nq, nf = model.n_q, model.n_f
     J = jacobian(model, q)
-    _, s, Vt = np.linalg.svd(J)
-    manip = float(s[0] * s[1])
-    smin = float(s[-1])
+    smax, smin = singular_values_2xn(J)
+    manip = smax * smin
     if Z is None:
+        _, s, Vt = np.linalg.svd(J)
         rank = int(np.sum(s > SINGULAR_TOL))
         Z = Vt[rank:].T
     if nf == 0:
@@ -604,15 +604,9 @@ def _metrics(
     psi[:nq] = q
     Ms = dynamics(model, psi, np.zeros(nq + nf)).M
     w, P = modes(np.ascontiguousarray(Ms[nq:, nq:]), model.K)
-    C = P.T @ np.ascontiguousarray(Ms[nq:, :nq]) @ Z  # (n_F, n_z)
-    per_mode = np.linalg.norm(C, axis=1)
-    if Z.shape[1] == 1:
-        index = float(per_mode.max())
-    elif Z.shape[1] == 0:
-        index = 0.0
-    else:
-        sv = np.linalg.svd(C, compute_uv=False)
-        index = float(sv[min(Z.shape[1], nf) - 1])
+    PtG = np.ascontiguousarray(P.T @ np.ascontiguousarray(Ms[nq:, :nq]))
+    per_mode = np.linalg.norm(PtG @ Z, axis=1)  # (n_F,): each mode's coupling
+    index = coupling_index(PtG, np.ascontiguousarray(Z @ Z.T)) if Z.shape[1] else 0.0
     return manip, smin, np.asarray(w) / (2.0 * math.pi), per_mode, index
 
 

@@ -212,13 +212,12 @@ def _toml_value(value: Any) -> str:
 def point_config(base: Mapping[str, Any], point: Mapping[str, Any]) -> dict[str, Any]:
     """The model-file dict of one point: the strategy swapped first, then the overrides."""
     from flexarm.config import apply_overrides
-    from flexarm.strategies import applicable_params
+    from flexarm.strategies import swap
 
     d = json.loads(json.dumps(base))
     name = point.get("strategy.name")
     if name is not None:
-        params = {k: v for k, v in d.get("strategy", {}).items() if k != "name"}
-        d["strategy"] = {"name": name, **applicable_params(str(name), params)}
+        d["strategy"] = swap(d.get("strategy", {}), str(name))
     overrides = [f"{k}={_toml_value(v)}" for k, v in point.items() if k != "strategy.name"]
     return apply_overrides(d, overrides)
 

@@ -172,7 +172,8 @@ def _first_frequency(built: Any, i: int) -> float:
 
 def motion_of_config(config: Config) -> tuple[MotionFn, float]:
     """q(t), q'(t) of a config's prescribed joint task, exactly, and its motion end [s]."""
-    from flexarm.runner import build_cached, start_task
+    from flexarm.model import build_cached
+    from flexarm.runner import start_task
 
     if not isinstance(config.task, JointMotion):
         raise InvalidConfig(
@@ -266,7 +267,7 @@ def _run_exudyn(
     exu = _require_exudyn()
     from exudyn import itemInterface as ei  # noqa: N813
 
-    from flexarm.runner import build_cached
+    from flexarm.model import build_cached
 
     arm = config.arm
     links = arm.links
@@ -548,8 +549,8 @@ def flexarm_series(result: Any, config: Config) -> Series:
     # the Result's own u(L) (flexarm.outputs.axial_tip_displacement), not a copy of it
     u = np.asarray(ds["tip_axial"].values, dtype=float).reshape(w.shape)
     if u.size and not np.isfinite(u).any():  # a result file written before tip_axial existed
+        from flexarm.model import build_cached
         from flexarm.outputs import axial_tip_displacement
-        from flexarm.runner import build_cached
 
         phi = np.asarray(ds["phi"].values, dtype=float)
         u = axial_tip_displacement(build_cached(config.arm).model, phi).reshape(w.shape)
