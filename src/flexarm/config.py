@@ -24,13 +24,23 @@ import math
 import os
 import re
 import tomllib
-from collections.abc import Iterator, Mapping, Sequence
-from contextlib import contextmanager
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 import tomli_w
 
+from flexarm._validate import at as _at
+from flexarm._validate import check_choice as _choice
+from flexarm._validate import check_real as _real
+from flexarm._validate import check_table as _table
+from flexarm._validate import check_vector as _vector
+from flexarm._validate import fail as _fail
+from flexarm._validate import is_number as _is_number
+from flexarm._validate import join as _join
+from flexarm._validate import require as _require
+from flexarm._validate import show as _show
+from flexarm._validate import typed as _typed
 from flexarm.exceptions import ConfigFileError, InvalidConfig
 from flexarm.spec import (
     LIMIT_KEYS,
@@ -54,13 +64,6 @@ from flexarm.spec import (
     StrategySpec,
     Task,
     WaypointPath,
-    _choice,
-    _fail,
-    _is_number,
-    _real,
-    _show,
-    _typed,
-    _vector,
 )
 
 __all__ = [
@@ -109,81 +112,6 @@ _SIMULATION_KEYS = ("dt", "t_end", "scheme", "qd_max_deg_s", "feedback", "rtol",
 # --------------------------------------------------------------------------------------------
 # reading
 # --------------------------------------------------------------------------------------------
-
-
-def _join(prefix: str, field: str) -> str:
-    if not prefix:
-        return field
-    if not field:
-        return prefix
-    return prefix + field if field.startswith("[") else f"{prefix}.{field}"
-
-
-def _prefixed(error: InvalidConfig, prefix: str) -> InvalidConfig:
-    """The same error with its field (and the field at the start of its message) prefixed."""
-    message = str(error)
-    if error.field:
-        field = _join(prefix, error.field)
-        if message.startswith(error.field):
-            message = field + message[len(error.field) :]
-        else:
-            message = f"{field}: {message}"
-    else:
-        field = prefix
-        message = f"{prefix}: {message}"
-    return type(error)(message, field=field, value=error.value)
-
-
-@contextmanager
-def _at(prefix: str) -> Iterator[None]:
-    """Prefix the field path of any InvalidConfig raised inside the block with ``prefix``."""
-    try:
-        yield
-    except ConfigFileError:
-        raise
-    except InvalidConfig as error:
-        raise _prefixed(error, prefix) from None
-
-
-def _unknown_key(
-    path: str, key: str, value: object, valid: Sequence[str], where: str = "here"
-) -> None:
-    """Raise the error for an unknown key, listing the valid ones and the closest match."""
-    field = _join(path, key)
-    hint = ""
-    for suffix in ("_deg", "_deg_s"):
-        if f"{key}{suffix}" in valid:
-            hint = f' (did you mean "{key}{suffix}"? angles are given in degrees in the file)'
-            break
-    else:
-        match = difflib.get_close_matches(key, list(valid), n=1)
-        if match:
-            hint = f' (did you mean "{match[0]}"?)'
-    raise InvalidConfig(
-        f"{field} is not a valid key{hint}; valid keys {where}: {', '.join(valid)} "
-        f"(got {key} = {_show(value)})",
-        field=field,
-        value=value,
-    )
-
-
-def _table(
-    value: object, path: str, valid: Sequence[str], what: str = "a table", where: str = "here"
-) -> dict:
-    """Check that ``value`` is a table whose keys are all in ``valid``; return it."""
-    if not isinstance(value, Mapping):
-        raise InvalidConfig(f"{path} must be {what}, got {_typed(value)}", field=path, value=value)
-    for key, item in value.items():
-        if key not in valid:
-            _unknown_key(path, key, item, valid, where)
-    return dict(value)
-
-
-def _require(table: Mapping[str, Any], key: str, path: str, what: str) -> Any:
-    if key not in table:
-        field = _join(path, key)
-        raise InvalidConfig(f"{field} is required ({what})", field=field, value=None)
-    return table[key]
 
 
 def _array(value: object, path: str, what: str) -> list:
@@ -242,7 +170,9 @@ def _read_arm(value: object) -> Arm:
     if not items:
         _fail("arm.links", "must contain at least one link ([[arm.links]] table)", items)
     links = tuple(_read_link(item, f"arm.links[{i}]") for i, item in enumerate(items))
-    kwargs = {k: table[k] for k in ("name", "stiffening", "truncation", "gravity") if k in table}
+    kwargs: dict[str, Any] = {
+        k: table[k] for k in ("name", "stiffening", "truncation", "gravity") if k in table
+    }
     if "payload" in table:
         payload_table = _table(table["payload"], "arm.payload", _PAYLOAD_KEYS)
         with _at("arm.payload"):

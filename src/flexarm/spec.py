@@ -16,8 +16,6 @@ plane of motion, so ``I = height * width**3 / 12``.
 
 from __future__ import annotations
 
-import difflib
-import json
 import math
 import numbers
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
@@ -25,6 +23,19 @@ from dataclasses import dataclass, field, fields
 from types import MappingProxyType
 from typing import Any, ClassVar, TypeAlias
 
+from flexarm._validate import as_list as _as_list
+from flexarm._validate import check_bool as _bool
+from flexarm._validate import check_choice as _choice
+from flexarm._validate import check_instance as _instance
+from flexarm._validate import check_int as _int
+from flexarm._validate import check_real as _real
+from flexarm._validate import check_str as _str
+from flexarm._validate import check_vector as _vector
+from flexarm._validate import entries as _entries
+from flexarm._validate import fail as _fail
+from flexarm._validate import show as _show
+from flexarm._validate import suggest as _suggest
+from flexarm._validate import typed as _typed
 from flexarm.exceptions import InvalidConfig
 
 __all__ = [
@@ -111,224 +122,6 @@ LIMIT_KEYS: Mapping[str, str] = MappingProxyType(
 SCHEMES: tuple[str, ...] = ("paper", "rk4", "adaptive")
 
 
-# --------------------------------------------------------------------------------------------
-# validation helpers (shared with flexarm.config)
-# --------------------------------------------------------------------------------------------
-
-
-def _show(value: object) -> str:
-    """Render a value for an error message (TOML-like: strings quoted, sequences bracketed)."""
-    if isinstance(value, str):
-        return json.dumps(value, ensure_ascii=False)
-    if isinstance(value, bool):
-        return repr(value)
-    if isinstance(value, numbers.Integral):
-        return str(int(value))
-    if isinstance(value, numbers.Real):
-        return repr(float(value))
-    if isinstance(value, Mapping):
-        inner = ", ".join(f"{k} = {_show(v)}" for k, v in value.items())
-        return "{ " + inner + " }" if inner else "{}"
-    if isinstance(value, (list, tuple)):
-        return "[" + ", ".join(_show(v) for v in value) + "]"
-    if isinstance(value, Material):
-        return f"{{ E = {value.E!r}, density = {value.density!r}, name = {_show(value.name)} }}"
-    if hasattr(value, "tolist"):  # numpy arrays and scalars
-        return _show(value.tolist())
-    return repr(value)
-
-
-def _fail(field_: str, reason: str, value: object = None, *, show_value: bool = True) -> None:
-    """Raise :class:`InvalidConfig` with the message ``"<field> <reason>, got <value>"``."""
-    message = f"{field_} {reason}"
-    if show_value:
-        message += f", got {_show(value)}"
-    raise InvalidConfig(message, field=field_, value=value)
-
-
-def _typed(value: object) -> str:
-    """``_show`` plus the Python type name, for type errors."""
-    return f"{_show(value)} ({type(value).__name__})"
-
-
-def _bound_text(gt: float | None, ge: float | None, lt: float | None, le: float | None) -> str:
-    lo = f"{gt:g}" if gt is not None else (f"{ge:g}" if ge is not None else None)
-    hi = f"{lt:g}" if lt is not None else (f"{le:g}" if le is not None else None)
-    if lo is not None and hi is not None:
-        left = "(" if gt is not None else "["
-        right = ")" if lt is not None else "]"
-        return f" in {left}{lo}, {hi}{right}"
-    if lo is not None:
-        return f" {'>' if gt is not None else '>='} {lo}"
-    if hi is not None:
-        return f" {'<' if lt is not None else '<='} {hi}"
-    return ""
-
-
-def _is_number(value: object) -> bool:
-    return isinstance(value, numbers.Real) and not isinstance(value, bool)
-
-
-def _real(
-    value: object,
-    field_: str,
-    *,
-    gt: float | None = None,
-    ge: float | None = None,
-    lt: float | None = None,
-    le: float | None = None,
-    unit: str = "",
-) -> float:
-    """Check that ``value`` is a finite real number within bounds; return it as ``float``.
-
-    Booleans are not numbers.  TOML integers are accepted.
-
-    Args:
-        value: the value to check.
-        field_: field name for the error message.
-        gt: optional strict lower bound.
-        ge: optional inclusive lower bound.
-        lt: optional strict upper bound.
-        le: optional inclusive upper bound.
-        unit: unit shown in the message, e.g. ``"m"``.
-
-    Returns:
-        ``float(value)``.
-
-    Raises:
-        InvalidConfig: naming ``field_`` and ``value``.
-    """
-    unit_text = f" [{unit}]" if unit else ""
-    reason = f"must be a finite number{_bound_text(gt, ge, lt, le)}{unit_text}"
-    if not _is_number(value):
-        raise InvalidConfig(f"{field_} {reason}, got {_typed(value)}", field=field_, value=value)
-    x = float(value)  # type: ignore[arg-type]
-    ok = math.isfinite(x)
-    ok = ok and (gt is None or x > gt) and (ge is None or x >= ge)
-    ok = ok and (lt is None or x < lt) and (le is None or x <= le)
-    if not ok:
-        _fail(field_, reason, x)
-    return x
-
-
-def _int(value: object, field_: str, *, ge: int | None = None) -> int:
-    """Check that ``value`` is an integer (not a bool, not a float) ``>= ge``; return it."""
-    reason = "must be an integer" + (f" >= {ge}" if ge is not None else "")
-    if not isinstance(value, numbers.Integral) or isinstance(value, bool):
-        raise InvalidConfig(f"{field_} {reason}, got {_typed(value)}", field=field_, value=value)
-    n = int(value)
-    if ge is not None and n < ge:
-        _fail(field_, reason, n)
-    return n
-
-
-def _bool(value: object, field_: str) -> bool:
-    """Check that ``value`` is a boolean (``true`` / ``false``); numbers are rejected."""
-    if not isinstance(value, bool):
-        raise InvalidConfig(
-            f"{field_} must be a boolean (true or false), got {_typed(value)}",
-            field=field_,
-            value=value,
-        )
-    return value
-
-
-def _str(value: object, field_: str, *, nonempty: bool = False) -> str:
-    """Check that ``value`` is a string (non-empty if asked); return it."""
-    if not isinstance(value, str):
-        raise InvalidConfig(
-            f"{field_} must be a string, got {_typed(value)}", field=field_, value=value
-        )
-    if nonempty and not value.strip():
-        _fail(field_, "must be a non-empty string", value)
-    return value
-
-
-def _suggest(word: str, choices: Iterable[str]) -> str:
-    """Return ``' (did you mean "x"?)'`` for the closest choice, or ``''``."""
-    match = difflib.get_close_matches(word, list(choices), n=1)
-    return f' (did you mean "{match[0]}"?)' if match else ""
-
-
-def _choice(value: object, field_: str, choices: Sequence[str]) -> str:
-    """Check that ``value`` is one of the strings ``choices``; suggest the closest one."""
-    listed = ", ".join(f'"{c}"' for c in choices)
-    if not isinstance(value, str) or value not in choices:
-        hint = _suggest(value, choices) if isinstance(value, str) else ""
-        raise InvalidConfig(
-            f"{field_} must be one of {listed}, got {_show(value)}{hint}",
-            field=field_,
-            value=value,
-        )
-    return value
-
-
-def _as_list(value: object) -> list[Any] | None:
-    """Return ``value`` as a list if it is an array-like (list, tuple, ndarray), else ``None``."""
-    if isinstance(value, (list, tuple)):
-        return list(value)
-    if hasattr(value, "tolist") and hasattr(value, "shape"):
-        out = value.tolist()
-        return out if isinstance(out, list) else None
-    return None
-
-
-def _vector(
-    value: object,
-    field_: str,
-    n: int | None = None,
-    *,
-    unit: str = "",
-    ge: float | None = None,
-    what: str = "",
-) -> tuple[float, ...]:
-    """Check an array of finite numbers (of length ``n`` if given); return it as a tuple.
-
-    Args:
-        value: the value to check (list, tuple or 1-D array).
-        field_: field name for the error message.
-        n: required length, or ``None`` for any length.
-        unit: unit of the entries, shown in the message.
-        ge: optional inclusive lower bound on every entry.
-        what: extra explanation of the expected length, e.g. ``"one per joint"``.
-
-    Returns:
-        The entries as a tuple of floats.
-
-    Raises:
-        InvalidConfig: naming the field, the expected and the actual length, or the bad entry.
-    """
-    unit_text = f" [{unit}]" if unit else ""
-    items = _as_list(value)
-    if items is None:
-        expected = f"an array of {n} numbers" if n is not None else "an array of numbers"
-        raise InvalidConfig(
-            f"{field_} must be {expected}{unit_text}, got {_typed(value)}",
-            field=field_,
-            value=value,
-        )
-    if n is not None and len(items) != n:
-        extra = f" ({what})" if what else ""
-        raise InvalidConfig(
-            f"{field_} must have {_entries(n)}{extra}{unit_text}, got {_entries(len(items))}: "
-            f"{_show(items)}",
-            field=field_,
-            value=value,
-        )
-    return tuple(_real(x, f"{field_}[{i}]", ge=ge, unit=unit) for i, x in enumerate(items))
-
-
-def _entries(n: int) -> str:
-    return f"{n} entry" if n == 1 else f"{n} entries"
-
-
-def _instance(value: object, field_: str, cls: type | tuple[type, ...], what: str) -> None:
-    if not isinstance(value, cls):
-        raise InvalidConfig(
-            f"{field_} must be {what}, got {_typed(value)}", field=field_, value=value
-        )
-
-
 def _set(obj: object, name: str, value: object) -> None:
     """Assign a (normalised) field of a frozen dataclass in ``__post_init__``."""
     object.__setattr__(obj, name, value)
@@ -352,6 +145,7 @@ class Material:
     E: float
     density: float
     name: str = "custom"
+    shown_as_table: ClassVar[bool] = True  # error messages show it as an inline table
 
     def __post_init__(self) -> None:
         _set(self, "E", _real(self.E, "E", gt=0, le=MAX_MODULUS, unit="Pa"))
