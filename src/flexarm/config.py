@@ -1,18 +1,17 @@
 """Model files: TOML text <-> :class:`~flexarm.spec.Config`.
 
 The file layout is documented in ``docs/model-file.md``; ``examples/paper.toml`` is the
-source paper's arm.  Angles are degrees in the file (keys ending in ``_deg`` / ``_deg_s``) and
+source paper's arm.  The reader and the writer are generic over the specs' field metadata
+(:class:`flexarm.spec.Key`): a table's keys, units, defaults, required keys and degree
+conversions are stated once, on its spec.
+Angles are degrees in the file (keys ending in ``_deg`` / ``_deg_s`` / ``_deg_s2``) and
 radians in the specs.  Every error is an :class:`~flexarm.exceptions.InvalidConfig` naming the
 field by its full path in the file (``arm.links[2].section.width``) and the offending value;
 unknown keys are errors listing the valid keys and suggesting the closest one.
 
-Functions:
-    load: read a model file.
-    loads: parse model-file text.
-    from_dict: build a Config from the dict of a parsed file.
-    to_dict: the dict of a Config (file layout, degrees).
-    dumps: write a Config (or such a dict) as TOML text.
-    apply_overrides: apply ``dotted.path=value`` overrides to a file dict.
+The functions: :func:`load` (a file), :func:`loads` (text), :func:`from_dict` (a parsed file),
+:func:`to_dict` and :func:`dumps` (a Config as a dict or TOML text), :func:`apply_overrides`
+and :func:`unset_keys` (``--set`` and ``--unset``).
 """
 
 from __future__ import annotations
@@ -24,46 +23,38 @@ import math
 import os
 import re
 import tomllib
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import is_dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
 import tomli_w
 
-from flexarm._validate import at as _at
-from flexarm._validate import check_choice as _choice
-from flexarm._validate import check_real as _real
-from flexarm._validate import check_table as _table
-from flexarm._validate import check_vector as _vector
-from flexarm._validate import fail as _fail
-from flexarm._validate import is_number as _is_number
-from flexarm._validate import join as _join
-from flexarm._validate import require as _require
-from flexarm._validate import show as _show
-from flexarm._validate import typed as _typed
+from flexarm._validate import (
+    at,
+    check_choice,
+    check_table,
+    check_vector,
+    fail,
+    is_number,
+    join,
+    require,
+    show,
+    typed,
+)
 from flexarm.exceptions import ConfigFileError, InvalidConfig
 from flexarm.spec import (
-    LIMIT_KEYS,
     MATERIALS,
-    SECTION_SHAPES,
     TASK_KINDS,
     AccelerationProfile,
     Arm,
     Config,
-    InitialState,
-    JointLimits,
-    JointMotion,
     JointTable,
-    LinePath,
+    Key,
     Link,
     Material,
-    Payload,
-    Section,
-    SimulationSpec,
-    SpinUp,
-    StrategySpec,
     Task,
-    WaypointPath,
+    schema,
 )
 
 __all__ = [
@@ -78,35 +69,17 @@ __all__ = [
     "to_dict",
 ]
 
+
+_ORDER = {"name": 0, "duration": 2, "hold": 3}
+
+
+def _file_keys(cls: type) -> tuple[Key, ...]:
+    """The keys of the file table of the spec class ``cls`` (``name`` first, ``hold`` last)."""
+    return tuple(sorted((k for k in schema(cls) if k.file), key=lambda k: _ORDER.get(k.key, 1)))
+
+
 #: Valid top-level tables of a model file.
-TOP_TABLES: tuple[str, ...] = ("arm", "initial", "task", "strategy", "simulation", "limits")
-_ARM_KEYS = ("name", "stiffening", "truncation", "gravity", "payload", "links")
-_PAYLOAD_KEYS = ("mass", "inertia")
-_LINK_KEYS = (
-    "name",
-    "length",
-    "material",
-    "section",
-    "flexible",
-    "modes",
-    "damping_ratio",
-    "mode_shape",
-    "hub_mass",
-    "hub_inertia",
-)
-_SECTION_KEYS = ("shape",) + tuple(k for keys in SECTION_SHAPES.values() for k in keys)
-_MATERIAL_KEYS = ("E", "density", "name")
-_INITIAL_KEYS = ("q_deg", "qd_deg_s", "deflection")
-_TASK_KEYS: Mapping[str, tuple[str, ...]] = {
-    "acceleration": ("kind", "segments"),
-    "line": ("kind", "goal", "duration", "hold"),
-    "waypoints": ("kind", "points", "durations", "hold"),
-    "joint": ("kind", "q_goal_deg", "duration", "hold"),
-    "spinup": ("kind", "rate_deg_s", "duration", "hold"),
-    "table": ("kind", "file", "times", "q_deg", "hold"),
-}
-_SEGMENT_KEYS = ("until", "xdd")
-_SIMULATION_KEYS = ("dt", "t_end", "scheme", "qd_max_deg_s", "feedback", "rtol", "atol")
+TOP_TABLES: tuple[str, ...] = tuple(k.key for k in _file_keys(Config))
 
 
 # --------------------------------------------------------------------------------------------
@@ -114,118 +87,157 @@ _SIMULATION_KEYS = ("dt", "t_end", "scheme", "qd_max_deg_s", "feedback", "rtol",
 # --------------------------------------------------------------------------------------------
 
 
-def _array(value: object, path: str, what: str) -> list:
+def _read(
+    cls: type,
+    value: object,
+    path: str,
+    n: int,
+    *,
+    head: tuple[str, ...] = (),
+    where: str = "here",
+    what: str = "a table",
+    base: Path | None = None,
+) -> Any:
+    """The spec ``cls`` from its table at ``path`` (``n``: the arm's joints).
+
+    ``head``: keys the caller reads (a task's ``kind``); a key ``"*"`` takes all other keys.
+    """
+    keys = _file_keys(cls)
+    rest = next((k for k in keys if k.key == "*"), None)
+    valid = None if rest else (*head, *(k.key for k in keys))
+    table = check_table(value, path, valid, what, where)
+    if cls is JointTable:
+        table = _table_file(table, n, base)
+    kwargs: dict[str, Any] = {}
+    for k in keys:
+        if k is rest:
+            kwargs[k.name] = {x: v for x, v in table.items() if x not in {j.key for j in keys}}
+        elif k.key in table:
+            kwargs[k.name] = _read_value(cls, k, table[k.key], join(path, k.key), n)
+        elif k.required:
+            require(table, k.key, path, k.needs)
+    with at(path, {k.label: k.key for k in keys}):
+        return cls(**kwargs)
+
+
+def _read_value(cls: type, k: Key, raw: object, path: str, n: int) -> Any:
+    """One key's value: a sub-table read, or a value in file units checked and converted."""
+    hook = _READERS.get((cls, k.name))
+    if hook is not None:
+        return hook(k, raw, path, n)
+    if k.table is not None:
+        return _read(k.table, raw, path, n, what=f"an {k.type}" if k.type else "a table")
+    if k.scalar and is_number(raw):
+        raw = [raw] * n if k.scalar == "every" else [raw] + [0.0] * (n - 1)
+    if not (k.degrees or k.per_joint):
+        return raw  # checked by the spec, its errors prefixed with the path
+    assert k.check is not None
+    per_joint = {"n": n, "what": f"one per joint of the {n}-joint arm"} if k.per_joint else {}
+    value = k.check(raw, path, unit=k.file_unit, **per_joint)
+    return _radians(value) if k.degrees else value
+
+
+def _radians(value: Any) -> Any:
+    return tuple(map(_radians, value)) if isinstance(value, tuple) else math.radians(value)
+
+
+def _array(value: object, path: str, what: str) -> list[Any]:
     if not isinstance(value, (list, tuple)):
-        raise InvalidConfig(f"{path} must be {what}, got {_typed(value)}", field=path, value=value)
+        raise InvalidConfig(f"{path} must be {what}, got {typed(value)}", field=path, value=value)
     return list(value)
 
 
-def _radians(values: Sequence[float]) -> tuple[float, ...]:
-    return tuple(math.radians(v) for v in values)
-
-
-def _read_material(value: object, link_path: str) -> Material | None:
-    path = f"{link_path}.material"
-    if value is None:
-        return None
-    if isinstance(value, str):
-        with _at(link_path):
-            return Material.named(value)
-    if isinstance(value, Mapping):
-        table = _table(value, path, _MATERIAL_KEYS)
-        _require(table, "E", path, "Young's modulus [Pa]")
-        _require(table, "density", path, "mass density [kg/m^3]")
-        with _at(path):
-            return Material(**table)
-    raise InvalidConfig(
-        f"{path} must be a registry name ({', '.join(sorted(MATERIALS))}) or an inline table "
-        f"{{ E = ..., density = ... }}, got {_typed(value)}",
-        field=path,
-        value=value,
-    )
-
-
-def _read_section(value: object, path: str) -> Section:
-    table = _table(value, path, _SECTION_KEYS, "an inline table { shape = ..., ... }")
-    shapes = ", ".join(f'"{s}"' for s in SECTION_SHAPES)
-    _require(table, "shape", path, f"one of {shapes}")
-    with _at(path):
-        return Section(**table)
-
-
-def _read_link(value: object, path: str) -> Link:
-    table = _table(value, path, _LINK_KEYS)
-    _require(table, "length", path, "link length [m]")
-    _require(table, "section", path, 'cross-section, e.g. { shape = "rectangle", ... }')
-    section = _read_section(table.pop("section"), f"{path}.section")
-    material = _read_material(table.pop("material", None), path)
-    with _at(path):
-        return Link(section=section, material=material, **table)
-
-
-def _read_arm(value: object) -> Arm:
-    table = _table(value, "arm", _ARM_KEYS)
-    links_value = _require(table, "links", "arm", "at least one [[arm.links]] table")
-    items = _array(links_value, "arm.links", "an array of tables ([[arm.links]])")
+def _read_links(k: Key, raw: object, path: str, n: int) -> tuple[Link, ...]:
+    items = _array(raw, path, "an array of tables ([[arm.links]])")
     if not items:
-        _fail("arm.links", "must contain at least one link ([[arm.links]] table)", items)
-    links = tuple(_read_link(item, f"arm.links[{i}]") for i, item in enumerate(items))
-    kwargs: dict[str, Any] = {
-        k: table[k] for k in ("name", "stiffening", "truncation", "gravity") if k in table
-    }
-    if "payload" in table:
-        payload_table = _table(table["payload"], "arm.payload", _PAYLOAD_KEYS)
-        with _at("arm.payload"):
-            kwargs["payload"] = Payload(**payload_table)
-    with _at("arm"):
-        return Arm(links=links, **kwargs)
+        fail(path, "must contain at least one link ([[arm.links]] table)", items)
+    return tuple(_read(Link, item, f"{path}[{i}]", n) for i, item in enumerate(items))
 
 
-def _joint_vector(value: object, path: str, n: int, unit: str) -> tuple[float, ...]:
-    return _vector(value, path, n, unit=unit, what=f"one per joint of the {n}-joint arm")
+def _read_material(k: Key, raw: object, path: str, n: int) -> Material | None:
+    """A registry name or an inline table."""
+    if raw is None or isinstance(raw, Mapping):
+        return None if raw is None else _read(Material, raw, path, n)
+    with at(path.removesuffix(".material")):
+        return Material.named(raw)  # type: ignore[arg-type]  # it names what is expected
 
 
-def _read_initial(value: object, n: int) -> InitialState:
-    table = _table(value, "initial", _INITIAL_KEYS)
-    _require(table, "q_deg", "initial", f"initial joint angles [deg], {n} entries")
-    q = _joint_vector(table["q_deg"], "initial.q_deg", n, "deg")
-    qd = _joint_vector(table.get("qd_deg_s", [0.0] * n), "initial.qd_deg_s", n, "deg/s")
-    with _at("initial"):
-        return InitialState(
-            q=_radians(q), qd=_radians(qd), deflection=table.get("deflection", "undeformed")
+def _read_segments(k: Key, raw: object, path: str, n: int) -> tuple[tuple[Any, Any], ...]:
+    """The ``{ until, xdd }`` inline tables of an acceleration task, as pairs."""
+    segments = []
+    for i, item in enumerate(_array(raw, path, k.need)):
+        at_i = f"{path}[{i}]"
+        seg = check_table(
+            item, at_i, ("until", "xdd"), "an inline table { until = ..., xdd = ... }"
         )
+        until = require(seg, "until", at_i, "end time of the segment [s]")
+        segments.append((until, require(seg, "xdd", at_i, "acceleration [ax, ay] [m/s^2]")))
+    return tuple(segments)
+
+
+def _read_rows(k: Key, raw: object, path: str, n: int) -> list[tuple[float, ...]]:
+    """The rows of joint angles of a ``table`` task, one entry per joint each."""
+    rows = _array(raw, path, "an array of rows of joint angles [deg]")
+    what = f"one per joint of the {n}-joint arm"
+    return [
+        _radians(check_vector(row, f"{path}[{i}]", n, unit=k.file_unit, what=what))
+        for i, row in enumerate(rows)
+    ]
+
+
+#: The readers of the keys that are not a value or a sub-table: ``(spec, field) -> reader``.
+_READERS: Mapping[tuple[type, str], Callable[[Key, Any, str, int], Any]] = {
+    (Arm, "links"): _read_links,
+    (Link, "material"): _read_material,
+    (AccelerationProfile, "segments"): _read_segments,
+    (JointTable, "q"): _read_rows,
+}
+
+
+def _table_file(table: dict[str, Any], n: int, base: Path | None) -> dict[str, Any]:
+    """A ``table`` task's ``file`` read into its ``times`` and ``q_deg``."""
+    if "file" not in table:
+        return table
+    if "times" in table or "q_deg" in table:
+        raise InvalidConfig(
+            "task: give either file or times and q_deg, not both",
+            field="task.file",
+            value=table["file"],
+        )
+    name = table.pop("file")
+    if not isinstance(name, str) or not name:
+        fail("task.file", "must be the path of a CSV file", name)
+    csv_path = Path(name)
+    if not csv_path.is_absolute() and base is not None:
+        csv_path = base / csv_path
+    table["times"], table["q_deg"] = _read_table_csv(csv_path, n)
+    return table
 
 
 def _read_table_csv(path: Path, n: int) -> tuple[list[float], list[list[float]]]:
     """The rows of a joint-motion CSV: a header, then ``t [s], q1 .. qn [deg]`` per line."""
     import csv
 
+    def refuse(reason: str) -> NoReturn:
+        raise InvalidConfig(f"task.file: {reason}", field="task.file", value=str(path)) from None
+
     try:
         with path.open(newline="", encoding="utf-8-sig") as handle:
             rows = [r for r in csv.reader(handle) if r and any(c.strip() for c in r)]
     except OSError as error:
-        reason = error.strerror or str(error)
-        raise InvalidConfig(
-            f"task.file: cannot read {path}: {reason}", field="task.file", value=str(path)
-        ) from None
+        refuse(f"cannot read {path}: {error.strerror or str(error)}")
     times: list[float] = []
     q: list[list[float]] = []
     for k, row in enumerate(rows[1:], start=2):
         if len(row) != n + 1:
-            raise InvalidConfig(
-                f"task.file: {path} line {k} must have {n + 1} columns (t [s], then one "
-                f"angle [deg] per joint of the {n}-joint arm), got {len(row)}",
-                field="task.file",
-                value=str(path),
+            refuse(
+                f"{path} line {k} must have {n + 1} columns (t [s], then one angle [deg] per "
+                f"joint of the {n}-joint arm), got {len(row)}"
             )
         try:
             values = [float(c) for c in row]
         except ValueError:
-            raise InvalidConfig(
-                f"task.file: {path} line {k} has a value that is not a number: {row}",
-                field="task.file",
-                value=str(path),
-            ) from None
+            refuse(f"{path} line {k} has a value that is not a number: {row}")
         times.append(values[0])
         q.append(values[1:])
     return times, q
@@ -233,134 +245,15 @@ def _read_table_csv(path: Path, n: int) -> tuple[list[float], list[list[float]]]
 
 def _read_task(value: object, n: int, base: Path | None = None) -> Task:
     if not isinstance(value, Mapping):
-        _fail("task", "must be a table", value)
-    assert isinstance(value, Mapping)
+        fail("task", "must be a table", value)
     kinds = tuple(TASK_KINDS)
-    kind = _choice(
-        _require(value, "kind", "task", f"one of {', '.join(kinds)}"), "task.kind", kinds
+    kind = check_choice(
+        require(value, "kind", "task", f"one of {', '.join(kinds)}"), "task.kind", kinds
     )
-    table = _table(value, "task", _TASK_KEYS[kind], where=f'for kind = "{kind}"')
-    hold = table.get("hold", 0.0)
-    if kind == "acceleration":
-        what = "an array of inline tables { until = [s], xdd = [ax, ay] [m/s^2] }"
-        items = _array(_require(table, "segments", "task", what), "task.segments", what)
-        segments = []
-        for i, item in enumerate(items):
-            path = f"task.segments[{i}]"
-            seg = _table(item, path, _SEGMENT_KEYS, "an inline table { until = ..., xdd = ... }")
-            until = _require(seg, "until", path, "end time of the segment [s]")
-            xdd = _require(seg, "xdd", path, "acceleration [ax, ay] [m/s^2]")
-            segments.append((until, xdd))
-        with _at("task"):
-            return AccelerationProfile(segments=tuple(segments))
-    if kind == "line":
-        goal = _require(table, "goal", "task", "goal position [x, y] [m]")
-        duration = _require(table, "duration", "task", "motion time [s]")
-        with _at("task"):
-            return LinePath(goal=goal, duration=duration, hold=hold)
-    if kind == "waypoints":
-        points = _require(table, "points", "task", "waypoints [[x, y], ...] [m]")
-        durations = _require(table, "durations", "task", "one duration per segment [s]")
-        with _at("task"):
-            return WaypointPath(points=points, durations=durations, hold=hold)
-    if kind == "spinup":
-        what = "final joint rate(s) [deg/s]: one number (joint 1) or one per joint"
-        rate = _require(table, "rate_deg_s", "task", what)
-        if _is_number(rate):
-            rates = (_real(rate, "task.rate_deg_s", unit="deg/s"),) + (0.0,) * (n - 1)
-        else:
-            rates = _joint_vector(rate, "task.rate_deg_s", n, "deg/s")
-        duration = _require(table, "duration", "task", "spin-up time [s]")
-        with _at("task"):
-            return SpinUp(rate=_radians(rates), duration=duration, hold=hold)
-    if kind == "table":
-        if "file" in table:
-            if "times" in table or "q_deg" in table:
-                raise InvalidConfig(
-                    "task: give either file or times and q_deg, not both",
-                    field="task.file",
-                    value=table["file"],
-                )
-            name = table["file"]
-            if not isinstance(name, str) or not name:
-                _fail("task.file", "must be the path of a CSV file", name)
-            csv_path = Path(name)
-            if not csv_path.is_absolute() and base is not None:
-                csv_path = base / csv_path
-            times, rows = _read_table_csv(csv_path, n)
-        else:
-            times = _require(table, "times", "task", "sample times [s] (or a CSV file)")
-            rows = _array(
-                _require(table, "q_deg", "task", "joint angles [deg], one row per time"),
-                "task.q_deg",
-                "an array of rows of joint angles [deg]",
-            )
-        q_rows = []
-        for k, row in enumerate(rows):
-            q_rows.append(_radians(_joint_vector(row, f"task.q_deg[{k}]", n, "deg")))
-        with _at("task"):
-            return JointTable(times=times, q=q_rows, hold=hold)
-    q_goal = _require(table, "q_goal_deg", "task", f"goal joint angles [deg], {n} entries")
-    q_goal = _joint_vector(q_goal, "task.q_goal_deg", n, "deg")
-    duration = _require(table, "duration", "task", "motion time [s]")
-    with _at("task"):
-        return JointMotion(q_goal=_radians(q_goal), duration=duration, hold=hold)
-
-
-def _read_strategy(value: object) -> StrategySpec:
-    if not isinstance(value, Mapping):
-        _fail("strategy", "must be a table", value)
-    assert isinstance(value, Mapping)
-    params = dict(value)
-    name = params.pop("name", "pseudoinverse")
-    with _at("strategy"):
-        return StrategySpec(name=name, params=params)
-
-
-#: Unit of each ``[limits]`` key and the factor to SI.
-_LIMIT_UNITS: Mapping[str, tuple[str, float]] = {
-    "q_min_deg": ("deg", math.pi / 180.0),
-    "q_max_deg": ("deg", math.pi / 180.0),
-    "qd_deg_s": ("deg/s", math.pi / 180.0),
-    "qdd_deg_s2": ("deg/s^2", math.pi / 180.0),
-    "tau_Nm": ("N m", 1.0),
-}
-
-
-def _read_limits(value: object, n: int) -> JointLimits:
-    """The ``[limits]`` table: each key one number (every joint) or one per joint."""
-    keys = tuple(LIMIT_KEYS.values())
-    table = _table(value, "limits", keys)
-    kwargs: dict[str, tuple[float, ...]] = {}
-    for name, key in LIMIT_KEYS.items():
-        if key not in table:
-            continue
-        unit, factor = _LIMIT_UNITS[key]
-        raw = table[key]
-        path = f"limits.{key}"
-        if isinstance(raw, int | float) and not isinstance(raw, bool):
-            raw = [raw] * n
-        v = _joint_vector(raw, path, n, unit)
-        if name in ("qd", "qdd", "tau") and not all(x > 0 for x in v):
-            _fail(path, f"entries must be > 0 [{unit}]", list(v))
-        kwargs[name] = tuple(x * factor for x in v)
-    try:
-        return JointLimits(**kwargs)
-    except InvalidConfig as error:
-        key = LIMIT_KEYS.get(error.field or "", error.field or "")
-        message = str(error)
-        if error.field and message.startswith(error.field):
-            message = key + message[len(error.field) :]
-        raise InvalidConfig(f"limits.{message}", field=f"limits.{key}", value=error.value) from None
-
-
-def _read_simulation(value: object) -> SimulationSpec:
-    table = _table(value, "simulation", _SIMULATION_KEYS)
-    if "qd_max_deg_s" in table:
-        qd_max = _real(table.pop("qd_max_deg_s"), "simulation.qd_max_deg_s", gt=0, unit="deg/s")
-        table["qd_max"] = math.radians(qd_max)
-    with _at("simulation"):
-        return SimulationSpec(**table)
+    cls = TASK_KINDS[kind]
+    head = ("kind", "file") if cls is JointTable else ("kind",)
+    task: Task = _read(cls, value, "task", n, head=head, where=f'for kind = "{kind}"', base=base)
+    return task
 
 
 def from_dict(d: Mapping[str, Any], *, source: str = "", text: str = "") -> Config:
@@ -378,7 +271,7 @@ def from_dict(d: Mapping[str, Any], *, source: str = "", text: str = "") -> Conf
         InvalidConfig: naming the field by its path in the file and the offending value.
     """
     if not isinstance(d, Mapping):
-        raise InvalidConfig(f"a model must be a table, got {_typed(d)}", value=d)
+        raise InvalidConfig(f"a model must be a table, got {typed(d)}", value=d)
     valid = ", ".join(f"[{t}]" for t in TOP_TABLES)
     for key, item in d.items():
         if key not in TOP_TABLES:
@@ -386,7 +279,7 @@ def from_dict(d: Mapping[str, Any], *, source: str = "", text: str = "") -> Conf
             hint = f" (did you mean [{match[0]}]?)" if match else ""
             raise InvalidConfig(
                 f"[{key}] is not a valid top-level table{hint}; valid tables: {valid} "
-                f"(got {key} = {_show(item)})",
+                f"(got {key} = {show(item)})",
                 field=key,
                 value=item,
             )
@@ -395,29 +288,20 @@ def from_dict(d: Mapping[str, Any], *, source: str = "", text: str = "") -> Conf
             "arm is required: a model file needs an [arm] table and at least one [[arm.links]]",
             field="arm",
         )
-    arm = _read_arm(d["arm"])
-    n = arm.n_joints
+    tables: dict[str, Any] = {"arm": _read(Arm, d["arm"], "arm", 0)}
+    n = tables["arm"].n_joints
     if "initial" not in d:
         raise InvalidConfig(
             f"initial is required: an [initial] table with q_deg ({n} joint angles [deg])",
             field="initial",
         )
-    initial = _read_initial(d["initial"], n)
     base = Path(source).parent if source and not source.startswith("<") else None
-    task = _read_task(d["task"], n, base) if "task" in d else None
-    strategy = _read_strategy(d.get("strategy", {}))
-    simulation = _read_simulation(d.get("simulation", {}))
-    limits = _read_limits(d["limits"], n) if "limits" in d else JointLimits()
-    return Config(
-        arm=arm,
-        initial=initial,
-        task=task,
-        strategy=strategy,
-        simulation=simulation,
-        limits=limits,
-        source=source,
-        text=text,
-    )
+    for k in _file_keys(Config)[1:]:
+        if k.key in d:
+            value = d[k.key]
+            table = k.table
+            tables[k.name] = _read(table, value, k.key, n) if table else _read_task(value, n, base)
+    return Config(**tables, source=source, text=text)
 
 
 def loads(text: str, source: str = "<string>") -> Config:
@@ -438,7 +322,7 @@ def loads(text: str, source: str = "<string>") -> Config:
         except UnicodeDecodeError as error:
             raise ConfigFileError(f"{source}: not UTF-8 text ({error})", value=source) from None
     if not isinstance(text, str):
-        raise ConfigFileError(f"{source}: model text must be a string, got {_typed(text)}")
+        raise ConfigFileError(f"{source}: model text must be a string, got {typed(text)}")
     text = text.removeprefix("\ufeff")
     try:
         d = tomllib.loads(text)
@@ -501,129 +385,57 @@ def _deg(rad: float) -> float:
     return x
 
 
-def _thaw(value: object) -> object:
-    if isinstance(value, Mapping):
-        return {k: _thaw(v) for k, v in value.items()}
+def _dict(spec: object) -> dict[str, Any]:
+    """A spec's table in file units (a task's ``kind`` first): None and sparse defaults left out."""
+    out: dict[str, Any] = {"kind": spec.kind} if hasattr(type(spec), "kind") else {}  # type: ignore[attr-defined]
+    for k in _file_keys(type(spec)):
+        value = getattr(spec, k.name)
+        if value is None or (k.sparse and value == k.default):
+            continue
+        writer = _WRITERS.get((type(spec), k.name))
+        if writer is not None:
+            out[k.key] = writer(value)
+        elif k.key == "*":
+            out.update(_plain(value))  # type: ignore[call-overload]
+        else:
+            out[k.key] = _file_value(value, k.degrees)
+    return out
+
+
+def _file_value(value: object, degrees: bool) -> Any:
+    if is_dataclass(value):
+        return _dict(value)
     if isinstance(value, (list, tuple)):
-        return [_thaw(v) for v in value]
-    return value
+        return [_file_value(v, degrees) for v in value]
+    return _deg(value) if degrees else value  # type: ignore[arg-type]
 
 
-def _material_dict(material: Material) -> object:
-    if MATERIALS.get(material.name) == material:
-        return material.name
-    out: dict[str, object] = {"E": material.E, "density": material.density}
-    if material.name != "custom":
-        out["name"] = material.name
-    return out
+def _material_value(material: Material) -> object:
+    """A registry material by its name, another one as its inline table."""
+    return material.name if MATERIALS.get(material.name) == material else _dict(material)
 
 
-def _link_dict(link: Link) -> dict[str, object]:
-    out: dict[str, object] = {}
-    if link.name:
-        out["name"] = link.name
-    out["length"] = link.length
-    if link.material is not None:
-        out["material"] = _material_dict(link.material)
-    out["section"] = {"shape": link.section.shape, **link.section.dimensions}
-    out["flexible"] = link.flexible
-    out["modes"] = link.modes
-    out["damping_ratio"] = link.damping_ratio
-    out["mode_shape"] = link.mode_shape
-    out["hub_mass"] = link.hub_mass
-    out["hub_inertia"] = link.hub_inertia
-    return out
-
-
-def _task_dict(task: Task) -> dict[str, object]:
-    out: dict[str, object] = {"kind": task.kind}
-    if isinstance(task, AccelerationProfile):
-        out["segments"] = [{"until": t, "xdd": list(a)} for t, a in task.segments]
-    elif isinstance(task, LinePath):
-        out.update(goal=list(task.goal), duration=task.motion_duration, hold=task.hold)
-    elif isinstance(task, WaypointPath):
-        out.update(
-            points=[list(p) for p in task.points], durations=list(task.durations), hold=task.hold
-        )
-    elif isinstance(task, SpinUp):
-        out.update(
-            rate_deg_s=[_deg(v) for v in task.rate],
-            duration=task.motion_duration,
-            hold=task.hold,
-        )
-    elif isinstance(task, JointTable):
-        out.update(
-            times=list(task.times), q_deg=[[_deg(v) for v in row] for row in task.q], hold=task.hold
-        )
-    elif isinstance(task, JointMotion):
-        out.update(
-            q_goal_deg=[_deg(v) for v in task.q_goal],
-            duration=task.motion_duration,
-            hold=task.hold,
-        )
-    return out
+#: The writers of the keys that are not a value or a sub-table: ``(spec, field) -> writer``.
+_WRITERS: Mapping[tuple[type, str], Callable[[Any], object]] = {
+    (Link, "material"): _material_value,
+    (AccelerationProfile, "segments"): lambda s: [{"until": t, "xdd": list(a)} for t, a in s],
+}
 
 
 def to_dict(config: Config) -> dict[str, Any]:
     """The model-file dict of a configuration (degrees for angles, every field explicit).
 
-    ``from_dict(to_dict(c)) == c``.  Keys whose value is ``None`` (``simulation.t_end``) are
-    omitted.
+    ``from_dict(to_dict(c)) == c``.  Left out: keys whose value is ``None``
+    (``simulation.t_end``), empty tables (no ``[limits]``) and the ``sparse`` keys at their
+    default (a link's empty name, ``initial.deflection = "undeformed"``).
     """
-    return {"arm": _arm_dict(config.arm), **_body_dict(config)}
-
-
-def _arm_dict(arm: Arm) -> dict[str, Any]:
-    """The ``[arm]`` table of :func:`to_dict`."""
-    return {
-        "name": arm.name,
-        "stiffening": arm.stiffening,
-        "truncation": arm.truncation,
-        "gravity": list(arm.gravity),
-        "payload": {"mass": arm.payload.mass, "inertia": arm.payload.inertia},
-        "links": [_link_dict(link) for link in arm.links],
-    }
+    return {"arm": _dict(config.arm), **_body_dict(config)}
 
 
 def _body_dict(config: Config) -> dict[str, Any]:
     """The tables of :func:`to_dict` after ``[arm]`` (initial, task, strategy, simulation...)."""
-    sim = config.simulation
-    out: dict[str, Any] = {
-        "initial": {
-            "q_deg": [_deg(v) for v in config.initial.q],
-            "qd_deg_s": [_deg(v) for v in config.initial.qd or ()],
-            **(
-                {"deflection": config.initial.deflection}
-                if config.initial.deflection != "undeformed"
-                else {}
-            ),
-        },
-    }
-    if config.task is not None:
-        out["task"] = _task_dict(config.task)
-    params = _thaw(config.strategy.params)
-    assert isinstance(params, dict)
-    out["strategy"] = {"name": config.strategy.name, **params}
-    simulation: dict[str, Any] = {"dt": sim.dt}
-    if sim.t_end is not None:
-        simulation["t_end"] = sim.t_end
-    simulation.update(
-        scheme=sim.scheme,
-        qd_max_deg_s=_deg(sim.qd_max),
-        feedback=list(sim.feedback),
-        rtol=sim.rtol,
-        atol=sim.atol,
-    )
-    out["simulation"] = simulation
-    limits: dict[str, Any] = {}
-    for name, key in LIMIT_KEYS.items():
-        lv = getattr(config.limits, name)
-        if lv is not None:
-            factor = _LIMIT_UNITS[key][1]
-            limits[key] = [float(f"{x / factor:.15g}") for x in lv]
-    if limits:
-        out["limits"] = limits
-    return out
+    values = ((k.key, getattr(config, k.name)) for k in _file_keys(Config)[1:])
+    return {key: table for key, value in values if value is not None and (table := _dict(value))}
 
 
 def _plain(value: object) -> object:
@@ -655,7 +467,7 @@ def dumps(config: Config | Mapping[str, Any]) -> str:
     cached = isinstance(config, Config) and _hashable(config.arm)
     d = {} if cached else to_dict(config) if isinstance(config, Config) else config
     if not isinstance(d, Mapping):
-        raise InvalidConfig(f"dumps needs a Config or a table, got {_typed(d)}", value=d)
+        raise InvalidConfig(f"dumps needs a Config or a table, got {typed(d)}", value=d)
     try:
         if cached:
             assert isinstance(config, Config)
@@ -674,7 +486,7 @@ def dumps(config: Config | Mapping[str, Any]) -> str:
 @functools.lru_cache(maxsize=32)
 def _arm_toml(arm: Arm) -> str:
     """The ``[arm]`` table as TOML (what ``tomli_w`` writes first for :func:`to_dict`)."""
-    return tomli_w.dumps(_plain({"arm": _arm_dict(arm)}))  # type: ignore[arg-type]
+    return tomli_w.dumps(_plain({"arm": _dict(arm)}))  # type: ignore[arg-type]
 
 
 def _hashable(value: object) -> bool:
@@ -711,7 +523,7 @@ def _parse_path(path: str, override: str) -> list[str | int]:
 def _show_path(steps: Sequence[str | int]) -> str:
     out = ""
     for step in steps:
-        out = _join(out, f"[{step}]" if isinstance(step, int) else step)
+        out = join(out, f"[{step}]" if isinstance(step, int) else step)
     return out
 
 
@@ -804,7 +616,7 @@ def apply_overrides(d: Mapping[str, Any], overrides: Sequence[str]) -> dict[str,
                 if not isinstance(node, dict):
                     parent = _show_path(steps[:j])
                     raise InvalidConfig(
-                        f"override {override!r}: {parent} is not a table, got {_show(node)}",
+                        f"override {override!r}: {parent} is not a table, got {show(node)}",
                         field=here,
                         value=override,
                     )
@@ -825,7 +637,7 @@ def apply_overrides(d: Mapping[str, Any], overrides: Sequence[str]) -> dict[str,
                 parent = _show_path(steps[:j])
                 if not isinstance(node, list):
                     raise InvalidConfig(
-                        f"override {override!r}: {parent} is not an array, got {_show(node)}",
+                        f"override {override!r}: {parent} is not an array, got {show(node)}",
                         field=here,
                         value=override,
                     )

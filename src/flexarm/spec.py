@@ -6,8 +6,14 @@ ends with the offending value (``length must be a finite number > 0 [m], got -1.
 spec is built from a model file, :mod:`flexarm.config` prefixes the field with its path in the
 file (``arm.links[2].length ...``).
 
+Each field states once, in its :class:`Key` (the field's ``metadata["key"]``), its model-file
+key, unit, check, whether the file requires it, and a line of documentation: the checks here,
+:mod:`flexarm.config`'s reader and writer, the key tables of ``docs/model-file.md``
+(``config.schema_markdown``) and the ``Attributes`` of the docstrings below all follow from it.
+
 Units are SI and angles are radians everywhere in this module; degrees exist only in the TOML
-model file (keys ending in ``_deg`` / ``_deg_s``) and are converted by :mod:`flexarm.config`.
+model file (keys ending in ``_deg`` / ``_deg_s`` / ``_deg_s2``) and are converted by
+:mod:`flexarm.config`.
 
 Bending-side convention for a rectangular section: ``height`` is the dimension perpendicular to
 the plane of motion and ``width`` the in-plane dimension across the link; the link bends in the
@@ -19,23 +25,28 @@ from __future__ import annotations
 import math
 import numbers
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
-from dataclasses import dataclass, field, fields
+from dataclasses import MISSING, dataclass, field, fields, replace
+from functools import partial
 from types import MappingProxyType
 from typing import Any, ClassVar, TypeAlias
 
-from flexarm._validate import as_list as _as_list
-from flexarm._validate import check_bool as _bool
-from flexarm._validate import check_choice as _choice
-from flexarm._validate import check_instance as _instance
-from flexarm._validate import check_int as _int
-from flexarm._validate import check_real as _real
-from flexarm._validate import check_str as _str
-from flexarm._validate import check_vector as _vector
-from flexarm._validate import entries as _entries
-from flexarm._validate import fail as _fail
-from flexarm._validate import show as _show
-from flexarm._validate import suggest as _suggest
-from flexarm._validate import typed as _typed
+from flexarm._validate import (
+    DEGREE_SUFFIXES,
+    as_list,
+    bounds,
+    check_bool,
+    check_choice,
+    check_instance,
+    check_int,
+    check_real,
+    check_str,
+    check_vector,
+    entries,
+    fail,
+    show,
+    suggest,
+    typed,
+)
 from flexarm.exceptions import InvalidConfig
 
 __all__ = [
@@ -53,6 +64,7 @@ __all__ = [
     "JointLimits",
     "JointMotion",
     "JointTable",
+    "Key",
     "LinePath",
     "Link",
     "Material",
@@ -63,6 +75,7 @@ __all__ = [
     "StrategySpec",
     "Task",
     "WaypointPath",
+    "schema",
 ]
 
 #: Section shapes and the fields each one takes.
@@ -78,6 +91,8 @@ SECTION_SHAPES: Mapping[str, tuple[str, ...]] = MappingProxyType(
 MODE_SHAPES: tuple[str, ...] = ("auto", "clamped-free", "clamped-loaded")
 #: Allowed values of :attr:`Arm.truncation` (docs/method.md, "Consistent truncation").
 TRUNCATIONS: tuple[str, ...] = ("quadratic", "kinetic-quartic")
+#: Allowed values of :attr:`SimulationSpec.scheme`.
+SCHEMES: tuple[str, ...] = ("paper", "rk4", "adaptive")
 #: Largest modes per flexible link: the stiffening integrals hold 8 modes^4 bytes per link
 #: (800 MB at 100 modes) and a build at 100 modes takes seconds.
 MAX_MODES = 100
@@ -108,23 +123,163 @@ def check_steps(t_end: float, dt: float) -> None:
         )
 
 
-#: Model-file keys of the :class:`JointLimits` fields (angles in degrees in the file).
-LIMIT_KEYS: Mapping[str, str] = MappingProxyType(
-    {
-        "q_min": "q_min_deg",
-        "q_max": "q_max_deg",
-        "qd": "qd_deg_s",
-        "qdd": "qdd_deg_s2",
-        "tau": "tau_Nm",
-    }
-)
-#: Allowed values of :attr:`SimulationSpec.scheme`.
-SCHEMES: tuple[str, ...] = ("paper", "rk4", "adaptive")
+@dataclass(frozen=True)
+class Key:
+    """How a spec field is checked and appears in the model file (its ``metadata["key"]``).
+
+    Attributes:
+        key: the file key (default: the field name); a degree suffix (``_deg``, ``_deg_s``,
+            ``_deg_s2``): the file holds degrees, the spec radians; ``"*"``: every other key.
+        unit: SI unit of the field.
+        doc: what it is, one line (the docs add the check's bounds: :attr:`meaning`).
+        check: ``check(value, field[, unit=unit])`` checks and normalises a value (a check of
+            :mod:`flexarm._validate` with its bounds); ``None``: checked by hand.
+        need: what a required key holds, for its error (default: the doc and the unit); a
+            field without a default is required.
+        label: the name errors give the field in Python (default: the field name).
+        per_joint: one entry per joint (checked against the arm).
+        scalar: one number in the file is the value of ``"every"`` joint or of the ``"first"``.
+        sparse: written only when it differs from its default.
+        table: the spec class of the field's sub-table (the value is checked to be one).
+        type, shown: the docs' type and default columns (default: from check and default).
+        file: False for a field that is not a key of the file (derived, bookkeeping).
+        name, default: the field's name and default (``MISSING``: none; set by :func:`schema`).
+    """
+
+    key: str = ""
+    unit: str = ""
+    doc: str = ""
+    check: Callable[..., Any] | None = None
+    need: str = ""
+    label: str = ""
+    per_joint: bool = False
+    scalar: str = ""
+    sparse: bool = False
+    table: type | None = None
+    type: str = ""
+    shown: str = ""
+    file: bool = True
+    name: str = ""
+    default: Any = None
+
+    @property
+    def degrees(self) -> bool:
+        """True if the file gives this field in degrees (its key has a degree suffix)."""
+        return self.key.endswith(DEGREE_SUFFIXES)
+
+    @property
+    def file_unit(self) -> str:
+        """The unit in the model file: ``deg`` for ``rad`` where the key is in degrees."""
+        return self.unit.replace("rad", "deg") if self.degrees else self.unit
+
+    @property
+    def required(self) -> bool:
+        """True if the model file must give the key."""
+        return self.default is MISSING
+
+    @property
+    def needs(self) -> str:
+        """What a required key holds (for its error message)."""
+        choices = getattr(self.check, "keywords", {}).get("choices")
+        if choices and not self.need:
+            return "one of " + ", ".join(f'"{c}"' for c in choices)
+        unit = f" [{self.file_unit}]" if self.file_unit else ""
+        return self.need or (self.doc + unit).replace("`", "").replace("**", "")
+
+    @property
+    def meaning(self) -> str:
+        """The doc and the bounds of the check: ``joint to joint, in `(0, 1000]```."""
+        kw = getattr(self.check, "keywords", {})
+        func = getattr(self.check, "func", None)
+        text = bounds(kw.get("gt", kw.get("all_gt")), kw.get("ge"), kw.get("lt"), kw.get("le"))
+        if func not in (check_real, check_vector) or not text:
+            return self.doc
+        text = f"in `{text[4:]}`" if text.startswith(" in ") else f"`{text[1:]}`"
+        return f"{self.doc}, {'each ' if func is check_vector else ''}{text}"
+
+
+def _key(
+    default: Any = MISSING,
+    unit: str = "",
+    doc: str = "",
+    check: Callable[..., Any] | None = None,
+    *,
+    factory: Any = MISSING,
+    compare: bool = True,
+    repr_: bool = True,
+    **meta: Any,
+) -> Any:
+    """A dataclass field: its default, and its :class:`Key` (unit, doc, check and ``meta``).
+
+    A field with a ``table`` is checked to be an instance of that class.
+    """
+    table = meta.get("table")
+    if check is None and table is not None:
+        what = f"{'an' if table.__name__[0] in 'AEIOU' else 'a'} {table.__name__}"
+        check = _instance(table, what)
+    key = Key(unit=unit, doc=doc, check=check, **meta)
+    return field(
+        default=default, default_factory=factory, compare=compare, repr=repr_, metadata={"key": key}
+    )
+
+
+_SCHEMAS: dict[type, tuple[Key, ...]] = {}
+
+
+def schema(cls: type) -> tuple[Key, ...]:
+    """The :class:`Key` of every field of the spec class ``cls``, in field order."""
+    if cls not in _SCHEMAS:
+        keys = []
+        for f in fields(cls):
+            factory: Any = f.default_factory
+            default = f.default if factory is MISSING else factory()
+            k = f.metadata["key"]
+            k = replace(k, key=k.key or f.name, label=k.label or f.name, name=f.name)
+            keys.append(replace(k, default=default))
+        _SCHEMAS[cls] = tuple(keys)
+    return _SCHEMAS[cls]
+
+
+def _check(spec: object) -> None:
+    """Check and normalise every field of ``spec`` whose :class:`Key` has a check."""
+    for k in schema(type(spec)):
+        value = getattr(spec, k.name)
+        if k.check is not None and not (value is None and k.default is None):
+            _set(spec, k.name, k.check(value, k.label, **({"unit": k.unit} if k.unit else {})))
 
 
 def _set(obj: object, name: str, value: object) -> None:
     """Assign a (normalised) field of a frozen dataclass in ``__post_init__``."""
     object.__setattr__(obj, name, value)
+
+
+def _real(**bounds: Any) -> Callable[..., float]:
+    return partial(check_real, **bounds)
+
+
+def _vector(**options: Any) -> Callable[..., tuple[float, ...]]:
+    return partial(check_vector, **options)
+
+
+def _choice(choices: Iterable[str]) -> Callable[..., str]:
+    return partial(check_choice, choices=tuple(choices))
+
+
+def _instance(cls: type | tuple[type, ...], what: str) -> Callable[..., Any]:
+    return partial(check_instance, cls=cls, what=what)
+
+
+_NAME = partial(check_str, nonempty=True)
+_COUNT = partial(check_int, ge=0)
+_POSITIVE = _real(gt=0)
+_MASS = _real(ge=0, le=MAX_MASS)
+_GAINS = _vector(n=2, ge=0, what="kp [1/s^2], kd [1/s]")
+
+
+def _joints(key: str, unit: str, doc: str, default: Any = MISSING, **meta: Any) -> Any:
+    """A vector with one entry per joint, in degrees in the file (``key``) if ``unit`` is rad."""
+    check = _vector(nonempty=True)
+    return _key(default, unit, f"{doc}, one per joint", check, key=key, per_joint=True, **meta)
 
 
 # --------------------------------------------------------------------------------------------
@@ -134,30 +289,19 @@ def _set(obj: object, name: str, value: object) -> None:
 
 @dataclass(frozen=True)
 class Material:
-    """An isotropic linear-elastic material.
+    """An isotropic linear-elastic material; registry materials carry their registry name."""
 
-    Attributes:
-        E: Young's modulus [Pa].
-        density: mass density [kg/m^3].
-        name: a label; registry materials carry their registry name.
-    """
-
-    E: float
-    density: float
-    name: str = "custom"
+    E: float = _key(MISSING, "Pa", "Young's modulus", _real(gt=0, le=MAX_MODULUS))
+    density: float = _key(MISSING, "kg/m^3", "mass density", _real(gt=0, le=MAX_DENSITY))
+    name: str = _key("custom", "", "label", _NAME, sparse=True)
     shown_as_table: ClassVar[bool] = True  # error messages show it as an inline table
 
     def __post_init__(self) -> None:
-        _set(self, "E", _real(self.E, "E", gt=0, le=MAX_MODULUS, unit="Pa"))
-        _set(self, "density", _real(self.density, "density", gt=0, le=MAX_DENSITY, unit="kg/m^3"))
-        _set(self, "name", _str(self.name, "name", nonempty=True))
+        _check(self)
 
     @classmethod
     def named(cls, name: str) -> Material:
-        """Return a material of the registry :data:`MATERIALS` (case-insensitive).
-
-        Args:
-            name: registry name, e.g. ``"steel"``, ``"aluminium"`` (alias ``"aluminum"``).
+        """The material of the registry :data:`MATERIALS` named ``name`` (case-insensitive).
 
         Raises:
             InvalidConfig: (field ``material``) for an unknown name, listing the known ones.
@@ -166,7 +310,7 @@ class Material:
         if not isinstance(name, str):
             raise InvalidConfig(
                 f"material must be a registry name ({known}) or an inline table "
-                f"{{ E = ..., density = ... }}, got {_typed(name)}",
+                f"{{ E = ..., density = ... }}, got {typed(name)}",
                 field="material",
                 value=name,
             )
@@ -174,7 +318,7 @@ class Material:
         if key not in MATERIALS:
             raise InvalidConfig(
                 f"material must be one of the known materials ({known}) or an inline table "
-                f"{{ E = ..., density = ... }}, got {_show(name)}{_suggest(key, MATERIALS)}",
+                f"{{ E = ..., density = ... }}, got {show(name)}{suggest(key, MATERIALS)}",
                 field="material",
                 value=name,
             )
@@ -193,23 +337,15 @@ MATERIALS: Mapping[str, Material] = MappingProxyType(
     }
 )
 
-
-_SECTION_UNITS = {
-    "height": "m",
-    "width": "m",
-    "diameter": "m",
-    "outer_diameter": "m",
-    "inner_diameter": "m",
-    "EI": "N m^2",
-    "rhoA": "kg/m",
-}
+_SIDE = _real(gt=0, le=MAX_SECTION)
+_DIRECT = _real(gt=0, le=MAX_DIRECT)
 
 
 @dataclass(frozen=True)
 class Section:
     """Cross-section of a link.
 
-    Only the fields of the chosen ``shape`` may be given:
+    Only the fields of the chosen ``shape`` (one of :data:`SECTION_SHAPES`) may be given:
 
     * ``"rectangle"``: ``height`` [m] perpendicular to the plane of motion and ``width`` [m]
       in the plane of motion (across the link).  The link bends in the plane, on the width
@@ -219,56 +355,41 @@ class Section:
       ``I = pi (do^4 - di^4) / 64``.
     * ``"direct"``: bending stiffness ``EI`` [N m^2] and mass per length ``rhoA`` [kg/m]
       given directly; the link then takes no material.
-
-    Attributes:
-        shape: one of :data:`SECTION_SHAPES`.
-        height: rectangle dimension perpendicular to the plane of motion [m].
-        width: rectangle dimension in the plane of motion (bending side) [m].
-        diameter: circle diameter [m].
-        outer_diameter: tube outer diameter [m].
-        inner_diameter: tube inner diameter [m].
-        EI: direct bending stiffness [N m^2].
-        rhoA: direct mass per unit length [kg/m].
     """
 
-    shape: str
-    height: float | None = None
-    width: float | None = None
-    diameter: float | None = None
-    outer_diameter: float | None = None
-    inner_diameter: float | None = None
-    EI: float | None = None
-    rhoA: float | None = None
+    shape: str = _key(
+        MISSING,
+        "",
+        '`"rectangle"`, `"circle"`, `"tube"` or `"direct"`: which keys follow',
+        _choice(SECTION_SHAPES),
+    )
+    height: float | None = _key(None, "m", "rectangle: the side out of the plane of motion", _SIDE)
+    width: float | None = _key(None, "m", "rectangle: the side in the plane of motion", _SIDE)
+    diameter: float | None = _key(None, "m", "circle: diameter", _SIDE)
+    outer_diameter: float | None = _key(None, "m", "tube: outer diameter", _SIDE)
+    inner_diameter: float | None = _key(
+        None, "m", "tube: inner diameter, `< outer_diameter`", _real(ge=0, le=MAX_SECTION)
+    )
+    EI: float | None = _key(None, "N m^2", "direct: bending stiffness", _DIRECT)
+    rhoA: float | None = _key(None, "kg/m", "direct: mass per unit length", _DIRECT)
 
     def __post_init__(self) -> None:
-        shape = _choice(self.shape, "shape", tuple(SECTION_SHAPES))
+        shape = check_choice(self.shape, "shape", tuple(SECTION_SHAPES))
         wanted = SECTION_SHAPES[shape]
-        for name in _SECTION_UNITS:
-            value = getattr(self, name)
-            if name not in wanted:
+        for k in schema(Section)[1:]:
+            value = getattr(self, k.name)
+            if k.name not in wanted:
                 if value is not None:
-                    _fail(
-                        name,
-                        f"is not a field of a {shape} section (its fields: {', '.join(wanted)})",
-                        value,
-                    )
-                continue
-            if value is None:
-                _fail(
-                    name,
-                    f"is required for a {shape} section [{_SECTION_UNITS[name]}]",
-                    show_value=False,
-                )
-            top = MAX_SECTION if _SECTION_UNITS[name] == "m" else MAX_DIRECT
-            if name == "inner_diameter":
-                x = _real(value, name, ge=0, le=top, unit="m")
+                    its = f"(its fields: {', '.join(wanted)})"
+                    fail(k.name, f"is not a field of a {shape} section {its}", value)
+            elif value is None:
+                fail(k.name, f"is required for a {shape} section [{k.unit}]", show_value=False)
             else:
-                x = _real(value, name, gt=0, le=top, unit=_SECTION_UNITS[name])
-            _set(self, name, x)
+                _set(self, k.name, k.check(value, k.name, unit=k.unit))  # type: ignore[misc]
         if shape == "tube":
             assert self.inner_diameter is not None and self.outer_diameter is not None
             if not self.inner_diameter < self.outer_diameter:
-                _fail(
+                fail(
                     "inner_diameter",
                     f"must be < outer_diameter = {self.outer_diameter!r} [m]",
                     self.inner_diameter,
@@ -342,39 +463,48 @@ class Section:
 class Link:
     """One link of the arm and the joint actuator (hub) at its base.
 
-    Attributes:
-        length: link length, joint to joint [m].
-        section: cross-section.
-        material: material; required unless ``section.shape == "direct"`` and forbidden then.
-            A registry name (``"steel"``) is accepted and converted with
-            :meth:`Material.named`.
-        flexible: whether the link bends (assumed modes) or is rigid.
-        modes: number of assumed modes; ``>= 1`` for a flexible link, ``0`` for a rigid one.
-        damping_ratio: modal structural damping ratio in ``[0, 1)``; ``0`` for a rigid link.
-        mode_shape: ``"clamped-free"`` (cantilever), ``"clamped-loaded"`` (clamped with the
-            tip mass and inertia of everything beyond the link, extended configuration) or
-            ``"auto"`` (clamped-loaded for every link that carries links or a payload,
-            clamped-free for the last link without a payload; docs/method.md, "Which modes
-            converge").  Must be ``"auto"`` for a rigid link.
-        hub_mass: mass of the actuator at this link's base, rotating with the link [kg].
-        hub_inertia: rotor/hub inertia at this link's base about the joint axis [kg m^2].
-        name: optional label.
+    ``material`` is required unless ``section.shape == "direct"`` and forbidden then; a
+    registry name (``"steel"``) is converted with :meth:`Material.named`.  ``mode_shape``
+    ``"clamped-loaded"`` clamps the link with the tip mass and inertia of everything beyond it
+    (extended configuration); ``"auto"`` takes it for every link that carries links or a
+    payload, ``"clamped-free"`` for the last link without a payload (docs/method.md, "Which
+    modes converge").
     """
 
-    length: float
-    section: Section
-    material: Material | None = None
-    flexible: bool = False
-    modes: int = 0
-    damping_ratio: float = 0.0
-    mode_shape: str = "auto"
-    hub_mass: float = 0.0
-    hub_inertia: float = 0.0
-    name: str = ""
+    length: float = _key(MISSING, "m", "link length, joint to joint", _real(gt=0, le=MAX_LENGTH))
+    section: Section = _key(
+        MISSING, "", "the cross-section `{ shape = ..., ... }`", table=Section, type="inline table"
+    )
+    material: Material | None = _key(
+        None,
+        "",
+        "registry name or `{ E, density, name }`; forbidden with a `direct` section",
+        type="string or table",
+        shown='required unless `section.shape = "direct"`',
+    )
+    flexible: bool = _key(False, "", "the link bends (assumed modes)", check_bool)
+    modes: int = _key(
+        0, "", "assumed modes: `1` to `100` if flexible (missing: an error), `0` if rigid", _COUNT
+    )
+    damping_ratio: float = _key(
+        0.0, "", "modal structural damping ratio (`0` on a rigid link)", _real(ge=0, lt=1)
+    )
+    mode_shape: str = _key(
+        "auto",
+        "",
+        '`"auto"`, `"clamped-free"` or `"clamped-loaded"` (below; `"auto"` if rigid)',
+        _choice(MODE_SHAPES),
+    )
+    hub_mass: float = _key(
+        0.0, "kg", "mass of the actuator at this link's **base**, rotating with the link", _MASS
+    )
+    hub_inertia: float = _key(
+        0.0, "kg m^2", "rotor/hub inertia at this link's base about the joint axis", _MASS
+    )
+    name: str = _key("", "", "label", check_str, sparse=True)
 
     def __post_init__(self) -> None:
-        _set(self, "length", _real(self.length, "length", gt=0, le=MAX_LENGTH, unit="m"))
-        _instance(self.section, "section", Section, "a Section")
+        _check(self)
         material = self.material
         if isinstance(material, str):
             material = Material.named(material)
@@ -382,44 +512,32 @@ class Link:
         direct = self.section.shape == "direct"
         if material is None:
             if not direct:
-                _fail(
+                fail(
                     "material",
                     f"is required for a {self.section.shape} section (a registry name such as "
                     f'"steel" or an inline table {{ E = ..., density = ... }})',
                     show_value=False,
                 )
         else:
-            _instance(material, "material", Material, "a Material or a registry name")
+            check_instance(material, "material", Material, "a Material or a registry name")
             if direct:
-                _fail(
+                fail(
                     "material",
                     'must not be given with a "direct" section (EI and rhoA already fix the '
                     "stiffness and the mass)",
                     material,
                 )
-        flexible = _bool(self.flexible, "flexible")
-        modes = _int(self.modes, "modes", ge=0)
-        if modes > MAX_MODES:
-            _fail("modes", f"must be <= {MAX_MODES} (the documented maximum per link)", modes)
-        if flexible and modes < 1:
-            _fail("modes", "must be >= 1 for a flexible link (flexible = true)", modes)
-        if not flexible and modes != 0:
-            _fail("modes", "must be 0 for a rigid link (flexible = false)", modes)
-        _set(self, "modes", modes)
-        zeta = _real(self.damping_ratio, "damping_ratio", ge=0, lt=1)
-        if not flexible and zeta != 0.0:
-            _fail("damping_ratio", "must be 0 for a rigid link (flexible = false)", zeta)
-        _set(self, "damping_ratio", zeta)
-        shape = _choice(self.mode_shape, "mode_shape", MODE_SHAPES)
-        if not flexible and shape != "auto":
-            _fail("mode_shape", 'must be "auto" for a rigid link (flexible = false)', shape)
-        _set(self, "hub_mass", _real(self.hub_mass, "hub_mass", ge=0, le=MAX_MASS, unit="kg"))
-        _set(
-            self,
-            "hub_inertia",
-            _real(self.hub_inertia, "hub_inertia", ge=0, le=MAX_MASS, unit="kg m^2"),
-        )
-        _str(self.name, "name")
+        if self.modes > MAX_MODES:
+            fail("modes", f"must be <= {MAX_MODES} (the documented maximum per link)", self.modes)
+        rigid = "for a rigid link (flexible = false)"
+        if self.flexible and self.modes < 1:
+            fail("modes", "must be >= 1 for a flexible link (flexible = true)", self.modes)
+        if not self.flexible and self.modes != 0:
+            fail("modes", f"must be 0 {rigid}", self.modes)
+        if not self.flexible and self.damping_ratio != 0.0:
+            fail("damping_ratio", f"must be 0 {rigid}", self.damping_ratio)
+        if not self.flexible and self.mode_shape != "auto":
+            fail("mode_shape", f'must be "auto" {rigid}', self.mode_shape)
 
     @property
     def EI(self) -> float:
@@ -445,19 +563,13 @@ class Link:
 
 @dataclass(frozen=True)
 class Payload:
-    """Rigid payload at the tip of the last link.
+    """Rigid payload at the tip of the last link."""
 
-    Attributes:
-        mass: payload mass [kg].
-        inertia: payload moment of inertia about the tip point, normal to the plane [kg m^2].
-    """
-
-    mass: float = 0.0
-    inertia: float = 0.0
+    mass: float = _key(0.0, "kg", "payload mass at the tip of the last link", _MASS)
+    inertia: float = _key(0.0, "kg m^2", "payload moment of inertia about the tip point", _MASS)
 
     def __post_init__(self) -> None:
-        _set(self, "mass", _real(self.mass, "mass", ge=0, le=MAX_MASS, unit="kg"))
-        _set(self, "inertia", _real(self.inertia, "inertia", ge=0, le=MAX_MASS, unit="kg m^2"))
+        _check(self)
 
     @property
     def is_zero(self) -> bool:
@@ -469,43 +581,48 @@ class Payload:
 class Arm:
     """A planar serial arm of revolute joints, one per link.
 
-    Attributes:
-        links: the links, base to tip (at least one).
-        payload: payload at the tip.
-        gravity: gravity vector in the base frame [m/s^2]; ``(0, 0)`` for a horizontal plane.
-        stiffening: include the centrifugal (geometric) stiffening of flexible links.
-        truncation: the order of each flexible link's own kinetic energy in its deflection.
-            ``"quadratic"`` (default): to second order, as the strain energy
-            ``1/2 int EI w''^2`` and the shortening ``-1/2 int w'^2`` are; one consistent
-            Lagrangian.  ``"kinetic-quartic"``: the shortening kept to all orders in the
-            kinetic energy (its cubic and quartic terms), the strain energy still quadratic:
-            the model of flexarm 0.1, inconsistent at third order in the equations of motion
-            and several per cent off a nonlinear beam spun up fast.
-        name: a label.
+    ``truncation`` is the order of each flexible link's own kinetic energy in its deflection:
+    ``"quadratic"``, to second order like the strain energy ``1/2 int EI w''^2`` and the
+    shortening ``-1/2 int w'^2``, is one consistent Lagrangian; ``"kinetic-quartic"`` keeps
+    the shortening to all orders in the kinetic energy (the model of flexarm 0.1, inconsistent
+    at third order and several per cent off a nonlinear beam spun up fast).
     """
 
-    links: tuple[Link, ...]
-    payload: Payload = field(default_factory=Payload)
-    gravity: tuple[float, float] = (0.0, 0.0)
-    stiffening: bool = True
-    truncation: str = "quadratic"
-    name: str = "arm"
+    links: tuple[Link, ...] = _key(
+        MISSING, "", "`[[arm.links]]` tables, base to tip, at least one", type="array of tables"
+    )
+    payload: Payload = _key(
+        MISSING, "", "see `[arm.payload]`", factory=Payload, table=Payload, shown="no payload"
+    )
+    gravity: tuple[float, float] = _key(
+        (0.0, 0.0),
+        "m/s^2",
+        "gravity in the base frame (`[0, -9.81]`: vertical plane)",
+        _vector(n=2),
+    )
+    stiffening: bool = _key(
+        True, "", "include the centrifugal (geometric) stiffening of flexible links", check_bool
+    )
+    truncation: str = _key(
+        "quadratic",
+        "",
+        '`"quadratic"`: each flexible link\'s kinetic energy to second order in its '
+        'deflection, consistent with the strain energy (method.md, "Consistent truncation"); '
+        '`"kinetic-quartic"`: the earlier model (flexarm 0.1), kept for comparison',
+        _choice(TRUNCATIONS),
+    )
+    name: str = _key("arm", "", "label", check_str)
 
     def __post_init__(self) -> None:
-        links = _as_list(self.links)
+        links = as_list(self.links)
         if links is None:
-            _fail("links", "must be a sequence of Link", self.links)
-        assert links is not None
+            fail("links", "must be a sequence of Link", self.links)
         if not links:
-            _fail("links", "must contain at least one link", [])
+            fail("links", "must contain at least one link", [])
         for i, link in enumerate(links):
-            _instance(link, f"links[{i}]", Link, "a Link")
+            check_instance(link, f"links[{i}]", Link, "a Link")
         _set(self, "links", tuple(links))
-        _instance(self.payload, "payload", Payload, "a Payload")
-        _set(self, "gravity", _vector(self.gravity, "gravity", 2, unit="m/s^2"))
-        _bool(self.stiffening, "stiffening")
-        _choice(self.truncation, "truncation", TRUNCATIONS)
-        _str(self.name, "name")
+        _check(self)
 
     @property
     def n_joints(self) -> int:
@@ -530,31 +647,29 @@ class Arm:
 
 @dataclass(frozen=True)
 class InitialState:
-    """Initial joint positions and speeds, and how the links start.
+    """Initial joint positions and speeds (one entry per joint), and how the links start."""
 
-    Attributes:
-        q: joint angles [rad]; one per joint (checked by :class:`Config`).
-        qd: joint speeds [rad/s]; defaults to zeros.
-        deflection: ``"undeformed"`` (default: the links start straight, at rest) or
-            ``"static"`` (in their static deflection under gravity at ``q``, at rest: no sag
-            transient at the start).
-    """
-
-    q: tuple[float, ...]
-    qd: tuple[float, ...] | None = None
-    deflection: str = "undeformed"
+    q: tuple[float, ...] = _joints("q_deg", "rad", "initial joint angles")
+    qd: tuple[float, ...] | None = _joints(
+        "qd_deg_s", "rad/s", "initial joint speeds", None, shown="zeros"
+    )
+    deflection: str = _key(
+        "undeformed",
+        "",
+        'how the links start: `"undeformed"` (straight, at rest) or `"static"` (at rest in '
+        "their static deflection under gravity at `q_deg`: `K delta = g_delta(q, delta)`, "
+        "solved before the run; no sag transient)",
+        _choice(("undeformed", "static")),
+        sparse=True,
+    )
 
     def __post_init__(self) -> None:
-        q = _vector(self.q, "q", unit="rad")
-        if not q:
-            _fail("q", "must have at least one entry", [])
-        _set(self, "q", q)
-        if self.qd is None:
-            _set(self, "qd", (0.0,) * len(q))
-        else:
-            qd = _vector(self.qd, "qd", len(q), unit="rad/s", what="one per entry of q")
-            _set(self, "qd", qd)
-        _choice(self.deflection, "deflection", ("undeformed", "static"))
+        qd = self.qd
+        _set(self, "qd", None)  # checked against q, below
+        _check(self)
+        n = len(self.q)
+        qd = (0.0,) * n if qd is None else qd
+        _set(self, "qd", check_vector(qd, "qd", n, unit="rad/s", what="one per entry of q"))
 
 
 # --------------------------------------------------------------------------------------------
@@ -566,41 +681,41 @@ class InitialState:
 class AccelerationProfile:
     """Piecewise-constant desired end-effector acceleration (the paper's task).
 
-    Segment ``k`` applies for ``until[k-1] <= t < until[k]`` (``until[-1] = 0``).
-
-    Attributes:
-        segments: ``((until, (xdd, ydd)), ...)``: end time of each segment [s], strictly
-            increasing and ``> 0``, and the acceleration during it [m/s^2].
+    Segment ``k`` applies for ``until[k-1] <= t < until[k]`` (``until[-1] = 0``): its
+    ``segments`` are ``((until [s], (xdd, ydd) [m/s^2]), ...)``.
     """
 
-    segments: tuple[tuple[float, tuple[float, float]], ...]
+    segments: tuple[tuple[float, tuple[float, float]], ...] = _key(
+        MISSING,
+        "",
+        "piecewise-constant end-effector acceleration `xdd` [m/s^2] (2 entries) from the "
+        "previous `until` (0 for the first) up to `until` [s]; `until > 0` and strictly "
+        "increasing",
+        type="array of inline tables `{ until, xdd }`",
+        need="an array of inline tables { until = [s], xdd = [ax, ay] [m/s^2] }",
+    )
     kind: ClassVar[str] = "acceleration"
 
     def __post_init__(self) -> None:
-        segs = _as_list(self.segments)
-        if segs is None or not segs:
-            _fail(
-                "segments",
-                "must be a non-empty sequence of (until [s], xdd [m/s^2])",
-                self.segments,
-            )
-        assert segs is not None
+        segs = as_list(self.segments)
+        pair_text = "(until [s], xdd [m/s^2])"
+        if not segs:
+            fail("segments", f"must be a non-empty sequence of {pair_text}", self.segments)
         out = []
         previous = 0.0
         for i, seg in enumerate(segs):
-            pair = _as_list(seg)
+            pair = as_list(seg)
             if pair is None or len(pair) != 2:
-                _fail(f"segments[{i}]", "must be a pair (until [s], xdd [m/s^2])", seg)
-            assert pair is not None
-            t = _real(pair[0], f"segments[{i}].until", gt=0, unit="s")
+                fail(f"segments[{i}]", f"must be a pair {pair_text}", seg)
+            t = check_real(pair[0], f"segments[{i}].until", gt=0, unit="s")
             if i > 0 and not t > previous:
-                _fail(
+                fail(
                     f"segments[{i}].until",
                     f"must be greater than the previous segment's until = {previous!r} [s] "
                     "(end times strictly increasing)",
                     t,
                 )
-            xdd = _vector(pair[1], f"segments[{i}].xdd", 2, unit="m/s^2")
+            xdd = check_vector(pair[1], f"segments[{i}].xdd", 2, unit="m/s^2")
             out.append((t, xdd))
             previous = t
         _set(self, "segments", tuple(out))
@@ -620,9 +735,14 @@ def _motion_init(
         )
     value = duration if duration is not None else motion_duration
     if value is None:
-        _fail("duration", "is required [s]", show_value=False)
+        fail("duration", "is required [s]", show_value=False)
     _set(obj, "motion_duration", value)
     _set(obj, "hold", hold)
+
+
+def _duration(doc: str) -> Any:
+    """``motion_duration``: the time of the motion, the file's (and constructor's) ``duration``."""
+    return _key(MISSING, "s", doc, _POSITIVE, key="duration", label="duration")
 
 
 @dataclass(frozen=True, init=False)
@@ -632,16 +752,11 @@ class LinePath:
     Constructed as ``LinePath(goal, duration, hold=0.0)`` where ``duration`` is the time of the
     motion; it is stored as :attr:`motion_duration`, and the :attr:`duration` property is the
     total time ``motion_duration + hold`` (like every task's ``duration``).
-
-    Attributes:
-        goal: end-effector goal position in the base frame [m].
-        motion_duration: time of the motion [s] (the ``duration`` constructor argument).
-        hold: time the goal is held after the motion [s].
     """
 
-    goal: tuple[float, float]
-    motion_duration: float
-    hold: float = 0.0
+    goal: tuple[float, float] = _key(MISSING, "m", "goal position in the base frame", _vector(n=2))
+    motion_duration: float = _duration("time of the motion (minimum-jerk timing)")
+    hold: float = _key(0.0, "s", "time the goal is held afterwards", _real(ge=0))
     kind: ClassVar[str] = "line"
 
     def __init__(
@@ -657,9 +772,7 @@ class LinePath:
         self.__post_init__()
 
     def __post_init__(self) -> None:
-        _set(self, "goal", _vector(self.goal, "goal", 2, unit="m"))
-        _set(self, "motion_duration", _real(self.motion_duration, "duration", gt=0, unit="s"))
-        _set(self, "hold", _real(self.hold, "hold", ge=0, unit="s"))
+        _check(self)
 
     @property
     def duration(self) -> float:
@@ -671,40 +784,32 @@ class LinePath:
 class WaypointPath:
     """Straight segments from the start position through each point, then hold.
 
-    Each segment has minimum-jerk timing and stops at its point.
-
-    Attributes:
-        points: waypoints in the base frame [m]; segment ``k`` ends at ``points[k]``.
-        durations: one duration per segment [s] (``len(durations) == len(points)``).
-        hold: time the last point is held [s].
+    Each segment has minimum-jerk timing and stops at its point; ``len(durations) ==
+    len(points)``.
     """
 
-    points: tuple[tuple[float, float], ...]
-    durations: tuple[float, ...]
-    hold: float = 0.0
+    points: tuple[tuple[float, float], ...] = _key(
+        MISSING, "m", "waypoints: segment `k` ends at `points[k]`", type="array of [x, y]"
+    )
+    durations: tuple[float, ...] = _key(
+        MISSING, "s", "one per segment, minimum-jerk, stopping at each point", _vector(gt=0)
+    )
+    hold: float = _key(0.0, "s", "time the last point is held", _real(ge=0))
     kind: ClassVar[str] = "waypoints"
 
     def __post_init__(self) -> None:
-        points = _as_list(self.points)
-        if points is None or not points:
-            _fail("points", "must be a non-empty array of [x, y] points [m]", self.points)
-        assert points is not None
+        points = as_list(self.points)
+        if not points:
+            fail("points", "must be a non-empty array of [x, y] points [m]", self.points)
+        n = len(points)
         _set(
             self,
             "points",
-            tuple(_vector(p, f"points[{i}]", 2, unit="m") for i, p in enumerate(points)),
+            tuple(check_vector(p, f"points[{i}]", 2, unit="m") for i, p in enumerate(points)),
         )
-        durations = _vector(
-            self.durations,
-            "durations",
-            len(points),
-            unit="s",
-            what=f"one per segment, len(points) = {len(points)}",
-        )
-        for i, d in enumerate(durations):
-            _real(d, f"durations[{i}]", gt=0, unit="s")
-        _set(self, "durations", durations)
-        _set(self, "hold", _real(self.hold, "hold", ge=0, unit="s"))
+        what = f"one per segment, len(points) = {n}"
+        _set(self, "durations", check_vector(self.durations, "durations", n, unit="s", what=what))
+        _check(self)
 
     @property
     def duration(self) -> float:
@@ -718,16 +823,11 @@ class JointMotion:
 
     Constructed as ``JointMotion(q_goal, duration, hold=0.0)``; ``duration`` is the motion
     time, stored as :attr:`motion_duration`; the :attr:`duration` property is the total time.
-
-    Attributes:
-        q_goal: goal joint angles [rad], one per joint (checked by :class:`Config`).
-        motion_duration: time of the motion [s] (the ``duration`` constructor argument).
-        hold: time the goal is held after the motion [s].
     """
 
-    q_goal: tuple[float, ...]
-    motion_duration: float
-    hold: float = 0.0
+    q_goal: tuple[float, ...] = _joints("q_goal_deg", "rad", "goal joint angles")
+    motion_duration: float = _duration("time of the quintic motion from `initial.q_deg`")
+    hold: float = _key(0.0, "s", "time the goal is held afterwards", _real(ge=0))
     kind: ClassVar[str] = "joint"
 
     def __init__(
@@ -743,17 +843,17 @@ class JointMotion:
         self.__post_init__()
 
     def __post_init__(self) -> None:
-        q_goal = _vector(self.q_goal, "q_goal", unit="rad")
-        if not q_goal:
-            _fail("q_goal", "must have at least one entry", [])
-        _set(self, "q_goal", q_goal)
-        _set(self, "motion_duration", _real(self.motion_duration, "duration", gt=0, unit="s"))
-        _set(self, "hold", _real(self.hold, "hold", ge=0, unit="s"))
+        _check(self)
 
     @property
     def duration(self) -> float:
         """Total duration: motion plus hold [s]."""
         return self.motion_duration + self.hold
+
+
+def _derived(doc: str) -> Any:
+    """The inherited ``q_goal`` of a motion that is not a move to a goal (not in the file)."""
+    return _key((), "rad", doc, compare=False, repr_=False, file=False)
 
 
 @dataclass(frozen=True, init=False)
@@ -767,16 +867,15 @@ class SpinUp(JointMotion):  # type: ignore[misc]  # own __init__: field order is
 
     Constructed as ``SpinUp(rate, duration, hold=0.0)``.  A ``SpinUp`` is a
     :class:`JointMotion` (a prescribed joint motion: only the flexural equations (8) are
-    integrated); its inherited ``q_goal`` is unused (empty).
-
-    Attributes:
-        rate: final rates ``W_j`` [rad/s], one per joint (checked by :class:`Config`).
-        motion_duration: the spin-up time ``T`` [s] (the ``duration`` constructor argument).
-        hold: time run at the constant rate after the spin-up [s].
+    integrated).
     """
 
-    q_goal: tuple[float, ...] = field(default=(), repr=False, compare=False)
-    rate: tuple[float, ...] = ()
+    q_goal: tuple[float, ...] = _derived("unused (empty)")
+    motion_duration: float = _duration("spin-up time T")
+    hold: float = _key(0.0, "s", "time at the constant rate W afterwards", _real(ge=0))
+    rate: tuple[float, ...] = _joints(
+        "rate_deg_s", "rad/s", "final rates W (**one number: joint 1 only**)", scalar="first"
+    )
     kind: ClassVar[str] = "spinup"
 
     def __init__(
@@ -792,14 +891,6 @@ class SpinUp(JointMotion):  # type: ignore[misc]  # own __init__: field order is
         _motion_init(self, duration, motion_duration, hold)
         self.__post_init__()
 
-    def __post_init__(self) -> None:
-        rate = _vector(self.rate, "rate", unit="rad/s")
-        if not rate:
-            _fail("rate", "must have at least one entry", [])
-        _set(self, "rate", rate)
-        _set(self, "motion_duration", _real(self.motion_duration, "duration", gt=0, unit="s"))
-        _set(self, "hold", _real(self.hold, "hold", ge=0, unit="s"))
-
 
 @dataclass(frozen=True, init=False)
 class JointTable(JointMotion):  # type: ignore[misc]  # own __init__: field order is free
@@ -814,19 +905,28 @@ class JointTable(JointMotion):  # type: ignore[misc]  # own __init__: field orde
 
     Constructed as ``JointTable(times, q, hold=0.0)`` or from a Python function with
     :meth:`from_callable` (sampled, then interpolated).  A ``JointTable`` is a
-    :class:`JointMotion` (a prescribed joint motion); its inherited ``q_goal`` is the last
-    sample.
-
-    Attributes:
-        times: sample times [s], ``times[0] = 0``, strictly increasing, at least 2.
-        q: joint angles [rad] at each sample, one row per time, one entry per joint.
-        motion_duration: the last sample time [s].
-        hold: time after the last sample [s].
+    :class:`JointMotion` (a prescribed joint motion).
     """
 
-    q_goal: tuple[float, ...] = field(default=(), repr=False, compare=False)
-    times: tuple[float, ...] = ()
-    q: tuple[tuple[float, ...], ...] = ()
+    q_goal: tuple[float, ...] = _derived("the last sample")
+    motion_duration: float = _key(0.0, "s", "the last sample time", file=False)
+    hold: float = _key(0.0, "s", "time after the last sample", _real(ge=0))
+    times: tuple[float, ...] = _key(
+        MISSING,
+        "s",
+        "sample times (or `file`) from `0`, increasing, at least 2",
+        _vector(),
+        shown="-",
+    )
+    q: tuple[tuple[float, ...], ...] = _key(
+        MISSING,
+        "rad",
+        "joint angles: one row per time, one entry per joint (with `times`)",
+        key="q_deg",
+        per_joint=True,
+        type="array of arrays",
+        shown="-",
+    )
     kind: ClassVar[str] = "table"
 
     def __init__(
@@ -838,46 +938,40 @@ class JointTable(JointMotion):  # type: ignore[misc]  # own __init__: field orde
         self.__post_init__()
 
     def __post_init__(self) -> None:
-        times = _vector(self.times, "times", unit="s")
+        _check(self)
+        times = self.times
         if len(times) < 2:
-            _fail("times", "must have at least 2 samples", list(times))
+            fail("times", "must have at least 2 samples", list(times))
         if times[0] != 0.0:
-            _fail("times[0]", "must be 0 (the table starts the run)", times[0])
+            fail("times[0]", "must be 0 (the table starts the run)", times[0])
         for k in range(1, len(times)):
             if not times[k] > times[k - 1]:
-                _fail(f"times[{k}]", f"must be greater than times[{k - 1}] [s]", times[k])
-        rows = _as_list(self.q)
+                fail(f"times[{k}]", f"must be greater than times[{k - 1}] [s]", times[k])
+        rows = as_list(self.q)
         if rows is None or len(rows) != len(times):
-            _fail("q", f"must have one row per sample time ({len(times)} rows)", self.q)
-        assert rows is not None
-        first = _vector(rows[0], "q[0]", unit="rad")
+            fail("q", f"must have one row per sample time ({len(times)} rows)", self.q)
+        first = check_vector(rows[0], "q[0]", unit="rad")
         if not first:
-            _fail("q[0]", "must have at least one entry (one per joint)", [])
+            fail("q[0]", "must have at least one entry (one per joint)", [])
         q = tuple(
-            _vector(r, f"q[{k}]", len(first), unit="rad", what="one per joint")
+            check_vector(r, f"q[{k}]", len(first), unit="rad", what="one per joint")
             for k, r in enumerate(rows)
         )
-        _set(self, "times", times)
         _set(self, "q", q)
         _set(self, "q_goal", q[-1])
         _set(self, "motion_duration", times[-1])
-        _set(self, "hold", _real(self.hold, "hold", ge=0, unit="s"))
 
     @classmethod
     def from_callable(
-        cls,
-        fn: Callable[[float], Sequence[float]],
-        duration: float,
-        step: float,
-        hold: float = 0.0,
+        cls, fn: Callable[[float], Sequence[float]], duration: float, step: float, hold: float = 0.0
     ) -> JointTable:
         """Sample ``q = fn(t)`` [rad] every ``step`` [s] over ``[0, duration]`` into a table.
 
         The motion is the table's spline through the samples, not ``fn`` itself: with a step
         well below the shortest period of interest the two differ by O(step^4 q'''').
         """
-        step = _real(step, "step", gt=0, unit="s")
-        duration = _real(duration, "duration", gt=0, unit="s")
+        step = check_real(step, "step", gt=0, unit="s")
+        duration = check_real(duration, "duration", gt=0, unit="s")
         n = max(2, int(math.ceil(duration / step - 1e-9)) + 1)
         times = [duration * k / (n - 1) for k in range(n)]
         return cls(times, [tuple(float(v) for v in fn(t)) for t in times], hold)
@@ -892,6 +986,9 @@ TASK_KINDS: Mapping[str, type] = MappingProxyType(
         for cls in (AccelerationProfile, LinePath, WaypointPath, JointMotion, SpinUp, JointTable)
     }
 )
+
+
+_TASK = _instance(tuple(TASK_KINDS.values()), "a task or None")
 
 
 # --------------------------------------------------------------------------------------------
@@ -978,19 +1075,19 @@ def _freeze_param(value: object, field_: str) -> object:
     if isinstance(value, numbers.Integral):
         return int(value)
     if isinstance(value, numbers.Real):
-        return _real(value, field_)
+        return check_real(value, field_)
     if isinstance(value, Mapping):
         out = {}
         for k, v in value.items():
-            _str(k, f"{field_} key")
+            check_str(k, f"{field_} key")
             out[k] = _freeze_param(v, f"{field_}.{k}")
         return FrozenMap(out)
-    items = _as_list(value)
+    items = as_list(value)
     if items is not None:
         return tuple(_freeze_param(v, f"{field_}[{i}]") for i, v in enumerate(items))
     raise InvalidConfig(
         f"{field_} must be a plain value (number, string, boolean, array or table), "
-        f"got {_typed(value)}",
+        f"got {typed(value)}",
         field=field_,
         value=value,
     )
@@ -1000,72 +1097,70 @@ def _freeze_param(value: object, field_: str) -> object:
 class StrategySpec:
     """Which redundancy-resolution strategy to use and its parameters.
 
-    The name is checked against the strategy registry when the strategy is built, not here.
-
-    Attributes:
-        name: strategy name, e.g. ``"pseudoinverse"``, ``"vibration_mobility"``.
-        params: read-only mapping (a :class:`FrozenMap`) of plain values (numbers, strings,
-            booleans, tuples, read-only mappings); a parameter error names the parameter key
-            (``xi_c ...``).
+    ``params`` is a read-only mapping (a :class:`FrozenMap`) of plain values (numbers,
+    strings, booleans, tuples, read-only mappings); a parameter error names the parameter key
+    (``xi_c ...``).
     """
 
-    name: str = "pseudoinverse"
-    params: Mapping[str, object] = field(default_factory=dict)
+    name: str = _key(
+        "pseudoinverse", "", "the strategy's registry name, checked when it is built", _NAME
+    )
+    params: Mapping[str, object] = _key(
+        MISSING,
+        "",
+        "a parameter of the strategy (`xi_c = 0.7`), checked by the strategy",
+        factory=dict,
+        key="*",
+        type="number, string, bool, array or table",
+    )
 
     def __post_init__(self) -> None:
-        _str(self.name, "name", nonempty=True)
+        _check(self)
         if not isinstance(self.params, Mapping):
-            _fail("params", "must be a mapping of parameter name to value", self.params)
+            fail("params", "must be a mapping of parameter name to value", self.params)
         out: dict[str, object] = {}
         for key, value in self.params.items():
-            _str(key, "params key")
+            check_str(key, "params key")
             if key == "name":
-                _fail("name", "is the strategy name, not a parameter", value)
+                fail("name", "is the strategy name, not a parameter", value)
             out[key] = _freeze_param(value, key)
         _set(self, "params", FrozenMap(out))
 
 
 @dataclass(frozen=True)
 class SimulationSpec:
-    """How to integrate the motion.
+    """How to integrate the motion (``t_end`` ``None``: the task's duration)."""
 
-    Attributes:
-        dt: time step [s] (output step for ``"adaptive"``).
-        t_end: end time [s]; ``None`` uses the task's duration.
-        scheme: ``"paper"``, ``"rk4"`` or ``"adaptive"``.
-        qd_max: divergence bound on every joint speed magnitude [rad/s].
-        feedback: ``(kp [1/s^2], kd [1/s])`` end-effector feedback gains, both ``>= 0``;
-            ``(0, 0)`` is the paper's open loop.
-        rtol: relative tolerance of the ``"adaptive"`` scheme.
-        atol: absolute tolerance of the ``"adaptive"`` scheme.
-    """
-
-    dt: float = 1e-3
-    t_end: float | None = None
-    scheme: str = "paper"
-    qd_max: float = math.radians(3600.0)
-    feedback: tuple[float, float] = (0.0, 0.0)
-    rtol: float = 1e-8
-    atol: float = 1e-10
+    dt: float = _key(1e-3, "s", "time step (output step for `adaptive`)", _POSITIVE)
+    t_end: float | None = _key(
+        None, "s", "end time (at least `dt`)", _POSITIVE, shown="the task's duration"
+    )
+    scheme: str = _key("paper", "", '`"paper"`, `"rk4"` or `"adaptive"`', _choice(SCHEMES))
+    qd_max: float = _key(
+        math.radians(3600.0),
+        "rad/s",
+        "divergence bound on joint speeds",
+        _POSITIVE,
+        key="qd_max_deg_s",
+    )
+    feedback: tuple[float, float] = _key(
+        (0.0, 0.0), "", "feedback gains `[kp [1/s^2], kd [1/s]]` (zero: open loop)", _GAINS
+    )
+    rtol: float = _key(1e-8, "", "relative tolerance of `adaptive`", _real(gt=0, lt=1))
+    atol: float = _key(1e-10, "", "absolute tolerance of `adaptive`", _POSITIVE)
 
     def __post_init__(self) -> None:
-        dt = _real(self.dt, "dt", gt=0, unit="s")
-        _set(self, "dt", dt)
+        _check(self)
         if self.t_end is not None:
-            t_end = _real(self.t_end, "t_end", gt=0, unit="s")
-            if t_end < dt:
-                _fail("t_end", f"must be >= dt = {dt!r} [s]", t_end)
-            check_steps(t_end, dt)
-            _set(self, "t_end", t_end)
-        _choice(self.scheme, "scheme", SCHEMES)
-        _set(self, "qd_max", _real(self.qd_max, "qd_max", gt=0, unit="rad/s"))
-        _set(
-            self,
-            "feedback",
-            _vector(self.feedback, "feedback", 2, ge=0, what="kp [1/s^2], kd [1/s]"),
-        )
-        _set(self, "rtol", _real(self.rtol, "rtol", gt=0, lt=1))
-        _set(self, "atol", _real(self.atol, "atol", gt=0))
+            if self.t_end < self.dt:
+                fail("t_end", f"must be >= dt = {self.dt!r} [s]", self.t_end)
+            check_steps(self.t_end, self.dt)
+
+
+def _limit(key: str, unit: str, doc: str, **options: Any) -> Any:
+    """A field of :class:`JointLimits`: one number (every joint) or one entry per joint."""
+    check = _vector(**options)
+    return _key(None, unit, doc, check, key=key, per_joint=True, scalar="every")
 
 
 @dataclass(frozen=True)
@@ -1075,40 +1170,31 @@ class JointLimits:
     A run whose joint positions, speeds, accelerations or torques leave these bounds ends with
     status ``"limit exceeded"`` (which limit, which joint, when); the ``qp`` strategy keeps to
     them.  Each vector has one entry per joint.
-
-    Attributes:
-        q_min, q_max: joint position bounds [rad], ``q_min < q_max``.
-        qd: joint speed bounds |q'| <= qd [rad/s], > 0.
-        qdd: joint acceleration bounds |q''| <= qdd [rad/s^2], > 0.
-        tau: joint torque bounds |tau| <= tau [N m], > 0.
     """
 
-    q_min: tuple[float, ...] | None = None
-    q_max: tuple[float, ...] | None = None
-    qd: tuple[float, ...] | None = None
-    qdd: tuple[float, ...] | None = None
-    tau: tuple[float, ...] | None = None
+    q_min: tuple[float, ...] | None = _limit(
+        "q_min_deg", "rad", "lower joint position bound (`q_min < q_max`)"
+    )
+    q_max: tuple[float, ...] | None = _limit("q_max_deg", "rad", "upper joint position bound")
+    qd: tuple[float, ...] | None = _limit(
+        "qd_deg_s", "rad/s", "joint speed bound, `|q'| <= qd`", all_gt=0
+    )
+    qdd: tuple[float, ...] | None = _limit(
+        "qdd_deg_s2", "rad/s^2", "joint acceleration bound, `|q''| <= qdd`", all_gt=0
+    )
+    tau: tuple[float, ...] | None = _limit(
+        "tau_Nm", "N m", "joint torque bound on the torques of eq. (10), `|tau| <= tau`", all_gt=0
+    )
 
     def __post_init__(self) -> None:
-        for name, unit in (("q_min", "rad"), ("q_max", "rad")):
-            v = getattr(self, name)
-            if v is not None:
-                _set(self, name, _vector(v, name, unit=unit))
-        for name, unit in (("qd", "rad/s"), ("qdd", "rad/s^2"), ("tau", "N m")):
-            v = getattr(self, name)
-            if v is not None:
-                v = _vector(v, name, unit=unit)
-                for x in v:
-                    if not x > 0:
-                        _fail(name, f"entries must be > 0 [{unit}]", list(v))
-                _set(self, name, v)
+        _check(self)
         if self.q_min is not None and self.q_max is not None:
             if len(self.q_min) != len(self.q_max):
                 n_min = len(self.q_min)
-                _fail("q_max", f"must have as many entries as q_min ({n_min})", self.q_max)
+                fail("q_max", f"must have as many entries as q_min ({n_min})", self.q_max)
             for k, (lo, hi) in enumerate(zip(self.q_min, self.q_max, strict=True)):
                 if not lo < hi:
-                    _fail(
+                    fail(
                         "q_max",
                         f"must exceed q_min at every joint; joint {k + 1} has "
                         f"q_min = {math.degrees(lo):.6g} deg >= q_max = {math.degrees(hi):.6g} deg",
@@ -1132,71 +1218,68 @@ class JointLimits:
         return out
 
 
+#: Model-file keys of the :class:`JointLimits` fields (angles in degrees in the file).
+LIMIT_KEYS: Mapping[str, str] = MappingProxyType({k.name: k.key for k in schema(JointLimits)})
+
+
 def _deg_list(values: Sequence[float]) -> list[float]:
     """Radians -> degrees for display, shortest decimal form."""
     return [float(f"{math.degrees(v):.12g}") for v in values]
+
+
+def _table(cls: type, doc: str, default: Any = MISSING) -> Any:
+    """A top-level table of the model file: the field of :class:`Config` holding its spec."""
+    return _key(MISSING, "", doc, factory=default, table=cls)
 
 
 @dataclass(frozen=True)
 class Config:
     """A complete run description: arm, initial state, task, strategy and simulation.
 
-    ``source`` and ``text`` (the file path and its text, when loaded from a file) are not
-    part of equality or hashing.
-
-    Attributes:
-        arm: the arm.
-        initial: initial state; one entry per joint.
-        task: the desired motion, or ``None`` (model-only files).
-        strategy: redundancy-resolution strategy.
-        simulation: integration settings.
-        limits: joint position, speed, acceleration and torque limits (none by default).
-        source: where the configuration came from (file path), or ``""``.
-        text: the file text, or ``""``.
+    Each field but ``source`` and ``text`` is a top-level table of the model file; ``source``
+    and ``text`` are not part of equality or hashing.
     """
 
-    arm: Arm
-    initial: InitialState
-    task: Task | None = None
-    strategy: StrategySpec = field(default_factory=StrategySpec)
-    simulation: SimulationSpec = field(default_factory=SimulationSpec)
-    limits: JointLimits = field(default_factory=JointLimits)
-    source: str = field(default="", compare=False)
-    text: str = field(default="", compare=False, repr=False)
+    arm: Arm = _table(Arm, "the arm: links, payload, gravity")
+    initial: InitialState = _table(InitialState, "initial joint angles and speeds")
+    task: Task | None = _key(None, "", "desired motion; absent: no task (model-only files)", _TASK)
+    strategy: StrategySpec = _table(
+        StrategySpec, "redundancy-resolution strategy (default `pseudoinverse`)", StrategySpec
+    )
+    simulation: SimulationSpec = _table(
+        SimulationSpec, "time step, integration scheme, divergence bound", SimulationSpec
+    )
+    limits: JointLimits = _table(
+        JointLimits, "joint position, speed, acceleration, torque limits", JointLimits
+    )
+    source: str = _key(
+        "", "", 'the model file\'s path, or `""`', check_str, compare=False, file=False
+    )
+    text: str = _key(
+        "", "", 'the model file\'s text, or `""`', check_str, compare=False, repr_=False, file=False
+    )
 
     def __post_init__(self) -> None:
-        _instance(self.arm, "arm", Arm, "an Arm")
-        _instance(self.initial, "initial", InitialState, "an InitialState")
-        if self.task is not None:
-            _instance(self.task, "task", tuple(TASK_KINDS.values()), "a task or None")
-        _instance(self.strategy, "strategy", StrategySpec, "a StrategySpec")
-        _instance(self.simulation, "simulation", SimulationSpec, "a SimulationSpec")
-        _instance(self.limits, "limits", JointLimits, "a JointLimits")
-        _str(self.source, "source")
-        _str(self.text, "text")
+        _check(self)
         n = self.arm.n_joints
         what = f"one per joint of the {n}-joint arm"
-        checks = [("initial.q_deg", self.initial.q), ("initial.qd_deg_s", self.initial.qd)]
-        if isinstance(self.task, SpinUp):
-            checks.append(("task.rate_deg_s", self.task.rate))
-        elif isinstance(self.task, JointTable):
-            checks.append(("task.q_deg[0]", self.task.q[0]))
-        elif isinstance(self.task, JointMotion):
-            checks.append(("task.q_goal_deg", self.task.q_goal))
-        for lname, key in LIMIT_KEYS.items():
-            lv = getattr(self.limits, lname)
-            if lv is not None:
-                checks.append((f"limits.{key}", lv))
-        for name, values in checks:
-            assert values is not None
-            if len(values) != n:
-                shown = _deg_list(values) if "_deg" in name else list(values)
-                raise InvalidConfig(
-                    f"{name} must have {_entries(n)} ({what}), got {_entries(len(values))}: "
-                    f"{_show(shown)}",
-                    field=name,
-                    value=shown,
-                )
+        for table in schema(Config)[1:]:
+            spec = getattr(self, table.name)
+            for k in schema(type(spec)) if table.file and spec is not None else ():
+                values = getattr(spec, k.name)
+                name = f"{table.key}.{k.key}"
+                if not k.per_joint or values is None:
+                    continue
+                if values and isinstance(values[0], tuple):  # rows: the first one
+                    values, name = values[0], name + "[0]"
+                if len(values) != n:
+                    shown = _deg_list(values) if k.degrees else list(values)
+                    raise InvalidConfig(
+                        f"{name} must have {entries(n)} ({what}), got {entries(len(values))}: "
+                        f"{show(shown)}",
+                        field=name,
+                        value=shown,
+                    )
 
     @property
     def t_end(self) -> float | None:
@@ -1204,3 +1287,16 @@ class Config:
         if self.simulation.t_end is not None:
             return self.simulation.t_end
         return self.task.duration if self.task is not None else None
+
+
+def _document(cls: type) -> None:
+    """Append the ``Attributes`` section of a spec's docstring, written from its keys."""
+    lines = [
+        f"        {k.name}: {k.meaning}{f' [{k.unit}]' if k.unit else ''}." for k in schema(cls)
+    ]
+    cls.__doc__ = f"{(cls.__doc__ or '').rstrip()}\n\n    Attributes:\n" + "\n".join(lines)
+
+
+_ARM = (Material, Section, Link, Payload, Arm, InitialState)
+for _spec in (*_ARM, *TASK_KINDS.values(), StrategySpec, SimulationSpec, JointLimits, Config):
+    _document(_spec)
