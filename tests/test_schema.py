@@ -2,7 +2,7 @@
 
 Round trips (load -> dump -> load is the identity) for every example and for configs built in
 code with a non-default value in every field; every field of every spec read and written; the
-one validation toolkit (flexarm._validate).
+docs' key tables as the metadata writes them; the one validation toolkit (flexarm._validate).
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ from pathlib import Path
 import pytest
 
 from flexarm import _validate
-from flexarm.config import dumps, from_dict, load, loads, to_dict
+from flexarm.config import dumps, from_dict, load, loads, schema_markdown, to_dict
 from flexarm.exceptions import InvalidConfig
 from flexarm.spec import (
     TASK_KINDS,
@@ -236,6 +236,23 @@ def test_required_keys_and_their_messages() -> None:
     del d["arm"]["links"][1]["material"]["E"]
     with pytest.raises(InvalidConfig, match=r"^arm\.links\[1\]\.material\.E is required"):
         from_dict(d)
+
+
+# --------------------------------------------------------------------------------------------
+# the docs
+# --------------------------------------------------------------------------------------------
+
+
+def test_docs_key_tables_are_generated_from_the_schema() -> None:
+    """docs/model-file.md holds every key table exactly as schema_markdown() writes it."""
+    text = (ROOT / "docs" / "model-file.md").read_text(encoding="utf-8")
+    tables = schema_markdown().strip().split("\n\n")
+    assert len(tables) == 1 + len(SPECS) - 1  # the top-level tables, then one per spec
+    for table in tables:
+        assert table in text, table.splitlines()[2]
+    for cls in SPECS[1:]:
+        for k in schema(cls):
+            assert not k.file or k.key == "*" or f"| `{k.key}` |" in text, k.key
 
 
 def test_python_docstrings_list_every_field() -> None:

@@ -1,9 +1,9 @@
 """Model files: TOML text <-> :class:`~flexarm.spec.Config`.
 
-The file layout is documented in ``docs/model-file.md``; ``examples/paper.toml`` is the
-source paper's arm.  The reader and the writer are generic over the specs' field metadata
-(:class:`flexarm.spec.Key`): a table's keys, units, defaults, required keys and degree
-conversions are stated once, on its spec.
+The file layout is documented in ``docs/model-file.md`` (its key tables written by
+:func:`schema_markdown`); ``examples/paper.toml`` is the source paper's arm.  The reader and
+the writer are generic over the specs' field metadata (:class:`flexarm.spec.Key`): a table's
+keys, units, defaults, required keys and degree conversions are stated once, on its spec.
 Angles are degrees in the file (keys ending in ``_deg`` / ``_deg_s`` / ``_deg_s2``) and
 radians in the specs.  Every error is an :class:`~flexarm.exceptions.InvalidConfig` naming the
 field by its full path in the file (``arm.links[2].section.width``) and the offending value;
@@ -11,7 +11,7 @@ unknown keys are errors listing the valid keys and suggesting the closest one.
 
 The functions: :func:`load` (a file), :func:`loads` (text), :func:`from_dict` (a parsed file),
 :func:`to_dict` and :func:`dumps` (a Config as a dict or TOML text), :func:`apply_overrides`
-and :func:`unset_keys` (``--set`` and ``--unset``).
+and :func:`unset_keys` (``--set`` and ``--unset``), :func:`schema_markdown` (the docs' tables).
 """
 
 from __future__ import annotations
@@ -19,6 +19,7 @@ from __future__ import annotations
 import copy
 import difflib
 import functools
+import json
 import math
 import os
 import re
@@ -32,7 +33,11 @@ import tomli_w
 
 from flexarm._validate import (
     at,
+    check_bool,
     check_choice,
+    check_int,
+    check_real,
+    check_str,
     check_table,
     check_vector,
     fail,
@@ -49,10 +54,16 @@ from flexarm.spec import (
     AccelerationProfile,
     Arm,
     Config,
+    InitialState,
+    JointLimits,
     JointTable,
     Key,
     Link,
     Material,
+    Payload,
+    Section,
+    SimulationSpec,
+    StrategySpec,
     Task,
     schema,
 )
@@ -66,6 +77,7 @@ __all__ = [
     "load",
     "loads",
     "packaged_config",
+    "schema_markdown",
     "to_dict",
 ]
 
@@ -192,6 +204,15 @@ _READERS: Mapping[tuple[type, str], Callable[[Key, Any, str, int], Any]] = {
     (AccelerationProfile, "segments"): _read_segments,
     (JointTable, "q"): _read_rows,
 }
+
+#: The ``file`` key of a ``table`` task, read into ``times`` and ``q_deg`` (for the docs).
+_FILE = Key(
+    "file",
+    doc="a CSV file (relative to the model file): a header line, then "
+    "`t [s], q1 .. qn [deg]` per line",
+    check=check_str,
+    shown="-",
+)
 
 
 def _table_file(table: dict[str, Any], n: int, base: Path | None) -> dict[str, Any]:
@@ -495,6 +516,54 @@ def _hashable(value: object) -> bool:
     except TypeError:
         return False
     return True
+
+
+#: The type of a value that each check accepts, for the docs (any other: a string).
+_TYPES: Mapping[object, str] = {check_real: "number", check_int: "integer", check_bool: "bool"}
+
+
+def _toml(value: object) -> str:
+    """A value as TOML text, on one line."""
+    if isinstance(value, list):
+        return "[" + ", ".join(_toml(v) for v in value) + "]"
+    return json.dumps(value) if isinstance(value, (bool, str)) else repr(value)
+
+
+def _doc_row(k: Key) -> tuple[str, ...]:
+    func = getattr(k.check, "func", k.check)
+    if k.type or k.table:
+        kind = k.type or "table"
+    elif func is check_vector:
+        pair = getattr(k.check, "keywords", {}).get("n") == 2
+        kind = "[number, number]" if pair else "array of numbers"
+        kind = "number or array of numbers" if k.scalar else kind
+    else:
+        kind = _TYPES.get(func, "string")
+    if k.key == "*":
+        return ("any other key", kind, "", "", k.doc)
+    if k.shown or k.required:
+        default = k.shown or "required"
+    else:
+        default = "-" if k.default is None else f"`{_toml(_file_value(k.default, k.degrees))}`"
+    return (f"`{k.key}`", kind, k.file_unit, default, k.meaning)
+
+
+def schema_markdown() -> str:
+    """The key tables of docs/model-file.md, in its order, from the specs' keys (``Key``)."""
+    top = ["| table | required | content |", "|---|---|---|"]
+    top += [
+        f"| `[{k.key}]` | {'yes' if k.required else 'no'} | {k.doc} |" for k in _file_keys(Config)
+    ]
+    out = ["\n".join(top)]
+    specs = (Arm, Payload, Link, Material, Section, InitialState, *TASK_KINDS.values())
+    for cls in (*specs, StrategySpec, SimulationSpec, JointLimits):
+        rows = [_doc_row(k) for k in _file_keys(cls)]
+        if cls is JointTable:
+            rows.insert(0, _doc_row(_FILE))
+        lines = ["| key | type | unit | default | meaning |", "|---|---|---|---|---|"]
+        lines += ["| " + " | ".join(c.replace("|", "\\|") for c in row) + " |" for row in rows]
+        out.append("\n".join(lines))
+    return "\n\n".join(out) + "\n"
 
 
 # --------------------------------------------------------------------------------------------
