@@ -646,6 +646,10 @@ def unset_keys(d: Mapping[str, Any], keys: Sequence[str]) -> dict[str, Any]:
     return out
 
 
+def _refuse(override: str, here: str, reason: str) -> NoReturn:
+    raise InvalidConfig(f"override {override!r}: {reason}", field=here, value=override)
+
+
 def apply_overrides(d: Mapping[str, Any], overrides: Sequence[str]) -> dict[str, Any]:
     """Apply ``dotted.path=value`` overrides to a model-file dict.
 
@@ -679,46 +683,19 @@ def apply_overrides(d: Mapping[str, Any], overrides: Sequence[str]) -> dict[str,
         value = _parse_value(raw)
         node: Any = out
         for j, step in enumerate(steps):
-            here = _show_path(steps[: j + 1])
-            last = j == len(steps) - 1
-            if isinstance(step, str):
-                if not isinstance(node, dict):
-                    parent = _show_path(steps[:j])
-                    raise InvalidConfig(
-                        f"override {override!r}: {parent} is not a table, got {show(node)}",
-                        field=here,
-                        value=override,
-                    )
-                if last:
-                    node[step] = value
-                elif step not in node:
-                    if isinstance(steps[j + 1], int):
-                        raise InvalidConfig(
-                            f"override {override!r}: {here} does not exist, cannot index it",
-                            field=here,
-                            value=override,
-                        )
-                    node[step] = {}
-                    node = node[step]
-                else:
-                    node = node[step]
+            here, parent = _show_path(steps[: j + 1]), _show_path(steps[:j])
+            if isinstance(step, str) and not isinstance(node, dict):
+                _refuse(override, here, f"{parent} is not a table, got {show(node)}")
+            if isinstance(step, int) and not isinstance(node, list):
+                _refuse(override, here, f"{parent} is not an array, got {show(node)}")
+            if isinstance(step, int) and step >= len(node):
+                _refuse(override, here, f"{here} is out of range, {parent} has {len(node)} entries")
+            if j == len(steps) - 1:
+                node[step] = value
+            elif isinstance(step, str) and step not in node:
+                if isinstance(steps[j + 1], int):
+                    _refuse(override, here, f"{here} does not exist, cannot index it")
+                node = node.setdefault(step, {})
             else:
-                parent = _show_path(steps[:j])
-                if not isinstance(node, list):
-                    raise InvalidConfig(
-                        f"override {override!r}: {parent} is not an array, got {show(node)}",
-                        field=here,
-                        value=override,
-                    )
-                if step >= len(node):
-                    raise InvalidConfig(
-                        f"override {override!r}: {here} is out of range, {parent} has "
-                        f"{len(node)} entries",
-                        field=here,
-                        value=override,
-                    )
-                if last:
-                    node[step] = value
-                else:
-                    node = node[step]
+                node = node[step]
     return out
