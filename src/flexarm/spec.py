@@ -48,6 +48,7 @@ from flexarm._validate import (
     typed,
 )
 from flexarm.exceptions import InvalidConfig
+from flexarm.schemes import CONFIG_SCHEMES
 
 __all__ = [
     "MATERIALS",
@@ -92,7 +93,8 @@ MODE_SHAPES: tuple[str, ...] = ("auto", "clamped-free", "clamped-loaded")
 #: Allowed values of :attr:`Arm.truncation` (docs/method.md, "Consistent truncation").
 TRUNCATIONS: tuple[str, ...] = ("quadratic", "kinetic-quartic")
 #: Allowed values of :attr:`SimulationSpec.scheme`.
-SCHEMES: tuple[str, ...] = ("paper", "rk4", "adaptive")
+#: The schemes a model file can select (the registry, :mod:`flexarm.schemes`, states them).
+SCHEMES: tuple[str, ...] = CONFIG_SCHEMES
 #: Largest modes per flexible link: the stiffening integrals hold 8 modes^4 bytes per link
 #: (800 MB at 100 modes) and a build at 100 modes takes seconds.
 MAX_MODES = 100
@@ -1127,6 +1129,9 @@ class StrategySpec:
         _set(self, "params", FrozenMap(out))
 
 
+_SCHEME_DOC = ", ".join(f'`"{s}"`' for s in SCHEMES[:-1]) + f' or `"{SCHEMES[-1]}"`'
+
+
 @dataclass(frozen=True)
 class SimulationSpec:
     """How to integrate the motion (``t_end`` ``None``: the task's duration)."""
@@ -1135,7 +1140,7 @@ class SimulationSpec:
     t_end: float | None = _key(
         None, "s", "end time (at least `dt`)", _POSITIVE, shown="the task's duration"
     )
-    scheme: str = _key("paper", "", '`"paper"`, `"rk4"` or `"adaptive"`', _choice(SCHEMES))
+    scheme: str = _key("paper", "", _SCHEME_DOC, _choice(SCHEMES))
     qd_max: float = _key(
         math.radians(3600.0),
         "rad/s",
