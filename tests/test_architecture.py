@@ -1,4 +1,4 @@
-"""The package's structure: imports run one way (no circles), the studies stay in their wing.
+"""The package's structure: imports run one way (no circles, down the layers), studies in a wing.
 
 The import graph is read from the source with ``ast``; every ``import`` counts, those inside
 functions and under ``TYPE_CHECKING`` included (docs/architecture.md, "The house").
@@ -37,7 +37,9 @@ def import_graph() -> dict[str, set[str]]:
                     parts = mod.split(".") if is_pkg else mod.split(".")[:-1]
                     parts = parts[: len(parts) - node.level + 1]
                     base = ".".join([*parts, base] if base else parts)
-                names = [base] + [f"{base}.{a.name}" for a in node.names]
+                subs = [f"{base}.{a.name}" for a in node.names]
+                # ``from flexarm import outputs`` imports the module, not the package's names
+                names = subs if all(s in mods for s in subs) else [base, *subs]
             for name in names:
                 while name and name not in mods:
                     name = name.rpartition(".")[0]
@@ -90,3 +92,51 @@ def test_the_circle_finder_finds_a_circle():
     """The check can fail: a two-module loop and a self-contained chain."""
     assert circles({"a": {"b"}, "b": {"a"}, "c": {"a"}}) == [["a", "b"]]
     assert circles({"a": {"b"}, "b": set()}) == []
+
+
+#: The layers, in the order a run flows through them (docs/architecture.md, "The house"): a
+#: module may import its own layer and those before it.  The Result is a data type below the
+#: runner (the runner fills it; it imports no core); outputs derives from a run's states with
+#: the kernels and hands the Result its lazy groups, so the runner can use it.
+LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
+    ("base", ("exceptions", "_version", "_types", "_validate", "_io", "_jit", "_schema")),
+    ("spec", ("spec", "config", "tasks", "tasks.specs")),
+    ("model", ("beam", "model")),
+    ("kernels", ("_aot", "_linalg", "kinematics", "dynamics", "modal", "tasks.compiled")),
+    ("strategies", ("strategies", "strategies.*", "shaping")),
+    ("step", ("step",)),
+    ("schemes", ("schemes", "schemes.*")),
+    ("result", ("results",)),
+    ("outputs", ("outputs", "limits")),
+    ("runner", ("runner",)),
+    ("edges", ("metrics", "plotting", "report")),
+    ("studies", ("studies", "studies.*")),
+    ("cli", ("cli", "", "_compile")),
+)
+
+#: The one import against the flow: the model-file reader checks ``simulation.scheme`` against
+#: the scheme registry's names (``flexarm.schemes`` imports nothing heavy).
+UPWARD = {("flexarm.spec", "flexarm.schemes")}
+
+
+def layer_of(module: str) -> int:
+    """The index in :data:`LAYERS` of a module of the package."""
+    rel = module.removeprefix(PKG).removeprefix(".")
+    for i, (_, members) in enumerate(LAYERS):
+        for m in members:
+            if rel == m or (m.endswith(".*") and rel.startswith(m[:-1])):
+                return i
+    raise AssertionError(f"{module} is in no layer: add it to LAYERS")
+
+
+def test_every_module_has_a_layer_and_imports_run_down_them():
+    """Imports run down the layers, but for the one named upward import."""
+    edges = import_graph()
+    upward = {(m, d) for m, deps in edges.items() for d in deps if layer_of(d) > layer_of(m)}
+    assert upward == UPWARD
+
+
+def test_the_layer_check_can_fail():
+    """A kernel importing the runner would run upward."""
+    assert layer_of("flexarm.kinematics") < layer_of("flexarm.runner")
+    assert layer_of("flexarm.strategies.qp") < layer_of("flexarm.step")

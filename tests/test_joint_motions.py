@@ -16,7 +16,7 @@ from scipy.interpolate import CubicSpline
 from flexarm.config import dumps, load, loads
 from flexarm.exceptions import InvalidConfig
 from flexarm.spec import JointMotion, JointTable, SpinUp
-from flexarm.tasks import JOINT_SPINUP, JOINT_TABLE, compile_task
+from flexarm.tasks.compiled import JOINT_SPINUP, JOINT_TABLE, compile_task
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 ARM = (EXAMPLES / "paper.toml").read_text().split("[task]")[0]

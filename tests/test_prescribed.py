@@ -21,7 +21,7 @@ import flexarm  # noqa: E402
 from flexarm import kinematics as kin  # noqa: E402
 from flexarm.runner import simulate  # noqa: E402
 from flexarm.spec import JointMotion, SimulationSpec  # noqa: E402
-from flexarm.tasks import compile_task  # noqa: E402
+from flexarm.tasks.compiled import compile_task  # noqa: E402
 
 PAPER = os.path.join(os.path.dirname(__file__), os.pardir, "examples", "paper.toml")
 DQ_DEG = (30.0, -40.0, 50.0)

@@ -13,6 +13,7 @@ import pandas as pd
 import pytest
 import xarray as xr
 
+from flexarm._io import atomic_path, atomic_write_text
 from flexarm.exceptions import FlexarmError
 from flexarm.results import (
     OPTIONAL_ATTRS,
@@ -20,8 +21,6 @@ from flexarm.results import (
     REQUIRED_ATTRS,
     VAR_DIMS,
     Result,
-    atomic_path,
-    atomic_write_text,
 )
 
 DOCS = Path(__file__).resolve().parents[1] / "docs" / "results.md"

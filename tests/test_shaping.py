@@ -28,7 +28,7 @@ from flexarm.runner import start_task
 from flexarm.shaping import design, first_mode, residual_vibration, shape
 from flexarm.spec import AccelerationProfile, LinePath, WaypointPath
 from flexarm.strategies import make
-from flexarm.tasks import compile_task, task_acc_into
+from flexarm.tasks.compiled import compile_task, task_acc_into
 
 PAPER = Path(__file__).resolve().parents[1] / "examples" / "paper.toml"
 

@@ -10,7 +10,7 @@ from flexarm.exceptions import FlexarmWarning, UnreachableTask
 from flexarm.runner import simulate, start_task
 from flexarm.spec import LinePath, SimulationSpec
 from flexarm.strategies import make
-from flexarm.tasks import compile_task
+from flexarm.tasks.compiled import compile_task
 from helpers import built_arm, rod
 
 

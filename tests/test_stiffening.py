@@ -25,7 +25,7 @@ from flexarm import kinematics as kin  # noqa: E402
 from flexarm.dynamics import dynamics, flexural_accelerations  # noqa: E402
 from flexarm.runner import simulate  # noqa: E402
 from flexarm.spec import JointMotion, SimulationSpec  # noqa: E402
-from flexarm.tasks import compile_task  # noqa: E402
+from flexarm.tasks.compiled import compile_task  # noqa: E402
 from helpers import built_arm, rod  # noqa: E402
 
 PAPER = os.path.join(os.path.dirname(__file__), os.pardir, "examples", "paper.toml")

@@ -11,7 +11,7 @@ from flexarm.runner import simulate
 from flexarm.spec import AccelerationProfile, SimulationSpec
 from flexarm.step import resolve, step_context
 from flexarm.strategies import available, make
-from flexarm.tasks import compile_task
+from flexarm.tasks.compiled import compile_task
 from helpers import built_arm, random_state, rod
 
 STRATEGIES = ["pseudoinverse", "vibration", "vibration_mobility"]

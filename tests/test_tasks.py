@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from flexarm.spec import AccelerationProfile, JointMotion, LinePath, WaypointPath
-from flexarm.tasks import compile_task, min_jerk
+from flexarm.tasks.compiled import compile_task, min_jerk
 
 
 def test_min_jerk_is_rest_to_rest():

@@ -21,13 +21,12 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numpy.typing import NDArray
 
 from flexarm._jit import matrix_view, njit
+from flexarm._types import FloatArray, IntArray
 
-FloatArray = NDArray[np.float64]
 #: A scratch arena: a float buffer and the position of its first free entry (:func:`take`).
-Arena = tuple[FloatArray, NDArray[np.int64]]
+Arena = tuple[FloatArray, IntArray]
 
 #: Default absolute singular-value floor [same unit as the matrix entries].
 ATOL = 1e-10

@@ -49,6 +49,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from flexarm._types import FloatArray
 from flexarm.exceptions import InvalidConfig
 
 __all__ = [
@@ -120,7 +121,7 @@ def _count(name: str, value: object, minimum: int = 1) -> int:
     return v
 
 
-def _readonly(a: ArrayLike) -> NDArray[np.float64]:
+def _readonly(a: ArrayLike) -> FloatArray:
     """Return a C-contiguous float64 copy of ``a`` marked read-only."""
     arr = np.array(a, dtype=np.float64, copy=True, order="C")
     arr.setflags(write=False)
@@ -130,7 +131,7 @@ def _readonly(a: ArrayLike) -> NDArray[np.float64]:
 # --------------------------------------------------------------------------- #
 # frequency equations
 # --------------------------------------------------------------------------- #
-def _sech(z: NDArray[np.float64] | float) -> NDArray[np.float64]:
+def _sech(z: FloatArray | float) -> FloatArray:
     """``1 / cosh z`` without overflow, for ``z >= 0``."""
     e = np.exp(-np.abs(z))
     return 2.0 * e / (1.0 + e * e)
@@ -141,7 +142,7 @@ def _clamped_free_fn(z: float) -> float:
     return float(np.cos(z) + _sech(z))
 
 
-def _clamped_mass_fn(z: ArrayLike, mu: float, j: float) -> NDArray[np.float64]:
+def _clamped_mass_fn(z: ArrayLike, mu: float, j: float) -> FloatArray:
     """Half the clamped-mass boundary determinant divided by ``cosh z`` [-].
 
     Args:
@@ -162,7 +163,7 @@ def _clamped_mass_fn(z: ArrayLike, mu: float, j: float) -> NDArray[np.float64]:
     return sech + c + M * (c * th - s) - J * (c * th + s) + M * J * (sech - c)
 
 
-def _clamped_mass_scale(z: ArrayLike, mu: float, j: float) -> NDArray[np.float64]:
+def _clamped_mass_scale(z: ArrayLike, mu: float, j: float) -> FloatArray:
     """Magnitude scale of :func:`_clamped_mass_fn` (for relative residuals) [-]."""
     z = np.asarray(z, dtype=np.float64)
     M = mu * z
@@ -239,7 +240,7 @@ def _brent(f: Callable[[float], float], a: float, b: float) -> float:
     raise ValueError(f"Brent's method did not converge in [{a!r}, {c!r}]")  # pragma: no cover
 
 
-def clamped_free_roots(n: int) -> NDArray[np.float64]:
+def clamped_free_roots(n: int) -> FloatArray:
     """First ``n`` roots ``z = beta L`` of the cantilever equation ``1 + cos z cosh z = 0``.
 
     The roots are found numerically (Brent's method) from the equivalent, well-conditioned
@@ -262,7 +263,7 @@ def clamped_free_roots(n: int) -> NDArray[np.float64]:
     return roots
 
 
-def clamped_mass_roots(n: int, mu: float, j: float) -> NDArray[np.float64]:
+def clamped_mass_roots(n: int, mu: float, j: float) -> FloatArray:
     """First ``n`` roots ``z = beta L`` of a cantilever carrying a tip body.
 
     The tip body has mass ``m_t`` and rotary inertia ``J_t`` about the tip point; the boundary
@@ -327,9 +328,7 @@ def clamped_mass_roots(n: int, mu: float, j: float) -> NDArray[np.float64]:
 # --------------------------------------------------------------------------- #
 # stable mode shapes in the dimensionless coordinate u = beta x
 # --------------------------------------------------------------------------- #
-def _coefficients(
-    z: NDArray[np.float64], mu: float
-) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+def _coefficients(z: FloatArray, mu: float) -> tuple[FloatArray, FloatArray]:
     """Mode-shape ratio ``sigma`` and the growing-exponential weight ``g = (1 - sigma) e^z``.
 
     ``sigma`` is taken from the shear condition ``W''' + mu z W = 0`` at ``u = z``, whose
@@ -355,12 +354,12 @@ def _coefficients(
 
 
 def _unit_shape(
-    u: NDArray[np.float64],
-    z: NDArray[np.float64],
-    sigma: NDArray[np.float64],
-    g: NDArray[np.float64],
+    u: FloatArray,
+    z: FloatArray,
+    sigma: FloatArray,
+    g: FloatArray,
     deriv: int,
-) -> NDArray[np.float64]:
+) -> FloatArray:
     """Un-normalised ``d^k W / du^k`` of ``W = cosh u - cos u - sigma (sinh u - sin u)``.
 
     Args:
@@ -388,9 +387,7 @@ def _unit_shape(
     return hyp + trig
 
 
-def _unit_norm_integral(
-    z: NDArray[np.float64], sigma: NDArray[np.float64], g: NDArray[np.float64]
-) -> NDArray[np.float64]:
+def _unit_norm_integral(z: FloatArray, sigma: FloatArray, g: FloatArray) -> FloatArray:
     """``int_0^z W(u)^2 du`` for every mode [-].
 
     For ``z >= 1`` the closed form (valid for any solution of ``W'''' = W`` with
@@ -437,13 +434,13 @@ class ModeSet:
     L: float
     rhoA: float
     EI: float
-    z: NDArray[np.float64]
+    z: FloatArray
     tip_mass: float = 0.0
     tip_inertia: float = 0.0
     kind: ModeKind = "clamped-free"
-    _sigma: NDArray[np.float64] = field(init=False, repr=False, compare=False)
-    _g: NDArray[np.float64] = field(init=False, repr=False, compare=False)
-    _scale: NDArray[np.float64] = field(init=False, repr=False, compare=False)
+    _sigma: FloatArray = field(init=False, repr=False, compare=False)
+    _g: FloatArray = field(init=False, repr=False, compare=False)
+    _scale: FloatArray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         """Validate the fields and precompute the normalised shape coefficients."""
@@ -570,17 +567,17 @@ class ModeSet:
         return int(self.z.size)
 
     @property
-    def beta(self) -> NDArray[np.float64]:
+    def beta(self) -> FloatArray:
         """Wavenumbers ``beta_a = z_a / L`` [1/m], shape (n,)."""
         return self.z / self.L
 
     @property
-    def omega(self) -> NDArray[np.float64]:
+    def omega(self) -> FloatArray:
         """Natural angular frequencies ``beta^2 sqrt(EI / rhoA)`` [rad/s], shape (n,)."""
         return self.beta**2 * math.sqrt(self.EI / self.rhoA)
 
     @property
-    def frequency_hz(self) -> NDArray[np.float64]:
+    def frequency_hz(self) -> FloatArray:
         """Natural frequencies ``omega / (2 pi)`` [Hz], shape (n,)."""
         return self.omega / (2.0 * math.pi)
 
@@ -595,7 +592,7 @@ class ModeSet:
         return self.tip_inertia / (self.rhoA * self.L**3)
 
     # ----------------------------------------------------------------- evaluation
-    def shape(self, x: ArrayLike, deriv: int = 0) -> NDArray[np.float64]:
+    def shape(self, x: ArrayLike, deriv: int = 0) -> FloatArray:
         """Mode shapes or their derivatives ``d^k phi_a / dx^k`` at the abscissae ``x``.
 
         Args:
@@ -624,7 +621,7 @@ class ModeSet:
         W = _unit_shape(u, self.z[ex], self._sigma[ex], self._g[ex], k)
         return (self._scale * beta**k)[ex] * W
 
-    def _check_x(self, x: ArrayLike) -> NDArray[np.float64]:
+    def _check_x(self, x: ArrayLike) -> FloatArray:
         """Validate abscissae against ``[0, L]`` and clip rounding excursions."""
         try:
             xa = np.asarray(x, dtype=np.float64)
@@ -665,9 +662,7 @@ def default_n_quad(modes: ModeSet | None) -> int:
     return QUAD_ORDER * n_panels
 
 
-def _panels(
-    L: float, n_quad: int
-) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+def _panels(L: float, n_quad: int) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Composite Gauss-Legendre rule on ``[0, L]`` organised by panels.
 
     Args:
@@ -691,7 +686,7 @@ def _panels(
     return edges, x, w
 
 
-def quadrature(L: float, n_quad: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+def quadrature(L: float, n_quad: int) -> tuple[FloatArray, FloatArray]:
     """Composite Gauss-Legendre nodes and weights on ``[0, L]``.
 
     Args:
@@ -727,7 +722,7 @@ def _pairs(n: int) -> tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.intp]
     return ia, ib, ip
 
 
-def _integration_weights(m: int, xi: NDArray[np.float64]) -> NDArray[np.float64]:
+def _integration_weights(m: int, xi: FloatArray) -> FloatArray:
     """Weights ``A[i, j] = int_{-1}^{xi_i} l_j(s) ds`` of the ``m``-point Gauss interpolant.
 
     ``l_j`` is the Lagrange polynomial of degree ``m - 1`` through the Gauss-Legendre nodes
@@ -756,8 +751,8 @@ def _integration_weights(m: int, xi: NDArray[np.float64]) -> NDArray[np.float64]
 
 
 def _slope_products(
-    modes: ModeSet, edges: NDArray[np.float64], m: int
-) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.intp]]:
+    modes: ModeSet, edges: FloatArray, m: int
+) -> tuple[FloatArray, FloatArray, NDArray[np.intp]]:
     """``phi_a' phi_b'`` (pairs ``a <= b``) on the panel nodes and its cumulative panel integrals.
 
     Args:
@@ -781,9 +776,7 @@ def _slope_products(
     return F, C, ip
 
 
-def _S_nodes(
-    F: NDArray[np.float64], C: NDArray[np.float64], edges: NDArray[np.float64]
-) -> NDArray[np.float64]:
+def _S_nodes(F: FloatArray, C: FloatArray, edges: FloatArray) -> FloatArray:
     """Packed ``S_ab`` at every panel node, shape (n_pairs, P * m) [1/m].
 
     The nodes are in the order of :func:`_panels`; ``F`` and ``C`` come from
@@ -799,11 +792,11 @@ def _S_nodes(
 
 def _S_points(
     modes: ModeSet,
-    C: NDArray[np.float64],
-    edges: NDArray[np.float64],
+    C: FloatArray,
+    edges: FloatArray,
     m: int,
-    x: NDArray[np.float64],
-) -> NDArray[np.float64]:
+    x: FloatArray,
+) -> FloatArray:
     """Packed ``S_ab`` at arbitrary ``x`` in ``[0, L]``, shape (n_pairs, len(x)) [1/m].
 
     ``S(x) = S(edge_p) + int_{edge_p}^x phi_a' phi_b'`` with ``p`` the panel holding ``x``;
@@ -825,7 +818,7 @@ def _S_points(
     return C[:, p] + partial[:, ia, ib].T
 
 
-def S_at(modes: ModeSet, x: ArrayLike, n_quad: int | None = None) -> NDArray[np.float64]:
+def S_at(modes: ModeSet, x: ArrayLike, n_quad: int | None = None) -> FloatArray:
     """Foreshortening kernel ``S_ab(x) = int_0^x phi_a'(s) phi_b'(s) ds`` [1/m].
 
     Args:
@@ -880,17 +873,17 @@ class LinkIntegrals:
     m: float
     s1: float
     J0: float
-    sphi: NDArray[np.float64]
-    xphi: NDArray[np.float64]
-    Mpp: NDArray[np.float64]
-    Kpp: NDArray[np.float64]
-    phiL: NDArray[np.float64]
-    dphiL: NDArray[np.float64]
-    SL: NDArray[np.float64]
-    Sbar: NDArray[np.float64]
-    XS: NDArray[np.float64]
-    T3: NDArray[np.float64]
-    T4: NDArray[np.float64]
+    sphi: FloatArray
+    xphi: FloatArray
+    Mpp: FloatArray
+    Kpp: FloatArray
+    phiL: FloatArray
+    dphiL: FloatArray
+    SL: FloatArray
+    Sbar: FloatArray
+    XS: FloatArray
+    T3: FloatArray
+    T4: FloatArray
 
     def __post_init__(self) -> None:
         """Store every array as a read-only float64 copy."""

@@ -567,9 +567,10 @@ def map_(
         import numpy as np
         import pandas as pd
 
+        from flexarm._io import atomic_path
         from flexarm.model import build
         from flexarm.plotting import plot_self_motion_map, save_figure
-        from flexarm.results import Result, atomic_path
+        from flexarm.results import Result
         from flexarm.studies.selfmotion import self_motion_map
 
         cfg = _load(config, set_)
@@ -761,9 +762,9 @@ def linearize(
     with _friendly_errors():
         import numpy as np
 
+        from flexarm._io import atomic_path
         from flexarm.exceptions import InvalidConfig
         from flexarm.model import build
-        from flexarm.results import atomic_path
         from flexarm.studies.linearize import linearize as lin
 
         _check_out(out)

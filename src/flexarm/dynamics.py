@@ -26,13 +26,11 @@ from __future__ import annotations
 from typing import NamedTuple, cast
 
 import numpy as np
-from numpy.typing import NDArray
 
 from flexarm._jit import njit
+from flexarm._types import FloatArray, IntArray
 from flexarm.kinematics import chain, chain_into, rot
 from flexarm.model import ArmModel
-
-FloatArray = NDArray[np.float64]
 
 #: The scratch arrays of :func:`dynamics_into` (see :func:`workspace`).
 Workspace = tuple[
@@ -49,7 +47,7 @@ Workspace = tuple[
     FloatArray,
     FloatArray,
     FloatArray,
-    NDArray[np.int64],
+    IntArray,
     FloatArray,
     FloatArray,
 ]

@@ -25,13 +25,11 @@ import math
 from typing import NamedTuple, cast
 
 import numpy as np
-from numpy.typing import NDArray
 
 from flexarm._jit import njit
+from flexarm._types import FloatArray
 from flexarm.exceptions import InvalidConfig
 from flexarm.model import ArmModel, BuiltArm
-
-FloatArray = NDArray[np.float64]
 
 #: 90-degree rotation: d/dt R(theta) = theta' E R(theta).
 E2 = np.array([[0.0, -1.0], [1.0, 0.0]])

@@ -11,11 +11,9 @@ import math
 from typing import NamedTuple
 
 import numpy as np
-from numpy.typing import NDArray
 
+from flexarm._types import FloatArray
 from flexarm.spec import JointLimits
-
-FloatArray = NDArray[np.float64]
 
 #: Relative tolerance of the check (a value at its bound is within it).
 RTOL = 1e-9

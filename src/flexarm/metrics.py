@@ -29,7 +29,8 @@ import numpy as np
 import pandas as pd
 from numpy.typing import ArrayLike
 
-from flexarm.results import Result, atomic_write_text
+from flexarm._io import atomic_write_text
+from flexarm.results import Result
 
 __all__ = ["compare", "save_summary", "summarize", "summary_to_json", "to_jsonable"]
 

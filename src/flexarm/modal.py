@@ -19,15 +19,13 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numpy.typing import NDArray
 
 from flexarm._jit import njit
 from flexarm._linalg import Arena, gen_eigh_a, no_arena, svd, sym_eigh, take, take1
+from flexarm._types import FloatArray
 from flexarm.dynamics import dynamics
 from flexarm.exceptions import SimulationError
 from flexarm.model import ArmModel
-
-FloatArray = NDArray[np.float64]
 
 
 @njit

@@ -17,14 +17,11 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
-from numpy.typing import NDArray
 
+from flexarm._types import FloatArray, IntArray
 from flexarm.beam import LinkIntegrals, ModeSet, link_integrals
 from flexarm.exceptions import InvalidConfig
 from flexarm.spec import Arm, Config
-
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
 
 
 class ArmModel(NamedTuple):

@@ -29,19 +29,17 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numpy.typing import NDArray
 
 from flexarm._aot import entry
 from flexarm._jit import njit
 from flexarm._linalg import no_arena, norm2, rank_abs, singular_values_2xn
+from flexarm._types import FloatArray
 from flexarm.kinematics import chain_into, forward, jacobian
 from flexarm.modal import coupling_index, modal_coordinates_a, modes, task_matrix_a, tip_gains_a
 from flexarm.model import ArmModel, BuiltArm, build_cached
 from flexarm.results import GROUPS, Result
 from flexarm.step import flexural_acc, make_work, prepare, torques
-from flexarm.tasks import TaskArrays, task_eval
-
-FloatArray = NDArray[np.float64]
+from flexarm.tasks.compiled import TaskArrays, task_eval
 
 #: Absolute floor for the rank of A in the outputs [sqrt(kg) m].
 A_ATOL = 1e-9

@@ -22,7 +22,8 @@ from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 
-from flexarm.results import Result, atomic_path
+from flexarm._io import atomic_path
+from flexarm.results import Result
 
 if TYPE_CHECKING:  # pragma: no cover
     import pandas as pd

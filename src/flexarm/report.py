@@ -19,8 +19,9 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from flexarm._io import atomic_write_text
 from flexarm.metrics import summarize
-from flexarm.results import Result, atomic_write_text
+from flexarm.results import Result
 
 __all__ = [
     "COLLAPSE_RATIO",

@@ -17,13 +17,11 @@ nothing; the derived outputs come from the callback the runner hands it (:mod:`f
 
 from __future__ import annotations
 
-import contextlib
 import json
 import math
 import os
 import re
-import tempfile
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, NamedTuple
 
@@ -31,6 +29,7 @@ import numpy as np
 import pandas as pd
 import xarray as xr
 
+from flexarm._io import atomic_path
 from flexarm.exceptions import FlexarmError
 
 if TYPE_CHECKING:
@@ -53,9 +52,6 @@ __all__ = [
     "Var",
     "VAR_DIMS",
     "Result",
-    "atomic_path",
-    "atomic_write_bytes",
-    "atomic_write_text",
     "csv_columns",
 ]
 
@@ -207,81 +203,6 @@ _JSON_ATTRS = ("strategy_params", "warnings")
 # --------------------------------------------------------------------------------------------
 # atomic file writing
 # --------------------------------------------------------------------------------------------
-def _default_file_mode() -> int:
-    """Permission bits a newly created file gets under the current umask."""
-    mask = os.umask(0o022)
-    os.umask(mask)
-    return 0o666 & ~mask
-
-
-_FILE_MODE = _default_file_mode()
-
-
-@contextlib.contextmanager
-def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
-    """Yield a temporary path next to ``path`` that is renamed onto ``path`` on success.
-
-    The temporary file lives in the same directory (so :func:`os.replace` is an atomic rename)
-    and keeps the destination's suffix (so writers that pick the format from the extension,
-    e.g. ``Figure.savefig`` or ``PillowWriter``, still work).  If the ``with`` body raises, the
-    temporary file is removed and the destination, old file or none, is left untouched.  The
-    parent directory must exist.
-
-    Args:
-        path: destination file.
-
-    Yields:
-        The temporary path to write to (it already exists, empty).
-    """
-    dest = Path(path)
-    fd, tmp_name = tempfile.mkstemp(
-        prefix=f".{dest.stem}.", suffix=f".tmp{dest.suffix}", dir=dest.parent
-    )
-    os.close(fd)
-    tmp = Path(tmp_name)
-    try:
-        yield tmp
-        os.chmod(tmp, _FILE_MODE)
-        os.replace(tmp, dest)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            tmp.unlink()
-        raise
-
-
-def atomic_write_bytes(path: str | os.PathLike[str], data: bytes) -> Path:
-    """Write ``data`` to ``path`` atomically (temporary file, fsync, rename).
-
-    Args:
-        path: destination file; its directory must exist.
-        data: the bytes to write.
-
-    Returns:
-        The destination path.
-    """
-    dest = Path(path)
-    with atomic_path(dest) as tmp:
-        with open(tmp, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-    return dest
-
-
-def atomic_write_text(path: str | os.PathLike[str], text: str, encoding: str = "utf-8") -> Path:
-    """Write ``text`` to ``path`` atomically.
-
-    Args:
-        path: destination file; its directory must exist.
-        text: the text to write (newlines are written as given).
-        encoding: text encoding.
-
-    Returns:
-        The destination path.
-    """
-    return atomic_write_bytes(path, text.encode(encoding))
-
-
 # --------------------------------------------------------------------------------------------
 # attribute normalisation (Python types in memory, netCDF3-compatible types on disk)
 # --------------------------------------------------------------------------------------------

@@ -34,10 +34,10 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from numpy.typing import NDArray
 
 from flexarm._aot import entry
 from flexarm._linalg import singular_values_2xn
+from flexarm._types import FloatArray
 from flexarm._version import __version__
 from flexarm.exceptions import FlexarmWarning, InvalidConfig, SimulationError, UnreachableTask
 from flexarm.kinematics import forward, jacobian
@@ -49,7 +49,7 @@ from flexarm.schemes.base import Outcome, RunInputs, States
 from flexarm.spec import Config, JointLimits, JointMotion, SimulationSpec, check_steps
 from flexarm.strategies import Strategy, make
 from flexarm.strategies.base import Diagnostic
-from flexarm.tasks import (
+from flexarm.tasks.compiled import (
     CompiledJointMotion,
     Task,
     compile_task,
@@ -60,7 +60,6 @@ from flexarm.tasks import (
 if TYPE_CHECKING:
     from flexarm.limits import LimitHit
 
-FloatArray = NDArray[np.float64]
 Progress = Callable[[float], None]
 
 #: Rows per compiled call when a progress callback is given (about 100 updates a run).
@@ -120,7 +119,7 @@ class Plan:
 
     Attributes:
         built: the arm (:func:`flexarm.model.build`).
-        task: the compiled task (:func:`flexarm.tasks.compile_task`), shaped for an
+        task: the compiled task (:func:`flexarm.tasks.compiled.compile_task`), shaped for an
             input-shaping strategy.
         strategy: the strategy (None for a prescribed joint motion).
         scheme: the registered scheme (:mod:`flexarm.schemes`).
@@ -499,7 +498,7 @@ def simulate(
 
     Args:
         built: the compiled arm (:func:`flexarm.model.build`).
-        task: compiled task (:func:`flexarm.tasks.compile_task`); a joint-motion task
+        task: compiled task (:func:`flexarm.tasks.compiled.compile_task`); a joint-motion task
             prescribes q(t) and only the flexural equations (8) are integrated.
         strategy: the redundancy-resolution strategy (ignored for joint motion).
         q0: initial joint angles, (n_R,) [rad].

@@ -24,13 +24,12 @@ import math
 from typing import TypeVar
 
 import numpy as np
-from numpy.typing import NDArray
 
+from flexarm._types import FloatArray
 from flexarm.exceptions import InvalidConfig
 from flexarm.model import BuiltArm
-from flexarm.tasks import CompiledAcceleration, CompiledJointMotion, CompiledWaypoints
+from flexarm.tasks.compiled import CompiledAcceleration, CompiledJointMotion, CompiledWaypoints
 
-FloatArray = NDArray[np.float64]
 T_ = TypeVar("T_", bound=CompiledAcceleration | CompiledWaypoints | CompiledJointMotion)
 
 #: The shapers :func:`design` knows.
@@ -110,7 +109,7 @@ def shape(task: T_, delays: FloatArray, amplitudes: FloatArray) -> T_:
     the shapers (all sums of delays, products of amplitudes).
 
     Args:
-        task: a compiled task (:func:`flexarm.tasks.compile_task`).
+        task: a compiled task (:func:`flexarm.tasks.compiled.compile_task`).
         delays: (K,) [s], >= 0.
         amplitudes: (K,), summing to 1.
 

@@ -24,20 +24,32 @@ from __future__ import annotations
 
 import math
 import numbers
-from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
-from dataclasses import MISSING, dataclass, field, fields, replace
-from functools import partial
+from collections.abc import Iterable, Iterator, Mapping, Sequence
+from dataclasses import MISSING, dataclass, fields
 from types import MappingProxyType
-from typing import Any, ClassVar, TypeAlias
+from typing import Any, ClassVar
 
+from flexarm._schema import (
+    _COUNT,
+    _NAME,
+    _POSITIVE,
+    Key,
+    _check,
+    _choice,
+    _document,
+    _instance,
+    _joints,
+    _key,
+    _real,
+    _set,
+    _vector,
+    schema,
+)
 from flexarm._validate import (
-    DEGREE_SUFFIXES,
     as_list,
-    bounds,
     check_bool,
     check_choice,
     check_instance,
-    check_int,
     check_real,
     check_str,
     check_vector,
@@ -49,6 +61,16 @@ from flexarm._validate import (
 )
 from flexarm.exceptions import InvalidConfig
 from flexarm.schemes import CONFIG_SCHEMES
+from flexarm.tasks.specs import (
+    TASK_KINDS,
+    AccelerationProfile,
+    JointMotion,
+    JointTable,
+    LinePath,
+    SpinUp,
+    Task,
+    WaypointPath,
+)
 
 __all__ = [
     "MATERIALS",
@@ -92,7 +114,6 @@ SECTION_SHAPES: Mapping[str, tuple[str, ...]] = MappingProxyType(
 MODE_SHAPES: tuple[str, ...] = ("auto", "clamped-free", "clamped-loaded")
 #: Allowed values of :attr:`Arm.truncation` (docs/method.md, "Consistent truncation").
 TRUNCATIONS: tuple[str, ...] = ("quadratic", "kinetic-quartic")
-#: Allowed values of :attr:`SimulationSpec.scheme`.
 #: The schemes a model file can select (the registry, :mod:`flexarm.schemes`, states them).
 SCHEMES: tuple[str, ...] = CONFIG_SCHEMES
 #: Largest modes per flexible link: the stiffening integrals hold 8 modes^4 bytes per link
@@ -125,163 +146,8 @@ def check_steps(t_end: float, dt: float) -> None:
         )
 
 
-@dataclass(frozen=True)
-class Key:
-    """How a spec field is checked and appears in the model file (its ``metadata["key"]``).
-
-    Attributes:
-        key: the file key (default: the field name); a degree suffix (``_deg``, ``_deg_s``,
-            ``_deg_s2``): the file holds degrees, the spec radians; ``"*"``: every other key.
-        unit: SI unit of the field.
-        doc: what it is, one line (the docs add the check's bounds: :attr:`meaning`).
-        check: ``check(value, field[, unit=unit])`` checks and normalises a value (a check of
-            :mod:`flexarm._validate` with its bounds); ``None``: checked by hand.
-        need: what a required key holds, for its error (default: the doc and the unit); a
-            field without a default is required.
-        label: the name errors give the field in Python (default: the field name).
-        per_joint: one entry per joint (checked against the arm).
-        scalar: one number in the file is the value of ``"every"`` joint or of the ``"first"``.
-        sparse: written only when it differs from its default.
-        table: the spec class of the field's sub-table (the value is checked to be one).
-        type, shown: the docs' type and default columns (default: from check and default).
-        file: False for a field that is not a key of the file (derived, bookkeeping).
-        name, default: the field's name and default (``MISSING``: none; set by :func:`schema`).
-    """
-
-    key: str = ""
-    unit: str = ""
-    doc: str = ""
-    check: Callable[..., Any] | None = None
-    need: str = ""
-    label: str = ""
-    per_joint: bool = False
-    scalar: str = ""
-    sparse: bool = False
-    table: type | None = None
-    type: str = ""
-    shown: str = ""
-    file: bool = True
-    name: str = ""
-    default: Any = None
-
-    @property
-    def degrees(self) -> bool:
-        """True if the file gives this field in degrees (its key has a degree suffix)."""
-        return self.key.endswith(DEGREE_SUFFIXES)
-
-    @property
-    def file_unit(self) -> str:
-        """The unit in the model file: ``deg`` for ``rad`` where the key is in degrees."""
-        return self.unit.replace("rad", "deg") if self.degrees else self.unit
-
-    @property
-    def required(self) -> bool:
-        """True if the model file must give the key."""
-        return self.default is MISSING
-
-    @property
-    def needs(self) -> str:
-        """What a required key holds (for its error message)."""
-        choices = getattr(self.check, "keywords", {}).get("choices")
-        if choices and not self.need:
-            return "one of " + ", ".join(f'"{c}"' for c in choices)
-        unit = f" [{self.file_unit}]" if self.file_unit else ""
-        return self.need or (self.doc + unit).replace("`", "").replace("**", "")
-
-    @property
-    def meaning(self) -> str:
-        """The doc and the bounds of the check: ``joint to joint, in `(0, 1000]```."""
-        kw = getattr(self.check, "keywords", {})
-        func = getattr(self.check, "func", None)
-        text = bounds(kw.get("gt", kw.get("all_gt")), kw.get("ge"), kw.get("lt"), kw.get("le"))
-        if func not in (check_real, check_vector) or not text:
-            return self.doc
-        text = f"in `{text[4:]}`" if text.startswith(" in ") else f"`{text[1:]}`"
-        return f"{self.doc}, {'each ' if func is check_vector else ''}{text}"
-
-
-def _key(
-    default: Any = MISSING,
-    unit: str = "",
-    doc: str = "",
-    check: Callable[..., Any] | None = None,
-    *,
-    factory: Any = MISSING,
-    compare: bool = True,
-    repr_: bool = True,
-    **meta: Any,
-) -> Any:
-    """A dataclass field: its default, and its :class:`Key` (unit, doc, check and ``meta``).
-
-    A field with a ``table`` is checked to be an instance of that class.
-    """
-    table = meta.get("table")
-    if check is None and table is not None:
-        what = f"{'an' if table.__name__[0] in 'AEIOU' else 'a'} {table.__name__}"
-        check = _instance(table, what)
-    key = Key(unit=unit, doc=doc, check=check, **meta)
-    return field(
-        default=default, default_factory=factory, compare=compare, repr=repr_, metadata={"key": key}
-    )
-
-
-_SCHEMAS: dict[type, tuple[Key, ...]] = {}
-
-
-def schema(cls: type) -> tuple[Key, ...]:
-    """The :class:`Key` of every field of the spec class ``cls``, in field order."""
-    if cls not in _SCHEMAS:
-        keys = []
-        for f in fields(cls):
-            factory: Any = f.default_factory
-            default = f.default if factory is MISSING else factory()
-            k = f.metadata["key"]
-            k = replace(k, key=k.key or f.name, label=k.label or f.name, name=f.name)
-            keys.append(replace(k, default=default))
-        _SCHEMAS[cls] = tuple(keys)
-    return _SCHEMAS[cls]
-
-
-def _check(spec: object) -> None:
-    """Check and normalise every field of ``spec`` whose :class:`Key` has a check."""
-    for k in schema(type(spec)):
-        value = getattr(spec, k.name)
-        if k.check is not None and not (value is None and k.default is None):
-            _set(spec, k.name, k.check(value, k.label, **({"unit": k.unit} if k.unit else {})))
-
-
-def _set(obj: object, name: str, value: object) -> None:
-    """Assign a (normalised) field of a frozen dataclass in ``__post_init__``."""
-    object.__setattr__(obj, name, value)
-
-
-def _real(**bounds: Any) -> Callable[..., float]:
-    return partial(check_real, **bounds)
-
-
-def _vector(**options: Any) -> Callable[..., tuple[float, ...]]:
-    return partial(check_vector, **options)
-
-
-def _choice(choices: Iterable[str]) -> Callable[..., str]:
-    return partial(check_choice, choices=tuple(choices))
-
-
-def _instance(cls: type | tuple[type, ...], what: str) -> Callable[..., Any]:
-    return partial(check_instance, cls=cls, what=what)
-
-
-_NAME = partial(check_str, nonempty=True)
-_COUNT = partial(check_int, ge=0)
-_POSITIVE = _real(gt=0)
 _MASS = _real(ge=0, le=MAX_MASS)
 _GAINS = _vector(n=2, ge=0, what="kp [1/s^2], kd [1/s]")
-
-
-def _joints(key: str, unit: str, doc: str, default: Any = MISSING, **meta: Any) -> Any:
-    """A vector with one entry per joint, in degrees in the file (``key``) if ``unit`` is rad."""
-    check = _vector(nonempty=True)
-    return _key(default, unit, f"{doc}, one per joint", check, key=key, per_joint=True, **meta)
 
 
 # --------------------------------------------------------------------------------------------
@@ -674,322 +540,6 @@ class InitialState:
         _set(self, "qd", check_vector(qd, "qd", n, unit="rad/s", what="one per entry of q"))
 
 
-# --------------------------------------------------------------------------------------------
-# tasks
-# --------------------------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class AccelerationProfile:
-    """Piecewise-constant desired end-effector acceleration (the paper's task).
-
-    Segment ``k`` applies for ``until[k-1] <= t < until[k]`` (``until[-1] = 0``): its
-    ``segments`` are ``((until [s], (xdd, ydd) [m/s^2]), ...)``.
-    """
-
-    segments: tuple[tuple[float, tuple[float, float]], ...] = _key(
-        MISSING,
-        "",
-        "piecewise-constant end-effector acceleration `xdd` [m/s^2] (2 entries) from the "
-        "previous `until` (0 for the first) up to `until` [s]; `until > 0` and strictly "
-        "increasing",
-        type="array of inline tables `{ until, xdd }`",
-        need="an array of inline tables { until = [s], xdd = [ax, ay] [m/s^2] }",
-    )
-    kind: ClassVar[str] = "acceleration"
-
-    def __post_init__(self) -> None:
-        segs = as_list(self.segments)
-        pair_text = "(until [s], xdd [m/s^2])"
-        if not segs:
-            fail("segments", f"must be a non-empty sequence of {pair_text}", self.segments)
-        out = []
-        previous = 0.0
-        for i, seg in enumerate(segs):
-            pair = as_list(seg)
-            if pair is None or len(pair) != 2:
-                fail(f"segments[{i}]", f"must be a pair {pair_text}", seg)
-            t = check_real(pair[0], f"segments[{i}].until", gt=0, unit="s")
-            if i > 0 and not t > previous:
-                fail(
-                    f"segments[{i}].until",
-                    f"must be greater than the previous segment's until = {previous!r} [s] "
-                    "(end times strictly increasing)",
-                    t,
-                )
-            xdd = check_vector(pair[1], f"segments[{i}].xdd", 2, unit="m/s^2")
-            out.append((t, xdd))
-            previous = t
-        _set(self, "segments", tuple(out))
-
-    @property
-    def duration(self) -> float:
-        """Total duration: the last segment's end time [s]."""
-        return self.segments[-1][0]
-
-
-def _motion_init(
-    obj: object, duration: float | None, motion_duration: float | None, hold: float
-) -> None:
-    if duration is not None and motion_duration is not None and duration != motion_duration:
-        raise InvalidConfig(
-            "give either duration or motion_duration, not both", field="duration", value=duration
-        )
-    value = duration if duration is not None else motion_duration
-    if value is None:
-        fail("duration", "is required [s]", show_value=False)
-    _set(obj, "motion_duration", value)
-    _set(obj, "hold", hold)
-
-
-def _duration(doc: str) -> Any:
-    """``motion_duration``: the time of the motion, the file's (and constructor's) ``duration``."""
-    return _key(MISSING, "s", doc, _POSITIVE, key="duration", label="duration")
-
-
-@dataclass(frozen=True, init=False)
-class LinePath:
-    """Straight line from the start position to ``goal`` with minimum-jerk timing, then hold.
-
-    Constructed as ``LinePath(goal, duration, hold=0.0)`` where ``duration`` is the time of the
-    motion; it is stored as :attr:`motion_duration`, and the :attr:`duration` property is the
-    total time ``motion_duration + hold`` (like every task's ``duration``).
-    """
-
-    goal: tuple[float, float] = _key(MISSING, "m", "goal position in the base frame", _vector(n=2))
-    motion_duration: float = _duration("time of the motion (minimum-jerk timing)")
-    hold: float = _key(0.0, "s", "time the goal is held afterwards", _real(ge=0))
-    kind: ClassVar[str] = "line"
-
-    def __init__(
-        self,
-        goal: tuple[float, float],
-        duration: float | None = None,
-        hold: float = 0.0,
-        *,
-        motion_duration: float | None = None,
-    ) -> None:
-        _set(self, "goal", goal)
-        _motion_init(self, duration, motion_duration, hold)
-        self.__post_init__()
-
-    def __post_init__(self) -> None:
-        _check(self)
-
-    @property
-    def duration(self) -> float:
-        """Total duration: motion plus hold [s]."""
-        return self.motion_duration + self.hold
-
-
-@dataclass(frozen=True)
-class WaypointPath:
-    """Straight segments from the start position through each point, then hold.
-
-    Each segment has minimum-jerk timing and stops at its point; ``len(durations) ==
-    len(points)``.
-    """
-
-    points: tuple[tuple[float, float], ...] = _key(
-        MISSING, "m", "waypoints: segment `k` ends at `points[k]`", type="array of [x, y]"
-    )
-    durations: tuple[float, ...] = _key(
-        MISSING, "s", "one per segment, minimum-jerk, stopping at each point", _vector(gt=0)
-    )
-    hold: float = _key(0.0, "s", "time the last point is held", _real(ge=0))
-    kind: ClassVar[str] = "waypoints"
-
-    def __post_init__(self) -> None:
-        points = as_list(self.points)
-        if not points:
-            fail("points", "must be a non-empty array of [x, y] points [m]", self.points)
-        n = len(points)
-        _set(
-            self,
-            "points",
-            tuple(check_vector(p, f"points[{i}]", 2, unit="m") for i, p in enumerate(points)),
-        )
-        what = f"one per segment, len(points) = {n}"
-        _set(self, "durations", check_vector(self.durations, "durations", n, unit="s", what=what))
-        _check(self)
-
-    @property
-    def duration(self) -> float:
-        """Total duration: all segments plus hold [s]."""
-        return sum(self.durations) + self.hold
-
-
-@dataclass(frozen=True, init=False)
-class JointMotion:
-    """Quintic joint-space motion from the initial ``q`` to ``q_goal``, then hold (model checks).
-
-    Constructed as ``JointMotion(q_goal, duration, hold=0.0)``; ``duration`` is the motion
-    time, stored as :attr:`motion_duration`; the :attr:`duration` property is the total time.
-    """
-
-    q_goal: tuple[float, ...] = _joints("q_goal_deg", "rad", "goal joint angles")
-    motion_duration: float = _duration("time of the quintic motion from `initial.q_deg`")
-    hold: float = _key(0.0, "s", "time the goal is held afterwards", _real(ge=0))
-    kind: ClassVar[str] = "joint"
-
-    def __init__(
-        self,
-        q_goal: Sequence[float],
-        duration: float | None = None,
-        hold: float = 0.0,
-        *,
-        motion_duration: float | None = None,
-    ) -> None:
-        _set(self, "q_goal", q_goal)
-        _motion_init(self, duration, motion_duration, hold)
-        self.__post_init__()
-
-    def __post_init__(self) -> None:
-        _check(self)
-
-    @property
-    def duration(self) -> float:
-        """Total duration: motion plus hold [s]."""
-        return self.motion_duration + self.hold
-
-
-def _derived(doc: str) -> Any:
-    """The inherited ``q_goal`` of a motion that is not a move to a goal (not in the file)."""
-    return _key((), "rad", doc, compare=False, repr_=False, file=False)
-
-
-@dataclass(frozen=True, init=False)
-class SpinUp(JointMotion):  # type: ignore[misc]  # own __init__: field order is free
-    """Kane-Ryan-Banerjee spin-up of the joints from rest, then constant rate (model checks).
-
-    Joint ``j`` turns from its initial angle by
-    ``W_j / T (t^2 / 2 + (T / (2 pi))^2 (cos(2 pi t / T) - 1))`` for ``t <= T`` and at the
-    constant rate ``W_j`` afterwards (``W_j (t - T / 2)``); its acceleration
-    ``W_j / T (1 - cos(2 pi t / T))`` is continuous and zero at both ends of the spin-up.
-
-    Constructed as ``SpinUp(rate, duration, hold=0.0)``.  A ``SpinUp`` is a
-    :class:`JointMotion` (a prescribed joint motion: only the flexural equations (8) are
-    integrated).
-    """
-
-    q_goal: tuple[float, ...] = _derived("unused (empty)")
-    motion_duration: float = _duration("spin-up time T")
-    hold: float = _key(0.0, "s", "time at the constant rate W afterwards", _real(ge=0))
-    rate: tuple[float, ...] = _joints(
-        "rate_deg_s", "rad/s", "final rates W (**one number: joint 1 only**)", scalar="first"
-    )
-    kind: ClassVar[str] = "spinup"
-
-    def __init__(
-        self,
-        rate: Sequence[float],
-        duration: float | None = None,
-        hold: float = 0.0,
-        *,
-        motion_duration: float | None = None,
-    ) -> None:
-        _set(self, "rate", rate)
-        _set(self, "q_goal", ())
-        _motion_init(self, duration, motion_duration, hold)
-        self.__post_init__()
-
-
-@dataclass(frozen=True, init=False)
-class JointTable(JointMotion):  # type: ignore[misc]  # own __init__: field order is free
-    """Tabulated joint motion, interpolated with continuous acceleration (model checks).
-
-    The samples ``(times[k], q[k])`` are joined by a natural cubic spline per joint
-    (``scipy.interpolate.CubicSpline``, ``bc_type="natural"``: q, q', q'' continuous, q'' = 0
-    at both ends); after the last sample the joints go on at the spline's end rate (zero
-    acceleration, so q'' stays continuous), for ``hold`` seconds.  A table that ends at rest
-    holds its last angles.  ``times[0]`` must be 0 and ``q[0]`` the initial joint angles
-    (checked when the task is compiled).
-
-    Constructed as ``JointTable(times, q, hold=0.0)`` or from a Python function with
-    :meth:`from_callable` (sampled, then interpolated).  A ``JointTable`` is a
-    :class:`JointMotion` (a prescribed joint motion).
-    """
-
-    q_goal: tuple[float, ...] = _derived("the last sample")
-    motion_duration: float = _key(0.0, "s", "the last sample time", file=False)
-    hold: float = _key(0.0, "s", "time after the last sample", _real(ge=0))
-    times: tuple[float, ...] = _key(
-        MISSING,
-        "s",
-        "sample times (or `file`) from `0`, increasing, at least 2",
-        _vector(),
-        shown="-",
-    )
-    q: tuple[tuple[float, ...], ...] = _key(
-        MISSING,
-        "rad",
-        "joint angles: one row per time, one entry per joint (with `times`)",
-        key="q_deg",
-        per_joint=True,
-        type="array of arrays",
-        shown="-",
-    )
-    kind: ClassVar[str] = "table"
-
-    def __init__(
-        self, times: Sequence[float], q: Sequence[Sequence[float]], hold: float = 0.0
-    ) -> None:
-        _set(self, "times", times)
-        _set(self, "q", q)
-        _set(self, "hold", hold)
-        self.__post_init__()
-
-    def __post_init__(self) -> None:
-        _check(self)
-        times = self.times
-        if len(times) < 2:
-            fail("times", "must have at least 2 samples", list(times))
-        if times[0] != 0.0:
-            fail("times[0]", "must be 0 (the table starts the run)", times[0])
-        for k in range(1, len(times)):
-            if not times[k] > times[k - 1]:
-                fail(f"times[{k}]", f"must be greater than times[{k - 1}] [s]", times[k])
-        rows = as_list(self.q)
-        if rows is None or len(rows) != len(times):
-            fail("q", f"must have one row per sample time ({len(times)} rows)", self.q)
-        first = check_vector(rows[0], "q[0]", unit="rad")
-        if not first:
-            fail("q[0]", "must have at least one entry (one per joint)", [])
-        q = tuple(
-            check_vector(r, f"q[{k}]", len(first), unit="rad", what="one per joint")
-            for k, r in enumerate(rows)
-        )
-        _set(self, "q", q)
-        _set(self, "q_goal", q[-1])
-        _set(self, "motion_duration", times[-1])
-
-    @classmethod
-    def from_callable(
-        cls, fn: Callable[[float], Sequence[float]], duration: float, step: float, hold: float = 0.0
-    ) -> JointTable:
-        """Sample ``q = fn(t)`` [rad] every ``step`` [s] over ``[0, duration]`` into a table.
-
-        The motion is the table's spline through the samples, not ``fn`` itself: with a step
-        well below the shortest period of interest the two differ by O(step^4 q'''').
-        """
-        step = check_real(step, "step", gt=0, unit="s")
-        duration = check_real(duration, "duration", gt=0, unit="s")
-        n = max(2, int(math.ceil(duration / step - 1e-9)) + 1)
-        times = [duration * k / (n - 1) for k in range(n)]
-        return cls(times, [tuple(float(v) for v in fn(t)) for t in times], hold)
-
-
-#: Any task.
-Task: TypeAlias = AccelerationProfile | LinePath | WaypointPath | JointMotion | SpinUp | JointTable
-#: ``kind -> task class``.
-TASK_KINDS: Mapping[str, type] = MappingProxyType(
-    {
-        cls.kind: cls
-        for cls in (AccelerationProfile, LinePath, WaypointPath, JointMotion, SpinUp, JointTable)
-    }
-)
-
-
 _TASK = _instance(tuple(TASK_KINDS.values()), "a task or None")
 
 
@@ -1292,14 +842,6 @@ class Config:
         if self.simulation.t_end is not None:
             return self.simulation.t_end
         return self.task.duration if self.task is not None else None
-
-
-def _document(cls: type) -> None:
-    """Append the ``Attributes`` section of a spec's docstring, written from its keys."""
-    lines = [
-        f"        {k.name}: {k.meaning}{f' [{k.unit}]' if k.unit else ''}." for k in schema(cls)
-    ]
-    cls.__doc__ = f"{(cls.__doc__ or '').rstrip()}\n\n    Attributes:\n" + "\n".join(lines)
 
 
 _ARM = (Material, Section, Link, Payload, Arm, InitialState)

@@ -23,7 +23,6 @@ import math
 from typing import NamedTuple
 
 import numpy as np
-from numpy.typing import NDArray
 
 from flexarm._jit import njit
 from flexarm._linalg import (
@@ -34,14 +33,13 @@ from flexarm._linalg import (
     null_projector_into,
     pinv_2xn_into,
 )
+from flexarm._types import FloatArray
 from flexarm.dynamics import Workspace, dynamics_into, workspace
 from flexarm.kinematics import forward, jacobian, jacobian_and_jdot_into
 from flexarm.model import ArmModel
 from flexarm.strategies.base import StepArrays, StepContext, Strategy
 from flexarm.strategies.kernels import eps1_of, null_damping_into
-from flexarm.tasks import TaskArrays, task_acc_into, task_eval
-
-FloatArray = NDArray[np.float64]
+from flexarm.tasks.compiled import TaskArrays, task_acc_into, task_eval
 
 #: Absolute singular-value floor for J^+ [m/rad].
 J_ATOL = 1e-9

@@ -10,14 +10,12 @@ their own horizon, so the run does not depend on the output step.
 from __future__ import annotations
 
 import numpy as np
-from numpy.typing import NDArray
 
 from flexarm._aot import entry
+from flexarm._types import FloatArray
 from flexarm.schemes.base import Outcome, RunInputs, States
 from flexarm.schemes.rk4 import stage
 from flexarm.step import check_state, make_work
-
-FloatArray = NDArray[np.float64]
 
 
 def loop(inputs: RunInputs, states: States, n0: int = 0, n1: int = -1) -> Outcome:

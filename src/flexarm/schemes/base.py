@@ -9,13 +9,9 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
-import numpy as np
-from numpy.typing import NDArray
-
+from flexarm._types import FloatArray
 from flexarm.model import ArmModel
-from flexarm.tasks import TaskArrays
-
-FloatArray = NDArray[np.float64]
+from flexarm.tasks.compiled import TaskArrays
 
 
 class RunInputs(NamedTuple):

@@ -10,13 +10,11 @@ from __future__ import annotations
 from collections.abc import Callable
 
 import numpy as np
-from numpy.typing import NDArray
 
+from flexarm._types import FloatArray
 from flexarm.dynamics import accelerations
 from flexarm.exceptions import SimulationError
 from flexarm.model import ArmModel
-
-FloatArray = NDArray[np.float64]
 
 
 def forward_dynamics(

@@ -14,10 +14,10 @@ step's start.  Strategies see the scheme as ``qd_base = (q_{n-1} - q_{n-2}) / dt
 from __future__ import annotations
 
 import numpy as np
-from numpy.typing import NDArray
 
 from flexarm._jit import borrow, keep_alive, njit
 from flexarm._linalg import cho_solve_into, cholesky_into, copy_into
+from flexarm._types import FloatArray
 from flexarm.model import ArmModel
 from flexarm.schemes.base import Outcome, RunInputs, States
 from flexarm.step import (
@@ -28,9 +28,7 @@ from flexarm.step import (
     make_work,
 )
 from flexarm.strategies.base import Strategy
-from flexarm.tasks import task_eval
-
-FloatArray = NDArray[np.float64]
+from flexarm.tasks.compiled import task_eval
 
 
 @njit(inline="always")

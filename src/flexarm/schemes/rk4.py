@@ -11,10 +11,10 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numpy.typing import NDArray
 
 from flexarm._jit import borrow, keep_alive, njit
 from flexarm._linalg import copy_into
+from flexarm._types import FloatArray
 from flexarm.model import ArmModel
 from flexarm.schemes.base import Outcome, RunInputs, States
 from flexarm.step import (
@@ -25,9 +25,15 @@ from flexarm.step import (
     make_work,
 )
 from flexarm.strategies.base import Strategy
-from flexarm.tasks import TaskArrays
+from flexarm.tasks.compiled import TaskArrays
 
-FloatArray = NDArray[np.float64]
+
+@njit(inline="always")
+def rk4_sum(
+    y: FloatArray, k1: FloatArray, k2: FloatArray, k3: FloatArray, k4: FloatArray, dt: float
+) -> FloatArray:
+    """The classical Runge-Kutta update ``y + dt / 6 (k1 + 2 k2 + 2 k3 + k4)``: THE RK4 formula."""
+    return y + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
 
 
 @njit
@@ -175,11 +181,10 @@ def loop(inputs: RunInputs, states: States, n0: int, n1: int) -> tuple[int, int,
             work,
             scratch,
         )
-        c = dt / 6.0
-        q1 = q + c * (qd + 2.0 * qd2 + 2.0 * qd3 + qd4)
-        qd1 = qd + c * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
-        d1 = d + c * (dd + 2.0 * dd2 + 2.0 * dd3 + dd4)
-        dd1 = dd + c * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
+        q1 = rk4_sum(q, qd, qd2, qd3, qd4, dt)
+        qd1 = rk4_sum(qd, a1, a2, a3, a4, dt)
+        d1 = rk4_sum(d, dd, dd2, dd3, dd4, dt)
+        dd1 = rk4_sum(dd, b1, b2, b3, b4, dt)
         stop, joint, speed = check_state(q1, qd1, d1, dd1, qd_max)
         if stop != 0:
             result = (stop, n + 1, joint, speed)
@@ -243,10 +248,7 @@ def python_loop(strategy: Strategy, inputs: RunInputs, states: States, n0: int, 
         k2 = rhs(t + h2, tuple(a + h2 * b for a, b in zip(y0, k1, strict=True)), scratch, xdd_rec)
         k3 = rhs(t + h2, tuple(a + h2 * b for a, b in zip(y0, k2, strict=True)), scratch, xdd_rec)
         k4 = rhs(t + dt, tuple(a + dt * b for a, b in zip(y0, k3, strict=True)), scratch, xdd_rec)
-        q1, qd1, d1, dd1 = (
-            a + dt / 6.0 * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
-            for a, b1, b2, b3, b4 in zip(y0, k1, k2, k3, k4, strict=True)
-        )
+        q1, qd1, d1, dd1 = (rk4_sum(*ks, dt) for ks in zip(y0, k1, k2, k3, k4, strict=True))
         stop, joint, speed = check_state(q1, qd1, d1, dd1, inputs.qd_max)
         if stop != 0:
             return Outcome(stop, n + 1, joint, speed)

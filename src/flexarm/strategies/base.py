@@ -20,11 +20,17 @@ from dataclasses import dataclass, fields
 from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
-from numpy.typing import NDArray
 
+from flexarm._types import FloatArray
 from flexarm.exceptions import InvalidConfig
-
-FloatArray = NDArray[np.float64]
+from flexarm.strategies.diagnostics import (  # noqa: F401 - re-exported
+    DIAGNOSTIC_KEYS,
+    EPS1_NORM,
+    NORM_Q,
+    RANK_Q,
+    RESIDUAL,
+    Diagnostic,
+)
 
 
 class StepContext(NamedTuple):
@@ -111,29 +117,6 @@ class StepArrays(NamedTuple):
     qd_base: FloatArray
     qd_gain: float
     Apv: FloatArray
-
-
-class Diagnostic(NamedTuple):
-    """A per-step diagnostic a strategy declares: it reaches the Result, NetCDF and CSV.
-
-    Attributes:
-        name: variable name in the Result (and CSV column), e.g. ``"residual"``.
-        units: its unit, e.g. ``"kg^0.5 m/s^2"``.
-        long_name: a description for files and plots.
-    """
-
-    name: str
-    units: str
-    long_name: str
-
-
-RESIDUAL = Diagnostic("residual", "kg^0.5 m/s^2", "least-squares residual |A eps1 - b|")
-EPS1_NORM = Diagnostic("eps1_norm", "rad/s^2", "norm of eps1")
-RANK_Q = Diagnostic("rank_Q", "1", "numerical rank of Q, eq. (31)")
-NORM_Q = Diagnostic("norm_Q", "s", "spectral norm of Q, eq. (31)")
-
-#: The diagnostics of the paper's strategies (NaN in a Result whose strategy has not them).
-DIAGNOSTIC_KEYS = ("residual", "eps1_norm", "rank_Q", "norm_Q")
 
 
 class SelfMotion(NamedTuple):
@@ -348,17 +331,16 @@ def available() -> dict[str, type[Strategy]]:
     return dict(_REGISTRY)
 
 
-def make(name: str, params: Mapping[str, Any] | None = None) -> Strategy:
-    """Build a registered strategy from its name and parameters.
+def strategy_class(name: str, params: Mapping[str, Any] | None = None) -> type[Strategy]:
+    """The registered class of strategy ``name``, its parameter names checked (not the values).
 
     Raises:
         InvalidConfig: unknown name (the message lists the valid names) or unknown parameter
-            (the message lists the valid parameters), or an invalid parameter value.
+            (the message lists the valid parameters).
     """
-    params = dict(params or {})
-    if name not in _REGISTRY:
-        import difflib
+    import difflib
 
+    if name not in _REGISTRY:
         close = difflib.get_close_matches(name, list(_REGISTRY), n=1)
         hint = f" (did you mean {close[0]!r}?)" if close else ""
         raise InvalidConfig(
@@ -370,19 +352,30 @@ def make(name: str, params: Mapping[str, Any] | None = None) -> Strategy:
     cls = _REGISTRY[name]
     # the strategy's own parameters first, the common null_damping last
     valid = sorted((f_.name for f_ in fields(cls)), key=lambda k: k == "null_damping")
-    for key in params:
+    for key, value in (params or {}).items():
         if key not in valid:
-            import difflib
-
             close = difflib.get_close_matches(key, valid, n=1)
             hint = f" (did you mean {close[0]!r}?)" if close else ""
             raise InvalidConfig(
                 f"strategy.{key} is not a parameter of strategy {name!r}{hint}; "
                 f"valid: {', '.join(valid)}",
                 f"strategy.{key}",
-                params[key],
+                value,
             )
-    kw: dict[str, Any] = {k: tuple(v) if isinstance(v, list) else v for k, v in params.items()}
+    return cls
+
+
+def make(name: str, params: Mapping[str, Any] | None = None) -> Strategy:
+    """Build a registered strategy from its name and parameters.
+
+    Raises:
+        InvalidConfig: unknown name or parameter (:func:`strategy_class`), or an invalid
+            parameter value.
+    """
+    cls = strategy_class(name, params)
+    kw: dict[str, Any] = {
+        k: tuple(v) if isinstance(v, list) else v for k, v in (params or {}).items()
+    }
     return cls(**kw)
 
 

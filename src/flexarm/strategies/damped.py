@@ -35,25 +35,13 @@ import math
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
-import numpy as np
-from numpy.typing import NDArray
-
 from flexarm._jit import njit
 from flexarm._linalg import Arena, svd_a, take1
+from flexarm._types import FloatArray
 from flexarm.model import ArmModel
-from flexarm.strategies.base import (
-    EPS1_NORM,
-    RESIDUAL,
-    Diagnostic,
-    Layout,
-    StepArrays,
-    Strategy,
-    check_positive,
-    register,
-)
+from flexarm.strategies.base import Layout, StepArrays, Strategy, check_positive, register
+from flexarm.strategies.diagnostics import EPS1_NORM, RESIDUAL, Diagnostic
 from flexarm.strategies.paper import _check_xi, vibration_task
-
-FloatArray = NDArray[np.float64]
 
 #: The damping of the damped least squares, per step (0 while the task is well conditioned).
 DLS_MU = Diagnostic("dls_mu", "kg^0.5 m", "damping mu of the damped least squares (0: none)")

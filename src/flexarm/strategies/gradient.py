@@ -52,27 +52,15 @@ import math
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
-import numpy as np
-from numpy.typing import NDArray
-
 from flexarm._jit import njit
 from flexarm._linalg import Arena, take1
+from flexarm._types import FloatArray
 from flexarm.exceptions import InvalidConfig
 from flexarm.model import ArmModel
-from flexarm.strategies.base import (
-    EPS1_NORM,
-    RESIDUAL,
-    Diagnostic,
-    Layout,
-    StepArrays,
-    Strategy,
-    check_positive,
-    register,
-)
+from flexarm.strategies.base import Layout, StepArrays, Strategy, check_positive, register
 from flexarm.strategies.damped import DEFAULT_SIGMA0, dls_solve, task_residual
+from flexarm.strategies.diagnostics import EPS1_NORM, RESIDUAL, Diagnostic
 from flexarm.strategies.paper import _check_xi, vibration_task
-
-FloatArray = NDArray[np.float64]
 
 #: The null-space share of the manipulability gradient, per step.
 GRAD_NORM = Diagnostic(

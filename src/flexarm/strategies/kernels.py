@@ -10,11 +10,9 @@ in the Python-driven loop instead (:mod:`flexarm.schemes`), over the same compil
 
 from __future__ import annotations
 
-import numpy as np
-from numpy.typing import NDArray
-
 from flexarm._jit import njit
 from flexarm._linalg import Arena, copy_into
+from flexarm._types import FloatArray
 from flexarm.model import ArmModel
 from flexarm.strategies.base import COMMON, StepArrays
 from flexarm.strategies.damped import damped_vibration_kernel
@@ -27,8 +25,6 @@ from flexarm.strategies.paper import (
 from flexarm.strategies.planned import planned_kernel
 from flexarm.strategies.priority import task_priority_kernel
 from flexarm.strategies.weighted import weighted_kernel
-
-FloatArray = NDArray[np.float64]
 
 
 @njit(inline="always")

@@ -31,27 +31,15 @@ from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import numpy as np
-from numpy.typing import NDArray
 
 from flexarm._jit import njit
 from flexarm._linalg import Arena, pinv_abs_a, pinv_lapack, take, take1
+from flexarm._types import FloatArray
 from flexarm.exceptions import InvalidConfig
 from flexarm.modal import modal_coordinates_a, modes_a, task_matrix_a
 from flexarm.model import ArmModel
-from flexarm.strategies.base import (
-    EPS1_NORM,
-    NORM_Q,
-    RANK_Q,
-    RESIDUAL,
-    Diagnostic,
-    Layout,
-    StepArrays,
-    Strategy,
-    check_positive,
-    register,
-)
-
-FloatArray = NDArray[np.float64]
+from flexarm.strategies.base import Layout, StepArrays, Strategy, check_positive, register
+from flexarm.strategies.diagnostics import EPS1_NORM, NORM_Q, RANK_Q, RESIDUAL, Diagnostic
 
 #: The velocity horizon of eq. (31) for continuous schemes, which have no velocity map of
 #: their own [s]: 3 dt / 2 of the paper scheme at its example's dt = 1 ms.

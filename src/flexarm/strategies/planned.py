@@ -36,23 +36,14 @@ from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import numpy as np
-from numpy.typing import NDArray
 
 from flexarm._jit import njit
 from flexarm._linalg import Arena, take1
+from flexarm._types import FloatArray
 from flexarm.exceptions import InvalidConfig
 from flexarm.model import ArmModel
-from flexarm.strategies.base import (
-    EPS1_NORM,
-    Diagnostic,
-    Layout,
-    StepArrays,
-    Strategy,
-    check_positive,
-    register,
-)
-
-FloatArray = NDArray[np.float64]
+from flexarm.strategies.base import Layout, StepArrays, Strategy, check_positive, register
+from flexarm.strategies.diagnostics import EPS1_NORM, Diagnostic
 
 #: Below this |J[0] x J[1]| [m^2] (a kinematic singularity) the direction is not defined: eps1 = 0.
 N_FLOOR = 1e-12

@@ -49,38 +49,24 @@ import math
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
-import numpy as np
-from numpy.typing import NDArray
-
 from flexarm._jit import njit
 from flexarm._linalg import Arena, pinv_abs_a, take, take1
+from flexarm._types import FloatArray
 from flexarm.exceptions import InvalidConfig
 from flexarm.model import ArmModel
-from flexarm.strategies.base import (
-    EPS1_NORM,
-    NORM_Q,
-    RANK_Q,
-    RESIDUAL,
-    Diagnostic,
-    Layout,
-    StepArrays,
-    Strategy,
-    check_positive,
-    register,
-)
+from flexarm.strategies.base import Layout, StepArrays, Strategy, check_positive, register
 from flexarm.strategies.damped import (
     DLS_MU,
     check_dls,
     dls_solve,
     task_residual,
 )
+from flexarm.strategies.diagnostics import EPS1_NORM, NORM_Q, RANK_Q, RESIDUAL, Diagnostic
 from flexarm.strategies.paper import (
     DEFAULT_HORIZON,
     _check_xi,
     vibration_task,
 )
-
-FloatArray = NDArray[np.float64]
 
 #: Default threshold and largest damping of the damped first level [sqrt(kg) m] (module
 #: docstring: below the five-joint arm's coupling, so that the first level stays exact there).

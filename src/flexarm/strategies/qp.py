@@ -28,11 +28,9 @@ Infeasible steps are not clipped silently: a first QP minimises the slack on the
 much; the step is marked ``qp_infeasible = 1`` with ``qp_slack`` its largest slack, and the
 first one in a run warns.  A run whose state then leaves a limit ends ``limit exceeded``.
 
-Backend: DAQP through ``qpsolvers`` (measured against quadprog, ProxQP and OSQP; see
-docs/strategies.md, "qp").  A Python strategy: it runs in the Python-driven loop, measured on the
-paper's arm at 0.25 ms per step without limits and 0.32 ms with all four kinds (the solve
-about an eighth of it), against 2.2 us for the compiled ``weighted``: the paper's 4 s task at
-dt = 1 ms takes 1.3 s.
+Backend: DAQP through ``qpsolvers`` (chosen against quadprog, ProxQP and OSQP).  A Python
+strategy: it runs in its scheme's Python-driven loop, about a hundred times slower per step
+than a compiled one (docs/strategies.md, "qp", has the measured figures).
 """
 
 from __future__ import annotations
@@ -43,22 +41,13 @@ from dataclasses import dataclass
 from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
-from numpy.typing import NDArray
 
+from flexarm._types import FloatArray
 from flexarm.exceptions import FlexarmWarning, InvalidConfig
 from flexarm.spec import JointLimits
-from flexarm.strategies.base import (
-    EPS1_NORM,
-    Diagnostic,
-    SelfMotion,
-    StepContext,
-    Strategy,
-    check_positive,
-    register,
-)
+from flexarm.strategies.base import SelfMotion, StepContext, Strategy, check_positive, register
+from flexarm.strategies.diagnostics import EPS1_NORM, Diagnostic
 from flexarm.strategies.paper import _check_xi, _xi_vector
-
-FloatArray = NDArray[np.float64]
 
 #: The backends ``solver`` may name (all through ``qpsolvers``).
 SOLVERS = ("daqp", "quadprog", "proxqp", "osqp")

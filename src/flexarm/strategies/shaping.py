@@ -17,15 +17,11 @@ import math
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
-import numpy as np
-from numpy.typing import NDArray
-
+from flexarm._types import FloatArray
 from flexarm.exceptions import InvalidConfig
 from flexarm.model import BuiltArm
 from flexarm.strategies.base import register
 from flexarm.strategies.paper import Pseudoinverse
-
-FloatArray = NDArray[np.float64]
 
 
 def _is_number(v: Any) -> bool:

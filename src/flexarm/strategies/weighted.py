@@ -38,27 +38,14 @@ import math
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
-import numpy as np
-from numpy.typing import NDArray
-
 from flexarm._jit import njit
 from flexarm._linalg import Arena, cho_solve_into, cholesky_into, take, take1
+from flexarm._types import FloatArray
 from flexarm.modal import tip_gains_a
 from flexarm.model import ArmModel
-from flexarm.strategies.base import (
-    COMMON,
-    EPS1_NORM,
-    RESIDUAL,
-    Diagnostic,
-    Layout,
-    StepArrays,
-    Strategy,
-    check_positive,
-    register,
-)
+from flexarm.strategies.base import COMMON, Layout, StepArrays, Strategy, check_positive, register
+from flexarm.strategies.diagnostics import EPS1_NORM, RESIDUAL, Diagnostic
 from flexarm.strategies.paper import _check_xi, vibration_task
-
-FloatArray = NDArray[np.float64]
 
 
 @njit

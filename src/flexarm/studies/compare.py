@@ -28,8 +28,9 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from flexarm._io import atomic_path, atomic_write_text
 from flexarm.exceptions import FlexarmWarning
-from flexarm.results import Result, atomic_path, atomic_write_text
+from flexarm.results import Result
 from flexarm.spec import Config
 from flexarm.studies.common import (
     COLUMNS,

@@ -23,10 +23,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from flexarm._types import FloatArray
 from flexarm.exceptions import InvalidConfig
 from flexarm.modal import static_deflection
-
-FloatArray = NDArray[np.float64]
 
 
 @dataclass(frozen=True)

@@ -68,16 +68,14 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
-from numpy.typing import NDArray
 
 from flexarm._aot import entry
+from flexarm._types import FloatArray
 from flexarm.config import from_dict, to_dict
 from flexarm.exceptions import FlexarmWarning, InvalidConfig
 from flexarm.outputs import arm_of, kinematics_at, locked_modes, torques_at
 from flexarm.runner import Plan
 from flexarm.spec import Config
-
-FloatArray = NDArray[np.float64]
 
 #: The objectives.
 OBJECTIVES = ("residual", "rms", "peak", "weighted")
@@ -773,8 +771,8 @@ def write_plan(plan: OptimalPlan, out_dir: str | Path, figures: bool = True) -> 
     ``optimal_table.csv`` (the plan beside ``pseudoinverse`` and ``weighted``),
     ``optimal_history.csv`` and the standard figures under ``figures/``.
     """
+    from flexarm._io import atomic_path, atomic_write_text
     from flexarm.config import dumps
-    from flexarm.results import atomic_path, atomic_write_text
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -869,7 +867,7 @@ def pareto(
 
 def write_pareto(front: Pareto, out_dir: str | Path) -> list[Path]:
     """Write ``pareto.csv`` (the plans), ``pareto_greedy.csv`` and ``figures/pareto.png``."""
-    from flexarm.results import atomic_path
+    from flexarm._io import atomic_path
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)

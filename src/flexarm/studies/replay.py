@@ -40,10 +40,9 @@ fitted *piecewise between the task's breakpoints* (where the commanded accelerat
 tau, jumps: the ends of acceleration segments, waypoint nodes, the end of a joint motion,
 shifted by an input shaper's delays), so it never rings across a jump.  Within a piece it is
 C2 and fourth-order accurate: its error stays far below the run's own (the paper scheme is
-first order), and DOP853 sees a smooth right-hand side (about 11 000 evaluations for a
-second of the paper's example at dt = 1 ms, against 147 000 for piecewise-linear, whose kink
-at every sample forces small steps; both give the same drift to 1.3 % at that step, but linear
-torques cap the observed order of an RK4 run at 2); ``"linear"`` is there to check that.  A
+first order), and DOP853 sees a smooth right-hand side (piecewise-linear torques kink at every
+sample, which forces small steps and caps the observed order of an RK4 run at 2; docs/
+validation.md measures both); ``"linear"`` is there to check that.  A
 sample at a breakpoint belongs to the piece that starts there (the runs record the
 acceleration of the step that starts at the sample).
 
@@ -55,25 +54,11 @@ stops there with status ``"diverged"``.
 Integration: scipy's ``solve_ivp`` (rtol 1e-10, atol 1e-12 by default) over the compiled
 dynamics kernel (:func:`flexarm.dynamics.dynamics_into`), piecewise between the breakpoints,
 sampled at the run's sample times: DOP853 in open loop; LSODA in closed loop, where the rate
-term on a light flexible link is a stiff pole (paper arm: apparent inertia 1.0e-3 kg m^2 at
-joint 3 against D_33 = 0.226 kg m^2, a real pole near -5.5e4 rad/s; LSODA agrees with DOP853
-to 2e-12 rad there, 15 times faster).
+term on a light flexible link is a stiff pole (docs/validation.md, "Plant replay").
 
-Measured on the paper's example (vibration_mobility, paper scheme, its first second):
-
-==========  ======================  ================  =============================
-dt          open loop: EE drift     joint drift       closed loop: EE deviation
-==========  ======================  ================  =============================
-2 ms        0.811 mm                0.129 deg         0.0150 mm
-1 ms        0.399 mm (order 1.02)   0.0635 deg        0.00745 mm
-0.5 ms      0.198 mm (order 1.01)   0.0315 deg        0.00370 mm
-==========  ======================  ================  =============================
-
-Order 1 is the paper scheme's; almost all of it comes from the scheme's start (the joints drift
-by about dt/2 |q''_0| t).  RK4 runs replay at order 4.7 (5.2e-3 / 2.0e-4 / 7.8e-6 mm at
-dt = 4 / 2 / 1 ms), a rigid arm's RK4 run to 1.2e-11 m.  ``flexarm replay examples/paper.toml
---closed-loop --set simulation.t_end=1 --set simulation.dt=2e-3`` gives the first row;
-docs/validation.md, "Plant replay", has the rest.
+The drift shrinks with the run's dt at its scheme's order (1 for the paper scheme, about 4.7
+for RK4); docs/validation.md, "Plant replay", gives the measured figures and the commands
+that give them.
 """
 
 from __future__ import annotations
@@ -87,8 +72,8 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
-from numpy.typing import NDArray
 
+from flexarm._types import BoolArray, FloatArray
 from flexarm.exceptions import FlexarmWarning, InvalidConfig, SimulationError
 from flexarm.spec import Config, JointMotion
 
@@ -100,8 +85,6 @@ if TYPE_CHECKING:
     from flexarm.model import BuiltArm
     from flexarm.results import Result
 
-FloatArray = NDArray[np.float64]
-BoolArray = NDArray[np.bool_]
 Progress = Callable[[float], None]
 Limits = Literal["model"] | float | Sequence[float] | None
 
@@ -349,7 +332,7 @@ class ReplayResult:
 
     def save(self, out_dir: str | Path, stem: str) -> dict[str, Path]:
         """Write ``<stem>.nc`` and ``<stem>.csv`` into ``out_dir`` (created), atomically."""
-        from flexarm.results import atomic_path
+        from flexarm._io import atomic_path
 
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)

@@ -29,11 +29,12 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pandas as pd
 
+from flexarm._io import atomic_path, atomic_write_text
 from flexarm.config import apply_overrides, from_dict, load, packaged_config, to_dict
 from flexarm.exceptions import FlexarmWarning
 from flexarm.metrics import save_summary, summarize, summary_to_json
 from flexarm.outputs import GROUPS
-from flexarm.results import Result, atomic_path, atomic_write_text
+from flexarm.results import Result
 from flexarm.runner import run_config
 from flexarm.spec import Config
 from flexarm.strategies import swap

@@ -59,17 +59,14 @@ from dataclasses import dataclass
 from typing import Literal, NamedTuple
 
 import numpy as np
-from numpy.typing import NDArray
 
 from flexarm._linalg import singular_values_2xn
+from flexarm._types import BoolArray, FloatArray
 from flexarm.dynamics import dynamics
 from flexarm.exceptions import InvalidConfig
 from flexarm.kinematics import forward, jacobian
 from flexarm.modal import coupling_index, modes
 from flexarm.model import ArmModel, BuiltArm
-
-FloatArray = NDArray[np.float64]
-BoolArray = NDArray[np.bool_]
 
 __all__ = [
     "Curve",

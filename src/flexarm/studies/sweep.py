@@ -38,6 +38,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from flexarm._io import atomic_path, atomic_write_text
 from flexarm.exceptions import InvalidConfig
 
 #: Runs per task sent to a worker (amortises the inter-process cost of a 30 ms run).
@@ -374,18 +375,12 @@ def _write_part(out: Path, rows: list[dict[str, Any]]) -> Path:
     pdir.mkdir(parents=True, exist_ok=True)
     stamp = f"{time.time_ns():x}-{os.getpid()}"
     path = pdir / f"part-{stamp}.parquet"
-    tmp = pdir / f".tmp-{stamp}.parquet"
-    try:
+    with atomic_path(path) as tmp:
         pd.DataFrame(rows).to_parquet(tmp, index=False)
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
     return path
 
 
 def _write_table(out: Path, df: pd.DataFrame, csv: bool) -> list[Path]:
-    from flexarm.results import atomic_path
-
     files = []
     with atomic_path(out / "sweep.parquet") as tmp:
         df.to_parquet(tmp, index=False)
@@ -827,7 +822,6 @@ def report_sweep(
         InvalidConfig: ``x``, ``y`` or ``metric`` is not a column of the table.
     """
     from flexarm.plotting import plot_sweep, save_figure
-    from flexarm.results import atomic_write_text
 
     if len(df) == 0:
         raise InvalidConfig("the sweep table has no rows", "table", None)

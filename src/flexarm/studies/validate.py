@@ -37,12 +37,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
+from flexarm._types import FloatArray
 from flexarm.exceptions import FlexarmError, InvalidConfig
 from flexarm.spec import Config, JointMotion, Link
-
-FloatArray = NDArray[np.float64]
 
 #: What to do without Exudyn.
 INSTALL_HINT = (
@@ -831,7 +829,7 @@ def write(comparison: Comparison, out: str | Path, figures: bool = True) -> dict
     """Write validate.csv (metrics), validate.md (the report) and the figures into ``out``."""
     import pandas as pd
 
-    from flexarm.results import atomic_write_text
+    from flexarm._io import atomic_write_text
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)

@@ -22,9 +22,9 @@ from dataclasses import dataclass, field
 from typing import NamedTuple
 
 import numpy as np
-from numpy.typing import NDArray
 
 from flexarm._jit import njit
+from flexarm._types import FloatArray
 from flexarm.exceptions import InvalidConfig
 from flexarm.spec import (
     AccelerationProfile,
@@ -34,9 +34,6 @@ from flexarm.spec import (
     SpinUp,
     WaypointPath,
 )
-
-FloatArray = NDArray[np.float64]
-
 
 #: Task kinds of :class:`TaskArrays`.
 ACCELERATION, WAYPOINTS, JOINT_QUINTIC, JOINT_SPINUP, JOINT_TABLE = 0, 1, 2, 3, 4

@@ -1,0 +1,89 @@
+"""Files written atomically: a temporary file beside the destination, renamed onto it.
+
+Every file flexarm writes (results, tables, figures, animations, reports, summaries, sweep
+parts) goes through :func:`atomic_path`, so an interrupted or failed write never leaves a
+half-written output: the destination is the old file or the new one.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import tempfile
+from collections.abc import Iterator
+from pathlib import Path
+
+
+def _default_file_mode() -> int:
+    """Permission bits a newly created file gets under the current umask."""
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return 0o666 & ~mask
+
+
+_FILE_MODE = _default_file_mode()
+
+
+@contextlib.contextmanager
+def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
+    """Yield a temporary path next to ``path`` that is renamed onto ``path`` on success.
+
+    The temporary file lives in the same directory (so :func:`os.replace` is an atomic rename)
+    and keeps the destination's suffix (so writers that pick the format from the extension,
+    e.g. ``Figure.savefig`` or ``PillowWriter``, still work).  If the ``with`` body raises, the
+    temporary file is removed and the destination, old file or none, is left untouched.  The
+    parent directory must exist.
+
+    Args:
+        path: destination file.
+
+    Yields:
+        The temporary path to write to (it already exists, empty).
+    """
+    dest = Path(path)
+    fd, tmp_name = tempfile.mkstemp(
+        prefix=f".{dest.stem}.", suffix=f".tmp{dest.suffix}", dir=dest.parent
+    )
+    os.close(fd)
+    tmp = Path(tmp_name)
+    try:
+        yield tmp
+        os.chmod(tmp, _FILE_MODE)
+        os.replace(tmp, dest)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            tmp.unlink()
+        raise
+
+
+def atomic_write_bytes(path: str | os.PathLike[str], data: bytes) -> Path:
+    """Write ``data`` to ``path`` atomically (temporary file, fsync, rename).
+
+    Args:
+        path: destination file; its directory must exist.
+        data: the bytes to write.
+
+    Returns:
+        The destination path.
+    """
+    dest = Path(path)
+    with atomic_path(dest) as tmp:
+        with open(tmp, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+    return dest
+
+
+def atomic_write_text(path: str | os.PathLike[str], text: str, encoding: str = "utf-8") -> Path:
+    """Write ``text`` to ``path`` atomically.
+
+    Args:
+        path: destination file; its directory must exist.
+        text: the text to write (newlines are written as given).
+        encoding: text encoding.
+
+    Returns:
+        The destination path.
+    """
+    return atomic_write_bytes(path, text.encode(encoding))
