@@ -1,8 +1,9 @@
-"""The kernels compiled at install (flexarm._aot): used where they fit, equal to the JIT.
+"""The kernels compiled ahead of time (flexarm._aot): used where they fit, equal to the JIT.
 
-These tests need the module that ``pip install .`` builds.  Without it (an editable checkout
-that skipped the build, ``FLEXARM_AOT=0``) they skip, unless ``FLEXARM_AOT_REQUIRED=1`` (set by
-CI, which installs with the build): then a missing module is a failure, not a skip.
+These tests need the module that ``flexarm compile`` builds (an install builds none).  Without
+it they skip, unless ``FLEXARM_AOT_REQUIRED=1`` (for a machine that ran ``flexarm compile``):
+then a missing module is a failure, not a skip.  tests/test_packaging.py checks that a module
+that does not fit the machine is refused.
 """
 
 from __future__ import annotations
@@ -29,7 +30,7 @@ def compiled() -> object:
         pytest.skip("kernels are not compiled (FLEXARM_JIT=0)")
     mod = _aot.compiled_module()
     if mod is None:
-        msg = f"no kernels compiled at install for this source ({_aot.module_name()})"
+        msg = f"no kernels compiled ahead of time for this source ({_aot.module_name()})"
         if REQUIRED:
             pytest.fail(msg + " but FLEXARM_AOT_REQUIRED=1")
         pytest.skip(msg)

@@ -1,32 +1,30 @@
-"""Kernels compiled ahead of time, at install: a first run without a minute of numba.
+"""Kernels compiled ahead of time, on request: a first run without numba's compile.
 
-numba compiles the simulation core at the first call of a process with an empty cache: about
-70-90 s on two cores for the time loop, whose nine strategy kernels and inlined step are one
-large function (docs/performance.md, "Where the cold compile goes").  Later processes load it
-from the on-disk cache in under a second.  To spare a new user that minute, ``pip install``
-compiles the *entries* (the kernels that Python calls: the schemes' time loops, the
-reachability check, the output kernels) once more, ahead of time, into one extension module,
-``flexarm._aot_<key>``, with ``numba.pycc``:
+Nothing is compiled at install.  numba compiles the simulation core at the first call of a
+process with an empty cache (docs/performance.md, "Where the cold compile goes"); later
+processes load it from the on-disk cache in about a second.  ``flexarm compile`` (the build:
+:mod:`flexarm._compile`, which nothing imports at run time) compiles the *entries* (the kernels
+that Python calls: the schemes' time loops, the reachability check, the output kernels) once
+more, ahead of time, into one extension module ``flexarm._aot_<key>``, with ``numba.pycc``:
 
-1. :func:`build` runs a short paper example under each scheme with every entry recording the
-   numba types of its arguments (the example's types are every arm's types: float64 arrays
-   of fixed rank and layout, the model's arrays read-only); the time loops themselves are not
-   run while recording;
+1. the build runs a short paper example under each scheme with every entry recording the
+   numba types of its arguments (the example's types are every arm's types: float64 arrays of
+   fixed rank and layout, the model's arrays read-only); the time loops are not run meanwhile;
 2. it exports each entry once per recorded signature, under a symbol that carries a hash of
-   that signature, and compiles the module for the installing machine's CPU, with the GIL
-   released around each call (as the JIT kernels' ``nogil``), so batches still run in
-   parallel threads.
+   that signature, for the architecture's portable CPU (:func:`portable_cpu`), with the GIL
+   released around each call (as the JIT kernels' ``nogil``), and records the architecture
+   and CPU in ``_aot_<key>.json`` beside the module.
 
 ``<key>`` is the hash of the kernel sources (``_jit._source_key``; this file is not part of
 it): after an edit of any kernel module the name no longer matches and the JIT path takes
-over, so a stale compiled kernel is never called.  At run time :func:`entry` wraps a
-dispatcher.  A call whose argument types have a compiled symbol goes to it (the types are
-looked up once per numba fingerprint of the argument tuple, a C call of about a microsecond).
-Any other call, and every call without the module (``FLEXARM_AOT=0``, an edited source, a
-build without a C compiler), goes to the dispatcher, which compiles as before.  Both give the
-same results bit for bit (``tests/test_aot.py``).
-
-The build itself is :mod:`flexarm._compile`, which nothing imports at run time.
+over, so a stale compiled kernel is never called.  A module whose record does not fit this
+machine (another architecture, a CPU other than the portable one or this machine's, no
+record) is refused before it is loaded, with a warning: the JIT path takes over, never an
+illegal instruction.  At run time :func:`entry` wraps a dispatcher.  A call whose argument
+types have a compiled symbol goes to it (the types are looked up once per numba fingerprint
+of the argument tuple, a C call of about a microsecond).  Any other call, and every call
+without the module, goes to the dispatcher, which compiles as before.  Both give the same
+results bit for bit (``tests/test_aot.py``).
 """
 
 from __future__ import annotations
@@ -34,8 +32,11 @@ from __future__ import annotations
 import functools
 import hashlib
 import importlib
+import json
+import platform
 import warnings
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 from flexarm import _jit
@@ -54,6 +55,35 @@ _RECORD: dict[str, dict[str, tuple[Any, tuple[Any, ...]]]] | None = None
 _DRY = {"flexarm.schemes.paper.loop": (1, 1, -1, 0.0), "flexarm.schemes.rk4.loop": (1, 1, -1, 0.0)}
 
 
+#: The CPU a module is compiled for, by architecture: the baseline every CPU of it runs.
+PORTABLE_CPU = {"x86_64": "x86-64", "amd64": "x86-64", "aarch64": "generic", "arm64": "generic"}
+
+
+def portable_cpu() -> str:
+    """The LLVM CPU name of this architecture's baseline (``generic`` where none is known)."""
+    return PORTABLE_CPU.get(platform.machine().lower(), "generic")
+
+
+def _module_dir() -> Path:
+    """Where the compiled module is looked for: the package's directory."""
+    return Path(__file__).resolve().parent
+
+
+def refusal(record: dict[str, Any] | None) -> str | None:
+    """Why a module with this build record cannot run here (None: it can)."""
+    if record is None:
+        return "it has no build record (_aot_<key>.json) naming its CPU"
+    machine = platform.machine().lower()
+    if record.get("machine") != machine:
+        return f"it was built for {record.get('machine')!r}, this machine is {machine!r}"
+    if record.get("cpu") != portable_cpu():
+        return (
+            f"it was built for the CPU {record.get('cpu')!r}, not this architecture's portable "
+            f"baseline {portable_cpu()!r}"
+        )
+    return None
+
+
 def module_name() -> str:
     """The compiled module's name for this source: ``_aot_<hash of the kernel sources>``."""
     return f"_aot_{_jit._source_key()}"
@@ -61,19 +91,35 @@ def module_name() -> str:
 
 @functools.cache
 def compiled_module() -> Any | None:
-    """The ahead-of-time module for this source, or None (not built, stale, or disabled)."""
+    """The ahead-of-time module for this source, or None (not built, stale, unfit, disabled)."""
     if not (_jit.ENABLED and USE):
         return None
-    try:
-        return importlib.import_module(f"flexarm.{module_name()}")
-    except ImportError:  # not built, or built for another source: the JIT path
-        return None
-    except Exception as exc:  # noqa: BLE001 - e.g. built against another NumPy's ABI
-        from flexarm.exceptions import FlexarmWarning
+    name = module_name()
+    folder = _module_dir()
+    if not any(p.suffix != ".json" for p in folder.glob(f"{name}.*")):
+        return None  # not built, or built for another source: the JIT path
+    from flexarm.exceptions import FlexarmWarning
 
+    record_path = folder / f"{name}.json"
+    try:
+        record = json.loads(record_path.read_text()) if record_path.exists() else None
+    except (OSError, ValueError):
+        record = None
+    why = refusal(record)
+    if why is not None:
         warnings.warn(
-            f"flexarm: the kernels compiled at install do not load ({type(exc).__name__}: "
-            f"{exc}); they compile at first use instead (reinstall flexarm to rebuild them)",
+            f"flexarm: the kernels compiled ahead of time in {folder} are not loaded ({why}); "
+            "they compile at first use instead (`flexarm compile` rebuilds them)",
+            FlexarmWarning,
+            stacklevel=2,
+        )
+        return None
+    try:
+        return importlib.import_module(f"flexarm.{name}")
+    except Exception as exc:  # noqa: BLE001 - e.g. built against another NumPy's ABI
+        warnings.warn(
+            f"flexarm: the kernels compiled ahead of time do not load ({type(exc).__name__}: "
+            f"{exc}); they compile at first use instead (`flexarm compile` rebuilds them)",
             FlexarmWarning,
             stacklevel=2,
         )
@@ -81,7 +127,7 @@ def compiled_module() -> Any | None:
 
 
 def available() -> bool:
-    """True when the kernels of this source were compiled at install."""
+    """True when the kernels of this source were compiled ahead of time (and fit here)."""
     return compiled_module() is not None
 
 

@@ -3,14 +3,23 @@
 :func:`build` runs what a user runs first with every entry kernel recording the numba types of
 its arguments, then exports each entry once per recorded signature into one extension module
 ``flexarm._aot_<key>`` with ``numba.pycc`` (see :mod:`flexarm._aot` for how a run finds it).
-Nothing in the package imports this module at run time; ``setup.py`` and
-``python -m flexarm._compile [DIR]`` do.
+Nothing in the package imports this module at run time; ``flexarm compile`` and
+``python -m flexarm._compile [DIR]`` do (an install compiles nothing).
+
+The module is compiled for a portable CPU baseline of the machine's architecture
+(:func:`flexarm._aot.portable_cpu`: x86-64 without AVX, for instance), never for the building
+machine's own CPU, so that a module copied to another machine of the same architecture (a
+Docker image, a shared home, a cluster's workers) runs there; beside it, ``_aot_<key>.json``
+records the architecture and the CPU it was built for, which :mod:`flexarm._aot` checks before
+it loads the module.
 """
 
 from __future__ import annotations
 
 import contextlib
+import json
 import os
+import platform
 import sys
 import time
 import warnings
@@ -85,7 +94,8 @@ def build(out_dir: str | os.PathLike[str], say: Callable[[str], None] = print) -
     name = _aot.module_name()
     cc = CC(name)
     cc.output_dir = str(out)
-    cc.target_cpu = "host"
+    cpu = _aot.portable_cpu()
+    cc.target_cpu = cpu
     cc.verbose = False
     n = 0
     for entry_name, sigs in sorted(record.items()):
@@ -98,9 +108,17 @@ def build(out_dir: str | os.PathLike[str], say: Callable[[str], None] = print) -
     for old in out.glob("_aot_*"):
         if not old.name.startswith(name + "."):
             old.unlink()
-    path = next(out.glob(name + ".*"))
+    path = next(p for p in out.glob(name + ".*") if p.suffix != ".json")
+    meta = {"machine": platform.machine().lower(), "cpu": cpu, "numba": _numba_version()}
+    (out / f"{name}.json").write_text(json.dumps(meta, indent=1) + "\n")
     say(f"flexarm: {n} kernels compiled ahead of time in {time.perf_counter() - t1:.0f} s: {path}")
     return path
+
+
+def _numba_version() -> str:
+    import numba
+
+    return str(numba.__version__)
 
 
 def main(argv: list[str] | None = None) -> None:

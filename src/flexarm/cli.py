@@ -1347,6 +1347,37 @@ def replay(
         console.print(f"wrote {len(paths)} files to {escape(str(out))}/", soft_wrap=True)
 
 
+@app.command("compile")
+def compile_kernels(
+    out: Annotated[
+        Path | None,
+        typer.Option(
+            "--out",
+            help="directory of the module (default: the installed package, where runs find it)",
+        ),
+    ] = None,
+) -> None:
+    """Compile the kernels ahead of time (opt-in; a few minutes), for this CPU architecture.
+
+    Without it the kernels compile on a first run into numba's cache.  The module is built for
+    the architecture's portable baseline CPU, so it can be copied to any machine of that
+    architecture; a module that does not fit the machine is refused with a warning.
+    """
+    import time
+
+    from flexarm import _aot, _compile
+
+    target = out if out is not None else Path(__file__).resolve().parent
+    err_console.print(
+        f"flexarm: compiling the kernels ahead of time for {_aot.portable_cpu()} "
+        f"into {escape(str(target))} (a few minutes)",
+        soft_wrap=True,
+    )
+    t0 = time.perf_counter()
+    path = _compile.build(target, say=lambda s: err_console.print(escape(s), soft_wrap=True))
+    console.print(f"wrote {escape(str(path))} in {time.perf_counter() - t0:.0f} s", soft_wrap=True)
+
+
 if __name__ == "__main__":  # pragma: no cover
     main()  # exits through typer; main() itself returns None
     sys.exit()
