@@ -210,3 +210,58 @@ def test_an_unexpected_exception_is_recorded_and_the_sweep_goes_on(tmp_path):
     assert df.loc[0.4, "status"] == "failed"
     assert df.loc[0.4, "error"] == "RuntimeError: unexpected failure"
     assert (df.drop(index=0.4)["status"] == "completed").all()
+
+
+@pytest.mark.parametrize(
+    ("grid", "strategies", "match"),
+    [
+        (["strategy.xi_cc=0.4,0.7"], ["weighted"], "xi_cc is not a parameter"),
+        (["strategy.xi_c=0.4"], ["weigthed"], "did you mean 'weighted'"),
+        (["simulation.dtt=1e-3"], ["weighted"], "dtt"),
+    ],
+)
+def test_a_misspelt_key_or_strategy_is_an_input_error_before_any_run(
+    tmp_path, grid, strategies, match
+):
+    """A typo in a swept key or a strategy name fails up front: no run, no table."""
+
+    def never(*a, **k):  # pragma: no cover - must not be reached
+        raise AssertionError("a run started")
+
+    s = SweepSpec(grid=parse_grid(grid), strategies=strategies)
+    with pytest.raises(InvalidConfig, match=match):
+        sweep(PAPER, s, tmp_path / "s", workers=1, run_chunk_fn=never)
+    assert not (tmp_path / "s").exists()
+
+
+def test_duplicate_grid_values_are_refused():
+    """Each grid value is one point: a repeated value is an input error, not a merged row."""
+    with pytest.raises(InvalidConfig, match="twice"):
+        parse_grid(["strategy.xi_c=0.5,0.5"])
+
+
+def test_a_parameter_a_crossed_strategy_does_not_take_is_left_out_of_its_runs(tmp_path):
+    """pseudoinverse crossed with a swept xi_c: its runs complete (one row per point)."""
+    s = spec(strategies=["pseudoinverse", "weighted"])
+    df = sweep(PAPER, s, tmp_path / "s", workers=1).table
+    assert len(df) == 4 and set(df["status"]) == {"completed"}
+    assert df["run_id"].nunique() == 4
+
+
+def test_cli_sweep_set_fixes_an_override_for_every_point(tmp_path):
+    """`sweep --set KEY=V` applies to every point, as `run --set` does."""
+    out = tmp_path / "sw"
+    res = CliRunner().invoke(
+        app,
+        ["sweep", str(PAPER), "--grid", "strategy.xi_c=0.4", "--set", "simulation.t_end=0.5"]
+        + ["--workers", "1", "--keep-series", "--out", str(out)],
+    )
+    assert res.exit_code == 0, res.output
+    (series,) = (out / "series").glob("*.nc")
+    from flexarm.results import Result
+
+    assert np.isclose(Result.load(series).time[-1], 0.5)  # the run ended at the --set t_end
+    bad = CliRunner().invoke(
+        app, ["sweep", str(PAPER), "--set", "simulation.dtt=1", "--out", str(tmp_path / "b")]
+    )
+    assert bad.exit_code == 2 and "dtt" in bad.output

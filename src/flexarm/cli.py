@@ -928,10 +928,18 @@ def sweep(
         bool, typer.Option(help="also write every run's time series (series/<run_id>.nc)")
     ] = False,
     csv: Annotated[bool, typer.Option(help="also write sweep.csv")] = False,
+    set_: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--set", help="a fixed override of every point, e.g. --set simulation.dt=1e-3"
+        ),
+    ] = None,
+    unset: UnsetOption = None,
 ) -> None:
     """Run many variants of one model file; one table (Parquet), resumable."""
     with _friendly_errors():
         _check_out(out)
+        base = _load(config, set_, None, unset)
         from rich.progress import (
             BarColumn,
             MofNCompleteColumn,
@@ -983,7 +991,7 @@ def sweep(
 
         try:
             res = run_sweep(
-                config,
+                base,
                 spec,
                 out,
                 workers=workers,

@@ -121,7 +121,18 @@ def parse_grid(items: Sequence[str]) -> dict[str, list[Any]]:
             )
         if key in grid:
             raise InvalidConfig(f"--grid key {key!r} is given twice", "grid", item)
-        grid[key] = [_literal(v) for v in split_values(values)]
+        vals = [_literal(v) for v in split_values(values)]
+        seen: list[str] = []
+        for v in vals:
+            text = json.dumps(v, sort_keys=True)
+            if text in seen:
+                raise InvalidConfig(
+                    f"--grid {key!r} gives the value {v!r} twice (each value is one point)",
+                    "grid",
+                    item,
+                )
+            seen.append(text)
+        grid[key] = vals
     return grid
 
 
@@ -213,19 +224,61 @@ def _toml_value(value: Any) -> str:
 def point_config(base: Mapping[str, Any], point: Mapping[str, Any]) -> dict[str, Any]:
     """The model-file dict of one point: the strategy swapped first, then the overrides."""
     from flexarm.config import apply_overrides
-    from flexarm.strategies import swap
+    from flexarm.strategies import applicable_params, swap
 
     d = json.loads(json.dumps(base))
     name = point.get("strategy.name")
     if name is not None:
         d["strategy"] = swap(d.get("strategy", {}), str(name))
-    overrides = [f"{k}={_toml_value(v)}" for k, v in point.items() if k != "strategy.name"]
+    # a swept strategy parameter applies to the crossed strategies that take it
+    own = {k[9:]: v for k, v in point.items() if k.startswith("strategy.") and k[9:] != "name"}
+    kept = applicable_params(str(d.get("strategy", {}).get("name", "pseudoinverse")), own)
+    overrides = [
+        f"{k}={_toml_value(v)}"
+        for k, v in point.items()
+        if k != "strategy.name" and (not k.startswith("strategy.") or k[9:] in kept)
+    ]
     return apply_overrides(d, overrides)
 
 
-def run_key(d: Mapping[str, Any]) -> str:
-    """A hash of a run's full configuration (the key ``--resume`` matches rows by)."""
-    text = json.dumps(d, sort_keys=True, separators=(",", ":"), default=str)
+def check_keys(spec: SweepSpec, base: Mapping[str, Any]) -> None:
+    """Raise InvalidConfig for a swept strategy parameter that no swept strategy takes."""
+    from flexarm.strategies import applicable_params
+
+    names = list(spec.strategies) or [str(base.get("strategy", {}).get("name", "pseudoinverse"))]
+    for key in [*spec.grid, *spec.ranges]:
+        if not key.startswith("strategy.") or key == "strategy.name":
+            continue
+        param = key[9:]
+        if not any(param in applicable_params(n, {param: 0}) for n in names):
+            from flexarm.strategies.base import strategy_class
+
+            for n in names:
+                strategy_class(n, {param: 0})  # names the strategy and the valid parameters
+
+
+def check_point(d: Mapping[str, Any]) -> None:
+    """Raise InvalidConfig if a point's model file is invalid (checked before any run).
+
+    The file is read as a run reads it (every key, value and unit checked) and its strategy's
+    name and parameter names checked, so a misspelt ``--grid`` key or ``--strategies`` name is
+    an input error up front; a strategy parameter out of range fails its run (a row
+    ``failed``), as a sweep over a range may reach one on purpose.
+    """
+    from flexarm.config import from_dict
+    from flexarm.strategies.base import strategy_class
+
+    cfg = from_dict(dict(d))
+    strategy_class(cfg.strategy.name, cfg.strategy.params)
+
+
+def run_key(d: Mapping[str, Any], point: Mapping[str, Any] | None = None) -> str:
+    """A hash of a run's full configuration and its point (the key ``--resume`` matches by).
+
+    The point is part of the key: two points that give the same configuration (a swept
+    parameter that a crossed strategy does not take) are two rows.
+    """
+    text = json.dumps([d, point or {}], sort_keys=True, separators=(",", ":"), default=str)
     return hashlib.sha256(text.encode()).hexdigest()[:20]
 
 
@@ -240,10 +293,10 @@ def row_from_result(
 
     metrics = row_of(result, math.nan)
     row: dict[str, Any] = {"index": index, "run_id": key, **_columns(point)}
-    row["strategy"] = str(result.ds.attrs.get("strategy", ""))
+    row["strategy"] = str(result.attrs.get("strategy", ""))
     row["status"] = result.status
-    row["stop_time_s"] = float(result.ds.attrs.get("stop_time", math.nan))
-    row["stop_reason"] = str(result.ds.attrs.get("stop_reason", ""))
+    row["stop_time_s"] = float(result.attrs.get("stop_time", math.nan))
+    row["stop_reason"] = str(result.attrs.get("stop_reason", ""))
     row["error"] = ""
     for m in METRICS:
         row[m] = float(metrics[m])
@@ -672,14 +725,16 @@ def sweep(
             "out",
             str(out),
         )
+    check_keys(spec, base)
     points = spec.points()
     items: list[tuple[int, str, dict[str, Any], dict[str, Any]]] = []
     for i, p in enumerate(points):
         try:
             d = point_config(base, p)
+            check_point(d)
         except InvalidConfig as error:
             raise InvalidConfig(f"sweep point {i} {p}: {error}", error.field, error.value) from None
-        items.append((i, run_key(d), d, dict(p)))
+        items.append((i, run_key(d, p), d, dict(p)))
     done_ids = set(existing["run_id"]) if len(existing) else set()
     todo = [it for it in items if it[1] not in done_ids]
     out.mkdir(parents=True, exist_ok=True)
