@@ -228,3 +228,29 @@ def test_docs_tables_are_generated_from_the_schema():
     var_tab, csv_tab = schema_markdown().split("\n\n")
     assert var_tab.strip() in text
     assert csv_tab.strip() in text
+
+
+def test_a_rigid_arm_result_saves_loads_and_plots(tmp_path):
+    """A rigid arm has empty flex and mode dimensions: its file still reads back, and plots.
+
+    netCDF3 reads a length-0 dimension as the unlimited one (two of them broke the reader).
+    """
+    import flexarm
+    from flexarm.config import from_dict, to_dict
+    from flexarm.plotting import plot_ee_vibration, plot_tip_deflection
+
+    d = to_dict(flexarm.load(Path(__file__).parents[1] / "examples" / "paper.toml"))
+    for link in d["arm"]["links"]:
+        link["flexible"] = False
+        for key in ("modes", "damping_ratio", "mode_shape"):
+            link.pop(key, None)
+    d["simulation"]["t_end"] = 0.1
+    d["strategy"] = {"name": "pseudoinverse"}
+    r = flexarm.run(from_dict(d))
+    assert r.ds.sizes["flex"] == 0 and r.ds.sizes["mode"] == 0
+    back = Result.load(r.save(tmp_path, "rigid")["nc"])
+    assert dict(back.ds.sizes) == dict(r.ds.sizes)
+    for name in r.ds.data_vars:
+        np.testing.assert_array_equal(back.ds[name].values, r.ds[name].values)
+    plot_ee_vibration(back)
+    plot_tip_deflection(back)

@@ -271,10 +271,30 @@ def _nc3_attr(value: Any) -> Any:
     return str(value)
 
 
+#: The attribute that lists the variables left out of a netCDF3 file for an empty dimension.
+_EMPTY_ATTR = "flexarm_empty_variables"
+
+
 def _nc3_ready(ds: xr.Dataset) -> xr.Dataset:
-    """A copy of ``ds`` whose attributes and dtypes netCDF3 can represent."""
+    """A copy of ``ds`` whose attributes, dtypes and dimensions netCDF3 can represent.
+
+    netCDF3 has no empty dimension of fixed size (a length-0 dimension is read back as the
+    unlimited one, and a second one breaks the reader): the variables on an empty dimension (a
+    rigid arm's ``flex`` and ``mode`` variables) are left out and listed, with their dims and
+    dtype, in the attribute ``flexarm_empty_variables``, from which :meth:`Result.load` makes
+    them again.
+    """
     out = ds.copy(deep=False)
-    out.attrs = {k: _nc3_attr(v) for k, v in ds.attrs.items()}
+    empty = {d for d, n in out.sizes.items() if n == 0}
+    gone = {
+        str(name): [list(map(str, var.dims)), var.dtype.str]
+        for name, var in out.variables.items()
+        if empty & set(var.dims)
+    }
+    if gone:
+        out = out.drop_vars(list(gone))
+        out.attrs[_EMPTY_ATTR] = json.dumps(gone)
+    out.attrs = {k: _nc3_attr(v) for k, v in out.attrs.items()}
     for name in list(out.variables):
         var = out.variables[name]
         var.attrs = {k: _nc3_attr(v) for k, v in var.attrs.items()}
@@ -734,6 +754,10 @@ class Result:
             ds = xr.load_dataset(p, engine="scipy", decode_times=False, decode_timedelta=False)
         except Exception as exc:  # scipy raises TypeError/ValueError on non-netCDF input
             raise FlexarmError(f"cannot read result file {p}: {exc}") from exc
+        gone = json.loads(str(ds.attrs.pop(_EMPTY_ATTR, "{}")))
+        for name, (dims, dtype) in gone.items():  # the variables on an empty dimension
+            shape = tuple(0 if d not in ds.sizes else ds.sizes[d] for d in dims)
+            ds[name] = (tuple(dims), np.empty(shape, dtype=np.dtype(dtype)))
         for name in ds.variables:
             var = ds.variables[name]
             var.attrs = {k: _py(v) for k, v in var.attrs.items()}
