@@ -124,6 +124,14 @@ OTHER = [
     ("example_unknown", ["example", "papr"], "is not shipped with flexarm"),
     ("linearize_at", ["linearize", PAPER, "--at", "q=75,-150"], "must be q=Q1,...,Q3 in degrees"),
     ("plot_missing", ["plot", "nope.nc"], "result 'nope.nc' does not exist"),
+    ("sweep_key_typo", ["sweep", PAPER, "--grid", "strategy.xi_cc=0.5"], "did you mean 'xi_c'"),
+    ("sweep_strategy", ["sweep", PAPER, "--strategies", "wieghted"], "did you mean 'weighted'"),
+    ("sweep_twice", ["sweep", PAPER, "--grid", "strategy.xi_c=0.5,0.5"], "twice"),
+    ("sweep_set_typo", ["sweep", PAPER, "--set", "simulation.dtt=1"], "simulation.dtt"),
+    ("optimal_negative", ["optimal", PAPER, "--peak-speed=-5"], "--peak-speed must be"),
+    ("optimal_nan", ["optimal", PAPER, "--peak-speed", "nan"], "got nan"),
+    ("optimal_weight", ["optimal", PAPER, "--weights", "1,nan,1"], "--weights[1] must be"),
+    ("optimal_zero_w", ["optimal", PAPER, "--weights", "0,0,0"], "must not all be 0"),
 ]
 
 

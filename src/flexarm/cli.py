@@ -1085,7 +1085,7 @@ def optimal(
 
         from flexarm.exceptions import InvalidConfig
         from flexarm.studies.compare import COLUMNS
-        from flexarm.studies.optimal import optimise, write_pareto, write_plan
+        from flexarm.studies.optimal import check_settings, optimise, write_pareto, write_plan
         from flexarm.studies.optimal import pareto as run_pareto
 
         try:
@@ -1098,6 +1098,7 @@ def optimal(
                 "weights",
                 weights,
             )
+        check_settings(peak_speed, w, maxiter)  # before any run: a NaN bound is not "none"
         cfg = _load(config, set_)
         t0 = time.perf_counter()
 

@@ -641,6 +641,28 @@ def _greedy(cfg: Config, names: Sequence[str]) -> dict[str, Any]:
     return out
 
 
+def check_settings(
+    peak_speed: float | None,
+    weights: Sequence[float] = (1.0, 1.0, 1.0),
+    maxiter: int = 100,
+    ftol: float = 1e-7,
+) -> None:
+    """Raise InvalidConfig for a bound, weight or stopping setting the optimiser cannot honour.
+
+    A peak-speed bound is a number > 0 [deg/s] or inf (none): a NaN bound is not "none" and a
+    negative one cannot be met.  The weights are three finite numbers >= 0, not all zero.
+    """
+    from flexarm._validate import check_int, check_real, check_vector
+
+    if peak_speed is not None and peak_speed != math.inf:
+        check_real(peak_speed, "--peak-speed", gt=0, unit="deg/s, or inf: no bound")
+    w = check_vector(weights, "--weights", 3, ge=0)
+    if not any(w):
+        raise InvalidConfig("--weights must not all be 0, got 0,0,0", "weights", tuple(weights))
+    check_int(maxiter, "--maxiter", ge=1)
+    check_real(ftol, "--ftol", gt=0)
+
+
 def optimise(
     cfg: Config,
     objective: str = "residual",
@@ -683,6 +705,7 @@ def optimise(
     from flexarm.runner import run_config
     from flexarm.studies.common import row_of
 
+    check_settings(peak_speed, weights, maxiter, ftol)
     t_start = _time.perf_counter()
     own = shooter is None
     sh = shooter if shooter is not None else Shooter(cfg, knots, threads, rms=True)
