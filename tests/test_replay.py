@@ -277,3 +277,37 @@ def test_compare_reports_the_replay_of_each_strategy():
     assert any(f.startswith("Plant replay of the completed runs") for f in cmp.findings)
     plain = compare(cfg, ["pseudoinverse"], None, ["simulation.t_end=0.3"])
     assert "replay_open_mm" not in plain.table.columns
+
+
+def test_a_stopped_replay_is_not_a_clean_number_in_the_table(monkeypatch):
+    """compare's replay cells carry the replay's status; a stopped one is left out of the range."""
+    from flexarm.studies import compare as cmp_mod
+    from flexarm.studies import replay as replay_mod
+
+    real = replay_mod.replay
+
+    def stopped(result, closed_loop=False, **kw):  # an open-loop replay that diverged half-way
+        rp = real(result, closed_loop=closed_loop, **kw)
+        if closed_loop:
+            return rp
+        import dataclasses
+
+        half = rp.time.size // 2
+        cut = {
+            f.name: getattr(rp, f.name)[:half]
+            for f in dataclasses.fields(rp)
+            if isinstance(getattr(rp, f.name), np.ndarray)
+            and getattr(rp, f.name).ndim >= 1
+            and getattr(rp, f.name).shape[0] == rp.time.size
+        }
+        return dataclasses.replace(rp, status="diverged", **cut)
+
+    monkeypatch.setattr(replay_mod, "replay", stopped)
+    cfg = flexarm.load(EXAMPLES / "paper.toml")
+    cmp = cmp_mod.compare(cfg, ["pseudoinverse"], None, ["simulation.t_end=0.3"], replay=True)
+    row = cmp.table.loc["pseudoinverse"]
+    assert row["replay_open_status"].startswith("diverged at")
+    assert row["replay_closed_status"] == "completed"
+    assert "(diverged at" in cmp_mod.markdown_table(cmp.table)
+    assert any("open-loop replay of `pseudoinverse` stopped" in f for f in cmp.findings)
+    assert not any(f.startswith("Plant replay of the completed runs") for f in cmp.findings)

@@ -883,13 +883,14 @@ def compare(
         tab.add_column("strategy")
         for k in shown:
             tab.add_column(escape(heads[k]), justify="right" if k != "status" else "left")
+        from flexarm.studies.compare import replay_cell
+
         for name, row in cmp.table.iterrows():
             cells = [str(name)]
             for k in shown:
                 v = row[k]
-                cells.append(
-                    v if isinstance(v, str) else ("n/a" if not math.isfinite(v) else f"{v:.3g}")
-                )
+                text = v if isinstance(v, str) else ("n/a" if not math.isfinite(v) else f"{v:.3g}")
+                cells.append(replay_cell(row, k, text) if k.startswith("replay_") else text)
             tab.add_row(*cells)
         console.print(tab)
         for line in cmp.findings:

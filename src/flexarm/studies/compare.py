@@ -20,7 +20,7 @@ from __future__ import annotations
 import math
 import time
 import warnings
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -58,16 +58,35 @@ def add_replay(
 
     out = df.copy()
     for key, closed in (("replay_open_mm", False), ("replay_closed_mm", True)):
-        values = {}
+        values, statuses = {}, {}
         loop = "closed" if closed else "open"
         for name, r in results.items():
             cb = progress(f"{name}: replay, {loop} loop") if progress else None
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", FlexarmWarning)
                 rp = replay(r, closed_loop=closed, progress=cb)
-            values[name] = 1e3 * rp.metrics()["max_ee_error_m"]
+            m = rp.metrics()
+            values[name] = 1e3 * m["max_ee_error_m"]
+            statuses[name] = replay_status(rp.status, m["replayed_s"], float(r.time[-1]))
         out[key] = pd.Series(values)
+        out[key.removesuffix("_mm") + "_status"] = pd.Series(statuses)
     return out
+
+
+def replay_status(status: str, replayed_s: float, run_s: float) -> str:
+    """``completed``, or how a replay stopped: ``diverged at 3.02 s of 4 s``.
+
+    A replay that stopped is not a clean number: its drift covers only the time it replayed.
+    """
+    if status == "completed":
+        return status
+    return f"{status} at {replayed_s:.3g} s of {run_s:.3g} s"
+
+
+def replay_cell(row: Mapping[str, Any], key: str, text: str) -> str:
+    """A replay column's cell: the number, and how the replay stopped if it did."""
+    status = row.get(key.removesuffix("_mm") + "_status", "completed")
+    return text if status == "completed" or text == "n/a" else f"{text} ({status})"
 
 
 def _fmt(x: Any) -> str:
@@ -89,6 +108,8 @@ def markdown_table(df: pd.DataFrame) -> str:
             text = _fmt(row[k])
             if not row["completed"] and k not in ("status", "limit", "wall_s") and text != "n/a":
                 text += " †"
+            if k.startswith("replay_"):
+                text = replay_cell(row, k, text)
             cells.append(text.replace("|", "/"))
         lines.append("| " + " | ".join(cells) + " |")
     if not df["completed"].all():
@@ -145,8 +166,24 @@ def verdict(df: pd.DataFrame) -> list[str]:
                     f"deg/s (pseudo-inverse: {_fmt(ref['peak_qd_deg_s'])} deg/s)."
                 )
     if "replay_open_mm" in done.columns and "replay_closed_mm" in done.columns:
-        o = pd.to_numeric(done["replay_open_mm"], errors="coerce")
-        c = pd.to_numeric(done["replay_closed_mm"], errors="coerce")
+        clean = {
+            k: done[k.removesuffix("_mm") + "_status"].eq("completed")
+            if k.removesuffix("_mm") + "_status" in done.columns
+            else pd.Series(True, index=done.index)
+            for k in ("replay_open_mm", "replay_closed_mm")
+        }
+        o = pd.to_numeric(done["replay_open_mm"], errors="coerce").where(clean["replay_open_mm"])
+        c = pd.to_numeric(done["replay_closed_mm"], errors="coerce").where(
+            clean["replay_closed_mm"]
+        )
+        for k, ok in clean.items():
+            for name in ok.index[~ok]:
+                loop = "open" if "open" in k else "closed"
+                out.append(
+                    f"The {loop}-loop replay of `{name}` stopped "
+                    f"({done.loc[name, k.removesuffix('_mm') + '_status']}): its drift covers "
+                    "only the time it replayed and is left out of the range below."
+                )
         if np.isfinite(o).any() and np.isfinite(c).any():
             from flexarm.studies.replay import Gains
 
