@@ -201,3 +201,62 @@ def test_singular_start_is_reported():
         warnings.simplefilter("always")
         flexarm.run(from_dict(d), outputs=())
     assert not any("singularity" in str(w.message) for w in caught)
+
+
+FOUR = EXAMPLES / "four_link.toml"
+
+
+@pytest.mark.parametrize(("dt", "advice"), [(1.0, "use dt <= 0.0002 s"), (0.05, "0.12 steps")])
+def test_a_time_step_that_does_not_resolve_the_model_warns_and_strict_refuses(tmp_path, dt, advice):
+    """dt = 1 s and 0.05 s on four_link (modes to 161 Hz): a warning naming a dt; strict: exit 2."""
+    import flexarm
+    from flexarm.config import from_dict, to_dict
+    from flexarm.exceptions import FlexarmWarning, InvalidConfig
+    from flexarm.runner import prepare
+
+    d = to_dict(flexarm.load(FOUR))
+    d["simulation"].update(dt=dt, t_end=2 * dt)
+    with pytest.warns(FlexarmWarning, match="does not resolve the model") as got:
+        prepare(from_dict(d))
+    assert advice in str(got[0].message)
+    d["simulation"]["strict"] = True
+    with pytest.raises(InvalidConfig, match="simulation.strict = true"):
+        prepare(from_dict(d))
+    res = CliRunner().invoke(
+        app,
+        ["run", str(FOUR), "--set", f"simulation.dt={dt}"]
+        + ["--set", "simulation.strict=true", "--out", str(tmp_path / "o")],
+    )
+    assert res.exit_code == 2 and "use dt <=" in res.output
+    assert not (tmp_path / "o").exists()
+
+
+def test_the_shipped_examples_meet_the_time_step_rule():
+    """No example warns: the rule does not cry wolf on the models it ships with."""
+    import warnings
+
+    import flexarm
+    from flexarm.model import build_cached
+    from flexarm.runner import check_resolution
+
+    for path in sorted(EXAMPLES.glob("*.toml")):
+        cfg = flexarm.load(path)
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            check_resolution(build_cached(cfg.arm), cfg)
+
+
+def test_a_deflection_beyond_the_small_deflection_range_warns():
+    """A soft link (E / 100) deflects by a third of its length: the run says so."""
+    import flexarm
+    from flexarm.config import from_dict, to_dict
+    from flexarm.exceptions import FlexarmWarning
+
+    d = to_dict(flexarm.load(EXAMPLES / "paper.toml"))
+    d["arm"]["links"][2]["material"] = {"E": 7.0e8, "density": 2700.0}
+    d["strategy"] = {"name": "pseudoinverse"}
+    d["simulation"]["t_end"] = 2.0
+    with pytest.warns(FlexarmWarning, match=r"of its length: beyond the small-deflection") as w:
+        r = flexarm.run(from_dict(d), outputs=())
+    assert r.status == "completed" and len(w) >= 1
+    assert "small-deflection" in r.attrs["warnings"]  # kept with the result, for its files

@@ -105,7 +105,7 @@ def _config(task: object) -> Config:
             {"xi_c": [0.25, 0.5], "k": 5, "mode": "fast", "on": True, "nested": {"a": [1, 2]}},
         ),
         simulation=SimulationSpec(
-            2.5e-4, 4.0, "adaptive", _rad(720.0)[0], (100.0, 20.0), 1e-6, 1e-9
+            2.5e-4, 4.0, "adaptive", _rad(720.0)[0], (100.0, 20.0), 1e-6, 1e-9, True
         ),
         limits=JointLimits(
             q_min=_rad(-170, -160, -150.5, -1 / 3),

@@ -413,6 +413,11 @@ def finish(plan: Plan, out: Outcome) -> Result:
         msg = f"run stopped ({status}): {reason}"
         warn_list.append(msg)
         warnings.warn(msg, FlexarmWarning, stacklevel=3)
+    else:
+        msg = large_deflection(plan.built, states["phi"])
+        if msg:
+            warn_list.append(msg)
+            warnings.warn(msg, FlexarmWarning, stacklevel=3)
     attrs = {
         "strategy": "prescribed" if plan.prescribed or strategy is None else strategy.name,
         "strategy_params": json.dumps(
@@ -444,6 +449,39 @@ def finish(plan: Plan, out: Outcome) -> Result:
     derive_ = functools.partial(derive, built, plan.inputs.task, plan.prescribed, states)
     return Result.from_states(
         states, diags, plan.diagnostics, attrs, coords, derive_, plan.groups, built
+    )
+
+
+#: The small-deflection model's range: a link's tip deflection up to this fraction of its
+#: length (docs/method.md, "The small-deflection range").
+SMALL_DEFLECTION = 0.05
+
+
+def large_deflection(built: BuiltArm, D: FloatArray) -> str:
+    """A warning if a link's tip deflects beyond :data:`SMALL_DEFLECTION` of its length, else "".
+
+    The assumed modes with the axial foreshortening to second order (method.md, section 1)
+    hold for small deflections; beyond a few per cent of a link's length the figures are
+    qualitative.
+    """
+    m = built.model
+    worst = (0.0, -1, 0.0)
+    for i in built.flexible_links:
+        n, o = int(m.nmodes[i]), int(m.off[i])
+        if n == 0 or D.shape[0] == 0:
+            continue
+        w = np.abs(D[:, o : o + n] @ m.phiL[i, :n])
+        peak = float(np.max(w[np.isfinite(w)], initial=0.0))
+        if peak / float(m.L[i]) > worst[0]:
+            worst = (peak / float(m.L[i]), i, peak)
+    frac, i, peak = worst
+    if frac <= SMALL_DEFLECTION:
+        return ""
+    name = built.spec.links[i].name or f"link {i + 1}"
+    return (
+        f"{name}'s tip deflects up to {1e3 * peak:.4g} mm, {100 * frac:.3g} % of its length: "
+        f"beyond the small-deflection model's range ({100 * SMALL_DEFLECTION:g} %), the results "
+        "are qualitative there (a stiffer link, or a slower task)"
     )
 
 
@@ -605,6 +643,7 @@ def prepare(config: Config, outputs: Sequence[str] = GROUPS, case_label: str = "
         if isinstance(config.task, JointMotion)
         else make(config.strategy.name, config.strategy.params)
     )
+    check_resolution(built, config)
     task = start_task(built, config)
     phi0 = None
     if config.initial.deflection == "static":
@@ -625,6 +664,58 @@ def prepare(config: Config, outputs: Sequence[str] = GROUPS, case_label: str = "
         config.text or functools.partial(_config_text, config),
         config.limits,
     )
+
+
+#: The time step's rule (docs/method.md, "The time step"): at least this many steps per period
+#: of the highest retained mode (the fixed-step schemes), and per motion.
+STEPS_PER_PERIOD = 4
+STEPS_PER_TASK = 100
+
+
+def _round_down(x: float) -> float:
+    """The largest 1, 2 or 5 times a power of ten not above ``x``."""
+    e = math.floor(math.log10(x))
+    return max(m * 10.0**e for m in (1, 2, 5) if m * 10.0**e <= x * (1 + 1e-12))
+
+
+def check_resolution(built: BuiltArm, config: Config) -> None:
+    """Warn (or, with ``simulation.strict``, refuse) a dt that does not resolve the model.
+
+    The rule: a fixed-step scheme takes at least :data:`STEPS_PER_PERIOD` steps per period of
+    the highest retained mode (its clamped-link frequency, as ``flexarm modes`` lists it), and
+    every scheme at least :data:`STEPS_PER_TASK` samples over the task.  The message names a dt
+    that resolves both (20 steps per period).
+    """
+    sim = config.simulation
+    dt = sim.dt
+    reasons = []
+    freqs = [float(f) for ms in built.modesets if ms is not None for f in ms.frequency_hz]
+    good = math.inf
+    if freqs and sim.scheme != "adaptive":
+        f_max = max(freqs)
+        good = 1.0 / (20.0 * f_max)
+        if dt * f_max > 1.0 / STEPS_PER_PERIOD:
+            reasons.append(
+                f"it takes {1.0 / (dt * f_max):.2g} steps per period of the highest retained mode "
+                f"({f_max:.4g} Hz; at least {STEPS_PER_PERIOD} are needed)"
+            )
+    duration = float(getattr(config.task, "duration", math.inf))
+    if math.isfinite(duration) and duration > 0:
+        good = min(good, duration / (2 * STEPS_PER_TASK))
+        if dt > duration / STEPS_PER_TASK:
+            reasons.append(
+                f"it samples the {duration:.4g} s task {duration / dt:.3g} times (at least "
+                f"{STEPS_PER_TASK})"
+            )
+    if not reasons:
+        return
+    text = (
+        f"simulation.dt = {dt:g} s does not resolve the model: {'; '.join(reasons)}; "
+        f"use dt <= {_round_down(good):g} s"
+    )
+    if sim.strict:
+        raise InvalidConfig(text + " (simulation.strict = true)", "simulation.dt", dt)
+    warnings.warn(text + " (simulation.strict = true makes this an error)", FlexarmWarning, 3)
 
 
 def _config_text(config: Config) -> str:

@@ -703,6 +703,13 @@ class SimulationSpec:
     )
     rtol: float = _key(1e-8, "", "relative tolerance of `adaptive`", _real(gt=0, lt=1))
     atol: float = _key(1e-10, "", "absolute tolerance of `adaptive`", _POSITIVE)
+    strict: bool = _key(
+        False,
+        "",
+        "refuse, instead of warning about, a `dt` that does not resolve the arm's highest "
+        'retained mode or the task (docs/method.md, "The time step")',
+        check_bool,
+    )
 
     def __post_init__(self) -> None:
         _check(self)
