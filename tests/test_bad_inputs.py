@@ -260,3 +260,35 @@ def test_a_deflection_beyond_the_small_deflection_range_warns():
         r = flexarm.run(from_dict(d), outputs=())
     assert r.status == "completed" and len(w) >= 1
     assert "small-deflection" in r.attrs["warnings"]  # kept with the result, for its files
+
+
+def test_a_run_whose_result_does_not_fit_in_memory_is_refused_before_it_starts(
+    tmp_path, monkeypatch
+):
+    """The result's size is estimated from the schema and refused with the size (exit 2)."""
+    from flexarm import runner
+
+    monkeypatch.setattr(runner, "_available_memory", lambda: 1e6)  # 1 MB left
+    res = CliRunner().invoke(app, ["run", PAPER, "--out", str(tmp_path / "o")])
+    one_error_line(res, "GiB of memory, more than the")
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("error", ["ENOSPC", "MemoryError"])
+def test_a_full_disk_or_memory_is_one_line_not_a_traceback(tmp_path, monkeypatch, error):
+    """A write that fails for lack of space (or memory) ends with one line and exit 1."""
+    import errno
+
+    from flexarm.results import Result
+
+    def fail(*a, **k):
+        if error == "MemoryError":
+            raise MemoryError
+        raise OSError(errno.ENOSPC, "No space left on device", str(tmp_path / "o" / "x.nc"))
+
+    monkeypatch.setattr(Result, "to_netcdf", fail)
+    res = CliRunner().invoke(
+        app, ["run", PAPER, "--set", "simulation.t_end=0.05", "--out", str(tmp_path / "o")]
+    )
+    assert res.exit_code == 1 and "Traceback" not in res.output
+    assert ("No space left" in res.output) if error == "ENOSPC" else ("out of memory" in res.output)

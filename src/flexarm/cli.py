@@ -102,6 +102,25 @@ def _friendly_errors() -> Iterator[None]:
         # Ctrl-C or SIGTERM (main): the atomic writes in progress have removed their files
         err_console.print("[yellow]interrupted[/]: no partial file left", soft_wrap=True)
         raise typer.Exit(code=130) from None
+    except MemoryError:
+        err_console.print(
+            "[bold red]error:[/] out of memory (a larger simulation.dt, a shorter t_end, or "
+            "--format nc instead of csv); no partial file left",
+            soft_wrap=True,
+        )
+        raise typer.Exit(code=1) from None
+    except OSError as exc:
+        import errno
+
+        if exc.errno not in (errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EFBIG):
+            raise
+        where = f" {exc.filename}" if exc.filename else ""
+        err_console.print(
+            f"[bold red]error:[/] cannot write{escape(where)}: {escape(exc.strerror or str(exc))}"
+            " (no partial file left: each file is written whole or not at all)",
+            soft_wrap=True,
+        )
+        raise typer.Exit(code=1) from None
 
 
 def _check_out(out: Path, option: str = "--out") -> None:

@@ -186,6 +186,60 @@ class Plan:
         return dataclasses.replace(self, inputs=inputs, states=states)
 
 
+def result_bytes(built: BuiltArm, rows: int, groups: Sequence[str]) -> int:
+    """About how many bytes a run's result takes: its states and the output groups asked for.
+
+    Every variable of :data:`flexarm.results.SCHEMA` of a ``state`` group or of ``groups``,
+    float64, ``rows`` samples (the strategy's few diagnostics are left out).
+    """
+    from flexarm.results import SCHEMA
+
+    sizes = {
+        "joint": built.n_q,
+        "flex": built.n_f,
+        "mode": built.n_f,
+        "flink": len(built.flexible_links),
+        "xy": 2,
+        "point": centreline_samples(built)[1][-1] + 1,
+    }
+    per_row = 1  # time
+    for var in SCHEMA.values():
+        if var.group == "state" or var.group in groups:
+            per_row += int(np.prod([sizes.get(d, 1) for d in var.dims]))
+    return 8 * rows * per_row
+
+
+def _available_memory() -> float:
+    """Bytes of physical memory available now (inf where the system does not say)."""
+    import os
+
+    try:
+        return float(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_AVPHYS_PAGES"))
+    except (ValueError, OSError, AttributeError):
+        return math.inf
+
+
+def check_memory(
+    built: BuiltArm, rows: int, groups: Sequence[str], t_end: float, dt: float
+) -> None:
+    """Refuse, before any allocation, a run whose result would not fit in the memory left.
+
+    Raises:
+        InvalidConfig: naming ``simulation.dt``, with the size and what is available.
+    """
+    need = result_bytes(built, rows, groups)
+    have = _available_memory()
+    if need > have:
+        raise InvalidConfig(
+            f"simulation.dt = {dt:g} s over t_end = {t_end:g} s gives {rows} samples, whose "
+            f"result needs about {need / 2**30:.3g} GiB of memory, more than the "
+            f"{have / 2**30:.3g} GiB available (a larger dt, a shorter t_end, or fewer output "
+            "groups: outputs=() keeps the states only)",
+            "simulation.dt",
+            dt,
+        )
+
+
 def _copy(value: Any) -> Any:
     return value.copy() if isinstance(value, np.ndarray) else value
 
@@ -246,6 +300,7 @@ def prepare_run(
             "simulation.t_end",
             t_end,
         )
+    check_memory(built, n_steps + 1, groups, t_end, dt)
     time = dt * np.arange(n_steps + 1, dtype=float)
     check_reachable(model, task, time[:: max(1, n_steps // 200)])
     prescribed = isinstance(task, CompiledJointMotion)
