@@ -373,3 +373,12 @@ def test_cli_two_joints_exits_2(tmp_path: Path) -> None:
     lines = [ln for ln in res.output.splitlines() if ln.strip()]
     assert len(lines) == 1 and lines[0].startswith("error: map needs at least one redundant")
     assert not (tmp_path / "m").exists()
+
+
+def test_map_with_the_fewest_points_on_a_grid_that_misses_x0_says_so(tmp_path):
+    """--points 3 (the documented minimum) on five_joint: no grid node reaches x0; no crash."""
+    five = Path(__file__).resolve().parents[1] / "examples" / "five_joint.toml"
+    res = CliRunner().invoke(app, ["map", str(five), "--points", "3", "--out", str(tmp_path)])
+    assert res.exit_code == 0, res.output
+    assert "no sampled point reaches x0" in res.output and "Traceback" not in res.output
+    assert (tmp_path / "map.csv").is_file()

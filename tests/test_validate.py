@@ -151,3 +151,13 @@ def test_two_flexible_links_one_in_the_middle_match_exudyn():
         assert _err(c, link, "peak") < 0.02
         assert _err(c, link, "free_amplitude") < 0.02
     assert c.ee_max_deviation < 5e-4
+
+
+def test_a_link_name_is_made_safe_before_it_names_a_file():
+    """A link named ``arm/forearm`` (or ``..``) wrote under a directory that does not exist."""
+    from flexarm.studies.validate import file_stem
+
+    assert file_stem("arm/forearm", 0) == "arm_forearm"
+    assert file_stem("../../etc", 1) == "etc"
+    assert file_stem("///", 2) == "link3"
+    assert file_stem("link2", 1) == "link2"

@@ -637,17 +637,24 @@ def map_(
         )
         flat_q = smap.q.reshape(-1, smap.n_q)
         m = smap.manipulability.reshape(-1)
-        k = int(np.nanargmin(m))
-        q_at = ", ".join(f"{v * deg:.1f}" for v in flat_q[k])
-        console.print(
-            f"min manipulability {m[k]:.4g} m^2 at q = ({q_at}) deg; "
-            f"min sigma_min(J) {np.nanmin(smap.sigma_min):.4g} m/rad",
-            soft_wrap=True,
-        )
+        if np.isfinite(m).any():
+            k = int(np.nanargmin(m))
+            q_at = ", ".join(f"{v * deg:.1f}" for v in flat_q[k])
+            console.print(
+                f"min manipulability {m[k]:.4g} m^2 at q = ({q_at}) deg; "
+                f"min sigma_min(J) {np.nanmin(smap.sigma_min):.4g} m/rad",
+                soft_wrap=True,
+            )
+        else:
+            err_console.print(
+                f"[yellow]warning:[/] no sampled point reaches x0 with --points {points}: "
+                "nothing to measure (more --points samples the manifold finer)",
+                soft_wrap=True,
+            )
         for note in smap.notes:
             console.print(f"note: {escape(note)}", soft_wrap=True)
-        if smap.coupling_defined:
-            c = smap.coupling_index.reshape(-1)
+        c = smap.coupling_index.reshape(-1)
+        if smap.coupling_defined and np.isfinite(c).any():
             kc = int(np.nanargmin(c))
             qc = ", ".join(f"{v * deg:.1f}" for v in flat_q[kc])
             console.print(

@@ -30,6 +30,7 @@ Exudyn is an optional dependency (``pip install "flexarm[validate]"``); without 
 from __future__ import annotations
 
 import math
+import re
 import time as _time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -38,6 +39,7 @@ from typing import Any
 
 import numpy as np
 
+from flexarm._io import atomic_path
 from flexarm._types import FloatArray
 from flexarm.exceptions import FlexarmError, InvalidConfig
 from flexarm.spec import Config, JointMotion, Link
@@ -768,6 +770,14 @@ def load_run(
     return config, result, motion, motion_end
 
 
+def file_stem(name: str, index: int) -> str:
+    """A link's name as a file name: only its file-name-safe characters (``a/b`` -> ``a_b``).
+
+    A link's name is the user's text; one that keeps nothing safe is ``link<index + 1>``.
+    """
+    return re.sub(r"[^0-9A-Za-z._-]+", "_", str(name)).strip("._") or f"link{index + 1}"
+
+
 def plot(comparison: Comparison, out: Path) -> list[Path]:
     """Figures: per flexible link its tip deflection and axial displacement; the EE path."""
     import matplotlib
@@ -793,8 +803,9 @@ def plot(comparison: Comparison, out: Path) -> list[Path]:
         axes[0].set_title(f"{name}: in the link's joint frame")
         axes[1].set_xlabel("time [s]")
         fig.tight_layout()
-        path = out / f"validate_{name}.png"
-        fig.savefig(path, dpi=110)
+        path = out / f"validate_{file_stem(name, col)}.png"
+        with atomic_path(path) as tmp:
+            fig.savefig(tmp, dpi=110)
         plt.close(fig)
         paths.append(path)
     fig, axes = plt.subplots(1, 2, figsize=(10, 4.5))
@@ -811,7 +822,8 @@ def plot(comparison: Comparison, out: Path) -> list[Path]:
     axes[1].grid(True, alpha=0.3)
     fig.tight_layout()
     path = out / "validate_end_effector.png"
-    fig.savefig(path, dpi=110)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110)
     plt.close(fig)
     paths.append(path)
     return paths
