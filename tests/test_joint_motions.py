@@ -131,6 +131,11 @@ def test_table_from_csv_and_inline_and_callable(tmp_path):
         compile_task(bad.task, np.zeros(2), np.zeros(2), np.array(bad.initial.q))
     with pytest.raises(InvalidConfig, match="cannot read"):
         loads(ARM + '[task]\nkind = "table"\nfile = "/nonexistent/m.csv"\n')
+    secret = tmp_path / "secret.csv"  # a file that is not a motion: its content is not quoted
+    secret.write_text("t,q1,q2,q3\n0,75,-150,60\n1,password123,-150,60\n")
+    with pytest.raises(InvalidConfig, match=r"line 3, column 2: not a number") as err:
+        loads(ARM + f'[task]\nkind = "table"\nfile = "{secret}"\n')
+    assert "password123" not in str(err.value)
     with pytest.raises(InvalidConfig, match="times.1. must be greater"):
         JointTable([0.0, 0.0], [[0.0], [1.0]])
 

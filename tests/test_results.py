@@ -214,8 +214,13 @@ def test_load_missing_or_garbage_file_raises(tmp_path):
         Result.load(tmp_path / "nope.nc")
     bad = tmp_path / "bad.nc"
     bad.write_text("not netcdf")
-    with pytest.raises(FlexarmError, match="cannot read"):
+    with pytest.raises(FlexarmError, match="cannot read") as err:
         Result.load(bad)
+    assert "netcdf4" not in str(err.value)  # no advice to install what would not help
+    h5 = tmp_path / "h5.nc"
+    h5.write_bytes(b"\x89HDF\r\n\x1a\n" + bytes(64))
+    with pytest.raises(FlexarmError, match="a netCDF4 / HDF5 file"):
+        Result.load(h5)
 
 
 def test_docs_tables_are_generated_from_the_schema():

@@ -235,6 +235,14 @@ def _table_file(table: dict[str, Any], n: int, base: Path | None) -> dict[str, A
     return table
 
 
+def _is_float(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
 def _read_table_csv(path: Path, n: int) -> tuple[list[float], list[list[float]]]:
     """The rows of a joint-motion CSV: a header, then ``t [s], q1 .. qn [deg]`` per line."""
     import csv
@@ -258,7 +266,8 @@ def _read_table_csv(path: Path, n: int) -> tuple[list[float], list[list[float]]]
         try:
             values = [float(c) for c in row]
         except ValueError:
-            refuse(f"{path} line {k} has a value that is not a number: {row}")
+            col = next(j for j, c in enumerate(row, start=1) if not _is_float(c))
+            refuse(f"{path} line {k}, column {col}: not a number")
         times.append(values[0])
         q.append(values[1:])
     return times, q

@@ -750,6 +750,14 @@ class Result:
         p = Path(path)
         if not p.is_file():
             raise FlexarmError(f"result file not found: {p}")
+        with open(p, "rb") as fh:
+            magic = fh.read(4)
+        if magic[:3] != b"CDF":
+            what = "a netCDF4 / HDF5 file" if magic == b"\x89HDF" else "not a netCDF file"
+            raise FlexarmError(
+                f"cannot read result file {p}: {what}; flexarm reads the netCDF3 .nc files it "
+                "writes (flexarm run --out DIR, Result.save)"
+            )
         try:
             ds = xr.load_dataset(p, engine="scipy", decode_times=False, decode_timedelta=False)
         except Exception as exc:  # scipy raises TypeError/ValueError on non-netCDF input
