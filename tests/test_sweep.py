@@ -11,7 +11,7 @@ import pytest
 from typer.testing import CliRunner
 
 from flexarm.cli import app
-from flexarm.exceptions import InvalidConfig
+from flexarm.exceptions import FlexarmWarning, InvalidConfig
 from flexarm.studies.sweep import (
     METRICS,
     SweepSpec,
@@ -265,3 +265,54 @@ def test_cli_sweep_set_fixes_an_override_for_every_point(tmp_path):
         app, ["sweep", str(PAPER), "--set", "simulation.dtt=1", "--out", str(tmp_path / "b")]
     )
     assert bad.exit_code == 2 and "dtt" in bad.output
+
+
+def test_a_column_of_mixed_types_is_written_as_text(tmp_path):
+    """--grid 'strategy.xi_c=0.5,[0.5,0.3]' (valid on five_joint): one text column, every row."""
+    five = EXAMPLES / "five_joint.toml"
+    s = SweepSpec(grid=parse_grid(["strategy.xi_c=0.5,[0.5,0.3,0.4]", "simulation.t_end=0.2"]))
+    df = sweep(five, s, tmp_path / "s", workers=1).table
+    assert len(df) == 2 and all(isinstance(v, str) for v in df["strategy.xi_c"])
+    assert sorted(v.replace("\n", "").replace(" ", "") for v in df["strategy.xi_c"]) == [
+        "0.5",
+        "[0.5,0.3,0.4,]",
+    ]
+    assert load_table(tmp_path / "s" / "sweep.parquet").shape[0] == 2
+
+
+def test_a_corrupt_part_is_set_aside_and_its_points_run_again(tmp_path):
+    """A truncated Parquet part (a crash mid-write) does not kill --resume."""
+    s = spec(grid=["simulation.dt=1e-3"])
+    first = sweep(PAPER, s, tmp_path / "s", workers=1, chunk=1)
+    parts = sorted((tmp_path / "s" / "parts").glob("part-*.parquet"))
+    lost = len(pd.read_parquet(parts[0]))
+    parts[0].write_bytes(parts[0].read_bytes()[:20])
+    with pytest.warns(FlexarmWarning, match="cannot be read"):
+        again = sweep(PAPER, s, tmp_path / "s", workers=1, resume=True)
+    assert again.n_run == lost and len(again.table) == len(first.table)
+    assert list((tmp_path / "s" / "parts").glob("*.unreadable"))
+
+
+def test_resume_of_another_sweep_is_refused(tmp_path):
+    """--resume with a changed grid would merge two sweeps into one table."""
+    sweep(PAPER, spec(), tmp_path / "s", workers=1)
+    other = spec(grid=["simulation.dt=5e-4"])
+    with pytest.raises(InvalidConfig, match="holds another sweep .its grid differ"):
+        sweep(PAPER, other, tmp_path / "s", workers=1, resume=True)
+
+
+@pytest.mark.parametrize(
+    ("kw", "match"),
+    [
+        ({}, "nothing to sweep"),
+        ({"grid": {"a.b": list(range(400)), "c.d": list(range(400))}}, "more than 100000"),
+    ],
+)
+def test_an_empty_or_huge_sweep_is_refused_before_its_points_are_built(kw, match):
+    with pytest.raises(InvalidConfig, match=match):
+        SweepSpec(**kw).points()
+
+
+def test_zero_workers_is_refused(tmp_path):
+    with pytest.raises(InvalidConfig, match="--workers must be >= 1"):
+        sweep(PAPER, spec(), tmp_path / "s", workers=0)

@@ -158,6 +158,10 @@ def parse_ranges(items: Sequence[str]) -> dict[str, tuple[float, float]]:
     return ranges
 
 
+#: The most points one sweep takes (its points and rows are held in memory).
+MAX_POINTS = 100_000
+
+
 @dataclass(frozen=True)
 class SweepSpec:
     """What to sweep.
@@ -176,9 +180,32 @@ class SweepSpec:
     seed: int = 0
     strategies: Sequence[str] = ()
 
+    @property
+    def size(self) -> int:
+        """How many points :meth:`points` gives (counted without building them)."""
+        n = max(1, len(self.strategies)) * max(1, self.n_random)
+        for values in self.grid.values():
+            n *= len(values)
+        return n
+
     def points(self) -> list[dict[str, Any]]:
         """The points: one dict of ``key -> value`` per run (``strategy.name`` included)."""
         import itertools
+
+        if not (self.grid or self.ranges or self.n_random or self.strategies):
+            raise InvalidConfig(
+                "nothing to sweep: give --grid KEY=V1,V2, --random N --range KEY=LO:HI or "
+                "--strategies a,b",
+                "grid",
+                None,
+            )
+        if self.size > MAX_POINTS:
+            raise InvalidConfig(
+                f"the sweep has {self.size} points, more than {MAX_POINTS} in one sweep (split "
+                "it over several --out directories, or sample it with --random)",
+                "grid",
+                self.size,
+            )
 
         if self.n_random < 0:
             raise InvalidConfig(
@@ -255,6 +282,63 @@ def check_keys(spec: SweepSpec, base: Mapping[str, Any]) -> None:
 
             for n in names:
                 strategy_class(n, {param: 0})  # names the strategy and the valid parameters
+
+
+#: The file in a sweep's directory that records what it sweeps (``--resume`` checks it).
+SPEC_FILE = "sweep-spec.json"
+
+
+def _identity(base: Mapping[str, Any], spec: SweepSpec) -> dict[str, Any]:
+    """What makes a sweep the same sweep: its base model file and its points' description."""
+    return json.loads(
+        json.dumps(
+            {
+                "base": run_key(base),
+                "grid": dict(spec.grid),
+                "ranges": {k: list(v) for k, v in spec.ranges.items()},
+                "n_random": spec.n_random,
+                "seed": spec.seed,
+                "strategies": list(spec.strategies),
+            },
+            default=str,
+        )
+    )
+
+
+def _check_same_sweep(out: Path, identity: Mapping[str, Any], resume: bool) -> None:
+    """Refuse ``--resume`` of a directory that holds another sweep (it merged the two)."""
+    path = out / SPEC_FILE
+    if not (resume and path.exists()):
+        return
+    try:
+        old = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return
+    changed = [k for k in identity if old.get(k) != identity[k]]
+    if changed:
+        what = ", ".join("the base model file" if k == "base" else k for k in changed)
+        raise InvalidConfig(
+            f"--resume: {str(out)!r} holds another sweep (its {what} differ); use the same "
+            "options to continue it, or another --out",
+            "out",
+            str(out),
+        )
+
+
+def _mixed_keys(points: Sequence[Mapping[str, Any]]) -> set[str]:
+    """The swept keys whose values are numbers at some points and not at others."""
+    kinds: dict[str, set[bool]] = {}
+    for p in points:
+        for k, v in p.items():
+            kinds.setdefault(k, set()).add(isinstance(v, int | float) and not isinstance(v, bool))
+    return {k for k, s in kinds.items() if len(s) > 1}
+
+
+def _as_text(point: Mapping[str, Any], keys: set[str]) -> dict[str, Any]:
+    """The point with the values of ``keys`` as their TOML text (one type per table column)."""
+    return {
+        k: (_toml_value(v) if k in keys and not isinstance(v, str) else v) for k, v in point.items()
+    }
 
 
 def check_point(d: Mapping[str, Any]) -> None:
@@ -416,11 +500,30 @@ def _parts_dir(out: Path) -> Path:
 
 
 def read_parts(out: Path) -> pd.DataFrame:
-    """Every row written so far (an empty frame if none)."""
-    parts = sorted(_parts_dir(out).glob("part-*.parquet"))
-    if not parts:
-        return pd.DataFrame()
-    return pd.concat([pd.read_parquet(p) for p in parts], ignore_index=True)
+    """Every row written so far (an empty frame if none).
+
+    A part that cannot be read (truncated or empty: a crash or a full disk while it was
+    written) is renamed ``*.unreadable`` with a warning, so that ``--resume`` runs its points
+    again instead of failing.
+    """
+    import warnings
+
+    from flexarm.exceptions import FlexarmWarning
+
+    frames = []
+    for part in sorted(_parts_dir(out).glob("part-*.parquet")):
+        try:
+            frames.append(pd.read_parquet(part))
+        except Exception as error:  # noqa: BLE001 - pyarrow raises several kinds
+            bad = part.with_suffix(".unreadable")
+            part.rename(bad)
+            warnings.warn(
+                f"sweep part {part.name} cannot be read ({type(error).__name__}); renamed "
+                f"{bad.name}: its points run again",
+                FlexarmWarning,
+                stacklevel=2,
+            )
+    return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
 
 
 def _write_part(out: Path, rows: list[dict[str, Any]]) -> Path:
@@ -430,6 +533,8 @@ def _write_part(out: Path, rows: list[dict[str, Any]]) -> Path:
     path = pdir / f"part-{stamp}.parquet"
     with atomic_path(path) as tmp:
         pd.DataFrame(rows).to_parquet(tmp, index=False)
+        with open(tmp, "rb") as fh:  # on disk before the rename: a crash keeps whole parts
+            os.fsync(fh.fileno())
     return path
 
 
@@ -725,8 +830,11 @@ def sweep(
             "out",
             str(out),
         )
+    if workers is not None and workers < 1:
+        raise InvalidConfig(f"--workers must be >= 1, got {workers}", "workers", workers)
     check_keys(spec, base)
     points = spec.points()
+    text = _mixed_keys(points)
     items: list[tuple[int, str, dict[str, Any], dict[str, Any]]] = []
     for i, p in enumerate(points):
         try:
@@ -734,10 +842,15 @@ def sweep(
             check_point(d)
         except InvalidConfig as error:
             raise InvalidConfig(f"sweep point {i} {p}: {error}", error.field, error.value) from None
-        items.append((i, run_key(d, p), d, dict(p)))
+        items.append((i, run_key(d, p), d, _as_text(p, text)))
+    identity = _identity(base, spec)
+    if out.is_dir():
+        _check_same_sweep(out, identity, resume)
     done_ids = set(existing["run_id"]) if len(existing) else set()
     todo = [it for it in items if it[1] not in done_ids]
     out.mkdir(parents=True, exist_ok=True)
+    if not (out / SPEC_FILE).exists():
+        atomic_write_text(out / SPEC_FILE, json.dumps(identity, indent=1, default=str) + "\n")
     series = ""
     if keep_series:
         (out / "series").mkdir(exist_ok=True)
