@@ -316,3 +316,43 @@ def test_an_empty_or_huge_sweep_is_refused_before_its_points_are_built(kw, match
 def test_zero_workers_is_refused(tmp_path):
     with pytest.raises(InvalidConfig, match="--workers must be >= 1"):
         sweep(PAPER, spec(), tmp_path / "s", workers=0)
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="reads /proc")
+def test_kill_9_of_a_sweep_leaves_no_worker_behind(tmp_path):
+    """The workers (and the resource tracker) exit when the sweep's process is killed."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    def group(pgid: int) -> list[int]:
+        pids = []
+        for stat in Path("/proc").glob("[0-9]*/stat"):
+            try:
+                fields = stat.read_text().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            if int(fields[2]) == pgid and fields[0] != "Z":
+                pids.append(int(stat.parent.name))
+        return pids
+
+    cmd = [sys.executable, "-m", "flexarm.cli", "sweep", str(PAPER), "--workers", "2"]
+    cmd += ["--grid", "strategy.xi_c=" + ",".join(f"0.{k}" for k in range(1, 10))]
+    cmd += ["--out", str(tmp_path / "s")]
+    proc = subprocess.Popen(cmd, start_new_session=True, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)  # fmt: skip
+    deadline = time.monotonic() + 120
+    while len(group(proc.pid)) < 3 and time.monotonic() < deadline:  # the sweep + 2 workers
+        time.sleep(0.2)
+    assert len(group(proc.pid)) >= 3, "the workers did not start"
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    deadline = time.monotonic() + 20
+    while group(proc.pid) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    left = group(proc.pid)
+    for pid in left:
+        os.kill(pid, signal.SIGKILL)
+    assert left == []

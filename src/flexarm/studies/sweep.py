@@ -589,6 +589,22 @@ class _Serial:
         pass
 
 
+def _exit_with_parent(parent: int, every: float = 0.5) -> None:
+    """In a worker: exit as soon as the sweep's process is gone (killed with -9, say).
+
+    A daemon thread watches the parent's pid; an orphaned worker (its parent changed) exits at
+    once, and the pool's resource tracker with the last of them.
+    """
+    import threading
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(every)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="flexarm-parent-watch", daemon=True).start()
+
+
 class _Processes:
     """Local worker processes (spawned); a task lost with a dying worker is retried once."""
 
@@ -603,7 +619,12 @@ class _Processes:
         import multiprocessing as mp
         from concurrent.futures import ProcessPoolExecutor
 
-        return ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"))
+        return ProcessPoolExecutor(
+            max_workers=workers,
+            mp_context=mp.get_context("spawn"),
+            initializer=_exit_with_parent,
+            initargs=(os.getpid(),),
+        )
 
     def run(self, tasks: list[Task], series: str) -> Iterator[list[dict[str, Any]]]:
         from concurrent.futures import FIRST_COMPLETED, wait
