@@ -311,3 +311,24 @@ def test_a_stopped_replay_is_not_a_clean_number_in_the_table(monkeypatch):
     assert "(diverged at" in cmp_mod.markdown_table(cmp.table)
     assert any("open-loop replay of `pseudoinverse` stopped" in f for f in cmp.findings)
     assert not any(f.startswith("Plant replay of the completed runs") for f in cmp.findings)
+
+
+@pytest.mark.slow
+def test_open_loop_replay_of_a_multi_flexible_arm_runs_through_the_hold():
+    """four_link, open loop: the replay crosses the task's breakpoints and replays the hold.
+
+    It stopped at t = 1 s with "the mass matrix became singular": the integrator's first trial
+    step of a piece overshot the stiff flexural modes, and that non-finite trial state was
+    reported as a singular mass matrix.
+    """
+    from flexarm.studies.replay import replay
+
+    cfg = flexarm.load(EXAMPLES / "four_link.toml")
+    d = flexarm.config.to_dict(cfg)
+    d["strategy"] = {"name": "pseudoinverse"}
+    d["simulation"]["t_end"] = 3.0  # the motion ends at 2.5 s: half a second of hold
+    run = flexarm.run(flexarm.config.from_dict(d))
+    rp = replay(run)
+    assert rp.status == "completed", rp.message
+    assert rp.time[-1] == pytest.approx(3.0)
+    assert np.all(np.isfinite(rp.ee_error))

@@ -673,6 +673,10 @@ def replay(
 
     def rhs(t: float, y: FloatArray) -> FloatArray:
         y = np.ascontiguousarray(y, dtype=float)
+        if not np.all(np.isfinite(y)):
+            # a trial step the integrator will reject (its error is not finite): not a
+            # singular mass matrix
+            return np.full(2 * n, np.nan)
         psi, psid = y[:n], y[n:]
         dynamics_into(model, psi, psid, M, h, g, ws)
         b = g - h
@@ -692,6 +696,9 @@ def replay(
 
     too_fast.terminal = True  # type: ignore[attr-defined]
 
+    # each piece starts with a step of the run's own dt (at most): scipy's guess from the
+    # state's derivatives overshot the stiff flexural modes at a piece's start
+    first = float(cfg.simulation.dt)
     Y = np.full((rows, 2 * n), np.nan)
     Y[0] = np.concatenate((q_plan[0], phi_plan[0], qd_plan[0], phid_plan[0]))
     status, message = "completed", ""
@@ -704,11 +711,15 @@ def replay(
         t_eval = time[sel] if at_b else np.concatenate((time[sel], [b]))
         try:
             sol = scipy.integrate.solve_ivp(
-                rhs, (a, b), y, method=method, t_eval=t_eval, rtol=rtol, atol=atol, events=too_fast
-            )
-        except np.linalg.LinAlgError:  # a non-finite state reached the mass matrix
+                rhs, (a, b), y, method=method, t_eval=t_eval, rtol=rtol, atol=atol,
+                events=too_fast, first_step=min(first, b - a),
+            )  # fmt: skip
+        except np.linalg.LinAlgError:  # a finite state whose mass matrix is not definite
             status = "diverged"
-            message = f"the mass matrix became singular after t = {float(time[filled - 1]):.6g} s"
+            message = (
+                f"the mass matrix is not positive definite after t = {float(time[filled - 1]):.6g}"
+                " s (the replayed state left the model's range)"
+            )
             break
         got = np.asarray(sol.y.T, dtype=float)
         finite = np.all(np.isfinite(got), axis=1)
