@@ -161,3 +161,21 @@ def test_a_link_name_is_made_safe_before_it_names_a_file():
     assert file_stem("../../etc", 1) == "etc"
     assert file_stem("///", 2) == "link3"
     assert file_stem("link2", 1) == "link2"
+
+
+@needs_exudyn
+@pytest.mark.parametrize(
+    ("example", "overrides"),
+    [
+        ("paper.toml", [*PAPER_LINK3, "arm.payload={mass=0.02}"]),  # the default: inertia 0
+        ("four_link.toml", [*FOUR_LINK, "arm.links[1].hub_mass=0.3", "arm.links[1].hub_inertia=0"]),
+    ],
+)
+def test_a_point_mass_on_a_flexible_link_validates(example, overrides):
+    """A payload or hub without inertia on a flexible link is pinned, not clamped, in Exudyn.
+
+    It crashed: a GenericJoint needs rigid markers, and a point mass's node has none.
+    """
+    text = (EXAMPLES / example).read_text()
+    c = _compare(text, ExudynSettings(8, 1e-3), [*overrides, "simulation.t_end=0.6"])
+    assert c.ee_max_deviation < 5e-4

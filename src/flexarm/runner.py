@@ -509,7 +509,7 @@ def finish(plan: Plan, out: Outcome) -> Result:
 
 #: The small-deflection model's range: a link's tip deflection up to this fraction of its
 #: length (docs/method.md, "The small-deflection range").
-SMALL_DEFLECTION = 0.05
+SMALL_DEFLECTION = 0.10
 
 
 def large_deflection(built: BuiltArm, D: FloatArray) -> str:

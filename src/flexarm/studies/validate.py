@@ -322,11 +322,11 @@ def _run_exudyn(
             )
             body = mbs.AddObject(ei.MassPoint2D(physicsMass=mass, nodeNumber=node))
             mb = mbs.AddMarker(ei.MarkerNodePosition(nodeNumber=node))
+            # a point mass has no rotation: a pin (position only; a GenericJoint needs rigid
+            # markers on both sides)
             mbs.AddObject(
-                ei.GenericJoint(
-                    markerNumbers=[marker, mb],
-                    constrainedAxes=[1, 1, 0, 0, 0, 0],
-                    visualization=ei.VGenericJoint(show=False),
+                ei.RevoluteJoint2D(
+                    markerNumbers=[marker, mb], visualization=ei.VRevoluteJoint2D(show=False)
                 )
             )
         else:
