@@ -847,6 +847,13 @@ def linearize(
             f"poles at 0 (the free joints); wrote {', '.join(escape(str(p)) for p in paths)}",
             soft_wrap=True,
         )
+        console.print(
+            "these are the modes with the joints free (u = tau held constant): a link's base "
+            "turns with its vibration, so they lie above the locked-joint frequencies of "
+            "`flexarm modes` (far above where a light link meets a heavy arm); a stiff joint "
+            "servo brings them down toward the locked ones",
+            soft_wrap=True,
+        )
 
 
 @app.command()
