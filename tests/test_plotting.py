@@ -607,3 +607,23 @@ def test_joint_speeds_zoom_past_a_stopped_runs_blowup(blowup):
     assert ax_calm.get_ylim()[1] >= 50.0
     assert any(t.get_text().startswith("peak: joint 2") for t in ax_calm.texts)
     assert _overlaps(fig) == [] and _outside_figure(fig) == []
+
+
+def test_glyphs_missing_from_the_font_are_one_flexarm_warning(tmp_path):
+    """A name in CJK glyphs: one FlexarmWarning naming the characters, not matplotlib's many."""
+    import warnings
+
+    import matplotlib.pyplot as plt
+
+    from flexarm.exceptions import FlexarmWarning
+    from flexarm.plotting import save_figure
+
+    fig = plt.figure()
+    fig.suptitle("arm 機械アーム")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        save_figure(fig, tmp_path / "cjk.png")
+    plt.close(fig)
+    ours = [w for w in caught if issubclass(w.category, FlexarmWarning)]
+    assert len(ours) == 1 and "機" in str(ours[0].message)
+    assert not [w for w in caught if "missing from font" in str(w.message)]

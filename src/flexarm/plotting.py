@@ -15,7 +15,9 @@ from __future__ import annotations
 
 import math
 import os
+import re
 import sys
+import warnings
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, cast
@@ -1152,9 +1154,41 @@ def save_figure(fig: Figure, path: str | os.PathLike[str], dpi: int = DPI) -> Pa
     dest = Path(path)
     dest.parent.mkdir(parents=True, exist_ok=True)
     fmt = dest.suffix.lstrip(".").lower() or "png"
-    with atomic_path(dest) as tmp:
+    with atomic_path(dest) as tmp, warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
         fig.savefig(tmp, dpi=dpi, format=fmt)
+    _glyphs_missing(caught, dest)
     return dest
+
+
+_GLYPH = re.compile(r"Glyph \d+ \((.*)\) missing from font")
+
+
+def _glyphs_missing(caught: list[warnings.WarningMessage], dest: Path) -> None:
+    """Matplotlib's per-glyph warnings of a figure as one FlexarmWarning; others passed on."""
+    from flexarm.exceptions import FlexarmWarning
+
+    missing = []
+    for w in caught:
+        m = _GLYPH.search(str(w.message))
+        if m is None:
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+        else:
+            try:  # matplotlib names the glyph: \N{KATAKANA LETTER A}
+                char = m.group(1).encode().decode("unicode_escape")
+            except UnicodeDecodeError:
+                char = m.group(1)
+            if char not in missing:
+                missing.append(char)
+    if missing:
+        shown = ", ".join(missing[:5]) + (", ..." if len(missing) > 5 else "")
+        warnings.warn(
+            f"figure {dest.name}: the font has no glyph for {shown} (a name in the model file?); "
+            "they show as boxes (matplotlib's rcParams['font.family'] can name a font that has "
+            "them)",
+            FlexarmWarning,
+            stacklevel=3,
+        )
 
 
 def save_standard_figures(
