@@ -456,3 +456,56 @@ def test_a_cold_kernel_cache_is_announced_at_a_terminal(tmp_path, monkeypatch):
     with cli._progress():
         pass
     assert "compiling" not in buf.getvalue()
+
+
+def test_two_writers_into_one_out_write_their_sets_one_after_the_other(tmp_path):
+    """out_lock: a second holder waits until the first has written its whole set."""
+    import threading
+    import time
+
+    from flexarm.cli import out_lock
+
+    spans: list[tuple[float, float]] = []
+
+    def writer() -> None:
+        with out_lock(tmp_path):
+            t0 = time.monotonic()
+            time.sleep(0.2)
+            spans.append((t0, time.monotonic()))
+
+    threads = [threading.Thread(target=writer) for _ in range(2)]
+    for th in threads:
+        th.start()
+    for th in threads:
+        th.join()
+    (a0, a1), (b0, b1) = sorted(spans)
+    assert b0 >= a1  # no overlap
+
+
+def test_run_writes_its_files_under_the_out_lock(tmp_path, monkeypatch):
+    import contextlib
+
+    import flexarm.cli as cli
+
+    held: list[Path] = []
+
+    @contextlib.contextmanager
+    def spy(out):
+        held.append(out)
+        yield
+
+    monkeypatch.setattr(cli, "out_lock", spy)
+    res = CliRunner().invoke(
+        app,
+        [
+            "run",
+            str(PAPER),
+            "--set",
+            "simulation.t_end=0.05",
+            "--no-figures",
+            "--out",
+            str(tmp_path),
+        ],
+    )
+    assert res.exit_code == 0, res.output
+    assert held == [tmp_path]

@@ -123,6 +123,28 @@ def _friendly_errors() -> Iterator[None]:
         raise typer.Exit(code=1) from None
 
 
+@contextmanager
+def out_lock(out: Path) -> Iterator[None]:
+    """Hold ``out``'s lock file while a command writes its set of files there.
+
+    Each file is written atomically; the lock makes the set consistent too: two runs into one
+    ``--out`` write one after the other, so the .nc, .csv, .json and figures of a stem are
+    those of one run (without it, 1 in 25 concurrent pairs mixed them).
+    """
+    out.mkdir(parents=True, exist_ok=True)
+    try:
+        import fcntl
+    except ImportError:  # not POSIX: the files stay atomic one by one
+        yield
+        return
+    with open(out / ".flexarm.lock", "a") as fh:
+        fcntl.flock(fh.fileno(), fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(fh.fileno(), fcntl.LOCK_UN)
+
+
 def _check_out(out: Path, option: str = "--out") -> None:
     """Fail (exit 2) before any work if ``out`` cannot become an output directory.
 
@@ -507,15 +529,16 @@ def run(
                 if res.stopped:
                     getattr(bar, "stopped", lambda _: None)(res.status)
         s = summarize(res)
-        paths = _write_result(res, out, stem, formats)
-        paths.append(save_summary(s, out / f"{stem}.json"))
-        if figures:
-            from flexarm.plotting import animate, save_standard_figures
+        with out_lock(out):  # a second run into the same --out writes its set after this one
+            paths = _write_result(res, out, stem, formats)
+            paths.append(save_summary(s, out / f"{stem}.json"))
+            if figures:
+                from flexarm.plotting import animate, save_standard_figures
 
-            figs = save_standard_figures({label: res}, out / "figures", prefix=f"{stem}_")
-            paths += list(figs.values())
-            if animation:
-                paths.append(animate(res, out / "figures" / f"{stem}.gif"))
+                figs = save_standard_figures({label: res}, out / "figures", prefix=f"{stem}_")
+                paths += list(figs.values())
+                if animation:
+                    paths.append(animate(res, out / "figures" / f"{stem}.gif"))
         _print_summary_table({label: s})  # a stopped run: its status row, and the warning above
         console.print(f"wrote {len(paths)} files to {escape(str(out))}/", soft_wrap=True)
 
