@@ -240,3 +240,19 @@ def test_bad_qp_parameters_name_the_field(params, fragment):
     with pytest.raises(flexarm.InvalidConfig) as err:
         make("qp", params)
     assert fragment in str(err.value)
+
+
+def test_a_limit_the_task_itself_breaks_is_reported_as_the_tasks_need():
+    """qp relaxes a limit only where no self-motion keeps to it: the stop reason says so."""
+    from flexarm.config import from_dict, to_dict
+
+    d = to_dict(flexarm.load(packaged_config("paper.toml")))
+    d["strategy"] = {"name": "qp"}
+    d["limits"] = {"qd_deg_s": [20, 20, 20]}  # the paper's task turns joint 2 faster
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        r = flexarm.run(from_dict(d), outputs=())
+    assert r.status == "limit exceeded"
+    reason = r.attrs["stop_reason"]
+    assert "the QP could not keep to the limits from t =" in reason
+    assert "the end-effector task itself needs more than the limits allow" in reason

@@ -434,7 +434,7 @@ def finish(plan: Plan, out: Outcome) -> Result:
     if hit is not None:
         rows = hit.row + 1
         status = "limit exceeded"
-        reason = hit.message()
+        reason = hit.message() + _relaxed_note(plan, hit.row)
         stop_time = hit.time
     states = {
         "time": time[:rows],
@@ -557,6 +557,27 @@ def _warn_singular_start(model: ArmModel, q0: FloatArray) -> None:
             FlexarmWarning,
             stacklevel=4,
         )
+
+
+def _relaxed_note(plan: Plan, row: int) -> str:
+    """Why a strategy that keeps to the limits left one: its QP relaxed them (the task needs it).
+
+    A strategy that reports ``qp_infeasible`` relaxes a limit only where no motion of the
+    self-motion keeps to every one: the end-effector task itself needs more than the limits.
+    """
+    names = [dg.name for dg in plan.diagnostics]
+    if "qp_infeasible" not in names:
+        return ""
+    flags = plan.states.DIAG[: row + 1, names.index("qp_infeasible")]
+    relaxed = np.flatnonzero(flags > 0.5)
+    if relaxed.size == 0:
+        return ""
+    t0 = float(plan.states.time[relaxed[0]])
+    return (
+        f"; the QP could not keep to the limits from t = {t0:.6g} s ({relaxed.size} steps "
+        "relaxed): the end-effector task itself needs more than the limits allow (a slower "
+        "task, or wider limits)"
+    )
 
 
 def _limit_hit(plan: Plan, rows: int) -> LimitHit | None:
