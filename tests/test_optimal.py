@@ -277,3 +277,38 @@ def test_optimal_with_two_redundant_joints_uses_the_null_space_basis():
     assert t.loc["optimal", "residual_mm"] <= 0.05 * t.loc["pseudoinverse", "residual_mm"]
     assert t.loc["optimal", "peak_qd_deg_s"] <= t.loc["pseudoinverse", "peak_qd_deg_s"] * (1 + 1e-3)
     assert t.loc["optimal", "qd_after_1s_deg_s"] < 1.0
+
+
+def test_an_infeasible_bound_gives_an_infeasible_plan_never_a_solution(tmp_path):
+    """Bound 30 deg/s with the joints at rest on the paper arm: no plan meets it.
+
+    The plan says so (status, the violated constraint and by how much, in the plan and its
+    Result), a FlexarmWarning says so, and the CLI exits with code 3.
+    """
+    from typer.testing import CliRunner
+
+    from flexarm.cli import app
+    from flexarm.exceptions import FlexarmWarning
+    from flexarm.studies.optimal import optimise
+
+    cfg = flexarm.load(EXAMPLES / "paper.toml")
+    with pytest.warns(FlexarmWarning, match="no start found a plan that meets its constraints"):
+        plan = optimise(cfg, "residual", 30.0, rest=True, knots=8, maxiter=5)
+    assert plan.status == "infeasible" and not plan.feasible
+    assert "against the bound 30 deg/s" in plan.violated
+    assert plan.result.attrs["plan_status"] == "infeasible"
+    res = CliRunner().invoke(
+        app,
+        ["optimal", str(EXAMPLES / "paper.toml"), "--peak-speed", "30", "--rest"]
+        + ["--maxiter", "5", "--knots", "8", "--out", str(tmp_path / "o")],
+    )
+    assert res.exit_code == 3 and "infeasible:" in res.output
+
+
+def test_an_unbounded_plan_is_feasible():
+    from flexarm.studies.optimal import optimise
+
+    cfg = flexarm.load(EXAMPLES / "paper.toml")
+    plan = optimise(cfg, "residual", math.inf, rest=False, knots=8, maxiter=3)
+    assert plan.status == "feasible" and plan.violated == ""
+    assert plan.result.attrs["plan_status"] == "feasible"

@@ -1213,6 +1213,13 @@ def optimal(
             f"{time.perf_counter() - t0:.1f} s; wrote {len(files)} files to {escape(str(out))}/",
             soft_wrap=True,
         )
+        if not pareto and not plan.feasible:
+            err_console.print(
+                f"[bold red]infeasible:[/] the plan breaks {escape(plan.violated)}; its files "
+                "are written for inspection, not as a solution",
+                soft_wrap=True,
+            )
+            raise typer.Exit(code=3)
 
 
 @app.command()

@@ -190,6 +190,8 @@ OPTIONAL_ATTRS: dict[str, Any] = {
     "wall_time_s": math.nan,
     "warnings": "[]",
     "joint_points": None,  # [] (no joint markers)
+    "plan_status": "",  # "feasible" / "infeasible" for an optimal plan
+    "plan_violation": "",
 }
 
 #: Allowed values of ``attrs["status"]``.
@@ -573,6 +575,13 @@ class Result:
             self._attrs = self._ds.attrs
             self._values = {}
         return self._ds
+
+    def annotate(self, **attrs: Any) -> None:
+        """Add run attributes after the run (a study's verdict on it, e.g. ``plan_status``)."""
+        self._settle()
+        self._attrs.update(attrs)
+        if self._ds is not None:
+            self._ds.attrs.update(attrs)
 
     @property
     def attrs(self) -> Mapping[str, Any]:

@@ -60,7 +60,7 @@ import os
 import threading
 import time as _time
 import warnings
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -624,9 +624,33 @@ class OptimalPlan:
     wall: float
     runs: int
     sim_time: float
+    status: str = "feasible"
+    violated: str = ""
+
+    @property
+    def feasible(self) -> bool:
+        """True if the plan meets its constraints (peak-speed bound, rest at the end)."""
+        return self.status == "feasible"
 
 
 Report = Callable[[dict[str, Any]], None]
+
+
+def violations(row: Mapping[str, Any], bound: float | None, rest: bool) -> list[str]:
+    """The constraints a plan's compare row breaks, each with by how much."""
+    out = []
+    peak = float(row.get("peak_qd_deg_s", math.nan))
+    if bound is not None and math.isfinite(bound):
+        b = math.degrees(bound)
+        if not peak <= b * (1 + 1e-3):
+            out.append(
+                f"peak joint speed {peak:.4g} deg/s against the bound {b:.4g} deg/s "
+                f"({100 * (peak / b - 1):+.3g} %)"
+            )
+    end = float(row.get("qd_after_1s_deg_s", math.nan))
+    if rest and math.isfinite(end) and end > 1.0:
+        out.append(f"the joints still turn {end:.3g} deg/s one second after the motion (rest)")
+    return out
 
 
 def _greedy(cfg: Config, names: Sequence[str]) -> dict[str, Any]:
@@ -777,10 +801,23 @@ def optimise(
         for name in ("pseudoinverse", "weighted"):
             rows[name] = row_of(greedy[name], math.nan)
         table = pd.DataFrame.from_dict(rows, orient="index")
+        broken = violations(rows["optimal"], bound, rest)
+        if result.status != "completed":
+            broken.append(f"its run: {result.status} ({result.attrs.get('stop_reason', '')})")
+        status = "infeasible" if broken else "feasible"
+        result.annotate(plan_status=status, plan_violation="; ".join(broken))
+        if broken:
+            violated = "; ".join(broken)
+            warnings.warn(
+                f"optimal: no start found a plan that meets its constraints; the best one breaks "
+                f"{violated}. It is not a solution: a looser --peak-speed, or no --rest",
+                FlexarmWarning,
+                stacklevel=2,
+            )
         return OptimalPlan(
             plan_cfg, best.coefficients, result, best.objective, best.violation, bound, rest,
             objective, sh.knots, outcomes, history, table, wall, sh.runs - runs0,
-            sh.sim_time - sim0,
+            sh.sim_time - sim0, status, "; ".join(broken),
         )  # fmt: skip
     finally:
         if own:
