@@ -435,3 +435,41 @@ def test_reproduce_on_another_arm_says_what_its_numbers_say(tmp_path):
         assert "the peak joint speed is not associated with a singularity" in text
     summary = _json.loads((tmp_path / "four" / "summary.json").read_text())
     assert "flexarm: weighted" in summary
+
+
+def _verdict(text: str) -> str:
+    lines = text.splitlines()
+    assert lines[2] == "## Verdict", lines[:4]  # right under the title
+    end = next(i for i, ln in enumerate(lines[3:], start=3) if ln.startswith("## "))
+    return "\n".join(lines[3:end])
+
+
+def test_the_report_opens_with_the_verdict(report):
+    """Runs shorter than the motion: the claims' table, and no recommendation without residuals."""
+    v = _verdict(report)
+    assert "| claim of the paper (section 7) | on this arm | the numbers |" in v
+    assert "with 1 redundant joint the mobility term eps2 has no effect" in v
+    assert "no recommendation from these runs" in v and "use `" not in v
+
+
+@pytest.mark.slow
+def test_the_verdict_on_the_whole_paper_run(tmp_path):
+    """The whole motion: Cases 2 and 3 diverge; the recommendation carries its torque caveat."""
+    outcome = reproduce(tmp_path / "p", studies=False, animation=False)
+    v = _verdict(outcome.report.read_text())
+    assert "| Case 2: vibration only completes the motion | **no**: diverged at" in v
+    assert "Of the runs below, use `flexarm: weighted` on this arm" in v
+    assert "times Case 1's peak joint torque" in v  # the caveat beside the claim
+    assert "Case 1's joints still turn at" in v
+
+
+@pytest.mark.slow
+def test_the_verdict_on_an_arm_with_two_redundant_joints(tmp_path):
+    from flexarm.config import load
+
+    cfg = load(Path(__file__).resolve().parents[1] / "examples" / "four_link.toml")
+    outcome = reproduce(tmp_path / "four", config=cfg, studies=False, animation=False)
+    v = _verdict(outcome.report.read_text())
+    # two redundant joints, but rank(A) = 2 as well: Q = 0, and the verdict says why
+    assert "with 2 redundant joints the mobility term eps2 has no effect" in v
+    assert "the mobility term (Case 3)" in v and "Of the runs below, use" in v

@@ -373,6 +373,7 @@ def write_report(
     paper: Mapping[str, str] | None = None,
     sections: Sequence[tuple[str, str]] | None = None,
     title: str | None = None,
+    lead: tuple[str, str] | None = None,
 ) -> Path:
     """Write ``<out_dir>/report.md`` atomically.
 
@@ -390,6 +391,7 @@ def write_report(
             paper column).
         sections: extra ``(title, markdown body)`` sections.
         title: report title (default from the arm name).
+        lead: a ``(title, markdown body)`` section right under the title (the verdict).
 
     Returns:
         Path of ``report.md``.
@@ -402,6 +404,8 @@ def write_report(
     attrs = first.ds.attrs if first is not None else {}
     arm = str(attrs.get("arm_name", "")) if first is not None else ""
     lines: list[str] = [f"# {title or ('flexarm report' + (f': {arm}' if arm else ''))}", ""]
+    if lead is not None:
+        lines += [f"## {lead[0]}", "", lead[1], ""]
     lines += [
         "Vibration reduction and mobility improvement of a flexible redundant planar "
         "manipulator via redundancy resolution: comparison of the cases below.  "

@@ -285,6 +285,93 @@ def is_paper_experiment(cfg: Config) -> bool:
     return all(d.get(k) == ref.get(k) for k in ("arm", "initial", "task"))
 
 
+def verdict(cfg: Config, results: Mapping[str, Result]) -> str:
+    """The report's opening: what is reproduced, what is not and why, and what to use.
+
+    Every sentence is a comparison of the numbers in the same table (compare's rows of the
+    cases); the caveats (torque, delay, joints at rest) stand beside the recommendation.
+    """
+    from flexarm.studies.common import row_of
+
+    rows = {label: row_of(r, math.nan) for label, r in results.items()}
+    c1, c2, c3 = (rows.get(c.label) for c in PAPER_CASES)
+    lines = ["| claim of the paper (section 7) | on this arm | the numbers |", "|---|---|---|"]
+
+    def cell(row: Mapping[str, Any] | None, key: str, unit: str) -> str:
+        text = "n/a" if row is None else _fmt(row[key])
+        if row is None or text == "n/a":
+            return "n/a"
+        mark = "" if row["completed"] else f" (up to its stop: {row['status']})"
+        return f"{text} {unit}{mark}"
+
+    if c1 and c2:
+        lower = c2["completed"] and c2["rms_ee_mm"] < c1["rms_ee_mm"]
+        lines.append(
+            "| the vibration control (Case 2) lowers the end-effector vibration below Case 1's | "
+            + ("reproduced" if lower else "**not reproduced**" + ("" if c2["completed"] else
+               f": Case 2 {c2['status']}"))
+            + f" | RMS {cell(c2, 'rms_ee_mm', 'mm')} against {cell(c1, 'rms_ee_mm', 'mm')}; "
+            f"residual {cell(c2, 'residual_mm', 'mm')} against {cell(c1, 'residual_mm', 'mm')} |"
+        )  # fmt: skip
+    if c2 and c3:
+        n_red = cfg.arm.n_joints - 2
+        eps2 = bool(results[PAPER_CASES[2].label].attrs.get("eps2_ineffective", 0))
+        if eps2:
+            why = (
+                f"**not reproduced**: with {n_red} redundant joint{'s' if n_red != 1 else ''} "
+                "the mobility term eps2 has no effect (Q = 0 at every step), so Case 3 is Case 2"
+            )
+        else:
+            slower = c3["peak_qd_deg_s"] < c2["peak_qd_deg_s"]
+            why = "reproduced" if slower else "**not reproduced**: the joints are not slower"
+        lines.append(
+            "| the mobility term (Case 3) keeps the vibration of Case 2 with slower joints | "
+            f"{why} | peak joint speed {cell(c3, 'peak_qd_deg_s', 'deg/s')} against "
+            f"{cell(c2, 'peak_qd_deg_s', 'deg/s')} |"
+        )
+    for row_label, row in ((c.label, rows.get(c.label)) for c in PAPER_CASES):
+        if row is not None and not row["completed"]:
+            lines.append(
+                f"| {row_label} completes the motion | **no**: {row['status']} | see "
+                "the case's section below |"
+            )
+    done = {k: r for k, r in rows.items() if r["completed"] and math.isfinite(r["residual_mm"])}
+    ref = rows.get(PAPER_CASES[0].label)
+    text = "\n".join(lines)
+    if not done:
+        text += (
+            "\n\nNo run reached the end of the motion with a residual to compare (t_end before "
+            "the motion's end, or every run stopped): no recommendation from these runs."
+        )
+    if done and ref is not None:
+        at_rest = {k: r for k, r in done.items() if r["qd_after_1s_deg_s"] <= 1.0}
+        pool = at_rest or done
+        best_label, best = min(pool.items(), key=lambda kv: kv[1]["residual_mm"])
+        torque = best["peak_tau_Nm"] / ref["peak_tau_Nm"] if ref["peak_tau_Nm"] > 0 else math.nan
+        delay = best["motion_end_s"] - ref["motion_end_s"]
+        text += (
+            f"\n\n**Of the runs below, use `{best_label}` on this arm**: the lowest residual "
+            f"vibration ({_fmt(best['residual_mm'])} mm against Case 1's "
+            f"{_fmt(ref['residual_mm'])} mm) of the runs that completed"
+            + (" with the joints at rest a second after the motion" if at_rest else "")
+            + f", at a peak joint speed of {_fmt(best['peak_qd_deg_s'])} deg/s (Case 1: "
+            f"{_fmt(ref['peak_qd_deg_s'])} deg/s). Caveats beside it: it needs "
+            f"{_fmt(torque)} times Case 1's peak joint torque ({_fmt(best['peak_tau_Nm'])} "
+            f"against {_fmt(ref['peak_tau_Nm'])} N m)"
+            + (f" and ends its motion {_fmt(delay)} s later" if delay > 1e-9 else "")
+            + "; the comparison covers only the runs of this report (`flexarm compare` runs "
+            "every strategy, the input shapers included, and `flexarm optimal` plans the "
+            "self-motion over the whole motion)."
+        )
+    if ref is not None and ref["completed"] and ref["qd_after_1s_deg_s"] > 1.0:
+        text += (
+            f"\n\nCase 1's joints still turn at {_fmt(ref['qd_after_1s_deg_s'])} deg/s one "
+            "second after the motion: the pseudo-inverse leaves a self-motion the paper does "
+            "not mention."
+        )
+    return text
+
+
 def findings(
     cfg: Config,
     results: dict[str, Result],
@@ -904,6 +991,7 @@ def reproduce(
         all_sums,
         out,
         figures,
+        lead=("Verdict", verdict(cfg, results)),
         # the paper's statements only beside the same experiment
         paper=None if same else {},
         sections=sections,
