@@ -627,3 +627,11 @@ def test_glyphs_missing_from_the_font_are_one_flexarm_warning(tmp_path):
     ours = [w for w in caught if issubclass(w.category, FlexarmWarning)]
     assert len(ours) == 1 and "機" in str(ours[0].message)
     assert not [w for w in caught if "missing from font" in str(w.message)]
+
+
+def test_eleven_cases_get_eleven_colours():
+    """The 10-colour cycle gave two of eleven strategies the same colour."""
+    from flexarm.plotting import _case_colors
+
+    for n in (3, 11, 20, 25):
+        assert len({tuple(c) for c in _case_colors(n)}) == n

@@ -119,8 +119,18 @@ def _as_results(results: Results) -> dict[str, Result]:
 
 
 def _case_colors(n: int) -> list[Any]:
-    cmap = _mpl().colormaps["tab10"]
-    return [cmap(i % 10) for i in range(n)]
+    """N distinct colours: tab10 up to 10 cases, tab20 up to 20, then a sampled colormap.
+
+    Eleven strategies on tab10 gave two of them one colour.
+    """
+    cmaps = _mpl().colormaps
+    if n <= 10:
+        return [cmaps["tab10"](i) for i in range(n)]
+    if n <= 20:
+        # tab20 pairs a dark and a light shade: the dark ones first, then the light ones
+        order = [*range(0, 20, 2), *range(1, 20, 2)]
+        return [cmaps["tab20"](order[i]) for i in range(n)]
+    return [cmaps["turbo"](i / max(n - 1, 1)) for i in range(n)]
 
 
 def _t_limits(rs: Mapping[str, Result]) -> tuple[float, float]:
@@ -425,12 +435,18 @@ def plot_torques(results: Results, sharey: bool = False) -> Figure:
 
 
 def plot_ee_path(results: Results) -> Figure:
-    """The end-effector in the plane: desired, nominal xi(q) and actual (deformed) paths [m]."""
+    """The end-effector path in the plane [m], and its deviation from the desired path [mm].
+
+    The paths differ by millimetres over metres, which the plane cannot show: the second
+    panel gives ``|x_actual - x_desired|`` against time, on a log axis where a run that
+    diverged would flatten the others.
+    """
     rs = _as_results(results)
-    fig = _figure(7.5, 6.0)
-    ax = fig.add_subplot(1, 1, 1)
+    fig = _figure(11.0, 5.0)
+    ax, dev = fig.add_subplot(1, 2, 1), fig.add_subplot(1, 2, 2)
     colors = _case_colors(len(rs))
     first = True
+    curves = []
     for (label, r), color in zip(rs.items(), colors, strict=True):
         xd = np.asarray(r.ds["x_desired"].values, dtype=float)
         xa = np.asarray(r.ds["x_actual"].values, dtype=float)
@@ -439,10 +455,22 @@ def plot_ee_path(results: Results) -> Figure:
             ax.plot(xd[:1, 0], xd[:1, 1], "ko", ms=5, label="start")
             first = False
         ax.plot(xa[:, 0], xa[:, 1], color=color, lw=1.0, label=f"{label}: actual")
+        e = 1e3 * np.linalg.norm(xa - xd, axis=1)
+        curves.append(e)
+        dev.plot(r.time, e, color=color, lw=1.0)
         if r.stopped and xa.size:
             ax.plot(xa[-1:, 0], xa[-1:, 1], marker="x", ms=9, mew=2, color=color)
+            _plot_stop(dev, float(r.time[-1]), _last_finite(e), color=color)
     ax.set_aspect("equal", adjustable="datalim")
-    _finish(ax, xlabel="x [m]", ylabel="y [m]", title="", legend_loc="none")
+    _finish(ax, xlabel="x [m]", ylabel="y [m]", title="path", legend_loc="none")
+    _set_log(dev, *curves, min_decades=2.0)
+    _finish(
+        dev,
+        xlabel="t [s]",
+        ylabel="|x_actual - x_desired| [mm]",
+        title="deviation from the desired path",
+        legend_loc="none",
+    )
     _figure_legend(fig, [ax], ncol=2)
     fig.suptitle("End-effector path (x: run stopped early)")
     return fig
