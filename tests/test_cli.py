@@ -509,3 +509,15 @@ def test_run_writes_its_files_under_the_out_lock(tmp_path, monkeypatch):
     )
     assert res.exit_code == 0, res.output
     assert held == [tmp_path]
+
+
+def test_docs_list_every_registered_strategy():
+    """docs/cli.md holds the strategies table as `flexarm strategies` prints it (12, not 3)."""
+    import flexarm.strategies  # noqa: F401 - registers them
+    from flexarm.strategies.base import available, strategies_markdown
+
+    text = (Path(__file__).resolve().parents[1] / "docs" / "cli.md").read_text()
+    assert strategies_markdown() in text
+    assert all(f"| `{name}` |" in text for name in available())
+    res = CliRunner().invoke(app, ["strategies"])
+    assert res.exit_code == 0 and all(name in res.output for name in available())

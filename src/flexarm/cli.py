@@ -30,7 +30,6 @@ import sys
 import warnings
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
-from dataclasses import fields
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -406,17 +405,15 @@ def example(
 @app.command()
 def strategies() -> None:
     """List the registered redundancy-resolution strategies and their parameters."""
-    from flexarm.strategies import available
+    from flexarm.strategies.base import strategy_rows
 
     t = Table(title="strategies")
-    t.add_column("name")
+    t.add_column("name", no_wrap=True)
     t.add_column("parameters (default)")
     t.add_column("what it does")
     t.add_column("loop")
-    for name, cls in sorted(available().items()):
-        params = ", ".join(f"{f.name}={f.default!r}" for f in fields(cls))
-        loop = "compiled" if cls.kernel is not None else "Python-driven"
-        t.add_row(escape(name), escape(params or "-"), escape(cls.description), loop)
+    for name, params, what, loop in strategy_rows():
+        t.add_row(escape(name), escape(params), escape(what), loop)
     console.print(t)
 
 

@@ -379,6 +379,26 @@ def make(name: str, params: Mapping[str, Any] | None = None) -> Strategy:
     return cls(**kw)
 
 
+def strategy_rows() -> list[tuple[str, str, str, str]]:
+    """``(name, parameters with defaults, what it does, loop)`` of every registered strategy.
+
+    ``flexarm strategies`` prints them and docs/cli.md holds them (a test checks it).
+    """
+    rows = []
+    for name, cls in sorted(_REGISTRY.items()):
+        params = ", ".join(f"{f.name}={f.default!r}" for f in fields(cls))
+        loop = "compiled" if cls.kernel is not None else "Python-driven"
+        rows.append((name, params or "-", cls.description, loop))
+    return rows
+
+
+def strategies_markdown() -> str:
+    """The table of :func:`strategy_rows` as Markdown (docs/cli.md, ``flexarm strategies``)."""
+    lines = ["| name | parameters (default) | what it does | loop |", "|---|---|---|---|"]
+    lines += [f"| `{n}` | `{p}` | {d} | {lp} |" for n, p, d, lp in strategy_rows()]
+    return "\n".join(lines)
+
+
 def applicable_params(name: str, params: Mapping[str, Any]) -> dict[str, Any]:
     """The entries of ``params`` that strategy ``name`` takes.
 
