@@ -521,3 +521,12 @@ def test_docs_list_every_registered_strategy():
     assert all(f"| `{name}` |" in text for name in available())
     res = CliRunner().invoke(app, ["strategies"])
     assert res.exit_code == 0 and all(name in res.output for name in available())
+
+
+def test_help_summaries_are_whole_sentences():
+    """`flexarm --help` at 80 columns: every command's summary ends with its full stop, uncut."""
+    res = CliRunner().invoke(app, ["--help"], terminal_width=80)
+    rows = [ln for ln in res.output.splitlines() if ln.startswith("  ") and "  " in ln.strip()]
+    assert len(rows) >= 15
+    for row in rows:
+        assert row.rstrip().endswith(".") and not row.rstrip().endswith("..."), row

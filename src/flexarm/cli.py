@@ -301,7 +301,7 @@ def _warn_once() -> Any:
     return show
 
 
-@app.command()
+@app.command(short_help="Natural frequencies of the links and the arm.")
 def modes(
     config: Annotated[Path, typer.Argument(help="model file (TOML)")],
     json_out: Annotated[bool, typer.Option("--json", help="print JSON for scripts")] = False,
@@ -374,7 +374,7 @@ def modes(
         console.print(t2)
 
 
-@app.command()
+@app.command(short_help="Print a model file shipped with flexarm.")
 def example(
     name: Annotated[
         str | None,
@@ -402,7 +402,7 @@ def example(
     sys.stdout.write((data / f"{key}.toml").read_text(encoding="utf-8"))
 
 
-@app.command()
+@app.command(short_help="The strategies and their parameters.")
 def strategies() -> None:
     """List the registered redundancy-resolution strategies and their parameters."""
     from flexarm.strategies.base import strategy_rows
@@ -481,7 +481,7 @@ def _load_results(paths: list[Path]) -> dict[str, Any]:
     return results
 
 
-@app.command()
+@app.command(short_help="Simulate one run; write its result and figures.")
 def run(
     config: Annotated[Path, typer.Argument(help="model + task file (TOML)")],
     strategy: Annotated[
@@ -540,7 +540,7 @@ def run(
         console.print(f"wrote {len(paths)} files to {escape(str(out))}/", soft_wrap=True)
 
 
-@app.command()
+@app.command(short_help="The paper's example (section 7), with a report.")
 def reproduce(
     out: Annotated[Path, typer.Option(help="output directory")] = Path("flexarm-reproduce"),
     config: Annotated[
@@ -578,7 +578,7 @@ def reproduce(
         console.print(f"wrote {len(outcome.files)} files to {escape(str(out))}/", soft_wrap=True)
 
 
-@app.command("map")
+@app.command("map", short_help="Self-motion map: where the vibration task fails.")
 def map_(
     config: Annotated[Path, typer.Argument(help="model file (TOML); its initial.q fixes the tip")],
     out: Annotated[Path, typer.Option(help="output directory")] = Path("flexarm-map"),
@@ -738,7 +738,7 @@ def map_(
         )
 
 
-@app.command()
+@app.command(short_help="Figures of saved runs, overlaid.")
 def plot(
     results: Annotated[list[Path], typer.Argument(help="saved results (.nc), overlaid")],
     out: Annotated[Path, typer.Option(help="output directory")] = Path("flexarm-plots"),
@@ -773,7 +773,7 @@ def plot(
         console.print(f"wrote {len(paths)} figures to {escape(str(out))}/", soft_wrap=True)
 
 
-@app.command()
+@app.command(short_help="A Markdown report of saved runs.")
 def report(
     results: Annotated[list[Path], typer.Argument(help="saved results (.nc) to report on")],
     out: Annotated[Path, typer.Option(help="output directory")] = Path("flexarm-report"),
@@ -791,7 +791,7 @@ def report(
         console.print(f"report: {escape(str(path))}", soft_wrap=True)
 
 
-@app.command()
+@app.command(short_help="The linear state-space model about rest.")
 def linearize(
     config: Annotated[Path, typer.Argument(help="model file (TOML)")],
     at: Annotated[
@@ -876,7 +876,7 @@ def linearize(
         )
 
 
-@app.command()
+@app.command(short_help="Several strategies on one arm: table, findings.")
 def compare(
     config: Annotated[Path, typer.Argument(help="model + task file (TOML)")],
     strategies: Annotated[
@@ -953,7 +953,7 @@ def compare(
         console.print(f"wrote {len(cmp.files)} files to {escape(str(out))}/", soft_wrap=True)
 
 
-@app.command()
+@app.command(short_help="Many variants of one model file, resumable.")
 def sweep(
     config: Annotated[Path, typer.Argument(help="the base model + task file (TOML)")],
     grid: Annotated[
@@ -1076,7 +1076,7 @@ def sweep(
         console.print(f"wrote {', '.join(escape(str(p)) for p in res.files)}", soft_wrap=True)
 
 
-@app.command("sweep-report")
+@app.command("sweep-report", short_help="Figures and a summary of a sweep's table.")
 def sweep_report(
     table: Annotated[Path, typer.Argument(help="sweep.parquet, sweep.csv or a sweep's --out")],
     x: Annotated[str | None, typer.Option(help="swept key on the x axis")] = None,
@@ -1099,7 +1099,7 @@ def sweep_report(
         console.print(f"wrote {', '.join(escape(str(p)) for p in rep.files)}", soft_wrap=True)
 
 
-@app.command()
+@app.command(short_help="The self-motion optimised over the whole motion.")
 def optimal(
     config: Annotated[Path, typer.Argument(help="model + task file (TOML)")],
     objective: Annotated[
@@ -1219,7 +1219,7 @@ def optimal(
             raise typer.Exit(code=3)
 
 
-@app.command()
+@app.command(short_help="The run rebuilt in Exudyn, compared.")
 def validate(
     source: Annotated[
         Path, typer.Argument(help="a result (.nc) or a model file (TOML), run first")
@@ -1278,7 +1278,7 @@ def validate(
         )
 
 
-@app.command()
+@app.command(short_help="The run's torques on the full plant.")
 def replay(
     source: Annotated[
         Path, typer.Argument(help="a result (.nc) or a model file (TOML), run first")
@@ -1417,7 +1417,7 @@ def replay(
         console.print(f"wrote {len(paths)} files to {escape(str(out))}/", soft_wrap=True)
 
 
-@app.command("compile")
+@app.command("compile", short_help="Compile the kernels ahead of time (opt-in).")
 def compile_kernels(
     out: Annotated[
         Path | None,
