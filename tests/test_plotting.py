@@ -635,3 +635,17 @@ def test_eleven_cases_get_eleven_colours():
 
     for n in (3, 11, 20, 25):
         assert len({tuple(c) for c in _case_colors(n)}) == n
+
+
+def test_a_named_link_keeps_its_name_in_the_figures():
+    """A link named forearm in the model file is 'forearm (link 3)' in the tip-deflection plot."""
+    import flexarm
+    from flexarm.config import from_dict, to_dict
+    from flexarm.plotting import plot_tip_deflection
+
+    d = to_dict(flexarm.load(Path(__file__).resolve().parents[1] / "examples" / "paper.toml"))
+    d["arm"]["links"][2]["name"] = "forearm"
+    d["simulation"]["t_end"] = 0.05
+    d["strategy"] = {"name": "pseudoinverse"}
+    fig = plot_tip_deflection(flexarm.run(from_dict(d)))
+    assert "forearm (link 3)" in [ln.get_label() for ln in fig.axes[0].lines]

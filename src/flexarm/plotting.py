@@ -324,6 +324,16 @@ def plot_ee_vibration(results: Results, sharey: bool = True) -> Figure:
     return fig
 
 
+def _flexible_link_names(r: Result) -> list[str]:
+    """The model file's names of the flexible links, in ``flink`` order (from the flex labels)."""
+    names: list[str] = []
+    for label in r.ds["flex"].values:
+        name = str(label).rsplit(".mode", 1)[0]
+        if name not in names:
+            names.append(name)
+    return names
+
+
 def plot_tip_deflection(results: Results, sharey: bool = True) -> Figure:
     """Transverse tip deflection of every flexible link (in its own frame) vs time [mm].
 
@@ -340,9 +350,11 @@ def plot_tip_deflection(results: Results, sharey: bool = True) -> Figure:
         t = r.time
         da = r.ds["tip_deflection"]
         last = 0.0
+        names = _flexible_link_names(r)
         for k, n in enumerate(r.ds["flink"].values):
             y = np.asarray(da.values[:, k], dtype=float) * 1e3
-            ax.plot(t, y, lw=1.0, label=f"link {int(n)}")
+            name = names[k] if k < len(names) else f"link{int(n)}"
+            ax.plot(t, y, lw=1.0, label=name if name == f"link{int(n)}" else f"{name} (link {n})")
             last = _last_finite(y)
         if r.ds.sizes["flink"] == 0:
             _no_data(ax, "no flexible links")
