@@ -179,3 +179,21 @@ def test_a_point_mass_on_a_flexible_link_validates(example, overrides):
     text = (EXAMPLES / example).read_text()
     c = _compare(text, ExudynSettings(8, 1e-3), [*overrides, "simulation.t_end=0.6"])
     assert c.ee_max_deviation < 5e-4
+
+
+@needs_exudyn
+def test_a_damped_run_is_validated_beside_its_undamped_model_check(tmp_path):
+    """Damping models differ (modal against stiffness-proportional): the report says so and
+    gives the undamped comparison beside the damped one."""
+    from flexarm.studies.validate import validate
+
+    overrides = [o for o in PAPER_LINK3 if "damping_ratio" not in o]
+    overrides += ["arm.links[2].damping_ratio=0.02", "simulation.t_end=0.8"]
+    c = validate(EXAMPLES / "paper.toml", out=tmp_path, converge=False, overrides=overrides)
+    assert c.damped and c.undamped is not None and not c.undamped.damped
+    text = (tmp_path / "validate.md").read_text()
+    assert "The damping models differ" in text and "### Without damping" in text
+    # the undamped model check agrees at least as well on the free amplitude
+    damped = abs(c.row("link3", "tip_w", "free_amplitude")["rel_error"])
+    plain = abs(c.undamped.row("link3", "tip_w", "free_amplitude")["rel_error"])
+    assert plain <= damped + 0.01

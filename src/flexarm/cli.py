@@ -1271,6 +1271,23 @@ def validate(
                 pct(row["exudyn_convergence"]),
             )
         console.print(tab)
+        if cmp.damped:
+            console.print(
+                "the damping models differ (flexarm: modal; Exudyn: stiffness-proportional, "
+                "matched at each link's first mode)"
+                + (
+                    ": undamped, the same arm and motion agree "
+                    + ", ".join(
+                        f"{r['link']} {r['metric'].replace('_', ' ')} {pct(r['rel_error'])}"
+                        for r in cmp.undamped.rows
+                        if r["quantity"] == "tip_w" and r["metric"] != "frequency"
+                    )
+                    + f"; end effector within {1e3 * cmp.undamped.ee_max_deviation:.3f} mm"
+                    if cmp.undamped is not None
+                    else "; validate with every arm.links[i].damping_ratio=0 for the model check"
+                ),
+                soft_wrap=True,
+            )
         console.print(
             f"{time.perf_counter() - t0:.1f} s; wrote validate.md, validate.csv and figures "
             f"to {escape(str(out))}/",

@@ -32,6 +32,7 @@ from __future__ import annotations
 import math
 import re
 import time as _time
+import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -41,7 +42,7 @@ import numpy as np
 
 from flexarm._io import atomic_path
 from flexarm._types import FloatArray
-from flexarm.exceptions import FlexarmError, InvalidConfig
+from flexarm.exceptions import FlexarmError, FlexarmWarning, InvalidConfig
 from flexarm.spec import Config, JointMotion, Link
 
 #: What to do without Exudyn.
@@ -637,6 +638,10 @@ class Comparison:
     ee_max_deviation: float
     link_names: list[str] = field(default_factory=list)
     source: str = ""
+    #: True if a flexible link has structural damping (the damping models then differ)
+    damped: bool = False
+    #: the same arm and motion without structural damping (a damped run has one), or None
+    undamped: Comparison | None = None
 
     def row(self, link: str, quantity: str, metric: str) -> dict[str, Any]:
         """The row of one link's metric (``quantity`` ``tip_w`` or ``tip_u``)."""
@@ -723,8 +728,9 @@ def compare(
             "exudyn_convergence": math.nan,
         }
     )
+    damped = any(lk.flexible and lk.damping_ratio > 0 for lk in config.arm.links)
     return Comparison(
-        rows, fx, ex, exr, settings, motion_end, float(dev.max()), names, source=source
+        rows, fx, ex, exr, settings, motion_end, float(dev.max()), names, source, damped
     )
 
 
@@ -892,6 +898,40 @@ def write(comparison: Comparison, out: str | Path, figures: bool = True) -> dict
         "",
         f"End effector: flexarm's path stays within {1e3 * c.ee_max_deviation:.3f} mm of Exudyn's.",
         "",
+    ]
+    if c.damped:
+        lines += [
+            "**The damping models differ.** flexarm damps every mode by its damping ratio "
+            "(modal damping, eq. (8)); Exudyn's cable has stiffness-proportional damping, "
+            "matched at each link's first mode, which damps mode k by omega_k / omega_1 "
+            "times more. The free amplitudes and decay above compare two damped models; "
+            + (
+                "the comparison of the same arm and motion without damping, the model check, "
+                "follows."
+                if c.undamped is not None
+                else "for the model check, validate the model file with every "
+                "`arm.links[i].damping_ratio=0` (an undamped run)."
+            ),
+            "",
+        ]
+    if c.undamped is not None:
+        u = c.undamped
+        lines += [
+            "### Without damping (the model check)",
+            "",
+            "| link | quantity | metric | flexarm | Exudyn | error |",
+            "|---|---|---|---|---|---|",
+        ]
+        for row in u.rows:
+            unit = row["unit"]
+            lines.append(
+                f"| {row['link']} | {qn[row['quantity']]} | {row['metric'].replace('_', ' ')} | "
+                f"{_fmt(row['flexarm'])} {unit} | {_fmt(row['exudyn'])} {unit} | "
+                f"{_pct(row['rel_error'])} |"
+            )
+        lines += ["", f"End effector, undamped: within {1e3 * u.ee_max_deviation:.3f} mm.", ""]
+    lines += [
+        "",
         "The axial tip displacement of flexarm is the foreshortening -1/2 delta^T S(L) delta "
         "of an inextensible beam; Exudyn's adds the axial stretch (EA finite).",
         "",
@@ -901,6 +941,19 @@ def write(comparison: Comparison, out: str | Path, figures: bool = True) -> dict
     for p in figs:
         paths[p.stem] = p
     return paths
+
+
+def undamped_config(config: Config) -> Config | None:
+    """The config with every link's damping ratio 0, or None if none is damped."""
+    if not any(lk.flexible and lk.damping_ratio > 0 for lk in config.arm.links):
+        return None
+    from flexarm.config import from_dict, to_dict
+
+    d = to_dict(config)
+    for link in d["arm"]["links"]:
+        if "damping_ratio" in link:
+            link["damping_ratio"] = 0.0
+    return from_dict(d)
 
 
 def validate(
@@ -929,6 +982,17 @@ def validate(
     comparison = compare(
         config, result, motion, motion_end, settings, converge=converge, source=str(source)
     )
+    plain = undamped_config(config)
+    if plain is not None and isinstance(config.task, JointMotion):
+        # the model check beside the damped comparison: the damping models differ
+        from flexarm.runner import run_config
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", FlexarmWarning)
+            run_u = run_config(plain)
+        comparison.undamped = compare(
+            plain, run_u, motion, motion_end, settings, converge=False, source=str(source)
+        )
     if out is not None:
         write(comparison, out, figures=figures)
     return comparison
