@@ -87,7 +87,8 @@ def test_report_diagnostics_sentence_from_data(report_text, synthetic_result):
     pct = f"{100 * run['at_peak_qd']['coupling_over_median']:.3g} %"
     assert f"collapsed to {pct} of its median" in report_text
     assert ALGO in report_text
-    assert "eps2_ineffective = 1" in report_text and "Max rank_Q = 2" in report_text
+    assert "The mobility term eps2 had no effect" in report_text and "Max rank_Q = 2" in report_text
+    assert "eps2_ineffective =" not in report_text  # no flag leaks as code
     assert "Q vanished identically" in report_text  # the run's recorded warning
 
 

@@ -473,3 +473,10 @@ def test_the_verdict_on_an_arm_with_two_redundant_joints(tmp_path):
     # two redundant joints, but rank(A) = 2 as well: Q = 0, and the verdict says why
     assert "with 2 redundant joints the mobility term eps2 has no effect" in v
     assert "the mobility term (Case 3)" in v and "Of the runs below, use" in v
+
+
+def test_the_report_claims_no_more_than_its_numbers(report):
+    """No overclaim, no flag or None leaking as code (a new user's reading)."""
+    for phrase in ("exactly such a difference", "can only come from", "eps2_ineffective =",
+                   "| None |", "= True", "= False"):  # fmt: skip
+        assert phrase not in report, phrase

@@ -319,16 +319,15 @@ def diagnostics_paragraph(label: str, summary: Mapping[str, Any]) -> str:
         )
     else:
         parts.append(f"The run completed ({run.get('n_steps', '?')} steps).")
+    rq, ra = run.get("max_rank_Q"), run.get("max_rank_A")
     if run.get("eps2_ineffective"):
         parts.append(
-            "The core flagged the secondary (mobility) term eps2 as ineffective "
-            "(eps2_ineffective = 1)."
+            "The mobility term eps2 had no effect: Q = 0 at every step (flagged by the core)."
         )
-    else:
-        parts.append("eps2_ineffective = 0.")
-    rq, ra = run.get("max_rank_Q"), run.get("max_rank_A")
+    elif rq is not None:
+        parts.append("The mobility term eps2 acted where Q had rank.")
     if rq is None:
-        parts.append("rank_Q is not computed by this strategy.")
+        parts.append("This strategy has no mobility term (no rank of Q).")
     else:
         parts.append(f"Max rank_Q = {rq}" + (" (Q vanished identically)." if rq == 0 else "."))
     if ra is not None:

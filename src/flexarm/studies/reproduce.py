@@ -380,6 +380,7 @@ def findings(
     matlab: tuple[Result, dict] | None,
     five: dict[str, dict[str, Any]] | None,
     figures: Mapping[str, str] | None = None,
+    five_rows: Mapping[str, Mapping[str, Any]] | None = None,
 ) -> list[tuple[str, str]]:
     """The report's analysis sections, each generated from the data.
 
@@ -430,10 +431,9 @@ def findings(
             )
         if rq == 0:
             result = (
-                f"flexarm measured max rank(Q) = 0 over the whole Case 3 run, flagged eps2 as "
-                f"ineffective (eps2_ineffective = {c3['run'].get('eps2_ineffective')}), and "
-                f"Case 3 equals Case 2: the largest difference of their joint angles is "
-                f"{_fmt(dq)} rad."
+                "flexarm measured max rank(Q) = 0 over the whole Case 3 run, flagged eps2 as "
+                "ineffective (the result's eps2_ineffective attribute), and Case 3 equals "
+                f"Case 2: the largest difference of their joint angles is {_fmt(dq)} rad."
             )
         else:
             result = (
@@ -445,8 +445,8 @@ def findings(
             text += [
                 "",
                 "The paper nonetheless shows Case 3 differing from Case 2. A pseudo-inverse with "
-                "a relative cut-off inverts the rounding noise of Q and produces exactly such a "
-                "difference.",
+                "a relative cut-off inverts the rounding noise of Q and can produce such a "
+                "difference (flexarm's run with MATLAB's tolerance, below, shows one).",
             ]
         if matlab is not None:
             rm, sm = matlab
@@ -477,8 +477,9 @@ def findings(
                 "",
                 "Once Q's noise is inverted, the 'minimum joint velocity' eps2 cancels components "
                 "of the joint velocity that the null-space projector should have protected, and "
-                f"the nominal end-effector leaves its path. {outcome} A Case 3 that differs "
-                "from Case 2 on this arm can only come from such inverted noise; it is not a "
+                f"the nominal end-effector leaves its path. {outcome} Since Q = 0 in exact "
+                "arithmetic on this arm, a Case 3 that differs from Case 2 points to inverted "
+                "noise (or to an implementation the paper does not describe); it is not a "
                 "mobility improvement.",
             ]
             if "matlab" in figures:
@@ -630,7 +631,10 @@ def findings(
                         "peak": v,
                         "rms": s["mobility"].get("rms_qd_norm_deg_s", math.nan),
                         "vib": 1e3 * s["vibration"]["max_ee_deflection_m"],
-                        "rankQ": s["run"].get("max_rank_Q"),
+                        "rankQ": "-"
+                        if s["run"].get("max_rank_Q") is None
+                        else s["run"]["max_rank_Q"],
+                        "after": (five_rows or {}).get(name, {}).get("qd_after_1s_deg_s", math.nan),
                         "status": s["run"]["status"],
                     }
                 )
@@ -640,8 +644,9 @@ def findings(
                     "\n".join(
                         [
                             "With three redundant joints and one mode (examples/five_joint.toml), "
-                            "n_R - m = 3 > rank(A) = 1, Q has rank 2, and eps2 = -Q^+ H lowers "
-                            "the joint speeds at the same vibration:",
+                            "n_R - m = 3 > rank(A) = 1, Q has rank 2, and eps2 = -Q^+ H acts: "
+                            "the table gives what it does to the joint speeds, at the same "
+                            "vibration.",
                             "",
                             _table(
                                 rows,
@@ -651,9 +656,11 @@ def findings(
                                     ("rms", "RMS norm of q' [deg/s]", ".1f"),
                                     ("vib", "max EE vibration [mm]", ".3g"),
                                     ("rankQ", "max rank(Q)", ""),
+                                    ("after", "joint speed 1 s after the motion [deg/s]", ".1f"),
                                     ("status", "status", ""),
                                 ],
                             ),
+                            *_after_note(rows),
                             *(
                                 [
                                     "",
@@ -695,6 +702,20 @@ def _matlab_figure_text(c3: dict[str, Any], sm: dict[str, Any]) -> str:
         f"deg/s (joint {j}, t = {_fmt(t, '.3f')} s; flexarm: {_fmt(_peak(c3)[0], '.1f')} deg/s"
         f"{_stop_note(c3, 'where it stopped')})."
     )
+
+
+def _after_note(rows: Sequence[Mapping[str, Any]]) -> list[str]:
+    """A sentence when the joints still turn after the motion (no rest: not 'improved')."""
+    moving = [r for r in rows if r.get("after", math.nan) > 1.0]
+    if not moving:
+        return []
+    speeds = " and ".join(f"{_fmt(r['after'], '.1f')} deg/s ({r['strategy']})" for r in moving)
+    return [
+        "",
+        f"Neither leaves the joints at rest: a second after the motion they still turn at "
+        f"{speeds}, since nothing stops the self-motion once the task holds still "
+        "(`null_damping` = 0 s).",
+    ]
 
 
 def _five_joint_text(vib: dict[str, Any], mob: dict[str, Any]) -> str:
@@ -979,7 +1000,10 @@ def reproduce(
 
     # -- report --------------------------------------------------------------------------------
     rel = {key: path.relative_to(out).as_posix() for key, path in study_figs.items()}
-    sections = findings(cfg, results, sums, sens, matlab, five, figures=rel)
+    from flexarm.studies.common import row_of
+
+    five_rows = {name: row_of(r, math.nan) for name, r in five_runs.items()}
+    sections = findings(cfg, results, sums, sens, matlab, five, figures=rel, five_rows=five_rows)
     all_results = dict(results)
     all_sums = dict(sums)
     if matlab is not None:
