@@ -562,9 +562,9 @@ BAD_CASES: list[tuple[str, Callable[[], str], str, tuple[str, ...]]] = [
     ),
     (
         "unknown_task_kind",
-        _edit('kind = "acceleration"', 'kind = "spline"'),
+        _edit('kind = "acceleration"', 'kind = "circle"'),
         "task.kind",
-        ("task.kind", '"spline"', "waypoints"),
+        ("task.kind", '"circle"', "waypoints"),
     ),
     (
         "segment_times_not_increasing",

@@ -23,6 +23,7 @@ from flexarm.exceptions import InvalidConfig
 from flexarm.spec import (
     TASK_KINDS,
     AccelerationProfile,
+    ArcPath,
     Arm,
     Config,
     InitialState,
@@ -37,6 +38,7 @@ from flexarm.spec import (
     Section,
     SimulationSpec,
     SpinUp,
+    SplinePath,
     StrategySpec,
     WaypointPath,
     schema,
@@ -91,6 +93,8 @@ TASKS = [
         (_rad(12.3, -45, 0.1, 89.99), _rad(13, -44, 0, 90), _rad(14, -43, 1, 91)),
         0.2,
     ),
+    ArcPath((0.5, -0.25), -_rad(270.0)[0], 2.5, hold=0.75),
+    SplinePath(((0.1, 0.2), (0.3, -0.1)), (1.0, 2.5), hold=0.25),
 ]
 
 

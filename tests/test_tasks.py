@@ -1,3 +1,5 @@
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -58,3 +60,83 @@ def test_joint_motion_reaches_the_goal_and_holds():
     q, qd, qdd = task.joint_at(1.2)
     assert np.allclose(q, [0.5, -0.2, 0.1]) and np.allclose(qd, 0) and np.allclose(qdd, 0)
     assert task.duration == 1.5 and task.motion_end == 1.0
+
+
+# --------------------------------------------------------------------------------------------
+# arcs, circles and smooth paths through points
+# --------------------------------------------------------------------------------------------
+X0 = np.array([1.48356392, -0.25881905])
+
+
+def _kinematics_along(task, T, n=4001):
+    ts = np.linspace(0.0, T, n)
+    xs, vs, acc = (np.array(a) for a in zip(*(task.at(t) for t in ts), strict=True))
+    return ts, xs, vs, acc
+
+
+def test_a_circle_stays_on_its_circle_and_starts_and_ends_at_rest():
+    import math
+
+    from flexarm.spec import ArcPath
+
+    c = X0 + np.array([-0.1, 0.05])
+    task = compile_task(ArcPath(tuple(c), 2 * math.pi, 2.0, hold=0.5), X0, np.zeros(2), None)
+    ts, xs, vs, acc = _kinematics_along(task, 2.5)
+    r = np.hypot(*(X0 - c))
+    assert np.max(np.abs(np.hypot(*(xs - c).T) - r)) < 1e-9  # on the circle
+    assert np.allclose(xs[-1], X0, atol=1e-9)  # a whole turn, then held
+    assert np.linalg.norm(vs[0]) < 1e-6 and np.linalg.norm(vs[-1]) < 1e-9
+    jumps = np.max(np.abs(np.diff(acc, axis=0)), axis=0)
+    assert np.all(jumps < 1e-2 * np.max(np.abs(acc)))  # continuous acceleration
+    assert task.motion_end == 2.0 and task.duration == 2.5
+
+
+def test_a_spline_passes_its_points_at_their_times_without_stopping():
+    from flexarm.spec import SplinePath
+
+    pts = ((1.55, -0.2), (1.6, -0.1), (1.5, 0.0))
+    times = (0.6, 1.2, 2.0)
+    task = compile_task(SplinePath(pts, times, hold=0.3), X0, np.zeros(2), None)
+    for p, t in zip(pts, times, strict=True):
+        assert np.allclose(task.at(t)[0], p, atol=1e-9)
+    assert np.linalg.norm(task.at(0.6)[1]) > 1e-2  # it does not stop at a point
+    ts, xs, vs, acc = _kinematics_along(task, 2.3)
+    assert np.linalg.norm(vs[0]) < 1e-6 and np.allclose(xs[-1], pts[-1], atol=1e-9)
+    jumps = np.max(np.abs(np.diff(acc, axis=0)), axis=0)
+    assert np.all(jumps < 1e-2 * np.max(np.abs(acc)))
+
+
+def test_a_spline_path_from_a_csv_file_and_its_checks(tmp_path):
+    from flexarm.config import loads
+    from flexarm.exceptions import InvalidConfig
+
+    base = (Path(__file__).resolve().parents[1] / "examples" / "paper.toml").read_text()
+    head = base.split("[task]")[0]
+    tail = "[strategy]" + base.split("[strategy]")[1]
+    csv = tmp_path / "path.csv"
+    csv.write_text("t,x,y\n0,1.48356392,-0.25881905\n1,1.55,-0.2\n2,1.5,0.0\n")
+    cfg = loads(head + f'[task]\nkind = "spline"\nfile = "{csv}"\nhold = 0.5\n' + tail)
+    assert cfg.task.times == (1.0, 2.0) and cfg.task.points[-1] == (1.5, 0.0)
+    with pytest.raises(InvalidConfig, match="must be the start position"):
+        compile_task(cfg.task, X0 + 0.01, np.zeros(2), None)
+    with pytest.raises(InvalidConfig, match=r"times\[1\] must be greater"):
+        loads(head + '[task]\nkind = "spline"\npoints = [[1.5, 0], [1.6, 0]]\n'
+              "times = [1.0, 1.0]\n" + tail)  # fmt: skip
+    with pytest.raises(InvalidConfig, match="angle_deg must not be 0"):
+        loads(head + '[task]\nkind = "arc"\ncenter = [1.4, -0.25]\nangle_deg = 0\n'
+              "duration = 2\n" + tail)  # fmt: skip
+
+
+def test_the_paper_arm_draws_a_circle():
+    """An arc task through the runner: the whole circle completes, tracked to micrometres."""
+    import flexarm
+    from flexarm.config import from_dict, to_dict
+
+    d = to_dict(flexarm.load(Path(__file__).resolve().parents[1] / "examples" / "paper.toml"))
+    d["strategy"] = {"name": "weighted"}
+    d["task"] = {"kind": "arc", "center": [1.38356392, -0.25881905], "angle_deg": 360.0,
+                 "duration": 3.0, "hold": 0.5}  # fmt: skip
+    d["simulation"]["t_end"] = 3.5
+    r = flexarm.run(from_dict(d))
+    assert r.status == "completed"
+    assert flexarm.summarize(r)["tracking"]["max_err_nominal_m"] < 1e-5

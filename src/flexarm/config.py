@@ -63,6 +63,7 @@ from flexarm.spec import (
     Payload,
     Section,
     SimulationSpec,
+    SplinePath,
     StrategySpec,
     Task,
     schema,
@@ -120,6 +121,8 @@ def _read(
     table = check_table(value, path, valid, what, where)
     if cls is JointTable:
         table = _table_file(table, n, base)
+    elif cls is SplinePath:
+        table = _path_file(table, base)
     kwargs: dict[str, Any] = {}
     for k in keys:
         if k is rest:
@@ -128,6 +131,8 @@ def _read(
             kwargs[k.name] = _read_value(cls, k, table[k.key], join(path, k.key), n)
         elif k.required:
             require(table, k.key, path, k.needs)
+    if "start" in table and cls is SplinePath:  # a file's first row (not a key of the file)
+        kwargs["start"] = tuple(table["start"])
     with at(path, {k.label: k.key for k in keys}):
         return cls(**kwargs)
 
@@ -235,6 +240,40 @@ def _table_file(table: dict[str, Any], n: int, base: Path | None) -> dict[str, A
     return table
 
 
+#: The ``file`` key of a ``spline`` task, read into ``times`` and ``points`` (for the docs).
+_PATH_FILE = Key(
+    "file",
+    doc="a CSV file (relative to the model file): a header line, then `t [s], x [m], y [m]` "
+    "per line, the first at `t = 0` the start position",
+    check=check_str,
+    shown="-",
+)
+
+
+def _path_file(table: dict[str, Any], base: Path | None) -> dict[str, Any]:
+    """A ``spline`` task's ``file`` read into its ``times``, ``points`` (and start)."""
+    if "file" not in table:
+        return table
+    if "times" in table or "points" in table:
+        raise InvalidConfig(
+            "task: give either file or times and points, not both",
+            field="task.file",
+            value=table["file"],
+        )
+    name = table.pop("file")
+    if not isinstance(name, str) or not name:
+        fail("task.file", "must be the path of a CSV file", name)
+    csv_path = Path(name)
+    if not csv_path.is_absolute() and base is not None:
+        csv_path = base / csv_path
+    times, rows = _read_table_csv(csv_path, 2, "x [m], y [m]")
+    if len(times) < 2 or times[0] != 0.0:
+        fail("task.file", "must start at t = 0 (the start position) and have 2 rows or more",
+             str(csv_path))  # fmt: skip
+    table["times"], table["points"] = times[1:], rows[1:]
+    return {**table, "start": rows[0]}
+
+
 def _is_float(text: str) -> bool:
     try:
         float(text)
@@ -243,8 +282,11 @@ def _is_float(text: str) -> bool:
     return True
 
 
-def _read_table_csv(path: Path, n: int) -> tuple[list[float], list[list[float]]]:
-    """The rows of a joint-motion CSV: a header, then ``t [s], q1 .. qn [deg]`` per line."""
+def _read_table_csv(path: Path, n: int, columns: str = "") -> tuple[list[float], list[list[float]]]:
+    """The rows of a table CSV: a header, then ``t [s]`` and ``n`` values per line.
+
+    ``columns`` names the values for the messages (default: one angle [deg] per joint).
+    """
     import csv
 
     def refuse(reason: str) -> NoReturn:
@@ -260,8 +302,9 @@ def _read_table_csv(path: Path, n: int) -> tuple[list[float], list[list[float]]]
     for k, row in enumerate(rows[1:], start=2):
         if len(row) != n + 1:
             refuse(
-                f"{path} line {k} must have {n + 1} columns (t [s], then one angle [deg] per "
-                f"joint of the {n}-joint arm), got {len(row)}"
+                f"{path} line {k} must have {n + 1} columns (t [s], then "
+                + (columns or f"one angle [deg] per joint of the {n}-joint arm")
+                + f"), got {len(row)}"
             )
         try:
             values = [float(c) for c in row]
@@ -281,7 +324,7 @@ def _read_task(value: object, n: int, base: Path | None = None) -> Task:
         require(value, "kind", "task", f"one of {', '.join(kinds)}"), "task.kind", kinds
     )
     cls = TASK_KINDS[kind]
-    head = ("kind", "file") if cls is JointTable else ("kind",)
+    head = ("kind", "file") if cls in (JointTable, SplinePath) else ("kind",)
     task: Task = _read(cls, value, "task", n, head=head, where=f'for kind = "{kind}"', base=base)
     return task
 
@@ -569,6 +612,8 @@ def schema_markdown() -> str:
         rows = [_doc_row(k) for k in _file_keys(cls)]
         if cls is JointTable:
             rows.insert(0, _doc_row(_FILE))
+        elif cls is SplinePath:
+            rows.insert(0, _doc_row(_PATH_FILE))
         lines = ["| key | type | unit | default | meaning |", "|---|---|---|---|---|"]
         lines += ["| " + " | ".join(c.replace("|", "\\|") for c in row) + " |" for row in rows]
         out.append("\n".join(lines))

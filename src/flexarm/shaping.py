@@ -28,9 +28,16 @@ import numpy as np
 from flexarm._types import FloatArray
 from flexarm.exceptions import InvalidConfig
 from flexarm.model import BuiltArm
-from flexarm.tasks.compiled import CompiledAcceleration, CompiledJointMotion, CompiledWaypoints
+from flexarm.tasks.compiled import (
+    CompiledAcceleration,
+    CompiledJointMotion,
+    CompiledPath,
+    CompiledWaypoints,
+)
 
-T_ = TypeVar("T_", bound=CompiledAcceleration | CompiledWaypoints | CompiledJointMotion)
+T_ = TypeVar(
+    "T_", bound=CompiledAcceleration | CompiledWaypoints | CompiledPath | CompiledJointMotion
+)
 
 #: The shapers :func:`design` knows.
 KINDS = ("zv", "zvd")

@@ -64,10 +64,12 @@ from flexarm.schemes import CONFIG_SCHEMES
 from flexarm.tasks.specs import (
     TASK_KINDS,
     AccelerationProfile,
+    ArcPath,
     JointMotion,
     JointTable,
     LinePath,
     SpinUp,
+    SplinePath,
     Task,
     WaypointPath,
 )
@@ -80,6 +82,7 @@ __all__ = [
     "SECTION_SHAPES",
     "TASK_KINDS",
     "AccelerationProfile",
+    "ArcPath",
     "Arm",
     "Config",
     "FrozenMap",
@@ -95,6 +98,7 @@ __all__ = [
     "Section",
     "SimulationSpec",
     "SpinUp",
+    "SplinePath",
     "StrategySpec",
     "Task",
     "WaypointPath",

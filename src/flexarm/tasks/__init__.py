@@ -8,10 +8,12 @@ without numba.  :mod:`flexarm.tasks.compiled` turns a task into the arrays the k
 from flexarm.tasks.specs import (
     TASK_KINDS,
     AccelerationProfile,
+    ArcPath,
     JointMotion,
     JointTable,
     LinePath,
     SpinUp,
+    SplinePath,
     Task,
     WaypointPath,
 )
@@ -19,10 +21,12 @@ from flexarm.tasks.specs import (
 __all__ = [
     "TASK_KINDS",
     "AccelerationProfile",
+    "ArcPath",
     "JointMotion",
     "JointTable",
     "LinePath",
     "SpinUp",
+    "SplinePath",
     "Task",
     "WaypointPath",
 ]

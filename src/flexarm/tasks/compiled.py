@@ -28,10 +28,12 @@ from flexarm._types import FloatArray
 from flexarm.exceptions import InvalidConfig
 from flexarm.spec import (
     AccelerationProfile,
+    ArcPath,
     JointMotion,
     JointTable,
     LinePath,
     SpinUp,
+    SplinePath,
     WaypointPath,
 )
 
@@ -472,11 +474,99 @@ def table_coefficients(times: FloatArray, q: FloatArray) -> FloatArray:
     return out
 
 
-Task = CompiledAcceleration | CompiledWaypoints | CompiledJointMotion
+@dataclass(frozen=True, kw_only=True)
+class CompiledPath(EndEffectorTask):
+    """An end-effector path as a piecewise cubic in time (an arc, a spline through points).
+
+    The path is sampled densely (:data:`PATH_STEP`) from its exact form and joined by a
+    natural cubic spline (continuous acceleration, as the kernel's ``JOINT_TABLE`` kind reads
+    it for any dimension); a last interval of zero rate holds the end point.
+    """
+
+    knots: FloatArray
+    coeffs: FloatArray
+
+    @property
+    def arrays(self) -> TaskArrays:
+        """The task as arrays for the compiled loop."""
+        return TaskArrays(
+            JOINT_TABLE,
+            np.ascontiguousarray(self.knots, dtype=float),
+            np.ascontiguousarray(self.coeffs, dtype=float),
+            np.ascontiguousarray(self.x0, dtype=float),
+            np.ascontiguousarray(self.xd0, dtype=float),
+            float(self.knots[-1]),
+            *_shaper_arrays(self.shaper_delays, self.shaper_amplitudes),
+        )
+
+
+#: The sample step of a path task's exact form [s] (at most; 2000 samples at least).
+PATH_STEP = 1e-3
+
+
+def _path_table(times: FloatArray, x: FloatArray, hold: float) -> tuple[FloatArray, FloatArray]:
+    """Knots and coefficients of the natural cubic through ``(times, x)``, then a held end."""
+    coeffs = table_coefficients(times, x)
+    knots = np.append(times, times[-1] + max(hold, 1.0))
+    held = np.zeros((4, x.shape[1]))
+    held[0] = x[-1]
+    return knots, np.vstack((coeffs, held))
+
+
+def _path_times(T: float, nodes: FloatArray | None = None) -> FloatArray:
+    n = max(2000, int(math.ceil(T / PATH_STEP)))
+    grid = np.linspace(0.0, T, n + 1)
+    return grid if nodes is None else np.unique(np.concatenate((grid, nodes)))
+
+
+def compile_path(spec: ArcPath | SplinePath, x0: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """The knots and coefficients of an arc or a spline path from ``x0`` (see CompiledPath)."""
+    if isinstance(spec, ArcPath):
+        c = np.asarray(spec.center, dtype=float)
+        r = float(np.hypot(*(x0 - c)))
+        if r < 1e-9:
+            raise InvalidConfig(
+                "task.center is the start position: an arc about it has no radius",
+                "task.center",
+                list(spec.center),
+            )
+        T = spec.motion_duration
+        ts = _path_times(T)
+        s = np.array([min_jerk(u)[0] for u in ts / T])
+        theta = math.atan2(x0[1] - c[1], x0[0] - c[0]) + spec.angle * s
+        x = c + r * np.column_stack((np.cos(theta), np.sin(theta)))
+        x[0] = x0
+        return _path_table(ts, x, spec.hold)
+    from scipy.interpolate import make_interp_spline
+
+    if spec.start and float(np.hypot(*(np.asarray(spec.start) - x0))) > 1e-6:
+        raise InvalidConfig(
+            f"task.file: its first row {list(spec.start)} m must be the start position "
+            f"{np.round(x0, 6).tolist()} m (initial.q_deg's end-effector)",
+            "task.file",
+            list(spec.start),
+        )
+    nodes = np.concatenate(([0.0], np.asarray(spec.times, dtype=float)))
+    pts = np.vstack((x0, np.asarray(spec.points, dtype=float)))
+    rest = [(1, np.zeros(2)), (2, np.zeros(2))]
+    quintic = make_interp_spline(nodes, pts, k=5, bc_type=(rest, rest))
+    ts = _path_times(float(nodes[-1]), nodes)
+    x = np.asarray(quintic(ts))
+    return _path_table(ts, x, spec.hold)
+
+
+Task = CompiledAcceleration | CompiledWaypoints | CompiledPath | CompiledJointMotion
 
 
 def compile_task(
-    spec: AccelerationProfile | LinePath | WaypointPath | JointMotion | SpinUp | JointTable,
+    spec: AccelerationProfile
+    | LinePath
+    | WaypointPath
+    | ArcPath
+    | SplinePath
+    | JointMotion
+    | SpinUp
+    | JointTable,
     x0: FloatArray,
     xd0: FloatArray,
     q0: FloatArray,
@@ -531,6 +621,23 @@ def compile_task(
             duration=spec.duration,
             points=pts,
             t_nodes=t_nodes,
+        )
+    if isinstance(spec, ArcPath | SplinePath):
+        if np.linalg.norm(xd0) > 1e-12:
+            raise InvalidConfig(
+                f"initial.qd_deg_s must be zero for a {spec.kind} task (it starts at rest), "
+                f"got an end-effector speed of {np.linalg.norm(xd0):.3g} m/s",
+                "initial.qd_deg_s",
+                xd0.tolist(),
+            )
+        knots, coeffs = compile_path(spec, x0)
+        return CompiledPath(
+            x0=x0,
+            xd0=xd0,
+            motion_end=float(spec.motion_duration),
+            duration=spec.duration,
+            knots=knots,
+            coeffs=coeffs,
         )
     if isinstance(spec, SpinUp):
         rate = np.asarray(spec.rate, dtype=float)

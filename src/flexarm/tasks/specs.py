@@ -326,12 +326,127 @@ class JointTable(JointMotion):  # type: ignore[misc]  # own __init__: field orde
         return cls(times, [tuple(float(v) for v in fn(t)) for t in times], hold)
 
 
+@dataclass(frozen=True, init=False)
+class ArcPath:
+    """An arc (or a whole circle) about ``center`` from the start position, then hold.
+
+    The radius is the start's distance from ``center``; the end-effector turns by ``angle``
+    (positive: counter-clockwise; ``2 pi``: the whole circle) with minimum-jerk timing of the
+    angle, so it starts and ends at rest with zero acceleration.
+
+    Constructed as ``ArcPath(center, angle, duration, hold=0.0)``.
+    """
+
+    center: tuple[float, float] = _key(MISSING, "m", "centre of the arc", _vector(n=2))
+    angle: float = _key(
+        MISSING,
+        "rad",
+        "angle turned about the centre (positive: counter-clockwise; 360 deg: a circle), not 0",
+        _real(),
+        key="angle_deg",
+    )
+    motion_duration: float = _duration("time of the motion (minimum-jerk timing of the angle)")
+    hold: float = _key(0.0, "s", "time the end point is held", _real(ge=0))
+    kind: ClassVar[str] = "arc"
+
+    def __init__(
+        self,
+        center: Sequence[float],
+        angle: float,
+        duration: float | None = None,
+        hold: float = 0.0,
+        motion_duration: float | None = None,
+    ) -> None:
+        _set(self, "center", center)
+        _set(self, "angle", angle)
+        _motion_init(self, duration, motion_duration, hold)
+        self.__post_init__()
+
+    def __post_init__(self) -> None:
+        _check(self)
+        if self.angle == 0.0:
+            fail("angle_deg", "must not be 0 (the angle turned about the centre) [deg]", 0.0)
+
+    @property
+    def duration(self) -> float:
+        """Total duration: the motion plus the hold [s]."""
+        return self.motion_duration + self.hold
+
+
+@dataclass(frozen=True)
+class SplinePath:
+    """A smooth path through points at given times, without stopping at them, then hold.
+
+    The end-effector passes ``points[k]`` at ``times[k]`` on a quintic spline from the start
+    position that starts and ends at rest with zero acceleration (velocity and acceleration
+    continuous in between), then holds the last point.  From a model file, ``file`` names a
+    CSV of ``t [s], x [m], y [m]`` rows instead, its first row at ``t = 0`` the start.
+    """
+
+    points: tuple[tuple[float, float], ...] = _key(
+        MISSING, "m", "the points passed, in order", type="array of [x, y]", shown="-"
+    )
+    times: tuple[float, ...] = _key(
+        MISSING, "s", "when each point is passed, from the start, increasing", _vector(gt=0)
+    )
+    hold: float = _key(0.0, "s", "time the last point is held", _real(ge=0))
+    start: tuple[float, ...] = _key(
+        (), "m", "the start position a file gives (checked against the arm's)", file=False
+    )
+    kind: ClassVar[str] = "spline"
+
+    def __post_init__(self) -> None:
+        points = as_list(self.points)
+        if not points:
+            fail("points", "must be a non-empty array of [x, y] points [m]", self.points)
+        n = len(points)
+        _set(
+            self,
+            "points",
+            tuple(check_vector(p, f"points[{i}]", 2, unit="m") for i, p in enumerate(points)),
+        )
+        what = f"one per point, len(points) = {n}"
+        _set(self, "times", check_vector(self.times, "times", n, unit="s", what=what))
+        _check(self)
+        for k in range(1, n):
+            if not self.times[k] > self.times[k - 1]:
+                fail(f"times[{k}]", f"must be greater than times[{k - 1}] [s]", self.times[k])
+
+    @property
+    def motion_duration(self) -> float:
+        """When the last point is reached [s]."""
+        return self.times[-1]
+
+    @property
+    def duration(self) -> float:
+        """Total duration: the motion plus the hold [s]."""
+        return self.times[-1] + self.hold
+
+
 #: Any task.
-Task: TypeAlias = AccelerationProfile | LinePath | WaypointPath | JointMotion | SpinUp | JointTable
+Task: TypeAlias = (
+    AccelerationProfile
+    | LinePath
+    | WaypointPath
+    | ArcPath
+    | SplinePath
+    | JointMotion
+    | SpinUp
+    | JointTable
+)
 #: ``kind -> task class``.
 TASK_KINDS: Mapping[str, type] = MappingProxyType(
     {
         cls.kind: cls
-        for cls in (AccelerationProfile, LinePath, WaypointPath, JointMotion, SpinUp, JointTable)
+        for cls in (
+            AccelerationProfile,
+            LinePath,
+            WaypointPath,
+            ArcPath,
+            SplinePath,
+            JointMotion,
+            SpinUp,
+            JointTable,
+        )
     }
 )
