@@ -210,9 +210,20 @@ def result_bytes(built: BuiltArm, rows: int, groups: Sequence[str]) -> int:
 
 
 def _available_memory() -> float:
-    """Bytes of physical memory available now (inf where the system does not say)."""
+    """Bytes of memory available to a new allocation (inf where the system does not say).
+
+    Linux's ``MemAvailable`` (free memory plus the page cache it can drop), else the free
+    physical pages.
+    """
     import os
 
+    try:
+        with open("/proc/meminfo") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return 1024.0 * float(line.split()[1])
+    except (OSError, ValueError, IndexError):
+        pass
     try:
         return float(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_AVPHYS_PAGES"))
     except (ValueError, OSError, AttributeError):
@@ -516,7 +527,8 @@ def large_deflection(built: BuiltArm, D: FloatArray) -> str:
     """A warning if a link's tip deflects beyond :data:`SMALL_DEFLECTION` of its length, else "".
 
     The assumed modes with the axial foreshortening to second order (method.md, section 1)
-    hold for small deflections; beyond a few per cent of a link's length the figures are
+    hold for small deflections: against Exudyn's exact beam to 1 % at 7.3 % of the length
+    (docs/method.md, "The small-deflection range"); beyond the threshold the figures are
     qualitative.
     """
     m = built.model
