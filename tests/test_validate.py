@@ -197,3 +197,24 @@ def test_a_damped_run_is_validated_beside_its_undamped_model_check(tmp_path):
     damped = abs(c.row("link3", "tip_w", "free_amplitude")["rel_error"])
     plain = abs(c.undamped.row("link3", "tip_w", "free_amplitude")["rel_error"])
     assert plain <= damped + 0.01
+
+
+def test_a_result_whose_stored_model_is_another_arm_is_refused(tmp_path):
+    """It raised an IndexError deep in the comparison; now one message naming both shapes."""
+    import flexarm
+    from flexarm.config import dumps
+    from flexarm.exceptions import FlexarmError
+    from flexarm.results import Result
+    from flexarm.studies.validate import load_run
+
+    paper = flexarm.load(EXAMPLES / "paper.toml")
+    four = flexarm.load(EXAMPLES / "four_link.toml")
+    d = flexarm.config.to_dict(paper)
+    d["simulation"]["t_end"] = 0.05
+    d["strategy"] = {"name": "pseudoinverse"}
+    r = flexarm.run(flexarm.config.from_dict(d))
+    r.annotate(config_toml=dumps(four))  # the stored model file of another arm
+    path = r.save(tmp_path, "mixed")["nc"]
+    assert Result.load(path).attrs["config_toml"].startswith(dumps(four)[:20])
+    with pytest.raises(FlexarmError, match="belongs to another arm"):
+        load_run(path)

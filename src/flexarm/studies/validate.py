@@ -756,6 +756,7 @@ def load_run(
         config = loads(text, source=str(p))
         if overrides:
             raise InvalidConfig("--set applies to a model file, not to a result", "set", overrides)
+        _check_same_arm(config, result, p)
     else:
         import tomllib
 
@@ -774,6 +775,19 @@ def load_run(
         motion = motion_of_samples(ds.time.values, ds["q"].values)
         motion_end = float(result.motion_end)
     return config, result, motion, motion_end
+
+
+def _check_same_arm(config: Config, result: Any, path: Path) -> None:
+    """Refuse a result whose stored model file describes another arm than its states."""
+    n_q = len(config.arm.links)
+    n_f = sum(lk.modes for lk in config.arm.links if lk.flexible)
+    got = (int(np.shape(result["q"])[1]), int(np.shape(result["phi"])[1]))
+    if got != (n_q, n_f):
+        raise FlexarmError(
+            f"{path}: its stored model file describes an arm of {n_q} joints and {n_f} "
+            f"flexural coordinates, but its states have {got[0]} and {got[1]}: the result "
+            "belongs to another arm (validate the model file it was run from)"
+        )
 
 
 def file_stem(name: str, index: int) -> str:
