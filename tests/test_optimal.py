@@ -312,3 +312,19 @@ def test_an_unbounded_plan_is_feasible():
     plan = optimise(cfg, "residual", math.inf, rest=False, knots=8, maxiter=3)
     assert plan.status == "feasible" and plan.violated == ""
     assert plan.result.attrs["plan_status"] == "feasible"
+
+
+def test_an_interrupted_optimisation_keeps_its_best_plan_so_far():
+    """Ctrl-C during SLSQP: the plan is the best iterate so far, flagged as interrupted."""
+    from flexarm.exceptions import FlexarmWarning
+    from flexarm.studies.optimal import optimise
+
+    def stop_at_the_third(info):
+        if info["iteration"] == 3:
+            raise KeyboardInterrupt
+
+    cfg = flexarm.load(EXAMPLES / "paper.toml")
+    with pytest.warns(FlexarmWarning, match="interrupted after 3 iterations"):
+        plan = optimise(cfg, "residual", math.inf, knots=8, maxiter=20, progress=stop_at_the_third)
+    assert plan.interrupted and plan.result.status in ("completed", "diverged")
+    assert plan.objective <= min(o.objective for o in plan.starts) + 1e-12

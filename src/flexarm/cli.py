@@ -1210,6 +1210,13 @@ def optimal(
             f"{time.perf_counter() - t0:.1f} s; wrote {len(files)} files to {escape(str(out))}/",
             soft_wrap=True,
         )
+        if not pareto and plan.interrupted:
+            err_console.print(
+                f"[yellow]interrupted:[/] the plan written is the best iterate so far "
+                f"({plan.status})",
+                soft_wrap=True,
+            )
+            raise typer.Exit(code=130)
         if not pareto and not plan.feasible:
             err_console.print(
                 f"[bold red]infeasible:[/] the plan breaks {escape(plan.violated)}; its files "

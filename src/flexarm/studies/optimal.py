@@ -626,6 +626,7 @@ class OptimalPlan:
     sim_time: float
     status: str = "feasible"
     violated: str = ""
+    interrupted: bool = False
 
     @property
     def feasible(self) -> bool:
@@ -663,6 +664,71 @@ def _greedy(cfg: Config, names: Sequence[str]) -> dict[str, Any]:
         for name in names:
             out[name] = run_config(strategy_config(cfg, name), case_label=name)
     return out
+
+
+def _starts(
+    starts: Sequence[str | FloatArray],
+    sh: Shooter,
+    prob: Problem,
+    greedy: dict[str, Any],
+    maxiter: int,
+    ftol: float,
+    progress: Report | None,
+    t_start: float,
+    runs0: int,
+    outcomes: list[StartOutcome],
+    history: list[dict[str, Any]],
+    seen: list[tuple[str, FloatArray, int]],
+) -> None:
+    """SLSQP from each start: appends to ``outcomes``, ``history`` and ``seen`` (iterates)."""
+    from scipy.optimize import minimize
+
+    for k, st in enumerate(starts):
+        if isinstance(st, str):
+            if st == "zero":
+                c0 = np.zeros(sh.n_c)
+            elif st == "weighted":
+                c0 = fit_self_motion(
+                    greedy["weighted"], sh.knots, sh.motion_end,
+                    np.asarray(sh.basis).reshape(sh.n_q, sh.n_d) if sh.basis else None,
+                )  # fmt: skip
+            else:
+                raise InvalidConfig(f"unknown start {st!r}", "starts", st)
+            label = st
+        else:
+            c0 = np.asarray(st, dtype=float)
+            label = f"start {k + 1}"
+        x0 = prob.x_of(c0)
+        it = [0]
+
+        def callback(xk: FloatArray, label: str = label, it: list[int] = it) -> None:
+            it[0] += 1
+            info = {
+                "start": label,
+                "iteration": it[0],
+                "objective": prob.fun(xk),
+                "violation": prob.violation(xk),
+                "runs": sh.runs - runs0,
+                "elapsed_s": _time.perf_counter() - t_start,
+            }
+            history.append(info)
+            seen.append((label, np.array(xk, dtype=float), it[0]))
+            if progress is not None:
+                progress(info)
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            res = minimize(
+                prob.fun, x0, jac=prob.jac, method="SLSQP",
+                constraints=prob.constraints(), callback=callback,
+                options={"maxiter": maxiter, "ftol": ftol},
+            )  # fmt: skip
+        x = np.asarray(res.x, dtype=float)
+        outcomes.append(
+            StartOutcome(
+                label, prob.coefs(x), prob.fun(x), prob.violation(x), it[0], str(res.message)
+            )
+        )
 
 
 def check_settings(
@@ -724,8 +790,6 @@ def optimise(
     Returns:
         The :class:`OptimalPlan`.
     """
-    from scipy.optimize import minimize
-
     from flexarm.runner import run_config
     from flexarm.studies.common import row_of
 
@@ -746,51 +810,22 @@ def optimise(
         prob = Problem(sh, objective, bound, rest, tuple(weights))  # type: ignore[arg-type]
         outcomes: list[StartOutcome] = []
         history: list[dict[str, Any]] = []
-        for k, st in enumerate(starts):
-            if isinstance(st, str):
-                if st == "zero":
-                    c0 = np.zeros(sh.n_c)
-                elif st == "weighted":
-                    c0 = fit_self_motion(
-                        greedy["weighted"], sh.knots, sh.motion_end,
-                        np.asarray(sh.basis).reshape(sh.n_q, sh.n_d) if sh.basis else None,
-                    )  # fmt: skip
-                else:
-                    raise InvalidConfig(f"unknown start {st!r}", "starts", st)
-                label = st
-            else:
-                c0 = np.asarray(st, dtype=float)
-                label = f"start {k + 1}"
-            x0 = prob.x_of(c0)
-            it = [0]
-
-            def callback(xk: FloatArray, label: str = label, it: list[int] = it) -> None:
-                it[0] += 1
-                info = {
-                    "start": label,
-                    "iteration": it[0],
-                    "objective": prob.fun(xk),
-                    "violation": prob.violation(xk),
-                    "runs": sh.runs - runs0,
-                    "elapsed_s": _time.perf_counter() - t_start,
-                }
-                history.append(info)
-                if progress is not None:
-                    progress(info)
-
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore", RuntimeWarning)
-                res = minimize(
-                    prob.fun, x0, jac=prob.jac, method="SLSQP",
-                    constraints=prob.constraints(), callback=callback,
-                    options={"maxiter": maxiter, "ftol": ftol},
-                )  # fmt: skip
-            x = np.asarray(res.x, dtype=float)
-            outcomes.append(
-                StartOutcome(
-                    label, prob.coefs(x), prob.fun(x), prob.violation(x), it[0], str(res.message)
-                )
-            )
+        # every iterate, so that an interrupted optimisation keeps its best plan so far
+        seen: list[tuple[str, FloatArray, int]] = []
+        interrupted = False
+        try:
+            _starts(
+                starts, sh, prob, greedy, maxiter, ftol, progress, t_start, runs0,
+                outcomes, history, seen,
+            )  # fmt: skip
+        except KeyboardInterrupt:
+            interrupted = True
+            if not seen and not outcomes:
+                raise
+            outcomes += [
+                StartOutcome(label, prob.coefs(x), prob.fun(x), prob.violation(x), n, "interrupted")
+                for label, x, n in seen  # each iterate (the shooter cached its runs)
+            ]
         best = min(outcomes, key=lambda o: (o.violation > FEAS_TOL * 10, o.objective))
         plan_cfg = sh.plan_config(best.coefficients)
         with warnings.catch_warnings():
@@ -806,6 +841,13 @@ def optimise(
             broken.append(f"its run: {result.status} ({result.attrs.get('stop_reason', '')})")
         status = "infeasible" if broken else "feasible"
         result.annotate(plan_status=status, plan_violation="; ".join(broken))
+        if interrupted:
+            warnings.warn(
+                f"optimal: interrupted after {len(history)} iterations; the plan is the best "
+                f"iterate so far ({status})",
+                FlexarmWarning,
+                stacklevel=2,
+            )
         if broken:
             violated = "; ".join(broken)
             warnings.warn(
@@ -817,7 +859,7 @@ def optimise(
         return OptimalPlan(
             plan_cfg, best.coefficients, result, best.objective, best.violation, bound, rest,
             objective, sh.knots, outcomes, history, table, wall, sh.runs - runs0,
-            sh.sim_time - sim0, status, "; ".join(broken),
+            sh.sim_time - sim0, status, "; ".join(broken), interrupted,
         )  # fmt: skip
     finally:
         if own:
