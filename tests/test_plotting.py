@@ -649,3 +649,24 @@ def test_a_named_link_keeps_its_name_in_the_figures():
     d["strategy"] = {"name": "pseudoinverse"}
     fig = plot_tip_deflection(flexarm.run(from_dict(d)))
     assert "forearm (link 3)" in [ln.get_label() for ln in fig.axes[0].lines]
+
+
+def test_identical_runs_say_so_in_the_comparison_legend():
+    """Case 3 equals Case 2 on the paper arm: the legend says its curve hides under Case 2's."""
+    import flexarm
+    from flexarm.config import from_dict, to_dict
+    from flexarm.plotting import plot_comparison
+
+    base = to_dict(flexarm.load(Path(__file__).resolve().parents[1] / "examples" / "paper.toml"))
+    base["simulation"]["t_end"] = 0.3
+    runs = {}
+    for name in ("vibration", "vibration_mobility", "pseudoinverse"):
+        d = dict(
+            base,
+            strategy={"name": name, "xi_c": 0.7} if name != "pseudoinverse" else {"name": name},
+        )
+        runs[name] = flexarm.run(from_dict(d))
+    fig = plot_comparison(runs)
+    labels = {ln.get_label() for ln in fig.axes[0].lines}
+    assert "vibration_mobility (= vibration: drawn under it)" in labels
+    assert "pseudoinverse" in labels

@@ -332,3 +332,26 @@ def test_open_loop_replay_of_a_multi_flexible_arm_runs_through_the_hold():
     assert rp.status == "completed", rp.message
     assert rp.time[-1] == pytest.approx(3.0)
     assert np.all(np.isfinite(rp.ee_error))
+
+
+def test_a_stopped_replay_ends_with_a_mark_in_the_figure():
+    """A replay that stopped ends with an X and says how it stopped in the legend."""
+    import dataclasses
+
+    from flexarm.studies.replay import figure, replay
+
+    cfg = flexarm.load(EXAMPLES / "paper.toml")
+    d = flexarm.config.to_dict(cfg)
+    d["simulation"]["t_end"] = 0.2
+    rp = replay(flexarm.run(flexarm.config.from_dict(d)))
+    half = rp.time.size // 2
+    cut = {
+        f.name: getattr(rp, f.name)[:half]
+        for f in dataclasses.fields(rp)
+        if isinstance(getattr(rp, f.name), np.ndarray) and getattr(rp, f.name).ndim >= 1
+        and getattr(rp, f.name).shape[0] == rp.time.size
+    }  # fmt: skip
+    fig = figure([dataclasses.replace(rp, status="diverged", **cut)])
+    ax_err = fig.axes[1]
+    assert any(ln.get_marker() == "X" for ln in ax_err.lines)
+    assert any("diverged at" in ln.get_label() for ln in ax_err.lines)

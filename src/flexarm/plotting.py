@@ -1598,14 +1598,16 @@ def plot_comparison(results: Results) -> Figure:
     axes = fig.subplots(3, 1, sharex=True)
     colors = _case_colors(len(rs))
     speeds = []
+    same = _same_as(rs)
     for (label, r), color in zip(rs.items(), colors, strict=True):
         t = r.time
         ee = 1e3 * np.linalg.norm(np.asarray(r.ds["deflection_ee"].values, dtype=float), axis=1)
         qd = np.degrees(np.linalg.norm(np.asarray(r.ds["qd"].values, dtype=float), axis=1))
         man = np.asarray(r.ds["manipulability"].values, dtype=float)
         speeds.append(qd)
+        shown = label if label not in same else f"{label} (= {same[label]}: drawn under it)"
         for ax, y in zip(axes, (ee, qd, man), strict=True):
-            ax.plot(t, y, lw=1.1, color=color, label=label)
+            ax.plot(t, y, lw=1.1, color=color, label=shown)
             if r.stopped and t.size:
                 ax.plot([t[-1]], [_last_finite(y)], marker="x", ms=8, mew=2, color=color)
     first = next(iter(rs.values()))
@@ -1623,6 +1625,25 @@ def plot_comparison(results: Results) -> Figure:
     axes[0].set_xlim(*_t_limits(rs))
     fig.suptitle("Strategies compared (x: run stopped early)")
     return fig
+
+
+def _same_as(rs: Mapping[str, Result]) -> dict[str, str]:
+    """Runs whose states equal an earlier run's (identical curves hide each other).
+
+    ``{label: the earlier label}``; equal to 1e-12 relative in q and the flexural coordinates.
+    """
+    out: dict[str, str] = {}
+    seen: list[tuple[str, np.ndarray]] = []
+    for label, r in rs.items():
+        x = np.hstack((np.asarray(r["q"], dtype=float), np.asarray(r["phi"], dtype=float)))
+        for other, y in seen:
+            scale = max(float(np.nanmax(np.abs(y))) if y.size else 0.0, 1e-300)
+            if x.shape == y.shape and np.allclose(x, y, rtol=0, atol=1e-12 * scale, equal_nan=True):
+                out[label] = other
+                break
+        else:
+            seen.append((label, x))
+    return out
 
 
 def _peak(a: np.ndarray) -> float:

@@ -854,9 +854,17 @@ def figure(replays: Sequence[ReplayResult]) -> Figure:
     first = replays[0]
     ax_path.plot(first.x_plan[:, 0], first.x_plan[:, 1], "k-", lw=2.0, label="plan (actual tip)")
     for r, style in zip(replays, ("--", ":", "-."), strict=False):
-        ax_path.plot(r.x[:, 0], r.x[:, 1], style, label=f"replayed, {r.loop}")
-        ax_err.plot(r.time, 1e3 * r.ee_error, style, label=r.loop)
-        ax_joint.plot(r.time, np.degrees(np.abs(r.joint_error).max(axis=1)), style, label=r.loop)
+        stopped = r.status != "completed"
+        tag = f" ({r.status} at {r.time[-1]:.3g} s)" if stopped and r.time.size else ""
+        (ln,) = ax_path.plot(r.x[:, 0], r.x[:, 1], style, label=f"replayed, {r.loop}{tag}")
+        ej = np.degrees(np.abs(r.joint_error).max(axis=1))
+        ax_err.plot(r.time, 1e3 * r.ee_error, style, color=ln.get_color(), label=r.loop + tag)
+        ax_joint.plot(r.time, ej, style, color=ln.get_color(), label=r.loop + tag)
+        if stopped and r.time.size:  # where the replay stopped: an X, not a line that just ends
+            mark = {"marker": "X", "ms": 10, "color": ln.get_color(), "ls": "none"}
+            ax_path.plot(r.x[-1:, 0], r.x[-1:, 1], **mark)
+            ax_err.plot(r.time[-1:], 1e3 * r.ee_error[-1:], **mark)
+            ax_joint.plot(r.time[-1:], ej[-1:], **mark)
     ax_path.set(xlabel="x [m]", ylabel="y [m]", title="end-effector path in the plane")
     ax_path.set_aspect("equal", adjustable="datalim")
     ax_path.legend(fontsize=8)
