@@ -670,3 +670,23 @@ def test_identical_runs_say_so_in_the_comparison_legend():
     labels = {ln.get_label() for ln in fig.axes[0].lines}
     assert "vibration_mobility (= vibration: drawn under it)" in labels
     assert "pseudoinverse" in labels
+
+
+def test_a_sweep_over_two_keys_draws_a_line_per_value_of_the_other_with_units():
+    """Two swept keys on one x axis: a line per value of the second, not one zig-zag line."""
+    import pandas as pd
+
+    from flexarm.plotting import plot_sweep
+
+    rows = [
+        {"strategy": "weighted", "strategy.xi_c": xi, "simulation.dt": dt, "status": "completed",
+         "residual_mm": xi * dt * 1e3}
+        for xi in (0.3, 0.5, 0.7) for dt in (1e-3, 5e-4)
+    ]  # fmt: skip
+    fig = plot_sweep(pd.DataFrame(rows), "strategy.xi_c", "residual_mm")
+    ax = fig.axes[0]
+    labels = [ln.get_label() for ln in ax.lines if not ln.get_label().startswith("_")]
+    assert len(labels) == 2 and all("simulation.dt = " in lb for lb in labels)
+    assert ax.get_ylabel() == "residual [mm]" and ax.get_xlabel() == "strategy.xi_c"
+    fig2 = plot_sweep(pd.DataFrame(rows), "simulation.dt", "residual_mm")
+    assert fig2.axes[0].get_xlabel() == "simulation.dt [s]"

@@ -600,6 +600,22 @@ def _doc_row(k: Key) -> tuple[str, ...]:
     return (f"`{k.key}`", kind, k.file_unit, default, k.meaning)
 
 
+def key_unit(path: str) -> str | None:
+    """The file unit of a dotted model-file key (``simulation.dt`` -> ``s``), or None.
+
+    The key's last name is looked up in the specs' schemas (a strategy parameter has none).
+    """
+    import re as _re
+
+    name = _re.sub(r"\[\d+\]", "", path.rsplit(".", 1)[-1])
+    specs = (Arm, Payload, Link, Material, Section, InitialState, *TASK_KINDS.values())
+    for cls in (*specs, SimulationSpec, JointLimits):
+        for k in _file_keys(cls):
+            if k.key == name:
+                return k.file_unit or None
+    return None
+
+
 def schema_markdown() -> str:
     """The key tables of docs/model-file.md, in its order, from the specs' keys (``Key``)."""
     top = ["| table | required | content |", "|---|---|---|"]

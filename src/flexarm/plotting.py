@@ -1025,7 +1025,15 @@ _UNIT_SUFFIXES = (
 
 
 def _label(column: str) -> str:
-    """Axis label from a unit-suffixed column name: ``"dt_s"`` -> ``"dt [s]"``."""
+    """Axis label from a unit-suffixed column name: ``"dt_s"`` -> ``"dt [s]"``.
+
+    A model-file key (``simulation.dt``) takes its unit from the schema (``[s]``), or none.
+    """
+    if "." in column:
+        from flexarm.config import key_unit
+
+        unit = key_unit(column)
+        return f"{column} [{unit}]" if unit else column
     for suffix, unit in _UNIT_SUFFIXES:
         if column.endswith(suffix) and len(column) > len(suffix):
             return f"{column[: -len(suffix)]} [{unit}]"
@@ -1923,11 +1931,26 @@ def plot_sweep(table: Any, x: str, metric: str, y: str | None = None) -> Figure:
     if y is None:
         fig = _figure(8.0, 4.8)
         ax = fig.add_subplot(1, 1, 1)
-        colors = _case_colors(len(strategies))
         numeric = pd.api.types.is_numeric_dtype(df[x])
         cats = list(dict.fromkeys(df[x])) if not numeric else []
-        for name, color in zip(strategies, colors, strict=True):
-            g = df[df["strategy"] == name].copy()
+        # another swept key gives a line per value, not a zig-zag through them all
+        others = [
+            c for c in df.columns
+            if "." in c and c not in (x, "strategy.name") and df[c].nunique(dropna=False) > 1
+        ]  # fmt: skip
+        lines: list[tuple[str, Any]] = []
+        for name in strategies:
+            sub = df[df["strategy"] == name]
+            if not others:
+                lines.append((name, sub))
+                continue
+            for key, g0 in sub.groupby(others, sort=True, dropna=False):
+                vals = key if isinstance(key, tuple) else (key,)
+                tag = ", ".join(f"{k} = {v}" for k, v in zip(others, vals, strict=True))
+                lines.append((f"{name}, {tag}", g0))
+        colors = _case_colors(len(lines))
+        for (name, g), color in zip(lines, colors, strict=True):
+            g = g.copy()
             g["_x"] = g[x] if numeric else g[x].map(cats.index)
             g = g.sort_values("_x")
             done = (g["status"] == "completed").to_numpy()
@@ -1950,7 +1973,13 @@ def plot_sweep(table: Any, x: str, metric: str, y: str | None = None) -> Figure:
                 )
         if not numeric:
             ax.set_xticks(range(len(cats)), [str(c) for c in cats])
-        _finish(ax, xlabel=x, ylabel=metric, title=f"{metric} over {x}", legend_loc="outside")
+        _finish(
+            ax,
+            xlabel=_label(x),
+            ylabel=_label(metric),
+            title=f"{metric} over {x}",
+            legend_loc="outside",
+        )
         return fig
     from matplotlib.colors import LogNorm, Normalize
     from matplotlib.patches import Rectangle
