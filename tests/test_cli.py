@@ -530,3 +530,16 @@ def test_help_summaries_are_whole_sentences():
     assert len(rows) >= 15
     for row in rows:
         assert row.rstrip().endswith(".") and not row.rstrip().endswith("..."), row
+
+
+def test_tables_fold_at_80_columns_instead_of_cutting_names_and_numbers(tmp_path):
+    """rich cut long names and numbers with an ellipsis at 80 columns; they fold now."""
+    res = CliRunner().invoke(
+        app,
+        ["compare", str(PAPER), "--strategies", "pseudoinverse,manipulability_gradient"]
+        + ["--set", "simulation.t_end=0.2", "--out", str(tmp_path)],
+        terminal_width=80,
+    )
+    assert res.exit_code == 0, res.output
+    assert "…" not in res.output
+    assert "manipulability_gradi" in res.output  # folded across lines at worst, never cut

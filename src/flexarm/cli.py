@@ -347,10 +347,10 @@ def modes(
             )
             return
         t = Table(title=f"{escape(cfg.arm.name)}: clamped-link frequencies")
-        t.add_column("link")
-        t.add_column("mode shapes")
-        t.add_column("tip load")
-        t.add_column(escape("frequencies [Hz]"))
+        t.add_column("link", overflow="fold")
+        t.add_column("mode shapes", overflow="fold")
+        t.add_column("tip load", overflow="fold")
+        t.add_column(escape("frequencies [Hz]"), overflow="fold")
         for lk in links:
             t.add_row(
                 escape(f"{lk['link']} ({lk['name']})"),
@@ -366,9 +366,9 @@ def modes(
             + ", ".join(f"{x:.1f}" for x in q_deg)
             + ") deg"
         )
-        t2.add_column("mode")
-        t2.add_column(escape("frequency [Hz]"))
-        t2.add_column(escape("omega [rad/s]"))
+        t2.add_column("mode", overflow="fold")
+        t2.add_column(escape("frequency [Hz]"), overflow="fold")
+        t2.add_column(escape("omega [rad/s]"), overflow="fold")
         for k, f in enumerate(arm, start=1):
             t2.add_row(str(k), f"{f:.4f}", f"{2 * math.pi * f:.4f}")
         console.print(t2)
@@ -409,9 +409,9 @@ def strategies() -> None:
 
     t = Table(title="strategies")
     t.add_column("name", no_wrap=True)
-    t.add_column("parameters (default)")
-    t.add_column("what it does")
-    t.add_column("loop")
+    t.add_column("parameters (default)", overflow="fold")
+    t.add_column("what it does", overflow="fold")
+    t.add_column("loop", overflow="fold")
     for name, params, what, loop in strategy_rows():
         t.add_row(escape(name), escape(params), escape(what), loop)
     console.print(t)
@@ -424,7 +424,7 @@ def _print_summary_table(summaries: dict[str, dict[str, Any]]) -> None:
     lines = format_table(summaries, paper={}).splitlines()
     rows = [[c.strip() for c in ln.strip().strip("|").split("|")] for ln in lines[2:]]
     tab = Table(title="summary", title_justify="left")
-    tab.add_column("metric")
+    tab.add_column("metric", overflow="fold")
     for row in rows:
         tab.add_column(escape(row[0]), overflow="fold")
     for k, name in enumerate(TABLE_HEADER[1:], start=1):
@@ -687,11 +687,11 @@ def map_(
                 console.print("ill-conditioned: nowhere", soft_wrap=True)
             elif smap.kind == "curve":
                 t = Table(title=f"ill-conditioned (coupling < {smap.fraction:g} x median)")
-                t.add_column(escape("q1 [deg]"))
-                t.add_column(escape("q2 [deg]"))
-                t.add_column(escape("q3 [deg]"))
+                t.add_column(escape("q1 [deg]"), overflow="fold")
+                t.add_column(escape("q2 [deg]"), overflow="fold")
+                t.add_column(escape("q3 [deg]"), overflow="fold")
                 if smap.parameter_name == "s":
-                    t.add_column(escape("s [deg]"))
+                    t.add_column(escape("s [deg]"), overflow="fold")
                 for lo, hi in smap.ill_conditioned_ranges():
                     sel = (smap.parameter >= lo) & (smap.parameter <= hi)
                     qs = smap.q[sel] * deg
@@ -852,9 +852,9 @@ def linearize(
         tab = Table(
             title=f"{Path(config).stem}: linearised at q = {np.degrees(q).round(3).tolist()} deg"
         )
-        tab.add_column("mode")
-        tab.add_column(escape("frequency [Hz]"), justify="right")
-        tab.add_column("damping ratio", justify="right")
+        tab.add_column("mode", overflow="fold")
+        tab.add_column(escape("frequency [Hz]"), justify="right", overflow="fold")
+        tab.add_column("damping ratio", justify="right", overflow="fold")
         poles = lm.poles()
         osc = poles[poles.imag > 1e-9]
         for k, p in enumerate(sorted(osc, key=abs), start=1):
@@ -933,9 +933,11 @@ def compare(
         if replay:
             shown += ("replay_open_mm", "replay_closed_mm")
         heads = {k: h for k, h, _ in COLUMNS}
-        tab.add_column("strategy")
+        tab.add_column("strategy", overflow="fold")
         for k in shown:
-            tab.add_column(escape(heads[k]), justify="right" if k != "status" else "left")
+            tab.add_column(
+                escape(heads[k]), justify="right" if k != "status" else "left", overflow="fold"
+            )
         from flexarm.studies.compare import replay_cell
 
         for name, row in cmp.table.iterrows():
@@ -1181,9 +1183,9 @@ def optimal(
             )  # fmt: skip
             files = write_pareto(front, out)
             tab = Table(title=f"{Path(config).stem}: optimal {objective} per peak-speed bound")
-            tab.add_column(escape("bound [deg/s]"), justify="right")
+            tab.add_column(escape("bound [deg/s]"), justify="right", overflow="fold")
             for k in shown:
-                tab.add_column(escape(heads[k]), justify="right")
+                tab.add_column(escape(heads[k]), justify="right", overflow="fold")
             for _, row in front.table.iterrows():
                 tab.add_row(f"{row['bound_deg_s']:.3g}", *[f"{float(row[k]):.3g}" for k in shown])
             console.print(tab)
@@ -1194,9 +1196,9 @@ def optimal(
             )  # fmt: skip
             files = write_plan(plan, out)
             tab = Table(title=f"{Path(config).stem}: optimal {objective} vs greedy")
-            tab.add_column("strategy")
+            tab.add_column("strategy", overflow="fold")
             for k in shown:
-                tab.add_column(escape(heads[k]), justify="right")
+                tab.add_column(escape(heads[k]), justify="right", overflow="fold")
             for name, row in plan.table.iterrows():
                 tab.add_row(str(name), *[f"{float(row[k]):.3g}" for k in shown])
             console.print(tab)
@@ -1259,7 +1261,7 @@ def validate(
         tab = Table(title=f"{Path(source).stem}: flexarm against Exudyn")
         for head in ("link", "quantity", "metric", "flexarm", "Exudyn", "error", "Exudyn conv."):
             left = head in ("link", "quantity", "metric")
-            tab.add_column(head, justify="left" if left else "right")
+            tab.add_column(head, justify="left" if left else "right", overflow="fold")
 
         def num(v: float) -> str:
             return "n/a" if not math.isfinite(v) else f"{v:.5g}"
@@ -1414,7 +1416,11 @@ def replay(
             ("status", "status"),
         )
         for key, head in heads:
-            tab.add_column(escape(head), justify="left" if key in ("loop", "status") else "right")
+            tab.add_column(
+                escape(head),
+                justify="left" if key in ("loop", "status") else "right",
+                overflow="fold",
+            )
         for row in summary_rows(replays):
             cells = []
             for key, _ in heads:
