@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import math
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -178,3 +179,15 @@ def test_residual_window_is_robust_to_rounding_of_k_dt(make_synthetic):
     r = Result(make_synthetic(motion_end=motion_end))
     assert r.time[k] > motion_end  # the trap: without a tolerance this sample would count
     assert summarize(r)["vibration"]["n_samples_after_motion_end"] == 300 - k
+
+
+def test_a_summary_names_each_flexible_link_as_the_model_file_does():
+    import flexarm
+    from flexarm.config import from_dict, to_dict
+
+    d = to_dict(flexarm.load(Path(__file__).resolve().parents[1] / "examples" / "paper.toml"))
+    d["arm"]["links"][2]["name"] = "forearm"
+    d["simulation"]["t_end"] = 0.05
+    d["strategy"] = {"name": "pseudoinverse"}
+    s = flexarm.summarize(flexarm.run(from_dict(d)))
+    assert s["vibration"]["links"]["link3"]["name"] == "forearm"

@@ -134,11 +134,13 @@ def summarize(result: Result) -> dict[str, Any]:
     after = t > motion_end + 1e-9 * max(1.0, abs(motion_end))
 
     # -- vibration ----------------------------------------------------------------------------
-    links: dict[str, dict[str, float]] = {}
+    links: dict[str, dict[str, Any]] = {}
     tip = np.abs(np.asarray(result["tip_deflection"], dtype=float))
+    names = list(dict.fromkeys(str(f).rsplit(".mode", 1)[0] for f in result.labels("flex")))
     for k, n in enumerate(result.labels("flink")):
         d = tip[:, k]
         links[f"link{int(n)}"] = {
+            "name": names[k] if k < len(names) else f"link{int(n)}",  # the model file's
             "max_tip_deflection_m": _max(d),
             "rms_tip_deflection_m": _rms(t, d),
             "residual_tip_deflection_m": _max(d[after]) if after.any() else NAN,
