@@ -311,6 +311,7 @@ def test_a_stopped_replay_is_not_a_clean_number_in_the_table(monkeypatch):
     assert "(diverged at" in cmp_mod.markdown_table(cmp.table)
     assert any("open-loop replay of `pseudoinverse` stopped" in f for f in cmp.findings)
     assert not any(f.startswith("Plant replay of the completed runs") for f in cmp.findings)
+    assert not any(f.startswith("Best open-loop") for f in cmp.findings)  # never crowned
 
 
 @pytest.mark.slow

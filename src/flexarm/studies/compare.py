@@ -135,6 +135,9 @@ def verdict(df: pd.DataFrame) -> list[str]:
         if better is None or key not in done.columns:
             continue
         col = pd.to_numeric(done[key], errors="coerce")
+        status = key.removesuffix("_mm") + "_status"
+        if key.startswith("replay_") and status in done.columns:  # a stopped replay: no rank
+            col = col[done[status].eq("completed")]
         col = col[np.isfinite(col)]
         if col.empty:
             continue
