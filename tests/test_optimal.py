@@ -328,3 +328,23 @@ def test_an_interrupted_optimisation_keeps_its_best_plan_so_far():
         plan = optimise(cfg, "residual", math.inf, knots=8, maxiter=20, progress=stop_at_the_third)
     assert plan.interrupted and plan.result.status in ("completed", "diverged")
     assert plan.objective <= min(o.objective for o in plan.starts) + 1e-12
+
+
+def test_a_residual_cap_is_a_constraint_of_every_objective():
+    """rms with --max-residual 0.05: the plan keeps 5 % of the pseudo-inverse's locked residual
+    (without the cap it left 0.12 mm of 0.975), or says it is infeasible."""
+    from flexarm.studies.optimal import optimise
+
+    cfg = flexarm.load(EXAMPLES / "paper.toml")
+    plan = optimise(cfg, "rms", math.inf, knots=8, maxiter=30, max_residual=0.05)
+    got = plan.table.loc["optimal", "locked_residual_mm"]
+    cap = 0.05 * plan.table.loc["pseudoinverse", "locked_residual_mm"]
+    assert (plan.feasible and got <= cap * 1.01) or (not plan.feasible and "cap" in plan.violated)
+
+
+def test_a_residual_cap_must_be_positive():
+    from flexarm.exceptions import InvalidConfig
+    from flexarm.studies.optimal import optimise
+
+    with pytest.raises(InvalidConfig, match="--max-residual"):
+        optimise(flexarm.load(EXAMPLES / "paper.toml"), "rms", math.inf, max_residual=-0.1)

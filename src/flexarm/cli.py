@@ -1121,6 +1121,14 @@ def optimal(
         str, typer.Option(help="w_res,w_rms,w_peak of --objective weighted")
     ] = "1,1,1",
     maxiter: Annotated[int, typer.Option(help="SLSQP iterations per start")] = 100,
+    max_residual: Annotated[
+        float | None,
+        typer.Option(
+            "--max-residual",
+            help="cap on the locked residual vibration, a fraction of the pseudo-inverse's "
+            "(e.g. 0.05; default: none)",
+        ),
+    ] = None,
     threads: Annotated[int | None, typer.Option(help="threads (default: the cores)")] = None,
     set_: Annotated[
         list[str] | None, typer.Option("--set", help="override key=value, e.g. simulation.dt=5e-4")
@@ -1192,7 +1200,7 @@ def optimal(
         else:
             plan = optimise(
                 cfg, objective, peak_speed, rest, knots, weights=w,  # type: ignore[arg-type]
-                maxiter=maxiter, threads=threads, progress=report,
+                maxiter=maxiter, threads=threads, progress=report, max_residual=max_residual,
             )  # fmt: skip
             files = write_plan(plan, out)
             tab = Table(title=f"{Path(config).stem}: optimal {objective} vs greedy")

@@ -375,6 +375,8 @@ class Problem:
     bound: float | None = None  # rad/s
     rest: bool = False
     weights: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    #: cap on the locked residual R, as a fraction of the pseudo-inverse's (None: no cap)
+    max_residual: float | None = None
     _cache: dict[bytes, tuple[Evaluation, FloatArray | None]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -386,6 +388,7 @@ class Problem:
             )
         ref = self.shooter.reference
         self.res2_ref = max(ref.res2, 1e-30)
+        self.locked_ref = max(ref.locked, 1e-15)
         self.rms2_ref = max(ref.rms2, 1e-30) if math.isfinite(ref.rms2) else 1.0
         self.peak_ref = max(ref.peak, 1e-9)
         self.qd_ref = self.peak_ref
@@ -429,6 +432,8 @@ class Problem:
         if self.has_z:
             parts.append(-ev.windows / self.peak_ref)  # + z
         parts.append(ev.limits)
+        if self.max_residual is not None:  # R <= cap R_ref (the locked residual), normalised
+            parts.append(np.array([1.0 - ev.locked / (self.max_residual * self.locked_ref)]))
         if self.rest:
             parts.append(ev.rest / self.qd_ref)
         return np.concatenate(parts)
@@ -436,7 +441,8 @@ class Problem:
     def _sizes(self, ev: Evaluation) -> tuple[int, int, int, int]:
         nb = ev.windows.shape[0] if self.bound is not None else 0
         nz = ev.windows.shape[0] if self.has_z else 0
-        return nb, nz, ev.limits.shape[0], ev.rest.shape[0] if self.rest else 0
+        nl = ev.limits.shape[0] + (1 if self.max_residual is not None else 0)
+        return nb, nz, nl, ev.rest.shape[0] if self.rest else 0
 
     def at(self, x: FloatArray, grad: bool = False) -> tuple[Evaluation, FloatArray, Any]:
         """The run at x, its vector and (with ``grad``) the vector's Jacobian in x's coefs."""
@@ -637,9 +643,27 @@ class OptimalPlan:
 Report = Callable[[dict[str, Any]], None]
 
 
-def violations(row: Mapping[str, Any], bound: float | None, rest: bool) -> list[str]:
-    """The constraints a plan's compare row breaks, each with by how much."""
+def violations(
+    row: Mapping[str, Any],
+    bound: float | None,
+    rest: bool,
+    max_residual: float | None = None,
+    ref: Mapping[str, Any] | None = None,
+) -> list[str]:
+    """The constraints a plan's compare row breaks, each with by how much.
+
+    ``max_residual``: the cap on the locked residual as a fraction of ``ref``'s (the
+    pseudo-inverse's compare row).
+    """
     out = []
+    if max_residual is not None and ref is not None:
+        cap = max_residual * float(ref.get("locked_residual_mm", math.nan))
+        got = float(row.get("locked_residual_mm", math.nan))
+        if math.isfinite(cap) and not got <= cap * (1 + 1e-2):
+            out.append(
+                f"locked residual {got:.3g} mm against the cap {cap:.3g} mm "
+                f"({100 * max_residual:g} % of the pseudo-inverse's)"
+            )
     peak = float(row.get("peak_qd_deg_s", math.nan))
     if bound is not None and math.isfinite(bound):
         b = math.degrees(bound)
@@ -767,6 +791,7 @@ def optimise(
     progress: Report | None = None,
     shooter: Shooter | None = None,
     greedy: dict[str, Any] | None = None,
+    max_residual: float | None = None,
 ) -> OptimalPlan:
     """Optimise the self-motion over the whole motion (module docstring).
 
@@ -786,6 +811,8 @@ def optimise(
             violation, runs, elapsed).
         shooter: a :class:`Shooter` to reuse (the Pareto front shares one).
         greedy: results of ``pseudoinverse`` and ``weighted`` already run (else they are run).
+        max_residual: cap on the locked residual vibration, as a fraction of the
+            pseudo-inverse's (None: no cap), a constraint for every objective.
 
     Returns:
         The :class:`OptimalPlan`.
@@ -794,6 +821,10 @@ def optimise(
     from flexarm.studies.common import row_of
 
     check_settings(peak_speed, weights, maxiter, ftol)
+    if max_residual is not None:
+        from flexarm._validate import check_real
+
+        check_real(max_residual, "--max-residual", gt=0, le=10)
     t_start = _time.perf_counter()
     own = shooter is None
     sh = shooter if shooter is not None else Shooter(cfg, knots, threads, rms=True)
@@ -807,7 +838,7 @@ def optimise(
             bound = sh.reference.peak
         elif math.isfinite(peak_speed):
             bound = math.radians(float(peak_speed))
-        prob = Problem(sh, objective, bound, rest, tuple(weights))  # type: ignore[arg-type]
+        prob = Problem(sh, objective, bound, rest, tuple(weights), max_residual)  # type: ignore[arg-type]
         outcomes: list[StartOutcome] = []
         history: list[dict[str, Any]] = []
         # every iterate, so that an interrupted optimisation keeps its best plan so far
@@ -836,7 +867,7 @@ def optimise(
         for name in ("pseudoinverse", "weighted"):
             rows[name] = row_of(greedy[name], math.nan)
         table = pd.DataFrame.from_dict(rows, orient="index")
-        broken = violations(rows["optimal"], bound, rest)
+        broken = violations(rows["optimal"], bound, rest, max_residual, rows["pseudoinverse"])
         if result.status != "completed":
             broken.append(f"its run: {result.status} ({result.attrs.get('stop_reason', '')})")
         status = "infeasible" if broken else "feasible"
