@@ -1181,6 +1181,7 @@ def optimal(
             "locked_residual_mm",
             "rms_ee_mm",
             "peak_qd_deg_s",
+            "peak_tau_Nm",  # the torque beside the speed: a plan's price
             "qd_after_1s_deg_s",
             "max_err_nominal_mm",
         )
