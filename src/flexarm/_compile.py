@@ -100,7 +100,10 @@ def build(out_dir: str | os.PathLike[str], say: Callable[[str], None] = print) -
     n = 0
     for entry_name, sigs in sorted(record.items()):
         for sig, (kernel, types) in sorted(sigs.items()):
-            cc.export(_aot._symbol(entry_name, sig), types)(kernel.py_func)
+            fn = getattr(kernel, "py_func", None)
+            if fn is None:  # a plain Python entry (no kernel to compile): it stays Python
+                continue
+            cc.export(_aot._symbol(entry_name, sig), types)(fn)
             n += 1
     t1 = time.perf_counter()
     with _gil_released_exports():
