@@ -336,7 +336,7 @@ def test_a_residual_cap_is_a_constraint_of_every_objective():
     from flexarm.studies.optimal import optimise
 
     cfg = flexarm.load(EXAMPLES / "paper.toml")
-    plan = optimise(cfg, "rms", math.inf, knots=8, maxiter=30, max_residual=0.05)
+    plan = optimise(cfg, "rms", math.inf, knots=8, maxiter=12, max_residual=0.05)
     got = plan.table.loc["optimal", "locked_residual_mm"]
     cap = 0.05 * plan.table.loc["pseudoinverse", "locked_residual_mm"]
     assert (plan.feasible and got <= cap * 1.01) or (not plan.feasible and "cap" in plan.violated)

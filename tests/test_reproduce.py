@@ -435,6 +435,10 @@ def test_reproduce_on_another_arm_says_what_its_numbers_say(tmp_path):
         assert "the peak joint speed is not associated with a singularity" in text
     summary = _json.loads((tmp_path / "four" / "summary.json").read_text())
     assert "flexarm: weighted" in summary
+    # the verdict: two redundant joints, but rank(A) = 2 as well: Q = 0, and it says why
+    v = _verdict(text)
+    assert "with 2 redundant joints the mobility term eps2 has no effect" in v
+    assert "the mobility term (Case 3)" in v and "Of the runs below, use" in v
 
 
 def _verdict(text: str) -> str:
@@ -461,18 +465,6 @@ def test_the_verdict_on_the_whole_paper_run(tmp_path):
     assert "Of the runs below, use `flexarm: weighted` on this arm" in v
     assert "times Case 1's peak joint torque" in v  # the caveat beside the claim
     assert "Case 1's joints still turn at" in v
-
-
-@pytest.mark.slow
-def test_the_verdict_on_an_arm_with_two_redundant_joints(tmp_path):
-    from flexarm.config import load
-
-    cfg = load(Path(__file__).resolve().parents[1] / "examples" / "four_link.toml")
-    outcome = reproduce(tmp_path / "four", config=cfg, studies=False, animation=False)
-    v = _verdict(outcome.report.read_text())
-    # two redundant joints, but rank(A) = 2 as well: Q = 0, and the verdict says why
-    assert "with 2 redundant joints the mobility term eps2 has no effect" in v
-    assert "the mobility term (Case 3)" in v and "Of the runs below, use" in v
 
 
 def test_the_report_claims_no_more_than_its_numbers(report):
