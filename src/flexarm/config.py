@@ -220,13 +220,16 @@ _FILE = Key(
 )
 
 
-def _table_file(table: dict[str, Any], n: int, base: Path | None) -> dict[str, Any]:
-    """A ``table`` task's ``file`` read into its ``times`` and ``q_deg``."""
+def _task_file(table: dict[str, Any], base: Path | None, keys: tuple[str, str]) -> Path | None:
+    """The CSV path of a task's ``file`` key (popped), relative to the model file, or None.
+
+    ``keys`` are the two keys the file stands for; giving them too is an error.
+    """
     if "file" not in table:
-        return table
-    if "times" in table or "q_deg" in table:
+        return None
+    if keys[0] in table or keys[1] in table:
         raise InvalidConfig(
-            "task: give either file or times and q_deg, not both",
+            f"task: give either file or {keys[0]} and {keys[1]}, not both",
             field="task.file",
             value=table["file"],
         )
@@ -236,7 +239,14 @@ def _table_file(table: dict[str, Any], n: int, base: Path | None) -> dict[str, A
     csv_path = Path(name)
     if not csv_path.is_absolute() and base is not None:
         csv_path = base / csv_path
-    table["times"], table["q_deg"] = _read_table_csv(csv_path, n)
+    return csv_path
+
+
+def _table_file(table: dict[str, Any], n: int, base: Path | None) -> dict[str, Any]:
+    """A ``table`` task's ``file`` read into its ``times`` and ``q_deg``."""
+    csv_path = _task_file(table, base, ("times", "q_deg"))
+    if csv_path is not None:
+        table["times"], table["q_deg"] = _read_table_csv(csv_path, n)
     return table
 
 
@@ -252,20 +262,9 @@ _PATH_FILE = Key(
 
 def _path_file(table: dict[str, Any], base: Path | None) -> dict[str, Any]:
     """A ``spline`` task's ``file`` read into its ``times``, ``points`` (and start)."""
-    if "file" not in table:
+    csv_path = _task_file(table, base, ("times", "points"))
+    if csv_path is None:
         return table
-    if "times" in table or "points" in table:
-        raise InvalidConfig(
-            "task: give either file or times and points, not both",
-            field="task.file",
-            value=table["file"],
-        )
-    name = table.pop("file")
-    if not isinstance(name, str) or not name:
-        fail("task.file", "must be the path of a CSV file", name)
-    csv_path = Path(name)
-    if not csv_path.is_absolute() and base is not None:
-        csv_path = base / csv_path
     times, rows = _read_table_csv(csv_path, 2, "x [m], y [m]")
     if len(times) < 2 or times[0] != 0.0:
         fail("task.file", "must start at t = 0 (the start position) and have 2 rows or more",

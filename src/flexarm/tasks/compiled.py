@@ -558,6 +558,17 @@ def compile_path(spec: ArcPath | SplinePath, x0: FloatArray) -> tuple[FloatArray
 Task = CompiledAcceleration | CompiledWaypoints | CompiledPath | CompiledJointMotion
 
 
+def _check_at_rest(kind: str, xd0: FloatArray, why: str) -> None:
+    """Raise InvalidConfig naming ``initial.qd_deg_s`` if a path task does not start at rest."""
+    if np.linalg.norm(xd0) > 1e-12:
+        raise InvalidConfig(
+            f"initial.qd_deg_s must be zero for a {kind} task ({why}), "
+            f"got an end-effector speed of {np.linalg.norm(xd0):.3g} m/s",
+            "initial.qd_deg_s",
+            xd0.tolist(),
+        )
+
+
 def compile_task(
     spec: AccelerationProfile
     | LinePath
@@ -600,13 +611,7 @@ def compile_task(
             xdds=xdds,
         )
     if isinstance(spec, LinePath | WaypointPath):
-        if np.linalg.norm(xd0) > 1e-12:
-            raise InvalidConfig(
-                f"initial.qd_deg_s must be zero for a {spec.kind} task (rest-to-rest), "
-                f"got an end-effector speed of {np.linalg.norm(xd0):.3g} m/s",
-                "initial.qd_deg_s",
-                xd0.tolist(),
-            )
+        _check_at_rest(spec.kind, xd0, "rest-to-rest")
         if isinstance(spec, LinePath):
             pts = np.vstack((x0, np.asarray(spec.goal, dtype=float)))
             durs = np.array([spec.motion_duration])
@@ -623,13 +628,7 @@ def compile_task(
             t_nodes=t_nodes,
         )
     if isinstance(spec, ArcPath | SplinePath):
-        if np.linalg.norm(xd0) > 1e-12:
-            raise InvalidConfig(
-                f"initial.qd_deg_s must be zero for a {spec.kind} task (it starts at rest), "
-                f"got an end-effector speed of {np.linalg.norm(xd0):.3g} m/s",
-                "initial.qd_deg_s",
-                xd0.tolist(),
-            )
+        _check_at_rest(spec.kind, xd0, "it starts at rest")
         knots, coeffs = compile_path(spec, x0)
         return CompiledPath(
             x0=x0,

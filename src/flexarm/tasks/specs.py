@@ -129,6 +129,26 @@ class LinePath:
         return self.motion_duration + self.hold
 
 
+def _check_points(spec: Any, per: str, what: str) -> int:
+    """Check a path's ``points`` ([x, y] each, at least one) and its ``per`` entry per point.
+
+    Returns:
+        The number of points.
+    """
+    points = as_list(spec.points)
+    if not points:
+        fail("points", "must be a non-empty array of [x, y] points [m]", spec.points)
+    n = len(points)
+    _set(
+        spec,
+        "points",
+        tuple(check_vector(p, f"points[{i}]", 2, unit="m") for i, p in enumerate(points)),
+    )
+    values = check_vector(getattr(spec, per), per, n, unit="s", what=f"{what}, len(points) = {n}")
+    _set(spec, per, values)
+    return n
+
+
 @dataclass(frozen=True)
 class WaypointPath:
     """Straight segments from the start position through each point, then hold.
@@ -147,17 +167,7 @@ class WaypointPath:
     kind: ClassVar[str] = "waypoints"
 
     def __post_init__(self) -> None:
-        points = as_list(self.points)
-        if not points:
-            fail("points", "must be a non-empty array of [x, y] points [m]", self.points)
-        n = len(points)
-        _set(
-            self,
-            "points",
-            tuple(check_vector(p, f"points[{i}]", 2, unit="m") for i, p in enumerate(points)),
-        )
-        what = f"one per segment, len(points) = {n}"
-        _set(self, "durations", check_vector(self.durations, "durations", n, unit="s", what=what))
+        _check_points(self, "durations", "one per segment")
         _check(self)
 
     @property
@@ -396,17 +406,7 @@ class SplinePath:
     kind: ClassVar[str] = "spline"
 
     def __post_init__(self) -> None:
-        points = as_list(self.points)
-        if not points:
-            fail("points", "must be a non-empty array of [x, y] points [m]", self.points)
-        n = len(points)
-        _set(
-            self,
-            "points",
-            tuple(check_vector(p, f"points[{i}]", 2, unit="m") for i, p in enumerate(points)),
-        )
-        what = f"one per point, len(points) = {n}"
-        _set(self, "times", check_vector(self.times, "times", n, unit="s", what=what))
+        n = _check_points(self, "times", "one per point")
         _check(self)
         for k in range(1, n):
             if not self.times[k] > self.times[k - 1]:
