@@ -5,18 +5,24 @@ Run by hand (never in the unit suite):
     python benchmarks/bench_optimal.py [--knots 30] [--threads 2] [--pareto] [--figure DIR]
 
 1. One optimisation: residual objective, the peak joint speed bounded by the pseudo-inverse's,
-   the joints at rest at the end (target: <= 60 s on 2 cores).
-2. With ``--pareto``: the front over 6 peak-speed bounds, every greedy strategy on the same
-   axes (target: <= 5 min); ``--figure DIR`` writes ``optimal_pareto.png`` and
+   the joints at rest at the end (target: <= 30 s on 2 cores).
+2. The default planner against the direct starts: ``rms`` at 58 deg/s with the joints at rest,
+   with the continuation (the default) and without it (``continuation=False``), side by side
+   in one process (target: <= 30 s; the continuation's RMS within 2 % of the best plan a
+   longer continuation finds, the residual below 1 % of the pseudo-inverse's).
+3. With ``--pareto``: the front over 8 peak-speed bounds, every greedy strategy on the same
+   axes (target: <= 3 min); ``--figure DIR`` writes ``optimal_pareto.png`` and
    ``optimal_pareto.csv`` there (docs/figures for docs/optimal.md).
 
-Prints wall times, the number of simulations and their share of the time, and the plan's
-residual, RMS and peak speed beside ``pseudoinverse``'s and ``weighted``'s.
+Prints wall times, the number of simulations and their share of the time, the load average,
+and the plan's residual, RMS, peak speed and torque beside ``pseudoinverse``'s and
+``weighted``'s.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import shutil
 import time
 from pathlib import Path
@@ -25,8 +31,18 @@ import flexarm
 from flexarm.studies.optimal import optimise, pareto, write_pareto
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "paper.toml"
-COLS = ["residual_mm", "locked_residual_mm", "rms_ee_mm", "peak_qd_deg_s", "qd_after_1s_deg_s",
-        "max_err_nominal_mm"]  # fmt: skip
+COLS = ["residual_mm", "locked_residual_mm", "rms_ee_mm", "peak_qd_deg_s", "peak_tau_Nm",
+        "qd_after_1s_deg_s", "max_err_nominal_mm"]  # fmt: skip
+
+
+def show(plan, wall: float, title: str) -> None:
+    print(f"{title}: {wall:.1f} s, {plan.runs} runs, loop time {plan.sim_time:.1f} s "
+          f"({1e3 * plan.sim_time / max(plan.runs, 1):.2f} ms per run and thread), "
+          f"{plan.status}, load {os.getloadavg()[0]:.2f}")  # fmt: skip
+    for s in plan.starts:
+        print(f"  start {s.name}: objective {s.objective:.4g}, violation {s.violation:.2g}, "
+              f"{s.iterations} iterations ({s.message})")  # fmt: skip
+    print(plan.table[COLS].to_string(float_format=lambda v: f"{v:.4g}"))
 
 
 def main() -> None:
@@ -41,14 +57,13 @@ def main() -> None:
 
     t0 = time.perf_counter()
     plan = optimise(cfg, "residual", None, True, args.knots, threads=args.threads)
-    wall = time.perf_counter() - t0
-    print(f"one optimisation (K = {args.knots}, bound = pseudo-inverse's peak, rest): "
-          f"{wall:.1f} s, {plan.runs} runs, loop time {plan.sim_time:.1f} s "
-          f"({1e3 * plan.sim_time / max(plan.runs, 1):.1f} ms per run and thread)")  # fmt: skip
-    for s in plan.starts:
-        print(f"  start {s.name}: objective {s.objective:.3g}, violation {s.violation:.2g}, "
-              f"{s.iterations} iterations ({s.message})")  # fmt: skip
-    print(plan.table[COLS].to_string(float_format=lambda v: f"{v:.4g}"))
+    show(plan, time.perf_counter() - t0, f"residual, K = {args.knots}, bound = pinv's peak, rest")
+
+    for cont in (True, False):
+        t0 = time.perf_counter()
+        plan = optimise(cfg, "rms", 58.0, True, args.knots, threads=args.threads,
+                        continuation=cont)  # fmt: skip
+        show(plan, time.perf_counter() - t0, f"\nrms at 58 deg/s, rest, continuation={cont}")
 
     if args.pareto:
         t0 = time.perf_counter()

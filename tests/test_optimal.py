@@ -296,6 +296,8 @@ def test_an_infeasible_bound_gives_an_infeasible_plan_never_a_solution(tmp_path)
         plan = optimise(cfg, "residual", 30.0, rest=True, knots=8, maxiter=5)
     assert plan.status == "infeasible" and not plan.feasible
     assert "against the bound 30 deg/s" in plan.violated
+    # no plan below the suggested bound was found, and it is one a plan met
+    assert plan.suggested_bound is None or math.degrees(plan.suggested_bound) > 30.0
     assert plan.result.attrs["plan_status"] == "infeasible"
     res = CliRunner().invoke(
         app,
@@ -309,7 +311,7 @@ def test_an_unbounded_plan_is_feasible():
     from flexarm.studies.optimal import optimise
 
     cfg = flexarm.load(EXAMPLES / "paper.toml")
-    plan = optimise(cfg, "residual", math.inf, rest=False, knots=8, maxiter=3)
+    plan = optimise(cfg, "residual", math.inf, rest=False, knots=8, maxiter=3, max_residual=None)
     assert plan.status == "feasible" and plan.violated == ""
     assert plan.result.attrs["plan_status"] == "feasible"
 
@@ -325,7 +327,10 @@ def test_an_interrupted_optimisation_keeps_its_best_plan_so_far():
 
     cfg = flexarm.load(EXAMPLES / "paper.toml")
     with pytest.warns(FlexarmWarning, match="interrupted after 3 iterations"):
-        plan = optimise(cfg, "residual", math.inf, knots=8, maxiter=20, progress=stop_at_the_third)
+        plan = optimise(
+            cfg, "residual", math.inf, knots=8, maxiter=20, progress=stop_at_the_third,
+            max_residual=None,
+        )  # fmt: skip
     assert plan.interrupted and plan.result.status in ("completed", "diverged")
     assert plan.objective <= min(o.objective for o in plan.starts) + 1e-12
 
@@ -348,3 +353,94 @@ def test_a_residual_cap_must_be_positive():
 
     with pytest.raises(InvalidConfig, match="--max-residual"):
         optimise(flexarm.load(EXAMPLES / "paper.toml"), "rms", math.inf, max_residual=-0.1)
+
+
+def test_an_infeasible_bound_suggests_the_tightest_bound_a_plan_met():
+    """Bound 30 deg/s: the continuation towards it stops where no plan is feasible, and the
+    last bound that had one is suggested; that bound, asked for, gives a feasible plan."""
+    from flexarm.exceptions import FlexarmWarning
+    from flexarm.studies.optimal import optimise
+
+    cfg = flexarm.load(EXAMPLES / "paper.toml")
+    with pytest.warns(FlexarmWarning, match="try --peak-speed"):
+        plan = optimise(cfg, "residual", 30.0, rest=True, knots=8, maxiter=20)
+    assert plan.suggested_bound is not None
+    b = math.degrees(plan.suggested_bound)
+    assert 30.0 < b < 80.0
+    again = optimise(cfg, "residual", math.ceil(b * 10) / 10, rest=True, knots=8, maxiter=20)
+    assert again.feasible, again.violated
+
+
+def test_the_default_cap_is_one_percent_of_the_pseudoinverses_residual(residual_plan):
+    from flexarm.studies.optimal import DEFAULT_MAX_RESIDUAL
+
+    assert DEFAULT_MAX_RESIDUAL == 0.01 and residual_plan.max_residual == 0.01
+    t = residual_plan.table
+    assert (
+        t.loc["optimal", "locked_residual_mm"]
+        <= 0.01 * t.loc["pseudoinverse", "locked_residual_mm"]
+    )
+
+
+@pytest.mark.slow
+def test_the_default_planner_finds_the_better_family(greedy):
+    """rms at 52 deg/s with the joints at rest (every greedy strategy needs >= 57 deg/s): the
+    continuation (no bound first, then 52) ends well below the direct starts from zero and
+    from weighted (0.63 against 0.73 mm RMS measured), meets its constraints, leaves under 1 %
+    of the pseudo-inverse's residual and beats the greedy strategies on RMS and residual."""
+    plan = optimise("rms", greedy, peak_speed=52.0)
+    assert plan.feasible, plan.violated
+    by = {o.name.split(" @ ")[0]: o for o in plan.starts}
+    assert set(by) == {"continued", "zero", "weighted"}
+    assert plan.objective == by["continued"].objective
+    assert by["continued"].objective < 0.85 * min(by["zero"].objective, by["weighted"].objective)
+    assert all(o.iterations < 100 for o in plan.starts)  # stopped by a test, not the limit
+    opt = plan.table.loc["optimal"]
+    cfg = flexarm.load(EXAMPLES / "paper.toml")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", flexarm.FlexarmWarning)
+        zvd = row_of(flexarm.run(strategy_config(cfg, "zvd_shaper")), 0)
+    for ref in (row_of(greedy["pseudoinverse"], 0), row_of(greedy["weighted"], 0), zvd):
+        assert ref["peak_qd_deg_s"] > 52.0
+        assert opt["rms_ee_mm"] < ref["rms_ee_mm"] and opt["residual_mm"] < ref["residual_mm"]
+    assert opt["residual_mm"] < 0.01 * row_of(greedy["pseudoinverse"], 0)["residual_mm"]
+    assert opt["peak_qd_deg_s"] <= 52.0 * (1 + 1e-3) and opt["qd_after_1s_deg_s"] < 0.05
+
+
+@pytest.mark.slow
+def test_the_pareto_front_is_monotone_and_every_point_meets_its_constraints():
+    from flexarm.studies.optimal import pareto
+
+    cfg = flexarm.load(EXAMPLES / "paper.toml")
+    front = pareto(
+        cfg, bounds=[45.0, 50.0, 57.8], maxiter=60, strategies=["pseudoinverse", "weighted"]
+    )
+    df = front.table.sort_values("bound_deg_s")
+    pinv = front.greedy.loc["pseudoinverse"]
+    assert list(df["plan_status"]) == ["feasible"] * 3
+    assert np.all(np.diff(df["objective"].to_numpy()) <= 1e-12)  # never rises as it loosens
+    for _, row in df.iterrows():
+        assert row["plan_bound_deg_s"] <= row["bound_deg_s"]
+        assert row["peak_qd_deg_s"] <= row["bound_deg_s"] * (1 + 1e-3)
+        assert row["locked_residual_mm"] <= 0.0101 * pinv["locked_residual_mm"]
+        assert row["qd_after_1s_deg_s"] < 1.0
+
+
+@pytest.mark.parametrize("example", ["paper.toml", "four_link.toml"])
+def test_a_gradient_batch_reuses_the_shared_prefix_bit_for_bit(example):
+    """The perturbed runs of a forward-difference gradient start from the base run's state
+    where the changed coefficient's spline support begins: every measure equals the full
+    runs' exactly (and with the runs cut after the motion, as --rest does)."""
+    from flexarm.studies.optimal import Shooter
+
+    cfg = flexarm.load(EXAMPLES / example)
+    with Shooter(cfg, 8, threads=2) as sh:
+        c = np.random.default_rng(1).normal(size=sh.n_c) * 0.3
+        assert sh.first_row(0) == 0 and sh.first_row(sh.knots - 1) > 0
+        for rows in (None, sh.k_end + 2):
+            fast = sh.gradient_batch(c, 1e-6, rows)
+            full = sh.evaluate([c] + [c + 1e-6 * e for e in np.eye(sh.n_c)], rows)
+            for a, b in zip(fast, full, strict=True):
+                assert (a.ok, a.res2, a.rms2, a.peak) == (b.ok, b.res2, b.rms2, b.peak)
+                for x, y in ((a.windows, b.windows), (a.rest, b.rest), (a.limits, b.limits)):
+                    np.testing.assert_array_equal(x, y)

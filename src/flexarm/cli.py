@@ -1122,13 +1122,20 @@ def optimal(
     ] = "1,1,1",
     maxiter: Annotated[int, typer.Option(help="SLSQP iterations per start")] = 100,
     max_residual: Annotated[
-        float | None,
+        float,
         typer.Option(
             "--max-residual",
             help="cap on the locked residual vibration, a fraction of the pseudo-inverse's "
-            "(e.g. 0.05; default: none)",
+            "(inf: no cap)",
         ),
-    ] = None,
+    ] = 0.01,
+    continuation: Annotated[
+        bool,
+        typer.Option(
+            help="solve without the speed bound first, then warm-start at the bound "
+            "(docs/optimal.md)"
+        ),
+    ] = True,
     threads: Annotated[int | None, typer.Option(help="threads (default: the cores)")] = None,
     set_: Annotated[
         list[str] | None, typer.Option("--set", help="override key=value, e.g. simulation.dt=5e-4")
@@ -1138,7 +1145,7 @@ def optimal(
         bool,
         typer.Option(
             "--pareto",
-            help="the vibration against 6 peak-speed bounds, with every greedy strategy",
+            help="the vibration against 8 peak-speed bounds, with every greedy strategy",
         ),
     ] = False,
 ) -> None:
@@ -1188,20 +1195,25 @@ def optimal(
         if pareto:
             front = run_pareto(
                 cfg, objective=objective, rest=rest, knots=knots, maxiter=maxiter,
-                threads=threads, progress=report,
+                threads=threads, progress=report, max_residual=max_residual,
             )  # fmt: skip
             files = write_pareto(front, out)
             tab = Table(title=f"{Path(config).stem}: optimal {objective} per peak-speed bound")
             tab.add_column(escape("bound [deg/s]"), justify="right", overflow="fold")
+            tab.add_column("status", overflow="fold")
             for k in shown:
                 tab.add_column(escape(heads[k]), justify="right", overflow="fold")
             for _, row in front.table.iterrows():
-                tab.add_row(f"{row['bound_deg_s']:.3g}", *[f"{float(row[k]):.3g}" for k in shown])
+                tab.add_row(
+                    f"{row['bound_deg_s']:.3g}", str(row["plan_status"]),
+                    *[f"{float(row[k]):.3g}" for k in shown],
+                )  # fmt: skip
             console.print(tab)
         else:
             plan = optimise(
                 cfg, objective, peak_speed, rest, knots, weights=w,  # type: ignore[arg-type]
                 maxiter=maxiter, threads=threads, progress=report, max_residual=max_residual,
+                continuation=continuation,
             )  # fmt: skip
             files = write_plan(plan, out)
             tab = Table(title=f"{Path(config).stem}: optimal {objective} vs greedy")
@@ -1211,10 +1223,23 @@ def optimal(
             for name, row in plan.table.iterrows():
                 tab.add_row(str(name), *[f"{float(row[k]):.3g}" for k in shown])
             console.print(tab)
+            for st in plan.starts:  # convergence: each start's end and why it stopped
+                console.print(
+                    f"  {escape(st.name)}: objective {st.objective:.4g}, violation "
+                    f"{st.violation:.2g}, {st.iterations} iterations ({escape(st.message)})",
+                    soft_wrap=True,
+                    highlight=False,
+                )
             bound = "none" if plan.bound is None else f"{math.degrees(plan.bound):.4g} deg/s"
+            cap = (
+                "none"
+                if plan.max_residual is None
+                else f"{100 * plan.max_residual:g} % of the pseudo-inverse's"
+            )
             console.print(
                 f"objective {plan.objective:.4g} (pseudo-inverse: 1), constraint violation "
-                f"{plan.violation:.2g}, peak-speed bound {bound}, {plan.runs} runs",
+                f"{plan.violation:.2g}, peak-speed bound {bound}, residual cap {cap}, "
+                f"{plan.runs} runs",
                 soft_wrap=True,
             )
         console.print(
@@ -1229,9 +1254,15 @@ def optimal(
             )
             raise typer.Exit(code=130)
         if not pareto and not plan.feasible:
+            hint = ""
+            if plan.suggested_bound is not None:
+                hint = (
+                    f"; a plan meeting every other constraint peaked at "
+                    f"{math.degrees(plan.suggested_bound):.4g} deg/s (try that --peak-speed)"
+                )
             err_console.print(
                 f"[bold red]infeasible:[/] the plan breaks {escape(plan.violated)}; its files "
-                "are written for inspection, not as a solution",
+                f"are written for inspection, not as a solution{escape(hint)}",
                 soft_wrap=True,
             )
             raise typer.Exit(code=3)

@@ -45,11 +45,22 @@ Constraints (SLSQP inequality constraints ``g >= 0``, each normalised by its bou
   dt``, which differs from the stored q'_n by ``dt q''_{n-1} / 2`` (0.03 deg/s on the paper's
   arm); after the motion nothing drives the self-motion (s = 0), so it stays at rest.
 
-The optimiser is scipy's SLSQP, from several starts: zero (the pseudo-inverse) and the
-``weighted`` strategy's self-motion ``s_w(t) = B(q)^+ q''_w(t)`` fitted by least squares on the
-spline.  The best feasible end point wins; the plan is then run once more through
+The optimiser is scipy's SLSQP.  With a peak-speed bound it runs a continuation by default:
+the problem without the bound first (from zero, the pseudo-inverse, and from the ``weighted``
+strategy's self-motion ``s_w(t) = B(q)^+ q''_w(t)`` fitted by least squares on the spline),
+then at the bound from that plan and from the two starts again.  Solved directly at a tight
+bound the starts end in a worse family of local optima (docs/optimal.md, "Continuation").
+Every constraint includes, by default, a cap on the locked residual of 1 % of the
+pseudo-inverse's (:data:`DEFAULT_MAX_RESIDUAL`).  Each start ends at its best feasible iterate;
+the best feasible end point wins, and a plan that meets no constraint set is reported
+``infeasible``, never as a solution.  The plan is then run once more through
 :func:`flexarm.runner.run_config` with strategy ``planned`` and the optimal coefficients, so it
 is a Result like any other run and reproducible from its model file.
+
+Two things make a gradient cheaper than K + 1 whole runs, with the same numbers bit for bit
+(tested): a perturbed run starts from the base run's state where its coefficient's spline
+support begins (:meth:`Shooter.gradient_batch`), and with ``rest`` the runs stop at the first
+sample after the motion (the joints stay at rest from there).
 """
 
 from __future__ import annotations
@@ -98,8 +109,23 @@ COEF_SCALE = 1.0
 #: A constraint counts as met within this (normalised) violation.
 FEAS_TOL = 1e-6
 
+#: The default cap on the locked residual vibration, a fraction of the pseudo-inverse's
+#: (``--max-residual``): the plan must leave at most 1 % of the plain method's vibration.
+DEFAULT_MAX_RESIDUAL = 0.01
+
+#: Continuation: SLSQP iterations of the stage without a speed bound.
+STAGE_ITER = 40
+
+#: A start stops ("stalled") when its best feasible objective improved by less than this
+#: fraction over the last :data:`STALL_ITER` iterations.
+STALL_RTOL = 1e-3
+STALL_ITER = 10
+
+#: Steps of the continuation that looks for the tightest feasible bound (an infeasible bound).
+SUGGEST_STEPS = 4
+
 #: The Pareto front's peak-speed bounds, as multiples of the pseudo-inverse's peak.
-PARETO_FACTORS = (0.75, 0.8, 0.85, 0.9, 0.95, 1.0)
+PARETO_FACTORS = (0.65, 0.7, 0.75, 0.8, 0.85, 0.9, 0.95, 1.0)
 
 
 # --------------------------------------------------------------------------------------------
@@ -260,20 +286,36 @@ class Shooter:
             ws = self._local.ws = self.plan.copy()
         return ws
 
-    def _one(self, coefs: FloatArray) -> tuple[Evaluation, float]:
+    def _one(
+        self,
+        coefs: FloatArray,
+        n1: int | None = None,
+        n0: int = 0,
+        prefix: tuple[FloatArray, ...] | None = None,
+        keep: bool = False,
+    ) -> tuple[Evaluation, float, tuple[FloatArray, ...] | None]:
+        """One run of rows ``n0 .. n1 - 1``; rows ``0 .. n0`` copied from ``prefix`` first.
+
+        ``keep``: also return a copy of the run's state arrays (a prefix for other runs).
+        """
         from flexarm.runner import advance
 
         ws = self._workspace()
         ws.inputs.params[self.coefficients] = coefs
+        if n0 > 0:
+            assert prefix is not None
+            for dst, src in zip(ws.states, prefix, strict=True):
+                dst[: n0 + 1] = src[: n0 + 1]
+        T = self.plan.rows if n1 is None else int(n1)
         t0 = _time.perf_counter()
-        out = advance(ws)
+        out = advance(ws, n0, T)
         wall = _time.perf_counter() - t0
-        return self._measure(ws, out.stop, out.rows), wall
+        snap = tuple(a[:T].copy() for a in ws.states) if keep else None
+        return self._measure(ws, out.stop, out.rows, T), wall, snap
 
-    def _measure(self, ws: Plan, stop: int, rows: int) -> Evaluation:
+    def _measure(self, ws: Plan, stop: int, rows: int, T: int) -> Evaluation:
         model = ws.inputs.model
         time, Q, QD, QDD, D, DD, _, _ = ws.states
-        T = self.plan.rows
         ok = stop == 0 and rows == T
         rows = max(1, min(rows, T))
         ke = min(self.k_end, rows - 1)
@@ -348,13 +390,49 @@ class Shooter:
                     parts.append(1.0 - _window_max(np.abs(tau[:, j]), w) / v["tau"][j])
         return np.concatenate(parts) if parts else np.zeros(0)
 
-    def evaluate(self, coefs: Sequence[FloatArray]) -> list[Evaluation]:
-        """Run every coefficient vector (in rad/s^2), in parallel; one Evaluation each."""
+    def evaluate(self, coefs: Sequence[FloatArray], rows: int | None = None) -> list[Evaluation]:
+        """Run every coefficient vector (in rad/s^2), in parallel; one Evaluation each.
+
+        ``rows``: run only the first ``rows`` rows (default: the whole run).
+        """
         jobs = [np.ascontiguousarray(c, dtype=float) for c in coefs]
-        out = list(self._pool.map(self._one, jobs))
+        out = list(self._pool.map(lambda c: self._one(c, rows), jobs))
         self.runs += len(jobs)
-        self.sim_time += sum(w for _, w in out)
-        return [e for e, _ in out]
+        self.sim_time += sum(w for _, w, _ in out)
+        return [e for e, _, _ in out]
+
+    def first_row(self, i: int) -> int:
+        """The last row whose run does not depend on coefficient ``i`` (direction-major).
+
+        Coefficient k of a direction enters s(t) from the knot ``max(k - 3, 0) h`` on
+        (``h = horizon / (K - 3)``, de Boor's local support), so every row before it is the
+        same in a run that changes only this coefficient; two rows of margin (the step reads
+        row n - 1, and RK4's stages reach t + dt).
+        """
+        k = i % self.knots
+        t_k = max(k - 3, 0) * self.motion_end / (self.knots - 3)
+        n = int(np.searchsorted(self.plan.states.time, t_k, side="left")) - 2
+        return max(n, 0)
+
+    def gradient_batch(self, c: FloatArray, h: float, rows: int | None = None) -> list[Evaluation]:
+        """The run at ``c`` and at ``c + h e_i`` for every coefficient i (forward differences).
+
+        The perturbed runs start from the base run's state at :meth:`first_row` instead of
+        row 0 (their earlier rows are the base run's, bit for bit): on a clamped spline that
+        halves the steps of a gradient.
+        """
+        c = np.ascontiguousarray(c, dtype=float)
+        base, wall, snap = self._one(c, rows, keep=True)
+        assert snap is not None
+        jobs = []
+        for i in range(self.n_c):
+            ci = c.copy()
+            ci[i] += h
+            jobs.append((ci, self.first_row(i)))
+        out = list(self._pool.map(lambda j: self._one(j[0], rows, j[1], snap), jobs))
+        self.runs += 1 + len(jobs)
+        self.sim_time += wall + sum(w for _, w, _ in out)
+        return [base] + [e for e, _, _ in out]
 
 
 def _with_strategy(cfg: Config, strategy: dict[str, Any]) -> Config:
@@ -401,6 +479,15 @@ class Problem:
         }[self.objective]
         self.has_z = self.w_peak > 0
         self.n_c = self.shooter.n_c
+        # with rest the joints stay at rest after the first sample past the motion (s = 0 and
+        # x''_c = 0 there, so q' = 0 gives q'' = 0): the runs stop at that sample, and only the
+        # plan's own run (optimise) simulates the rest period
+        sh = self.shooter
+        self.rows: int | None = min(sh.k_end + 2, sh.plan.rows) if self.rest else None
+        #: the pseudo-inverse on the problem's rows (its constraints' sizes)
+        self.zero = (
+            sh.reference if self.rows is None else sh.evaluate([np.zeros(sh.n_c)], self.rows)[0]
+        )
 
     @property
     def n_x(self) -> int:
@@ -415,7 +502,7 @@ class Problem:
         """Scaled variables of a coefficient vector (z: the run's own normalised peak)."""
         x = np.asarray(coefs, dtype=float) / COEF_SCALE
         if self.has_z:
-            ev = self.shooter.evaluate([np.asarray(coefs, dtype=float)])[0]
+            ev = self.shooter.evaluate([np.asarray(coefs, dtype=float)], self.rows)[0]
             x = np.concatenate((x, [ev.peak / self.peak_ref]))
         return x
 
@@ -454,13 +541,12 @@ class Problem:
         c = self.coefs(x)
         if grad:
             h = FD_STEP
-            batch = [c] + [c + h * COEF_SCALE * e for e in np.eye(self.n_c)]
-            evs = self.shooter.evaluate(batch)
+            evs = self.shooter.gradient_batch(c, h * COEF_SCALE, self.rows)
             ev = evs[0]
             v0 = self._vector(ev)
             jac = np.stack([(self._vector(e) - v0) / h for e in evs[1:]], axis=1)
         else:
-            ev = hit[0] if hit is not None else self.shooter.evaluate([c])[0]
+            ev = hit[0] if hit is not None else self.shooter.evaluate([c], self.rows)[0]
             jac = None
         if len(self._cache) > 64:
             self._cache.clear()
@@ -533,10 +619,24 @@ class Problem:
         ev = self.at(x)[0]
         return worst if ev.ok else math.inf
 
+    def feasible_but_bound(self, x: FloatArray) -> bool:
+        """True if the run at x meets every constraint but the peak-speed bound.
+
+        Its peak joint speed is then a bound that a plan is known to meet (the smallest one
+        seen is suggested when the asked bound is infeasible).
+        """
+        ev, v, _ = self.at(x)
+        if not ev.ok:
+            return False
+        nb, nz, nl, ne = self._sizes(ev)
+        other = v[1 + nb + nz : 1 + nb + nz + nl]
+        rest = v[1 + nb + nz + nl : 1 + nb + nz + nl + ne]
+        tol = FEAS_TOL * 10
+        return bool(np.all(other >= -tol) and np.all(np.abs(rest) <= tol))
+
     def constraints(self) -> list[dict[str, Any]]:
         """The constraints in scipy's form."""
-        ev = self.shooter.reference
-        nb, nz, nl, ne = self._sizes(ev)
+        nb, nz, nl, ne = self._sizes(self.zero)
         cons: list[dict[str, Any]] = []
         if nb + nz + nl:
             cons.append({"type": "ineq", "fun": self.ineq, "jac": self.ineq_jac})
@@ -633,6 +733,11 @@ class OptimalPlan:
     status: str = "feasible"
     violated: str = ""
     interrupted: bool = False
+    #: the cap on the locked residual, a fraction of the pseudo-inverse's (None: no cap)
+    max_residual: float | None = None
+    #: when infeasible: the smallest peak joint speed [rad/s] of a plan found that meets
+    #: every other constraint (None: none found)
+    suggested_bound: float | None = None
 
     @property
     def feasible(self) -> bool:
@@ -690,69 +795,142 @@ def _greedy(cfg: Config, names: Sequence[str]) -> dict[str, Any]:
     return out
 
 
-def _starts(
-    starts: Sequence[str | FloatArray],
-    sh: Shooter,
-    prob: Problem,
-    greedy: dict[str, Any],
-    maxiter: int,
-    ftol: float,
-    progress: Report | None,
-    t_start: float,
-    runs0: int,
-    outcomes: list[StartOutcome],
-    history: list[dict[str, Any]],
-    seen: list[tuple[str, FloatArray, int]],
-) -> None:
-    """SLSQP from each start: appends to ``outcomes``, ``history`` and ``seen`` (iterates)."""
+def _rank(o: StartOutcome) -> tuple[bool, float]:
+    """Order of end points: the feasible ones by objective, then the others by violation."""
+    bad = not o.violation <= FEAS_TOL * 10
+    return bad, o.violation if bad else o.objective
+
+
+def _start_point(st: str | FloatArray, sh: Shooter, greedy: dict[str, Any]) -> FloatArray:
+    """A start's coefficients: ``"zero"``, ``"weighted"`` (its self-motion fitted) or a vector."""
+    if isinstance(st, str):
+        if st == "zero":
+            return np.zeros(sh.n_c)
+        if st == "weighted":
+            return fit_self_motion(
+                greedy["weighted"], sh.knots, sh.motion_end,
+                np.asarray(sh.basis).reshape(sh.n_q, sh.n_d) if sh.basis else None,
+            )  # fmt: skip
+        raise InvalidConfig(f"unknown start {st!r}", "starts", st)
+    return np.asarray(st, dtype=float)
+
+
+@dataclass
+class _Run:
+    """What the starts of one optimisation share: its clock, its log, every iterate seen."""
+
+    sh: Shooter
+    greedy: dict[str, Any]
+    ftol: float
+    progress: Report | None
+    t_start: float
+    runs0: int
+    history: list[dict[str, Any]] = field(default_factory=list)
+    #: (label, x, iteration, problem) of every iterate, for an interrupted optimisation
+    seen: list[tuple[str, FloatArray, int, Problem]] = field(default_factory=list)
+    #: the smallest peak joint speed [rad/s] of an iterate that met every other constraint,
+    #: and that iterate's coefficients
+    best_peak: float = math.inf
+    best_peak_c: FloatArray | None = None
+
+
+def _solve(
+    run: _Run, prob: Problem, starts: Sequence[tuple[str, FloatArray]], maxiter: int
+) -> list[StartOutcome]:
+    """SLSQP from each start on one problem; each start's best feasible iterate.
+
+    A start ends at SLSQP's own test (``ftol``), at ``maxiter`` iterations, or when its best
+    feasible objective improved by less than :data:`STALL_RTOL` (relative) over the last
+    :data:`STALL_ITER` iterations ("stalled"): the objectives other than ``residual`` creep
+    on for hundreds of iterations by a few per mille.  Its outcome is the best feasible
+    iterate seen (SLSQP's iterates are not all feasible, and its last one is not always the
+    best), else its last point.
+    """
     from scipy.optimize import minimize
 
-    for k, st in enumerate(starts):
-        if isinstance(st, str):
-            if st == "zero":
-                c0 = np.zeros(sh.n_c)
-            elif st == "weighted":
-                c0 = fit_self_motion(
-                    greedy["weighted"], sh.knots, sh.motion_end,
-                    np.asarray(sh.basis).reshape(sh.n_q, sh.n_d) if sh.basis else None,
-                )  # fmt: skip
-            else:
-                raise InvalidConfig(f"unknown start {st!r}", "starts", st)
-            label = st
-        else:
-            c0 = np.asarray(st, dtype=float)
-            label = f"start {k + 1}"
+    stage = "no bound" if prob.bound is None else f"{math.degrees(prob.bound):.4g} deg/s"
+    outcomes = []
+    for label, c0 in starts:
         x0 = prob.x_of(c0)
         it = [0]
+        best: list[Any] = [math.inf, None, 0]  # objective, x, iteration of the best feasible
+        track: list[float] = []
+        stalled = [False]
 
-        def callback(xk: FloatArray, label: str = label, it: list[int] = it) -> None:
+        def callback(
+            xk: FloatArray, label: str = label, it: list[int] = it, best: list[Any] = best,
+            track: list[float] = track, stalled: list[bool] = stalled,
+        ) -> None:  # fmt: skip
             it[0] += 1
+            f, v = prob.fun(xk), prob.violation(xk)
             info = {
                 "start": label,
+                "bound": stage,
                 "iteration": it[0],
-                "objective": prob.fun(xk),
-                "violation": prob.violation(xk),
-                "runs": sh.runs - runs0,
-                "elapsed_s": _time.perf_counter() - t_start,
+                "objective": f,
+                "violation": v,
+                "runs": run.sh.runs - run.runs0,
+                "elapsed_s": _time.perf_counter() - run.t_start,
             }
-            history.append(info)
-            seen.append((label, np.array(xk, dtype=float), it[0]))
-            if progress is not None:
-                progress(info)
+            run.history.append(info)
+            run.seen.append((label, np.array(xk, dtype=float), it[0], prob))
+            ev = prob.at(xk)[0]
+            if prob.feasible_but_bound(xk) and ev.peak < run.best_peak:
+                run.best_peak, run.best_peak_c = ev.peak, prob.coefs(xk)
+            if v <= FEAS_TOL * 10 and f < best[0]:
+                best[:] = [f, np.array(xk, dtype=float), it[0]]
+            track.append(best[0])
+            if run.progress is not None:
+                run.progress(info)
+            if len(track) > STALL_ITER and math.isfinite(track[-1]):
+                if track[-1 - STALL_ITER] - track[-1] <= STALL_RTOL * abs(track[-1]):
+                    stalled[0] = True
+                    raise StopIteration
 
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)
             res = minimize(
                 prob.fun, x0, jac=prob.jac, method="SLSQP",
                 constraints=prob.constraints(), callback=callback,
-                options={"maxiter": maxiter, "ftol": ftol},
+                options={"maxiter": maxiter, "ftol": run.ftol},
             )  # fmt: skip
         x = np.asarray(res.x, dtype=float)
-        outcomes.append(
-            StartOutcome(
-                label, prob.coefs(x), prob.fun(x), prob.violation(x), it[0], str(res.message)
+        f, v = prob.fun(x), prob.violation(x)
+        if best[1] is not None and (v > FEAS_TOL * 10 or best[0] < f):
+            x, f, v = best[1], best[0], prob.violation(best[1])
+        if stalled[0]:
+            message = (
+                f"stalled: the objective improved by less than {100 * STALL_RTOL:g} % in "
+                f"{STALL_ITER} iterations"
             )
-        )
+        elif it[0] >= maxiter:
+            message = f"iteration limit ({maxiter})"
+        else:
+            message = str(res.message)
+        outcomes.append(StartOutcome(f"{label} @ {stage}", prob.coefs(x), f, v, it[0], message))
+    return outcomes
+
+
+def _tightest(run: _Run, make: Callable[[float], Problem], bound: float) -> float | None:
+    """The tightest peak-speed bound [rad/s] above ``bound`` at which a plan was found.
+
+    Called when ``bound`` is infeasible: from the slowest plan seen that meets every other
+    constraint (its peak P), a continuation down the bounds ``P r^k`` (``r`` such that
+    :data:`SUGGEST_STEPS` steps reach ``bound``), each warm-started from the last feasible
+    plan, at most :data:`STAGE_ITER` iterations each; it stops at the first bound with no
+    feasible plan.  None if no plan met the other constraints.
+    """
+    if run.best_peak_c is None or not math.isfinite(run.best_peak):
+        return None
+    best, warm = run.best_peak, run.best_peak_c
+    r = (bound / best) ** (1.0 / SUGGEST_STEPS)
+    for _ in range(1, SUGGEST_STEPS):  # the last step would be the bound itself
+        b = best * r
+        got = min(_solve(run, make(b), [("towards the bound", warm)], STAGE_ITER), key=_rank)
+        if not got.violation <= FEAS_TOL * 10:
+            break
+        best, warm = b, got.coefficients
+    return best
 
 
 def check_settings(
@@ -791,9 +969,17 @@ def optimise(
     progress: Report | None = None,
     shooter: Shooter | None = None,
     greedy: dict[str, Any] | None = None,
-    max_residual: float | None = None,
+    max_residual: float | None = DEFAULT_MAX_RESIDUAL,
+    continuation: bool = True,
+    restart: bool = True,
 ) -> OptimalPlan:
     """Optimise the self-motion over the whole motion (module docstring).
+
+    With a peak-speed bound and ``continuation`` (the default), the problem is solved twice:
+    first without the bound (``starts``, at most :data:`STAGE_ITER` iterations), then with it,
+    warm-started from that plan (and, with ``restart``, from ``starts`` again); the best
+    feasible end point wins.  On the paper's arm the direct starts at a tight bound end in a
+    worse family of local optima (docs/optimal.md, "Continuation").
 
     Args:
         cfg: arm, task and settings.
@@ -804,15 +990,18 @@ def optimise(
         knots: K, spline coefficients per self-motion direction.
         weights: ``(w_res, w_rms, w_peak)`` of the ``weighted`` objective.
         starts: ``"zero"``, ``"weighted"`` (its self-motion fitted) or coefficient vectors.
-        maxiter: SLSQP iterations per start.
+        maxiter: SLSQP iterations per start at the asked bound.
         ftol: SLSQP's precision goal on the (normalised) objective.
         threads: worker threads (default: the cores).
-        progress: called once per iteration with a dict (start, iteration, objective,
+        progress: called once per iteration with a dict (start, bound, iteration, objective,
             violation, runs, elapsed).
         shooter: a :class:`Shooter` to reuse (the Pareto front shares one).
         greedy: results of ``pseudoinverse`` and ``weighted`` already run (else they are run).
         max_residual: cap on the locked residual vibration, as a fraction of the
-            pseudo-inverse's (None: no cap), a constraint for every objective.
+            pseudo-inverse's (default :data:`DEFAULT_MAX_RESIDUAL`; None or inf: no cap), a
+            constraint for every objective.
+        continuation: solve without the bound first (above).
+        restart: with continuation, also run ``starts`` at the asked bound.
 
     Returns:
         The :class:`OptimalPlan`.
@@ -824,40 +1013,48 @@ def optimise(
     if max_residual is not None:
         from flexarm._validate import check_real
 
-        check_real(max_residual, "--max-residual", gt=0, le=10)
+        if max_residual == math.inf:
+            max_residual = None
+        else:
+            check_real(max_residual, "--max-residual", gt=0, le=10, unit="or inf: no cap")
     t_start = _time.perf_counter()
     own = shooter is None
     sh = shooter if shooter is not None else Shooter(cfg, knots, threads, rms=True)
     try:
         if greedy is None:
             greedy = _greedy(cfg, ("pseudoinverse", "weighted"))
-        runs0 = sh.runs
+        run = _Run(sh, greedy, ftol, progress, t_start, sh.runs)
         sim0 = sh.sim_time
         bound = None
         if peak_speed is None:
             bound = sh.reference.peak
         elif math.isfinite(peak_speed):
             bound = math.radians(float(peak_speed))
-        prob = Problem(sh, objective, bound, rest, tuple(weights), max_residual)  # type: ignore[arg-type]
+        w = (float(weights[0]), float(weights[1]), float(weights[2]))
+        prob = Problem(sh, objective, bound, rest, w, max_residual)
+        named = [
+            (st if isinstance(st, str) else f"start {k + 1}", _start_point(st, sh, greedy))
+            for k, st in enumerate(starts)
+        ]
         outcomes: list[StartOutcome] = []
-        history: list[dict[str, Any]] = []
-        # every iterate, so that an interrupted optimisation keeps its best plan so far
-        seen: list[tuple[str, FloatArray, int]] = []
         interrupted = False
         try:
-            _starts(
-                starts, sh, prob, greedy, maxiter, ftol, progress, t_start, runs0,
-                outcomes, history, seen,
-            )  # fmt: skip
+            first = named
+            if continuation and bound is not None:
+                loose = Problem(sh, objective, None, rest, w, max_residual)
+                found = _solve(run, loose, named, min(STAGE_ITER, maxiter))
+                warm = min(found, key=_rank)
+                first = [("continued", warm.coefficients)] + (named if restart else [])
+            outcomes += _solve(run, prob, first, maxiter)
         except KeyboardInterrupt:
             interrupted = True
-            if not seen and not outcomes:
+            if not run.seen and not outcomes:
                 raise
             outcomes += [
                 StartOutcome(label, prob.coefs(x), prob.fun(x), prob.violation(x), n, "interrupted")
-                for label, x, n in seen  # each iterate (the shooter cached its runs)
+                for label, x, n, _ in run.seen  # each iterate, against the asked problem
             ]
-        best = min(outcomes, key=lambda o: (o.violation > FEAS_TOL * 10, o.objective))
+        best = min(outcomes, key=_rank)
         plan_cfg = sh.plan_config(best.coefficients)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", FlexarmWarning)
@@ -871,26 +1068,38 @@ def optimise(
         if result.status != "completed":
             broken.append(f"its run: {result.status} ({result.attrs.get('stop_reason', '')})")
         status = "infeasible" if broken else "feasible"
+        suggested = None
+        if broken and bound is not None and not interrupted:
+            suggested = _tightest(
+                run, lambda b: Problem(sh, objective, b, rest, w, max_residual), bound
+            )
         result.annotate(plan_status=status, plan_violation="; ".join(broken))
         if interrupted:
             warnings.warn(
-                f"optimal: interrupted after {len(history)} iterations; the plan is the best "
-                f"iterate so far ({status})",
+                f"optimal: interrupted after {len(run.history)} iterations; the plan is the "
+                f"best iterate so far ({status})",
                 FlexarmWarning,
                 stacklevel=2,
             )
         if broken:
             violated = "; ".join(broken)
+            hint = "more --maxiter, a looser --max-residual or --peak-speed, or no --rest"
+            if suggested is not None:
+                hint = (
+                    f"the tightest bound at which a plan met every other constraint was "
+                    f"{math.degrees(suggested):.4g} deg/s: try --peak-speed "
+                    f"{math.ceil(math.degrees(suggested) * 10) / 10:g}"
+                )
             warnings.warn(
                 f"optimal: no start found a plan that meets its constraints; the best one breaks "
-                f"{violated}. It is not a solution: a looser --peak-speed, or no --rest",
+                f"{violated}. It is not a solution: {hint}",
                 FlexarmWarning,
                 stacklevel=2,
             )
         return OptimalPlan(
             plan_cfg, best.coefficients, result, best.objective, best.violation, bound, rest,
-            objective, sh.knots, outcomes, history, table, wall, sh.runs - runs0,
-            sh.sim_time - sim0, status, "; ".join(broken), interrupted,
+            objective, sh.knots, outcomes, run.history, table, wall, sh.runs - run.runs0,
+            sh.sim_time - sim0, status, "; ".join(broken), interrupted, max_residual, suggested,
         )  # fmt: skip
     finally:
         if own:
@@ -953,13 +1162,17 @@ def pareto(
     threads: int | None = None,
     progress: Report | None = None,
     strategies: Sequence[str] | None = None,
+    max_residual: float | None = DEFAULT_MAX_RESIDUAL,
 ) -> Pareto:
     """The optimal plan at each peak-speed bound, and every greedy strategy on the same axes.
 
-    Bounds [deg/s], default :data:`PARETO_FACTORS` times the pseudo-inverse's peak; each plan
-    starts from zero, from ``weighted`` and from the tighter neighbouring bound's plan (feasible
-    for it, so the front does not rise as the bound loosens).  The
-    greedy strategies are :func:`flexarm.studies.common.run_strategies`'s.
+    Bounds [deg/s], default :data:`PARETO_FACTORS` times the pseudo-inverse's peak.  The
+    path is :func:`optimise`'s continuation: the problem without a bound first (from zero and
+    from ``weighted``), then each bound from the loosest to the tightest, warm-started from
+    the previous plan.  A plan feasible for a bound is feasible for every looser one, so each
+    point is the better of its own plan and the tighter bounds' feasible plans: the front
+    never rises as the bound loosens (``plan_bound_deg_s`` names the bound a point's plan was
+    found at).  The greedy strategies are :func:`flexarm.studies.common.run_strategies`'s.
     """
     from flexarm.studies.common import run_strategies, table
 
@@ -969,7 +1182,7 @@ def pareto(
         results, walls, _ = run_strategies(cfg, strategies)
     results.pop("planned", None)  # with no coefficients: the pseudo-inverse again
     greedy_df = table(results, walls)
-    plans: dict[float, OptimalPlan] = {}
+    found: dict[float, OptimalPlan] = {}
     with Shooter(cfg, knots, threads, rms=True) as sh:
         peak0 = math.degrees(sh.reference.peak)
         bs = sorted(bounds if bounds is not None else [f * peak0 for f in PARETO_FACTORS])
@@ -978,22 +1191,38 @@ def pareto(
         }
         if len(greedy) < 2:
             greedy = _greedy(cfg, ("pseudoinverse", "weighted"))
-        warm: FloatArray | None = None
-        for b in bs:  # the tightest bound first: its plan is feasible for the next, looser one
-            starts: list[str | FloatArray] = ["zero", "weighted"]
-            if warm is not None:
-                starts.append(warm)
-            plan = optimise(
-                cfg, objective, b, rest, knots, starts=starts, maxiter=maxiter,
-                progress=progress, shooter=sh, greedy=greedy,
-            )  # fmt: skip
-            plans[b] = plan
-            warm = plan.coefficients
+        common: dict[str, Any] = dict(
+            rest=rest, knots=knots, progress=progress, shooter=sh, greedy=greedy,
+            max_residual=max_residual, continuation=False,
+        )  # fmt: skip
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", FlexarmWarning)  # the front's own status says
+            loose = optimise(cfg, objective, math.inf, maxiter=min(STAGE_ITER, maxiter), **common)
+            warm = loose.coefficients
+            for b in reversed(bs):  # loosest first: each plan warm-starts the next, tighter one
+                plan = optimise(
+                    cfg, objective, b, starts=[warm, "zero", "weighted"], maxiter=maxiter, **common
+                )
+                found[b] = plan
+                if plan.feasible:
+                    warm = plan.coefficients
+    plans: dict[float, OptimalPlan] = {}
+    at: dict[float, float] = {}
+    for i, b in enumerate(bs):  # tightest first: a tighter feasible plan meets this bound too
+        best, best_b = found[b], b
+        for t in bs[:i]:
+            p = found[t]
+            if p.feasible and (not best.feasible or p.objective < best.objective):
+                best, best_b = p, t
+        plans[b], at[b] = best, best_b
     rows = []
     for b in bs:
         p = plans[b]
         r = p.table.loc["optimal"].to_dict()
-        rows.append({"bound_deg_s": b, "objective": p.objective, "violation": p.violation, **r})
+        rows.append({
+            "bound_deg_s": b, "plan_bound_deg_s": at[b], "plan_status": p.status,
+            "objective": p.objective, "violation": p.violation, **r,
+        })  # fmt: skip
     df = pd.DataFrame(rows).drop(columns=["completed"])
     return Pareto(df, greedy_df, plans, _time.perf_counter() - t0)
 
@@ -1015,8 +1244,9 @@ def write_pareto(front: Pareto, out_dir: str | Path) -> list[Path]:
 def plot_pareto(front: Pareto, path: str | Path) -> Path:
     """Residual and RMS vibration against the peak joint speed, as a figure.
 
-    The optimal plans are a line over the bounds, every completed greedy strategy a labelled
-    point (those beyond three times the largest bound are listed, not drawn).
+    The feasible optimal plans are a line over the bounds (the bounds without one are listed
+    under the figure), every completed greedy strategy a labelled point (those beyond three
+    times the largest bound are listed, not drawn).
     """
     import matplotlib
 
@@ -1025,9 +1255,10 @@ def plot_pareto(front: Pareto, path: str | Path) -> Path:
 
     from flexarm.plotting import save_figure
 
-    df = front.table
+    every = front.table
+    df = every[every["plan_status"] == "feasible"]  # an infeasible plan is not a point of it
     g = front.greedy[front.greedy["completed"]]
-    xmax = 3.0 * float(df["bound_deg_s"].max())
+    xmax = 3.0 * float(every["bound_deg_s"].max())
     shown = g[g["peak_qd_deg_s"] <= xmax]
     hidden = g[g["peak_qd_deg_s"] > xmax]
     fig, axes = plt.subplots(1, 2, figsize=(12, 4.8))
@@ -1053,13 +1284,21 @@ def plot_pareto(front: Pareto, path: str | Path) -> Path:
         ax.set_yscale("log")
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=8, loc="best")
+    notes = []
     if not hidden.empty:
-        fig.text(
-            0.01, 0.01,
+        notes.append(
             "not drawn (peak speed beyond the axes): "
-            + ", ".join(f"{n} ({r['peak_qd_deg_s']:.0f} deg/s)" for n, r in hidden.iterrows()),
-            fontsize=7,
-        )  # fmt: skip
+            + ", ".join(f"{n} ({r['peak_qd_deg_s']:.0f} deg/s)" for n, r in hidden.iterrows())
+        )
+    bad = every[every["plan_status"] != "feasible"]
+    if not bad.empty:
+        notes.append(
+            "no feasible plan found at the bounds "
+            + ", ".join(f"{b:.3g}" for b in bad["bound_deg_s"])
+            + " deg/s"
+        )
+    if notes:
+        fig.text(0.01, 0.01, "; ".join(notes), fontsize=7)
     fig.suptitle("Optimal self-motion vs greedy strategies: vibration against peak joint speed")
     fig.tight_layout(rect=(0, 0.03, 1, 1))
     return save_figure(fig, Path(path))
