@@ -1148,6 +1148,15 @@ def optimal(
             help="the vibration against 8 peak-speed bounds, with every greedy strategy",
         ),
     ] = False,
+    robust: Annotated[
+        str | None,
+        typer.Option(
+            "--robust",
+            help="plan for a family of plants: KEY=REL (nominal -+ REL) or KEY=LO:HI "
+            "(factors), comma-separated, e.g. 'arm.links[2].material.E=0.05,"
+            "arm.links[2].damping_ratio=0.5:2'",
+        ),
+    ] = None,
 ) -> None:
     """The self-motion optimised over the whole motion (direct shooting, SLSQP)."""
     with _friendly_errors():
@@ -1171,6 +1180,14 @@ def optimal(
             )
         check_settings(peak_speed, w, maxiter)  # before any run: a NaN bound is not "none"
         cfg = _load(config, set_)
+        spread = None
+        if robust is not None:
+            from flexarm.studies.robust import members, parse_spread
+
+            if pareto:
+                raise InvalidConfig("--robust and --pareto do not combine yet", "robust", robust)
+            spread = parse_spread(robust)
+            members(cfg, spread)  # every key checked before any run
         t0 = time.perf_counter()
 
         def report(info: dict[str, Any]) -> None:
@@ -1210,12 +1227,44 @@ def optimal(
                 )  # fmt: skip
             console.print(tab)
         else:
-            plan = optimise(
-                cfg, objective, peak_speed, rest, knots, weights=w,  # type: ignore[arg-type]
-                maxiter=maxiter, threads=threads, progress=report, max_residual=max_residual,
-                continuation=continuation,
-            )  # fmt: skip
+            ensemble = None
+            if spread is not None:
+                from flexarm.studies.robust import optimise_robust
+
+                ensemble = optimise_robust(
+                    cfg, spread, objective, peak_speed, rest, knots, max_residual,
+                    weights=w, maxiter=maxiter, threads=threads, progress=report,
+                    continuation=continuation,
+                )  # fmt: skip
+                plan = ensemble.plan
+            else:
+                plan = optimise(
+                    cfg, objective, peak_speed, rest, knots, weights=w,  # type: ignore[arg-type]
+                    maxiter=maxiter, threads=threads, progress=report, max_residual=max_residual,
+                    continuation=continuation,
+                )  # fmt: skip
             files = write_plan(plan, out)
+            shown_after = None
+            if ensemble is not None:
+                from flexarm._io import atomic_path
+
+                with atomic_path(out / "optimal_members.csv") as tmp:
+                    ensemble.table.to_csv(tmp)
+                files.append(out / "optimal_members.csv")
+                mt = Table(title="the plan on each plant of the ensemble")
+                mt.add_column("plant", overflow="fold")
+                member_heads = (("residual_mm", "residual [mm]"), ("rms_ee_mm", "RMS [mm]"))
+                cols = [("pseudoinverse", "residual_mm", "pinv residual [mm]")]
+                cols += [("robust", k, f"robust {h}") for k, h in member_heads]
+                if ensemble.nominal is not None:
+                    cols += [("nominal", k, f"nominal plan {h}") for k, h in member_heads]
+                for _, _, h in cols:
+                    mt.add_column(escape(h), justify="right", overflow="fold")
+                for label, row in ensemble.table.iterrows():
+                    mt.add_row(
+                        escape(str(label)), *[f"{float(row[f'{n}_{k}']):.3g}" for n, k, _ in cols]
+                    )
+                shown_after = mt
             tab = Table(title=f"{Path(config).stem}: optimal {objective} vs greedy")
             tab.add_column("strategy", overflow="fold")
             for k in shown:
@@ -1230,6 +1279,8 @@ def optimal(
                     soft_wrap=True,
                     highlight=False,
                 )
+            if shown_after is not None:
+                console.print(shown_after)
             bound = "none" if plan.bound is None else f"{math.degrees(plan.bound):.4g} deg/s"
             cap = (
                 "none"

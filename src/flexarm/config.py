@@ -715,6 +715,31 @@ def unset_keys(d: Mapping[str, Any], keys: Sequence[str]) -> dict[str, Any]:
     return out
 
 
+def value_at(d: Mapping[str, Any], path: str) -> Any:
+    """The value at a dotted path of a model-file dict (``arm.links[2].material.E``).
+
+    Raises:
+        InvalidConfig: a path that does not exist (naming the first missing step and what is
+            there).
+    """
+    steps = _parse_path(path.strip(), path)
+    node: Any = d
+    for j, step in enumerate(steps):
+        here = _show_path(steps[: j + 1])
+        if isinstance(step, str) and isinstance(node, dict) and step in node:
+            node = node[step]
+        elif isinstance(step, int) and isinstance(node, list) and step < len(node):
+            node = node[step]
+        else:
+            there = (
+                f"the table holds: {', '.join(sorted(node))}"
+                if isinstance(node, dict)
+                else f"{_show_path(steps[:j]) or 'it'} is {show(node)}"
+            )
+            raise InvalidConfig(f"{path}: {here} does not exist; {there}", field=here, value=path)
+    return node
+
+
 def _refuse(override: str, here: str, reason: str) -> NoReturn:
     raise InvalidConfig(f"override {override!r}: {reason}", field=here, value=override)
 
