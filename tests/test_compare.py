@@ -168,8 +168,11 @@ def test_compare_gains_an_optimal_row_when_asked():
     cfg = flexarm.load(EXAMPLES / "paper.toml")
     cmp = compare(cfg, ["pseudoinverse", "weighted"], optimal=True)
     df = cmp.table
-    assert list(df.index) == ["pseudoinverse", "weighted", "optimal"]
+    assert list(df.index) == ["pseudoinverse", "weighted", "optimal", "plan_feedback"]
     assert df.loc["optimal", "status"] == "completed"
+    # on the plant the plan was made for, the feedback leaves the plan as it is
+    for key in ("residual_mm", "rms_ee_mm"):
+        assert df.loc["plan_feedback", key] == pytest.approx(df.loc["optimal", key], rel=1e-4)
     assert df.loc["optimal", "residual_mm"] < 0.05 * df.loc["pseudoinverse", "residual_mm"]
     assert df.loc["optimal", "peak_qd_deg_s"] <= df.loc["pseudoinverse", "peak_qd_deg_s"] * 1.001
     assert any("`optimal`" in s and "residual" in s for s in cmp.findings)

@@ -1148,6 +1148,14 @@ def optimal(
             help="the vibration against 8 peak-speed bounds, with every greedy strategy",
         ),
     ] = False,
+    feedback: Annotated[
+        bool,
+        typer.Option(
+            "--feedback",
+            help="also write optimal_feedback.toml: the plan with vibration feedback on the "
+            "deviation from it (strategy plan_feedback)",
+        ),
+    ] = False,
     robust: Annotated[
         str | None,
         typer.Option(
@@ -1244,6 +1252,14 @@ def optimal(
                     continuation=continuation,
                 )  # fmt: skip
             files = write_plan(plan, out)
+            if feedback:
+                from flexarm._io import atomic_write_text
+                from flexarm.config import dumps
+                from flexarm.studies.optimal import with_feedback
+
+                files.append(
+                    atomic_write_text(out / "optimal_feedback.toml", dumps(with_feedback(plan)))
+                )
             shown_after = None
             if ensemble is not None:
                 from flexarm._io import atomic_path

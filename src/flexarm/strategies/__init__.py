@@ -3,6 +3,7 @@
 from flexarm.strategies import damped as _damped  # noqa: F401  (registers 'damped_vibration')
 from flexarm.strategies import gradient as _gradient  # noqa: F401  (gradient strategies)
 from flexarm.strategies import paper as _paper  # noqa: F401  (registers the paper's strategies)
+from flexarm.strategies import plan_feedback as _plan_feedback  # noqa: F401  (registers it)
 from flexarm.strategies import planned as _planned  # noqa: F401  (registers 'planned')
 from flexarm.strategies import priority as _priority  # noqa: F401  (registers 'task_priority')
 from flexarm.strategies import qp as _qp  # noqa: F401  (registers 'qp')

@@ -74,8 +74,8 @@ MEANING: dict[str, str] = {
 
 
 #: Registered strategies left out of the default list: ``planned`` needs the coefficients of
-#: ``flexarm optimal`` (with none it is the pseudo-inverse again).
-NOT_BY_DEFAULT: tuple[str, ...] = ("planned",)
+#: ``flexarm optimal`` (with none it is the pseudo-inverse again), ``plan_feedback`` a plan too.
+NOT_BY_DEFAULT: tuple[str, ...] = ("planned", "plan_feedback")
 
 
 def default_strategies() -> list[str]:

@@ -253,7 +253,8 @@ def compare(
         save_results: also write each run's NetCDF (``<strategy>.nc``).
         optimal: add a row ``optimal``: the self-motion optimised over the whole motion
             (:func:`flexarm.studies.optimal.optimise`, residual objective, the pseudo-inverse's peak
-            joint speed as the bound, the joints at rest at the end).
+            joint speed as the bound, the joints at rest at the end), and ``plan_feedback``: the
+            plan with vibration feedback on the deviation from it (on this plant, the plan).
         replay: add the columns ``replay_open_mm`` and ``replay_closed_mm``: the largest
             distance [mm] of the actual end-effector from the plan when each run's torques
             of eq. (10) drive the full plant, open loop and with the default joint servo
@@ -265,7 +266,8 @@ def compare(
     results, walls, skipped = run_strategies(cfg, strategies, overrides, progress)
     if optimal:
         from flexarm.config import apply_overrides, from_dict, to_dict
-        from flexarm.studies.optimal import optimise
+        from flexarm.runner import run_config
+        from flexarm.studies.optimal import optimise, with_feedback
 
         base = from_dict(apply_overrides(to_dict(cfg), list(overrides)), source=cfg.source)
         cb = progress("optimal") if progress else None
@@ -277,6 +279,12 @@ def compare(
             cb(1.0)
         results["optimal"] = plan.result
         walls["optimal"] = time.perf_counter() - t0
+        # the plan with vibration feedback on the deviation from it: on this plant, the plan
+        t0 = time.perf_counter()
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", FlexarmWarning)
+            results["plan_feedback"] = run_config(with_feedback(plan), case_label="plan_feedback")
+        walls["plan_feedback"] = time.perf_counter() - t0
     df = table(results, walls)
     if replay:
         df = add_replay(df, results, progress)

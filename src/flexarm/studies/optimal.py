@@ -1106,6 +1106,30 @@ def optimise(
             sh.close()
 
 
+def with_feedback(plan: OptimalPlan, xi_fb: float = 2.0, lam: float = 0.02) -> Config:
+    """The plan as strategy ``plan_feedback``: its self-motion plus feedback on the deviation.
+
+    The reference is the plan's own run (its flexural rates at every sample), so on the plant
+    the plan was made for the feedback stays at zero (:mod:`flexarm.strategies.plan_feedback`).
+    Put the result on another plant with :func:`flexarm.config.apply_overrides` (or ``--set``).
+    """
+    table = to_dict(plan.config)["strategy"]
+    phid = np.asarray(plan.result["phid"], dtype=float)
+    dt = float(plan.result.time[1] - plan.result.time[0]) if plan.result.time.size > 1 else 0.0
+    strat = {
+        "name": "plan_feedback",
+        "coefficients": table.get("coefficients", []),
+        "horizon": table.get("horizon", 0.0),
+        "xi_fb": float(xi_fb),
+        "lam": float(lam),
+        "ref_dt": dt,
+        "ref_dd": [float(v) for v in phid.ravel()],
+    }
+    if table.get("basis"):
+        strat["basis"] = table["basis"]
+    return _with_strategy(plan.config, strat)
+
+
 def write_plan(plan: OptimalPlan, out_dir: str | Path, figures: bool = True) -> list[Path]:
     """Write the plan's files into ``out_dir``.
 
@@ -1318,5 +1342,6 @@ __all__ = [
     "pareto",
     "plot_pareto",
     "write_pareto",
+    "with_feedback",
     "write_plan",
 ]

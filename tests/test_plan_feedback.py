@@ -1,0 +1,100 @@
+"""``plan_feedback``: a plan's self-motion with vibration feedback on the deviation from it."""
+
+from __future__ import annotations
+
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import flexarm
+from flexarm.config import apply_overrides, from_dict, to_dict
+from flexarm.exceptions import InvalidConfig
+from flexarm.runner import run_config
+from flexarm.strategies import make
+from flexarm.studies.common import row_of, strategy_config
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+#: The plant the plan was not made for: the flexible link 5 % softer, its damping doubled.
+PERTURBED = ["arm.links[2].material.E=6.745e10", "arm.links[2].damping_ratio=0.01"]
+
+
+def on(cfg: flexarm.Config, overrides: list[str]) -> flexarm.Config:
+    return from_dict(apply_overrides(to_dict(cfg), overrides))
+
+
+def run(cfg: flexarm.Config) -> flexarm.Result:
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", flexarm.FlexarmWarning)
+        return run_config(cfg)
+
+
+@pytest.fixture(scope="module")
+def plan():
+    from flexarm.studies.optimal import optimise
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", flexarm.FlexarmWarning)
+        return optimise(flexarm.load(EXAMPLES / "paper.toml"), "residual", None, True)
+
+
+@pytest.mark.slow
+def test_on_the_plants_own_arm_plan_feedback_is_the_plan(plan):
+    """The deviation from the plan's modal rates is the schemes' rounding: the feedback does
+    nothing, and the run is the open-loop plan's (no worse on the nominal plant); after the
+    motion the settle term stops the plan's 1e-4 deg/s remainder (2e-8 rad by the end)."""
+    from flexarm.studies.optimal import with_feedback
+
+    fb = run(with_feedback(plan))
+    np.testing.assert_allclose(fb["q"], plan.result["q"], rtol=0, atol=1e-7)
+    np.testing.assert_allclose(fb["phi"], plan.result["phi"], rtol=0, atol=1e-9)
+    assert float(np.max(fb["feedback_norm"])) < 1e-5 * float(np.max(fb["eps1_norm"]))
+    a, b = row_of(fb, 0), row_of(plan.result, 0)
+    assert a["residual_mm"] <= b["residual_mm"] * (1 + 1e-6)
+
+
+@pytest.mark.slow
+def test_on_a_perturbed_plant_the_feedback_keeps_the_residual_small(plan):
+    """EI -5 %, damping x2: the open-loop plan leaves 174 % of the pseudo-inverse's residual on
+    that plant; with the feedback 9.6 % (measured), at most 10 % here."""
+    from flexarm.studies.optimal import with_feedback
+
+    cfg = flexarm.load(EXAMPLES / "paper.toml")
+    pinv = row_of(run(on(strategy_config(cfg, "pseudoinverse"), PERTURBED)), 0)
+    open_loop = row_of(run(on(plan.config, PERTURBED)), 0)
+    fed = row_of(run(on(with_feedback(plan), PERTURBED)), 0)
+    assert fed["status"] == "completed"
+    assert open_loop["residual_mm"] > pinv["residual_mm"]  # the plan is detuned
+    assert fed["residual_mm"] <= 0.10 * pinv["residual_mm"]
+    assert fed["residual_mm"] < 0.2 * open_loop["residual_mm"]
+
+
+@pytest.mark.parametrize(
+    ("params", "fragment"),
+    [
+        ({"lam": 0.0}, "lam"),
+        ({"ref_dd": [0.1, float("nan")], "ref_dt": 1e-3}, "ref_dd"),
+        ({"ref_dd": [0.1, 0.2]}, "ref_dt must be > 0"),
+        ({"xi_fb": -1.0}, "xi_fb"),
+        ({"coefficients": [1.0] * 6}, "horizon"),
+    ],
+)
+def test_bad_plan_feedback_parameters_name_the_field(params, fragment):
+    with pytest.raises(InvalidConfig) as e:
+        make("plan_feedback", params)
+    assert fragment in str(e.value)
+
+
+def test_reference_rows_must_match_the_modes():
+    s = make("plan_feedback", {"ref_dd": [0.1, 0.2, 0.3], "ref_dt": 1e-3})
+    with pytest.raises(InvalidConfig, match="rows of n_F = 2"):
+        s.bind(3, 2)
+
+
+def test_the_reference_is_linear_between_rows_and_held_after_the_last():
+    s = make("plan_feedback", {"ref_dd": [0.0, 1.0, 2.0, 3.0, 4.0, 5.0], "ref_dt": 0.5})
+    np.testing.assert_allclose(s.reference(0.0, 2), [0.0, 1.0])
+    np.testing.assert_allclose(s.reference(0.25, 2), [1.0, 2.0])
+    np.testing.assert_allclose(s.reference(1.0, 2), [4.0, 5.0])
+    np.testing.assert_allclose(s.reference(7.0, 2), [4.0, 5.0])
