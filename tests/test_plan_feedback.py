@@ -57,7 +57,7 @@ def test_on_the_plants_own_arm_plan_feedback_is_the_plan(plan):
 @pytest.mark.slow
 def test_on_a_perturbed_plant_the_feedback_keeps_the_residual_small(plan):
     """EI -5 %, damping x2: the open-loop plan leaves 174 % of the pseudo-inverse's residual on
-    that plant; with the feedback 9.6 % (measured), at most 10 % here."""
+    that plant; with the feedback 9.5 % (measured), at most 10 % here."""
     from flexarm.studies.optimal import with_feedback
 
     cfg = flexarm.load(EXAMPLES / "paper.toml")

@@ -458,13 +458,20 @@ def test_the_report_opens_with_the_verdict(report):
 
 @pytest.mark.slow
 def test_the_verdict_on_the_whole_paper_run(tmp_path):
-    """The whole motion: Cases 2 and 3 diverge; the recommendation carries its torque caveat."""
+    """The whole motion: Cases 2 and 3 diverge; the answer is the optimal plan, beside the ZVD
+    shaper and on the Pareto figure, and the recommendation carries its torque caveat."""
     outcome = reproduce(tmp_path / "p", studies=False, animation=False)
-    v = _verdict(outcome.report.read_text())
+    text = outcome.report.read_text()
+    v = _verdict(text)
     assert "| Case 2: vibration only completes the motion | **no**: diverged at" in v
-    assert "Of the runs below, use `flexarm: weighted` on this arm" in v
+    assert "Of the runs below, use `flexarm: optimal plan` on this arm" in v
     assert "times Case 1's peak joint torque" in v  # the caveat beside the claim
+    assert "--robust" in v and "plan_feedback" in v  # a plan's caveat: it is feed-forward
     assert "Case 1's joints still turn at" in v
+    assert set(outcome.results) >= {"ZVD shaper", "flexarm: optimal plan"}
+    assert outcome.results["flexarm: optimal plan"].attrs["plan_status"] == "feasible"
+    assert "figures/pareto.png" in text and (tmp_path / "p" / "pareto.csv").is_file()
+    assert "[30 values]" in text  # the plan's coefficients, not 30 numbers in a cell
 
 
 def test_the_report_claims_no_more_than_its_numbers(report):

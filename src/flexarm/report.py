@@ -219,6 +219,11 @@ def _parameters_table(results: Mapping[str, Result], summaries: Mapping[str, Any
     for label in results:
         run = summaries[label]["run"]
         params = run.get("strategy_params", {})
+        if isinstance(params, dict):  # a long list (a plan's coefficients) as its size
+            params = {
+                k: f"[{len(v)} values]" if isinstance(v, list) and len(v) > 6 else v
+                for k, v in params.items()
+            }
         params_txt = json.dumps(params, sort_keys=True) if not isinstance(params, str) else params
         rows.append(
             [

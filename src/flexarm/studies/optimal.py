@@ -1266,7 +1266,7 @@ def write_pareto(front: Pareto, out_dir: str | Path) -> list[Path]:
 
 
 def plot_pareto(front: Pareto, path: str | Path) -> Path:
-    """Residual and RMS vibration against the peak joint speed, as a figure.
+    """Residual and RMS vibration, and the peak torque, against the peak joint speed.
 
     The feasible optimal plans are a line over the bounds (the bounds without one are listed
     under the figure), every completed greedy strategy a labelled point (those beyond three
@@ -1285,10 +1285,11 @@ def plot_pareto(front: Pareto, path: str | Path) -> Path:
     xmax = 3.0 * float(every["bound_deg_s"].max())
     shown = g[g["peak_qd_deg_s"] <= xmax]
     hidden = g[g["peak_qd_deg_s"] > xmax]
-    fig, axes = plt.subplots(1, 2, figsize=(12, 4.8))
+    fig, axes = plt.subplots(1, 3, figsize=(16, 4.8))
     panels = (
         ("residual_mm", "residual after the motion [mm]"),
         ("rms_ee_mm", "RMS EE vibration over the run [mm]"),
+        ("peak_tau_Nm", "peak joint torque [N m]"),
     )
     for ax, (key, label) in zip(axes, panels, strict=True):
         ax.plot(df["peak_qd_deg_s"], df[key], "o-", color="C3", label="optimal (bound met)")
@@ -1305,7 +1306,7 @@ def plot_pareto(front: Pareto, path: str | Path) -> Path:
             )  # fmt: skip
         ax.set_xlabel("peak joint speed [deg/s]")
         ax.set_ylabel(label)
-        ax.set_yscale("log")
+        ax.set_yscale("log" if key != "peak_tau_Nm" else "linear")
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=8, loc="best")
     notes = []
@@ -1323,7 +1324,9 @@ def plot_pareto(front: Pareto, path: str | Path) -> Path:
         )
     if notes:
         fig.text(0.01, 0.01, "; ".join(notes), fontsize=7)
-    fig.suptitle("Optimal self-motion vs greedy strategies: vibration against peak joint speed")
+    fig.suptitle(
+        "Optimal self-motion vs greedy strategies: vibration and torque against peak joint speed"
+    )
     fig.tight_layout(rect=(0, 0.03, 1, 1))
     return save_figure(fig, Path(path))
 

@@ -68,6 +68,15 @@ BEST_CASE = Case("flexarm_weighted", "flexarm: weighted", "weighted")
 #: The rows of the report's main table: the paper's three cases, then flexarm's.
 CASES: tuple[Case, ...] = (*PAPER_CASES, BEST_CASE)
 
+#: The answer beside them (when the run covers the motion and a second after it): the best
+#: greedy strategy on residual, an input shaper, and flexarm's planned self-motion.
+SHAPER_CASE = Case("zvd_shaper", "ZVD shaper", "zvd_shaper")
+OPTIMAL_CASE = Case("flexarm_optimal", "flexarm: optimal plan", "planned")
+ANSWER_CASES: tuple[Case, ...] = (SHAPER_CASE, OPTIMAL_CASE)
+
+#: The Pareto figure's peak-speed bounds, as multiples of Case 1's peak.
+ANSWER_BOUNDS = (0.8, 0.9, 1.0)
+
 #: Case 3 with a MATLAB-style pseudo-inverse (relative cut-off max(size) eps |X|, no floor).
 MATLAB_CASE = Case(
     "case3_matlab_pinv",
@@ -335,7 +344,13 @@ def verdict(cfg: Config, results: Mapping[str, Result]) -> str:
                 f"| {row_label} completes the motion | **no**: {row['status']} | see "
                 "the case's section below |"
             )
-    done = {k: r for k, r in rows.items() if r["completed"] and math.isfinite(r["residual_mm"])}
+    done = {
+        k: r
+        for k, r in rows.items()
+        if r["completed"]
+        and math.isfinite(r["residual_mm"])
+        and results[k].attrs.get("plan_status") != "infeasible"  # never an infeasible plan
+    }
     ref = rows.get(PAPER_CASES[0].label)
     text = "\n".join(lines)
     if not done:
@@ -363,6 +378,14 @@ def verdict(cfg: Config, results: Mapping[str, Result]) -> str:
             "every strategy, the input shapers included, and `flexarm optimal` plans the "
             "self-motion over the whole motion)."
         )
+        if results[best_label].attrs.get("plan_status"):
+            text += (
+                " A plan is feed-forward for this plant: on a plant it was not made for "
+                "(another stiffness or damping) it leaves more, which `flexarm optimal "
+                "--robust` (one plan for a family of plants) and the strategy `plan_feedback` "
+                "(the plan with vibration feedback) address; docs/optimal.md gives their "
+                "measured figures."
+            )
     if ref is not None and ref["completed"] and ref["qd_after_1s_deg_s"] > 1.0:
         text += (
             f"\n\nCase 1's joints still turn at {_fmt(ref['qd_after_1s_deg_s'])} deg/s one "
@@ -853,6 +876,7 @@ def reproduce(
     studies: bool = True,
     animation: bool = True,
     progress: ProgressFactory | None = None,
+    answer: bool = True,
 ) -> ReproduceOutput:
     """Run the paper's three cases and the studies; write results, figures and report.md.
 
@@ -868,6 +892,10 @@ def reproduce(
         studies: also run the sensitivity sweep, the MATLAB-pinv and five-joint comparisons.
         animation: write GIF animations.
         progress: ``progress(label)`` returns a callback taking the completed fraction.
+        answer: also run the ZVD shaper and ``flexarm optimal``'s plans (the residual at
+            :data:`ANSWER_BOUNDS` times Case 1's peak joint speed, the joints at rest), beside
+            the cases and on one Pareto figure; only when the run covers the motion and one
+            second after it.
 
     Returns:
         A :class:`ReproduceOutput`.  Diverged runs are results too: their files, figures
@@ -909,6 +937,28 @@ def reproduce(
         for name in ("vibration", "vibration_mobility"):
             case = Case(f"five_joint_{name}", f"five-joint arm, {name}", name)
             five_runs[name] = run_case(five_cfg, case, progress, extra)
+    # -- the answer: the best greedy shaper and the planned self-motion, on one Pareto figure ---
+    front = None
+    c1 = results[PAPER_CASES[0].label]
+    covered = c1.time.size > 0 and float(c1.time[-1]) >= c1.motion_end + 1.0 - 1e-9
+    if answer and covered:
+        from flexarm.studies.optimal import pareto
+
+        results[SHAPER_CASE.label] = _run(
+            case_config(cfg, SHAPER_CASE, extra), SHAPER_CASE.label, progress
+        )
+        done = _steps(progress, OPTIMAL_CASE.label, 1)
+        base = case_config(cfg, CASES[0], extra)
+        peak = float(np.degrees(np.abs(np.asarray(c1["qd"], dtype=float)).max()))
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", FlexarmWarning)
+            front = pareto(
+                base, bounds=[f * peak for f in ANSWER_BOUNDS],
+                strategies=[c.strategy for c in (*CASES, SHAPER_CASE)] + ["zv_shaper"],
+            )  # fmt: skip
+        done()
+        results[OPTIMAL_CASE.label] = front.plans[max(front.plans)].result
+        saved += [(c.key, results[c.label], True) for c in ANSWER_CASES]
     lap("simulations")
 
     # -- derived outputs, summaries, NetCDF / CSV / JSON files ---------------------------------
@@ -927,6 +977,7 @@ def reproduce(
         lap("files")
         result_step()
     sums = {c.label: summaries[c.key] for c in CASES}
+    sums.update({c.label: summaries[c.key] for c in ANSWER_CASES if c.label in results})
     matlab = None if matlab_run is None else (matlab_run, summaries[MATLAB_CASE.key])
     five = {name: summaries[f"five_joint_{name}"] for name in five_runs} if studies else None
 
@@ -945,7 +996,7 @@ def reproduce(
     # save_standard_figures: eight multi-case figures and two per case, one step each; the
     # sensitivity figure; the MATLAB-pinv and the five-joint figures
     n_figs = 8 + 2 * len(results) + any(r["parameter"] == "xi_c" for r in sens or [])
-    n_figs += (matlab_run is not None) + bool(five_runs)
+    n_figs += (matlab_run is not None) + bool(five_runs) + (front is not None)
     figure_step = _steps(progress, "Figures", n_figs)
     figures = save_standard_figures(results, figdir, gif=False, progress=lambda _: figure_step())
     extra_figs: dict[str, Path] = {}
@@ -996,6 +1047,15 @@ def reproduce(
             )
             done()
         lap("gifs")
+    if front is not None:
+        from flexarm.studies.optimal import plot_pareto
+
+        extra_figs["Pareto: vibration and torque against peak joint speed"] = plot_pareto(
+            front, figdir / "pareto.png"
+        )
+        with atomic_path(out / "pareto.csv") as tmp:
+            front.table.to_csv(tmp, index=False)
+        files["pareto"] = [out / "pareto.csv"]
     figures.update(extra_figs)
 
     # -- report --------------------------------------------------------------------------------
@@ -1026,7 +1086,9 @@ def reproduce(
     summary = atomic_write_text(out / "summary.json", summary_to_json(all_sums))
     lap("report")
     # files in the study's order: cases, MATLAB case, sweep, five-joint arm, figures, report
-    order = [c.key for c in CASES] + (
+    order = [c.key for c in CASES] + [c.key for c in ANSWER_CASES if c.label in results]
+    order += ["pareto"] if front is not None else []
+    order += (
         [MATLAB_CASE.key, "sensitivity", *(f"five_joint_{n}" for n in five_runs)] if studies else []
     )
     listed = [p for key in order for p in files[key]]
