@@ -144,6 +144,8 @@ def test_cli_compare_writes_table_report_and_figure(tmp_path):
     assert list(df.index) == ["pseudoinverse", "weighted"]
     md = (out / "compare.md").read_text()
     assert "## Findings" in md and "`weighted`" in md
+    # the optimal rows are on by default, and left out with the reason when they cannot be
+    assert "No `optimal` row: the runs end before one second after the motion" in md
 
 
 def test_cli_compare_unknown_strategy_is_an_input_error(tmp_path):

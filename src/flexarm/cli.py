@@ -892,8 +892,11 @@ def compare(
     results: Annotated[bool, typer.Option(help="also write each run's NetCDF")] = False,
     optimal: Annotated[
         bool,
-        typer.Option(help="add a row 'optimal': the self-motion optimised over the motion"),
-    ] = False,
+        typer.Option(
+            help="add the rows 'optimal' (the self-motion optimised over the motion) and "
+            "'plan_feedback' (about 7 s on the paper's arm)"
+        ),
+    ] = True,
     replay: Annotated[
         bool,
         typer.Option(

@@ -29,7 +29,7 @@ import numpy as np
 import pandas as pd
 
 from flexarm._io import atomic_path, atomic_write_text
-from flexarm.exceptions import FlexarmWarning
+from flexarm.exceptions import FlexarmWarning, InvalidConfig
 from flexarm.results import Result
 from flexarm.spec import Config
 from flexarm.studies.common import (
@@ -264,6 +264,17 @@ def compare(
         A :class:`Comparison`.
     """
     results, walls, skipped = run_strategies(cfg, strategies, overrides, progress)
+    not_planned = ""
+    if optimal:
+        ref = next(iter(results.values()), None)
+        if ref is None or not (
+            ref.time.size and float(ref.time[-1]) >= ref.motion_end + 1.0 - 1e-9
+        ):
+            not_planned = (
+                "No `optimal` row: the runs end before one second after the motion, which the "
+                "plan's rest and residual need."
+            )
+            optimal = False
     if optimal:
         from flexarm.config import apply_overrides, from_dict, to_dict
         from flexarm.runner import run_config
@@ -272,23 +283,30 @@ def compare(
         base = from_dict(apply_overrides(to_dict(cfg), list(overrides)), source=cfg.source)
         cb = progress("optimal") if progress else None
         t0 = time.perf_counter()
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", FlexarmWarning)
-            plan = optimise(base, rest=True)
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", FlexarmWarning)
+                plan = optimise(base, rest=True)
+        except InvalidConfig as e:  # no self-motion to plan on this arm or task: say why
+            plan = None
+            not_planned = f"No `optimal` row: {e}."
         if cb is not None:
             cb(1.0)
-        results["optimal"] = plan.result
-        walls["optimal"] = time.perf_counter() - t0
-        # the plan with vibration feedback on the deviation from it: on this plant, the plan
-        t0 = time.perf_counter()
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", FlexarmWarning)
-            results["plan_feedback"] = run_config(with_feedback(plan), case_label="plan_feedback")
-        walls["plan_feedback"] = time.perf_counter() - t0
+        if plan is not None:
+            results["optimal"] = plan.result
+            walls["optimal"] = time.perf_counter() - t0
+            # the plan with vibration feedback on the deviation from it: here, the plan
+            t0 = time.perf_counter()
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", FlexarmWarning)
+                results["plan_feedback"] = run_config(
+                    with_feedback(plan), case_label="plan_feedback"
+                )
+            walls["plan_feedback"] = time.perf_counter() - t0
     df = table(results, walls)
     if replay:
         df = add_replay(df, results, progress)
-    findings = verdict(df)
+    findings = verdict(df) + ([not_planned] if not_planned else [])
     files: list[Path] = []
     if out_dir is not None:
         from flexarm.plotting import plot_comparison, save_figure
