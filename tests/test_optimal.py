@@ -444,3 +444,22 @@ def test_a_gradient_batch_reuses_the_shared_prefix_bit_for_bit(example):
                 assert (a.ok, a.res2, a.rms2, a.peak) == (b.ok, b.res2, b.rms2, b.peak)
                 for x, y in ((a.windows, b.windows), (a.rest, b.rest), (a.limits, b.limits)):
                     np.testing.assert_array_equal(x, y)
+
+
+@pytest.mark.slow
+def test_a_torque_weight_trades_vibration_for_torque():
+    """rms with a torque weight: the plan's mean square joint torque falls, its RMS vibration
+    rises (measured at K = 30, 58 deg/s: 47.5 / 19.3 / 11.3 N m peak for weights 0 / 0.1 /
+    0.5, at 0.545 / 0.723 / 0.812 mm RMS)."""
+    from flexarm.studies.optimal import Shooter, optimise
+
+    cfg = flexarm.load(EXAMPLES / "paper.toml")
+    kw: dict[str, Any] = dict(knots=8, maxiter=15, max_residual=None, starts=("zero",))
+    plans = [optimise(cfg, "rms", math.inf, True, torque_weight=w, **kw) for w in (0.0, 1.0)]
+    with Shooter(cfg, 8, threads=2) as sh:
+        sh.measure_torque()
+        ev = sh.evaluate([p.coefficients for p in plans])
+    assert ev[1].tau2 < 0.8 * ev[0].tau2
+    assert ev[1].rms2 > ev[0].rms2
+    with pytest.raises(flexarm.InvalidConfig, match="--torque-weight"):
+        optimise(cfg, "rms", math.inf, torque_weight=-1.0)

@@ -1132,6 +1132,14 @@ def optimal(
             "(inf: no cap)",
         ),
     ] = 0.01,
+    torque_weight: Annotated[
+        float,
+        typer.Option(
+            "--torque-weight",
+            help="weight of the mean square joint torque (over the pseudo-inverse's) in the "
+            "objective (0: torque not weighed)",
+        ),
+    ] = 0.0,
     continuation: Annotated[
         bool,
         typer.Option(
@@ -1245,14 +1253,14 @@ def optimal(
                 ensemble = optimise_robust(
                     cfg, spread, objective, peak_speed, rest, knots, max_residual,
                     weights=w, maxiter=maxiter, threads=threads, progress=report,
-                    continuation=continuation,
+                    continuation=continuation, torque_weight=torque_weight,
                 )  # fmt: skip
                 plan = ensemble.plan
             else:
                 plan = optimise(
                     cfg, objective, peak_speed, rest, knots, weights=w,  # type: ignore[arg-type]
                     maxiter=maxiter, threads=threads, progress=report, max_residual=max_residual,
-                    continuation=continuation,
+                    continuation=continuation, torque_weight=torque_weight,
                 )  # fmt: skip
             files = write_plan(plan, out)
             if feedback:

@@ -144,6 +144,8 @@ class Evaluation:
         windows: each window's largest joint speed [rad/s].
         rest: the self-motion velocity ``B(q)^T q'`` just after the motion [rad/s].
         limits: the normalised joint-limit constraints (>= 0 when met).
+        tau2: the mean square joint torque over the motion, ``sum_j tau_j^2`` [N^2 m^2]
+            (NaN: not computed, :meth:`Shooter.measure_torque`).
     """
 
     ok: bool
@@ -154,6 +156,7 @@ class Evaluation:
     windows: FloatArray
     rest: FloatArray
     limits: FloatArray
+    tau2: float = math.nan
 
 
 def _window_max(a: FloatArray, w: int) -> FloatArray:
@@ -249,6 +252,7 @@ class Shooter:
         self.window = max(1, int(round(WINDOW / self.dt)))
         self.rms_rows = np.arange(0, self.k_end + 1, max(1, int(round(RMS_STEP / self.dt))))
         self.want_rms = rms
+        self.want_tau = False
         self.limits = cfg.limits
         self.lim = cfg.limits.vectors(self.n_q)
         self.threads = max(1, threads if threads is not None else (os.cpu_count() or 1))
@@ -261,6 +265,10 @@ class Shooter:
     def close(self) -> None:
         """Stop the worker threads."""
         self._pool.shutdown(wait=True)
+
+    def measure_torque(self) -> None:
+        """From now on, measure every run's mean square joint torque (``Evaluation.tau2``)."""
+        self.want_tau = True
 
     def __enter__(self) -> Shooter:
         return self
@@ -325,6 +333,7 @@ class Shooter:
         rms2 = math.nan
         if self.want_rms:
             rms2 = self._rms2(ws, rows)
+        tau2 = self._tau2(ws, rows) if self.want_tau else math.nan
         aqd = np.abs(QD[:rows])
         speed = aqd.max(axis=1)
         windows = _window_max(speed, self.window)
@@ -333,7 +342,7 @@ class Shooter:
         if not ok:  # a diverged run: mark every constraint violated, the objective large
             res2, rms2 = 1e6 * max(res2, 1e-12), 1e6
             windows = np.full(-(-T // self.window), 1e3)
-        return Evaluation(ok, res2, locked, rms2, float(speed.max()), windows, rest, lim)
+        return Evaluation(ok, res2, locked, rms2, float(speed.max()), windows, rest, lim, tau2)
 
     def _rest(self, model: Any, q: FloatArray, qd: FloatArray) -> FloatArray:
         """The self-motion velocity ``B(q)^T q'`` at a state, in ``planned``'s own directions.
@@ -363,6 +372,18 @@ class Shooter:
         if n < 2 or t[-1] <= t[0]:
             return float(np.mean(ee))
         return float(np.trapezoid(ee, t) / (t[-1] - t[0]))
+
+    def _tau2(self, ws: Plan, rows: int) -> float:
+        """The mean square of ``sum_j tau_j^2`` over the motion (eq. (10), every 5 ms)."""
+        time, Q, QD, QDD, D, DD, _, _ = ws.states
+        idx = self.rms_rows[self.rms_rows < rows]
+        qdd = np.nan_to_num(QDD[idx])
+        tau = torques_at(ws.inputs.model, Q[idx], QD[idx], qdd, D[idx], DD[idx])
+        sq = np.sum(tau**2, axis=1)
+        t = time[idx]
+        if idx.shape[0] < 2 or t[-1] <= t[0]:
+            return float(np.mean(sq))
+        return float(np.trapezoid(sq, t) / (t[-1] - t[0]))
 
     def _limits(self, ws: Plan, rows: int) -> FloatArray:
         v = self.lim
@@ -455,6 +476,8 @@ class Problem:
     weights: tuple[float, float, float] = (1.0, 1.0, 1.0)
     #: cap on the locked residual R, as a fraction of the pseudo-inverse's (None: no cap)
     max_residual: float | None = None
+    #: weight of the mean square joint torque (over the pseudo-inverse's) in the objective
+    torque_weight: float = 0.0
     _cache: dict[bytes, tuple[Evaluation, FloatArray | None]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -484,6 +507,10 @@ class Problem:
         # plan's own run (optimise) simulates the rest period
         sh = self.shooter
         self.rows: int | None = min(sh.k_end + 2, sh.plan.rows) if self.rest else None
+        self.tau2_ref = 1.0
+        if self.torque_weight > 0:
+            sh.measure_torque()
+            self.tau2_ref = max(sh.evaluate([np.zeros(sh.n_c)], self.rows)[0].tau2, 1e-30)
         #: the pseudo-inverse on the problem's rows (its constraints' sizes)
         self.zero = (
             sh.reference if self.rows is None else sh.evaluate([np.zeros(sh.n_c)], self.rows)[0]
@@ -513,6 +540,8 @@ class Problem:
             f += self.w_res * ev.res2 / self.res2_ref
         if self.w_rms:
             f += self.w_rms * ev.rms2 / self.rms2_ref
+        if self.torque_weight > 0:
+            f += self.torque_weight * ev.tau2 / self.tau2_ref
         parts = [np.array([f])]
         if self.bound is not None:
             parts.append(1.0 - ev.windows / self.bound)
@@ -972,6 +1001,7 @@ def optimise(
     max_residual: float | None = DEFAULT_MAX_RESIDUAL,
     continuation: bool = True,
     restart: bool = True,
+    torque_weight: float = 0.0,
 ) -> OptimalPlan:
     """Optimise the self-motion over the whole motion (module docstring).
 
@@ -1002,6 +1032,8 @@ def optimise(
             constraint for every objective.
         continuation: solve without the bound first (above).
         restart: with continuation, also run ``starts`` at the asked bound.
+        torque_weight: adds ``torque_weight`` times the mean square joint torque over the
+            motion, over the pseudo-inverse's, to every objective (0: torque not weighed).
 
     Returns:
         The :class:`OptimalPlan`.
@@ -1010,9 +1042,10 @@ def optimise(
     from flexarm.studies.common import row_of
 
     check_settings(peak_speed, weights, maxiter, ftol)
-    if max_residual is not None:
-        from flexarm._validate import check_real
+    from flexarm._validate import check_real
 
+    check_real(torque_weight, "--torque-weight", ge=0)
+    if max_residual is not None:
         if max_residual == math.inf:
             max_residual = None
         else:
@@ -1031,7 +1064,7 @@ def optimise(
         elif math.isfinite(peak_speed):
             bound = math.radians(float(peak_speed))
         w = (float(weights[0]), float(weights[1]), float(weights[2]))
-        prob = Problem(sh, objective, bound, rest, w, max_residual)
+        prob = Problem(sh, objective, bound, rest, w, max_residual, torque_weight)
         named = [
             (st if isinstance(st, str) else f"start {k + 1}", _start_point(st, sh, greedy))
             for k, st in enumerate(starts)
@@ -1041,7 +1074,7 @@ def optimise(
         try:
             first = named
             if continuation and bound is not None:
-                loose = Problem(sh, objective, None, rest, w, max_residual)
+                loose = Problem(sh, objective, None, rest, w, max_residual, torque_weight)
                 found = _solve(run, loose, named, min(STAGE_ITER, maxiter))
                 warm = min(found, key=_rank)
                 first = [("continued", warm.coefficients)] + (named if restart else [])
@@ -1071,7 +1104,9 @@ def optimise(
         suggested = None
         if broken and bound is not None and not interrupted:
             suggested = _tightest(
-                run, lambda b: Problem(sh, objective, b, rest, w, max_residual), bound
+                run,
+                lambda b: Problem(sh, objective, b, rest, w, max_residual, torque_weight),
+                bound,
             )
         result.annotate(plan_status=status, plan_violation="; ".join(broken))
         if interrupted:

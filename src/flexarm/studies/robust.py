@@ -159,6 +159,7 @@ def _combine(evs: Sequence[Evaluation]) -> Evaluation:
         windows=np.max(np.stack([e.windows for e in evs]), axis=0),
         rest=nominal.rest,
         limits=np.concatenate([e.limits for e in evs]),
+        tau2=float(np.mean([e.tau2 for e in evs])),
     )
 
 
@@ -201,6 +202,11 @@ class Ensemble(Shooter):
         """Stop every member's threads."""
         for m in self.members:
             m.close()
+
+    def measure_torque(self) -> None:
+        """Every member measures its runs' mean square joint torque from now on."""
+        for m in self.members:
+            m.measure_torque()
 
     def _count(self, before: tuple[int, float]) -> None:
         self.runs += sum(m.runs for m in self.members) - before[0]
