@@ -405,14 +405,15 @@ def test_reproduce_api_without_studies(tmp_path):
 
 @pytest.mark.slow
 def test_reproduce_on_another_arm_says_what_its_numbers_say(tmp_path):
-    """`reproduce --config` on the four-link arm: every sentence follows that arm's run."""
+    """`reproduce --config` on the four-link arm: every sentence follows that arm's run (the
+    answer's plans are the paper run's test, test_the_verdict_on_the_whole_paper_run)."""
     import json as _json
     import re as _re
 
     from flexarm.config import load
 
     cfg = load(Path(__file__).resolve().parents[1] / "examples" / "four_link.toml")
-    outcome = reproduce(tmp_path / "four", config=cfg, studies=False, animation=False)
+    outcome = reproduce(tmp_path / "four", config=cfg, studies=False, animation=False, answer=False)
     text = outcome.report.read_text()
     # not the paper's experiment: none of its claims or numbers beside these runs
     assert "1003.6" not in text and "2.77 s" not in text

@@ -554,6 +554,12 @@ def reproduce(
         bool, typer.Option(help="sensitivity, MATLAB-pinv and five-joint studies")
     ] = True,
     animation: Annotated[bool, typer.Option(help="write GIF animations")] = True,
+    answer: Annotated[
+        bool,
+        typer.Option(
+            help="also the ZVD shaper and the optimal plans, on a Pareto figure (about 30 s)"
+        ),
+    ] = True,
 ) -> None:
     """Reproduce the paper's example (section 7): three cases, Figs. 2-8, animation, report.md."""
     with _friendly_errors():
@@ -562,7 +568,13 @@ def reproduce(
 
         with _progress() as factory:
             outcome = _reproduce(
-                out, config, t_end=t_end, studies=studies, animation=animation, progress=factory
+                out,
+                config,
+                t_end=t_end,
+                studies=studies,
+                animation=animation,
+                progress=factory,
+                answer=answer,
             )
         from flexarm.report import format_table
 
