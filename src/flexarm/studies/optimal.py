@@ -764,8 +764,8 @@ class OptimalPlan:
     interrupted: bool = False
     #: the cap on the locked residual, a fraction of the pseudo-inverse's (None: no cap)
     max_residual: float | None = None
-    #: when infeasible: the smallest peak joint speed [rad/s] of a plan found that meets
-    #: every other constraint (None: none found)
+    #: when infeasible: the tightest peak-speed bound [rad/s] at which a plan met every
+    #: constraint (:func:`_tightest`; None: none found)
     suggested_bound: float | None = None
 
     @property
