@@ -355,6 +355,7 @@ def test_a_residual_cap_must_be_positive():
         optimise(flexarm.load(EXAMPLES / "paper.toml"), "rms", math.inf, max_residual=-0.1)
 
 
+@pytest.mark.slow
 def test_an_infeasible_bound_suggests_the_tightest_bound_a_plan_met():
     """Bound 30 deg/s: the continuation towards it stops where no plan is feasible, and the
     last bound that had one is suggested; that bound, asked for, gives a feasible plan."""
