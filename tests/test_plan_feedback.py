@@ -98,3 +98,30 @@ def test_the_reference_is_linear_between_rows_and_held_after_the_last():
     np.testing.assert_allclose(s.reference(0.25, 2), [1.0, 2.0])
     np.testing.assert_allclose(s.reference(1.0, 2), [4.0, 5.0])
     np.testing.assert_allclose(s.reference(7.0, 2), [4.0, 5.0])
+
+
+@pytest.mark.slow
+def test_with_two_redundant_joints_the_feedback_keeps_the_residual_small():
+    """four_link (two self-motion directions), both flexible links' damping doubled: the
+    open-loop plan leaves 8.3 % of the pseudo-inverse's residual on that plant, the plan with
+    feedback 1.8 % (measured, K = 10); at most 10 % and below the open-loop plan here."""
+    from flexarm.studies.optimal import optimise, with_feedback
+
+    cfg = flexarm.load(EXAMPLES / "four_link.toml")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", flexarm.FlexarmWarning)
+        plan = optimise(cfg, "residual", None, True, 10)
+    assert plan.feasible, plan.violated
+    links = cfg.arm.links
+    damped = [
+        f"arm.links[{i}].damping_ratio={2 * lk.damping_ratio!r}"
+        for i, lk in enumerate(links)
+        if lk.flexible
+    ]
+    assert len(damped) == 2
+    pinv = row_of(run(on(strategy_config(cfg, "pseudoinverse"), damped)), 0)
+    open_loop = row_of(run(on(plan.config, damped)), 0)
+    fed = row_of(run(on(with_feedback(plan), damped)), 0)
+    assert fed["status"] == "completed"
+    assert fed["residual_mm"] <= 0.10 * pinv["residual_mm"]
+    assert fed["residual_mm"] < open_loop["residual_mm"]
