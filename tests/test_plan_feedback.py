@@ -57,7 +57,8 @@ def test_on_the_plants_own_arm_plan_feedback_is_the_plan(plan):
 @pytest.mark.slow
 def test_on_a_perturbed_plant_the_feedback_keeps_the_residual_small(plan):
     """EI -5 %, damping x2: the open-loop plan leaves 174 % of the pseudo-inverse's residual on
-    that plant; with the feedback 9.5 % (measured), at most 10 % here."""
+    that plant; with the feedback 5.4 % (measured), at most 10 % here, and the joints near
+    the plan's speed (58.4 against 57.8 deg/s)."""
     from flexarm.studies.optimal import with_feedback
 
     cfg = flexarm.load(EXAMPLES / "paper.toml")
@@ -68,6 +69,7 @@ def test_on_a_perturbed_plant_the_feedback_keeps_the_residual_small(plan):
     assert open_loop["residual_mm"] > pinv["residual_mm"]  # the plan is detuned
     assert fed["residual_mm"] <= 0.10 * pinv["residual_mm"]
     assert fed["residual_mm"] < 0.2 * open_loop["residual_mm"]
+    assert fed["peak_qd_deg_s"] < 1.05 * open_loop["peak_qd_deg_s"]
 
 
 @pytest.mark.parametrize(
@@ -104,7 +106,8 @@ def test_the_reference_is_linear_between_rows_and_held_after_the_last():
 def test_with_two_redundant_joints_the_feedback_keeps_the_residual_small():
     """four_link (two self-motion directions), both flexible links' damping doubled: the
     open-loop plan leaves 8.3 % of the pseudo-inverse's residual on that plant, the plan with
-    feedback 1.8 % (measured, K = 10); at most 10 % and below the open-loop plan here."""
+    feedback 1.2 % (measured, K = 10) at 54.6 deg/s peak (the plan: 52.9); at most 10 % and
+    below the open-loop plan here, the joints within 10 % of the plan's peak speed."""
     from flexarm.studies.optimal import optimise, with_feedback
 
     cfg = flexarm.load(EXAMPLES / "four_link.toml")
@@ -125,3 +128,4 @@ def test_with_two_redundant_joints_the_feedback_keeps_the_residual_small():
     assert fed["status"] == "completed"
     assert fed["residual_mm"] <= 0.10 * pinv["residual_mm"]
     assert fed["residual_mm"] < open_loop["residual_mm"]
+    assert fed["peak_qd_deg_s"] < 1.1 * open_loop["peak_qd_deg_s"]

@@ -6,7 +6,8 @@ runs the plan's self-motion and adds a greedy correction that acts only on the *
 of the modal state from the plan's::
 
     eps1 = B(q) s(t)  +  eps_fb,                      (the plan: ``planned``)
-    eps_fb = argmin || W (A eps - r) ||^2 + mu^2 || eps ||^2,
+    eps_fb = argmin || W (A eps - r) ||^2 + mu^2 || eps ||^2
+                    + w_v L^2 || N (q' - q'_plan(t) + tau eps) / tau ||^2,
     r_i = 2 xi_fb omega_i (eta'_i - eta'_plan,i(t)),   eta' = P^T M_F phi'   (eq. (11))
 
 * ``A = P^T G N`` is the vibration task's matrix (eq. (21)): a self-motion acceleration eps
@@ -20,6 +21,11 @@ of the modal state from the plan's::
   is the plan (tested).
 * ``W = diag(c_i (omega_1 / omega_i)^2)`` weights the modes by what they do at the tip, as in
   ``weighted``; ``mu = lam ||W A||`` regularises where A loses rank (the Case 2 spike).
+* The last term keeps the joints near the plan's motion: the self-motion velocity's deviation
+  from the plan's joint rates ``q'_plan`` (``ref_qd``), ``tau`` seconds ahead, weighted by
+  ``w_v`` (``L`` the arm's reach), as ``weighted`` weighs the self-motion speed.  Without it
+  (``w_v = 0``) the feedback turned the four-link arm's joints at up to 147 deg/s against the
+  plan's 52.9 (docs/optimal.md).
 
 A Python strategy (its feedback runs in the scheme's Python-driven loop over the compiled
 pieces; the feed-forward is ``planned``'s compiled kernel).  Build one from a plan with
@@ -52,9 +58,14 @@ class PlanFeedback(Strategy):
 
     Attributes:
         coefficients, horizon, basis: the plan, as strategy ``planned`` reads them.
-        xi_fb: the damping ratio the feedback adds to the deviation's modal rates (0: the plan
-            alone).
+        xi_fb: the damping ratio the feedback asks of the deviation's modal rates (0: the plan
+            alone; the tip weights and the other terms leave less of it in effect).
         lam: regularisation, relative to ``||W A||``.
+        settle: after the plan's horizon, ``-q' / settle`` brings the joints to rest [s] (0:
+            off).
+        w_v: weight of the joints' deviation from the plan's rates (0: off).
+        tau: horizon of that term [s].
+        ref_qd: the plan's joint rates on its own plant [rad/s], rows of n_R, row-major.
         ref_dt: the sampling of ``ref_dd`` [s].
         ref_dd: the plan's flexural rates on its own plant [m/s], rows of n_F, row-major.
         null_damping: null-space velocity damping time [s] (see :class:`Strategy`; 0 here).
@@ -63,11 +74,14 @@ class PlanFeedback(Strategy):
     coefficients: tuple[float, ...] = ()
     horizon: float = 0.0
     basis: tuple[float, ...] = ()
-    xi_fb: float = 2.0
+    xi_fb: float = 6.0
     lam: float = 0.02
     settle: float = 2.0
+    w_v: float = 0.001
+    tau: float = 0.5
     ref_dt: float = 0.0
     ref_dd: tuple[float, ...] = ()
+    ref_qd: tuple[float, ...] = ()
     null_damping: float = 0.0
     name: ClassVar[str] = "plan_feedback"
     description: ClassVar[str] = (
@@ -81,17 +95,21 @@ class PlanFeedback(Strategy):
         check_positive("xi_fb", self.xi_fb, allow_zero=True)
         check_positive("lam", self.lam)
         check_positive("settle", self.settle, allow_zero=True)
+        check_positive("w_v", self.w_v, allow_zero=True)
+        check_positive("tau", self.tau)
         check_positive("ref_dt", self.ref_dt, allow_zero=True)
         check_positive("null_damping", self.null_damping, allow_zero=True)
-        if not isinstance(self.ref_dd, tuple) or not all(
-            isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
-            for v in self.ref_dd
-        ):
-            raise InvalidConfig(
-                "strategy.ref_dd must be a list of finite numbers [m/s]",
-                "strategy.ref_dd",
-                type(self.ref_dd).__name__,
-            )
+        for key in ("ref_dd", "ref_qd"):
+            values = getattr(self, key)
+            if not isinstance(values, tuple) or not all(
+                isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+                for v in values
+            ):
+                raise InvalidConfig(
+                    f"strategy.{key} must be a list of finite numbers",
+                    f"strategy.{key}",
+                    type(values).__name__,
+                )
         if self.ref_dd and not self.ref_dt > 0:
             raise InvalidConfig(
                 f"strategy.ref_dt must be > 0 when strategy.ref_dd is given, got {self.ref_dt!r}",
@@ -105,7 +123,7 @@ class PlanFeedback(Strategy):
         return Planned(coefficients=self.coefficients, horizon=self.horizon, basis=self.basis)
 
     def bind(self, n_q: int, n_f: int) -> None:
-        """Check the plan against the arm and the reference rows against n_F."""
+        """Check the plan against the arm and the reference rows against n_F and n_R."""
         self.plan.bind(n_q, n_f)
         if self.ref_dd and (n_f == 0 or len(self.ref_dd) % n_f != 0):
             raise InvalidConfig(
@@ -113,10 +131,19 @@ class PlanFeedback(Strategy):
                 "strategy.ref_dd",
                 len(self.ref_dd),
             )
+        if self.ref_qd and len(self.ref_qd) % n_q != 0:
+            raise InvalidConfig(
+                f"strategy.ref_qd has {len(self.ref_qd)} entries, not rows of n_R = {n_q}",
+                "strategy.ref_qd",
+                len(self.ref_qd),
+            )
 
-    def reference(self, t: float, n_f: int) -> FloatArray:
-        """The plan's flexural rates at ``t`` [m/s] (linear between rows, the last row held)."""
-        ref = np.asarray(self.ref_dd, dtype=float).reshape(-1, n_f)
+    def reference(self, t: float, n: int, joints: bool = False) -> FloatArray:
+        """The plan's flexural rates [m/s] (``joints``: joint rates [rad/s]) at ``t``.
+
+        Rows of ``n`` values every ``ref_dt``; linear between rows, the last row held.
+        """
+        ref = np.asarray(self.ref_qd if joints else self.ref_dd, dtype=float).reshape(-1, n)
         x = max(t, 0.0) / self.ref_dt
         k = int(math.floor(x + 1e-9))
         if k >= ref.shape[0] - 1:
@@ -144,7 +171,14 @@ class PlanFeedback(Strategy):
             WA = W[:, None] * step.A
             mu = self.lam * float(np.linalg.norm(WA, 2))
             H = WA.T @ WA + (mu * mu + 1e-300) * np.eye(ff.shape[0])
-            fb = np.linalg.solve(H, WA.T @ (W * r))
+            g = WA.T @ (W * r)
+            if self.w_v > 0 and self.ref_qd:
+                n_q = ff.shape[0]
+                L2 = float(np.sum(step.model.L)) ** 2
+                dq = np.asarray(step.qd) - self.reference(step.t, n_q, joints=True)
+                H = H + self.w_v * L2 * step.N
+                g = g - self.w_v * L2 * (step.N @ dq) / self.tau
+            fb = np.linalg.solve(H, g)
         eps = ff + fb
         if self.settle > 0 and step.t >= self.horizon:  # after the plan: bring the joints to rest
             eps = eps - np.asarray(step.qd) / self.settle

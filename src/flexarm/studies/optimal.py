@@ -1141,11 +1141,14 @@ def optimise(
             sh.close()
 
 
-def with_feedback(plan: OptimalPlan, xi_fb: float = 2.0, lam: float = 0.02) -> Config:
+def with_feedback(
+    plan: OptimalPlan, xi_fb: float = 6.0, lam: float = 0.02, w_v: float = 0.001
+) -> Config:
     """The plan as strategy ``plan_feedback``: its self-motion plus feedback on the deviation.
 
-    The reference is the plan's own run (its flexural rates at every sample), so on the plant
-    the plan was made for the feedback stays at zero (:mod:`flexarm.strategies.plan_feedback`).
+    The reference is the plan's own run (its flexural and joint rates at every sample), so on
+    the plant the plan was made for the feedback stays at zero
+    (:mod:`flexarm.strategies.plan_feedback`).
     Put the result on another plant with :func:`flexarm.config.apply_overrides` (or ``--set``).
     """
     table = to_dict(plan.config)["strategy"]
@@ -1159,6 +1162,8 @@ def with_feedback(plan: OptimalPlan, xi_fb: float = 2.0, lam: float = 0.02) -> C
         "lam": float(lam),
         "ref_dt": dt,
         "ref_dd": [float(v) for v in phid.ravel()],
+        "w_v": float(w_v),
+        "ref_qd": [float(v) for v in np.asarray(plan.result["qd"], dtype=float).ravel()],
     }
     if table.get("basis"):
         strat["basis"] = table["basis"]
