@@ -121,3 +121,26 @@ def test_robust_from_the_command_line_checks_its_keys_before_any_run(tmp_path):
     )  # fmt: skip
     assert res.exit_code == 2 and "does not exist" in res.output
     assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.slow
+def test_robust_from_the_command_line_writes_and_prints_each_member(tmp_path):
+    from typer.testing import CliRunner
+
+    from flexarm.cli import app
+
+    out = tmp_path / "o"
+    res = CliRunner().invoke(
+        app,
+        ["optimal", str(EXAMPLES / "paper.toml"), "--rest", "--knots", "8", "--maxiter", "5",
+         "--no-continuation", "--max-residual", "inf", "--robust",
+         "arm.links[2].damping_ratio=0.5:2", "--feedback", "--out", str(out)],
+        terminal_width=200,
+    )  # fmt: skip
+    assert res.exit_code in (0, 3), res.output
+    assert "the plan on each plant of the ensemble" in res.output
+    assert "x0.5" in res.output and "torque" in res.output  # (rich may fold the cells)
+    members_csv = (out / "optimal_members.csv").read_text().splitlines()
+    assert len(members_csv) == 1 + 3  # header, the nominal and two corners
+    fb = flexarm.load(out / "optimal_feedback.toml")
+    assert fb.strategy.name == "plan_feedback" and fb.strategy.params["ref_qd"]

@@ -1292,7 +1292,11 @@ def optimal(
                 files.append(out / "optimal_members.csv")
                 mt = Table(title="the plan on each plant of the ensemble")
                 mt.add_column("plant", overflow="fold")
-                member_heads = (("residual_mm", "residual [mm]"), ("rms_ee_mm", "RMS [mm]"))
+                member_heads = (
+                    ("residual_mm", "residual [mm]"),
+                    ("rms_ee_mm", "RMS [mm]"),
+                    ("peak_tau_Nm", "peak torque [N m]"),
+                )
                 cols = [("pseudoinverse", "residual_mm", "pinv residual [mm]")]
                 cols += [("robust", k, f"robust {h}") for k, h in member_heads]
                 if ensemble.nominal is not None:
