@@ -464,3 +464,26 @@ def test_a_torque_weight_trades_vibration_for_torque():
     assert ev[1].rms2 > ev[0].rms2
     with pytest.raises(flexarm.InvalidConfig, match="--torque-weight"):
         optimise(cfg, "rms", math.inf, torque_weight=-1.0)
+
+
+@pytest.mark.slow
+def test_with_two_redundant_joints_infeasible_is_never_a_solution_and_the_front_is_monotone():
+    """four_link (two self-motion directions): bound 20 deg/s ends infeasible; the Pareto front
+    at 45 and 52.9 deg/s is feasible, meets its constraints and does not rise as it loosens."""
+    from flexarm.studies.optimal import optimise, pareto
+
+    cfg = flexarm.load(EXAMPLES / "four_link.toml")
+    with pytest.warns(flexarm.FlexarmWarning, match="no start found a plan"):
+        bad = optimise(cfg, "residual", 20.0, rest=True, knots=8, maxiter=5)
+    assert bad.status == "infeasible" and bad.result.attrs["plan_status"] == "infeasible"
+    front = pareto(
+        cfg, bounds=[45.0, 52.9], knots=10, maxiter=30, strategies=["pseudoinverse", "weighted"]
+    )
+    df = front.table.sort_values("bound_deg_s")
+    pinv = front.greedy.loc["pseudoinverse"]
+    assert list(df["plan_status"]) == ["feasible"] * 2
+    assert np.all(np.diff(df["objective"].to_numpy()) <= 1e-12)
+    for _, row in df.iterrows():
+        assert row["peak_qd_deg_s"] <= row["bound_deg_s"] * (1 + 1e-3)
+        assert row["locked_residual_mm"] <= 0.0101 * pinv["locked_residual_mm"]
+        assert row["qd_after_1s_deg_s"] < 1.0

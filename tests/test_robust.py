@@ -144,3 +144,19 @@ def test_robust_from_the_command_line_writes_and_prints_each_member(tmp_path):
     assert len(members_csv) == 1 + 3  # header, the nominal and two corners
     fb = flexarm.load(out / "optimal_feedback.toml")
     assert fb.strategy.name == "plan_feedback" and fb.strategy.params["ref_qd"]
+
+
+@pytest.mark.slow
+def test_with_two_redundant_joints_the_robust_plan_beats_the_nominal_plan_on_its_ensemble():
+    """four_link, both flexible links' damping x0.5..x2 (5 plants): the robust plan's worst
+    residual is below the nominal plan's (0.37 against 0.60 mm measured at K = 10)."""
+    cfg = flexarm.load(EXAMPLES / "four_link.toml")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", flexarm.FlexarmWarning)
+        rp = optimise_robust(
+            cfg, "arm.links[1].damping_ratio=0.5:2,arm.links[3].damping_ratio=0.5:2",
+            "residual", None, True, 10, max_residual=0.05, threads=2, maxiter=30,
+            continuation=False, starts=("zero",),
+        )  # fmt: skip
+    assert len(rp.table) == 5 and all(rp.table["robust_status"] == "completed")
+    assert rp.worst("robust") < 0.8 * rp.worst("nominal")
