@@ -168,9 +168,11 @@ def test_cli_compare_unknown_strategy_is_an_input_error(tmp_path):
 @pytest.mark.slow
 def test_compare_gains_an_optimal_row_when_asked():
     cfg = flexarm.load(EXAMPLES / "paper.toml")
-    cmp = compare(cfg, ["pseudoinverse", "weighted"], optimal=True)
+    # vibration first: it diverges at 1.83 s, and the optimal rows must not take its short run
+    # for the length of every run
+    cmp = compare(cfg, ["vibration", "pseudoinverse", "weighted"], optimal=True)
     df = cmp.table
-    assert list(df.index) == ["pseudoinverse", "weighted", "optimal", "plan_feedback"]
+    assert set(df.index) == {"vibration", "pseudoinverse", "weighted", "optimal", "plan_feedback"}
     assert df.loc["optimal", "status"] == "completed"
     # on the plant the plan was made for, the feedback leaves the plan as it is
     for key in ("residual_mm", "rms_ee_mm"):

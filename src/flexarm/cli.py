@@ -1351,7 +1351,7 @@ def optimal(
             hint = ""
             if plan.suggested_bound is not None:
                 hint = (
-                    f"; a plan meeting every other constraint peaked at "
+                    f"; the tightest bound at which a plan met every constraint was "
                     f"{math.degrees(plan.suggested_bound):.4g} deg/s (try that --peak-speed)"
                 )
             err_console.print(

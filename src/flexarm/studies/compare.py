@@ -266,10 +266,9 @@ def compare(
     results, walls, skipped = run_strategies(cfg, strategies, overrides, progress)
     not_planned = ""
     if optimal:
-        ref = next(iter(results.values()), None)
-        if ref is None or not (
-            ref.time.size and float(ref.time[-1]) >= ref.motion_end + 1.0 - 1e-9
-        ):
+        # the longest run (a diverged one stops early): does it reach a second past the motion?
+        ends = [(float(r.time[-1]), r.motion_end) for r in results.values() if r.time.size]
+        if not ends or not max(t - me for t, me in ends) >= 1.0 - 1e-9:
             not_planned = (
                 "No `optimal` row: the runs end before one second after the motion, which the "
                 "plan's rest and residual need."

@@ -31,7 +31,7 @@ import pandas as pd
 
 from flexarm._io import atomic_path, atomic_write_text
 from flexarm.config import apply_overrides, from_dict, load, packaged_config, to_dict
-from flexarm.exceptions import FlexarmWarning
+from flexarm.exceptions import FlexarmWarning, InvalidConfig
 from flexarm.metrics import save_summary, summarize, summary_to_json
 from flexarm.outputs import GROUPS
 from flexarm.results import Result
@@ -950,15 +950,19 @@ def reproduce(
         done = _steps(progress, OPTIMAL_CASE.label, 1)
         base = case_config(cfg, CASES[0], extra)
         peak = float(np.degrees(np.abs(np.asarray(c1["qd"], dtype=float)).max()))
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", FlexarmWarning)
-            front = pareto(
-                base, bounds=[f * peak for f in ANSWER_BOUNDS],
-                strategies=[c.strategy for c in (*CASES, SHAPER_CASE)] + ["zv_shaper"],
-            )  # fmt: skip
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", FlexarmWarning)
+                front = pareto(
+                    base, bounds=[f * peak for f in ANSWER_BOUNDS],
+                    strategies=[c.strategy for c in (*CASES, SHAPER_CASE)] + ["zv_shaper"],
+                )  # fmt: skip
+        except InvalidConfig:  # an arm or task with no self-motion to plan: no plan row
+            front = None
         done()
-        results[OPTIMAL_CASE.label] = front.plans[max(front.plans)].result
-        saved += [(c.key, results[c.label], True) for c in ANSWER_CASES]
+        if front is not None:
+            results[OPTIMAL_CASE.label] = front.plans[max(front.plans)].result
+        saved += [(c.key, results[c.label], True) for c in ANSWER_CASES if c.label in results]
     lap("simulations")
 
     # -- derived outputs, summaries, NetCDF / CSV / JSON files ---------------------------------
