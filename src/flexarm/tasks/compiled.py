@@ -36,6 +36,7 @@ from flexarm.spec import (
     SplinePath,
     WaypointPath,
 )
+from flexarm.spec import Task as TaskSpec
 
 #: Task kinds of :class:`TaskArrays`.
 ACCELERATION, WAYPOINTS, JOINT_QUINTIC, JOINT_SPINUP, JOINT_TABLE = 0, 1, 2, 3, 4
@@ -303,6 +304,25 @@ def _shaper_arrays(
     return np.array(delays, dtype=float), np.array(amplitudes, dtype=float)
 
 
+def _task_arrays(
+    kind: int,
+    times: FloatArray,
+    data: FloatArray,
+    start: FloatArray,
+    rate: FloatArray,
+    end: float,
+    shaper: tuple[tuple[float, ...], tuple[float, ...]],
+) -> TaskArrays:
+    """A :class:`TaskArrays` of contiguous float arrays (every compiled task's ``arrays``)."""
+
+    def c(a: FloatArray) -> FloatArray:
+        return np.ascontiguousarray(a, dtype=float)
+
+    return TaskArrays(
+        kind, c(times), c(data), c(start), c(rate), float(end), *_shaper_arrays(*shaper)
+    )
+
+
 @dataclass(frozen=True, kw_only=True)
 class EndEffectorTask:
     """Base of the compiled end-effector tasks; ``motion_end`` is when commanded motion stops.
@@ -343,15 +363,9 @@ class CompiledAcceleration(EndEffectorTask):
     @property
     def arrays(self) -> TaskArrays:
         """The task as arrays for the compiled loop."""
-        return TaskArrays(
-            ACCELERATION,
-            np.ascontiguousarray(self.t_ends, dtype=float),
-            np.ascontiguousarray(self.xdds, dtype=float).reshape(-1, 2),
-            np.ascontiguousarray(self.x0, dtype=float),
-            np.ascontiguousarray(self.xd0, dtype=float),
-            1.0,
-            *_shaper_arrays(self.shaper_delays, self.shaper_amplitudes),
-        )
+        xdds = np.asarray(self.xdds, dtype=float).reshape(-1, 2)
+        shaper = (self.shaper_delays, self.shaper_amplitudes)
+        return _task_arrays(ACCELERATION, self.t_ends, xdds, self.x0, self.xd0, 1.0, shaper)
 
     def accel_at(self, t: float) -> FloatArray:
         """Commanded acceleration at time t [m/s^2] (right-continuous at segment ends)."""
@@ -368,15 +382,8 @@ class CompiledWaypoints(EndEffectorTask):
     @property
     def arrays(self) -> TaskArrays:
         """The task as arrays for the compiled loop."""
-        return TaskArrays(
-            WAYPOINTS,
-            np.ascontiguousarray(self.t_nodes, dtype=float),
-            np.ascontiguousarray(self.points, dtype=float),
-            np.ascontiguousarray(self.x0, dtype=float),
-            np.ascontiguousarray(self.xd0, dtype=float),
-            1.0,
-            *_shaper_arrays(self.shaper_delays, self.shaper_amplitudes),
-        )
+        shaper = (self.shaper_delays, self.shaper_amplitudes)
+        return _task_arrays(WAYPOINTS, self.t_nodes, self.points, self.x0, self.xd0, 1.0, shaper)
 
 
 @dataclass(frozen=True)
@@ -394,16 +401,14 @@ class CompiledJointMotion:
     @property
     def arrays(self) -> TaskArrays:
         """The task as arrays for the compiled loop."""
-        q0 = np.ascontiguousarray(self.q0, dtype=float)
-        return TaskArrays(
-            JOINT_QUINTIC,
-            np.zeros(1),
-            np.ascontiguousarray(self.q_goal, dtype=float).reshape(1, -1),
-            q0,
-            np.zeros_like(q0),
-            float(self.T),
-            *_shaper_arrays(self.shaper_delays, self.shaper_amplitudes),
-        )
+        goal = np.asarray(self.q_goal, dtype=float).reshape(1, -1)
+        return self._joint_arrays(JOINT_QUINTIC, np.zeros(1), goal)
+
+    def _joint_arrays(self, kind: int, times: FloatArray, data: FloatArray) -> TaskArrays:
+        """The arrays of a joint task from q0 at rest (the joint kinds share all but these)."""
+        q0 = np.asarray(self.q0, dtype=float)
+        shaper = (self.shaper_delays, self.shaper_amplitudes)
+        return _task_arrays(kind, times, data, q0, np.zeros_like(q0), self.T, shaper)
 
     def joint_at(self, t: float) -> tuple[FloatArray, FloatArray, FloatArray]:
         """Joint positions [rad], rates [rad/s], accelerations [rad/s^2] at time t [s]."""
@@ -423,16 +428,8 @@ class CompiledSpinUp(CompiledJointMotion):
     @property
     def arrays(self) -> TaskArrays:
         """The task as arrays for the compiled loop."""
-        q0 = np.ascontiguousarray(self.q0, dtype=float)
-        return TaskArrays(
-            JOINT_SPINUP,
-            np.zeros(1),
-            np.ascontiguousarray(self.rate, dtype=float).reshape(1, -1),
-            q0,
-            np.zeros_like(q0),
-            float(self.T),
-            *_shaper_arrays(self.shaper_delays, self.shaper_amplitudes),
-        )
+        rate = np.asarray(self.rate, dtype=float).reshape(1, -1)
+        return self._joint_arrays(JOINT_SPINUP, np.zeros(1), rate)
 
 
 @dataclass(frozen=True)
@@ -449,16 +446,7 @@ class CompiledJointTable(CompiledJointMotion):
     @property
     def arrays(self) -> TaskArrays:
         """The task as arrays for the compiled loop."""
-        q0 = np.ascontiguousarray(self.q0, dtype=float)
-        return TaskArrays(
-            JOINT_TABLE,
-            np.ascontiguousarray(self.knots, dtype=float),
-            np.ascontiguousarray(self.coeffs, dtype=float),
-            q0,
-            np.zeros_like(q0),
-            float(self.T),
-            *_shaper_arrays(self.shaper_delays, self.shaper_amplitudes),
-        )
+        return self._joint_arrays(JOINT_TABLE, self.knots, self.coeffs)
 
 
 def table_coefficients(times: FloatArray, q: FloatArray) -> FloatArray:
@@ -489,15 +477,9 @@ class CompiledPath(EndEffectorTask):
     @property
     def arrays(self) -> TaskArrays:
         """The task as arrays for the compiled loop."""
-        return TaskArrays(
-            JOINT_TABLE,
-            np.ascontiguousarray(self.knots, dtype=float),
-            np.ascontiguousarray(self.coeffs, dtype=float),
-            np.ascontiguousarray(self.x0, dtype=float),
-            np.ascontiguousarray(self.xd0, dtype=float),
-            float(self.knots[-1]),
-            *_shaper_arrays(self.shaper_delays, self.shaper_amplitudes),
-        )
+        shaper = (self.shaper_delays, self.shaper_amplitudes)
+        end = float(self.knots[-1])
+        return _task_arrays(JOINT_TABLE, self.knots, self.coeffs, self.x0, self.xd0, end, shaper)
 
 
 #: The sample step of a path task's exact form [s] (at most; 2000 samples at least).
@@ -570,14 +552,7 @@ def _check_at_rest(kind: str, xd0: FloatArray, why: str) -> None:
 
 
 def compile_task(
-    spec: AccelerationProfile
-    | LinePath
-    | WaypointPath
-    | ArcPath
-    | SplinePath
-    | JointMotion
-    | SpinUp
-    | JointTable,
+    spec: TaskSpec,
     x0: FloatArray,
     xd0: FloatArray,
     q0: FloatArray,
