@@ -435,6 +435,28 @@ def check_positive(name: str, value: Any, allow_zero: bool = False) -> None:
         )
 
 
+def check_numbers(name: str, values: Any) -> None:
+    """Raise InvalidConfig unless ``values`` is a tuple of finite numbers (a list parameter).
+
+    A long list is named by its size and its first bad entry, not printed whole.
+    """
+
+    def good(v: Any) -> bool:
+        return isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+
+    if isinstance(values, tuple) and all(good(v) for v in values):
+        return
+    shown: Any = values
+    if isinstance(values, tuple) and len(values) > 8:
+        bad = next(v for v in values if not good(v))
+        shown = f"{len(values)} values, one of them {bad!r}"
+    raise InvalidConfig(
+        f"strategy.{name} must be a list of finite numbers, got {shown}",
+        f"strategy.{name}",
+        values if not isinstance(shown, str) else len(values),
+    )
+
+
 __all__ = [
     "COMMON",
     "DIAGNOSTIC_KEYS",
@@ -446,6 +468,7 @@ __all__ = [
     "StepContext",
     "Strategy",
     "available",
+    "check_numbers",
     "make",
     "register",
     "swap",

@@ -43,7 +43,14 @@ import numpy as np
 
 from flexarm._types import FloatArray
 from flexarm.exceptions import InvalidConfig
-from flexarm.strategies.base import SelfMotion, StepContext, Strategy, check_positive, register
+from flexarm.strategies.base import (
+    SelfMotion,
+    StepContext,
+    Strategy,
+    check_numbers,
+    check_positive,
+    register,
+)
 from flexarm.strategies.diagnostics import EPS1_NORM, Diagnostic
 from flexarm.strategies.planned import Planned
 
@@ -100,16 +107,7 @@ class PlanFeedback(Strategy):
         check_positive("ref_dt", self.ref_dt, allow_zero=True)
         check_positive("null_damping", self.null_damping, allow_zero=True)
         for key in ("ref_dd", "ref_qd"):
-            values = getattr(self, key)
-            if not isinstance(values, tuple) or not all(
-                isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
-                for v in values
-            ):
-                raise InvalidConfig(
-                    f"strategy.{key} must be a list of finite numbers",
-                    f"strategy.{key}",
-                    type(values).__name__,
-                )
+            check_numbers(key, getattr(self, key))
         if self.ref_dd and not self.ref_dt > 0:
             raise InvalidConfig(
                 f"strategy.ref_dt must be > 0 when strategy.ref_dd is given, got {self.ref_dt!r}",
@@ -138,12 +136,22 @@ class PlanFeedback(Strategy):
                 len(self.ref_qd),
             )
 
+    @functools.cached_property
+    def _ref_dd(self) -> FloatArray:
+        """``ref_dd`` as an array, once (the step reads it every time)."""
+        return np.asarray(self.ref_dd, dtype=float)
+
+    @functools.cached_property
+    def _ref_qd(self) -> FloatArray:
+        """``ref_qd`` as an array, once."""
+        return np.asarray(self.ref_qd, dtype=float)
+
     def reference(self, t: float, n: int, joints: bool = False) -> FloatArray:
         """The plan's flexural rates [m/s] (``joints``: joint rates [rad/s]) at ``t``.
 
         Rows of ``n`` values every ``ref_dt``; linear between rows, the last row held.
         """
-        ref = np.asarray(self.ref_qd if joints else self.ref_dd, dtype=float).reshape(-1, n)
+        ref = (self._ref_qd if joints else self._ref_dd).reshape(-1, n)
         x = max(t, 0.0) / self.ref_dt
         k = int(math.floor(x + 1e-9))
         if k >= ref.shape[0] - 1:

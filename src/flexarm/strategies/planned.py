@@ -42,7 +42,14 @@ from flexarm._linalg import Arena, take1
 from flexarm._types import FloatArray
 from flexarm.exceptions import InvalidConfig
 from flexarm.model import ArmModel
-from flexarm.strategies.base import Layout, StepArrays, Strategy, check_positive, register
+from flexarm.strategies.base import (
+    Layout,
+    StepArrays,
+    Strategy,
+    check_numbers,
+    check_positive,
+    register,
+)
 from flexarm.strategies.diagnostics import EPS1_NORM, Diagnostic
 
 #: Below this |J[0] x J[1]| [m^2] (a kinematic singularity) the direction is not defined: eps1 = 0.
@@ -189,16 +196,7 @@ class Planned(Strategy):
         check_positive("horizon", self.horizon, allow_zero=True)
         check_positive("null_damping", self.null_damping, allow_zero=True)
         for key in ("coefficients", "basis"):
-            values = getattr(self, key)
-            if not isinstance(values, tuple) or not all(
-                isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
-                for v in values
-            ):
-                raise InvalidConfig(
-                    f"strategy.{key} must be a list of finite numbers, got {values!r}",
-                    f"strategy.{key}",
-                    values,
-                )
+            check_numbers(key, getattr(self, key))
         if self.coefficients and self.horizon <= 0:
             raise InvalidConfig(
                 "strategy.horizon must be > 0 when strategy.coefficients are given (the "
