@@ -507,14 +507,13 @@ class Problem:
         # plan's own run (optimise) simulates the rest period
         sh = self.shooter
         self.rows: int | None = min(sh.k_end + 2, sh.plan.rows) if self.rest else None
-        self.tau2_ref = 1.0
         if self.torque_weight > 0:
             sh.measure_torque()
-            self.tau2_ref = max(sh.evaluate([np.zeros(sh.n_c)], self.rows)[0].tau2, 1e-30)
-        #: the pseudo-inverse on the problem's rows (its constraints' sizes)
-        self.zero = (
-            sh.reference if self.rows is None else sh.evaluate([np.zeros(sh.n_c)], self.rows)[0]
-        )
+        #: the pseudo-inverse on the problem's rows (its constraints' sizes, its torque): one
+        #: run, unless the shooter's reference already is that
+        fresh = self.rows is not None or self.torque_weight > 0
+        self.zero = sh.evaluate([np.zeros(sh.n_c)], self.rows)[0] if fresh else sh.reference
+        self.tau2_ref = max(self.zero.tau2, 1e-30) if self.torque_weight > 0 else 1.0
 
     @property
     def n_x(self) -> int:
@@ -855,8 +854,8 @@ class _Run:
     t_start: float
     runs0: int
     history: list[dict[str, Any]] = field(default_factory=list)
-    #: (label, x, iteration, problem) of every iterate, for an interrupted optimisation
-    seen: list[tuple[str, FloatArray, int, Problem]] = field(default_factory=list)
+    #: (label, x, iteration) of every iterate, for an interrupted optimisation
+    seen: list[tuple[str, FloatArray, int]] = field(default_factory=list)
     #: the smallest peak joint speed [rad/s] of an iterate that met every other constraint,
     #: and that iterate's coefficients
     best_peak: float = math.inf
@@ -882,7 +881,7 @@ def _solve(
     for label, c0 in starts:
         x0 = prob.x_of(c0)
         it = [0]
-        best: list[Any] = [math.inf, None, 0]  # objective, x, iteration of the best feasible
+        best: list[Any] = [math.inf, None]  # objective and x of the best feasible iterate
         track: list[float] = []
         stalled = [False]
 
@@ -902,12 +901,12 @@ def _solve(
                 "elapsed_s": _time.perf_counter() - run.t_start,
             }
             run.history.append(info)
-            run.seen.append((label, np.array(xk, dtype=float), it[0], prob))
+            run.seen.append((label, np.array(xk, dtype=float), it[0]))
             ev = prob.at(xk)[0]
             if prob.feasible_but_bound(xk) and ev.peak < run.best_peak:
                 run.best_peak, run.best_peak_c = ev.peak, prob.coefs(xk)
             if v <= FEAS_TOL * 10 and f < best[0]:
-                best[:] = [f, np.array(xk, dtype=float), it[0]]
+                best[:] = [f, np.array(xk, dtype=float)]
             track.append(best[0])
             if run.progress is not None:
                 run.progress(info)
@@ -1085,7 +1084,7 @@ def optimise(
                 raise
             outcomes += [
                 StartOutcome(label, prob.coefs(x), prob.fun(x), prob.violation(x), n, "interrupted")
-                for label, x, n, _ in run.seen  # each iterate, against the asked problem
+                for label, x, n in run.seen  # each iterate, against the asked problem
             ]
         best = min(outcomes, key=_rank)
         plan_cfg = sh.plan_config(best.coefficients)
