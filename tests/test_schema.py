@@ -58,7 +58,7 @@ def _arm() -> Arm:
     """Four links: every section shape, a registry, a named and a custom material, hubs."""
     return Arm(
         links=(
-            Link(0.7, Section.circle(0.04), "titanium", hub_inertia=0.02, name="a"),
+            Link(0.7, Section.circle(0.04), "titanium", hub_inertia=0.02, name="a", joint="shoulder"),
             Link(
                 0.6,
                 Section.tube(0.05, 0.01),
@@ -333,3 +333,14 @@ def test_validate_is_light_and_imports_only_the_exceptions() -> None:
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.strip() == "False"  # import flexarm (specs, config) loads no numpy
+
+
+def test_joint_names_default_and_must_be_unique() -> None:
+    """Joint names come from ``links[i].joint``, else ``joint1``...; a repeated one is an error
+    naming the link."""
+    arm = _arm()
+    assert arm.joint_names == ("shoulder", "joint2", "joint3", "joint4")
+    links = list(arm.links)
+    links[2] = dataclasses.replace(links[2], joint="shoulder")
+    with pytest.raises(InvalidConfig, match=r'links\[2\]\.joint .*links\[0\].*"shoulder"'):
+        dataclasses.replace(arm, links=tuple(links))

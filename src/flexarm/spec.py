@@ -374,6 +374,14 @@ class Link:
         0.0, "kg m^2", "rotor/hub inertia at this link's base about the joint axis", _MASS
     )
     name: str = _key("", "", "label", check_str, sparse=True)
+    joint: str = _key(
+        "",
+        "",
+        "name of the joint at this link's base, as a controller knows it (exported "
+        "trajectories; default `joint1`, `joint2`, ... from the base)",
+        check_str,
+        sparse=True,
+    )
 
     def __post_init__(self) -> None:
         _check(self)
@@ -495,11 +503,25 @@ class Arm:
             check_instance(link, f"links[{i}]", Link, "a Link")
         _set(self, "links", tuple(links))
         _check(self)
+        seen: dict[str, int] = {}
+        for i, name in enumerate(self.joint_names):
+            if name in seen:
+                fail(
+                    f"links[{i}].joint",
+                    f"names the same joint as links[{seen[name]}] (joint names must be unique)",
+                    name,
+                )
+            seen[name] = i
 
     @property
     def n_joints(self) -> int:
         """Number of joints (= number of links)."""
         return len(self.links)
+
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        """The joints' names, base to tip: each link's ``joint``, else ``joint1``, ``joint2``..."""
+        return tuple(link.joint or f"joint{i + 1}" for i, link in enumerate(self.links))
 
     @property
     def n_flex(self) -> int:
