@@ -146,3 +146,32 @@ def test_batch_progress_counts_every_run_once_in_order():
     single = [flexarm.run(c, outputs=()) for c in cfgs]
     for b, s in zip(rs, single, strict=True):
         np.testing.assert_array_equal(b.ds["q"].values, s.ds["q"].values)
+
+
+def test_a_result_stores_the_model_that_ran_not_the_file_it_came_from():
+    """A config derived from a loaded file (a --set override, a swapped strategy,
+    dataclasses.replace) keeps the file's text in Config.text; the result must store the
+    model that ran.  Before, it stored the file: a run with a payload added by --set was
+    replayed, validated and reported later without it.  An unchanged file is stored verbatim
+    (its comments kept)."""
+    import dataclasses
+    from pathlib import Path
+
+    from flexarm.config import loads
+    from flexarm.exceptions import FlexarmWarning
+    from flexarm.studies.common import strategy_config
+
+    text = (Path(__file__).resolve().parents[1] / "examples" / "paper.toml").read_text()
+    text = text.replace("t_end = 4.0 ", "t_end = 0.05 ", 1)
+    cfg = flexarm.loads(text)
+    assert cfg.simulation.t_end == 0.05
+    changed = strategy_config(cfg, "pseudoinverse", ["arm.payload.mass=0.5"])
+    replaced = dataclasses.replace(cfg, simulation=dataclasses.replace(cfg.simulation, dt=5e-4))
+    stored = {}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", FlexarmWarning)
+        for name, c in (("file", cfg), ("changed", changed), ("replaced", replaced)):
+            assert c.text == text  # the text a derived config keeps
+            stored[name] = flexarm.run(c, outputs=()).attrs["config_toml"]
+    assert stored["file"] == text
+    assert loads(stored["changed"]) == changed and loads(stored["replaced"]) == replaced

@@ -78,6 +78,7 @@ __all__ = [
     "load",
     "loads",
     "packaged_config",
+    "file_text",
     "schema_markdown",
     "to_dict",
 ]
@@ -374,6 +375,29 @@ def from_dict(d: Mapping[str, Any], *, source: str = "", text: str = "") -> Conf
             table = k.table
             tables[k.name] = _read(table, value, k.key, n) if table else _read_task(value, n, base)
     return Config(**tables, source=source, text=text)
+
+
+def file_text(config: Config) -> str:
+    """The model file's text if it still describes ``config``, else ``""``.
+
+    ``Config.text`` is the file a config was loaded from; a config derived from it (a
+    ``--set`` override, a swapped strategy, :func:`dataclasses.replace`) keeps that text, which
+    then no longer describes it.  A result stores this text (or, when it is ``""``, the
+    :func:`dumps` of the config), so that what it stores is the model that ran.
+    """
+    text = config.text
+    if not text:
+        return ""
+    try:
+        parsed = _parsed(text)
+    except (InvalidConfig, ConfigFileError):
+        return ""
+    return text if parsed == config else ""
+
+
+@functools.lru_cache(maxsize=16)
+def _parsed(text: str) -> Config:
+    return loads(text)
 
 
 def loads(text: str, source: str = "<string>") -> Config:

@@ -39,6 +39,7 @@ from flexarm._aot import entry
 from flexarm._linalg import singular_values_2xn
 from flexarm._types import FloatArray
 from flexarm._version import __version__
+from flexarm.config import dumps, file_text
 from flexarm.exceptions import FlexarmWarning, InvalidConfig, SimulationError, UnreachableTask
 from flexarm.kinematics import forward, jacobian
 from flexarm.model import ArmModel, BuiltArm, build_cached
@@ -776,7 +777,7 @@ def prepare(config: Config, outputs: Sequence[str] = GROUPS, case_label: str = "
         None,
         outputs,
         case_label,
-        config.text or functools.partial(_config_text, config),
+        file_text(config) or functools.partial(_config_text, config),
         config.limits,
     )
 
@@ -834,9 +835,7 @@ def check_resolution(built: BuiltArm, config: Config) -> None:
 
 
 def _config_text(config: Config) -> str:
-    """The model-file text of a config built in code (stored in the result, as a file's is)."""
-    from flexarm.config import dumps
-
+    """The model-file text of a config built in code, or changed since it was loaded."""
     return dumps(config)
 
 
