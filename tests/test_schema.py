@@ -58,7 +58,15 @@ def _arm() -> Arm:
     """Four links: every section shape, a registry, a named and a custom material, hubs."""
     return Arm(
         links=(
-            Link(0.7, Section.circle(0.04), "titanium", hub_inertia=0.02, name="a", joint="shoulder"),
+            Link(
+                0.7,
+                Section.circle(0.04),
+                "titanium",
+                hub_inertia=0.02,
+                name="a",
+                joint="shoulder",
+                joint_offset=-0.25,
+            ),
             Link(
                 0.6,
                 Section.tube(0.05, 0.01),

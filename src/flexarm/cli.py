@@ -13,6 +13,7 @@
     flexarm sweep-report TABLE [--x KEY --y KEY --metric M]    figures of a sweep
     flexarm optimal CONFIG [--rest] [--pareto]              the best self-motion over the motion
     flexarm replay RESULT [--closed-loop] [--out DIR]       the run's torques on the full plant
+    flexarm export-trajectory RESULT [--rate HZ] [--format csv|yaml|mcap]   to a controller
     flexarm --version                        the version
 
 Errors in the input are printed as one clear message (exit code 2), never a traceback.
@@ -1475,6 +1476,14 @@ def replay(
         list[str] | None,
         typer.Option("--set", help="override for a model file, e.g. --set simulation.dt=5e-4"),
     ] = None,
+    trajectory: Annotated[
+        Path | None,
+        typer.Option(
+            "--trajectory",
+            help="command an exported trajectory (csv, yaml or a ROS 2 bag; export-trajectory) "
+            "instead of the run's own samples",
+        ),
+    ] = None,
     out: Annotated[Path, typer.Option(help="output directory")] = Path("flexarm-replay"),
 ) -> None:
     """Apply the run's joint torques of eq. (10) to the full plant: does the plan happen?"""
@@ -1505,6 +1514,20 @@ def replay(
             from flexarm.studies.validate import load_run
 
             cfg, res, _, _ = load_run(source, list(set_ or []))
+            reference = None
+            if trajectory is not None:
+                from flexarm.studies import trajectory as tr
+
+                traj = tr.read(trajectory)
+                if traj.joint_names != cfg.arm.joint_names:
+                    raise InvalidConfig(
+                        f"{trajectory}: joints {list(traj.joint_names)}, the model file's "
+                        f"{list(cfg.arm.joint_names)}",
+                        "trajectory",
+                        str(trajectory),
+                    )
+                reference = traj.reference(cfg.arm.joint_offsets)
+                reference = reference._replace(time=traj.time + float(res.time[0]))
             loops = [False, True] if closed_loop else [False]
             replays = []
             with _progress() as factory:
@@ -1520,6 +1543,7 @@ def replay(
                             limits=bounds,
                             interpolation=interpolation,
                             progress=bar,
+                            reference=reference,
                         )
                     )
                     if replays[-1].status != "completed":
@@ -1535,9 +1559,10 @@ def replay(
         paths.append(save_summary(metrics, out / f"{stem}.json"))  # strict JSON: NaN -> null
         paths.append(save_figure(figure(replays), out / "figures" / f"{stem}.png"))
         first = replays[0]
+        given = "" if trajectory is None else f", commanding {trajectory.name}"
         tab = Table(
             title=f"{source.stem}: plant replay ({first.scheme}, dt = {first.plan_dt:g} s, "
-            f"plan {first.plan_status})"
+            f"plan {first.plan_status}{given})"
         )
         heads = (
             ("loop", "loop"),
@@ -1579,6 +1604,64 @@ def replay(
                 soft_wrap=True,
             )
         console.print(f"wrote {len(paths)} files to {escape(str(out))}/", soft_wrap=True)
+
+
+@app.command("export-trajectory", short_help="A run as a controller's joint trajectory.")
+def export_trajectory(
+    source: Annotated[
+        Path, typer.Argument(help="a result (.nc) or a model file (TOML), run first")
+    ],
+    rate: Annotated[float, typer.Option("--rate", help="the controller's rate [Hz]")] = 1000.0,
+    format_: Annotated[
+        str,
+        typer.Option(
+            "--format", help="csv | yaml (the ROS 2 message) | mcap (a ROS 2 bag directory)"
+        ),
+    ] = "csv",
+    topic: Annotated[str, typer.Option(help="the bag's topic (mcap)")] = "/joint_trajectory",
+    set_: Annotated[
+        list[str] | None,
+        typer.Option("--set", help="override for a model file, e.g. --set simulation.dt=5e-4"),
+    ] = None,
+    out: Annotated[
+        Path | None,
+        typer.Option(help="the file (a directory for mcap); default SOURCE-trajectory.FORMAT"),
+    ] = None,
+) -> None:
+    """A run as a controller's joint trajectory, in the layout of ROS JointTrajectory.
+
+    Joint positions, velocities, accelerations and feed-forward torques at the controller's
+    rate, with the joint names of the model file.  The torques are those of eq. (10) on the
+    flexible arm.  Replay the file on the plant with `flexarm replay RESULT --trajectory FILE`.
+    """
+    with _friendly_errors():
+        import numpy as np
+
+        from flexarm.exceptions import InvalidConfig
+        from flexarm.studies import trajectory as tr
+
+        if format_ not in tr.FORMATS:
+            raise InvalidConfig(
+                f"--format {format_!r} unknown; valid: {', '.join(tr.FORMATS)}", "format", format_
+            )
+        path = out if out is not None else Path(f"{source.stem}-trajectory{tr.FORMATS[format_]}")
+        _check_out(path.parent if format_ != "mcap" else path, "--out")
+        with warnings.catch_warnings():
+            warnings.simplefilter("always", FlexarmWarning)
+            warnings.showwarning = _warn_once()
+            from flexarm.studies.validate import load_run
+
+            cfg, res, _, _ = load_run(source, list(set_ or []))
+            traj = tr.from_result(res, rate, cfg)
+        written = tr.save(traj, path, format_, topic)
+        peak = np.max(np.abs(traj.effort), axis=0)
+        console.print(
+            f"wrote {escape(str(written))}: {len(traj.joint_names)} joints "
+            f"({escape(', '.join(traj.joint_names))}), {traj.time.shape[0]} points at {rate:g} Hz "
+            f"over {traj.time[-1]:.6g} s; peak feed-forward torque "
+            f"{', '.join(f'{v:.3g}' for v in peak)} N m",
+            soft_wrap=True,
+        )
 
 
 @app.command("compile", short_help="Compile the kernels ahead of time (opt-in).")

@@ -382,6 +382,15 @@ class Link:
         check_str,
         sparse=True,
     )
+    joint_offset: float = _key(
+        0.0,
+        "rad",
+        "the joint's zero as the controller counts it: the controller's angle is this joint's "
+        "angle minus the offset (an imported URDF's; exported trajectories)",
+        _real(),
+        key="joint_offset_deg",
+        sparse=True,
+    )
 
     def __post_init__(self) -> None:
         _check(self)
@@ -522,6 +531,11 @@ class Arm:
     def joint_names(self) -> tuple[str, ...]:
         """The joints' names, base to tip: each link's ``joint``, else ``joint1``, ``joint2``..."""
         return tuple(link.joint or f"joint{i + 1}" for i, link in enumerate(self.links))
+
+    @property
+    def joint_offsets(self) -> tuple[float, ...]:
+        """Each joint's ``joint_offset`` [rad]: the controller's angle is ``q - offset``."""
+        return tuple(link.joint_offset for link in self.links)
 
     @property
     def n_flex(self) -> int:

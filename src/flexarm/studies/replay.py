@@ -69,7 +69,7 @@ from bisect import bisect_right
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Literal
+from typing import TYPE_CHECKING, Any, Literal, NamedTuple
 
 import numpy as np
 
@@ -396,7 +396,8 @@ def _tau_bounds(limits: Limits, config: Config, nq: int) -> FloatArray | None:
     return v
 
 
-def _finite_block(result: Result, names: Sequence[str], rows: int) -> dict[str, FloatArray]:
+def finite_states(result: Result, names: Sequence[str], rows: int) -> dict[str, FloatArray]:
+    """The result's variables ``names`` over its first ``rows`` samples, checked finite."""
     out = {}
     for name in names:
         try:
@@ -413,7 +414,70 @@ def _finite_block(result: Result, names: Sequence[str], rows: int) -> dict[str, 
     return out
 
 
-def _task_of(built: BuiltArm, config: Config) -> Any:
+class Reference(NamedTuple):
+    """What a controller is given to follow: samples of the torques and the joint motion."""
+
+    time: FloatArray  #: (P,) [s], increasing
+    tau: FloatArray  #: (P, n_R) [N m], the feed-forward torques
+    q: FloatArray  #: (P, n_R) [rad]
+    qd: FloatArray  #: (P, n_R) [rad/s]
+
+
+def _reference_series(
+    reference: Reference, nq: int, t0: float, t1: float, closed_loop: bool
+) -> tuple[FloatArray, FloatArray]:
+    """Check a reference against the run (joints, span, finite) and stack its series."""
+    time = np.asarray(reference.time, dtype=float)
+    arrays = [np.asarray(a, dtype=float) for a in (reference.tau, reference.q, reference.qd)]
+    P = time.shape[0] if time.ndim == 1 else 0
+    for name, a in zip(("tau", "q", "qd"), arrays, strict=True):
+        if a.shape != (P, nq):
+            raise InvalidConfig(
+                f"replay: the reference's {name} has shape {a.shape}, expected ({P}, {nq}) "
+                f"(one row per sample, one column per joint of the arm)",
+                f"reference.{name}",
+                a.shape,
+            )
+    if P < 2 or not np.all(np.diff(time) > 0):
+        raise InvalidConfig(
+            "replay: the reference needs at least two samples at increasing times",
+            "reference.time",
+            P,
+        )
+    if not all(np.all(np.isfinite(a)) for a in (time, *arrays)):
+        raise InvalidConfig("replay: the reference holds a non-finite value", "reference", None)
+    step = float(np.max(np.diff(time)))
+    tol = 1e-9 * max(1.0, abs(t1))
+    if time[0] > t0 + tol or time[-1] < t1 - step - tol:
+        raise InvalidConfig(
+            f"replay: the reference spans {time[0]:.6g} to {time[-1]:.6g} s, the run "
+            f"{t0:.6g} to {t1:.6g} s",
+            "reference.time",
+            (float(time[0]), float(time[-1])),
+        )
+    series = np.hstack(arrays) if closed_loop else arrays[0]
+    return time, series
+
+
+def plan_torques(result: Result, model: Any, states: dict[str, FloatArray]) -> FloatArray:
+    """The run's joint torques of eq. (10), (T, n_R) [N m]: stored, or computed from its states.
+
+    ``states`` holds the run's finite ``q, qd, phi, phid`` rows (:func:`finite_states`).
+    """
+    rows = states["q"].shape[0]
+    tau = np.asarray(result["tau"][:rows], dtype=float)
+    if np.all(np.isfinite(tau)):
+        return tau
+    from flexarm.outputs import torques_at  # the torques group was not computed: eq. (10) now
+
+    qdd = finite_states(result, ("qdd",), rows)["qdd"]
+    tau = torques_at(model, states["q"], states["qd"], qdd, states["phi"], states["phid"])
+    if not np.all(np.isfinite(tau)):
+        raise SimulationError("the torques of eq. (10) are not finite at the run's states")
+    return tau
+
+
+def task_of(built: BuiltArm, config: Config) -> Any:
     """The run's compiled task as the runner builds it (an input shaper applied)."""
     from flexarm.runner import shaped_task, start_task
     from flexarm.strategies import make
@@ -425,7 +489,7 @@ def _task_of(built: BuiltArm, config: Config) -> Any:
     return shaped_task(built, task, strategy, np.asarray(config.initial.q, dtype=float))
 
 
-def _breaks(task: Any, t0: float, t1: float, time: FloatArray) -> list[float]:
+def breaks(task: Any, t0: float, t1: float, time: FloatArray) -> list[float]:
     """Breakpoints of the task in (t0, t1), shifted by a shaper's delays, snapped to samples."""
     from flexarm.runner import breakpoints
 
@@ -465,8 +529,16 @@ class _Poly:
         c = self.c[i]
         return ((c[0] * s + c[1]) * s + c[2]) * s + c[3]
 
+    def many(self, t: FloatArray) -> FloatArray:
+        """The values at the times ``t`` (1-D), one row each: the same as calling it on each."""
+        x = np.asarray(self.x)
+        i = np.clip(np.searchsorted(x, t, side="right") - 1, 0, self.last)
+        s = (t - x[i])[:, None]
+        c = self.c[i]
+        return ((c[:, 0] * s + c[:, 1]) * s + c[:, 2]) * s + c[:, 3]
 
-class _Piecewise:
+
+class Piecewise:
     """Interpolants of sampled series, piecewise between breakpoints (right-continuous).
 
     A sample at a breakpoint belongs to the piece that starts there; the piece before it is
@@ -512,6 +584,7 @@ def replay(
     atol: float = 1e-12,
     method: str | None = None,
     progress: Progress | None = None,
+    reference: Reference | None = None,
 ) -> ReplayResult:
     """Apply a run's joint torques of eq. (10) to the full coupled plant (4) and compare.
 
@@ -539,6 +612,11 @@ def replay(
         method: the scipy integrator (:data:`METHODS`); default DOP853 in open loop and
             LSODA in closed loop, where the servo makes the plant stiff.
         progress: called with the replayed fraction in [0, 1].
+        reference: what the controller is given, if not the run's own samples: the times
+            [s], torques [N m], joint angles [rad] and speeds [rad/s] of a trajectory exported
+            from the run (:class:`Reference`, e.g.
+            :meth:`flexarm.studies.trajectory.JointTrajectory.reference`), interpolated the
+            same way.  It must span the run's time.
 
     Returns:
         The :class:`ReplayResult` (its :meth:`~ReplayResult.metrics` hold the drift).
@@ -604,21 +682,14 @@ def replay(
         raise SimulationError(
             f"replay: the result has {rows} sample(s); a replay needs at least two"
         )
-    states = _finite_block(result, ("q", "qd", "phi", "phid"), rows)
+    states = finite_states(result, ("q", "qd", "phi", "phid"), rows)
     task: Any = None
     task_error: Exception | None = None
     try:  # compiled once: for eq. (10) if the torques are missing, and for the breakpoints
-        task = _task_of(built, cfg)
+        task = task_of(built, cfg)
     except Exception as error:  # noqa: BLE001 - raised or reported where the task is needed
         task_error = error
-    tau_all = np.asarray(result["tau"], dtype=float)
-    if not np.all(np.isfinite(tau_all)):  # the torques group was not computed: eq. (10) now
-        from flexarm.outputs import torques_at
-
-        qdd = _finite_block(result, ("qdd",), rows)["qdd"]
-        tau_all = torques_at(model, states["q"], states["qd"], qdd, states["phi"], states["phid"])
-        if not np.all(np.isfinite(tau_all)):
-            raise SimulationError("replay: the torques of eq. (10) are not finite at the states")
+    tau_all = plan_torques(result, model, states)
     plan_status = result.status
     if result.stopped:
         warnings.warn(
@@ -635,7 +706,7 @@ def replay(
     try:
         if task_error is not None:
             raise task_error
-        inner = _breaks(task, t0, t1, time)
+        inner = breaks(task, t0, t1, time)
     except Exception as error:  # a task the model file cannot rebuild: one smooth piece
         warnings.warn(
             f"replay: the task's breakpoints are unknown ({error}); the torque is interpolated "
@@ -645,8 +716,14 @@ def replay(
         )
         inner = []
     edges = [t0, *inner, t1]
-    series = np.hstack((tau_all, q_plan, qd_plan)) if closed_loop else tau_all
-    interp = _Piecewise(time, series, edges, interpolation)
+    if reference is None:
+        series = np.hstack((tau_all, q_plan, qd_plan)) if closed_loop else tau_all
+        interp = Piecewise(time, series, edges, interpolation)
+    else:
+        ref_time, ref_series = _reference_series(reference, nq, t0, t1, closed_loop)
+        if task_error is None:
+            edges = [t0, *breaks(task, t0, t1, ref_time), t1]
+        interp = Piecewise(ref_time, ref_series, edges, interpolation)
     kp, kd = gains.kp, gains.kd
     KC = np.zeros((nf, 2 * n))  # K delta + C delta' = KC @ [q; delta; q'; delta']
     KC[:, nq:n] = np.asarray(model.K, dtype=float)
@@ -894,9 +971,15 @@ def figure(replays: Sequence[ReplayResult]) -> Figure:
 __all__ = [
     "INTERPOLATIONS",
     "Gains",
+    "Piecewise",
+    "Reference",
     "ReplayResult",
     "both",
+    "breaks",
     "figure",
+    "finite_states",
+    "plan_torques",
     "replay",
     "summary_rows",
+    "task_of",
 ]
