@@ -100,7 +100,7 @@ def test_the_circle_finder_finds_a_circle():
 #: the kernels and hands the Result its lazy groups, so the runner can use it.
 LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("base", ("exceptions", "_version", "_types", "_validate", "_io", "_jit", "_schema")),
-    ("spec", ("spec", "config", "tasks", "tasks.specs")),
+    ("spec", ("spec", "config", "tasks", "tasks.specs", "urdf")),
     ("model", ("beam", "model")),
     ("kernels", ("_aot", "_linalg", "kinematics", "dynamics", "modal", "tasks.compiled")),
     ("strategies", ("strategies", "strategies.*", "shaping")),

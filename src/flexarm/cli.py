@@ -14,6 +14,7 @@
     flexarm optimal CONFIG [--rest] [--pareto]              the best self-motion over the motion
     flexarm replay RESULT [--closed-loop] [--out DIR]       the run's torques on the full plant
     flexarm export-trajectory RESULT [--rate HZ] [--format csv|yaml|mcap]   to a controller
+    flexarm import-urdf ROBOT.urdf [--flexible LINK[:modes]] [--out arm.toml]  URDF in
     flexarm --version                        the version
 
 Errors in the input are printed as one clear message (exit code 2), never a traceback.
@@ -48,8 +49,9 @@ app = typer.Typer(
     rich_markup_mode=None,
     help="flexarm: flexible redundant manipulators (model, resolve, simulate, report).",
 )
-console = Console()
-err_console = Console(stderr=True)
+# emoji=False: a message naming "link3:x" or a file "run:smile:.nc" is printed as given
+console = Console(emoji=False)
+err_console = Console(stderr=True, emoji=False)
 
 
 def main() -> None:
@@ -1604,6 +1606,80 @@ def replay(
                 soft_wrap=True,
             )
         console.print(f"wrote {len(paths)} files to {escape(str(out))}/", soft_wrap=True)
+
+
+@app.command("import-urdf", short_help="A planar URDF chain as a model file.")
+def import_urdf(
+    urdf: Annotated[Path, typer.Argument(help="the URDF file")],
+    flexible: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--flexible",
+            help="a link that bends, LINK[:modes] (its beam from a <flexarm:beam> element in the "
+            "link), repeatable",
+        ),
+    ] = None,
+    tip: Annotated[
+        str | None, typer.Option(help="the end-effector's link (default: the chain's end)")
+    ] = None,
+    gravity: Annotated[
+        str,
+        typer.Option(help="gravity in the URDF's world frame [m/s^2], x,y,z"),
+    ] = "0,0,-9.81",
+    out: Annotated[
+        Path | None, typer.Option(help="the model file to write (default: standard output)")
+    ] = None,
+) -> None:
+    """A URDF robot as a flexarm model file: a planar chain of revolute joints.
+
+    The joints' names, the links' lengths, masses and inertias, the joint limits and the
+    URDF's zero configuration (as each joint's offset) are carried over; a flexible link's
+    section and material come from its <flexarm:beam> element.  Add a [task] to run it.
+    """
+    with _friendly_errors():
+        from flexarm.config import dumps
+        from flexarm.exceptions import InvalidConfig
+        from flexarm.urdf import import_urdf as read_urdf
+
+        links: dict[str, int | None] = {}
+        for item in flexible or []:
+            name, _, modes = item.partition(":")
+            if not name or (modes and not modes.isdigit()):
+                raise InvalidConfig(
+                    f"--flexible {item}: expected LINK or LINK:modes (modes a whole number)",
+                    "flexible",
+                    item,
+                )
+            links[name] = int(modes) if modes else None
+        try:
+            g = tuple(float(v) for v in gravity.split(","))
+        except ValueError:
+            g = ()
+        if len(g) != 3 or not all(math.isfinite(v) for v in g):
+            raise InvalidConfig(
+                f"--gravity needs three finite numbers x,y,z [m/s^2], got {gravity!r}",
+                "gravity",
+                gravity,
+            )
+        with warnings.catch_warnings():
+            warnings.simplefilter("always", FlexarmWarning)
+            warnings.showwarning = _warn_once()
+            cfg = read_urdf(urdf, links, tip, (g[0], g[1], g[2]))
+        text = dumps(cfg)
+        if out is None:
+            sys.stdout.write(text)
+            return
+        from flexarm._io import atomic_write_text
+
+        _check_out(out.parent, "--out")
+        out.parent.mkdir(parents=True, exist_ok=True)
+        atomic_write_text(out, text)
+        err_console.print(
+            f"wrote {escape(str(out))}: {cfg.arm.n_joints} joints "
+            f"({escape(', '.join(cfg.arm.joint_names))}), "
+            f"{len(cfg.arm.flexible_links)} flexible links; add a \\[task] to run it",
+            soft_wrap=True,
+        )
 
 
 @app.command("export-trajectory", short_help="A run as a controller's joint trajectory.")
