@@ -231,3 +231,32 @@ def test_import_urdf_command_writes_a_model_file_that_runs_and_exports(urdf, tmp
     )  # the URDF's zero: where the import put the arm
     bad = CliRunner().invoke(app, ["import-urdf", str(urdf), "--flexible", "link3:x"])
     assert bad.exit_code == 2 and "--flexible link3:x" in bad.output
+
+
+def test_the_shipped_paper_arm_urdf_is_the_paper_arm():
+    """examples/paper_arm.urdf imported with link 3 flexible: the mass matrix, velocity terms
+    and gravity forces of eq. (4) and the stiffness equal those of examples/paper.toml's arm at
+    random states (measured: 5.5e-16 relative)."""
+    examples = Path(__file__).resolve().parents[1] / "examples"
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", FlexarmWarning)  # its beam's mass is the URDF's
+        cfg = import_urdf(examples / "paper_arm.urdf", flexible={"link3": None})
+    ours = flexarm.build(cfg).model
+    paper = flexarm.build(flexarm.load(examples / "paper.toml")).model
+    np.testing.assert_array_equal(ours.K, paper.K)
+    rng = np.random.default_rng(1)
+    for _ in range(20):
+        psi = np.concatenate((rng.uniform(-3, 3, 3), rng.uniform(-0.03, 0.03, 2)))
+        psid = rng.uniform(-2, 2, 5)
+        for a, b in zip(dynamics(ours, psi, psid), dynamics(paper, psi, psid), strict=True):
+            assert np.max(np.abs(a - b)) <= 1e-12 * max(1.0, float(np.max(np.abs(b))))
+    assert cfg.limits.tau == (60.0, 30.0, 5.0)
+
+
+def test_a_file_that_is_not_xml_is_refused(tmp_path):
+    bad = tmp_path / "bad.urdf"
+    bad.write_text('<robot name="x"><link name="a"/> <!-- a -- b --></robot>')
+    with pytest.raises(InvalidConfig, match="bad.urdf: not well-formed XML"):
+        import_urdf(bad)
+    with pytest.raises(InvalidConfig, match="no such file"):
+        import_urdf(tmp_path / "none.urdf")

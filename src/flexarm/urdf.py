@@ -110,7 +110,10 @@ def _load(path: Path) -> Any:
 
 def _beams(path: Path) -> dict[str, dict[str, str]]:
     """The ``<flexarm:beam>`` attributes of each link that has one."""
-    root = ET.parse(path).getroot()
+    try:
+        root = ET.parse(path).getroot()
+    except ET.ParseError as error:
+        raise _bad(path, f"not well-formed XML ({error})", str(path)) from None
     out: dict[str, dict[str, str]] = {}
     for link in root.iter("link"):
         for child in link:
