@@ -489,6 +489,28 @@ def task_of(built: BuiltArm, config: Config) -> Any:
     return shaped_task(built, task, strategy, np.asarray(config.initial.q, dtype=float))
 
 
+def task_edges(
+    built: BuiltArm, config: Config, t0: float, t1: float, time: FloatArray, who: str,
+    stacklevel: int = 2,
+) -> list[float]:  # fmt: skip
+    """The edges of the pieces a run's samples are interpolated in (:class:`Piecewise`).
+
+    ``[t0, breakpoints of the task in (t0, t1)..., t1]``, or ``[t0, t1]`` with a warning from
+    ``who`` when the model file's task cannot be rebuilt.
+    """
+    try:
+        inner = breaks(task_of(built, config), t0, t1, time)
+    except Exception as error:  # noqa: BLE001 - a task the model file cannot rebuild
+        warnings.warn(
+            f"{who}: the task's breakpoints are unknown ({error}); the samples are interpolated "
+            "as one piece",
+            FlexarmWarning,
+            stacklevel=stacklevel + 1,
+        )
+        inner = []
+    return [t0, *inner, t1]
+
+
 def breaks(task: Any, t0: float, t1: float, time: FloatArray) -> list[float]:
     """Breakpoints of the task in (t0, t1), shifted by a shaper's delays, snapped to samples."""
     from flexarm.runner import breakpoints
@@ -683,12 +705,6 @@ def replay(
             f"replay: the result has {rows} sample(s); a replay needs at least two"
         )
     states = finite_states(result, ("q", "qd", "phi", "phid"), rows)
-    task: Any = None
-    task_error: Exception | None = None
-    try:  # compiled once: for eq. (10) if the torques are missing, and for the breakpoints
-        task = task_of(built, cfg)
-    except Exception as error:  # noqa: BLE001 - raised or reported where the task is needed
-        task_error = error
     tau_all = plan_torques(result, model, states)
     plan_status = result.status
     if result.stopped:
@@ -703,27 +719,13 @@ def replay(
     q_plan, qd_plan = states["q"], states["qd"]
     phi_plan, phid_plan = states["phi"], states["phid"]
     t0, t1 = float(time[0]), float(time[-1])
-    try:
-        if task_error is not None:
-            raise task_error
-        inner = breaks(task, t0, t1, time)
-    except Exception as error:  # a task the model file cannot rebuild: one smooth piece
-        warnings.warn(
-            f"replay: the task's breakpoints are unknown ({error}); the torque is interpolated "
-            "as one piece",
-            FlexarmWarning,
-            stacklevel=2,
-        )
-        inner = []
-    edges = [t0, *inner, t1]
     if reference is None:
-        series = np.hstack((tau_all, q_plan, qd_plan)) if closed_loop else tau_all
-        interp = Piecewise(time, series, edges, interpolation)
+        ref_time = time
+        ref_series = np.hstack((tau_all, q_plan, qd_plan)) if closed_loop else tau_all
     else:
         ref_time, ref_series = _reference_series(reference, nq, t0, t1, closed_loop)
-        if task_error is None:
-            edges = [t0, *breaks(task, t0, t1, ref_time), t1]
-        interp = Piecewise(ref_time, ref_series, edges, interpolation)
+    edges = task_edges(built, cfg, t0, t1, ref_time, "replay", stacklevel=3)
+    interp = Piecewise(ref_time, ref_series, edges, interpolation)
     kp, kd = gains.kp, gains.kd
     KC = np.zeros((nf, 2 * n))  # K delta + C delta' = KC @ [q; delta; q'; delta']
     KC[:, nq:n] = np.asarray(model.K, dtype=float)
@@ -981,5 +983,6 @@ __all__ = [
     "plan_torques",
     "replay",
     "summary_rows",
+    "task_edges",
     "task_of",
 ]

@@ -45,14 +45,7 @@ from flexarm._types import FloatArray
 from flexarm.exceptions import FlexarmError, FlexarmWarning, InvalidConfig
 from flexarm.results import Result
 from flexarm.spec import Config
-from flexarm.studies.replay import (
-    Piecewise,
-    Reference,
-    breaks,
-    finite_states,
-    plan_torques,
-    task_of,
-)
+from flexarm.studies.replay import Piecewise, Reference, finite_states, plan_torques, task_edges
 
 #: Export formats and the file suffix each writes (``mcap``: a ROS 2 bag directory).
 FORMATS: dict[str, str] = {"csv": ".csv", "yaml": ".yaml", "mcap": ""}
@@ -200,17 +193,7 @@ def from_result(result: Result, rate_hz: float, config: Config | None = None) ->
         )
     t = t0 + np.arange(count) / rate
     t[-1] = min(t[-1], t1)
-    try:
-        inner = breaks(task_of(built, cfg), t0, t1, time)
-    except Exception as error:  # noqa: BLE001 - a task the model file cannot rebuild
-        warnings.warn(
-            f"trajectory: the task's breakpoints are unknown ({error}); each series is "
-            "interpolated as one piece",
-            FlexarmWarning,
-            stacklevel=2,
-        )
-        inner = []
-    edges = [t0, *inner, t1]
+    edges = task_edges(built, cfg, t0, t1, time, "trajectory", stacklevel=3)
     series = np.hstack((states["q"], states["qd"], states["qdd"], tau))
     interp = Piecewise(time, series, edges, "cubic")
     out = np.empty((count, series.shape[1]))
