@@ -193,3 +193,12 @@ def test_export_and_replay_commands(short, tmp_path):
     assert res.exit_code == 2 and "joints ['base', 'elbow', 'wrist']" in res.output
     res = CliRunner().invoke(app, ["export-trajectory", str(src), "--format", "xml"])
     assert res.exit_code == 2 and "--format 'xml' unknown" in res.output
+
+
+def test_a_file_that_is_not_a_trajectory_is_an_input_error(tmp_path):
+    (tmp_path / "bad.yaml").write_text("joint_names: [a\npoints: {")
+    with pytest.raises(InvalidConfig, match="bad.yaml' is not a joint trajectory"):
+        tr.read(tmp_path / "bad.yaml")
+    (tmp_path / "empty.csv").write_text("")
+    with pytest.raises(InvalidConfig, match="empty.csv' is not a joint trajectory"):
+        tr.read(tmp_path / "empty.csv")

@@ -277,7 +277,6 @@ def import_urdf(
         chain.append(parent_joint[name])
         name = parent_joint[name].parent
     chain.reverse()
-    on_path = {j.name for j in chain}
 
     # world transforms at the zero configuration
     world: dict[str, np.ndarray] = {roots[0]: np.eye(4)}
@@ -361,7 +360,6 @@ def import_urdf(
                     )
         bodies.append(body)
         body_links.append(members)
-    del on_path
 
     points = [plane(world[j.child][:3, 3]) for j in moving] + [plane(world[tip][:3, 3])]
     nl = len(moving)
@@ -391,9 +389,7 @@ def import_urdf(
         name = moving[i].child
         L = lengths[i]
         if name in flexible:
-            rods.append(math.nan)
-            if body.m > 0:
-                hub_mass[i] += 0.0  # the beam's own mass replaces the URDF body's (below)
+            rods.append(math.nan)  # the beam's own mass replaces the URDF body's (below)
             continue
         m = body.m
         u = (points[i + 1] - points[i]) / L

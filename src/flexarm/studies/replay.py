@@ -346,7 +346,8 @@ class ReplayResult:
 # --------------------------------------------------------------------------------------------
 # inputs
 # --------------------------------------------------------------------------------------------
-def _config_of(result: Result, config: Config | None) -> Config:
+def config_of(result: Result, config: Config | None) -> Config:
+    """The run's model file: ``config`` (checked), else the one the result stores."""
     if config is not None:
         if not isinstance(config, Config):
             raise InvalidConfig(
@@ -685,7 +686,7 @@ def replay(
             "gains",
             gains,
         )
-    cfg = _config_of(result, config)
+    cfg = config_of(result, config)
     built = build_cached(cfg.arm)
     model = built.model
     nq, nf = model.n_q, model.n_f
@@ -978,6 +979,7 @@ __all__ = [
     "ReplayResult",
     "both",
     "breaks",
+    "config_of",
     "figure",
     "finite_states",
     "plan_torques",

@@ -161,7 +161,7 @@ def from_result(result: Result, rate_hz: float, config: Config | None = None) ->
         FlexarmError: a run that stopped early, or one without its states.
     """
     from flexarm.model import build_cached
-    from flexarm.studies.replay import _config_of
+    from flexarm.studies.replay import config_of
 
     rate = _rate(rate_hz)
     if result.stopped:
@@ -177,7 +177,7 @@ def from_result(result: Result, rate_hz: float, config: Config | None = None) ->
             FlexarmWarning,
             stacklevel=2,
         )
-    cfg = _config_of(result, config)
+    cfg = config_of(result, config)
     built = build_cached(cfg.arm)
     time = np.asarray(result.time, dtype=float)
     rows = time.shape[0]
@@ -389,7 +389,9 @@ def read(path: str | Path, fmt: str | None = None, topic: str = TOPIC) -> JointT
                 lambda pt, a: _seconds(pt[a]) if a == "time_from_start" else pt[a],
             )
         return _read_bag(p, topic)
-    except (KeyError, TypeError, ValueError, IndexError) as error:
+    except (InvalidConfig, FlexarmError):
+        raise
+    except Exception as error:  # noqa: BLE001 - the parsers' many kinds (YAML, CSV, a bag)
         raise InvalidConfig(
             f"trajectory: {str(p)!r} is not a joint trajectory ({fmt}): {error!r}",
             "trajectory",
