@@ -252,19 +252,27 @@ def pinv_abs(
     return pinv_abs_a(A, atol, rtol, no_arena())
 
 
-@njit
-def rank_abs(A: FloatArray, atol: float = ATOL, rtol: float = RTOL) -> int:
-    """Numerical rank with the same cut-off as :func:`pinv_abs`."""
-    m, n = A.shape
-    if m == 0 or n == 0:
-        return 0
-    s = svd(A)[1]
+@njit(inline="always")
+def rank_of(s: FloatArray, atol: float, rtol: float) -> int:
+    """The numerical rank of a matrix from its singular values ``s`` (descending, non-empty).
+
+    The cut-off of :func:`pinv_abs`: ``s_k > atol + rtol * s_max`` count.
+    """
     tol = atol + rtol * s[0]
     r = 0
     for k in range(s.shape[0]):
         if s[k] > tol:
             r += 1
     return r
+
+
+@njit
+def rank_abs(A: FloatArray, atol: float = ATOL, rtol: float = RTOL) -> int:
+    """Numerical rank with the same cut-off as :func:`pinv_abs`."""
+    m, n = A.shape
+    if m == 0 or n == 0:
+        return 0
+    return rank_of(svd(A)[1], atol, rtol)
 
 
 @njit

@@ -211,16 +211,24 @@ def tip_jacobian(model: ArmModel, psi: FloatArray) -> FloatArray:
     return chain(model, psi, np.zeros_like(psi)).A[-1]
 
 
-@njit
-def forward(model: ArmModel, q: FloatArray) -> FloatArray:
-    """Nominal end-effector position x = xi(q), eq. (1), (2,) [m]."""
+@njit(inline="always")
+def forward_into(model: ArmModel, q: FloatArray, x: FloatArray) -> None:
+    """Nominal end-effector position x = xi(q) of eq. (1) into ``x``, (2,) [m]."""
     L_ = model.L
-    x = np.zeros(2)
+    x[0] = 0.0
+    x[1] = 0.0
     th = 0.0
     for i in range(model.n_links):
         th += q[i]
         x[0] += L_[i] * math.cos(th)
         x[1] += L_[i] * math.sin(th)
+
+
+@njit
+def forward(model: ArmModel, q: FloatArray) -> FloatArray:
+    """Nominal end-effector position x = xi(q), eq. (1), (2,) [m]."""
+    x = np.zeros(2)
+    forward_into(model, q, x)
     return x
 
 

@@ -21,7 +21,7 @@ import math
 import numpy as np
 
 from flexarm._jit import njit
-from flexarm._linalg import Arena, gen_eigh_a, no_arena, svd, sym_eigh, take, take1
+from flexarm._linalg import Arena, gen_eigh_a, no_arena, svd_a, sym_eigh_a, take, take1
 from flexarm._types import FloatArray
 from flexarm.dynamics import dynamics
 from flexarm.exceptions import SimulationError
@@ -150,6 +150,28 @@ def tip_gains_a(Apv: FloatArray, P: FloatArray, nq: int, ar: Arena) -> FloatArra
 
 
 @njit
+def coupling_index_a(PtG: FloatArray, N: FloatArray, ar: Arena) -> float:
+    """:func:`coupling_index` with its arrays from the scratch arena ``ar``."""
+    nq = N.shape[0]
+    nf = PtG.shape[0]
+    wn, Vn = sym_eigh_a(N, ar)
+    nz = 0
+    for j in range(nq):
+        if wn[j] > 0.5:
+            nz += 1
+    if nz == 0 or nf == 0:
+        return math.nan
+    Z = take(ar, nq, nz)
+    for i in range(nq):
+        for j in range(nz):
+            Z[i, j] = Vn[i, nq - nz + j]
+    PtGZ = take(ar, nf, nz)
+    np.dot(PtG, Z, PtGZ)  # the BLAS call of ``PtG @ Z``, into the arena
+    s = svd_a(PtGZ, ar)[1]
+    return float(s[min(nz, nf) - 1])
+
+
+@njit
 def coupling_index(PtG: FloatArray, N: FloatArray) -> float:
     """How strongly the self-motion moves the modes: the weakest singular value of P^T G Z.
 
@@ -166,18 +188,7 @@ def coupling_index(PtG: FloatArray, N: FloatArray) -> float:
     Returns:
         The coupling index [kg^0.5 m].
     """
-    nq = N.shape[0]
-    nf = PtG.shape[0]
-    wn, Vn = sym_eigh(N)
-    nz = 0
-    for j in range(nq):
-        if wn[j] > 0.5:
-            nz += 1
-    if nz == 0 or nf == 0:
-        return math.nan
-    Z = np.ascontiguousarray(Vn[:, nq - nz :])
-    s = svd(np.ascontiguousarray(PtG @ Z))[1]
-    return float(s[min(nz, nf) - 1])
+    return coupling_index_a(PtG, N, no_arena())
 
 
 def locked_joint_frequencies(model: ArmModel, q: FloatArray) -> tuple[FloatArray, FloatArray]:

@@ -31,14 +31,21 @@ import math
 import numpy as np
 
 from flexarm._aot import entry
-from flexarm._jit import njit
-from flexarm._linalg import no_arena, norm2, rank_abs, singular_values_2xn
+from flexarm._jit import borrow, keep_alive, njit
+from flexarm._linalg import no_arena, rank_of, singular_values_2xn, svd_a
 from flexarm._types import FloatArray
-from flexarm.kinematics import chain_into, forward, jacobian
-from flexarm.modal import coupling_index, modal_coordinates_a, modes, task_matrix_a, tip_gains_a
+from flexarm.kinematics import chain_into, forward_into, jacobian_into
+from flexarm.modal import (
+    coupling_index_a,
+    modal_coordinates_a,
+    modes,
+    modes_a,
+    task_matrix_a,
+    tip_gains_a,
+)
 from flexarm.model import ArmModel, BuiltArm, build_cached
 from flexarm.results import GROUPS, Result
-from flexarm.step import flexural_acc, make_work, prepare, torques
+from flexarm.step import blocks_into, flexural_acc, make_work, prepare, torques_into
 from flexarm.tasks.compiled import TaskArrays, task_eval
 
 #: Absolute floor for the rank of A in the outputs [sqrt(kg) m].
@@ -64,11 +71,19 @@ def _kinematics(
     xd_des: FloatArray,
     tip: FloatArray,
 ) -> None:
-    nmodes_ = model.nmodes
-    off_ = model.off
-    phiL_ = model.phiL
-    nl = model.n_links
-    n = model.n_q + model.n_f
+    # borrowed views: no reference counting in the loop (the arguments outlive it), as in the
+    # schemes' loops; rows are written in place, the Jacobians into one buffer
+    arm, ta = borrow((model, task))
+    time_, Q_, QD_, D_ = borrow((time, Q, QD, D))
+    x_nom_, xd_nom_, x_act_, x_des_, xd_des_, tip_ = borrow(
+        (x_nom, xd_nom, x_act, x_des, xd_des, tip)
+    )
+    nmodes_ = arm.nmodes
+    off_ = arm.off
+    phiL_ = arm.phiL
+    nl = arm.n_links
+    nq = arm.n_q
+    n = nq + arm.n_f
     O = np.zeros((nl + 1, 2))
     A = np.zeros((1, 1, 1))
     Th = np.zeros((1, 1))
@@ -78,31 +93,38 @@ def _kinematics(
     cth = np.zeros(nl)
     sth = np.zeros(nl)
     psi = np.zeros(n)
-    for r in range(time.shape[0]):
-        q = Q[r]
-        x_nom[r] = forward(model, q)
-        J = jacobian(model, q)
+    J = np.zeros((2, nl))
+    for r in range(time_.shape[0]):
+        q = Q_[r]
+        qd = QD_[r]
+        d = D_[r]
+        forward_into(arm, q, x_nom_[r])
+        jacobian_into(arm, q, J)
         for c in range(2):
             acc = 0.0
             for j in range(q.shape[0]):
-                acc += J[c, j] * QD[r, j]
-            xd_nom[r, c] = acc
-        psi[: model.n_q] = q
-        psi[model.n_q :] = D[r]
-        chain_into(model, psi, psi, False, O, A, Th, arem, theta, thd, cth, sth)
-        x_act[r] = O[nl]
-        xs, vs, _ = task_eval(task, time[r])
+                acc += J[c, j] * qd[j]
+            xd_nom_[r, c] = acc
+        for i in range(nq):
+            psi[i] = q[i]
+        for a in range(n - nq):
+            psi[nq + a] = d[a]
+        chain_into(arm, psi, psi, False, O, A, Th, arem, theta, thd, cth, sth)
+        x_act_[r, 0] = O[nl, 0]
+        x_act_[r, 1] = O[nl, 1]
+        xs, vs, _ = task_eval(ta, time_[r])
         if prescribed:
-            x_des[r] = forward(model, xs)
-            Jd = jacobian(model, xs)
+            forward_into(arm, xs, x_des_[r])
+            jacobian_into(arm, xs, J)
             for c in range(2):
                 acc = 0.0
                 for j in range(xs.shape[0]):
-                    acc += Jd[c, j] * vs[j]
-                xd_des[r, c] = acc
+                    acc += J[c, j] * vs[j]
+                xd_des_[r, c] = acc
         else:
-            x_des[r] = xs
-            xd_des[r] = vs
+            for c in range(2):
+                x_des_[r, c] = xs[c]
+                xd_des_[r, c] = vs[c]
         col = 0
         for i in range(nl):
             k = nmodes_[i]
@@ -111,9 +133,10 @@ def _kinematics(
             o = off_[i]
             w = 0.0
             for a in range(k):
-                w += phiL_[i, a] * D[r, o + a]
-            tip[r, col] = w
+                w += phiL_[i, a] * d[o + a]
+            tip_[r, col] = w
             col += 1
+    keep_alive(model, task, time, Q, QD, D, x_nom, xd_nom, x_act, x_des, xd_des, tip)
 
 
 def axial_tip_displacement(model: ArmModel, delta: FloatArray) -> FloatArray:
@@ -157,11 +180,20 @@ def _torques(
     DD: FloatArray,
     tau: FloatArray,
 ) -> None:
-    work = make_work(model)
-    for r in range(Q.shape[0]):
-        prepare(model, Q[r], QD[r], D[r], DD[r], work)
-        flexural_acc(model, work, QDD[r], D[r], DD[r], work.ddd)
-        tau[r] = torques(model, work, QDD[r], work.ddd)
+    owner = make_work(model)
+    # borrowed views: no reference counting in the loop (the owners live until the return),
+    # as in the schemes' loops (flexarm.schemes.paper.loop); tau written row by row in place
+    work, arm = borrow((owner, model))
+    Q_, QD_, QDD_, D_, DD_, tau_ = borrow((Q, QD, QDD, D, DD, tau))
+    ddd = work.ddd
+    for r in range(Q_.shape[0]):
+        qdd = QDD_[r]
+        d = D_[r]
+        dd = DD_[r]
+        blocks_into(arm, Q_[r], QD_[r], d, dd, work)  # the task map (J, N) is not needed
+        flexural_acc(arm, work, qdd, d, dd, ddd)
+        torques_into(arm, work, qdd, ddd, tau_[r])
+    keep_alive(owner, model, Q, QD, QDD, D, DD, tau)
 
 
 @njit
@@ -178,33 +210,64 @@ def _modal(
     norm_A: FloatArray,
     coupling: FloatArray,
 ) -> None:
-    K_ = model.K
-    nq = model.n_q
-    work = make_work(model)
+    owner = make_work(model)
+    # borrowed views: no reference counting in the loop (the owners live until the return);
+    # every per-row array comes from the work's arena, emptied at each row (no allocation)
+    work, arm = borrow((owner, model))
+    Q_, QD_, D_, DD_ = borrow((Q, QD, D, DD))
+    omega_, eta_, etad_, rank_A_, norm_A_, coupling_ = borrow(
+        (omega, eta, etad, rank_A, norm_A, coupling)
+    )
+    K_ = arm.K
+    nq = arm.n_q
+    nf = arm.n_f
+    Ms = work.Ms
     N = work.N
-    for r in range(Q.shape[0]):
-        prepare(model, Q[r], QD[r], D[r], DD[r], work)
-        ar = no_arena()
-        Mf = np.ascontiguousarray(work.Ms[nq:, nq:])
-        w, P = modes(Mf, K_)
-        omega[r] = w
-        eta[r] = modal_coordinates_a(Mf, P, D[r], ar)
-        etad[r] = modal_coordinates_a(Mf, P, DD[r], ar)
-        PtG, A = task_matrix_a(P, work.Ms, N, ar)
-        rank_A[r] = rank_abs(A, A_ATOL, 0.0)
-        norm_A[r] = norm2(A)
-        coupling[r] = coupling_index(PtG, N)
+    Mf = work.Mf
+    ar = work.ar
+    pos = ar[1]
+    for r in range(Q_.shape[0]):
+        d = D_[r]
+        dd = DD_[r]
+        prepare(arm, Q_[r], QD_[r], d, dd, work)
+        pos[0] = 0
+        for a in range(nf):
+            for b in range(nf):
+                Mf[a, b] = Ms[nq + a, nq + b]
+        w, P = modes_a(Mf, K_, ar)
+        e = modal_coordinates_a(Mf, P, d, ar)
+        ed = modal_coordinates_a(Mf, P, dd, ar)
+        for i in range(nf):
+            omega_[r, i] = w[i]
+            eta_[r, i] = e[i]
+            etad_[r, i] = ed[i]
+        PtG, A = task_matrix_a(P, Ms, N, ar)
+        # rank_abs and norm2 of A from one SVD (each took its own)
+        if A.shape[0] == 0 or A.shape[1] == 0:
+            rank_A_[r] = 0
+            norm_A_[r] = 0.0
+        else:
+            s = svd_a(A, ar)[1]
+            rank_A_[r] = rank_of(s, A_ATOL, 0.0)
+            norm_A_[r] = s[0]
+        coupling_[r] = coupling_index_a(PtG, N, ar)
+    keep_alive(owner, model, Q, QD, D, DD, omega, eta, etad, rank_A, norm_A, coupling)
 
 
 @njit
 def _jacobian(
     model: ArmModel, Q: FloatArray, smin: FloatArray, smax: FloatArray, manip: FloatArray
 ) -> None:
-    for r in range(Q.shape[0]):
-        s1, s2 = singular_values_2xn(jacobian(model, Q[r]))
-        smax[r] = s1
-        smin[r] = s2
-        manip[r] = s1 * s2
+    arm = borrow(model)
+    Q_, smin_, smax_, manip_ = borrow((Q, smin, smax, manip))
+    J = np.zeros((2, arm.n_links))
+    for r in range(Q_.shape[0]):
+        jacobian_into(arm, Q_[r], J)
+        s1, s2 = singular_values_2xn(J)
+        smax_[r] = s1
+        smin_[r] = s2
+        manip_[r] = s1 * s2
+    keep_alive(model, Q, smin, smax, manip)
 
 
 def centreline_samples(built: BuiltArm) -> tuple[list[FloatArray], list[int]]:

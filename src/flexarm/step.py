@@ -170,20 +170,14 @@ def prepare(
 
     Fills J, J^+ (closed form, floor :data:`J_ATOL`), N = I - J^+ J, the particular joint
     acceleration J^+ (x''_c - J' q') of eq. (3) from ``work.xdd``, the blocks of eqs.
-    (4)-(8) (``work.Ms``, ``h``, ``g``) and f of eq. (6).
+    (4)-(8) (``work.Ms``, ``h``, ``g``) and f of eq. (6) (:func:`blocks_into`).
     """
     nq = model.n_q
-    nf = model.n_f
     J = work.J
     Jp = work.Jp
     jd = work.jd
     xdd = work.xdd
     qddp = work.qddp
-    psi = work.psi
-    psid = work.psid
-    h = work.h
-    g = work.g
-    f = work.f
     jacobian_and_jdot_into(model, q, qd, J, jd)
     pinv_2xn_into(J, J_ATOL, Jp)
     null_projector_into(J, Jp, work.N)
@@ -191,6 +185,26 @@ def prepare(
     r1 = xdd[1] - jd[1]
     for i in range(nq):
         qddp[i] = Jp[i, 0] * r0 + Jp[i, 1] * r1
+    blocks_into(model, q, qd, d, dd, work)
+
+
+@njit(inline="always")
+def blocks_into(
+    model: ArmModel, q: FloatArray, qd: FloatArray, d: FloatArray, dd: FloatArray, work: Work
+) -> None:
+    """The blocks of eqs. (4)-(8) at a state into ``work`` (``Ms``, ``h``, ``g``, ``f``).
+
+    The part of :func:`prepare` that does not need the task map (the torques of eq. (10)
+    after a run, :func:`flexarm.outputs.torques_at`).
+    """
+    nq = model.n_q
+    nf = model.n_f
+    psi = work.psi
+    psid = work.psid
+    h = work.h
+    g = work.g
+    f = work.f
+    for i in range(nq):
         psi[i] = q[i]
         psid[i] = qd[i]
     for a in range(nf):
@@ -323,22 +337,30 @@ def evaluate(
         finish(model, work, d, dd)
 
 
-@njit
-def torques(model: ArmModel, work: Work, qdd: FloatArray, ddd: FloatArray) -> FloatArray:
-    """Joint torques of eq. (10): tau = D q'' + U phi'' - tau_R, tau_R = -h_q + g_q (7)."""
+@njit(inline="always")
+def torques_into(
+    model: ArmModel, work: Work, qdd: FloatArray, ddd: FloatArray, out: FloatArray
+) -> None:
+    """Joint torques of eq. (10) into ``out``: tau = D q'' + U phi'' - tau_R, tau_R = -h_q + g_q."""
     Ms = work.Ms
     h = work.h
     g = work.g
     nq = model.n_q
     nf = model.n_f
-    tau = np.empty(nq)
     for i in range(nq):
         acc = h[i] - g[i]
         for j in range(nq):
             acc += Ms[i, j] * qdd[j]
         for a in range(nf):
             acc += Ms[i, nq + a] * ddd[a]
-        tau[i] = acc
+        out[i] = acc
+
+
+@njit
+def torques(model: ArmModel, work: Work, qdd: FloatArray, ddd: FloatArray) -> FloatArray:
+    """Joint torques of eq. (10) (:func:`torques_into`), a new (n_R,) array [N m]."""
+    tau = np.empty(model.n_q)
+    torques_into(model, work, qdd, ddd, tau)
     return tau
 
 
