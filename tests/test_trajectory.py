@@ -129,6 +129,7 @@ def test_a_ros2_bag_reads_back(short, tmp_path):
         tr.read(bag, topic="/other")
 
 
+@pytest.mark.slow  # replays on the full plant: 2-3 s
 def test_the_exported_trajectory_replays_as_the_run_does(short):
     """Open loop on the plant: the run's own samples and an export at 1 kHz give the same
     replay bit for bit; an export at 500 Hz drifts from the plan by the same amount within
@@ -171,6 +172,7 @@ def test_a_run_that_stopped_is_not_exported():
         tr.from_result(res, 100.0)
 
 
+@pytest.mark.slow  # replays on the full plant: 2-3 s
 def test_export_and_replay_commands(short, tmp_path):
     src = short.save(tmp_path, "short")["nc"]
     out = tmp_path / "t.csv"
