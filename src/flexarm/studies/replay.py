@@ -46,6 +46,12 @@ validation.md measures both); ``"linear"`` is there to check that.  A
 sample at a breakpoint belongs to the piece that starts there (the runs record the
 acceleration of the step that starts at the sample).
 
+**A controller's trajectory** (``reference``, :class:`Reference`): the torques and, in closed
+loop, the joint references are taken from given samples instead of the run's own, for
+instance a trajectory exported at a controller's rate (:mod:`flexarm.studies.trajectory`,
+``flexarm replay --trajectory``), interpolated the same way; the drift is still measured from
+the run.
+
 **A run that stopped early** (diverged, or a joint limit exceeded) is replayed up to its
 last stored sample; the result says so (:attr:`ReplayResult.plan_status`) and a
 FlexarmWarning is issued.  A replay whose own joint speed exceeds the run's ``qd_max``
