@@ -144,7 +144,9 @@ def test_the_exported_trajectory_replays_as_the_run_does(short):
 
 def test_bad_input_is_refused_clearly(short, tmp_path):
     for rate in (0.0, -1.0, float("nan"), True, 2e6):
-        with pytest.raises(InvalidConfig, match="rate must be a number"):
+        with pytest.raises(
+            InvalidConfig, match=r"rate must be a finite number in \(0, 1e\+06\] \[Hz\]"
+        ):
             tr.from_result(short, rate)  # type: ignore[arg-type]
     with pytest.raises(InvalidConfig, match="fewer than two points"):
         tr.from_result(short, 1.0)

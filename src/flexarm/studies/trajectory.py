@@ -42,6 +42,7 @@ import numpy as np
 
 from flexarm._io import atomic_write_text
 from flexarm._types import FloatArray
+from flexarm._validate import check_real
 from flexarm.exceptions import FlexarmError, FlexarmWarning, InvalidConfig
 from flexarm.results import Result
 from flexarm.spec import Config
@@ -130,21 +131,6 @@ class JointTrajectory:
         return save(self, path, fmt, topic)
 
 
-def _rate(rate_hz: float) -> float:
-    if (
-        isinstance(rate_hz, bool)
-        or not isinstance(rate_hz, int | float)
-        or not math.isfinite(rate_hz)
-        or not 0 < rate_hz <= MAX_RATE_HZ
-    ):
-        raise InvalidConfig(
-            f"trajectory: rate must be a number in (0, {MAX_RATE_HZ:g}] Hz, got {rate_hz!r}",
-            "rate",
-            rate_hz,
-        )
-    return float(rate_hz)
-
-
 def from_result(result: Result, rate_hz: float, config: Config | None = None) -> JointTrajectory:
     """Sample a run at a controller's rate (see the module docstring).
 
@@ -163,7 +149,7 @@ def from_result(result: Result, rate_hz: float, config: Config | None = None) ->
     from flexarm.model import build_cached
     from flexarm.studies.replay import config_of
 
-    rate = _rate(rate_hz)
+    rate = check_real(rate_hz, "rate", gt=0, le=MAX_RATE_HZ, unit="Hz")
     if result.stopped:
         raise FlexarmError(
             f"trajectory: run {result.name!r} stopped early ({result.status} at t = "
