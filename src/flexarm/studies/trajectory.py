@@ -46,7 +46,14 @@ from flexarm._validate import check_real
 from flexarm.exceptions import FlexarmError, FlexarmWarning, InvalidConfig
 from flexarm.results import Result
 from flexarm.spec import Config
-from flexarm.studies.replay import Piecewise, Reference, finite_states, plan_torques, task_edges
+from flexarm.studies.replay import (
+    Piecewise,
+    Reference,
+    config_of,
+    finite_states,
+    plan_torques,
+    task_edges,
+)
 
 #: Export formats and the file suffix each writes (``mcap``: a ROS 2 bag directory).
 FORMATS: dict[str, str] = {"csv": ".csv", "yaml": ".yaml", "mcap": ""}
@@ -147,7 +154,6 @@ def from_result(result: Result, rate_hz: float, config: Config | None = None) ->
         FlexarmError: a run that stopped early, or one without its states.
     """
     from flexarm.model import build_cached
-    from flexarm.studies.replay import config_of
 
     rate = check_real(rate_hz, "rate", gt=0, le=MAX_RATE_HZ, unit="Hz")
     if result.stopped:
