@@ -300,6 +300,29 @@ def _close_panels(
     return fig
 
 
+def _time_panels(
+    results: Results,
+    sharey: bool,
+    title: str,
+    ylabel: str,
+    draw: Callable[[Axes, str, Result], float],
+) -> Figure:
+    """A figure of one time panel per case, the frame every time-history plot shares.
+
+    ``draw(ax, label, r)`` plots one case on its panel and returns the y at which a run that stopped
+    early is marked; the end of the commanded motion, the labels, the legend and the title are
+    added here.
+    """
+    rs = _as_results(results)
+    fig, axes = _panels(len(rs), sharey)
+    for ax, (label, r) in zip(axes, rs.items(), strict=True):
+        y_stop = draw(ax, label, r)
+        _mark_motion_end(ax, r)
+        _mark_divergence(ax, r, y_stop)
+        _finish(ax, xlabel="t [s]", ylabel=ylabel, title=ax.get_title() or label, legend_loc="none")
+    return _close_panels(fig, axes, rs, title)
+
+
 def _no_data(ax: Axes, text: str = "not computed by this strategy") -> None:
     ax.text(0.5, 0.5, text, transform=ax.transAxes, ha="center", va="center", color="0.4")
 
@@ -320,19 +343,18 @@ def plot_ee_vibration(results: Results, sharey: bool = True) -> Figure:
     Returns:
         The figure.
     """
-    rs = _as_results(results)
-    fig, axes = _panels(len(rs), sharey)
-    for ax, (label, r) in zip(axes, rs.items(), strict=True):
+
+    def draw(ax: Axes, label: str, r: Result) -> float:
         t = r.time
         d = np.asarray(r.ds["deflection_ee"].values, dtype=float) * 1e3
         nrm = np.linalg.norm(d, axis=1)
         ax.plot(t, d[:, 0], lw=0.9, color="tab:blue", label="x component")
         ax.plot(t, d[:, 1], lw=0.9, color="tab:orange", label="y component")
         ax.plot(t, nrm, lw=1.3, color="k", label="norm")
-        _mark_motion_end(ax, r)
-        _mark_divergence(ax, r, _last_finite(nrm))
-        _finish(ax, xlabel="t [s]", ylabel="deflection [mm]", title=label, legend_loc="none")
-    return _close_panels(fig, axes, rs, "End-effector vibration (actual - nominal position)")
+        return _last_finite(nrm)
+
+    title = "End-effector vibration (actual - nominal position)"
+    return _time_panels(results, sharey, title, "deflection [mm]", draw)
 
 
 def _flexible_link_names(r: Result) -> list[str]:
@@ -355,9 +377,8 @@ def plot_tip_deflection(results: Results, sharey: bool = True) -> Figure:
     Returns:
         The figure.
     """
-    rs = _as_results(results)
-    fig, axes = _panels(len(rs), sharey)
-    for ax, (label, r) in zip(axes, rs.items(), strict=True):
+
+    def draw(ax: Axes, label: str, r: Result) -> float:
         t = r.time
         da = r.ds["tip_deflection"]
         last = 0.0
@@ -369,10 +390,10 @@ def plot_tip_deflection(results: Results, sharey: bool = True) -> Figure:
             last = _last_finite(y)
         if r.ds.sizes["flink"] == 0:
             _no_data(ax, "no flexible links")
-        _mark_motion_end(ax, r)
-        _mark_divergence(ax, r, last)
-        _finish(ax, xlabel="t [s]", ylabel="tip deflection [mm]", title=label, legend_loc="none")
-    return _close_panels(fig, axes, rs, "Tip deflection of the flexible links")
+        return last
+
+    title = "Tip deflection of the flexible links"
+    return _time_panels(results, sharey, title, "tip deflection [mm]", draw)
 
 
 def plot_tracking_errors(results: Results, log: bool = False, sharey: bool = True) -> Figure:
@@ -386,9 +407,8 @@ def plot_tracking_errors(results: Results, log: bool = False, sharey: bool = Tru
     Returns:
         The figure.
     """
-    rs = _as_results(results)
-    fig, axes = _panels(len(rs), sharey)
-    for ax, (label, r) in zip(axes, rs.items(), strict=True):
+
+    def draw(ax: Axes, label: str, r: Result) -> float:
         t = r.time
         en = np.asarray(r.ds["err_nominal"].values, dtype=float) * 1e3
         ea = np.asarray(r.ds["err_actual"].values, dtype=float) * 1e3
@@ -396,31 +416,28 @@ def plot_tracking_errors(results: Results, log: bool = False, sharey: bool = Tru
         ax.plot(t, ea, lw=1.0, label="actual |x - x_d|")
         if log:
             _set_log(ax, en, ea)
-        _mark_motion_end(ax, r)
-        _mark_divergence(ax, r, _last_finite(ea))
-        _finish(ax, xlabel="t [s]", ylabel="tracking error [mm]", title=label, legend_loc="none")
-    return _close_panels(fig, axes, rs, "End-effector tracking errors")
+        return _last_finite(ea)
+
+    title = "End-effector tracking errors"
+    return _time_panels(results, sharey, title, "tracking error [mm]", draw)
 
 
 def plot_joint_angles(results: Results, sharey: bool = False) -> Figure:
     """Joint angles q(t) [deg], a line per joint, a panel per case."""
-    rs = _as_results(results)
-    fig, axes = _panels(len(rs), sharey)
-    for ax, (label, r) in zip(axes, rs.items(), strict=True):
+
+    def draw(ax: Axes, label: str, r: Result) -> float:
         q = np.degrees(np.asarray(r.ds["q"].values, dtype=float))
         for k, j in enumerate(r.ds["joint"].values):
             ax.plot(r.time, q[:, k], lw=1.1, label=f"joint {int(j)}")
-        _mark_motion_end(ax, r)
-        _mark_divergence(ax, r, _last_finite(q[:, 0]) if q.size else 0.0)
-        _finish(ax, xlabel="t [s]", ylabel="joint angle [deg]", title=label, legend_loc="none")
-    return _close_panels(fig, axes, rs, "Joint angles")
+        return _last_finite(q[:, 0]) if q.size else 0.0
+
+    return _time_panels(results, sharey, "Joint angles", "joint angle [deg]", draw)
 
 
 def plot_torques(results: Results, sharey: bool = False) -> Figure:
     """Joint torques tau(t) of eq. (10) [N m], a line per joint, a panel per case."""
-    rs = _as_results(results)
-    fig, axes = _panels(len(rs), sharey)
-    for ax, (label, r) in zip(axes, rs.items(), strict=True):
+
+    def draw(ax: Axes, label: str, r: Result) -> float:
         tau = np.asarray(r.ds["tau"].values, dtype=float)
         for k, j in enumerate(r.ds["joint"].values):
             ax.plot(r.time, tau[:, k], lw=1.1, label=f"joint {int(j)}")
@@ -428,17 +445,11 @@ def plot_torques(results: Results, sharey: bool = False) -> Figure:
             lim = np.nanpercentile(np.abs(tau), 99.5)
             if np.nanmax(np.abs(tau)) > 20 * max(lim, 1e-300):  # a blow-up: keep the rest visible
                 ax.set_ylim(-1.5 * lim, 1.5 * lim)
-                ax.set_title(f"{label} (clipped: peak {np.nanmax(np.abs(tau)):.3g} N m)")
-        _mark_motion_end(ax, r)
-        _mark_divergence(ax, r, 0.0)
-        _finish(
-            ax,
-            xlabel="t [s]",
-            ylabel="joint torque [N m]",
-            title=ax.get_title() or label,
-            legend_loc="none",
-        )
-    return _close_panels(fig, axes, rs, "Joint torques, eq. (10)")
+                peak = np.nanmax(np.abs(tau))
+                ax.set_title(f"{label} (clipped: peak {peak:.3g} N m)")
+        return 0.0
+
+    return _time_panels(results, sharey, "Joint torques, eq. (10)", "joint torque [N m]", draw)
 
 
 def plot_ee_path(results: Results) -> Figure:
@@ -498,8 +509,9 @@ def plot_joint_speeds(results: Results, sharey: bool = False) -> Figure:
         The figure.
     """
     rs = _as_results(results)
-    fig, axes = _panels(len(rs), sharey)
-    for ax, (label, r) in zip(axes, rs.items(), strict=True):
+    t_lo, t_hi = _t_limits(rs)
+
+    def draw(ax: Axes, label: str, r: Result) -> float:
         t = r.time
         qd = np.degrees(np.asarray(r.ds["qd"].values, dtype=float))
         for k, j in enumerate(r.ds["joint"].values):
@@ -510,7 +522,6 @@ def plot_joint_speeds(results: Results, sharey: bool = False) -> Figure:
         if a.size and np.isfinite(a).any() and a.max() > -np.inf:
             i, k = cast(tuple[int, int], np.unravel_index(int(np.argmax(a)), a.shape))
             j, v, tp = int(r.ds["joint"].values[k]), float(qd[i, k]), float(t[i])
-            t_lo, t_hi = _t_limits(rs)
             left = (tp - t_lo) > 0.5 * (t_hi - t_lo)
             if zoom is None:
                 ax.plot([tp], [v], ls="none", marker="o", mfc="none", mec="k", ms=8)
@@ -533,11 +544,10 @@ def plot_joint_speeds(results: Results, sharey: bool = False) -> Figure:
                     f"off scale: joint {j} reaches {abs(v):.1f} deg/s at t = {tp:.3f} s",
                     "top",
                 )
-        _mark_motion_end(ax, r)
         y_stop = _last_finite(qd[:, 0]) if qd.size else 0.0
-        _mark_divergence(ax, r, y_stop if zoom is None else _inside(y_stop, zoom))
-        _finish(ax, xlabel="t [s]", ylabel="joint speed [deg/s]", title=label, legend_loc="none")
-    return _close_panels(fig, axes, rs, "Joint speeds")
+        return y_stop if zoom is None else _inside(y_stop, zoom)
+
+    return _time_panels(rs, sharey, "Joint speeds", "joint speed [deg/s]", draw)
 
 
 def plot_manipulability(results: Results) -> Figure:
