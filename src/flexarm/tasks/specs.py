@@ -94,8 +94,26 @@ def _duration(doc: str) -> Any:
     return _key(MISSING, "s", doc, _POSITIVE, key="duration", label="duration")
 
 
+class _ThenHold:
+    """A motion of ``motion_duration``, then a ``hold`` (built as ``(..., duration, hold)``).
+
+    The tasks' :attr:`duration` is the total time, as every task's.
+    """
+
+    motion_duration: float
+    hold: float
+
+    def __post_init__(self) -> None:
+        _check(self)
+
+    @property
+    def duration(self) -> float:
+        """Total duration: the motion plus the hold [s]."""
+        return self.motion_duration + self.hold
+
+
 @dataclass(frozen=True, init=False)
-class LinePath:
+class LinePath(_ThenHold):
     """Straight line from the start position to ``goal`` with minimum-jerk timing, then hold.
 
     Constructed as ``LinePath(goal, duration, hold=0.0)`` where ``duration`` is the time of the
@@ -119,14 +137,6 @@ class LinePath:
         _set(self, "goal", goal)
         _motion_init(self, duration, motion_duration, hold)
         self.__post_init__()
-
-    def __post_init__(self) -> None:
-        _check(self)
-
-    @property
-    def duration(self) -> float:
-        """Total duration: motion plus hold [s]."""
-        return self.motion_duration + self.hold
 
 
 def _check_points(spec: Any, per: str, what: str) -> int:
@@ -177,7 +187,7 @@ class WaypointPath:
 
 
 @dataclass(frozen=True, init=False)
-class JointMotion:
+class JointMotion(_ThenHold):
     """Quintic joint-space motion from the initial ``q`` to ``q_goal``, then hold (model checks).
 
     Constructed as ``JointMotion(q_goal, duration, hold=0.0)``; ``duration`` is the motion
@@ -200,14 +210,6 @@ class JointMotion:
         _set(self, "q_goal", q_goal)
         _motion_init(self, duration, motion_duration, hold)
         self.__post_init__()
-
-    def __post_init__(self) -> None:
-        _check(self)
-
-    @property
-    def duration(self) -> float:
-        """Total duration: motion plus hold [s]."""
-        return self.motion_duration + self.hold
 
 
 def _derived(doc: str) -> Any:
@@ -337,7 +339,7 @@ class JointTable(JointMotion):  # type: ignore[misc]  # own __init__: field orde
 
 
 @dataclass(frozen=True, init=False)
-class ArcPath:
+class ArcPath(_ThenHold):
     """An arc (or a whole circle) about ``center`` from the start position, then hold.
 
     The radius is the start's distance from ``center``; the end-effector turns by ``angle``
@@ -376,11 +378,6 @@ class ArcPath:
         _check(self)
         if self.angle == 0.0:
             fail("angle_deg", "must not be 0 (the angle turned about the centre) [deg]", 0.0)
-
-    @property
-    def duration(self) -> float:
-        """Total duration: the motion plus the hold [s]."""
-        return self.motion_duration + self.hold
 
 
 @dataclass(frozen=True)
