@@ -10,7 +10,7 @@ from __future__ import annotations
 import contextlib
 import os
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 
@@ -54,6 +54,25 @@ def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
         with contextlib.suppress(OSError):
             tmp.unlink()
         raise
+
+
+def atomic_write(path: str | os.PathLike[str], write: Callable[[Path], object]) -> Path:
+    """Call ``write(tmp)`` on a temporary file renamed onto ``path`` if it returns.
+
+    For writers that take a path (``DataFrame.to_csv``, ``Dataset.to_netcdf``,
+    ``scipy.io.savemat``): a writer that raises leaves the destination untouched.
+
+    Args:
+        path: destination file; its directory must exist.
+        write: writes the file at the path it is given.
+
+    Returns:
+        The destination path.
+    """
+    dest = Path(path)
+    with atomic_path(dest) as tmp:
+        write(tmp)
+    return dest
 
 
 def atomic_write_bytes(path: str | os.PathLike[str], data: bytes) -> Path:

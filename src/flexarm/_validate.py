@@ -144,10 +144,13 @@ def check_str(value: object, field: str, *, nonempty: bool = False) -> str:
     return value
 
 
-def suggest(word: str, choices: Iterable[str]) -> str:
-    """Return ``' (did you mean "x"?)'`` for the closest choice, or ``''``."""
+def suggest(word: str, choices: Iterable[str], form: str = '"{}"') -> str:
+    """Return ``' (did you mean "x"?)'`` for the closest choice, or ``''``.
+
+    ``form`` shows the choice: ``'"{}"'`` (the default), ``"{!r}"`` or ``"[{}]"`` (a table).
+    """
     match = difflib.get_close_matches(word, list(choices), n=1)
-    return f' (did you mean "{match[0]}"?)' if match else ""
+    return f" (did you mean {form.format(match[0])}?)" if match else ""
 
 
 def check_choice(value: object, field: str, choices: Sequence[str]) -> str:

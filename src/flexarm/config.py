@@ -17,7 +17,6 @@ and :func:`unset_keys` (``--set`` and ``--unset``), :func:`schema_markdown` (the
 from __future__ import annotations
 
 import copy
-import difflib
 import functools
 import json
 import math
@@ -45,6 +44,7 @@ from flexarm._validate import (
     join,
     require,
     show,
+    suggest,
     typed,
 )
 from flexarm.exceptions import ConfigFileError, InvalidConfig
@@ -348,8 +348,7 @@ def from_dict(d: Mapping[str, Any], *, source: str = "", text: str = "") -> Conf
     valid = ", ".join(f"[{t}]" for t in TOP_TABLES)
     for key, item in d.items():
         if key not in TOP_TABLES:
-            match = difflib.get_close_matches(key, TOP_TABLES, n=1)
-            hint = f" (did you mean [{match[0]}]?)" if match else ""
+            hint = suggest(key, TOP_TABLES, "[{}]")
             raise InvalidConfig(
                 f"[{key}] is not a valid top-level table{hint}; valid tables: {valid} "
                 f"(got {key} = {show(item)})",

@@ -29,7 +29,7 @@ import numpy as np
 import pandas as pd
 import xarray as xr
 
-from flexarm._io import atomic_path
+from flexarm._io import atomic_path, atomic_write
 from flexarm.exceptions import FlexarmError
 
 if TYPE_CHECKING:
@@ -661,10 +661,7 @@ class Result:
         Returns:
             The destination path.
         """
-        dest = Path(path)
-        with atomic_path(dest) as tmp:
-            self.to_dataframe().to_csv(tmp, index=False)
-        return dest
+        return atomic_write(path, lambda tmp: self.to_dataframe().to_csv(tmp, index=False))
 
     def to_mat(self, path: str | os.PathLike[str]) -> Path:
         """Write the dataset as a MATLAB ``.mat`` file (``scipy.io.savemat``), atomically.
@@ -700,10 +697,8 @@ class Result:
         data["attrs"] = {
             str(k): (v if isinstance(v, int | float | str) else str(v)) for k, v in ds.attrs.items()
         }
-        dest = Path(path)
-        with atomic_path(dest) as tmp:
-            savemat(tmp, data, long_field_names=True, do_compression=True, oned_as="column")
-        return dest
+        options = {"long_field_names": True, "do_compression": True, "oned_as": "column"}
+        return atomic_write(path, lambda tmp: savemat(tmp, data, **options))
 
     # -- files --------------------------------------------------------------------------------
     def to_netcdf(self, path: str | os.PathLike[str]) -> Path:
@@ -718,10 +713,7 @@ class Result:
         Returns:
             The destination path.
         """
-        dest = Path(path)
-        with atomic_path(dest) as tmp:
-            _nc3_ready(self.ds).to_netcdf(tmp, engine="scipy")
-        return dest
+        return atomic_write(path, lambda tmp: _nc3_ready(self.ds).to_netcdf(tmp, engine="scipy"))
 
     def save(self, out_dir: str | os.PathLike[str], stem: str) -> dict[str, Path]:
         """Write ``<stem>.nc`` and ``<stem>.csv`` into ``out_dir`` (created if missing).

@@ -18,6 +18,7 @@ import numpy as np
 import pandas as pd
 
 from flexarm import outputs
+from flexarm._validate import suggest
 from flexarm.config import apply_overrides, from_dict, to_dict
 from flexarm.exceptions import FlexarmWarning, InvalidConfig
 from flexarm.metrics import summarize
@@ -160,10 +161,7 @@ def run_strategies(
     valid = available()
     for name in names:
         if name not in valid:
-            import difflib
-
-            close = difflib.get_close_matches(name, list(valid), n=1)
-            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            hint = suggest(name, valid, "{!r}")
             raise InvalidConfig(
                 f"--strategies: {name!r} is not a strategy{hint}; valid: "
                 f"{', '.join(sorted(valid))}",

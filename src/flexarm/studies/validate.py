@@ -29,6 +29,7 @@ Exudyn is an optional dependency (``pip install "flexarm[validate]"``); without 
 
 from __future__ import annotations
 
+import functools
 import math
 import re
 import time as _time
@@ -36,7 +37,7 @@ import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar, cast
 
 import numpy as np
 
@@ -222,27 +223,27 @@ def _rigid_frames(
     return O, V, th, thd
 
 
-def run_exudyn(
-    config: Config,
-    motion: MotionFn,
-    t_end: float,
-    settings: ExudynSettings,
-    out_dt: float,
-) -> Series:
-    """Simulate the config's arm in Exudyn under the prescribed joint motion.
+F = TypeVar("F", bound=Callable[..., Any])
+
+
+def _quiet_exudyn(fn: F) -> F:
+    """``fn`` with Exudyn's DeprecationWarnings not shown.
 
     Exudyn >= 1.12 deprecates the ``physics*`` parameter names that flexarm keeps so that
-    Exudyn 1.9-1.11 still work; those DeprecationWarnings are Exudyn's business, not the
-    user's, and are not shown.  See :func:`_run_exudyn` for the arguments.
+    Exudyn 1.9-1.11 still work; those warnings are Exudyn's business, not the user's.
     """
-    import warnings
 
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", DeprecationWarning)
-        return _run_exudyn(config, motion, t_end, settings, out_dt)
+    @functools.wraps(fn)
+    def quiet(*args: Any, **kwargs: Any) -> Any:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", DeprecationWarning)
+            return fn(*args, **kwargs)
+
+    return cast(F, quiet)
 
 
-def _run_exudyn(
+@_quiet_exudyn
+def run_exudyn(
     config: Config,
     motion: MotionFn,
     t_end: float,
