@@ -368,14 +368,9 @@ def _flexible_link_names(r: Result) -> list[str]:
 
 
 def plot_tip_deflection(results: Results, sharey: bool = True) -> Figure:
-    """Transverse tip deflection of every flexible link (in its own frame) vs time [mm].
+    """Transverse tip deflection [mm] of every flexible link (in its own frame) vs time.
 
-    Args:
-        results: one result or ``{label: result}``.
-        sharey: share the y axis between panels.
-
-    Returns:
-        The figure.
+    A line per flexible link, a panel per case (``sharey``: one y scale for all panels).
     """
 
     def draw(ax: Axes, label: str, r: Result) -> float:
@@ -397,15 +392,9 @@ def plot_tip_deflection(results: Results, sharey: bool = True) -> Figure:
 
 
 def plot_tracking_errors(results: Results, log: bool = False, sharey: bool = True) -> Figure:
-    """Nominal and actual end-effector tracking errors vs time [mm].
+    """Nominal and actual end-effector tracking errors [mm] vs time, a panel per case.
 
-    Args:
-        results: one result or ``{label: result}``.
-        log: logarithmic y axis.
-        sharey: share the y axis between panels.
-
-    Returns:
-        The figure.
+    ``log``: a logarithmic y axis; ``sharey``: one y scale for all panels.
     """
 
     def draw(ax: Axes, label: str, r: Result) -> float:
