@@ -834,10 +834,6 @@ class JointLimits:
         return out
 
 
-#: Model-file keys of the :class:`JointLimits` fields (angles in degrees in the file).
-LIMIT_KEYS: Mapping[str, str] = MappingProxyType({k.name: k.key for k in schema(JointLimits)})
-
-
 def _deg_list(values: Sequence[float]) -> list[float]:
     """Radians -> degrees for display, shortest decimal form."""
     return [float(f"{math.degrees(v):.12g}") for v in values]
