@@ -1,0 +1,19 @@
+"""Spatial (3-D) flexible serial arms: the description, the dynamics, a URDF importer.
+
+The first step of flexarm's spatial core (docs/spatial.md): a serial chain of revolute joints
+about arbitrary axes whose bodies may carry a uniform Euler-Bernoulli beam bending in two
+planes and twisting, with assumed modes; its mass matrix and bias forces by Kane's method with
+the beams integrated by Gauss quadrature.  Plain numpy (no compiled kernels yet).
+
+* :mod:`flexarm.spatial.chain`: :class:`~flexarm.spatial.chain.SpatialArm`,
+  :class:`~flexarm.spatial.chain.Beam`, :func:`~flexarm.spatial.chain.from_planar`;
+* :mod:`flexarm.spatial.dynamics`: ``mass_matrix``, ``bias``, ``terms``, the energies,
+  ``forward_kinematics``, ``jacobian``;
+* :mod:`flexarm.spatial.urdf`: ``import_spatial_urdf``.
+"""
+
+from __future__ import annotations
+
+from flexarm.spatial.chain import Beam, RigidBody, SpatialArm, from_planar
+
+__all__ = ["Beam", "RigidBody", "SpatialArm", "from_planar"]
