@@ -91,6 +91,17 @@ class Kinematics(NamedTuple):
     tip: FloatArray
 
 
+def _cross(a: FloatArray, b: FloatArray) -> FloatArray:
+    """``a x b`` along the last axis, broadcasting (``np.cross`` costs 20 us a call)."""
+    if a.ndim == 1 and b.ndim == 1:
+        a0, a1, a2 = a.tolist()
+        b0, b1, b2 = b.tolist()
+        return np.array((a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0))
+    x0, x1, x2 = a[..., 0], a[..., 1], a[..., 2]
+    y0, y1, y2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack((x1 * y2 - x2 * y1, x2 * y0 - x0 * y2, x0 * y1 - x1 * y0), axis=-1)
+
+
 def _skew(r: FloatArray) -> FloatArray:
     """Cross-product matrices of the rows of ``r`` (..., 3) -> (..., 3, 3)."""
     S = np.zeros((*r.shape[:-1], 3, 3))
@@ -133,11 +144,11 @@ class _Frame:
         r = self.R @ p
         f.o = self.o + r
         f.Jv = self.Jv - _skew(r) @ self.Jw
-        f.av = self.av + np.cross(self.aw, r) + np.cross(self.w, np.cross(self.w, r))
+        f.av = self.av + _cross(self.aw, r) + _cross(self.w, _cross(self.w, r))
         if Phi is not None:
             RPhi = self.R @ Phi
             f.Jv += RPhi
-            f.av += 2.0 * np.cross(self.w, RPhi @ psid)
+            f.av += 2.0 * _cross(self.w, RPhi @ psid)
         return f
 
     def rotate(self, axis: FloatArray, angle: float, c: FloatArray | None, psid: FloatArray,
@@ -155,7 +166,7 @@ class _Frame:
             rate = float(c @ psid)
             f.Jw = self.Jw + np.outer(u, c)
             f.w = self.w + u * rate
-            f.aw = self.aw + np.cross(self.w, u) * rate
+            f.aw = self.aw + _cross(self.w, u) * rate
         return f
 
 
@@ -182,7 +193,7 @@ class _Acc:
             I = frame.R @ body.inertia @ frame.R.T
             Iw = I @ frame.w
             self.M += frame.Jw.T @ I @ frame.Jw
-            self.h += frame.Jw.T @ (I @ frame.aw + np.cross(frame.w, Iw))
+            self.h += frame.Jw.T @ (I @ frame.aw + _cross(frame.w, Iw))
 
 
 def _recursion(arm: SpatialArm, psi: FloatArray, psid: FloatArray,
@@ -253,9 +264,9 @@ def _beam_terms(acc: _Acc, f: _Frame, beam: Beam, sl: slice, d: FloatArray,
     w = f.w
     av = (
         f.av[None, :]
-        + np.cross(f.aw[None, :], r)
-        + np.cross(w[None, :], np.cross(w[None, :], r))
-        + 2.0 * np.cross(w[None, :], vrel)
+        + _cross(f.aw[None, :], r)
+        + _cross(w[None, :], _cross(w[None, :], r))
+        + 2.0 * _cross(w[None, :], vrel)
     )
     acc.M += np.einsum("qik,q,qil->kl", Jv, m, Jv)
     acc.h += np.einsum("qik,q,qi->k", Jv, m, av)
@@ -273,7 +284,7 @@ def _beam_terms(acc: _Acc, f: _Frame, beam: Beam, sl: slice, d: FloatArray,
     Jw_u[:, sl] += tw.T
     rate = tw.T @ dd  # (Q,): theta'
     ws = w[None, :] + rate[:, None] * u[None, :]  # (Q, 3) section angular velocities
-    aw = f.aw[None, :] + rate[:, None] * np.cross(w, u)[None, :]
+    aw = f.aw[None, :] + rate[:, None] * _cross(w, u)[None, :]
     # I = J u u^T: M += J (u . J_w)^T (u . J_w); h += J_w^T (I a_w + omega x I omega)
     acc.M += np.einsum("qk,q,ql->kl", Jw_u, J, Jw_u)
     uw = ws @ u  # (Q,)
@@ -282,7 +293,7 @@ def _beam_terms(acc: _Acc, f: _Frame, beam: Beam, sl: slice, d: FloatArray,
     # J_w columns: J (u . omega) J_w^T (omega x u)
     Jw_full = np.broadcast_to(f.Jw, (Q, 3, n)).copy()
     Jw_full[:, :, sl] += u[None, :, None] * tw.T[:, None, :]
-    gyro = np.cross(ws, u[None, :])  # (Q, 3)
+    gyro = _cross(ws, u[None, :])  # (Q, 3)
     acc.h += np.einsum("qk,q->k", Jw_u, J * ua)
     acc.h += np.einsum("qik,q,qi->k", Jw_full, J * uw, gyro)
 

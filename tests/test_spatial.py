@@ -1,0 +1,361 @@
+"""The spatial core (``flexarm.spatial``): a 3-D chain of revolute joints with flexible beams.
+
+Checked against Pinocchio (the rigid arm), the analytic cantilever and torsion frequencies, its
+own energy (conserved in free motion; the work identity of the velocity terms), finite
+differences of its kinematics, and the planar model (``flexarm.dynamics`` with
+``stiffening = false``) for planar arms.  Plain numpy: no compiled kernel is imported here
+(the planar model runs in a subprocess with ``FLEXARM_JIT=0``).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from flexarm.beam import clamped_free_roots
+from flexarm.exceptions import InvalidConfig
+from flexarm.spatial import Beam, RigidBody, SpatialArm
+from flexarm.spatial import dynamics as sd
+
+ROOT = Path(__file__).resolve().parents[1]
+SEVEN = ROOT / "examples" / "seven_dof.urdf"
+FLEX = {"link3": None, "link5": None}  # 2 bending modes per plane and 1 torsion mode each
+
+
+def _rel(a: np.ndarray, b: np.ndarray) -> float:
+    return float(np.max(np.abs(a - b)) / max(np.max(np.abs(b)), 1e-300))
+
+
+def _state(arm: SpatialArm, rng: np.random.Generator, scale: float = 0.01):
+    psi = np.concatenate(
+        [rng.uniform(-math.pi, math.pi, arm.n_q), scale * rng.normal(size=arm.n_f)]
+    )
+    psid = np.concatenate([rng.normal(size=arm.n_q), 10 * scale * rng.normal(size=arm.n_f)])
+    return psi, psid
+
+
+@pytest.fixture(scope="module")
+def seven():
+    pytest.importorskip("yourdfpy")
+    from flexarm.spatial.urdf import import_spatial_urdf
+
+    return import_spatial_urdf(SEVEN), import_spatial_urdf(SEVEN, flexible=FLEX)
+
+
+def _soft_arm(gravity=(0.0, 0.0, -9.81)) -> SpatialArm:
+    """Three joints (z, y, x axes), a soft flexible middle body (2 + 2 bending, 1 torsion
+    mode) carrying an off-axis rigid body, so that bending, twist and the joints couple."""
+    L, rhoA = 0.5, 0.4
+    beam = Beam.clamped_free(L, rhoA, EIy=6.0, EIz=3.0, GJ=4.0, rhoIp=2e-4, n_bend=2, n_torsion=1)
+    I1 = np.diag([0.01, 0.012, 0.008])
+    return SpatialArm(
+        axes=np.array([[0, 0, 1.0], [0, 1.0, 0], [1.0, 0, 0]]),
+        R0=np.array([np.eye(3), np.eye(3), np.eye(3)]),
+        p0=np.array([[0, 0, 0.1], [0.05, 0, 0.2], [0, 0, 0]]),
+        bodies=(
+            RigidBody(1.0, np.array([0.02, 0.0, 0.05]), I1),
+            RigidBody(0.3, np.array([0.05, 0.01, 0.0]), 0.5 * I1),
+            RigidBody(0.5, np.array([0.05, 0.06, 0.02]), np.diag([2e-3, 1.5e-3, 1e-3])),
+        ),
+        beams=(None, beam, None),
+        payload=RigidBody(0.2, np.array([0.1, 0.0, 0.03]), np.diag([1e-4, 1e-4, 1e-4])),
+        tip=np.array([0.12, 0.0, 0.03]),
+        gravity=np.asarray(gravity, dtype=float),
+    )
+
+
+# --------------------------------------------------------------------------- (a) Pinocchio
+def _pinocchio(q: np.ndarray, v: np.ndarray):
+    pin = pytest.importorskip("pinocchio")
+    model = pin.buildModelFromUrdf(str(SEVEN))
+    data = model.createData()
+    M = pin.crba(model, data, q)
+    M = np.triu(M) + np.triu(M, 1).T
+    g = pin.computeGeneralizedGravity(model, data, q).copy()
+    nle = pin.nonLinearEffects(model, data, q, v).copy()
+    pin.forwardKinematics(model, data, q)
+    pin.updateFramePlacements(model, data)
+    fid = model.getFrameId("tool0")
+    tip = data.oMf[fid].translation.copy()
+    J = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)[:3].copy()
+    # pin: M a + nle = tau, nle = C v + g_pin, g_pin = -(generalised gravity force)
+    return M, nle - g, -g, tip, J
+
+
+def test_the_rigid_seven_dof_is_pinocchios(seven):
+    """M, h (Coriolis and centrifugal) and g at 20 random states, the tip and its Jacobian,
+    against Pinocchio's CRBA, RNEA and frame kinematics on the same URDF: to 1e-10."""
+    rigid, flex = seven
+    assert rigid.n == 7 and rigid.n_f == 0
+    rng = np.random.default_rng(11)
+    worst = np.zeros(8)
+    for _ in range(20):
+        q = rng.uniform(-math.pi, math.pi, 7)
+        v = rng.normal(scale=2.0, size=7)
+        M, h, g, tip, J = _pinocchio(q, v)
+        t = sd.terms(rigid, q, v)
+        # the flexible arm at zero deflection and modal rates has the same rigid dynamics:
+        # its URDF inertials hold the whole bodies, beams included
+        z = np.zeros(flex.n_f)
+        tf = sd.terms(flex, np.concatenate([q, z]), np.concatenate([v, z]))
+        errs = [
+            _rel(t.M, M), _rel(t.h, h), _rel(t.g, g),
+            _rel(tf.M[:7, :7], M), _rel(tf.h[:7], h), _rel(tf.g[:7], g),
+            _rel(sd.forward_kinematics(rigid, q).tip, tip), _rel(sd.jacobian(rigid, q), J),
+        ]  # fmt: skip
+        worst = np.maximum(worst, errs)
+    assert np.all(worst < 1e-10), worst
+
+
+def test_the_seven_dof_urdf_is_read(seven):
+    """Two flexible tubes, each 2 + 2 bending and 1 torsion mode: 7 + 10 coordinates; every
+    link's mass is the URDF's (the beams' own mass subtracted from their link's rigid part)."""
+    rigid, flex = seven
+    assert flex.n_q == 7 and flex.n_f == 10
+    assert [b.n if b else 0 for b in flex.beams] == [0, 0, 5, 0, 5, 0, 0]
+    total = sum(b.mass for b in rigid.bodies)
+    total_f = sum(b.mass for b in flex.bodies) + sum(b.mass for b in flex.beams if b)
+    assert total_f == pytest.approx(total, rel=1e-12)
+    assert rigid.names[2] == "link3"
+    beam = flex.beams[2]
+    assert beam.L == pytest.approx(math.hypot(0.02, 0.40), rel=1e-12)
+    # aluminium tube 60/52 mm
+    A = math.pi / 4 * (0.06**2 - 0.052**2)
+    assert beam.rhoA == pytest.approx(2700 * A, rel=1e-12)
+    assert beam.EIy == pytest.approx(70e9 * math.pi / 64 * (0.06**4 - 0.052**4), rel=1e-12)
+
+
+# --------------------------------------------------------------------------- (b) frequencies
+def test_a_locked_cantilever_has_the_analytic_frequencies():
+    """One beam clamped at a locked joint (the flexural block of M and K at q = 0): 4 bending
+    modes per plane with E I_y != E I_z give the clamped-free (beta L)^2 sqrt(EI / (rhoA L^4))
+    in each plane, 3 torsion modes (2k - 1) pi / (2 L) sqrt(G J / (rho I_p)): to 0.1 %."""
+    E, G, rho = 70e9, 26e9, 2700.0
+    b, h, L = 0.02, 0.008, 0.7  # width along y, height along z
+    A, Iz, Iy = b * h, h * b**3 / 12, b * h**3 / 12
+    J = 0.5 * (Iy + Iz)  # any torsion constant (the check is GJ against rho Ip)
+    beam = Beam.clamped_free(L, rho * A, E * Iy, E * Iz, G * J, rho * (Iy + Iz), 4, 3)
+    arm = SpatialArm(
+        axes=np.array([[0.0, 0.0, 1.0]]), R0=np.eye(3)[None], p0=np.zeros((1, 3)),
+        bodies=(RigidBody(),), beams=(beam,), gravity=np.zeros(3),
+    )  # fmt: skip
+    M = sd.mass_matrix(arm, np.zeros(arm.n))[1:, 1:]
+    K = arm.stiffness()[1:, 1:]
+    z = clamped_free_roots(4)
+    expect = {
+        "y": z**2 * math.sqrt(E * Iz / (rho * A * L**4)),
+        "z": z**2 * math.sqrt(E * Iy / (rho * A * L**4)),
+        "t": (2 * np.arange(1, 4) - 1) * math.pi / (2 * L) * math.sqrt(G * J / (rho * (Iy + Iz))),
+    }
+    blocks = {"y": slice(0, 4), "z": slice(4, 8), "t": slice(8, 11)}
+    worst = 0.0
+    for key, s in blocks.items():
+        w = np.sqrt(np.sort(np.linalg.eigvals(np.linalg.solve(M[s, s], K[s, s])).real))
+        worst = max(worst, _rel(w, expect[key]))
+    assert worst < 1e-3, worst
+    assert worst < 1e-9  # the shapes are the exact eigenfunctions: the error is rounding
+    # the three families do not couple, and the whole block has their union
+    w_all = np.sqrt(np.sort(np.linalg.eigvals(np.linalg.solve(M, K)).real))
+    assert _rel(w_all, np.sort(np.concatenate(list(expect.values())))) < 1e-9
+    assert expect["y"][0] != pytest.approx(expect["z"][0], rel=0.1)  # the planes differ
+
+
+# --------------------------------------------------------------------------- (c) energy
+def test_the_mass_matrix_is_symmetric_positive_definite(seven):
+    _, flex = seven
+    rng = np.random.default_rng(3)
+    for arm in (flex, _soft_arm()):
+        for _ in range(10):
+            psi, _ = _state(arm, rng, 0.02)
+            M = sd.mass_matrix(arm, psi)
+            assert np.array_equal(M, M.T)
+            assert np.linalg.eigvalsh(M)[0] > 0
+
+
+def test_the_velocity_terms_do_the_work_identity(seven):
+    """psi'^T dM/dt psi' = 2 psi'^T h (h the velocity-product terms of a Lagrangian system),
+    dM/dt by central differences along psi': to 1e-7 relative."""
+    _, flex = seven
+    rng = np.random.default_rng(5)
+    worst = 0.0
+    for arm in (flex, _soft_arm()):
+        for _ in range(5):
+            psi, psid = _state(arm, rng, 0.02)
+            eps = 1e-6
+            Md = (sd.mass_matrix(arm, psi + eps * psid) - sd.mass_matrix(arm, psi - eps * psid)) / (
+                2 * eps
+            )
+            lhs = float(psid @ Md @ psid)
+            rhs = 2.0 * float(psid @ sd.terms(arm, psi, psid).h)
+            worst = max(worst, abs(lhs - rhs) / abs(rhs))
+    assert worst < 1e-7, worst
+
+
+def test_the_gravity_forces_and_the_jacobian_are_derivatives(seven):
+    """g = -dV_gravity/dpsi and the tip Jacobian = d tip / dpsi (modal columns included), by
+    central differences: to 1e-7 relative."""
+    _, flex = seven
+    rng = np.random.default_rng(8)
+    for arm in (flex, _soft_arm()):
+        psi, psid = _state(arm, rng, 0.02)
+        K = arm.stiffness()
+        eps = 1e-6
+        dV = np.zeros(arm.n)
+        dtip = np.zeros((3, arm.n))
+        for k in range(arm.n):
+            e = np.zeros(arm.n)
+            e[k] = eps
+            dV[k] = (sd.potential_energy(arm, psi + e) - sd.potential_energy(arm, psi - e)) / (
+                2 * eps
+            )
+            dtip[:, k] = (
+                sd.forward_kinematics(arm, psi + e).tip - sd.forward_kinematics(arm, psi - e).tip
+            ) / (2 * eps)
+        t = sd.terms(arm, psi, psid)
+        assert _rel(dV, K @ psi - t.g) < 1e-7
+        assert _rel(dtip, sd.jacobian(arm, psi)) < 1e-7
+
+
+@pytest.mark.parametrize(("gravity", "t_end"), [((0.0, 0.0, 0.0), 0.25), ((0.0, 0.0, -9.81), 0.5)])
+def test_free_motion_conserves_energy(gravity, t_end):
+    """M psi'' = -bias integrated 0.25 s without and 0.5 s with gravity (DOP853, rtol 1e-9,
+    atol 1e-11) from a random state of the soft arm: the total energy drifts less than 1e-7
+    of the initial kinetic plus strain energy (the gravity potential's zero is arbitrary)."""
+    arm = _soft_arm(gravity)
+    rng = np.random.default_rng(2)
+    psi0, psid0 = _state(arm, rng, 0.01)
+    n = arm.n
+
+    def rhs(_t: float, y: np.ndarray) -> np.ndarray:
+        psi, psid = y[:n], y[n:]
+        t = sd.terms(arm, psi, psid)
+        acc = np.linalg.solve(t.M, -(t.h - t.g + t.K @ psi))
+        return np.concatenate([psid, acc])
+
+    sol = solve_ivp(rhs, (0.0, t_end), np.concatenate([psi0, psid0]), method="DOP853",
+                    rtol=1e-9, atol=1e-11)  # fmt: skip
+    assert sol.success
+    E0, E1 = (sd.total_energy(arm, y[:n], y[n:]) for y in sol.y.T[[0, -1]])
+    scale = sd.kinetic_energy(arm, psi0, psid0) + 0.5 * psi0 @ arm.stiffness() @ psi0
+    assert abs(E1 - E0) < 1e-7 * scale, (E0, E1, scale)
+    # the joints turned and every mode moved
+    assert np.all(np.ptp(sol.y[:n], axis=1) > 1e-3)
+
+
+# --------------------------------------------------------------------------- (d) planar
+_PLANAR = textwrap.dedent(
+    """
+    import dataclasses, sys
+    import numpy as np
+    import flexarm.config as cfg
+    from flexarm.model import build
+    from flexarm import dynamics as pd
+    out = {}
+    for name in ("paper", "four_link"):
+        c = cfg.load(f"{sys.argv[1]}/examples/{name}.toml")
+        arm = dataclasses.replace(c.arm, stiffening=False, gravity=(0.3, -9.81))
+        model = build(arm).model
+        n = model.n_q + model.n_f
+        rng = np.random.default_rng(4)
+        rows = []
+        for _ in range(10):
+            psi = np.concatenate([rng.uniform(-3, 3, model.n_q), 0.05 * rng.normal(size=model.n_f)])
+            psid = rng.normal(size=n)
+            d = pd.dynamics(model, psi, psid)
+            rows.append([psi.tolist(), psid.tolist(), d.M.tolist(), d.h.tolist(), d.g.tolist(),
+                         pd.stiffness(model).tolist(),
+                         pd.kinetic_energy(model, psi, psid), pd.potential_energy(model, psi)])
+        out[name] = rows
+    print(__import__("json").dumps(out))
+    """
+)
+
+
+def test_a_planar_arm_gives_the_planar_models_dynamics():
+    """examples/paper.toml and four_link.toml (a flexible link in the middle, clamped-loaded
+    modes) with stiffening = false and gravity in the plane, described as spatial arms
+    (from_planar): M, h, g, K and the energies of the planar model at 10 random states each,
+    to 1e-10 (the planar model in a subprocess with FLEXARM_JIT=0)."""
+    import dataclasses
+
+    import flexarm.config as cfg
+    from flexarm.spatial import from_planar
+
+    env = dict(os.environ, FLEXARM_JIT="0", PYTHONPATH=str(ROOT / "src"))
+    res = subprocess.run([sys.executable, "-c", _PLANAR, str(ROOT)], capture_output=True,
+                         text=True, env=env, check=True, timeout=300)  # fmt: skip
+    planar = json.loads(res.stdout)
+    worst = 0.0
+    for name, rows in planar.items():
+        c = cfg.load(ROOT / "examples" / f"{name}.toml")
+        arm = from_planar(dataclasses.replace(c.arm, stiffening=False, gravity=(0.3, -9.81)))
+        for psi, psid, M, h, g, K, T, V in rows:
+            t = sd.terms(arm, psi, psid)
+            worst = max(
+                worst,
+                _rel(t.M, np.array(M)),
+                _rel(t.h, np.array(h)),
+                _rel(t.g, np.array(g)),
+                _rel(t.K, np.array(K)),
+                abs(sd.kinetic_energy(arm, psi, psid) - T) / abs(T),
+                abs(sd.potential_energy(arm, psi) - V) / abs(V),
+            )
+    assert worst < 1e-10, worst
+
+
+# --------------------------------------------------------------------------- bad input
+def test_bad_input_is_refused_with_the_field_named(tmp_path):
+    good = _soft_arm()
+    with pytest.raises(InvalidConfig, match=r"axes\[0\] must be a unit vector") as err:
+        SpatialArm(np.array([[0, 0, 2.0]]), np.eye(3)[None], np.zeros((1, 3)),
+                   (RigidBody(),), (None,))  # fmt: skip
+    assert err.value.field == "axes[0]"
+    with pytest.raises(InvalidConfig, match="triangle inequality"):
+        RigidBody(1.0, np.zeros(3), np.diag([0.1, 0.1, 1.0]))
+    with pytest.raises(InvalidConfig, match="positive semi-definite"):
+        RigidBody(1.0, np.zeros(3), np.diag([-0.1, 0.1, 0.1]))
+    with pytest.raises(InvalidConfig, match="mass must be a finite number >= 0"):
+        RigidBody(-1.0)
+    with pytest.raises(InvalidConfig, match=r"R0\[0\] must be a rotation"):
+        SpatialArm(np.array([[0, 0, 1.0]]), 2 * np.eye(3)[None], np.zeros((1, 3)),
+                   (RigidBody(),), (None,))  # fmt: skip
+    with pytest.raises(InvalidConfig, match="EIz must be a finite number > 0"):
+        Beam.clamped_free(1.0, 1.0, 1.0, -1.0)
+    with pytest.raises(InvalidConfig, match="torsion modes need GJ > 0"):
+        Beam.clamped_free(1.0, 1.0, 1.0, 1.0, n_torsion=1)
+    with pytest.raises(InvalidConfig, match=r"psi must be 8 finite numbers") as err:
+        sd.mass_matrix(good, np.zeros(3))
+    assert err.value.field == "psi"
+
+
+def test_bad_urdfs_are_refused_with_the_link_or_joint_named(tmp_path):
+    pytest.importorskip("yourdfpy")
+    from flexarm.spatial.urdf import import_spatial_urdf
+
+    text = SEVEN.read_text()
+    with pytest.raises(InvalidConfig, match="flexible names links"):
+        import_spatial_urdf(SEVEN, flexible={"nope": 2})
+    with pytest.raises(InvalidConfig, match="'link2' is flexible but has no <flexarm:beam>"):
+        import_spatial_urdf(SEVEN, flexible={"link2": 2})
+    p = tmp_path / "prismatic.urdf"
+    p.write_text(text.replace('<joint name="joint4" type="revolute">',
+                              '<joint name="joint4" type="prismatic">'))  # fmt: skip
+    with pytest.raises(InvalidConfig, match="joint 'joint4' is prismatic"):
+        import_spatial_urdf(p)
+    p = tmp_path / "heavy.urdf"
+    p.write_text(text.replace('inner_diameter="0.052"', 'inner_diameter="0.0"', 1))
+    with pytest.raises(InvalidConfig, match="URDF mass .* is below its beam's"):
+        import_spatial_urdf(p, flexible=FLEX)
+    p = tmp_path / "shape.urdf"
+    p.write_text(text.replace('shape="tube"', 'shape="ellipse"', 1))
+    with pytest.raises(InvalidConfig, match="shape> must be tube, rectangle or direct"):
+        import_spatial_urdf(p, flexible=FLEX)
