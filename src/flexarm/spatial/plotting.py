@@ -356,7 +356,7 @@ def _equal_box(ax: Axes3D, points: FloatArray, pad: float = 0.06) -> None:
     ax.set_xlim(mid[0] - extent[0] / 2, mid[0] + extent[0] / 2)
     ax.set_ylim(mid[1] - extent[1] / 2, mid[1] + extent[1] / 2)
     ax.set_zlim(mid[2] - extent[2] / 2, mid[2] + extent[2] / 2)
-    ax.set_box_aspect(tuple(float(e) for e in extent))
+    ax.set_box_aspect(tuple(float(e) for e in extent), zoom=0.82)  # room for the labels
     from matplotlib.ticker import MaxNLocator
 
     for axis, e in zip((ax.xaxis, ax.yaxis, ax.zaxis), extent, strict=True):
@@ -619,7 +619,7 @@ def animate_3d(
     fig, ax = _axes3d(None, 5.5, 5.0)
     fig.set_dpi(dpi)
     _equal_box(ax, np.concatenate([np.zeros((1, 3)), tip, *lines, *rest_lines]))
-    ax.plot(*tip.T, color="tab:red", lw=0.8, alpha=0.6, label="tip path")
+    (l_tip,) = ax.plot(*tip.T, color="tab:red", lw=0.8, alpha=0.6, label="tip path")
     _base(ax)
     (l_rest,) = ax.plot([], [], [], color="0.6", lw=3.5, alpha=0.45, label="undeformed")
     label = f"deformed (x {_fmt_k(k)})" if arm.n_f else "arm"
@@ -630,7 +630,9 @@ def animate_3d(
     stamp = ax.text2D(0.02, 0.02, "", transform=ax.transAxes, fontsize="small")
     head = _describe(arm) if title is None else title
     _labels(ax, f"{head}\n{_deflection_note(arm, k)}")
-    legend = ax.legend(loc="upper left", fontsize="small", framealpha=0.8)
+    shown_lines = [*([l_rest] if arm.n_f else []), l_arm, l_tip]
+    legend = ax.legend(shown_lines, [ln.get_label() for ln in shown_lines], loc="upper left",
+                       fontsize="small", framealpha=0.8)  # fmt: skip
     moving: list[Any] = ([l_rest] if arm.n_f else []) + [l_arm, l_jnt, stamp]  # bottom up
 
     def update(frame: int) -> None:
