@@ -299,6 +299,8 @@ def test_plot_arm_3d_draws_a_labelled_equal_scale_3d_figure(arms):
     ax3 = own.add_subplot(projection="3d")
     assert sp.plot_arm_3d(arm, psi, ax=ax3, title="mine") is own
     assert ax3.get_title().startswith("mine\n")
+    sub = own.subfigures(1, 2)[1]
+    assert sp.plot_arm_3d(arm, psi, ax=sub.add_subplot(projection="3d")) is own
     with pytest.raises(InvalidConfig) as e:
         sp.plot_arm_3d(arm, psi, ax=own.add_subplot(2, 2, 1))
     assert e.value.field == "ax"

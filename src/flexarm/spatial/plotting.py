@@ -127,7 +127,9 @@ def _psi_rows(arm: SpatialArm, psi: ArrayLike, name: str, ndim: int | None = Non
         ) from None
     single = a.ndim == 1
     if (ndim is not None and a.ndim != ndim) or a.ndim not in (1, 2) or a.shape[-1] != arm.n:
-        want = f"({arm.n},)" if ndim == 1 else f"(n_t, {arm.n})" if ndim == 2 else "one or more"
+        want = {1: f"({arm.n},)", 2: f"(n_t, {arm.n})"}.get(
+            ndim or 0, f"({arm.n},) or (m, {arm.n})"
+        )
         raise InvalidConfig(
             f"{name} must have shape {want}: {arm.n} = n_q ({arm.n_q} joint angles) + n_f "
             f"({arm.n_f} modal coordinates) per configuration, got shape {a.shape}",
@@ -326,17 +328,21 @@ def auto_exaggeration_3d(
 # --------------------------------------------------------------------------------------------
 # drawing
 # --------------------------------------------------------------------------------------------
-def _axes3d(ax: Any, width: float = 6.5, height: float = 6.0) -> tuple[Figure, Axes3D]:
-    """The given 3-D axes and its figure, or a new figure with one."""
+def _axes3d(ax: Any, width: float = 6.5, height: float = 6.0,
+            dpi: float | None = None) -> tuple[Figure, Axes3D]:  # fmt: skip
+    """The given 3-D axes and its (root) figure, or a new figure with one."""
     if ax is None:
         _mpl()
-        fig = _figure(width, height)
+        fig = _figure(width, height, dpi)
         return fig, fig.add_subplot(projection="3d")
     if getattr(ax, "name", None) != "3d":
         raise InvalidConfig(
             f"ax must be a 3-D axes (projection='3d'), got {type(ax).__name__}", "ax", ax
         )
-    return ax.get_figure(root=True), ax
+    fig = ax.figure
+    while getattr(fig, "figure", fig) is not fig:  # a subfigure: up to the figure
+        fig = fig.figure
+    return fig, ax
 
 
 def _equal_box(ax: Axes3D, points: FloatArray, pad: float = 0.06) -> None:
@@ -576,7 +582,7 @@ def animate_3d(
 ) -> Path:
     """Write a GIF of the arm moving in 3-D: faint undeformed pose, exaggerated deformed one.
 
-    The view, the limits (over all frames) and the tip path (as drawn, faint) are fixed;
+    The view, the limits (over all frames) and the tip path (every step, as drawn) are fixed;
     per frame the undeformed and deformed centrelines, the joints and the time label are
     redrawn (:func:`flexarm.plotting.animate`'s renderer and its one-palette GIF writer).
     The file is written atomically: if anything fails, no file (or the old one) is left.
@@ -614,10 +620,9 @@ def animate_3d(
     rest = [_centrelines(arm, rows[i], 0.0, n_points) for i in idx] if arm.n_f else []
     lines = [s.polyline() for s in shown]
     rest_lines = [r.polyline() for r in rest]
-    tip = np.array([s.tip for s in shown])
+    tip = np.array([_centrelines(arm, r, k, 2).tip for r in rows])  # every step, as drawn
 
-    fig, ax = _axes3d(None, 5.5, 5.0)
-    fig.set_dpi(dpi)
+    fig, ax = _axes3d(None, 5.5, 5.0, dpi)
     _equal_box(ax, np.concatenate([np.zeros((1, 3)), tip, *lines, *rest_lines]))
     (l_tip,) = ax.plot(*tip.T, color="tab:red", lw=0.8, alpha=0.6, label="tip path")
     _base(ax)
