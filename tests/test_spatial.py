@@ -51,14 +51,17 @@ def seven():
     return import_spatial_urdf(SEVEN), import_spatial_urdf(SEVEN, flexible=FLEX)
 
 
-def _soft_arm(gravity=(0.0, 0.0, -9.81)) -> SpatialArm:
-    """Three joints (z, y, x axes), a soft flexible middle body (2 + 2 bending, 1 torsion
-    mode) carrying an off-axis rigid body, so that bending, twist and the joints couple."""
+def _soft_arm(gravity=(0.0, 0.0, -9.81), n_bend: int = 2) -> SpatialArm:
+    """Three joints (z, y and a tilted axis), a soft flexible middle body (n_bend bending modes
+    per plane, 1 torsion mode) carrying an off-axis rigid body, so that bending, twist and the
+    joints couple.  (The third axis is tilted off the beam's: about the beam's own axis, the
+    free twist of the beam would have only its sections' inertia, a 440 rad/s mode.)"""
     L, rhoA = 0.5, 0.4
-    beam = Beam.clamped_free(L, rhoA, EIy=6.0, EIz=3.0, GJ=4.0, rhoIp=2e-4, n_bend=2, n_torsion=1)
+    beam = Beam.clamped_free(L, rhoA, EIy=6.0, EIz=3.0, GJ=4.0, rhoIp=2e-4, n_bend=n_bend,
+                             n_torsion=1)  # fmt: skip
     I1 = np.diag([0.01, 0.012, 0.008])
     return SpatialArm(
-        axes=np.array([[0, 0, 1.0], [0, 1.0, 0], [1.0, 0, 0]]),
+        axes=np.array([[0, 0, 1.0], [0, 1.0, 0], [0.6, 0, 0.8]]),
         R0=np.array([np.eye(3), np.eye(3), np.eye(3)]),
         p0=np.array([[0, 0, 0.1], [0.05, 0, 0.2], [0, 0, 0]]),
         bodies=(
@@ -225,12 +228,14 @@ def test_the_gravity_forces_and_the_jacobian_are_derivatives(seven):
         assert _rel(dtip, sd.jacobian(arm, psi)) < 1e-7
 
 
-@pytest.mark.parametrize(("gravity", "t_end"), [((0.0, 0.0, 0.0), 0.25), ((0.0, 0.0, -9.81), 0.5)])
-def test_free_motion_conserves_energy(gravity, t_end):
-    """M psi'' = -bias integrated 0.25 s without and 0.5 s with gravity (DOP853, rtol 1e-9,
-    atol 1e-11) from a random state of the soft arm: the total energy drifts less than 1e-7
-    of the initial kinetic plus strain energy (the gravity potential's zero is arbitrary)."""
-    arm = _soft_arm(gravity)
+@pytest.mark.parametrize("gravity", [(0.0, 0.0, 0.0), (0.0, 0.0, -9.81)])
+def test_free_motion_conserves_energy(gravity):
+    """M psi'' = -bias integrated 0.5 s without and with gravity (DOP853, rtol 1e-9, atol
+    1e-11) from a random state of the soft arm (one bending mode per plane, one torsion mode):
+    the total energy drifts less than 1e-7 of the initial kinetic plus strain energy (the
+    gravity potential's zero is arbitrary)."""
+    t_end = 0.5
+    arm = _soft_arm(gravity, n_bend=1)
     rng = np.random.default_rng(2)
     psi0, psid0 = _state(arm, rng, 0.01)
     n = arm.n

@@ -3,8 +3,8 @@
 One revolute joint about a tilted axis (neither vertical nor in a coordinate plane), at a
 fixed offset and rotation from the base, turns a body with a rigid part and a beam bending in
 both planes and twisting (one mode each); a payload sits at the beam's deflected, rotated tip.
-sympy builds the same system from its frames and points (the beam as particles at the Gauss
-nodes, its sections as rotors about the beam axis), independently of
+sympy builds the same system from its frames and points (the beam as a body per Gauss node: its
+mass at the deflected point, its section's rotary inertia about the beam axis), independently of
 :mod:`flexarm.spatial.dynamics`'s recursion, and gives ``M`` and the forcing; flexarm's ``M``
 and ``-(h - g)`` agree with them at random states to 1e-9.  Two Gauss nodes on both sides keep
 sympy's part to a few seconds (the nodes enter both models as the same sum, so more of them
@@ -86,14 +86,12 @@ def _kane(arm: SpatialArm):
         fy, fz = S[0, 0, 0, k], S[0, 1, 1, k]
         P = J.locatenew(f"p{k}", x * B.x + fy * d1 * B.y + fz * d2 * B.z)
         P.set_vel(Nf, P.pos_from(O).dt(Nf))
-        bodies.append(me.Particle(f"m{k}", P, beam.rhoA * w))
         loads.append((P, beam.rhoA * w * gvec))
-        # the section: a rotor about the beam axis (turning with the twist, if any)
+        # the slice: its mass at the deflected point and its section's rotary inertia about
+        # the beam axis, turning with the twist (one body: T = m v^2 / 2 + omega . I omega / 2)
         Sec = B.orientnew(f"s{k}", "Axis", [S[0, 2, 2, k] * d3, B.x]) if torsion else B
-        Pc = J.locatenew(f"c{k}", x * B.x)
-        Pc.set_vel(Nf, Pc.pos_from(O).dt(Nf))
-        rotor = (beam.rhoIp * w * (Sec.x | Sec.x), Pc)
-        bodies.append(me.RigidBody(f"r{k}", Pc, Sec, 0, rotor))
+        rotor = (beam.rhoIp * w * (Sec.x | Sec.x), P)
+        bodies.append(me.RigidBody(f"r{k}", P, Sec, beam.rhoA * w, rotor))
     T = beam.tip  # (deriv, component, coordinate)
     tip = J.locatenew("tip", beam.L * B.x + T[0, 0, 0] * d1 * B.y + T[0, 1, 1] * d2 * B.z)
     Tz = B.orientnew("Tz", "Axis", [T[1, 0, 0] * d1, B.z])
