@@ -108,6 +108,7 @@ def _kane(arm: SpatialArm):
     return sp.lambdify(args, Mexpr, "numpy", cse=True), sp.lambdify(args, fexpr, "numpy", cse=True)
 
 
+@pytest.mark.slow  # sympy's derivation: about 10 s of CPU
 def test_the_spatial_dynamics_are_kanes_method_in_sympy():
     """M and -(h - g) at 5 random states against KanesMethod's mass matrix and forcing (the
     joint, one bending mode per plane and one torsion mode: 4 coordinates): to 1e-9."""
