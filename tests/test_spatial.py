@@ -265,7 +265,7 @@ _PLANAR = textwrap.dedent(
     from flexarm.model import build
     from flexarm import dynamics as pd
     out = {}
-    for name in ("paper", "four_link"):
+    for name in ("paper", "four_link", "two_link_deluca"):
         c = cfg.load(f"{sys.argv[1]}/examples/{name}.toml")
         arm = dataclasses.replace(c.arm, stiffening=False, gravity=(0.3, -9.81))
         model = build(arm).model
@@ -286,10 +286,11 @@ _PLANAR = textwrap.dedent(
 
 
 def test_a_planar_arm_gives_the_planar_models_dynamics():
-    """examples/paper.toml and four_link.toml (a flexible link in the middle, clamped-loaded
-    modes) with stiffening = false and gravity in the plane, described as spatial arms
-    (from_planar): M, h, g, K and the energies of the planar model at 10 random states each,
-    to 1e-10 (the planar model in a subprocess with FLEXARM_JIT=0)."""
+    """examples/paper.toml, four_link.toml (a flexible link in the middle, clamped-loaded
+    modes) and two_link_deluca.toml (two flexible links, hub masses and inertias, a payload)
+    with stiffening = false and gravity in the plane, described as spatial arms (from_planar):
+    M, h, g, K and the energies of the planar model at 10 random states each, to 1e-10 (the
+    planar model in a subprocess with FLEXARM_JIT=0)."""
     import dataclasses
 
     import flexarm.config as cfg

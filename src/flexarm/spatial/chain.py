@@ -461,11 +461,6 @@ class SpatialArm:
                 K[s, s] = b.K
         return K
 
-    def rigid(self) -> SpatialArm:
-        """The same chain with every beam removed (a rigid arm without the beams' mass)."""
-        return SpatialArm(self.axes, self.R0, self.p0, self.bodies, (None,) * self.n_q,
-                          self.payload, self.tip, self.gravity, self.names)  # fmt: skip
-
 
 def from_planar(arm: Arm | Config | BuiltArm) -> SpatialArm:
     """The spatial arm of a planar flexarm arm: every axis z, every beam bending in x-y only.
