@@ -96,11 +96,13 @@ def _pinocchio(q: np.ndarray, v: np.ndarray):
 
 def test_the_rigid_seven_dof_is_pinocchios(seven):
     """M, h (Coriolis and centrifugal) and g at 20 random states, the tip and its Jacobian,
-    against Pinocchio's CRBA, RNEA and frame kinematics on the same URDF: to 1e-10."""
+    against Pinocchio's CRBA, RNEA and frame kinematics on the same URDF: to 1e-10; the same
+    for the joint block of the flexible arm at zero deflection (its body frames are turned
+    along the tubes, its tip reached through the beams' tip frames)."""
     rigid, flex = seven
     assert rigid.n == 7 and rigid.n_f == 0
     rng = np.random.default_rng(11)
-    worst = np.zeros(8)
+    worst = np.zeros(10)
     for _ in range(20):
         q = rng.uniform(-math.pi, math.pi, 7)
         v = rng.normal(scale=2.0, size=7)
@@ -114,6 +116,8 @@ def test_the_rigid_seven_dof_is_pinocchios(seven):
             _rel(t.M, M), _rel(t.h, h), _rel(t.g, g),
             _rel(tf.M[:7, :7], M), _rel(tf.h[:7], h), _rel(tf.g[:7], g),
             _rel(sd.forward_kinematics(rigid, q).tip, tip), _rel(sd.jacobian(rigid, q), J),
+            _rel(sd.forward_kinematics(flex, np.concatenate([q, z])).tip, tip),
+            _rel(sd.jacobian(flex, np.concatenate([q, z]))[:, :7], J),
         ]  # fmt: skip
         worst = np.maximum(worst, errs)
     assert np.all(worst < 1e-10), worst
