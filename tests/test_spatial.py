@@ -51,14 +51,17 @@ def seven():
     return import_spatial_urdf(SEVEN), import_spatial_urdf(SEVEN, flexible=FLEX)
 
 
-def _soft_arm(gravity=(0.0, 0.0, -9.81)) -> SpatialArm:
-    """Three joints (z, y, x axes), a soft flexible middle body (2 + 2 bending, 1 torsion
-    mode) carrying an off-axis rigid body, so that bending, twist and the joints couple."""
+def _soft_arm(gravity=(0.0, 0.0, -9.81), n_bend: int = 2) -> SpatialArm:
+    """Three joints (z, y and a tilted axis), a soft flexible middle body (n_bend bending modes
+    per plane, 1 torsion mode) carrying an off-axis rigid body, so that bending, twist and the
+    joints couple.  (The third axis is tilted off the beam's: about the beam's own axis, the
+    free twist of the beam would have only its sections' inertia, a 440 rad/s mode.)"""
     L, rhoA = 0.5, 0.4
-    beam = Beam.clamped_free(L, rhoA, EIy=6.0, EIz=3.0, GJ=4.0, rhoIp=2e-4, n_bend=2, n_torsion=1)
+    beam = Beam.clamped_free(L, rhoA, EIy=6.0, EIz=3.0, GJ=4.0, rhoIp=2e-4, n_bend=n_bend,
+                             n_torsion=1)  # fmt: skip
     I1 = np.diag([0.01, 0.012, 0.008])
     return SpatialArm(
-        axes=np.array([[0, 0, 1.0], [0, 1.0, 0], [1.0, 0, 0]]),
+        axes=np.array([[0, 0, 1.0], [0, 1.0, 0], [0.6, 0, 0.8]]),
         R0=np.array([np.eye(3), np.eye(3), np.eye(3)]),
         p0=np.array([[0, 0, 0.1], [0.05, 0, 0.2], [0, 0, 0]]),
         bodies=(
@@ -93,11 +96,13 @@ def _pinocchio(q: np.ndarray, v: np.ndarray):
 
 def test_the_rigid_seven_dof_is_pinocchios(seven):
     """M, h (Coriolis and centrifugal) and g at 20 random states, the tip and its Jacobian,
-    against Pinocchio's CRBA, RNEA and frame kinematics on the same URDF: to 1e-10."""
+    against Pinocchio's CRBA, RNEA and frame kinematics on the same URDF: to 1e-10; the same
+    for the joint block of the flexible arm at zero deflection (its body frames are turned
+    along the tubes, its tip reached through the beams' tip frames)."""
     rigid, flex = seven
     assert rigid.n == 7 and rigid.n_f == 0
     rng = np.random.default_rng(11)
-    worst = np.zeros(8)
+    worst = np.zeros(10)
     for _ in range(20):
         q = rng.uniform(-math.pi, math.pi, 7)
         v = rng.normal(scale=2.0, size=7)
@@ -111,6 +116,8 @@ def test_the_rigid_seven_dof_is_pinocchios(seven):
             _rel(t.M, M), _rel(t.h, h), _rel(t.g, g),
             _rel(tf.M[:7, :7], M), _rel(tf.h[:7], h), _rel(tf.g[:7], g),
             _rel(sd.forward_kinematics(rigid, q).tip, tip), _rel(sd.jacobian(rigid, q), J),
+            _rel(sd.forward_kinematics(flex, np.concatenate([q, z])).tip, tip),
+            _rel(sd.jacobian(flex, np.concatenate([q, z]))[:, :7], J),
         ]  # fmt: skip
         worst = np.maximum(worst, errs)
     assert np.all(worst < 1e-10), worst
@@ -225,12 +232,14 @@ def test_the_gravity_forces_and_the_jacobian_are_derivatives(seven):
         assert _rel(dtip, sd.jacobian(arm, psi)) < 1e-7
 
 
-@pytest.mark.parametrize(("gravity", "t_end"), [((0.0, 0.0, 0.0), 0.25), ((0.0, 0.0, -9.81), 0.5)])
-def test_free_motion_conserves_energy(gravity, t_end):
-    """M psi'' = -bias integrated 0.25 s without and 0.5 s with gravity (DOP853, rtol 1e-9,
-    atol 1e-11) from a random state of the soft arm: the total energy drifts less than 1e-7
-    of the initial kinetic plus strain energy (the gravity potential's zero is arbitrary)."""
-    arm = _soft_arm(gravity)
+@pytest.mark.parametrize("gravity", [(0.0, 0.0, 0.0), (0.0, 0.0, -9.81)])
+def test_free_motion_conserves_energy(gravity):
+    """M psi'' = -bias integrated 0.5 s without and with gravity (DOP853, rtol 1e-9, atol
+    1e-11) from a random state of the soft arm (one bending mode per plane, one torsion mode):
+    the total energy drifts less than 1e-7 of the initial kinetic plus strain energy (the
+    gravity potential's zero is arbitrary)."""
+    t_end = 0.5
+    arm = _soft_arm(gravity, n_bend=1)
     rng = np.random.default_rng(2)
     psi0, psid0 = _state(arm, rng, 0.01)
     n = arm.n
@@ -260,7 +269,7 @@ _PLANAR = textwrap.dedent(
     from flexarm.model import build
     from flexarm import dynamics as pd
     out = {}
-    for name in ("paper", "four_link"):
+    for name in ("paper", "four_link", "two_link_deluca"):
         c = cfg.load(f"{sys.argv[1]}/examples/{name}.toml")
         arm = dataclasses.replace(c.arm, stiffening=False, gravity=(0.3, -9.81))
         model = build(arm).model
@@ -281,10 +290,11 @@ _PLANAR = textwrap.dedent(
 
 
 def test_a_planar_arm_gives_the_planar_models_dynamics():
-    """examples/paper.toml and four_link.toml (a flexible link in the middle, clamped-loaded
-    modes) with stiffening = false and gravity in the plane, described as spatial arms
-    (from_planar): M, h, g, K and the energies of the planar model at 10 random states each,
-    to 1e-10 (the planar model in a subprocess with FLEXARM_JIT=0)."""
+    """examples/paper.toml, four_link.toml (a flexible link in the middle, clamped-loaded
+    modes) and two_link_deluca.toml (two flexible links, hub masses and inertias, a payload)
+    with stiffening = false and gravity in the plane, described as spatial arms (from_planar):
+    M, h, g, K and the energies of the planar model at 10 random states each, to 1e-10 (the
+    planar model in a subprocess with FLEXARM_JIT=0)."""
     import dataclasses
 
     import flexarm.config as cfg
