@@ -101,7 +101,7 @@ def test_the_circle_finder_finds_a_circle():
 LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("base", ("exceptions", "_version", "_types", "_validate", "_io", "_jit", "_schema")),
     ("spec", ("spec", "config", "tasks", "tasks.specs", "urdf")),
-    ("model", ("beam", "model")),
+    ("model", ("beam", "model", "spatial", "spatial.chain", "spatial.dynamics", "spatial.urdf")),
     ("kernels", ("_aot", "_linalg", "kinematics", "dynamics", "modal", "tasks.compiled")),
     ("strategies", ("strategies", "strategies.*", "shaping")),
     ("step", ("step",)),
@@ -109,7 +109,7 @@ LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("result", ("results",)),
     ("outputs", ("outputs", "limits")),
     ("runner", ("runner",)),
-    ("edges", ("metrics", "plotting", "report")),
+    ("edges", ("metrics", "plotting", "report", "spatial.plotting")),
     ("studies", ("studies", "studies.*")),
     ("cli", ("cli", "", "_compile")),
 )

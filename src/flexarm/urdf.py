@@ -108,8 +108,8 @@ def _load(path: Path) -> Any:
         raise _bad(path, f"not a URDF yourdfpy can read ({error})", str(path)) from None
 
 
-def _beams(path: Path) -> dict[str, dict[str, str]]:
-    """The ``<flexarm:beam>`` attributes of each link that has one."""
+def _beams(path: Path, keys: tuple[str, ...] = _BEAM_KEYS) -> dict[str, dict[str, str]]:
+    """The ``<flexarm:beam>`` attributes of each link that has one (``keys``: the valid ones)."""
     try:
         root = ET.parse(path).getroot()
     except ET.ParseError as error:
@@ -119,12 +119,12 @@ def _beams(path: Path) -> dict[str, dict[str, str]]:
         for child in link:
             if child.tag == f"{{{NAMESPACE}}}beam":
                 name = link.get("name", "")
-                unknown = sorted(set(child.attrib) - set(_BEAM_KEYS))
+                unknown = sorted(set(child.attrib) - set(keys))
                 if unknown:
                     raise _bad(
                         path,
                         f"link {name!r}: <flexarm:beam> has unknown attributes {unknown}; "
-                        f"valid: {', '.join(_BEAM_KEYS)}",
+                        f"valid: {', '.join(keys)}",
                         unknown,
                         "flexarm:beam",
                     )

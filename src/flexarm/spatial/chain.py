@@ -36,7 +36,6 @@ Link ``i``'s modal coordinates are ``delta[off[i] : off[i] + n_modes[i]]``, orde
 from __future__ import annotations
 
 import math
-import numbers
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
@@ -44,6 +43,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from flexarm._types import FloatArray
+from flexarm._validate import check_int, check_real
 from flexarm.beam import ModeSet, default_n_quad, quadrature
 from flexarm.exceptions import InvalidConfig
 
@@ -64,35 +64,6 @@ def _readonly(a: ArrayLike) -> FloatArray:
     arr = np.array(a, dtype=np.float64, copy=True, order="C")
     arr.setflags(write=False)
     return arr
-
-
-def _finite(name: str, value: object) -> float:
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise InvalidConfig(f"{name} must be a real number, got {value!r}", name, value)
-    v = float(value)
-    if not math.isfinite(v):
-        raise InvalidConfig(f"{name} must be finite, got {value!r}", name, value)
-    return v
-
-
-def _positive(name: str, value: object) -> float:
-    v = _finite(name, value)
-    if v <= 0.0:
-        raise InvalidConfig(f"{name} must be a finite number > 0, got {value!r}", name, value)
-    return v
-
-
-def _non_negative(name: str, value: object) -> float:
-    v = _finite(name, value)
-    if v < 0.0:
-        raise InvalidConfig(f"{name} must be a finite number >= 0, got {value!r}", name, value)
-    return v
-
-
-def _count(name: str, value: object) -> int:
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or int(value) < 0:
-        raise InvalidConfig(f"{name} must be an integer >= 0, got {value!r}", name, value)
-    return int(value)
 
 
 def _vector(name: str, value: ArrayLike, shape: tuple[int, ...]) -> FloatArray:
@@ -160,7 +131,7 @@ class RigidBody:
 
     def __post_init__(self) -> None:
         """Check and store read-only copies."""
-        object.__setattr__(self, "mass", _non_negative("mass", self.mass))
+        object.__setattr__(self, "mass", check_real(self.mass, "mass", ge=0.0))
         object.__setattr__(self, "com", _vector("com", self.com, (3,)))
         object.__setattr__(self, "inertia", _inertia("inertia", self.inertia))
 
@@ -228,13 +199,13 @@ class Beam:
 
     def __post_init__(self) -> None:
         """Check the fields; tabulate the shapes at the quadrature nodes and the stiffness."""
-        L = _positive("L", self.L)
-        rhoA = _positive("rhoA", self.rhoA)
-        EIy = _positive("EIy", self.EIy)
-        EIz = _positive("EIz", self.EIz)
-        GJ = _non_negative("GJ", self.GJ)
-        rhoIp = _non_negative("rhoIp", self.rhoIp)
-        nt = _count("n_torsion", self.n_torsion)
+        L = check_real(self.L, "L", gt=0.0)
+        rhoA = check_real(self.rhoA, "rhoA", gt=0.0)
+        EIy = check_real(self.EIy, "EIy", gt=0.0)
+        EIz = check_real(self.EIz, "EIz", gt=0.0)
+        GJ = check_real(self.GJ, "GJ", ge=0.0)
+        rhoIp = check_real(self.rhoIp, "rhoIp", ge=0.0)
+        nt = check_int(self.n_torsion, "n_torsion", ge=0)
         if nt and (GJ == 0.0 or rhoIp == 0.0):
             raise InvalidConfig(
                 f"torsion modes need GJ > 0 and rhoIp > 0, got GJ={self.GJ!r}, "
@@ -331,11 +302,11 @@ class Beam:
         Returns:
             The beam.
         """
-        nb = _count("n_bend", n_bend)
-        L = _positive("L", L)
-        rhoA = _positive("rhoA", rhoA)
-        my = ModeSet.clamped_free(nb, L, rhoA, _positive("EIz", EIz)) if nb else None
-        mz = ModeSet.clamped_free(nb, L, rhoA, _positive("EIy", EIy)) if nb else None
+        nb = check_int(n_bend, "n_bend", ge=0)
+        L = check_real(L, "L", gt=0.0)
+        rhoA = check_real(rhoA, "rhoA", gt=0.0)
+        my = ModeSet.clamped_free(nb, L, rhoA, check_real(EIz, "EIz", gt=0.0)) if nb else None
+        mz = ModeSet.clamped_free(nb, L, rhoA, check_real(EIy, "EIy", gt=0.0)) if nb else None
         return cls(L, rhoA, EIy, EIz, GJ, rhoIp, my, mz, n_torsion)
 
     @property
@@ -460,6 +431,11 @@ class SpatialArm:
                 s = slice(self.n_q + o, self.n_q + o + b.n)
                 K[s, s] = b.K
         return K
+
+    def rigid(self) -> SpatialArm:
+        """The same chain with every beam removed (a rigid arm without the beams' mass)."""
+        return SpatialArm(self.axes, self.R0, self.p0, self.bodies, (None,) * self.n_q,
+                          self.payload, self.tip, self.gravity, self.names)  # fmt: skip
 
 
 def from_planar(arm: Arm | Config | BuiltArm) -> SpatialArm:

@@ -43,7 +43,6 @@ distribution.
 from __future__ import annotations
 
 import math
-import xml.etree.ElementTree as ET
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -54,7 +53,7 @@ from flexarm.beam import ModeSet
 from flexarm.exceptions import InvalidConfig
 from flexarm.spatial.chain import Beam, RigidBody, SpatialArm
 from flexarm.spec import Material
-from flexarm.urdf import NAMESPACE, _load
+from flexarm.urdf import _bad, _beams, _load
 
 __all__ = ["import_spatial_urdf"]
 
@@ -63,30 +62,6 @@ _KEYS = ("shape", "outer_diameter", "inner_diameter", "width", "height", "rhoA",
          "torsion_modes")  # fmt: skip
 _DEFAULT_POISSON = 0.3
 _LENGTH_TOL = 1e-9
-
-
-def _bad(path: Path, what: str, value: object = None, field: str = "urdf") -> InvalidConfig:
-    return InvalidConfig(f"{path}: {what}", field, value)
-
-
-def _beams(path: Path) -> dict[str, dict[str, str]]:
-    """The ``<flexarm:beam>`` attributes of each link that has one."""
-    try:
-        root = ET.parse(path).getroot()
-    except ET.ParseError as error:
-        raise _bad(path, f"not well-formed XML ({error})", str(path)) from None
-    out: dict[str, dict[str, str]] = {}
-    for link in root.iter("link"):
-        for child in link:
-            if child.tag == f"{{{NAMESPACE}}}beam":
-                name = link.get("name", "")
-                unknown = sorted(set(child.attrib) - set(_KEYS))
-                if unknown:
-                    raise _bad(path, f"link {name!r}: <flexarm:beam> has unknown attributes "
-                               f"{unknown}; valid: {', '.join(_KEYS)}", unknown,
-                               "flexarm:beam")  # fmt: skip
-                out[name] = dict(child.attrib)
-    return out
 
 
 def _num(path: Path, link: str, attrs: Mapping[str, str], key: str) -> float:
@@ -205,7 +180,7 @@ def import_spatial_urdf(
     """
     p = Path(path)
     robot = _load(p).robot
-    beams = _beams(p)
+    beams = _beams(p, _KEYS)
     flexible = dict(flexible or {})
     links = {link.name: link for link in robot.links}
     unknown = sorted(set(flexible) - set(links))
