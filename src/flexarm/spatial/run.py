@@ -1,0 +1,658 @@
+"""Spatial runs: a spatial arm on a 3-D end-effector task, the redundancy resolved by eq. (3).
+
+One evaluation at a state ``(t, q, q', delta, delta')`` (:func:`evaluate`), the planar
+evaluation of :mod:`flexarm.step` with the spatial model:
+
+1. the commanded tip acceleration ``x''_c``: the task's, read inside the step being taken as
+   :func:`flexarm.step.command` reads it (through the same compiled task functions), plus the
+   optional feedback ``kd (x'_d - J q') + kp (x_d - xi(q))`` on the nominal tip;
+2. the rigid task map at ``delta = 0``: the nominal tip ``xi(q)``, its Jacobian ``J``
+   (3 x n_R: the joint columns of the tip Jacobian) and ``J' q'`` (the tip's velocity-product
+   acceleration with ``delta = delta' = 0``, exact, from the spatial recursion), ``J^+`` with
+   the absolute singular-value floor :data:`flexarm.step.J_ATOL`, ``N = I - J^+ J`` and
+   ``qdd_p = J^+ (x''_c - J' q')``;
+3. the terms of eq. (4) (:func:`flexarm.spatial.dynamics.terms`) and
+   ``f = -h_f + g_f`` of eq. (6) (the sign of :func:`flexarm.step.blocks_into`);
+4. the self-motion eps1 from flexarm's own compiled strategy kernel (the call
+   :meth:`flexarm.strategies.base.Strategy.self_motion` makes, with the spatial blocks), then
+   the null-space damping :func:`flexarm.strategies.kernels.null_damping_into`;
+5. ``q'' = qdd_p + N eps1``, eq. (3), and ``delta''`` from eq. (8),
+   ``M_ff delta'' = f - G q'' - C delta' - K delta``.
+
+**What the strategies see.**  A strategy kernel reads the step's arrays
+(:class:`~flexarm.strategies.base.StepArrays`: ``N``, ``qdd_p``, ``M_s``, ``f`` ...) and, of the
+arm, only ``n_q``, ``n_f``, the flexural stiffness ``K`` and damping ``C``; the planar-only
+strategies also read the planar chain (``Apv``, the planar link lengths, a 2 x n_R Jacobian).
+The spatial arm is handed to the kernels as :func:`strategy_model`: an
+:class:`~flexarm.model.ArmModel` whose sizes, ``K`` and ``C`` are the spatial arm's and whose
+planar geometry is empty, and only the strategies that read nothing else run
+(:data:`SPATIAL_STRATEGIES`); any other is refused by name (``planar only``).  No strategy's
+formula is written here.
+
+**Time integration** (:func:`simulate`): classical RK4 with the stage layout of
+:func:`flexarm.schemes.rk4.python_loop` (the first stage is the row's record; the desired
+acceleration is read inside ``[t, t + dt]``; ``qd_base = q'`` and a NaN gain: strategies use
+their own velocity horizon) and :func:`flexarm.schemes.rk4.rk4_sum`, the divergence check
+:func:`flexarm.step.check_state`.  A planar arm mapped by
+:func:`~flexarm.spatial.chain.from_planar` with its task lifted to ``z = 0`` gives the planar
+``rk4`` run (``tests/test_spatial_run.py``).
+
+Plain numpy around the compiled strategy kernels: a spatial evaluation costs milliseconds
+(the dynamics), the planar one microseconds.
+"""
+
+from __future__ import annotations
+
+import math
+import time as _time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from flexarm._types import FloatArray
+from flexarm.exceptions import InvalidConfig
+from flexarm.spatial.chain import SpatialArm
+from flexarm.spatial.dynamics import _recursion, forward_kinematics, terms
+from flexarm.spatial.tasks import SpatialTask, compile_spatial_task
+
+__all__ = [
+    "SPATIAL_STRATEGIES",
+    "SpatialResult",
+    "evaluate",
+    "modal_damping",
+    "nominal",
+    "simulate",
+    "spatial_trajectory",
+    "strategy_model",
+]
+
+#: The strategies that run on a spatial arm: they read of the arm only its sizes, ``K`` and
+#: ``C`` (module docstring).  The others read the planar chain and are refused.
+SPATIAL_STRATEGIES: tuple[str, ...] = (
+    "pseudoinverse",
+    "vibration",
+    "vibration_mobility",
+    "damped_vibration",
+    "task_priority",
+)
+
+#: Divergence bound on the joint speeds, the planar default (``simulation.qd_max_deg_s``).
+QD_MAX = math.radians(3600.0)
+
+
+# --------------------------------------------------------------------------- the arm's view
+def _beam_mass(beam: Any) -> FloatArray:
+    """A beam's own modal mass matrix (its clamped modes), with its mode families' tip body."""
+    S, w = beam.shapes, beam.w
+    M = np.zeros((beam.n, beam.n))
+    for comp, rho in ((0, beam.rhoA), (1, beam.rhoA), (2, beam.rhoIp)):
+        F = S[0, comp]
+        M += (F * (rho * w)) @ F.T
+    T = beam.tip
+    for comp, ms in ((0, beam.modes_y), (1, beam.modes_z)):
+        if ms is not None:
+            M += ms.tip_mass * np.outer(T[0, comp], T[0, comp])
+            M += ms.tip_inertia * np.outer(T[1, comp], T[1, comp])
+    return 0.5 * (M + M.T)
+
+
+def modal_damping(arm: SpatialArm, ratio: float) -> FloatArray:
+    """Flexural damping giving every beam's own clamped modes the damping ratio ``ratio``.
+
+    The planar model's rule (:func:`flexarm.model.build`, a link's ``damping_ratio``), beam by
+    beam: ``C_l = M_l Phi diag(2 ratio omega) Phi^T M_l`` with ``(K_l, M_l)`` the beam's
+    clamped eigenproblem (its stiffness and modal mass, the tip body of its mode families
+    included) and ``Phi`` mass-normalised, so that ``Phi^T C_l Phi = diag(2 ratio omega)``
+    (the proportional damping of eq. (12)).  Block diagonal, constant.
+
+    Args:
+        arm: the arm.
+        ratio: the damping ratio [-], ``>= 0``.
+
+    Returns:
+        ``C``, (n_f, n_f) [N s/m].
+    """
+    if isinstance(ratio, bool) or not isinstance(ratio, int | float) or not ratio >= 0:
+        raise InvalidConfig(
+            f"damping_ratio must be a finite number >= 0, got {ratio!r}", "damping_ratio", ratio
+        )
+    if not math.isfinite(ratio):
+        raise InvalidConfig(
+            f"damping_ratio must be a finite number >= 0, got {ratio!r}", "damping_ratio", ratio
+        )
+    C = np.zeros((arm.n_f, arm.n_f))
+    for beam, o in zip(arm.beams, arm.off, strict=True):
+        if beam is None or beam.n == 0:
+            continue
+        M_l = _beam_mass(beam)
+        Lc = np.linalg.cholesky(M_l)
+        Li = np.linalg.inv(Lc)
+        w2, V = np.linalg.eigh(Li @ beam.K @ Li.T)
+        Phi = Li.T @ V
+        omega = np.sqrt(np.maximum(w2, 0.0))
+        C_l = M_l @ Phi @ np.diag(2.0 * ratio * omega) @ Phi.T @ M_l
+        s = slice(o, o + beam.n)
+        C[s, s] = 0.5 * (C_l + C_l.T)
+    return C
+
+
+def strategy_model(arm: SpatialArm, C: ArrayLike | None = None) -> Any:
+    """The spatial arm as the strategy kernels read it: an :class:`~flexarm.model.ArmModel`.
+
+    Its sizes (``n_links = n_q``, ``n_f``, ``off``, ``nmodes``), the flexural stiffness ``K``
+    and damping ``C`` are the spatial arm's; ``L`` holds each body's span (its beam's length
+    or the offset to the next joint); the planar beam integrals are empty and the planar
+    masses zero: only :data:`SPATIAL_STRATEGIES`, which read none of them, are given it.
+
+    Args:
+        arm: the arm.
+        C: flexural damping (n_f, n_f) [N s/m] (default zero).
+
+    Returns:
+        The :class:`~flexarm.model.ArmModel`.
+    """
+    from flexarm.model import ArmModel
+
+    nq, nf = arm.n_q, arm.n_f
+    K = np.ascontiguousarray(arm.stiffness()[nq:, nq:])
+    Cm = np.zeros((nf, nf)) if C is None else np.ascontiguousarray(C, dtype=float)
+    span = np.array(
+        [
+            b.L if b is not None else (float(np.linalg.norm(arm.p0[i + 1])) if i + 1 < nq else 0.0)
+            for i, b in enumerate(arm.beams)
+        ]
+    )
+    z = np.zeros(nq)
+    return ArmModel(
+        nq, nq, nf, 0, span, z.copy(), z.copy(), z.copy(),
+        np.array([0 if b is None else b.n for b in arm.beams], dtype=np.int64),
+        np.array(arm.off, dtype=np.int64),
+        np.zeros((nq, 0)), np.zeros((nq, 0)), np.zeros((nq, 0, 0)), np.zeros((nq, 0)),
+        np.zeros((nq, 0)), np.zeros((nq, 0, 0)), np.zeros((nq, 0, 0)), np.zeros((nq, 0, 0)),
+        np.zeros((nq, 0, 0, 0)), np.zeros((nq, 0, 0, 0, 0)), 0, z.copy(), z.copy(), 0.0, 0.0,
+        K, Cm, np.zeros(2),
+    )  # fmt: skip
+
+
+# --------------------------------------------------------------------------- one evaluation
+def nominal(arm: SpatialArm, q: FloatArray, qd: FloatArray) -> tuple[FloatArray, ...]:
+    """The nominal (rigid, ``delta = 0``) tip map at ``(q, q')``.
+
+    Returns:
+        ``(xi, J, Jdqd)``: the nominal tip ``xi(q)`` (3,) [m], its Jacobian ``J = d xi / d q``
+        (3, n_R) [m/rad] and ``J' q'`` (3,) [m/s^2], the tip's acceleration at ``q'' = 0``
+        with ``delta = delta' = 0`` (the recursion's velocity-product acceleration: exact).
+    """
+    nq = arm.n_q
+    psi = np.zeros(arm.n)
+    psid = np.zeros(arm.n)
+    psi[:nq] = q
+    psid[:nq] = qd
+    tip = _recursion(arm, psi, psid, None)[2]
+    return tip.o.copy(), tip.Jv[:, :nq].copy(), tip.av.copy()
+
+
+def _pinv(J: FloatArray) -> FloatArray:
+    """``J^+`` with the absolute singular-value floor :data:`flexarm.step.J_ATOL`."""
+    from flexarm.step import J_ATOL
+
+    U, s, Vt = np.linalg.svd(J, full_matrices=False)
+    inv = np.zeros_like(s)
+    keep = s > J_ATOL
+    inv[keep] = 1.0 / s[keep]
+    out: FloatArray = (Vt.T * inv) @ U.T
+    return out
+
+
+@dataclass(frozen=True)
+class _Setup:
+    """What every evaluation of one run reads."""
+
+    arm: SpatialArm
+    task: Any  # CompiledWaypoints
+    arrays: Any  # TaskArrays
+    strategy: Any  # Strategy
+    model: Any  # ArmModel (strategy_model)
+    params: FloatArray
+    C: FloatArray
+    kp: float
+    kd: float
+    apv: FloatArray = field(default_factory=lambda: np.zeros((1, 2, 1)))
+
+
+class _Eval:
+    """One evaluation's outputs (the row's record takes them all)."""
+
+    __slots__ = ("qdd", "ddd", "xdd", "tau", "x_nom")
+
+    def __init__(self, qdd: FloatArray, ddd: FloatArray, xdd: FloatArray, tau: FloatArray,
+                 x_nom: FloatArray) -> None:  # fmt: skip
+        self.qdd, self.ddd, self.xdd, self.tau, self.x_nom = qdd, ddd, xdd, tau, x_nom
+
+
+def _command(s: _Setup, t: float, lo: float, hi: float, q: FloatArray, qd: FloatArray,
+             xi: FloatArray, J: FloatArray) -> FloatArray:  # fmt: skip
+    """x''_c as :func:`flexarm.step.command` forms it (3,) [m/s^2]."""
+    from flexarm.tasks.compiled import task_acc_into, task_eval
+
+    tt = t
+    if hi > lo:
+        eps = 1e-9 * (hi - lo)
+        tt = min(max(t, lo + eps), hi - eps)
+    out = np.zeros(3)
+    task_acc_into(s.arrays, tt, out)
+    if s.kp != 0.0 or s.kd != 0.0:
+        x_d, xd_d, _ = task_eval(s.arrays, t)
+        out += s.kd * (xd_d - J @ qd) + s.kp * (x_d - xi)
+    return out
+
+
+def _evaluate(s: _Setup, t: float, lo: float, hi: float, q: FloatArray, qd: FloatArray,
+              d: FloatArray, dd: FloatArray, diag: FloatArray) -> _Eval:  # fmt: skip
+    from flexarm._linalg import arena
+    from flexarm.strategies.base import StepArrays
+    from flexarm.strategies.kernels import null_damping_into
+
+    arm = s.arm
+    nq = arm.n_q
+    xi, J, jd = nominal(arm, q, qd)
+    xdd = _command(s, t, lo, hi, q, qd, xi, J)
+    Jp = _pinv(J)
+    N = np.eye(nq) - Jp @ J
+    qdd_p = Jp @ (xdd - jd)
+    psi = np.concatenate((q, d))
+    psid = np.concatenate((qd, dd))
+    tm = terms(arm, psi, psid)
+    Ms = np.ascontiguousarray(tm.M)
+    f = -tm.h[nq:] + tm.g[nq:]
+    st = StepArrays(float(t), q, qd, d, dd, J, Jp, N, qdd_p, Ms, f, qd, math.nan, s.apv)
+    kernel = type(s.strategy).kernel
+    eps1 = np.array(kernel(s.params, s.model, st, diag, arena(0)), dtype=float)
+    null_damping_into(eps1, qd, float(s.strategy.null_damping))
+    qdd = qdd_p + N @ eps1  # eq. (3)
+    Kf = tm.K[nq:, nq:]
+    rhs = f - Ms[nq:, :nq] @ qdd - s.C @ dd - Kf @ d  # eq. (8)
+    ddd = np.linalg.solve(Ms[nq:, nq:], rhs) if arm.n_f else np.zeros(0)
+    tau = Ms[:nq, :nq] @ qdd + Ms[:nq, nq:] @ ddd + tm.h[:nq] - tm.g[:nq]  # eq. (10)
+    return _Eval(qdd, ddd, xdd, tau, xi)
+
+
+def evaluate(
+    arm: SpatialArm,
+    task: SpatialTask,
+    q: ArrayLike,
+    qd: ArrayLike,
+    d: ArrayLike | None = None,
+    dd: ArrayLike | None = None,
+    t: float = 0.0,
+    strategy: str = "vibration",
+    strategy_params: dict[str, Any] | None = None,
+    q0: ArrayLike | None = None,
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Eqs. (3) and (8) at one state (the evaluation :func:`simulate` integrates).
+
+    Args:
+        arm: the arm.
+        task: the task (compiled against the nominal tip at ``q0``, default ``q``).
+        q: joint angles, (n_R,) [rad].
+        qd: joint rates, (n_R,) [rad/s].
+        d: modal coordinates, (n_F,) (default zero).
+        dd: modal rates, (n_F,) (default zero).
+        t: time [s] (the task is read at ``t``).
+        strategy: the strategy's name (:data:`SPATIAL_STRATEGIES`).
+        strategy_params: its parameters.
+        q0: the start configuration the task starts from.
+
+    Returns:
+        ``(q'', delta'', x''_c)``.
+    """
+    s, q_, qd_, d_, dd_ = _setup(arm, task, strategy, strategy_params, q if q0 is None else q0,
+                                 None, None, 0.0, 0.0)  # fmt: skip
+    qa, qda = _vec(q, arm.n_q, "q"), _vec(qd, arm.n_q, "qd")
+    da = np.zeros(arm.n_f) if d is None else _vec(d, arm.n_f, "d")
+    dda = np.zeros(arm.n_f) if dd is None else _vec(dd, arm.n_f, "dd")
+    diag = np.zeros(len(s.strategy.diagnostics))
+    e = _evaluate(s, float(t), float(t), float(t), qa, qda, da, dda, diag)
+    return e.qdd, e.ddd, e.xdd
+
+
+# --------------------------------------------------------------------------- the run
+@dataclass(frozen=True)
+class SpatialResult:
+    """A spatial run (every array a row per sample ``time``; SI units, radians).
+
+    Attributes:
+        time: (T,) [s].
+        q, qd, qdd: joint angles, rates, accelerations, (T, n_R).
+        phi, phid, phidd: modal coordinates, rates, accelerations, (T, n_F).
+        tau: joint torques of eq. (10) holding the flexible arm on the motion, (T, n_R) [N m].
+        x_nominal: the nominal tip ``xi(q)`` (rigid, ``delta = 0``), (T, 3) [m].
+        x_actual: the deflected tip, (T, 3) [m].
+        x_desired: the task's tip, (T, 3) [m].
+        xdd_c: the commanded tip acceleration, (T, 3) [m/s^2].
+        err_nominal: ``|x_nominal - x_desired|``, (T,) [m].
+        diagnostics: the strategy's per-step diagnostics by name, (T,) each.
+        status: ``"completed"`` or ``"diverged"``.
+        reason: why a run stopped early (empty when completed).
+        strategy: the strategy's name.
+        motion_end: when the task's commanded motion ends [s].
+        dt: the time step [s].
+        wall_time: the run's wall-clock time [s].
+    """
+
+    time: FloatArray
+    q: FloatArray
+    qd: FloatArray
+    qdd: FloatArray
+    phi: FloatArray
+    phid: FloatArray
+    phidd: FloatArray
+    tau: FloatArray
+    x_nominal: FloatArray
+    x_actual: FloatArray
+    x_desired: FloatArray
+    xdd_c: FloatArray
+    err_nominal: FloatArray
+    diagnostics: dict[str, FloatArray]
+    status: str
+    reason: str
+    strategy: str
+    motion_end: float
+    dt: float
+    wall_time: float
+
+    @property
+    def deflection(self) -> FloatArray:
+        """The tip's deflection ``|x_actual - x_nominal|``, (T,) [m]: the links' vibration."""
+        out: FloatArray = np.linalg.norm(self.x_actual - self.x_nominal, axis=1)
+        return out
+
+    def summary(self) -> dict[str, Any]:
+        """The run in numbers (SI units).
+
+        ``max_deflection`` and ``residual_deflection`` are the largest tip deflection over the
+        run and after the motion end [m]; ``max_tracking_error`` the largest
+        ``err_nominal`` [m]; ``peak_joint_speed`` the largest ``|q'_i|`` [rad/s].
+        """
+        after = self.time >= self.motion_end - 1e-12
+        defl = self.deflection
+        return {
+            "strategy": self.strategy,
+            "status": self.status,
+            "t_end": float(self.time[-1]),
+            "max_deflection": float(np.max(defl)),
+            "residual_deflection": float(np.max(defl[after])) if np.any(after) else math.nan,
+            "peak_joint_speed": float(np.max(np.abs(self.qd))),
+            "max_tracking_error": float(np.max(self.err_nominal)),
+            "peak_torque": float(np.max(np.abs(self.tau))),
+            "wall_time": self.wall_time,
+        }
+
+
+def _vec(v: ArrayLike, n: int, name: str) -> FloatArray:
+    try:
+        a = np.array(v, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise InvalidConfig(f"{name} must be {n} finite numbers, got {v!r}", name, v) from None
+    if a.shape != (n,) or not np.all(np.isfinite(a)):
+        raise InvalidConfig(
+            f"{name} must be {n} finite numbers, got shape {a.shape}: {a.tolist()!r}",
+            name,
+            a.tolist(),
+        )
+    return a
+
+
+def _strategy(name: str, params: dict[str, Any] | None, nq: int, nf: int) -> Any:
+    from flexarm.strategies import make
+
+    strat = make(name, params)
+    if name not in SPATIAL_STRATEGIES or strat.kernel is None:
+        raise InvalidConfig(
+            f"strategy {name!r} is planar only (it reads the planar chain or a 2-D task); "
+            f"on a spatial arm use one of: {', '.join(SPATIAL_STRATEGIES)}",
+            "strategy.name",
+            name,
+        )
+    if name == "task_priority" and nq - 3 < 2:
+        raise InvalidConfig(
+            f"strategy 'task_priority' needs at least 2 redundant joints (n_R - 3 >= 2 for "
+            f"the 3-D position task); the arm has {nq} joints",
+            "strategy.name",
+            name,
+        )
+    strat.bind(nq, nf)
+    return strat
+
+
+def _setup(
+    arm: SpatialArm,
+    task: SpatialTask,
+    strategy: str,
+    strategy_params: dict[str, Any] | None,
+    q0: ArrayLike | None,
+    qd0: ArrayLike | None,
+    C: ArrayLike | None,
+    damping_ratio: float,
+    kp: float,
+    kd: float = 0.0,
+) -> tuple[_Setup, FloatArray, FloatArray, FloatArray, FloatArray]:
+    if not isinstance(arm, SpatialArm):
+        raise InvalidConfig(f"arm must be a SpatialArm, got {arm!r}", "arm", arm)
+    nq, nf = arm.n_q, arm.n_f
+    q = np.zeros(nq) if q0 is None else _vec(q0, nq, "q0")
+    qd = np.zeros(nq) if qd0 is None else _vec(qd0, nq, "qd0")
+    if np.any(qd != 0.0):
+        raise InvalidConfig("qd0 must be zero: the spatial tasks start at rest", "qd0", qd.tolist())
+    for name, g in (("kp", kp), ("kd", kd)):
+        if isinstance(g, bool) or not isinstance(g, int | float) or not (math.isfinite(g)
+                                                                         and g >= 0):  # fmt: skip
+            raise InvalidConfig(f"{name} must be a finite number >= 0, got {g!r}", name, g)
+    strat = _strategy(strategy, strategy_params, nq, nf)
+    if C is None:
+        Cm = modal_damping(arm, damping_ratio)
+    else:
+        Cm = np.array(C, dtype=float)
+        if Cm.shape != (nf, nf) or not np.all(np.isfinite(Cm)):
+            raise InvalidConfig(
+                f"C must be a finite ({nf}, {nf}) matrix, got shape {Cm.shape}", "C", Cm.shape
+            )
+        if damping_ratio:
+            raise InvalidConfig(
+                "give either C or damping_ratio, not both", "damping_ratio", damping_ratio
+            )
+    xi0 = nominal(arm, q, qd)[0]
+    ctask = compile_spatial_task(task, xi0, arm)
+    params = strat.packed_params(nq, nf, float(ctask.motion_end))
+    s = _Setup(arm, ctask, ctask.arrays, strat, strategy_model(arm, Cm), params, Cm,
+               float(kp), float(kd))  # fmt: skip
+    return s, q, qd, np.zeros(nf), np.zeros(nf)
+
+
+def simulate(
+    arm: SpatialArm,
+    task: SpatialTask,
+    strategy: str = "vibration",
+    strategy_params: dict[str, Any] | None = None,
+    q0: ArrayLike | None = None,
+    qd0: ArrayLike | None = None,
+    dt: float = 1e-3,
+    t_end: float | None = None,
+    kp: float = 0.0,
+    kd: float = 0.0,
+    damping_ratio: float = 0.0,
+    C: ArrayLike | None = None,
+    qd_max: float = QD_MAX,
+    progress: Callable[[float], None] | None = None,
+) -> SpatialResult:
+    """Integrate eqs. (3) and (8) by RK4 while the nominal tip follows ``task``.
+
+    Args:
+        arm: the spatial arm.
+        task: a :class:`~flexarm.spatial.tasks.SpatialLine` or
+            :class:`~flexarm.spatial.tasks.SpatialWaypoints`, from the nominal tip at ``q0``.
+        strategy: the strategy's name, one of :data:`SPATIAL_STRATEGIES`.
+        strategy_params: its parameters (``{"xi_c": 0.7}``).
+        q0: start joint angles, (n_R,) [rad] (default zero); the arm starts undeflected.
+        qd0: start joint rates, (n_R,) [rad/s]; must be zero (the tasks start at rest).
+        dt: time step [s].
+        t_end: end time [s] (default: the task's motion plus hold).
+        kp: feedback gain on the nominal tip position [1/s^2].
+        kd: feedback gain on the nominal tip velocity [1/s].
+        damping_ratio: structural damping ratio of every beam's own modes [-]
+            (:func:`modal_damping`; default 0: undamped, as the spatial model).
+        C: or the flexural damping matrix itself, (n_F, n_F) [N s/m].
+        qd_max: divergence bound on the joint speeds [rad/s].
+        progress: called with the fraction done, about 100 times.
+
+    Returns:
+        The :class:`SpatialResult` (a diverged run keeps its rows up to the last finite one).
+
+    Raises:
+        InvalidConfig: a bad input (the message names it): the state's sizes or values, the
+            task (an unreachable point), a planar-only strategy, ``dt``, ``t_end``.
+    """
+    from flexarm.schemes.rk4 import rk4_sum
+    from flexarm.step import check_state
+
+    s, q, qd, d, dd = _setup(arm, task, strategy, strategy_params, q0, qd0, C, damping_ratio,
+                             kp, kd)  # fmt: skip
+    for name, v in (("dt", dt), ("qd_max", qd_max), ("t_end", 1.0 if t_end is None else t_end)):
+        if isinstance(v, bool) or not isinstance(v, int | float) or not (math.isfinite(v)
+                                                                         and v > 0):  # fmt: skip
+            raise InvalidConfig(f"{name} must be a finite number > 0, got {v!r}", name, v)
+    T_end = float(s.task.duration if t_end is None else t_end)
+    n_steps = int(round(T_end / dt))
+    if n_steps < 1:
+        raise InvalidConfig(f"t_end must be at least dt = {dt!r} s, got {T_end!r}", "t_end", T_end)
+    nq, nf = arm.n_q, arm.n_f
+    rows = n_steps + 1
+    time = dt * np.arange(rows, dtype=float)
+    Q, QD, QDD, TAU = (np.full((rows, nq), np.nan) for _ in range(4))
+    D, DD, DDD = (np.full((rows, nf), np.nan) for _ in range(3))
+    XN, XDD = np.full((rows, 3), np.nan), np.full((rows, 3), np.nan)
+    names = [dg.name for dg in s.strategy.diagnostics]
+    DIAG = np.full((rows, len(names)), np.nan)
+    scratch = np.zeros(len(names))
+    Q[0], QD[0], D[0], DD[0] = q, qd, d, dd
+    h2 = 0.5 * dt
+    every = max(1, n_steps // 100)
+    stop, valid, reason = 0, rows, ""
+    wall = _time.perf_counter()
+
+    def rhs(tt: float, y: Sequence[FloatArray], dg: FloatArray, lo: float) -> _Eval:
+        return _evaluate(s, tt, lo, lo + dt, y[0], y[1], y[2], y[3], dg)
+
+    for n in range(rows):
+        t = float(time[n])
+        y0 = (Q[n], QD[n], D[n], DD[n])
+        e1 = rhs(t, y0, DIAG[n], t)
+        QDD[n], DDD[n], XDD[n], TAU[n], XN[n] = e1.qdd, e1.ddd, e1.xdd, e1.tau, e1.x_nom
+        if n == n_steps:
+            break
+        k1 = (y0[1], e1.qdd, y0[3], e1.ddd)
+        y2 = tuple(a + h2 * b for a, b in zip(y0, k1, strict=True))
+        e2 = rhs(t + h2, y2, scratch, t)
+        k2 = (y2[1], e2.qdd, y2[3], e2.ddd)
+        y3 = tuple(a + h2 * b for a, b in zip(y0, k2, strict=True))
+        e3 = rhs(t + h2, y3, scratch, t)
+        k3 = (y3[1], e3.qdd, y3[3], e3.ddd)
+        y4 = tuple(a + dt * b for a, b in zip(y0, k3, strict=True))
+        e4 = rhs(t + dt, y4, scratch, t)
+        k4 = (y4[1], e4.qdd, y4[3], e4.ddd)
+        q1, qd1, d1, dd1 = (rk4_sum(*ks, dt) for ks in zip(y0, k1, k2, k3, k4, strict=True))
+        stop, joint, speed = check_state(q1, qd1, d1, dd1, float(qd_max))
+        if stop != 0:
+            valid = n + 1
+            reason = (
+                f"non-finite state at t = {t + dt:.6g} s"
+                if stop == 1
+                else f"joint {joint + 1} speed {math.degrees(speed):.6g} deg/s exceeds qd_max = "
+                f"{math.degrees(qd_max):.6g} deg/s at t = {t + dt:.6g} s"
+            )
+            break
+        Q[n + 1], QD[n + 1], D[n + 1], DD[n + 1] = q1, qd1, d1, dd1
+        if progress is not None and (n + 1) % every == 0:
+            progress((n + 1) / n_steps)
+    wall = _time.perf_counter() - wall
+    k = slice(0, valid)
+    XA = np.array([forward_kinematics(arm, np.concatenate((Q[i], D[i]))).tip for i in range(valid)])
+    XD = np.array([s.task.at(float(tt))[0] for tt in time[k]])
+    return SpatialResult(
+        time=time[k],
+        q=Q[k],
+        qd=QD[k],
+        qdd=QDD[k],
+        phi=D[k],
+        phid=DD[k],
+        phidd=DDD[k],
+        tau=TAU[k],
+        x_nominal=XN[k],
+        x_actual=XA,
+        x_desired=XD,
+        xdd_c=XDD[k],
+        err_nominal=np.linalg.norm(XN[k] - XD, axis=1),
+        diagnostics={nm: DIAG[k, i].copy() for i, nm in enumerate(names)},
+        status="completed" if stop == 0 else "diverged",
+        reason=reason,
+        strategy=strategy,
+        motion_end=float(s.task.motion_end),
+        dt=float(dt),
+        wall_time=wall,
+    )
+
+
+# --------------------------------------------------------------------------- trajectories
+def spatial_trajectory(
+    result: SpatialResult, rate_hz: float, joint_names: Sequence[str] | None = None
+) -> Any:
+    """A spatial run as a controller's :class:`flexarm.studies.trajectory.JointTrajectory`.
+
+    The points are the run's own samples at ``rate_hz``, which must divide the run's sample
+    rate ``1 / dt`` (1 kHz or 500 Hz from dt = 1 ms): no interpolation.  ``effort`` is the
+    feed-forward torque of eq. (10), ``tau = M_qq q'' + M_qf delta'' + h_q - g_q`` (the joints
+    carry no stiffness), which holds the flexible arm on the run's motion.
+    ``JointTrajectory.save(path)`` writes it as csv, yaml or an mcap bag.
+
+    Args:
+        result: the run.
+        rate_hz: the controller's rate [Hz].
+        joint_names: one per joint (default ``joint1`` ...).
+
+    Returns:
+        The :class:`~flexarm.studies.trajectory.JointTrajectory`.
+
+    Raises:
+        InvalidConfig: a rate that does not divide ``1 / dt``, or the wrong number of names.
+    """
+    from flexarm.studies.trajectory import JointTrajectory
+
+    nq = result.q.shape[1]
+    names = tuple(joint_names) if joint_names is not None else tuple(
+        f"joint{i + 1}" for i in range(nq)
+    )  # fmt: skip
+    if len(names) != nq:
+        raise InvalidConfig(
+            f"joint_names must have {nq} names, got {len(names)}", "joint_names", list(names)
+        )
+    ok = isinstance(rate_hz, int | float) and not isinstance(rate_hz, bool)
+    ratio = 1.0 / (result.dt * rate_hz) if ok and rate_hz > 0 else math.nan
+    stride = int(round(ratio)) if math.isfinite(ratio) else 0
+    if stride < 1 or abs(ratio - stride) > 1e-9 * max(ratio, 1.0):
+        raise InvalidConfig(
+            f"rate_hz must divide the run's sample rate {1 / result.dt:.6g} Hz, got {rate_hz!r}",
+            "rate_hz",
+            rate_hz,
+        )
+    k = slice(0, None, stride)
+    return JointTrajectory(
+        names,
+        result.time[k].copy(),
+        result.q[k].copy(),
+        result.qd[k].copy(),
+        result.qdd[k].copy(),
+        result.tau[k].copy(),
+    )
