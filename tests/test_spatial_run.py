@@ -30,12 +30,17 @@ from flexarm.spatial.tasks import SpatialLine, SpatialWaypoints, compile_spatial
 
 ROOT = Path(__file__).resolve().parents[1]
 SEVEN = ROOT / "examples" / "seven_dof.urdf"
-#: The 7-DoF arm's flexible links with one bending mode per plane and no torsion: the modes
-#: stay below 150 Hz, so RK4 runs at dt = 1 ms (all modes, 2 + 2 + 1 a link, reach 1.5 kHz and
-#: need dt < 0.29 ms).
-FLEX1 = {"link3": 1, "link5": 1}
+#: The 7-DoF arm with its first tube (link3) flexible, one bending mode per plane, no torsion:
+#: two modes (33 and 41 Hz at Q0) for 4 redundant joints.  RK4 runs it at dt = 1 ms.  All the
+#: URDF's modes (2 + 2 bending and 1 torsion a tube) reach 1.5 kHz and need dt < 0.29 ms.
+FLEX = {"link3": 1}
+#: Both tubes flexible, one bending mode per plane: four modes (31 to 148 Hz) for 4 redundant
+#: joints; A = P^T G N is then near-singular at Q0 (smallest singular value 3.7e-4).
+FLEX2 = {"link3": 1, "link5": 1}
 Q0 = np.array([0.0, 0.6, 0.0, -1.2, 0.0, 0.8, 0.0])
 STEP = np.array([0.15, 0.1, -0.1])  # the 3-D line, 0.206 m
+#: The line's timing: minimum-jerk motion, then rest [s] (as examples/spatial/seven_dof.py).
+MOTION, HOLD = 0.8, 0.4
 
 GOAL = (1.35, -0.05)  # from the paper arm's start tip (1.484, -0.259): 0.25 m
 PLANAR_STRATEGIES = ("pseudoinverse", "vibration", "vibration_mobility", "damped_vibration")
@@ -58,7 +63,15 @@ def seven():
     pytest.importorskip("yourdfpy")
     from flexarm.spatial.urdf import import_spatial_urdf
 
-    return import_spatial_urdf(SEVEN, flexible=FLEX1, gravity=(0.0, 0.0, 0.0))
+    return import_spatial_urdf(SEVEN, flexible=FLEX, gravity=(0.0, 0.0, 0.0))
+
+
+@pytest.fixture(scope="module")
+def seven2():
+    pytest.importorskip("yourdfpy")
+    from flexarm.spatial.urdf import import_spatial_urdf
+
+    return import_spatial_urdf(SEVEN, flexible=FLEX2, gravity=(0.0, 0.0, 0.0))
 
 
 def _rel(a: np.ndarray, b: np.ndarray) -> float:
@@ -132,33 +145,79 @@ def test_jdot_qdot_is_the_derivative_of_the_jacobian(seven):
 # --------------------------------------------------------------------------- (c) 7-DoF
 @pytest.mark.parametrize("strategy", ["pseudoinverse", "vibration"])
 def test_the_seven_dof_arm_tracks_a_3d_line(seven, strategy):
-    """The first 0.15 s of a 0.21 m line in 1 s: the nominal tip is on the path to 1e-6 m."""
+    """The first 0.15 s of the 0.21 m line: the nominal tip is on the path to 1e-6 m, and
+    ``vibration`` keeps the undeflected arm undeflected (its two modes are never excited)."""
     x0 = nominal(seven, Q0, np.zeros(7))[0]
-    r = simulate(seven, SpatialLine(x0 + STEP, 1.0, 0.5), strategy, q0=Q0, t_end=0.15)
+    r = simulate(seven, SpatialLine(x0 + STEP, MOTION, HOLD), strategy, q0=Q0, t_end=0.15)
     assert r.status == "completed", r.reason
     assert np.max(r.err_nominal) < 1e-6
     assert np.all(np.isfinite(r.x_actual))
+    if strategy == "vibration":
+        assert np.max(r.deflection) < 1e-9
+
+
+def _runs(arm, cases):
+    x0 = nominal(arm, Q0, np.zeros(7))[0]
+    task = SpatialLine(x0 + STEP, MOTION, HOLD)
+    return {name: simulate(arm, task, strat, params, q0=Q0) for name, (strat, params) in cases}
+
+
+def _show(runs, capsys):
+    with capsys.disabled():
+        for name, r in runs.items():
+            s = r.summary()
+            print(f"\n{name:28s} {r.status:9s} max defl {s['max_deflection']:.3e} m, residual "
+                  f"{s['residual_deflection']:.3e} m, peak |qd| {s['peak_joint_speed']:.3f}, "
+                  f"final |qd| {s['final_joint_speed']:.3f} rad/s, max err "
+                  f"{s['max_tracking_error']:.1e} m {r.reason}")  # fmt: skip
 
 
 @pytest.mark.slow
 def test_the_seven_dof_arm_residual_vibration(seven, capsys):
-    """The whole line (1 s, then 0.5 s at rest): both strategies run to the end on the path;
-    the residual tip deflection after the motion is printed for both (``vibration`` with the
-    null-space damping T = 0.5 s that stops its self-motion with the task)."""
-    x0 = nominal(seven, Q0, np.zeros(7))[0]
-    task = SpatialLine(x0 + STEP, 1.0, 0.5)
-    runs = {
-        "pseudoinverse": simulate(seven, task, "pseudoinverse", q0=Q0),
-        "vibration": simulate(seven, task, "vibration", {"null_damping": 0.5}, q0=Q0),
-    }
+    """The whole line (0.8 s, then 0.4 s at rest), link3 flexible: every strategy runs to the
+    end with the nominal tip on the path.  ``vibration`` (Case 2) cancels the modal force of
+    the two modes at every step with 4 redundant joints, so the arm that starts undeflected
+    stays so: its residual deflection is below 1e-9 m against the pseudo-inverse's ~2e-6 m
+    (the margin asserted is 1000x); its price is the self-motion (peak joint speed about 3x
+    the pseudo-inverse's).  ``vibration_mobility`` (Case 3) takes the same modal control and
+    the smallest next joint velocity in the 2 free directions."""
+    runs = _runs(
+        seven,
+        [
+            ("pseudoinverse", ("pseudoinverse", {})),
+            ("vibration", ("vibration", {})),
+            ("vibration_mobility", ("vibration_mobility", {})),
+        ],
+    )
+    _show(runs, capsys)
     for name, r in runs.items():
         assert r.status == "completed", (name, r.reason)
         assert np.max(r.err_nominal) < 1e-6, name
-        with capsys.disabled():
-            print(name, {k: v for k, v in r.summary().items()})
     pinv = runs["pseudoinverse"].summary()["residual_deflection"]
-    vib = runs["vibration"].summary()["residual_deflection"]
-    assert vib < pinv
+    assert pinv > 1e-7  # the pseudo-inverse leaves the links ringing
+    for name in ("vibration", "vibration_mobility"):
+        assert runs[name].summary()["residual_deflection"] < 1e-3 * pinv, name
+
+
+@pytest.mark.slow
+def test_the_seven_dof_arm_with_both_tubes_flexible(seven2, capsys):
+    """Both tubes flexible (4 modes, 4 redundant joints): Case 2 must cancel all four modal
+    forces with the four free directions through a near-singular A (smallest singular value
+    3.7e-4 at Q0): its self-motion diverges (a joint beyond 3600 deg/s at about 0.27 s).  The
+    damped strategies run to the end on the path."""
+    runs = _runs(
+        seven2,
+        [
+            ("pseudoinverse", ("pseudoinverse", {})),
+            ("vibration", ("vibration", {})),
+            ("task_priority", ("task_priority", {})),
+        ],
+    )
+    _show(runs, capsys)
+    assert runs["vibration"].status == "diverged"
+    for name in ("pseudoinverse", "task_priority"):
+        assert runs[name].status == "completed", (name, runs[name].reason)
+        assert np.max(runs[name].err_nominal) < 1e-6, name
 
 
 # --------------------------------------------------------------------------- (d) bad input
@@ -210,7 +269,7 @@ def test_waypoints_stop_at_each_point(seven):
 
 def test_a_spatial_run_exports_a_joint_trajectory(seven, tmp_path):
     x0 = nominal(seven, Q0, np.zeros(7))[0]
-    r = simulate(seven, SpatialLine(x0 + STEP, 1.0), "pseudoinverse", q0=Q0, t_end=0.02)
+    r = simulate(seven, SpatialLine(x0 + STEP, MOTION), "pseudoinverse", q0=Q0, t_end=0.02)
     traj = spatial_trajectory(r, 500.0)
     assert traj.positions.shape == (11, 7) and traj.joint_names[0] == "joint1"
     assert np.array_equal(traj.effort, r.tau[::2])
@@ -221,3 +280,25 @@ def test_a_spatial_run_exports_a_joint_trajectory(seven, tmp_path):
     assert np.allclose(back.positions, traj.positions, rtol=1e-12, atol=1e-15)
     with pytest.raises(InvalidConfig):
         spatial_trajectory(r, 300.0)
+
+
+@pytest.mark.slow
+def test_the_spatial_example_runs_from_another_directory(tmp_path):
+    """examples/spatial/seven_dof.py prints both summaries and writes its CSV where told."""
+    import os
+    import subprocess
+    import sys
+
+    script = ROOT / "examples" / "spatial" / "seven_dof.py"
+    env = dict(os.environ, MPLBACKEND="Agg", PYTHONPATH=os.pathsep.join(sys.path))
+    out = subprocess.run(
+        [sys.executable, str(script), str(tmp_path / "out")],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=900,
+    )
+    assert out.returncode == 0, out.stderr
+    assert "residual_deflection" in out.stdout
+    assert (tmp_path / "out" / "seven_dof_vibration.csv").is_file()

@@ -375,7 +375,8 @@ class SpatialResult:
 
         ``max_deflection`` and ``residual_deflection`` are the largest tip deflection over the
         run and after the motion end [m]; ``max_tracking_error`` the largest
-        ``err_nominal`` [m]; ``peak_joint_speed`` the largest ``|q'_i|`` [rad/s].
+        ``err_nominal`` [m]; ``peak_joint_speed`` the largest ``|q'_i|`` [rad/s] and
+        ``final_joint_speed`` the largest at the end (a self-motion still running).
         """
         after = self.time >= self.motion_end - 1e-12
         defl = self.deflection
@@ -386,6 +387,7 @@ class SpatialResult:
             "max_deflection": float(np.max(defl)),
             "residual_deflection": float(np.max(defl[after])) if np.any(after) else math.nan,
             "peak_joint_speed": float(np.max(np.abs(self.qd))),
+            "final_joint_speed": float(np.max(np.abs(self.qd[-1]))),
             "max_tracking_error": float(np.max(self.err_nominal)),
             "peak_torque": float(np.max(np.abs(self.tau))),
             "wall_time": self.wall_time,
