@@ -177,10 +177,11 @@ def test_the_seven_dof_arm_residual_vibration(seven, capsys):
     """The whole line (0.8 s, then 0.4 s at rest), link3 flexible: every strategy runs to the
     end with the nominal tip on the path.  ``vibration`` (Case 2) cancels the modal force of
     the two modes at every step with 4 redundant joints, so the arm that starts undeflected
-    stays so: its residual deflection is below 1e-9 m against the pseudo-inverse's ~2e-6 m
-    (the margin asserted is 1000x); its price is the self-motion (peak joint speed about 3x
-    the pseudo-inverse's).  ``vibration_mobility`` (Case 3) takes the same modal control and
-    the smallest next joint velocity in the 2 free directions."""
+    stays so: its tip deflection stays at rounding (measured 0.0 m) against the
+    pseudo-inverse's 4.3e-5 m peak and 4.3e-6 m residual (the margin asserted is 1000x); its
+    price is the self-motion: peak joint speed 2.1 against 0.67 rad/s, and 0.12 rad/s still
+    at the end.  ``vibration_mobility`` (Case 3: the same modal control, then the smallest
+    next joint velocity in the 2 free directions) gives the same numbers to 1 %."""
     runs = _runs(
         seven,
         [
@@ -203,8 +204,10 @@ def test_the_seven_dof_arm_residual_vibration(seven, capsys):
 def test_the_seven_dof_arm_with_both_tubes_flexible(seven2, capsys):
     """Both tubes flexible (4 modes, 4 redundant joints): Case 2 must cancel all four modal
     forces with the four free directions through a near-singular A (smallest singular value
-    3.7e-4 at Q0): its self-motion diverges (a joint beyond 3600 deg/s at about 0.27 s).  The
-    damped strategies run to the end on the path."""
+    3.7e-4 at Q0): its self-motion diverges (joint 7 beyond 3600 deg/s at 0.2 s).
+    ``task_priority`` (damped first level) runs to the end on the path; measured: peak
+    deflection 2.4e-5 m against the pseudo-inverse's 4.9e-5 m, but a larger residual
+    (3.9e-6 against 2.5e-6 m) and 0.96 rad/s of self-motion left at the end: not asserted."""
     runs = _runs(
         seven2,
         [
