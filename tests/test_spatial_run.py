@@ -272,7 +272,12 @@ def test_waypoints_stop_at_each_point(seven):
 
 def test_a_spatial_run_exports_a_joint_trajectory(seven, tmp_path):
     x0 = nominal(seven, Q0, np.zeros(7))[0]
-    r = simulate(seven, SpatialLine(x0 + STEP, MOTION), "pseudoinverse", q0=Q0, t_end=0.02)
+    done: list[float] = []
+    r = simulate(
+        seven, SpatialLine(x0 + STEP, MOTION), "pseudoinverse", q0=Q0, t_end=0.02,
+        progress=done.append,
+    )  # fmt: skip
+    assert done and done[-1] == 1.0 and done == sorted(done)
     traj = spatial_trajectory(r, 500.0)
     assert traj.positions.shape == (11, 7) and traj.joint_names[0] == "joint1"
     assert np.array_equal(traj.effort, r.tau[::2])
