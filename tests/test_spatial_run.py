@@ -223,6 +223,57 @@ def test_the_seven_dof_arm_with_both_tubes_flexible(seven2, capsys):
         assert np.max(runs[name].err_nominal) < 1e-6, name
 
 
+def test_the_recorded_accelerations_and_torques_satisfy_eq_4(seven):
+    """At every row of a short run (the line, and waypoints), ``[tau; 0]`` is
+    ``M psi'' + h - g + K psi`` (eq. (4)), the bias taken by ``flexarm.spatial.dynamics.bias``:
+    eq. (8) is solved and eq. (10)'s torques hold the flexible arm on the motion."""
+    from flexarm.spatial import dynamics as sd
+
+    x0 = nominal(seven, Q0, np.zeros(7))[0]
+    for task in (
+        SpatialLine(x0 + STEP, MOTION, HOLD),
+        SpatialWaypoints([x0 + (0.003, 0.0, 0.0), x0 + (0.003, 0.003, -0.003)], [0.025, 0.025]),
+    ):
+        r = simulate(seven, task, "vibration", q0=Q0, t_end=0.05)
+        # open loop, RK4's truncation error drifts the nominal tip (the waypoints' 25 ms
+        # segments accelerate at up to 28 m/s^2): measured 3.8e-14 m and 1.8e-8 m
+        assert r.status == "completed" and np.max(r.err_nominal) < 1e-6
+        for i in (0, 17, 33, 50):
+            psi = np.concatenate((r.q[i], r.phi[i]))
+            psid = np.concatenate((r.qd[i], r.phid[i]))
+            psidd = np.concatenate((r.qdd[i], r.phidd[i]))
+            lhs = sd.mass_matrix(seven, psi) @ psidd + sd.bias(seven, psi, psid)
+            scale = max(1.0, float(np.max(np.abs(r.tau[i]))))
+            assert np.max(np.abs(lhs[:7] - r.tau[i])) < 1e-10 * scale
+            assert np.max(np.abs(lhs[7:])) < 1e-10 * scale
+    # the waypoints' nominal tip stops at the first point at t = 0.025 s
+    assert np.allclose(r.x_nominal[25], x0 + (0.003, 0.0, 0.0), atol=1e-6)
+    assert np.allclose(r.x_desired[25], x0 + (0.003, 0.0, 0.0), atol=1e-15)
+
+
+@pytest.mark.slow
+def test_the_seven_dof_arm_with_all_its_modes(capsys):
+    """All the URDF's modes (2 + 2 bending and 1 torsion a tube: 28 Hz to 1.5 kHz) at
+    dt = 0.25 ms, the first 0.1 s of the line: both strategies run on the path.  Measured:
+    peak deflection 5.2e-5 m (pseudo-inverse) and 9.2e-6 m (vibration: 10 modes, 4 free
+    directions, the least-squares A^+ b); printed, not asserted."""
+    pytest.importorskip("yourdfpy")
+    from flexarm.spatial.urdf import import_spatial_urdf
+
+    arm = import_spatial_urdf(SEVEN, flexible={"link3": None, "link5": None}, gravity=(0, 0, 0))
+    assert arm.n_f == 10
+    x0 = nominal(arm, Q0, np.zeros(7))[0]
+    task = SpatialLine(x0 + STEP, MOTION, HOLD)
+    runs = {
+        name: simulate(arm, task, name, q0=Q0, dt=2.5e-4, t_end=0.1)
+        for name in ("pseudoinverse", "vibration")
+    }
+    _show(runs, capsys)
+    for name, r in runs.items():
+        assert r.status == "completed", (name, r.reason)
+        assert np.max(r.err_nominal) < 1e-6, name
+
+
 # --------------------------------------------------------------------------- (d) bad input
 def test_bad_input_is_refused_with_the_field_named(seven):
     x0 = nominal(seven, Q0, np.zeros(7))[0]
