@@ -53,6 +53,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from flexarm._types import FloatArray
+from flexarm._validate import check_real
 from flexarm.exceptions import InvalidConfig
 from flexarm.spatial.chain import SpatialArm
 from flexarm.spatial.dynamics import _recursion, forward_kinematics, terms
@@ -115,14 +116,7 @@ def modal_damping(arm: SpatialArm, ratio: float) -> FloatArray:
     Returns:
         ``C``, (n_f, n_f) [N s/m].
     """
-    if isinstance(ratio, bool) or not isinstance(ratio, int | float) or not ratio >= 0:
-        raise InvalidConfig(
-            f"damping_ratio must be a finite number >= 0, got {ratio!r}", "damping_ratio", ratio
-        )
-    if not math.isfinite(ratio):
-        raise InvalidConfig(
-            f"damping_ratio must be a finite number >= 0, got {ratio!r}", "damping_ratio", ratio
-        )
+    ratio = check_real(ratio, "damping_ratio", ge=0)
     C = np.zeros((arm.n_f, arm.n_f))
     for beam, o in zip(arm.beams, arm.off, strict=True):
         if beam is None or beam.n == 0:
@@ -449,10 +443,8 @@ def _setup(
     qd = np.zeros(nq) if qd0 is None else _vec(qd0, nq, "qd0")
     if np.any(qd != 0.0):
         raise InvalidConfig("qd0 must be zero: the spatial tasks start at rest", "qd0", qd.tolist())
-    for name, g in (("kp", kp), ("kd", kd)):
-        if isinstance(g, bool) or not isinstance(g, int | float) or not (math.isfinite(g)
-                                                                         and g >= 0):  # fmt: skip
-            raise InvalidConfig(f"{name} must be a finite number >= 0, got {g!r}", name, g)
+    check_real(kp, "kp", ge=0, unit="1/s^2")
+    check_real(kd, "kd", ge=0, unit="1/s")
     strat = _strategy(strategy, strategy_params, nq, nf)
     if C is None:
         Cm = modal_damping(arm, damping_ratio)
@@ -522,10 +514,10 @@ def simulate(
 
     s, q, qd, d, dd = _setup(arm, task, strategy, strategy_params, q0, qd0, C, damping_ratio,
                              kp, kd)  # fmt: skip
-    for name, v in (("dt", dt), ("qd_max", qd_max), ("t_end", 1.0 if t_end is None else t_end)):
-        if isinstance(v, bool) or not isinstance(v, int | float) or not (math.isfinite(v)
-                                                                         and v > 0):  # fmt: skip
-            raise InvalidConfig(f"{name} must be a finite number > 0, got {v!r}", name, v)
+    check_real(dt, "dt", gt=0, unit="s")
+    check_real(qd_max, "qd_max", gt=0, unit="rad/s")
+    if t_end is not None:
+        check_real(t_end, "t_end", gt=0, unit="s")
     T_end = float(s.task.duration if t_end is None else t_end)
     n_steps = int(round(T_end / dt))
     if n_steps < 1:
