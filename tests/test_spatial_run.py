@@ -115,6 +115,51 @@ def test_a_planar_arm_runs_as_the_planar_model(strategy):
     assert np.max(sp.err_nominal) < 1e-9
 
 
+@pytest.mark.parametrize("strategy", ["vibration_mobility", "task_priority"])
+def test_a_five_joint_planar_arm_runs_as_the_planar_model(strategy):
+    """examples/five_joint.toml (3 redundant joints: Case 3's eps2 acts, rank Q = 2, and
+    ``task_priority`` runs), stiffening off, rk4, 0.2 s of its 0.4 m line: the spatial run
+    gives the planar one, q and q' to 1e-10 relative (measured: 1.5e-15); the one mode
+    stays at rounding in both (phi to 1e-18 m absolute)."""
+    import tomllib
+
+    d = tomllib.loads((ROOT / "examples" / "five_joint.toml").read_text())
+    d = flexarm.apply_overrides(
+        d,
+        [
+            "arm.stiffening=false",
+            'simulation.scheme="rk4"',
+            "simulation.t_end=0.2",
+            f'strategy.name="{strategy}"',
+        ],
+    )
+    if strategy == "task_priority":
+        d["strategy"] = {"name": strategy}
+    cfg = flexarm.from_dict(d)
+    planar = flexarm.run(cfg, outputs=())
+    assert planar.status == "completed"
+    goal = cfg.task.goal
+    sp = simulate(
+        from_planar(cfg),
+        SpatialLine((*goal, 0.0), cfg.task.motion_duration, cfg.task.hold),
+        strategy,
+        dict(cfg.strategy.params),
+        q0=cfg.initial.q,
+        dt=cfg.simulation.dt,
+        t_end=0.2,
+        damping_ratio=cfg.arm.links[4].damping_ratio,
+    )
+    assert sp.status == "completed"
+    gaps = {k: _rel(getattr(sp, k), planar[k]) for k in ("q", "qd")}
+    # one mode, 3 free directions: both runs keep the mode at rounding (|phi| ~ 3e-21 m,
+    # |phi'| ~ 4e-19 m/s), so phi is compared absolutely
+    worst = {k: float(np.max(np.abs(getattr(sp, k) - planar[k]))) for k in ("phi", "phid")}
+    print(strategy, {k: f"{v:.2e}" for k, v in {**gaps, **worst}.items()})
+    for name, gap in gaps.items():
+        assert gap < 1e-10, (name, gap)
+    assert worst["phi"] < 1e-18 and worst["phid"] < 1e-16, worst
+
+
 def test_the_modal_damping_is_the_planar_models():
     """``modal_damping`` gives the planar model's C (each link's own modes, its ratio)."""
     cfg = _planar_config("pseudoinverse")
