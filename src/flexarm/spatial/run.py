@@ -27,7 +27,9 @@ The spatial arm is handed to the kernels as :func:`strategy_model`: an
 :class:`~flexarm.model.ArmModel` whose sizes, ``K`` and ``C`` are the spatial arm's and whose
 planar geometry is empty, and only the strategies that read nothing else run
 (:data:`SPATIAL_STRATEGIES`); any other is refused by name (``planar only``).  No strategy's
-formula is written here.
+formula is written here: the kernels form the modes of the flexural block and
+``A = P^T G N`` of eq. (21) from ``M_s`` and ``N`` themselves.  The first call of a strategy
+compiles its kernel for this argument type (minutes; cached afterwards).
 
 **Time integration** (:func:`simulate`): classical RK4 with the stage layout of
 :func:`flexarm.schemes.rk4.python_loop` (the first stage is the row's record; the desired
