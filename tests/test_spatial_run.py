@@ -352,12 +352,18 @@ def test_bad_input_is_refused_with_the_field_named(seven):
         simulate(seven, SpatialLine((5.0, 0.0, 1.0), 1.0), q0=Q0)
 
 
-def test_the_spatial_strategies_are_the_compiled_ones_that_read_no_planar_chain():
+def test_every_other_strategy_is_refused_as_planar_only(seven):
+    """The five spatial strategies are compiled; every other registered one is refused."""
     from flexarm.strategies import available
 
     for name in SPATIAL_STRATEGIES:
         assert available()[name].kernel is not None
-    assert "weighted" not in SPATIAL_STRATEGIES and "planned" not in SPATIAL_STRATEGIES
+    others = sorted(set(available()) - set(SPATIAL_STRATEGIES))
+    assert {"weighted", "planned", "qp", "manipulability_gradient"} <= set(others)
+    x0 = nominal(seven, Q0, np.zeros(7))[0]
+    for name in others:
+        with pytest.raises(InvalidConfig, match=f"strategy '{name}' is planar only"):
+            simulate(seven, SpatialLine(x0 + STEP, MOTION), name, q0=Q0)
 
 
 # --------------------------------------------------------------------------- tasks, export
