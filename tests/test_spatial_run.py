@@ -291,6 +291,15 @@ def test_the_recorded_accelerations_and_torques_satisfy_eq_4(seven):
             scale = max(1.0, float(np.max(np.abs(r.tau[i]))))
             assert np.max(np.abs(lhs[:7] - r.tau[i])) < 1e-10 * scale
             assert np.max(np.abs(lhs[7:])) < 1e-10 * scale
+    # one evaluation at a recorded state gives the recorded accelerations
+    from flexarm.spatial.run import evaluate
+
+    i = 33
+    qdd, ddd, xdd = evaluate(seven, task, r.q[i], r.qd[i], r.phi[i], r.phid[i], r.time[i],
+                             "vibration", q0=Q0)  # fmt: skip
+    assert np.allclose(qdd, r.qdd[i], rtol=1e-9, atol=1e-9)
+    assert np.allclose(ddd, r.phidd[i], rtol=1e-9, atol=1e-12)
+    assert np.allclose(xdd, r.xdd_c[i], rtol=1e-9, atol=1e-9)
     # the waypoints' nominal tip stops at the first point at t = 0.025 s
     assert np.allclose(r.x_nominal[25], x0 + (0.003, 0.0, 0.0), atol=1e-6)
     assert np.allclose(r.x_desired[25], x0 + (0.003, 0.0, 0.0), atol=1e-15)
