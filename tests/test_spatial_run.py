@@ -1,0 +1,429 @@
+"""Spatial runs (``flexarm.spatial.run``): eq. (3) + (8) on a spatial arm following a 3-D task.
+
+Checked: a planar arm mapped by ``from_planar`` with its line task lifted to z = 0 gives
+flexarm's own planar ``rk4`` run (every spatial strategy); ``J' q'`` against a finite
+difference of ``J``; the 7-DoF arm of examples/seven_dof.urdf tracks a 3-D line to rounding
+with ``pseudoinverse`` and ``vibration``; its residual vibration after the motion
+(``@pytest.mark.slow``); bad input.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import flexarm
+from flexarm.exceptions import InvalidConfig
+from flexarm.spatial import from_planar
+from flexarm.spatial.run import (
+    SPATIAL_STRATEGIES,
+    modal_damping,
+    nominal,
+    simulate,
+    spatial_trajectory,
+)
+from flexarm.spatial.tasks import SpatialLine, SpatialWaypoints, compile_spatial_task, reach
+
+ROOT = Path(__file__).resolve().parents[1]
+SEVEN = ROOT / "examples" / "seven_dof.urdf"
+#: The 7-DoF arm with its first tube (link3) flexible, one bending mode per plane, no torsion:
+#: two modes (33 and 41 Hz at Q0) for 4 redundant joints.  RK4 runs it at dt = 1 ms.  All the
+#: URDF's modes (2 + 2 bending and 1 torsion a tube) reach 1.5 kHz and need dt < 0.29 ms.
+FLEX = {"link3": 1}
+#: Both tubes flexible, one bending mode per plane: four modes (31 to 148 Hz) for 4 redundant
+#: joints; A = P^T G N is then near-singular at Q0 (smallest singular value 3.7e-4).
+FLEX2 = {"link3": 1, "link5": 1}
+Q0 = np.array([0.0, 0.6, 0.0, -1.2, 0.0, 0.8, 0.0])
+STEP = np.array([0.15, 0.1, -0.1])  # the 3-D line, 0.206 m
+#: The line's timing: minimum-jerk motion, then rest [s] (as examples/spatial/seven_dof.py).
+MOTION, HOLD = 0.8, 0.4
+
+GOAL = (1.35, -0.05)  # from the paper arm's start tip (1.484, -0.259): 0.25 m
+PLANAR_STRATEGIES = ("pseudoinverse", "vibration", "vibration_mobility", "damped_vibration")
+
+
+def _planar_config(strategy: str, t_end: float = 0.2) -> flexarm.Config:
+    text = (ROOT / "examples" / "paper.toml").read_text()
+    text = text.replace("stiffening = true", "stiffening = false")
+    line = f'[task]\nkind = "line"\ngoal = [{GOAL[0]}, {GOAL[1]}]\nduration = 0.3\nhold = 0.2\n\n'
+    text = re.sub(r"\[task\].*?\n\n", line, text, flags=re.S)
+    text = re.sub(r"\[strategy\].*?\n\n", f'[strategy]\nname = "{strategy}"\n\n', text, flags=re.S)
+    text = text.replace('scheme = "paper"', 'scheme = "rk4"')
+    text = text.replace("t_end = 4.0", f"t_end = {t_end}")
+    text = text[: text.index("# The motors")]  # no joint limits: not what is compared
+    return flexarm.loads(text)
+
+
+@pytest.fixture(scope="module")
+def seven():
+    pytest.importorskip("yourdfpy")
+    from flexarm.spatial.urdf import import_spatial_urdf
+
+    return import_spatial_urdf(SEVEN, flexible=FLEX, gravity=(0.0, 0.0, 0.0))
+
+
+@pytest.fixture(scope="module")
+def seven2():
+    pytest.importorskip("yourdfpy")
+    from flexarm.spatial.urdf import import_spatial_urdf
+
+    return import_spatial_urdf(SEVEN, flexible=FLEX2, gravity=(0.0, 0.0, 0.0))
+
+
+def _rel(a: np.ndarray, b: np.ndarray) -> float:
+    return float(np.max(np.abs(a - b)) / max(float(np.max(np.abs(b))), 1e-300))
+
+
+# --------------------------------------------------------------------------- (a) planar
+@pytest.mark.filterwarnings("ignore:strategy 'vibration_mobility'")  # = vibration here
+@pytest.mark.parametrize("strategy", PLANAR_STRATEGIES)
+def test_a_planar_arm_runs_as_the_planar_model(strategy):
+    """The paper arm (stiffening off, its structural damping kept) on a 0.25 m line in 0.3 s,
+    0.2 s of rk4 at dt = 1 ms: the spatial run of ``from_planar`` gives flexarm's planar run.
+
+    The two evaluate the same equations with different arithmetic (the spatial terms by
+    Gauss quadrature, J^+ by an SVD instead of the closed 2 x n form): the states agree to
+    1e-10 of their largest value (measured: a few 1e-15)."""
+    cfg = _planar_config(strategy)
+    planar = flexarm.run(cfg, outputs=())
+    assert planar.status == "completed"
+    arm = from_planar(cfg)
+    damping = cfg.arm.links[2].damping_ratio
+    sp = simulate(
+        arm,
+        SpatialLine((*GOAL, 0.0), 0.3, 0.2),
+        strategy,
+        q0=cfg.initial.q,
+        dt=cfg.simulation.dt,
+        t_end=0.2,
+        damping_ratio=damping,
+    )
+    assert sp.status == "completed"
+    assert sp.time.shape == planar.time.shape
+    gaps = {
+        name: _rel(getattr(sp, name), planar[key])
+        for name, key in (("q", "q"), ("qd", "qd"), ("phi", "phi"), ("phid", "phid"))
+    }
+    print(strategy, {k: f"{v:.2e}" for k, v in gaps.items()})
+    for name, gap in gaps.items():
+        assert gap < 1e-10, (name, gap)
+    assert np.max(np.abs(sp.x_nominal[:, 2])) == 0.0
+    assert np.max(sp.err_nominal) < 1e-9
+
+
+@pytest.mark.parametrize("strategy", ["vibration_mobility", "task_priority"])
+def test_a_five_joint_planar_arm_runs_as_the_planar_model(strategy):
+    """examples/five_joint.toml (3 redundant joints: Case 3's eps2 acts, rank Q = 2, and
+    ``task_priority`` runs), stiffening off, rk4, 0.2 s of its 0.4 m line: the spatial run
+    gives the planar one, q and q' to 1e-10 relative (measured: 1.5e-15); the one mode
+    stays at rounding in both (phi to 1e-18 m absolute)."""
+    import tomllib
+
+    d = tomllib.loads((ROOT / "examples" / "five_joint.toml").read_text())
+    d = flexarm.apply_overrides(
+        d,
+        [
+            "arm.stiffening=false",
+            'simulation.scheme="rk4"',
+            "simulation.t_end=0.2",
+            f'strategy.name="{strategy}"',
+        ],
+    )
+    if strategy == "task_priority":
+        d["strategy"] = {"name": strategy}
+    cfg = flexarm.from_dict(d)
+    planar = flexarm.run(cfg, outputs=())
+    assert planar.status == "completed"
+    goal = cfg.task.goal
+    sp = simulate(
+        from_planar(cfg),
+        SpatialLine((*goal, 0.0), cfg.task.motion_duration, cfg.task.hold),
+        strategy,
+        dict(cfg.strategy.params),
+        q0=cfg.initial.q,
+        dt=cfg.simulation.dt,
+        t_end=0.2,
+        damping_ratio=cfg.arm.links[4].damping_ratio,
+    )
+    assert sp.status == "completed"
+    gaps = {k: _rel(getattr(sp, k), planar[k]) for k in ("q", "qd")}
+    # one mode, 3 free directions: both runs keep the mode at rounding (|phi| ~ 3e-21 m,
+    # |phi'| ~ 4e-19 m/s), so phi is compared absolutely
+    worst = {k: float(np.max(np.abs(getattr(sp, k) - planar[k]))) for k in ("phi", "phid")}
+    print(strategy, {k: f"{v:.2e}" for k, v in {**gaps, **worst}.items()})
+    for name, gap in gaps.items():
+        assert gap < 1e-10, (name, gap)
+    assert worst["phi"] < 1e-18 and worst["phid"] < 1e-16, worst
+
+
+def test_the_modal_damping_is_the_planar_models():
+    """``modal_damping`` gives the planar model's C (each link's own modes, its ratio)."""
+    cfg = _planar_config("pseudoinverse")
+    built = flexarm.build(cfg.arm)
+    C = modal_damping(from_planar(built), cfg.arm.links[2].damping_ratio)
+    assert _rel(C, np.asarray(built.model.C)) < 1e-10
+
+
+# --------------------------------------------------------------------------- (b) J' q'
+def test_jdot_qdot_is_the_derivative_of_the_jacobian(seven):
+    """``J' q'`` of :func:`nominal` against the central difference of ``J(q + s q') q'``."""
+    rng = np.random.default_rng(7)
+    for _ in range(3):
+        q = rng.uniform(-math.pi, math.pi, seven.n_q)
+        qd = rng.normal(size=seven.n_q)
+        _, J, jd = nominal(seven, q, qd)
+        h = 1e-6
+        Jp = nominal(seven, q + h * qd, qd)[1]
+        Jm = nominal(seven, q - h * qd, qd)[1]
+        fd = (Jp - Jm) / (2 * h) @ qd
+        assert np.max(np.abs(jd - fd)) < 1e-7 * max(1.0, float(np.max(np.abs(jd))))
+        # and J is the derivative of the nominal tip
+        x_p = nominal(seven, q + h * qd, qd)[0]
+        x_m = nominal(seven, q - h * qd, qd)[0]
+        assert np.max(np.abs((x_p - x_m) / (2 * h) - J @ qd)) < 1e-7
+
+
+# --------------------------------------------------------------------------- (c) 7-DoF
+@pytest.mark.parametrize("strategy", ["pseudoinverse", "vibration"])
+def test_the_seven_dof_arm_tracks_a_3d_line(seven, strategy):
+    """The first 0.15 s of the 0.21 m line: the nominal tip is on the path to 1e-6 m, and
+    ``vibration`` keeps the undeflected arm undeflected (its two modes are never excited)."""
+    x0 = nominal(seven, Q0, np.zeros(7))[0]
+    r = simulate(seven, SpatialLine(x0 + STEP, MOTION, HOLD), strategy, q0=Q0, t_end=0.15)
+    assert r.status == "completed", r.reason
+    assert np.max(r.err_nominal) < 1e-6
+    assert np.all(np.isfinite(r.x_actual))
+    if strategy == "vibration":
+        assert np.max(r.deflection) < 1e-9
+
+
+def _runs(arm, cases):
+    x0 = nominal(arm, Q0, np.zeros(7))[0]
+    task = SpatialLine(x0 + STEP, MOTION, HOLD)
+    return {name: simulate(arm, task, strat, params, q0=Q0) for name, (strat, params) in cases}
+
+
+def _show(runs, capsys):
+    with capsys.disabled():
+        for name, r in runs.items():
+            s = r.summary()
+            print(f"\n{name:28s} {r.status:9s} max defl {s['max_deflection']:.3e} m, residual "
+                  f"{s['residual_deflection']:.3e} m, peak |qd| {s['peak_joint_speed']:.3f}, "
+                  f"final |qd| {s['final_joint_speed']:.3f} rad/s, max err "
+                  f"{s['max_tracking_error']:.1e} m {r.reason}")  # fmt: skip
+
+
+@pytest.mark.slow
+def test_the_seven_dof_arm_residual_vibration(seven, capsys):
+    """The whole line (0.8 s, then 0.4 s at rest), link3 flexible: every strategy runs to the
+    end with the nominal tip on the path.  ``vibration`` (Case 2) cancels the modal force of
+    the two modes at every step with 4 redundant joints, so the arm that starts undeflected
+    stays so: its tip deflection stays at rounding (measured 0.0 m) against the
+    pseudo-inverse's 4.3e-5 m peak and 4.3e-6 m residual (the margin asserted is 1000x); its
+    price is the self-motion: peak joint speed 2.1 against 0.67 rad/s, and 0.12 rad/s still
+    at the end.  ``vibration_mobility`` (Case 3: the same modal control, then the smallest
+    next joint velocity in the 2 free directions) gives the same numbers to 1 %."""
+    runs = _runs(
+        seven,
+        [
+            ("pseudoinverse", ("pseudoinverse", {})),
+            ("vibration", ("vibration", {})),
+            ("vibration_mobility", ("vibration_mobility", {})),
+        ],
+    )
+    _show(runs, capsys)
+    for name, r in runs.items():
+        assert r.status == "completed", (name, r.reason)
+        assert np.max(r.err_nominal) < 1e-6, name
+    pinv = runs["pseudoinverse"].summary()["residual_deflection"]
+    assert pinv > 1e-7  # the pseudo-inverse leaves the links ringing
+    for name in ("vibration", "vibration_mobility"):
+        assert runs[name].summary()["residual_deflection"] < 1e-3 * pinv, name
+
+
+@pytest.mark.slow
+def test_the_seven_dof_arm_with_both_tubes_flexible(seven2, capsys):
+    """Both tubes flexible (4 modes, 4 redundant joints): Case 2 must cancel all four modal
+    forces with the four free directions through a near-singular A (smallest singular value
+    3.7e-4 at Q0): its self-motion diverges (joint 7 beyond 3600 deg/s at 0.2 s).
+    ``task_priority`` (damped first level) runs to the end on the path; measured: peak
+    deflection 2.4e-5 m against the pseudo-inverse's 4.9e-5 m, but a larger residual
+    (3.9e-6 against 2.5e-6 m) and 0.96 rad/s of self-motion left at the end: not asserted."""
+    runs = _runs(
+        seven2,
+        [
+            ("pseudoinverse", ("pseudoinverse", {})),
+            ("vibration", ("vibration", {})),
+            ("task_priority", ("task_priority", {})),
+        ],
+    )
+    _show(runs, capsys)
+    assert runs["vibration"].status == "diverged"
+    for name in ("pseudoinverse", "task_priority"):
+        assert runs[name].status == "completed", (name, runs[name].reason)
+        assert np.max(runs[name].err_nominal) < 1e-6, name
+
+
+def test_the_recorded_accelerations_and_torques_satisfy_eq_4(seven):
+    """At every row of a short run (the line, and waypoints), ``[tau; 0]`` is
+    ``M psi'' + h - g + K psi`` (eq. (4)), the bias taken by ``flexarm.spatial.dynamics.bias``:
+    eq. (8) is solved and eq. (10)'s torques hold the flexible arm on the motion."""
+    from flexarm.spatial import dynamics as sd
+
+    x0 = nominal(seven, Q0, np.zeros(7))[0]
+    for task in (
+        SpatialLine(x0 + STEP, MOTION, HOLD),
+        SpatialWaypoints([x0 + (0.003, 0.0, 0.0), x0 + (0.003, 0.003, -0.003)], [0.025, 0.025]),
+    ):
+        r = simulate(seven, task, "vibration", q0=Q0, t_end=0.05)
+        # open loop, RK4's truncation error drifts the nominal tip (the waypoints' 25 ms
+        # segments accelerate at up to 28 m/s^2): measured 3.8e-14 m and 1.8e-8 m
+        assert r.status == "completed" and np.max(r.err_nominal) < 1e-6
+        for i in (0, 17, 33, 50):
+            psi = np.concatenate((r.q[i], r.phi[i]))
+            psid = np.concatenate((r.qd[i], r.phid[i]))
+            psidd = np.concatenate((r.qdd[i], r.phidd[i]))
+            lhs = sd.mass_matrix(seven, psi) @ psidd + sd.bias(seven, psi, psid)
+            scale = max(1.0, float(np.max(np.abs(r.tau[i]))))
+            assert np.max(np.abs(lhs[:7] - r.tau[i])) < 1e-10 * scale
+            assert np.max(np.abs(lhs[7:])) < 1e-10 * scale
+    # one evaluation at a recorded state gives the recorded accelerations
+    from flexarm.spatial.run import evaluate
+
+    i = 33
+    qdd, ddd, xdd = evaluate(seven, task, r.q[i], r.qd[i], r.phi[i], r.phid[i], r.time[i],
+                             "vibration", q0=Q0)  # fmt: skip
+    assert np.allclose(qdd, r.qdd[i], rtol=1e-9, atol=1e-9)
+    assert np.allclose(ddd, r.phidd[i], rtol=1e-9, atol=1e-12)
+    assert np.allclose(xdd, r.xdd_c[i], rtol=1e-9, atol=1e-9)
+    # the waypoints' nominal tip stops at the first point at t = 0.025 s
+    assert np.allclose(r.x_nominal[25], x0 + (0.003, 0.0, 0.0), atol=1e-6)
+    assert np.allclose(r.x_desired[25], x0 + (0.003, 0.0, 0.0), atol=1e-15)
+
+
+@pytest.mark.slow
+def test_the_seven_dof_arm_with_all_its_modes(capsys):
+    """All the URDF's modes (2 + 2 bending and 1 torsion a tube: 28 Hz to 1.5 kHz) at
+    dt = 0.25 ms, the first 0.1 s of the line: both strategies run on the path.  Measured:
+    peak deflection 5.2e-5 m (pseudo-inverse) and 9.2e-6 m (vibration: 10 modes, 4 free
+    directions, the least-squares A^+ b); printed, not asserted."""
+    pytest.importorskip("yourdfpy")
+    from flexarm.spatial.urdf import import_spatial_urdf
+
+    arm = import_spatial_urdf(SEVEN, flexible={"link3": None, "link5": None}, gravity=(0, 0, 0))
+    assert arm.n_f == 10
+    x0 = nominal(arm, Q0, np.zeros(7))[0]
+    task = SpatialLine(x0 + STEP, MOTION, HOLD)
+    runs = {
+        name: simulate(arm, task, name, q0=Q0, dt=2.5e-4, t_end=0.1)
+        for name in ("pseudoinverse", "vibration")
+    }
+    _show(runs, capsys)
+    for name, r in runs.items():
+        assert r.status == "completed", (name, r.reason)
+        assert np.max(r.err_nominal) < 1e-6, name
+
+
+# --------------------------------------------------------------------------- (d) bad input
+def test_bad_input_is_refused_with_the_field_named(seven):
+    x0 = nominal(seven, Q0, np.zeros(7))[0]
+    task = SpatialLine(x0 + STEP, 1.0)
+    cases = [
+        (lambda: simulate(seven, task, q0=np.zeros(6)), "q0"),
+        (lambda: simulate(seven, task, q0=[math.nan] * 7), "q0"),
+        (lambda: simulate(seven, SpatialLine((5.0, 0.0, 1.0), 1.0), q0=Q0), "task.goal"),
+        (lambda: simulate(seven, task, "weighted", q0=Q0), "strategy.name"),
+        (lambda: simulate(seven, task, "manipulability_gradient", q0=Q0), "strategy.name"),
+        (lambda: simulate(seven, task, "qp", q0=Q0), "strategy.name"),
+        (lambda: simulate(seven, task, q0=Q0, dt=0.0), "dt"),
+        (lambda: simulate(seven, task, q0=Q0, t_end=math.nan), "t_end"),
+        (lambda: simulate(seven, task, q0=Q0, kp=-1.0), "kp"),
+        (lambda: simulate(seven, task, q0=Q0, damping_ratio=-0.1), "damping_ratio"),
+        (lambda: simulate(seven, task, q0=Q0, C=np.eye(3)), "C"),
+        (lambda: simulate(seven, task, q0=Q0, qd0=np.ones(7)), "qd0"),
+        (lambda: simulate(seven, task, "no_such", q0=Q0), "strategy.name"),
+        (lambda: SpatialLine((1.0, 2.0), 1.0), "task.goal"),
+        (lambda: SpatialLine((1.0, math.inf, 0.0), 1.0), "task.goal[1]"),
+        (lambda: SpatialLine((1.0, 2.0, 0.0), -1.0), "task.duration"),
+        (lambda: SpatialWaypoints([(0, 0, 1.0)], [1.0, 2.0]), "task.durations"),
+    ]
+    for call, field in cases:
+        with pytest.raises(InvalidConfig) as err:
+            call()
+        assert err.value.field == field, (field, str(err.value))
+    with pytest.raises(InvalidConfig, match="planar only"):
+        simulate(seven, task, "weighted", q0=Q0)
+    with pytest.raises(InvalidConfig, match="unreachable"):
+        simulate(seven, SpatialLine((5.0, 0.0, 1.0), 1.0), q0=Q0)
+
+
+def test_every_other_strategy_is_refused_as_planar_only(seven):
+    """The five spatial strategies are compiled; every other registered one is refused."""
+    from flexarm.strategies import available
+
+    for name in SPATIAL_STRATEGIES:
+        assert available()[name].kernel is not None
+    others = sorted(set(available()) - set(SPATIAL_STRATEGIES))
+    assert {"weighted", "planned", "qp", "manipulability_gradient"} <= set(others)
+    x0 = nominal(seven, Q0, np.zeros(7))[0]
+    for name in others:
+        with pytest.raises(InvalidConfig, match=f"strategy '{name}' is planar only"):
+            simulate(seven, SpatialLine(x0 + STEP, MOTION), name, q0=Q0)
+
+
+# --------------------------------------------------------------------------- tasks, export
+def test_waypoints_stop_at_each_point(seven):
+    x0 = nominal(seven, Q0, np.zeros(7))[0]
+    pts = [x0 + (0.05, 0.0, 0.0), x0 + (0.05, 0.05, -0.05)]
+    ct = compile_spatial_task(SpatialWaypoints(pts, [0.5, 0.7], hold=0.3), x0, seven)
+    assert ct.motion_end == pytest.approx(1.2) and ct.duration == pytest.approx(1.5)
+    for t, p in ((0.0, x0), (0.5, pts[0]), (1.2, pts[1]), (1.5, pts[1])):
+        x, xd, _ = ct.at(t)
+        assert np.allclose(x, p, atol=1e-15) and np.allclose(xd, 0.0, atol=1e-15)
+    assert reach(seven) > np.linalg.norm(x0 - seven.p0[0])
+
+
+def test_a_spatial_run_exports_a_joint_trajectory(seven, tmp_path):
+    x0 = nominal(seven, Q0, np.zeros(7))[0]
+    done: list[float] = []
+    r = simulate(
+        seven, SpatialLine(x0 + STEP, MOTION), "pseudoinverse", q0=Q0, t_end=0.02,
+        progress=done.append,
+    )  # fmt: skip
+    assert done and done[-1] == 1.0 and done == sorted(done)
+    traj = spatial_trajectory(r, 500.0)
+    assert traj.positions.shape == (11, 7) and traj.joint_names[0] == "joint1"
+    assert np.array_equal(traj.effort, r.tau[::2])
+    path = traj.save(tmp_path / "spatial.csv")
+    from flexarm.studies.trajectory import read
+
+    back = read(path)
+    assert np.allclose(back.positions, traj.positions, rtol=1e-12, atol=1e-15)
+    with pytest.raises(InvalidConfig):
+        spatial_trajectory(r, 300.0)
+
+
+@pytest.mark.slow
+def test_the_spatial_example_runs_from_another_directory(tmp_path):
+    """examples/spatial/seven_dof.py prints both summaries and writes its CSV where told."""
+    import os
+    import subprocess
+    import sys
+
+    script = ROOT / "examples" / "spatial" / "seven_dof.py"
+    env = dict(os.environ, MPLBACKEND="Agg", PYTHONPATH=os.pathsep.join(sys.path))
+    out = subprocess.run(
+        [sys.executable, str(script), str(tmp_path / "out")],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=900,
+    )
+    assert out.returncode == 0, out.stderr
+    assert "residual_deflection" in out.stdout
+    assert (tmp_path / "out" / "seven_dof_vibration.csv").is_file()
