@@ -102,7 +102,10 @@ LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("base", ("exceptions", "_version", "_types", "_validate", "_io", "_jit", "_schema")),
     ("spec", ("spec", "config", "tasks", "tasks.specs", "urdf")),
     ("model", ("beam", "model", "spatial", "spatial.chain", "spatial.dynamics", "spatial.urdf")),
-    ("kernels", ("_aot", "_linalg", "kinematics", "dynamics", "modal", "tasks.compiled")),
+    (
+        "kernels",
+        ("_aot", "_linalg", "kinematics", "dynamics", "modal", "tasks.compiled", "spatial.tasks"),
+    ),
     ("strategies", ("strategies", "strategies.*", "shaping")),
     ("step", ("step",)),
     ("schemes", ("schemes", "schemes.*")),
@@ -110,7 +113,7 @@ LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("outputs", ("outputs", "limits")),
     ("runner", ("runner",)),
     ("edges", ("metrics", "plotting", "report", "spatial.plotting")),
-    ("studies", ("studies", "studies.*")),
+    ("studies", ("studies", "studies.*", "spatial.run")),
     ("cli", ("cli", "", "_compile")),
 )
 

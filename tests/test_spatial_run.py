@@ -427,3 +427,35 @@ def test_the_spatial_example_runs_from_another_directory(tmp_path):
     assert out.returncode == 0, out.stderr
     assert "residual_deflection" in out.stdout
     assert (tmp_path / "out" / "seven_dof_vibration.csv").is_file()
+
+
+# ------------------------------------------------------------------ the command line
+def test_spatial_run_command_moves_the_urdf_arm_and_writes_its_trajectories(tmp_path):
+    """`flexarm spatial-run`: URDF in, a 3-D line with Case 1 and Case 2, summaries, trajectories
+    and figures out; the verdict line compares the residual vibration; bad input is an error."""
+    import json
+
+    from typer.testing import CliRunner
+
+    from flexarm.cli import app
+    from flexarm.studies.trajectory import read
+
+    pytest.importorskip("yourdfpy")
+    urdf = Path(__file__).resolve().parents[1] / "examples" / "seven_dof.urdf"
+    out = tmp_path / "o"
+    args = ["spatial-run", str(urdf), "--flexible", "link3:1", "--q0-deg",
+            "0,34.4,0,-68.8,0,45.8,0", "--move", "0.05,0.03,-0.03", "--duration", "0.2",
+            "--hold", "0.05", "--gravity", "0,0,0", "--rate", "200", "--out", str(out)]  # fmt: skip
+    res = CliRunner().invoke(app, args)
+    assert res.exit_code == 0, res.output
+    assert "pseudoinverse: completed" in res.output and "vibration: completed" in res.output
+    case1 = json.loads((out / "seven_dof-pseudoinverse.json").read_text())
+    case2 = json.loads((out / "seven_dof-vibration.json").read_text())
+    assert case1["max_tracking_error"] < 1e-9 and case2["max_tracking_error"] < 1e-9
+    assert case2["residual_deflection"] < case1["residual_deflection"]
+    traj = read(out / "seven_dof-vibration-trajectory.csv")
+    assert traj.joint_names == tuple(f"joint{i}" for i in range(1, 8))  # the URDF's names
+    assert traj.time.shape[0] == 51  # 0.25 s at 200 Hz
+    assert (out / "figures" / "seven_dof-vibration-snapshots.png").stat().st_size > 10_000
+    bad = CliRunner().invoke(app, [*args[:2], "--move", "0.1,0.1", "--out", str(out)])
+    assert bad.exit_code == 2 and "--move needs three finite numbers" in bad.output

@@ -1740,6 +1740,182 @@ def export_trajectory(
         )
 
 
+def _triple(text: str, option: str, unit: str) -> tuple[float, float, float]:
+    """``"x,y,z"`` as three finite numbers, else an input error naming the option."""
+    from flexarm.exceptions import InvalidConfig
+
+    try:
+        v = tuple(float(x) for x in text.split(","))
+    except ValueError:
+        v = ()
+    if len(v) != 3 or not all(math.isfinite(x) for x in v):
+        raise InvalidConfig(
+            f"{option} needs three finite numbers x,y,z [{unit}], got {text!r}", option, text
+        )
+    return v[0], v[1], v[2]
+
+
+def _spatial_flexible(items: list[str]) -> dict[str, tuple[int, int] | int | None]:
+    """``--flexible LINK[:BEND[,TORSION]]`` as the spatial importer's mapping."""
+    from flexarm.exceptions import InvalidConfig
+
+    out: dict[str, tuple[int, int] | int | None] = {}
+    for item in items:
+        name, _, modes = item.partition(":")
+        parts = modes.split(",") if modes else []
+        if not name or len(parts) > 2 or not all(p.isdigit() for p in parts):
+            raise InvalidConfig(
+                f"--flexible {item}: expected LINK, LINK:BEND or LINK:BEND,TORSION "
+                "(whole numbers of modes)",
+                "flexible",
+                item,
+            )
+        out[name] = None if not parts else int(parts[0]) if len(parts) == 1 else (
+            int(parts[0]), int(parts[1]))  # fmt: skip
+    return out
+
+
+@app.command("spatial-run", short_help="A URDF arm in 3-D: a line, vibration damped, exported.")
+def spatial_run(
+    urdf: Annotated[Path, typer.Argument(help="the robot (URDF, with <flexarm:beam> links)")],
+    flexible: Annotated[
+        list[str] | None,
+        typer.Option(help="a link that bends: LINK, LINK:BEND or LINK:BEND,TORSION modes"),
+    ] = None,
+    move: Annotated[
+        str, typer.Option(help="the tip's straight move from its start, dx,dy,dz [m]")
+    ] = "0.1,0.1,-0.1",
+    duration: Annotated[float, typer.Option(help="time of the move (minimum jerk) [s]")] = 1.0,
+    hold: Annotated[float, typer.Option(help="time the goal is held afterwards [s]")] = 0.5,
+    q0_deg: Annotated[
+        str | None, typer.Option("--q0-deg", help="start joint angles, comma-separated [deg]")
+    ] = None,
+    strategy: Annotated[
+        list[str] | None,
+        typer.Option(help="strategy (repeat to compare; default pseudoinverse and vibration)"),
+    ] = None,
+    dt: Annotated[float, typer.Option(help="time step [s]")] = 1e-3,
+    damping_ratio: Annotated[
+        float, typer.Option(help="structural damping ratio of the beams' modes [-]")
+    ] = 0.0,
+    gravity: Annotated[
+        str, typer.Option(help="gravity in the URDF's root frame, x,y,z [m/s^2]")
+    ] = "0,0,-9.81",
+    tip: Annotated[str | None, typer.Option(help="the end-effector link")] = None,
+    rate: Annotated[float, typer.Option(help="the trajectory's rate [Hz] (divides 1/dt)")] = 100.0,
+    format_: Annotated[str, typer.Option("--format", help="trajectory: csv | yaml | mcap")] = "csv",
+    figures: Annotated[bool, typer.Option(help="3-D snapshots of each run")] = True,
+    out: Annotated[Path, typer.Option(help="output directory")] = Path("spatial-out"),
+) -> None:
+    """A spatial arm from its URDF moves its tip along a 3-D line; each strategy's run is saved.
+
+    The redundancy is resolved by eq. (3) with flexarm's strategies (`vibration` damps the
+    beams' modes through the self-motion); the joints of every run are written as a
+    controller's trajectory (positions, velocities, accelerations, feed-forward torques), its
+    numbers as JSON, and 3-D snapshots.  The first line printed is the verdict: the residual
+    vibration of each strategy against the first one's.
+    """
+    with _friendly_errors():
+        import numpy as np
+
+        from flexarm._io import atomic_write_text
+        from flexarm.exceptions import InvalidConfig
+        from flexarm.spatial.run import nominal, simulate, spatial_trajectory
+        from flexarm.spatial.tasks import SpatialLine
+        from flexarm.spatial.urdf import import_spatial_urdf
+        from flexarm.studies import trajectory as tr
+
+        if format_ not in tr.FORMATS:
+            raise InvalidConfig(
+                f"--format {format_!r} unknown; valid: {', '.join(tr.FORMATS)}", "format", format_
+            )
+        _check_out(out)
+        arm = import_spatial_urdf(
+            urdf,
+            _spatial_flexible(list(flexible or [])),
+            tip,
+            _triple(gravity, "--gravity", "m/s^2"),
+        )
+        if q0_deg is None:
+            q0 = np.zeros(arm.n_q)
+        else:
+            try:
+                q0 = np.radians([float(x) for x in q0_deg.split(",")])
+            except ValueError:
+                raise InvalidConfig(
+                    f"--q0-deg needs {arm.n_q} comma-separated angles [deg], got {q0_deg!r}",
+                    "q0_deg",
+                    q0_deg,
+                ) from None
+        if q0.shape != (arm.n_q,):
+            raise InvalidConfig(
+                f"--q0-deg needs {arm.n_q} angles (one per joint) [deg], got {q0.shape[0]}",
+                "q0_deg",
+                q0_deg,
+            )
+        x0 = nominal(arm, q0, np.zeros(arm.n_q))[0]
+        task = SpatialLine(x0 + np.array(_triple(move, "--move", "m")), duration, hold)
+        names = list(strategy or ["pseudoinverse", "vibration"])
+        runs = {}
+        with _progress() as factory:
+            for name in names:
+                runs[name] = simulate(
+                    arm, task, name, q0=q0, dt=dt, damping_ratio=damping_ratio,
+                    progress=factory(f"{urdf.stem}: {name}"),
+                )  # fmt: skip
+        out.mkdir(parents=True, exist_ok=True)
+        summaries = {name: r.summary() for name, r in runs.items()}
+        written = []
+        for name, r in runs.items():
+            stem = f"{urdf.stem}-{name}"
+            text = json.dumps(summaries[name], indent=2, default=float) + "\n"
+            written.append(atomic_write_text(out / f"{stem}.json", text))
+            traj = spatial_trajectory(r, rate, arm.joint_names)
+            written.append(tr.save(traj, out / f"{stem}-trajectory{tr.FORMATS[format_]}", format_))
+            if figures:
+                from flexarm.plotting import save_figure
+                from flexarm.spatial.plotting import plot_snapshots_3d
+
+                psi = np.hstack([r.q, r.phi])
+                fig = plot_snapshots_3d(arm, r.time, psi, title=f"{urdf.stem}: {name}")
+                written.append(save_figure(fig, out / "figures" / f"{stem}-snapshots.png"))
+        ref = names[0]
+        base = summaries[ref]["residual_deflection"]
+        lines = []
+        for name in names:
+            sm = summaries[name]
+            res = sm["residual_deflection"]
+            if name == ref or not (math.isfinite(res) and math.isfinite(base)):
+                vs = ""
+            elif res == base:
+                vs = f" (as {ref})"
+            elif res == 0.0 or base > res:
+                vs = (
+                    f" ({base / res:.3g}x lower than {ref})"
+                    if res > 0
+                    else f" (none: {ref} leaves {base * 1e3:.3g} mm)"
+                )
+            else:
+                vs = (
+                    f" ({res / base:.3g}x higher than {ref})"
+                    if base > 0
+                    else f" ({ref} leaves none)"
+                )
+            lines.append(
+                f"{name}: {sm['status']}, residual tip vibration "
+                f"{sm['residual_deflection'] * 1e3:.3g} mm{vs}, peak joint speed "
+                f"{math.degrees(sm['peak_joint_speed']):.3g} deg/s, peak torque "
+                f"{sm['peak_torque']:.3g} N m, tracking error {sm['max_tracking_error']:.2g} m"
+            )
+        for line in lines:
+            console.print(escape(line), soft_wrap=True)
+        console.print(
+            f"wrote {len(written)} files to {escape(str(out))} "
+            f"(summaries .json, trajectories at {rate:g} Hz, figures)",
+            soft_wrap=True,
+        )
+
+
 @app.command("compile", short_help="Compile the kernels ahead of time (opt-in).")
 def compile_kernels(
     out: Annotated[

@@ -744,8 +744,16 @@ def _nice(k: float) -> float:
     return float(round(k / e) * e)
 
 
+#: A deflection below this fraction of the arm's length is rounding, not a shape: the automatic
+#: exaggeration leaves it at 1 (a strategy that keeps the links straight would otherwise be
+#: drawn 1e20 times its rounding error).
+VISIBLE = 1e-9
+
+
 def auto_exaggeration(result: Result, fraction: float = 0.1) -> float:
     """Deformation scale making the largest centreline deflection ``fraction`` of the arm length.
+
+    A deflection below :data:`VISIBLE` times the length counts as none.
 
     Args:
         result: one result.
@@ -761,7 +769,7 @@ def auto_exaggeration(result: Result, fraction: float = 0.1) -> float:
     d = np.linalg.norm(dfm - nom, axis=-1)
     d = d[np.isfinite(d)]
     length = float(np.nansum(np.linalg.norm(np.diff(nom[0], axis=0), axis=-1)))
-    if not d.size or d.max() <= 0 or not math.isfinite(length) or length <= 0:
+    if not d.size or not math.isfinite(length) or length <= 0 or d.max() <= VISIBLE * length:
         return 1.0
     return _nice(fraction * length / float(d.max()))
 

@@ -344,6 +344,8 @@ class SpatialArm:
         tip: the end-effector point in the last distal frame [m], (3,).
         gravity: gravity in the base frame [m/s^2], (3,).
         names: a name per body (``link1`` ... by default).
+        joint_names: a name per joint, as a controller counts them (``joint1`` ... by
+            default; a URDF's joint names).
         off: offset of each body's modal coordinates in ``delta``, (n,) int.
     """
 
@@ -356,6 +358,7 @@ class SpatialArm:
     tip: FloatArray = field(default_factory=lambda: np.zeros(3))
     gravity: FloatArray = field(default_factory=lambda: np.array([0.0, 0.0, -9.81]))
     names: tuple[str, ...] = ()
+    joint_names: tuple[str, ...] = ()
     off: tuple[int, ...] = field(init=False)
 
     def __post_init__(self) -> None:
@@ -391,6 +394,10 @@ class SpatialArm:
         names = tuple(self.names) or tuple(f"link{i + 1}" for i in range(n))
         if len(names) != n:
             raise InvalidConfig(f"names must be {n} names, got {names!r}", "names", names)
+        joints = tuple(self.joint_names) or tuple(f"joint{i + 1}" for i in range(n))
+        if len(joints) != n or len(set(joints)) != n:
+            raise InvalidConfig(f"joint_names must be {n} distinct names, got {joints!r}",
+                                "joint_names", joints)  # fmt: skip
         off, o = [], 0
         for b in self.beams:
             off.append(o)
@@ -404,6 +411,7 @@ class SpatialArm:
             ("tip", _vector("tip", self.tip, (3,))),
             ("gravity", _vector("gravity", self.gravity, (3,))),
             ("names", names),
+            ("joint_names", joints),
             ("off", tuple(off)),
         ):
             object.__setattr__(self, name, value)
@@ -435,7 +443,8 @@ class SpatialArm:
     def rigid(self) -> SpatialArm:
         """The same chain with every beam removed (a rigid arm without the beams' mass)."""
         return SpatialArm(self.axes, self.R0, self.p0, self.bodies, (None,) * self.n_q,
-                          self.payload, self.tip, self.gravity, self.names)  # fmt: skip
+                          self.payload, self.tip, self.gravity, self.names,
+                          self.joint_names)  # fmt: skip
 
 
 def from_planar(arm: Arm | Config | BuiltArm) -> SpatialArm:
@@ -505,4 +514,5 @@ def from_planar(arm: Arm | Config | BuiltArm) -> SpatialArm:
         tip=end,
         gravity=g,
         names=tuple(link.name or f"link{i + 1}" for i, link in enumerate(spec.links)),
+        joint_names=spec.joint_names,
     )

@@ -41,6 +41,7 @@ from flexarm._io import atomic_path
 from flexarm._types import FloatArray
 from flexarm.exceptions import InvalidConfig
 from flexarm.plotting import (
+    VISIBLE,
     _case_colors,
     _figure,
     _fmt_k,
@@ -311,7 +312,8 @@ def auto_exaggeration_3d(
         n_points: samples along each beam [-].
 
     Returns:
-        The factor ``k >= 1`` (1 for a rigid arm or one that never deflects).
+        The factor ``k >= 1`` (1 for a rigid arm or one that never deflects by more than
+        :data:`flexarm.plotting.VISIBLE` of its reach).
     """
     arm = _check_arm(arm)
     rows = _psi_rows(arm, psi, "psi")
@@ -320,7 +322,7 @@ def auto_exaggeration_3d(
         raise InvalidConfig(f"fraction must be > 0, got {fraction!r}", "fraction", fraction)
     d = _displacement(arm, rows, _integer("n_points", n_points, 2))
     length = reach(arm)
-    if d <= 0.0 or length <= 0.0:
+    if length <= 0.0 or d <= VISIBLE * length:  # none, or rounding (not a shape)
         return 1.0
     return max(1.0, _nice(f * length / d))
 

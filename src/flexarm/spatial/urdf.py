@@ -342,6 +342,7 @@ def import_spatial_urdf(
         tip=tip_point,
         gravity=np.asarray(gravity, dtype=float),
         names=tuple(j.child for j in moving),
+        joint_names=tuple(j.name for j in moving),
     )
 
 
