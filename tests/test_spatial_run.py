@@ -40,7 +40,7 @@ FLEX2 = {"link3": 1, "link5": 1}
 Q0 = np.array([0.0, 0.6, 0.0, -1.2, 0.0, 0.8, 0.0])
 STEP = np.array([0.15, 0.1, -0.1])  # the 3-D line, 0.206 m
 #: The line's timing: minimum-jerk motion, then rest [s] (as examples/spatial/seven_dof.py).
-MOTION, HOLD = 0.8, 0.4
+MOTION, HOLD = 1.0, 0.4
 
 GOAL = (1.35, -0.05)  # from the paper arm's start tip (1.484, -0.259): 0.25 m
 PLANAR_STRATEGIES = ("pseudoinverse", "vibration", "vibration_mobility", "damped_vibration")
@@ -219,12 +219,12 @@ def _show(runs, capsys):
 
 @pytest.mark.slow
 def test_the_seven_dof_arm_residual_vibration(seven, capsys):
-    """The whole line (0.8 s, then 0.4 s at rest), link3 flexible: every strategy runs to the
+    """The whole line (1 s, then 0.4 s at rest), link3 flexible: every strategy runs to the
     end with the nominal tip on the path.  ``vibration`` (Case 2) cancels the modal force of
     the two modes at every step with 4 redundant joints, so the arm that starts undeflected
     stays so: its tip deflection stays at rounding (measured 0.0 m) against the
-    pseudo-inverse's 4.3e-5 m peak and 4.3e-6 m residual (the margin asserted is 1000x); its
-    price is the self-motion: peak joint speed 2.1 against 0.67 rad/s, and 0.12 rad/s still
+    pseudo-inverse's 2.7e-5 m peak and 2.2e-6 m residual (the margin asserted is 1000x); its
+    price is the self-motion: peak joint speed 1.70 against 0.53 rad/s, and 0.09 rad/s still
     at the end.  ``vibration_mobility`` (Case 3: the same modal control, then the smallest
     next joint velocity in the 2 free directions) gives the same numbers to 1 %."""
     runs = _runs(
@@ -249,10 +249,10 @@ def test_the_seven_dof_arm_residual_vibration(seven, capsys):
 def test_the_seven_dof_arm_with_both_tubes_flexible(seven2, capsys):
     """Both tubes flexible (4 modes, 4 redundant joints): Case 2 must cancel all four modal
     forces with the four free directions through a near-singular A (smallest singular value
-    3.7e-4 at Q0): its self-motion diverges (joint 7 beyond 3600 deg/s at 0.2 s).
+    3.7e-4 at Q0): its self-motion diverges (joint 7 beyond 3600 deg/s at 0.26 s).
     ``task_priority`` (damped first level) runs to the end on the path; measured: peak
-    deflection 2.4e-5 m against the pseudo-inverse's 4.9e-5 m, but a larger residual
-    (3.9e-6 against 2.5e-6 m) and 0.96 rad/s of self-motion left at the end: not asserted."""
+    deflection 1.5e-5 m against the pseudo-inverse's 3.0e-5 m, about the same residual
+    (2.30e-6 against 2.39e-6 m) and 0.75 rad/s of self-motion left at the end: not asserted."""
     runs = _runs(
         seven2,
         [
@@ -309,7 +309,7 @@ def test_the_recorded_accelerations_and_torques_satisfy_eq_4(seven):
 def test_the_seven_dof_arm_with_all_its_modes(capsys):
     """All the URDF's modes (2 + 2 bending and 1 torsion a tube: 28 Hz to 1.5 kHz) at
     dt = 0.25 ms, the first 0.1 s of the line: both strategies run on the path.  Measured:
-    peak deflection 5.2e-5 m (pseudo-inverse) and 9.2e-6 m (vibration: 10 modes, 4 free
+    peak deflection 2.9e-5 m (pseudo-inverse) and 4.9e-6 m (vibration: 10 modes, 4 free
     directions, the least-squares A^+ b); printed, not asserted."""
     pytest.importorskip("yourdfpy")
     from flexarm.spatial.urdf import import_spatial_urdf

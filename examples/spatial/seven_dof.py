@@ -1,6 +1,6 @@
 """A spatial run: the flexible 7-DoF arm of seven_dof.urdf follows a 3-D straight line.
 
-The nominal tip moves 0.21 m along (0.15, 0.1, -0.1) m in 0.8 s (minimum-jerk timing), then
+The nominal tip moves 0.21 m along (0.15, 0.1, -0.1) m in 1 s (minimum-jerk timing), then
 rests 0.4 s; the redundancy (7 joints, a 3-D position task: 4 redundant joints) is resolved
 by eq. (3) with the paper's Case 1 (``pseudoinverse``) and Case 2 (``vibration``).  The first
 tube (link3) is flexible with one bending mode per plane (33 and 41 Hz), the rest rigid; the
@@ -36,7 +36,7 @@ def main(out_dir: str | None = None) -> Path:
     )
     q0 = np.array([0.0, 0.6, 0.0, -1.2, 0.0, 0.8, 0.0])
     x0 = nominal(arm, q0, np.zeros(arm.n_q))[0]
-    task = SpatialLine(x0 + np.array([0.15, 0.1, -0.1]), duration=0.8, hold=0.4)
+    task = SpatialLine(x0 + np.array([0.15, 0.1, -0.1]), duration=1.0, hold=0.4)
     runs = {
         name: simulate(arm, task, name, q0=q0, dt=1e-3) for name in ("pseudoinverse", "vibration")
     }
