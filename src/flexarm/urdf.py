@@ -54,7 +54,7 @@ import warnings
 import xml.etree.ElementTree as ET
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -141,6 +141,63 @@ def _number(path: Path, link: str, attrs: Mapping[str, str], key: str) -> float:
             attrs[key], f"flexarm:beam.{key}",
         ) from None  # fmt: skip
     return value
+
+
+class _Tree(NamedTuple):
+    """A URDF's links as a tree, and the chain of joints from its root to the tip."""
+
+    links: dict[str, Any]
+    child_joints: dict[str, list[Any]]
+    parent_joint: dict[str, Any]
+    roots: list[str]
+    tip: str
+    chain: list[Any]
+
+
+def _tree(p: Path, robot: Any, flexible: Mapping[str, object], tip: str | None) -> _Tree:
+    """The tree of ``robot`` and its chain of joints from the root to ``tip``.
+
+    The default tip is the leaf behind the most moving joints (a motor or a camera fixed to a
+    link beside the chain is a leaf too).
+    """
+    links = {link.name: link for link in robot.links}
+    unknown = sorted(set(flexible) - set(links))
+    if unknown:
+        raise _bad(p, f"flexible names links {unknown} the URDF does not have", unknown,
+                   "flexible")  # fmt: skip
+    child_joints: dict[str, list[Any]] = {}
+    parent_joint: dict[str, Any] = {}
+    for j in robot.joints:
+        child_joints.setdefault(j.parent, []).append(j)
+        parent_joint[j.child] = j
+    roots = [name for name in links if name not in parent_joint]
+    if len(roots) != 1:
+        raise _bad(p, f"the links do not form one tree (roots {roots})", roots)
+
+    def moving_above(name: str) -> int:
+        count = 0
+        while name in parent_joint:
+            count += parent_joint[name].type != "fixed"
+            name = parent_joint[name].parent
+        return count
+
+    if tip is None:
+        leaves = [name for name in links if name not in child_joints]
+        most = max(moving_above(name) for name in leaves)
+        ends = [name for name in leaves if moving_above(name) == most]
+        if len(ends) != 1:
+            raise _bad(p, f"the tree has several leaves {ends}: give the tip (--tip)", ends,
+                       "tip")  # fmt: skip
+        tip = ends[0]
+    if tip not in links:
+        raise _bad(p, f"tip {tip!r} is not a link of the URDF", tip, "tip")
+    chain: list[Any] = []  # joints root -> tip
+    name = tip
+    while name in parent_joint:
+        chain.append(parent_joint[name])
+        name = parent_joint[name].parent
+    chain.reverse()
+    return _Tree(links, child_joints, parent_joint, roots, tip, chain)
 
 
 def _flexible_link(
@@ -241,42 +298,7 @@ def import_urdf(
     robot = _load(p).robot
     beams = _beams(p)
     flexible = dict(flexible or {})
-    links = {link.name: link for link in robot.links}
-    unknown = sorted(set(flexible) - set(links))
-    if unknown:
-        raise _bad(p, f"--flexible names links {unknown} the URDF does not have", unknown)
-    child_joints: dict[str, list[Any]] = {}
-    parent_joint: dict[str, Any] = {}
-    for j in robot.joints:
-        child_joints.setdefault(j.parent, []).append(j)
-        parent_joint[j.child] = j
-    roots = [name for name in links if name not in parent_joint]
-    if len(roots) != 1:
-        raise _bad(p, f"the links do not form one tree (roots {roots})", roots)
-    if tip is None:  # the leaf behind the most moving joints (a motor or a camera fixed
-        # to a link beside the chain is a leaf too)
-
-        def moving_above(name: str) -> int:
-            count = 0
-            while name in parent_joint:
-                count += parent_joint[name].type != "fixed"
-                name = parent_joint[name].parent
-            return count
-
-        leaves = [name for name in links if name not in child_joints]
-        most = max(moving_above(name) for name in leaves)
-        ends = [name for name in leaves if moving_above(name) == most]
-        if len(ends) != 1:
-            raise _bad(p, f"the tree has several leaves {ends}: give the tip (--tip)", ends)
-        tip = ends[0]
-    if tip not in links:
-        raise _bad(p, f"tip {tip!r} is not a link of the URDF", tip, "tip")
-    chain: list[Any] = []  # joints root -> tip
-    name = tip
-    while name in parent_joint:
-        chain.append(parent_joint[name])
-        name = parent_joint[name].parent
-    chain.reverse()
+    links, child_joints, _, roots, tip, chain = _tree(p, robot, flexible, tip)
 
     # world transforms at the zero configuration
     world: dict[str, np.ndarray] = {roots[0]: np.eye(4)}

@@ -53,7 +53,7 @@ from flexarm.beam import ModeSet
 from flexarm.exceptions import InvalidConfig
 from flexarm.spatial.chain import Beam, RigidBody, SpatialArm
 from flexarm.spec import Material
-from flexarm.urdf import _bad, _beams, _load
+from flexarm.urdf import _bad, _beams, _load, _tree
 
 __all__ = ["import_spatial_urdf"]
 
@@ -182,42 +182,7 @@ def import_spatial_urdf(
     robot = _load(p).robot
     beams = _beams(p, _KEYS)
     flexible = dict(flexible or {})
-    links = {link.name: link for link in robot.links}
-    unknown = sorted(set(flexible) - set(links))
-    if unknown:
-        raise _bad(p, f"flexible names links {unknown} the URDF does not have", unknown,
-                   "flexible")  # fmt: skip
-    child_joints: dict[str, list[Any]] = {}
-    parent_joint: dict[str, Any] = {}
-    for j in robot.joints:
-        child_joints.setdefault(j.parent, []).append(j)
-        parent_joint[j.child] = j
-    roots = [name for name in links if name not in parent_joint]
-    if len(roots) != 1:
-        raise _bad(p, f"the links do not form one tree (roots {roots})", roots)
-
-    def moving_above(name: str) -> int:
-        count = 0
-        while name in parent_joint:
-            count += parent_joint[name].type != "fixed"
-            name = parent_joint[name].parent
-        return count
-
-    if tip is None:
-        leaves = [name for name in links if name not in child_joints]
-        most = max(moving_above(name) for name in leaves)
-        ends = [name for name in leaves if moving_above(name) == most]
-        if len(ends) != 1:
-            raise _bad(p, f"the tree has several leaves {ends}: give the tip", ends, "tip")
-        tip = ends[0]
-    if tip not in links:
-        raise _bad(p, f"tip {tip!r} is not a link of the URDF", tip, "tip")
-    chain: list[Any] = []
-    name = tip
-    while name in parent_joint:
-        chain.append(parent_joint[name])
-        name = parent_joint[name].parent
-    chain.reverse()
+    links, child_joints, _, _, tip, chain = _tree(p, robot, flexible, tip)
     for j in chain:
         if j.type not in ("revolute", "continuous", "fixed"):
             raise _bad(p, f"joint {j.name!r} is {j.type}; spatial arms have revolute joints "
