@@ -43,6 +43,43 @@ def copy_into(dst: FloatArray, src: FloatArray) -> None:
         dst[i] = src[i]
 
 
+@njit(inline="always")
+def row_dot(A: FloatArray, i: int, x: FloatArray) -> float:
+    """``A[i] . x`` summed over the entries of ``x`` in order."""
+    acc = 0.0
+    for j in range(x.shape[0]):
+        acc += A[i, j] * x[j]
+    return acc
+
+
+@njit(inline="always")
+def matvec_into(A: FloatArray, x: FloatArray, out: FloatArray) -> None:
+    """``out = A x`` (:func:`row_dot` per row of A)."""
+    for i in range(A.shape[0]):
+        out[i] = row_dot(A, i, x)
+
+
+@njit(inline="always")
+def norm_vec(x: FloatArray) -> float:
+    """The Euclidean norm of a 1-D array, ``sqrt(sum x_i^2)`` summed in order."""
+    acc = 0.0
+    for i in range(x.shape[0]):
+        acc += x[i] * x[i]
+    return math.sqrt(acc)
+
+
+@njit(inline="always")
+def residual_norm(A: FloatArray, b: FloatArray, x: FloatArray) -> float:
+    """``|A x - b|`` (each row's residual summed from ``-b_i``)."""
+    res = 0.0
+    for i in range(A.shape[0]):
+        r = -b[i]
+        for j in range(A.shape[1]):
+            r += A[i, j] * x[j]
+        res += r * r
+    return math.sqrt(res)
+
+
 @njit
 def arena(size: int) -> Arena:
     """A scratch arena of ``size`` floats: views are carved out of it instead of allocated."""
@@ -86,6 +123,34 @@ def take1(ar: Arena, n: int) -> FloatArray:
     return np.zeros(n)
 
 
+@njit(inline="always")
+def matmul_a(A: FloatArray, B: FloatArray, ar: Arena) -> FloatArray:
+    """``A @ B`` (m, k) x (k, n) into an array from the arena, each entry summed over k in order."""
+    m, kk = A.shape
+    n = B.shape[1]
+    out = take(ar, m, n)
+    for i in range(m):
+        for j in range(n):
+            acc = 0.0
+            for k in range(kk):
+                acc += A[i, k] * B[k, j]
+            out[i, j] = acc
+    return out
+
+
+@njit(inline="always")
+def rotate_columns(X: FloatArray, p: int, q: int, c: float, s: float) -> None:
+    """The plane rotation of the Jacobi methods on columns p, q of X, in place.
+
+    ``x_p, x_q <- c x_p - s x_q, s x_p + c x_q`` (row by row).
+    """
+    for i in range(X.shape[0]):
+        xp = X[i, p]
+        xq = X[i, q]
+        X[i, p] = c * xp - s * xq
+        X[i, q] = s * xp + c * xq
+
+
 @njit
 def _hestenes(A: FloatArray, ar: Arena) -> tuple[FloatArray, FloatArray, FloatArray]:
     """One-sided Jacobi SVD of an m x n matrix with m >= n: ``A = U diag(s) V^T``.
@@ -121,16 +186,8 @@ def _hestenes(A: FloatArray, ar: Arena) -> tuple[FloatArray, FloatArray, FloatAr
                 t = (1.0 if zeta >= 0.0 else -1.0) / (abs(zeta) + math.sqrt(1.0 + zeta * zeta))
                 c = 1.0 / math.sqrt(1.0 + t * t)
                 s = c * t
-                for i in range(m):
-                    up = U[i, p]
-                    uq = U[i, q]
-                    U[i, p] = c * up - s * uq
-                    U[i, q] = s * up + c * uq
-                for i in range(n):
-                    vp = V[i, p]
-                    vq = V[i, q]
-                    V[i, p] = c * vp - s * vq
-                    V[i, q] = s * vp + c * vq
+                rotate_columns(U, p, q, c, s)
+                rotate_columns(V, p, q, c, s)
         if not rotated:
             break
     sv = take1(ar, n)
@@ -158,7 +215,15 @@ def _hestenes(A: FloatArray, ar: Arena) -> tuple[FloatArray, FloatArray, FloatAr
 
 @njit
 def svd_a(A: FloatArray, ar: Arena) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """:func:`svd` with its arrays from the arena ``ar``."""
+    """Thin SVD ``A = U diag(s) V^T`` of a small matrix, s descending, from the arena ``ar``.
+
+    Args:
+        A: (m, n).
+        ar: scratch arena (:func:`no_arena`: every array allocated).
+
+    Returns:
+        ``(U, s, V)`` with shapes (m, r), (r,), (n, r), r = min(m, n).
+    """
     m, n = A.shape
     if m >= n:
         return _hestenes(A, ar)
@@ -170,17 +235,28 @@ def svd_a(A: FloatArray, ar: Arena) -> tuple[FloatArray, FloatArray, FloatArray]
     return V, s, U
 
 
-@njit
-def svd(A: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """Thin SVD ``A = U diag(s) V^T`` of a small matrix, s descending.
+@njit(inline="always")
+def pinv_from_svd_into(
+    U: FloatArray, s: FloatArray, V: FloatArray, atol: float, rtol: float, out: FloatArray
+) -> int:
+    """``out += sum_k v_k u_k^T / s_k`` over ``s_k > atol + rtol * s_max``: the numerical rank.
 
-    Args:
-        A: (m, n).
-
-    Returns:
-        ``(U, s, V)`` with shapes (m, r), (r,), (n, r), r = min(m, n).
+    The pseudo-inverse of ``A = U diag(s) V^T`` (s descending, non-empty; U (m, r), V (n, r))
+    into the zeroed ``out`` (n, m), with the cut-off of :func:`pinv_abs` (:func:`rank_of`).
     """
-    return svd_a(A, no_arena())
+    n = V.shape[0]
+    m = U.shape[0]
+    tol = atol + rtol * s[0]
+    rank = 0
+    for k in range(s.shape[0]):
+        if s[k] > tol:
+            rank += 1
+            inv = 1.0 / s[k]
+            for i in range(n):
+                vik = V[i, k] * inv
+                for j in range(m):
+                    out[i, j] += vik * U[j, k]
+    return rank
 
 
 @njit
@@ -193,17 +269,7 @@ def pinv_abs_a(
     if m == 0 or n == 0:
         return out, 0, take1(ar, 0)
     U, s, V = svd_a(A, ar)
-    tol = atol + rtol * s[0]
-    rank = 0
-    for k in range(s.shape[0]):
-        if s[k] > tol:
-            rank += 1
-            inv = 1.0 / s[k]
-            for i in range(n):
-                vik = V[i, k] * inv
-                for j in range(m):
-                    out[i, j] += vik * U[j, k]
-    return out, rank, s
+    return out, pinv_from_svd_into(U, s, V, atol, rtol, out), s
 
 
 @njit
@@ -219,17 +285,7 @@ def pinv_lapack(A: FloatArray, atol: float, rtol: float) -> tuple[FloatArray, in
     if m == 0 or n == 0:
         return out, 0, np.zeros(0)
     U, s, Vt = np.linalg.svd(np.ascontiguousarray(A), full_matrices=False)
-    tol = atol + rtol * s[0]
-    rank = 0
-    for k in range(s.shape[0]):
-        if s[k] > tol:
-            rank += 1
-            inv = 1.0 / s[k]
-            for i in range(n):
-                vik = Vt[k, i] * inv
-                for j in range(m):
-                    out[i, j] += vik * U[j, k]
-    return out, rank, s
+    return out, pinv_from_svd_into(U, s, Vt.T, atol, rtol, out), s
 
 
 @njit
@@ -266,22 +322,17 @@ def rank_of(s: FloatArray, atol: float, rtol: float) -> int:
     return r
 
 
-@njit
-def rank_abs(A: FloatArray, atol: float = ATOL, rtol: float = RTOL) -> int:
-    """Numerical rank with the same cut-off as :func:`pinv_abs`."""
+@njit(inline="always")
+def rank_and_norm_a(A: FloatArray, atol: float, rtol: float, ar: Arena) -> tuple[int, float]:
+    """The numerical rank (the cut-off of :func:`pinv_abs`) and the spectral norm of A.
+
+    Both from one SVD (arrays from the arena ``ar``); ``(0, 0.0)`` for an empty matrix.
+    """
     m, n = A.shape
     if m == 0 or n == 0:
-        return 0
-    return rank_of(svd(A)[1], atol, rtol)
-
-
-@njit
-def norm2(A: FloatArray) -> float:
-    """Spectral norm (largest singular value) of a small matrix; 0 for an empty one."""
-    m, n = A.shape
-    if m == 0 or n == 0:
-        return 0.0
-    return float(svd(A)[1][0])
+        return 0, 0.0
+    s = svd_a(A, ar)[1]
+    return rank_of(s, atol, rtol), s[0]
 
 
 @njit(inline="always")
@@ -305,13 +356,8 @@ def sym_eig2(a: float, b: float, c: float) -> tuple[float, float, float, float]:
 
 
 @njit(inline="always")
-def singular_values_2xn(J: FloatArray) -> tuple[float, float]:
-    """The two singular values of a 2 x n matrix, largest first, in closed form.
-
-    The square roots of the eigenvalues of the 2 x 2 ``J J^T`` (:func:`sym_eig2`), as
-    :func:`pinv_2xn_into` computes them: the ``sigma_min(J)`` and manipulability ``s_max
-    s_min`` of eq. (28), without an SVD.
-    """
+def gram_2xn(J: FloatArray) -> tuple[float, float, float]:
+    """The entries ``(a, b, c)`` of the symmetric 2 x 2 ``J J^T = [[a, b], [b, c]]``, J (2, n)."""
     a = 0.0
     b = 0.0
     c = 0.0
@@ -319,6 +365,18 @@ def singular_values_2xn(J: FloatArray) -> tuple[float, float]:
         a += J[0, j] * J[0, j]
         b += J[0, j] * J[1, j]
         c += J[1, j] * J[1, j]
+    return a, b, c
+
+
+@njit(inline="always")
+def singular_values_2xn(J: FloatArray) -> tuple[float, float]:
+    """The two singular values of a 2 x n matrix, largest first, in closed form.
+
+    The square roots of the eigenvalues of the 2 x 2 ``J J^T`` (:func:`sym_eig2`), as
+    :func:`pinv_2xn_into` computes them: the ``sigma_min(J)`` and manipulability ``s_max
+    s_min`` of eq. (28), without an SVD.
+    """
+    a, b, c = gram_2xn(J)
     l1, l2, _, _ = sym_eig2(a, b, c)
     return math.sqrt(max(l1, 0.0)), math.sqrt(max(l2, 0.0))
 
@@ -340,13 +398,7 @@ def pinv_2xn_into(J: FloatArray, atol: float, out: FloatArray) -> tuple[float, f
         ``(s_max, s_min)``, the two singular values of J.
     """
     n = J.shape[1]
-    a = 0.0
-    b = 0.0
-    c = 0.0
-    for j in range(n):
-        a += J[0, j] * J[0, j]
-        b += J[0, j] * J[1, j]
-        c += J[1, j] * J[1, j]
+    a, b, c = gram_2xn(J)
     l1, l2, u0, u1 = sym_eig2(a, b, c)
     s1 = math.sqrt(max(l1, 0.0))
     s2 = math.sqrt(max(l2, 0.0))
@@ -380,7 +432,13 @@ def pinv_2xn(J: FloatArray, atol: float) -> tuple[FloatArray, float, float]:
 
 @njit(inline="always")
 def null_projector_into(J: FloatArray, J_pinv: FloatArray, N: FloatArray) -> None:
-    """Null-space projector ``N = I - J^+ J`` of eq. (3) into ``N``, symmetrised."""
+    """Null-space projector ``N = I - J^+ J`` of eq. (3) into ``N``, symmetrised against rounding.
+
+    Args:
+        J: Jacobian, shape (m, n).
+        J_pinv: its pseudo-inverse, shape (n, m).
+        N: (n, n), receives the projector: symmetric, idempotent, ``J N = 0`` to rounding.
+    """
     m, n = J.shape
     for i in range(n):
         for j in range(i, n):
@@ -394,22 +452,6 @@ def null_projector_into(J: FloatArray, J_pinv: FloatArray, N: FloatArray) -> Non
                 v += 1.0
             N[i, j] = v
             N[j, i] = v
-
-
-@njit
-def null_projector(J: FloatArray, J_pinv: FloatArray) -> FloatArray:
-    """Null-space projector ``N = I - J^+ J`` of eq. (3), symmetrised against rounding.
-
-    Args:
-        J: Jacobian, shape (m, n).
-        J_pinv: its pseudo-inverse, shape (n, m).
-
-    Returns:
-        ``N``, shape (n, n): symmetric, idempotent, ``J N = 0`` to rounding.
-    """
-    N = np.empty((J.shape[1], J.shape[1]))
-    null_projector_into(J, J_pinv, N)
-    return N
 
 
 @njit(inline="always")
@@ -434,14 +476,6 @@ def cholesky_into(M: FloatArray, Lc: FloatArray) -> None:
             Lc[i, j] = acc / d
 
 
-@njit
-def cholesky(M: FloatArray) -> FloatArray:
-    """Lower Cholesky factor of a small SPD matrix (see :func:`cholesky_into`)."""
-    Lc = np.zeros(M.shape)
-    cholesky_into(M, Lc)
-    return Lc
-
-
 @njit(inline="always")
 def cho_solve_into(Lc: FloatArray, b: FloatArray, y: FloatArray) -> None:
     """Solve ``L L^T y = b`` for y (into ``y``; ``y`` may be ``b``)."""
@@ -460,7 +494,12 @@ def cho_solve_into(Lc: FloatArray, b: FloatArray, y: FloatArray) -> None:
 
 @njit
 def sym_eigh_a(S: FloatArray, ar: Arena) -> tuple[FloatArray, FloatArray]:
-    """:func:`sym_eigh` with its arrays from the arena ``ar``."""
+    """Eigen-decomposition of a small symmetric matrix by cyclic Jacobi rotations.
+
+    Returns:
+        ``(w, V)``: eigenvalues ascending, (n,); orthonormal eigenvectors as columns, (n, n);
+        both from the arena ``ar``.
+    """
     n = S.shape[0]
     A = take(ar, n, n)
     for i in range(n):
@@ -487,21 +526,9 @@ def sym_eigh_a(S: FloatArray, ar: Arena) -> tuple[FloatArray, FloatArray]:
                 t = (1.0 if theta >= 0.0 else -1.0) / (abs(theta) + math.sqrt(theta * theta + 1.0))
                 c = 1.0 / math.sqrt(t * t + 1.0)
                 s = t * c
-                for k in range(n):
-                    akp = A[k, p]
-                    akq = A[k, q]
-                    A[k, p] = c * akp - s * akq
-                    A[k, q] = s * akp + c * akq
-                for k in range(n):
-                    apk = A[p, k]
-                    aqk = A[q, k]
-                    A[p, k] = c * apk - s * aqk
-                    A[q, k] = s * apk + c * aqk
-                for k in range(n):
-                    vkp = V[k, p]
-                    vkq = V[k, q]
-                    V[k, p] = c * vkp - s * vkq
-                    V[k, q] = s * vkp + c * vkq
+                rotate_columns(A, p, q, c, s)
+                rotate_columns(A.T, p, q, c, s)  # the rows p, q
+                rotate_columns(V, p, q, c, s)
     w = take1(ar, n)
     for i in range(n):
         w[i] = A[i, i]
@@ -514,16 +541,6 @@ def sym_eigh_a(S: FloatArray, ar: Arena) -> tuple[FloatArray, FloatArray]:
                 V[i, k], V[i, k - 1] = V[i, k - 1], V[i, k]
             k -= 1
     return w, V
-
-
-@njit
-def sym_eigh(S: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """Eigen-decomposition of a small symmetric matrix by cyclic Jacobi rotations.
-
-    Returns:
-        ``(w, V)``: eigenvalues ascending, (n,); orthonormal eigenvectors as columns, (n, n).
-    """
-    return sym_eigh_a(S, no_arena())
 
 
 @njit(inline="always")
@@ -607,7 +624,7 @@ def gen_eigh_a(K: FloatArray, M: FloatArray, ar: Arena) -> tuple[FloatArray, Flo
 def gen_eigh(K: FloatArray, M: FloatArray) -> tuple[FloatArray, FloatArray]:
     """Generalised symmetric eigenproblem ``K P = M P diag(w)``, ``P^T M P = I``.
 
-    Cholesky ``M = L L^T``, then the standard problem ``L^-1 K L^-T`` by :func:`sym_eigh`.
+    Cholesky ``M = L L^T``, then the standard problem ``L^-1 K L^-T`` by :func:`sym_eigh_a`.
 
     Returns:
         ``(w, P)``: eigenvalues ascending, (n,); mass-normalised eigenvectors, (n, n).
