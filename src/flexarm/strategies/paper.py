@@ -33,7 +33,16 @@ from typing import Any, ClassVar
 import numpy as np
 
 from flexarm._jit import njit
-from flexarm._linalg import Arena, pinv_abs_a, pinv_lapack, take, take1
+from flexarm._linalg import (
+    Arena,
+    matmul_a,
+    norm_vec,
+    pinv_abs_a,
+    pinv_lapack,
+    residual_norm,
+    take,
+    take1,
+)
 from flexarm._types import FloatArray
 from flexarm.exceptions import InvalidConfig
 from flexarm.modal import modal_coordinates_a, modes_a, task_matrix_a
@@ -87,14 +96,7 @@ def vibration_task(
     omega, P = modes_a(Mf, K_, ar)
     etad = modal_coordinates_a(Mf, P, dd, ar)  # eta' of eq. (11)
     PtG, A = task_matrix_a(P, Ms, N, ar)  # eq. (21)
-    # modal damping P^T C P
-    CP = take(ar, nf, nf)
-    for a in range(nf):
-        for j in range(nf):
-            acc = 0.0
-            for b_ in range(nf):
-                acc += C_[a, b_] * P[b_, j]
-            CP[a, j] = acc
+    CP = matmul_a(C_, P, ar)  # modal damping P^T C P
     b = take1(ar, nf)
     for i in range(nf):
         acc = 0.0
@@ -113,17 +115,20 @@ def vibration_task(
 
 
 @njit(inline="always")
+def vibration_task_of(
+    model: ArmModel, st: StepArrays, xi_c: FloatArray, ar: Arena
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """:func:`vibration_task` at a step's arrays ``st`` (every vibration strategy's first call)."""
+    return vibration_task(model.K, model.C, xi_c, st.dd, st.N, st.qdd_p, st.Ms, st.f, ar)
+
+
+@njit(inline="always")
 def vibration_solve(
-    K: FloatArray,
-    C: FloatArray,
+    model: ArmModel,
+    st: StepArrays,
+    xi_c: FloatArray,
     atol: float,
     rtol: float,
-    xi_c: FloatArray,
-    dd: FloatArray,
-    N: FloatArray,
-    qdd_p: FloatArray,
-    Ms: FloatArray,
-    f: FloatArray,
     ar: Arena,
     lapack: bool = False,
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, float, int]:
@@ -133,9 +138,9 @@ def vibration_solve(
         ``(eps1, A_pinv, A, b, residual, rank)`` with ``residual = |A eps1 - b|`` and the
         numerical rank of A; every array comes from the scratch arena ``ar``.
     """
-    nq = N.shape[0]
-    nf = K.shape[0]
-    A, b, _, _ = vibration_task(K, C, xi_c, dd, N, qdd_p, Ms, f, ar)
+    nq = model.n_q
+    nf = model.n_f
+    A, b, _, _ = vibration_task_of(model, st, xi_c, ar)
     if lapack:
         A_pinv, rank = pinv_lapack(A, atol, rtol)[:2]
     else:
@@ -144,21 +149,56 @@ def vibration_solve(
     for j in range(nq):
         for i in range(nf):
             eps1[j] += A_pinv[j, i] * b[i]
-    res = 0.0
-    for i in range(nf):
-        r = -b[i]
-        for j in range(nq):
-            r += A[i, j] * eps1[j]
-        res += r * r
-    return eps1, A_pinv, A, b, math.sqrt(res), rank
+    return eps1, A_pinv, A, b, residual_norm(A, b, eps1), rank
 
 
 @njit(inline="always")
-def _norm(x: FloatArray) -> float:
-    acc = 0.0
-    for v in x:
-        acc += v * v
-    return math.sqrt(acc)
+def velocity_horizon(horizon: float, qd_gain: float) -> float:
+    """The velocity horizon h of eq. (31) [s].
+
+    The parameter ``horizon`` if set (finite), else the scheme's own ``qd_gain``, else (the
+    continuous schemes, which have none) :data:`DEFAULT_HORIZON`.
+    """
+    if not math.isfinite(horizon):
+        horizon = qd_gain if math.isfinite(qd_gain) else DEFAULT_HORIZON
+    return horizon
+
+
+@njit(inline="always")
+def least_velocity_into(
+    eps_v: FloatArray,
+    free: FloatArray,
+    Pi_pinv: FloatArray,
+    N: FloatArray,
+    qdd_p: FloatArray,
+    qd_base: FloatArray,
+    hz: float,
+    ar: Arena,
+) -> FloatArray:
+    """The second level of eqs. (31)-(33): ``eps1 = eps_v + free (-Q^+ H)``, from the arena.
+
+    ``H = qd_base + h (qdd_p + N eps_v)`` is the next joint velocity without it, ``Q^+ H =
+    Pi^+ H / h`` with ``Pi = Q / h`` (``Pi_pinv`` its pseudo-inverse) and ``free`` the
+    directions the first level leaves free (``I - A^+ A``).
+    """
+    nq = eps_v.shape[0]
+    H = take1(ar, nq)
+    for i in range(nq):
+        acc = qdd_p[i]
+        for j in range(nq):
+            acc += N[i, j] * eps_v[j]
+        H[i] = qd_base[i] + hz * acc
+    z = take1(ar, nq)
+    for i in range(nq):
+        for j in range(nq):
+            z[i] -= Pi_pinv[i, j] * H[j] / hz  # eq. (33): -Q^+ H
+    eps1 = take1(ar, nq)
+    for i in range(nq):
+        acc = eps_v[i]
+        for j in range(nq):
+            acc += free[i, j] * z[j]
+        eps1[i] = acc
+    return eps1
 
 
 @njit
@@ -166,28 +206,14 @@ def vibration_kernel(
     params: FloatArray, model: ArmModel, st: StepArrays, diag: FloatArray, ar: Arena
 ) -> FloatArray:
     """Case 2, eq. (26) with eps2 = 0; params :data:`VIBRATION`; diag residual, |eps1|."""
-    dd = st.dd
-    N = st.N
-    qdd_p = st.qdd_p
-    Ms = st.Ms
-    f = st.f
     nf = model.n_f
+    xi_c = params[_V.xi_c : _V.xi_c + nf]
+    lapack = params[_V.lapack_svd] != 0.0
     eps1, _, _, _, res, _ = vibration_solve(
-        model.K,
-        model.C,
-        params[_V.atol],
-        params[_V.rtol],
-        params[_V.xi_c : _V.xi_c + nf],
-        dd,
-        N,
-        qdd_p,
-        Ms,
-        f,
-        ar,
-        params[_V.lapack_svd] != 0.0,
+        model, st, xi_c, params[_V.atol], params[_V.rtol], ar, lapack
     )
     diag[0] = res
-    diag[1] = _norm(eps1)
+    diag[1] = norm_vec(eps1)
     return eps1
 
 
@@ -201,29 +227,13 @@ def vibration_mobility_kernel(
     :data:`DEFAULT_HORIZON` for continuous schemes); diag (residual, |eps1|, rank Q, |Q|),
     rank and norm 0 where rank A = rank N (then Q = 0 exactly).
     """
-    dd = st.dd
     N = st.N
-    qdd_p = st.qdd_p
-    Ms = st.Ms
-    f = st.f
-    qd_base = st.qd_base
-    qd_gain = st.qd_gain
     nq = model.n_q
     nf = model.n_f
     lapack = params[_VM.lapack_svd] != 0.0
+    xi_c = params[_VM.xi_c : _VM.xi_c + nf]
     eps1_v, A_pinv, A, _, res, rank_A = vibration_solve(
-        model.K,
-        model.C,
-        params[_VM.atol],
-        params[_VM.rtol],
-        params[_VM.xi_c : _VM.xi_c + nf],
-        dd,
-        N,
-        qdd_p,
-        Ms,
-        f,
-        ar,
-        lapack,
+        model, st, xi_c, params[_VM.atol], params[_VM.rtol], ar, lapack
     )
     if not lapack:
         # the rows of A = P^T G N lie in the range of the projector N, whose rank is its trace
@@ -234,13 +244,11 @@ def vibration_mobility_kernel(
             tr_N += N[i, i]
         if rank_A == int(tr_N + 0.5):
             diag[0] = res
-            diag[1] = _norm(eps1_v)
+            diag[1] = norm_vec(eps1_v)
             diag[2] = 0.0
             diag[3] = 0.0
             return eps1_v
-    hz = params[_VM.horizon]
-    if not math.isfinite(hz):
-        hz = qd_gain if math.isfinite(qd_gain) else DEFAULT_HORIZON
+    hz = velocity_horizon(params[_VM.horizon], st.qd_gain)
     free = take(ar, nq, nq)  # I - A^+ A
     for i in range(nq):
         for j in range(nq):
@@ -248,34 +256,14 @@ def vibration_mobility_kernel(
             for a in range(nf):
                 acc -= A_pinv[i, a] * A[a, j]
             free[i, j] = acc
-    Pi = take(ar, nq, nq)  # Q / horizon, eq. (31)
-    for i in range(nq):
-        for j in range(nq):
-            acc = 0.0
-            for k in range(nq):
-                acc += N[i, k] * free[k, j]
-            Pi[i, j] = acc
+    Pi = matmul_a(N, free, ar)  # Q / horizon, eq. (31)
     if lapack:
         Pi_pinv, rank_Q, sQ = pinv_lapack(Pi, params[_VM.q_tol], params[_VM.rtol])
     else:
         Pi_pinv, rank_Q, sQ = pinv_abs_a(Pi, params[_VM.q_tol], params[_VM.rtol], ar)
-    H = take1(ar, nq)
-    for i in range(nq):
-        acc = qdd_p[i]
-        for j in range(nq):
-            acc += N[i, j] * eps1_v[j]
-        H[i] = qd_base[i] + hz * acc
-    eps2 = take1(ar, nq)
-    for i in range(nq):
-        for j in range(nq):
-            eps2[i] -= Pi_pinv[i, j] * H[j] / hz  # eq. (33): -Q^+ H
-    eps1 = take1(ar, nq)
-    eps1[:] = eps1_v
-    for i in range(nq):
-        for j in range(nq):
-            eps1[i] += free[i, j] * eps2[j]
+    eps1 = least_velocity_into(eps1_v, free, Pi_pinv, N, st.qdd_p, st.qd_base, hz, ar)
     diag[0] = res
-    diag[1] = _norm(eps1)
+    diag[1] = norm_vec(eps1)
     diag[2] = float(rank_Q)
     diag[3] = hz * sQ[0]
     return eps1

@@ -50,22 +50,18 @@ from dataclasses import dataclass
 from typing import Any, ClassVar
 
 from flexarm._jit import njit
-from flexarm._linalg import Arena, pinv_abs_a, take, take1
+from flexarm._linalg import Arena, matmul_a, norm_vec, pinv_abs_a, residual_norm, take
 from flexarm._types import FloatArray
 from flexarm.exceptions import InvalidConfig
 from flexarm.model import ArmModel
 from flexarm.strategies.base import Layout, StepArrays, Strategy, check_positive, register
-from flexarm.strategies.damped import (
-    DLS_MU,
-    check_dls,
-    dls_solve,
-    task_residual,
-)
+from flexarm.strategies.damped import DLS_MU, check_dls, dls_solve
 from flexarm.strategies.diagnostics import EPS1_NORM, NORM_Q, RANK_Q, RESIDUAL, Diagnostic
 from flexarm.strategies.paper import (
-    DEFAULT_HORIZON,
     _check_xi,
-    vibration_task,
+    least_velocity_into,
+    velocity_horizon,
+    vibration_task_of,
 )
 
 #: Default threshold and largest damping of the damped first level [sqrt(kg) m] (module
@@ -89,23 +85,14 @@ def task_priority_kernel(
     params :data:`PRIORITY`; diag: the
     residual |A eps1 - b|, |eps1|, rank and spectral norm of Q = h N (I - A^+ A) [s], mu.
     """
-    dd = st.dd
     N = st.N
-    qdd_p = st.qdd_p
-    Ms = st.Ms
-    f = st.f
-    qd_base = st.qd_base
-    qd_gain = st.qd_gain
     nq = model.n_q
     nf = model.n_f
-    xi_c = params[_P.xi_c : _P.xi_c + nf]
-    A, b, _, _ = vibration_task(model.K, model.C, xi_c, dd, N, qdd_p, Ms, f, ar)
+    A, b, _, _ = vibration_task_of(model, st, params[_P.xi_c : _P.xi_c + nf], ar)
     eps_v, _, mu2, rank, _, V = dls_solve(
         A, b, params[_P.atol], params[_P.sigma0], params[_P.mu_max], ar
     )
-    hz = params[_P.horizon]
-    if not math.isfinite(hz):
-        hz = qd_gain if math.isfinite(qd_gain) else DEFAULT_HORIZON
+    hz = velocity_horizon(params[_P.horizon], st.qd_gain)
     free = take(ar, nq, nq)  # I - A^+ A = I - sum_{s_k > atol} v_k v_k^T
     for i in range(nq):
         for j in range(nq):
@@ -113,34 +100,11 @@ def task_priority_kernel(
             for k in range(rank):
                 acc -= V[i, k] * V[j, k]
             free[i, j] = acc
-    Pi = take(ar, nq, nq)  # N (I - A^+ A) = Q / h
-    for i in range(nq):
-        for j in range(nq):
-            acc = 0.0
-            for k in range(nq):
-                acc += N[i, k] * free[k, j]
-            Pi[i, j] = acc
+    Pi = matmul_a(N, free, ar)  # N (I - A^+ A) = Q / h
     Pi_pinv, rank_Q, sQ = pinv_abs_a(Pi, params[_P.q_tol], 0.0, ar)
-    H = take1(ar, nq)
-    for i in range(nq):
-        acc = qdd_p[i]
-        for j in range(nq):
-            acc += N[i, j] * eps_v[j]
-        H[i] = qd_base[i] + hz * acc
-    z = take1(ar, nq)
-    for i in range(nq):
-        for j in range(nq):
-            z[i] -= Pi_pinv[i, j] * H[j] / hz
-    eps1 = take1(ar, nq)
-    n2 = 0.0
-    for i in range(nq):
-        acc = eps_v[i]
-        for j in range(nq):
-            acc += free[i, j] * z[j]
-        eps1[i] = acc
-        n2 += acc * acc
-    diag[0] = task_residual(A, b, eps1)
-    diag[1] = math.sqrt(n2)
+    eps1 = least_velocity_into(eps_v, free, Pi_pinv, N, st.qdd_p, st.qd_base, hz, ar)
+    diag[0] = residual_norm(A, b, eps1)
+    diag[1] = norm_vec(eps1)
     diag[2] = float(rank_Q)
     diag[3] = hz * sQ[0] if sQ.shape[0] > 0 else 0.0
     diag[4] = math.sqrt(mu2)
