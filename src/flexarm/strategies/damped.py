@@ -36,12 +36,12 @@ from dataclasses import dataclass
 from typing import Any, ClassVar
 
 from flexarm._jit import njit
-from flexarm._linalg import Arena, svd_a, take1
+from flexarm._linalg import Arena, norm_vec, residual_norm, svd_a, take1
 from flexarm._types import FloatArray
 from flexarm.model import ArmModel
 from flexarm.strategies.base import Layout, StepArrays, Strategy, check_positive, register
 from flexarm.strategies.diagnostics import EPS1_NORM, RESIDUAL, Diagnostic
-from flexarm.strategies.paper import _check_xi, vibration_task
+from flexarm.strategies.paper import _check_xi, vibration_task_of
 
 #: The damping of the damped least squares, per step (0 while the task is well conditioned).
 DLS_MU = Diagnostic("dls_mu", "kg^0.5 m", "damping mu of the damped least squares (0: none)")
@@ -99,18 +99,6 @@ def dls_solve(
     return x, s_min, mu2, rank, s, V
 
 
-@njit
-def task_residual(A: FloatArray, b: FloatArray, x: FloatArray) -> float:
-    """``|A x - b|``."""
-    res = 0.0
-    for i in range(A.shape[0]):
-        r = -b[i]
-        for j in range(A.shape[1]):
-            r += A[i, j] * x[j]
-        res += r * r
-    return math.sqrt(res)
-
-
 #: The parameters of ``damped_vibration``: A's cut-off, the coupling below which the damping
 #: starts, the largest damping and the selected damping per mode.
 DAMPED = Layout("atol", "sigma0", "mu_max", ("xi_c", "n_f"))
@@ -125,22 +113,13 @@ def damped_vibration_kernel(
 
     diag: the residual |A eps1 - b| [sqrt(kg) m/s^2], |eps1| [rad/s^2], mu [sqrt(kg) m].
     """
-    dd = st.dd
-    N = st.N
-    qdd_p = st.qdd_p
-    Ms = st.Ms
-    f = st.f
     nf = model.n_f
-    xi_c = params[_D.xi_c : _D.xi_c + nf]
-    A, b, _, _ = vibration_task(model.K, model.C, xi_c, dd, N, qdd_p, Ms, f, ar)
+    A, b, _, _ = vibration_task_of(model, st, params[_D.xi_c : _D.xi_c + nf], ar)
     eps, _, mu2, _, _, _ = dls_solve(
         A, b, params[_D.atol], params[_D.sigma0], params[_D.mu_max], ar
     )
-    n2 = 0.0
-    for j in range(eps.shape[0]):
-        n2 += eps[j] * eps[j]
-    diag[0] = task_residual(A, b, eps)
-    diag[1] = math.sqrt(n2)
+    diag[0] = residual_norm(A, b, eps)
+    diag[1] = norm_vec(eps)
     diag[2] = math.sqrt(mu2)
     return eps
 

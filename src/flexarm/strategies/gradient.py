@@ -53,14 +53,14 @@ from dataclasses import dataclass
 from typing import Any, ClassVar
 
 from flexarm._jit import njit
-from flexarm._linalg import Arena, take1
+from flexarm._linalg import Arena, gram_2xn, norm_vec, residual_norm, take1
 from flexarm._types import FloatArray
 from flexarm.exceptions import InvalidConfig
 from flexarm.model import ArmModel
 from flexarm.strategies.base import Layout, StepArrays, Strategy, check_positive, register
-from flexarm.strategies.damped import DEFAULT_SIGMA0, dls_solve, task_residual
+from flexarm.strategies.damped import DEFAULT_SIGMA0, dls_solve
 from flexarm.strategies.diagnostics import EPS1_NORM, RESIDUAL, Diagnostic
-from flexarm.strategies.paper import _check_xi, vibration_task
+from flexarm.strategies.paper import _check_xi, vibration_task_of
 
 #: The null-space share of the manipulability gradient, per step.
 GRAD_NORM = Diagnostic(
@@ -83,13 +83,7 @@ def manipulability_gradient_into(J: FloatArray, grad: FloatArray) -> float:
     gradient is 0 where ``det(J J^T) <= 0`` (a kinematic singularity).
     """
     n = J.shape[1]
-    a = 0.0
-    b = 0.0
-    c = 0.0
-    for j in range(n):
-        a += J[0, j] * J[0, j]
-        b += J[0, j] * J[1, j]
-        c += J[1, j] * J[1, j]
+    a, b, c = gram_2xn(J)
     det = a * c - b * b
     if not det > 0.0:
         for k in range(n):
@@ -149,14 +143,8 @@ def manipulability_gradient_kernel(
     params: FloatArray, model: ArmModel, st: StepArrays, diag: FloatArray, ar: Arena
 ) -> FloatArray:
     """``eps1 = k grad_q w - c q'``; params :data:`GRADIENT`; diag |eps1|, |N grad w|."""
-    J = st.J
-    N = st.N
-    qd = st.qd
-    eps, gnull = _gradient_step(J, N, qd, params[_G.gain], params[_G.damping], ar)
-    n2 = 0.0
-    for i in range(eps.shape[0]):
-        n2 += eps[i] * eps[i]
-    diag[0] = math.sqrt(n2)
+    eps, gnull = _gradient_step(st.J, st.N, st.qd, params[_G.gain], params[_G.damping], ar)
+    diag[0] = norm_vec(eps)
     diag[1] = gnull
     return eps
 
@@ -170,18 +158,10 @@ def switching_kernel(
     params :data:`SWITCHING`; diag: the residual |A eps1 - b|,
     |eps1|, the blend factor beta.
     """
-    qd = st.qd
-    J = st.J
-    dd = st.dd
-    N = st.N
-    qdd_p = st.qdd_p
-    Ms = st.Ms
-    f = st.f
     nq = model.n_q
     nf = model.n_f
     sigma0 = params[_S.sigma0]
-    xi_c = params[_S.xi_c : _S.xi_c + nf]
-    A, b, _, _ = vibration_task(model.K, model.C, xi_c, dd, N, qdd_p, Ms, f, ar)
+    A, b, _, _ = vibration_task_of(model, st, params[_S.xi_c : _S.xi_c + nf], ar)
     eps_v, s_c, _, _, _, _ = dls_solve(A, b, params[_S.atol], sigma0, 0.0, ar)
     lo = sigma0 * (1.0 - params[_S.band])
     x = (s_c - lo) / (sigma0 - lo)
@@ -189,17 +169,14 @@ def switching_kernel(
     beta = x * x * (3.0 - 2.0 * x)
     eps1 = take1(ar, nq)
     if beta < 1.0:
-        eps_g, _ = _gradient_step(J, N, qd, params[_S.gain], params[_S.damping], ar)
+        eps_g, _ = _gradient_step(st.J, st.N, st.qd, params[_S.gain], params[_S.damping], ar)
         for i in range(nq):
             eps1[i] = beta * eps_v[i] + (1.0 - beta) * eps_g[i]
     else:
         for i in range(nq):
             eps1[i] = eps_v[i]
-    n2 = 0.0
-    for i in range(nq):
-        n2 += eps1[i] * eps1[i]
-    diag[0] = task_residual(A, b, eps1)
-    diag[1] = math.sqrt(n2)
+    diag[0] = residual_norm(A, b, eps1)
+    diag[1] = norm_vec(eps1)
     diag[2] = beta
     return eps1
 

@@ -34,18 +34,25 @@ solved by Cholesky in the compiled kernel (``w`` standing for ``w_task`` during 
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
 from flexarm._jit import njit
-from flexarm._linalg import Arena, cho_solve_into, cholesky_into, take, take1
+from flexarm._linalg import (
+    Arena,
+    cho_solve_into,
+    cholesky_into,
+    norm_vec,
+    residual_norm,
+    take,
+    take1,
+)
 from flexarm._types import FloatArray
 from flexarm.modal import tip_gains_a
 from flexarm.model import ArmModel
 from flexarm.strategies.base import COMMON, Layout, StepArrays, Strategy, check_positive, register
 from flexarm.strategies.diagnostics import EPS1_NORM, RESIDUAL, Diagnostic
-from flexarm.strategies.paper import _check_xi, vibration_task
+from flexarm.strategies.paper import _check_xi, vibration_task_of
 
 
 @njit
@@ -82,24 +89,17 @@ def weighted_kernel(
     motion end, a slot every strategy has).
     diag: the residual |A eps - b| [sqrt(kg) m/s^2] and |eps| [rad/s^2].
     """
-    t = st.t
     qd = st.qd
-    dd = st.dd
     N = st.N
-    qdd_p = st.qdd_p
-    Ms = st.Ms
-    f = st.f
-    Apv = st.Apv
     nq = model.n_q
     nf = model.n_f
     w = params[_W.w]
     lam = params[_W.lam]
     tau = params[_W.tau]
-    if t <= params[COMMON.motion_end]:  # during the commanded motion
+    if st.t <= params[COMMON.motion_end]:  # during the commanded motion
         w = params[_W.w_task]
-    xi_c = params[_W.xi_c : _W.xi_c + nf]
-    A, b, omega, P = vibration_task(model.K, model.C, xi_c, dd, N, qdd_p, Ms, f, ar)
-    W = tip_mode_weights(model, Apv, omega, P, ar)
+    A, b, omega, P = vibration_task_of(model, st, params[_W.xi_c : _W.xi_c + nf], ar)
+    W = tip_mode_weights(model, st.Apv, omega, P, ar)
     L2 = 0.0
     for i in range(model.n_links):
         L2 += model.L[i]
@@ -123,17 +123,8 @@ def weighted_kernel(
     cholesky_into(H, Lc)
     eps = take1(ar, nq)
     cho_solve_into(Lc, g, eps)
-    res = 0.0
-    for k in range(nf):
-        r = -b[k]
-        for j in range(nq):
-            r += A[k, j] * eps[j]
-        res += r * r
-    n2 = 0.0
-    for j in range(nq):
-        n2 += eps[j] * eps[j]
-    diag[0] = math.sqrt(res)
-    diag[1] = math.sqrt(n2)
+    diag[0] = residual_norm(A, b, eps)
+    diag[1] = norm_vec(eps)
     return eps
 
 
