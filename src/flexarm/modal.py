@@ -21,7 +21,7 @@ import math
 import numpy as np
 
 from flexarm._jit import njit
-from flexarm._linalg import Arena, gen_eigh_a, no_arena, svd_a, sym_eigh_a, take, take1
+from flexarm._linalg import Arena, gen_eigh_a, matmul_a, no_arena, svd_a, sym_eigh_a, take, take1
 from flexarm._types import FloatArray
 from flexarm.dynamics import dynamics
 from flexarm.exceptions import SimulationError
@@ -119,14 +119,7 @@ def task_matrix_a(
             for a in range(nf):
                 acc += P[a, i] * Ms[nq + a, j]
             PtG[i, j] = acc
-    A = take(ar, nf, nq)
-    for i in range(nf):
-        for j in range(nq):
-            acc = 0.0
-            for k in range(nq):
-                acc += PtG[i, k] * N[k, j]
-            A[i, j] = acc
-    return PtG, A
+    return PtG, matmul_a(PtG, N, ar)
 
 
 @njit(inline="always")
