@@ -30,8 +30,10 @@ from flexarm._linalg import (
     arena,
     cho_solve_into,
     cholesky_into,
+    copy_into,
     null_projector_into,
     pinv_2xn_into,
+    row_dot,
 )
 from flexarm._types import FloatArray
 from flexarm.dynamics import Workspace, dynamics_into, workspace
@@ -156,10 +158,7 @@ def command(
         x = forward(model, q)
         J = jacobian(model, q)
         for r in range(2):
-            xd = 0.0
-            for j in range(q.shape[0]):
-                xd += J[r, j] * qd[j]
-            out[r] += kd * (xd_d[r] - xd) + kp * (x_d[r] - x[r])
+            out[r] += kd * (xd_d[r] - row_dot(J, r, qd)) + kp * (x_d[r] - x[r])
 
 
 @njit(inline="always")
@@ -390,6 +389,32 @@ def check_state(
     if big > qd_max:
         return 2, j, big
     return 0, -1, 0.0
+
+
+@njit(inline="always")
+def accept_state(
+    q: FloatArray,
+    qd: FloatArray,
+    d: FloatArray,
+    dd: FloatArray,
+    qd_max: float,
+    q_row: FloatArray,
+    qd_row: FloatArray,
+    d_row: FloatArray,
+    dd_row: FloatArray,
+) -> tuple[int, int, float]:
+    """:func:`check_state` of a step's new state, copied into the next rows if it passes.
+
+    Returns:
+        :func:`check_state`'s ``(code, joint, speed)``; the rows are written only for code 0.
+    """
+    stop, joint, speed = check_state(q, qd, d, dd, qd_max)
+    if stop == 0:
+        copy_into(q_row, q)
+        copy_into(qd_row, qd)
+        copy_into(d_row, d)
+        copy_into(dd_row, dd)
+    return stop, joint, speed
 
 
 def step_context(

@@ -22,6 +22,7 @@ from flexarm.model import ArmModel
 from flexarm.schemes.base import Outcome, RunInputs, States
 from flexarm.step import (
     Work,
+    accept_state,
     check_state,
     evaluate,
     evaluate_python,
@@ -167,14 +168,12 @@ def loop(inputs: RunInputs, states: States, n0: int, n1: int) -> tuple[int, int,
         else:
             q1, qd1 = joint_update(q_prev, q, work.qdd, dt, work)
         d1, dd1 = newmark(model, work, work.qdd, d, dd, work.ddd, dt)
-        stop, joint, speed = check_state(q1, qd1, d1, dd1, qd_max)
+        stop, joint, speed = accept_state(
+            q1, qd1, d1, dd1, qd_max, Q[n + 1], QD[n + 1], D[n + 1], DD[n + 1]
+        )
         if stop != 0:
             result = (stop, n + 1, joint, speed)
             break
-        copy_into(Q[n + 1], q1)
-        copy_into(QD[n + 1], qd1)
-        copy_into(D[n + 1], d1)
-        copy_into(DD[n + 1], dd1)
     keep_alive(owner, arm)
     return result
 

@@ -19,6 +19,7 @@ from flexarm.model import ArmModel
 from flexarm.schemes.base import Outcome, RunInputs, States
 from flexarm.step import (
     Work,
+    accept_state,
     check_state,
     evaluate,
     evaluate_python,
@@ -79,6 +80,33 @@ def stage(
     return work.qdd.copy(), work.ddd.copy(), work.xdd.copy()
 
 
+#: What every stage of a run shares: ``(model, task, prescribed, code, params, kp, kd, work,
+#: diag)`` (the arguments of :func:`stage` that do not change from stage to stage).
+StageRun = tuple[ArmModel, TaskArrays, bool, int, FloatArray, float, float, Work, FloatArray]
+#: A state or its slopes: ``(q, q', phi, phi')`` or ``(q', q'', phi', phi'')``.
+Quad = tuple[FloatArray, FloatArray, FloatArray, FloatArray]
+
+
+@njit(inline="always")
+def substage(
+    run: StageRun, t: float, lo: float, hi: float, y: Quad, h: float, k: Quad
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """A later RK4 stage: :func:`stage` at ``t + h`` and the state ``y + h k``.
+
+    Returns:
+        ``(qd_s, dd_s, qdd_s, ddd_s)``: the stage's rates and accelerations.
+    """
+    m, ta, pre, code, par, kp, kd, work, dg = run
+    q, qd, d, dd = y
+    vq, aq, vd, ad = k
+    q_s = q + h * vq
+    qd_s = qd + h * aq
+    d_s = d + h * vd
+    dd_s = dd + h * ad
+    a, b, _ = stage(m, ta, pre, code, par, t + h, lo, hi, q_s, qd_s, d_s, dd_s, kp, kd, work, dg)
+    return qd_s, dd_s, a, b
+
+
 @njit
 def loop(inputs: RunInputs, states: States, n0: int, n1: int) -> tuple[int, int, int, float]:
     """Rows ``n0 .. n1 - 1`` of an RK4 run (same contract as :func:`flexarm.schemes.paper.loop`)."""
@@ -97,6 +125,7 @@ def loop(inputs: RunInputs, states: States, n0: int, n1: int) -> tuple[int, int,
         (owner, arm, inputs.task, inputs.params, scratch_owner)
     )
     time, Q, QD, QDD, D, DD, XDD, DIAG = borrow(states)
+    run = (model, task, prescribed, code, params, kp, kd, work, scratch)
     h2 = 0.5 * dt
     result = (0, n1, -1, 0.0)
     for n in range(n0, n1):
@@ -115,84 +144,20 @@ def loop(inputs: RunInputs, states: States, n0: int, n1: int) -> tuple[int, int,
         if n == n_steps:
             result = (0, n + 1, -1, 0.0)
             break
-        q2 = q + h2 * qd
-        qd2 = qd + h2 * a1
-        d2 = d + h2 * dd
-        dd2 = dd + h2 * b1
-        a2, b2, _ = stage(
-            model,
-            task,
-            prescribed,
-            code,
-            params,
-            t + h2,
-            lo,
-            hi,
-            q2,
-            qd2,
-            d2,
-            dd2,
-            kp,
-            kd,
-            work,
-            scratch,
-        )
-        q3 = q + h2 * qd2
-        qd3 = qd + h2 * a2
-        d3 = d + h2 * dd2
-        dd3 = dd + h2 * b2
-        a3, b3, _ = stage(
-            model,
-            task,
-            prescribed,
-            code,
-            params,
-            t + h2,
-            lo,
-            hi,
-            q3,
-            qd3,
-            d3,
-            dd3,
-            kp,
-            kd,
-            work,
-            scratch,
-        )
-        q4 = q + dt * qd3
-        qd4 = qd + dt * a3
-        d4 = d + dt * dd3
-        dd4 = dd + dt * b3
-        a4, b4, _ = stage(
-            model,
-            task,
-            prescribed,
-            code,
-            params,
-            t + dt,
-            lo,
-            hi,
-            q4,
-            qd4,
-            d4,
-            dd4,
-            kp,
-            kd,
-            work,
-            scratch,
-        )
+        y = (q, qd, d, dd)
+        qd2, dd2, a2, b2 = substage(run, t, lo, hi, y, h2, (qd, a1, dd, b1))
+        qd3, dd3, a3, b3 = substage(run, t, lo, hi, y, h2, (qd2, a2, dd2, b2))
+        qd4, dd4, a4, b4 = substage(run, t, lo, hi, y, dt, (qd3, a3, dd3, b3))
         q1 = rk4_sum(q, qd, qd2, qd3, qd4, dt)
         qd1 = rk4_sum(qd, a1, a2, a3, a4, dt)
         d1 = rk4_sum(d, dd, dd2, dd3, dd4, dt)
         dd1 = rk4_sum(dd, b1, b2, b3, b4, dt)
-        stop, joint, speed = check_state(q1, qd1, d1, dd1, qd_max)
+        stop, joint, speed = accept_state(
+            q1, qd1, d1, dd1, qd_max, Q[n + 1], QD[n + 1], D[n + 1], DD[n + 1]
+        )
         if stop != 0:
             result = (stop, n + 1, joint, speed)
             break
-        copy_into(Q[n + 1], q1)
-        copy_into(QD[n + 1], qd1)
-        copy_into(D[n + 1], d1)
-        copy_into(DD[n + 1], dd1)
     keep_alive(owner, arm, scratch_owner)
     return result
 
