@@ -32,7 +32,7 @@ import numpy as np
 
 from flexarm._aot import entry
 from flexarm._jit import borrow, keep_alive, njit
-from flexarm._linalg import no_arena, rank_of, singular_values_2xn, svd_a
+from flexarm._linalg import matvec_into, no_arena, rank_and_norm_a, singular_values_2xn
 from flexarm._types import FloatArray
 from flexarm.kinematics import chain_into, forward_into, jacobian_into
 from flexarm.modal import (
@@ -100,11 +100,7 @@ def _kinematics(
         d = D_[r]
         forward_into(arm, q, x_nom_[r])
         jacobian_into(arm, q, J)
-        for c in range(2):
-            acc = 0.0
-            for j in range(q.shape[0]):
-                acc += J[c, j] * qd[j]
-            xd_nom_[r, c] = acc
+        matvec_into(J, qd, xd_nom_[r])
         for i in range(nq):
             psi[i] = q[i]
         for a in range(n - nq):
@@ -116,11 +112,7 @@ def _kinematics(
         if prescribed:
             forward_into(arm, xs, x_des_[r])
             jacobian_into(arm, xs, J)
-            for c in range(2):
-                acc = 0.0
-                for j in range(xs.shape[0]):
-                    acc += J[c, j] * vs[j]
-                xd_des_[r, c] = acc
+            matvec_into(J, vs, xd_des_[r])
         else:
             for c in range(2):
                 x_des_[r, c] = xs[c]
@@ -242,14 +234,9 @@ def _modal(
             eta_[r, i] = e[i]
             etad_[r, i] = ed[i]
         PtG, A = task_matrix_a(P, Ms, N, ar)
-        # rank_abs and norm2 of A from one SVD (each took its own)
-        if A.shape[0] == 0 or A.shape[1] == 0:
-            rank_A_[r] = 0
-            norm_A_[r] = 0.0
-        else:
-            s = svd_a(A, ar)[1]
-            rank_A_[r] = rank_of(s, A_ATOL, 0.0)
-            norm_A_[r] = s[0]
+        rank, norm = rank_and_norm_a(A, A_ATOL, 0.0, ar)
+        rank_A_[r] = rank
+        norm_A_[r] = norm
         coupling_[r] = coupling_index_a(PtG, N, ar)
     keep_alive(owner, model, Q, QD, D, DD, omega, eta, etad, rank_A, norm_A, coupling)
 
