@@ -111,14 +111,7 @@ def task_matrix_a(
         ``(PtG, A)``, both (n_F, n_R) [kg^0.5 m], from the arena.
     """
     nq = N.shape[0]
-    nf = P.shape[0]
-    PtG = take(ar, nf, nq)
-    for i in range(nf):
-        for j in range(nq):
-            acc = 0.0
-            for a in range(nf):
-                acc += P[a, i] * Ms[nq + a, j]
-            PtG[i, j] = acc
+    PtG = matmul_a(P.T, Ms[nq:, :nq], ar)
     return PtG, matmul_a(PtG, N, ar)
 
 
