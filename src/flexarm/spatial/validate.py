@@ -674,7 +674,7 @@ def plot_spatial(comparison: SpatialComparison, path: str | Path, dpi: int = 90)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Print the comparison (and the mode and linearity checks); save the figure.
+    """Print the comparison, the mode convergence and the half-rate check; save the figure.
 
     ``python -m flexarm.spatial.validate [--figure PATH] [--n-bend N]``.
     """
@@ -698,19 +698,14 @@ def main(argv: Sequence[str] | None = None) -> int:
             f"{1e3 * row['v_free_amplitude']:.5f} mm; w peak {1e3 * row['w_peak']:.5f} mm, "
             f"free {1e3 * row['w_free_amplitude']:.5f} mm"
         )
-    half = case.scaled(0.5)
-    fh = prescribed_response(half.arm(args.n_bend), half.motion(), half.t_end, half.dt)
-    eh = exudyn_response(half, DEFAULT_SETTINGS.refined()).at(fh.time)
-    full_e = c.exudyn_refined or c.exudyn
-    print("\nlinearity (travels halved, deflections doubled, against the full run):")
-    for plane in PLANES:
-        for name, full, hs in (("flexarm", c.flexarm, fh), ("Exudyn", full_e, eh)):
-            m1 = _metrics(full, plane, case.motion_end)
-            m2 = _metrics(hs, plane, case.motion_end)
-            print(
-                f"  {plane} {name}: peak {_pct(_rel(2 * m2['peak'], m1['peak']))}, free "
-                f"amplitude {_pct(_rel(2 * m2['free_amplitude'], m1['free_amplitude']))}"
-            )
+    # the missing centrifugal stiffening grows with the joint rates squared: halve the travels
+    # (same timing, half the rates) and the errors it causes drop about four times
+    half = compare_spatial(case.scaled(0.5), args.n_bend, DEFAULT_SETTINGS.refined(), False)
+    print("\ntravels halved (rates halved), against Exudyn refined:")
+    for r in half.rows:
+        if r["metric"] != "frequency":
+            print(f"  {r['plane']} {r['metric']}: {1e3 * r['flexarm']:.5g} mm against "
+                  f"{1e3 * r['exudyn']:.5g} mm, error {_pct(r['rel_error'])}")  # fmt: skip
     if args.figure is not None:
         print(f"figure: {plot_spatial(c, args.figure)}")
     return 0
