@@ -142,6 +142,7 @@ class SpatialCase:
         durations: their motion times [s].
         t_end: simulated time [s].
         dt: output step [s].
+        tip_mass: a point mass at the beam's tip [kg] (0: none).
     """
 
     length: float = 1.0
@@ -154,6 +155,7 @@ class SpatialCase:
     durations: tuple[float, float] = (0.6, 0.53)
     t_end: float = 2.0
     dt: float = 1e-3
+    tip_mass: float = 0.0
 
     @property
     def area(self) -> float:
@@ -212,7 +214,7 @@ class SpatialCase:
                 couple with the bending to first order).
 
         Returns:
-            The arm, gravity off, no payload.
+            The arm, gravity off; the payload is the tip mass (a point at the deflected tip).
         """
         beam = Beam.clamped_free(
             self.length,
@@ -230,8 +232,16 @@ class SpatialCase:
             p0=np.zeros((2, 3)),
             bodies=(RigidBody(), RigidBody()),
             beams=(None, beam),
+            payload=RigidBody(mass=self.tip_mass),
             gravity=np.zeros(3),
         )
+
+
+#: The second case: a tip mass of about half the beam's, the travels halved, the motion times
+#: near 1.5 and 2.5 periods of the lowered first modes (about 2.4 Hz along z, 3.9 Hz along y).
+TIP_MASS_CASE = SpatialCase(
+    amplitudes=(0.2, 0.25), durations=(1.04, 0.65), t_end=3.0, tip_mass=0.05
+)
 
 
 @dataclass
@@ -429,6 +439,20 @@ def _exudyn_response(case: SpatialCase, settings: ExudynSettings) -> TipSeries:
                 physicsLength=le,
                 sectionData=sec,
                 visualization=ei.VObjectANCFBeam(show=False),
+            )
+        )
+    if case.tip_mass > 0.0:
+        # a point mass pinned (spherical joint) to the tip node
+        pnode = mbs.AddNode(ei.NodePoint(referenceCoordinates=[L, 0.0, 0.0]))
+        mbs.AddObject(ei.MassPoint(physicsMass=case.tip_mass, nodeNumber=pnode,
+                                   visualization=ei.VMassPoint(show=False)))  # fmt: skip
+        mbs.AddObject(
+            ei.SphericalJoint(
+                markerNumbers=[
+                    mbs.AddMarker(ei.MarkerNodePosition(nodeNumber=nodes[-1])),
+                    mbs.AddMarker(ei.MarkerNodePosition(nodeNumber=pnode)),
+                ],
+                visualization=ei.VSphericalJoint(show=False),
             )
         )
     m_body = mbs.AddMarker(ei.MarkerBodyRigid(bodyNumber=body, localPosition=[0.0, 0.0, 0.0]))
@@ -676,23 +700,29 @@ def plot_spatial(comparison: SpatialComparison, path: str | Path, dpi: int = 90)
 def main(argv: Sequence[str] | None = None) -> int:
     """Print the comparison, the mode convergence and the half-rate check; save the figure.
 
-    ``python -m flexarm.spatial.validate [--figure PATH] [--n-bend N]``.
+    ``python -m flexarm.spatial.validate [--figure PATH] [--n-bend N] [--tip-mass]
+    [--modes N ...] [--no-half]``.
     """
     import argparse
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0] if __doc__ else "")
     parser.add_argument("--figure", type=Path, default=None, help="save the figure here")
     parser.add_argument("--n-bend", type=int, default=4, help="flexarm's modes per plane")
+    parser.add_argument("--tip-mass", action="store_true", help="the tip-mass case instead")
+    parser.add_argument("--modes", type=int, nargs="*", default=[1, 2, 3, 4, 5],
+                        help="modes per plane of the mode study")  # fmt: skip
+    parser.add_argument("--no-half", action="store_true", help="skip the half-rate check")
     args = parser.parse_args(argv)
-    case = SpatialCase()
+    case = TIP_MASS_CASE if args.tip_mass else SpatialCase()
     f_y, f_z = case.frequencies()
-    print(f"first bending frequencies (Euler-Bernoulli): {f_y:.4f} Hz (y), {f_z:.4f} Hz (z)")
+    bare = " of the bare beam" if case.tip_mass else ""
+    print(f"first bending frequencies{bare} (Euler-Bernoulli): {f_y:.4f} Hz (y), {f_z:.4f} Hz (z)")
     c = compare_spatial(case, n_bend=args.n_bend)
     print(c.table())
     print(f"walls: flexarm {c.flexarm.wall:.1f} s, Exudyn {c.exudyn.wall:.1f} s, refined "
           f"{c.exudyn_refined.wall if c.exudyn_refined else math.nan:.1f} s")  # fmt: skip
     print("\nflexarm, modes per plane:")
-    for row in mode_convergence(case):
+    for row in mode_convergence(case, args.modes):
         print(
             f"  {row['n_bend']}: v peak {1e3 * row['v_peak']:.5f} mm, free "
             f"{1e3 * row['v_free_amplitude']:.5f} mm; w peak {1e3 * row['w_peak']:.5f} mm, "
@@ -700,9 +730,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         )
     # the missing centrifugal stiffening grows with the joint rates squared: halve the travels
     # (same timing, half the rates) and the errors it causes drop about four times
-    half = compare_spatial(case.scaled(0.5), args.n_bend, DEFAULT_SETTINGS.refined(), False)
-    print("\ntravels halved (rates halved), against Exudyn refined:")
-    for r in half.rows:
+    half = None
+    if not args.no_half:
+        half = compare_spatial(case.scaled(0.5), args.n_bend, DEFAULT_SETTINGS.refined(), False)
+        print("\ntravels halved (rates halved), against Exudyn refined:")
+    for r in half.rows if half is not None else []:
         if r["metric"] != "frequency":
             print(f"  {r['plane']} {r['metric']}: {1e3 * r['flexarm']:.5g} mm against "
                   f"{1e3 * r['exudyn']:.5g} mm, error {_pct(r['rel_error'])}")  # fmt: skip
