@@ -16,6 +16,7 @@ import pytest
 
 from flexarm.spatial.validate import (
     PLANES,
+    TIP_MASS_CASE,
     SpatialCase,
     compare_spatial,
     exudyn_response,
@@ -110,3 +111,13 @@ def test_spatial_targets(tmp_path: object) -> None:
     assert path.stat().st_size > 1000
     m = signal_metrics(c.flexarm.time, c.flexarm.v, c.case.motion_end)
     assert math.isfinite(m["frequency"])
+
+
+@pytest.mark.slow
+def test_spatial_targets_with_a_tip_mass() -> None:
+    """The targets with a tip mass of half the beam's (the payload path of the model)."""
+    c = compare_spatial(TIP_MASS_CASE, n_bend=4)
+    for plane in PLANES:
+        assert abs(c.row(plane, "peak")["rel_error"]) < 0.01, c.table()
+        assert abs(c.row(plane, "free_amplitude")["rel_error"]) < 0.02, c.table()
+        assert abs(c.row(plane, "frequency")["rel_error"]) < 0.01, c.table()
