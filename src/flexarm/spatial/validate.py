@@ -237,8 +237,8 @@ class SpatialCase:
         )
 
 
-#: The second case: a tip mass of about half the beam's, the travels halved, the motion times
-#: near 1.5 and 2.5 periods of the lowered first modes (about 2.4 Hz along z, 3.9 Hz along y).
+#: The second case: a tip mass of about half the beam's, the travels halved, each motion time
+#: about 2.5 periods of the lowered first mode it excites (2.42 Hz along z, 3.87 Hz along y).
 TIP_MASS_CASE = SpatialCase(
     amplitudes=(0.2, 0.25), durations=(1.04, 0.65), t_end=3.0, tip_mass=0.05
 )
