@@ -113,7 +113,7 @@ LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("outputs", ("outputs", "limits")),
     ("runner", ("runner",)),
     ("edges", ("metrics", "plotting", "report", "spatial.plotting")),
-    ("studies", ("studies", "studies.*", "spatial.run")),
+    ("studies", ("studies", "studies.*", "spatial.run", "spatial.validate")),
     ("cli", ("cli", "", "_compile")),
 )
 

@@ -81,6 +81,7 @@ def test_early_response_agrees_coarsely() -> None:
 
 
 @pytest.mark.slow
+@pytest.mark.long
 def test_mode_convergence() -> None:
     """flexarm's metrics settle with the number of clamped-free modes per plane.
 
@@ -94,6 +95,7 @@ def test_mode_convergence() -> None:
 
 
 @pytest.mark.slow
+@pytest.mark.long
 def test_spatial_targets(tmp_path: object) -> None:
     """The issue's targets in both planes: peak within 1 %, free amplitude within 2 %.
 
@@ -114,6 +116,7 @@ def test_spatial_targets(tmp_path: object) -> None:
 
 
 @pytest.mark.slow
+@pytest.mark.long
 def test_spatial_targets_with_a_tip_mass() -> None:
     """The targets with a tip mass of half the beam's (the payload path of the model)."""
     c = compare_spatial(TIP_MASS_CASE, n_bend=4)
