@@ -1818,8 +1818,8 @@ def spatial_run(
     with _friendly_errors():
         import numpy as np
 
-        from flexarm._io import atomic_write_text
         from flexarm.exceptions import InvalidConfig
+        from flexarm.metrics import save_summary
         from flexarm.spatial.run import nominal, simulate, spatial_trajectory
         from flexarm.spatial.tasks import SpatialLine
         from flexarm.spatial.urdf import import_spatial_urdf
@@ -1868,8 +1868,7 @@ def spatial_run(
         written = []
         for name, r in runs.items():
             stem = f"{urdf.stem}-{name}"
-            text = json.dumps(summaries[name], indent=2, default=float) + "\n"
-            written.append(atomic_write_text(out / f"{stem}.json", text))
+            written.append(save_summary(summaries[name], out / f"{stem}.json"))  # strict JSON
             traj = spatial_trajectory(r, rate, arm.joint_names)
             written.append(tr.save(traj, out / f"{stem}-trajectory{tr.FORMATS[format_]}", format_))
             if figures:
