@@ -57,6 +57,7 @@ from flexarm.studies.validate import (
     _rel,
     _require_exudyn,
     signal_metrics,
+    solve,
 )
 
 __all__ = [
@@ -495,19 +496,7 @@ def _exudyn_response(case: SpatialCase, settings: ExudynSettings) -> TipSeries:
     atol = settings.newton_atol
     ti.newton.absoluteTolerance = ATOL_PER_EA * EA if atol is None else atol
     ti.newton.useModifiedNewton = settings.modified_newton
-    ss.solutionSettings.writeSolutionToFile = False
-    ss.solutionSettings.sensorsWritePeriod = case.dt
-    ss.displayStatistics = False
-    ss.displayComputationTime = False
-    ss.linearSolverType = exu.LinearSolverType.EigenSparse
-    start = _time.perf_counter()
-    try:
-        ok = mbs.SolveDynamic(ss)
-    except Exception as error:  # Exudyn raises a plain exception when Newton fails
-        raise FlexarmError(f"Exudyn's solver failed: {error}") from None
-    wall = _time.perf_counter() - start
-    if ok is False:
-        raise FlexarmError("Exudyn's solver did not converge (SolveDynamic returned False)")
+    wall = solve(exu, mbs, ss, case.dt)
 
     def data(s: int) -> FloatArray:
         return np.asarray(mbs.GetSensorStoredData(s), dtype=float)

@@ -242,6 +242,32 @@ def _quiet_exudyn(fn: F) -> F:
     return cast(F, quiet)
 
 
+def solve(exu: Any, mbs: Any, ss: Any, write_dt: float) -> float:
+    """Run Exudyn's dynamic solver on ``mbs`` with the settings ``ss``.
+
+    Sensors are written every ``write_dt`` [s]; no files, no output, the sparse solver.
+
+    Returns:
+        The solver's wall time [s].
+
+    Raises:
+        FlexarmError: Newton failed or the solver did not converge.
+    """
+    ss.solutionSettings.writeSolutionToFile = False
+    ss.solutionSettings.sensorsWritePeriod = write_dt
+    ss.displayStatistics = False
+    ss.displayComputationTime = False
+    ss.linearSolverType = exu.LinearSolverType.EigenSparse
+    start = _time.perf_counter()
+    try:
+        ok = mbs.SolveDynamic(ss)
+    except Exception as error:  # Exudyn raises a plain exception when Newton fails
+        raise FlexarmError(f"Exudyn's solver failed: {error}") from None
+    if ok is False:
+        raise FlexarmError("Exudyn's solver did not converge (SolveDynamic returned False)")
+    return _time.perf_counter() - start
+
+
 @_quiet_exudyn
 def run_exudyn(
     config: Config,
@@ -492,19 +518,7 @@ def run_exudyn(
         atol = ATOL_PER_EA * max(ea, default=1.0)
     ti.newton.absoluteTolerance = atol
     ti.newton.useModifiedNewton = settings.modified_newton
-    ss.solutionSettings.writeSolutionToFile = False
-    ss.solutionSettings.sensorsWritePeriod = out_dt
-    ss.displayStatistics = False
-    ss.displayComputationTime = False
-    ss.linearSolverType = exu.LinearSolverType.EigenSparse
-    start = _time.perf_counter()
-    try:
-        ok = mbs.SolveDynamic(ss)
-    except Exception as error:  # Exudyn raises a plain exception when Newton fails
-        raise FlexarmError(f"Exudyn's solver failed: {error}") from None
-    wall = _time.perf_counter() - start
-    if ok is False:
-        raise FlexarmError("Exudyn's solver did not converge (SolveDynamic returned False)")
+    wall = solve(exu, mbs, ss, out_dt)
 
     ref = mbs.systemData.GetODE2Coordinates(configuration=exu.ConfigurationType.Reference)
     out_w: list[FloatArray] = []
@@ -1023,6 +1037,7 @@ __all__ = [
     "motion_of_config",
     "motion_of_samples",
     "run_exudyn",
+    "solve",
     "signal_metrics",
     "validate",
     "write",
