@@ -1651,20 +1651,11 @@ def import_urdf(
                     item,
                 )
             links[name] = int(modes) if modes else None
-        try:
-            g = tuple(float(v) for v in gravity.split(","))
-        except ValueError:
-            g = ()
-        if len(g) != 3 or not all(math.isfinite(v) for v in g):
-            raise InvalidConfig(
-                f"--gravity needs three finite numbers x,y,z [m/s^2], got {gravity!r}",
-                "gravity",
-                gravity,
-            )
+        g = _triple(gravity, "--gravity", "m/s^2")
         with warnings.catch_warnings():
             warnings.simplefilter("always", FlexarmWarning)
             warnings.showwarning = _warn_once()
-            cfg = read_urdf(urdf, links, tip, (g[0], g[1], g[2]))
+            cfg = read_urdf(urdf, links, tip, g)
         text = dumps(cfg)
         if out is None:
             sys.stdout.write(text)
@@ -1750,7 +1741,9 @@ def _triple(text: str, option: str, unit: str) -> tuple[float, float, float]:
         v = ()
     if len(v) != 3 or not all(math.isfinite(x) for x in v):
         raise InvalidConfig(
-            f"{option} needs three finite numbers x,y,z [{unit}], got {text!r}", option, text
+            f"{option} needs three finite numbers x,y,z [{unit}], got {text!r}",
+            option.removeprefix("--").replace("-", "_"),
+            text,
         )
     return v[0], v[1], v[2]
 

@@ -44,7 +44,7 @@ from numpy.typing import ArrayLike
 
 from flexarm._types import FloatArray
 from flexarm._validate import check_int, check_real
-from flexarm.beam import ModeSet, default_n_quad, quadrature
+from flexarm.beam import ModeSet, _readonly, default_n_quad, quadrature
 from flexarm.exceptions import InvalidConfig
 
 if TYPE_CHECKING:
@@ -58,12 +58,6 @@ _ORTHO_TOL = 1e-9
 #: Tolerance of the inertia checks (symmetric, positive semi-definite, triangle inequality),
 #: relative to the largest principal moment.
 _INERTIA_TOL = 1e-9
-
-
-def _readonly(a: ArrayLike) -> FloatArray:
-    arr = np.array(a, dtype=np.float64, copy=True, order="C")
-    arr.setflags(write=False)
-    return arr
 
 
 def _vector(name: str, value: ArrayLike, shape: tuple[int, ...]) -> FloatArray:
