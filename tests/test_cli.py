@@ -200,6 +200,7 @@ def test_unreachable_line_task_writes_nothing(tmp_path):
 # --------------------------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_run_writes_result_summary_and_figures(tmp_path):
     """`run` writes paper-<strategy>.nc/.csv/.json and PNG figures prefixed the same way."""
     out = tmp_path / "out"

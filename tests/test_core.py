@@ -205,6 +205,7 @@ def test_compiled_and_uncompiled_runs_agree(tmp_path):
 # --------------------------------------------------------------------------------------------
 # 2. the velocity horizon does not depend on the output step
 # --------------------------------------------------------------------------------------------
+@pytest.mark.slow
 def test_adaptive_vibration_mobility_does_not_depend_on_the_output_step():
     """Adaptive Case 3 on the five-joint arm: q at dt = 1 ms and 2 ms agree to 1e-8 rad."""
     five = example("five_joint.toml")

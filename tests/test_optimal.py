@@ -156,6 +156,7 @@ def rows(plan, greedy):
     )
 
 
+@pytest.mark.slow
 def test_optimal_residual_is_at_most_5_percent_of_the_pseudoinverse(residual_plan, greedy):
     """Peak joint speed bounded by the pseudo-inverse's, joints at rest at the end."""
     opt, pinv, wtd = rows(residual_plan, greedy)
@@ -165,6 +166,7 @@ def test_optimal_residual_is_at_most_5_percent_of_the_pseudoinverse(residual_pla
         assert opt[key] <= wtd[key], key
 
 
+@pytest.mark.slow
 def test_optimal_plan_meets_its_constraints(residual_plan, greedy):
     opt, pinv, wtd = rows(residual_plan, greedy)
     assert residual_plan.violation <= 1e-5
@@ -173,6 +175,7 @@ def test_optimal_plan_meets_its_constraints(residual_plan, greedy):
     assert opt["qd_final_deg_s"] < 0.01
 
 
+@pytest.mark.slow
 def test_optimal_nominal_tracking_is_the_greedy_runs(residual_plan, greedy):
     """The self-motion cannot move the nominal end-effector: its error is theirs (within 1 %)."""
     opt, pinv, wtd = rows(residual_plan, greedy)
@@ -180,6 +183,7 @@ def test_optimal_nominal_tracking_is_the_greedy_runs(residual_plan, greedy):
         assert opt["max_err_nominal_mm"] == pytest.approx(ref["max_err_nominal_mm"], rel=0.01)
 
 
+@pytest.mark.slow
 def test_optimal_plan_is_a_reproducible_planned_run(residual_plan):
     """The Result is a planned run of the plan's model file; the shooter measured the same."""
     from flexarm.config import dumps, loads
@@ -290,6 +294,7 @@ def test_optimal_with_two_redundant_joints_uses_the_null_space_basis():
     assert t.loc["optimal", "qd_after_1s_deg_s"] < 1.0
 
 
+@pytest.mark.slow
 def test_an_infeasible_bound_gives_an_infeasible_plan_never_a_solution(tmp_path):
     """Bound 30 deg/s with the joints at rest on the paper arm: no plan meets it.
 
@@ -349,6 +354,7 @@ def test_an_interrupted_optimisation_keeps_its_best_plan_so_far():
     assert feasible and plan.objective <= min(feasible) + 1e-12  # the best that meets the limits
 
 
+@pytest.mark.slow
 def test_a_residual_cap_is_a_constraint_of_every_objective():
     """rms with --max-residual 0.05: the plan keeps 5 % of the pseudo-inverse's locked residual
     (without the cap it left 0.12 mm of 0.975), or says it is infeasible."""
@@ -386,6 +392,7 @@ def test_an_infeasible_bound_suggests_the_tightest_bound_a_plan_met():
     assert again.feasible, again.violated
 
 
+@pytest.mark.slow
 def test_the_default_cap_is_one_percent_of_the_pseudoinverses_residual(residual_plan):
     from flexarm.studies.optimal import DEFAULT_MAX_RESIDUAL
 

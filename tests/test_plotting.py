@@ -479,6 +479,7 @@ def blowup(make_synthetic, synthetic_spec):
     return {"calm": calm, "blew up": wild}
 
 
+@pytest.mark.slow
 def test_side_by_side_columns_share_rows_and_zoom_past_a_blowup(blowup, cases):
     """A column per run; the joint-speed row zooms to the calm run and names the blow-up's
     speed; the stopped run ends with a red X; every row is one scale across the columns."""

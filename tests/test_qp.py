@@ -64,6 +64,7 @@ def limited():
     return _run(_cfg("qp", LIMITS)), _run(_cfg("pseudoinverse", LIMITS)), _cfg("qp", LIMITS)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "limits",
     [

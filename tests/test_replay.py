@@ -124,6 +124,7 @@ def test_closed_loop_follows_the_plan_where_open_loop_drifts():
     assert math.degrees(c["max_joint_error_rad"]) < 1e-3
 
 
+@pytest.mark.slow
 def test_closed_loop_holds_the_plan_on_a_plant_it_was_not_made_for():
     """The same plan on a plant with an unmodelled 50 g payload at the tip (a config with the
     same coordinates is a model mismatch): open loop 57.8 mm (3.3 deg) off, the 20 Hz servo
@@ -236,6 +237,7 @@ def test_a_result_without_the_states_or_its_model_is_refused(short, synthetic_re
 
 
 # ------------------------------------------------------------------------------- CLI, compare
+@pytest.mark.slow
 def test_replay_command_writes_its_files(short, tmp_path):
     src = short.save(tmp_path, "paper-short")["nc"]
     out = tmp_path / "replay"
@@ -267,6 +269,7 @@ def test_replay_command_reports_bad_options(short, tmp_path, args, needle):
     assert needle in res.output and "Traceback" not in res.output
 
 
+@pytest.mark.slow
 def test_compare_reports_the_replay_of_each_strategy():
     from flexarm.studies.compare import compare
 

@@ -79,6 +79,7 @@ def report(rep) -> str:
     return (rep[1] / "report.md").read_text()
 
 
+@pytest.mark.slow
 def test_reproduce_exits_cleanly(rep):
     """`reproduce` exits 0 without an exception and names its report."""
     result, out, _ = rep
@@ -87,6 +88,7 @@ def test_reproduce_exits_cleanly(rep):
     assert "report:" in result.stdout and "report.md" in result.stdout
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", EXPECTED_FILES)
 def test_reproduce_writes_every_file(rep, name):
     """Each expected output file exists and is not empty."""
@@ -95,6 +97,7 @@ def test_reproduce_writes_every_file(rep, name):
     assert path.stat().st_size > 0, f"{name} is empty"
 
 
+@pytest.mark.slow
 def test_reproduce_reports_the_number_of_files_it_wrote(rep):
     """The 'wrote N files' line counts exactly the files in the output directory."""
     result, out, _ = rep
@@ -104,6 +107,7 @@ def test_reproduce_reports_the_number_of_files_it_wrote(rep):
     assert int(m.group(1)) == len(on_disk), sorted(str(p.relative_to(out)) for p in on_disk)
 
 
+@pytest.mark.slow
 def test_reproduce_images_are_images(rep):
     """The PNGs and GIFs carry their formats' signatures."""
     figs = rep[1] / "figures"
@@ -113,6 +117,7 @@ def test_reproduce_images_are_images(rep):
         assert p.read_bytes()[:6] in (b"GIF87a", b"GIF89a"), p.name
 
 
+@pytest.mark.slow
 def test_reproduce_results_honour_t_end(rep):
     """--t-end shortens every case: the saved results end at 0.2 s and load back."""
     out = rep[1]
@@ -132,6 +137,7 @@ def test_reproduce_results_honour_t_end(rep):
         assert len(df) == res.time.size
 
 
+@pytest.mark.slow
 def test_reproduce_case_summaries(rep):
     """caseN.json and summary.json hold the documented groups for the paper's cases."""
     out = rep[1]
@@ -148,6 +154,7 @@ def test_reproduce_case_summaries(rep):
     assert set(CASE_LABELS) | {MATLAB_LABEL} <= set(allsum)
 
 
+@pytest.mark.slow
 def test_reproduce_sensitivity_csv(rep):
     """sensitivity.csv has one row per swept value: 5 xi_c, 3 dt, 3 damping ratios."""
     df = pd.read_csv(rep[1] / "sensitivity.csv")
@@ -155,6 +162,7 @@ def test_reproduce_sensitivity_csv(rep):
     assert {"status", "peak_qd_deg_s", "max_ee_vibration_mm"} <= set(df.columns)
 
 
+@pytest.mark.slow
 def test_report_images_exist(rep, report):
     """Every image report.md references exists next to it, including both GIFs."""
     refs = re.findall(r"!\[[^\]]*\]\(([^)\s]+)\)", report)
@@ -176,6 +184,7 @@ def _section(report: str, heading: str) -> str:
     return m.group(1)
 
 
+@pytest.mark.slow
 def test_study_figures_sit_in_their_sections_with_their_numbers(rep, report):
     """The MATLAB-pinv figure is in the Q = 0 section, the five-joint one in its section, each
     followed by a sentence whose numbers are the runs' own (summary.json, the five-joint CSV)."""
@@ -201,6 +210,7 @@ def test_study_figures_sit_in_their_sections_with_their_numbers(rep, report):
     assert f"eps2 {verb} the RMS norm of q' from {rv:.1f} to {rm:.1f} deg/s" in five
 
 
+@pytest.mark.slow
 def test_report_metrics_table_has_paper_column(report):
     """The headline table has a 'paper' column and one full row per paper case."""
     lines = report.splitlines()
@@ -221,6 +231,7 @@ def test_report_metrics_table_has_paper_column(report):
     assert row.rstrip().endswith("| - |") and "†" not in row and "| completed |" in row
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "heading",
     [
@@ -237,6 +248,7 @@ def test_report_sections(report, heading):
     assert m.group(1).strip()
 
 
+@pytest.mark.slow
 def test_report_tables_are_well_formed(report):
     """Every Markdown table in report.md has as many cells per row as its header."""
     blocks: list[list[str]] = []
@@ -296,6 +308,7 @@ def test_sensitivity_figure_marks_diverged_runs():
     assert sensitivity_figure([rows[-1]]) is None  # no xi_c study
 
 
+@pytest.mark.slow
 def test_progress_bars_show_each_case(rep):
     """The rich progress output on stderr names every run, finished at 100 %."""
     result = rep[0]
@@ -315,6 +328,7 @@ def test_progress_bars_show_each_case(rep):
         assert any(label in ln and "100.0 %" in ln for ln in err.splitlines()), label
 
 
+@pytest.mark.slow
 def test_progress_bars_follow_the_job(rep):
     """The bars come in the order of the work: runs, results, sweep, figures, GIFs; the runs
     of the sweep that equal a paper case are marked as reused, not simulated again."""
@@ -338,6 +352,7 @@ def test_progress_bars_follow_the_job(rep):
         assert any(label in ln and "100.0 %" in ln for ln in err.splitlines()), label
 
 
+@pytest.mark.slow
 def test_reused_sweep_rows_equal_the_paper_cases(rep):
     """The sweep's rows at the file's own xi_c, dt and damping hold the paper cases' numbers."""
     out = rep[1]
@@ -449,6 +464,7 @@ def _verdict(text: str) -> str:
     return "\n".join(lines[3:end])
 
 
+@pytest.mark.slow
 def test_the_report_opens_with_the_verdict(report):
     """Runs shorter than the motion: the claims' table, and no recommendation without residuals."""
     v = _verdict(report)
@@ -481,6 +497,7 @@ def test_the_verdict_on_the_whole_paper_run(tmp_path):
     assert "[30 values]" in text  # the plan's coefficients, not 30 numbers in a cell
 
 
+@pytest.mark.slow
 def test_the_report_claims_no_more_than_its_numbers(report):
     """No overclaim, no flag or None leaking as code (a new user's reading)."""
     for phrase in ("exactly such a difference", "can only come from", "eps2_ineffective =",
