@@ -173,7 +173,8 @@ class ReplayResult:
         q_plan, q: planned and replayed joint angles, (T, n_R) [rad].
         qd_plan, qd: planned and replayed joint rates, (T, n_R) [rad/s].
         phi_plan, phi: planned and replayed flexural coordinates, (T, n_F) [m].
-        x_plan, x: planned and replayed actual (deformed) end-effector, (T, 2) [m].
+        x_plan, x: planned and replayed actual (deformed) end-effector, (T, 2) for a planar
+            arm, (T, 3) for a spatial one [m].
         tau_plan: the run's torques of eq. (10), (T, n_R) [N m].
         tau: the torque commanded to the plant at the samples (saturated), (T, n_R) [N m].
         saturated: where the command was cut at a bound, (T, n_R).
@@ -273,7 +274,8 @@ class ReplayResult:
 
         nq = self.q.shape[1]
         nf = self.phi.shape[1]
-        TJ, TF, TX = ("time", "joint"), ("time", "flex"), ("time", "xy")
+        axes = "xyz"[: self.x.shape[1]]
+        TJ, TF, TX = ("time", "joint"), ("time", "flex"), ("time", axes)
         spec: dict[str, tuple[tuple[str, ...], Any, str, str]] = {
             "q_plan": (TJ, self.q_plan, "rad", "planned joint angle"),
             "q": (TJ, self.q, "rad", "replayed joint angle"),
@@ -310,7 +312,7 @@ class ReplayResult:
             "time": ("time", self.time, {"units": "s", "long_name": "time"}),
             "joint": ("joint", np.arange(1, nq + 1)),
             "flex": ("flex", np.arange(1, nf + 1)),
-            "xy": ("xy", np.array(["x", "y"])),
+            axes: (axes, np.array(list(axes))),
         }
         return xr.Dataset(data, coords=coords, attrs=attrs)
 
@@ -328,7 +330,7 @@ class ReplayResult:
         ):
             for j in range(nq):
                 cols[f"{name.format(j=j + 1)}_{unit}"] = arr[:, j]
-        for c, xy in enumerate("xy"):
+        for c, xy in enumerate("xyz"[: self.x.shape[1]]):
             cols[f"{xy}_plan_m"] = self.x_plan[:, c]
             cols[f"{xy}_m"] = self.x[:, c]
         cols["ee_error_m"] = self.ee_error
@@ -430,7 +432,7 @@ class Reference(NamedTuple):
     qd: FloatArray  #: (P, n_R) [rad/s]
 
 
-def _reference_series(
+def reference_series(
     reference: Reference, nq: int, t0: float, t1: float, closed_loop: bool
 ) -> tuple[FloatArray, FloatArray]:
     """Check a reference against the run (joints, span, finite) and stack its series."""
@@ -599,6 +601,156 @@ class Piecewise:
         return self.parts[k]
 
 
+class Plant(NamedTuple):
+    """The full coupled plant (4) a replay integrates, whatever model the arm has."""
+
+    n_q: int  #: joints
+    n_f: int  #: flexural coordinates
+    #: ``dynamics(psi, psid, M, h, g)`` fills ``M, h, g`` of eq. (4) at a state
+    dynamics: Callable[[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray], None]
+    tip: Callable[[FloatArray], FloatArray]  #: the actual end-effector at ``psi``
+    K: FloatArray  #: flexural stiffness, (n_F, n_F)
+    C: FloatArray  #: flexural damping, (n_F, n_F)
+    qd_max: float  #: the joint speed at which the replay stops [rad/s]
+    dt: float  #: the run's step [s]: the first step of each piece
+
+
+def integrate(
+    plant: Plant, time: FloatArray, y0: FloatArray, interp: Piecewise, edges: list[float],
+    closed_loop: bool, gains: Gains, tau_max: FloatArray | None, rtol: float, atol: float,
+    method: str, progress: Progress | None,
+) -> tuple[str, str, FloatArray, FloatArray, FloatArray, BoolArray]:  # fmt: skip
+    """Integrate ``M psi'' + h + C delta' + K delta = [tau; 0] + g`` under the command.
+
+    The command is the interpolated reference (``interp``: the torques, and in closed loop
+    the joint references after them), plus the servo in closed loop, saturated at
+    ``tau_max``; :func:`replay` gives the rules.  The state starts at ``y0 =
+    [q; delta; q'; delta']`` at ``time[0]`` and is sampled at ``time``.
+
+    Returns:
+        ``(status, message, Y, x, tau, saturated)``: the states (T, 2n) up to where the replay
+        stopped, the actual end-effector (T, d), the commanded torque and where it was cut.
+    """
+    import scipy.integrate
+    from scipy.linalg.lapack import dposv
+
+    nq, nf = plant.n_q, plant.n_f
+    n = nq + nf
+    rows = time.shape[0]
+    t0, t1 = float(time[0]), float(time[-1])
+    kp, kd = gains.kp, gains.kd
+    KC = np.zeros((nf, 2 * n))  # K delta + C delta' = KC @ [q; delta; q'; delta']
+    KC[:, nq:n] = plant.K
+    KC[:, n + nq :] = plant.C
+    M = np.zeros((n, n))
+    h = np.zeros(n)
+    g = np.zeros(n)
+    dynamics = plant.dynamics
+    qd_max = float(plant.qd_max)
+    current: list[_Poly] = [interp.piece(0)]
+    shown = [0.0]
+    span = max(t1 - t0, 1e-300)
+
+    def command(t: float, psi: FloatArray, psid: FloatArray) -> FloatArray:
+        """The torque commanded at a state (``M`` must hold the state's mass matrix)."""
+        s = current[0](t)
+        tau = s[:nq]
+        if closed_loop:
+            e = kp * (s[nq : 2 * nq] - psi[:nq]) + kd * (s[2 * nq :] - psid[:nq])
+            tau = tau + M[:nq, :nq] @ e
+        if tau_max is not None:
+            tau = np.clip(tau, -tau_max, tau_max)
+        return tau
+
+    def rhs(t: float, y: FloatArray) -> FloatArray:
+        y = np.ascontiguousarray(y, dtype=float)
+        if not np.all(np.isfinite(y)):
+            # a trial step the integrator will reject (its error is not finite): not a
+            # singular mass matrix
+            return np.full(2 * n, np.nan)
+        psi, psid = y[:n], y[n:]
+        dynamics(psi, psid, M, h, g)
+        b = g - h
+        b[:nq] += command(t, psi, psid)
+        if nf:
+            b[nq:] -= KC @ y
+        if progress is not None and t - shown[0] > 0.01 * span:
+            shown[0] = t
+            progress(min(1.0, (t - t0) / span))
+        _, acc, info = dposv(M, b)  # M is symmetric positive definite
+        if info != 0:
+            raise np.linalg.LinAlgError(f"mass matrix not positive definite (dposv {info})")
+        return np.concatenate((psid, acc))
+
+    def too_fast(t: float, y: FloatArray) -> float:
+        return qd_max - float(np.max(np.abs(y[n : n + nq])))
+
+    too_fast.terminal = True  # type: ignore[attr-defined]
+
+    # each piece starts with a step of the run's own dt (at most): scipy's guess from the
+    # state's derivatives overshot the stiff flexural modes at a piece's start
+    first = float(plant.dt)
+    Y = np.full((rows, 2 * n), np.nan)
+    Y[0] = y0
+    status, message = "completed", ""
+    filled = 1
+    y = Y[0].copy()
+    for k, (a, b) in enumerate(zip(edges[:-1], edges[1:], strict=True)):
+        current[0] = interp.piece(k)
+        sel = np.flatnonzero((time > a) & (time <= b))  # the state is continuous at b
+        at_b = bool(sel.size) and float(time[sel[-1]]) == b
+        t_eval = time[sel] if at_b else np.concatenate((time[sel], [b]))
+        try:
+            sol = scipy.integrate.solve_ivp(
+                rhs, (a, b), y, method=method, t_eval=t_eval, rtol=rtol, atol=atol,
+                events=too_fast, first_step=min(first, b - a),
+            )  # fmt: skip
+        except np.linalg.LinAlgError:  # a finite state whose mass matrix is not definite
+            status = "diverged"
+            message = (
+                f"the mass matrix is not positive definite after t = {float(time[filled - 1]):.6g}"
+                " s (the replayed state left the model's range)"
+            )
+            break
+        got = np.asarray(sol.y.T, dtype=float)
+        finite = np.all(np.isfinite(got), axis=1)
+        good = got.shape[0] if finite.all() else int(np.argmin(finite))
+        m = min(sel.size, good)
+        Y[sel[:m]] = got[:m]
+        if m:
+            filled = int(sel[m - 1]) + 1
+        if sol.status == 1:
+            te = float(sol.t_events[0][0]) if len(sol.t_events[0]) else float(sol.t[-1])
+            status = "diverged"
+            message = (
+                f"a joint speed exceeds qd_max = {math.degrees(qd_max):.6g} deg/s at t = {te:.6g} s"
+            )
+            break
+        if sol.status != 0 or got.shape[0] < t_eval.size or not finite.all():
+            t_fail = float(sol.t[-1]) if sol.t.size else a
+            status = "diverged"
+            message = f"the integration failed at t = {t_fail:.6g} s: {sol.message}"
+            break
+        y = got[-1].copy()
+    if progress is not None:
+        progress(1.0)
+    T = filled
+    Yv = Y[:T]
+    x = np.array([plant.tip(np.ascontiguousarray(Yv[r, :n])) for r in range(T)])
+    tau_cmd = np.zeros((T, nq))
+    sat = np.zeros((T, nq), dtype=bool)
+    for r in range(T):
+        k = max(0, int(np.searchsorted(edges, time[r], side="right")) - 1)
+        current[0] = interp.piece(min(k, len(edges) - 2))
+        psi = np.ascontiguousarray(Yv[r, :n])
+        psid = np.ascontiguousarray(Yv[r, n:])
+        dynamics(psi, psid, M, h, g)
+        tau_cmd[r] = command(float(time[r]), psi, psid)
+        if tau_max is not None:
+            sat[r] = np.abs(tau_cmd[r]) >= tau_max * (1 - 1e-12)
+    return status, message, Yv, x, tau_cmd, sat
+
+
 # --------------------------------------------------------------------------------------------
 # the replay
 # --------------------------------------------------------------------------------------------
@@ -655,9 +807,6 @@ def replay(
             not match the result.
         SimulationError: the result lacks the states (or torques) a replay needs.
     """
-    import scipy.integrate
-    from scipy.linalg.lapack import dposv
-
     from flexarm.dynamics import dynamics_into, workspace
     from flexarm.kinematics import tip_position
     from flexarm.model import build_cached
@@ -730,121 +879,25 @@ def replay(
         ref_time = time
         ref_series = np.hstack((tau_all, q_plan, qd_plan)) if closed_loop else tau_all
     else:
-        ref_time, ref_series = _reference_series(reference, nq, t0, t1, closed_loop)
+        ref_time, ref_series = reference_series(reference, nq, t0, t1, closed_loop)
     edges = task_edges(built, cfg, t0, t1, ref_time, "replay", stacklevel=3)
-    interp = Piecewise(ref_time, ref_series, edges, interpolation)
-    kp, kd = gains.kp, gains.kd
-    KC = np.zeros((nf, 2 * n))  # K delta + C delta' = KC @ [q; delta; q'; delta']
-    KC[:, nq:n] = np.asarray(model.K, dtype=float)
-    KC[:, n + nq :] = np.asarray(model.C, dtype=float)
-    M = np.zeros((n, n))
-    h = np.zeros(n)
-    g = np.zeros(n)
     ws = workspace(model)
-    qd_max = float(cfg.simulation.qd_max)
-    current: list[_Poly] = [interp.piece(0)]
-    shown = [0.0]
-    span = max(t1 - t0, 1e-300)
 
-    def command(t: float, psi: FloatArray, psid: FloatArray) -> FloatArray:
-        """The torque commanded at a state (``M`` must hold the state's mass matrix)."""
-        s = current[0](t)
-        tau = s[:nq]
-        if closed_loop:
-            e = kp * (s[nq : 2 * nq] - psi[:nq]) + kd * (s[2 * nq :] - psid[:nq])
-            tau = tau + M[:nq, :nq] @ e
-        if tau_max is not None:
-            tau = np.clip(tau, -tau_max, tau_max)
-        return tau
-
-    def rhs(t: float, y: FloatArray) -> FloatArray:
-        y = np.ascontiguousarray(y, dtype=float)
-        if not np.all(np.isfinite(y)):
-            # a trial step the integrator will reject (its error is not finite): not a
-            # singular mass matrix
-            return np.full(2 * n, np.nan)
-        psi, psid = y[:n], y[n:]
+    def dynamics(psi: FloatArray, psid: FloatArray, M: FloatArray, h: FloatArray,
+                 g: FloatArray) -> None:  # fmt: skip
         dynamics_into(model, psi, psid, M, h, g, ws)
-        b = g - h
-        b[:nq] += command(t, psi, psid)
-        if nf:
-            b[nq:] -= KC @ y
-        if progress is not None and t - shown[0] > 0.01 * span:
-            shown[0] = t
-            progress(min(1.0, (t - t0) / span))
-        _, acc, info = dposv(M, b)  # M is symmetric positive definite
-        if info != 0:
-            raise np.linalg.LinAlgError(f"mass matrix not positive definite (dposv {info})")
-        return np.concatenate((psid, acc))
 
-    def too_fast(t: float, y: FloatArray) -> float:
-        return qd_max - float(np.max(np.abs(y[n : n + nq])))
-
-    too_fast.terminal = True  # type: ignore[attr-defined]
-
-    # each piece starts with a step of the run's own dt (at most): scipy's guess from the
-    # state's derivatives overshot the stiff flexural modes at a piece's start
-    first = float(cfg.simulation.dt)
-    Y = np.full((rows, 2 * n), np.nan)
-    Y[0] = np.concatenate((q_plan[0], phi_plan[0], qd_plan[0], phid_plan[0]))
-    status, message = "completed", ""
-    filled = 1
-    y = Y[0].copy()
-    for k, (a, b) in enumerate(zip(edges[:-1], edges[1:], strict=True)):
-        current[0] = interp.piece(k)
-        sel = np.flatnonzero((time > a) & (time <= b))  # the state is continuous at b
-        at_b = bool(sel.size) and float(time[sel[-1]]) == b
-        t_eval = time[sel] if at_b else np.concatenate((time[sel], [b]))
-        try:
-            sol = scipy.integrate.solve_ivp(
-                rhs, (a, b), y, method=method, t_eval=t_eval, rtol=rtol, atol=atol,
-                events=too_fast, first_step=min(first, b - a),
-            )  # fmt: skip
-        except np.linalg.LinAlgError:  # a finite state whose mass matrix is not definite
-            status = "diverged"
-            message = (
-                f"the mass matrix is not positive definite after t = {float(time[filled - 1]):.6g}"
-                " s (the replayed state left the model's range)"
-            )
-            break
-        got = np.asarray(sol.y.T, dtype=float)
-        finite = np.all(np.isfinite(got), axis=1)
-        good = got.shape[0] if finite.all() else int(np.argmin(finite))
-        m = min(sel.size, good)
-        Y[sel[:m]] = got[:m]
-        if m:
-            filled = int(sel[m - 1]) + 1
-        if sol.status == 1:
-            te = float(sol.t_events[0][0]) if len(sol.t_events[0]) else float(sol.t[-1])
-            status = "diverged"
-            message = (
-                f"a joint speed exceeds qd_max = {math.degrees(qd_max):.6g} deg/s at t = {te:.6g} s"
-            )
-            break
-        if sol.status != 0 or got.shape[0] < t_eval.size or not finite.all():
-            t_fail = float(sol.t[-1]) if sol.t.size else a
-            status = "diverged"
-            message = f"the integration failed at t = {t_fail:.6g} s: {sol.message}"
-            break
-        y = got[-1].copy()
-    if progress is not None:
-        progress(1.0)
-    T = filled
-    Yv = Y[:T]
+    plant = Plant(nq, nf, dynamics, lambda psi: tip_position(model, psi),
+                  np.asarray(model.K, dtype=float), np.asarray(model.C, dtype=float),
+                  float(cfg.simulation.qd_max), float(cfg.simulation.dt))  # fmt: skip
+    y0 = np.concatenate((q_plan[0], phi_plan[0], qd_plan[0], phid_plan[0]))
+    status, message, Yv, x, tau_cmd, sat = integrate(
+        plant, time, y0, Piecewise(ref_time, ref_series, edges, interpolation), edges,
+        closed_loop, gains, tau_max, rtol, atol, method, progress,
+    )  # fmt: skip
+    T = Yv.shape[0]
     q, phi, qd = Yv[:, :nq], Yv[:, nq:n], Yv[:, n : n + nq]
-    x = np.array([tip_position(model, np.ascontiguousarray(Yv[r, :n])) for r in range(T)])
     x_plan = _plan_tip(result, model, q_plan, phi_plan, T, tip_position)
-    tau_cmd = np.zeros((T, nq))
-    sat = np.zeros((T, nq), dtype=bool)
-    for r in range(T):
-        k = max(0, int(np.searchsorted(edges, time[r], side="right")) - 1)
-        current[0] = interp.piece(min(k, len(edges) - 2))
-        psi = np.ascontiguousarray(Yv[r, :n])
-        psid = np.ascontiguousarray(Yv[r, n:])
-        dynamics_into(model, psi, psid, M, h, g, ws)
-        tau_cmd[r] = command(float(time[r]), psi, psid)
-        if tau_max is not None:
-            sat[r] = np.abs(tau_cmd[r]) >= tau_max * (1 - 1e-12)
     return ReplayResult(
         name=result.name,
         closed_loop=bool(closed_loop),
@@ -981,6 +1034,7 @@ __all__ = [
     "INTERPOLATIONS",
     "Gains",
     "Piecewise",
+    "Plant",
     "Reference",
     "ReplayResult",
     "both",
@@ -988,7 +1042,9 @@ __all__ = [
     "config_of",
     "figure",
     "finite_states",
+    "integrate",
     "plan_torques",
+    "reference_series",
     "replay",
     "summary_rows",
     "task_edges",
