@@ -113,7 +113,7 @@ LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("outputs", ("outputs", "limits")),
     ("runner", ("runner",)),
     ("edges", ("metrics", "plotting", "report", "spatial.plotting")),
-    ("studies", ("studies", "studies.*", "spatial.run", "spatial.validate")),
+    ("studies", ("studies", "studies.*", "spatial.run", "spatial.replay", "spatial.validate")),
     ("cli", ("cli", "", "_compile")),
 )
 

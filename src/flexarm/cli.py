@@ -1444,7 +1444,8 @@ def validate(
 @app.command(short_help="The run's torques on the full plant.")
 def replay(
     source: Annotated[
-        Path, typer.Argument(help="a result (.nc) or a model file (TOML), run first")
+        Path,
+        typer.Argument(help="a result (.nc), a model file (TOML, run first) or a spatial-run .nc"),
     ],
     closed_loop: Annotated[
         bool,
@@ -1513,41 +1514,46 @@ def replay(
         with warnings.catch_warnings():
             warnings.simplefilter("always", FlexarmWarning)
             warnings.showwarning = _warn_once()
-            from flexarm.studies.validate import load_run
+            from flexarm.spatial.replay import is_spatial_run
 
-            cfg, res, _, _ = load_run(source, list(set_ or []))
-            reference = None
-            if trajectory is not None:
-                from flexarm.studies import trajectory as tr
+            if source.suffix == ".nc" and is_spatial_run(source):
+                one = _spatial_replayer(source, trajectory, gains, bounds, interpolation, set_)
+            else:
+                from flexarm.studies.validate import load_run
 
-                traj = tr.read(trajectory)
-                if traj.joint_names != cfg.arm.joint_names:
-                    raise InvalidConfig(
-                        f"{trajectory}: joints {list(traj.joint_names)}, the model file's "
-                        f"{list(cfg.arm.joint_names)}",
-                        "trajectory",
-                        str(trajectory),
+                cfg, res, _, _ = load_run(source, list(set_ or []))
+                reference = None
+                if trajectory is not None:
+                    from flexarm.studies import trajectory as tr
+
+                    traj = tr.read(trajectory)
+                    if traj.joint_names != cfg.arm.joint_names:
+                        raise InvalidConfig(
+                            f"{trajectory}: joints {list(traj.joint_names)}, the model file's "
+                            f"{list(cfg.arm.joint_names)}",
+                            "trajectory",
+                            str(trajectory),
+                        )
+                    reference = traj.reference(cfg.arm.joint_offsets)
+                    reference = reference._replace(time=traj.time + float(res.time[0]))
+
+                def one(loop: bool, bar: Any) -> Any:
+                    return run_replay(
+                        res,
+                        cfg,
+                        closed_loop=loop,
+                        gains=gains,
+                        limits=bounds,
+                        interpolation=interpolation,
+                        progress=bar,
+                        reference=reference,
                     )
-                reference = traj.reference(cfg.arm.joint_offsets)
-                reference = reference._replace(time=traj.time + float(res.time[0]))
-            loops = [False, True] if closed_loop else [False]
+
             replays = []
             with _progress() as factory:
-                for loop in loops:
-                    label = f"{source.stem}: {'closed' if loop else 'open'} loop"
-                    bar = factory(label)
-                    replays.append(
-                        run_replay(
-                            res,
-                            cfg,
-                            closed_loop=loop,
-                            gains=gains,
-                            limits=bounds,
-                            interpolation=interpolation,
-                            progress=bar,
-                            reference=reference,
-                        )
-                    )
+                for loop in [False, True] if closed_loop else [False]:
+                    bar = factory(f"{source.stem}: {'closed' if loop else 'open'} loop")
+                    replays.append(one(loop, bar))
                     if replays[-1].status != "completed":
                         getattr(bar, "stopped", lambda _: None)(replays[-1].status)
         stem = f"{source.stem}-replay"
@@ -1768,6 +1774,42 @@ def _spatial_flexible(items: list[str]) -> dict[str, tuple[int, int] | int | Non
     return out
 
 
+def _spatial_replayer(
+    source: Path, trajectory: Path | None, gains: Any, bounds: Any, interpolation: str,
+    set_: list[str] | None,
+) -> Callable[[bool, Any], Any]:  # fmt: skip
+    """The replay of a saved spatial run (``flexarm spatial-run``), one loop at a time."""
+    from flexarm.exceptions import InvalidConfig
+    from flexarm.spatial.replay import load_run, replay
+
+    if set_:
+        raise InvalidConfig(
+            f"--set changes a model file; {source.name} is a spatial run (its arm is its URDF)",
+            "set",
+            list(set_),
+        )
+    arm, res, src = load_run(source)
+    reference = None
+    if trajectory is not None:
+        from flexarm.studies import trajectory as tr
+
+        traj = tr.read(trajectory)
+        if traj.joint_names != arm.joint_names:
+            raise InvalidConfig(
+                f"{trajectory}: joints {list(traj.joint_names)}, the arm's {list(arm.joint_names)}",
+                "trajectory",
+                str(trajectory),
+            )
+        reference = traj.reference()._replace(time=traj.time + float(res.time[0]))
+    limits = None if isinstance(bounds, str) else bounds  # a URDF run has no model file
+
+    def one(loop: bool, bar: Any) -> Any:
+        return replay(arm, res, reference, loop, gains, src.damping_ratio, None, interpolation,
+                      limits=limits, progress=bar)  # fmt: skip
+
+    return one
+
+
 @app.command("spatial-run", short_help="A URDF arm in 3-D: a line, vibration damped, exported.")
 def spatial_run(
     urdf: Annotated[Path, typer.Argument(help="the robot (URDF, with <flexarm:beam> links)")],
@@ -1813,6 +1855,7 @@ def spatial_run(
 
         from flexarm.exceptions import InvalidConfig
         from flexarm.metrics import save_summary
+        from flexarm.spatial.replay import Source, save_run
         from flexarm.spatial.run import nominal, simulate, spatial_trajectory
         from flexarm.spatial.tasks import SpatialLine
         from flexarm.spatial.urdf import import_spatial_urdf
@@ -1823,12 +1866,10 @@ def spatial_run(
                 f"--format {format_!r} unknown; valid: {', '.join(tr.FORMATS)}", "format", format_
             )
         _check_out(out)
-        arm = import_spatial_urdf(
-            urdf,
-            _spatial_flexible(list(flexible or [])),
-            tip,
-            _triple(gravity, "--gravity", "m/s^2"),
-        )
+        modes = _spatial_flexible(list(flexible or []))
+        g = _triple(gravity, "--gravity", "m/s^2")
+        arm = import_spatial_urdf(urdf, modes, tip, g)
+        source = Source.read(urdf, modes, tip, g, damping_ratio)
         if q0_deg is None:
             q0 = np.zeros(arm.n_q)
         else:
@@ -1862,6 +1903,7 @@ def spatial_run(
         for name, r in runs.items():
             stem = f"{urdf.stem}-{name}"
             written.append(save_summary(summaries[name], out / f"{stem}.json"))  # strict JSON
+            written.append(save_run(r, source, out / f"{stem}.nc"))  # flexarm replay reads it
             traj = spatial_trajectory(r, rate, arm.joint_names)
             written.append(tr.save(traj, out / f"{stem}-trajectory{tr.FORMATS[format_]}", format_))
             if figures:
@@ -1903,7 +1945,7 @@ def spatial_run(
             console.print(escape(line), soft_wrap=True)
         console.print(
             f"wrote {len(written)} files to {escape(str(out))} "
-            f"(summaries .json, trajectories at {rate:g} Hz, figures)",
+            f"(runs .nc, summaries .json, trajectories at {rate:g} Hz, figures)",
             soft_wrap=True,
         )
 

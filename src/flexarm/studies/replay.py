@@ -376,7 +376,11 @@ def config_of(result: Result, config: Config | None) -> Config:
     return loads(text, source=f"<{result.name}: config_toml>")
 
 
-def _tau_bounds(limits: Limits, config: Config, nq: int) -> FloatArray | None:
+def tau_bounds(limits: Limits, config: Config | None, nq: int) -> FloatArray | None:
+    """The torque bounds a replay saturates at, (n_R,) [N m], or None (see :func:`replay`).
+
+    ``"model"`` reads ``config``'s ``limits.tau_Nm`` (a spatial run has no model file: None).
+    """
     if isinstance(limits, str):
         if limits != "model":
             raise InvalidConfig(
@@ -384,8 +388,9 @@ def _tau_bounds(limits: Limits, config: Config, nq: int) -> FloatArray | None:
                 "limits",
                 limits,
             )
-        tau = config.limits.tau
-        return None if tau is None else np.asarray(config.limits.vectors(nq)["tau"], dtype=float)
+        if config is None or config.limits.tau is None:
+            return None
+        return np.asarray(config.limits.vectors(nq)["tau"], dtype=float)
     if limits is None:
         return None
     try:
@@ -871,7 +876,7 @@ def replay(
             FlexarmWarning,
             stacklevel=2,
         )
-    tau_max = _tau_bounds(limits, cfg, nq)
+    tau_max = tau_bounds(limits, cfg, nq)
     q_plan, qd_plan = states["q"], states["qd"]
     phi_plan, phid_plan = states["phi"], states["phid"]
     t0, t1 = float(time[0]), float(time[-1])
@@ -1004,7 +1009,8 @@ def figure(replays: Sequence[ReplayResult]) -> Figure:
             ax_path.plot(r.x[-1:, 0], r.x[-1:, 1], **mark)
             ax_err.plot(r.time[-1:], 1e3 * r.ee_error[-1:], **mark)
             ax_joint.plot(r.time[-1:], ej[-1:], **mark)
-    ax_path.set(xlabel="x [m]", ylabel="y [m]", title="end-effector path in the plane")
+    plane = "in the plane" if first.x.shape[1] == 2 else "seen from above (x-y)"
+    ax_path.set(xlabel="x [m]", ylabel="y [m]", title=f"end-effector path {plane}")
     ax_path.set_aspect("equal", adjustable="datalim")
     ax_path.legend(fontsize=8)
     ax_err.set(xlabel="time [s]", ylabel="deviation [mm]", title="end-effector deviation")
@@ -1049,4 +1055,5 @@ __all__ = [
     "summary_rows",
     "task_edges",
     "task_of",
+    "tau_bounds",
 ]
