@@ -24,7 +24,6 @@ error carried forward, plus the interpolation's between the trajectory's points.
 from __future__ import annotations
 
 import json
-import math
 import tempfile
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -257,11 +256,10 @@ def replay(
     from flexarm.spatial.dynamics import forward_kinematics, terms
     from flexarm.spatial.run import QD_MAX
     from flexarm.studies.replay import (
-        INTERPOLATIONS,
-        METHODS,
         Piecewise,
         Plant,
         integrate,
+        options,
         reference_series,
         tau_bounds,
     )
@@ -282,21 +280,7 @@ def replay(
             "arm",
             None,
         )
-    if interpolation not in INTERPOLATIONS:
-        raise InvalidConfig(
-            f"replay: interpolation {interpolation!r} unknown; valid: {', '.join(INTERPOLATIONS)}",
-            "interpolation",
-            interpolation,
-        )
-    for name, tol in (("rtol", rtol), ("atol", atol)):
-        if not (isinstance(tol, int | float) and math.isfinite(tol) and tol > 0):
-            raise InvalidConfig(f"replay: {name} must be a number > 0, got {tol!r}", name, tol)
-    method = method or ("LSODA" if closed_loop else "DOP853")
-    if method not in METHODS:
-        raise InvalidConfig(
-            f"replay: method {method!r} unknown; valid: {', '.join(METHODS)}", "method", method
-        )
-    gains = gains or Gains()
+    method, gains = options(interpolation, rtol, atol, method, closed_loop, gains)
     tau_max = None if limits is None else tau_bounds(limits, None, nq)
     if C is None:
         Cm = modal_damping(arm, damping_ratio)

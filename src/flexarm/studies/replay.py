@@ -606,6 +606,37 @@ class Piecewise:
         return self.parts[k]
 
 
+def options(
+    interpolation: str, rtol: float, atol: float, method: str | None, closed_loop: bool,
+    gains: Gains | None,
+) -> tuple[str, Gains]:  # fmt: skip
+    """Check a replay's options (:func:`replay`); the integrator and the servo to use."""
+    if interpolation not in INTERPOLATIONS:
+        raise InvalidConfig(
+            f"replay: interpolation {interpolation!r} unknown; valid: {', '.join(INTERPOLATIONS)}",
+            "interpolation",
+            interpolation,
+        )
+    for name, tol in (("rtol", rtol), ("atol", atol)):
+        if not (isinstance(tol, int | float) and math.isfinite(tol) and tol > 0):
+            raise InvalidConfig(f"replay: {name} must be a number > 0, got {tol!r}", name, tol)
+    if method is None:
+        method = "LSODA" if closed_loop else "DOP853"
+    elif method not in METHODS:
+        raise InvalidConfig(
+            f"replay: method {method!r} unknown; valid: {', '.join(METHODS)}", "method", method
+        )
+    if gains is None:
+        gains = Gains()
+    elif not isinstance(gains, Gains):
+        raise InvalidConfig(
+            f"replay: gains must be a flexarm.studies.replay.Gains, got {type(gains).__name__}",
+            "gains",
+            gains,
+        )
+    return method, gains
+
+
 class Plant(NamedTuple):
     """The full coupled plant (4) a replay integrates, whatever model the arm has."""
 
@@ -823,29 +854,7 @@ def replay(
             "result",
             type(result).__name__,
         )
-    if interpolation not in INTERPOLATIONS:
-        raise InvalidConfig(
-            f"replay: interpolation {interpolation!r} unknown; valid: {', '.join(INTERPOLATIONS)}",
-            "interpolation",
-            interpolation,
-        )
-    for name, tol in (("rtol", rtol), ("atol", atol)):
-        if not (isinstance(tol, int | float) and math.isfinite(tol) and tol > 0):
-            raise InvalidConfig(f"replay: {name} must be a number > 0, got {tol!r}", name, tol)
-    if method is None:
-        method = "LSODA" if closed_loop else "DOP853"
-    elif method not in METHODS:
-        raise InvalidConfig(
-            f"replay: method {method!r} unknown; valid: {', '.join(METHODS)}", "method", method
-        )
-    if gains is None:
-        gains = Gains()
-    elif not isinstance(gains, Gains):
-        raise InvalidConfig(
-            f"replay: gains must be a flexarm.studies.replay.Gains, got {type(gains).__name__}",
-            "gains",
-            gains,
-        )
+    method, gains = options(interpolation, rtol, atol, method, closed_loop, gains)
     cfg = config_of(result, config)
     built = build_cached(cfg.arm)
     model = built.model
@@ -1049,6 +1058,7 @@ __all__ = [
     "figure",
     "finite_states",
     "integrate",
+    "options",
     "plan_torques",
     "reference_series",
     "replay",
