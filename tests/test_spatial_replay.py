@@ -144,7 +144,8 @@ def test_the_exported_trajectory_replays_the_run(arm, run_1ms, open_1ms, tmp_pat
 
 @pytest.mark.slow
 def test_spatial_run_then_replay_from_the_command_line(tmp_path):
-    """spatial-run saves each run; replay reads it with its exported bag-free CSV."""
+    """spatial-run saves each run; replay reads it with its exported CSV; export-trajectory
+    samples it again at another rate."""
     from flexarm.cli import app
 
     cli = CliRunner()
@@ -168,3 +169,16 @@ def test_spatial_run_then_replay_from_the_command_line(tmp_path):
     bad = cli.invoke(app, ["replay", str(nc), "--set", "simulation.dt=1e-4", "--out", str(rp)])
     assert bad.exit_code != 0 and "--set changes a model file" in bad.output
     assert "Traceback" not in bad.output
+    # export-trajectory reads the saved run too, at another rate and format
+    from flexarm.studies.trajectory import read
+
+    yaml = tmp_path / "t250.yaml"
+    res = cli.invoke(app, ["export-trajectory", str(nc), "--rate", "250", "--format", "yaml",
+                           "--out", str(yaml)])  # fmt: skip
+    assert res.exit_code == 0, res.output
+    _, run, _ = load_run(nc)
+    traj = read(yaml)
+    assert traj.joint_names == tuple(f"joint{i}" for i in range(1, 8))
+    assert np.array_equal(traj.positions, run.q[::4]) and np.array_equal(traj.effort, run.tau[::4])
+    bad = cli.invoke(app, ["export-trajectory", str(nc), "--rate", "300", "--out", str(yaml)])
+    assert bad.exit_code != 0 and "rate_hz must divide" in bad.output

@@ -1682,7 +1682,8 @@ def import_urdf(
 @app.command("export-trajectory", short_help="A run as a controller's joint trajectory.")
 def export_trajectory(
     source: Annotated[
-        Path, typer.Argument(help="a result (.nc) or a model file (TOML), run first")
+        Path,
+        typer.Argument(help="a result (.nc), a model file (TOML, run first) or a spatial-run .nc"),
     ],
     rate: Annotated[float, typer.Option("--rate", help="the controller's rate [Hz]")] = 1000.0,
     format_: Annotated[
@@ -1722,10 +1723,15 @@ def export_trajectory(
         with warnings.catch_warnings():
             warnings.simplefilter("always", FlexarmWarning)
             warnings.showwarning = _warn_once()
-            from flexarm.studies.validate import load_run
+            from flexarm.spatial.replay import is_spatial_run
 
-            cfg, res, _, _ = load_run(source, list(set_ or []))
-            traj = tr.from_result(res, rate, cfg)
+            if source.suffix == ".nc" and is_spatial_run(source):
+                traj = _spatial_trajectory(source, rate, set_)
+            else:
+                from flexarm.studies.validate import load_run
+
+                cfg, res, _, _ = load_run(source, list(set_ or []))
+                traj = tr.from_result(res, rate, cfg)
         written = tr.save(traj, path, format_, topic)
         peak = np.max(np.abs(traj.effort), axis=0)
         console.print(
@@ -1774,13 +1780,10 @@ def _spatial_flexible(items: list[str]) -> dict[str, tuple[int, int] | int | Non
     return out
 
 
-def _spatial_replayer(
-    source: Path, trajectory: Path | None, gains: Any, bounds: Any, interpolation: str,
-    set_: list[str] | None,
-) -> Callable[[bool, Any], Any]:  # fmt: skip
-    """The replay of a saved spatial run (``flexarm spatial-run``), one loop at a time."""
+def _spatial_run(source: Path, set_: list[str] | None) -> Any:
+    """A run ``flexarm spatial-run`` saved: ``(arm, result, source)``; ``--set`` refused."""
     from flexarm.exceptions import InvalidConfig
-    from flexarm.spatial.replay import load_run, replay
+    from flexarm.spatial.replay import load_run
 
     if set_:
         raise InvalidConfig(
@@ -1788,7 +1791,26 @@ def _spatial_replayer(
             "set",
             list(set_),
         )
-    arm, res, src = load_run(source)
+    return load_run(source)
+
+
+def _spatial_trajectory(source: Path, rate: float, set_: list[str] | None) -> Any:
+    """The joint trajectory of a saved spatial run at ``rate`` (export-trajectory)."""
+    from flexarm.spatial.run import spatial_trajectory
+
+    arm, res, _ = _spatial_run(source, set_)
+    return spatial_trajectory(res, rate, arm.joint_names)
+
+
+def _spatial_replayer(
+    source: Path, trajectory: Path | None, gains: Any, bounds: Any, interpolation: str,
+    set_: list[str] | None,
+) -> Callable[[bool, Any], Any]:  # fmt: skip
+    """The replay of a saved spatial run (``flexarm spatial-run``), one loop at a time."""
+    from flexarm.exceptions import InvalidConfig
+    from flexarm.spatial.replay import replay
+
+    arm, res, src = _spatial_run(source, set_)
     reference = None
     if trajectory is not None:
         from flexarm.studies import trajectory as tr
