@@ -42,6 +42,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import ArrayLike
 
+from flexarm._jit import njit
 from flexarm._types import FloatArray
 from flexarm._validate import check_int, check_real
 from flexarm.beam import ModeSet, _readonly, default_n_quad, quadrature
@@ -101,11 +102,32 @@ def _inertia(name: str, value: ArrayLike) -> FloatArray:
     return _readonly(0.5 * (I + I.T))
 
 
+@njit(inline="always")
+def rotation_into(a: FloatArray, angle: float, out: FloatArray) -> None:
+    """``out = I + sin(angle) K + (1 - cos(angle)) K^2``, ``K = [a]x`` (Rodrigues' formula).
+
+    ``a`` a unit axis (3,), ``out`` (3, 3).
+    """
+    s = math.sin(angle)
+    c1 = 1.0 - math.cos(angle)
+    a0, a1, a2 = a[0], a[1], a[2]
+    # K K = a a^T - |a|^2 I, written out as the product of the two skew matrices
+    out[0, 0] = 1.0 + c1 * (-a2 * a2 - a1 * a1)
+    out[0, 1] = -s * a2 + c1 * (a1 * a0)
+    out[0, 2] = s * a1 + c1 * (a2 * a0)
+    out[1, 0] = s * a2 + c1 * (a0 * a1)
+    out[1, 1] = 1.0 + c1 * (-a2 * a2 - a0 * a0)
+    out[1, 2] = -s * a0 + c1 * (a2 * a1)
+    out[2, 0] = -s * a1 + c1 * (a0 * a2)
+    out[2, 1] = s * a0 + c1 * (a1 * a2)
+    out[2, 2] = 1.0 + c1 * (-a1 * a1 - a0 * a0)
+
+
 def rotation(axis: ArrayLike, angle: float) -> FloatArray:
     """Rotation matrix about a unit ``axis`` by ``angle`` [rad] (Rodrigues' formula), (3, 3)."""
-    a = np.asarray(axis, dtype=np.float64)
-    K = np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
-    return np.eye(3) + math.sin(angle) * K + (1.0 - math.cos(angle)) * (K @ K)
+    out = np.empty((3, 3))
+    rotation_into(np.asarray(axis, dtype=np.float64), float(angle), out)
+    return out
 
 
 @dataclass(frozen=True, eq=False)

@@ -58,7 +58,7 @@ from flexarm._types import FloatArray
 from flexarm._validate import check_real
 from flexarm.exceptions import InvalidConfig
 from flexarm.spatial.chain import SpatialArm
-from flexarm.spatial.dynamics import _recursion, forward_kinematics, terms
+from flexarm.spatial.dynamics import forward_kinematics, terms, tip_map
 from flexarm.spatial.tasks import SpatialTask, compile_spatial_task
 
 __all__ = [
@@ -187,8 +187,8 @@ def nominal(arm: SpatialArm, q: FloatArray, qd: FloatArray) -> tuple[FloatArray,
     psid = np.zeros(arm.n)
     psi[:nq] = q
     psid[:nq] = qd
-    tip = _recursion(arm, psi, psid, None)[2]
-    return tip.o.copy(), tip.Jv[:, :nq].copy(), tip.av.copy()
+    o, Jv, av = tip_map(arm, psi, psid)
+    return o, np.ascontiguousarray(Jv[:, :nq]), av
 
 
 def _pinv(J: FloatArray) -> FloatArray:
