@@ -3,7 +3,8 @@
 The first step of flexarm's spatial core (docs/spatial.md): a serial chain of revolute joints
 about arbitrary axes whose bodies may carry a uniform Euler-Bernoulli beam bending in two
 planes and twisting, with assumed modes; its mass matrix and bias forces by Kane's method with
-the beams integrated by Gauss quadrature.  Plain numpy (no compiled kernels yet).
+the beams integrated by Gauss quadrature, in one compiled kernel
+(:func:`flexarm.spatial.dynamics.recursion_into`).
 
 * :mod:`flexarm.spatial.chain`: :class:`~flexarm.spatial.chain.SpatialArm`,
   :class:`~flexarm.spatial.chain.Beam`, :func:`~flexarm.spatial.chain.from_planar`;

@@ -28,8 +28,15 @@ beams' strain energy ``1/2 int (EIz v''^2 + EIy w''^2 + GJ theta'^2)`` in the mo
 
 **Left out in this step** (docs/spatial.md): the axial foreshortening of the beams and with it
 the geometric (centrifugal) stiffening, the bending rotary inertia and shear of the sections
-(Euler-Bernoulli), damping, and a compiled kernel.  The model agrees with the planar one built
-with ``stiffening = false``.
+(Euler-Bernoulli) and damping.  The model agrees with the planar one built with
+``stiffening = false``.
+
+**Compiled.**  The arm is packed once into the arrays of :class:`SpatialModel`
+(:func:`spatial_model`), and one kernel, :func:`recursion_into`, runs the recursion with the
+frame held in a few small arrays updated in place, visiting only the columns of ``J_v``,
+``J_w`` that can be non-zero at a frame.  It fills ``M``, ``h``, ``g``, ``V``, the tip's
+position, ``J_v`` and ``a_v``, and optionally every body and distal frame.  The public
+functions below wrap it.
 """
 
 from __future__ import annotations

@@ -39,8 +39,13 @@ their own velocity horizon) and :func:`flexarm.schemes.rk4.rk4_sum`, the diverge
 :func:`~flexarm.spatial.chain.from_planar` with its task lifted to ``z = 0`` gives the planar
 ``rk4`` run (``tests/test_spatial_run.py``).
 
-Plain numpy around the compiled strategy kernels: a spatial evaluation costs milliseconds
-(the dynamics), the planar one microseconds.
+**Compiled.**  The evaluation (:func:`_evaluate_into`) and the RK4 loop (:func:`_rk4_rows`,
+run in chunks of rows so that ``progress`` is called between them) are kernels: the spatial
+recursion :func:`flexarm.spatial.dynamics.recursion_into`, the Jacobi pseudo-inverse
+:func:`flexarm._linalg.pinv_abs`, the strategy by its ``kernel_code``
+(:func:`flexarm.strategies.kernels.eps1_of`, the compiled planar loop's dispatch) and a
+Cholesky solve of eq. (8).  The deflected tip and the desired tip of every row come from the
+same loop.
 """
 
 from __future__ import annotations
@@ -54,12 +59,26 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
+from flexarm._jit import njit
+from flexarm._linalg import (
+    arena,
+    cho_solve_into,
+    cholesky_into,
+    matvec_into,
+    null_projector_into,
+    pinv_abs,
+)
 from flexarm._types import FloatArray
 from flexarm._validate import check_real
 from flexarm.exceptions import InvalidConfig
+from flexarm.schemes.rk4 import rk4_sum
 from flexarm.spatial.chain import SpatialArm
-from flexarm.spatial.dynamics import forward_kinematics, terms, tip_map
+from flexarm.spatial.dynamics import recursion_into, spatial_model, tip_map
 from flexarm.spatial.tasks import SpatialTask, compile_spatial_task
+from flexarm.step import ARENA_PER_SIZE, J_ATOL, check_state
+from flexarm.strategies.base import StepArrays
+from flexarm.strategies.kernels import eps1_of
+from flexarm.tasks.compiled import task_acc_into, task_eval
 
 __all__ = [
     "SPATIAL_STRATEGIES",
@@ -191,18 +210,6 @@ def nominal(arm: SpatialArm, q: FloatArray, qd: FloatArray) -> tuple[FloatArray,
     return o, np.ascontiguousarray(Jv[:, :nq]), av
 
 
-def _pinv(J: FloatArray) -> FloatArray:
-    """``J^+`` with the absolute singular-value floor :data:`flexarm.step.J_ATOL`."""
-    from flexarm.step import J_ATOL
-
-    U, s, Vt = np.linalg.svd(J, full_matrices=False)
-    inv = np.zeros_like(s)
-    keep = s > J_ATOL
-    inv[keep] = 1.0 / s[keep]
-    out: FloatArray = (Vt.T * inv) @ U.T
-    return out
-
-
 @dataclass(frozen=True)
 class _Setup:
     """What every evaluation of one run reads."""
@@ -229,51 +236,214 @@ class _Eval:
         self.qdd, self.ddd, self.xdd, self.tau, self.x_nom = qdd, ddd, xdd, tau, x_nom
 
 
-def _command(s: _Setup, t: float, lo: float, hi: float, q: FloatArray, qd: FloatArray,
-             xi: FloatArray, J: FloatArray) -> FloatArray:  # fmt: skip
-    """x''_c as :func:`flexarm.step.command` forms it (3,) [m/s^2]."""
-    from flexarm.tasks.compiled import task_acc_into, task_eval
+@njit
+def _workspace(n: int, nq: int) -> tuple[Any, ...]:
+    """The work arrays of :func:`_evaluate_into` (allocated once per run)."""
+    nf = n - nq
+    return (
+        np.zeros(n), np.zeros(n), np.zeros((n, n)), np.zeros(n), np.zeros(n), np.zeros(1),
+        np.zeros(3), np.zeros((3, n)), np.zeros(3), np.zeros((0, 4, 4)), np.zeros((3, nq)),
+        np.zeros((nq, nq)), np.zeros(nq), np.zeros(3), np.zeros(nf), np.zeros((nf, nf)),
+        np.zeros(nf), np.zeros((0, 0)), np.zeros(0), np.zeros(3), np.zeros(nq),
+        arena(ARENA_PER_SIZE * (n + 2) ** 2),
+    )  # fmt: skip
 
+
+@njit(inline="always")
+def _evaluate_into(P: Any, ta: Any, code: int, params: FloatArray, model: Any,
+                   C: FloatArray, Kf: FloatArray, apv: FloatArray, kp: float, kd: float,
+                   t: float, lo: float, hi: float, q: FloatArray,
+                   qd: FloatArray, d: FloatArray, dd: FloatArray, diag: FloatArray,
+                   wk: tuple[Any, ...], qdd: FloatArray, ddd: FloatArray, xdd: FloatArray,
+                   tau: FloatArray, x_nom: FloatArray) -> None:  # fmt: skip
+    """One evaluation (module docstring, steps 1-5) into preallocated outputs.
+
+    ``qdd``, ``ddd``, ``xdd``, ``tau``, ``x_nom``: ``q''``, ``delta''``, ``x''_c``, the torques
+    of eq. (10) and the nominal tip.
+
+    The nominal tip map from :func:`~flexarm.spatial.dynamics.recursion_into` at
+    ``delta = delta' = 0``; ``x''_c`` as :func:`flexarm.step.command` forms it; ``J^+`` with
+    the floor :data:`flexarm.step.J_ATOL` and ``N = I - J^+ J``; the terms of eq. (4); the
+    strategy's eps1 and the null-space damping (:func:`flexarm.strategies.kernels.eps1_of`,
+    the compiled loop's dispatch by ``code``); ``q''`` by eq. (3), ``delta''`` by
+    eq. (8) (a Cholesky solve with ``M_ff``) and ``tau`` by eq. (10).
+    """
+    (
+        psi,
+        psid,
+        M,
+        h,
+        g,
+        V,
+        tip,
+        Jtip,
+        atip,
+        nofr,
+        J,
+        N,
+        qdd_p,
+        r3,
+        f,
+        Lc,
+        rhs,
+        e2,
+        e1,
+        xd,
+        eps1,
+        ar,
+    ) = wk
+    nq = q.shape[0]
+    n = psi.shape[0]
+    nf = n - nq
+    for i in range(n):
+        psi[i] = 0.0
+        psid[i] = 0.0
+    for i in range(nq):
+        psi[i] = q[i]
+        psid[i] = qd[i]
+    recursion_into(P, psi, psid, False, e2, e1, e1, V, x_nom, Jtip, atip, nofr, nofr)
+    for i in range(3):
+        for j in range(nq):
+            J[i, j] = Jtip[i, j]
+    # x''_c (flexarm.step.command): the task's acceleration inside [lo, hi], the feedback
     tt = t
     if hi > lo:
         eps = 1e-9 * (hi - lo)
         tt = min(max(t, lo + eps), hi - eps)
-    out = np.zeros(3)
-    task_acc_into(s.arrays, tt, out)
-    if s.kp != 0.0 or s.kd != 0.0:
-        x_d, xd_d, _ = task_eval(s.arrays, t)
-        out += s.kd * (xd_d - J @ qd) + s.kp * (x_d - xi)
+    task_acc_into(ta, tt, xdd)
+    if kp != 0.0 or kd != 0.0:
+        x_d, xd_d, _ = task_eval(ta, t)
+        matvec_into(J, qd, xd)
+        for i in range(3):
+            xdd[i] += kd * (xd_d[i] - xd[i]) + kp * (x_d[i] - x_nom[i])
+    Jp = pinv_abs(J, J_ATOL, 0.0)[0]
+    null_projector_into(J, Jp, N)
+    for i in range(3):
+        r3[i] = xdd[i] - atip[i]
+    matvec_into(Jp, r3, qdd_p)
+    for i in range(nq, n):
+        psi[i] = d[i - nq]
+        psid[i] = dd[i - nq]
+    recursion_into(P, psi, psid, True, M, h, g, V, tip, Jtip, atip, nofr, nofr)
+    for i in range(nf):
+        f[i] = -h[nq + i] + g[nq + i]
+    st = StepArrays(t, q, qd, d, dd, J, Jp, N, qdd_p, M, f, qd, math.nan, apv)
+    eps1_of(code, params, model, st, diag, eps1, ar)
+    for i in range(nq):  # eq. (3)
+        acc = qdd_p[i]
+        for j in range(nq):
+            acc += N[i, j] * eps1[j]
+        qdd[i] = acc
+    for i in range(nf):  # eq. (8)
+        acc = f[i]
+        for j in range(nq):
+            acc -= M[nq + i, j] * qdd[j]
+        for j in range(nf):
+            acc -= C[i, j] * dd[j] + Kf[i, j] * d[j]
+        rhs[i] = acc
+    cholesky_into(M[nq:, nq:], Lc)
+    cho_solve_into(Lc, rhs, ddd)
+    for i in range(nq):  # eq. (10)
+        acc = h[i] - g[i]
+        for j in range(nq):
+            acc += M[i, j] * qdd[j]
+        for j in range(nf):
+            acc += M[i, nq + j] * ddd[j]
+        tau[i] = acc
+
+
+@njit
+def _evaluate_once(P: Any, ta: Any, code: int, params: FloatArray, model: Any,
+                   C: FloatArray, Kf: FloatArray, apv: FloatArray, kp: float, kd: float,
+                   t: float, lo: float, hi: float, q: FloatArray,
+                   qd: FloatArray, d: FloatArray, dd: FloatArray,
+                   diag: FloatArray) -> tuple[FloatArray, ...]:  # fmt: skip
+    """:func:`_evaluate_into` into fresh arrays: ``(q'', delta'', x''_c, tau, x_nom)``."""
+    nq, nf = q.shape[0], d.shape[0]
+    out = (np.zeros(nq), np.zeros(nf), np.zeros(3), np.zeros(nq), np.zeros(3))
+    wk = _workspace(nq + nf, nq)
+    _evaluate_into(P, ta, code, params, model, C, Kf, apv, kp, kd, t, lo, hi, q, qd,
+                   d, dd, diag, wk, out[0], out[1], out[2], out[3], out[4])  # fmt: skip
     return out
+
+
+@njit
+def _rk4_rows(P: Any, ta: Any, code: int, params: FloatArray, model: Any, C: FloatArray,
+              Kf: FloatArray, apv: FloatArray, kp: float, kd: float, dt: float,
+              n_steps: int, qd_max: float, time: FloatArray, Y: tuple[Any, ...],
+              n0: int, n1: int) -> tuple[int, int, float, int]:  # fmt: skip
+    """Rows ``n0 <= n < n1`` of the RK4 run (the stage layout of :func:`simulate`).
+
+    Row ``n``'s record is its first stage's evaluation (and the deflected tip, the desired
+    tip); the new state is :func:`flexarm.schemes.rk4.rk4_sum`, checked by
+    :func:`flexarm.step.check_state`.  Returns ``(stop, joint, speed, n)``: ``stop != 0`` at
+    the step from row ``n`` that diverged, else ``n = n1``.
+    """
+    Q, QD, D, DD, QDD, DDD, XDD, TAU, XN, XA, XD, DIAG, scratch = Y
+    nq, nf = Q.shape[1], D.shape[1]
+    n = nq + nf
+    wk = _workspace(n, nq)
+    h2 = 0.5 * dt
+    psi = np.zeros(n)
+    e0 = np.zeros(0)
+    e00 = np.zeros((0, 0))
+    zero = np.zeros(n)
+    e1 = np.zeros(1)
+    Jt = np.zeros((3, n))
+    a3 = np.zeros(3)
+    nofr = np.zeros((0, 4, 4))
+    ys = [(np.zeros(nq), np.zeros(nq), np.zeros(nf), np.zeros(nf)) for _ in range(3)]
+    ks = [(np.zeros(nq), np.zeros(nq), np.zeros(nf), np.zeros(nf)) for _ in range(4)]
+    x3, t3 = np.zeros(3), np.zeros(nq)
+    for row in range(n0, n1):
+        t = time[row]
+        q, qd, d, dd = Q[row], QD[row], D[row], DD[row]
+        _evaluate_into(P, ta, code, params, model, C, Kf, apv, kp, kd, t, t, t + dt,
+                       q, qd, d, dd, DIAG[row], wk, QDD[row], DDD[row], XDD[row], TAU[row],
+                       XN[row])  # fmt: skip
+        for i in range(nq):
+            psi[i] = q[i]
+        for i in range(nf):
+            psi[nq + i] = d[i]
+        recursion_into(P, psi, zero, False, e00, e0, e0, e1, XA[row], Jt, a3, nofr, nofr)
+        XD[row] = task_eval(ta, t)[0]
+        if row == n_steps:
+            return 0, 0, 0.0, n1
+        y0 = (q, qd, d, dd)
+        k1 = (qd, QDD[row], dd, DDD[row])
+        for s in range(3):
+            y, kp_ = ys[s], (k1 if s == 0 else ks[s])
+            hs = dt if s == 2 else h2
+            for c in range(4):
+                for i in range(y[c].shape[0]):
+                    y[c][i] = y0[c][i] + hs * kp_[c][i]
+            kn = ks[s + 1]
+            for i in range(nq):
+                kn[0][i] = y[1][i]
+            for i in range(nf):
+                kn[2][i] = y[3][i]
+            _evaluate_into(P, ta, code, params, model, C, Kf, apv, kp, kd,
+                           t + (dt if s == 2 else h2), t, t + dt, y[0], y[1], y[2], y[3],
+                           scratch, wk, kn[1], kn[3], x3, t3, a3)  # fmt: skip
+        new = [rk4_sum(y0[c], k1[c], ks[1][c], ks[2][c], ks[3][c], dt) for c in range(4)]
+        stop, joint, speed = check_state(new[0], new[1], new[2], new[3], qd_max)
+        if stop != 0:
+            return stop, joint, speed, row
+        Q[row + 1], QD[row + 1], D[row + 1], DD[row + 1] = new[0], new[1], new[2], new[3]
+    return 0, 0, 0.0, n1
+
+
+def _args(s: _Setup) -> tuple[Any, ...]:
+    """The arguments every compiled evaluation of the run takes, before the time."""
+    nq = s.arm.n_q
+    Kf = np.ascontiguousarray(s.arm.stiffness()[nq:, nq:])
+    code = int(type(s.strategy).kernel_code)
+    return (spatial_model(s.arm), s.arrays, code, s.params, s.model, s.C, Kf, s.apv, s.kp, s.kd)
 
 
 def _evaluate(s: _Setup, t: float, lo: float, hi: float, q: FloatArray, qd: FloatArray,
               d: FloatArray, dd: FloatArray, diag: FloatArray) -> _Eval:  # fmt: skip
-    from flexarm._linalg import arena
-    from flexarm.strategies.base import StepArrays
-    from flexarm.strategies.kernels import null_damping_into
-
-    arm = s.arm
-    nq = arm.n_q
-    xi, J, jd = nominal(arm, q, qd)
-    xdd = _command(s, t, lo, hi, q, qd, xi, J)
-    Jp = _pinv(J)
-    N = np.eye(nq) - Jp @ J
-    qdd_p = Jp @ (xdd - jd)
-    psi = np.concatenate((q, d))
-    psid = np.concatenate((qd, dd))
-    tm = terms(arm, psi, psid)
-    Ms = np.ascontiguousarray(tm.M)
-    f = -tm.h[nq:] + tm.g[nq:]
-    st = StepArrays(float(t), q, qd, d, dd, J, Jp, N, qdd_p, Ms, f, qd, math.nan, s.apv)
-    kernel = type(s.strategy).kernel
-    eps1 = np.array(kernel(s.params, s.model, st, diag, arena(0)), dtype=float)
-    null_damping_into(eps1, qd, float(s.strategy.null_damping))
-    qdd = qdd_p + N @ eps1  # eq. (3)
-    Kf = tm.K[nq:, nq:]
-    rhs = f - Ms[nq:, :nq] @ qdd - s.C @ dd - Kf @ d  # eq. (8)
-    ddd = np.linalg.solve(Ms[nq:, nq:], rhs) if arm.n_f else np.zeros(0)
-    tau = Ms[:nq, :nq] @ qdd + Ms[:nq, nq:] @ ddd + tm.h[:nq] - tm.g[:nq]  # eq. (10)
-    return _Eval(qdd, ddd, xdd, tau, xi)
+    return _Eval(*_evaluate_once(*_args(s), t, lo, hi, q, qd, d, dd, diag))
 
 
 def evaluate(
@@ -511,9 +681,6 @@ def simulate(
         InvalidConfig: a bad input (the message names it): the state's sizes or values, the
             task (an unreachable point), a planar-only strategy, ``dt``, ``t_end``.
     """
-    from flexarm.schemes.rk4 import rk4_sum
-    from flexarm.step import check_state
-
     s, q, qd, d, dd = _setup(arm, task, strategy, strategy_params, q0, qd0, C, damping_ratio,
                              kp, kd)  # fmt: skip
     check_real(dt, "dt", gt=0, unit="s")
@@ -533,36 +700,22 @@ def simulate(
     names = [dg.name for dg in s.strategy.diagnostics]
     DIAG = np.full((rows, len(names)), np.nan)
     scratch = np.zeros(len(names))
+    XA, XD = np.full((rows, 3), np.nan), np.full((rows, 3), np.nan)
     Q[0], QD[0], D[0], DD[0] = q, qd, d, dd
-    h2 = 0.5 * dt
     every = max(1, n_steps // 100)
     stop, valid, reason = 0, rows, ""
+    args = _args(s)
+    Y = (Q, QD, D, DD, QDD, DDD, XDD, TAU, XN, XA, XD, DIAG, scratch)
     wall = _time.perf_counter()
-
-    def rhs(tt: float, y: Sequence[FloatArray], dg: FloatArray, lo: float) -> _Eval:
-        return _evaluate(s, tt, lo, lo + dt, y[0], y[1], y[2], y[3], dg)
-
-    for n in range(rows):
-        t = float(time[n])
-        y0 = (Q[n], QD[n], D[n], DD[n])
-        e1 = rhs(t, y0, DIAG[n], t)
-        QDD[n], DDD[n], XDD[n], TAU[n], XN[n] = e1.qdd, e1.ddd, e1.xdd, e1.tau, e1.x_nom
-        if n == n_steps:
-            break
-        k1 = (y0[1], e1.qdd, y0[3], e1.ddd)
-        y2 = tuple(a + h2 * b for a, b in zip(y0, k1, strict=True))
-        e2 = rhs(t + h2, y2, scratch, t)
-        k2 = (y2[1], e2.qdd, y2[3], e2.ddd)
-        y3 = tuple(a + h2 * b for a, b in zip(y0, k2, strict=True))
-        e3 = rhs(t + h2, y3, scratch, t)
-        k3 = (y3[1], e3.qdd, y3[3], e3.ddd)
-        y4 = tuple(a + dt * b for a, b in zip(y0, k3, strict=True))
-        e4 = rhs(t + dt, y4, scratch, t)
-        k4 = (y4[1], e4.qdd, y4[3], e4.ddd)
-        q1, qd1, d1, dd1 = (rk4_sum(*ks, dt) for ks in zip(y0, k1, k2, k3, k4, strict=True))
-        stop, joint, speed = check_state(q1, qd1, d1, dd1, float(qd_max))
+    n = 0
+    while n <= n_steps:
+        # chunks of ``every`` steps (the progress calls), the last row on its own
+        n1 = min(n + every, n_steps) if n < n_steps else n_steps + 1
+        stop, joint, speed, m = _rk4_rows(*args, float(dt), n_steps, float(qd_max), time, Y,
+                                          n, n1)  # fmt: skip
         if stop != 0:
-            valid = n + 1
+            t = float(time[m])
+            valid = m + 1
             reason = (
                 f"non-finite state at t = {t + dt:.6g} s"
                 if stop == 1
@@ -570,13 +723,11 @@ def simulate(
                 f"{math.degrees(qd_max):.6g} deg/s at t = {t + dt:.6g} s"
             )
             break
-        Q[n + 1], QD[n + 1], D[n + 1], DD[n + 1] = q1, qd1, d1, dd1
-        if progress is not None and (n + 1) % every == 0:
-            progress((n + 1) / n_steps)
+        if progress is not None and n1 <= n_steps and n1 % every == 0:
+            progress(n1 / n_steps)
+        n = n1
     wall = _time.perf_counter() - wall
     k = slice(0, valid)
-    XA = np.array([forward_kinematics(arm, np.concatenate((Q[i], D[i]))).tip for i in range(valid)])
-    XD = np.array([s.task.at(float(tt))[0] for tt in time[k]])
     return SpatialResult(
         time=time[k],
         q=Q[k],
@@ -587,10 +738,10 @@ def simulate(
         phidd=DDD[k],
         tau=TAU[k],
         x_nominal=XN[k],
-        x_actual=XA,
-        x_desired=XD,
+        x_actual=XA[k],
+        x_desired=XD[k],
         xdd_c=XDD[k],
-        err_nominal=np.linalg.norm(XN[k] - XD, axis=1),
+        err_nominal=np.linalg.norm(XN[k] - XD[k], axis=1),
         diagnostics={nm: DIAG[k, i].copy() for i, nm in enumerate(names)},
         status="completed" if stop == 0 else "diverged",
         reason=reason,

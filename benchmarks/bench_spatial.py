@@ -1,0 +1,126 @@
+"""Per-step and per-run cost of a spatial run (``flexarm.spatial.run.simulate``).
+
+Run by hand (never in the unit suite)::
+
+    python benchmarks/bench_spatial.py [--repeat 5] [--steps 300] [--runs 3] [--cold]
+
+Two arms of ``examples/seven_dof.urdf`` (gravity off) on the 0.21 m line of
+``tests/test_spatial_run.py`` from ``Q0`` with the ``vibration`` strategy:
+
+* ``readme``: link3 flexible, one bending mode per plane (n_F = 2), dt = 1 ms, the 1.4 s run
+  of the README (1.0 s motion, 0.4 s hold) and a 3 s run;
+* ``target``: link3 and link5 flexible, two bending modes per plane and one torsion mode each
+  (n_F = 10), the ``pseudoinverse`` strategy (Case 2 diverges on this arm), dt = 0.25 ms (its
+  1.5 kHz modes need dt < 0.29 ms with RK4), per step only unless ``--runs`` is given.
+
+Per step is the run's own loop time (``SpatialResult.wall_time``) over its steps; per run is
+the whole ``simulate`` call (set-up and the deflected tip of every row included).  Every figure
+is printed as min / median / max over the repeats.  The first call of the process is timed on
+its own (``first call``: compilation, or loading the on-disk cache); ``--cold`` also starts a
+child with an empty numba cache and times its first call (every kernel compiled, the planar
+strategy kernels included: minutes).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+SEVEN = ROOT / "examples" / "seven_dof.urdf"
+Q0 = np.array([0.0, 0.6, 0.0, -1.2, 0.0, 0.8, 0.0])
+STEP = np.array([0.15, 0.1, -0.1])
+MOTION, HOLD = 1.0, 0.4
+
+CASES = {
+    "readme": ({"link3": 1}, "vibration", 1e-3),
+    "target": ({"link3": (2, 1), "link5": (2, 1)}, "pseudoinverse", 2.5e-4),
+}
+
+
+def _arm(flexible):
+    from flexarm.spatial.urdf import import_spatial_urdf
+
+    return import_spatial_urdf(SEVEN, flexible=flexible, gravity=(0.0, 0.0, 0.0))
+
+
+def _run(arm, strategy: str, dt: float, t_end: float):
+    from flexarm.spatial.run import nominal, simulate
+    from flexarm.spatial.tasks import SpatialLine
+
+    x0 = nominal(arm, Q0, np.zeros(arm.n_q))[0]
+    task = SpatialLine(x0 + STEP, MOTION, HOLD)
+    t0 = time.perf_counter()
+    res = simulate(arm, task, strategy, q0=Q0, dt=dt, t_end=t_end)
+    return res, time.perf_counter() - t0
+
+
+def _fmt(xs: list[float], unit: float, name: str) -> str:
+    v = [x / unit for x in xs]
+    return f"{min(v):10.3f} {statistics.median(v):10.3f} {max(v):10.3f}  {name}"
+
+
+def _first_call() -> float:
+    t0 = time.perf_counter()
+    _run(_arm(CASES["readme"][0]), "vibration", 1e-3, 2e-3)
+    return time.perf_counter() - t0
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeat", type=int, default=5, help="repeats of the per-step runs")
+    ap.add_argument("--steps", type=int, default=300, help="steps of a per-step run")
+    ap.add_argument("--runs", type=int, default=3, help="repeats of the whole runs")
+    ap.add_argument("--cases", nargs="*", default=list(CASES))
+    ap.add_argument("--cold", action="store_true", help="also time a cold compile (child)")
+    ap.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
+    args = ap.parse_args()
+    if args.child:
+        print(f"{_first_call():.3f}")
+        return
+    import flexarm._jit as jit
+
+    print(f"numba: {'on' if jit.ENABLED else 'off (FLEXARM_JIT=0)'}; cpu count {os.cpu_count()}")
+    print(f"first call (compile or cache load): {_first_call():.2f} s")
+    if args.cold:
+        with tempfile.TemporaryDirectory() as tmp:
+            env = dict(os.environ, NUMBA_CACHE_DIR=tmp)
+            out = subprocess.run(
+                [sys.executable, __file__, "--child"], env=env, capture_output=True, text=True,
+                check=True,
+            )  # fmt: skip
+            print(f"cold compile (empty cache, child): {float(out.stdout.split()[-1]):.2f} s")
+    print("                 min     median        max")
+    for name in args.cases:
+        flexible, strategy, dt = CASES[name]
+        arm = _arm(flexible)
+        per_step = []
+        for _ in range(args.repeat):
+            res, _ = _run(arm, strategy, dt, args.steps * dt)
+            per_step.append(res.wall_time / args.steps)
+        print(f"[{name}] n = {arm.n} (n_F = {arm.n_f}), {strategy}, dt = {dt * 1e3:g} ms")
+        print(_fmt(per_step, 1e-6, f"us per RK4 step ({args.steps} steps)"))
+        lengths = (MOTION + HOLD, 3.0) if name == "readme" else (3.0,)
+        if name != "readme" and "--runs" not in sys.argv:
+            continue
+        for t_end in lengths:
+            walls = []
+            status = ""
+            for _ in range(args.runs):
+                res, wall = _run(arm, strategy, dt, t_end)
+                walls.append(wall)
+                status = res.status
+            steps = int(round(t_end / dt))
+            print(_fmt(walls, 1e-3, f"ms per {t_end:g} s run ({steps} steps, {status})"))
+
+
+if __name__ == "__main__":
+    main()
