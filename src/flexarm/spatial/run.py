@@ -443,7 +443,8 @@ def _args(s: _Setup) -> tuple[Any, ...]:
 
 def _evaluate(s: _Setup, t: float, lo: float, hi: float, q: FloatArray, qd: FloatArray,
               d: FloatArray, dd: FloatArray, diag: FloatArray) -> _Eval:  # fmt: skip
-    return _Eval(*_evaluate_once(*_args(s), t, lo, hi, q, qd, d, dd, diag))
+    with np.errstate(over="ignore"):  # the Jacobi SVD's benign overflow (plain Python only)
+        return _Eval(*_evaluate_once(*_args(s), t, lo, hi, q, qd, d, dd, diag))
 
 
 def evaluate(
@@ -711,8 +712,11 @@ def simulate(
     while n <= n_steps:
         # chunks of ``every`` steps (the progress calls), the last row on its own
         n1 = min(n + every, n_steps) if n < n_steps else n_steps + 1
-        stop, joint, speed, m = _rk4_rows(*args, float(dt), n_steps, float(qd_max), time, Y,
-                                          n, n1)  # fmt: skip
+        # the Jacobi SVD's rotation angle overflows to its limit t = 0 for a zero row of J
+        # (a planar arm's z); compiled code does not warn, plain Python (FLEXARM_JIT=0) would
+        with np.errstate(over="ignore"):
+            stop, joint, speed, m = _rk4_rows(*args, float(dt), n_steps, float(qd_max), time, Y,
+                                              n, n1)  # fmt: skip
         if stop != 0:
             t = float(time[m])
             valid = m + 1
