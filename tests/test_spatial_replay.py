@@ -98,7 +98,6 @@ def test_a_replay_of_another_arm_is_refused(run_1ms):
         replay(other, run_1ms)
 
 
-@pytest.mark.slow
 def test_open_loop_drift_shrinks_at_rk4_order(arm, open_1ms):
     """The plan happens on the plant: 0.25 um of tip drift at dt = 1 ms where the tube
     vibrates by 0.78 mm, shrinking 41x when dt halves (measured order 5.4; RK4's is 4)."""
@@ -142,7 +141,6 @@ def test_the_exported_trajectory_replays_the_run(arm, run_1ms, open_1ms, tmp_pat
     assert closed_500["max_ee_error_m"] < 0.2 * open_500["max_ee_error_m"]
 
 
-@pytest.mark.slow
 def test_spatial_run_then_replay_from_the_command_line(tmp_path):
     """spatial-run saves each run; replay reads it with its exported CSV; export-trajectory
     samples it again at another rate."""
