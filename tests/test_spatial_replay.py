@@ -180,3 +180,15 @@ def test_spatial_run_then_replay_from_the_command_line(tmp_path):
     assert np.array_equal(traj.positions, run.q[::4]) and np.array_equal(traj.effort, run.tau[::4])
     bad = cli.invoke(app, ["export-trajectory", str(nc), "--rate", "300", "--out", str(yaml)])
     assert bad.exit_code != 0 and "rate_hz must divide" in bad.output
+
+
+def test_a_run_that_stopped_is_no_controllers_trajectory(arm):
+    """A diverged run (here: a joint-speed bound the motion exceeds at once) is refused."""
+    from flexarm.exceptions import FlexarmError
+
+    x0 = nominal(arm, Q0, np.zeros(7))[0]
+    r = simulate(arm, SpatialLine(x0 + STEP, MOTION, HOLD), "pseudoinverse", q0=Q0,
+                 qd_max=1e-3)  # fmt: skip
+    assert r.status == "diverged"
+    with pytest.raises(FlexarmError, match="stopped early"):
+        spatial_trajectory(r, 500.0)

@@ -1926,8 +1926,15 @@ def spatial_run(
             stem = f"{urdf.stem}-{name}"
             written.append(save_summary(summaries[name], out / f"{stem}.json"))  # strict JSON
             written.append(save_run(r, source, out / f"{stem}.nc"))  # flexarm replay reads it
-            traj = spatial_trajectory(r, rate, arm.joint_names)
-            written.append(tr.save(traj, out / f"{stem}-trajectory{tr.FORMATS[format_]}", format_))
+            if r.status == "completed":
+                traj = spatial_trajectory(r, rate, arm.joint_names)
+                dest = out / f"{stem}-trajectory{tr.FORMATS[format_]}"
+                written.append(tr.save(traj, dest, format_))
+            else:  # a controller should not be given a motion that stopped early
+                err_console.print(
+                    f"[yellow]{name}:[/] {escape(r.reason)}; no trajectory written",
+                    soft_wrap=True,
+                )
             if figures:
                 from flexarm.plotting import save_figure
                 from flexarm.spatial.plotting import plot_snapshots_3d

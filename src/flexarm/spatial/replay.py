@@ -36,7 +36,7 @@ from numpy.typing import ArrayLike
 from flexarm._types import FloatArray
 from flexarm.exceptions import InvalidConfig
 from flexarm.spatial.chain import SpatialArm
-from flexarm.spatial.run import SpatialResult, modal_damping
+from flexarm.spatial.run import SpatialResult, damping
 from flexarm.studies.replay import Gains, Progress, Reference, ReplayResult
 
 __all__ = ["KIND", "Source", "is_spatial_run", "load_run", "replay", "save_run"]
@@ -236,7 +236,7 @@ def replay(
         closed_loop: add the joint servo ``tau += M_qq (Kp e + Kd e')``.
         gains: the servo (default :class:`~flexarm.studies.replay.Gains`: 20 Hz, ratio 1).
         damping_ratio: the plant's modal damping ratio [-] (:func:`modal_damping`; the run's).
-        C: or its flexural damping matrix, (n_F, n_F) [N s/m].
+        C: or its flexural damping matrix, (n_F, n_F) [N s/m] (not both).
         interpolation: ``"cubic"`` or ``"linear"`` between the samples.
         rtol: the integrator's relative tolerance.
         atol: its absolute tolerance.
@@ -282,14 +282,7 @@ def replay(
         )
     method, gains = options(interpolation, rtol, atol, method, closed_loop, gains)
     tau_max = None if limits is None else tau_bounds(limits, None, nq)
-    if C is None:
-        Cm = modal_damping(arm, damping_ratio)
-    else:
-        Cm = np.array(C, dtype=float)
-        if Cm.shape != (nf, nf) or not np.all(np.isfinite(Cm)):
-            raise InvalidConfig(
-                f"C must be a finite ({nf}, {nf}) matrix, got shape {Cm.shape}", "C", Cm.shape
-            )
+    Cm = damping(arm, C, damping_ratio)
     time = np.asarray(result.time, dtype=float)
     if time.shape[0] < 2:
         raise InvalidConfig(

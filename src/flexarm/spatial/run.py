@@ -70,7 +70,7 @@ from flexarm._linalg import (
 )
 from flexarm._types import FloatArray
 from flexarm._validate import check_real
-from flexarm.exceptions import InvalidConfig
+from flexarm.exceptions import FlexarmError, InvalidConfig
 from flexarm.schemes.rk4 import rk4_sum
 from flexarm.spatial.chain import SpatialArm
 from flexarm.spatial.dynamics import recursion_into, spatial_model, tip_map
@@ -152,6 +152,27 @@ def modal_damping(arm: SpatialArm, ratio: float) -> FloatArray:
         s = slice(o, o + beam.n)
         C[s, s] = 0.5 * (C_l + C_l.T)
     return C
+
+
+def damping(arm: SpatialArm, C: ArrayLike | None, damping_ratio: float) -> FloatArray:
+    """The flexural damping of a run: ``C`` itself (checked), or :func:`modal_damping`.
+
+    Raises:
+        InvalidConfig: ``C`` is not a finite (n_f, n_f) matrix, or both are given.
+    """
+    if C is None:
+        return modal_damping(arm, damping_ratio)
+    nf = arm.n_f
+    Cm = np.array(C, dtype=float)
+    if Cm.shape != (nf, nf) or not np.all(np.isfinite(Cm)):
+        raise InvalidConfig(
+            f"C must be a finite ({nf}, {nf}) matrix, got shape {Cm.shape}", "C", Cm.shape
+        )
+    if damping_ratio:
+        raise InvalidConfig(
+            "give either C or damping_ratio, not both", "damping_ratio", damping_ratio
+        )
+    return Cm
 
 
 def strategy_model(arm: SpatialArm, C: ArrayLike | None = None) -> Any:
@@ -619,18 +640,7 @@ def _setup(
     check_real(kp, "kp", ge=0, unit="1/s^2")
     check_real(kd, "kd", ge=0, unit="1/s")
     strat = _strategy(strategy, strategy_params, nq, nf)
-    if C is None:
-        Cm = modal_damping(arm, damping_ratio)
-    else:
-        Cm = np.array(C, dtype=float)
-        if Cm.shape != (nf, nf) or not np.all(np.isfinite(Cm)):
-            raise InvalidConfig(
-                f"C must be a finite ({nf}, {nf}) matrix, got shape {Cm.shape}", "C", Cm.shape
-            )
-        if damping_ratio:
-            raise InvalidConfig(
-                "give either C or damping_ratio, not both", "damping_ratio", damping_ratio
-            )
+    Cm = damping(arm, C, damping_ratio)
     xi0 = nominal(arm, q, qd)[0]
     ctask = compile_spatial_task(task, xi0, arm)
     params = strat.packed_params(nq, nf, float(ctask.motion_end))
@@ -778,9 +788,16 @@ def spatial_trajectory(
 
     Raises:
         InvalidConfig: a rate that does not divide ``1 / dt``, or the wrong number of names.
+        FlexarmError: the run stopped early (its motion is not one a controller should run).
     """
     from flexarm.studies.trajectory import JointTrajectory
 
+    if result.status != "completed":
+        raise FlexarmError(
+            f"trajectory: the {result.strategy} run stopped early ({result.status} at t = "
+            f"{float(result.time[-1]):.6g} s: {result.reason}); a controller should not be "
+            "given its motion"
+        )
     nq = result.q.shape[1]
     names = tuple(joint_names) if joint_names is not None else tuple(
         f"joint{i + 1}" for i in range(nq)
