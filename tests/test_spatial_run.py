@@ -218,7 +218,6 @@ def _show(runs, capsys):
 
 
 @pytest.mark.slow
-@pytest.mark.long
 def test_the_seven_dof_arm_residual_vibration(seven, capsys):
     """The whole line (1 s, then 0.4 s at rest), link3 flexible: every strategy runs to the
     end with the nominal tip on the path.  ``vibration`` (Case 2) cancels the modal force of
@@ -247,7 +246,6 @@ def test_the_seven_dof_arm_residual_vibration(seven, capsys):
 
 
 @pytest.mark.slow
-@pytest.mark.long
 def test_the_seven_dof_arm_with_both_tubes_flexible(seven2, capsys):
     """Both tubes flexible (4 modes, 4 redundant joints): Case 2 must cancel all four modal
     forces with the four free directions through a near-singular A (smallest singular value
@@ -308,7 +306,6 @@ def test_the_recorded_accelerations_and_torques_satisfy_eq_4(seven):
 
 
 @pytest.mark.slow
-@pytest.mark.long
 def test_the_seven_dof_arm_with_all_its_modes(capsys):
     """All the URDF's modes (2 + 2 bending and 1 torsion a tube: 28 Hz to 1.5 kHz) at
     dt = 0.25 ms, the first 0.1 s of the line: both strategies run on the path.  Measured:
@@ -411,7 +408,6 @@ def test_a_spatial_run_exports_a_joint_trajectory(seven, tmp_path):
 
 
 @pytest.mark.slow
-@pytest.mark.long
 def test_the_spatial_example_runs_from_another_directory(tmp_path):
     """examples/spatial/seven_dof.py prints both summaries and writes its CSV where told."""
     import os

@@ -81,7 +81,6 @@ def test_early_response_agrees_coarsely() -> None:
 
 
 @pytest.mark.slow
-@pytest.mark.long
 def test_mode_convergence() -> None:
     """flexarm's metrics settle with the number of clamped-free modes per plane.
 
