@@ -334,7 +334,7 @@ def test_bad_input_is_refused_with_the_field_named(seven):
     task = SpatialLine(x0 + STEP, 1.0)
     cases = [
         (lambda: simulate(seven, task, q0=np.zeros(6)), "q0"),
-        (lambda: simulate(seven, task, q0=[math.nan] * 7), "q0"),
+        (lambda: simulate(seven, task, q0=[math.nan] * 7), "q0[0]"),
         (lambda: simulate(seven, SpatialLine((5.0, 0.0, 1.0), 1.0), q0=Q0), "task.goal"),
         (lambda: simulate(seven, task, "weighted", q0=Q0), "strategy.name"),
         (lambda: simulate(seven, task, "manipulability_gradient", q0=Q0), "strategy.name"),

@@ -69,7 +69,7 @@ from flexarm._linalg import (
     pinv_abs,
 )
 from flexarm._types import FloatArray
-from flexarm._validate import check_real
+from flexarm._validate import check_real, check_vector
 from flexarm.exceptions import FlexarmError, InvalidConfig
 from flexarm.schemes.rk4 import rk4_sum
 from flexarm.spatial.chain import SpatialArm
@@ -583,17 +583,8 @@ class SpatialResult:
 
 
 def _vec(v: ArrayLike, n: int, name: str) -> FloatArray:
-    try:
-        a = np.array(v, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise InvalidConfig(f"{name} must be {n} finite numbers, got {v!r}", name, v) from None
-    if a.shape != (n,) or not np.all(np.isfinite(a)):
-        raise InvalidConfig(
-            f"{name} must be {n} finite numbers, got shape {a.shape}: {a.tolist()!r}",
-            name,
-            a.tolist(),
-        )
-    return a
+    """``v`` as ``n`` finite numbers (:func:`flexarm._validate.check_vector`'s message)."""
+    return np.array(check_vector(v, name, n), dtype=np.float64)
 
 
 def _strategy(name: str, params: dict[str, Any] | None, nq: int, nf: int) -> Any:
