@@ -43,7 +43,8 @@ STEP = np.array([0.15, 0.1, -0.1])  # the 3-D line, 0.206 m
 MOTION, HOLD = 1.0, 0.4
 
 GOAL = (1.35, -0.05)  # from the paper arm's start tip (1.484, -0.259): 0.25 m
-PLANAR_STRATEGIES = ("pseudoinverse", "vibration", "vibration_mobility", "damped_vibration")
+PLANAR_STRATEGIES = ("pseudoinverse", "vibration", "vibration_mobility", "damped_vibration",
+                     "weighted")  # fmt: skip
 
 
 def _planar_config(strategy: str, t_end: float = 0.2) -> flexarm.Config:
@@ -336,7 +337,7 @@ def test_bad_input_is_refused_with_the_field_named(seven):
         (lambda: simulate(seven, task, q0=np.zeros(6)), "q0"),
         (lambda: simulate(seven, task, q0=[math.nan] * 7), "q0[0]"),
         (lambda: simulate(seven, SpatialLine((5.0, 0.0, 1.0), 1.0), q0=Q0), "task.goal"),
-        (lambda: simulate(seven, task, "weighted", q0=Q0), "strategy.name"),
+        (lambda: simulate(seven, task, "switching", q0=Q0), "strategy.name"),
         (lambda: simulate(seven, task, "manipulability_gradient", q0=Q0), "strategy.name"),
         (lambda: simulate(seven, task, "qp", q0=Q0), "strategy.name"),
         (lambda: simulate(seven, task, q0=Q0, dt=0.0), "dt"),
@@ -356,7 +357,7 @@ def test_bad_input_is_refused_with_the_field_named(seven):
             call()
         assert err.value.field == field, (field, str(err.value))
     with pytest.raises(InvalidConfig, match="planar only"):
-        simulate(seven, task, "weighted", q0=Q0)
+        simulate(seven, task, "switching", q0=Q0)
     with pytest.raises(InvalidConfig, match="unreachable"):
         simulate(seven, SpatialLine((5.0, 0.0, 1.0), 1.0), q0=Q0)
 
@@ -368,7 +369,7 @@ def test_every_other_strategy_is_refused_as_planar_only(seven):
     for name in SPATIAL_STRATEGIES:
         assert available()[name].kernel is not None
     others = sorted(set(available()) - set(SPATIAL_STRATEGIES))
-    assert {"weighted", "planned", "qp", "manipulability_gradient"} <= set(others)
+    assert {"planned", "qp", "manipulability_gradient"} <= set(others)
     x0 = nominal(seven, Q0, np.zeros(7))[0]
     for name in others:
         with pytest.raises(InvalidConfig, match=f"strategy '{name}' is planar only"):
@@ -460,3 +461,32 @@ def test_spatial_run_command_moves_the_urdf_arm_and_writes_its_trajectories(tmp_
     assert (out / "figures" / "seven_dof-vibration-snapshots.png").stat().st_size > 10_000
     bad = CliRunner().invoke(app, [*args[:2], "--move", "0.1,0.1", "--out", str(out)])
     assert bad.exit_code == 2 and "--move needs three finite numbers" in bad.output
+
+
+@pytest.mark.slow
+def test_a_run_that_diverges_is_no_reference_for_the_verdict(tmp_path):
+    """Under gravity with a 0.4 s line, Case 2 (`vibration`) runs away (joint 6 past 3600
+    deg/s at 0.49 s): its line says so and gives no residual vibration, no trajectory is
+    written for it, and the others are compared with the first run that completed."""
+    from typer.testing import CliRunner
+
+    from flexarm.cli import app
+
+    pytest.importorskip("yourdfpy")
+    urdf = Path(__file__).resolve().parents[1] / "examples" / "seven_dof.urdf"
+    out = tmp_path / "o"
+    args = ["spatial-run", str(urdf), "--flexible", "link3:1", "--q0-deg",
+            "0,34.4,0,-68.8,0,45.8,0", "--move", "0.15,0.1,-0.1", "--duration", "0.4",
+            "--hold", "0.4", "--rate", "500", "--strategy", "vibration", "--strategy",
+            "pseudoinverse", "--strategy", "weighted", "--no-figures",
+            "--out", str(out)]  # fmt: skip
+    res = CliRunner().invoke(app, args)
+    assert res.exit_code == 0, res.output
+    text = " ".join(res.output.split())
+    assert "vibration: diverged, joint 6 speed" in text and "no residual vibration" in text
+    assert "no trajectory written" in text
+    assert "pseudoinverse: completed, residual tip vibration 0.146 mm, peak" in text
+    assert "higher than pseudoinverse" in text or "lower than pseudoinverse" in text
+    assert "than vibration" not in text
+    assert not (out / "seven_dof-vibration-trajectory.csv").exists()
+    assert (out / "seven_dof-vibration.nc").is_file()  # the run itself is kept

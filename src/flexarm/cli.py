@@ -1942,7 +1942,8 @@ def spatial_run(
                 psi = np.hstack([r.q, r.phi])
                 fig = plot_snapshots_3d(arm, r.time, psi, title=f"{urdf.stem}: {name}")
                 written.append(save_figure(fig, out / "figures" / f"{stem}-snapshots.png"))
-        ref = names[0]
+        # the verdict's reference: the first run that completed (a stopped one has no residual)
+        ref = next((n for n in names if summaries[n]["status"] == "completed"), names[0])
         base = summaries[ref]["residual_deflection"]
         lines = []
         for name in names:
@@ -1964,9 +1965,13 @@ def spatial_run(
                     if base > 0
                     else f" ({ref} leaves none)"
                 )
+            vib = (
+                f"residual tip vibration {sm['residual_deflection'] * 1e3:.3g} mm{vs}"
+                if sm["status"] == "completed"
+                else f"{runs[name].reason}, no residual vibration"
+            )
             lines.append(
-                f"{name}: {sm['status']}, residual tip vibration "
-                f"{sm['residual_deflection'] * 1e3:.3g} mm{vs}, peak joint speed "
+                f"{name}: {sm['status']}, {vib}, peak joint speed "
                 f"{math.degrees(sm['peak_joint_speed']):.3g} deg/s, peak torque "
                 f"{sm['peak_torque']:.3g} N m, tracking error {sm['max_tracking_error']:.2g} m"
             )

@@ -120,18 +120,21 @@ def tip_gains_a(Apv: FloatArray, P: FloatArray, nq: int, ar: Arena) -> FloatArra
     """The end-effector displacement per unit of each mode, ``|J_delta P_i|`` [1/kg^0.5].
 
     ``J_delta`` are the columns beyond n_R of the end-effector's partial velocities, the last
-    row of the chain's ``Apv`` (:func:`flexarm.kinematics.chain`, (n_links + 1, 2, n)).
+    row of the chain's ``Apv`` (:func:`flexarm.kinematics.chain`, (n_links + 1, 2, n)); a
+    spatial arm gives its tip's (1, 3, n).
     """
     nl = Apv.shape[0] - 1
+    dim = Apv.shape[1]
     nf = P.shape[0]
     gains = take1(ar, nf)
     for i in range(nf):
-        x = 0.0
-        y = 0.0
-        for a in range(nf):
-            x += Apv[nl, 0, nq + a] * P[a, i]
-            y += Apv[nl, 1, nq + a] * P[a, i]
-        gains[i] = math.sqrt(x * x + y * y)
+        s = 0.0
+        for c in range(dim):
+            x = 0.0
+            for a in range(nf):
+                x += Apv[nl, c, nq + a] * P[a, i]
+            s += x * x
+        gains[i] = math.sqrt(s)
     return gains
 
 

@@ -21,8 +21,10 @@ evaluation of :mod:`flexarm.step` with the spatial model:
 
 **What the strategies see.**  A strategy kernel reads the step's arrays
 (:class:`~flexarm.strategies.base.StepArrays`: ``N``, ``qdd_p``, ``M_s``, ``f`` ...) and, of the
-arm, only ``n_q``, ``n_f``, the flexural stiffness ``K`` and damping ``C``; the planar-only
-strategies also read the planar chain (``Apv``, the planar link lengths, a 2 x n_R Jacobian).
+arm, only ``n_q``, ``n_f``, the flexural stiffness ``K`` and damping ``C``; ``weighted`` also
+the tip's partial velocities ``Apv`` (here the spatial tip's ``J_v``, 3 x n, for its mode
+weights ``|J_delta P_i|``) and the arm's reach (the sum of ``L``: the bodies' spans).  The
+planar-only strategies read the planar chain (the planar link lengths, a 2 x n_R Jacobian).
 The spatial arm is handed to the kernels as :func:`strategy_model`: an
 :class:`~flexarm.model.ArmModel` whose sizes, ``K`` and ``C`` are the spatial arm's and whose
 planar geometry is empty, and only the strategies that read nothing else run
@@ -92,13 +94,15 @@ __all__ = [
 ]
 
 #: The strategies that run on a spatial arm: they read of the arm only its sizes, ``K`` and
-#: ``C`` (module docstring).  The others read the planar chain and are refused.
+#: ``C``, and ``weighted`` the tip's ``J_v`` and the reach (module docstring).  The others read
+#: the planar chain and are refused.
 SPATIAL_STRATEGIES: tuple[str, ...] = (
     "pseudoinverse",
     "vibration",
     "vibration_mobility",
     "damped_vibration",
     "task_priority",
+    "weighted",
 )
 
 #: Divergence bound on the joint speeds, the planar default (``simulation.qd_max_deg_s``).
@@ -244,7 +248,8 @@ class _Setup:
     C: FloatArray
     kp: float
     kd: float
-    apv: FloatArray = field(default_factory=lambda: np.zeros((1, 2, 1)))
+    #: the tip's partial velocities J_v, (1, 3, n), at the evaluated state (``weighted``)
+    apv: FloatArray = field(default_factory=lambda: np.zeros((1, 3, 1)))
 
 
 class _Eval:
@@ -348,6 +353,9 @@ def _evaluate_into(P: Any, ta: Any, code: int, params: FloatArray, model: Any,
     recursion_into(P, psi, psid, True, M, h, g, V, tip, Jtip, atip, nofr, nofr)
     for i in range(nf):
         f[i] = -h[nq + i] + g[nq + i]
+    for a in range(3):  # the tip's partial velocities at the state (weighted's mode weights)
+        for j in range(n):
+            apv[0, a, j] = Jtip[a, j]
     st = StepArrays(t, q, qd, d, dd, J, Jp, N, qdd_p, M, f, qd, math.nan, apv)
     eps1_of(code, params, model, st, diag, eps1, ar)
     for i in range(nq):  # eq. (3)
@@ -636,7 +644,7 @@ def _setup(
     ctask = compile_spatial_task(task, xi0, arm)
     params = strat.packed_params(nq, nf, float(ctask.motion_end))
     s = _Setup(arm, ctask, ctask.arrays, strat, strategy_model(arm, Cm), params, Cm,
-               float(kp), float(kd))  # fmt: skip
+               float(kp), float(kd), np.zeros((1, 3, arm.n)))  # fmt: skip
     return s, q, qd, np.zeros(nf), np.zeros(nf)
 
 
