@@ -490,3 +490,21 @@ def test_a_run_that_diverges_is_no_reference_for_the_verdict(tmp_path):
     assert "than vibration" not in text
     assert not (out / "seven_dof-vibration-trajectory.csv").exists()
     assert (out / "seven_dof-vibration.nc").is_file()  # the run itself is kept
+
+
+@pytest.mark.slow
+def test_weighted_on_the_seven_dof_arm(seven, seven2, capsys):
+    """``weighted`` with its defaults (tuned on the planar paper arm) completes on the path
+    with one tube flexible and with both (where Case 2 diverges), and lowers the peak
+    deflection by about 40 % against the pseudo-inverse; it does not lower the residual
+    vibration here (measured 7.0e-6 and 7.7e-6 m against 2.2e-6 and 2.4e-6 m) and moves the
+    joints 1.7x faster (docs/spatial-runs.md)."""
+    for arm in (seven, seven2):
+        runs = _runs(
+            arm, [("pseudoinverse", ("pseudoinverse", {})), ("weighted", ("weighted", {}))]
+        )
+        _show(runs, capsys)
+        pinv, wtd = (runs[k].summary() for k in ("pseudoinverse", "weighted"))
+        assert runs["weighted"].status == "completed", runs["weighted"].reason
+        assert wtd["max_tracking_error"] < 1e-6
+        assert wtd["max_deflection"] < 0.7 * pinv["max_deflection"]
