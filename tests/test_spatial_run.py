@@ -508,3 +508,46 @@ def test_weighted_on_the_seven_dof_arm(seven, seven2, capsys):
         assert runs["weighted"].status == "completed", runs["weighted"].reason
         assert wtd["max_tracking_error"] < 1e-6
         assert wtd["max_deflection"] < 0.7 * pinv["max_deflection"]
+
+
+def test_an_arc_and_a_spline_in_3d(seven):
+    """A quarter circle about a tilted axis and a spline through two points, each from the
+    start tip: the nominal tip follows them (1e-6 m), the arc keeps its radius and its plane
+    and ends where the rotation puts it, the spline passes its points at their times and ends
+    at rest.  Bad input names its field."""
+    from flexarm.spatial.chain import rotation
+    from flexarm.spatial.tasks import SpatialArc, SpatialSpline
+
+    x0 = nominal(seven, Q0, np.zeros(7))[0]
+    axis = np.array([0.3, -0.2, 1.0]) / np.linalg.norm([0.3, -0.2, 1.0])
+    center = x0 + np.array([-0.08, 0.02, 0.0])
+    r0 = x0 - center
+    arc = SpatialArc(center, axis, math.pi / 2, 0.5, 0.1)
+    r = simulate(seven, arc, "pseudoinverse", q0=Q0, dt=1e-3)
+    assert r.status == "completed" and np.max(r.err_nominal) < 1e-6
+    rel = r.x_desired - center
+    along = rel @ axis
+    radius = np.linalg.norm(rel - along[:, None] * axis, axis=1)
+    r_axis = np.linalg.norm(r0 - (r0 @ axis) * axis)
+    assert np.max(np.abs(radius - r_axis)) < 1e-9 and np.ptp(along) < 1e-9
+    assert np.allclose(r.x_desired[-1], center + rotation(axis, math.pi / 2) @ r0, atol=1e-9)
+    pts = np.array([x0 + [0.03, 0.02, 0.01], x0 + [0.05, -0.01, 0.03]])
+    sp = simulate(seven, SpatialSpline(pts, [0.3, 0.6], 0.1), "pseudoinverse", q0=Q0, dt=1e-3)
+    assert sp.status == "completed" and np.max(sp.err_nominal) < 1e-6
+    for p, t in zip(pts, (0.3, 0.6), strict=True):
+        k = int(round(t / 1e-3))
+        assert np.allclose(sp.x_desired[k], p, atol=1e-9)
+    assert np.max(np.abs(np.diff(sp.x_desired[-50:], axis=0))) < 1e-12  # held at rest
+    cases = [
+        (lambda: SpatialArc(center, (0, 0, 0), 1.0, 1.0), "task.axis"),
+        (lambda: SpatialArc(center, axis, 0.0, 1.0), "task.angle"),
+        (lambda: SpatialArc(center, axis, 1.0, -1.0), "task.duration"),
+        (lambda: simulate(seven, SpatialArc(x0, axis, 1.0, 1.0), q0=Q0), "task.center"),
+        (lambda: simulate(seven, SpatialArc(x0 + [5, 0, 0], axis, 1.0, 1.0), q0=Q0), "task.center"),
+        (lambda: SpatialSpline(pts, [0.3, 0.2]), "task.times[1]"),
+        (lambda: SpatialSpline(pts, [0.3]), "task.times"),
+    ]
+    for call, field in cases:
+        with pytest.raises(InvalidConfig) as err:
+            call()
+        assert err.value.field == field, (field, str(err.value))

@@ -1,16 +1,20 @@
-"""3-D end-effector tasks for the spatial runs: a straight line, rest-to-rest waypoints.
+"""3-D end-effector tasks for the spatial runs: a line, waypoints, an arc, a spline.
 
 The planar tasks' compiled form is already dimension-free: a
 :class:`flexarm.tasks.compiled.CompiledWaypoints` evaluates rest-to-rest straight segments with
 the minimum-jerk timing law :func:`flexarm.tasks.compiled.min_jerk` in as many coordinates as
-its points have.  The specs here describe a 3-D task (:class:`SpatialLine`,
-:class:`SpatialWaypoints`), check it, and compile it against the arm's start tip into that
-same object with 3-D points (:func:`compile_spatial_task`), so a spatial run reads its desired
-acceleration through the very functions the planar loop reads it with
-(:func:`flexarm.tasks.compiled.task_acc_into`).  No timing law is written again here.
+its points have, and a :class:`flexarm.tasks.compiled.CompiledPath` a sampled path as a
+natural cubic in time.  The specs here describe a 3-D task (:class:`SpatialLine`,
+:class:`SpatialWaypoints`, :class:`SpatialArc`, :class:`SpatialSpline`), check it, and compile
+it against the arm's start tip into those same objects with 3-D points
+(:func:`compile_spatial_task`), so a spatial run reads its desired acceleration through the
+very functions the planar loop reads it with (:func:`flexarm.tasks.compiled.task_acc_into`).
+No timing law is written again here: the arc's angle follows the planar arc's minimum-jerk
+law, the spline is the planar spline's quintic (:func:`flexarm.tasks.compiled.spline_path`).
 
 Every task starts at rest at the arm's nominal tip ``xi(q0)`` (the rigid tip with
-``delta = 0``) and stops at rest at each point; afterwards the last point is held.
+``delta = 0``); a line and waypoints stop at rest at each point, an arc and a spline only at
+their end; afterwards the last point is held.
 """
 
 from __future__ import annotations
@@ -27,10 +31,12 @@ from flexarm.exceptions import InvalidConfig
 
 if TYPE_CHECKING:
     from flexarm.spatial.chain import SpatialArm
-    from flexarm.tasks.compiled import CompiledWaypoints
+    from flexarm.tasks.compiled import CompiledPath, CompiledWaypoints
 
 __all__ = [
+    "SpatialArc",
     "SpatialLine",
+    "SpatialSpline",
     "SpatialTask",
     "SpatialWaypoints",
     "compile_spatial_task",
@@ -113,8 +119,114 @@ class SpatialWaypoints:
         return float(np.sum(self.durations)) + self.hold
 
 
+@dataclass(frozen=True, init=False)
+class SpatialArc:
+    """An arc (or a whole circle) about an axis through ``center``, then a hold.
+
+    The tip turns about the line through ``center`` along ``axis`` by ``angle`` (right-handed
+    about ``axis``; ``2 pi``: the whole circle) on the circle through the start tip, with the
+    planar arc's minimum-jerk timing of the angle: it starts and ends at rest with zero
+    acceleration.
+
+    Attributes:
+        center: a point of the axis, (3,) [m].
+        axis: the axis's direction, (3,) (normalised).
+        angle: the angle turned [rad], not 0.
+        duration: time of the motion [s], ``> 0``.
+        hold: time the end point is held afterwards [s], ``>= 0``.
+    """
+
+    center: FloatArray
+    axis: FloatArray
+    angle: float
+    duration: float
+    hold: float
+
+    def __init__(self, center: ArrayLike, axis: ArrayLike, angle: float, duration: float,
+                 hold: float = 0.0) -> None:  # fmt: skip
+        """Check and store the fields (InvalidConfig naming the field and the value)."""
+        a = np.array(check_vector(axis, "task.axis", 3, what="its direction x, y, z"))
+        norm = float(np.linalg.norm(a))
+        if norm < 1e-12:
+            fail("task.axis", "must not be the zero vector", a.tolist())
+        object.__setattr__(self, "center", _point(center, "task.center"))
+        object.__setattr__(self, "axis", a / norm)
+        angle = check_real(angle, "task.angle", unit="rad")
+        if angle == 0.0:
+            fail("task.angle", "must not be 0 (the angle turned about the axis) [rad]", 0.0)
+        object.__setattr__(self, "angle", angle)
+        object.__setattr__(self, "duration", check_real(duration, "task.duration", gt=0, unit="s"))
+        object.__setattr__(self, "hold", check_real(hold, "task.hold", ge=0, unit="s"))
+
+    @property
+    def total(self) -> float:
+        """Motion plus hold [s]."""
+        return self.duration + self.hold
+
+    def path(self, x0: FloatArray, times: FloatArray) -> FloatArray:
+        """The tip's positions at ``times`` from the start tip ``x0``, (T, 3) [m]."""
+        from flexarm.spatial.chain import rotation
+        from flexarm.tasks.compiled import min_jerk
+
+        r = x0 - self.center
+        r_axis = r - float(r @ self.axis) * self.axis
+        if float(np.linalg.norm(r_axis)) < 1e-9:
+            raise InvalidConfig(
+                "task.center: the start tip lies on the arc's axis, so the arc has no radius",
+                "task.center",
+                self.center.tolist(),
+            )
+        s = np.array([min_jerk(u)[0] for u in np.clip(times / self.duration, 0.0, 1.0)])
+        x = np.array([self.center + rotation(self.axis, self.angle * si) @ r for si in s])
+        x[0] = x0
+        return x
+
+
+@dataclass(frozen=True, init=False)
+class SpatialSpline:
+    """A smooth path through ``points`` at ``times`` without stopping there, then a hold.
+
+    The planar spline's quintic in 3-D: from the start tip, starting and ending at rest with
+    zero acceleration, velocity and acceleration continuous in between.
+
+    Attributes:
+        points: the points passed, in order, (K, 3) [m].
+        times: when each is passed, from the start, increasing, (K,) [s].
+        hold: time the last point is held afterwards [s], ``>= 0``.
+    """
+
+    points: FloatArray
+    times: FloatArray
+    hold: float
+
+    def __init__(self, points: ArrayLike, times: ArrayLike, hold: float = 0.0) -> None:
+        """Check and store the fields (InvalidConfig naming the field and the value)."""
+        rows = points.tolist() if isinstance(points, np.ndarray) else points
+        if not isinstance(rows, list | tuple) or len(rows) == 0:
+            fail("task.points", "must be a non-empty list of [x, y, z] points [m]", rows)
+        pts = np.array([_point(p, f"task.points[{i}]") for i, p in enumerate(rows)])
+        ts = np.array(check_vector(times, "task.times", len(pts), unit="s", gt=0,
+                                   what="one per point"))  # fmt: skip
+        for k in range(1, ts.size):
+            if not ts[k] > ts[k - 1]:
+                fail(f"task.times[{k}]", f"must be greater than task.times[{k - 1}] [s]", ts[k])
+        object.__setattr__(self, "points", pts)
+        object.__setattr__(self, "times", ts)
+        object.__setattr__(self, "hold", check_real(hold, "task.hold", ge=0, unit="s"))
+
+    @property
+    def duration(self) -> float:
+        """When the last point is passed [s]."""
+        return float(self.times[-1])
+
+    @property
+    def total(self) -> float:
+        """Motion plus hold [s]."""
+        return self.duration + self.hold
+
+
 #: The spatial tasks.
-SpatialTask = SpatialLine | SpatialWaypoints
+SpatialTask = SpatialLine | SpatialWaypoints | SpatialArc | SpatialSpline
 
 
 def reach(arm: SpatialArm) -> float:
@@ -130,8 +242,25 @@ def reach(arm: SpatialArm) -> float:
     )
 
 
-def compile_spatial_task(task: SpatialTask, x0: ArrayLike, arm: SpatialArm) -> CompiledWaypoints:
-    """The task as the planar compiled waypoint task with 3-D points.
+def _check_reach(points: FloatArray, fields: list[str], arm: SpatialArm) -> None:
+    """InvalidConfig naming the first point farther from the first joint than :func:`reach`."""
+    r_max = reach(arm)
+    base = arm.p0[0]
+    for field, p in zip(fields, points, strict=True):
+        r = float(np.linalg.norm(p - base))
+        if r > r_max:
+            raise InvalidConfig(
+                f"{field} ({p[0]:.4g}, {p[1]:.4g}, {p[2]:.4g}) m is {r:.4g} m from the first "
+                f"joint, beyond the arm's reach of {r_max:.4g} m: unreachable",
+                field,
+                p.tolist(),
+            )
+
+
+def compile_spatial_task(
+    task: SpatialTask, x0: ArrayLike, arm: SpatialArm
+) -> CompiledWaypoints | CompiledPath:
+    """The task as the planar compiled task with 3-D points.
 
     Args:
         task: the task.
@@ -139,33 +268,51 @@ def compile_spatial_task(task: SpatialTask, x0: ArrayLike, arm: SpatialArm) -> C
         arm: the arm (its reach is checked).
 
     Returns:
-        A :class:`flexarm.tasks.compiled.CompiledWaypoints` whose ``at(t)`` gives
+        A :class:`flexarm.tasks.compiled.CompiledWaypoints` (a line, waypoints) or
+        :class:`flexarm.tasks.compiled.CompiledPath` (an arc, a spline) whose ``at(t)`` gives
         ``(x_d, x'_d, x''_d)``, each (3,).
 
     Raises:
-        InvalidConfig: not a spatial task, or a point farther from the first joint than the
-            arm reaches (:func:`reach`; the segments between the start and the points lie in
-            the same ball, which is convex).
+        InvalidConfig: not a spatial task, an arc whose axis passes through the start tip, or
+            a point (of a path: a sample) farther from the first joint than the arm reaches
+            (:func:`reach`; the segments between the start and the points of a line or
+            waypoints lie in the same ball, which is convex).
     """
-    from flexarm.tasks.compiled import CompiledWaypoints
+    from flexarm.tasks.compiled import CompiledPath, CompiledWaypoints
 
-    if not isinstance(task, SpatialLine | SpatialWaypoints):
+    if not isinstance(task, SpatialLine | SpatialWaypoints | SpatialArc | SpatialSpline):
         raise InvalidConfig(
-            f"task must be a SpatialLine or SpatialWaypoints, got {task!r}", "task", task
+            "task must be a SpatialLine, SpatialWaypoints, SpatialArc or SpatialSpline, got "
+            f"{task!r}",
+            "task",
+            task,
         )
     start = np.asarray(x0, dtype=float).reshape(3)
-    r_max = reach(arm)
-    base = arm.p0[0]
-    for i, p in enumerate(task.points):
-        r = float(np.linalg.norm(p - base))
-        if r > r_max:
-            field = "task.goal" if isinstance(task, SpatialLine) else f"task.points[{i}]"
-            raise InvalidConfig(
-                f"{field} ({p[0]:.4g}, {p[1]:.4g}, {p[2]:.4g}) m is {r:.4g} m from the first "
-                f"joint, beyond the arm's reach of {r_max:.4g} m: unreachable",
-                field,
-                p.tolist(),
-            )
+    if isinstance(task, SpatialArc | SpatialSpline):
+        from flexarm.tasks.compiled import path_table, path_times, spline_path
+
+        if isinstance(task, SpatialArc):
+            ts = path_times(task.duration)
+            x = task.path(start, ts)
+            knots, coeffs = path_table(ts, x, task.hold)
+            where = ["task.center"] * x.shape[0]
+        else:
+            knots, coeffs = spline_path(start, task.points, task.times, task.hold)
+            x = coeffs[::4][: knots.size - 1]  # the sampled points (each interval's start)
+            where = ["task.points"] * x.shape[0]
+        _check_reach(x, where, arm)
+        return CompiledPath(
+            x0=start,
+            xd0=np.zeros(3),
+            motion_end=float(task.duration),
+            duration=float(task.total),
+            knots=knots,
+            coeffs=coeffs,
+        )
+    fields = ["task.goal"] if isinstance(task, SpatialLine) else [
+        f"task.points[{i}]" for i in range(len(task.points))
+    ]  # fmt: skip
+    _check_reach(task.points, fields, arm)
     t_nodes = np.concatenate(([0.0], np.cumsum(task.durations)))
     return CompiledWaypoints(
         x0=start,

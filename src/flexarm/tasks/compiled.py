@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -486,7 +486,7 @@ class CompiledPath(EndEffectorTask):
 PATH_STEP = 1e-3
 
 
-def _path_table(times: FloatArray, x: FloatArray, hold: float) -> tuple[FloatArray, FloatArray]:
+def path_table(times: FloatArray, x: FloatArray, hold: float) -> tuple[FloatArray, FloatArray]:
     """Knots and coefficients of the natural cubic through ``(times, x)``, then a held end."""
     coeffs = table_coefficients(times, x)
     knots = np.append(times, times[-1] + max(hold, 1.0))
@@ -495,7 +495,8 @@ def _path_table(times: FloatArray, x: FloatArray, hold: float) -> tuple[FloatArr
     return knots, np.vstack((coeffs, held))
 
 
-def _path_times(T: float, nodes: FloatArray | None = None) -> FloatArray:
+def path_times(T: float, nodes: FloatArray | None = None) -> FloatArray:
+    """The sample times of a path's exact form over ``[0, T]`` (:data:`PATH_STEP`), nodes added."""
     n = max(2000, int(math.ceil(T / PATH_STEP)))
     grid = np.linspace(0.0, T, n + 1)
     return grid if nodes is None else np.unique(np.concatenate((grid, nodes)))
@@ -513,14 +514,12 @@ def compile_path(spec: ArcPath | SplinePath, x0: FloatArray) -> tuple[FloatArray
                 list(spec.center),
             )
         T = spec.motion_duration
-        ts = _path_times(T)
+        ts = path_times(T)
         s = np.array([min_jerk(u)[0] for u in ts / T])
         theta = math.atan2(x0[1] - c[1], x0[0] - c[0]) + spec.angle * s
         x = c + r * np.column_stack((np.cos(theta), np.sin(theta)))
         x[0] = x0
-        return _path_table(ts, x, spec.hold)
-    from scipy.interpolate import make_interp_spline
-
+        return path_table(ts, x, spec.hold)
     if spec.start and float(np.hypot(*(np.asarray(spec.start) - x0))) > 1e-6:
         raise InvalidConfig(
             f"task.file: its first row {list(spec.start)} m must be the start position "
@@ -528,13 +527,26 @@ def compile_path(spec: ArcPath | SplinePath, x0: FloatArray) -> tuple[FloatArray
             "task.file",
             list(spec.start),
         )
-    nodes = np.concatenate(([0.0], np.asarray(spec.times, dtype=float)))
-    pts = np.vstack((x0, np.asarray(spec.points, dtype=float)))
-    rest = [(1, np.zeros(2)), (2, np.zeros(2))]
+    return spline_path(x0, spec.points, spec.times, spec.hold)
+
+
+def spline_path(
+    x0: FloatArray, points: Any, times: Any, hold: float
+) -> tuple[FloatArray, FloatArray]:
+    """Knots and coefficients of the quintic from ``x0`` through ``points`` at ``times``.
+
+    The quintic starts and ends at rest with zero acceleration (:class:`SplinePath`), in as
+    many coordinates as the points have; sampled and tabled as :func:`path_table`.
+    """
+    from scipy.interpolate import make_interp_spline
+
+    nodes = np.concatenate(([0.0], np.asarray(times, dtype=float)))
+    pts = np.vstack((x0, np.asarray(points, dtype=float)))
+    rest = [(1, np.zeros(pts.shape[1])), (2, np.zeros(pts.shape[1]))]
     quintic = make_interp_spline(nodes, pts, k=5, bc_type=(rest, rest))
-    ts = _path_times(float(nodes[-1]), nodes)
+    ts = path_times(float(nodes[-1]), nodes)
     x = np.asarray(quintic(ts))
-    return _path_table(ts, x, spec.hold)
+    return path_table(ts, x, hold)
 
 
 Task = CompiledAcceleration | CompiledWaypoints | CompiledPath | CompiledJointMotion
