@@ -119,6 +119,12 @@ class SpatialModel(NamedTuple):
         x, w: Gauss nodes and weights, (n_q, Q).
         tip_point: the end-effector point in the last distal frame, (3,).
         gravity: (3,).
+        moments: a beam's mass integrals over its Gauss nodes (``m_q = rhoA w_q``,
+            ``J_q = rhoIp w_q``): ``[sum m_q, sum m_q x_q, sum m_q x_q^2, sum J_q]``, (n_q, 4).
+        modal: ``[sum m_q S_v, sum m_q S_w, sum m_q x_q S_v, sum m_q x_q S_w, sum J_q S_theta]``
+            with ``S_c`` the shapes of component ``c`` at the nodes, (n_q, 5, k).
+        pairs: ``[sum m_q S_v S_v^T, sum m_q S_w S_w^T, sum m_q S_v S_w^T,`` the beam's own
+            block ``sum m_q (S_v S_v^T + S_w S_w^T) + J_q S_theta S_theta^T]``, (n_q, 4, k, k).
     """
 
     n_q: int
@@ -142,6 +148,9 @@ class SpatialModel(NamedTuple):
     w: FloatArray
     tip_point: FloatArray
     gravity: FloatArray
+    moments: FloatArray
+    modal: FloatArray
+    pairs: FloatArray
 
 
 _MODELS: weakref.WeakKeyDictionary[SpatialArm, SpatialModel] = weakref.WeakKeyDictionary()
@@ -162,6 +171,9 @@ def spatial_model(arm: SpatialArm) -> SpatialModel:
     x = np.zeros((nq, Qmax))
     w = np.zeros((nq, Qmax))
     L, rhoA, rhoIp = np.zeros(nq), np.zeros(nq), np.zeros(nq)
+    moments = np.zeros((nq, 4))
+    modal = np.zeros((nq, 5, kmax))
+    pairs = np.zeros((nq, 4, kmax, kmax))
     flag, nmodes, nnodes = (np.zeros(nq, dtype=np.int64) for _ in range(3))
     for i, b in enumerate(beams):
         if b is None:
@@ -172,6 +184,18 @@ def spatial_model(arm: SpatialArm) -> SpatialModel:
         tip[i, :, :, :k] = b.tip
         shapes[i, :, :k, :Q] = b.shapes[0]
         x[i, :Q], w[i, :Q] = b.x, b.w
+        # the mass integrals of the beam (eq. (4)'s sums over its nodes, once per arm)
+        S = b.shapes[0]
+        mq, Jq = b.rhoA * b.w, b.rhoIp * b.w
+        moments[i] = mq.sum(), mq @ b.x, mq @ b.x**2, Jq.sum()
+        for c, (comp, weight) in enumerate(((0, mq), (1, mq), (0, mq * b.x), (1, mq * b.x),
+                                            (2, Jq))):  # fmt: skip
+            modal[i, c, :k] = S[comp] @ weight
+        vv, ww = (S[0] * mq) @ S[0].T, (S[1] * mq) @ S[1].T
+        pairs[i, 0, :k, :k] = vv
+        pairs[i, 1, :k, :k] = ww
+        pairs[i, 2, :k, :k] = (S[0] * mq) @ S[1].T
+        pairs[i, 3, :k, :k] = vv + ww + (S[2] * Jq) @ S[2].T
     P = SpatialModel(
         nq,
         arm.n,
@@ -194,6 +218,9 @@ def spatial_model(arm: SpatialArm) -> SpatialModel:
         w,
         np.array(arm.tip, dtype=np.float64),
         np.array(arm.gravity, dtype=np.float64),
+        moments,
+        modal,
+        pairs,
     )
     _MODELS[arm] = P
     return P
@@ -266,25 +293,6 @@ def _matmul3(A: FloatArray, B: FloatArray, out: FloatArray) -> None:
 
 
 @njit(inline="always")
-def _point_into(M: FloatArray, h: FloatArray, g: FloatArray, Jp: FloatArray, cols: IntArray,
-                nc: int, m: float, a: FloatArray, grav: FloatArray) -> None:  # fmt: skip
-    """A point mass ``m`` with partial velocities ``Jp`` and ``J_p' psi' = a`` (Kane, eq. (4)).
-
-    ``M += m Jp^T Jp`` (each pair of ``cols[:nc]`` once, in list order: :func:`_symmetrise`),
-    ``h += m Jp^T a``, ``g += m Jp^T g_vec``.
-    """
-    for ia in range(nc):
-        ca = cols[ia]
-        x0, x1, x2 = Jp[0, ca], Jp[1, ca], Jp[2, ca]
-        h[ca] += m * (x0 * a[0] + x1 * a[1] + x2 * a[2])
-        g[ca] += m * (x0 * grav[0] + x1 * grav[1] + x2 * grav[2])
-        mx0, mx1, mx2 = m * x0, m * x1, m * x2
-        for ib in range(ia, nc):
-            cb = cols[ib]
-            M[ca, cb] += mx0 * Jp[0, cb] + mx1 * Jp[1, cb] + mx2 * Jp[2, cb]
-
-
-@njit(inline="always")
 def _symmetrise(M: FloatArray) -> None:
     """The mass matrix from its pairs stored once each (on either side of the diagonal)."""
     n = M.shape[0]
@@ -296,173 +304,225 @@ def _symmetrise(M: FloatArray) -> None:
 
 
 @njit(inline="always")
-def _rigid_into(P: SpatialModel, b: int, R: FloatArray, o: FloatArray, Jv: FloatArray,
-                Jw: FloatArray, w: FloatArray, av: FloatArray, aw: FloatArray, cols: IntArray,
-                nc: int, M: FloatArray, h: FloatArray, g: FloatArray, V: FloatArray,
-                Jc: FloatArray, r: FloatArray, c: FloatArray, I: FloatArray,
-                T: FloatArray) -> None:  # fmt: skip
-    """Rigid part ``b`` (the payload for ``b = n_q``) in the frame, into M, h, g and V.
+def _body_into(P: SpatialModel, b: int, R: FloatArray, o: FloatArray, Jv: FloatArray,
+               Jw: FloatArray, w: FloatArray, av: FloatArray, aw: FloatArray, cols: IntArray,
+               nk: int, d: FloatArray, dd: FloatArray, M: FloatArray, h: FloatArray,
+               g: FloatArray, V: FloatArray, X: FloatArray, Y: FloatArray, v: FloatArray,
+               Io: FloatArray, T: FloatArray, kv: FloatArray) -> None:  # fmt: skip
+    """Body ``b`` (the payload for ``b = n_q``) in the frame, into M, h, g and V (eq. (4)).
 
-    The centre of mass as a point mass (:func:`_point_into`), then the rotary inertia
-    ``I = R I_b R^T``: ``M += J_w^T I J_w``, ``h += J_w^T (I alpha + omega x I omega)``.
+    The body's mass elements (its rigid part and, for a flexible body, the beam's Gauss nodes
+    as point masses ``rhoA w_q`` at ``p_q = [x_q, v, w]`` and sections ``rhoIp w_q u u^T``
+    about the axis ``u = R e_x``) enter through their sums over the body, taken about the frame
+    origin: the mass ``m``, the first moment ``s = sum m r_q`` and the inertia
+    ``I_o = sum m (|r_q|^2 1 - r_q r_q^T) + J u u^T`` (rigid part by the parallel axes), the
+    beam's as the packed integrals (:func:`spatial_model`) contracted with ``delta``.  With
+    ``J_q = A - [r_q]x B`` on the columns ``cols[:nk]`` (``A = J_v``, ``B = J_w``) and
+    ``R Phi_q`` on the beam's own, Kane's sums over the elements become::
+
+        M_ab = A_a . (m A_b + B_b x s) + B_a . (s x A_b + I_o B_b)
+        h_a = A_a . f + B_a . n,   g_a = A_a . m g_vec + B_a . (s x g_vec)
+        f = m a_v + alpha x s + omega x (omega x s) + 2 omega x s'
+        n = s x a_v + I_o alpha + omega x I_o omega + 2 (tr(N) omega - N omega)
+            + (sum J theta') omega x u
+
+    with ``s' = R sum m Phi_q delta'`` and ``N = sum m (R Phi_q delta') r_q^T``; the beam's
+    columns couple through ``R sum m Phi_q`` and ``R sum (m p_q x Phi_q + J theta_q e_x)`` and
+    add ``sum m Phi_q^T Phi_q + J theta_q theta_q^T`` among themselves.  ``cols[:nk]`` holds
+    the columns before the beam's own; ``M`` gets each pair once (:func:`_symmetrise`).
+    Work arrays: ``X``, ``Y`` (3, n), ``v`` (8, 3), ``Io``, ``T`` (3, 3), ``kv`` (5, k).
     """
     m = P.mass[b]
+    cb = P.com[b]
     Ib = P.inertia[b]
-    rot = False
-    for i in range(3):
+    beam = b < P.n_q and P.beam[b] == 1
+    cc = cb[0] * cb[0] + cb[1] * cb[1] + cb[2] * cb[2]
+    for i in range(3):  # rigid part about the frame origin (local)
+        v[0, i] = m * cb[i]
         for j in range(3):
-            if Ib[i, j] != 0.0:
-                rot = True
-    if m == 0.0 and not rot:
-        return
+            Io[i, j] = Ib[i, j] - m * cb[i] * cb[j]
+        Io[i, i] += m * cc
+    k = 0
+    if beam:
+        k = P.nmodes[b]
+        mom = P.moments[b]
+        F = P.modal[b]
+        C = P.pairs[b]
+        # kv: C00 d, C11 d, C01 d, C01^T d, (C01^T - C01) delta'
+        for j in range(k):
+            a0 = 0.0
+            a1 = 0.0
+            b0 = 0.0
+            b1 = 0.0
+            e = 0.0
+            for l in range(k):
+                a0 += C[0, j, l] * d[l]
+                a1 += C[1, j, l] * d[l]
+                b0 += C[2, j, l] * d[l]
+                b1 += C[2, l, j] * d[l]
+                e += (C[2, l, j] - C[2, j, l]) * dd[l]
+            kv[0, j] = a0
+            kv[1, j] = a1
+            kv[2, j] = b0
+            kv[3, j] = b1
+            kv[4, j] = e
+        sv = 0.0
+        sw = 0.0
+        pxv = 0.0
+        pxw = 0.0
+        pvv = 0.0
+        pww = 0.0
+        pvw = 0.0
+        for j in range(k):
+            sv += F[0, j] * d[j]
+            sw += F[1, j] * d[j]
+            pxv += F[2, j] * d[j]
+            pxw += F[3, j] * d[j]
+            pvv += kv[0, j] * d[j]
+            pww += kv[1, j] * d[j]
+            pvw += kv[2, j] * d[j]
+        m += mom[0]
+        v[0, 0] += mom[1]
+        v[0, 1] += sv
+        v[0, 2] += sw
+        # + tr(sum m p p^T) 1 - sum m p p^T, and the sections' J e_x e_x^T
+        Io[0, 0] += pvv + pww + mom[3]
+        Io[1, 1] += mom[2] + pww
+        Io[2, 2] += mom[2] + pvv
+        Io[0, 1] -= pxv
+        Io[1, 0] -= pxv
+        Io[0, 2] -= pxw
+        Io[2, 0] -= pxw
+        Io[1, 2] -= pvw
+        Io[2, 1] -= pvw
+    elif m == 0.0:
+        rot = False
+        for i in range(3):
+            for j in range(3):
+                if Ib[i, j] != 0.0:
+                    rot = True
+        if not rot:
+            return
+    # to the base frame: s = R s_l, I_o = R I_l R^T
+    _matmul3(R, Io, T)
+    for i in range(3):
+        v[1, i] = R[i, 0] * v[0, 0] + R[i, 1] * v[0, 1] + R[i, 2] * v[0, 2]
+        for j in range(3):
+            Io[i, j] = T[i, 0] * R[j, 0] + T[i, 1] * R[j, 1] + T[i, 2] * R[j, 2]
+    s0, s1, s2 = v[1, 0], v[1, 1], v[1, 2]
+    w0, w1, w2 = w[0], w[1], w[2]
+    _cross_into(w0, w1, w2, s0, s1, s2, v[4])
+    _cross_into(w0, w1, w2, v[4, 0], v[4, 1], v[4, 2], v[5])
+    _cross_into(aw[0], aw[1], aw[2], s0, s1, s2, v[4])
+    for i in range(3):  # f
+        v[2, i] = m * av[i] + v[4, i] + v[5, i]
+        v[7, i] = Io[i, 0] * w0 + Io[i, 1] * w1 + Io[i, 2] * w2  # I_o omega
+    _cross_into(w0, w1, w2, v[7, 0], v[7, 1], v[7, 2], v[5])
+    _cross_into(s0, s1, s2, av[0], av[1], av[2], v[4])
+    for i in range(3):  # n
+        v[3, i] = v[4, i] + v[5, i] + Io[i, 0] * aw[0] + Io[i, 1] * aw[1] + Io[i, 2] * aw[2]
+    if beam:
+        F = P.modal[b]
+        sdv = 0.0
+        sdw = 0.0
+        n1 = 0.0  # rows 1, 2 of N_l = sum m (Phi_q delta') p_q^T
+        n11 = 0.0
+        n12 = 0.0
+        n2 = 0.0
+        n21 = 0.0
+        n22 = 0.0
+        rel = 0.0
+        for j in range(k):
+            sdv += F[0, j] * dd[j]
+            sdw += F[1, j] * dd[j]
+            n1 += F[2, j] * dd[j]
+            n2 += F[3, j] * dd[j]
+            n11 += kv[0, j] * dd[j]
+            n12 += kv[2, j] * dd[j]
+            n21 += kv[3, j] * dd[j]
+            n22 += kv[1, j] * dd[j]
+            rel += F[4, j] * dd[j]
+        for i in range(3):
+            v[6, i] = R[0, i] * w0 + R[1, i] * w1 + R[2, i] * w2  # omega in the body frame
+            v[4, i] = R[i, 1] * sdv + R[i, 2] * sdw  # s'
+        _cross_into(w0, w1, w2, v[4, 0], v[4, 1], v[4, 2], v[5])
+        l0, l1, l2 = v[6, 0], v[6, 1], v[6, 2]
+        t1 = n1 * l0 + n11 * l1 + n12 * l2  # N_l omega_l
+        t2 = n2 * l0 + n21 * l1 + n22 * l2
+        trN = n11 + n22
+        for i in range(3):
+            v[2, i] += 2.0 * v[5, i]
+            v[3, i] += 2.0 * (trN * w[i] - R[i, 1] * t1 - R[i, 2] * t2)
+        _cross_into(w0, w1, w2, R[0, 0], R[1, 0], R[2, 0], v[5])  # omega x u
+        for i in range(3):
+            v[3, i] += rel * v[5, i]
     gv = P.gravity
-    oc = np.empty(3)
-    for i in range(3):
-        oc[i] = o[i]
-        c[i] = av[i]
-    for a in range(nc):
-        j = cols[a]
-        for i in range(3):
-            Jc[i, j] = Jv[i, j]
-    _translate(R, oc, Jc, Jw, w, c, aw, cols, nc, P.com[b], r, I[0])
-    _point_into(M, h, g, Jc, cols, nc, m, c, gv)
-    V[0] -= m * (gv[0] * oc[0] + gv[1] * oc[1] + gv[2] * oc[2])
-    if not rot:
-        return
-    _matmul3(R, Ib, T)
-    for i in range(3):  # I = R I_b R^T
-        for j in range(3):
-            I[i, j] = T[i, 0] * R[j, 0] + T[i, 1] * R[j, 1] + T[i, 2] * R[j, 2]
-    for i in range(3):
-        r[i] = I[i, 0] * w[0] + I[i, 1] * w[1] + I[i, 2] * w[2]  # I omega
-    _cross_into(w[0], w[1], w[2], r[0], r[1], r[2], c)
-    for i in range(3):  # I alpha + omega x I omega
-        c[i] += I[i, 0] * aw[0] + I[i, 1] * aw[1] + I[i, 2] * aw[2]
-    for a in range(nc):  # J_c = I J_w
-        j = cols[a]
-        for i in range(3):
-            Jc[i, j] = I[i, 0] * Jw[0, j] + I[i, 1] * Jw[1, j] + I[i, 2] * Jw[2, j]
-    for ia in range(nc):
+    _cross_into(s0, s1, s2, gv[0], gv[1], gv[2], v[7])
+    V[0] -= gv[0] * (s0 + m * o[0]) + gv[1] * (s1 + m * o[1]) + gv[2] * (s2 + m * o[2])
+    f0, f1, f2 = v[2, 0], v[2, 1], v[2, 2]
+    m0, m1, m2 = v[3, 0], v[3, 1], v[3, 2]
+    for ia in range(nk):
+        a = cols[ia]
+        A0, A1, A2 = Jv[0, a], Jv[1, a], Jv[2, a]
+        B0, B1, B2 = Jw[0, a], Jw[1, a], Jw[2, a]
+        h[a] += A0 * f0 + A1 * f1 + A2 * f2 + B0 * m0 + B1 * m1 + B2 * m2
+        g[a] += m * (A0 * gv[0] + A1 * gv[1] + A2 * gv[2]) + (
+            B0 * v[7, 0] + B1 * v[7, 1] + B2 * v[7, 2]
+        )
+        # X = m A + B x s, Y = s x A + I_o B
+        X[0, a] = m * A0 + B1 * s2 - B2 * s1
+        X[1, a] = m * A1 + B2 * s0 - B0 * s2
+        X[2, a] = m * A2 + B0 * s1 - B1 * s0
+        Y[0, a] = s1 * A2 - s2 * A1 + Io[0, 0] * B0 + Io[0, 1] * B1 + Io[0, 2] * B2
+        Y[1, a] = s2 * A0 - s0 * A2 + Io[1, 0] * B0 + Io[1, 1] * B1 + Io[1, 2] * B2
+        Y[2, a] = s0 * A1 - s1 * A0 + Io[2, 0] * B0 + Io[2, 1] * B1 + Io[2, 2] * B2
+    for ia in range(nk):
         ca = cols[ia]
-        h[ca] += Jw[0, ca] * c[0] + Jw[1, ca] * c[1] + Jw[2, ca] * c[2]
-        for ib in range(ia, nc):
-            cb = cols[ib]
-            M[ca, cb] += Jw[0, ca] * Jc[0, cb] + Jw[1, ca] * Jc[1, cb] + Jw[2, ca] * Jc[2, cb]
-
-
-@njit(inline="always")
-def _beam_into(P: SpatialModel, b: int, R: FloatArray, o: FloatArray, Jv: FloatArray,
-               Jw: FloatArray, w: FloatArray, av: FloatArray, aw: FloatArray, cols: IntArray,
-               nc: int, d: FloatArray, dd: FloatArray, M: FloatArray, h: FloatArray,
-               g: FloatArray, V: FloatArray, Jq: FloatArray, Ju: FloatArray,
-               sJt: FloatArray, sJtt: FloatArray) -> None:  # fmt: skip
-    """Beam ``b``'s quadrature points (point masses) and sections (torsional rotors).
-
-    Node ``x_q`` (weight ``w_q``) is a point mass ``rhoA w_q`` at ``p_q = [x_q, v, w]`` in the
-    body frame, moving at ``Phi_q delta'`` in it: ``J_v,q = J_v - [r_q]x J_w + R Phi_q`` on the
-    beam's coordinates and ``a_q = a_v + alpha x r_q + omega x (omega x r_q)
-    + 2 omega x R Phi_q delta'``, with ``r_q = R p_q``.  Its section has the inertia
-    ``rhoIp w_q u u^T`` about the beam axis ``u = R e_x`` and turns at ``omega + u theta'``.
-    ``cols[:nc]`` holds the active columns, the beam's own last.
-    """
+        A0, A1, A2 = Jv[0, ca], Jv[1, ca], Jv[2, ca]
+        B0, B1, B2 = Jw[0, ca], Jw[1, ca], Jw[2, ca]
+        for ib in range(ia, nk):
+            c = cols[ib]
+            M[ca, c] += (
+                A0 * X[0, c] + A1 * X[1, c] + A2 * X[2, c]
+                + B0 * Y[0, c] + B1 * Y[1, c] + B2 * Y[2, c]
+            )  # fmt: skip
+    if not beam:
+        return
+    F = P.modal[b]
+    C = P.pairs[b]
     o0 = P.off[b]
-    k = P.nmodes[b]
-    S = P.shapes[b]
-    gv = P.gravity
-    rhoA = P.rhoA[b]
-    rhoIp = P.rhoIp[b]
-    nk = nc - k  # the columns before the beam's own
-    p = np.empty(3)
-    r = np.empty(3)
-    a = np.empty(3)
-    c = np.empty(3)
-    vrel = np.empty(3)
-    wr = np.empty(3)
-    for q in range(P.nnodes[b]):
-        p1 = 0.0
-        p2 = 0.0
-        for j in range(k):
-            p1 += d[j] * S[0, j, q]
-            p2 += d[j] * S[1, j, q]
-        p[0], p[1], p[2] = P.x[b, q], p1, p2
-        m = rhoA * P.w[b, q]
-        for i in range(3):
-            r[i] = p[0] * R[i, 0] + p[1] * R[i, 1] + p[2] * R[i, 2]
-        for ia in range(nk):
-            j = cols[ia]
-            _cross_into(r[0], r[1], r[2], Jw[0, j], Jw[1, j], Jw[2, j], c)
-            for i in range(3):
-                Jq[i, j] = Jv[i, j] - c[i]
-        vrel[0] = 0.0
-        vrel[1] = 0.0
-        vrel[2] = 0.0
-        for j in range(k):
-            s1, s2 = S[0, j, q], S[1, j, q]
-            for i in range(3):
-                e = R[i, 1] * s1 + R[i, 2] * s2
-                Jq[i, o0 + j] = e
-                vrel[i] += e * dd[j]
-        _cross_into(aw[0], aw[1], aw[2], r[0], r[1], r[2], a)
-        _cross_into(w[0], w[1], w[2], r[0], r[1], r[2], wr)
-        _cross_into(w[0], w[1], w[2], wr[0], wr[1], wr[2], c)
-        _cross_into(w[0], w[1], w[2], vrel[0], vrel[1], vrel[2], wr)
-        for i in range(3):
-            a[i] = av[i] + a[i] + c[i] + 2.0 * wr[i]
-        _point_into(M, h, g, Jq, cols, nc, m, a, gv)
-        V[0] -= m * ((r[0] + o[0]) * gv[0] + (r[1] + o[1]) * gv[1] + (r[2] + o[2]) * gv[2])
-    if rhoIp == 0.0:
-        return
-    # sections: M += sum J (u . J_w,q)^T (u . J_w,q), u . J_w,q = u . J_w + theta_q on the
-    # beam's columns, summed through sum J, sum J theta_q, sum J theta_q theta_q^T;
-    # h += J (u . alpha_q) (u . J_w,q) + J (u . omega_q) J_w,q^T (omega_q x u)
-    u0, u1, u2 = R[0, 0], R[1, 0], R[2, 0]
-    for ia in range(nc):
-        j = cols[ia]
-        Ju[j] = u0 * Jw[0, j] + u1 * Jw[1, j] + u2 * Jw[2, j]
-    _cross_into(w[0], w[1], w[2], u0, u1, u2, wr)  # omega x u
-    sJ = 0.0
+    l0, l1, l2 = v[6, 0], v[6, 1], v[6, 2]
+    ww = l0 * l0 + l1 * l1 + l2 * l2
     for j in range(k):
-        sJt[j] = 0.0
-        for l in range(k):
-            sJtt[j, l] = 0.0
-    for q in range(P.nnodes[b]):
-        J = rhoIp * P.w[b, q]
-        rate = 0.0
-        for j in range(k):
-            rate += S[2, j, q] * dd[j]
-        sJ += J
-        for j in range(k):
-            tj = J * S[2, j, q]
-            sJt[j] += tj
-            for l in range(j, k):
-                sJtt[j, l] += tj * S[2, l, q]
-        ws0, ws1, ws2 = w[0] + rate * u0, w[1] + rate * u1, w[2] + rate * u2
-        ua = (
-            (aw[0] + rate * wr[0]) * u0 + (aw[1] + rate * wr[1]) * u1
-            + (aw[2] + rate * wr[2]) * u2
-        )  # fmt: skip
-        uw = ws0 * u0 + ws1 * u1 + ws2 * u2
-        _cross_into(ws0, ws1, ws2, u0, u1, u2, c)  # gyro
-        cu = c[0] * u0 + c[1] * u1 + c[2] * u2
+        col = o0 + j
+        e1, e2 = F[0, j], F[1, j]  # sum m Phi_j
+        # sum m p x Phi_j + J theta_j e_x
+        G0, G1, G2 = kv[3, j] - kv[2, j] + F[4, j], -F[3, j], F[2, j]
+        for i in range(3):
+            v[4, i] = R[i, 1] * e1 + R[i, 2] * e2
+            v[5, i] = R[i, 0] * G0 + R[i, 1] * G1 + R[i, 2] * G2
+        rf0, rf1, rf2 = v[4, 0], v[4, 1], v[4, 2]
+        rg0, rg1, rg2 = v[5, 0], v[5, 1], v[5, 2]
         for ia in range(nk):
-            j = cols[ia]
-            h[j] += J * ua * Ju[j] + J * uw * (Jw[0, j] * c[0] + Jw[1, j] * c[1] + Jw[2, j] * c[2])
-        for j in range(k):
-            col = o0 + j
-            tq = S[2, j, q]
-            h[col] += J * ua * (Ju[col] + tq) + J * uw * (
-                Jw[0, col] * c[0] + Jw[1, col] * c[1] + Jw[2, col] * c[2] + tq * cu
-            )
-    for ia in range(nc):
-        ca = cols[ia]
-        sa = sJ * Ju[ca]
-        for ib in range(ia, nc):
-            M[ca, cols[ib]] += sa * Ju[cols[ib]]
-        for j in range(k):
-            M[ca, o0 + j] += Ju[ca] * sJt[j]
-    for j in range(k):
+            a = cols[ia]
+            M[a, col] += (
+                Jv[0, a] * rf0 + Jv[1, a] * rf1 + Jv[2, a] * rf2
+                + Jw[0, a] * rg0 + Jw[1, a] * rg1 + Jw[2, a] * rg2
+            )  # fmt: skip
         for l in range(j, k):
-            M[o0 + j, o0 + l] += sJtt[j, l]
+            M[col, o0 + l] += C[3, j, l]
+        # omega_l^T (sum m p Phi_j^T) omega_l - |omega|^2 sum m p . Phi_j
+        cen = (
+            l1 * (l0 * F[2, j] + l1 * kv[0, j] + l2 * kv[2, j])
+            + l2 * (l0 * F[3, j] + l1 * kv[3, j] + l2 * kv[1, j])
+            - ww * (kv[0, j] + kv[1, j])
+        )  # fmt: skip
+        h[col] += (
+            rf0 * av[0] + rf1 * av[1] + rf2 * av[2]
+            + rg0 * aw[0] + rg1 * aw[1] + rg2 * aw[2]
+            + cen + 2.0 * l0 * kv[4, j]
+        )  # fmt: skip
+        g[col] += rf0 * gv[0] + rf1 * gv[1] + rf2 * gv[2]
 
 
 @njit
@@ -500,11 +560,10 @@ def recursion_into(P: SpatialModel, psi: FloatArray, psid: FloatArray, with_term
     pt = np.empty(3)
     Rr = np.empty((3, 3))
     Rn = np.empty((3, 3))
-    I = np.empty((3, 3))
-    Ju = np.zeros(n)
-    kmax = P.tip.shape[3]
-    sJt = np.empty(kmax)
-    sJtt = np.empty((kmax, kmax))
+    Y = np.zeros((3, n))
+    v = np.empty((8, 3))
+    Io = np.empty((3, 3))
+    kv = np.empty((5, P.tip.shape[3]))
     cols = np.empty(n, dtype=np.int64)
     nc = 0
     frames = body.shape[0] > 0
@@ -529,21 +588,19 @@ def recursion_into(P: SpatialModel, psi: FloatArray, psid: FloatArray, with_term
         nc += 1
         if frames:
             _pose_into(R, o, body[i])
-        if with_terms:
-            _rigid_into(P, i, R, o, Jv, Jw, w, av, aw, cols, nc, M, h, g, V, Jq, r, c, I, Rn)
-        if P.beam[i] == 0:
-            if frames:
-                _pose_into(R, o, distal[i])
-            continue
         o0 = P.off[i]
         k = P.nmodes[i]
         d = psi[o0 : o0 + k]
         dd = psid[o0 : o0 + k]
+        if with_terms:
+            _body_into(P, i, R, o, Jv, Jw, w, av, aw, cols, nc, d, dd, M, h, g, V, Jq, Y, v, Io,
+                       Rn, kv)  # fmt: skip
+        if P.beam[i] == 0:
+            if frames:
+                _pose_into(R, o, distal[i])
+            continue
         for j in range(k):
             cols[nc + j] = o0 + j
-        if with_terms:
-            _beam_into(P, i, R, o, Jv, Jw, w, av, aw, cols, nc + k, d, dd, M, h, g, V, Jq, Ju,
-                       sJt, sJtt)  # fmt: skip
         # the tip: the deflected point [L, v(L), w(L)], moving at Phi(L) delta' in the frame
         T = P.tip[i]
         pt[0] = P.L[i]
@@ -587,7 +644,8 @@ def recursion_into(P: SpatialModel, psi: FloatArray, psid: FloatArray, with_term
         if frames:
             _pose_into(R, o, distal[i])
     if with_terms:
-        _rigid_into(P, nq, R, o, Jv, Jw, w, av, aw, cols, nc, M, h, g, V, Jq, r, c, I, Rn)
+        _body_into(P, nq, R, o, Jv, Jw, w, av, aw, cols, nc, psi[:0], psid[:0], M, h, g, V, Jq,
+                   Y, v, Io, Rn, kv)  # fmt: skip
         _symmetrise(M)
     for a in range(3):
         tip[a] = o[a]
