@@ -307,8 +307,8 @@ def _symmetrise(M: FloatArray) -> None:
 def _body_into(P: SpatialModel, b: int, R: FloatArray, o: FloatArray, Jv: FloatArray,
                Jw: FloatArray, w: FloatArray, av: FloatArray, aw: FloatArray, cols: IntArray,
                nk: int, d: FloatArray, dd: FloatArray, M: FloatArray, h: FloatArray,
-               g: FloatArray, V: FloatArray, X: FloatArray, Y: FloatArray, v: FloatArray,
-               Io: FloatArray, T: FloatArray, kv: FloatArray) -> None:  # fmt: skip
+               g: FloatArray, V: FloatArray, rec: FloatArray, v: FloatArray, Io: FloatArray,
+               T: FloatArray, kv: FloatArray) -> None:  # fmt: skip
     """Body ``b`` (the payload for ``b = n_q``) in the frame, into M, h, g and V (eq. (4)).
 
     The body's mass elements (its rigid part and, for a flexible body, the beam's Gauss nodes
@@ -457,35 +457,21 @@ def _body_into(P: SpatialModel, b: int, R: FloatArray, o: FloatArray, Jv: FloatA
         for i in range(3):
             v[3, i] += rel * v[5, i]
     gv = P.gravity
-    _cross_into(s0, s1, s2, gv[0], gv[1], gv[2], v[7])
     V[0] -= gv[0] * (s0 + m * o[0]) + gv[1] * (s1 + m * o[1]) + gv[2] * (s2 + m * o[2])
-    f0, f1, f2 = v[2, 0], v[2, 1], v[2, 2]
-    m0, m1, m2 = v[3, 0], v[3, 1], v[3, 2]
-    for ia in range(nk):
-        a = cols[ia]
-        A0, A1, A2 = Jv[0, a], Jv[1, a], Jv[2, a]
-        B0, B1, B2 = Jw[0, a], Jw[1, a], Jw[2, a]
-        h[a] += A0 * f0 + A1 * f1 + A2 * f2 + B0 * m0 + B1 * m1 + B2 * m2
-        g[a] += m * (A0 * gv[0] + A1 * gv[1] + A2 * gv[2]) + (
-            B0 * v[7, 0] + B1 * v[7, 1] + B2 * v[7, 2]
-        )
-        # X = m A + B x s, Y = s x A + I_o B
-        X[0, a] = m * A0 + B1 * s2 - B2 * s1
-        X[1, a] = m * A1 + B2 * s0 - B0 * s2
-        X[2, a] = m * A2 + B0 * s1 - B1 * s0
-        Y[0, a] = s1 * A2 - s2 * A1 + Io[0, 0] * B0 + Io[0, 1] * B1 + Io[0, 2] * B2
-        Y[1, a] = s2 * A0 - s0 * A2 + Io[1, 0] * B0 + Io[1, 1] * B1 + Io[1, 2] * B2
-        Y[2, a] = s0 * A1 - s1 * A0 + Io[2, 0] * B0 + Io[2, 1] * B1 + Io[2, 2] * B2
-    for ia in range(nk):
-        ca = cols[ia]
-        A0, A1, A2 = Jv[0, ca], Jv[1, ca], Jv[2, ca]
-        B0, B1, B2 = Jw[0, ca], Jw[1, ca], Jw[2, ca]
-        for ib in range(ia, nk):
-            c = cols[ib]
-            M[ca, c] += (
-                A0 * X[0, c] + A1 * X[1, c] + A2 * X[2, c]
-                + B0 * Y[0, c] + B1 * Y[1, c] + B2 * Y[2, c]
-            )  # fmt: skip
+    # the body's record about the base origin: m, s + m o, I_o shifted, f, n + o x f
+    o0_, o1_, o2_ = o[0], o[1], o[2]
+    so = s0 * o0_ + s1 * o1_ + s2 * o2_
+    oo = o0_ * o0_ + o1_ * o1_ + o2_ * o2_
+    rec[0] = m
+    for i in range(3):
+        rec[1 + i] = v[1, i] + m * o[i]
+        rec[13 + i] = v[2, i]
+        for j in range(3):
+            rec[4 + 3 * i + j] = Io[i, j] - v[1, i] * o[j] - o[i] * v[1, j] - m * o[i] * o[j]
+        rec[4 + 4 * i] += 2.0 * so + m * oo
+    _cross_into(o0_, o1_, o2_, v[2, 0], v[2, 1], v[2, 2], v[5])
+    for i in range(3):
+        rec[16 + i] = v[3, i] + v[5, i]
     if not beam:
         return
     F = P.modal[b]
@@ -525,6 +511,59 @@ def _body_into(P: SpatialModel, b: int, R: FloatArray, o: FloatArray, Jv: FloatA
         g[col] += rf0 * gv[0] + rf1 * gv[1] + rf2 * gv[2]
 
 
+@njit(inline="always")
+def _composite_into(P: SpatialModel, cols: IntArray, nc: int, xi: FloatArray, intro: IntArray,
+                    rec: FloatArray, M: FloatArray, h: FloatArray, g: FloatArray, X: FloatArray,
+                    Y: FloatArray) -> None:  # fmt: skip
+    """Kane's sums of eq. (4) over the bodies moving rigidly with each column, by composites.
+
+    A joint's column, and a beam's mode for the bodies after the beam, moves every later body
+    rigidly: the twist ``xi = [J_w; J_v - J_w x o]`` about the base origin is the same for all
+    of them.  Summing the bodies' records (:func:`_body_into`: mass, first moment and inertia
+    about the origin, inertia force and moment) from the payload back gives the composite
+    ``m_c, s_c, I_c, f_c, n_c`` of the bodies from the column's first one on, and with
+    ``xi = [B; A]``: ``h_b += A_b . f_c + B_b . n_c``, ``g_b += A_b . m_c g_vec + B_b . (s_c x
+    g_vec)`` and, for ``a`` before ``b`` in ``cols``, ``M_ab += A_a . (m_c A_b + B_b x s_c) +
+    B_a . (s_c x A_b + I_c B_b)`` (each pair once, :func:`_symmetrise`).  ``X``, ``Y`` (3, n):
+    work arrays.
+    """
+    gv = P.gravity
+    c = np.zeros(19)  # the composite record
+    nb = rec.shape[0]
+    ib = nc - 1
+    for body in range(nb - 1, -1, -1):
+        for e in range(19):
+            c[e] += rec[body, e]
+        m = c[0]
+        s0, s1, s2 = c[1], c[2], c[3]
+        sg0 = s1 * gv[2] - s2 * gv[1]
+        sg1 = s2 * gv[0] - s0 * gv[2]
+        sg2 = s0 * gv[1] - s1 * gv[0]
+        while ib >= 0 and intro[cols[ib]] == body:
+            col = cols[ib]
+            B0, B1, B2 = xi[0, col], xi[1, col], xi[2, col]
+            A0, A1, A2 = xi[3, col], xi[4, col], xi[5, col]
+            h[col] += A0 * c[13] + A1 * c[14] + A2 * c[15] + B0 * c[16] + B1 * c[17] + B2 * c[18]
+            g[col] += m * (A0 * gv[0] + A1 * gv[1] + A2 * gv[2]) + B0 * sg0 + B1 * sg1 + B2 * sg2
+            X[0, col] = m * A0 + B1 * s2 - B2 * s1
+            X[1, col] = m * A1 + B2 * s0 - B0 * s2
+            X[2, col] = m * A2 + B0 * s1 - B1 * s0
+            Y[0, col] = s1 * A2 - s2 * A1 + c[4] * B0 + c[5] * B1 + c[6] * B2
+            Y[1, col] = s2 * A0 - s0 * A2 + c[7] * B0 + c[8] * B1 + c[9] * B2
+            Y[2, col] = s0 * A1 - s1 * A0 + c[10] * B0 + c[11] * B1 + c[12] * B2
+            ib -= 1
+    for jb in range(nc):
+        b = cols[jb]
+        x0, x1, x2 = X[0, b], X[1, b], X[2, b]
+        y0, y1, y2 = Y[0, b], Y[1, b], Y[2, b]
+        for ja in range(jb + 1):
+            a = cols[ja]
+            M[a, b] += (
+                xi[3, a] * x0 + xi[4, a] * x1 + xi[5, a] * x2
+                + xi[0, a] * y0 + xi[1, a] * y1 + xi[2, a] * y2
+            )  # fmt: skip
+
+
 @njit
 def recursion_into(P: SpatialModel, psi: FloatArray, psid: FloatArray, with_terms: bool,
                    M: FloatArray, h: FloatArray, g: FloatArray, V: FloatArray, tip: FloatArray,
@@ -561,6 +600,9 @@ def recursion_into(P: SpatialModel, psi: FloatArray, psid: FloatArray, with_term
     Rr = np.empty((3, 3))
     Rn = np.empty((3, 3))
     Y = np.zeros((3, n))
+    xi = np.zeros((6, n))
+    intro = np.zeros(n, dtype=np.int64)
+    rec = np.zeros((nq + 1, 19))
     v = np.empty((8, 3))
     Io = np.empty((3, 3))
     kv = np.empty((5, P.tip.shape[3]))
@@ -584,6 +626,11 @@ def recursion_into(P: SpatialModel, psi: FloatArray, psid: FloatArray, with_term
         _turn(R, w, aw, P.axes[i], psi[i], rate, u, Rr, Rn, c)
         for a in range(3):
             Jw[a, i] += u[a]
+        _cross_into(o[0], o[1], o[2], u[0], u[1], u[2], c)  # the joint's twist about the origin
+        for a in range(3):
+            xi[a, i] = u[a]
+            xi[3 + a, i] = c[a]
+        intro[i] = i
         cols[nc] = i
         nc += 1
         if frames:
@@ -593,7 +640,7 @@ def recursion_into(P: SpatialModel, psi: FloatArray, psid: FloatArray, with_term
         d = psi[o0 : o0 + k]
         dd = psid[o0 : o0 + k]
         if with_terms:
-            _body_into(P, i, R, o, Jv, Jw, w, av, aw, cols, nc, d, dd, M, h, g, V, Jq, Y, v, Io,
+            _body_into(P, i, R, o, Jv, Jw, w, av, aw, cols, nc, d, dd, M, h, g, V, rec[i], v, Io,
                        Rn, kv)  # fmt: skip
         if P.beam[i] == 0:
             if frames:
@@ -641,11 +688,19 @@ def recursion_into(P: SpatialModel, psi: FloatArray, psid: FloatArray, with_term
                 cj = sign * T[deriv, comp, j]
                 for a in range(3):
                     Jw[a, o0 + j] += u[a] * cj
+        for j in range(k):  # the modes' twists about the origin, rigid for the bodies after
+            col = o0 + j
+            _cross_into(Jw[0, col], Jw[1, col], Jw[2, col], o[0], o[1], o[2], c)
+            for a in range(3):
+                xi[a, col] = Jw[a, col]
+                xi[3 + a, col] = Jv[a, col] - c[a]
+            intro[col] = i + 1
         if frames:
             _pose_into(R, o, distal[i])
     if with_terms:
-        _body_into(P, nq, R, o, Jv, Jw, w, av, aw, cols, nc, psi[:0], psid[:0], M, h, g, V, Jq,
-                   Y, v, Io, Rn, kv)  # fmt: skip
+        _body_into(P, nq, R, o, Jv, Jw, w, av, aw, cols, nc, psi[:0], psid[:0], M, h, g, V,
+                   rec[nq], v, Io, Rn, kv)  # fmt: skip
+        _composite_into(P, cols, nc, xi, intro, rec, M, h, g, Jq, Y)
         _symmetrise(M)
     for a in range(3):
         tip[a] = o[a]
