@@ -34,9 +34,12 @@ the geometric (centrifugal) stiffening, the bending rotary inertia and shear of 
 **Compiled.**  The arm is packed once into the arrays of :class:`SpatialModel`
 (:func:`spatial_model`), and one kernel, :func:`recursion_into`, runs the recursion with the
 frame held in a few small arrays updated in place, visiting only the columns of ``J_v``,
-``J_w`` that can be non-zero at a frame.  It fills ``M``, ``h``, ``g``, ``V``, the tip's
-position, ``J_v`` and ``a_v``, and optionally every body and distal frame.  The public
-functions below wrap it.
+``J_w`` that can be non-zero at a frame.  The sums over a beam's Gauss nodes are taken once, at
+packing (its mass, first and second moments in ``x`` and the shapes, :class:`SpatialModel`),
+and contracted with ``delta`` per call (:func:`_body_into`); the columns that move the later
+bodies rigidly meet their composite (:func:`_composite_into`).  It fills ``M``, ``h``, ``g``,
+``V``, the tip's position, ``J_v`` and ``a_v``, and optionally every body and distal frame.
+The public functions below wrap it.
 """
 
 from __future__ import annotations
