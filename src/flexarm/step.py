@@ -341,11 +341,15 @@ def torques_into(
     model: ArmModel, work: Work, qdd: FloatArray, ddd: FloatArray, out: FloatArray
 ) -> None:
     """Joint torques of eq. (10) into ``out``: tau = D q'' + U phi'' - tau_R, tau_R = -h_q + g_q."""
-    Ms = work.Ms
-    h = work.h
-    g = work.g
-    nq = model.n_q
-    nf = model.n_f
+    joint_torques_into(work.Ms, work.h, work.g, model.n_q, model.n_f, qdd, ddd, out)
+
+
+@njit(inline="always")
+def joint_torques_into(
+    Ms: FloatArray, h: FloatArray, g: FloatArray, nq: int, nf: int, qdd: FloatArray,
+    ddd: FloatArray, out: FloatArray,
+) -> None:  # fmt: skip
+    """Eq. (10) from the terms of eq. (4): ``tau = M_qq q'' + M_qf delta'' + h_q - g_q``."""
     for i in range(nq):
         acc = h[i] - g[i]
         for j in range(nq):

@@ -261,6 +261,7 @@ def replay(
         integrate,
         options,
         reference_series,
+        replay_result,
         tau_bounds,
     )
 
@@ -272,7 +273,6 @@ def replay(
             type(result).__name__,
         )
     nq, nf = arm.n_q, arm.n_f
-    n = nq + nf
     if result.q.shape[1] != nq or result.phi.shape[1] != nf:
         raise InvalidConfig(
             f"replay: the arm has {nq} joints and {nf} modal coordinates, the run "
@@ -313,34 +313,22 @@ def replay(
     plant = Plant(nq, nf, dynamics, tip, K, Cm, float(QD_MAX if qd_max is None else qd_max),
                   float(result.dt))  # fmt: skip
     y0 = np.concatenate((result.q[0], result.phi[0], result.qd[0], result.phid[0]))
-    status, message, Y, x, tau_cmd, sat = integrate(
+    out = integrate(
         plant, time, y0, Piecewise(ref_time, ref_series, edges, interpolation), edges,
         closed_loop, gains, tau_max, rtol, atol, method, progress,
     )  # fmt: skip
-    T = Y.shape[0]
-    return ReplayResult(
+    return replay_result(
+        out,
+        (result.q, result.qd, result.phi, result.x_actual, result.tau),
         name=result.strategy,
-        closed_loop=bool(closed_loop),
-        gains=gains if closed_loop else None,
-        tau_max=None if tau_max is None else tuple(float(v) for v in tau_max),
+        closed_loop=closed_loop,
+        gains=gains,
+        tau_max=tau_max,
         interpolation=interpolation,
         method=method,
-        status=status,
-        message=message,
         plan_status=result.status,
         plan_dt=float(result.dt),
         scheme="rk4",
         strategy=result.strategy,
-        time=time[:T].copy(),
-        q_plan=result.q[:T].copy(),
-        q=Y[:, :nq].copy(),
-        qd_plan=result.qd[:T].copy(),
-        qd=Y[:, n : n + nq].copy(),
-        phi_plan=result.phi[:T].copy(),
-        phi=Y[:, nq:n].copy(),
-        x_plan=result.x_actual[:T].copy(),
-        x=x,
-        tau_plan=result.tau[:T].copy(),
-        tau=tau_cmd,
-        saturated=sat,
+        time=time,
     )

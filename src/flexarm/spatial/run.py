@@ -77,7 +77,7 @@ from flexarm.schemes.rk4 import rk4_sum
 from flexarm.spatial.chain import SpatialArm
 from flexarm.spatial.dynamics import recursion_into, spatial_model, tip_map
 from flexarm.spatial.tasks import SpatialTask, compile_spatial_task
-from flexarm.step import ARENA_PER_SIZE, J_ATOL, check_state
+from flexarm.step import ARENA_PER_SIZE, J_ATOL, check_state, joint_torques_into
 from flexarm.strategies.base import StepArrays
 from flexarm.strategies.kernels import eps1_of
 from flexarm.tasks.compiled import task_acc_into, task_eval
@@ -372,13 +372,7 @@ def _evaluate_into(P: Any, ta: Any, code: int, params: FloatArray, model: Any,
         rhs[i] = acc
     cholesky_into(M[nq:, nq:], Lc)
     cho_solve_into(Lc, rhs, ddd)
-    for i in range(nq):  # eq. (10)
-        acc = h[i] - g[i]
-        for j in range(nq):
-            acc += M[i, j] * qdd[j]
-        for j in range(nf):
-            acc += M[i, nq + j] * ddd[j]
-        tau[i] = acc
+    joint_torques_into(M, h, g, nq, nf, qdd, ddd, tau)  # eq. (10)
 
 
 @njit

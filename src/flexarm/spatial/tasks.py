@@ -48,6 +48,14 @@ def _point(value: object, field: str) -> FloatArray:
     return np.array(check_vector(value, field, 3, unit="m", what="x, y, z in the base frame"))
 
 
+def _points(value: ArrayLike) -> FloatArray:
+    """``task.points``: a non-empty list of 3-D points, (K, 3) [m]."""
+    rows = value.tolist() if isinstance(value, np.ndarray) else value
+    if not isinstance(rows, list | tuple) or len(rows) == 0:
+        fail("task.points", "must be a non-empty list of [x, y, z] points [m]", rows)
+    return np.array([_point(p, f"task.points[{i}]") for i, p in enumerate(rows)])
+
+
 @dataclass(frozen=True, init=False)
 class SpatialLine:
     """A straight line from the start tip to ``goal`` with minimum-jerk timing, then a hold.
@@ -100,10 +108,7 @@ class SpatialWaypoints:
 
     def __init__(self, points: ArrayLike, durations: ArrayLike, hold: float = 0.0) -> None:
         """Check and store the fields (InvalidConfig naming the field and the value)."""
-        rows = points.tolist() if isinstance(points, np.ndarray) else points
-        if not isinstance(rows, list | tuple) or len(rows) == 0:
-            fail("task.points", "must be a non-empty list of [x, y, z] points [m]", rows)
-        pts = np.array([_point(p, f"task.points[{i}]") for i, p in enumerate(rows)])
+        pts = _points(points)
         durs = np.array(
             check_vector(
                 durations, "task.durations", len(pts), unit="s", gt=0, what="one per point"
@@ -201,10 +206,7 @@ class SpatialSpline:
 
     def __init__(self, points: ArrayLike, times: ArrayLike, hold: float = 0.0) -> None:
         """Check and store the fields (InvalidConfig naming the field and the value)."""
-        rows = points.tolist() if isinstance(points, np.ndarray) else points
-        if not isinstance(rows, list | tuple) or len(rows) == 0:
-            fail("task.points", "must be a non-empty list of [x, y, z] points [m]", rows)
-        pts = np.array([_point(p, f"task.points[{i}]") for i, p in enumerate(rows)])
+        pts = _points(points)
         ts = np.array(check_vector(times, "task.times", len(pts), unit="s", gt=0,
                                    what="one per point"))  # fmt: skip
         for k in range(1, ts.size):

@@ -859,7 +859,6 @@ def replay(
     built = build_cached(cfg.arm)
     model = built.model
     nq, nf = model.n_q, model.n_f
-    n = nq + nf
     n_joint, n_flex = (result.labels(d).shape[0] for d in ("joint", "flex"))
     if n_joint != nq or n_flex != nf:
         raise InvalidConfig(
@@ -909,11 +908,52 @@ def replay(
         plant, time, y0, Piecewise(ref_time, ref_series, edges, interpolation), edges,
         closed_loop, gains, tau_max, rtol, atol, method, progress,
     )  # fmt: skip
-    T = Yv.shape[0]
-    q, phi, qd = Yv[:, :nq], Yv[:, nq:n], Yv[:, n : n + nq]
-    x_plan = _plan_tip(result, model, q_plan, phi_plan, T, tip_position)
-    return ReplayResult(
+    x_plan = _plan_tip(result, model, q_plan, phi_plan, Yv.shape[0], tip_position)
+    return replay_result(
+        (status, message, Yv, x, tau_cmd, sat),
+        (q_plan, qd_plan, phi_plan, x_plan, tau_all),
         name=result.name,
+        closed_loop=closed_loop,
+        gains=gains,
+        tau_max=tau_max,
+        interpolation=interpolation,
+        method=method,
+        plan_status=plan_status,
+        plan_dt=float(result.attrs.get("dt", np.diff(time).mean())),
+        scheme=str(result.attrs.get("scheme", "")),
+        strategy=str(result.attrs.get("strategy", "")),
+        time=time,
+    )
+
+
+def replay_result(
+    out: tuple[str, str, FloatArray, FloatArray, FloatArray, BoolArray],
+    plan: tuple[FloatArray, ...],
+    *,
+    name: str,
+    closed_loop: bool,
+    gains: Gains,
+    tau_max: FloatArray | None,
+    interpolation: str,
+    method: str,
+    plan_status: str,
+    plan_dt: float,
+    scheme: str,
+    strategy: str,
+    time: FloatArray,
+) -> ReplayResult:
+    """The :class:`ReplayResult` of :func:`integrate`'s ``out`` against the ``plan``.
+
+    ``plan`` holds the run's ``q, q', delta``, the planned actual end-effector and the torques,
+    each at least as long as the replay (cut to it).
+    """
+    status, message, Y, x, tau_cmd, sat = out
+    q_plan, qd_plan, phi_plan, x_plan, tau_plan = plan
+    T = Y.shape[0]
+    nq = q_plan.shape[1]
+    n = Y.shape[1] // 2
+    return ReplayResult(
+        name=name,
         closed_loop=bool(closed_loop),
         gains=gains if closed_loop else None,
         tau_max=None if tau_max is None else tuple(float(v) for v in tau_max),
@@ -922,19 +962,19 @@ def replay(
         status=status,
         message=message,
         plan_status=plan_status,
-        plan_dt=float(result.attrs.get("dt", np.diff(time).mean())),
-        scheme=str(result.attrs.get("scheme", "")),
-        strategy=str(result.attrs.get("strategy", "")),
+        plan_dt=plan_dt,
+        scheme=scheme,
+        strategy=strategy,
         time=time[:T].copy(),
         q_plan=q_plan[:T].copy(),
-        q=q.copy(),
+        q=Y[:, :nq].copy(),
         qd_plan=qd_plan[:T].copy(),
-        qd=qd.copy(),
+        qd=Y[:, n : n + nq].copy(),
         phi_plan=phi_plan[:T].copy(),
-        phi=phi.copy(),
-        x_plan=x_plan,
+        phi=Y[:, nq:n].copy(),
+        x_plan=x_plan[:T].copy(),
         x=x,
-        tau_plan=tau_all[:T].copy(),
+        tau_plan=tau_plan[:T].copy(),
         tau=tau_cmd,
         saturated=sat,
     )
@@ -1062,6 +1102,7 @@ __all__ = [
     "plan_torques",
     "reference_series",
     "replay",
+    "replay_result",
     "summary_rows",
     "task_edges",
     "task_of",
