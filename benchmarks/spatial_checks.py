@@ -125,9 +125,10 @@ res = subprocess.run(
     env=env,
     check=True,
 )
-for name, rows in json.loads(res.stdout).items():
+for key, rows in json.loads(res.stdout).items():
+    name, stiff = key.split(":")
     c = cfg.load(f"examples/{name}.toml")
-    a = from_planar(dataclasses.replace(c.arm, stiffening=False, gravity=(0.3, -9.81)))
+    a = from_planar(dataclasses.replace(c.arm, stiffening=stiff == "1", gravity=(0.3, -9.81)))
     w = 0
     for psi, psid, M, h, g, K, T, V in rows:
         t = sd.terms(a, psi, psid)
@@ -139,7 +140,7 @@ for name, rows in json.loads(res.stdout).items():
             abs(sd.kinetic_energy(a, psi, psid) - T) / abs(T),
             abs(sd.potential_energy(a, psi) - V) / abs(V),
         )
-    print("planar", name, "%.1e" % w)
+    print("planar", name, "stiffening" if stiff == "1" else "no stiffening", "%.1e" % w)
 # sympy
 a = tsy._arm(1)
 Mf, ff = tsy._kane(a)

@@ -2,9 +2,10 @@
 
 Checked against Pinocchio (the rigid arm), the analytic cantilever and torsion frequencies, its
 own energy (conserved in free motion; the work identity of the velocity terms), finite
-differences of its kinematics, and the planar model (``flexarm.dynamics`` with
-``stiffening = false``) for planar arms.  Plain numpy: no compiled kernel is imported here
-(the planar model runs in a subprocess with ``FLEXARM_JIT=0``).
+differences of its kinematics, the planar model (``flexarm.dynamics``, with and without
+``stiffening``) for planar arms, and a brute-force kinetic energy of the foreshortened beam.
+Plain numpy: no compiled kernel is imported here (the planar model runs in a subprocess with
+``FLEXARM_JIT=0``).
 """
 
 from __future__ import annotations
@@ -51,14 +52,14 @@ def seven():
     return import_spatial_urdf(SEVEN), import_spatial_urdf(SEVEN, flexible=FLEX)
 
 
-def _soft_arm(gravity=(0.0, 0.0, -9.81), n_bend: int = 2) -> SpatialArm:
+def _soft_arm(gravity=(0.0, 0.0, -9.81), n_bend: int = 2, stiffening: bool = True) -> SpatialArm:
     """Three joints (z, y and a tilted axis), a soft flexible middle body (n_bend bending modes
     per plane, 1 torsion mode) carrying an off-axis rigid body, so that bending, twist and the
     joints couple.  (The third axis is tilted off the beam's: about the beam's own axis, the
     free twist of the beam would have only its sections' inertia, a 440 rad/s mode.)"""
     L, rhoA = 0.5, 0.4
     beam = Beam.clamped_free(L, rhoA, EIy=6.0, EIz=3.0, GJ=4.0, rhoIp=2e-4, n_bend=n_bend,
-                             n_torsion=1)  # fmt: skip
+                             n_torsion=1, stiffening=stiffening)  # fmt: skip
     I1 = np.diag([0.01, 0.012, 0.008])
     return SpatialArm(
         axes=np.array([[0, 0, 1.0], [0, 1.0, 0], [0.6, 0, 0.8]]),
@@ -232,16 +233,20 @@ def test_the_gravity_forces_and_the_jacobian_are_derivatives(seven):
         assert _rel(dtip, sd.jacobian(arm, psi)) < 1e-7
 
 
-@pytest.mark.parametrize("gravity", [(0.0, 0.0, 0.0), (0.0, 0.0, -9.81)])
-def test_free_motion_conserves_energy(gravity):
+@pytest.mark.parametrize(
+    ("gravity", "stiffening", "n_bend", "scale"),
+    [((0.0, 0.0, 0.0), False, 1, 0.01), ((0.0, 0.0, -9.81), False, 1, 0.01),
+     ((0.0, 0.0, 0.0), True, 1, 0.01), ((0.0, 0.0, -9.81), True, 2, 0.03)],
+)  # fmt: skip
+def test_free_motion_conserves_energy(gravity, stiffening, n_bend, scale):
     """M psi'' = -bias integrated 0.5 s without and with gravity (DOP853, rtol 1e-9, atol
-    1e-11) from a random state of the soft arm (one bending mode per plane, one torsion mode):
-    the total energy drifts less than 1e-7 of the initial kinetic plus strain energy (the
-    gravity potential's zero is arbitrary)."""
+    1e-11) from a random state of the soft arm (one or two bending modes per plane, one torsion
+    mode), without and with the foreshortening: the total energy drifts less than 1e-7 of the
+    initial kinetic plus strain energy (the gravity potential's zero is arbitrary)."""
     t_end = 0.5
-    arm = _soft_arm(gravity, n_bend=1)
+    arm = _soft_arm(gravity, n_bend=n_bend, stiffening=stiffening)
     rng = np.random.default_rng(2)
-    psi0, psid0 = _state(arm, rng, 0.01)
+    psi0, psid0 = _state(arm, rng, scale)
     n = arm.n
 
     def rhs(_t: float, y: np.ndarray) -> np.ndarray:
@@ -260,6 +265,109 @@ def test_free_motion_conserves_energy(gravity):
     assert np.all(np.ptp(sol.y[:n], axis=1) > 1e-3)
 
 
+def _brute_energies(arm: SpatialArm, psi: np.ndarray, psid: np.ndarray,
+                    eps: float = 1e-5) -> tuple[float, float]:  # fmt: skip
+    """``(T, V_gravity)`` of the arm from its mass elements by brute force, each beam's own
+    kinetic energy to second order in its deflection (the consistent truncation).
+
+    The frames are composed afresh (Rodrigues), every Gauss node a point mass at
+    ``[x + lam u, mu v, mu w]`` (``u`` from :func:`flexarm.beam.S_at`, the tip exact), the
+    velocities central differences in time.  A node's energy is quadratic in ``lam``, and its
+    terms in ``lam`` alone, times 1 and ``x``, are those the truncation keeps: ``T(0, 1) +
+    (T(1, 0) - T(-1, 0)) / 2``."""
+    from flexarm.beam import S_at
+    from flexarm.spatial.chain import rotation
+
+    def elements(p: np.ndarray, lam: float, mu: float) -> list[tuple]:
+        out: list[tuple] = []
+        R, o, nq = np.eye(3), np.zeros(3), arm.n_q
+        for i in range(nq):
+            o = o + R @ arm.p0[i]
+            R = R @ arm.R0[i] @ rotation(arm.axes[i], p[i])
+            b = arm.bodies[i]
+            out.append(("rigid", b.mass, o + R @ b.com, R, b.inertia))
+            beam = arm.beams[i]
+            if beam is None:
+                continue
+            d = p[nq + arm.off[i] : nq + arm.off[i] + beam.n]
+            v, w, th = (c.T @ d for c in beam.shapes[0])
+            u, uL = np.zeros(beam.x.size), 0.0
+            for ms, lo in ((beam.modes_y, 0), (beam.modes_z, beam.n_y)):
+                if ms is not None and beam.stiffening:
+                    dc = d[lo : lo + ms.n]
+                    u -= 0.5 * np.einsum("a,abq,b->q", dc, S_at(ms, beam.x), dc)
+                    uL -= 0.5 * dc @ S_at(ms, beam.L)[:, :, 0] @ dc
+            for q in range(beam.x.size):
+                pq = np.array([beam.x[q] + lam * u[q], mu * v[q], mu * w[q]])
+                out.append(("point", beam.rhoA * beam.w[q], o + R @ pq))
+                out.append(("section", beam.rhoIp * beam.w[q], R, th[q]))
+            T = beam.tip
+            o = o + R @ np.array([beam.L + uL, T[0, 0] @ d, T[0, 1] @ d])
+            R = (R @ rotation([0, 0, 1.0], T[1, 0] @ d) @ rotation([0, 1.0, 0], -(T[1, 1] @ d))
+                 @ rotation([1.0, 0, 0], T[0, 2] @ d))  # fmt: skip
+        b = arm.payload
+        out.append(("rigid", b.mass, o + R @ b.com, R, b.inertia))
+        return out
+
+    def omega(Ra: np.ndarray, Rb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        Rm = 0.5 * (Ra + Rb)
+        W = (Ra - Rb) / (2 * eps) @ Rm.T
+        return Rm, np.array([W[2, 1], W[0, 2], W[1, 0]])
+
+    def kinetic(lam: float, mu: float) -> float:
+        E = 0.0
+        for x, y in zip(elements(psi + eps * psid, lam, mu), elements(psi - eps * psid, lam, mu),
+                        strict=True):  # fmt: skip
+            if x[0] == "section":
+                Rm, om = omega(x[2], y[2])
+                E += 0.5 * x[1] * (om @ Rm[:, 0] + (x[3] - y[3]) / (2 * eps)) ** 2
+                continue
+            r = (x[2] - y[2]) / (2 * eps)
+            E += 0.5 * x[1] * r @ r
+            if x[0] == "rigid":
+                Rm, om = omega(x[3], y[3])
+                E += 0.5 * om @ Rm @ x[4] @ Rm.T @ om
+        return E
+
+    V = -sum(e[1] * arm.gravity @ e[2] for e in elements(psi, 1.0, 1.0) if e[0] != "section")
+    return kinetic(0.0, 1.0) + 0.5 * (kinetic(1.0, 0.0) - kinetic(-1.0, 0.0)), float(V)
+
+
+def test_the_foreshortened_beam_is_the_brute_force_one():
+    """The soft arm with stiffening (two bending modes per plane, one torsion mode; large
+    deflections, so that the foreshortening changes M by tens of per cent): M by polarisation
+    of the brute-force truncated kinetic energy (:func:`_brute_energies`) and its gravity
+    potential, at two random states, to 1e-7 (the central differences); h from M by Lagrange's
+    equations (``h = M' psi' - 1/2 psi'^T dM/dpsi psi'``, central differences) to 1e-8; the
+    tip's ``a_v = J' psi'`` likewise."""
+    arm = _soft_arm(n_bend=2)
+    off = _soft_arm(n_bend=2, stiffening=False)
+    n = arm.n
+    E = np.eye(n)
+    rng = np.random.default_rng(3)
+    for _ in range(2):
+        psi, psid = _state(arm, rng, 0.08)
+        t = sd.terms(arm, psi, psid)
+        Ti = [_brute_energies(arm, psi, E[i])[0] for i in range(n)]
+        Mb = np.diag(2.0 * np.array(Ti))
+        for i in range(n):
+            for j in range(i):
+                Mb[i, j] = Mb[j, i] = _brute_energies(arm, psi, E[i] + E[j])[0] - Ti[i] - Ti[j]
+        assert _rel(t.M, Mb) < 1e-7
+        assert _rel(sd.mass_matrix(off, psi), t.M) > 0.05  # the foreshortening is exercised
+        V = _brute_energies(arm, psi, psid)[1]
+        assert abs(sd.potential_energy(arm, psi) - 0.5 * psi @ t.K @ psi - V) < 1e-12 * abs(V)
+        e = 1e-6
+        Md = (sd.mass_matrix(arm, psi + e * psid) - sd.mass_matrix(arm, psi - e * psid)) / (2 * e)
+        dT = [0.5 * psid @ (sd.mass_matrix(arm, psi + e * E[k])
+                            - sd.mass_matrix(arm, psi - e * E[k])) @ psid / (2 * e)
+              for k in range(n)]  # fmt: skip
+        assert _rel(t.h, Md @ psid - np.array(dT)) < 1e-8
+        assert _rel(sd.terms(off, psi, psid).h, t.h) > 0.05
+        Jd = (sd.jacobian(arm, psi + e * psid) - sd.jacobian(arm, psi - e * psid)) / (2 * e)
+        assert _rel(sd.tip_map(arm, psi, psid)[2], Jd @ psid) < 1e-8
+
+
 # --------------------------------------------------------------------------- (d) planar
 _PLANAR = textwrap.dedent(
     """
@@ -269,9 +377,10 @@ _PLANAR = textwrap.dedent(
     from flexarm.model import build
     from flexarm import dynamics as pd
     out = {}
-    for name in ("paper", "four_link", "two_link_deluca"):
+    for name, stiff in [(a, b) for a in ("paper", "four_link", "two_link_deluca")
+                        for b in (False, True)]:
         c = cfg.load(f"{sys.argv[1]}/examples/{name}.toml")
-        arm = dataclasses.replace(c.arm, stiffening=False, gravity=(0.3, -9.81))
+        arm = dataclasses.replace(c.arm, stiffening=stiff, gravity=(0.3, -9.81))
         model = build(arm).model
         n = model.n_q + model.n_f
         rng = np.random.default_rng(4)
@@ -283,7 +392,7 @@ _PLANAR = textwrap.dedent(
             rows.append([psi.tolist(), psid.tolist(), d.M.tolist(), d.h.tolist(), d.g.tolist(),
                          pd.stiffness(model).tolist(),
                          pd.kinetic_energy(model, psi, psid), pd.potential_energy(model, psi)])
-        out[name] = rows
+        out[f"{name}:{int(stiff)}"] = rows
     print(__import__("json").dumps(out))
     """
 )
@@ -292,9 +401,10 @@ _PLANAR = textwrap.dedent(
 def test_a_planar_arm_gives_the_planar_models_dynamics():
     """examples/paper.toml, four_link.toml (a flexible link in the middle, clamped-loaded
     modes) and two_link_deluca.toml (two flexible links, hub masses and inertias, a payload)
-    with stiffening = false and gravity in the plane, described as spatial arms (from_planar):
-    M, h, g, K and the energies of the planar model at 10 random states each, to 1e-10 (the
-    planar model in a subprocess with FLEXARM_JIT=0)."""
+    with stiffening = false and true (the foreshortening, the default truncation) and gravity
+    in the plane, described as spatial arms (from_planar): M, h, g, K and the energies of the
+    planar model at 10 random states each, to 1e-10 (the planar model in a subprocess with
+    FLEXARM_JIT=0)."""
     import dataclasses
 
     import flexarm.config as cfg
@@ -305,9 +415,13 @@ def test_a_planar_arm_gives_the_planar_models_dynamics():
                          text=True, env=env, check=True, timeout=300)  # fmt: skip
     planar = json.loads(res.stdout)
     worst = 0.0
-    for name, rows in planar.items():
+    assert len(planar) == 6
+    for key, rows in planar.items():
+        name, stiff = key.split(":")
         c = cfg.load(ROOT / "examples" / f"{name}.toml")
-        arm = from_planar(dataclasses.replace(c.arm, stiffening=False, gravity=(0.3, -9.81)))
+        arm = from_planar(dataclasses.replace(c.arm, stiffening=stiff == "1",
+                                              gravity=(0.3, -9.81)))  # fmt: skip
+        assert all(b is None or b.stiffening == (stiff == "1") for b in arm.beams)
         for psi, psid, M, h, g, K, T, V in rows:
             t = sd.terms(arm, psi, psid)
             worst = max(
@@ -329,6 +443,19 @@ def test_bad_input_is_refused_with_the_field_named(tmp_path):
         SpatialArm(np.array([[0, 0, 2.0]]), np.eye(3)[None], np.zeros((1, 3)),
                    (RigidBody(),), (None,))  # fmt: skip
     assert err.value.field == "axes[0]"
+    with pytest.raises(InvalidConfig, match="stiffening must be true or false") as err:
+        Beam.clamped_free(1.0, 1.0, 1.0, 1.0, stiffening="yes")  # type: ignore[arg-type]
+    assert err.value.field == "stiffening"
+    import dataclasses
+
+    import flexarm.config as cfg
+    from flexarm.spatial import from_planar
+
+    quartic = dataclasses.replace(cfg.load(ROOT / "examples" / "paper.toml").arm,
+                                  stiffening=True, truncation="kinetic-quartic")  # fmt: skip
+    with pytest.raises(InvalidConfig, match="consistent truncation only") as err:
+        from_planar(quartic)
+    assert err.value.field == "arm.truncation"
     with pytest.raises(InvalidConfig, match="triangle inequality"):
         RigidBody(1.0, np.zeros(3), np.diag([0.1, 0.1, 1.0]))
     with pytest.raises(InvalidConfig, match="positive semi-definite"):

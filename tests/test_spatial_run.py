@@ -47,9 +47,11 @@ PLANAR_STRATEGIES = ("pseudoinverse", "vibration", "vibration_mobility", "damped
                      "weighted")  # fmt: skip
 
 
-def _planar_config(strategy: str, t_end: float = 0.2) -> flexarm.Config:
+def _planar_config(strategy: str, t_end: float = 0.2, stiffening: bool = False) -> flexarm.Config:
     text = (ROOT / "examples" / "paper.toml").read_text()
-    text = text.replace("stiffening = true", "stiffening = false")
+    assert "stiffening = true" in text
+    if not stiffening:
+        text = text.replace("stiffening = true", "stiffening = false")
     line = f'[task]\nkind = "line"\ngoal = [{GOAL[0]}, {GOAL[1]}]\nduration = 0.3\nhold = 0.2\n\n'
     text = re.sub(r"\[task\].*?\n\n", line, text, flags=re.S)
     text = re.sub(r"\[strategy\].*?\n\n", f'[strategy]\nname = "{strategy}"\n\n', text, flags=re.S)
@@ -81,18 +83,21 @@ def _rel(a: np.ndarray, b: np.ndarray) -> float:
 
 # --------------------------------------------------------------------------- (a) planar
 @pytest.mark.filterwarnings("ignore:strategy 'vibration_mobility'")  # = vibration here
+@pytest.mark.parametrize("stiffening", [False, True])
 @pytest.mark.parametrize("strategy", PLANAR_STRATEGIES)
-def test_a_planar_arm_runs_as_the_planar_model(strategy):
-    """The paper arm (stiffening off, its structural damping kept) on a 0.25 m line in 0.3 s,
-    0.2 s of rk4 at dt = 1 ms: the spatial run of ``from_planar`` gives flexarm's planar run.
+def test_a_planar_arm_runs_as_the_planar_model(strategy, stiffening):
+    """The paper arm (stiffening off and on, its structural damping kept) on a 0.25 m line in
+    0.3 s, 0.2 s of rk4 at dt = 1 ms: the spatial run of ``from_planar`` gives flexarm's planar
+    run.
 
     The two evaluate the same equations with different arithmetic (the spatial terms by
     Gauss quadrature, J^+ by an SVD instead of the closed 2 x n form): the states agree to
     1e-10 of their largest value (measured: a few 1e-15)."""
-    cfg = _planar_config(strategy)
+    cfg = _planar_config(strategy, stiffening=stiffening)
     planar = flexarm.run(cfg, outputs=())
     assert planar.status == "completed"
     arm = from_planar(cfg)
+    assert all(b is None or b.stiffening == stiffening for b in arm.beams)
     damping = cfg.arm.links[2].damping_ratio
     sp = simulate(
         arm,
@@ -109,7 +114,7 @@ def test_a_planar_arm_runs_as_the_planar_model(strategy):
         name: _rel(getattr(sp, name), planar[key])
         for name, key in (("q", "q"), ("qd", "qd"), ("phi", "phi"), ("phid", "phid"))
     }
-    print(strategy, {k: f"{v:.2e}" for k, v in gaps.items()})
+    print(strategy, stiffening, {k: f"{v:.2e}" for k, v in gaps.items()})
     for name, gap in gaps.items():
         assert gap < 1e-10, (name, gap)
     assert np.max(np.abs(sp.x_nominal[:, 2])) == 0.0

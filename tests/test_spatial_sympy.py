@@ -30,8 +30,10 @@ N_QUAD = 2  # Gauss nodes along the beam (the same rule on both sides)
 def _arm(torsion: int) -> SpatialArm:
     beam = Beam.clamped_free(0.6, 0.9, EIy=40.0, EIz=25.0, GJ=8.0, rhoIp=3e-4, n_bend=1,
                              n_torsion=torsion)  # fmt: skip
+    # the sympy derivation has no foreshortening (u = 0): the brute-force energy test of
+    # tests/test_spatial.py checks it
     beam = Beam(beam.L, beam.rhoA, beam.EIy, beam.EIz, beam.GJ, beam.rhoIp, beam.modes_y,
-                beam.modes_z, beam.n_torsion, n_quad=N_QUAD)  # fmt: skip
+                beam.modes_z, beam.n_torsion, n_quad=N_QUAD, stiffening=False)  # fmt: skip
     axis = np.array([0.3, -0.5, 0.8])
     c, s = math.cos(0.4), math.sin(0.4)
     R0 = np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])  # a fixed turn about y

@@ -18,12 +18,15 @@ The chain (every vector in the frame named; SI units, radians):
 * the **payload** (a :class:`RigidBody` in ``D_n``) and the **tip point** (in ``D_n``) close
   the chain.
 
-A beam's deflection is linear in its modal coordinates (no foreshortening, no geometric or
-centrifugal stiffening in this step): a point at abscissa ``x`` is at
-``[x, v(x), w(x)]`` in ``B_i`` with ``v = phi_y(x)^T delta_y`` (bending in the x-y plane,
-stiffness ``E I_z``) and ``w = phi_z(x)^T delta_z`` (x-z plane, ``E I_y``), and its section is
-twisted by ``theta(x) = psi_t(x)^T delta_t`` with ``psi_t,k = sin((2k - 1) pi x / (2 L))``
-(clamped-free torsion shapes; ``delta_t`` in radians).  Bending shapes are
+A point of a beam at abscissa ``x`` is at ``[x + u(x), v(x), w(x)]`` in ``B_i`` with
+``v = phi_y(x)^T delta_y`` (bending in the x-y plane, stiffness ``E I_z``) and
+``w = phi_z(x)^T delta_z`` (x-z plane, ``E I_y``), and its section is twisted by
+``theta(x) = psi_t(x)^T delta_t`` with ``psi_t,k = sin((2k - 1) pi x / (2 L))`` (clamped-free
+torsion shapes; ``delta_t`` in radians).  The axial foreshortening of the inextensible beam,
+``u(x) = -1/2 (delta_y^T S_y(x) delta_y + delta_z^T S_z(x) delta_z)`` with
+``S_c(x) = int_0^x phi_c' phi_c'^T``, is the planar model's (:mod:`flexarm.kinematics`) in both
+planes: it gives the geometric (centrifugal) stiffening of eq. (4)'s ``h``.  It is on by default
+(``Beam.stiffening``); off, ``u = 0`` and the deflection is linear in ``delta``.  Bending shapes are
 :class:`flexarm.beam.ModeSet` (clamped-free by default; any family may be given, e.g. the
 clamped-mass modes of the planar model).  The section's rotary inertia about the beam axis
 ``rho I_p`` is kept (it is the torsional inertia); the rotary inertia of the section in
@@ -45,7 +48,15 @@ from numpy.typing import ArrayLike
 from flexarm._jit import njit
 from flexarm._types import FloatArray
 from flexarm._validate import check_int, check_real
-from flexarm.beam import ModeSet, _readonly, default_n_quad, quadrature
+from flexarm.beam import (
+    ModeSet,
+    _panels,
+    _readonly,
+    _S_nodes,
+    _slope_products,
+    default_n_quad,
+    quadrature,
+)
 from flexarm.exceptions import InvalidConfig
 
 if TYPE_CHECKING:
@@ -175,6 +186,19 @@ def _torsion_shape(k: FloatArray, x: FloatArray, deriv: int) -> FloatArray:
     return -(k[:, None] ** 2) * np.sin(arg)
 
 
+def _foreshortening(ms: ModeSet, L: float, rhoA: float, n_quad: int) -> FloatArray:
+    """``[S(L), int rhoA S dx, int rhoA x S dx]`` of one bending family, (3, n, n).
+
+    ``S(x) = int_0^x phi' phi'^T`` on the composite rule of ``n_quad`` nodes, computed as
+    :func:`flexarm.beam.link_integrals` computes the planar ``SL``, ``Sbar`` and ``XS``.
+    """
+    edges, xq, wq = _panels(L, n_quad)
+    F, C, ip = _slope_products(ms, edges, xq.shape[1])
+    S = _S_nodes(F, C, edges)
+    rw = rhoA * wq.ravel()
+    return np.array([C[:, -1][ip], (S @ rw)[ip], (S @ (rw * xq.ravel()))[ip]])
+
+
 @dataclass(frozen=True, eq=False)
 class Beam:
     """A uniform Euler-Bernoulli beam along its body's x axis, clamped at the joint.
@@ -195,6 +219,12 @@ class Beam:
         n_torsion: number of torsion modes [-].
         n_quad: Gauss-Legendre nodes along the beam (default: :func:`flexarm.beam.default_n_quad`
             of the richest family, at least enough for the torsion shapes).
+        stiffening: keep the axial foreshortening ``u`` (module docstring), and with it the
+            geometric (centrifugal) stiffening; ``False``: ``u = 0``.
+        fore: the foreshortening integrals of both bending families on the beam's
+            coordinates, ``[S(L), int rhoA S dx, int rhoA x S dx]`` with
+            ``S = S_y + S_z`` (each on its own family's block), (3, n, n); zero without
+            stiffening.
     """
 
     L: float
@@ -207,11 +237,13 @@ class Beam:
     modes_z: ModeSet | None = None
     n_torsion: int = 0
     n_quad: int | None = None
+    stiffening: bool = True
     x: FloatArray = field(init=False, repr=False)
     w: FloatArray = field(init=False, repr=False)
     shapes: FloatArray = field(init=False, repr=False)
     tip: FloatArray = field(init=False, repr=False)
     K: FloatArray = field(init=False, repr=False)
+    fore: FloatArray = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         """Check the fields; tabulate the shapes at the quadrature nodes and the stiffness."""
@@ -269,6 +301,14 @@ class Beam:
             if nt:
                 S[d, 2, ny + nz :] = _torsion_shape(kt, x, d)
                 T[d, 2, ny + nz :] = _torsion_shape(kt, ends, d)[:, 0]
+        if not isinstance(self.stiffening, (bool, np.bool_)):
+            raise InvalidConfig(f"stiffening must be true or false, got {self.stiffening!r}",
+                                "stiffening", self.stiffening)  # fmt: skip
+        fore = np.zeros((3, n, n))
+        if self.stiffening:
+            for ms, lo in ((self.modes_y, 0), (self.modes_z, ny)):
+                if ms is not None and ms.n:
+                    fore[:, lo : lo + ms.n, lo : lo + ms.n] = _foreshortening(ms, L, rhoA, nq)
         K = np.zeros((n, n))
         # strain energy 1/2 int (EIz v''^2 + EIy w''^2 + GJ theta'^2) dx
         for comp, stiff, deriv in ((0, EIz, 2), (1, EIy, 2), (2, GJ, 1)):
@@ -288,6 +328,8 @@ class Beam:
             ("shapes", _readonly(S)),
             ("tip", _readonly(T)),
             ("K", _readonly(0.5 * (K + K.T))),
+            ("stiffening", bool(self.stiffening)),
+            ("fore", _readonly(fore)),
         ):
             object.__setattr__(self, name, value)
 
@@ -302,6 +344,7 @@ class Beam:
         rhoIp: float = 0.0,
         n_bend: int = 2,
         n_torsion: int = 0,
+        stiffening: bool = True,
     ) -> Beam:
         """A beam with ``n_bend`` clamped-free modes in each plane and ``n_torsion`` twists.
 
@@ -314,6 +357,7 @@ class Beam:
             rhoIp: section rotary inertia about the axis per length [kg m].
             n_bend: bending modes per plane [-] (0: no bending).
             n_torsion: torsion modes [-].
+            stiffening: keep the foreshortening (the geometric stiffening).
 
         Returns:
             The beam.
@@ -323,7 +367,7 @@ class Beam:
         rhoA = check_real(rhoA, "rhoA", gt=0.0)
         my = ModeSet.clamped_free(nb, L, rhoA, check_real(EIz, "EIz", gt=0.0)) if nb else None
         mz = ModeSet.clamped_free(nb, L, rhoA, check_real(EIy, "EIy", gt=0.0)) if nb else None
-        return cls(L, rhoA, EIy, EIz, GJ, rhoIp, my, mz, n_torsion)
+        return cls(L, rhoA, EIy, EIz, GJ, rhoIp, my, mz, n_torsion, stiffening=stiffening)
 
     @property
     def n_y(self) -> int:
@@ -466,8 +510,8 @@ class SpatialArm:
 def from_planar(arm: Arm | Config | BuiltArm) -> SpatialArm:
     """The spatial arm of a planar flexarm arm: every axis z, every beam bending in x-y only.
 
-    The mapping makes the spatial model reproduce the planar one (:mod:`flexarm.dynamics` with
-    ``stiffening = false``): link ``i``'s frame is the planar link frame (its x axis along the
+    The mapping makes the spatial model reproduce the planar one (:mod:`flexarm.dynamics`):
+    link ``i``'s frame is the planar link frame (its x axis along the
     link); joint ``i + 1`` sits at the (deflected) tip with the tip slope's rotation, as in the
     planar kinematics.  A rigid link's rod (``rhoA L``, centre at ``L / 2``, ``m L^2 / 12``
     about y and z) and the hub at its joint (point mass; ``hub_inertia`` as a rotor about z,
@@ -475,8 +519,10 @@ def from_planar(arm: Arm | Config | BuiltArm) -> SpatialArm:
     form the body's rigid part; a flexible link is a :class:`Beam` with the planar model's
     own mode shapes (clamped-free or clamped-mass, as built) in the x-y plane, no z bending and
     no torsion, plus its hub.  The payload is a point mass and a rotor at the tip; gravity
-    ``(g_x, g_y)`` becomes ``(g_x, g_y, 0)``.  The planar model's foreshortening
-    (``stiffening = true``) is not represented: compare with ``stiffening = false``.
+    ``(g_x, g_y)`` becomes ``(g_x, g_y, 0)``.  Every beam carries the planar arm's
+    ``stiffening`` flag: with it, the foreshortening ``u = -1/2 delta^T S(x) delta`` and the
+    planar consistent truncation (``truncation = "quadratic"``, the only one the spatial
+    model has).
 
     Args:
         arm: the planar arm (:class:`flexarm.spec.Arm`, a :class:`flexarm.spec.Config`, or a
@@ -485,11 +531,23 @@ def from_planar(arm: Arm | Config | BuiltArm) -> SpatialArm:
 
     Returns:
         The spatial arm; its ``psi = [q; delta]`` is the planar model's ``psi``.
+
+    Raises:
+        InvalidConfig: the planar arm keeps its links' kinetic energy to fourth order
+            (``stiffening = true`` with ``truncation = "kinetic-quartic"``).
     """
     from flexarm.model import BuiltArm, build
 
     built = arm if isinstance(arm, BuiltArm) else build(arm)
     spec = built.spec
+    if spec.stiffening and spec.truncation != "quadratic":
+        raise InvalidConfig(
+            f"the spatial model keeps the consistent truncation only (truncation = "
+            f'"quadratic"), the planar arm has truncation = {spec.truncation!r}',
+            "arm.truncation",
+            spec.truncation,
+        )
+    stiff = bool(spec.stiffening)
     n = len(spec.links)
     bodies: list[RigidBody] = []
     beams: list[Beam | None] = []
@@ -512,7 +570,8 @@ def from_planar(arm: Arm | Config | BuiltArm) -> SpatialArm:
         else:
             bodies.append(hub)
             # EIy (bending out of the plane) is not used: no z modes; any positive value
-            beams.append(Beam(L, float(link.rhoA), float(link.EI), float(link.EI), modes_y=ms))
+            beams.append(Beam(L, float(link.rhoA), float(link.EI), float(link.EI), modes_y=ms,
+                              stiffening=stiff))  # fmt: skip
             end = np.zeros(3)  # the beam's tip frame
         if i + 1 < n:
             p0[i + 1] = end

@@ -11,7 +11,7 @@ with ``psi = [q; delta]``.  :func:`bias` is ``h - g + K psi``, so that free moti
 
 **Kane's method.**  Every mass element of the arm is either a rigid body (a body's rigid part,
 the payload) or a slice of a beam: the Gauss-Legendre node ``x_q`` (weight ``w_q``) of the
-beam stands for a point mass ``rhoA w_q`` at the deflected position ``[x_q, v, w]`` and a
+beam stands for a point mass ``rhoA w_q`` at the deflected position ``[x_q + u, v, w]`` and a
 section of rotary inertia ``rhoIp w_q`` about the beam axis turning with the twist rate
 ``theta'(x_q)``.  A forward recursion along the chain (:func:`_recursion`) carries, for each
 frame, its orientation and origin, the partial velocities (``J_v = d v / d psi'``,
@@ -26,10 +26,21 @@ the generalised inertia forces (Kane's equations, eq. (4)) give::
 where ``I`` is the element's inertia tensor in the base frame.  The stiffness ``K`` is the
 beams' strain energy ``1/2 int (EIz v''^2 + EIy w''^2 + GJ theta'^2)`` in the modes.
 
-**Left out in this step** (docs/spatial.md): the axial foreshortening of the beams and with it
-the geometric (centrifugal) stiffening, the bending rotary inertia and shear of the sections
-(Euler-Bernoulli) and damping.  The model agrees with the planar one built with
-``stiffening = false``.
+**Foreshortening.**  With ``Beam.stiffening`` (the default) a beam's points shorten by
+``u = -1/2 delta^T S(x) delta`` (``S = S_y + S_z``, :mod:`flexarm.spatial.chain`), kept exactly
+in the kinematics: the tip, and with it every later body, moves by ``u(L)``.  The beam's own
+kinetic energy is kept to second order in its deflection, the planar model's consistent
+truncation (``truncation = "quadratic"``, :mod:`flexarm.model`): of the products of ``u``
+over the nodes only ``sum m u = -1/2 delta^T Sbar delta`` and ``sum m x u = -1/2 delta^T XS
+delta`` (and their rates) enter, ``Sbar = int rhoA S``, ``XS = int rhoA x S``; the products
+of ``u`` with ``v``, ``w`` or ``u`` (the planar ``T3``, ``T4``) are dropped.  So the equations
+still derive from one Lagrangian (energy is conserved) and the centrifugal stiffening of eq.
+(4)'s ``h`` appears as ``(|omega|^2 - omega_x^2) XS delta`` on the beam's modes, with
+``omega_x`` the rate about the beam's axis.  The model agrees with the planar one with and
+without ``stiffening``.
+
+**Left out in this step** (docs/spatial.md): the bending rotary inertia and shear of the
+sections (Euler-Bernoulli) and damping.
 
 **Compiled.**  The arm is packed once into the arrays of :class:`SpatialModel`
 (:func:`spatial_model`), and one kernel, :func:`recursion_into`, runs the recursion with the
@@ -128,6 +139,9 @@ class SpatialModel(NamedTuple):
             with ``S_c`` the shapes of component ``c`` at the nodes, (n_q, 5, k).
         pairs: ``[sum m_q S_v S_v^T, sum m_q S_w S_w^T, sum m_q S_v S_w^T,`` the beam's own
             block ``sum m_q (S_v S_v^T + S_w S_w^T) + J_q S_theta S_theta^T]``, (n_q, 4, k, k).
+        fore: the foreshortening integrals ``[S(L), int rhoA S, int rhoA x S]``
+            (:attr:`~flexarm.spatial.chain.Beam.fore`; zero without stiffening),
+            (n_q, 3, k, k).
     """
 
     n_q: int
@@ -154,6 +168,7 @@ class SpatialModel(NamedTuple):
     moments: FloatArray
     modal: FloatArray
     pairs: FloatArray
+    fore: FloatArray
 
 
 _MODELS: weakref.WeakKeyDictionary[SpatialArm, SpatialModel] = weakref.WeakKeyDictionary()
@@ -177,6 +192,7 @@ def spatial_model(arm: SpatialArm) -> SpatialModel:
     moments = np.zeros((nq, 4))
     modal = np.zeros((nq, 5, kmax))
     pairs = np.zeros((nq, 4, kmax, kmax))
+    fore = np.zeros((nq, 3, kmax, kmax))
     flag, nmodes, nnodes = (np.zeros(nq, dtype=np.int64) for _ in range(3))
     for i, b in enumerate(beams):
         if b is None:
@@ -199,6 +215,7 @@ def spatial_model(arm: SpatialArm) -> SpatialModel:
         pairs[i, 1, :k, :k] = ww
         pairs[i, 2, :k, :k] = (S[0] * mq) @ S[1].T
         pairs[i, 3, :k, :k] = vv + ww + (S[2] * Jq) @ S[2].T
+        fore[i, :, :k, :k] = b.fore
     P = SpatialModel(
         nq,
         arm.n,
@@ -224,6 +241,7 @@ def spatial_model(arm: SpatialArm) -> SpatialModel:
         moments,
         modal,
         pairs,
+        fore,
     )
     _MODELS[arm] = P
     return P
@@ -315,10 +333,10 @@ def _body_into(P: SpatialModel, b: int, R: FloatArray, o: FloatArray, Jv: FloatA
     """Body ``b`` (the payload for ``b = n_q``) in the frame, into M, h, g and V (eq. (4)).
 
     The body's mass elements (its rigid part and, for a flexible body, the beam's Gauss nodes
-    as point masses ``rhoA w_q`` at ``p_q = [x_q, v, w]`` and sections ``rhoIp w_q u u^T``
-    about the axis ``u = R e_x``) enter through their sums over the body, taken about the frame
+    as point masses ``rhoA w_q`` at ``p_q = [x_q + u_q, v, w]`` and sections ``rhoIp w_q e e^T``
+    about the axis ``e = R e_x``) enter through their sums over the body, taken about the frame
     origin: the mass ``m``, the first moment ``s = sum m r_q`` and the inertia
-    ``I_o = sum m (|r_q|^2 1 - r_q r_q^T) + J u u^T`` (rigid part by the parallel axes), the
+    ``I_o = sum m (|r_q|^2 1 - r_q r_q^T) + J e e^T`` (rigid part by the parallel axes), the
     beam's as the packed integrals (:func:`spatial_model`) contracted with ``delta``.  With
     ``J_q = A - [r_q]x B`` on the columns ``cols[:nk]`` (``A = J_v``, ``B = J_w``) and
     ``R Phi_q`` on the beam's own, Kane's sums over the elements become::
@@ -329,11 +347,14 @@ def _body_into(P: SpatialModel, b: int, R: FloatArray, o: FloatArray, Jv: FloatA
         n = s x a_v + I_o alpha + omega x I_o omega + 2 (tr(N) omega - N omega)
             + (sum J theta') omega x u
 
-    with ``s' = R sum m Phi_q delta'`` and ``N = sum m (R Phi_q delta') r_q^T``; the beam's
+    with ``s' = R sum m Phi_q delta'`` and ``N = sum m (R Phi_q delta') r_q^T``, ``Phi_q``'s
+    axial row ``-(S(x_q) delta)^T``, and ``f`` gains the axial remainder ``sum m u''`` at
+    ``delta'' = 0``, ``-delta'^T Sbar delta' R e_x``; the products of ``u`` with ``v``, ``w``
+    or ``u`` are dropped (the consistent truncation, module docstring).  The beam's
     columns couple through ``R sum m Phi_q`` and ``R sum (m p_q x Phi_q + J theta_q e_x)`` and
     add ``sum m Phi_q^T Phi_q + J theta_q theta_q^T`` among themselves.  ``cols[:nk]`` holds
     the columns before the beam's own; ``M`` gets each pair once (:func:`_symmetrise`).
-    Work arrays: ``X``, ``Y`` (3, n), ``v`` (8, 3), ``Io``, ``T`` (3, 3), ``kv`` (5, k).
+    Work arrays: ``v`` (8, 3), ``Io``, ``T`` (3, 3), ``kv`` (7, k).
     """
     m = P.mass[b]
     cb = P.com[b]
@@ -351,24 +372,31 @@ def _body_into(P: SpatialModel, b: int, R: FloatArray, o: FloatArray, Jv: FloatA
         mom = P.moments[b]
         F = P.modal[b]
         C = P.pairs[b]
-        # kv: C00 d, C11 d, C01 d, C01^T d, (C01^T - C01) delta'
+        Z = P.fore[b]
+        # kv: C00 d, C11 d, C01 d, C01^T d, (C01^T - C01) delta', Sbar d, XS d
         for j in range(k):
             a0 = 0.0
             a1 = 0.0
             b0 = 0.0
             b1 = 0.0
             e = 0.0
+            z1 = 0.0
+            z2 = 0.0
             for l in range(k):
                 a0 += C[0, j, l] * d[l]
                 a1 += C[1, j, l] * d[l]
                 b0 += C[2, j, l] * d[l]
                 b1 += C[2, l, j] * d[l]
                 e += (C[2, l, j] - C[2, j, l]) * dd[l]
+                z1 += Z[1, j, l] * d[l]
+                z2 += Z[2, j, l] * d[l]
             kv[0, j] = a0
             kv[1, j] = a1
             kv[2, j] = b0
             kv[3, j] = b1
             kv[4, j] = e
+            kv[5, j] = z1
+            kv[6, j] = z2
         sv = 0.0
         sw = 0.0
         pxv = 0.0
@@ -376,7 +404,11 @@ def _body_into(P: SpatialModel, b: int, R: FloatArray, o: FloatArray, Jv: FloatA
         pvv = 0.0
         pww = 0.0
         pvw = 0.0
+        usum = 0.0  # sum m u = -1/2 d^T Sbar d
+        uxs = 0.0  # 2 sum m x u = -d^T XS d
         for j in range(k):
+            usum -= 0.5 * kv[5, j] * d[j]
+            uxs -= kv[6, j] * d[j]
             sv += F[0, j] * d[j]
             sw += F[1, j] * d[j]
             pxv += F[2, j] * d[j]
@@ -385,13 +417,13 @@ def _body_into(P: SpatialModel, b: int, R: FloatArray, o: FloatArray, Jv: FloatA
             pww += kv[1, j] * d[j]
             pvw += kv[2, j] * d[j]
         m += mom[0]
-        v[0, 0] += mom[1]
+        v[0, 0] += mom[1] + usum
         v[0, 1] += sv
         v[0, 2] += sw
         # + tr(sum m p p^T) 1 - sum m p p^T, and the sections' J e_x e_x^T
         Io[0, 0] += pvv + pww + mom[3]
-        Io[1, 1] += mom[2] + pww
-        Io[2, 2] += mom[2] + pvv
+        Io[1, 1] += mom[2] + pww + uxs
+        Io[2, 2] += mom[2] + pvv + uxs
         Io[0, 1] -= pxv
         Io[1, 0] -= pxv
         Io[0, 2] -= pxw
@@ -426,6 +458,7 @@ def _body_into(P: SpatialModel, b: int, R: FloatArray, o: FloatArray, Jv: FloatA
         v[3, i] = v[4, i] + v[5, i] + Io[i, 0] * aw[0] + Io[i, 1] * aw[1] + Io[i, 2] * aw[2]
     if beam:
         F = P.modal[b]
+        Z = P.fore[b]
         sdv = 0.0
         sdw = 0.0
         n1 = 0.0  # rows 1, 2 of N_l = sum m (Phi_q delta') p_q^T
@@ -435,7 +468,16 @@ def _body_into(P: SpatialModel, b: int, R: FloatArray, o: FloatArray, Jv: FloatA
         n21 = 0.0
         n22 = 0.0
         rel = 0.0
+        sdu = 0.0  # sum m u' = -(Sbar d) . delta'
+        n00 = 0.0  # N_l[0, 0] = sum m u' x = -(XS d) . delta'
+        ddu = 0.0  # the axial remainder: sum m u'' at delta'' = 0, -delta'^T Sbar delta'
         for j in range(k):
+            sdu -= kv[5, j] * dd[j]
+            n00 -= kv[6, j] * dd[j]
+            acc = 0.0
+            for l in range(k):
+                acc += Z[1, j, l] * dd[l]
+            ddu -= dd[j] * acc
             sdv += F[0, j] * dd[j]
             sdw += F[1, j] * dd[j]
             n1 += F[2, j] * dd[j]
@@ -447,15 +489,16 @@ def _body_into(P: SpatialModel, b: int, R: FloatArray, o: FloatArray, Jv: FloatA
             rel += F[4, j] * dd[j]
         for i in range(3):
             v[6, i] = R[0, i] * w0 + R[1, i] * w1 + R[2, i] * w2  # omega in the body frame
-            v[4, i] = R[i, 1] * sdv + R[i, 2] * sdw  # s'
+            v[4, i] = R[i, 0] * sdu + R[i, 1] * sdv + R[i, 2] * sdw  # s'
         _cross_into(w0, w1, w2, v[4, 0], v[4, 1], v[4, 2], v[5])
         l0, l1, l2 = v[6, 0], v[6, 1], v[6, 2]
         t1 = n1 * l0 + n11 * l1 + n12 * l2  # N_l omega_l
         t2 = n2 * l0 + n21 * l1 + n22 * l2
-        trN = n11 + n22
+        t0 = n00 * l0
+        trN = n00 + n11 + n22
         for i in range(3):
-            v[2, i] += 2.0 * v[5, i]
-            v[3, i] += 2.0 * (trN * w[i] - R[i, 1] * t1 - R[i, 2] * t2)
+            v[2, i] += 2.0 * v[5, i] + R[i, 0] * ddu
+            v[3, i] += 2.0 * (trN * w[i] - R[i, 0] * t0 - R[i, 1] * t1 - R[i, 2] * t2)
         _cross_into(w0, w1, w2, R[0, 0], R[1, 0], R[2, 0], v[5])  # omega x u
         for i in range(3):
             v[3, i] += rel * v[5, i]
@@ -487,8 +530,9 @@ def _body_into(P: SpatialModel, b: int, R: FloatArray, o: FloatArray, Jv: FloatA
         e1, e2 = F[0, j], F[1, j]  # sum m Phi_j
         # sum m p x Phi_j + J theta_j e_x
         G0, G1, G2 = kv[3, j] - kv[2, j] + F[4, j], -F[3, j], F[2, j]
+        e0 = -kv[5, j]  # sum m (du / d delta_j) = -(Sbar d)_j
         for i in range(3):
-            v[4, i] = R[i, 1] * e1 + R[i, 2] * e2
+            v[4, i] = R[i, 0] * e0 + R[i, 1] * e1 + R[i, 2] * e2
             v[5, i] = R[i, 0] * G0 + R[i, 1] * G1 + R[i, 2] * G2
         rf0, rf1, rf2 = v[4, 0], v[4, 1], v[4, 2]
         rg0, rg1, rg2 = v[5, 0], v[5, 1], v[5, 2]
@@ -505,6 +549,7 @@ def _body_into(P: SpatialModel, b: int, R: FloatArray, o: FloatArray, Jv: FloatA
             l1 * (l0 * F[2, j] + l1 * kv[0, j] + l2 * kv[2, j])
             + l2 * (l0 * F[3, j] + l1 * kv[3, j] + l2 * kv[1, j])
             - ww * (kv[0, j] + kv[1, j])
+            + (ww - l0 * l0) * kv[6, j]
         )  # fmt: skip
         h[col] += (
             rf0 * av[0] + rf1 * av[1] + rf2 * av[2]
@@ -577,7 +622,7 @@ def recursion_into(P: SpatialModel, psi: FloatArray, psid: FloatArray, with_term
     Carries, frame by frame, the orientation ``R`` and origin ``o``, the partial velocities
     ``J_v``, ``J_w`` (3 x n) and ``a_v = J_v' psi'``, ``a_w = J_w' psi'`` (module docstring).
     Joint ``i``: ``o += R p0_i``, then ``R <- R R0_i Rot(a_i, q_i)``; a beam's tip: the
-    deflected point ``[L, v(L), w(L)]``, then the slopes' and the twist's rotations.  With
+    deflected point ``[L + u(L), v(L), w(L)]``, then the slopes' and the twist's rotations.  With
     ``with_terms`` every mass element's contribution goes into ``M``, ``h``, ``g`` (eq. (4);
     ``M`` symmetric) and the gravity potential ``V[0] = -sum m g . r``.  Always: the tip point
     ``tip``, its ``J_v`` (``Jtip``, 3 x n) and ``a_v`` (``atip``); the body and distal frames
@@ -608,7 +653,7 @@ def recursion_into(P: SpatialModel, psi: FloatArray, psid: FloatArray, with_term
     rec = np.zeros((nq + 1, 19))
     v = np.empty((8, 3))
     Io = np.empty((3, 3))
-    kv = np.empty((5, P.tip.shape[3]))
+    kv = np.empty((7, P.tip.shape[3]))
     cols = np.empty(n, dtype=np.int64)
     nc = 0
     frames = body.shape[0] > 0
@@ -651,26 +696,37 @@ def recursion_into(P: SpatialModel, psi: FloatArray, psid: FloatArray, with_term
             continue
         for j in range(k):
             cols[nc + j] = o0 + j
-        # the tip: the deflected point [L, v(L), w(L)], moving at Phi(L) delta' in the frame
+        # the tip: the deflected point [L + u(L), v(L), w(L)], moving at Phi(L) delta' in the
+        # frame, u(L) = -1/2 d^T S(L) d (exact), with the axial remainder -delta'^T S(L) delta'
         T = P.tip[i]
+        SL = P.fore[i, 0]
         pt[0] = P.L[i]
         pt[1] = 0.0
         pt[2] = 0.0
+        ddu = 0.0
         for j in range(k):
             pt[1] += T[0, 0, j] * d[j]
             pt[2] += T[0, 1, j] * d[j]
+            sd = 0.0
+            sdd = 0.0
+            for l in range(k):
+                sd += SL[j, l] * d[l]
+                sdd += SL[j, l] * dd[l]
+            pt[0] -= 0.5 * d[j] * sd
+            ddu -= dd[j] * sdd
+            kv[0, j] = -sd  # du(L) / d delta_j
         _translate(R, o, Jv, Jw, w, av, aw, cols, nc, pt, r, c)
         for a in range(3):
             u[a] = 0.0
         for j in range(k):
-            t1, t2 = T[0, 0, j], T[0, 1, j]
+            t0, t1, t2 = kv[0, j], T[0, 0, j], T[0, 1, j]
             for a in range(3):
-                e = R[a, 1] * t1 + R[a, 2] * t2
+                e = R[a, 0] * t0 + R[a, 1] * t1 + R[a, 2] * t2
                 Jv[a, o0 + j] += e
                 u[a] += e * dd[j]
         _cross_into(w[0], w[1], w[2], u[0], u[1], u[2], c)
         for a in range(3):
-            av[a] += 2.0 * c[a]
+            av[a] += 2.0 * c[a] + R[a, 0] * ddu
         nc += k
         # the slopes' and the twist's rotations: Rot_z(v'(L)) Rot_y(-w'(L)) Rot_x(theta(L))
         for axis, deriv, comp, sign in ((2, 1, 0, 1.0), (1, 1, 1, -1.0), (0, 0, 2, 1.0)):

@@ -159,6 +159,7 @@ def import_spatial_urdf(
     flexible: Mapping[str, tuple[int, int] | int | None] | None = None,
     tip: str | None = None,
     gravity: tuple[float, float, float] = (0.0, 0.0, -9.81),
+    stiffening: bool = True,
 ) -> SpatialArm:
     """The spatial arm a URDF describes (see the module docstring).
 
@@ -169,6 +170,8 @@ def import_spatial_urdf(
             element's ``modes``, default 2, and ``torsion_modes``, default 1).
         tip: the end-effector's link (default: the leaf behind the most moving joints).
         gravity: gravity in the root link's frame [m/s^2].
+        stiffening: every beam's foreshortening and with it the geometric (centrifugal)
+            stiffening (:class:`~flexarm.spatial.chain.Beam`).
 
     Returns:
         The arm; its joint coordinates are the URDF's joint angles.
@@ -256,7 +259,7 @@ def import_spatial_urdf(
         R = _frame_along(d / L)
         Rb.append(R)
         sec = _section(p, lname, attrs)
-        beam = _beam(p, lname, L, sec, nb, nt)
+        beam = _beam(p, lname, L, sec, nb, nt, stiffening)
         out_beams.append(beam)
         # the rigid rest: the URDF body minus the beam as a rigid rod (in the beam frame)
         m, c, I = bodies[k].rigid(R)
@@ -311,11 +314,13 @@ def import_spatial_urdf(
     )
 
 
-def _beam(path: Path, link: str, L: float, sec: dict[str, float], nb: int, nt: int) -> Beam:
+def _beam(path: Path, link: str, L: float, sec: dict[str, float], nb: int, nt: int,
+          stiffening: bool) -> Beam:  # fmt: skip
     try:
         my = ModeSet.clamped_free(nb, L, sec["rhoA"], sec["EIz"]) if nb else None
         mz = ModeSet.clamped_free(nb, L, sec["rhoA"], sec["EIy"]) if nb else None
-        return Beam(L, sec["rhoA"], sec["EIy"], sec["EIz"], sec["GJ"], sec["rhoIp"], my, mz, nt)
+        return Beam(L, sec["rhoA"], sec["EIy"], sec["EIz"], sec["GJ"], sec["rhoIp"], my, mz, nt,
+                    stiffening=stiffening)  # fmt: skip
     except InvalidConfig as error:
         raise _bad(path, f"link {link!r} <flexarm:beam>: {error}", error.value,
                    f"flexarm:beam.{error.field}") from None  # fmt: skip
