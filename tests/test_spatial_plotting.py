@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from flexarm.beam import S_at
 from flexarm.exceptions import InvalidConfig
 from flexarm.spatial import Beam, RigidBody, SpatialArm
 from flexarm.spatial import dynamics as sd
@@ -138,7 +139,8 @@ def test_a_beams_last_sample_is_the_distal_frames_origin(arms):
 def test_the_exaggeration_scales_each_beams_deflection_and_keeps_the_rigid_pose(arms):
     """In each beam's body frame the samples are [x, k v, k w]: the deflection at k is k times
     that at 1 (to 1e-12 relative); k = 0 is the pose with delta = 0; the first flexible body's
-    joint does not move with k, so its world deflection from the undeformed line is k times."""
+    joint does not move with k, so its world deflection from the undeformed line is k times
+    (its foreshortening, quadratic in k, aside)."""
     rng = np.random.default_rng(8)
     for name, arm in arms.items():
         first = next(i for i, b in enumerate(arm.beams) if b is not None)
@@ -162,11 +164,20 @@ def test_the_exaggeration_scales_each_beams_deflection_and_keeps_the_rigid_pose(
                     pts = c.beams[i]
                     R, o = kin.body[i, :3, :3], kin.body[i, :3, 3]
                     loc = (pts - o) @ R  # R^T (p - o), row by row
-                    np.testing.assert_allclose(loc[:, 0], np.linspace(0, beam.L, len(pts)),
-                                               rtol=0, atol=1e-13)  # fmt: skip
+                    x = np.linspace(0, beam.L, len(pts))
+                    d = shown[arm.n_q + arm.off[i] : arm.n_q + arm.off[i] + beam.n]
+                    u = np.zeros_like(x)  # the foreshortening, quadratic in k
+                    for ms, lo in ((beam.modes_y, 0), (beam.modes_z, beam.n_y)):
+                        if ms is not None and beam.stiffening:
+                            dc = d[lo : lo + ms.n]
+                            u -= 0.5 * np.einsum("a,abx,b->x", dc, S_at(ms, x), dc)
+                    np.testing.assert_allclose(loc[:, 0], x + u, rtol=0, atol=1e-13)
                     local[k, i] = loc[:, 1:]
-                # the first beam's world deflection from the undeformed line
-                d = c.beams[first] - c0.bodies[first][:-1]
+                    if i == first:
+                        axial = u[:, None] * R[:, 0][None, :]
+                # the first beam's world deflection from the undeformed line, its
+                # foreshortening (quadratic in k) aside
+                d = c.beams[first] - c0.bodies[first][:-1] - axial
                 local[k, "world"] = d
             for key in [i for i, b in enumerate(arm.beams) if b is not None] + ["world"]:
                 ref = local[1.0, key]
@@ -182,7 +193,7 @@ def test_a_cantilevers_centreline_is_its_clamped_free_mode():
     closed-form clamped-free shape (mean square 1, phi_1(L) = 2); w(x) = b phi_2(x) for the
     second mode in x-z (its sign such that phi_2(L) > 0, as flexarm normalises them)."""
     L = 0.8
-    beam = Beam.clamped_free(L, 0.5, EIy=2.0, EIz=2.0, n_bend=2)
+    beam = Beam.clamped_free(L, 0.5, EIy=2.0, EIz=2.0, n_bend=2, stiffening=False)
     arm = SpatialArm(axes=[[0, 0, 1.0]], R0=[np.eye(3)], p0=[[0, 0, 0]],
                      bodies=(RigidBody(),), beams=(beam,))  # fmt: skip
     roots = (1.8751040687119611, 4.6940911329741745)

@@ -39,6 +39,7 @@ from numpy.typing import ArrayLike
 
 from flexarm._io import atomic_path
 from flexarm._types import FloatArray
+from flexarm.beam import S_at
 from flexarm.exceptions import InvalidConfig
 from flexarm.plotting import (
     VISIBLE,
@@ -217,10 +218,13 @@ def _centrelines(arm: SpatialArm, psi: FloatArray, k: float, n_points: int) -> C
         d = shown[nq + arm.off[i] : nq + arm.off[i] + beam.n]
         local = np.zeros((n_points, 3))
         local[:, 0] = x
-        if beam.modes_y is not None:
-            local[:, 1] = d[: beam.n_y] @ beam.modes_y.shape(x, 0)
-        if beam.modes_z is not None:
-            local[:, 2] = d[beam.n_y : beam.n_y + beam.n_z] @ beam.modes_z.shape(x, 0)
+        for c, ms, lo in ((1, beam.modes_y, 0), (2, beam.modes_z, beam.n_y)):
+            if ms is None:
+                continue
+            dc = d[lo : lo + ms.n]
+            local[:, c] = dc @ ms.shape(x, 0)
+            if beam.stiffening:  # the foreshortening u = -1/2 d^T S(x) d
+                local[:, 0] -= 0.5 * np.einsum("a,abx,b->x", dc, S_at(ms, x), dc)
         R, o = kin.body[i, :3, :3], kin.body[i, :3, 3]
         pts = o[None, :] + local @ R.T
         beams.append(pts)
@@ -234,10 +238,10 @@ def centrelines(
     """The 3-D centreline of every body at ``psi = [q; delta]``, deflection scaled by ``k``.
 
     A rigid body is the segment from its joint to the next joint; a flexible body is its
-    beam at ``n_points`` evenly spaced abscissae, deflected by its bending modes, then the
-    segment to the next joint.  The shape is that of the arm's kinematics at
-    ``[q; k delta]`` (module docstring): ``k = 1`` is the true deflected arm (each beam's
-    last sample is the distal frame's origin of
+    beam at ``n_points`` evenly spaced abscissae, deflected by its bending modes (and
+    shortened by its foreshortening ``u``), then the segment to the next joint.  The shape is
+    that of the arm's kinematics at ``[q; k delta]`` (module docstring): ``k = 1`` is the
+    true deflected arm (each beam's last sample is the distal frame's origin of
     :func:`~flexarm.spatial.dynamics.forward_kinematics`), ``k = 0`` the undeformed one.
 
     Args:
