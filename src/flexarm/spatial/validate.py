@@ -717,8 +717,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             f"{1e3 * row['v_free_amplitude']:.5f} mm; w peak {1e3 * row['w_peak']:.5f} mm, "
             f"free {1e3 * row['w_free_amplitude']:.5f} mm"
         )
-    # the missing centrifugal stiffening grows with the joint rates squared: halve the travels
-    # (same timing, half the rates) and the errors it causes drop about four times
+    # an effect that grows with the joint rates squared drops about four times when the travels
+    # are halved (same timing, half the rates): the check of what the model still lacks
     half = None
     if not args.no_half:
         half = compare_spatial(case.scaled(0.5), args.n_bend, DEFAULT_SETTINGS.refined(), False)
