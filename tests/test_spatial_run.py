@@ -44,7 +44,7 @@ MOTION, HOLD = 1.0, 0.4
 
 GOAL = (1.35, -0.05)  # from the paper arm's start tip (1.484, -0.259): 0.25 m
 PLANAR_STRATEGIES = ("pseudoinverse", "vibration", "vibration_mobility", "damped_vibration",
-                     "weighted")  # fmt: skip
+                     "weighted", "manipulability_gradient", "switching")  # fmt: skip
 
 
 def _planar_config(strategy: str, t_end: float = 0.2, stiffening: bool = False) -> flexarm.Config:
@@ -342,8 +342,7 @@ def test_bad_input_is_refused_with_the_field_named(seven):
         (lambda: simulate(seven, task, q0=np.zeros(6)), "q0"),
         (lambda: simulate(seven, task, q0=[math.nan] * 7), "q0[0]"),
         (lambda: simulate(seven, SpatialLine((5.0, 0.0, 1.0), 1.0), q0=Q0), "task.goal"),
-        (lambda: simulate(seven, task, "switching", q0=Q0), "strategy.name"),
-        (lambda: simulate(seven, task, "manipulability_gradient", q0=Q0), "strategy.name"),
+        (lambda: simulate(seven, task, "plan_feedback", q0=Q0), "strategy.name"),
         (lambda: simulate(seven, task, "qp", q0=Q0), "strategy.name"),
         (lambda: simulate(seven, task, q0=Q0, dt=0.0), "dt"),
         (lambda: simulate(seven, task, q0=Q0, t_end=math.nan), "t_end"),
@@ -362,7 +361,7 @@ def test_bad_input_is_refused_with_the_field_named(seven):
             call()
         assert err.value.field == field, (field, str(err.value))
     with pytest.raises(InvalidConfig, match="planar only"):
-        simulate(seven, task, "switching", q0=Q0)
+        simulate(seven, task, "qp", q0=Q0)
     with pytest.raises(InvalidConfig, match="unreachable"):
         simulate(seven, SpatialLine((5.0, 0.0, 1.0), 1.0), q0=Q0)
 
@@ -374,7 +373,7 @@ def test_every_other_strategy_is_refused_as_planar_only(seven):
     for name in SPATIAL_STRATEGIES:
         assert available()[name].kernel is not None
     others = sorted(set(available()) - set(SPATIAL_STRATEGIES))
-    assert {"planned", "qp", "manipulability_gradient"} <= set(others)
+    assert {"planned", "qp", "plan_feedback"} <= set(others)
     x0 = nominal(seven, Q0, np.zeros(7))[0]
     for name in others:
         with pytest.raises(InvalidConfig, match=f"strategy '{name}' is planar only"):
@@ -556,3 +555,61 @@ def test_an_arc_and_a_spline_in_3d(seven):
         with pytest.raises(InvalidConfig) as err:
             call()
         assert err.value.field == field, (field, str(err.value))
+
+
+def test_the_spatial_manipulability_gradient_is_the_derivative_of_w(seven):
+    """Yoshikawa's w = sqrt(det(J J^T)) of the 7-DoF arm's 3 x 7 J and its analytic gradient
+    (dJ_j / dq_k = u_min(j,k) x J_max(j,k)) against central differences of w, at random
+    configurations; the planar rule is its special case (u = e_z)."""
+    from flexarm.spatial.dynamics import forward_kinematics
+    from flexarm.strategies.gradient import (
+        manipulability_gradient_into,
+        spatial_manipulability_gradient_into,
+    )
+
+    def w_of(q: np.ndarray) -> float:
+        J = nominal(seven, q, np.zeros(7))[1]
+        return math.sqrt(np.linalg.det(J @ J.T))
+
+    rng = np.random.default_rng(7)
+    for _ in range(5):
+        q = Q0 + rng.uniform(-0.5, 0.5, 7)
+        J = nominal(seven, q, np.zeros(7))[1]
+        body = forward_kinematics(seven, np.concatenate((q, np.zeros(seven.n_f)))).body
+        U = np.array([body[i, :3, :3] @ seven.axes[i] for i in range(7)]).T
+        grad = np.zeros(7)
+        w = spatial_manipulability_gradient_into(np.ascontiguousarray(J), U, grad)
+        assert w == pytest.approx(w_of(q), rel=1e-12)
+        h = 1e-6
+        fd = np.array([(w_of(q + h * e) - w_of(q - h * e)) / (2 * h) for e in np.eye(7)])
+        assert np.allclose(grad, fd, rtol=1e-6, atol=1e-8 * np.max(np.abs(fd)))
+    # a planar chain's J (J[:, j] sums the links from j on) with a zero third row and the axes
+    # e_z gives the planar rule's gradient
+    Ez = np.tile([[0.0], [0.0], [1.0]], (1, 4))
+    g2, g3 = np.zeros(4), np.zeros(4)
+    L = np.array([1.0, 0.8, 0.6, 0.4])
+    th = np.cumsum(rng.uniform(-1, 1, 4))
+    Jc = np.array([[-np.sum(L[j:] * np.sin(th[j:])) for j in range(4)],
+                   [np.sum(L[j:] * np.cos(th[j:])) for j in range(4)]])  # fmt: skip
+    manipulability_gradient_into(Jc, g2)
+    spatial_manipulability_gradient_into(np.vstack((Jc, np.zeros(4))), Ez, g3)
+    assert np.allclose(g2, g3, rtol=1e-10, atol=1e-14)
+
+
+@pytest.mark.slow
+def test_switching_falls_back_to_the_gradient_where_case_2_diverges(seven, seven2, capsys):
+    """With one tube flexible the coupling is high and ``switching`` is Case 2 (its tip stays
+    undeflected, 0.0 m); with both, where Case 2 diverges at 0.26 s (A near-singular), it
+    blends to the manipulability gradient and completes with the pseudo-inverse's residual
+    (measured 2.67e-6 against 2.39e-6 m)."""
+    one = _runs(seven, [("switching", ("switching", {}))])
+    both = _runs(
+        seven2, [("switching", ("switching", {})), ("gradient", ("manipulability_gradient", {}))]
+    )
+    _show({**one, **{f"{k} (both)": v for k, v in both.items()}}, capsys)
+    assert one["switching"].status == "completed"
+    assert one["switching"].summary()["max_deflection"] < 1e-12
+    s = both["switching"]
+    assert s.status == "completed" and np.max(s.err_nominal) < 1e-6
+    assert np.nanmin(s.diagnostics["blend"]) == 0.0  # the gradient took over
+    assert s.summary()["residual_deflection"] < 1.5 * 2.385e-6

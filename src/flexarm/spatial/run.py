@@ -22,9 +22,11 @@ evaluation of :mod:`flexarm.step` with the spatial model:
 **What the strategies see.**  A strategy kernel reads the step's arrays
 (:class:`~flexarm.strategies.base.StepArrays`: ``N``, ``qdd_p``, ``M_s``, ``f`` ...) and, of the
 arm, only ``n_q``, ``n_f``, the flexural stiffness ``K`` and damping ``C``; ``weighted`` also
-the tip's partial velocities ``Apv`` (here the spatial tip's ``J_v``, 3 x n, for its mode
-weights ``|J_delta P_i|``) and the arm's reach (the sum of ``L``: the bodies' spans).  The
-planar-only strategies read the planar chain (the planar link lengths, a 2 x n_R Jacobian).
+the tip's partial velocities (``Apv``'s last row: here the spatial tip's ``J_v``, 3 x n, for
+its mode weights ``|J_delta P_i|``) and the arm's reach (the sum of ``L``: the bodies' spans),
+``manipulability_gradient`` and ``switching`` the joints' axes in the base frame (``Apv[0]``,
+for the spatial rule of the gradient).  The planar-only strategies read the planar chain (the
+planar link lengths, a 2 x n_R Jacobian) or are Python strategies.
 The spatial arm is handed to the kernels as :func:`strategy_model`: an
 :class:`~flexarm.model.ArmModel` whose sizes, ``K`` and ``C`` are the spatial arm's and whose
 planar geometry is empty, and only the strategies that read nothing else run
@@ -94,8 +96,8 @@ __all__ = [
 ]
 
 #: The strategies that run on a spatial arm: they read of the arm only its sizes, ``K`` and
-#: ``C``, and ``weighted`` the tip's ``J_v`` and the reach (module docstring).  The others read
-#: the planar chain and are refused.
+#: ``C``, and ``weighted`` the tip's ``J_v`` and the reach, the gradient strategies the joints'
+#: axes (module docstring).  The others read the planar chain and are refused.
 SPATIAL_STRATEGIES: tuple[str, ...] = (
     "pseudoinverse",
     "vibration",
@@ -103,6 +105,8 @@ SPATIAL_STRATEGIES: tuple[str, ...] = (
     "damped_vibration",
     "task_priority",
     "weighted",
+    "manipulability_gradient",
+    "switching",
 )
 
 #: Divergence bound on the joint speeds, the planar default (``simulation.qd_max_deg_s``).
@@ -248,8 +252,9 @@ class _Setup:
     C: FloatArray
     kp: float
     kd: float
-    #: the tip's partial velocities J_v, (1, 3, n), at the evaluated state (``weighted``)
-    apv: FloatArray = field(default_factory=lambda: np.zeros((1, 3, 1)))
+    #: the joints' axes at the nominal state and the tip's partial velocities J_v at the
+    #: evaluated state, (2, 3, n) (``manipulability_gradient``, ``switching``, ``weighted``)
+    apv: FloatArray = field(default_factory=lambda: np.zeros((2, 3, 1)))
 
 
 class _Eval:
@@ -271,7 +276,7 @@ def _workspace(n: int, nq: int) -> tuple[Any, ...]:
         np.zeros(3), np.zeros((3, n)), np.zeros(3), np.zeros((0, 4, 4)), np.zeros((3, nq)),
         np.zeros((nq, nq)), np.zeros(nq), np.zeros(3), np.zeros(nf), np.zeros((nf, nf)),
         np.zeros(nf), np.zeros((0, 0)), np.zeros(0), np.zeros(3), np.zeros(nq),
-        arena(ARENA_PER_SIZE * (n + 2) ** 2),
+        arena(ARENA_PER_SIZE * (n + 2) ** 2), np.zeros((nq, 4, 4)), np.zeros((nq, 4, 4)),
     )  # fmt: skip
 
 
@@ -317,6 +322,8 @@ def _evaluate_into(P: Any, ta: Any, code: int, params: FloatArray, model: Any,
         xd,
         eps1,
         ar,
+        body,
+        distal,
     ) = wk
     nq = q.shape[0]
     n = psi.shape[0]
@@ -327,10 +334,16 @@ def _evaluate_into(P: Any, ta: Any, code: int, params: FloatArray, model: Any,
     for i in range(nq):
         psi[i] = q[i]
         psid[i] = qd[i]
-    recursion_into(P, psi, psid, False, e2, e1, e1, V, x_nom, Jtip, atip, nofr, nofr)
+    recursion_into(P, psi, psid, False, e2, e1, e1, V, x_nom, Jtip, atip, body, distal)
     for i in range(3):
         for j in range(nq):
             J[i, j] = Jtip[i, j]
+    for j in range(nq):  # the joints' axes in the base frame (the manipulability gradient's)
+        for a in range(3):
+            acc = 0.0
+            for b in range(3):
+                acc += body[j, a, b] * P.axes[j, b]
+            apv[0, a, j] = acc
     # x''_c (flexarm.step.command): the task's acceleration inside [lo, hi], the feedback
     tt = t
     if hi > lo:
@@ -355,7 +368,7 @@ def _evaluate_into(P: Any, ta: Any, code: int, params: FloatArray, model: Any,
         f[i] = -h[nq + i] + g[nq + i]
     for a in range(3):  # the tip's partial velocities at the state (weighted's mode weights)
         for j in range(n):
-            apv[0, a, j] = Jtip[a, j]
+            apv[1, a, j] = Jtip[a, j]
     st = StepArrays(t, q, qd, d, dd, J, Jp, N, qdd_p, M, f, qd, math.nan, apv)
     eps1_of(code, params, model, st, diag, eps1, ar)
     for i in range(nq):  # eq. (3)
@@ -638,7 +651,7 @@ def _setup(
     ctask = compile_spatial_task(task, xi0, arm)
     params = strat.packed_params(nq, nf, float(ctask.motion_end))
     s = _Setup(arm, ctask, ctask.arrays, strat, strategy_model(arm, Cm), params, Cm,
-               float(kp), float(kd), np.zeros((1, 3, arm.n)))  # fmt: skip
+               float(kp), float(kd), np.zeros((2, 3, arm.n)))  # fmt: skip
     return s, q, qd, np.zeros(nf), np.zeros(nf)
 
 

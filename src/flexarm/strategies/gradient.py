@@ -24,6 +24,14 @@ i.e. ``dJ[0, j]/dq_k = -J[1, m]``, ``dJ[1, j]/dq_k = J[0, m]`` with m = max(j, k
 not differentiable).  :func:`manipulability_gradient_into` computes it from J alone in
 O(n_R^2); the tests compare it with central differences of ``sqrt(det(J J^T))``.
 
+A spatial revolute chain (J is 3 x n_R, the tip's linear velocity) has the same rule with the
+joints' axes ``u_j`` in the base frame: turning joint k turns everything after it, so
+``dJ[:, j] / dq_k = u_min(j,k) x J[:, max(j,k)]`` (with ``u = e_z`` and a planar J it is the
+planar rule), and ``dw / dq_k = w sum_j (G^-1 J_j) . dJ_j / dq_k`` with ``G = J J^T``
+(Jacobi's formula); :func:`spatial_manipulability_gradient_into`.  A planar arm in 3-D has a
+J with a zero row: there w is the product of the non-zero singular values and ``G^-1`` the
+pseudo-inverse on the row space, which is the planar measure.
+
 Units: w [m^2], ``grad_q w`` [m^2/rad], so the gain k is in [rad^2/(m^2 s^2)] (1/(m^2 s^2) with
 rad = 1) and the damping c in [1/s].
 
@@ -51,6 +59,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from typing import Any, ClassVar
+
+import numpy as np
 
 from flexarm._jit import njit
 from flexarm._linalg import Arena, gram_2xn, norm_vec, residual_norm, take1
@@ -106,18 +116,79 @@ def manipulability_gradient_into(J: FloatArray, grad: FloatArray) -> float:
 
 
 @njit
+def spatial_manipulability_gradient_into(J: FloatArray, U: FloatArray, grad: FloatArray) -> float:
+    """Yoshikawa's w [m^2] of a spatial revolute chain and dw/dq [m^2/rad] (module docstring).
+
+    ``J`` the tip's linear-velocity Jacobian (3, n), ``U`` the joints' unit axes in the base
+    frame (3, n).  ``w`` is the product of J's singular values above a relative floor of
+    1e-12 of ``G = J J^T``'s largest eigenvalue (``sqrt(det G)`` where J has full rank; the
+    planar measure for a planar arm, whose J has a zero row), and its gradient takes ``G``'s
+    pseudo-inverse on that row space; 0 where no singular value is left.
+    """
+    n = J.shape[1]
+    G = np.zeros((3, 3))
+    for a in range(3):
+        for b in range(3):
+            acc = 0.0
+            for j in range(n):
+                acc += J[a, j] * J[b, j]
+            G[a, b] = acc
+    ev, V = np.linalg.eigh(G)
+    floor = 1e-12 * ev[2]
+    det = 1.0
+    rank = 0
+    Gp = np.zeros((3, 3))  # G^+ on the row space
+    for i in range(3):
+        if ev[i] > floor and ev[i] > 0.0:
+            rank += 1
+            det *= ev[i]
+            for a in range(3):
+                for b in range(3):
+                    Gp[a, b] += V[a, i] * V[b, i] / ev[i]
+    if rank == 0:
+        for k in range(n):
+            grad[k] = 0.0
+        return 0.0
+    w = math.sqrt(det)
+    H = np.empty((3, n))  # G^+ J
+    for a in range(3):
+        for j in range(n):
+            H[a, j] = Gp[a, 0] * J[0, j] + Gp[a, 1] * J[1, j] + Gp[a, 2] * J[2, j]
+    for k in range(n):
+        acc = 0.0
+        for j in range(n):
+            lo = j if j < k else k
+            hi = k if j < k else j
+            u0, u1, u2 = U[0, lo], U[1, lo], U[2, lo]
+            x0, x1, x2 = J[0, hi], J[1, hi], J[2, hi]
+            acc += H[0, j] * (u1 * x2 - u2 * x1) + H[1, j] * (u2 * x0 - u0 * x2)
+            acc += H[2, j] * (u0 * x1 - u1 * x0)
+        grad[k] = w * acc
+    return w
+
+
+@njit
 def _gradient_step(
     J: FloatArray,
+    Apv: FloatArray,
     N: FloatArray,
     qd: FloatArray,
     gain: float,
     damping: float,
     ar: Arena,
 ) -> tuple[FloatArray, float]:
-    """``k grad_q w - c q'`` and ``|N grad_q w|``."""
+    """``k grad_q w - c q'`` and ``|N grad_q w|``.
+
+    A planar J (2 rows) by :func:`manipulability_gradient_into`; a spatial one (3 rows) by
+    :func:`spatial_manipulability_gradient_into` with the joints' axes ``Apv[0]`` (the
+    spatial evaluation hands them there).
+    """
     nq = J.shape[1]
     grad = take1(ar, nq)
-    manipulability_gradient_into(J, grad)
+    if J.shape[0] == 2:
+        manipulability_gradient_into(J, grad)
+    else:
+        spatial_manipulability_gradient_into(J, Apv[0], grad)
     eps = take1(ar, nq)
     g2 = 0.0
     for i in range(nq):
@@ -143,7 +214,7 @@ def manipulability_gradient_kernel(
     params: FloatArray, model: ArmModel, st: StepArrays, diag: FloatArray, ar: Arena
 ) -> FloatArray:
     """``eps1 = k grad_q w - c q'``; params :data:`GRADIENT`; diag |eps1|, |N grad w|."""
-    eps, gnull = _gradient_step(st.J, st.N, st.qd, params[_G.gain], params[_G.damping], ar)
+    eps, gnull = _gradient_step(st.J, st.Apv, st.N, st.qd, params[_G.gain], params[_G.damping], ar)
     diag[0] = norm_vec(eps)
     diag[1] = gnull
     return eps
@@ -169,7 +240,9 @@ def switching_kernel(
     beta = x * x * (3.0 - 2.0 * x)
     eps1 = take1(ar, nq)
     if beta < 1.0:
-        eps_g, _ = _gradient_step(st.J, st.N, st.qd, params[_S.gain], params[_S.damping], ar)
+        eps_g, _ = _gradient_step(
+            st.J, st.Apv, st.N, st.qd, params[_S.gain], params[_S.damping], ar
+        )
         for i in range(nq):
             eps1[i] = beta * eps_v[i] + (1.0 - beta) * eps_g[i]
     else:
