@@ -367,7 +367,7 @@ def test_bad_input_is_refused_with_the_field_named(seven):
 
 
 def test_every_other_strategy_is_refused_as_planar_only(seven):
-    """The five spatial strategies are compiled; every other registered one is refused."""
+    """The spatial strategies are compiled; every other registered one is refused."""
     from flexarm.strategies import available
 
     for name in SPATIAL_STRATEGIES:
