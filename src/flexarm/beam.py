@@ -121,7 +121,7 @@ def _count(name: str, value: object, minimum: int = 1) -> int:
     return v
 
 
-def _readonly(a: ArrayLike) -> FloatArray:
+def readonly(a: ArrayLike) -> FloatArray:
     """Return a C-contiguous float64 copy of ``a`` marked read-only."""
     arr = np.array(a, dtype=np.float64, copy=True, order="C")
     arr.setflags(write=False)
@@ -495,10 +495,10 @@ class ModeSet:
             ("EI", EI),
             ("tip_mass", m_t),
             ("tip_inertia", J_t),
-            ("z", _readonly(z)),
-            ("_sigma", _readonly(sigma)),
-            ("_g", _readonly(g)),
-            ("_scale", _readonly(scale)),
+            ("z", readonly(z)),
+            ("_sigma", readonly(sigma)),
+            ("_g", readonly(g)),
+            ("_scale", readonly(scale)),
         ):
             object.__setattr__(self, name, value)
 
@@ -662,7 +662,7 @@ def default_n_quad(modes: ModeSet | None) -> int:
     return QUAD_ORDER * n_panels
 
 
-def _panels(L: float, n_quad: int) -> tuple[FloatArray, FloatArray, FloatArray]:
+def panels(L: float, n_quad: int) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Composite Gauss-Legendre rule on ``[0, L]`` organised by panels.
 
     Args:
@@ -702,7 +702,7 @@ def quadrature(L: float, n_quad: int) -> tuple[FloatArray, FloatArray]:
     """
     L = _positive("L", L)
     n_quad = _count("n_quad", n_quad)
-    _, x, w = _panels(L, n_quad)
+    _, x, w = panels(L, n_quad)
     return x.ravel(), w.ravel()
 
 
@@ -750,7 +750,7 @@ def _integration_weights(m: int, xi: FloatArray) -> FloatArray:
     return (I * (np.arange(m) + 0.5)) @ (V * w[:, None]).T
 
 
-def _slope_products(
+def slope_products(
     modes: ModeSet, edges: FloatArray, m: int
 ) -> tuple[FloatArray, FloatArray, NDArray[np.intp]]:
     """``phi_a' phi_b'`` (pairs ``a <= b``) on the panel nodes and its cumulative panel integrals.
@@ -776,11 +776,11 @@ def _slope_products(
     return F, C, ip
 
 
-def _S_nodes(F: FloatArray, C: FloatArray, edges: FloatArray) -> FloatArray:
+def S_nodes(F: FloatArray, C: FloatArray, edges: FloatArray) -> FloatArray:
     """Packed ``S_ab`` at every panel node, shape (n_pairs, P * m) [1/m].
 
-    The nodes are in the order of :func:`_panels`; ``F`` and ``C`` come from
-    :func:`_slope_products`.  ``S(x_i) = S(edge_p) + int_{edge_p}^{x_i}`` of the panel's
+    The nodes are in the order of :func:`panels`; ``F`` and ``C`` come from
+    :func:`slope_products`.  ``S(x_i) = S(edge_p) + int_{edge_p}^{x_i}`` of the panel's
     degree ``m - 1`` interpolant of ``phi_a' phi_b'``.
     """
     m = F.shape[2]
@@ -802,7 +802,7 @@ def _S_points(
     ``S(x) = S(edge_p) + int_{edge_p}^x phi_a' phi_b'`` with ``p`` the panel holding ``x``;
     the partial panel gets its own ``m``-point Gauss rule (exact to degree ``2m - 1``, more
     accurate between the nodes than integrating the panel's interpolant).  ``C`` is the
-    cumulative array of :func:`_slope_products`.
+    cumulative array of :func:`slope_products`.
     """
     xi, wi = np.polynomial.legendre.leggauss(m)
     h = edges[1] - edges[0]
@@ -837,8 +837,8 @@ def S_at(modes: ModeSet, x: ArrayLike, n_quad: int | None = None) -> FloatArray:
     if xa.ndim != 1:
         raise InvalidConfig(f"x must be scalar or 1-D, got shape {xa.shape}", "x", x)
     n_quad = default_n_quad(modes) if n_quad is None else _count("n_quad", n_quad)
-    edges, xq, _ = _panels(modes.L, n_quad)
-    _, C, ip = _slope_products(modes, edges, xq.shape[1])
+    edges, xq, _ = panels(modes.L, n_quad)
+    _, C, ip = slope_products(modes, edges, xq.shape[1])
     return _S_points(modes, C, edges, xq.shape[1], xa)[ip]
 
 
@@ -888,7 +888,7 @@ class LinkIntegrals:
     def __post_init__(self) -> None:
         """Store every array as a read-only float64 copy."""
         for name in ("sphi", "xphi", "Mpp", "Kpp", "phiL", "dphiL", "SL", "Sbar", "XS", "T3", "T4"):
-            object.__setattr__(self, name, _readonly(getattr(self, name)))
+            object.__setattr__(self, name, readonly(getattr(self, name)))
         for name in ("m", "s1", "J0"):
             object.__setattr__(self, name, float(getattr(self, name)))
 
@@ -969,7 +969,7 @@ def link_integrals(
     _same("rhoA", rhoA, modes.rhoA)
     _same("EI", EI, modes.EI)
     n_quad = default_n_quad(modes) if n_quad is None else _count("n_quad", n_quad)
-    edges, xq, wq = _panels(L, n_quad)
+    edges, xq, wq = panels(L, n_quad)
     x, w = xq.ravel(), wq.ravel()
     n = modes.n
 
@@ -989,8 +989,8 @@ def link_integrals(
 
     # S only for the n (n + 1) / 2 pairs a <= b ("packed"); unpacking with ip makes every
     # symmetry of SL, Sbar, XS, T3 and T4 exact.
-    F, C, ip = _slope_products(modes, edges, xq.shape[1])
-    S = _S_nodes(F, C, edges)  # (n_pairs, Q)
+    F, C, ip = slope_products(modes, edges, xq.shape[1])
+    S = S_nodes(F, C, edges)  # (n_pairs, Q)
     del F
     SL = C[:, -1][ip]
     Sbar = (S @ rw)[ip]

@@ -121,7 +121,7 @@ def tip_gains_a(Apv: FloatArray, P: FloatArray, nq: int, ar: Arena) -> FloatArra
 
     ``J_delta`` are the columns beyond n_R of the end-effector's partial velocities, the last
     row of the chain's ``Apv`` (:func:`flexarm.kinematics.chain`, (n_links + 1, 2, n)); a
-    spatial arm gives its tip's (1, 3, n).
+    spatial arm gives (2, 3, n), its last row the tip's ``J_v``.
     """
     nl = Apv.shape[0] - 1
     dim = Apv.shape[1]

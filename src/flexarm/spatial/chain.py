@@ -50,12 +50,12 @@ from flexarm._types import FloatArray
 from flexarm._validate import check_int, check_real
 from flexarm.beam import (
     ModeSet,
-    _panels,
-    _readonly,
-    _S_nodes,
-    _slope_products,
+    S_nodes,
     default_n_quad,
+    panels,
     quadrature,
+    readonly,
+    slope_products,
 )
 from flexarm.exceptions import InvalidConfig
 
@@ -82,7 +82,7 @@ def _vector(name: str, value: ArrayLike, shape: tuple[int, ...]) -> FloatArray:
         raise InvalidConfig(f"{name} must have shape {shape}, got {arr.shape}", name, value)
     if not np.all(np.isfinite(arr)):
         raise InvalidConfig(f"{name} must be finite, got {arr.tolist()!r}", name, value)
-    return _readonly(arr)
+    return readonly(arr)
 
 
 def _inertia(name: str, value: ArrayLike) -> FloatArray:
@@ -110,7 +110,7 @@ def _inertia(name: str, value: ArrayLike) -> FloatArray:
             name,
             I.tolist(),
         )
-    return _readonly(0.5 * (I + I.T))
+    return readonly(0.5 * (I + I.T))
 
 
 @njit(inline="always")
@@ -192,9 +192,9 @@ def _foreshortening(ms: ModeSet, L: float, rhoA: float, n_quad: int) -> FloatArr
     ``S(x) = int_0^x phi' phi'^T`` on the composite rule of ``n_quad`` nodes, computed as
     :func:`flexarm.beam.link_integrals` computes the planar ``SL``, ``Sbar`` and ``XS``.
     """
-    edges, xq, wq = _panels(L, n_quad)
-    F, C, ip = _slope_products(ms, edges, xq.shape[1])
-    S = _S_nodes(F, C, edges)
+    edges, xq, wq = panels(L, n_quad)
+    F, C, ip = slope_products(ms, edges, xq.shape[1])
+    S = S_nodes(F, C, edges)
     rw = rhoA * wq.ravel()
     return np.array([C[:, -1][ip], (S @ rw)[ip], (S @ (rw * xq.ravel()))[ip]])
 
@@ -323,13 +323,13 @@ class Beam:
             ("rhoIp", rhoIp),
             ("n_torsion", nt),
             ("n_quad", nq),
-            ("x", _readonly(x)),
-            ("w", _readonly(w)),
-            ("shapes", _readonly(S)),
-            ("tip", _readonly(T)),
-            ("K", _readonly(0.5 * (K + K.T))),
+            ("x", readonly(x)),
+            ("w", readonly(w)),
+            ("shapes", readonly(S)),
+            ("tip", readonly(T)),
+            ("K", readonly(0.5 * (K + K.T))),
             ("stiffening", bool(self.stiffening)),
-            ("fore", _readonly(fore)),
+            ("fore", readonly(fore)),
         ):
             object.__setattr__(self, name, value)
 
@@ -463,8 +463,8 @@ class SpatialArm:
             off.append(o)
             o += 0 if b is None else b.n
         for name, value in (
-            ("axes", _readonly(axes)),
-            ("R0", _readonly(R0)),
+            ("axes", readonly(axes)),
+            ("R0", readonly(R0)),
             ("p0", p0),
             ("bodies", tuple(self.bodies)),
             ("beams", tuple(self.beams)),
