@@ -76,6 +76,10 @@ def test_a_saved_spatial_run_loads_back_with_its_arm(arm, tmp_path):
     psid = np.concatenate((r.qd[-1], r.phid[-1]))
     a, b = terms(arm, psi, psid), terms(arm2, psi, psid)
     assert np.array_equal(a.M, b.M) and np.array_equal(a.h, b.h) and np.array_equal(a.K, b.K)
+    # the import options come back too: a run of an arm without the foreshortening
+    stiff = Source.read(SEVEN, FLEX, None, GRAVITY, DAMPING, stiffening=False)
+    arm3, _, src3 = load_run(save_run(r, stiff, tmp_path / "run-linear.nc"))
+    assert src3 == stiff and all(b is None or not b.stiffening for b in arm3.beams)
 
 
 def test_a_file_that_is_not_a_spatial_run_is_refused(tmp_path, synthetic_result):

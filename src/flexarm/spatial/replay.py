@@ -75,6 +75,7 @@ class Source:
         tip: the end-effector link (None: the importer's default).
         gravity: gravity in the root frame [m/s^2].
         damping_ratio: the beams' modal damping ratio of the run [-].
+        stiffening: the beams' foreshortening (and centrifugal stiffening) on.
     """
 
     urdf: str
@@ -83,6 +84,7 @@ class Source:
     tip: str | None
     gravity: tuple[float, float, float]
     damping_ratio: float = 0.0
+    stiffening: bool = True
 
     @classmethod
     def read(
@@ -92,10 +94,12 @@ class Source:
         tip: str | None,
         gravity: tuple[float, float, float],
         damping_ratio: float = 0.0,
+        stiffening: bool = True,
     ) -> Source:
         """The source of an arm imported from the URDF at ``path`` with these arguments."""
         p = Path(path)
-        return cls(p.read_text(), p.name, dict(flexible), tip, gravity, float(damping_ratio))
+        return cls(p.read_text(), p.name, dict(flexible), tip, gravity, float(damping_ratio),
+                   bool(stiffening))  # fmt: skip
 
     def arm(self) -> SpatialArm:
         """The arm, imported again from the stored URDF."""
@@ -104,7 +108,7 @@ class Source:
         with tempfile.TemporaryDirectory() as tmp:
             path = Path(tmp) / (self.name or "robot.urdf")
             path.write_text(self.urdf)
-            return import_spatial_urdf(path, self.flexible, self.tip, self.gravity)
+            return import_spatial_urdf(path, self.flexible, self.tip, self.gravity, self.stiffening)
 
 
 def save_run(result: SpatialResult, source: Source, path: str | Path) -> Path:
@@ -137,6 +141,7 @@ def save_run(result: SpatialResult, source: Source, path: str | Path) -> Path:
         "tip": source.tip or "",
         "gravity": json.dumps(list(source.gravity)),
         "damping_ratio": float(source.damping_ratio),
+        "stiffening": int(source.stiffening),
     }
     coords = {
         "time": ("time", result.time, {"units": "s"}),
@@ -186,7 +191,8 @@ def load_run(path: str | Path) -> tuple[SpatialArm, SpatialResult, Source]:
     }
     g = json.loads(a["gravity"])
     source = Source(str(a["urdf"]), str(a["urdf_name"]), flexible, str(a["tip"]) or None,
-                    (float(g[0]), float(g[1]), float(g[2])), float(a["damping_ratio"]))  # fmt: skip
+                    (float(g[0]), float(g[1]), float(g[2])), float(a["damping_ratio"]),
+                    bool(int(a.get("stiffening", 1))))  # fmt: skip
     series = {name: np.asarray(ds[name].values, dtype=float) for name, _, _ in _SERIES}
     diagnostics = {
         str(k)[5:]: np.asarray(ds[k].values, dtype=float)
