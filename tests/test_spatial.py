@@ -4,8 +4,8 @@ Checked against Pinocchio (the rigid arm), the analytic cantilever and torsion f
 own energy (conserved in free motion; the work identity of the velocity terms), finite
 differences of its kinematics, the planar model (``flexarm.dynamics``, with and without
 ``stiffening``) for planar arms, and a brute-force kinetic energy of the foreshortened beam.
-Plain numpy: no compiled kernel is imported here (the planar model runs in a subprocess with
-``FLEXARM_JIT=0``).
+The spatial recursion runs compiled here; the planar model it is compared with runs in a
+subprocess with ``FLEXARM_JIT=0``.
 """
 
 from __future__ import annotations
