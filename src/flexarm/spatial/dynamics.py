@@ -118,7 +118,8 @@ class SpatialModel(NamedTuple):
     """A :class:`~flexarm.spatial.chain.SpatialArm` as contiguous arrays (:func:`spatial_model`).
 
     Per joint ``i`` (leading axis ``n_q``), the beams' tables padded with zeros to the most
-    modes ``k`` and Gauss nodes ``Q`` of any beam; the rigid parts' last row is the payload.
+    modes ``k`` of any beam; the rigid parts' last row is the payload.  A beam enters through
+    its Gauss-node sums (``moments``, ``modal``, ``pairs``), packed once.
 
     Attributes:
         n_q, n: joints, generalised coordinates.
@@ -126,11 +127,9 @@ class SpatialModel(NamedTuple):
         mass, com, inertia: rigid parts, then the payload, (n_q + 1,), (n_q + 1, 3),
             (n_q + 1, 3, 3).
         beam: 1 for a flexible body, (n_q,) int; off: index of its first modal coordinate in
-            ``psi``, (n_q,) int; nmodes, nnodes: its modes and Gauss nodes, (n_q,) int.
-        L, rhoA, rhoIp: beam length, mass and rotary inertia per length, (n_q,).
+            ``psi``, (n_q,) int; nmodes: its modes, (n_q,) int.
+        L: beam length, (n_q,).
         tip: the shapes at the beam tip ``[deriv, component, coordinate]``, (n_q, 3, 3, k).
-        shapes: the shapes at the nodes ``[component, coordinate, node]``, (n_q, 3, k, Q).
-        x, w: Gauss nodes and weights, (n_q, Q).
         tip_point: the end-effector point in the last distal frame, (3,).
         gravity: (3,).
         moments: a beam's mass integrals over its Gauss nodes (``m_q = rhoA w_q``,
@@ -155,14 +154,8 @@ class SpatialModel(NamedTuple):
     beam: IntArray
     off: IntArray
     nmodes: IntArray
-    nnodes: IntArray
     L: FloatArray
-    rhoA: FloatArray
-    rhoIp: FloatArray
     tip: FloatArray
-    shapes: FloatArray
-    x: FloatArray
-    w: FloatArray
     tip_point: FloatArray
     gravity: FloatArray
     moments: FloatArray
@@ -182,27 +175,20 @@ def spatial_model(arm: SpatialArm) -> SpatialModel:
     nq = arm.n_q
     beams = arm.beams
     kmax = max([1] + [b.n for b in beams if b is not None])
-    Qmax = max([1] + [b.x.size for b in beams if b is not None])
     parts = (*arm.bodies, arm.payload)
     tip = np.zeros((nq, 3, 3, kmax))
-    shapes = np.zeros((nq, 3, kmax, Qmax))
-    x = np.zeros((nq, Qmax))
-    w = np.zeros((nq, Qmax))
-    L, rhoA, rhoIp = np.zeros(nq), np.zeros(nq), np.zeros(nq)
+    L = np.zeros(nq)
     moments = np.zeros((nq, 4))
     modal = np.zeros((nq, 5, kmax))
     pairs = np.zeros((nq, 4, kmax, kmax))
     fore = np.zeros((nq, 3, kmax, kmax))
-    flag, nmodes, nnodes = (np.zeros(nq, dtype=np.int64) for _ in range(3))
+    flag, nmodes = np.zeros(nq, dtype=np.int64), np.zeros(nq, dtype=np.int64)
     for i, b in enumerate(beams):
         if b is None:
             continue
-        k, Q = b.n, b.x.size
-        flag[i], nmodes[i], nnodes[i] = 1, k, Q
-        L[i], rhoA[i], rhoIp[i] = b.L, b.rhoA, b.rhoIp
+        k = b.n
+        flag[i], nmodes[i], L[i] = 1, k, b.L
         tip[i, :, :, :k] = b.tip
-        shapes[i, :, :k, :Q] = b.shapes[0]
-        x[i, :Q], w[i, :Q] = b.x, b.w
         # the mass integrals of the beam (eq. (4)'s sums over its nodes, once per arm)
         S = b.shapes[0]
         mq, Jq = b.rhoA * b.w, b.rhoIp * b.w
@@ -228,14 +214,8 @@ def spatial_model(arm: SpatialArm) -> SpatialModel:
         flag,
         nq + np.array(arm.off, dtype=np.int64),
         nmodes,
-        nnodes,
         L,
-        rhoA,
-        rhoIp,
         tip,
-        shapes,
-        x,
-        w,
         np.array(arm.tip, dtype=np.float64),
         np.array(arm.gravity, dtype=np.float64),
         moments,
