@@ -100,14 +100,23 @@ def breakpoints(task: Task, t_end: float) -> list[float]:
 
 def _reason(out: Outcome, time: FloatArray, qd_max: float) -> str:
     t1 = float(time[min(out.rows, time.shape[0] - 1)])
-    if out.stop == 1:
-        return f"non-finite state at t = {t1:.6g} s"
-    if out.stop == 2:
+    return stop_reason(out.stop, out.joint, out.speed, t1, qd_max) or out.message
+
+
+def stop_reason(stop: int, joint: int, speed: float, t: float, qd_max: float) -> str:
+    """Why :func:`flexarm.step.check_state` stopped a run at ``t`` [s] ("" for another code).
+
+    ``stop`` 1: a non-finite state; 2: joint ``joint``'s speed ``speed`` [rad/s] beyond
+    ``qd_max`` [rad/s].
+    """
+    if stop == 1:
+        return f"non-finite state at t = {t:.6g} s"
+    if stop == 2:
         return (
-            f"joint {out.joint + 1} speed {math.degrees(out.speed):.6g} deg/s exceeds "
-            f"qd_max = {math.degrees(qd_max):.6g} deg/s at t = {t1:.6g} s"
+            f"joint {joint + 1} speed {math.degrees(speed):.6g} deg/s exceeds "
+            f"qd_max = {math.degrees(qd_max):.6g} deg/s at t = {t:.6g} s"
         )
-    return out.message
+    return ""
 
 
 @dataclass(frozen=True)

@@ -471,9 +471,8 @@ def _rk4_rows(P: Any, ta: Any, code: int, params: FloatArray, model: Any, C: Flo
 
 def _args(s: _Setup) -> tuple[Any, ...]:
     """The arguments every compiled evaluation of the run takes, before the time."""
-    nq = s.arm.n_q
-    Kf = np.ascontiguousarray(s.arm.stiffness()[nq:, nq:])
     code = int(type(s.strategy).kernel_code)
+    Kf = s.model.K  # the flexural stiffness, as strategy_model packs it
     return (spatial_model(s.arm), s.arrays, code, s.params, s.model, s.C, Kf, s.apv, s.kp, s.kd)
 
 
@@ -512,8 +511,8 @@ def evaluate(
     Returns:
         ``(q'', delta'', x''_c)``.
     """
-    s, q_, qd_, d_, dd_ = _setup(arm, task, strategy, strategy_params, q if q0 is None else q0,
-                                 None, None, 0.0, 0.0)  # fmt: skip
+    s = _setup(arm, task, strategy, strategy_params, q if q0 is None else q0, None, None, 0.0,
+               0.0)[0]  # fmt: skip
     qa, qda = _vec(q, arm.n_q, "q"), _vec(qd, arm.n_q, "qd")
     da = np.zeros(arm.n_f) if d is None else _vec(d, arm.n_f, "d")
     dda = np.zeros(arm.n_f) if dd is None else _vec(dd, arm.n_f, "dd")
@@ -675,8 +674,8 @@ def simulate(
 
     Args:
         arm: the spatial arm.
-        task: a :class:`~flexarm.spatial.tasks.SpatialLine` or
-            :class:`~flexarm.spatial.tasks.SpatialWaypoints`, from the nominal tip at ``q0``.
+        task: a :data:`~flexarm.spatial.tasks.SpatialTask` (a line, waypoints, an arc or a
+            spline), from the nominal tip at ``q0``.
         strategy: the strategy's name, one of :data:`SPATIAL_STRATEGIES`.
         strategy_params: its parameters (``{"xi_c": 0.7}``).
         q0: start joint angles, (n_R,) [rad] (default zero); the arm starts undeflected.
@@ -734,14 +733,10 @@ def simulate(
             stop, joint, speed, m = _rk4_rows(*args, float(dt), n_steps, float(qd_max), time, Y,
                                               n, n1)  # fmt: skip
         if stop != 0:
-            t = float(time[m])
+            from flexarm.runner import stop_reason
+
             valid = m + 1
-            reason = (
-                f"non-finite state at t = {t + dt:.6g} s"
-                if stop == 1
-                else f"joint {joint + 1} speed {math.degrees(speed):.6g} deg/s exceeds qd_max = "
-                f"{math.degrees(qd_max):.6g} deg/s at t = {t + dt:.6g} s"
-            )
+            reason = stop_reason(stop, joint, speed, float(time[m]) + dt, float(qd_max))
             break
         if progress is not None and n1 <= n_steps and n1 % every == 0:
             progress(n1 / n_steps)
