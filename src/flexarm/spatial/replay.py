@@ -153,22 +153,24 @@ def save_run(result: SpatialResult, source: Source, path: str | Path) -> Path:
     return atomic_write(path, lambda tmp: ds.to_netcdf(tmp, engine="scipy"))
 
 
-def _open(path: str | Path) -> Any:
+def _open(path: str | Path, load: bool = True) -> Any:
+    """The NetCDF file at ``path``: loaded, or (``load=False``) opened lazily, to be closed."""
     import xarray as xr
 
     p = Path(path)
     if not p.is_file():
         raise InvalidConfig(f"{p}: no such file", "path", str(p))
     try:
-        return xr.load_dataset(p, engine="scipy")
+        return (xr.load_dataset if load else xr.open_dataset)(p, engine="scipy")
     except Exception as error:  # noqa: BLE001 - not a NetCDF file flexarm can read
         raise InvalidConfig(f"{p}: not a NetCDF file ({error})", "path", str(p)) from None
 
 
 def is_spatial_run(path: str | Path) -> bool:
-    """Whether ``path`` is a NetCDF file :func:`save_run` wrote."""
+    """Whether ``path`` is a NetCDF file :func:`save_run` wrote (its attributes only are read)."""
     try:
-        return bool(_open(path).attrs.get("kind") == KIND)
+        with _open(path, load=False) as ds:
+            return bool(ds.attrs.get("kind") == KIND)
     except InvalidConfig:
         return False
 
