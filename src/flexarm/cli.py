@@ -1522,20 +1522,8 @@ def replay(
                 from flexarm.studies.validate import load_run
 
                 cfg, res, _, _ = load_run(source, list(set_ or []))
-                reference = None
-                if trajectory is not None:
-                    from flexarm.studies import trajectory as tr
-
-                    traj = tr.read(trajectory)
-                    if traj.joint_names != cfg.arm.joint_names:
-                        raise InvalidConfig(
-                            f"{trajectory}: joints {list(traj.joint_names)}, the model file's "
-                            f"{list(cfg.arm.joint_names)}",
-                            "trajectory",
-                            str(trajectory),
-                        )
-                    reference = traj.reference(cfg.arm.joint_offsets)
-                    reference = reference._replace(time=traj.time + float(res.time[0]))
+                reference = _reference(trajectory, cfg.arm.joint_names, "the model file's",
+                                       float(res.time[0]), cfg.arm.joint_offsets)  # fmt: skip
 
                 def one(loop: bool, bar: Any) -> Any:
                     return run_replay(
@@ -1780,6 +1768,30 @@ def _spatial_flexible(items: list[str]) -> dict[str, tuple[int, int] | int | Non
     return out
 
 
+def _reference(
+    trajectory: Path | None, joints: tuple[str, ...], whose: str, t0: float,
+    offsets: Any = None,
+) -> Any:  # fmt: skip
+    """A controller's trajectory file as a replay's reference from the run's start ``t0``.
+
+    Its joints must be ``joints`` (``whose``: where the names come from, for the message);
+    ``offsets`` are the arm's joint offsets [rad].  None without a file.
+    """
+    if trajectory is None:
+        return None
+    from flexarm.exceptions import InvalidConfig
+    from flexarm.studies import trajectory as tr
+
+    traj = tr.read(trajectory)
+    if traj.joint_names != joints:
+        raise InvalidConfig(
+            f"{trajectory}: joints {list(traj.joint_names)}, {whose} {list(joints)}",
+            "trajectory",
+            str(trajectory),
+        )
+    return traj.reference(offsets)._replace(time=traj.time + t0)
+
+
 def _spatial_run(source: Path, set_: list[str] | None) -> Any:
     """A run ``flexarm spatial-run`` saved: ``(arm, result, source)``; ``--set`` refused."""
     from flexarm.exceptions import InvalidConfig
@@ -1807,22 +1819,10 @@ def _spatial_replayer(
     set_: list[str] | None,
 ) -> Callable[[bool, Any], Any]:  # fmt: skip
     """The replay of a saved spatial run (``flexarm spatial-run``), one loop at a time."""
-    from flexarm.exceptions import InvalidConfig
     from flexarm.spatial.replay import replay
 
     arm, res, src = _spatial_run(source, set_)
-    reference = None
-    if trajectory is not None:
-        from flexarm.studies import trajectory as tr
-
-        traj = tr.read(trajectory)
-        if traj.joint_names != arm.joint_names:
-            raise InvalidConfig(
-                f"{trajectory}: joints {list(traj.joint_names)}, the arm's {list(arm.joint_names)}",
-                "trajectory",
-                str(trajectory),
-            )
-        reference = traj.reference()._replace(time=traj.time + float(res.time[0]))
+    reference = _reference(trajectory, arm.joint_names, "the arm's", float(res.time[0]))
     limits = None if isinstance(bounds, str) else bounds  # a URDF run has no model file
 
     def one(loop: bool, bar: Any) -> Any:
