@@ -93,20 +93,35 @@ def first_mode(built: BuiltArm, q0: FloatArray) -> tuple[float, float]:
     Raises:
         InvalidConfig: if the arm has no flexible link.
     """
-    from flexarm.modal import locked_joint_frequencies, modal_damping
+    from flexarm.modal import locked_joint_frequencies
 
     model = built.model
     if model.n_f == 0:
-        raise InvalidConfig(
-            "an input shaper is tuned to the arm's first flexible mode, but this arm has no "
-            "flexible link; give strategy.frequency_hz",
-            "strategy.frequency_hz",
-            None,
-        )
+        raise no_mode_error()
     omega, P = locked_joint_frequencies(model, np.asarray(q0, dtype=float))
+    return lowest(omega, P, model.C)
+
+
+def no_mode_error() -> InvalidConfig:
+    """The error of a shaper tuned to the first mode of an arm with no flexible link."""
+    return InvalidConfig(
+        "an input shaper is tuned to the arm's first flexible mode, but this arm has no "
+        "flexible link; give strategy.frequency_hz",
+        "strategy.frequency_hz",
+        None,
+    )
+
+
+def lowest(omega: FloatArray, P: FloatArray, C: FloatArray) -> tuple[float, float]:
+    """``(omega_1 [rad/s], zeta_1)`` of modes ``(omega, P)`` (:func:`flexarm.modal.modes`).
+
+    The damping ratio is the first diagonal entry of the modal damping ``P^T C P`` over
+    ``2 omega_1`` (exact for proportional damping, the usual diagonal approximation otherwise).
+    """
+    from flexarm.modal import modal_damping
+
     w1 = float(omega[0])
-    zeta = float(modal_damping(P, model.C)[0, 0]) / (2.0 * w1)
-    return w1, zeta
+    return w1, float(modal_damping(P, C)[0, 0]) / (2.0 * w1)
 
 
 def shape(task: T_, delays: FloatArray, amplitudes: FloatArray) -> T_:

@@ -14,6 +14,7 @@ shaper's last delay.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
@@ -68,9 +69,18 @@ class ShaperStrategy(Pseudoinverse):
         """The (omega [rad/s], zeta) the shaper is tuned to on this arm at ``q0``."""
         from flexarm.shaping import first_mode
 
-        if self.frequency_hz is not None and (self.zeta is not None or built.model.n_f == 0):
+        return self.tuned(lambda: first_mode(built, q0), built.model.n_f)
+
+    def tuned(self, first: Callable[[], tuple[float, float]], n_f: int) -> tuple[float, float]:
+        """The (omega [rad/s], zeta) the shaper is tuned to.
+
+        ``frequency_hz`` and ``zeta`` where given, the rest from ``first()`` (the arm's first
+        mode at its start; not called when both are given, or the frequency is and the arm
+        has no modes, ``n_f = 0``).
+        """
+        if self.frequency_hz is not None and (self.zeta is not None or n_f == 0):
             return 2.0 * math.pi * float(self.frequency_hz), float(self.zeta or 0.0)
-        omega, zeta = first_mode(built, q0)
+        omega, zeta = first()
         if self.frequency_hz is not None:
             omega = 2.0 * math.pi * float(self.frequency_hz)
         if self.zeta is not None:
@@ -78,13 +88,16 @@ class ShaperStrategy(Pseudoinverse):
         return omega, zeta
 
     def shaper_design(self, built: BuiltArm, q0: FloatArray) -> tuple[FloatArray, FloatArray]:
-        """The shaper's ``(delays [s], amplitudes)`` on this arm at its start ``q0``.
+        """The shaper's ``(delays [s], amplitudes)`` on this arm at its start ``q0``."""
+        return self.designed(*self.tuning(built, q0))
+
+    def designed(self, omega: float, zeta: float) -> tuple[FloatArray, FloatArray]:
+        """The shaper's ``(delays [s], amplitudes)`` tuned to ``(omega [rad/s], zeta)``.
 
         The design is also recorded for :meth:`params` (the Result's ``strategy_params``).
         """
         from flexarm.shaping import design
 
-        omega, zeta = self.tuning(built, q0)
         delays, amplitudes = design(self.shaper, omega, zeta)
         object.__setattr__(
             self,
