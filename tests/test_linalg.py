@@ -8,7 +8,7 @@ import scipy.linalg as sla
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from flexarm._linalg import arena, gen_eigh, gen_eigh_a, pinv_abs
+from flexarm._linalg import arena, gen_eigh, gen_eigh_a, pinv_abs, pinv_qr_into
 
 
 def _pencil(seed: int, n: int, stiff: float) -> tuple[np.ndarray, np.ndarray]:
@@ -74,3 +74,45 @@ def test_pinv_drops_rank_one_noise_that_a_relative_cutoff_keeps():
     assert rank == 1
     assert np.linalg.norm(Ap) < 10.0 / np.linalg.norm(A)  # the noise is not inverted
     assert np.linalg.matrix_rank(A, tol=1e-16) == 2  # what a relative cut-off would keep
+
+
+@settings(max_examples=80, deadline=None)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    m=st.integers(1, 3),
+    extra=st.integers(0, 5),
+    log_smin=st.floats(-12.0, 1.0),
+)
+def test_the_qr_pseudo_inverse_is_the_svds_or_declines(seed, m, extra, log_smin):
+    """A wide J (m x n) with singular values from 10^log_smin to 1: where the QR path answers
+    it is the SVD pseudo-inverse to the rounding both carry (1e-13 of its largest entry times
+    the condition number); it answers whenever sigma_min clears the floor by the bound's
+    sqrt(m), and never when sigma_min is at or below it."""
+    n = m + extra
+    rng = np.random.default_rng(seed)
+    U = np.linalg.qr(rng.normal(size=(m, m)))[0]
+    V = np.linalg.qr(rng.normal(size=(n, n)))[0][:, :m]
+    s = np.geomspace(1.0, 10.0**log_smin, m)
+    J = U @ np.diag(s) @ V.T
+    atol = 1e-9
+    out = np.zeros((n, m))
+    ok = pinv_qr_into(J, atol, out, arena(8 * (n + 3) ** 2))
+    smin = np.linalg.svd(J, compute_uv=False).min()
+    if ok:
+        ref = pinv_abs(J, atol, 0.0)[0]
+        cond = 1.0 / smin
+        assert np.abs(out - ref).max() <= 1e-13 * cond * np.abs(ref).max()
+        assert smin > atol
+    if smin > 1.01 * np.sqrt(m) * atol:
+        assert ok
+    if smin <= atol:
+        assert not ok
+
+
+def test_the_qr_pseudo_inverse_declines_a_zero_row_and_a_tall_matrix():
+    """A planar arm's 3 x n Jacobian in 3-D has a zero row: the SVD decides (its floor drops
+    the zero singular value); a tall matrix is not its case."""
+    J = np.zeros((3, 4))
+    J[:2] = np.random.default_rng(3).normal(size=(2, 4))
+    assert not pinv_qr_into(J, 1e-9, np.zeros((4, 3)), arena(200))
+    assert not pinv_qr_into(np.ones((3, 2)), 1e-9, np.zeros((2, 3)), arena(200))

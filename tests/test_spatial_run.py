@@ -19,12 +19,15 @@ import pytest
 import flexarm
 from flexarm.exceptions import InvalidConfig
 from flexarm.spatial import from_planar
+from flexarm.spatial.dynamics import mass_matrix
 from flexarm.spatial.run import (
     SPATIAL_STRATEGIES,
+    first_mode,
     modal_damping,
     nominal,
     simulate,
     spatial_trajectory,
+    strategy_model,
 )
 from flexarm.spatial.tasks import SpatialLine, SpatialWaypoints, compile_spatial_task, reach
 
@@ -44,7 +47,8 @@ MOTION, HOLD = 1.0, 0.4
 
 GOAL = (1.35, -0.05)  # from the paper arm's start tip (1.484, -0.259): 0.25 m
 PLANAR_STRATEGIES = ("pseudoinverse", "vibration", "vibration_mobility", "damped_vibration",
-                     "weighted", "manipulability_gradient", "switching")  # fmt: skip
+                     "weighted", "manipulability_gradient", "switching", "zv_shaper",
+                     "zvd_shaper")  # fmt: skip
 
 
 def _planar_config(strategy: str, t_end: float = 0.2, stiffening: bool = False) -> flexarm.Config:
@@ -118,7 +122,9 @@ def test_a_planar_arm_runs_as_the_planar_model(strategy, stiffening):
     for name, gap in gaps.items():
         assert gap < 1e-10, (name, gap)
     assert np.max(np.abs(sp.x_nominal[:, 2])) == 0.0
-    assert np.max(sp.err_nominal) < 1e-9
+    # the nominal tip on the (shaped) path: the shapers' RK4 runs keep 1.7e-7 m at 0.2 s, as
+    # the planar model's do (its err_nominal, measured: the same to 3e-18 m)
+    assert np.max(sp.err_nominal) < (1e-9 if "shaper" not in strategy else 1e-6)
 
 
 @pytest.mark.parametrize("strategy", ["vibration_mobility", "task_priority"])
@@ -597,6 +603,38 @@ def test_the_spatial_manipulability_gradient_is_the_derivative_of_w(seven):
 
 
 @pytest.mark.slow
+def test_the_input_shapers_on_the_seven_dof_arm(seven, capsys):
+    """``zv_shaper`` and ``zvd_shaper`` on the 3-D line: the pseudo-inverse on the command
+    shaped to the first mode of the arm locked at Q0 (33 Hz: the planar rule on the spatial
+    model, :func:`flexarm.spatial.run.first_mode`).  The shaper's delay (half a period, and a
+    whole one) moves the motion's end; the nominal tip follows the shaped path.  Measured: the
+    residual tip deflection falls from the pseudo-inverse's 2.16e-6 m to 1.98e-7 m (ZV) and
+    9.9e-8 m (ZVD), with the same peak joint speed (0.53 rad/s); asserted: below a fifth."""
+    omega, zeta = first_mode(seven, Q0, strategy_model(seven).K, np.zeros((2, 2)))
+    psi = np.concatenate([Q0, np.zeros(2)])
+    Mff = mass_matrix(seven, psi)[7:, 7:]
+    lam = np.linalg.eigvals(np.linalg.solve(Mff, strategy_model(seven).K))
+    assert omega == pytest.approx(np.sqrt(np.min(lam.real)), rel=1e-12)
+    assert zeta == 0.0
+    runs = _runs(seven, [(n, (n, {})) for n in ("pseudoinverse", "zv_shaper", "zvd_shaper")])
+    _show(runs, capsys)
+    period = 2 * np.pi / omega
+    for name, delay in (("pseudoinverse", 0.0), ("zv_shaper", period / 2), ("zvd_shaper", period)):
+        r = runs[name]
+        assert r.status == "completed", (name, r.reason)
+        assert r.motion_end == pytest.approx(MOTION + delay, rel=1e-12), name
+        assert abs(r.time[-1] - (MOTION + HOLD + delay)) <= 0.5e-3, name  # on the dt grid
+        assert np.max(r.err_nominal) < 1e-6, name
+    pinv = runs["pseudoinverse"].summary()["residual_deflection"]
+    for name in ("zv_shaper", "zvd_shaper"):
+        assert runs[name].summary()["residual_deflection"] < 0.2 * pinv, name
+    from flexarm.spatial.urdf import import_spatial_urdf
+
+    rigid = import_spatial_urdf(SEVEN, flexible={}, gravity=(0.0, 0.0, 0.0))
+    with pytest.raises(InvalidConfig, match="no flexible link"):
+        first_mode(rigid, Q0, np.zeros((0, 0)), np.zeros((0, 0)))
+
+
 def test_switching_falls_back_to_the_gradient_where_case_2_diverges(seven, seven2, capsys):
     """With one tube flexible the coupling is high and ``switching`` is Case 2 (its tip stays
     undeflected, 0.0 m); with both, where Case 2 diverges at 0.26 s (A near-singular), it

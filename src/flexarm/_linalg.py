@@ -309,6 +309,85 @@ def pinv_abs(
 
 
 @njit(inline="always")
+def pinv_qr_into(J: FloatArray, atol: float, out: FloatArray, ar: Arena) -> bool:
+    """``J^+ = Q R^-T`` of a wide ``J`` (m <= n) of full row rank, by Householder QR of ``J^T``.
+
+    ``J^T = Q R`` (Q (n, m) with orthonormal columns, R (m, m) upper triangular), so
+    ``J^+ = J^T (J J^T)^-1 = Q R^-T``, as accurate as the SVD (no normal equations).  The rank
+    test is a bound: ``sigma_min(J) = sigma_min(R) >= 1 / |R^-1|_F``; when that bound is above
+    ``atol`` every singular value is kept by :func:`pinv_abs`'s cut-off (``rtol = 0``) and
+    ``out`` is the same pseudo-inverse to rounding.  Otherwise (a rank-deficient or nearly
+    singular ``J``, or ``m > n``) returns False with ``out`` unspecified: take the SVD then.
+
+    Args:
+        J: (m, n).
+        atol: the absolute singular-value floor.
+        out: (n, m), receives ``J^+``.
+        ar: scratch arena (three (n, m) and one (m, m) arrays).
+    """
+    m, n = J.shape
+    if m > n or m == 0:
+        return False
+    A = take(ar, n, m)  # J^T, then R in its top m rows
+    V = take(ar, n, m)  # the Householder vectors, column k from row k
+    Q = take(ar, n, m)
+    Ri = take(ar, m, m)
+    for i in range(m):
+        for j in range(n):
+            A[j, i] = J[i, j]
+    for k in range(m):
+        xx = 0.0
+        for i in range(k, n):
+            xx += A[i, k] * A[i, k]
+        nx = math.sqrt(xx)
+        if nx == 0.0:
+            return False
+        alpha = -nx if A[k, k] >= 0.0 else nx
+        vv = xx - 2.0 * alpha * A[k, k] + alpha * alpha  # |x - alpha e_1|^2
+        if vv == 0.0:
+            return False
+        sc = 1.0 / math.sqrt(vv)
+        for i in range(k, n):
+            V[i, k] = A[i, k] * sc
+        V[k, k] = (A[k, k] - alpha) * sc
+        for j in range(k, m):  # A <- (I - 2 v v^T) A
+            d = 0.0
+            for i in range(k, n):
+                d += V[i, k] * A[i, j]
+            for i in range(k, n):
+                A[i, j] -= 2.0 * d * V[i, k]
+    for i in range(m):
+        Q[i, i] = 1.0
+    for k in range(m - 1, -1, -1):  # Q = H_0 ... H_{m-1} [I; 0]
+        for j in range(m):
+            d = 0.0
+            for i in range(k, n):
+                d += V[i, k] * Q[i, j]
+            for i in range(k, n):
+                Q[i, j] -= 2.0 * d * V[i, k]
+    fro = 0.0
+    for j in range(m - 1, -1, -1):  # R^-1 by back substitution (R[k, k] = alpha_k != 0)
+        Ri[j, j] = 1.0 / A[j, j]
+        for i in range(j - 1, -1, -1):
+            acc = 0.0
+            for l in range(i + 1, j + 1):
+                acc += A[i, l] * Ri[l, j]
+            Ri[i, j] = -acc / A[i, i]
+    for i in range(m):
+        for j in range(m):
+            fro += Ri[i, j] * Ri[i, j]
+    if not (atol * math.sqrt(fro) < 1.0):  # sigma_min may be <= atol (or a NaN)
+        return False
+    for i in range(n):
+        for j in range(m):
+            acc = 0.0
+            for k in range(j, m):  # R^-T[k, j] = Ri[j, k], zero for k < j
+                acc += Q[i, k] * Ri[j, k]
+            out[i, j] = acc
+    return True
+
+
+@njit(inline="always")
 def rank_of(s: FloatArray, atol: float, rtol: float) -> int:
     """The numerical rank of a matrix from its singular values ``s`` (descending, non-empty).
 

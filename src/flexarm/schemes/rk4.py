@@ -34,7 +34,25 @@ def rk4_sum(
     y: FloatArray, k1: FloatArray, k2: FloatArray, k3: FloatArray, k4: FloatArray, dt: float
 ) -> FloatArray:
     """The classical Runge-Kutta update ``y + dt / 6 (k1 + 2 k2 + 2 k3 + k4)``: THE RK4 formula."""
-    return y + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    out = np.empty_like(y)
+    rk4_sum_into(y, k1, k2, k3, k4, dt, out)
+    return out
+
+
+@njit(inline="always")
+def rk4_sum_into(
+    y: FloatArray,
+    k1: FloatArray,
+    k2: FloatArray,
+    k3: FloatArray,
+    k4: FloatArray,
+    dt: float,
+    out: FloatArray,
+) -> None:
+    """:func:`rk4_sum` into ``out`` (its formula, element by element)."""
+    h = dt / 6.0
+    for i in range(y.shape[0]):
+        out[i] = y[i] + h * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
 
 
 @njit

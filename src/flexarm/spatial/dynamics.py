@@ -43,20 +43,22 @@ without ``stiffening``.
 sections (Euler-Bernoulli) and damping.
 
 **Compiled.**  The arm is packed once into the arrays of :class:`SpatialModel`
-(:func:`spatial_model`), and one kernel, :func:`recursion_into`, runs the recursion with the
-frame held in a few small arrays updated in place, visiting only the columns of ``J_v``,
-``J_w`` that can be non-zero at a frame.  The sums over a beam's Gauss nodes are taken once, at
-packing (its mass, first and second moments in ``x`` and the shapes, :class:`SpatialModel`),
-and contracted with ``delta`` per call (:func:`_body_into`); the columns that move the later
-bodies rigidly meet their composite (:func:`_composite_into`).  It fills ``M``, ``h``, ``g``,
-``V``, the tip's position, ``J_v`` and ``a_v``, and optionally every body and distal frame.
+(:func:`spatial_model`), and one kernel, :func:`recursion_with`, runs the recursion with the
+frame held in a few small arrays updated in place (work arrays allocated once,
+:func:`recursion_workspace`; :func:`recursion_into` allocates them per call), visiting only
+the columns of ``J_v``, ``J_w`` that can be non-zero at a frame.  The sums over a beam's Gauss
+nodes are taken once, at packing (its mass, first and second moments in ``x`` and the shapes,
+:class:`SpatialModel`), and contracted with ``delta`` per call (:func:`_body_into`); the
+columns that move the later bodies rigidly meet their composite (:func:`_composite_into`).  It
+fills ``M``, ``h``, ``g``, ``V``, the tip's position, ``J_v`` and ``a_v``, and optionally every
+body and distal frame.
 The public functions below wrap it.
 """
 
 from __future__ import annotations
 
 import weakref
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -77,6 +79,8 @@ __all__ = [
     "mass_matrix",
     "potential_energy",
     "recursion_into",
+    "recursion_with",
+    "recursion_workspace",
     "spatial_model",
     "terms",
     "tip_map",
@@ -542,7 +546,7 @@ def _body_into(P: SpatialModel, b: int, R: FloatArray, o: FloatArray, Jv: FloatA
 @njit(inline="always")
 def _composite_into(P: SpatialModel, cols: IntArray, nc: int, xi: FloatArray, intro: IntArray,
                     rec: FloatArray, M: FloatArray, h: FloatArray, g: FloatArray, X: FloatArray,
-                    Y: FloatArray) -> None:  # fmt: skip
+                    Y: FloatArray, c: FloatArray) -> None:  # fmt: skip
     """Kane's sums of eq. (4) over the bodies moving rigidly with each column, by composites.
 
     A joint's column, and a beam's mode for the bodies after the beam, moves every later body
@@ -553,10 +557,9 @@ def _composite_into(P: SpatialModel, cols: IntArray, nc: int, xi: FloatArray, in
     ``xi = [B; A]``: ``h_b += A_b . f_c + B_b . n_c``, ``g_b += A_b . m_c g_vec + B_b . (s_c x
     g_vec)`` and, for ``a`` before ``b`` in ``cols``, ``M_ab += A_a . (m_c A_b + B_b x s_c) +
     B_a . (s_c x A_b + I_c B_b)`` (each pair once, :func:`_symmetrise`).  ``X``, ``Y`` (3, n):
-    work arrays.
+    work arrays; ``c`` (19,), zero: the composite record.
     """
     gv = P.gravity
-    c = np.zeros(19)  # the composite record
     nb = rec.shape[0]
     ib = nc - 1
     for body in range(nb - 1, -1, -1):
@@ -593,9 +596,32 @@ def _composite_into(P: SpatialModel, cols: IntArray, nc: int, xi: FloatArray, in
 
 
 @njit
+def recursion_workspace(P: SpatialModel) -> tuple[Any, ...]:
+    """The work arrays of :func:`recursion_with` for the arm ``P`` (allocated once, reused)."""
+    nq, n = P.n_q, P.n
+    return (
+        np.eye(3), np.eye(3), np.zeros(3), np.zeros((3, n)), np.zeros((3, n)), np.zeros((3, n)),
+        np.zeros(3), np.zeros(3), np.zeros(3), np.empty(3), np.empty(3), np.empty(3),
+        np.empty(3), np.empty((3, 3)), np.empty((3, 3)), np.zeros((3, n)), np.zeros((6, n)),
+        np.zeros(n, dtype=np.int64), np.zeros((nq + 1, 19)), np.empty((8, 3)), np.empty((3, 3)),
+        np.empty((7, P.tip.shape[3])), np.empty(n, dtype=np.int64), np.zeros(19),
+    )  # fmt: skip
+
+
+@njit
 def recursion_into(P: SpatialModel, psi: FloatArray, psid: FloatArray, with_terms: bool,
                    M: FloatArray, h: FloatArray, g: FloatArray, V: FloatArray, tip: FloatArray,
                    Jtip: FloatArray, atip: FloatArray, body: FloatArray,
+                   distal: FloatArray) -> None:  # fmt: skip
+    """:func:`recursion_with` in fresh work arrays (:func:`recursion_workspace`)."""
+    recursion_with(P, recursion_workspace(P), psi, psid, with_terms, M, h, g, V, tip, Jtip,
+                   atip, body, distal)  # fmt: skip
+
+
+@njit
+def recursion_with(P: SpatialModel, ws: tuple[Any, ...], psi: FloatArray, psid: FloatArray,
+                   with_terms: bool, M: FloatArray, h: FloatArray, g: FloatArray, V: FloatArray,
+                   tip: FloatArray, Jtip: FloatArray, atip: FloatArray, body: FloatArray,
                    distal: FloatArray) -> None:  # fmt: skip
     """The forward recursion of Kane's method along the chain, into preallocated outputs.
 
@@ -607,34 +633,25 @@ def recursion_into(P: SpatialModel, psi: FloatArray, psid: FloatArray, with_term
     ``M`` symmetric) and the gravity potential ``V[0] = -sum m g . r``.  Always: the tip point
     ``tip``, its ``J_v`` (``Jtip``, 3 x n) and ``a_v`` (``atip``); the body and distal frames
     as 4 x 4 transforms when ``body`` and ``distal`` have ``n_q`` rows (none when empty).
+    ``ws``: the work arrays (:func:`recursion_workspace`), so that a call allocates nothing.
 
     Only the columns of ``J_v``, ``J_w`` that can be non-zero at a frame (the joints before
     it, the modes of the beams before it) are visited.
     """
     nq, n = P.n_q, P.n
-    R = np.eye(3)
-    E = np.eye(3)
-    o = np.zeros(3)
-    Jv = np.zeros((3, n))
-    Jw = np.zeros((3, n))
-    Jq = np.zeros((3, n))
-    w = np.zeros(3)
-    av = np.zeros(3)
-    aw = np.zeros(3)
-    u = np.empty(3)
-    r = np.empty(3)
-    c = np.empty(3)
-    pt = np.empty(3)
-    Rr = np.empty((3, 3))
-    Rn = np.empty((3, 3))
-    Y = np.zeros((3, n))
-    xi = np.zeros((6, n))
-    intro = np.zeros(n, dtype=np.int64)
-    rec = np.zeros((nq + 1, 19))
-    v = np.empty((8, 3))
-    Io = np.empty((3, 3))
-    kv = np.empty((7, P.tip.shape[3]))
-    cols = np.empty(n, dtype=np.int64)
+    R, E, o, Jv, Jw, Jq, w, av, aw, u, r, c, pt, Rr, Rn, Y, xi, intro, rec, v, Io, kv, cols, c19 = (
+        ws
+    )
+    for a in range(3):
+        o[a] = 0.0
+        w[a] = 0.0
+        av[a] = 0.0
+        aw[a] = 0.0
+        for b in range(3):
+            R[a, b] = 1.0 if a == b else 0.0
+        for j in range(n):
+            Jv[a, j] = 0.0
+            Jw[a, j] = 0.0
     nc = 0
     frames = body.shape[0] > 0
     if with_terms:
@@ -644,6 +661,11 @@ def recursion_into(P: SpatialModel, psi: FloatArray, psid: FloatArray, with_term
             for j in range(n):
                 M[i, j] = 0.0
         V[0] = 0.0
+        for i in range(nq + 1):
+            for e in range(19):
+                rec[i, e] = 0.0
+        for e in range(19):
+            c19[e] = 0.0
     for i in range(nq):
         _translate(R, o, Jv, Jw, w, av, aw, cols, nc, P.p0[i], r, c)
         _matmul3(R, P.R0[i], Rn)
@@ -739,7 +761,7 @@ def recursion_into(P: SpatialModel, psi: FloatArray, psid: FloatArray, with_term
     if with_terms:
         _body_into(P, nq, R, o, Jv, Jw, w, av, aw, cols, nc, psi[:0], psid[:0], M, h, g, V,
                    rec[nq], v, Io, Rn, kv)  # fmt: skip
-        _composite_into(P, cols, nc, xi, intro, rec, M, h, g, Jq, Y)
+        _composite_into(P, cols, nc, xi, intro, rec, M, h, g, Jq, Y, c19)
         _symmetrise(M)
     for a in range(3):
         tip[a] = o[a]

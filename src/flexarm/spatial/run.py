@@ -44,12 +44,14 @@ their own velocity horizon) and :func:`flexarm.schemes.rk4.rk4_sum`, the diverge
 ``rk4`` run (``tests/test_spatial_run.py``).
 
 **Compiled.**  The evaluation (:func:`_evaluate_into`) and the RK4 loop (:func:`_rk4_rows`,
-run in chunks of rows so that ``progress`` is called between them) are kernels: the spatial
-recursion :func:`flexarm.spatial.dynamics.recursion_into`, the Jacobi pseudo-inverse
-:func:`flexarm._linalg.pinv_abs`, the strategy by its ``kernel_code``
+run in chunks of rows when ``progress`` is to be called between them, else in one call) are
+kernels: the spatial recursion :func:`flexarm.spatial.dynamics.recursion_with` (its work
+arrays allocated once per run), the pseudo-inverse by Householder QR of ``J^T`` where ``J``
+has full rank with room above the floor (:func:`flexarm._linalg.pinv_qr_into`), else the
+Jacobi SVD (:func:`flexarm._linalg.pinv_abs_a`), the strategy by its ``kernel_code``
 (:func:`flexarm.strategies.kernels.eps1_of`, the compiled planar loop's dispatch) and a
-Cholesky solve of eq. (8).  The deflected tip and the desired tip of every row come from the
-same loop.
+Cholesky solve of eq. (8).  The deflected tip (from the record's own recursion) and the
+desired tip of every row come from the same loop.
 """
 
 from __future__ import annotations
@@ -70,18 +72,28 @@ from flexarm._linalg import (
     cholesky_into,
     matvec_into,
     null_projector_into,
-    pinv_abs,
+    pinv_abs_a,
+    pinv_qr_into,
+    take,
 )
 from flexarm._types import FloatArray
 from flexarm._validate import check_real, check_vector
 from flexarm.exceptions import FlexarmError, InvalidConfig
-from flexarm.schemes.rk4 import rk4_sum
+from flexarm.schemes.rk4 import rk4_sum_into
+from flexarm.shaping import shape
 from flexarm.spatial.chain import SpatialArm
-from flexarm.spatial.dynamics import recursion_into, spatial_model, tip_map
+from flexarm.spatial.dynamics import (
+    mass_matrix,
+    recursion_with,
+    recursion_workspace,
+    spatial_model,
+    tip_map,
+)
 from flexarm.spatial.tasks import SpatialTask, compile_spatial_task
 from flexarm.step import ARENA_PER_SIZE, J_ATOL, check_state, joint_torques_into
 from flexarm.strategies.base import StepArrays
 from flexarm.strategies.kernels import eps1_of
+from flexarm.strategies.shaping import ShaperStrategy
 from flexarm.tasks.compiled import task_acc_into, task_eval
 
 __all__ = [
@@ -107,6 +119,8 @@ SPATIAL_STRATEGIES: tuple[str, ...] = (
     "weighted",
     "manipulability_gradient",
     "switching",
+    "zv_shaper",
+    "zvd_shaper",
 )
 
 #: Divergence bound on the joint speeds, the planar default (``simulation.qd_max_deg_s``).
@@ -222,6 +236,29 @@ def strategy_model(arm: SpatialArm, C: ArrayLike | None = None) -> Any:
 
 
 # --------------------------------------------------------------------------- one evaluation
+def first_mode(arm: SpatialArm, q: FloatArray, K: FloatArray, C: FloatArray) -> tuple[float, float]:
+    """``(omega_1 [rad/s], zeta_1)``: the first mode of the arm locked at ``q``, undeformed.
+
+    The planar :func:`flexarm.shaping.first_mode` on the spatial model: the modes of the
+    flexural block of ``M`` at ``(q, delta = 0)`` with the flexural stiffness ``K``
+    (:func:`flexarm.modal.modes`), the damping ratio from ``P^T C P``
+    (:func:`flexarm.shaping.lowest`).  What the input shapers are tuned to.
+
+    Raises:
+        InvalidConfig: the arm has no flexible link.
+    """
+    from flexarm.modal import modes
+    from flexarm.shaping import lowest, no_mode_error
+
+    nq = arm.n_q
+    if arm.n_f == 0:
+        raise no_mode_error()
+    psi = np.zeros(arm.n)
+    psi[:nq] = q
+    omega, P = modes(mass_matrix(arm, psi)[nq:, nq:], K)
+    return lowest(omega, P, C)
+
+
 def nominal(arm: SpatialArm, q: FloatArray, qd: FloatArray) -> tuple[FloatArray, ...]:
     """The nominal (rigid, ``delta = 0``) tip map at ``(q, q')``.
 
@@ -268,10 +305,15 @@ class _Eval:
 
 
 @njit
-def _workspace(n: int, nq: int) -> tuple[Any, ...]:
-    """The work arrays of :func:`_evaluate_into` (allocated once per run)."""
+def _workspace(P: Any, n: int, nq: int) -> tuple[Any, ...]:
+    """The work arrays of :func:`_evaluate_into` (allocated once per run).
+
+    The recursion's (:func:`~flexarm.spatial.dynamics.recursion_workspace`), the
+    pseudo-inverse's arena, then the evaluation's own.
+    """
     nf = n - nq
     return (
+        recursion_workspace(P), arena(8 * (nq + 3) ** 2),
         np.zeros(n), np.zeros(n), np.zeros((n, n)), np.zeros(n), np.zeros(n), np.zeros(1),
         np.zeros(3), np.zeros((3, n)), np.zeros(3), np.zeros((0, 4, 4)), np.zeros((3, nq)),
         np.zeros((nq, nq)), np.zeros(nq), np.zeros(3), np.zeros(nf), np.zeros((nf, nf)),
@@ -292,14 +334,17 @@ def _evaluate_into(P: Any, ta: Any, code: int, params: FloatArray, model: Any,
     ``qdd``, ``ddd``, ``xdd``, ``tau``, ``x_nom``: ``q''``, ``delta''``, ``x''_c``, the torques
     of eq. (10) and the nominal tip.
 
-    The nominal tip map from :func:`~flexarm.spatial.dynamics.recursion_into` at
+    The nominal tip map from :func:`~flexarm.spatial.dynamics.recursion_with` at
     ``delta = delta' = 0``; ``x''_c`` as :func:`flexarm.step.command` forms it; ``J^+`` with
-    the floor :data:`flexarm.step.J_ATOL` and ``N = I - J^+ J``; the terms of eq. (4); the
+    the floor :data:`flexarm.step.J_ATOL` (by QR where J has full rank above it, else by the
+    SVD, module docstring) and ``N = I - J^+ J``; the terms of eq. (4); the
     strategy's eps1 and the null-space damping (:func:`flexarm.strategies.kernels.eps1_of`,
     the compiled loop's dispatch by ``code``); ``q''`` by eq. (3), ``delta''`` by
     eq. (8) (a Cholesky solve with ``M_ff``) and ``tau`` by eq. (10).
     """
     (
+        rws,
+        arp,
         psi,
         psid,
         M,
@@ -334,7 +379,7 @@ def _evaluate_into(P: Any, ta: Any, code: int, params: FloatArray, model: Any,
     for i in range(nq):
         psi[i] = q[i]
         psid[i] = qd[i]
-    recursion_into(P, psi, psid, False, e2, e1, e1, V, x_nom, Jtip, atip, body, distal)
+    recursion_with(P, rws, psi, psid, False, e2, e1, e1, V, x_nom, Jtip, atip, body, distal)
     for i in range(3):
         for j in range(nq):
             J[i, j] = Jtip[i, j]
@@ -355,7 +400,11 @@ def _evaluate_into(P: Any, ta: Any, code: int, params: FloatArray, model: Any,
         matvec_into(J, qd, xd)
         for i in range(3):
             xdd[i] += kd * (xd_d[i] - xd[i]) + kp * (x_d[i] - x_nom[i])
-    Jp = pinv_abs(J, J_ATOL, 0.0)[0]
+    arp[1][0] = 0
+    Jp = take(arp, nq, 3)
+    if not pinv_qr_into(J, J_ATOL, Jp, arp):  # rank-deficient (a planar arm's zero row)
+        arp[1][0] = 0
+        Jp = pinv_abs_a(J, J_ATOL, 0.0, arp)[0]
     null_projector_into(J, Jp, N)
     for i in range(3):
         r3[i] = xdd[i] - atip[i]
@@ -363,7 +412,7 @@ def _evaluate_into(P: Any, ta: Any, code: int, params: FloatArray, model: Any,
     for i in range(nq, n):
         psi[i] = d[i - nq]
         psid[i] = dd[i - nq]
-    recursion_into(P, psi, psid, True, M, h, g, V, tip, Jtip, atip, nofr, nofr)
+    recursion_with(P, rws, psi, psid, True, M, h, g, V, tip, Jtip, atip, nofr, nofr)
     for i in range(nf):
         f[i] = -h[nq + i] + g[nq + i]
     for a in range(3):  # the tip's partial velocities at the state (weighted's mode weights)
@@ -397,7 +446,7 @@ def _evaluate_once(P: Any, ta: Any, code: int, params: FloatArray, model: Any,
     """:func:`_evaluate_into` into fresh arrays: ``(q'', delta'', x''_c, tau, x_nom)``."""
     nq, nf = q.shape[0], d.shape[0]
     out = (np.zeros(nq), np.zeros(nf), np.zeros(3), np.zeros(nq), np.zeros(3))
-    wk = _workspace(nq + nf, nq)
+    wk = _workspace(P, nq + nf, nq)
     _evaluate_into(P, ta, code, params, model, C, Kf, apv, kp, kd, t, lo, hi, q, qd,
                    d, dd, diag, wk, out[0], out[1], out[2], out[3], out[4])  # fmt: skip
     return out
@@ -418,16 +467,10 @@ def _rk4_rows(P: Any, ta: Any, code: int, params: FloatArray, model: Any, C: Flo
     Q, QD, D, DD, QDD, DDD, XDD, TAU, XN, XA, XD, DIAG, scratch = Y
     nq, nf = Q.shape[1], D.shape[1]
     n = nq + nf
-    wk = _workspace(n, nq)
+    wk = _workspace(P, n, nq)
+    tip = wk[8]  # the terms' recursion's tip: at (q, delta), the deflected tip
     h2 = 0.5 * dt
-    psi = np.zeros(n)
-    e0 = np.zeros(0)
-    e00 = np.zeros((0, 0))
-    zero = np.zeros(n)
-    e1 = np.zeros(1)
-    Jt = np.zeros((3, n))
     a3 = np.zeros(3)
-    nofr = np.zeros((0, 4, 4))
     ys = [(np.zeros(nq), np.zeros(nq), np.zeros(nf), np.zeros(nf)) for _ in range(3)]
     ks = [(np.zeros(nq), np.zeros(nq), np.zeros(nf), np.zeros(nf)) for _ in range(4)]
     x3, t3 = np.zeros(3), np.zeros(nq)
@@ -437,11 +480,8 @@ def _rk4_rows(P: Any, ta: Any, code: int, params: FloatArray, model: Any, C: Flo
         _evaluate_into(P, ta, code, params, model, C, Kf, apv, kp, kd, t, t, t + dt,
                        q, qd, d, dd, DIAG[row], wk, QDD[row], DDD[row], XDD[row], TAU[row],
                        XN[row])  # fmt: skip
-        for i in range(nq):
-            psi[i] = q[i]
-        for i in range(nf):
-            psi[nq + i] = d[i]
-        recursion_into(P, psi, zero, False, e00, e0, e0, e1, XA[row], Jt, a3, nofr, nofr)
+        for a in range(3):
+            XA[row, a] = tip[a]
         XD[row] = task_eval(ta, t)[0]
         if row == n_steps:
             return 0, 0, 0.0, n1
@@ -461,11 +501,12 @@ def _rk4_rows(P: Any, ta: Any, code: int, params: FloatArray, model: Any, C: Flo
             _evaluate_into(P, ta, code, params, model, C, Kf, apv, kp, kd,
                            t + (dt if s == 2 else h2), t, t + dt, y[0], y[1], y[2], y[3],
                            scratch, wk, kn[1], kn[3], x3, t3, a3)  # fmt: skip
-        new = [rk4_sum(y0[c], k1[c], ks[1][c], ks[2][c], ks[3][c], dt) for c in range(4)]
+        new = (Q[row + 1], QD[row + 1], D[row + 1], DD[row + 1])  # not kept if it fails
+        for c in range(4):
+            rk4_sum_into(y0[c], k1[c], ks[1][c], ks[2][c], ks[3][c], dt, new[c])
         stop, joint, speed = check_state(new[0], new[1], new[2], new[3], qd_max)
         if stop != 0:
             return stop, joint, speed, row
-        Q[row + 1], QD[row + 1], D[row + 1], DD[row + 1] = new[0], new[1], new[2], new[3]
     return 0, 0, 0.0, n1
 
 
@@ -648,8 +689,12 @@ def _setup(
     Cm = damping(arm, C, damping_ratio)
     xi0 = nominal(arm, q, qd)[0]
     ctask = compile_spatial_task(task, xi0, arm)
+    model = strategy_model(arm, Cm)
+    if isinstance(strat, ShaperStrategy):  # the pseudo-inverse on the shaped command
+        omega, zeta = strat.tuned(lambda: first_mode(arm, q, model.K, Cm), nf)
+        ctask = shape(ctask, *strat.designed(omega, zeta))
     params = strat.packed_params(nq, nf, float(ctask.motion_end))
-    s = _Setup(arm, ctask, ctask.arrays, strat, strategy_model(arm, Cm), params, Cm,
+    s = _Setup(arm, ctask, ctask.arrays, strat, model, params, Cm,
                float(kp), float(kd), np.zeros((2, 3, arm.n)))  # fmt: skip
     return s, q, qd, np.zeros(nf), np.zeros(nf)
 
@@ -718,7 +763,7 @@ def simulate(
     scratch = np.zeros(len(names))
     XA, XD = np.full((rows, 3), np.nan), np.full((rows, 3), np.nan)
     Q[0], QD[0], D[0], DD[0] = q, qd, d, dd
-    every = max(1, n_steps // 100)
+    every = max(1, n_steps // 100) if progress is not None else n_steps  # progress's chunks
     stop, valid, reason = 0, rows, ""
     args = _args(s)
     Y = (Q, QD, D, DD, QDD, DDD, XDD, TAU, XN, XA, XD, DIAG, scratch)
