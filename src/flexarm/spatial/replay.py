@@ -264,12 +264,10 @@ def replay(
     from flexarm.spatial.dynamics import forward_kinematics, terms
     from flexarm.spatial.run import QD_MAX
     from flexarm.studies.replay import (
-        Piecewise,
         Plant,
-        integrate,
         options,
         reference_series,
-        replay_result,
+        replay_plant,
         tau_bounds,
     )
 
@@ -320,23 +318,9 @@ def replay(
 
     plant = Plant(nq, nf, dynamics, tip, K, Cm, float(QD_MAX if qd_max is None else qd_max),
                   float(result.dt))  # fmt: skip
-    y0 = np.concatenate((result.q[0], result.phi[0], result.qd[0], result.phid[0]))
-    out = integrate(
-        plant, time, y0, Piecewise(ref_time, ref_series, edges, interpolation), edges,
-        closed_loop, gains, tau_max, rtol, atol, method, progress,
+    return replay_plant(
+        plant, time, (result.q, result.qd, result.phi, result.phid, result.tau), result.x_actual,
+        (ref_time, ref_series), edges, closed_loop, gains, tau_max, interpolation, rtol, atol,
+        method, progress, name=result.strategy, plan_status=result.status,
+        plan_dt=float(result.dt), scheme="rk4", strategy=result.strategy,
     )  # fmt: skip
-    return replay_result(
-        out,
-        (result.q, result.qd, result.phi, result.x_actual, result.tau),
-        name=result.strategy,
-        closed_loop=closed_loop,
-        gains=gains,
-        tau_max=tau_max,
-        interpolation=interpolation,
-        method=method,
-        plan_status=result.status,
-        plan_dt=float(result.dt),
-        scheme="rk4",
-        strategy=result.strategy,
-        time=time,
-    )

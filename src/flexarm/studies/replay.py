@@ -903,25 +903,62 @@ def replay(
     plant = Plant(nq, nf, dynamics, lambda psi: tip_position(model, psi),
                   np.asarray(model.K, dtype=float), np.asarray(model.C, dtype=float),
                   float(cfg.simulation.qd_max), float(cfg.simulation.dt))  # fmt: skip
+    return replay_plant(
+        plant, time, (q_plan, qd_plan, phi_plan, phid_plan, tau_all),
+        lambda T: _plan_tip(result, model, q_plan, phi_plan, T, tip_position),
+        (ref_time, ref_series), edges, closed_loop, gains, tau_max, interpolation, rtol, atol,
+        method, progress, name=result.name, plan_status=plan_status,
+        plan_dt=float(result.attrs.get("dt", np.diff(time).mean())),
+        scheme=str(result.attrs.get("scheme", "")),
+        strategy=str(result.attrs.get("strategy", "")),
+    )  # fmt: skip
+
+
+def replay_plant(
+    plant: Plant,
+    time: FloatArray,
+    plan: tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray],
+    plan_tip: FloatArray | Callable[[int], FloatArray],
+    command: tuple[FloatArray, FloatArray],
+    edges: list[float],
+    closed_loop: bool, gains: Gains, tau_max: FloatArray | None, interpolation: str,
+    rtol: float, atol: float, method: str, progress: Progress | None,
+    *,
+    name: str,
+    plan_status: str,
+    plan_dt: float,
+    scheme: str,
+    strategy: str,
+) -> ReplayResult:  # fmt: skip
+    """A replay's integration and its result, planar or spatial: one home for both replays.
+
+    The ``plant`` starts from the first state of the ``plan`` (the run's ``q, q', delta,
+    delta'`` and torques) and is driven through :func:`integrate` (with its options) by the
+    ``command``, the ``(times, series)`` that :class:`Piecewise` interpolates between the
+    ``edges``; :func:`replay_result` compares the replay with the plan and labels it (``name``
+    to ``strategy``).  ``plan_tip`` is the planned actual end-effector, or a callable giving
+    its first ``T`` rows for a replay of ``T`` samples (called after the integration).
+    """
+    q_plan, qd_plan, phi_plan, phid_plan, tau_plan = plan
     y0 = np.concatenate((q_plan[0], phi_plan[0], qd_plan[0], phid_plan[0]))
-    status, message, Yv, x, tau_cmd, sat = integrate(
-        plant, time, y0, Piecewise(ref_time, ref_series, edges, interpolation), edges,
+    out = integrate(
+        plant, time, y0, Piecewise(*command, edges, interpolation), edges,
         closed_loop, gains, tau_max, rtol, atol, method, progress,
     )  # fmt: skip
-    x_plan = _plan_tip(result, model, q_plan, phi_plan, Yv.shape[0], tip_position)
+    x_plan = plan_tip(out[2].shape[0]) if callable(plan_tip) else plan_tip
     return replay_result(
-        (status, message, Yv, x, tau_cmd, sat),
-        (q_plan, qd_plan, phi_plan, x_plan, tau_all),
-        name=result.name,
+        out,
+        (q_plan, qd_plan, phi_plan, x_plan, tau_plan),
+        name=name,
         closed_loop=closed_loop,
         gains=gains,
         tau_max=tau_max,
         interpolation=interpolation,
         method=method,
         plan_status=plan_status,
-        plan_dt=float(result.attrs.get("dt", np.diff(time).mean())),
-        scheme=str(result.attrs.get("scheme", "")),
-        strategy=str(result.attrs.get("strategy", "")),
+        plan_dt=plan_dt,
+        scheme=scheme,
+        strategy=strategy,
         time=time,
     )
 
@@ -1102,6 +1139,7 @@ __all__ = [
     "plan_torques",
     "reference_series",
     "replay",
+    "replay_plant",
     "replay_result",
     "summary_rows",
     "task_edges",
