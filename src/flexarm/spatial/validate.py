@@ -56,6 +56,7 @@ from flexarm.studies.validate import (
     ExudynSettings,
     _rel,
     _require_exudyn,
+    node_sensor,
     signal_metrics,
     solve,
 )
@@ -466,20 +467,10 @@ def _exudyn_response(case: SpatialCase, settings: ExudynSettings) -> TipSeries:
         )
     )
     ovt = exu.OutputVariableType
-
-    def sensor(node: int, what: Any) -> int:
-        return int(
-            mbs.AddSensor(
-                ei.SensorNode(
-                    nodeNumber=node, storeInternal=True, writeToFile=False, outputVariableType=what
-                )
-            )
-        )
-
-    s_root = sensor(nodes[0], ovt.Position)
-    s_tip = sensor(nodes[-1], ovt.Position)
-    s_tip_rot = sensor(nodes[-1], ovt.RotationMatrix)
-    s_frame = sensor(dnode, ovt.RotationMatrix)
+    s_root = node_sensor(mbs, ei, nodes[0], ovt.Position)
+    s_tip = node_sensor(mbs, ei, nodes[-1], ovt.Position)
+    s_tip_rot = node_sensor(mbs, ei, nodes[-1], ovt.RotationMatrix)
+    s_frame = node_sensor(mbs, ei, dnode, ovt.RotationMatrix)
     mbs.Assemble()
 
     ss = exu.SimulationSettings()

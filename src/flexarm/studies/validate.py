@@ -242,6 +242,21 @@ def _quiet_exudyn(fn: F) -> F:
     return cast(F, quiet)
 
 
+def node_sensor(mbs: Any, ei: Any, node: int, what: Any) -> int:
+    """Add to ``mbs`` a sensor of the node's ``what`` (an ``OutputVariableType``).
+
+    Its data are kept in memory for ``GetSensorStoredData``, no file written; ``ei`` is
+    Exudyn's ``itemInterface``.  Returns the sensor's number.
+    """
+    return int(
+        mbs.AddSensor(
+            ei.SensorNode(
+                nodeNumber=node, storeInternal=True, writeToFile=False, outputVariableType=what
+            )
+        )
+    )
+
+
 def solve(exu: Any, mbs: Any, ss: Any, write_dt: float) -> float:
     """Run Exudyn's dynamic solver on ``mbs`` with the settings ``ss``.
 
@@ -460,28 +475,9 @@ def run_exudyn(
         ee = ("node", nodes[-1], 0.0)
 
     coords = exu.OutputVariableType.Coordinates
-    sensors = []
-    for a, b in flex_nodes:
-        sensors.append(
-            (
-                mbs.AddSensor(
-                    ei.SensorNode(
-                        nodeNumber=a,
-                        storeInternal=True,
-                        writeToFile=False,
-                        outputVariableType=coords,
-                    )
-                ),
-                mbs.AddSensor(
-                    ei.SensorNode(
-                        nodeNumber=b,
-                        storeInternal=True,
-                        writeToFile=False,
-                        outputVariableType=coords,
-                    )
-                ),
-            )
-        )
+    sensors = [
+        (node_sensor(mbs, ei, a, coords), node_sensor(mbs, ei, b, coords)) for a, b in flex_nodes
+    ]
     if ee[0] == "body":
         ee_sensor = mbs.AddSensor(
             ei.SensorBody(
@@ -493,14 +489,7 @@ def run_exudyn(
             )
         )
     else:
-        ee_sensor = mbs.AddSensor(
-            ei.SensorNode(
-                nodeNumber=ee[1],
-                storeInternal=True,
-                writeToFile=False,
-                outputVariableType=exu.OutputVariableType.Position,
-            )
-        )
+        ee_sensor = node_sensor(mbs, ei, ee[1], exu.OutputVariableType.Position)
     mbs.Assemble()
 
     ss = exu.SimulationSettings()
@@ -1036,6 +1025,7 @@ __all__ = [
     "load_run",
     "motion_of_config",
     "motion_of_samples",
+    "node_sensor",
     "run_exudyn",
     "solve",
     "signal_metrics",
