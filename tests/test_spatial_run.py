@@ -30,6 +30,7 @@ from flexarm.spatial.run import (
     strategy_model,
 )
 from flexarm.spatial.tasks import SpatialLine, SpatialWaypoints, compile_spatial_task, reach
+from flexarm.spec import JointLimits
 
 ROOT = Path(__file__).resolve().parents[1]
 SEVEN = ROOT / "examples" / "seven_dof.urdf"
@@ -48,7 +49,7 @@ MOTION, HOLD = 1.0, 0.4
 GOAL = (1.35, -0.05)  # from the paper arm's start tip (1.484, -0.259): 0.25 m
 PLANAR_STRATEGIES = ("pseudoinverse", "vibration", "vibration_mobility", "damped_vibration",
                      "weighted", "manipulability_gradient", "switching", "zv_shaper",
-                     "zvd_shaper")  # fmt: skip
+                     "zvd_shaper", "qp")  # fmt: skip
 
 
 def _planar_config(strategy: str, t_end: float = 0.2, stiffening: bool = False) -> flexarm.Config:
@@ -349,7 +350,11 @@ def test_bad_input_is_refused_with_the_field_named(seven):
         (lambda: simulate(seven, task, q0=[math.nan] * 7), "q0[0]"),
         (lambda: simulate(seven, SpatialLine((5.0, 0.0, 1.0), 1.0), q0=Q0), "task.goal"),
         (lambda: simulate(seven, task, "plan_feedback", q0=Q0), "strategy.name"),
-        (lambda: simulate(seven, task, "qp", q0=Q0), "strategy.name"),
+        (
+            lambda: simulate(seven, task, "qp", q0=Q0, limits=JointLimits(qd=(1.0,) * 6)),
+            "limits.qd",
+        ),
+        (lambda: simulate(seven, task, "qp", q0=Q0, limits={"qd": 1.0}), "limits"),
         (lambda: simulate(seven, task, q0=Q0, dt=0.0), "dt"),
         (lambda: simulate(seven, task, q0=Q0, t_end=math.nan), "t_end"),
         (lambda: simulate(seven, task, q0=Q0, kp=-1.0), "kp"),
@@ -367,19 +372,20 @@ def test_bad_input_is_refused_with_the_field_named(seven):
             call()
         assert err.value.field == field, (field, str(err.value))
     with pytest.raises(InvalidConfig, match="planar only"):
-        simulate(seven, task, "qp", q0=Q0)
+        simulate(seven, task, "plan_feedback", q0=Q0)
     with pytest.raises(InvalidConfig, match="unreachable"):
         simulate(seven, SpatialLine((5.0, 0.0, 1.0), 1.0), q0=Q0)
 
 
 def test_every_other_strategy_is_refused_as_planar_only(seven):
-    """The spatial strategies are compiled; every other registered one is refused."""
+    """The spatial strategies are compiled but ``qp`` (Python, between the compiled halves of
+    the evaluation); every other registered one is refused."""
     from flexarm.strategies import available
 
     for name in SPATIAL_STRATEGIES:
-        assert available()[name].kernel is not None
+        assert (available()[name].kernel is None) == (name == "qp"), name
     others = sorted(set(available()) - set(SPATIAL_STRATEGIES))
-    assert {"planned", "qp", "plan_feedback"} <= set(others)
+    assert {"planned", "plan_feedback"} <= set(others)
     x0 = nominal(seven, Q0, np.zeros(7))[0]
     for name in others:
         with pytest.raises(InvalidConfig, match=f"strategy '{name}' is planar only"):
@@ -443,8 +449,9 @@ def test_the_spatial_example_runs_from_another_directory(tmp_path):
 # ------------------------------------------------------------------ the command line
 @pytest.mark.slow
 def test_spatial_run_command_moves_the_urdf_arm_and_writes_its_trajectories(tmp_path):
-    """`flexarm spatial-run`: URDF in, a 3-D line with Case 1 and Case 2, summaries, trajectories
-    and figures out; the verdict line compares the residual vibration; bad input is an error."""
+    """`flexarm spatial-run`: URDF in, a 3-D line with Case 1, Case 2, ``qp`` (the URDF's
+    limits) and ``zvd_shaper``, summaries, trajectories and figures out; the verdict line
+    compares the residual vibration; bad input is an error."""
     import json
 
     from typer.testing import CliRunner
@@ -457,10 +464,17 @@ def test_spatial_run_command_moves_the_urdf_arm_and_writes_its_trajectories(tmp_
     out = tmp_path / "o"
     args = ["spatial-run", str(urdf), "--flexible", "link3:1", "--q0-deg",
             "0,34.4,0,-68.8,0,45.8,0", "--move", "0.05,0.03,-0.03", "--duration", "0.2",
-            "--hold", "0.05", "--gravity", "0,0,0", "--rate", "200", "--out", str(out)]  # fmt: skip
+            "--hold", "0.05", "--gravity", "0,0,0", "--rate", "200", "--strategy",
+            "pseudoinverse", "--strategy", "vibration", "--strategy", "qp", "--strategy",
+            "zvd_shaper", "--out", str(out)]  # fmt: skip
     res = CliRunner().invoke(app, args)
     assert res.exit_code == 0, res.output
     assert "pseudoinverse: completed" in res.output and "vibration: completed" in res.output
+    assert "qp: completed" in res.output and "zvd_shaper: completed" in res.output
+    qp = json.loads((out / "seven_dof-qp.json").read_text())
+    assert qp["max_tracking_error"] < 1e-9 and qp["peak_joint_speed"] <= 1.71  # the URDF's
+    zvd = read(out / "seven_dof-zvd_shaper-trajectory.csv")
+    assert zvd.time[-1] > 0.25 + 0.02  # the shaper's delay: one period of the 33 Hz mode
     case1 = json.loads((out / "seven_dof-pseudoinverse.json").read_text())
     case2 = json.loads((out / "seven_dof-vibration.json").read_text())
     assert case1["max_tracking_error"] < 1e-9 and case2["max_tracking_error"] < 1e-9
@@ -633,6 +647,56 @@ def test_the_input_shapers_on_the_seven_dof_arm(seven, capsys):
     rigid = import_spatial_urdf(SEVEN, flexible={}, gravity=(0.0, 0.0, 0.0))
     with pytest.raises(InvalidConfig, match="no flexible link"):
         first_mode(rigid, Q0, np.zeros((0, 0)), np.zeros((0, 0)))
+
+
+def test_qp_is_weighted_where_no_limit_binds(seven):
+    """At a moving, deflected state of the 7-DoF arm, ``qp`` (Python, its QP solved by
+    qpsolvers) with the URDF's limits, none binding there, gives ``weighted``'s accelerations
+    (the same objective, compiled, solved by its normal equations) to 1e-9."""
+    from flexarm.spatial.run import evaluate
+    from flexarm.spatial.urdf import joint_limits
+
+    lim = joint_limits(SEVEN)
+    assert lim.qd == (1.71, 1.71, 1.75, 2.27, 2.44, 3.14, 3.14)
+    assert lim.tau[0] == 320.0 and lim.q_max[6] == 3.05
+    x0 = nominal(seven, Q0, np.zeros(7))[0]
+    task = SpatialLine(x0 + STEP, MOTION, HOLD)
+    qd = np.array([0.1, -0.2, 0.3, 0.1, -0.1, 0.2, 0.05])
+    d, dd = np.array([2e-5, -1e-5]), np.array([1e-3, 2e-3])
+    ref = evaluate(seven, task, Q0, qd, d, dd, t=0.4, strategy="weighted", q0=Q0)
+    got = evaluate(seven, task, Q0, qd, d, dd, t=0.4, strategy="qp", q0=Q0)
+    assert np.max(np.abs(ref[0])) > 0.1
+    for a, b in zip(got, ref, strict=True):
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-9 * max(1.0, np.max(np.abs(b))))
+
+
+@pytest.mark.slow
+def test_qp_keeps_a_joint_speed_bound_on_the_seven_dof_arm(seven, capsys):
+    """The whole line with ``qp``: with the URDF's limits (none binds: its run is
+    ``weighted``'s to 1e-8 rad) and with every joint's speed bound at 0.6 rad/s, where
+    ``weighted`` peaks at 0.89 rad/s: the bound holds (0.6 less the margin), the tip stays on
+    the path, no step is infeasible.  Measured: residual 7.0e-6 m unbounded, 7.7e-6 m bounded
+    (the pseudo-inverse's 2.2e-6 m: weighted's planar defaults do not carry over, see
+    ``test_weighted_on_the_seven_dof_arm``)."""
+    from dataclasses import replace
+
+    from flexarm.spatial.urdf import joint_limits
+
+    lim = joint_limits(SEVEN)
+    x0 = nominal(seven, Q0, np.zeros(7))[0]
+    task = SpatialLine(x0 + STEP, MOTION, HOLD)
+    w = simulate(seven, task, "weighted", q0=Q0)
+    free = simulate(seven, task, "qp", q0=Q0, limits=lim)
+    slow = simulate(seven, task, "qp", q0=Q0, limits=replace(lim, qd=(0.6,) * 7))
+    _show({"weighted": w, "qp (URDF limits)": free, "qp (0.6 rad/s)": slow}, capsys)
+    assert np.max(np.abs(free.q - w.q)) < 1e-8
+    assert w.summary()["peak_joint_speed"] > 0.85
+    for r in (free, slow):
+        assert r.status == "completed", r.reason
+        assert np.max(r.err_nominal) < 1e-9
+        assert np.nanmax(r.diagnostics["qp_infeasible"]) == 0.0
+    assert np.max(np.abs(slow.qd)) <= 0.6 * (1 + 1e-9)
+    assert np.max(np.abs(slow.qd)) > 0.59  # the bound is what shapes the run
 
 
 def test_switching_falls_back_to_the_gradient_where_case_2_diverges(seven, seven2, capsys):

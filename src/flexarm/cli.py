@@ -1867,10 +1867,11 @@ def spatial_run(
     """A spatial arm from its URDF moves its tip along a 3-D line; each strategy's run is saved.
 
     The redundancy is resolved by eq. (3) with flexarm's strategies (`vibration` damps the
-    beams' modes through the self-motion); the joints of every run are written as a
-    controller's trajectory (positions, velocities, accelerations, feed-forward torques), its
-    numbers as JSON, and 3-D snapshots.  The first line printed is the verdict: the residual
-    vibration of each strategy against the first one's.
+    beams' modes through the self-motion; `qp` keeps to the URDF's joint limits); the joints
+    of every run are written as a controller's trajectory (positions, velocities,
+    accelerations, feed-forward torques), its numbers as JSON, and 3-D snapshots.  The first
+    line printed is the verdict: the residual vibration of each strategy against the first
+    one's.
     """
     with _friendly_errors():
         import numpy as np
@@ -1880,7 +1881,7 @@ def spatial_run(
         from flexarm.spatial.replay import Source, save_run
         from flexarm.spatial.run import nominal, simulate, spatial_trajectory
         from flexarm.spatial.tasks import SpatialLine
-        from flexarm.spatial.urdf import import_spatial_urdf
+        from flexarm.spatial.urdf import import_spatial_urdf, joint_limits
         from flexarm.studies import trajectory as tr
 
         if format_ not in tr.FORMATS:
@@ -1891,6 +1892,7 @@ def spatial_run(
         modes = _spatial_flexible(list(flexible or []))
         g = _triple(gravity, "--gravity", "m/s^2")
         arm = import_spatial_urdf(urdf, modes, tip, g)
+        limits = joint_limits(urdf, tip)  # the URDF's <limit>s: what qp keeps to
         source = Source.read(urdf, modes, tip, g, damping_ratio)
         if q0_deg is None:
             q0 = np.zeros(arm.n_q)
@@ -1917,7 +1919,7 @@ def spatial_run(
             for name in names:
                 runs[name] = simulate(
                     arm, task, name, q0=q0, dt=dt, damping_ratio=damping_ratio,
-                    progress=factory(f"{urdf.stem}: {name}"),
+                    progress=factory(f"{urdf.stem}: {name}"), limits=limits,
                 )  # fmt: skip
         out.mkdir(parents=True, exist_ok=True)
         summaries = {name: r.summary() for name, r in runs.items()}
@@ -1979,7 +1981,8 @@ def spatial_run(
             console.print(escape(line), soft_wrap=True)
         console.print(
             f"wrote {len(written)} files to {escape(str(out))} "
-            f"(runs .nc, summaries .json, trajectories at {rate:g} Hz, figures)",
+            f"(runs .nc, summaries .json, trajectories at {rate:g} Hz"
+            f"{', figures' if figures else ''})",
             soft_wrap=True,
         )
 

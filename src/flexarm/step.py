@@ -450,50 +450,82 @@ def step_context(
     Returns:
         The :class:`~flexarm.strategies.StepContext`.
     """
-    from flexarm._linalg import no_arena
-    from flexarm.modal import modal_coordinates_a, modes, task_matrix_a
-
     f64 = np.float64
     q, qd, d, dd = (np.ascontiguousarray(x, dtype=f64) for x in (q, qd, d, dd))
     work = make_work(model)
     work.xdd[:] = np.asarray(xdd_cmd, dtype=f64)
     prepare(model, q, qd, d, dd, work)
-    J, J_pinv, N, qdd_p, f = (x.copy() for x in (work.J, work.Jp, work.N, work.qddp, work.f))
     nq = model.n_q
-    Ms = work.Ms
+    tau_R = -work.h[:nq] + work.g[:nq]
+    return context_from(model, t, q, qd, d, dd, work.J, work.Jp, work.N, work.qddp, work.Ms,
+                        work.f, tau_R, np.asarray(qd_base, dtype=f64), float(qd_gain),
+                        float(motion_end))  # fmt: skip
+
+
+def context_from(
+    model: ArmModel,
+    t: float,
+    q: FloatArray,
+    qd: FloatArray,
+    d: FloatArray,
+    dd: FloatArray,
+    J: FloatArray,
+    J_pinv: FloatArray,
+    N: FloatArray,
+    qdd_p: FloatArray,
+    Ms: FloatArray,
+    f: FloatArray,
+    tau_R: FloatArray,
+    qd_base: FloatArray,
+    qd_gain: float,
+    motion_end: float,
+    Apv: FloatArray | None = None,
+) -> StepContext:
+    """The :class:`~flexarm.strategies.StepContext` of an evaluated step (copies of its arrays).
+
+    From the step's J, J^+, N, ``qdd_p``, the system mass matrix ``Ms`` of eq. (4) and ``f``:
+    the blocks of eqs. (5)-(8), the modes of the flexural block with ``model.K``
+    (:func:`flexarm.modal.modes`), ``A = P^T G N`` of eq. (21) and the modal coordinates of
+    eq. (11).  :func:`step_context` (the planar arm) and the spatial runs' Python strategies
+    (:mod:`flexarm.spatial.run`) build theirs here.
+    """
+    from flexarm._linalg import no_arena
+    from flexarm.modal import modal_coordinates_a, modes, task_matrix_a
+
+    nq = q.shape[0]
     M = Ms[nq:, nq:].copy()
     G = Ms[nq:, :nq].copy()
     omega, P = modes(M, model.K)
     ar = no_arena()
     _, A = task_matrix_a(P, Ms, N, ar)
-    tau_R = -work.h[:nq] + work.g[:nq]
     return StepContext(
         t,
         q,
         qd,
         d,
         dd,
-        J,
-        J_pinv,
-        N,
-        qdd_p,
+        J.copy(),
+        J_pinv.copy(),
+        N.copy(),
+        qdd_p.copy(),
         Ms[:nq, :nq].copy(),
         Ms[:nq, nq:].copy(),
         G,
         M,
         model.C,
         model.K,
-        f,
+        f.copy(),
         tau_R,
         P,
         omega,
         modal_coordinates_a(M, P, d, ar),
         modal_coordinates_a(M, P, dd, ar),
         A,
-        np.asarray(qd_base, dtype=f64),
-        float(qd_gain),
+        qd_base,
+        qd_gain,
         model,
-        float(motion_end),
+        motion_end,
+        Apv,
     )
 
 

@@ -502,13 +502,17 @@ def import_urdf(
     return Config(
         arm=arm,
         initial=InitialState(tuple(offsets)),
-        limits=_limits(moving, offsets),
+        limits=urdf_limits(moving, offsets),
         source=str(p),
     )
 
 
-def _limits(moving: list[Any], offsets: list[float]) -> JointLimits:
-    """The URDF's ``<limit>`` of every joint (a quantity only if every joint gives it)."""
+def urdf_limits(moving: list[Any], offsets: list[float]) -> JointLimits:
+    """The URDF's ``<limit>`` of every joint (a quantity only if every joint gives it).
+
+    ``moving``: the chain's moving joints (yourdfpy); ``offsets``: each joint's zero in the
+    model's angles [rad] (the position bounds are shifted by them).
+    """
 
     def every(attr: str) -> list[float] | None:
         values = []
@@ -535,4 +539,4 @@ def _limits(moving: list[Any], offsets: list[float]) -> JointLimits:
     )
 
 
-__all__ = ["NAMESPACE", "import_urdf"]
+__all__ = ["NAMESPACE", "import_urdf", "urdf_limits"]

@@ -79,7 +79,7 @@ from flexarm._linalg import (
 from flexarm._types import FloatArray
 from flexarm._validate import check_real, check_vector
 from flexarm.exceptions import FlexarmError, InvalidConfig
-from flexarm.schemes.rk4 import rk4_sum_into
+from flexarm.schemes.rk4 import rk4_sum, rk4_sum_into
 from flexarm.shaping import shape
 from flexarm.spatial.chain import SpatialArm
 from flexarm.spatial.dynamics import (
@@ -90,7 +90,15 @@ from flexarm.spatial.dynamics import (
     tip_map,
 )
 from flexarm.spatial.tasks import SpatialTask, compile_spatial_task
-from flexarm.step import ARENA_PER_SIZE, J_ATOL, check_state, joint_torques_into
+from flexarm.spec import JointLimits
+from flexarm.step import (
+    ARENA_PER_SIZE,
+    J_ATOL,
+    check_state,
+    context_from,
+    joint_torques_into,
+    python_eps1,
+)
 from flexarm.strategies.base import StepArrays
 from flexarm.strategies.kernels import eps1_of
 from flexarm.strategies.shaping import ShaperStrategy
@@ -121,6 +129,7 @@ SPATIAL_STRATEGIES: tuple[str, ...] = (
     "switching",
     "zv_shaper",
     "zvd_shaper",
+    "qp",
 )
 
 #: Divergence bound on the joint speeds, the planar default (``simulation.qd_max_deg_s``).
@@ -319,57 +328,24 @@ def _workspace(P: Any, n: int, nq: int) -> tuple[Any, ...]:
         np.zeros((nq, nq)), np.zeros(nq), np.zeros(3), np.zeros(nf), np.zeros((nf, nf)),
         np.zeros(nf), np.zeros((0, 0)), np.zeros(0), np.zeros(3), np.zeros(nq),
         arena(ARENA_PER_SIZE * (n + 2) ** 2), np.zeros((nq, 4, 4)), np.zeros((nq, 4, 4)),
+        np.zeros((nq, 3)),
     )  # fmt: skip
 
 
 @njit(inline="always")
-def _evaluate_into(P: Any, ta: Any, code: int, params: FloatArray, model: Any,
-                   C: FloatArray, Kf: FloatArray, apv: FloatArray, kp: float, kd: float,
-                   t: float, lo: float, hi: float, q: FloatArray,
-                   qd: FloatArray, d: FloatArray, dd: FloatArray, diag: FloatArray,
-                   wk: tuple[Any, ...], qdd: FloatArray, ddd: FloatArray, xdd: FloatArray,
-                   tau: FloatArray, x_nom: FloatArray) -> None:  # fmt: skip
-    """One evaluation (module docstring, steps 1-5) into preallocated outputs.
-
-    ``qdd``, ``ddd``, ``xdd``, ``tau``, ``x_nom``: ``q''``, ``delta''``, ``x''_c``, the torques
-    of eq. (10) and the nominal tip.
+def _prepare_into(P: Any, ta: Any, apv: FloatArray, kp: float, kd: float, t: float, lo: float,
+                  hi: float, q: FloatArray, qd: FloatArray, d: FloatArray, dd: FloatArray,
+                  wk: tuple[Any, ...], xdd: FloatArray, x_nom: FloatArray) -> None:  # fmt: skip
+    """Steps 1-3 of an evaluation (module docstring) into ``wk``, ``xdd`` and ``x_nom``.
 
     The nominal tip map from :func:`~flexarm.spatial.dynamics.recursion_with` at
     ``delta = delta' = 0``; ``x''_c`` as :func:`flexarm.step.command` forms it; ``J^+`` with
     the floor :data:`flexarm.step.J_ATOL` (by QR where J has full rank above it, else by the
-    SVD, module docstring) and ``N = I - J^+ J``; the terms of eq. (4); the
-    strategy's eps1 and the null-space damping (:func:`flexarm.strategies.kernels.eps1_of`,
-    the compiled loop's dispatch by ``code``); ``q''`` by eq. (3), ``delta''`` by
-    eq. (8) (a Cholesky solve with ``M_ff``) and ``tau`` by eq. (10).
+    SVD, module docstring) and ``N = I - J^+ J``; the terms of eq. (4) and ``f``; ``apv``: the
+    joints' axes and the tip's partial velocities at the state.
     """
-    (
-        rws,
-        arp,
-        psi,
-        psid,
-        M,
-        h,
-        g,
-        V,
-        tip,
-        Jtip,
-        atip,
-        nofr,
-        J,
-        N,
-        qdd_p,
-        r3,
-        f,
-        Lc,
-        rhs,
-        e2,
-        e1,
-        xd,
-        eps1,
-        ar,
-        body,
-        distal,
-    ) = wk
+    (rws, arp, psi, psid, M, h, g, V, tip, Jtip, atip, nofr, J, N, qdd_p, r3, f, Lc, rhs, e2, e1,
+     xd, eps1, ar, body, distal, Jpw) = wk  # fmt: skip
     nq = q.shape[0]
     n = psi.shape[0]
     nf = n - nq
@@ -405,10 +381,13 @@ def _evaluate_into(P: Any, ta: Any, code: int, params: FloatArray, model: Any,
     if not pinv_qr_into(J, J_ATOL, Jp, arp):  # rank-deficient (a planar arm's zero row)
         arp[1][0] = 0
         Jp = pinv_abs_a(J, J_ATOL, 0.0, arp)[0]
-    null_projector_into(J, Jp, N)
+    for i in range(nq):
+        for j in range(3):
+            Jpw[i, j] = Jp[i, j]
+    null_projector_into(J, Jpw, N)
     for i in range(3):
         r3[i] = xdd[i] - atip[i]
-    matvec_into(Jp, r3, qdd_p)
+    matvec_into(Jpw, r3, qdd_p)
     for i in range(nq, n):
         psi[i] = d[i - nq]
         psid[i] = dd[i - nq]
@@ -418,8 +397,21 @@ def _evaluate_into(P: Any, ta: Any, code: int, params: FloatArray, model: Any,
     for a in range(3):  # the tip's partial velocities at the state (weighted's mode weights)
         for j in range(n):
             apv[1, a, j] = Jtip[a, j]
-    st = StepArrays(t, q, qd, d, dd, J, Jp, N, qdd_p, M, f, qd, math.nan, apv)
-    eps1_of(code, params, model, st, diag, eps1, ar)
+
+
+@njit(inline="always")
+def _finish_into(C: FloatArray, Kf: FloatArray, d: FloatArray, dd: FloatArray,
+                 wk: tuple[Any, ...], qdd: FloatArray, ddd: FloatArray,
+                 tau: FloatArray) -> None:  # fmt: skip
+    """Step 5 from :func:`_prepare_into`'s ``wk`` and the self-motion in it (``eps1``).
+
+    ``q''`` by eq. (3), ``delta''`` by eq. (8) (a Cholesky solve with ``M_ff``) and ``tau`` by
+    eq. (10).
+    """
+    (rws, arp, psi, psid, M, h, g, V, tip, Jtip, atip, nofr, J, N, qdd_p, r3, f, Lc, rhs, e2, e1,
+     xd, eps1, ar, body, distal, Jpw) = wk  # fmt: skip
+    nq = qdd.shape[0]
+    nf = d.shape[0]
     for i in range(nq):  # eq. (3)
         acc = qdd_p[i]
         for j in range(nq):
@@ -435,6 +427,27 @@ def _evaluate_into(P: Any, ta: Any, code: int, params: FloatArray, model: Any,
     cholesky_into(M[nq:, nq:], Lc)
     cho_solve_into(Lc, rhs, ddd)
     joint_torques_into(M, h, g, nq, nf, qdd, ddd, tau)  # eq. (10)
+
+
+@njit(inline="always")
+def _evaluate_into(P: Any, ta: Any, code: int, params: FloatArray, model: Any,
+                   C: FloatArray, Kf: FloatArray, apv: FloatArray, kp: float, kd: float,
+                   t: float, lo: float, hi: float, q: FloatArray,
+                   qd: FloatArray, d: FloatArray, dd: FloatArray, diag: FloatArray,
+                   wk: tuple[Any, ...], qdd: FloatArray, ddd: FloatArray, xdd: FloatArray,
+                   tau: FloatArray, x_nom: FloatArray) -> None:  # fmt: skip
+    """One evaluation (module docstring, steps 1-5) into preallocated outputs.
+
+    ``qdd``, ``ddd``, ``xdd``, ``tau``, ``x_nom``: ``q''``, ``delta''``, ``x''_c``, the torques
+    of eq. (10) and the nominal tip.  :func:`_prepare_into`, the strategy's eps1 and the
+    null-space damping (:func:`flexarm.strategies.kernels.eps1_of`, the compiled loop's
+    dispatch by ``code``), :func:`_finish_into`.
+    """
+    _prepare_into(P, ta, apv, kp, kd, t, lo, hi, q, qd, d, dd, wk, xdd, x_nom)
+    M, J, N, qdd_p, f, eps1, ar, Jpw = wk[4], wk[12], wk[13], wk[14], wk[16], wk[22], wk[23], wk[26]
+    st = StepArrays(t, q, qd, d, dd, J, Jpw, N, qdd_p, M, f, qd, math.nan, apv)
+    eps1_of(code, params, model, st, diag, eps1, ar)
+    _finish_into(C, Kf, d, dd, wk, qdd, ddd, tau)
 
 
 @njit
@@ -510,6 +523,85 @@ def _rk4_rows(P: Any, ta: Any, code: int, params: FloatArray, model: Any, C: Flo
     return 0, 0, 0.0, n1
 
 
+@njit
+def _prepare_once(P: Any, ta: Any, apv: FloatArray, kp: float, kd: float, t: float, lo: float,
+                  hi: float, q: FloatArray, qd: FloatArray, d: FloatArray, dd: FloatArray,
+                  wk: tuple[Any, ...], xdd: FloatArray, x_nom: FloatArray) -> None:  # fmt: skip
+    """:func:`_prepare_into`, called from Python (a Python strategy's run, :func:`_rk4_python`)."""
+    _prepare_into(P, ta, apv, kp, kd, t, lo, hi, q, qd, d, dd, wk, xdd, x_nom)
+
+
+@njit
+def _finish_once(C: FloatArray, Kf: FloatArray, d: FloatArray, dd: FloatArray,
+                 wk: tuple[Any, ...], qdd: FloatArray, ddd: FloatArray,
+                 tau: FloatArray) -> None:  # fmt: skip
+    """:func:`_finish_into`, called from Python (a Python strategy's run)."""
+    _finish_into(C, Kf, d, dd, wk, qdd, ddd, tau)
+
+
+def _evaluate_python(s: _Setup, P: Any, wk: tuple[Any, ...], t: float, lo: float, hi: float,
+                     q: FloatArray, qd: FloatArray, d: FloatArray, dd: FloatArray,
+                     diag: FloatArray, qdd: FloatArray, ddd: FloatArray, xdd: FloatArray,
+                     tau: FloatArray, x_nom: FloatArray) -> None:  # fmt: skip
+    """:func:`_evaluate_into` with a Python strategy (``qp``) between its compiled halves.
+
+    The strategy reads the :class:`~flexarm.strategies.StepContext` of the prepared step
+    (:func:`flexarm.step.context_from`, with the spatial ``Apv``) and its eps1 gets the
+    null-space damping as the compiled loop's (:func:`flexarm.step.python_eps1`).
+    """
+    nq = q.shape[0]
+    _prepare_once(P, s.arrays, s.apv, s.kp, s.kd, t, lo, hi, q, qd, d, dd, wk, xdd, x_nom)
+    Ms, h, g, J, N, qdd_p, f, eps1, Jp = (wk[i] for i in (4, 5, 6, 12, 13, 14, 16, 22, 26))
+    ctx = context_from(s.model, t, q.copy(), qd.copy(), d.copy(), dd.copy(), J, Jp, N, qdd_p,
+                       Ms, f, -h[:nq] + g[:nq], qd.copy(), math.nan, float(s.task.motion_end),
+                       s.apv.copy())  # fmt: skip
+    e, values = python_eps1(s.strategy, ctx)
+    eps1[:] = e
+    for k, dg in enumerate(s.strategy.diagnostics):
+        diag[k] = float(values.get(dg.name, math.nan))
+    _finish_once(s.C, s.model.K, d, dd, wk, qdd, ddd, tau)
+
+
+def _rk4_python(s: _Setup, dt: float, n_steps: int, qd_max: float, time: FloatArray,
+                Y: tuple[Any, ...], progress: Callable[[float], None] | None,
+                every: int) -> tuple[int, int, float, int]:  # fmt: skip
+    """:func:`_rk4_rows` for a Python strategy, every row (the same stages, in Python).
+
+    Returns ``(stop, joint, speed, n)`` as :func:`_rk4_rows` (``n``: the row that diverged).
+    """
+    Q, QD, D, DD, QDD, DDD, XDD, TAU, XN, XA, XD, DIAG, scratch = Y
+    nq, nf = Q.shape[1], D.shape[1]
+    P = spatial_model(s.arm)
+    wk = _workspace(P, nq + nf, nq)
+    tip = wk[8]  # the terms' recursion's tip: at (q, delta), the deflected tip
+    x3, t3, a3 = np.zeros(3), np.zeros(nq), np.zeros(3)
+    for row in range(n_steps + 1):
+        t = float(time[row])
+        y0 = (Q[row], QD[row], D[row], DD[row])
+        _evaluate_python(s, P, wk, t, t, t + dt, *y0, DIAG[row], QDD[row], DDD[row], XDD[row],
+                         TAU[row], XN[row])  # fmt: skip
+        XA[row] = tip
+        XD[row] = task_eval(s.arrays, t)[0]
+        if row == n_steps:
+            break
+        ks = [(QD[row], QDD[row], DD[row], DDD[row])]
+        for stage in range(3):
+            hs = dt if stage == 2 else 0.5 * dt
+            y = [y0[c] + hs * ks[-1][c] for c in range(4)]
+            qdd, ddd = np.zeros(nq), np.zeros(nf)
+            _evaluate_python(s, P, wk, t + hs, t, t + dt, y[0], y[1], y[2], y[3], scratch, qdd,
+                             ddd, x3, t3, a3)  # fmt: skip
+            ks.append((y[1], qdd, y[3], ddd))
+        new = [rk4_sum(y0[c], ks[0][c], ks[1][c], ks[2][c], ks[3][c], dt) for c in range(4)]
+        stop, joint, speed = check_state(new[0], new[1], new[2], new[3], qd_max)
+        if stop != 0:
+            return stop, joint, speed, row
+        Q[row + 1], QD[row + 1], D[row + 1], DD[row + 1] = new
+        if progress is not None and (row + 1) % every == 0 and row + 1 < n_steps:
+            progress((row + 1) / n_steps)
+    return 0, 0, 0.0, n_steps + 1
+
+
 def _args(s: _Setup) -> tuple[Any, ...]:
     """The arguments every compiled evaluation of the run takes, before the time."""
     code = int(type(s.strategy).kernel_code)
@@ -520,7 +612,13 @@ def _args(s: _Setup) -> tuple[Any, ...]:
 def _evaluate(s: _Setup, t: float, lo: float, hi: float, q: FloatArray, qd: FloatArray,
               d: FloatArray, dd: FloatArray, diag: FloatArray) -> _Eval:  # fmt: skip
     with np.errstate(over="ignore"):  # the Jacobi SVD's benign overflow (plain Python only)
-        return _Eval(*_evaluate_once(*_args(s), t, lo, hi, q, qd, d, dd, diag))
+        if s.strategy.kernel is not None:
+            return _Eval(*_evaluate_once(*_args(s), t, lo, hi, q, qd, d, dd, diag))
+        nq, nf = q.shape[0], d.shape[0]
+        P = spatial_model(s.arm)
+        out = (np.zeros(nq), np.zeros(nf), np.zeros(3), np.zeros(nq), np.zeros(3))
+        _evaluate_python(s, P, _workspace(P, nq + nf, nq), t, lo, hi, q, qd, d, dd, diag, *out)
+        return _Eval(*out)
 
 
 def evaluate(
@@ -646,7 +744,7 @@ def _strategy(name: str, params: dict[str, Any] | None, nq: int, nf: int) -> Any
     from flexarm.strategies import make
 
     strat = make(name, params)
-    if name not in SPATIAL_STRATEGIES or strat.kernel is None:
+    if name not in SPATIAL_STRATEGIES:
         raise InvalidConfig(
             f"strategy {name!r} is planar only (it reads the planar chain or a 2-D task); "
             f"on a spatial arm use one of: {', '.join(SPATIAL_STRATEGIES)}",
@@ -675,6 +773,7 @@ def _setup(
     damping_ratio: float,
     kp: float,
     kd: float = 0.0,
+    limits: JointLimits | None = None,
 ) -> tuple[_Setup, FloatArray, FloatArray, FloatArray, FloatArray]:
     if not isinstance(arm, SpatialArm):
         raise InvalidConfig(f"arm must be a SpatialArm, got {arm!r}", "arm", arm)
@@ -686,6 +785,19 @@ def _setup(
     check_real(kp, "kp", ge=0, unit="1/s^2")
     check_real(kd, "kd", ge=0, unit="1/s")
     strat = _strategy(strategy, strategy_params, nq, nf)
+    if limits is not None:
+        if not isinstance(limits, JointLimits):
+            raise InvalidConfig(f"limits must be a JointLimits, got {limits!r}", "limits", limits)
+        for name in JointLimits.QUANTITIES:
+            v = getattr(limits, name)
+            if v is not None and len(v) != nq:
+                raise InvalidConfig(
+                    f"limits.{name} needs {nq} entries (one per joint), got {len(v)}",
+                    f"limits.{name}",
+                    list(v),
+                )
+    if hasattr(strat, "bind_limits"):  # qp keeps to them
+        strat.bind_limits(limits if limits is not None else JointLimits())
     Cm = damping(arm, C, damping_ratio)
     xi0 = nominal(arm, q, qd)[0]
     ctask = compile_spatial_task(task, xi0, arm)
@@ -714,6 +826,7 @@ def simulate(
     C: ArrayLike | None = None,
     qd_max: float = QD_MAX,
     progress: Callable[[float], None] | None = None,
+    limits: JointLimits | None = None,
 ) -> SpatialResult:
     """Integrate eqs. (3) and (8) by RK4 while the nominal tip follows ``task``.
 
@@ -734,6 +847,9 @@ def simulate(
         C: or the flexural damping matrix itself, (n_F, n_F) [N s/m].
         qd_max: divergence bound on the joint speeds [rad/s].
         progress: called with the fraction done, about 100 times.
+        limits: the joints' limits ``qp`` keeps to (:class:`~flexarm.spec.JointLimits`, one
+            entry per joint; :func:`flexarm.spatial.urdf.joint_limits` reads a URDF's); the
+            other strategies do not read them.
 
     Returns:
         The :class:`SpatialResult` (a diverged run keeps its rows up to the last finite one).
@@ -743,7 +859,7 @@ def simulate(
             task (an unreachable point), a planar-only strategy, ``dt``, ``t_end``.
     """
     s, q, qd, d, dd = _setup(arm, task, strategy, strategy_params, q0, qd0, C, damping_ratio,
-                             kp, kd)  # fmt: skip
+                             kp, kd, limits)  # fmt: skip
     check_real(dt, "dt", gt=0, unit="s")
     check_real(qd_max, "qd_max", gt=0, unit="rad/s")
     if t_end is not None:
@@ -765,11 +881,15 @@ def simulate(
     Q[0], QD[0], D[0], DD[0] = q, qd, d, dd
     every = max(1, n_steps // 100) if progress is not None else n_steps  # progress's chunks
     stop, valid, reason = 0, rows, ""
-    args = _args(s)
+    args = _args(s) if s.strategy.kernel is not None else ()
     Y = (Q, QD, D, DD, QDD, DDD, XDD, TAU, XN, XA, XD, DIAG, scratch)
     wall = _time.perf_counter()
     n = 0
-    while n <= n_steps:
+    if s.strategy.kernel is None:  # a Python strategy (qp): every row from Python
+        with np.errstate(over="ignore"):
+            stop, joint, speed, m = _rk4_python(s, float(dt), n_steps, float(qd_max), time, Y,
+                                                progress, max(1, n_steps // 100))  # fmt: skip
+    while s.strategy.kernel is not None and n <= n_steps:
         # chunks of ``every`` steps (the progress calls), the last row on its own
         n1 = min(n + every, n_steps) if n < n_steps else n_steps + 1
         # the Jacobi SVD's rotation angle overflows to its limit t = 0 for a zero row of J
@@ -778,14 +898,17 @@ def simulate(
             stop, joint, speed, m = _rk4_rows(*args, float(dt), n_steps, float(qd_max), time, Y,
                                               n, n1)  # fmt: skip
         if stop != 0:
-            from flexarm.runner import stop_reason
-
-            valid = m + 1
-            reason = stop_reason(stop, joint, speed, float(time[m]) + dt, float(qd_max))
             break
         if progress is not None and n1 <= n_steps and n1 % every == 0:
             progress(n1 / n_steps)
         n = n1
+    if stop != 0:
+        from flexarm.runner import stop_reason
+
+        valid = m + 1
+        reason = stop_reason(stop, joint, speed, float(time[m]) + dt, float(qd_max))
+    elif progress is not None:
+        progress(1.0)
     wall = _time.perf_counter() - wall
     k = slice(0, valid)
     return SpatialResult(

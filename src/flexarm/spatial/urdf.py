@@ -52,10 +52,10 @@ import numpy as np
 from flexarm.beam import ModeSet
 from flexarm.exceptions import InvalidConfig
 from flexarm.spatial.chain import Beam, RigidBody, SpatialArm
-from flexarm.spec import Material
-from flexarm.urdf import _bad, _beams, _load, _tree
+from flexarm.spec import JointLimits, Material
+from flexarm.urdf import _bad, _beams, _load, _tree, urdf_limits
 
-__all__ = ["import_spatial_urdf"]
+__all__ = ["import_spatial_urdf", "joint_limits"]
 
 _KEYS = ("shape", "outer_diameter", "inner_diameter", "width", "height", "rhoA", "EIy", "EIz",
          "GJ", "rhoIp", "material", "E", "density", "G", "poisson", "modes",
@@ -152,6 +152,20 @@ class _Body:
 
 def _origin(T: Any) -> np.ndarray:
     return np.asarray(T if T is not None else np.eye(4), dtype=float)
+
+
+def joint_limits(path: str | Path, tip: str | None = None) -> JointLimits:
+    """The URDF's ``<limit>`` of the joints of :func:`import_spatial_urdf`'s chain.
+
+    In the arm's joint angles (the URDF's, no offsets): ``lower``/``upper`` [rad] of revolute
+    joints, ``velocity`` [rad/s] and ``effort`` [N m]; a quantity is kept only if every joint
+    gives it (:func:`flexarm.urdf.urdf_limits`).  What the ``qp`` strategy keeps to
+    (:func:`flexarm.spatial.run.simulate`'s ``limits``).
+    """
+    p = Path(path)
+    chain = _tree(p, _load(p).robot, {}, tip)[5]
+    moving = [j for j in chain if j.type != "fixed"]
+    return urdf_limits(moving, [0.0] * len(moving))
 
 
 def import_spatial_urdf(

@@ -51,6 +51,9 @@ class StepContext(NamedTuple):
         qd_base, qd_gain: the scheme's velocity map q'_new = qd_base + qd_gain q''.
         model: the :class:`~flexarm.model.ArmModel` the step was evaluated on.
         motion_end: when the task's commanded motion ends [s] (inf: not known).
+        Apv: the partial velocities the strategies read besides J, as
+            :class:`StepArrays` carries them (a spatial arm's: row 0 the joints' axes, row 1
+            the tip's ``J_v``, (2, 3, n)); None: the planar chain's, from ``model``.
     """
 
     t: float
@@ -79,6 +82,7 @@ class StepContext(NamedTuple):
     qd_gain: float
     model: Any = None
     motion_end: float = math.inf
+    Apv: FloatArray | None = None
 
     def mass_matrix(self) -> FloatArray:
         """The system mass matrix M_s of eq. (4) from the blocks D, U, G, M."""
@@ -283,7 +287,9 @@ class Strategy(abc.ABC):
         params = self.packed_params(n_q, n_f, float(step.motion_end))  # the loop's layout
         params[COMMON.null_damping] = 0.0  # off here
         psi = np.concatenate((q, d))
-        Apv = chain(step.model, psi, np.zeros_like(psi)).A  # the partial velocities (weighted)
+        Apv = step.Apv  # the partial velocities (weighted), or the planar chain's
+        if Apv is None:
+            Apv = chain(step.model, psi, np.zeros_like(psi)).A
         st = StepArrays(
             float(step.t),
             q,

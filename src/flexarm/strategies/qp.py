@@ -107,8 +107,12 @@ def weighted_objective(
     P, omega, A = ctx.P, ctx.omega, ctx.A
     fm = (P.T @ ctx.C @ P) @ ctx.etad - 2.0 * xi_c * omega * ctx.etad
     b = P.T @ ctx.f - (P.T @ ctx.G) @ ctx.qdd_p - fm
-    psi = np.concatenate((ctx.q, ctx.phi))
-    gains = tip_gains_a(chain(model, psi, np.zeros_like(psi)).A, P, nq, no_arena())
+    if ctx.Apv is None:  # the planar chain's partial velocities
+        psi = np.concatenate((ctx.q, ctx.phi))
+        Apv = chain(model, psi, np.zeros_like(psi)).A
+    else:
+        Apv = ctx.Apv
+    gains = tip_gains_a(Apv, P, nq, no_arena())
     w1 = omega[0] if omega[0] > 0 else 1.0
     r = np.where(omega > 0, w1 / np.where(omega > 0, omega, 1.0), 1.0)
     W2 = (gains * r * r) ** 2
