@@ -20,6 +20,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
 
 from flexarm.beam import clamped_free_roots
@@ -496,3 +498,26 @@ def test_bad_urdfs_are_refused_with_the_link_or_joint_named(tmp_path):
     p.write_text(text.replace('shape="tube"', 'shape="ellipse"', 1))
     with pytest.raises(InvalidConfig, match="shape> must be tube, rectangle or direct"):
         import_spatial_urdf(p, flexible=FLEX)
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    axis=st.tuples(*(st.floats(-1.0, 1.0) for _ in range(3))).filter(
+        lambda a: sum(x * x for x in a) > 1e-4
+    ),
+    angle=st.one_of(st.floats(0.0, math.pi), st.sampled_from([0.0, 1e-9, 1e-5, math.pi])),
+)
+def test_log_rotation_inverts_rotation(axis, angle):
+    """``log_rotation(rotation(a, theta)) = theta a`` for theta in [0, pi] (at pi up to the
+    sign, both right), to 1e-9 at every angle."""
+    from flexarm.spatial.chain import log_rotation, rotation
+
+    a = np.asarray(axis) / np.linalg.norm(axis)
+    R = rotation(a, angle)
+    r = log_rotation(R)
+    if angle > math.pi - 1e-6:
+        assert min(np.abs(r - angle * a).max(), np.abs(r + angle * a).max()) < 1e-9
+    else:
+        np.testing.assert_allclose(r, angle * a, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(rotation(r / max(np.linalg.norm(r), 1e-300), np.linalg.norm(r)),
+                               R, rtol=0, atol=1e-9)  # fmt: skip

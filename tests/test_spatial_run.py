@@ -29,7 +29,13 @@ from flexarm.spatial.run import (
     spatial_trajectory,
     strategy_model,
 )
-from flexarm.spatial.tasks import SpatialLine, SpatialWaypoints, compile_spatial_task, reach
+from flexarm.spatial.tasks import (
+    SpatialLine,
+    SpatialPose,
+    SpatialWaypoints,
+    compile_spatial_task,
+    reach,
+)
 from flexarm.spec import JointLimits
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -697,6 +703,96 @@ def test_qp_keeps_a_joint_speed_bound_on_the_seven_dof_arm(seven, capsys):
         assert np.nanmax(r.diagnostics["qp_infeasible"]) == 0.0
     assert np.max(np.abs(slow.qd)) <= 0.6 * (1 + 1e-9)
     assert np.max(np.abs(slow.qd)) > 0.59  # the bound is what shapes the run
+
+
+@pytest.mark.parametrize("rotation", [(0.0, 0.0, 0.0), (0.2, -0.3, 0.1)])
+def test_the_seven_dof_arm_follows_a_pose(seven, rotation, tmp_path):
+    """A ``SpatialPose`` (6 rows for 7 joints): the 0.21 m line while the tip frame holds its
+    orientation or turns by 0.37 rad about a tilted axis.  The nominal tip follows the
+    position to 1e-9 m and the orientation to 1e-9 rad (measured 1e-11: the recursion's J_w
+    rows and J_w' q' integrate to the pose, an error in either would drift); the recorded
+    nominal orientation is ``log(R(q) R(q0)^T)`` of the tip frame at the recorded joints
+    (:func:`flexarm.spatial.dynamics.tip_rotation`, to 1e-12), and it ends at the rotation;
+    the run saves and loads back with its orientation."""
+    from flexarm.spatial.chain import log_rotation
+    from flexarm.spatial.dynamics import tip_rotation
+    from flexarm.spatial.replay import Source, load_run, save_run
+
+    x0 = nominal(seven, Q0, np.zeros(7))[0]
+    task = SpatialPose(x0 + STEP, rotation, MOTION, HOLD)
+    for name in ("pseudoinverse", "weighted"):
+        r = simulate(seven, task, name, q0=Q0)
+        assert r.status == "completed", r.reason
+        assert r.x_nominal.shape == (r.time.size, 3) and r.r_nominal.shape == (r.time.size, 3)
+        assert np.max(r.err_nominal) < 1e-9
+        assert np.max(r.err_orientation) < 1e-9
+        np.testing.assert_allclose(r.r_desired[-1], rotation, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(r.r_nominal[-1], rotation, rtol=0, atol=1e-9)
+        assert r.summary()["max_orientation_error"] == np.max(r.err_orientation)
+    R0 = tip_rotation(seven, np.concatenate([Q0, np.zeros(2)]))
+    for k in (0, 400, 1000, r.time.size - 1):
+        R = tip_rotation(seven, np.concatenate([r.q[k], np.zeros(2)]))
+        np.testing.assert_allclose(log_rotation(R @ R0.T), r.r_nominal[k], rtol=0, atol=1e-12)
+    path = save_run(r, Source.read(SEVEN, FLEX, None, (0.0, 0.0, 0.0), 0.0), tmp_path / "p.nc")
+    back = load_run(path)[1]
+    for name in ("r_nominal", "r_desired", "alpha_c", "err_orientation"):
+        np.testing.assert_array_equal(getattr(back, name), getattr(r, name))
+
+
+def test_the_pose_feedback_is_the_orientation_error(seven):
+    """``x''_c`` of a pose task with the feedback on, at a state off the task (t = 0.5 s):
+    its angular rows gain ``kp log(R_d R(q)^T) + kd (omega_d - omega)`` with ``R_d =
+    Rot(r_d) R(q0)`` and ``omega`` the tip frame's angular velocity, both computed here from
+    :func:`~flexarm.spatial.dynamics.tip_rotation` (omega by a central difference along q'),
+    to 1e-7 of the gain's term."""
+    from flexarm.spatial.chain import log_rotation, rotation
+    from flexarm.spatial.dynamics import tip_rotation
+    from flexarm.spatial.run import evaluate
+    from flexarm.tasks.compiled import min_jerk
+
+    x0 = nominal(seven, Q0, np.zeros(7))[0]
+    rot = np.array([0.0, 0.1, 0.4])
+    task = SpatialPose(x0 + STEP, rot, MOTION, HOLD)
+    q = Q0 + np.array([0.03, -0.02, 0.05, 0.01, -0.04, 0.02, 0.06])
+    qd = np.array([0.1, -0.2, 0.3, 0.1, -0.1, 0.2, 0.05])
+    base = evaluate(seven, task, q, qd, t=0.5, strategy="pseudoinverse", q0=Q0)[2]
+    kp_ = evaluate(seven, task, q, qd, t=0.5, strategy="pseudoinverse", q0=Q0, kp=4.0)[2]
+    kd_ = evaluate(seven, task, q, qd, t=0.5, strategy="pseudoinverse", q0=Q0, kd=2.0)[2]
+    assert base.shape == (6,)
+
+    def R_at(qq: np.ndarray) -> np.ndarray:
+        return tip_rotation(seven, np.concatenate([qq, np.zeros(2)]))
+
+    s, sd = min_jerk(0.5 / MOTION)[:2]
+    r_d = s * rot
+    ang = np.linalg.norm(r_d)
+    Rd = rotation(r_d / ang, ang) @ R_at(Q0)
+    e = log_rotation(Rd @ R_at(q).T)
+    np.testing.assert_allclose(kp_[3:] - base[3:], 4.0 * e, rtol=1e-7, atol=1e-12)
+    h = 1e-6
+    omega = log_rotation(R_at(q + h * qd) @ R_at(q - h * qd).T) / (2 * h)
+    omega_d = sd / MOTION * rot
+    np.testing.assert_allclose(kd_[3:] - base[3:], 2.0 * (omega_d - omega), rtol=1e-7,
+                               atol=1e-9)  # fmt: skip
+    assert np.linalg.norm(e) > 0.01 and np.linalg.norm(omega) > 0.1  # the terms are there
+
+
+def test_pose_tasks_refuse_what_they_cannot_run(seven):
+    """The gradient strategies read the position Jacobian's manipulability; task_priority
+    needs two redundant joints beyond the six rows; a turn of pi or more, or a rotation
+    that is not three finite numbers, is refused naming the field."""
+    x0 = nominal(seven, Q0, np.zeros(7))[0]
+    task = SpatialPose(x0 + STEP, (0.0, 0.0, 0.3), MOTION)
+    for name in ("manipulability_gradient", "switching"):
+        with pytest.raises(InvalidConfig, match="position task only"):
+            simulate(seven, task, name, q0=Q0)
+    with pytest.raises(InvalidConfig, match="n_R - 6 >= 2 for the 6-D pose task"):
+        simulate(seven, task, "task_priority", q0=Q0)
+    for rot, field in (((0.0, 0.0, 3.2), "task.rotation"), ((0.0, math.nan, 0.0),
+                                                            "task.rotation[1]")):  # fmt: skip
+        with pytest.raises(InvalidConfig) as err:
+            SpatialPose(x0 + STEP, rot, MOTION)
+        assert err.value.field == field
 
 
 def test_switching_falls_back_to_the_gradient_where_case_2_diverges(seven, seven2, capsys):

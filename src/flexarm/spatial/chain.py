@@ -63,7 +63,7 @@ if TYPE_CHECKING:
     from flexarm.model import BuiltArm
     from flexarm.spec import Arm, Config
 
-__all__ = ["Beam", "RigidBody", "SpatialArm", "from_planar", "rotation"]
+__all__ = ["Beam", "RigidBody", "SpatialArm", "from_planar", "log_rotation", "rotation"]
 
 #: Tolerance on unit axes and orthonormal rotations (relative).
 _ORTHO_TOL = 1e-9
@@ -132,6 +132,46 @@ def rotation_into(a: FloatArray, angle: float, out: FloatArray) -> None:
     out[2, 0] = -s * a1 + c1 * (a0 * a2)
     out[2, 1] = s * a0 + c1 * (a1 * a2)
     out[2, 2] = 1.0 + c1 * (-a1 * a1 - a0 * a0)
+
+
+@njit(inline="always")
+def log_rotation_into(R: FloatArray, out: FloatArray) -> None:
+    """``out``: the rotation vector ``r`` of ``R = Rot(r / |r|, |r|)``, ``|r|`` in [0, pi].
+
+    The inverse of :func:`rotation_into` (the matrix logarithm): ``r = theta / (2 sin theta)
+    vee(R - R^T)`` with ``theta = atan2(|vee(R - R^T)| / 2, (tr R - 1) / 2)``; near pi the
+    axis from ``(R + R^T) / 2 - cos(theta) I = (1 - cos(theta)) a a^T`` (the column of the
+    largest diagonal), its sign from ``vee(R - R^T)``.
+    """
+    c = 0.5 * (R[0, 0] + R[1, 1] + R[2, 2] - 1.0)
+    v0 = 0.5 * (R[2, 1] - R[1, 2])
+    v1 = 0.5 * (R[0, 2] - R[2, 0])
+    v2 = 0.5 * (R[1, 0] - R[0, 1])
+    sv = math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)  # sin(theta)
+    theta = math.atan2(sv, c)  # accurate at every angle (acos loses half the digits near pi)
+    if theta < math.pi - 1e-6:
+        k = theta / sv if sv > 0.0 else 1.0  # theta / sin(theta), 1 at theta = 0
+        out[0], out[1], out[2] = k * v0, k * v1, k * v2
+        return
+    i = 0  # near pi: (R + R^T) / 2 - cos(theta) I = (1 - cos(theta)) a a^T, its largest column
+    if R[1, 1] > R[i, i]:
+        i = 1
+    if R[2, 2] > R[i, i]:
+        i = 2
+    a0 = 0.5 * (R[0, i] + R[i, 0]) - (c if i == 0 else 0.0)
+    a1 = 0.5 * (R[1, i] + R[i, 1]) - (c if i == 1 else 0.0)
+    a2 = 0.5 * (R[2, i] + R[i, 2]) - (c if i == 2 else 0.0)
+    na = math.sqrt(a0 * a0 + a1 * a1 + a2 * a2)
+    if a0 * v0 + a1 * v1 + a2 * v2 < 0.0:
+        na = -na
+    out[0], out[1], out[2] = theta * a0 / na, theta * a1 / na, theta * a2 / na
+
+
+def log_rotation(R: ArrayLike) -> FloatArray:
+    """The rotation vector of a rotation matrix (:func:`log_rotation_into`), (3,) [rad]."""
+    out = np.empty(3)
+    log_rotation_into(np.ascontiguousarray(R, dtype=np.float64), out)
+    return out
 
 
 def rotation(axis: ArrayLike, angle: float) -> FloatArray:

@@ -82,6 +82,7 @@ __all__ = [
     "recursion_with",
     "recursion_workspace",
     "spatial_model",
+    "tip_rotation",
     "terms",
     "tip_map",
     "total_energy",
@@ -801,6 +802,19 @@ def tip_map(arm: SpatialArm, psi: FloatArray, psid: FloatArray) -> tuple[FloatAr
     out = _run(arm, np.ascontiguousarray(psi, dtype=np.float64),
                np.ascontiguousarray(psid, dtype=np.float64), False)  # fmt: skip
     return out[4], out[5], out[6]
+
+
+def tip_rotation(arm: SpatialArm, psi: ArrayLike) -> FloatArray:
+    """The tip frame's orientation in the base frame at ``psi``, (3, 3).
+
+    The frame the recursion ends in: the last body's, turned at its end by its beam's slopes
+    and twist when it bends (the last distal frame, :func:`forward_kinematics`); the tip point
+    sits in it.  A fixed rotation of the URDF's tip link is not applied: a rotation relative to
+    the start, ``R(q) R(q0)^T``, does not depend on it.
+    """
+    psi_ = np.ascontiguousarray(psi, dtype=np.float64)
+    distal = _run(arm, psi_, np.zeros_like(psi_), False, frames=True)[8]
+    return np.ascontiguousarray(distal[-1, :3, :3])
 
 
 def _state(arm: SpatialArm, psi: ArrayLike, psid: ArrayLike | None) -> tuple[FloatArray, ...]:

@@ -61,6 +61,13 @@ _SERIES: tuple[tuple[str, str, str], ...] = (
     ("x_desired", "xyz", "m"),
     ("xdd_c", "xyz", "m/s^2"),
 )
+#: A pose run's orientation series (:class:`~flexarm.spatial.run.SpatialResult`), kept when
+#: the run has them.
+_POSE_SERIES: tuple[tuple[str, str, str], ...] = (
+    ("r_nominal", "xyz", "rad"),
+    ("r_desired", "xyz", "rad"),
+    ("alpha_c", "xyz", "rad/s^2"),
+)
 
 
 @dataclass(frozen=True)
@@ -125,6 +132,9 @@ def save_run(result: SpatialResult, source: Source, path: str | Path) -> Path:
     data: dict[str, Any] = {
         name: (("time", dim), getattr(result, name), {"units": unit}) for name, dim, unit in _SERIES
     }
+    for name, dim, unit in _POSE_SERIES:
+        if getattr(result, name) is not None:
+            data[name] = (("time", dim), getattr(result, name), {"units": unit})
     for name, values in result.diagnostics.items():
         data[f"diag_{name}"] = (("time",), values)
     attrs = {
@@ -196,6 +206,12 @@ def load_run(path: str | Path) -> tuple[SpatialArm, SpatialResult, Source]:
                     (float(g[0]), float(g[1]), float(g[2])), float(a["damping_ratio"]),
                     bool(int(a.get("stiffening", 1))))  # fmt: skip
     series = {name: np.asarray(ds[name].values, dtype=float) for name, _, _ in _SERIES}
+    pose: dict[str, Any] = {}
+    if "r_nominal" in ds:  # a pose run (its orientation error as simulate forms it)
+        from flexarm.spatial.run import orientation_series
+
+        r = [np.asarray(ds[k].values, dtype=float) for k, _, _ in _POSE_SERIES]
+        pose = orientation_series(r[0], r[1], r[2])
     diagnostics = {
         str(k)[5:]: np.asarray(ds[k].values, dtype=float)
         for k in ds.data_vars
@@ -213,6 +229,7 @@ def load_run(path: str | Path) -> tuple[SpatialArm, SpatialResult, Source]:
         motion_end=float(a["motion_end"]),
         dt=float(a["dt"]),
         wall_time=float(a["wall_time"]),
+        **pose,
     )
     return source.arm(), result, source
 

@@ -19,6 +19,14 @@ evaluation of :mod:`flexarm.step` with the spatial model:
 5. ``q'' = qdd_p + N eps1``, eq. (3), and ``delta''`` from eq. (8),
    ``M_ff delta'' = f - G q'' - C delta' - K delta``.
 
+**Pose tasks** (:class:`~flexarm.spatial.tasks.SpatialPose`): six rows, the tip's position
+and the rotation vector ``r`` of its frame's turn from the start, ``R_d = Rot(r_d) R0`` with
+``R0`` the tip frame at ``q0`` (:func:`~flexarm.spatial.dynamics.tip_rotation`).  ``J`` stacks
+the tip's ``J_v`` and the tip frame's ``J_w`` (6 x n_R), ``J' q'`` its ``a_v`` and ``a_w``;
+the nominal orientation is ``log(R(q) R0^T)`` (:func:`~flexarm.spatial.chain.log_rotation`)
+and the feedback's orientation error ``log(R_d R(q)^T)``, with ``omega_d = r_d'`` (the turn is
+about a fixed axis).
+
 **What the strategies see.**  A strategy kernel reads the step's arrays
 (:class:`~flexarm.strategies.base.StepArrays`: ``N``, ``qdd_p``, ``M_s``, ``f`` ...) and, of the
 arm, only ``n_q``, ``n_f``, the flexural stiffness ``K`` and damping ``C``; ``weighted`` also
@@ -81,15 +89,16 @@ from flexarm._validate import check_real, check_vector
 from flexarm.exceptions import FlexarmError, InvalidConfig
 from flexarm.schemes.rk4 import rk4_sum, rk4_sum_into
 from flexarm.shaping import shape
-from flexarm.spatial.chain import SpatialArm
+from flexarm.spatial.chain import SpatialArm, log_rotation_into, rotation_into
 from flexarm.spatial.dynamics import (
     mass_matrix,
     recursion_with,
     recursion_workspace,
     spatial_model,
     tip_map,
+    tip_rotation,
 )
-from flexarm.spatial.tasks import SpatialTask, compile_spatial_task
+from flexarm.spatial.tasks import SpatialPose, SpatialTask, compile_spatial_task
 from flexarm.spec import JointLimits
 from flexarm.step import (
     ARENA_PER_SIZE,
@@ -131,6 +140,10 @@ SPATIAL_STRATEGIES: tuple[str, ...] = (
     "zvd_shaper",
     "qp",
 )
+
+#: The strategies that read the tip's position Jacobian as a whole (its manipulability):
+#: refused on a pose task.
+POSITION_ONLY: tuple[str, ...] = ("manipulability_gradient", "switching")
 
 #: Divergence bound on the joint speeds, the planar default (``simulation.qd_max_deg_s``).
 QD_MAX = math.radians(3600.0)
@@ -301,6 +314,8 @@ class _Setup:
     #: the joints' axes at the nominal state and the tip's partial velocities J_v at the
     #: evaluated state, (2, 3, n) (``manipulability_gradient``, ``switching``, ``weighted``)
     apv: FloatArray = field(default_factory=lambda: np.zeros((2, 3, 1)))
+    #: the tip frame's orientation at the start, (3, 3): a pose task's reference
+    R0: FloatArray = field(default_factory=lambda: np.eye(3))
 
 
 class _Eval:
@@ -314,7 +329,7 @@ class _Eval:
 
 
 @njit
-def _workspace(P: Any, n: int, nq: int) -> tuple[Any, ...]:
+def _workspace(P: Any, n: int, nq: int, m: int) -> tuple[Any, ...]:
     """The work arrays of :func:`_evaluate_into` (allocated once per run).
 
     The recursion's (:func:`~flexarm.spatial.dynamics.recursion_workspace`), the
@@ -322,33 +337,38 @@ def _workspace(P: Any, n: int, nq: int) -> tuple[Any, ...]:
     """
     nf = n - nq
     return (
-        recursion_workspace(P), arena(8 * (nq + 3) ** 2),
+        recursion_workspace(P), arena(8 * (nq + 6) ** 2),
         np.zeros(n), np.zeros(n), np.zeros((n, n)), np.zeros(n), np.zeros(n), np.zeros(1),
-        np.zeros(3), np.zeros((3, n)), np.zeros(3), np.zeros((0, 4, 4)), np.zeros((3, nq)),
-        np.zeros((nq, nq)), np.zeros(nq), np.zeros(3), np.zeros(nf), np.zeros((nf, nf)),
-        np.zeros(nf), np.zeros((0, 0)), np.zeros(0), np.zeros(3), np.zeros(nq),
+        np.zeros(3), np.zeros((3, n)), np.zeros(3), np.zeros((0, 4, 4)), np.zeros((m, nq)),
+        np.zeros((nq, nq)), np.zeros(nq), np.zeros(m), np.zeros(nf), np.zeros((nf, nf)),
+        np.zeros(nf), np.zeros((0, 0)), np.zeros(0), np.zeros(m), np.zeros(nq),
         arena(ARENA_PER_SIZE * (n + 2) ** 2), np.zeros((nq, 4, 4)), np.zeros((nq, 4, 4)),
-        np.zeros((nq, 3)),
+        np.zeros((nq, m)), np.zeros((3, 3)), np.zeros((3, 3)), np.zeros(3), np.zeros((3, 3)),
     )  # fmt: skip
 
 
 @njit(inline="always")
-def _prepare_into(P: Any, ta: Any, apv: FloatArray, kp: float, kd: float, t: float, lo: float,
-                  hi: float, q: FloatArray, qd: FloatArray, d: FloatArray, dd: FloatArray,
-                  wk: tuple[Any, ...], xdd: FloatArray, x_nom: FloatArray) -> None:  # fmt: skip
+def _prepare_into(P: Any, ta: Any, apv: FloatArray, R0: FloatArray, kp: float, kd: float,
+                  t: float, lo: float, hi: float, q: FloatArray, qd: FloatArray, d: FloatArray,
+                  dd: FloatArray, wk: tuple[Any, ...], xdd: FloatArray,
+                  x_nom: FloatArray) -> None:  # fmt: skip
     """Steps 1-3 of an evaluation (module docstring) into ``wk``, ``xdd`` and ``x_nom``.
 
     The nominal tip map from :func:`~flexarm.spatial.dynamics.recursion_with` at
     ``delta = delta' = 0``; ``x''_c`` as :func:`flexarm.step.command` forms it; ``J^+`` with
     the floor :data:`flexarm.step.J_ATOL` (by QR where J has full rank above it, else by the
     SVD, module docstring) and ``N = I - J^+ J``; the terms of eq. (4) and ``f``; ``apv``: the
-    joints' axes and the tip's partial velocities at the state.
+    joints' axes and the tip's partial velocities at the state.  A pose task (``m = 6``,
+    ``xdd`` and ``x_nom`` of 6) adds the tip frame's rows: ``J_w``, its ``J_w' q'``, the
+    nominal orientation as the rotation vector of ``R(q) R0^T`` and the orientation feedback
+    on ``log(R_d R(q)^T)``, ``R_d = Rot(r_d) R0`` (module docstring).
     """
     (rws, arp, psi, psid, M, h, g, V, tip, Jtip, atip, nofr, J, N, qdd_p, r3, f, Lc, rhs, e2, e1,
-     xd, eps1, ar, body, distal, Jpw) = wk  # fmt: skip
+     xd, eps1, ar, body, distal, Jpw, Rn, Rd, v3, Rx) = wk  # fmt: skip
     nq = q.shape[0]
     n = psi.shape[0]
     nf = n - nq
+    m = xdd.shape[0]
     for i in range(n):
         psi[i] = 0.0
         psid[i] = 0.0
@@ -371,22 +391,55 @@ def _prepare_into(P: Any, ta: Any, apv: FloatArray, kp: float, kd: float, t: flo
         eps = 1e-9 * (hi - lo)
         tt = min(max(t, lo + eps), hi - eps)
     task_acc_into(ta, tt, xdd)
+    for i in range(3):
+        r3[i] = -atip[i]
+    if m == 6:  # the tip frame: J_w, J_w' q' (the recursion's last frame), R(q) R0^T
+        Rt, Jw, aw = rws[0], rws[4], rws[8]
+        for i in range(3):
+            r3[3 + i] = -aw[i]
+            for j in range(nq):
+                J[3 + i, j] = Jw[i, j]
+            for j in range(3):
+                Rn[i, j] = Rt[i, j]
+                Rd[i, j] = Rt[i, 0] * R0[j, 0] + Rt[i, 1] * R0[j, 1] + Rt[i, 2] * R0[j, 2]
+        log_rotation_into(Rd, v3)
+        for i in range(3):
+            x_nom[3 + i] = v3[i]
     if kp != 0.0 or kd != 0.0:
         x_d, xd_d, _ = task_eval(ta, t)
         matvec_into(J, qd, xd)
         for i in range(3):
             xdd[i] += kd * (xd_d[i] - xd[i]) + kp * (x_d[i] - x_nom[i])
+        if m == 6:  # the orientation error log(Rot(r_d) R0 R(q)^T); omega_d = r_d' (one axis)
+            ang = math.sqrt(x_d[3] * x_d[3] + x_d[4] * x_d[4] + x_d[5] * x_d[5])
+            if ang > 0.0:
+                for i in range(3):
+                    v3[i] = x_d[3 + i] / ang
+                rotation_into(v3, ang, Rd)
+            else:
+                for i in range(3):
+                    for j in range(3):
+                        Rd[i, j] = 1.0 if i == j else 0.0
+            for i in range(3):
+                for j in range(3):
+                    Rx[i, j] = Rd[i, 0] * R0[0, j] + Rd[i, 1] * R0[1, j] + Rd[i, 2] * R0[2, j]
+            for i in range(3):
+                for j in range(3):
+                    Rd[i, j] = Rx[i, 0] * Rn[j, 0] + Rx[i, 1] * Rn[j, 1] + Rx[i, 2] * Rn[j, 2]
+            log_rotation_into(Rd, v3)
+            for i in range(3):
+                xdd[3 + i] += kd * (xd_d[3 + i] - xd[3 + i]) + kp * v3[i]
+    for i in range(m):
+        r3[i] += xdd[i]
     arp[1][0] = 0
-    Jp = take(arp, nq, 3)
+    Jp = take(arp, nq, m)
     if not pinv_qr_into(J, J_ATOL, Jp, arp):  # rank-deficient (a planar arm's zero row)
         arp[1][0] = 0
         Jp = pinv_abs_a(J, J_ATOL, 0.0, arp)[0]
     for i in range(nq):
-        for j in range(3):
+        for j in range(m):
             Jpw[i, j] = Jp[i, j]
     null_projector_into(J, Jpw, N)
-    for i in range(3):
-        r3[i] = xdd[i] - atip[i]
     matvec_into(Jpw, r3, qdd_p)
     for i in range(nq, n):
         psi[i] = d[i - nq]
@@ -409,7 +462,7 @@ def _finish_into(C: FloatArray, Kf: FloatArray, d: FloatArray, dd: FloatArray,
     eq. (10).
     """
     (rws, arp, psi, psid, M, h, g, V, tip, Jtip, atip, nofr, J, N, qdd_p, r3, f, Lc, rhs, e2, e1,
-     xd, eps1, ar, body, distal, Jpw) = wk  # fmt: skip
+     xd, eps1, ar, body, distal, Jpw, Rn, Rd, v3, Rx) = wk  # fmt: skip
     nq = qdd.shape[0]
     nf = d.shape[0]
     for i in range(nq):  # eq. (3)
@@ -431,8 +484,8 @@ def _finish_into(C: FloatArray, Kf: FloatArray, d: FloatArray, dd: FloatArray,
 
 @njit(inline="always")
 def _evaluate_into(P: Any, ta: Any, code: int, params: FloatArray, model: Any,
-                   C: FloatArray, Kf: FloatArray, apv: FloatArray, kp: float, kd: float,
-                   t: float, lo: float, hi: float, q: FloatArray,
+                   C: FloatArray, Kf: FloatArray, apv: FloatArray, R0: FloatArray, kp: float,
+                   kd: float, t: float, lo: float, hi: float, q: FloatArray,
                    qd: FloatArray, d: FloatArray, dd: FloatArray, diag: FloatArray,
                    wk: tuple[Any, ...], qdd: FloatArray, ddd: FloatArray, xdd: FloatArray,
                    tau: FloatArray, x_nom: FloatArray) -> None:  # fmt: skip
@@ -443,7 +496,7 @@ def _evaluate_into(P: Any, ta: Any, code: int, params: FloatArray, model: Any,
     null-space damping (:func:`flexarm.strategies.kernels.eps1_of`, the compiled loop's
     dispatch by ``code``), :func:`_finish_into`.
     """
-    _prepare_into(P, ta, apv, kp, kd, t, lo, hi, q, qd, d, dd, wk, xdd, x_nom)
+    _prepare_into(P, ta, apv, R0, kp, kd, t, lo, hi, q, qd, d, dd, wk, xdd, x_nom)
     M, J, N, qdd_p, f, eps1, ar, Jpw = wk[4], wk[12], wk[13], wk[14], wk[16], wk[22], wk[23], wk[26]
     st = StepArrays(t, q, qd, d, dd, J, Jpw, N, qdd_p, M, f, qd, math.nan, apv)
     eps1_of(code, params, model, st, diag, eps1, ar)
@@ -452,23 +505,23 @@ def _evaluate_into(P: Any, ta: Any, code: int, params: FloatArray, model: Any,
 
 @njit
 def _evaluate_once(P: Any, ta: Any, code: int, params: FloatArray, model: Any,
-                   C: FloatArray, Kf: FloatArray, apv: FloatArray, kp: float, kd: float,
-                   t: float, lo: float, hi: float, q: FloatArray,
+                   C: FloatArray, Kf: FloatArray, apv: FloatArray, R0: FloatArray, kp: float,
+                   kd: float, t: float, lo: float, hi: float, q: FloatArray,
                    qd: FloatArray, d: FloatArray, dd: FloatArray,
                    diag: FloatArray) -> tuple[FloatArray, ...]:  # fmt: skip
     """:func:`_evaluate_into` into fresh arrays: ``(q'', delta'', x''_c, tau, x_nom)``."""
-    nq, nf = q.shape[0], d.shape[0]
-    out = (np.zeros(nq), np.zeros(nf), np.zeros(3), np.zeros(nq), np.zeros(3))
-    wk = _workspace(P, nq + nf, nq)
-    _evaluate_into(P, ta, code, params, model, C, Kf, apv, kp, kd, t, lo, hi, q, qd,
+    nq, nf, m = q.shape[0], d.shape[0], ta.x0.shape[0]
+    out = (np.zeros(nq), np.zeros(nf), np.zeros(m), np.zeros(nq), np.zeros(m))
+    wk = _workspace(P, nq + nf, nq, m)
+    _evaluate_into(P, ta, code, params, model, C, Kf, apv, R0, kp, kd, t, lo, hi, q, qd,
                    d, dd, diag, wk, out[0], out[1], out[2], out[3], out[4])  # fmt: skip
     return out
 
 
 @njit
 def _rk4_rows(P: Any, ta: Any, code: int, params: FloatArray, model: Any, C: FloatArray,
-              Kf: FloatArray, apv: FloatArray, kp: float, kd: float, dt: float,
-              n_steps: int, qd_max: float, time: FloatArray, Y: tuple[Any, ...],
+              Kf: FloatArray, apv: FloatArray, R0: FloatArray, kp: float, kd: float,
+              dt: float, n_steps: int, qd_max: float, time: FloatArray, Y: tuple[Any, ...],
               n0: int, n1: int) -> tuple[int, int, float, int]:  # fmt: skip
     """Rows ``n0 <= n < n1`` of the RK4 run (the stage layout of :func:`simulate`).
 
@@ -478,19 +531,19 @@ def _rk4_rows(P: Any, ta: Any, code: int, params: FloatArray, model: Any, C: Flo
     the step from row ``n`` that diverged, else ``n = n1``.
     """
     Q, QD, D, DD, QDD, DDD, XDD, TAU, XN, XA, XD, DIAG, scratch = Y
-    nq, nf = Q.shape[1], D.shape[1]
+    nq, nf, m = Q.shape[1], D.shape[1], XDD.shape[1]
     n = nq + nf
-    wk = _workspace(P, n, nq)
+    wk = _workspace(P, n, nq, m)
     tip = wk[8]  # the terms' recursion's tip: at (q, delta), the deflected tip
     h2 = 0.5 * dt
-    a3 = np.zeros(3)
+    a3 = np.zeros(m)
     ys = [(np.zeros(nq), np.zeros(nq), np.zeros(nf), np.zeros(nf)) for _ in range(3)]
     ks = [(np.zeros(nq), np.zeros(nq), np.zeros(nf), np.zeros(nf)) for _ in range(4)]
-    x3, t3 = np.zeros(3), np.zeros(nq)
+    x3, t3 = np.zeros(m), np.zeros(nq)
     for row in range(n0, n1):
         t = time[row]
         q, qd, d, dd = Q[row], QD[row], D[row], DD[row]
-        _evaluate_into(P, ta, code, params, model, C, Kf, apv, kp, kd, t, t, t + dt,
+        _evaluate_into(P, ta, code, params, model, C, Kf, apv, R0, kp, kd, t, t, t + dt,
                        q, qd, d, dd, DIAG[row], wk, QDD[row], DDD[row], XDD[row], TAU[row],
                        XN[row])  # fmt: skip
         for a in range(3):
@@ -511,7 +564,7 @@ def _rk4_rows(P: Any, ta: Any, code: int, params: FloatArray, model: Any, C: Flo
                 kn[0][i] = y[1][i]
             for i in range(nf):
                 kn[2][i] = y[3][i]
-            _evaluate_into(P, ta, code, params, model, C, Kf, apv, kp, kd,
+            _evaluate_into(P, ta, code, params, model, C, Kf, apv, R0, kp, kd,
                            t + (dt if s == 2 else h2), t, t + dt, y[0], y[1], y[2], y[3],
                            scratch, wk, kn[1], kn[3], x3, t3, a3)  # fmt: skip
         new = (Q[row + 1], QD[row + 1], D[row + 1], DD[row + 1])  # not kept if it fails
@@ -524,11 +577,12 @@ def _rk4_rows(P: Any, ta: Any, code: int, params: FloatArray, model: Any, C: Flo
 
 
 @njit
-def _prepare_once(P: Any, ta: Any, apv: FloatArray, kp: float, kd: float, t: float, lo: float,
-                  hi: float, q: FloatArray, qd: FloatArray, d: FloatArray, dd: FloatArray,
-                  wk: tuple[Any, ...], xdd: FloatArray, x_nom: FloatArray) -> None:  # fmt: skip
+def _prepare_once(P: Any, ta: Any, apv: FloatArray, R0: FloatArray, kp: float, kd: float,
+                  t: float, lo: float, hi: float, q: FloatArray, qd: FloatArray, d: FloatArray,
+                  dd: FloatArray, wk: tuple[Any, ...], xdd: FloatArray,
+                  x_nom: FloatArray) -> None:  # fmt: skip
     """:func:`_prepare_into`, called from Python (a Python strategy's run, :func:`_rk4_python`)."""
-    _prepare_into(P, ta, apv, kp, kd, t, lo, hi, q, qd, d, dd, wk, xdd, x_nom)
+    _prepare_into(P, ta, apv, R0, kp, kd, t, lo, hi, q, qd, d, dd, wk, xdd, x_nom)
 
 
 @njit
@@ -550,7 +604,7 @@ def _evaluate_python(s: _Setup, P: Any, wk: tuple[Any, ...], t: float, lo: float
     null-space damping as the compiled loop's (:func:`flexarm.step.python_eps1`).
     """
     nq = q.shape[0]
-    _prepare_once(P, s.arrays, s.apv, s.kp, s.kd, t, lo, hi, q, qd, d, dd, wk, xdd, x_nom)
+    _prepare_once(P, s.arrays, s.apv, s.R0, s.kp, s.kd, t, lo, hi, q, qd, d, dd, wk, xdd, x_nom)
     Ms, h, g, J, N, qdd_p, f, eps1, Jp = (wk[i] for i in (4, 5, 6, 12, 13, 14, 16, 22, 26))
     ctx = context_from(s.model, t, q.copy(), qd.copy(), d.copy(), dd.copy(), J, Jp, N, qdd_p,
                        Ms, f, -h[:nq] + g[:nq], qd.copy(), math.nan, float(s.task.motion_end),
@@ -570,17 +624,17 @@ def _rk4_python(s: _Setup, dt: float, n_steps: int, qd_max: float, time: FloatAr
     Returns ``(stop, joint, speed, n)`` as :func:`_rk4_rows` (``n``: the row that diverged).
     """
     Q, QD, D, DD, QDD, DDD, XDD, TAU, XN, XA, XD, DIAG, scratch = Y
-    nq, nf = Q.shape[1], D.shape[1]
+    nq, nf, m = Q.shape[1], D.shape[1], XDD.shape[1]
     P = spatial_model(s.arm)
-    wk = _workspace(P, nq + nf, nq)
+    wk = _workspace(P, nq + nf, nq, m)
     tip = wk[8]  # the terms' recursion's tip: at (q, delta), the deflected tip
-    x3, t3, a3 = np.zeros(3), np.zeros(nq), np.zeros(3)
+    x3, t3, a3 = np.zeros(m), np.zeros(nq), np.zeros(m)
     for row in range(n_steps + 1):
         t = float(time[row])
         y0 = (Q[row], QD[row], D[row], DD[row])
         _evaluate_python(s, P, wk, t, t, t + dt, *y0, DIAG[row], QDD[row], DDD[row], XDD[row],
                          TAU[row], XN[row])  # fmt: skip
-        XA[row] = tip
+        XA[row] = tip[:3]
         XD[row] = task_eval(s.arrays, t)[0]
         if row == n_steps:
             break
@@ -606,7 +660,8 @@ def _args(s: _Setup) -> tuple[Any, ...]:
     """The arguments every compiled evaluation of the run takes, before the time."""
     code = int(type(s.strategy).kernel_code)
     Kf = s.model.K  # the flexural stiffness, as strategy_model packs it
-    return (spatial_model(s.arm), s.arrays, code, s.params, s.model, s.C, Kf, s.apv, s.kp, s.kd)
+    return (spatial_model(s.arm), s.arrays, code, s.params, s.model, s.C, Kf, s.apv, s.R0, s.kp,
+            s.kd)  # fmt: skip
 
 
 def _evaluate(s: _Setup, t: float, lo: float, hi: float, q: FloatArray, qd: FloatArray,
@@ -614,10 +669,11 @@ def _evaluate(s: _Setup, t: float, lo: float, hi: float, q: FloatArray, qd: Floa
     with np.errstate(over="ignore"):  # the Jacobi SVD's benign overflow (plain Python only)
         if s.strategy.kernel is not None:
             return _Eval(*_evaluate_once(*_args(s), t, lo, hi, q, qd, d, dd, diag))
-        nq, nf = q.shape[0], d.shape[0]
+        nq, nf, m = q.shape[0], d.shape[0], s.task.x0.shape[0]
         P = spatial_model(s.arm)
-        out = (np.zeros(nq), np.zeros(nf), np.zeros(3), np.zeros(nq), np.zeros(3))
-        _evaluate_python(s, P, _workspace(P, nq + nf, nq), t, lo, hi, q, qd, d, dd, diag, *out)
+        out = (np.zeros(nq), np.zeros(nf), np.zeros(m), np.zeros(nq), np.zeros(m))
+        wk = _workspace(P, nq + nf, nq, m)
+        _evaluate_python(s, P, wk, t, lo, hi, q, qd, d, dd, diag, *out)
         return _Eval(*out)
 
 
@@ -632,6 +688,8 @@ def evaluate(
     strategy: str = "vibration",
     strategy_params: dict[str, Any] | None = None,
     q0: ArrayLike | None = None,
+    kp: float = 0.0,
+    kd: float = 0.0,
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Eqs. (3) and (8) at one state (the evaluation :func:`simulate` integrates).
 
@@ -646,12 +704,14 @@ def evaluate(
         strategy: the strategy's name (:data:`SPATIAL_STRATEGIES`).
         strategy_params: its parameters.
         q0: the start configuration the task starts from.
+        kp: feedback gain on the nominal tip's position (a pose's: and orientation) [1/s^2].
+        kd: feedback gain on its velocity (and angular velocity) [1/s].
 
     Returns:
-        ``(q'', delta'', x''_c)``.
+        ``(q'', delta'', x''_c)`` (``x''_c`` (3,), a pose task's (6,): the angular part last).
     """
     s = _setup(arm, task, strategy, strategy_params, q if q0 is None else q0, None, None, 0.0,
-               0.0)[0]  # fmt: skip
+               kp, kd)[0]  # fmt: skip
     qa, qda = _vec(q, arm.n_q, "q"), _vec(qd, arm.n_q, "qd")
     da = np.zeros(arm.n_f) if d is None else _vec(d, arm.n_f, "d")
     dda = np.zeros(arm.n_f) if dd is None else _vec(dd, arm.n_f, "dd")
@@ -682,6 +742,11 @@ class SpatialResult:
         motion_end: when the task's commanded motion ends [s].
         dt: the time step [s].
         wall_time: the run's wall-clock time [s].
+        r_nominal: a pose task's nominal orientation, the rotation vector of
+            ``R(q) R(q0)^T`` (base frame), (T, 3) [rad]; None for a position task.
+        r_desired: the pose task's, ``r_d`` of ``R_d = Rot(r_d) R(q0)``, (T, 3) [rad].
+        alpha_c: the commanded angular acceleration of the tip frame, (T, 3) [rad/s^2].
+        err_orientation: the angle of ``R_d R(q)^T``, (T,) [rad].
     """
 
     time: FloatArray
@@ -704,6 +769,10 @@ class SpatialResult:
     motion_end: float
     dt: float
     wall_time: float
+    r_nominal: FloatArray | None = None
+    r_desired: FloatArray | None = None
+    alpha_c: FloatArray | None = None
+    err_orientation: FloatArray | None = None
 
     @property
     def deflection(self) -> FloatArray:
@@ -717,7 +786,8 @@ class SpatialResult:
         ``max_deflection`` and ``residual_deflection`` are the largest tip deflection over the
         run and after the motion end [m]; ``max_tracking_error`` the largest
         ``err_nominal`` [m]; ``peak_joint_speed`` the largest ``|q'_i|`` [rad/s] and
-        ``final_joint_speed`` the largest at the end (a self-motion still running).
+        ``final_joint_speed`` the largest at the end (a self-motion still running); a pose
+        run adds ``max_orientation_error``, the largest ``err_orientation`` [rad].
         """
         after = self.time >= self.motion_end - 1e-12
         defl = self.deflection
@@ -732,6 +802,11 @@ class SpatialResult:
             "max_tracking_error": float(np.max(self.err_nominal)),
             "peak_torque": float(np.max(np.abs(self.tau))),
             "wall_time": self.wall_time,
+            **(
+                {"max_orientation_error": float(np.max(self.err_orientation))}
+                if self.err_orientation is not None
+                else {}
+            ),
         }
 
 
@@ -740,7 +815,7 @@ def _vec(v: ArrayLike, n: int, name: str) -> FloatArray:
     return np.array(check_vector(v, name, n), dtype=np.float64)
 
 
-def _strategy(name: str, params: dict[str, Any] | None, nq: int, nf: int) -> Any:
+def _strategy(name: str, params: dict[str, Any] | None, nq: int, nf: int, m: int = 3) -> Any:
     from flexarm.strategies import make
 
     strat = make(name, params)
@@ -751,10 +826,19 @@ def _strategy(name: str, params: dict[str, Any] | None, nq: int, nf: int) -> Any
             "strategy.name",
             name,
         )
-    if name == "task_priority" and nq - 3 < 2:
+    if name == "task_priority" and nq - m < 2:
+        task = "3-D position" if m == 3 else "6-D pose"
         raise InvalidConfig(
-            f"strategy 'task_priority' needs at least 2 redundant joints (n_R - 3 >= 2 for "
-            f"the 3-D position task); the arm has {nq} joints",
+            f"strategy 'task_priority' needs at least 2 redundant joints (n_R - {m} >= 2 for "
+            f"the {task} task); the arm has {nq} joints",
+            "strategy.name",
+            name,
+        )
+    if m == 6 and name in POSITION_ONLY:
+        raise InvalidConfig(
+            f"strategy {name!r} reads the manipulability of the tip's position Jacobian: a "
+            "position task only (SpatialLine, SpatialWaypoints, SpatialArc, SpatialSpline), "
+            "not a SpatialPose",
             "strategy.name",
             name,
         )
@@ -784,7 +868,8 @@ def _setup(
         raise InvalidConfig("qd0 must be zero: the spatial tasks start at rest", "qd0", qd.tolist())
     check_real(kp, "kp", ge=0, unit="1/s^2")
     check_real(kd, "kd", ge=0, unit="1/s")
-    strat = _strategy(strategy, strategy_params, nq, nf)
+    m = 6 if isinstance(task, SpatialPose) else 3  # the task's rows
+    strat = _strategy(strategy, strategy_params, nq, nf, m)
     if limits is not None:
         if not isinstance(limits, JointLimits):
             raise InvalidConfig(f"limits must be a JointLimits, got {limits!r}", "limits", limits)
@@ -806,8 +891,9 @@ def _setup(
         omega, zeta = strat.tuned(lambda: first_mode(arm, q, model.K, Cm), nf)
         ctask = shape(ctask, *strat.designed(omega, zeta))
     params = strat.packed_params(nq, nf, float(ctask.motion_end))
+    psi0 = np.concatenate((q, np.zeros(nf)))
     s = _Setup(arm, ctask, ctask.arrays, strat, model, params, Cm,
-               float(kp), float(kd), np.zeros((2, 3, arm.n)))  # fmt: skip
+               float(kp), float(kd), np.zeros((2, 3, arm.n)), tip_rotation(arm, psi0))  # fmt: skip
     return s, q, qd, np.zeros(nf), np.zeros(nf)
 
 
@@ -873,11 +959,12 @@ def simulate(
     time = dt * np.arange(rows, dtype=float)
     Q, QD, QDD, TAU = (np.full((rows, nq), np.nan) for _ in range(4))
     D, DD, DDD = (np.full((rows, nf), np.nan) for _ in range(3))
-    XN, XDD = np.full((rows, 3), np.nan), np.full((rows, 3), np.nan)
+    dim = int(s.task.x0.shape[0])  # 3: a position task, 6: a pose task
+    XN, XDD = np.full((rows, dim), np.nan), np.full((rows, dim), np.nan)
     names = [dg.name for dg in s.strategy.diagnostics]
     DIAG = np.full((rows, len(names)), np.nan)
     scratch = np.zeros(len(names))
-    XA, XD = np.full((rows, 3), np.nan), np.full((rows, 3), np.nan)
+    XA, XD = np.full((rows, 3), np.nan), np.full((rows, dim), np.nan)
     Q[0], QD[0], D[0], DD[0] = q, qd, d, dd
     every = max(1, n_steps // 100) if progress is not None else n_steps  # progress's chunks
     stop, valid, reason = 0, rows, ""
@@ -920,11 +1007,11 @@ def simulate(
         phid=DD[k],
         phidd=DDD[k],
         tau=TAU[k],
-        x_nominal=XN[k],
+        x_nominal=XN[k, :3],
         x_actual=XA[k],
-        x_desired=XD[k],
-        xdd_c=XDD[k],
-        err_nominal=np.linalg.norm(XN[k] - XD[k], axis=1),
+        x_desired=XD[k, :3],
+        xdd_c=XDD[k, :3],
+        err_nominal=np.linalg.norm(XN[k, :3] - XD[k, :3], axis=1),
         diagnostics={nm: DIAG[k, i].copy() for i, nm in enumerate(names)},
         status="completed" if stop == 0 else "diverged",
         reason=reason,
@@ -932,7 +1019,21 @@ def simulate(
         motion_end=float(s.task.motion_end),
         dt=float(dt),
         wall_time=wall,
+        **(orientation_series(XN[k, 3:], XD[k, 3:], XDD[k, 3:]) if dim == 6 else {}),
     )
+
+
+def orientation_series(r_nom: FloatArray, r_des: FloatArray, alpha: FloatArray) -> dict[str, Any]:
+    """A pose run's orientation series: the rotation vectors, the command, the error angle."""
+    from scipy.spatial.transform import Rotation
+
+    err = (Rotation.from_rotvec(r_des) * Rotation.from_rotvec(r_nom).inv()).magnitude()
+    return {
+        "r_nominal": r_nom,
+        "r_desired": r_des,
+        "alpha_c": alpha,
+        "err_orientation": np.asarray(err, dtype=float),
+    }
 
 
 # --------------------------------------------------------------------------- trajectories

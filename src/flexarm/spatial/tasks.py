@@ -1,4 +1,4 @@
-"""3-D end-effector tasks for the spatial runs: a line, waypoints, an arc, a spline.
+"""3-D end-effector tasks for the spatial runs: a line, waypoints, an arc, a spline, a pose.
 
 The planar tasks' compiled form is already dimension-free: a
 :class:`flexarm.tasks.compiled.CompiledWaypoints` evaluates rest-to-rest straight segments with
@@ -14,7 +14,9 @@ law, the spline is the planar spline's quintic (:func:`flexarm.tasks.compiled.sp
 
 Every task starts at rest at the arm's nominal tip ``xi(q0)`` (the rigid tip with
 ``delta = 0``); a line and waypoints stop at rest at each point, an arc and a spline only at
-their end; afterwards the last point is held.
+their end; afterwards the last point is held.  A pose (:class:`SpatialPose`) adds the tip
+frame's orientation: six rows, compiled as waypoints whose points are the position and the
+rotation vector of the frame's turn from the start.
 """
 
 from __future__ import annotations
@@ -36,6 +38,7 @@ if TYPE_CHECKING:
 __all__ = [
     "SpatialArc",
     "SpatialLine",
+    "SpatialPose",
     "SpatialSpline",
     "SpatialTask",
     "SpatialWaypoints",
@@ -228,7 +231,51 @@ class SpatialSpline:
 
 
 #: The spatial tasks.
-SpatialTask = SpatialLine | SpatialWaypoints | SpatialArc | SpatialSpline
+@dataclass(frozen=True, init=False)
+class SpatialPose:
+    """A pose: the tip on a straight line to ``goal``, its frame turned by ``rotation``.
+
+    Both with one minimum-jerk timing about a fixed axis, then a hold.
+
+    The tip frame's orientation follows ``R_d(t) = Rot(s(t) rotation) R(q0)`` (``rotation`` a
+    rotation vector in the base frame, its direction the axis, its length the angle; ``s`` the
+    minimum-jerk law from 0 to 1), so its angular velocity is ``s'(t) rotation``.  A zero
+    ``rotation`` holds the start orientation while the tip moves.  The task has six rows
+    (position, then orientation; the orientation error is ``log(R_d R(q)^T)``, module
+    docstring of :mod:`flexarm.spatial.run`).
+
+    Attributes:
+        goal: goal position of the tip in the base frame, (3,) [m].
+        rotation: the rotation vector of the tip frame's turn, (3,) [rad], its length below
+            pi.
+        duration: time of the motion [s], ``> 0``.
+        hold: time the goal is held afterwards [s], ``>= 0``.
+    """
+
+    goal: FloatArray
+    rotation: FloatArray
+    duration: float
+    hold: float
+
+    def __init__(self, goal: ArrayLike, rotation: ArrayLike, duration: float,
+                 hold: float = 0.0) -> None:  # fmt: skip
+        """Check and store the fields (InvalidConfig naming the field and the value)."""
+        object.__setattr__(self, "goal", _point(goal, "task.goal"))
+        r = np.array(check_vector(rotation, "task.rotation", 3, unit="rad",
+                                  what="a rotation vector x, y, z"))  # fmt: skip
+        if not float(np.linalg.norm(r)) < np.pi:
+            fail("task.rotation", "must turn by less than pi (its length) [rad]", r.tolist())
+        object.__setattr__(self, "rotation", r)
+        object.__setattr__(self, "duration", check_real(duration, "task.duration", gt=0, unit="s"))
+        object.__setattr__(self, "hold", check_real(hold, "task.hold", ge=0, unit="s"))
+
+    @property
+    def total(self) -> float:
+        """Motion plus hold [s]."""
+        return self.duration + self.hold
+
+
+SpatialTask = SpatialLine | SpatialWaypoints | SpatialArc | SpatialSpline | SpatialPose
 
 
 def reach(arm: SpatialArm) -> float:
@@ -262,7 +309,9 @@ def _check_reach(points: FloatArray, fields: list[str], arm: SpatialArm) -> None
 def compile_spatial_task(
     task: SpatialTask, x0: ArrayLike, arm: SpatialArm
 ) -> CompiledWaypoints | CompiledPath:
-    """The task as the planar compiled task with 3-D points.
+    """The task as the planar compiled task with 3-D points (a pose's: 6-D).
+
+    A pose's points are its position and, after it, the rotation vector from zero.
 
     Args:
         task: the task.
@@ -272,7 +321,7 @@ def compile_spatial_task(
     Returns:
         A :class:`flexarm.tasks.compiled.CompiledWaypoints` (a line, waypoints) or
         :class:`flexarm.tasks.compiled.CompiledPath` (an arc, a spline) whose ``at(t)`` gives
-        ``(x_d, x'_d, x''_d)``, each (3,).
+        ``(x_d, x'_d, x''_d)``, each (3,) (a pose's (6,)).
 
     Raises:
         InvalidConfig: not a spatial task, an arc whose axis passes through the start tip, or
@@ -282,14 +331,26 @@ def compile_spatial_task(
     """
     from flexarm.tasks.compiled import CompiledPath, CompiledWaypoints
 
-    if not isinstance(task, SpatialLine | SpatialWaypoints | SpatialArc | SpatialSpline):
+    if not isinstance(task, SpatialLine | SpatialWaypoints | SpatialArc | SpatialSpline
+                      | SpatialPose):  # fmt: skip
         raise InvalidConfig(
-            "task must be a SpatialLine, SpatialWaypoints, SpatialArc or SpatialSpline, got "
-            f"{task!r}",
+            "task must be a SpatialLine, SpatialWaypoints, SpatialArc, SpatialSpline or "
+            f"SpatialPose, got {task!r}",
             "task",
             task,
         )
     start = np.asarray(x0, dtype=float).reshape(3)
+    if isinstance(task, SpatialPose):  # six rows: the position, the rotation vector from 0
+        _check_reach(task.goal[None, :], ["task.goal"], arm)
+        s6 = np.concatenate((start, np.zeros(3)))
+        return CompiledWaypoints(
+            x0=s6,
+            xd0=np.zeros(6),
+            motion_end=float(task.duration),
+            duration=float(task.total),
+            points=np.vstack((s6, np.concatenate((task.goal, task.rotation)))),
+            t_nodes=np.array([0.0, task.duration]),
+        )
     if isinstance(task, SpatialArc | SpatialSpline):
         from flexarm.tasks.compiled import path_table, path_times, spline_path
 
