@@ -267,6 +267,80 @@ def test_free_motion_conserves_energy(gravity, stiffening, n_bend, scale):
     assert np.all(np.ptp(sol.y[:n], axis=1) > 1e-3)
 
 
+def test_a_prismatic_joint_conserves_energy():
+    """The soft arm with its second joint sliding along its axis instead of turning (the
+    flexible body on the slide), under gravity, with the foreshortening: free motion over
+    0.5 s conserves the energy to 1e-7 as the revolute arm does.  The slide's Coriolis term
+    ``2 omega x u q'`` and its column of ``J_v`` enter h and M; an error in either drifts."""
+    from dataclasses import replace
+
+    arm = replace(_soft_arm(n_bend=1), prismatic=(False, True, False))
+    assert arm.prismatic == (False, True, False)
+    rng = np.random.default_rng(5)
+    psi0, psid0 = _state(arm, rng, 0.01)
+    psi0[1] = 0.1  # 0.1 m along the slide
+    n = arm.n
+
+    def rhs(_t: float, y: np.ndarray) -> np.ndarray:
+        t = sd.terms(arm, y[:n], y[n:])
+        return np.concatenate([y[n:], np.linalg.solve(t.M, -(t.h - t.g + t.K @ y[:n]))])
+
+    sol = solve_ivp(rhs, (0.0, 0.5), np.concatenate([psi0, psid0]), method="DOP853",
+                    rtol=1e-9, atol=1e-11)  # fmt: skip
+    assert sol.success
+    E0, E1 = (sd.total_energy(arm, y[:n], y[n:]) for y in sol.y.T[[0, -1]])
+    scale = sd.kinetic_energy(arm, psi0, psid0) + 0.5 * psi0 @ arm.stiffness() @ psi0
+    assert abs(E1 - E0) < 1e-7 * scale, (E0, E1, scale)
+    assert np.ptp(sol.y[1]) > 1e-2  # the slide moved
+    with pytest.raises(InvalidConfig, match="prismatic must be 3 flags"):
+        replace(arm, prismatic=(True,))
+
+
+def test_a_prismatic_urdf_joint_is_pinocchios(tmp_path):
+    """The 7-DoF URDF with its fourth joint made prismatic (a slide along its y axis): M, h,
+    g, the tip and its Jacobian at 10 random states against Pinocchio's to 1e-10; its
+    position limits are read in metres."""
+    pin = pytest.importorskip("pinocchio")
+    pytest.importorskip("yourdfpy")
+    from flexarm.spatial.urdf import import_spatial_urdf, joint_limits
+
+    text = SEVEN.read_text()
+    head = '<joint name="joint4" type="revolute">'
+    assert head in text
+    text = text.replace(head, '<joint name="joint4" type="prismatic">')
+    old = '<limit lower="-2.09" upper="2.09" velocity="2.27" effort="176"/>'
+    text = text.replace(old, '<limit lower="-0.2" upper="0.3" velocity="0.5" effort="400"/>')
+    path = tmp_path / "slide.urdf"
+    path.write_text(text)
+    arm = import_spatial_urdf(path, flexible={}, gravity=(0.0, 0.0, -9.81))
+    assert arm.prismatic == (False, False, False, True, False, False, False)
+    lim = joint_limits(path)
+    assert lim.q_min[3] == -0.2 and lim.q_max[3] == 0.3
+    model = pin.buildModelFromUrdf(str(path))
+    data = model.createData()
+    fid = model.getFrameId("tool0")
+    rng = np.random.default_rng(3)
+    worst = np.zeros(5)
+    for _ in range(10):
+        q = rng.uniform(-math.pi, math.pi, 7)
+        q[3] = rng.uniform(-0.2, 0.3)
+        v = rng.normal(scale=2.0, size=7)
+        M = pin.crba(model, data, q)
+        M = np.triu(M) + np.triu(M, 1).T
+        g = pin.computeGeneralizedGravity(model, data, q).copy()
+        nle = pin.nonLinearEffects(model, data, q, v).copy()
+        pin.forwardKinematics(model, data, q)
+        pin.updateFramePlacements(model, data)
+        tip = data.oMf[fid].translation.copy()
+        J = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)[:3].copy()
+        t = sd.terms(arm, q, v)
+        fk = sd.forward_kinematics(arm, q).tip
+        errs = [_rel(t.M, M), _rel(t.h, nle - g), _rel(t.g, -g), _rel(fk, tip),
+                _rel(sd.jacobian(arm, q), J)]  # fmt: skip
+        worst = np.maximum(worst, errs)
+    assert np.all(worst < 1e-10), worst
+
+
 def _brute_energies(arm: SpatialArm, psi: np.ndarray, psid: np.ndarray,
                     eps: float = 1e-5) -> tuple[float, float]:  # fmt: skip
     """``(T, V_gravity)`` of the arm from its mass elements by brute force, each beam's own
@@ -485,10 +559,10 @@ def test_bad_urdfs_are_refused_with_the_link_or_joint_named(tmp_path):
         import_spatial_urdf(SEVEN, flexible={"nope": 2})
     with pytest.raises(InvalidConfig, match="'link2' is flexible but has no <flexarm:beam>"):
         import_spatial_urdf(SEVEN, flexible={"link2": 2})
-    p = tmp_path / "prismatic.urdf"
+    p = tmp_path / "floating.urdf"
     p.write_text(text.replace('<joint name="joint4" type="revolute">',
-                              '<joint name="joint4" type="prismatic">'))  # fmt: skip
-    with pytest.raises(InvalidConfig, match="joint 'joint4' is prismatic"):
+                              '<joint name="joint4" type="floating">'))  # fmt: skip
+    with pytest.raises(InvalidConfig, match="joint 'joint4' is floating"):
         import_spatial_urdf(p)
     p = tmp_path / "heavy.urdf"
     p.write_text(text.replace('inner_diameter="0.052"', 'inner_diameter="0.0"', 1))

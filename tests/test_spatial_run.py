@@ -795,6 +795,35 @@ def test_pose_tasks_refuse_what_they_cannot_run(seven):
         assert err.value.field == field
 
 
+def test_an_arm_with_a_prismatic_joint_runs(tmp_path):
+    """The 7-DoF URDF with its fourth joint a slide (link3 flexible, one mode per plane) on
+    the 0.21 m line from 5 cm out: the pseudo-inverse and the ZVD shaper complete on the path,
+    the slide travelling 0.17 m; the shaper cuts the residual vibration (measured 6.7e-6 m to
+    1.2e-6 m; Case 2 diverges on this arm at 0.6 s, docs/spatial-runs.md).  The gradient
+    strategies, whose rule is for revolute joints, are refused."""
+    pytest.importorskip("yourdfpy")
+    from flexarm.spatial.urdf import import_spatial_urdf
+
+    text = SEVEN.read_text().replace('<joint name="joint4" type="revolute">',
+                                     '<joint name="joint4" type="prismatic">')  # fmt: skip
+    path = tmp_path / "slide.urdf"
+    path.write_text(text)
+    arm = import_spatial_urdf(path, flexible=FLEX, gravity=(0.0, 0.0, 0.0))
+    q0 = Q0.copy()
+    q0[3] = 0.05  # 5 cm out on the slide
+    x0 = nominal(arm, q0, np.zeros(7))[0]
+    task = SpatialLine(x0 + STEP, MOTION, HOLD)
+    runs = {name: simulate(arm, task, name, q0=q0) for name in ("pseudoinverse", "zvd_shaper")}
+    for name, r in runs.items():
+        assert r.status == "completed", (name, r.reason)
+        assert np.max(r.err_nominal) < 1e-6, name
+    assert np.ptp(runs["pseudoinverse"].q[:, 3]) > 0.1  # the slide moves
+    pinv = runs["pseudoinverse"].summary()["residual_deflection"]
+    assert runs["zvd_shaper"].summary()["residual_deflection"] < 0.5 * pinv
+    with pytest.raises(InvalidConfig, match="prismatic joint"):
+        simulate(arm, task, "manipulability_gradient", q0=q0)
+
+
 def test_switching_falls_back_to_the_gradient_where_case_2_diverges(seven, seven2, capsys):
     """With one tube flexible the coupling is high and ``switching`` is Case 2 (its tip stays
     undeflected, 0.0 m); with both, where Case 2 diverges at 0.26 s (A near-singular), it

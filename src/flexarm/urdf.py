@@ -523,8 +523,8 @@ def urdf_limits(moving: list[Any], offsets: list[float]) -> JointLimits:
             values.append(float(v))
         return values
 
-    revolute = all(j.type == "revolute" for j in moving)
-    lo, hi = (every("lower"), every("upper")) if revolute else (None, None)
+    bounded = all(j.type in ("revolute", "prismatic") for j in moving)  # continuous: none
+    lo, hi = (every("lower"), every("upper")) if bounded else (None, None)
     qd, tau = every("velocity"), every("effort")
     if lo is not None and hi is not None:
         lo = [a + o for a, o in zip(lo, offsets, strict=True)]

@@ -1,4 +1,4 @@
-"""A spatial serial arm as arrays: revolute joints about any axes, rigid bodies, flexible beams.
+"""A spatial serial arm as arrays: joints about or along any axes, rigid bodies, flexible beams.
 
 The chain (every vector in the frame named; SI units, radians):
 
@@ -7,6 +7,8 @@ The chain (every vector in the frame named; SI units, radians):
   first joint) at the fixed transform ``(R0_i, p0_i)``; turning it by ``q_i`` about its unit
   axis ``a_i`` (given in the joint's own frame) gives **body frame** ``B_i``:
   ``R_{B_i} = R_{D_{i-1}} R0_i Rot(a_i, q_i)``, origin ``o_{D_{i-1}} + R_{D_{i-1}} p0_i``;
+  a **prismatic** joint slides by ``q_i`` [m] along its axis instead:
+  ``R_{B_i} = R_{D_{i-1}} R0_i``, origin ``o_{D_{i-1}} + R_{D_{i-1}} (p0_i + R0_i a_i q_i)``;
 * body ``i`` carries a **rigid part** (:class:`RigidBody`: mass, centre of mass and inertia
   about it, in ``B_i``) clamped at the joint, and optionally a **beam** (:class:`Beam`): a
   uniform Euler-Bernoulli beam along ``B_i``'s x axis from the joint, clamped there;
@@ -432,7 +434,7 @@ class Beam:
 
 @dataclass(frozen=True, eq=False)
 class SpatialArm:
-    """A spatial serial arm of ``n`` revolute joints (see the module docstring).
+    """A spatial serial arm of ``n`` revolute or prismatic joints (see the module docstring).
 
     Attributes:
         axes: joint axes, unit vectors in the joint frames, (n, 3).
@@ -446,6 +448,8 @@ class SpatialArm:
         names: a name per body (``link1`` ... by default).
         joint_names: a name per joint, as a controller counts them (``joint1`` ... by
             default; a URDF's joint names).
+        prismatic: per joint, whether it slides along its axis (its coordinate a length
+            [m]) instead of turning about it (an angle [rad]); default: all revolute.
         off: offset of each body's modal coordinates in ``delta``, (n,) int.
     """
 
@@ -459,6 +463,7 @@ class SpatialArm:
     gravity: FloatArray = field(default_factory=lambda: np.array([0.0, 0.0, -9.81]))
     names: tuple[str, ...] = ()
     joint_names: tuple[str, ...] = ()
+    prismatic: tuple[bool, ...] = ()
     off: tuple[int, ...] = field(init=False)
 
     def __post_init__(self) -> None:
@@ -498,6 +503,13 @@ class SpatialArm:
         if len(joints) != n or len(set(joints)) != n:
             raise InvalidConfig(f"joint_names must be {n} distinct names, got {joints!r}",
                                 "joint_names", joints)  # fmt: skip
+        slides = tuple(bool(x) for x in self.prismatic) if len(self.prismatic) else (False,) * n
+        if len(slides) != n:
+            raise InvalidConfig(
+                f"prismatic must be {n} flags (one per joint), got {self.prismatic!r}",
+                "prismatic",
+                list(self.prismatic),
+            )
         off, o = [], 0
         for b in self.beams:
             off.append(o)
@@ -512,6 +524,7 @@ class SpatialArm:
             ("gravity", _vector("gravity", self.gravity, (3,))),
             ("names", names),
             ("joint_names", joints),
+            ("prismatic", slides),
             ("off", tuple(off)),
         ):
             object.__setattr__(self, name, value)
@@ -544,7 +557,7 @@ class SpatialArm:
         """The same chain with every beam removed (a rigid arm without the beams' mass)."""
         return SpatialArm(self.axes, self.R0, self.p0, self.bodies, (None,) * self.n_q,
                           self.payload, self.tip, self.gravity, self.names,
-                          self.joint_names)  # fmt: skip
+                          self.joint_names, self.prismatic)  # fmt: skip
 
 
 def from_planar(arm: Arm | Config | BuiltArm) -> SpatialArm:

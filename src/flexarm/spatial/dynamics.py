@@ -146,6 +146,7 @@ class SpatialModel(NamedTuple):
         fore: the foreshortening integrals ``[S(L), int rhoA S, int rhoA x S]``
             (:attr:`~flexarm.spatial.chain.Beam.fore`; zero without stiffening),
             (n_q, 3, k, k).
+        prismatic: 1 for a joint that slides along its axis, (n_q,) int.
     """
 
     n_q: int
@@ -167,6 +168,7 @@ class SpatialModel(NamedTuple):
     modal: FloatArray
     pairs: FloatArray
     fore: FloatArray
+    prismatic: IntArray
 
 
 _MODELS: weakref.WeakKeyDictionary[SpatialArm, SpatialModel] = weakref.WeakKeyDictionary()
@@ -227,6 +229,7 @@ def spatial_model(arm: SpatialArm) -> SpatialModel:
         modal,
         pairs,
         fore,
+        np.array(arm.prismatic, dtype=np.int64),
     )
     _MODELS[arm] = P
     return P
@@ -628,7 +631,8 @@ def recursion_with(P: SpatialModel, ws: tuple[Any, ...], psi: FloatArray, psid: 
 
     Carries, frame by frame, the orientation ``R`` and origin ``o``, the partial velocities
     ``J_v``, ``J_w`` (3 x n) and ``a_v = J_v' psi'``, ``a_w = J_w' psi'`` (module docstring).
-    Joint ``i``: ``o += R p0_i``, then ``R <- R R0_i Rot(a_i, q_i)``; a beam's tip: the
+    Joint ``i``: ``o += R p0_i``, then ``R <- R R0_i Rot(a_i, q_i)`` (a prismatic one:
+    ``R <- R R0_i``, ``o += R a_i q_i``, ``a_v += 2 omega x u q_i'``); a beam's tip: the
     deflected point ``[L + u(L), v(L), w(L)]``, then the slopes' and the twist's rotations.  With
     ``with_terms`` every mass element's contribution goes into ``M``, ``h``, ``g`` (eq. (4);
     ``M`` symmetric) and the gravity potential ``V[0] = -sum m g . r``.  Always: the tip point
@@ -674,13 +678,27 @@ def recursion_with(P: SpatialModel, ws: tuple[Any, ...], psi: FloatArray, psid: 
             for b in range(3):
                 R[a, b] = Rn[a, b]
         rate = psid[i]
-        _turn(R, w, aw, P.axes[i], psi[i], rate, u, Rr, Rn, c)
-        for a in range(3):
-            Jw[a, i] += u[a]
-        _cross_into(o[0], o[1], o[2], u[0], u[1], u[2], c)  # the joint's twist about the origin
-        for a in range(3):
-            xi[a, i] = u[a]
-            xi[3 + a, i] = c[a]
+        if P.prismatic[i] == 1:  # a slide by q along the axis: the origin moves, R stays
+            ax = P.axes[i]
+            for a in range(3):
+                pt[a] = ax[a] * psi[i]
+            _translate(R, o, Jv, Jw, w, av, aw, cols, nc, pt, r, c)
+            for a in range(3):
+                u[a] = R[a, 0] * ax[0] + R[a, 1] * ax[1] + R[a, 2] * ax[2]
+                Jv[a, i] += u[a]
+            _cross_into(w[0], w[1], w[2], u[0], u[1], u[2], c)  # Coriolis: 2 omega x u q'
+            for a in range(3):
+                av[a] += 2.0 * rate * c[a]
+                xi[a, i] = 0.0  # the joint's twist about the origin: a pure translation
+                xi[3 + a, i] = u[a]
+        else:
+            _turn(R, w, aw, P.axes[i], psi[i], rate, u, Rr, Rn, c)
+            for a in range(3):
+                Jw[a, i] += u[a]
+            _cross_into(o[0], o[1], o[2], u[0], u[1], u[2], c)  # the twist about the origin
+            for a in range(3):
+                xi[a, i] = u[a]
+                xi[3 + a, i] = c[a]
         intro[i] = i
         cols[nc] = i
         nc += 1

@@ -815,7 +815,8 @@ def _vec(v: ArrayLike, n: int, name: str) -> FloatArray:
     return np.array(check_vector(v, name, n), dtype=np.float64)
 
 
-def _strategy(name: str, params: dict[str, Any] | None, nq: int, nf: int, m: int = 3) -> Any:
+def _strategy(name: str, params: dict[str, Any] | None, nq: int, nf: int, m: int = 3,
+              slides: bool = False) -> Any:  # fmt: skip
     from flexarm.strategies import make
 
     strat = make(name, params)
@@ -831,6 +832,13 @@ def _strategy(name: str, params: dict[str, Any] | None, nq: int, nf: int, m: int
         raise InvalidConfig(
             f"strategy 'task_priority' needs at least 2 redundant joints (n_R - {m} >= 2 for "
             f"the {task} task); the arm has {nq} joints",
+            "strategy.name",
+            name,
+        )
+    if slides and name in POSITION_ONLY:
+        raise InvalidConfig(
+            f"strategy {name!r} takes the manipulability's gradient by the rule of revolute "
+            "joints; this arm has a prismatic joint",
             "strategy.name",
             name,
         )
@@ -869,7 +877,7 @@ def _setup(
     check_real(kp, "kp", ge=0, unit="1/s^2")
     check_real(kd, "kd", ge=0, unit="1/s")
     m = 6 if isinstance(task, SpatialPose) else 3  # the task's rows
-    strat = _strategy(strategy, strategy_params, nq, nf, m)
+    strat = _strategy(strategy, strategy_params, nq, nf, m, any(arm.prismatic))
     if limits is not None:
         if not isinstance(limits, JointLimits):
             raise InvalidConfig(f"limits must be a JointLimits, got {limits!r}", "limits", limits)

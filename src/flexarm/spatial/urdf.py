@@ -1,13 +1,13 @@
-"""A URDF serial chain of revolute joints (any axes) as a :class:`SpatialArm`.
+"""A URDF serial chain of revolute and prismatic joints (any axes) as a :class:`SpatialArm`.
 
 :func:`import_spatial_urdf` reads a URDF with yourdfpy (``pip install "flexarm[urdf]"``).
 
 **The chain.**  The path from the root link to the tip (``tip``, default the leaf behind the
-most moving joints); every moving joint must be revolute or continuous.  Each moving joint
-starts a body: its child link and every link fixed to it (fixed joints, on the path or beside
-it) merged, their inertias added, as the planar importer (:mod:`flexarm.urdf`) does.  A joint
-off the chain that is not fixed is refused with its name.  The root link and the links fixed to
-it are the (immovable) base and do not enter.
+most moving joints); every moving joint must be revolute, continuous or prismatic.  Each
+moving joint starts a body: its child link and every link fixed to it (fixed joints, on the
+path or beside it) merged, their inertias added, as the planar importer (:mod:`flexarm.urdf`)
+does.  A joint off the chain that is not fixed is refused with its name.  The root link and
+the links fixed to it are the (immovable) base and do not enter.
 
 **A rigid body** keeps the URDF link's frame as its body frame: the joint's ``<origin>`` is
 the fixed transform from the previous body (through the fixed joints between), its ``<axis>``
@@ -157,9 +157,10 @@ def _origin(T: Any) -> np.ndarray:
 def joint_limits(path: str | Path, tip: str | None = None) -> JointLimits:
     """The URDF's ``<limit>`` of the joints of :func:`import_spatial_urdf`'s chain.
 
-    In the arm's joint angles (the URDF's, no offsets): ``lower``/``upper`` [rad] of revolute
-    joints, ``velocity`` [rad/s] and ``effort`` [N m]; a quantity is kept only if every joint
-    gives it (:func:`flexarm.urdf.urdf_limits`).  What the ``qp`` strategy keeps to
+    In the arm's joint coordinates (the URDF's, no offsets): ``lower``/``upper`` [rad] of
+    revolute joints ([m] of prismatic ones), ``velocity`` [rad/s or m/s] and ``effort``
+    [N m or N]; a quantity is kept only if every joint gives it
+    (:func:`flexarm.urdf.urdf_limits`).  What the ``qp`` strategy keeps to
     (:func:`flexarm.spatial.run.simulate`'s ``limits``).
     """
     p = Path(path)
@@ -201,9 +202,9 @@ def import_spatial_urdf(
     flexible = dict(flexible or {})
     links, child_joints, _, _, tip, chain = _tree(p, robot, flexible, tip)
     for j in chain:
-        if j.type not in ("revolute", "continuous", "fixed"):
-            raise _bad(p, f"joint {j.name!r} is {j.type}; spatial arms have revolute joints "
-                       "only", j.type, f"joint {j.name}")  # fmt: skip
+        if j.type not in ("revolute", "continuous", "prismatic", "fixed"):
+            raise _bad(p, f"joint {j.name!r} is {j.type}; spatial arms have revolute, "
+                       "continuous and prismatic joints", j.type, f"joint {j.name}")  # fmt: skip
     moving = [j for j in chain if j.type != "fixed"]
     if not moving:
         raise _bad(p, f"no moving joint between the root and {tip!r}", tip, "tip")
@@ -325,6 +326,7 @@ def import_spatial_urdf(
         gravity=np.asarray(gravity, dtype=float),
         names=tuple(j.child for j in moving),
         joint_names=tuple(j.name for j in moving),
+        prismatic=tuple(j.type == "prismatic" for j in moving),
     )
 
 
