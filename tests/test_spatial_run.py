@@ -494,6 +494,31 @@ def test_spatial_run_command_moves_the_urdf_arm_and_writes_its_trajectories(tmp_
 
 
 @pytest.mark.slow
+def test_spatial_run_command_turns_the_tip_frame(tmp_path):
+    """`flexarm spatial-run --turn-deg`: a pose task, its orientation error in the verdict
+    line and the summary; a --turn-deg that is not three numbers is an input error."""
+    import json
+
+    from typer.testing import CliRunner
+
+    from flexarm.cli import app
+
+    pytest.importorskip("yourdfpy")
+    out = tmp_path / "o"
+    args = ["spatial-run", str(SEVEN), "--flexible", "link3:1", "--q0-deg",
+            "0,34.4,0,-68.8,0,45.8,0", "--move", "0.05,0.03,-0.03", "--turn-deg", "0,10,20",
+            "--duration", "0.2", "--hold", "0.05", "--gravity", "0,0,0", "--rate", "200",
+            "--strategy", "pseudoinverse", "--no-figures", "--out", str(out)]  # fmt: skip
+    res = CliRunner().invoke(app, args)
+    assert res.exit_code == 0, res.output
+    assert "orientation error" in res.output
+    sm = json.loads((out / "seven_dof-pseudoinverse.json").read_text())
+    assert sm["max_orientation_error"] < 1e-9 and sm["max_tracking_error"] < 1e-9
+    bad = CliRunner().invoke(app, [*args[:-2], "--turn-deg", "0,10", "--out", str(out)])
+    assert bad.exit_code == 2 and "--turn-deg needs three finite numbers" in bad.output
+
+
+@pytest.mark.slow
 def test_a_run_that_diverges_is_no_reference_for_the_verdict(tmp_path):
     """Under gravity with a 0.4 s line, Case 2 (`vibration`) runs away (joint 6 past 3600
     deg/s at 0.49 s): its line says so and gives no residual vibration, no trajectory is

@@ -1842,6 +1842,14 @@ def spatial_run(
     move: Annotated[
         str, typer.Option(help="the tip's straight move from its start, dx,dy,dz [m]")
     ] = "0.1,0.1,-0.1",
+    turn_deg: Annotated[
+        str | None,
+        typer.Option(
+            "--turn-deg",
+            help="also turn the tip frame by this rotation vector, rx,ry,rz [deg] (a 6-D pose "
+            "task; 0,0,0 holds the start orientation)",
+        ),
+    ] = None,
     duration: Annotated[float, typer.Option(help="time of the move (minimum jerk) [s]")] = 1.0,
     hold: Annotated[float, typer.Option(help="time the goal is held afterwards [s]")] = 0.5,
     q0_deg: Annotated[
@@ -1866,6 +1874,8 @@ def spatial_run(
 ) -> None:
     """A spatial arm from its URDF moves its tip along a 3-D line; each strategy's run is saved.
 
+    With `--turn-deg` the tip frame also turns (a 6-D pose task: position and orientation).
+
     The redundancy is resolved by eq. (3) with flexarm's strategies (`vibration` damps the
     beams' modes through the self-motion; `qp` keeps to the URDF's joint limits); the joints
     of every run are written as a controller's trajectory (positions, velocities,
@@ -1880,7 +1890,7 @@ def spatial_run(
         from flexarm.metrics import save_summary
         from flexarm.spatial.replay import Source, save_run
         from flexarm.spatial.run import nominal, simulate, spatial_trajectory
-        from flexarm.spatial.tasks import SpatialLine
+        from flexarm.spatial.tasks import SpatialLine, SpatialPose
         from flexarm.spatial.urdf import import_spatial_urdf, joint_limits
         from flexarm.studies import trajectory as tr
 
@@ -1912,7 +1922,12 @@ def spatial_run(
                 q0_deg,
             )
         x0 = nominal(arm, q0, np.zeros(arm.n_q))[0]
-        task = SpatialLine(x0 + np.array(_triple(move, "--move", "m")), duration, hold)
+        goal = x0 + np.array(_triple(move, "--move", "m"))
+        if turn_deg is None:
+            task: SpatialLine | SpatialPose = SpatialLine(goal, duration, hold)
+        else:
+            turn = np.radians(_triple(turn_deg, "--turn-deg", "deg"))
+            task = SpatialPose(goal, turn, duration, hold)
         names = list(strategy or ["pseudoinverse", "vibration"])
         runs = {}
         with _progress() as factory:
@@ -1976,6 +1991,11 @@ def spatial_run(
                 f"{name}: {sm['status']}, {vib}, peak joint speed "
                 f"{math.degrees(sm['peak_joint_speed']):.3g} deg/s, peak torque "
                 f"{sm['peak_torque']:.3g} N m, tracking error {sm['max_tracking_error']:.2g} m"
+                + (
+                    f", orientation error {math.degrees(sm['max_orientation_error']):.2g} deg"
+                    if "max_orientation_error" in sm
+                    else ""
+                )
             )
         for line in lines:
             console.print(escape(line), soft_wrap=True)
