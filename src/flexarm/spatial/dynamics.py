@@ -293,6 +293,30 @@ def _turn(R: FloatArray, w: FloatArray, aw: FloatArray, axis: FloatArray, angle:
         w[i] += u[i] * rate
 
 
+@njit
+def _slide(R: FloatArray, o: FloatArray, Jv: FloatArray, Jw: FloatArray, w: FloatArray,
+           av: FloatArray, aw: FloatArray, cols: IntArray, nc: int, axis: FloatArray, q: float,
+           rate: float, i: int, pt: FloatArray, r: FloatArray, c: FloatArray, u: FloatArray,
+           xi: FloatArray) -> None:  # fmt: skip
+    """Prismatic joint ``i``: the frame slides by ``q`` along its ``axis`` (in place).
+
+    ``o += R a q`` (:func:`_translate`, the earlier columns with it), ``R`` stays; ``J_v``'s
+    column ``i`` is ``u = R a``, ``a_v`` gains the Coriolis term ``2 omega x u q'``, and the
+    joint's twist about the base origin is the pure translation ``[0; u]``.
+    """
+    for a in range(3):
+        pt[a] = axis[a] * q
+    _translate(R, o, Jv, Jw, w, av, aw, cols, nc, pt, r, c)
+    for a in range(3):
+        u[a] = R[a, 0] * axis[0] + R[a, 1] * axis[1] + R[a, 2] * axis[2]
+        Jv[a, i] += u[a]
+    _cross_into(w[0], w[1], w[2], u[0], u[1], u[2], c)
+    for a in range(3):
+        av[a] += 2.0 * rate * c[a]
+        xi[a, i] = 0.0
+        xi[3 + a, i] = u[a]
+
+
 @njit(inline="always")
 def _matmul3(A: FloatArray, B: FloatArray, out: FloatArray) -> None:
     """``out = A B`` for 3 x 3 matrices."""
@@ -678,19 +702,8 @@ def recursion_with(P: SpatialModel, ws: tuple[Any, ...], psi: FloatArray, psid: 
             for b in range(3):
                 R[a, b] = Rn[a, b]
         rate = psid[i]
-        if P.prismatic[i] == 1:  # a slide by q along the axis: the origin moves, R stays
-            ax = P.axes[i]
-            for a in range(3):
-                pt[a] = ax[a] * psi[i]
-            _translate(R, o, Jv, Jw, w, av, aw, cols, nc, pt, r, c)
-            for a in range(3):
-                u[a] = R[a, 0] * ax[0] + R[a, 1] * ax[1] + R[a, 2] * ax[2]
-                Jv[a, i] += u[a]
-            _cross_into(w[0], w[1], w[2], u[0], u[1], u[2], c)  # Coriolis: 2 omega x u q'
-            for a in range(3):
-                av[a] += 2.0 * rate * c[a]
-                xi[a, i] = 0.0  # the joint's twist about the origin: a pure translation
-                xi[3 + a, i] = u[a]
+        if P.prismatic[i] == 1:  # out of line: the revolute chains' recursion keeps its size
+            _slide(R, o, Jv, Jw, w, av, aw, cols, nc, P.axes[i], psi[i], rate, i, pt, r, c, u, xi)
         else:
             _turn(R, w, aw, P.axes[i], psi[i], rate, u, Rr, Rn, c)
             for a in range(3):

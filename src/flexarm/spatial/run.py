@@ -347,6 +347,56 @@ def _workspace(P: Any, n: int, nq: int, m: int) -> tuple[Any, ...]:
     )  # fmt: skip
 
 
+@njit
+def _tip_frame_rows(rws: tuple[Any, ...], R0: FloatArray, nq: int, J: FloatArray,
+                    r3: FloatArray, x_nom: FloatArray, Rn: FloatArray, Rd: FloatArray,
+                    v3: FloatArray) -> None:  # fmt: skip
+    """A pose task's rows 3-5 from the nominal recursion's last frame (its work arrays ``rws``).
+
+    ``J[3:] = J_w``, ``r3[3:] = -J_w' q'``, ``Rn = R(q)`` and ``x_nom[3:] = log(R(q) R0^T)``.
+    """
+    Rt, Jw, aw = rws[0], rws[4], rws[8]
+    for i in range(3):
+        r3[3 + i] = -aw[i]
+        for j in range(nq):
+            J[3 + i, j] = Jw[i, j]
+        for j in range(3):
+            Rn[i, j] = Rt[i, j]
+            Rd[i, j] = Rt[i, 0] * R0[j, 0] + Rt[i, 1] * R0[j, 1] + Rt[i, 2] * R0[j, 2]
+    log_rotation_into(Rd, v3)
+    for i in range(3):
+        x_nom[3 + i] = v3[i]
+
+
+@njit
+def _orientation_feedback(x_d: FloatArray, xd_d: FloatArray, xd: FloatArray, R0: FloatArray,
+                          Rn: FloatArray, Rd: FloatArray, Rx: FloatArray, v3: FloatArray,
+                          kp: float, kd: float, xdd: FloatArray) -> None:  # fmt: skip
+    """A pose task's feedback: ``xdd[3:] += kp log(R_d R(q)^T) + kd (omega_d - J_w q')``.
+
+    ``R_d = Rot(r_d) R0`` with ``r_d = x_d[3:]``; ``omega_d = xd_d[3:]`` (a turn about one
+    axis); ``xd = J q'``; ``Rn = R(q)``.
+    """
+    ang = math.sqrt(x_d[3] * x_d[3] + x_d[4] * x_d[4] + x_d[5] * x_d[5])
+    if ang > 0.0:
+        for i in range(3):
+            v3[i] = x_d[3 + i] / ang
+        rotation_into(v3, ang, Rd)
+    else:
+        for i in range(3):
+            for j in range(3):
+                Rd[i, j] = 1.0 if i == j else 0.0
+    for i in range(3):
+        for j in range(3):
+            Rx[i, j] = Rd[i, 0] * R0[0, j] + Rd[i, 1] * R0[1, j] + Rd[i, 2] * R0[2, j]
+    for i in range(3):
+        for j in range(3):
+            Rd[i, j] = Rx[i, 0] * Rn[j, 0] + Rx[i, 1] * Rn[j, 1] + Rx[i, 2] * Rn[j, 2]
+    log_rotation_into(Rd, v3)
+    for i in range(3):
+        xdd[3 + i] += kd * (xd_d[3 + i] - xd[3 + i]) + kp * v3[i]
+
+
 @njit(inline="always")
 def _prepare_into(P: Any, ta: Any, apv: FloatArray, R0: FloatArray, kp: float, kd: float,
                   t: float, lo: float, hi: float, q: FloatArray, qd: FloatArray, d: FloatArray,
@@ -393,42 +443,15 @@ def _prepare_into(P: Any, ta: Any, apv: FloatArray, R0: FloatArray, kp: float, k
     task_acc_into(ta, tt, xdd)
     for i in range(3):
         r3[i] = -atip[i]
-    if m == 6:  # the tip frame: J_w, J_w' q' (the recursion's last frame), R(q) R0^T
-        Rt, Jw, aw = rws[0], rws[4], rws[8]
-        for i in range(3):
-            r3[3 + i] = -aw[i]
-            for j in range(nq):
-                J[3 + i, j] = Jw[i, j]
-            for j in range(3):
-                Rn[i, j] = Rt[i, j]
-                Rd[i, j] = Rt[i, 0] * R0[j, 0] + Rt[i, 1] * R0[j, 1] + Rt[i, 2] * R0[j, 2]
-        log_rotation_into(Rd, v3)
-        for i in range(3):
-            x_nom[3 + i] = v3[i]
+    if m == 6:  # out of line: the position tasks' step keeps its size
+        _tip_frame_rows(rws, R0, nq, J, r3, x_nom, Rn, Rd, v3)
     if kp != 0.0 or kd != 0.0:
         x_d, xd_d, _ = task_eval(ta, t)
         matvec_into(J, qd, xd)
         for i in range(3):
             xdd[i] += kd * (xd_d[i] - xd[i]) + kp * (x_d[i] - x_nom[i])
-        if m == 6:  # the orientation error log(Rot(r_d) R0 R(q)^T); omega_d = r_d' (one axis)
-            ang = math.sqrt(x_d[3] * x_d[3] + x_d[4] * x_d[4] + x_d[5] * x_d[5])
-            if ang > 0.0:
-                for i in range(3):
-                    v3[i] = x_d[3 + i] / ang
-                rotation_into(v3, ang, Rd)
-            else:
-                for i in range(3):
-                    for j in range(3):
-                        Rd[i, j] = 1.0 if i == j else 0.0
-            for i in range(3):
-                for j in range(3):
-                    Rx[i, j] = Rd[i, 0] * R0[0, j] + Rd[i, 1] * R0[1, j] + Rd[i, 2] * R0[2, j]
-            for i in range(3):
-                for j in range(3):
-                    Rd[i, j] = Rx[i, 0] * Rn[j, 0] + Rx[i, 1] * Rn[j, 1] + Rx[i, 2] * Rn[j, 2]
-            log_rotation_into(Rd, v3)
-            for i in range(3):
-                xdd[3 + i] += kd * (xd_d[3 + i] - xd[3 + i]) + kp * v3[i]
+        if m == 6:
+            _orientation_feedback(x_d, xd_d, xd, R0, Rn, Rd, Rx, v3, kp, kd, xdd)
     for i in range(m):
         r3[i] += xdd[i]
     arp[1][0] = 0
