@@ -80,9 +80,9 @@ def _soft_arm(gravity=(0.0, 0.0, -9.81), n_bend: int = 2, stiffening: bool = Tru
 
 
 # --------------------------------------------------------------------------- (a) Pinocchio
-def _pinocchio(q: np.ndarray, v: np.ndarray):
+def _pinocchio(q: np.ndarray, v: np.ndarray, path: Path = SEVEN):
     pin = pytest.importorskip("pinocchio")
-    model = pin.buildModelFromUrdf(str(SEVEN))
+    model = pin.buildModelFromUrdf(str(path))
     data = model.createData()
     M = pin.crba(model, data, q)
     M = np.triu(M) + np.triu(M, 1).T
@@ -300,7 +300,7 @@ def test_a_prismatic_urdf_joint_is_pinocchios(tmp_path):
     """The 7-DoF URDF with its fourth joint made prismatic (a slide along its y axis): M, h,
     g, the tip and its Jacobian at 10 random states against Pinocchio's to 1e-10; its
     position limits are read in metres."""
-    pin = pytest.importorskip("pinocchio")
+    pytest.importorskip("pinocchio")
     pytest.importorskip("yourdfpy")
     from flexarm.spatial.urdf import import_spatial_urdf, joint_limits
 
@@ -316,26 +316,16 @@ def test_a_prismatic_urdf_joint_is_pinocchios(tmp_path):
     assert arm.prismatic == (False, False, False, True, False, False, False)
     lim = joint_limits(path)
     assert lim.q_min[3] == -0.2 and lim.q_max[3] == 0.3
-    model = pin.buildModelFromUrdf(str(path))
-    data = model.createData()
-    fid = model.getFrameId("tool0")
     rng = np.random.default_rng(3)
     worst = np.zeros(5)
     for _ in range(10):
         q = rng.uniform(-math.pi, math.pi, 7)
         q[3] = rng.uniform(-0.2, 0.3)
         v = rng.normal(scale=2.0, size=7)
-        M = pin.crba(model, data, q)
-        M = np.triu(M) + np.triu(M, 1).T
-        g = pin.computeGeneralizedGravity(model, data, q).copy()
-        nle = pin.nonLinearEffects(model, data, q, v).copy()
-        pin.forwardKinematics(model, data, q)
-        pin.updateFramePlacements(model, data)
-        tip = data.oMf[fid].translation.copy()
-        J = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)[:3].copy()
+        M, h, g, tip, J = _pinocchio(q, v, path)
         t = sd.terms(arm, q, v)
         fk = sd.forward_kinematics(arm, q).tip
-        errs = [_rel(t.M, M), _rel(t.h, nle - g), _rel(t.g, -g), _rel(fk, tip),
+        errs = [_rel(t.M, M), _rel(t.h, h), _rel(t.g, g), _rel(fk, tip),
                 _rel(sd.jacobian(arm, q), J)]  # fmt: skip
         worst = np.maximum(worst, errs)
     assert np.all(worst < 1e-10), worst
