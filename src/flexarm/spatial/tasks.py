@@ -59,6 +59,12 @@ def _points(value: ArrayLike) -> FloatArray:
     return np.array([_point(p, f"task.points[{i}]") for i, p in enumerate(rows)])
 
 
+def _timing(task: object, duration: float, hold: float) -> None:
+    """Check and store a task's ``duration`` (> 0) and ``hold`` (>= 0) [s]."""
+    object.__setattr__(task, "duration", check_real(duration, "task.duration", gt=0, unit="s"))
+    object.__setattr__(task, "hold", check_real(hold, "task.hold", ge=0, unit="s"))
+
+
 @dataclass(frozen=True, init=False)
 class SpatialLine:
     """A straight line from the start tip to ``goal`` with minimum-jerk timing, then a hold.
@@ -76,8 +82,7 @@ class SpatialLine:
     def __init__(self, goal: ArrayLike, duration: float, hold: float = 0.0) -> None:
         """Check and store the fields (InvalidConfig naming the field and the value)."""
         object.__setattr__(self, "goal", _point(goal, "task.goal"))
-        object.__setattr__(self, "duration", check_real(duration, "task.duration", gt=0, unit="s"))
-        object.__setattr__(self, "hold", check_real(hold, "task.hold", ge=0, unit="s"))
+        _timing(self, duration, hold)
 
     @property
     def points(self) -> FloatArray:
@@ -163,8 +168,7 @@ class SpatialArc:
         if angle == 0.0:
             fail("task.angle", "must not be 0 (the angle turned about the axis) [rad]", 0.0)
         object.__setattr__(self, "angle", angle)
-        object.__setattr__(self, "duration", check_real(duration, "task.duration", gt=0, unit="s"))
-        object.__setattr__(self, "hold", check_real(hold, "task.hold", ge=0, unit="s"))
+        _timing(self, duration, hold)
 
     @property
     def total(self) -> float:
@@ -266,8 +270,7 @@ class SpatialPose:
         if not float(np.linalg.norm(r)) < np.pi:
             fail("task.rotation", "must turn by less than pi (its length) [rad]", r.tolist())
         object.__setattr__(self, "rotation", r)
-        object.__setattr__(self, "duration", check_real(duration, "task.duration", gt=0, unit="s"))
-        object.__setattr__(self, "hold", check_real(hold, "task.hold", ge=0, unit="s"))
+        _timing(self, duration, hold)
 
     @property
     def total(self) -> float:

@@ -88,6 +88,15 @@ class StepContext(NamedTuple):
         """The system mass matrix M_s of eq. (4) from the blocks D, U, G, M."""
         return np.block([[self.D, self.U], [self.G, self.M]])
 
+    def partial_velocities(self) -> FloatArray:
+        """``Apv``: the context's own, else the planar chain's at ``(q, phi)``."""
+        if self.Apv is not None:
+            return self.Apv
+        from flexarm.kinematics import chain
+
+        psi = np.concatenate((self.q, self.phi))
+        return chain(self.model, psi, np.zeros_like(psi)).A
+
 
 class StepArrays(NamedTuple):
     """What a compiled strategy kernel reads at one step (arrays in SI units).
@@ -279,17 +288,13 @@ class Strategy(abc.ABC):
                 f"strategy {self.name!r} has no compiled kernel: it must define self_motion"
             )
         from flexarm._linalg import arena
-        from flexarm.kinematics import chain
 
         c = np.ascontiguousarray
         q, qd, d, dd = (c(x, dtype=np.float64) for x in (step.q, step.qd, step.phi, step.phid))
         n_q, n_f = q.shape[0], d.shape[0]
         params = self.packed_params(n_q, n_f, float(step.motion_end))  # the loop's layout
         params[COMMON.null_damping] = 0.0  # off here
-        psi = np.concatenate((q, d))
-        Apv = step.Apv  # the partial velocities (weighted), or the planar chain's
-        if Apv is None:
-            Apv = chain(step.model, psi, np.zeros_like(psi)).A
+        Apv = step.partial_velocities()  # weighted's mode weights
         st = StepArrays(
             float(step.t),
             q,

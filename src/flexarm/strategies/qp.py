@@ -99,7 +99,6 @@ def weighted_objective(
     ``H = A^T W^2 A + w L^2 N + lam^2 L^2 I``, ``g = A^T W^2 b - w L^2 N q' / tau``.
     """
     from flexarm._linalg import no_arena
-    from flexarm.kinematics import chain
     from flexarm.modal import tip_gains_a
 
     model = ctx.model
@@ -107,12 +106,7 @@ def weighted_objective(
     P, omega, A = ctx.P, ctx.omega, ctx.A
     fm = (P.T @ ctx.C @ P) @ ctx.etad - 2.0 * xi_c * omega * ctx.etad
     b = P.T @ ctx.f - (P.T @ ctx.G) @ ctx.qdd_p - fm
-    if ctx.Apv is None:  # the planar chain's partial velocities
-        psi = np.concatenate((ctx.q, ctx.phi))
-        Apv = chain(model, psi, np.zeros_like(psi)).A
-    else:
-        Apv = ctx.Apv
-    gains = tip_gains_a(Apv, P, nq, no_arena())
+    gains = tip_gains_a(ctx.partial_velocities(), P, nq, no_arena())
     w1 = omega[0] if omega[0] > 0 else 1.0
     r = np.where(omega > 0, w1 / np.where(omega > 0, omega, 1.0), 1.0)
     W2 = (gains * r * r) ** 2
