@@ -72,17 +72,30 @@ class TaskArrays(NamedTuple):
 
 
 @njit(inline="always")
-def _base_eval(ta: TaskArrays, t: float) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """The unshaped task at time t [s] (fresh arrays); before t = 0 its start state."""
+def _base_eval_into(
+    ta: TaskArrays, t: float, x: FloatArray, v: FloatArray, acc: FloatArray
+) -> None:
+    """The unshaped task at time t [s] into ``x, v, acc``; before t = 0 its start state.
+
+    Written as loops over the components (no array expressions, which numba compiles one
+    kernel each): the same arithmetic, element by element.
+    """
     vecs = ta.vecs
     times = ta.times
-    dim = ta.x0.shape[0]
+    x0 = ta.x0
+    xd0 = ta.xd0
+    dim = x0.shape[0]
     if t < 0.0:  # before the (delayed) start: the start state, coasting at xd0
-        return ta.x0 + ta.xd0 * t, ta.xd0.copy(), np.zeros(dim)
+        for r in range(dim):
+            x[r] = x0[r] + xd0[r] * t
+            v[r] = xd0[r]
+            acc[r] = 0.0
+        return
     if ta.kind == ACCELERATION:
-        x = ta.x0.copy()
-        v = ta.xd0.copy()
-        acc = np.zeros(dim)
+        for r in range(dim):
+            x[r] = x0[r]
+            v[r] = xd0[r]
+            acc[r] = 0.0
         t0 = 0.0
         found = False
         for k in range(times.shape[0]):
@@ -99,39 +112,69 @@ def _base_eval(ta: TaskArrays, t: float) -> tuple[FloatArray, FloatArray, FloatA
         coast = max(t - t0, 0.0)  # beyond the last segment: coast
         for r in range(dim):
             x[r] += v[r] * coast
-        return x, v, acc
+        return
     if ta.kind == WAYPOINTS:
         tn = times
         last = tn.shape[0] - 1
         if t >= tn[last]:
-            return vecs[last].copy(), np.zeros(dim), np.zeros(dim)
+            for r in range(dim):
+                x[r] = vecs[last, r]
+                v[r] = 0.0
+                acc[r] = 0.0
+            return
         k = 0
         while k < last - 1 and tn[k + 1] <= t:
             k += 1
         T = tn[k + 1] - tn[k]
         s, ds, dds = min_jerk((t - tn[k]) / T)
-        d = vecs[k + 1] - vecs[k]
-        return vecs[k] + s * d, ds / T * d, dds / T**2 * d
+        cv = ds / T
+        ca = dds / T**2
+        for r in range(dim):
+            d = vecs[k + 1, r] - vecs[k, r]
+            x[r] = vecs[k, r] + s * d
+            v[r] = cv * d
+            acc[r] = ca * d
+        return
     if ta.kind == JOINT_SPINUP:
         s, ds, dds = spin_up(t, ta.T)
-        w = vecs[0]
-        return ta.x0 + s * w, ds * w, dds * w
+        for r in range(dim):
+            w = vecs[0, r]
+            x[r] = x0[r] + s * w
+            v[r] = ds * w
+            acc[r] = dds * w
+        return
     if ta.kind == JOINT_TABLE:
         k, h = _table_interval(times, t)
-        c0, c1, c2, c3 = vecs[4 * k], vecs[4 * k + 1], vecs[4 * k + 2], vecs[4 * k + 3]
         if h > times[k + 1] - times[k]:  # beyond the last knot: its rate, no acceleration
             hl = times[k + 1] - times[k]
-            v = c1 + hl * (2.0 * c2 + 3.0 * hl * c3)
-            return c0 + hl * (c1 + hl * (c2 + hl * c3)) + (h - hl) * v, v, np.zeros(dim)
-        return (
-            c0 + h * (c1 + h * (c2 + h * c3)),
-            c1 + h * (2.0 * c2 + 3.0 * h * c3),
-            2.0 * c2 + 6.0 * h * c3,
-        )
+            for r in range(dim):
+                c0 = vecs[4 * k, r]
+                c1 = vecs[4 * k + 1, r]
+                c2 = vecs[4 * k + 2, r]
+                c3 = vecs[4 * k + 3, r]
+                vr = c1 + hl * (2.0 * c2 + 3.0 * hl * c3)
+                x[r] = c0 + hl * (c1 + hl * (c2 + hl * c3)) + (h - hl) * vr
+                v[r] = vr
+                acc[r] = 0.0
+            return
+        for r in range(dim):
+            c0 = vecs[4 * k, r]
+            c1 = vecs[4 * k + 1, r]
+            c2 = vecs[4 * k + 2, r]
+            c3 = vecs[4 * k + 3, r]
+            x[r] = c0 + h * (c1 + h * (c2 + h * c3))
+            v[r] = c1 + h * (2.0 * c2 + 3.0 * h * c3)
+            acc[r] = 2.0 * c2 + 6.0 * h * c3
+        return
     # joint quintic
     s, ds, dds = min_jerk(t / ta.T)
-    d = vecs[0] - ta.x0
-    return ta.x0 + s * d, ds / ta.T * d, dds / ta.T**2 * d
+    cv = ds / ta.T
+    ca = dds / ta.T**2
+    for r in range(dim):
+        d = vecs[0, r] - x0[r]
+        x[r] = x0[r] + s * d
+        v[r] = cv * d
+        acc[r] = ca * d
 
 
 @njit(inline="always")
@@ -158,19 +201,25 @@ def task_eval(ta: TaskArrays, t: float) -> tuple[FloatArray, FloatArray, FloatAr
     sh_t = ta.sh_t
     sh_a = ta.sh_a
     n = sh_t.shape[0]
-    x, v, acc = _base_eval(ta, t - sh_t[0])
+    dim = ta.x0.shape[0]
+    x = np.empty(dim)
+    v = np.empty(dim)
+    acc = np.empty(dim)
+    _base_eval_into(ta, t - sh_t[0], x, v, acc)
     if n == 1 and sh_t[0] == 0.0 and sh_a[0] == 1.0:  # unshaped
         return x, v, acc
-    dim = x.shape[0]
     a0 = sh_a[0]
     for r in range(dim):
         x[r] *= a0
         v[r] *= a0
         acc[r] *= a0
     lag = a0 * sh_t[0]
+    xk = np.empty(dim)
+    vk = np.empty(dim)
+    acck = np.empty(dim)
     for k in range(1, n):
         ak = sh_a[k]
-        xk, vk, acck = _base_eval(ta, t - sh_t[k])
+        _base_eval_into(ta, t - sh_t[k], xk, vk, acck)
         for r in range(dim):
             x[r] += ak * xk[r]
             v[r] += ak * vk[r]
