@@ -85,7 +85,7 @@ class Blocks(NamedTuple):
     tau_R: FloatArray
 
 
-@njit(inline="always")
+@njit(forceinline=True)
 def dynamics_into(
     model: ArmModel,
     psi: FloatArray,
@@ -103,9 +103,11 @@ def dynamics_into(
     fields are bound to locals (trailing underscore) once per call: in numba, reading a
     NamedTuple field inside a loop costs an atomic reference-count pair per access.
 
-    Inlined into its callers (numba IR): a call boundary binds the model's and the workspace's
-    arrays afresh, about a hundred reference-count calls, which cost a third of a paper step
-    (docs/performance.md, "Inlined dynamics").
+    Compiled once and inlined into its callers by LLVM (``forceinline``: the function carries
+    LLVM's ``alwaysinline``): a call boundary would bind the model's and the workspace's arrays
+    afresh, about a hundred reference-count calls, a third of a paper step (docs/performance.md,
+    "Inlined dynamics"), while inlining it in numba's IR (``inline="always"``) made every caller
+    type-infer the whole kernel again, about 20 s of the first run's compile.
     """
     m_ = model.m
     s1_ = model.s1
