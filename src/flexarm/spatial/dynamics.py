@@ -336,7 +336,7 @@ def _symmetrise(M: FloatArray) -> None:
             M[j, i] = s
 
 
-@njit(inline="always")
+@njit(forceinline=True)
 def _body_into(P: SpatialModel, b: int, R: FloatArray, o: FloatArray, Jv: FloatArray,
                Jw: FloatArray, w: FloatArray, av: FloatArray, aw: FloatArray, cols: IntArray,
                nk: int, d: FloatArray, dd: FloatArray, M: FloatArray, h: FloatArray,
@@ -646,7 +646,7 @@ def recursion_into(P: SpatialModel, psi: FloatArray, psid: FloatArray, with_term
                    atip, body, distal)  # fmt: skip
 
 
-@njit
+@njit(forceinline=True)
 def recursion_with(P: SpatialModel, ws: tuple[Any, ...], psi: FloatArray, psid: FloatArray,
                    with_terms: bool, M: FloatArray, h: FloatArray, g: FloatArray, V: FloatArray,
                    tip: FloatArray, Jtip: FloatArray, atip: FloatArray, body: FloatArray,
@@ -666,6 +666,10 @@ def recursion_with(P: SpatialModel, ws: tuple[Any, ...], psi: FloatArray, psid: 
 
     Only the columns of ``J_v``, ``J_w`` that can be non-zero at a frame (the joints before
     it, the modes of the beams before it) are visited.
+
+    Typed once and inlined into its callers by LLVM (``forceinline``), as
+    :func:`_body_into` into it: inlining them in numba's IR instead made every caller type
+    the whole recursion again (docs/performance.md, "Typed once, inlined by LLVM").
     """
     nq, n = P.n_q, P.n
     R, E, o, Jv, Jw, Jq, w, av, aw, u, r, c, pt, Rr, Rn, Y, xi, intro, rec, v, Io, kv, cols, c19 = (
