@@ -845,6 +845,11 @@ def test_an_arm_with_a_prismatic_joint_runs(tmp_path):
     assert np.ptp(runs["pseudoinverse"].q[:, 3]) > 0.1  # the slide moves
     pinv = runs["pseudoinverse"].summary()["residual_deflection"]
     assert runs["zvd_shaper"].summary()["residual_deflection"] < 0.5 * pinv
+    # exported for a controller, the slide's columns are a length and a force
+    traj = spatial_trajectory(runs["zvd_shaper"], 500, arm.joint_names, arm.prismatic)
+    head = traj.save(tmp_path / "slide.csv").read_text().splitlines()[0]
+    assert "joint4.position_m," in head and "joint4.effort_N" in head
+    assert "joint3.position_rad," in head and "joint4.position_rad" not in head
     with pytest.raises(InvalidConfig, match="prismatic joint"):
         simulate(arm, task, "manipulability_gradient", q0=q0)
 

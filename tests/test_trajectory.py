@@ -206,3 +206,29 @@ def test_a_file_that_is_not_a_trajectory_is_an_input_error(tmp_path):
     (tmp_path / "empty.csv").write_text("")
     with pytest.raises(InvalidConfig, match="empty.csv' is not a joint trajectory"):
         tr.read(tmp_path / "empty.csv")
+
+
+def test_a_prismatic_joints_columns_are_in_metres_and_newtons(tmp_path):
+    """A slide's position, velocity, acceleration and effort are a length and a force: the
+    CSV labels its columns m, m/s, m/s^2 and N (the revolute joints' rad and N m), reads the
+    kinds back from them, and the YAML header names the slide; a wrong number of flags is
+    refused."""
+    t = np.linspace(0.0, 0.02, 3)
+    rng = np.random.default_rng(3)
+    parts = [rng.normal(size=(3, 3)) for _ in range(4)]
+    traj = tr.JointTrajectory(("a", "slide", "c"), t, *parts, prismatic=(False, True, False))
+    path = traj.save(tmp_path / "p.csv")
+    head = path.read_text().splitlines()[0].split(",")
+    assert "slide.position_m" in head and "slide.effort_N" in head
+    assert "a.position_rad" in head and "c.effort_Nm" in head
+    assert not any(h.startswith("slide.") and ("rad" in h or "Nm" in h) for h in head)
+    back = tr.read(path)
+    assert back.prismatic == (False, True, False)
+    for name, _ in tr.QUANTITIES:
+        np.testing.assert_array_equal(getattr(back, name), getattr(traj, name))
+    yaml_head = traj.save(tmp_path / "p.yaml").read_text().splitlines()[0]
+    assert "prismatic joints (slide): m, m/s, m/s^2, N" in yaml_head
+    revolute = tr.read(dataclasses.replace(traj, prismatic=()).save(tmp_path / "r.csv"))
+    assert revolute.prismatic == ()
+    with pytest.raises(InvalidConfig, match="prismatic must be 3 flags"):
+        tr.JointTrajectory(("a", "slide", "c"), t, *parts, prismatic=(True,))

@@ -1811,7 +1811,7 @@ def _spatial_trajectory(source: Path, rate: float, set_: list[str] | None) -> An
     from flexarm.spatial.run import spatial_trajectory
 
     arm, res, _ = _spatial_run(source, set_)
-    return spatial_trajectory(res, rate, arm.joint_names)
+    return spatial_trajectory(res, rate, arm.joint_names, arm.prismatic)
 
 
 def _spatial_replayer(
@@ -1944,7 +1944,7 @@ def spatial_run(
             written.append(save_summary(summaries[name], out / f"{stem}.json"))  # strict JSON
             written.append(save_run(r, source, out / f"{stem}.nc"))  # flexarm replay reads it
             if r.status == "completed":
-                traj = spatial_trajectory(r, rate, arm.joint_names)
+                traj = spatial_trajectory(r, rate, arm.joint_names, arm.prismatic)
                 dest = out / f"{stem}-trajectory{tr.FORMATS[format_]}"
                 written.append(tr.save(traj, dest, format_))
             else:  # a controller should not be given a motion that stopped early

@@ -1069,7 +1069,10 @@ def orientation_series(r_nom: FloatArray, r_des: FloatArray, alpha: FloatArray) 
 
 # --------------------------------------------------------------------------- trajectories
 def spatial_trajectory(
-    result: SpatialResult, rate_hz: float, joint_names: Sequence[str] | None = None
+    result: SpatialResult,
+    rate_hz: float,
+    joint_names: Sequence[str] | None = None,
+    prismatic: Sequence[bool] = (),
 ) -> Any:
     """A spatial run as a controller's :class:`flexarm.studies.trajectory.JointTrajectory`.
 
@@ -1083,6 +1086,8 @@ def spatial_trajectory(
         result: the run.
         rate_hz: the controller's rate [Hz].
         joint_names: one per joint (default ``joint1`` ...).
+        prismatic: per joint, whether it slides (the arm's ``SpatialArm.prismatic``; empty:
+            every joint revolute), so that its columns are labelled m, m/s, m/s^2 and N.
 
     Returns:
         The :class:`~flexarm.studies.trajectory.JointTrajectory`.
@@ -1124,4 +1129,5 @@ def spatial_trajectory(
         result.qd[k].copy(),
         result.qdd[k].copy(),
         result.tau[k].copy(),
+        prismatic=tuple(bool(p) for p in prismatic) if any(prismatic) else (),
     )

@@ -64,12 +64,21 @@ MSGTYPE = "trajectory_msgs/msg/JointTrajectory"
 #: The topic of the trajectory in an exported bag (``--topic``).
 TOPIC = "/joint_trajectory"
 
-#: The quantities of a point: (attribute, CSV column suffix).
+#: The quantities of a point: (attribute, CSV column suffix of a revolute joint).
 QUANTITIES: tuple[tuple[str, str], ...] = (
     ("positions", "position_rad"),
     ("velocities", "velocity_rad_s"),
     ("accelerations", "acceleration_rad_s2"),
     ("effort", "effort_Nm"),
+)
+
+#: The CSV column suffixes of a prismatic joint, in the order of :data:`QUANTITIES`: its
+#: coordinate is a length and its effort a force.
+PRISMATIC_SUFFIXES: tuple[str, ...] = (
+    "position_m",
+    "velocity_m_s",
+    "acceleration_m_s2",
+    "effort_N",
 )
 
 #: Largest controller rate accepted [Hz].
@@ -87,6 +96,10 @@ class JointTrajectory:
         velocities: joint speeds, (P, n) [rad/s].
         accelerations: joint accelerations, (P, n) [rad/s^2].
         effort: feed-forward joint torques of eq. (10), (P, n) [N m].
+        prismatic: per joint, whether it slides (a spatial arm's prismatic joint: its
+            position in m, velocity in m/s, acceleration in m/s^2 and effort a force in N);
+            empty: every joint revolute.  The CSV's column names carry the units; a ROS
+            message has no units, so a trajectory read from yaml or mcap has none set.
     """
 
     joint_names: tuple[str, ...]
@@ -95,6 +108,7 @@ class JointTrajectory:
     velocities: FloatArray
     accelerations: FloatArray
     effort: FloatArray
+    prismatic: tuple[bool, ...] = ()
 
     def __post_init__(self) -> None:
         n = len(self.joint_names)
@@ -113,6 +127,13 @@ class JointTrajectory:
                     name,
                     a.shape,
                 )
+        if len(self.prismatic) not in (0, n):
+            raise InvalidConfig(
+                f"trajectory: prismatic must be {n} flags (one per joint) or none, got "
+                f"{self.prismatic!r}",
+                "prismatic",
+                self.prismatic,
+            )
         if P < 2 or not np.all(np.diff(self.time) > 0):
             raise InvalidConfig(
                 "trajectory: needs at least two points at increasing times", "time", P
@@ -229,8 +250,26 @@ def _format(path: Path, fmt: str | None) -> str:
     return fmt
 
 
-def _columns(names: tuple[str, ...]) -> list[str]:
-    return ["time_from_start_s"] + [f"{j}.{suffix}" for _, suffix in QUANTITIES for j in names]
+def _suffixes(prismatic: bool) -> tuple[str, ...]:
+    return PRISMATIC_SUFFIXES if prismatic else tuple(sx for _, sx in QUANTITIES)
+
+
+def _columns(names: tuple[str, ...], prismatic: Sequence[bool] = ()) -> list[str]:
+    slides = tuple(prismatic) or (False,) * len(names)
+    return ["time_from_start_s"] + [
+        f"{j}.{_suffixes(p)[i]}"
+        for i in range(len(QUANTITIES))
+        for j, p in zip(names, slides, strict=True)
+    ]
+
+
+def _units_note(traj: JointTrajectory) -> str:
+    """The units of the points, per kind of joint (the YAML header)."""
+    revolute = "rad, rad/s, rad/s^2, N m"
+    slides = [j for j, p in zip(traj.joint_names, traj.prismatic, strict=False) if p]
+    if not slides:
+        return revolute
+    return f"{revolute}; prismatic joints ({', '.join(slides)}): m, m/s, m/s^2, N"
 
 
 def _duration(t: float) -> dict[str, int]:
@@ -240,7 +279,7 @@ def _duration(t: float) -> dict[str, int]:
 
 def _csv_text(traj: JointTrajectory) -> str:
     table = np.column_stack([traj.time] + [getattr(traj, a) for a, _ in QUANTITIES])
-    lines = [",".join(_columns(traj.joint_names))]
+    lines = [",".join(_columns(traj.joint_names, traj.prismatic))]
     lines += [",".join(repr(float(v)) for v in row) for row in table]
     return "\n".join(lines) + "\n"
 
@@ -261,8 +300,8 @@ def _yaml_text(traj: JointTrajectory) -> str:
     }
     head = (
         f"# {MSGTYPE}: {len(traj.joint_names)} joints, {traj.time.shape[0]} points at "
-        f"{traj.rate_hz:.6g} Hz; rad, rad/s, rad/s^2, N m (effort: eq. (10) of the "
-        "flexible arm)\n"
+        f"{traj.rate_hz:.6g} Hz; {_units_note(traj)} (effort: eq. (10) of the flexible "
+        "arm)\n"
     )
     dumper = getattr(yaml, "CSafeDumper", yaml.SafeDumper)  # libyaml's, where PyYAML has it
     body = yaml.dump(msg, Dumper=dumper, sort_keys=False, default_flow_style=None, width=1_000_000)
@@ -398,14 +437,22 @@ def _read_csv(path: Path) -> JointTrajectory:
     heads = list(df.columns)
     if not heads or heads[0] != "time_from_start_s":
         raise ValueError(f"the first column is {heads[:1]}, expected 'time_from_start_s'")
-    suffix = QUANTITIES[0][1]
-    names = tuple(h[: -len(suffix) - 1] for h in heads[1:] if h.endswith("." + suffix))
-    if heads != _columns(names):
-        raise ValueError(f"columns {heads} are not those of joints {names}")
+    names: list[str] = []
+    slides: list[bool] = []
+    for h in heads[1:]:  # the position columns name the joints and their kind
+        for prismatic in (False, True):
+            suffix = "." + _suffixes(prismatic)[0]
+            if h.endswith(suffix):
+                names.append(h[: -len(suffix)])
+                slides.append(prismatic)
+    if heads != _columns(tuple(names), slides):
+        raise ValueError(f"columns {heads} are not those of joints {tuple(names)}")
     data = df.to_numpy(dtype=float)
     n = len(names)
     parts = [data[:, 1 + i * n : 1 + (i + 1) * n] for i in range(4)]
-    return JointTrajectory(names, data[:, 0].copy(), *parts)
+    return JointTrajectory(
+        tuple(names), data[:, 0].copy(), *parts, prismatic=tuple(slides) if any(slides) else ()
+    )
 
 
 def _read_bag(path: Path, topic: str) -> JointTrajectory:
