@@ -1,0 +1,140 @@
+"""What the first run costs on an empty kernel cache: compile time, peak memory, the kernels.
+
+Run by hand (never in the unit suite; each child compiles for one to three minutes)::
+
+    python benchmarks/bench_compile.py                   # the working tree, one cold child
+    python benchmarks/bench_compile.py --vs ec1c582      # and a commit, side by side
+    python benchmarks/bench_compile.py --vs HEAD~2 --rounds 2 --parallel
+
+Each child process gets an empty ``NUMBA_CACHE_DIR`` and imports one source tree (the working
+tree, or a ``git worktree`` of the commit given to ``--vs``, removed afterwards).  It times the
+first ``flexarm.run(cfg, outputs=())`` of the paper's Case 1 (the time loop's compile), then
+the first ``summarize`` of that run (the output kernels' compile), then a second cached run,
+and reports its peak resident memory and the kernels that took longest to compile, by their
+own time (numba's compile events; a kernel's callees compiled within it are not counted in
+it).  With ``--parallel`` the trees' children of a round run at the same time (one core each
+on a two-core machine, so that a noisy phase falls on both); otherwise one after the other,
+the order alternating between rounds.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+CHILD = r"""
+import json, resource, sys, time, warnings
+warnings.simplefilter("ignore")
+from numba.core import event
+t0 = time.perf_counter()
+import flexarm
+from flexarm.config import from_dict, load, to_dict
+d = to_dict(load(sys.argv[1]))
+d["strategy"] = {"name": "pseudoinverse"}
+d.pop("limits", None)
+cfg = from_dict(d)
+rec = event.RecordingListener()
+event.register("numba:compile", rec)
+t1 = time.perf_counter()
+res = flexarm.run(cfg, outputs=())
+t2 = time.perf_counter()
+flexarm.summarize(flexarm.run(cfg))
+t3 = time.perf_counter()
+flexarm.run(cfg, outputs=())
+t4 = time.perf_counter()
+stack, own = [], {}
+for _, ev in rec.buffer:
+    disp = ev.data["dispatcher"].py_func
+    name = disp.__module__ + "." + disp.__qualname__
+    if ev.is_start:
+        stack.append([name, _, 0.0])
+    else:
+        n, start, inner = stack.pop()
+        dur = _ - start
+        own[n] = own.get(n, 0.0) + dur - inner
+        if stack:
+            stack[-1][2] += dur
+top = sorted(own.items(), key=lambda kv: -kv[1])[:10]
+print(json.dumps({
+    "import": t1 - t0, "first_run": t2 - t1, "first_summary": t3 - t2, "cached_run": t4 - t3,
+    "peak_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
+    "compiled_s": sum(own.values()), "kernels": len(own), "top": top,
+}))
+"""
+
+
+def child(src: Path, cache: str) -> subprocess.Popen[str]:
+    env = {**os.environ, "PYTHONPATH": str(src), "NUMBA_CACHE_DIR": cache, "FLEXARM_AOT": "0"}
+    paper = str(ROOT / "examples" / "paper.toml")
+    return subprocess.Popen(
+        [sys.executable, "-c", CHILD, paper], env=env, stdout=subprocess.PIPE, text=True
+    )
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    ap.add_argument("--vs", help="a commit to compare with (a temporary git worktree)")
+    ap.add_argument("--rounds", type=int, default=1)
+    ap.add_argument("--parallel", action="store_true", help="run a round's children together")
+    args = ap.parse_args()
+    trees = {"working tree": ROOT / "src"}
+    tmp = tempfile.mkdtemp(prefix="flexarm-bench-compile-")
+    if args.vs:
+        wt = Path(tmp) / "vs"
+        subprocess.run(
+            ["git", "-C", str(ROOT), "worktree", "add", "-q", "--detach", str(wt), args.vs],
+            check=True,
+        )
+        trees[args.vs] = wt / "src"
+    results: dict[str, list[dict]] = {k: [] for k in trees}
+    try:
+        for r in range(args.rounds):
+            names = list(trees) if r % 2 == 0 else list(trees)[::-1]
+            procs = {}
+            for name in names:
+                cache = tempfile.mkdtemp(prefix="cache-", dir=tmp)
+                procs[name] = child(trees[name], cache)
+                if not args.parallel:
+                    out, _ = procs[name].communicate()
+                    results[name].append(json.loads(out.strip().splitlines()[-1]))
+            if args.parallel:
+                for name, p in procs.items():
+                    out, _ = p.communicate()
+                    results[name].append(json.loads(out.strip().splitlines()[-1]))
+    finally:
+        if args.vs:
+            subprocess.run(
+                ["git", "-C", str(ROOT), "worktree", "remove", "--force", str(Path(tmp) / "vs")],
+                check=False,
+            )
+    load = os.getloadavg()[0]
+    mode = "in parallel" if args.parallel else "one after the other"
+    print(
+        f"cold first run of the paper's Case 1, {args.rounds} round(s), "
+        f"children {mode}, load {load:.2f}"
+    )
+    print(
+        f"{'tree':>14} {'first run [s]':>14} {'first summary [s]':>18} "
+        f"{'cached run [s]':>15} {'peak [MB]':>10}"
+    )
+    for name, rows in results.items():
+        for x in rows:
+            print(
+                f"{name:>14} {x['first_run']:14.1f} {x['first_summary']:18.1f} "
+                f"{x['cached_run']:15.3f} {x['peak_mb']:10.0f}"
+            )
+    for name, rows in results.items():
+        print(f"\n{name}: the kernels that took longest to compile (own seconds, last round)")
+        for k, v in rows[-1]["top"]:
+            print(f"  {v:6.1f}  {k}")
+
+
+if __name__ == "__main__":
+    main()
