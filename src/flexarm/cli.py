@@ -243,7 +243,8 @@ def _progress(simulates: bool = True) -> Iterator[Callable[[str], Callable[[floa
         if _cache_is_cold():
             err_console.print(
                 "flexarm: first run of this version: compiling the simulation kernels "
-                "(once, about 2-3 minutes on two cores; `flexarm compile` does it ahead of "
+                "(once: about 1.5 minutes for one run, 4 for `flexarm reproduce`, on two cores; "
+                "`flexarm compile` does it ahead of "
                 f"time); later runs load them in about a second from {escape(_jit.cache_dir())}",
                 soft_wrap=True,
             )
