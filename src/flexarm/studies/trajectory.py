@@ -222,9 +222,9 @@ def from_result(result: Result, rate_hz: float, config: Config | None = None) ->
     out[exact] = series[k_near[exact]]
     t[exact] = time[k_near[exact]]
     nq = built.model.n_q
-    parts = [out[:, i * nq : (i + 1) * nq].copy() for i in range(4)]
-    parts[0] -= np.asarray(cfg.arm.joint_offsets, dtype=float)  # the controller's zero
-    return JointTrajectory(cfg.arm.joint_names, t - t0, *parts)
+    q, qd, qdd, effort = (out[:, i * nq : (i + 1) * nq].copy() for i in range(4))
+    q -= np.asarray(cfg.arm.joint_offsets, dtype=float)  # the controller's zero
+    return JointTrajectory(cfg.arm.joint_names, t - t0, q, qd, qdd, effort)
 
 
 # --------------------------------------------------------------------------------------------
@@ -385,8 +385,8 @@ def save(
 
 def _from_message(joint_names: Any, points: list[Any], get: Any) -> JointTrajectory:
     time = np.array([get(p, "time_from_start") for p in points], dtype=float)
-    arrays = {a: np.array([get(p, a) for p in points], dtype=float) for a, _ in QUANTITIES}
-    return JointTrajectory(tuple(str(n) for n in joint_names), time, **arrays)
+    q, qd, qdd, effort = (np.array([get(p, a) for p in points], dtype=float) for a, _ in QUANTITIES)
+    return JointTrajectory(tuple(str(n) for n in joint_names), time, q, qd, qdd, effort)
 
 
 def _seconds(d: Any) -> float:
@@ -449,9 +449,9 @@ def _read_csv(path: Path) -> JointTrajectory:
         raise ValueError(f"columns {heads} are not those of joints {tuple(names)}")
     data = df.to_numpy(dtype=float)
     n = len(names)
-    parts = [data[:, 1 + i * n : 1 + (i + 1) * n] for i in range(4)]
+    q, qd, qdd, effort = (data[:, 1 + i * n : 1 + (i + 1) * n] for i in range(4))
     return JointTrajectory(
-        tuple(names), data[:, 0].copy(), *parts, prismatic=tuple(slides) if any(slides) else ()
+        tuple(names), data[:, 0].copy(), q, qd, qdd, effort, tuple(slides) if any(slides) else ()
     )
 
 
