@@ -107,7 +107,7 @@ def dynamics_into(
     LLVM's ``alwaysinline``): a call boundary would bind the model's and the workspace's arrays
     afresh, about a hundred reference-count calls, a third of a paper step (docs/performance.md,
     "Inlined dynamics"), while inlining it in numba's IR (``inline="always"``) made every caller
-    type-infer the whole kernel again, about 20 s of the first run's compile.
+    type-infer the whole kernel again (docs/performance.md, "Typed once, inlined by LLVM").
     """
     m_ = model.m
     s1_ = model.s1
