@@ -1203,13 +1203,16 @@ def save_figure(fig: Figure, path: str | os.PathLike[str], dpi: int = DPI) -> Pa
     fmt = dest.suffix.lstrip(".").lower() or "png"
     with atomic_path(dest) as tmp, warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        fit_titles(fig)
         fig.savefig(tmp, dpi=dpi, format=fmt)
+        # the save laid the figure out: measure the titles on that layout, and save again only
+        # if one had to be wrapped (most figures are drawn once, not twice)
+        if fit_titles(fig, drawn=True):
+            fig.savefig(tmp, dpi=dpi, format=fmt)
     _glyphs_missing(caught, dest)
     return dest
 
 
-def fit_titles(fig: Figure, rounds: int = 3) -> None:
+def fit_titles(fig: Figure, rounds: int = 3, drawn: bool = False) -> bool:
     """Wrap every title that would be cut off: wider than its room, onto more lines.
 
     A figure text (``suptitle``, a footnote) gets the room between its anchor and the
@@ -1218,11 +1221,22 @@ def fit_titles(fig: Figure, rounds: int = 3) -> None:
     Model, link and strategy names come from the user's file, so a title's length is not
     known when the figure is laid out; wrapped, the layout engine makes room for the extra
     lines when the figure is saved.  Texts that fit are left as they are.
+
+    Args:
+        fig: the figure.
+        rounds: at most this many layouts (a wrapped title changes the layout).
+        drawn: the figure was just drawn (saved): its first round measures that layout
+            instead of drawing it again.
+
+    Returns:
+        True if a text was wrapped.
     """
     import textwrap
 
-    for _ in range(rounds):
-        fig.draw_without_rendering()
+    wrapped_any = False
+    for k in range(rounds):
+        if k > 0 or not drawn:
+            fig.draw_without_rendering()
         fig_w = fig.bbox.width
         room: list[tuple[Any, float]] = []
         for t in fig.texts:  # the room from its anchor to the figure's edges
@@ -1246,8 +1260,10 @@ def fit_titles(fig: Figure, rounds: int = 3) -> None:
             if wrapped != label:
                 text.set_text(wrapped)
                 changed = True
+        wrapped_any = wrapped_any or changed
         if not changed:
-            return
+            return wrapped_any
+    return wrapped_any
 
 
 _GLYPH = re.compile(r"Glyph \d+ \((.*)\) missing from font")
