@@ -230,5 +230,8 @@ def test_a_prismatic_joints_columns_are_in_metres_and_newtons(tmp_path):
     assert "prismatic joints (slide): m, m/s, m/s^2, N" in yaml_head
     revolute = tr.read(dataclasses.replace(traj, prismatic=()).save(tmp_path / "r.csv"))
     assert revolute.prismatic == ()
+    assert (
+        tr.JointTrajectory(("a", "slide", "c"), t, *parts, prismatic=(False,) * 3).prismatic == ()
+    )
     with pytest.raises(InvalidConfig, match="prismatic must be 3 flags"):
         tr.JointTrajectory(("a", "slide", "c"), t, *parts, prismatic=(True,))

@@ -1129,5 +1129,5 @@ def spatial_trajectory(
         result.qd[k].copy(),
         result.qdd[k].copy(),
         result.tau[k].copy(),
-        prismatic=tuple(bool(p) for p in prismatic) if any(prismatic) else (),
+        prismatic=tuple(prismatic),
     )

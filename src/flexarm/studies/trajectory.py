@@ -98,8 +98,9 @@ class JointTrajectory:
         effort: feed-forward joint torques of eq. (10), (P, n) [N m].
         prismatic: per joint, whether it slides (a spatial arm's prismatic joint: its
             position in m, velocity in m/s, acceleration in m/s^2 and effort a force in N);
-            empty: every joint revolute.  The CSV's column names carry the units; a ROS
-            message has no units, so a trajectory read from yaml or mcap has none set.
+            empty (also when every flag given is False): every joint revolute.  The CSV's
+            column names carry the units; a ROS message has no units, so a trajectory read
+            from yaml or mcap has none set.
     """
 
     joint_names: tuple[str, ...]
@@ -127,13 +128,16 @@ class JointTrajectory:
                     name,
                     a.shape,
                 )
-        if len(self.prismatic) not in (0, n):
+        slides = tuple(bool(p) for p in self.prismatic)
+        if len(slides) not in (0, n):
             raise InvalidConfig(
                 f"trajectory: prismatic must be {n} flags (one per joint) or none, got "
                 f"{self.prismatic!r}",
                 "prismatic",
                 self.prismatic,
             )
+        # one form for "every joint revolute": no flags
+        object.__setattr__(self, "prismatic", slides if any(slides) else ())
         if P < 2 or not np.all(np.diff(self.time) > 0):
             raise InvalidConfig(
                 "trajectory: needs at least two points at increasing times", "time", P
@@ -450,9 +454,7 @@ def _read_csv(path: Path) -> JointTrajectory:
     data = df.to_numpy(dtype=float)
     n = len(names)
     q, qd, qdd, effort = (data[:, 1 + i * n : 1 + (i + 1) * n] for i in range(4))
-    return JointTrajectory(
-        tuple(names), data[:, 0].copy(), q, qd, qdd, effort, tuple(slides) if any(slides) else ()
-    )
+    return JointTrajectory(tuple(names), data[:, 0].copy(), q, qd, qdd, effort, tuple(slides))
 
 
 def _read_bag(path: Path, topic: str) -> JointTrajectory:
