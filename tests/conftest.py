@@ -21,6 +21,9 @@ import math
 import os
 
 os.environ.setdefault("MPLBACKEND", "Agg")
+# the suite compiles in its own processes: never the uncompiled first run and background
+# compile of FLEXARM_JIT=auto (tests/test_cache.py tests that mode in subprocesses)
+os.environ.setdefault("FLEXARM_JIT", "1")
 
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402

@@ -99,7 +99,7 @@ def test_the_circle_finder_finds_a_circle():
 #: runner (the runner fills it; it imports no core); outputs derives from a run's states with
 #: the kernels and hands the Result its lazy groups, so the runner can use it.
 LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
-    ("base", ("exceptions", "_version", "_types", "_validate", "_io", "_jit", "_schema")),
+    ("base", ("exceptions", "_version", "_types", "_validate", "_io", "_cache", "_jit", "_schema")),
     ("spec", ("spec", "config", "tasks", "tasks.specs", "urdf")),
     ("model", ("beam", "model", "spatial", "spatial.chain", "spatial.dynamics", "spatial.urdf")),
     (
@@ -114,7 +114,7 @@ LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("runner", ("runner",)),
     ("edges", ("metrics", "plotting", "report", "spatial.plotting")),
     ("studies", ("studies", "studies.*", "spatial.run", "spatial.replay", "spatial.validate")),
-    ("cli", ("cli", "", "_compile")),
+    ("cli", ("cli", "", "_compile", "_warmup")),
 )
 
 #: The one import against the flow: the model-file reader checks ``simulation.scheme`` against

@@ -1,11 +1,13 @@
 """The numba switch: the same kernels run compiled or as plain Python.
 
-Every kernel of the simulation core is decorated with :func:`njit`.  With numba installed and
-the environment variable ``FLEXARM_JIT`` unset (or ``1``), they are compiled in nopython mode
-with an on-disk cache (``cache=True``: a second process loads them instead of compiling).
-With ``FLEXARM_JIT=0`` the decorator returns the function unchanged, so the very same source
-runs as plain Python: for debugging, coverage, and the test that compiled and uncompiled runs
-agree.  There is no second copy of any equation.
+Every kernel of the simulation core is decorated with :func:`njit`.  With ``FLEXARM_JIT=1``
+they are compiled in nopython mode with an on-disk cache (``cache=True``: a second process
+loads them instead of compiling).  With ``FLEXARM_JIT=0`` the decorator returns the function
+unchanged, so the very same source runs as plain Python: for debugging, coverage, the test
+that compiled and uncompiled runs agree, and a first run that need not wait for the compile.
+Unset (``auto``), a process compiles when the kernels are cached and otherwise runs them
+uncompiled while a background process compiles them (:mod:`flexarm._cache`).  There is no
+second copy of any equation.
 
 numba is imported only when the first kernel module is imported, never by ``import flexarm``.
 """
@@ -16,60 +18,24 @@ import os
 from collections.abc import Callable
 from typing import Any, TypeVar
 
+from flexarm import _cache
+
 F = TypeVar("F", bound=Callable[..., Any])
 
 
 def env_on(name: str) -> bool:
     """A switch from the environment: on unless ``name`` is set to 0/false/no/off."""
-    return os.environ.get(name, "1").strip().lower() not in ("0", "false", "no", "off")
+    return os.environ.get(name, "1").strip().lower() not in _cache.OFF
 
 
-#: True when kernels are compiled (``FLEXARM_JIT`` not set to 0/false/no/off).
-ENABLED: bool = env_on("FLEXARM_JIT")
+#: True when kernels are compiled: ``FLEXARM_JIT=1``, or ``auto`` (unset) with the kernels
+#: cached (:func:`flexarm._cache.decide`; a first run runs them uncompiled while a background
+#: process compiles them).
+ENABLED: bool = _cache.decide()
 
-
-def _source_key() -> str:
-    """A hash of the package's kernel source files: the key of its numba cache.
-
-    numba keys a cached function by its own file's modification time only, not by the
-    functions it calls or inlines from other files, so an edited kernel could leave a stale
-    compiled loop behind.  flexarm therefore keeps its cache in a directory of its own per
-    version of the whole source tree.
-    """
-    import hashlib
-    from pathlib import Path
-
-    h = hashlib.sha1()
-    root = Path(__file__).resolve().parent
-    for path in sorted(root.rglob("*.py")):
-        text = path.read_bytes()
-        # only the kernel modules (they import this one) and the arrays' types they read:
-        # editing the CLI, the reports or the plots does not force a recompilation
-        if b"flexarm._jit" in text or path.name in _TYPE_MODULES:
-            h.update(path.relative_to(root).as_posix().encode())
-            h.update(text)
-    return h.hexdigest()[:16]
-
-
-#: Modules without kernels whose types the kernels take as arguments (ArmModel).
-_TYPE_MODULES = ("model.py", "_jit.py")
-
-
-def cache_dir() -> str:
-    """Where flexarm's compiled kernels are cached (under ``NUMBA_CACHE_DIR`` if set)."""
-    from pathlib import Path
-
-    base = os.environ.get("NUMBA_CACHE_DIR") or os.path.join(
-        os.environ.get("XDG_CACHE_HOME") or os.path.join(Path.home(), ".cache"), "flexarm"
-    )
-    path = os.path.join(base, f"numba-{_source_key()}")
-    try:
-        os.makedirs(path, exist_ok=True)
-    except OSError:  # an unwritable home: a per-user temporary directory instead
-        import tempfile
-
-        path = os.path.join(tempfile.gettempdir(), f"flexarm-numba-{_source_key()}")
-    return path
+#: The cache's key and directory (:mod:`flexarm._cache`).
+_source_key = _cache.source_key
+cache_dir = _cache.cache_dir
 
 
 if ENABLED:

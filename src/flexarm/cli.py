@@ -230,6 +230,13 @@ def _cache_is_cold() -> bool:
     return not _aot.available() and not any(Path(_jit.cache_dir()).rglob("*.nbi"))
 
 
+def _prefer_compiled() -> None:
+    """A command of many runs: compiled kernels, after a running background compile."""
+    from flexarm import _cache
+
+    _cache.prefer_compiled(lambda text: err_console.print(escape(text), soft_wrap=True))
+
+
 @contextmanager
 def _progress(simulates: bool = True) -> Iterator[Callable[[str], Callable[[float], None]]]:
     """Progress bars on stderr; ``simulates``: the command runs the compiled kernels."""
@@ -237,10 +244,14 @@ def _progress(simulates: bool = True) -> Iterator[Callable[[str], Callable[[floa
 
     # at a terminal, the bars would sit still for the minute numba takes: say why (commands
     # that only draw saved results neither compile nor import numba)
-    if simulates and err_console.is_terminal:
-        from flexarm import _jit
+    if simulates:
+        from flexarm import _cache, _jit
 
-        if _cache_is_cold():
+        cold = _cache_is_cold()  # imports the kernels' switch, which decides under auto
+        notice = _cache.take_notice()
+        if notice is not None:  # uncompiled while a background process compiles
+            err_console.print(escape(notice), soft_wrap=True)
+        elif cold and err_console.is_terminal:
             err_console.print(
                 "flexarm: first run of this version: compiling the simulation kernels "
                 "(once: about 1.5 minutes for one run, 4 for `flexarm reproduce`, on two cores; "
@@ -567,6 +578,7 @@ def reproduce(
 ) -> None:
     """Reproduce the paper's example (section 7): three cases, Figs. 2-8, animation, report.md."""
     with _friendly_errors():
+        _prefer_compiled()
         _check_out(out)
         from flexarm.studies.reproduce import reproduce as _reproduce
 
@@ -618,6 +630,7 @@ def map_(
     ill-conditioned; optionally a run's trajectory.  Writes map.png and map.csv.
     """
     with _friendly_errors():
+        _prefer_compiled()
         _check_out(out)
         import numpy as np
         import pandas as pd
@@ -924,6 +937,7 @@ def compare(
 ) -> None:
     """Run several strategies on one arm and task: a table, overlay plots and a report."""
     with _friendly_errors():
+        _prefer_compiled()
         _check_out(out)
         from flexarm.studies.compare import COLUMNS
         from flexarm.studies.compare import compare as run_compare
@@ -1013,6 +1027,7 @@ def sweep(
 ) -> None:
     """Run many variants of one model file; one table (Parquet), resumable."""
     with _friendly_errors():
+        _prefer_compiled()
         _check_out(out)
         base = _load(config, set_, None, unset)
         from rich.progress import (
@@ -1195,6 +1210,7 @@ def optimal(
 ) -> None:
     """The self-motion optimised over the whole motion (direct shooting, SLSQP)."""
     with _friendly_errors():
+        _prefer_compiled()
         _check_out(out)
         import time
 
@@ -1384,6 +1400,7 @@ def validate(
 ) -> None:
     """Rebuild the arm in Exudyn (ANCF cables) under the run's joint motion and compare."""
     with _friendly_errors():
+        _prefer_compiled()
         _check_out(out)
         import time
 
@@ -2026,6 +2043,7 @@ def compile_kernels(
     """
     import time
 
+    _prefer_compiled()  # under auto on a cold cache a process would not compile
     from flexarm import _aot, _compile
 
     target = out if out is not None else Path(__file__).resolve().parent

@@ -738,6 +738,11 @@ def run_config(
     Returns:
         The :class:`~flexarm.results.Result`.
     """
+    from flexarm._cache import take_notice
+
+    notice = take_notice()  # the first run of a process that runs the kernels uncompiled
+    if notice is not None:
+        warnings.warn(notice, FlexarmWarning, stacklevel=2)
     plan = prepare(config, outputs, case_label)
     return finish(plan, advance(plan, progress=progress))
 

@@ -879,6 +879,10 @@ def sweep(
     n_cpu = os.cpu_count() or 1
     workers = max(1, workers if workers is not None else n_cpu)
     fn = run_chunk_fn or run_chunk
+    if todo:
+        from flexarm._cache import prefer_compiled
+
+        prefer_compiled()  # the workers compile (or load) the kernels: a sweep is many runs
     executor: Any
     if scheduler:
         executor = _Dask(fn, scheduler, workers)
