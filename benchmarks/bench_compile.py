@@ -5,6 +5,7 @@ Run by hand (never in the unit suite; each child compiles for one to three minut
     python benchmarks/bench_compile.py                   # the working tree, one cold child
     python benchmarks/bench_compile.py --vs ec1c582      # and a commit, side by side
     python benchmarks/bench_compile.py --vs HEAD~2 --rounds 2 --parallel
+    python benchmarks/bench_compile.py --jit auto        # the default of FLEXARM_JIT (unset)
 
 Each child process gets an empty ``NUMBA_CACHE_DIR`` and imports one source tree (the working
 tree, or a ``git worktree`` of the commit given to ``--vs``, removed afterwards).  It times the
@@ -15,6 +16,12 @@ own time (numba's compile events; a kernel's callees compiled within it are not 
 it).  With ``--parallel`` the trees' children of a round run at the same time (one core each
 on a two-core machine, so that a noisy phase falls on both); otherwise one after the other,
 the order alternating between rounds.
+
+``--jit 1`` (the default here) measures the compile in the process (``FLEXARM_JIT=1``).
+``--jit auto`` measures what a user gets with ``FLEXARM_JIT`` unset: the first process runs
+the kernels uncompiled while a background process compiles them; the script then waits for
+that compile (its duration and peak memory from ``warmup.done``) and starts one more child on
+the same cache, the next process of the user.
 """
 
 from __future__ import annotations
@@ -32,16 +39,19 @@ ROOT = Path(__file__).resolve().parents[1]
 CHILD = r"""
 import json, resource, sys, time, warnings
 warnings.simplefilter("ignore")
-from numba.core import event
 t0 = time.perf_counter()
 import flexarm
+from flexarm import _jit
+if _jit.ENABLED:
+    from numba.core import event
 from flexarm.config import from_dict, load, to_dict
 d = to_dict(load(sys.argv[1]))
 d["strategy"] = {"name": "pseudoinverse"}
 d.pop("limits", None)
 cfg = from_dict(d)
-rec = event.RecordingListener()
-event.register("numba:compile", rec)
+rec = event.RecordingListener() if _jit.ENABLED else None
+if rec is not None:
+    event.register("numba:compile", rec)
 t1 = time.perf_counter()
 res = flexarm.run(cfg, outputs=())
 t2 = time.perf_counter()
@@ -50,7 +60,7 @@ t3 = time.perf_counter()
 flexarm.run(cfg, outputs=())
 t4 = time.perf_counter()
 stack, own = [], {}
-for _, ev in rec.buffer:
+for _, ev in (rec.buffer if rec is not None else []):
     disp = ev.data["dispatcher"].py_func
     name = disp.__module__ + "." + disp.__qualname__
     if ev.is_start:
@@ -66,16 +76,37 @@ print(json.dumps({
     "import": t1 - t0, "first_run": t2 - t1, "first_summary": t3 - t2, "cached_run": t4 - t3,
     "peak_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
     "compiled_s": sum(own.values()), "kernels": len(own), "top": top,
+    "compiled": _jit.ENABLED,
 }))
 """
 
 
-def child(src: Path, cache: str) -> subprocess.Popen[str]:
+def child(src: Path, cache: str, jit: str = "1") -> subprocess.Popen[str]:
     env = {**os.environ, "PYTHONPATH": str(src), "NUMBA_CACHE_DIR": cache, "FLEXARM_AOT": "0"}
+    env["FLEXARM_JIT"] = jit
     paper = str(ROOT / "examples" / "paper.toml")
     return subprocess.Popen(
         [sys.executable, "-c", CHILD, paper], env=env, stdout=subprocess.PIPE, text=True
     )
+
+
+def wait_warm(cache: str, timeout: float = 1800.0) -> dict:
+    """The record of the background compile into ``cache`` once it is done ({} if none)."""
+    import time
+
+    stop = time.monotonic() + timeout
+    while time.monotonic() < stop:
+        done = list(Path(cache).glob("numba-*/warmup.done"))
+        locks = list(Path(cache).glob("numba-*/warmup.lock"))
+        if done:
+            try:
+                return json.loads(done[0].read_text())
+            except ValueError:
+                return {}
+        if not locks:
+            return {}
+        time.sleep(1.0)
+    return {}
 
 
 def main() -> None:
@@ -83,7 +114,9 @@ def main() -> None:
     ap.add_argument("--vs", help="a commit to compare with (a temporary git worktree)")
     ap.add_argument("--rounds", type=int, default=1)
     ap.add_argument("--parallel", action="store_true", help="run a round's children together")
+    ap.add_argument("--jit", choices=("1", "auto"), default="1", help="FLEXARM_JIT of the children")
     args = ap.parse_args()
+    caches: dict[str, list[str]] = {k: [] for k in ("working tree", args.vs) if k}
     trees = {"working tree": ROOT / "src"}
     tmp = tempfile.mkdtemp(prefix="flexarm-bench-compile-")
     if args.vs:
@@ -100,7 +133,8 @@ def main() -> None:
             procs = {}
             for name in names:
                 cache = tempfile.mkdtemp(prefix="cache-", dir=tmp)
-                procs[name] = child(trees[name], cache)
+                caches[name].append(cache)
+                procs[name] = child(trees[name], cache, args.jit)
                 if not args.parallel:
                     out, _ = procs[name].communicate()
                     results[name].append(json.loads(out.strip().splitlines()[-1]))
@@ -108,6 +142,13 @@ def main() -> None:
                 for name, p in procs.items():
                     out, _ = p.communicate()
                     results[name].append(json.loads(out.strip().splitlines()[-1]))
+        if args.jit == "auto":  # the background compiles, then the user's next process
+            for name in trees:
+                for i, cache in enumerate(caches[name]):
+                    results[name][i]["warmup"] = wait_warm(cache)
+                    p = child(trees[name], cache, args.jit)
+                    out, _ = p.communicate()
+                    results[name][i]["next"] = json.loads(out.strip().splitlines()[-1])
     finally:
         if args.vs:
             subprocess.run(
@@ -131,6 +172,21 @@ def main() -> None:
                 f"{x['cached_run']:15.3f} {x['peak_mb']:10.0f}"
             )
     for name, rows in results.items():
+        for x in rows:
+            if "warmup" in x:
+                w, n = x["warmup"], x["next"]
+                first = "compiled" if x["compiled"] else "uncompiled"
+                then = "compiled" if n["compiled"] else "uncompiled"
+                print(
+                    f"{name:>14} the first process {first}; "
+                    f"background compile {w.get('seconds', float('nan')):.1f} s, peak "
+                    f"{w.get('peak_mb', float('nan')):.0f} MB; the next process "
+                    f"({then}): import {n['import']:.2f} s, "
+                    f"first run {n['first_run']:.2f} s, first summary {n['first_summary']:.2f} s"
+                )
+    for name, rows in results.items():
+        if not rows[-1]["top"]:
+            continue
         print(f"\n{name}: the kernels that took longest to compile (own seconds, last round)")
         for k, v in rows[-1]["top"]:
             print(f"  {v:6.1f}  {k}")

@@ -34,11 +34,16 @@ Garbage collection stays on, as in ordinary use.
 
 from __future__ import annotations
 
+import os
+
+# the compiled kernels (compiled in this process if they are not cached yet), never the
+# uncompiled first run that FLEXARM_JIT=auto gives a process on an empty kernel cache
+os.environ.setdefault("FLEXARM_JIT", "1")
+
 import argparse
 import copy
 import json
 import math
-import os
 import platform
 import resource
 import shutil

@@ -16,6 +16,11 @@ speed, peak torque, the joints' speed one second after the motion and any limit 
 from __future__ import annotations
 
 import os
+
+# the compiled kernels (compiled in this process if they are not cached yet), never the
+# uncompiled first run that FLEXARM_JIT=auto gives a process on an empty kernel cache
+os.environ.setdefault("FLEXARM_JIT", "1")
+
 import time
 import warnings
 from pathlib import Path

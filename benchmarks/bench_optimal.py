@@ -22,9 +22,14 @@ and the plan's residual, RMS, peak speed and torque beside ``pseudoinverse``'s a
 
 from __future__ import annotations
 
+import os
+
+# the compiled kernels (compiled in this process if they are not cached yet), never the
+# uncompiled first run that FLEXARM_JIT=auto gives a process on an empty kernel cache
+os.environ.setdefault("FLEXARM_JIT", "1")
+
 import argparse
 import dataclasses
-import os
 import shutil
 import time
 from pathlib import Path

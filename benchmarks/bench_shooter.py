@@ -13,8 +13,13 @@ Prints the wall and loop times of each repeat and the load average.
 
 from __future__ import annotations
 
-import argparse
 import os
+
+# the compiled kernels (compiled in this process if they are not cached yet), never the
+# uncompiled first run that FLEXARM_JIT=auto gives a process on an empty kernel cache
+os.environ.setdefault("FLEXARM_JIT", "1")
+
+import argparse
 import time
 import warnings
 from pathlib import Path

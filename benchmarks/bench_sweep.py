@@ -12,8 +12,13 @@ the serial in-process cost.
 
 from __future__ import annotations
 
-import argparse
 import os
+
+# the compiled kernels (compiled in this process if they are not cached yet), never the
+# uncompiled first run that FLEXARM_JIT=auto gives a process on an empty kernel cache
+os.environ.setdefault("FLEXARM_JIT", "1")
+
+import argparse
 import tempfile
 import time
 from pathlib import Path
