@@ -242,16 +242,15 @@ def _progress(simulates: bool = True) -> Iterator[Callable[[str], Callable[[floa
     """Progress bars on stderr; ``simulates``: the command runs the compiled kernels."""
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
-    # at a terminal, the bars would sit still for the minute numba takes: say why (commands
-    # that only draw saved results neither compile nor import numba)
+    # the bars would sit still for the minutes numba takes, or a first run would be slow for
+    # no visible reason: say why (commands that only draw saved results compile nothing)
     if simulates:
-        from flexarm import _cache, _jit
+        from flexarm import _cache, _jit  # importing the switch decides, under auto
 
-        cold = _cache_is_cold()  # imports the kernels' switch, which decides under auto
         notice = _cache.take_notice()
         if notice is not None:  # uncompiled while a background process compiles
             err_console.print(escape(notice), soft_wrap=True)
-        elif cold and err_console.is_terminal:
+        elif err_console.is_terminal and _cache_is_cold():
             err_console.print(
                 "flexarm: first run of this version: compiling the simulation kernels "
                 "(once: about 1.5 minutes for one run, 4 for `flexarm reproduce`, on two cores; "
