@@ -113,6 +113,7 @@ def _read_lock(lock: Path) -> dict[str, object] | None:
 
 
 def _alive(pid: int) -> bool:
+    """POSIX only: on Windows ``os.kill(pid, 0)`` would end the process."""
     try:
         os.kill(pid, 0)
     except ProcessLookupError:
@@ -136,11 +137,16 @@ def warmup_running(where: str | None = None) -> bool:
             return time.time() - lock.stat().st_mtime < STALE_AFTER
         except OSError:
             return False
+    try:
+        young = time.time() - float(str(data.get("started", 0))) < STALE_AFTER
+    except ValueError:
+        young = False
     pid = data.get("pid")
-    if data.get("host") == socket.gethostname() and isinstance(pid, int):
+    # this host's holder is asked directly (POSIX); another host's, or on Windows, its age
+    if data.get("host") == socket.gethostname() and isinstance(pid, int) and os.name != "nt":
         if _alive(pid):
             return True
-    elif time.time() - float(str(data.get("started", 0))) < STALE_AFTER:
+    elif young:
         return True
     lock.unlink(missing_ok=True)
     return False
