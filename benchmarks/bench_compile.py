@@ -116,7 +116,6 @@ def main() -> None:
     ap.add_argument("--parallel", action="store_true", help="run a round's children together")
     ap.add_argument("--jit", choices=("1", "auto"), default="1", help="FLEXARM_JIT of the children")
     args = ap.parse_args()
-    caches: dict[str, list[str]] = {k: [] for k in ("working tree", args.vs) if k}
     trees = {"working tree": ROOT / "src"}
     tmp = tempfile.mkdtemp(prefix="flexarm-bench-compile-")
     if args.vs:
@@ -127,6 +126,7 @@ def main() -> None:
         )
         trees[args.vs] = wt / "src"
     results: dict[str, list[dict]] = {k: [] for k in trees}
+    caches: dict[str, list[str]] = {k: [] for k in trees}  # each child's empty cache
     try:
         for r in range(args.rounds):
             names = list(trees) if r % 2 == 0 else list(trees)[::-1]

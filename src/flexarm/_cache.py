@@ -162,17 +162,19 @@ def aot_present() -> bool:
 
 def state(where: str | None = None) -> str:
     """The cache as ``warm``, ``compiling``, ``failed``, ``partial`` or ``cold``."""
-    base = Path(where or cache_dir())
-    lock, done, failed, _ = _paths(str(base))
+    _, done, failed, _ = _paths(where)
     if done.exists():
         return "warm"
-    if warmup_running(str(base)):
+    if warmup_running(where):
         return "compiling"
     if failed.exists():
         return "failed"
-    if any(base.rglob("*.nbi")):
-        return "partial"
-    return "cold"
+    return "partial" if any_cached(where) else "cold"
+
+
+def any_cached(where: str | None = None) -> bool:
+    """True when numba has cached at least one kernel for this source (an index file)."""
+    return any(Path(where or cache_dir()).rglob("*.nbi"))
 
 
 def start_warmup(where: str | None = None) -> bool:

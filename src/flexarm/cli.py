@@ -221,13 +221,11 @@ def _cache_is_cold() -> bool:
     its path; the command line says so before it starts.  Not cold when the kernels were
     compiled ahead of time (:mod:`flexarm._aot`).
     """
-    from pathlib import Path
-
-    from flexarm import _aot, _jit
+    from flexarm import _aot, _cache, _jit
 
     if not _jit.ENABLED:
         return False
-    return not _aot.available() and not any(Path(_jit.cache_dir()).rglob("*.nbi"))
+    return not _aot.available() and not _cache.any_cached()
 
 
 def _prefer_compiled() -> None:
