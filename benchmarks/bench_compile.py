@@ -6,6 +6,7 @@ Run by hand (never in the unit suite; each child compiles for one to three minut
     python benchmarks/bench_compile.py --vs ec1c582      # and a commit, side by side
     python benchmarks/bench_compile.py --vs HEAD~2 --rounds 2 --parallel
     python benchmarks/bench_compile.py --jit auto        # the default of FLEXARM_JIT (unset)
+    python benchmarks/bench_compile.py --cached 7 --vs HEAD~1   # the cached start, side by side
 
 Each child process gets an empty ``NUMBA_CACHE_DIR`` and imports one source tree (the working
 tree, or a ``git worktree`` of the commit given to ``--vs``, removed afterwards).  It times the
@@ -22,6 +23,10 @@ the order alternating between rounds.
 the kernels uncompiled while a background process compiles them; the script then waits for
 that compile (its duration and peak memory from ``warmup.done``) and starts one more child on
 the same cache, the next process of the user.
+
+``--cached N`` measures the cached start instead: each tree's cache is filled once by an
+untimed child, then N rounds of fresh children (the trees alternating) time the import, the
+first run and the first summary on it; min / median / max of each.
 """
 
 from __future__ import annotations
@@ -81,9 +86,11 @@ print(json.dumps({
 """
 
 
-def child(src: Path, cache: str, jit: str = "1") -> subprocess.Popen[str]:
+def child(src: Path, cache: str, jit: str = "1", pyc: bool = False) -> subprocess.Popen[str]:
     env = {**os.environ, "PYTHONPATH": str(src), "NUMBA_CACHE_DIR": cache, "FLEXARM_AOT": "0"}
     env["FLEXARM_JIT"] = jit
+    if pyc:  # bytecode written and read, as an installed package has it
+        env.pop("PYTHONDONTWRITEBYTECODE", None)
     paper = str(ROOT / "examples" / "paper.toml")
     return subprocess.Popen(
         [sys.executable, "-c", CHILD, paper], env=env, stdout=subprocess.PIPE, text=True
@@ -109,12 +116,40 @@ def wait_warm(cache: str, timeout: float = 1800.0) -> dict:
     return {}
 
 
+def cached_starts(trees: dict[str, Path], tmp: str, n: int) -> None:
+    """N fresh children per tree on a cache that one untimed child filled."""
+    import statistics
+
+    caches = {name: tempfile.mkdtemp(prefix="cache-", dir=tmp) for name in trees}
+    for name, src in trees.items():
+        child(src, caches[name], pyc=True).communicate()  # fills the cache (minutes)
+    rows: dict[str, list[dict]] = {k: [] for k in trees}
+    for r in range(n):
+        for name in list(trees) if r % 2 == 0 else list(trees)[::-1]:
+            out, _ = child(trees[name], caches[name], pyc=True).communicate()
+            rows[name].append(json.loads(out.strip().splitlines()[-1]))
+    load = os.getloadavg()[0]
+    print(f"cached start of the paper's Case 1, {n} children a tree, alternating, load {load:.2f}")
+    print(f"{'tree':>14} {'':>14} {'min':>7} {'median':>7} {'max':>7}   [s]")
+    for name, xs in rows.items():
+        for key in ("import", "first_run", "first_summary"):
+            v = [x[key] for x in xs]
+            total = key == "import" and name or ""
+            print(f"{total:>14} {key:>14} {min(v):7.3f} {statistics.median(v):7.3f} {max(v):7.3f}")
+        tot = [x["import"] + x["first_run"] for x in xs]
+        print(
+            f"{'':>14} {'import + run':>14} {min(tot):7.3f} {statistics.median(tot):7.3f} "
+            f"{max(tot):7.3f}"
+        )
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     ap.add_argument("--vs", help="a commit to compare with (a temporary git worktree)")
     ap.add_argument("--rounds", type=int, default=1)
     ap.add_argument("--parallel", action="store_true", help="run a round's children together")
     ap.add_argument("--jit", choices=("1", "auto"), default="1", help="FLEXARM_JIT of the children")
+    ap.add_argument("--cached", type=int, default=0, metavar="N", help="time N cached starts")
     args = ap.parse_args()
     trees = {"working tree": ROOT / "src"}
     tmp = tempfile.mkdtemp(prefix="flexarm-bench-compile-")
@@ -128,6 +163,9 @@ def main() -> None:
     results: dict[str, list[dict]] = {k: [] for k in trees}
     caches: dict[str, list[str]] = {k: [] for k in trees}  # each child's empty cache
     try:
+        if args.cached:
+            cached_starts(trees, tmp, args.cached)
+            return
         for r in range(args.rounds):
             names = list(trees) if r % 2 == 0 else list(trees)[::-1]
             procs = {}

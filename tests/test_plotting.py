@@ -16,6 +16,8 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 from flexarm import plotting  # noqa: E402
 from flexarm.results import Result  # noqa: E402
 
+PAPER = Path(__file__).resolve().parents[1] / "examples" / "paper.toml"
+
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
 MULTI_CASE = [
@@ -337,17 +339,22 @@ def test_save_standard_figures_reports_progress(cases, tmp_path, monkeypatch, gi
     )
 
 
-def test_core_modules_do_not_import_matplotlib():
-    """Importing results/metrics/report/plotting does not import matplotlib (lazy import)."""
+def test_core_modules_do_not_import_matplotlib_and_a_summary_needs_no_dataset():
+    """Importing results/metrics/report/plotting does not import matplotlib (lazy import), and
+    a run with its summary imports neither xarray nor pandas (the dataset and the tables are
+    built only when asked for: they cost a cached start about a second)."""
     code = (
-        "import sys, flexarm.results, flexarm.metrics, flexarm.report, flexarm.plotting;"
-        "print('matplotlib' in sys.modules)"
+        "import sys, warnings, flexarm, flexarm.results, flexarm.metrics, flexarm.report, "
+        "flexarm.plotting;"
+        "warnings.simplefilter('ignore');"
+        f"flexarm.summarize(flexarm.run(flexarm.load({str(PAPER)!r})));"
+        "print(sorted(m for m in ('matplotlib', 'xarray', 'pandas') if m in sys.modules))"
     )
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(sys.path))
     out = subprocess.run(
         [sys.executable, "-c", code], capture_output=True, text=True, env=env, check=True
     )
-    assert out.stdout.strip() == "False"
+    assert out.stdout.strip() == "[]"
 
 
 def _label_boxes(fig):
@@ -644,7 +651,7 @@ def test_a_named_link_keeps_its_name_in_the_figures():
     from flexarm.config import from_dict, to_dict
     from flexarm.plotting import plot_tip_deflection
 
-    d = to_dict(flexarm.load(Path(__file__).resolve().parents[1] / "examples" / "paper.toml"))
+    d = to_dict(flexarm.load(PAPER))
     d["arm"]["links"][2]["name"] = "forearm"
     d["simulation"]["t_end"] = 0.05
     d["strategy"] = {"name": "pseudoinverse"}
@@ -658,7 +665,7 @@ def test_identical_runs_say_so_in_the_comparison_legend():
     from flexarm.config import from_dict, to_dict
     from flexarm.plotting import plot_comparison
 
-    base = to_dict(flexarm.load(Path(__file__).resolve().parents[1] / "examples" / "paper.toml"))
+    base = to_dict(flexarm.load(PAPER))
     base["simulation"]["t_end"] = 0.3
     runs = {}
     for name in ("vibration", "vibration_mobility", "pseudoinverse"):

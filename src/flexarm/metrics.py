@@ -23,14 +23,16 @@ import json
 import math
 import os
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import pandas as pd
 from numpy.typing import ArrayLike
 
 from flexarm._io import atomic_write_text
 from flexarm.results import Result
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 __all__ = ["compare", "save_summary", "summarize", "summary_to_json", "to_jsonable"]
 
@@ -355,6 +357,8 @@ def compare(summaries: dict[str, dict[str, Any]]) -> pd.DataFrame:
         DataFrame indexed by case label (index name ``"case"``) with the :data:`HEADLINE`
         columns; missing values are NaN / None.
     """
+    import pandas as pd  # imported where a table is made: a summary needs none
+
     rows = []
     for label, s in summaries.items():
         row: dict[str, Any] = {"case": label}

@@ -13,6 +13,8 @@ writer raises midway.
 
 This module imports neither matplotlib nor the simulation core: a Result holds data and computes
 nothing; the derived outputs come from the callback the runner hands it (:mod:`flexarm.outputs`).
+xarray and pandas are imported where a dataset or a table is made, so a run and its summary
+load neither.
 """
 
 from __future__ import annotations
@@ -26,14 +28,15 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
-import pandas as pd
-import xarray as xr
 
 from flexarm._io import atomic_path, atomic_write
 from flexarm.exceptions import FlexarmError
 
 if TYPE_CHECKING:
     from collections.abc import Sequence
+
+    import pandas as pd
+    import xarray as xr
 
     from flexarm.model import BuiltArm
 
@@ -396,6 +399,8 @@ class Result:
     """
 
     def __init__(self, ds: xr.Dataset) -> None:
+        import xarray as xr  # imported where a dataset is needed: a run and its summary need none
+
         if not isinstance(ds, xr.Dataset):
             raise FlexarmError(f"Result needs an xarray.Dataset, got {type(ds).__name__}")
         missing_coords = [c for c in COORDS if c not in ds.coords]
@@ -536,6 +541,8 @@ class Result:
         return int(self.labels(dim).shape[0])
 
     def _build(self) -> xr.Dataset:
+        import xarray as xr
+
         from flexarm._version import __version__
 
         self._settle()
@@ -645,6 +652,8 @@ class Result:
         Returns:
             DataFrame with column ``t_s`` [s] first, then :func:`csv_columns` order.
         """
+        import pandas as pd
+
         ds = self.ds
         data: dict[str, np.ndarray] = {"t_s": self.time}
         for col, var, sel, _unit in csv_columns(ds):
@@ -760,6 +769,8 @@ class Result:
                 f"cannot read result file {p}: {what}; flexarm reads the netCDF3 .nc files it "
                 "writes (flexarm run --out DIR, Result.save)"
             )
+        import xarray as xr
+
         try:
             ds = xr.load_dataset(p, engine="scipy", decode_times=False, decode_timedelta=False)
         except Exception as exc:  # scipy raises TypeError/ValueError on non-netCDF input
