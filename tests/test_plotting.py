@@ -307,7 +307,9 @@ def test_sensitivity_plot():
 @pytest.mark.parametrize("gif", [False, pytest.param(True, marks=pytest.mark.slow)])
 def test_save_standard_figures_reports_progress(cases, tmp_path, monkeypatch, gif):
     """save_standard_figures writes every figure in report order and reports one progress step
-    per file: fractions increasing to exactly 1.0, one per caption."""
+    per file: fractions increasing to exactly 1.0, one per caption.  The fast variant builds
+    every figure but does not draw it (each one's drawing is tested on its own here); the slow
+    one draws and saves them all, with the animations' places."""
     gifs: list[Path] = []
 
     def fake_animate(result, path, **kwargs):  # the GIF itself is tested above
@@ -315,9 +317,20 @@ def test_save_standard_figures_reports_progress(cases, tmp_path, monkeypatch, gi
         Path(path).write_bytes(b"GIF89a")
         return Path(path)
 
+    def fake_save(fig, path, dpi=plotting.DPI):  # matplotlib's layout and drawing: ~1 s each
+        assert fig.axes and any(ax.get_title() for ax in fig.axes)
+        Path(path).parent.mkdir(parents=True, exist_ok=True)
+        Path(path).write_bytes(PNG_MAGIC)
+        return Path(path)
+
     monkeypatch.setattr(plotting, "animate", fake_animate)
+    if not gif:
+        monkeypatch.setattr(plotting, "save_figure", fake_save)
     fractions: list[float] = []
-    figs = plotting.save_standard_figures(cases, tmp_path, gif=gif, progress=fractions.append)
+    # a low resolution: the order, the files and the progress are tested here, not the pixels
+    figs = plotting.save_standard_figures(
+        cases, tmp_path, gif=gif, progress=fractions.append, dpi=30
+    )
     n = 8 + len(cases) * (3 if gif else 2)
     assert len(figs) == n == len(fractions)
     assert fractions == sorted(fractions) and fractions[-1] == 1.0 and fractions[0] > 0
@@ -334,7 +347,7 @@ def test_save_standard_figures_reports_progress(cases, tmp_path, monkeypatch, gi
     assert all(p.is_file() for p in figs.values())
     assert len(gifs) == (len(cases) if gif else 0)
     assert (
-        plotting.save_standard_figures(cases, tmp_path / "quiet").keys()
+        plotting.save_standard_figures(cases, tmp_path / "quiet", dpi=30).keys()
         == {k: v for k, v in figs.items() if not k.startswith("Animation")}.keys()
     )
 

@@ -61,7 +61,8 @@ def _within(r, limits: JointLimits, rtol: float = 1e-6) -> dict[str, float]:
 @pytest.fixture(scope="module")
 def limited():
     """qp and the pseudo-inverse on the paper's arm under :data:`LIMITS`."""
-    return _run(_cfg("qp", LIMITS)), _run(_cfg("pseudoinverse", LIMITS)), _cfg("qp", LIMITS)
+    qp = _run(_cfg("qp", LIMITS), outputs=("torques", "kinematics"))
+    return qp, _run(_cfg("pseudoinverse", LIMITS)), _cfg("qp", LIMITS)
 
 
 @pytest.mark.slow
@@ -96,7 +97,7 @@ def test_qp_keeps_to_every_limit_where_the_pseudoinverse_does_not(limited):
         assert excess[key] > -1e-5, (key, excess)
     # the end-effector task is kept: the nominal tip follows it as the pseudo-inverse's does
     free = _run(_cfg("pseudoinverse"), outputs=("kinematics",))
-    err = float(np.nanmax(_run(cfg, outputs=("kinematics",)).ds["err_nominal"].values))
+    err = float(np.nanmax(qp.ds["err_nominal"].values))
     assert err == pytest.approx(float(np.nanmax(free.ds["err_nominal"].values)), rel=0.05)
 
 
@@ -250,6 +251,7 @@ def test_a_limit_the_task_itself_breaks_is_reported_as_the_tasks_need():
     d = to_dict(flexarm.load(packaged_config("paper.toml")))
     d["strategy"] = {"name": "qp"}
     d["limits"] = {"qd_deg_s": [20, 20, 20]}  # the paper's task turns joint 2 faster
+    d["simulation"]["t_end"] = 1.0  # it stops at 0.754 s
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         r = flexarm.run(from_dict(d), outputs=())

@@ -74,6 +74,7 @@ def test_open_loop_drift_shrinks_at_the_paper_schemes_order():
     assert drift[-1] < 1e-4  # 0.05 mm at 0.5 ms
 
 
+@pytest.mark.slow
 def test_open_loop_drift_of_rk4_shrinks_at_fourth_order():
     """RK4, dt 4 -> 2 -> 1 ms over 1 s: 5.2e-3 / 2.0e-4 / 7.8e-6 mm (order 4.7, 4.7; linear
     torque interpolation would cap it at 2: 0.081 / 0.021 / 0.0053 mm)."""
@@ -308,7 +309,7 @@ def test_a_stopped_replay_is_not_a_clean_number_in_the_table(monkeypatch):
 
     monkeypatch.setattr(replay_mod, "replay", stopped)
     cfg = flexarm.load(EXAMPLES / "paper.toml")
-    cmp = cmp_mod.compare(cfg, ["pseudoinverse"], None, ["simulation.t_end=0.3"], replay=True)
+    cmp = cmp_mod.compare(cfg, ["pseudoinverse"], None, ["simulation.t_end=0.1"], replay=True)
     row = cmp.table.loc["pseudoinverse"]
     assert row["replay_open_status"].startswith("diverged at")
     assert row["replay_closed_status"] == "completed"

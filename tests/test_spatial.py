@@ -399,39 +399,39 @@ def _brute_energies(arm: SpatialArm, psi: np.ndarray, psid: np.ndarray,
     return kinetic(0.0, 1.0) + 0.5 * (kinetic(1.0, 0.0) - kinetic(-1.0, 0.0)), float(V)
 
 
-def test_the_foreshortened_beam_is_the_brute_force_one():
+@pytest.mark.parametrize("seed", [3, pytest.param(4, marks=pytest.mark.slow)])
+def test_the_foreshortened_beam_is_the_brute_force_one(seed):
     """The soft arm with stiffening (two bending modes per plane, one torsion mode; large
     deflections, so that the foreshortening changes M by tens of per cent): M by polarisation
     of the brute-force truncated kinetic energy (:func:`_brute_energies`) and its gravity
-    potential, at two random states, to 1e-7 (the central differences); h from M by Lagrange's
-    equations (``h = M' psi' - 1/2 psi'^T dM/dpsi psi'``, central differences) to 1e-8; the
-    tip's ``a_v = J' psi'`` likewise."""
+    potential, at a random state (one per seed), to 1e-7 (the central differences); h from M
+    by Lagrange's equations (``h = M' psi' - 1/2 psi'^T dM/dpsi psi'``, central differences)
+    to 1e-8; the tip's ``a_v = J' psi'`` likewise."""
     arm = _soft_arm(n_bend=2)
     off = _soft_arm(n_bend=2, stiffening=False)
     n = arm.n
     E = np.eye(n)
-    rng = np.random.default_rng(3)
-    for _ in range(2):
-        psi, psid = _state(arm, rng, 0.08)
-        t = sd.terms(arm, psi, psid)
-        Ti = [_brute_energies(arm, psi, E[i])[0] for i in range(n)]
-        Mb = np.diag(2.0 * np.array(Ti))
-        for i in range(n):
-            for j in range(i):
-                Mb[i, j] = Mb[j, i] = _brute_energies(arm, psi, E[i] + E[j])[0] - Ti[i] - Ti[j]
-        assert _rel(t.M, Mb) < 1e-7
-        assert _rel(sd.mass_matrix(off, psi), t.M) > 0.05  # the foreshortening is exercised
-        V = _brute_energies(arm, psi, psid)[1]
-        assert abs(sd.potential_energy(arm, psi) - 0.5 * psi @ t.K @ psi - V) < 1e-12 * abs(V)
-        e = 1e-6
-        Md = (sd.mass_matrix(arm, psi + e * psid) - sd.mass_matrix(arm, psi - e * psid)) / (2 * e)
-        dT = [0.5 * psid @ (sd.mass_matrix(arm, psi + e * E[k])
-                            - sd.mass_matrix(arm, psi - e * E[k])) @ psid / (2 * e)
-              for k in range(n)]  # fmt: skip
-        assert _rel(t.h, Md @ psid - np.array(dT)) < 1e-8
-        assert _rel(sd.terms(off, psi, psid).h, t.h) > 0.05
-        Jd = (sd.jacobian(arm, psi + e * psid) - sd.jacobian(arm, psi - e * psid)) / (2 * e)
-        assert _rel(sd.tip_map(arm, psi, psid)[2], Jd @ psid) < 1e-8
+    rng = np.random.default_rng(seed)
+    psi, psid = _state(arm, rng, 0.08)
+    t = sd.terms(arm, psi, psid)
+    Ti = [_brute_energies(arm, psi, E[i])[0] for i in range(n)]
+    Mb = np.diag(2.0 * np.array(Ti))
+    for i in range(n):
+        for j in range(i):
+            Mb[i, j] = Mb[j, i] = _brute_energies(arm, psi, E[i] + E[j])[0] - Ti[i] - Ti[j]
+    assert _rel(t.M, Mb) < 1e-7
+    assert _rel(sd.mass_matrix(off, psi), t.M) > 0.05  # the foreshortening is exercised
+    V = _brute_energies(arm, psi, psid)[1]
+    assert abs(sd.potential_energy(arm, psi) - 0.5 * psi @ t.K @ psi - V) < 1e-12 * abs(V)
+    e = 1e-6
+    Md = (sd.mass_matrix(arm, psi + e * psid) - sd.mass_matrix(arm, psi - e * psid)) / (2 * e)
+    dT = [0.5 * psid @ (sd.mass_matrix(arm, psi + e * E[k])
+                        - sd.mass_matrix(arm, psi - e * E[k])) @ psid / (2 * e)
+          for k in range(n)]  # fmt: skip
+    assert _rel(t.h, Md @ psid - np.array(dT)) < 1e-8
+    assert _rel(sd.terms(off, psi, psid).h, t.h) > 0.05
+    Jd = (sd.jacobian(arm, psi + e * psid) - sd.jacobian(arm, psi - e * psid)) / (2 * e)
+    assert _rel(sd.tip_map(arm, psi, psid)[2], Jd @ psid) < 1e-8
 
 
 # --------------------------------------------------------------------------- (d) planar
