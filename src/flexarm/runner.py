@@ -36,7 +36,6 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from flexarm._aot import entry
-from flexarm._linalg import singular_values_2xn
 from flexarm._types import FloatArray
 from flexarm._version import __version__
 from flexarm.config import dumps, file_text
@@ -578,7 +577,9 @@ SINGULAR_START = 1e-3
 
 def _warn_singular_start(model: ArmModel, q0: FloatArray) -> None:
     """Warn (FlexarmWarning) if the start configuration is at or near a singularity of J."""
-    s = singular_values_2xn(entry(jacobian)(model, np.asarray(q0, dtype=float)))
+    # numpy's SVD of the one 2 x n matrix: a kernel called here from Python would load numba's
+    # compiler (about a second) in a process whose kernels come compiled ahead of time
+    s = np.linalg.svd(entry(jacobian)(model, np.asarray(q0, dtype=float)), compute_uv=False)
     reach = float(np.sum(model.L))
     if s[-1] < SINGULAR_START * reach:
         warnings.warn(
