@@ -26,7 +26,11 @@ the same cache, the next process of the user.
 
 ``--cached N`` measures the cached start instead: each tree's cache is filled once by an
 untimed child, then N rounds of fresh children (the trees alternating) time the import, the
-first run and the first summary on it; min / median / max of each.
+first run and the first summary on it; min / median / max of each.  With ``--aot`` the
+children load a module of kernels compiled ahead of time where the tree has one (``flexarm
+compile`` builds it into the working tree's package; a ``--vs`` worktree has none)::
+
+    flexarm compile && python benchmarks/bench_compile.py --cached 7 --aot --vs HEAD
 """
 
 from __future__ import annotations
@@ -46,7 +50,7 @@ import json, resource, sys, time, warnings
 warnings.simplefilter("ignore")
 t0 = time.perf_counter()
 import flexarm
-from flexarm import _jit
+from flexarm import _aot, _jit
 if _jit.ENABLED:
     from numba.core import event
 from flexarm.config import from_dict, load, to_dict
@@ -81,14 +85,18 @@ print(json.dumps({
     "import": t1 - t0, "first_run": t2 - t1, "first_summary": t3 - t2, "cached_run": t4 - t3,
     "peak_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
     "compiled_s": sum(own.values()), "kernels": len(own), "top": top,
-    "compiled": _jit.ENABLED,
+    "compiled": _jit.ENABLED, "aot": _aot.available(),
 }))
 """
 
 
-def child(src: Path, cache: str, jit: str = "1", pyc: bool = False) -> subprocess.Popen[str]:
+def child(
+    src: Path, cache: str, jit: str = "1", pyc: bool = False, aot: bool = False
+) -> subprocess.Popen[str]:
     env = {**os.environ, "PYTHONPATH": str(src), "NUMBA_CACHE_DIR": cache, "FLEXARM_AOT": "0"}
     env["FLEXARM_JIT"] = jit
+    if aot:  # a module that `flexarm compile` built into the tree is loaded
+        env["FLEXARM_AOT"] = "1"
     if pyc:  # bytecode written and read, as an installed package has it
         env.pop("PYTHONDONTWRITEBYTECODE", None)
     paper = str(ROOT / "examples" / "paper.toml")
@@ -116,22 +124,24 @@ def wait_warm(cache: str, timeout: float = 1800.0) -> dict:
     return {}
 
 
-def cached_starts(trees: dict[str, Path], tmp: str, n: int) -> None:
+def cached_starts(trees: dict[str, Path], tmp: str, n: int, aot: bool = False) -> None:
     """N fresh children per tree on a cache that one untimed child filled."""
     import statistics
 
     caches = {name: tempfile.mkdtemp(prefix="cache-", dir=tmp) for name in trees}
     for name, src in trees.items():
-        child(src, caches[name], pyc=True).communicate()  # fills the cache (minutes)
+        child(src, caches[name], pyc=True, aot=aot).communicate()  # fills the cache (minutes)
     rows: dict[str, list[dict]] = {k: [] for k in trees}
     for r in range(n):
         for name in list(trees) if r % 2 == 0 else list(trees)[::-1]:
-            out, _ = child(trees[name], caches[name], pyc=True).communicate()
+            out, _ = child(trees[name], caches[name], pyc=True, aot=aot).communicate()
             rows[name].append(json.loads(out.strip().splitlines()[-1]))
     load = os.getloadavg()[0]
     print(f"cached start of the paper's Case 1, {n} children a tree, alternating, load {load:.2f}")
     print(f"{'tree':>14} {'':>14} {'min':>7} {'median':>7} {'max':>7}   [s]")
     for name, xs in rows.items():
+        if aot:
+            print(f"{name:>14} kernels compiled ahead of time: {sorted({x['aot'] for x in xs})}")
         for key in ("import", "first_run", "first_summary"):
             v = [x[key] for x in xs]
             total = key == "import" and name or ""
@@ -150,6 +160,9 @@ def main() -> None:
     ap.add_argument("--parallel", action="store_true", help="run a round's children together")
     ap.add_argument("--jit", choices=("1", "auto"), default="1", help="FLEXARM_JIT of the children")
     ap.add_argument("--cached", type=int, default=0, metavar="N", help="time N cached starts")
+    ap.add_argument(
+        "--aot", action="store_true", help="with --cached: load a module `flexarm compile` built"
+    )
     args = ap.parse_args()
     trees = {"working tree": ROOT / "src"}
     tmp = tempfile.mkdtemp(prefix="flexarm-bench-compile-")
@@ -164,7 +177,7 @@ def main() -> None:
     caches: dict[str, list[str]] = {k: [] for k in trees}  # each child's empty cache
     try:
         if args.cached:
-            cached_starts(trees, tmp, args.cached)
+            cached_starts(trees, tmp, args.cached, args.aot)
             return
         for r in range(args.rounds):
             names = list(trees) if r % 2 == 0 else list(trees)[::-1]
