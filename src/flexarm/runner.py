@@ -64,6 +64,9 @@ Progress = Callable[[float], None]
 
 #: Rows per compiled call when a progress callback is given (about 100 updates a run).
 _PROGRESS_CHUNKS = 100
+#: A Python strategy's run with limits that stop it is stepped in this many chunks, each
+#: checked against the limits (0: in one call, checked at the end).
+_LIMIT_CHUNKS = 100
 
 
 def check_reachable(model: ArmModel, task: Task, times: FloatArray) -> None:
@@ -398,12 +401,20 @@ def prepare_run(
 
 
 def advance(
-    plan: Plan, n0: int = 0, n1: int | None = None, progress: Progress | None = None
+    plan: Plan,
+    n0: int = 0,
+    n1: int | None = None,
+    progress: Progress | None = None,
+    until_limit: bool = False,
 ) -> Outcome:
     """Run rows ``n0 .. n1 - 1`` of a plan (default: all, from row 0) through its scheme.
 
     Row ``n0`` must be filled (row 0 is, by :func:`prepare`).  With ``progress``, a chunked
-    scheme runs in about 100 calls and reports the completed fraction after each.
+    scheme runs in about 100 calls and reports the completed fraction after each.  With
+    ``until_limit``, a Python strategy's run whose limits stop it (``limits.on_exceed =
+    "stop"``) is stepped in chunks (1 % of the rows each) checked against the limits, and
+    ends, with fewer rows, within a chunk of where a joint left them: :func:`finish` then
+    gives the same result as after all rows, without the steps it would cut off.
 
     Returns:
         The :class:`~flexarm.schemes.base.Outcome`: how the rows ended, how many are valid.
@@ -421,8 +432,20 @@ def advance(
         def loop(inputs: RunInputs, states: States, a: int, b: int) -> Outcome:
             return py_loop(strategy, inputs, states, a, b)  # type: ignore[no-any-return]
 
-    chunk = n1 - n0 if progress is None or not info.chunks else max(1, T // _PROGRESS_CHUNKS)
-    start = n0
+    # a Python strategy's run that stops at a joint limit stops when it leaves one, not at t_end
+    # (its steps cost about a millisecond): the rows are checked as they come, chunk by chunk
+    watch = (
+        until_limit
+        and not plan.compiled
+        and info.chunks
+        and plan.limits.any
+        and plan.limits.on_exceed == "stop"
+        and _LIMIT_CHUNKS > 0
+    )
+    chunk = n1 - n0
+    if info.chunks and (progress is not None or watch):
+        chunk = max(1, T // (_LIMIT_CHUNKS if watch else _PROGRESS_CHUNKS))
+    start = checked = n0
     while True:
         stop_ = min(n1, start + chunk)
         got = loop(plan.inputs, plan.states, start, stop_)
@@ -435,6 +458,12 @@ def advance(
             progress(min(out.rows, T) / T)
         if out.stop != 0 or stop_ >= n1 or not info.chunks:
             break
+        if watch:
+            # every row before the last valid one is complete (the last one's acceleration may
+            # not be evaluated yet); the first hit among them is the one finish() finds
+            if _limit_hit(plan, out.rows - 1, checked)[0] is not None:
+                break
+            checked = max(checked, out.rows - 1)
         start = stop_
     if progress is not None:
         progress(1.0)  # also when the run stopped early: it is over (the result says why)
@@ -613,20 +642,21 @@ def _relaxed_note(plan: Plan, row: int) -> str:
     )
 
 
-def _limit_hit(plan: Plan, rows: int) -> tuple[LimitHit | None, FloatArray | None]:
+def _limit_hit(plan: Plan, rows: int, first: int = 0) -> tuple[LimitHit | None, FloatArray | None]:
     """The first sample of the run's valid rows that leaves the joint limits (or None).
 
-    Also the torques of eq. (10) it computed to check them (None: no torque limit).
+    Also the torques of eq. (10) it computed to check them (None: no torque limit).  With
+    ``first``, rows ``first .. rows - 1`` alone (the hit's row then counts from ``first``).
     """
-    if not plan.limits.any or rows == 0:
+    if not plan.limits.any or rows <= first:
         return None, None
     from flexarm.limits import first_violation
 
-    time, Q, QD, QDD, D, DD, _, _ = plan.states
+    time, Q, QD, QDD, D, DD, _, _ = (x[first:rows] for x in plan.states)
     tau = None
     if plan.limits.tau is not None:
-        tau = torques_at(plan.built.model, Q[:rows], QD[:rows], QDD[:rows], D[:rows], DD[:rows])
-    hit = first_violation(plan.limits, time[:rows], Q[:rows], QD[:rows], QDD[:rows], tau)
+        tau = torques_at(plan.built.model, Q, QD, QDD, D, DD)
+    hit = first_violation(plan.limits, time, Q, QD, QDD, tau)
     return hit, tau
 
 
@@ -695,7 +725,7 @@ def simulate(
         config_text,
         limits,
     )
-    return finish(plan, advance(plan, progress=progress))
+    return finish(plan, advance(plan, progress=progress, until_limit=True))
 
 
 def shaped_task(built: BuiltArm, task: Task, strategy: Strategy | None, q0: FloatArray) -> Task:
@@ -745,7 +775,7 @@ def run_config(
     if notice is not None:
         warnings.warn(notice, FlexarmWarning, stacklevel=2)
     plan = prepare(config, outputs, case_label)
-    return finish(plan, advance(plan, progress=progress))
+    return finish(plan, advance(plan, progress=progress, until_limit=True))
 
 
 def prepare(config: Config, outputs: Sequence[str] = GROUPS, case_label: str = "") -> Plan:
