@@ -1,6 +1,10 @@
-"""Small arm builders shared by the physics tests."""
+"""Small arm builders shared by the physics tests, and a fresh Python process."""
 
 from __future__ import annotations
+
+import os
+import subprocess
+import sys
 
 import numpy as np
 
@@ -71,3 +75,12 @@ def random_state(
     psi = np.concatenate((rng.uniform(-np.pi, np.pi, nq), rng.uniform(-defl, defl, nf)))
     psid = np.concatenate((rng.uniform(-rate, rate, nq), rng.uniform(-rate, rate, nf) * 0.2))
     return psi, psid
+
+
+def python_stdout(code: str) -> str:
+    """What ``python -c code`` prints in a fresh process that imports this flexarm."""
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(sys.path))
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, env=env, check=True
+    )
+    return out.stdout

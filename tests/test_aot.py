@@ -115,16 +115,11 @@ def test_a_stale_module_is_never_loaded(compiled, monkeypatch):
 def test_a_run_on_the_compiled_module_loads_no_numba_compiler(compiled):
     """The paper's run in a fresh process calls only the module's kernels: numba's compiler
     (its typing registries, which import scipy.linalg, about a second) is never loaded."""
-    import subprocess
-    import sys
+    from helpers import python_stdout
 
     code = (
         "import sys, warnings, flexarm; warnings.simplefilter('ignore');"
         f"flexarm.run(flexarm.load({str(packaged_config('paper.toml'))!r}), outputs=());"
         "from flexarm import _aot; print(_aot.available(), 'numba.np.arraymath' in sys.modules)"
     )
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join(sys.path))
-    out = subprocess.run(
-        [sys.executable, "-c", code], capture_output=True, text=True, env=env, check=True
-    )
-    assert out.stdout.split() == ["True", "False"]
+    assert python_stdout(code).split() == ["True", "False"]

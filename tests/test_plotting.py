@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import os
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -15,6 +13,7 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 
 from flexarm import plotting  # noqa: E402
 from flexarm.results import Result  # noqa: E402
+from helpers import python_stdout  # noqa: E402
 
 PAPER = Path(__file__).resolve().parents[1] / "examples" / "paper.toml"
 
@@ -363,11 +362,7 @@ def test_core_modules_do_not_import_matplotlib_and_a_summary_needs_no_dataset():
         f"flexarm.summarize(flexarm.run(flexarm.load({str(PAPER)!r})));"
         "print(sorted(m for m in ('matplotlib', 'xarray', 'pandas') if m in sys.modules))"
     )
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join(sys.path))
-    out = subprocess.run(
-        [sys.executable, "-c", code], capture_output=True, text=True, env=env, check=True
-    )
-    assert out.stdout.strip() == "[]"
+    assert python_stdout(code).strip() == "[]"
 
 
 def _label_boxes(fig):
