@@ -246,7 +246,7 @@ def test_bad_qp_parameters_name_the_field(params, fragment):
 
 def test_a_python_strategy_stops_at_a_limit_without_running_on_to_the_end(monkeypatch):
     """With limits that stop it, qp's run is stepped in chunks checked against the limits, so
-    it stops soon after a joint leaves one (0.74 s of 4 s here); the result is the run
+    it stops soon after a joint leaves one (0.74 s of 1.5 s here); the result is the run
     checked only at its end, bit for bit (states, torques, status and reason)."""
     from flexarm import runner
     from flexarm.config import from_dict, to_dict
@@ -255,6 +255,7 @@ def test_a_python_strategy_stops_at_a_limit_without_running_on_to_the_end(monkey
     d = to_dict(flexarm.load(packaged_config("paper.toml")))
     d["strategy"] = {"name": "qp"}
     d["limits"] = {"qd_deg_s": [20, 20, 20], "tau_Nm": [60, 30, 10]}
+    d["simulation"]["t_end"] = 1.5  # the run checked at the end steps every row
     cfg = from_dict(d)
     steps = [0]
     real = QP.self_motion
@@ -273,7 +274,7 @@ def test_a_python_strategy_stops_at_a_limit_without_running_on_to_the_end(monkey
     assert early.attrs["stop_time"] == late.attrs["stop_time"] < 0.8
     for name in ("time", "q", "qd", "qdd", "phi", "phid", "tau"):
         np.testing.assert_array_equal(early.ds[name].values, late.ds[name].values, name)
-    assert steps[0] == 4001 and n_early < 900  # stepped to 0.74 s and at most a chunk past it
+    assert steps[0] == 1501 and n_early < 780  # stepped to 0.74 s and at most a chunk past it
 
 
 def test_a_limit_the_task_itself_breaks_is_reported_as_the_tasks_need():
