@@ -245,23 +245,6 @@ def _build(
     MM = kane.mass_matrix
     F = kane.forcing
     T = me.kinetic_energy(N, *bodies)
-    if dropped != 0:
-        # Lagrange's equations of the dropped part, d/dt dT/dpsi' - dT/dpsi = dM psi'' + dh,
-        # come off M and h (forcing = -h + gravity)
-        cd = [c_.diff(t) for c_ in coords]
-        grad = [dropped.diff(v) for v in cd]
-        dM = sp.Matrix([[g_.diff(v) for v in cd] for g_ in grad])
-        dh = sp.Matrix(
-            [
-                sp.Add(*[g_.diff(c_) * v for c_, v in zip(coords, cd, strict=True)])
-                - dropped.diff(c_r)
-                for g_, c_r in zip(grad, coords, strict=True)
-            ]
-        )
-        MM = MM - dM
-        F = F + dh
-        T = T - dropped
-
     # replace time functions by plain symbols for lambdify
     qs = sp.symbols(f"psi0:{len(coords)}")
     us = sp.symbols(f"dpsi0:{len(coords)}")
@@ -277,6 +260,22 @@ def _build(
     MM_p = MM.applyfunc(plain)
     F_p = F.applyfunc(plain)
     T_p = plain(T)
+    if dropped != 0:
+        # Lagrange's equations of the dropped part, d/dt dT/dpsi' - dT/dpsi = dM psi'' + dh,
+        # come off M and h (forcing = -h + gravity); taken on the plain symbols psi, psi'
+        # (the same partial derivatives, without sympy's derivatives by functions of time)
+        Dp = plain(dropped)
+        grad = [Dp.diff(v) for v in us]
+        dM = sp.Matrix([[g_.diff(v) for v in us] for g_ in grad])
+        dh = sp.Matrix(
+            [
+                sp.Add(*[g_.diff(c_) * v for c_, v in zip(qs, us, strict=True)]) - Dp.diff(c_r)
+                for g_, c_r in zip(grad, qs, strict=True)
+            ]
+        )
+        MM_p = MM_p - dM
+        F_p = F_p + dh
+        T_p = T_p - Dp
     pos_p = sp.Matrix([[plain(p[0]), plain(p[1])] for p in positions])
     tip_p = sp.Matrix([plain(Ox), plain(Oy)])
     ang_p = sp.Matrix([plain(a) for a in rot_angles]) if rot_angles else sp.zeros(0, 1)
