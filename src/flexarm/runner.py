@@ -42,7 +42,7 @@ from flexarm.config import dumps, file_text
 from flexarm.exceptions import FlexarmWarning, InvalidConfig, SimulationError, UnreachableTask
 from flexarm.kinematics import forward, jacobian
 from flexarm.model import ArmModel, BuiltArm, build_cached
-from flexarm.outputs import centreline_samples, derive, torques_at
+from flexarm.outputs import _jacobian, centreline_samples, derive, torques_at
 from flexarm.results import GROUPS, Coords, Result
 from flexarm.schemes import Scheme, scheme
 from flexarm.schemes.base import Outcome, RunInputs, States
@@ -606,14 +606,17 @@ SINGULAR_START = 1e-3
 
 def _warn_singular_start(model: ArmModel, q0: FloatArray) -> None:
     """Warn (FlexarmWarning) if the start configuration is at or near a singularity of J."""
-    # numpy's SVD of the one 2 x n matrix: a kernel called here from Python would load numba's
-    # compiler (about a second) in a process whose kernels come compiled ahead of time
-    s = np.linalg.svd(entry(jacobian)(model, np.asarray(q0, dtype=float)), compute_uv=False)
+    # sigma_min as the dataset computes it (the jacobian group's kernel, one row), through its
+    # compiled entry: a kernel called here from Python outside the module compiled ahead of
+    # time would load numba's compiler (about a second)
+    smin, smax, manip = np.zeros(1), np.zeros(1), np.zeros(1)
+    entry(_jacobian)(model, np.asarray(q0, dtype=float)[None, :], smin, smax, manip)
+    s = float(smin[0])
     reach = float(np.sum(model.L))
-    if s[-1] < SINGULAR_START * reach:
+    if s < SINGULAR_START * reach:
         warnings.warn(
             f"initial.q_deg = {np.degrees(q0).round(4).tolist()} is at or near a singularity of "
-            f"the task Jacobian: sigma_min(J) = {s[-1]:.3g} m/rad ({s[-1] / reach:.2g} of the "
+            f"the task Jacobian: sigma_min(J) = {s:.3g} m/rad ({s / reach:.2g} of the "
             "reach): the end-effector cannot move along one direction there, and a task that asks "
             "for it drives the joints without bound",
             FlexarmWarning,
