@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import contextlib
 import os
-import tempfile
+import secrets
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
@@ -41,12 +41,17 @@ def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
         The temporary path to write to (it already exists, empty).
     """
     dest = Path(path)
-    fd, tmp_name = tempfile.mkstemp(
-        prefix=f".{dest.stem}.", suffix=f".tmp{dest.suffix}", dir=dest.parent
-    )
-    os.close(fd)
-    tmp = Path(tmp_name)
+    # the name is chosen before the file exists, and the file is created inside the ``try``:
+    # an interrupt (Ctrl-C, SIGTERM) that lands just after the creation, before the body,
+    # still removes it (``tempfile.mkstemp`` names the file only once it has made it)
+    tmp = dest.parent / f".{dest.stem}.{secrets.token_hex(4)}.tmp{dest.suffix}"
     try:
+        while True:
+            try:
+                os.close(os.open(tmp, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o600))
+                break
+            except FileExistsError:  # another writer's name: draw again
+                tmp = dest.parent / f".{dest.stem}.{secrets.token_hex(4)}.tmp{dest.suffix}"
         yield tmp
         os.chmod(tmp, _FILE_MODE)
         os.replace(tmp, dest)
