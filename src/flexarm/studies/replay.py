@@ -684,6 +684,7 @@ def integrate(
     dynamics = plant.dynamics
     qd_max = float(plant.qd_max)
     current: list[_Poly] = [interp.piece(0)]
+    lo = None if tau_max is None else -tau_max
     shown = [0.0]
     span = max(t1 - t0, 1e-300)
 
@@ -694,13 +695,14 @@ def integrate(
         if closed_loop:
             e = kp * (s[nq : 2 * nq] - psi[:nq]) + kd * (s[2 * nq :] - psid[:nq])
             tau = tau + M[:nq, :nq] @ e
-        if tau_max is not None:
-            tau = np.clip(tau, -tau_max, tau_max)
+        if tau_max is not None:  # np.clip's values, without its Python-level dispatch
+            tau = np.minimum(np.maximum(tau, lo), tau_max)
         return tau
 
     def rhs(t: float, y: FloatArray) -> FloatArray:
         y = np.ascontiguousarray(y, dtype=float)
-        if not np.all(np.isfinite(y)):
+        # the sum is finite when every entry is (the full check only where it is not)
+        if not math.isfinite(y.sum()) and not np.isfinite(y).all():
             # a trial step the integrator will reject (its error is not finite): not a
             # singular mass matrix
             return np.full(2 * n, np.nan)
