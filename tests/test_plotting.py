@@ -15,6 +15,8 @@ from flexarm import plotting  # noqa: E402
 from flexarm.results import Result  # noqa: E402
 from helpers import python_stdout  # noqa: E402
 
+SLOW = pytest.mark.slow
+
 PAPER = Path(__file__).resolve().parents[1] / "examples" / "paper.toml"
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
@@ -68,11 +70,27 @@ def _check_labelled(fig, x_unit="[s]"):
     assert any(x_unit in ax.get_xlabel() for ax in axes)
 
 
-@pytest.mark.parametrize("func", MULTI_CASE, ids=lambda f: f.__name__)
-def test_multi_case_figures_are_labelled_and_saved(func, cases, tmp_path):
-    """Each multi-case plot returns a labelled Figure (one panel per case) and saves a PNG."""
+#: The multi-case figures the fast lane draws (stacked panels with a figure legend, and panels
+#: with per-joint lines); the others are drawn in the slow lane: matplotlib's layout of one
+#: figure takes about a second.
+_FAST_MULTI_CASE = (plotting.plot_tip_deflection, plotting.plot_joint_speeds)
+
+
+@pytest.mark.parametrize(
+    "func",
+    [f if f in _FAST_MULTI_CASE else pytest.param(f, marks=SLOW) for f in MULTI_CASE],
+    ids=lambda f: f.__name__,
+)
+def test_multi_case_figures_are_labelled_laid_out_and_saved(func, cases, tmp_path):
+    """Each multi-case plot returns a labelled Figure (one panel per case); drawn, no title,
+    axis label or legend covers another or is cut off at the figure's edge, every panel spans
+    most of the figure's width (the legend is not beside each panel) and only the bottom
+    panel has an x label; and it saves a PNG."""
     fig = func(cases)
     _check_labelled(fig)
+    assert _overlaps(fig) == []  # draws the figure
+    assert _outside_figure(fig, draw=False) == []
+    _check_panel_widths(fig)
     path = plotting.save_figure(fig, tmp_path / f"{func.__name__}.png")
     data = path.read_bytes()
     assert data.startswith(PNG_MAGIC) and len(data) > 5000
@@ -157,6 +175,7 @@ def test_diagnostics_panels(synthetic_result, make_synthetic, tmp_path):
     assert plotting.save_figure(fig2, tmp_path / "d.png").stat().st_size > 0
 
 
+@SLOW
 def test_diverged_run_plots_without_error(diverged_result, tmp_path):
     """Every plot accepts a diverged (truncated) run."""
     for func in MULTI_CASE:
@@ -215,6 +234,7 @@ def test_animate_gif_frames_size_and_motion(synthetic_result, diverged_result, t
     assert len(dframes) == 4 and dframes[0].shape == (200, 200, 3)
 
 
+@SLOW
 def test_animate_blitting_matches_full_redraw(
     synthetic_result, diverged_result, monkeypatch, tmp_path
 ):
@@ -365,13 +385,14 @@ def test_core_modules_do_not_import_matplotlib_and_a_summary_needs_no_dataset():
     assert python_stdout(code).strip() == "[]"
 
 
-def _label_boxes(fig):
-    """Window extents of every title, axis label and legend of a drawn figure."""
+def _label_boxes(fig, draw=True):
+    """Window extents of every title, axis label and legend of the figure, drawn first (or as
+    it was last drawn, ``draw=False``)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
 
-    canvas = FigureCanvasAgg(fig)
-    canvas.draw()
-    renderer = canvas.get_renderer()
+    if draw:
+        FigureCanvasAgg(fig).draw()
+    renderer = fig.canvas.get_renderer()
     boxes = []
     if fig._suptitle is not None and fig._suptitle.get_text():
         boxes.append(("suptitle", fig._suptitle.get_window_extent(renderer)))
@@ -391,12 +412,12 @@ def _label_boxes(fig):
     return boxes
 
 
-def _outside_figure(fig):
+def _outside_figure(fig, draw=True):
     """Titles, labels and legends that stick out of the figure (cut off in the PNG)."""
     box = fig.bbox
     return [
         name
-        for name, b in _label_boxes(fig)
+        for name, b in _label_boxes(fig, draw)
         if b.x0 < box.x0 - 1 or b.y0 < box.y0 - 1 or b.x1 > box.x1 + 1 or b.y1 > box.y1 + 1
     ]
 
@@ -414,29 +435,20 @@ def _overlaps(fig):
 @pytest.mark.parametrize(
     "make",
     [
-        *[lambda c, f=f: f(c) for f in MULTI_CASE],
-        lambda c: plotting.plot_ee_path(c),
-        lambda c: plotting.plot_comparison(c),
-        lambda c: plotting.plot_stick_figures(c["Case 2"]),
-        lambda c: plotting.plot_diagnostics(c["Case 2"]),
-        lambda c: plotting.plot_diagnostics(c["Case 3"]),
-        lambda c: plotting.plot_side_by_side(c),
-        lambda c: plotting.plot_joint_speed_comparison(c),
-    ],
-    ids=[f.__name__ for f in MULTI_CASE]
-    + [
-        "ee_path",
-        "comparison",
-        "stick_figures",
-        "diagnostics",
-        "diagnostics_diverged",
-        "side_by_side",
-        "joint_speed_comparison",
+        pytest.param(lambda c: plotting.plot_ee_path(c), id="ee_path"),
+        pytest.param(lambda c: plotting.plot_comparison(c), id="comparison", marks=SLOW),
+        pytest.param(lambda c: plotting.plot_stick_figures(c["Case 2"]), id="stick_figures"),
+        pytest.param(
+            lambda c: plotting.plot_diagnostics(c["Case 2"]), id="diagnostics", marks=SLOW
+        ),
+        pytest.param(lambda c: plotting.plot_diagnostics(c["Case 3"]), id="diagnostics_diverged"),
+        pytest.param(lambda c: plotting.plot_side_by_side(c), id="side_by_side"),
     ],
 )
 def test_figure_labels_do_not_overlap(cases, make):
-    """Every figure type renders, and no title, axis label or legend covers another or is cut
-    off at the figure's edge."""
+    """Every other figure type renders, and no title, axis label or legend covers another or is
+    cut off at the figure's edge (the multi-case figures above; the joint-speed comparison in
+    its own test)."""
     fig = make(cases)
     assert _overlaps(fig) == []
     assert _outside_figure(fig) == []
@@ -594,19 +606,21 @@ def test_sensitivity_marks_stopped_runs_never_as_values():
     assert len(plain.axes) == 1
 
 
-@pytest.mark.parametrize("func", [*MULTI_CASE, plotting.plot_comparison], ids=lambda f: f.__name__)
-def test_panels_keep_the_width(func, cases):
-    """The legend is no longer beside each panel: every panel spans most of the figure's width,
-    and the x label is on the bottom panel only."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-
-    fig = func(cases)
-    FigureCanvasAgg(fig).draw()
+def _check_panel_widths(fig):
+    """On a drawn figure: every panel spans most of the figure's width, and the x label is on
+    the bottom panel only."""
     for ax in fig.axes:
-        assert ax.get_position().width > 0.75, (func.__name__, ax.get_title())
+        assert ax.get_position().width > 0.75, ax.get_title()
     assert [bool(ax.get_xlabel()) for ax in fig.axes][-1]
     assert sum(bool(ax.get_xlabel()) for ax in fig.axes) == 1
-    assert _outside_figure(fig) == []
+
+
+def test_the_comparison_panels_keep_the_width(cases):
+    """The legend is no longer beside each panel of the comparison (the multi-case figures are
+    checked the same way above)."""
+    fig = plotting.plot_comparison(cases)
+    assert _outside_figure(fig) == []  # draws the figure
+    _check_panel_widths(fig)
 
 
 def test_joint_speeds_zoom_past_a_stopped_runs_blowup(blowup):
@@ -714,10 +728,13 @@ LONG = "a strategy label a user chose, long enough to run past any panel of a fi
 @pytest.mark.parametrize(
     "make",
     [
-        lambda c: plotting.plot_tip_deflection(c),  # stacked panels, a figure legend
-        lambda c: plotting.plot_stick_figures(c[LONG]),  # one panel and a colour bar
+        pytest.param(  # stacked panels, a figure legend
+            lambda c: plotting.plot_tip_deflection(c), id="tip_deflection"
+        ),
+        pytest.param(  # one panel and a colour bar
+            lambda c: plotting.plot_stick_figures(c[LONG]), id="stick_figures", marks=SLOW
+        ),
     ],
-    ids=["tip_deflection", "stick_figures"],
 )
 def test_long_titles_are_wrapped_not_cut_off(synthetic_result, diverged_result, make, tmp_path):
     """Titles carry the user's names (cases, links, models): a long one is wrapped when the

@@ -141,6 +141,7 @@ def test_closed_loop_holds_the_plan_on_a_plant_it_was_not_made_for():
     assert math.degrees(c["max_joint_error_rad"]) < 5e-3
 
 
+@pytest.mark.slow
 def test_stiffer_servo_tracks_the_joints_closer(short):
     """5 Hz: 7.1e-4 deg; 40 Hz: 9.7e-5 deg (max joint error over the first 0.3 s)."""
     soft = replay(short, closed_loop=True, gains=Gains(5.0, 1.0)).metrics()
