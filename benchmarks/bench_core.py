@@ -420,6 +420,7 @@ def scaling_dict(n_links: int, modes: int, pattern: str, case: int) -> dict[str,
         links.append(link)
     d["arm"]["links"] = links
     d["arm"]["name"] = f"scaling-{n_links}x{modes}-{pattern}"
+    d.pop("limits", None)  # the paper's motors are per joint of its three-joint arm
     q = [90.0] + [-30.0] * (n_links - 1)
     d["initial"] = {"q_deg": q, "qd_deg_s": [0.0] * n_links}
     th = np.radians(np.cumsum(q))
