@@ -111,6 +111,53 @@ def test_torques_are_recomputed_by_eq10_when_the_result_has_none():
     assert m["max_ee_error_m"] == pytest.approx(with_tau["max_ee_error_m"], rel=1e-9)
 
 
+# ------------------------------------------------------------------------ the plant's rhs
+@pytest.mark.parametrize("closed_loop", [False, True])
+def test_the_plant_rhs_solves_eq4_under_the_servo_and_the_bounds(closed_loop):
+    """``plant_rhs_into`` at a random state: ``psi''`` satisfies ``M psi'' = g - h + [tau;
+    -(K delta + C delta')]`` with ``tau`` the interpolant's torque (plus the servo on the
+    interpolated references in closed loop) cut to the bounds; a mass matrix that is not
+    positive definite is reported, not solved."""
+    from flexarm.studies.replay import _Poly, plant_rhs_into
+
+    rng = np.random.default_rng(7)
+    nq, nf = 3, 2
+    n = nq + nf
+    cols = 3 * nq if closed_loop else nq
+    times = np.array([0.0, 0.1, 0.2, 0.3])
+    poly = _Poly(times, rng.normal(size=(4, 3, cols)))
+    A = rng.normal(size=(n, n))
+    M = A @ A.T + n * np.eye(n)
+    h, g, y = rng.normal(size=n), rng.normal(size=n), rng.normal(size=2 * n)
+    KC = rng.normal(size=(nf, 2 * n))
+    kp, kd, t = 40.0, 9.0, 0.17
+    bound = np.array([0.5, 5.0, 5.0])
+    out, tau, e, Lc = np.empty(2 * n), np.zeros(nq), np.zeros(nq), np.zeros((n, n))
+    assert plant_rhs_into(t, y, poly.xa, poly.c, nq, closed_loop, kp, kd, -bound, bound, KC,
+                          M, h, g, Lc, e, tau, out)  # fmt: skip
+    s = poly(t)
+    want = s[:nq]
+    if closed_loop:
+        want = want + M[:nq, :nq] @ (
+            kp * (s[nq : 2 * nq] - y[:nq]) + kd * (s[2 * nq :] - y[n : n + nq])
+        )
+    want = np.clip(want, -bound, bound)
+    np.testing.assert_allclose(tau, want, rtol=1e-13, atol=1e-13)
+    assert abs(tau[0]) == 0.5 or abs(want[0]) < 0.5  # the bound is met where it binds
+    np.testing.assert_array_equal(out[:n], y[n:])
+    f = g - h
+    f[:nq] += tau
+    f[nq:] -= KC @ y
+    np.testing.assert_allclose(M @ out[n:], f, rtol=1e-12, atol=1e-12)
+    # no bounds: the interpolant's torque as it is
+    plant_rhs_into(t, y, poly.xa, poly.c, nq, False, kp, kd, np.zeros(0), np.zeros(0), KC, M,
+                   h, g, Lc, e, tau, out)  # fmt: skip
+    np.testing.assert_allclose(tau, s[:nq], rtol=1e-13, atol=1e-13)
+    M[0, 0] = -1.0
+    assert not plant_rhs_into(t, y, poly.xa, poly.c, nq, closed_loop, kp, kd, -bound, bound,
+                              KC, M, h, g, Lc, e, tau, out)  # fmt: skip
+
+
 # ---------------------------------------------------------------------------- closed loop
 def test_closed_loop_follows_the_plan_where_open_loop_drifts():
     """First second at dt = 2 ms: open loop drifts 0.811 mm, the 20 Hz servo keeps the actual

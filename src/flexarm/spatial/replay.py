@@ -278,7 +278,7 @@ def replay(
     Raises:
         InvalidConfig: an arm of other sizes, a bad reference, option or tolerance.
     """
-    from flexarm.spatial.dynamics import forward_kinematics, terms
+    from flexarm.spatial.dynamics import forward_kinematics, recursion_into, spatial_model
     from flexarm.spatial.run import QD_MAX
     from flexarm.studies.replay import (
         Plant,
@@ -323,12 +323,15 @@ def replay(
     edges = [t0, *inner, t1]
     K = np.ascontiguousarray(arm.stiffness()[nq:, nq:])
 
+    P = spatial_model(arm)
+    # the recursion's other outputs (the potential, the tip map), written and not read
+    V, tip_, Jtip, atip = np.zeros(1), np.zeros(3), np.zeros((3, arm.n)), np.zeros(3)
+    frames = np.zeros((0, 4, 4))
+
     def dynamics(psi: FloatArray, psid: FloatArray, M: FloatArray, h: FloatArray,
                  g: FloatArray) -> None:  # fmt: skip
-        tm = terms(arm, psi, psid)
-        M[...] = tm.M
-        h[...] = tm.h
-        g[...] = tm.g
+        # terms()'s kernel, into the integrator's arrays (no checks or copies per call)
+        recursion_into(P, psi, psid, True, M, h, g, V, tip_, Jtip, atip, frames, frames)
 
     def tip(psi: FloatArray) -> FloatArray:
         return forward_kinematics(arm, psi).tip

@@ -60,7 +60,9 @@ stops there with status ``"diverged"``.
 Integration: scipy's ``solve_ivp`` (rtol 1e-10, atol 1e-12 by default) over the compiled
 dynamics kernel (:func:`flexarm.dynamics.dynamics_into`), piecewise between the breakpoints,
 sampled at the run's sample times: DOP853 in open loop; LSODA in closed loop, where the rate
-term on a light flexible link is a stiff pole (docs/validation.md, "Plant replay").
+term on a light flexible link is a stiff pole (docs/validation.md, "Plant replay").  The rest
+of a right-hand side (the command's interpolant, the servo, the torque bounds and the solve of
+eq. (4)) is one compiled kernel too, :func:`plant_rhs_into`.
 
 The drift shrinks with the run's dt at its scheme's order (1 for the paper scheme, about 4.7
 for RK4); docs/validation.md, "Plant replay", gives the measured figures and the commands
@@ -79,6 +81,9 @@ from typing import TYPE_CHECKING, Any, Literal, NamedTuple
 
 import numpy as np
 
+from flexarm._aot import entry
+from flexarm._jit import njit
+from flexarm._linalg import cho_solve_into, cholesky_into
 from flexarm._types import BoolArray, FloatArray
 from flexarm.exceptions import FlexarmWarning, InvalidConfig, SimulationError
 from flexarm.spec import Config, JointMotion
@@ -552,6 +557,7 @@ class _Poly:
 
     def __init__(self, x: FloatArray, c: FloatArray) -> None:
         self.x = [float(v) for v in x]
+        self.xa = np.array(self.x, dtype=np.float64)  # the same times, for plant_rhs_into
         c = np.asarray(c, dtype=float)
         # cubic: pad lower degrees with zero leading coefficients (one evaluation path)
         full = np.zeros((4, *c.shape[1:]))
@@ -637,6 +643,72 @@ def options(
     return method, gains
 
 
+@njit
+def plant_rhs_into(
+    t: float, y: FloatArray, x: FloatArray, c: FloatArray, nq: int, closed_loop: bool,
+    kp: float, kd: float, lo: FloatArray, hi: FloatArray, KC: FloatArray, M: FloatArray,
+    h: FloatArray, g: FloatArray, Lc: FloatArray, e: FloatArray, tau: FloatArray,
+    out: FloatArray,
+) -> bool:  # fmt: skip
+    """The plant's state derivative under the command, given ``M, h, g`` of eq. (4) at ``y``.
+
+    ``y = [q; delta; q'; delta']`` (2n,).  The command: the interpolant of one piece (``x``
+    its sample times, ``c`` its coefficients (intervals, 4, columns), highest power first, as
+    :class:`_Poly` holds them; the end polynomials extended) read at ``t``: the torques
+    (columns ``0 .. n_R``), and in closed loop the joint references after them, which add the
+    servo ``M_RR (kp (q_ref - q) + kd (q'_ref - q'))``; then cut to ``[lo, hi]`` (none when
+    ``lo`` is empty).  Into ``tau`` (the commanded torque, (n_R,)) and ``out = [psi';
+    psi'']``, ``psi''`` solving ``M psi'' = g - h + [tau; -(K delta + C delta')]``
+    (``KC @ y`` the flexural stiffness and damping terms) by Cholesky (``Lc``, ``e`` scratch).
+
+    Returns:
+        False where ``M`` is not positive definite (``out`` is then not written).
+    """
+    n = M.shape[0]
+    i = np.searchsorted(x, t, side="right") - 1
+    i = min(max(i, 0), c.shape[0] - 1)
+    s = t - x[i]
+    for j in range(nq):
+        tau[j] = ((c[i, 0, j] * s + c[i, 1, j]) * s + c[i, 2, j]) * s + c[i, 3, j]
+    if closed_loop:
+        for j in range(nq):
+            a, b = nq + j, 2 * nq + j
+            ref = ((c[i, 0, a] * s + c[i, 1, a]) * s + c[i, 2, a]) * s + c[i, 3, a]
+            refd = ((c[i, 0, b] * s + c[i, 1, b]) * s + c[i, 2, b]) * s + c[i, 3, b]
+            e[j] = kp * (ref - y[j]) + kd * (refd - y[n + j])
+        for j in range(nq):
+            acc = 0.0
+            for k in range(nq):
+                acc += M[j, k] * e[k]
+            tau[j] = tau[j] + acc
+    if lo.shape[0] > 0:
+        for j in range(nq):
+            v = tau[j]
+            if v < lo[j]:
+                v = lo[j]
+            if v > hi[j]:
+                v = hi[j]
+            tau[j] = v
+    cholesky_into(M, Lc)
+    for j in range(n):
+        if not Lc[j, j] > 0.0:
+            return False
+    rhs = out[n:]
+    for j in range(n):
+        rhs[j] = g[j] - h[j]
+    for j in range(nq):
+        rhs[j] += tau[j]
+    for r in range(n - nq):
+        acc = 0.0
+        for k in range(2 * n):
+            acc += KC[r, k] * y[k]
+        rhs[nq + r] -= acc
+    cho_solve_into(Lc, rhs, rhs)
+    for j in range(n):
+        out[j] = y[n + j]
+    return True
+
+
 class Plant(NamedTuple):
     """The full coupled plant (4) a replay integrates, whatever model the arm has."""
 
@@ -668,7 +740,6 @@ def integrate(
         stopped, the actual end-effector (T, d), the commanded torque and where it was cut.
     """
     import scipy.integrate
-    from scipy.linalg.lapack import dposv
 
     nq, nf = plant.n_q, plant.n_f
     n = nq + nf
@@ -684,20 +755,17 @@ def integrate(
     dynamics = plant.dynamics
     qd_max = float(plant.qd_max)
     current: list[_Poly] = [interp.piece(0)]
-    lo = None if tau_max is None else -tau_max
+    if tau_max is None:
+        lo = hi = np.zeros(0)
+    else:
+        hi = np.ascontiguousarray(tau_max, dtype=np.float64)
+        lo = -hi
+    Lc = np.zeros((n, n))
+    e = np.zeros(nq)
+    tau = np.zeros(nq)
+    kernel = entry(plant_rhs_into)
     shown = [0.0]
     span = max(t1 - t0, 1e-300)
-
-    def command(t: float, psi: FloatArray, psid: FloatArray) -> FloatArray:
-        """The torque commanded at a state (``M`` must hold the state's mass matrix)."""
-        s = current[0](t)
-        tau = s[:nq]
-        if closed_loop:
-            e = kp * (s[nq : 2 * nq] - psi[:nq]) + kd * (s[2 * nq :] - psid[:nq])
-            tau = tau + M[:nq, :nq] @ e
-        if tau_max is not None:  # np.clip's values, without its Python-level dispatch
-            tau = np.minimum(np.maximum(tau, lo), tau_max)
-        return tau
 
     def rhs(t: float, y: FloatArray) -> FloatArray:
         y = np.ascontiguousarray(y, dtype=float)
@@ -706,19 +774,16 @@ def integrate(
             # a trial step the integrator will reject (its error is not finite): not a
             # singular mass matrix
             return np.full(2 * n, np.nan)
-        psi, psid = y[:n], y[n:]
-        dynamics(psi, psid, M, h, g)
-        b = g - h
-        b[:nq] += command(t, psi, psid)
-        if nf:
-            b[nq:] -= KC @ y
+        dynamics(y[:n], y[n:], M, h, g)
         if progress is not None and t - shown[0] > 0.01 * span:
             shown[0] = t
             progress(min(1.0, (t - t0) / span))
-        _, acc, info = dposv(M, b)  # M is symmetric positive definite
-        if info != 0:
-            raise np.linalg.LinAlgError(f"mass matrix not positive definite (dposv {info})")
-        return np.concatenate((psid, acc))
+        out = np.empty(2 * n)
+        p = current[0]
+        if not kernel(float(t), y, p.xa, p.c, nq, closed_loop, kp, kd, lo, hi, KC, M, h, g,
+                      Lc, e, tau, out):  # fmt: skip
+            raise np.linalg.LinAlgError("mass matrix not positive definite")
+        return out
 
     def too_fast(t: float, y: FloatArray) -> float:
         return qd_max - float(np.max(np.abs(y[n : n + nq])))
@@ -780,10 +845,12 @@ def integrate(
     for r in range(T):
         k = max(0, int(np.searchsorted(edges, time[r], side="right")) - 1)
         current[0] = interp.piece(min(k, len(edges) - 2))
-        psi = np.ascontiguousarray(Yv[r, :n])
-        psid = np.ascontiguousarray(Yv[r, n:])
-        dynamics(psi, psid, M, h, g)
-        tau_cmd[r] = command(float(time[r]), psi, psid)
+        yr = np.ascontiguousarray(Yv[r])
+        dynamics(yr[:n], yr[n:], M, h, g)
+        p = current[0]
+        kernel(float(time[r]), yr, p.xa, p.c, nq, closed_loop, kp, kd, lo, hi, KC, M, h, g, Lc,
+               e, tau, np.empty(2 * n))  # fmt: skip
+        tau_cmd[r] = tau
         if tau_max is not None:
             sat[r] = np.abs(tau_cmd[r]) >= tau_max * (1 - 1e-12)
     return status, message, Yv, x, tau_cmd, sat
