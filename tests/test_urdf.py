@@ -192,6 +192,18 @@ def test_what_flexarm_cannot_model_is_refused_with_the_joint_named(tmp_path, kwa
         import_urdf(path, flexible=flex)
 
 
+def test_a_spatial_urdf_is_pointed_to_the_spatial_run_not_refused_for_its_beams():
+    """The 7-DoF example (its beams carry the spatial attributes poisson and torsion_modes):
+    the command names the first joint off the plane and the spatial command, not an attribute
+    of a beam that a spatial arm reads."""
+    seven = Path(__file__).resolve().parents[1] / "examples" / "seven_dof.urdf"
+    res = CliRunner().invoke(app, ["import-urdf", str(seven), "--flexible", "link3:1"])
+    assert res.exit_code != 0
+    text = " ".join(res.output.split())
+    assert "joint 'joint2' turns about [0.0, 1.0, 0.0], not parallel" in text, text
+    assert f"flexarm spatial-run {seven}" in text and "unknown attributes" not in text
+
+
 def test_a_centre_of_mass_off_the_link_or_too_compact_is_refused(tmp_path):
     text = robot().replace('<origin xyz="0.35 0 0"/>', '<origin xyz="0.35 0 0.03"/>')
     (tmp_path / "off.urdf").write_text(text)

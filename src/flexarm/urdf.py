@@ -2,10 +2,11 @@
 
 :func:`import_urdf` reads a URDF (with yourdfpy, ``pip install "flexarm[urdf]"``) and returns
 the :class:`~flexarm.spec.Config` of its arm, which :func:`flexarm.config.dumps` writes as a
-model file (``flexarm import-urdf robot.urdf --flexible LINK[:modes] > arm.toml``).  flexarm's
-arms are planar today, so the chain must be one: every moving joint revolute (or continuous),
+model file (``flexarm import-urdf robot.urdf --flexible LINK[:modes] > arm.toml``).  A model
+file's arm is planar, so the chain must be one: every moving joint revolute (or continuous),
 all their axes parallel and pointing the same way.  Anything else is refused with the joint
-named; spatial arms are the next step (docs/urdf.md).
+named, before any link's beam is read; a spatial chain runs as a spatial arm
+(:func:`flexarm.spatial.urdf.import_spatial_urdf`, ``flexarm spatial-run``; docs/spatial.md).
 
 **The chain.**  The path from the root link to the tip (``tip``, default the one leaf of the
 tree): each revolute joint starts a flexarm link, and every link fixed to it (fixed joints,
@@ -108,14 +109,18 @@ def _load(path: Path) -> Any:
         raise _bad(path, f"not a URDF yourdfpy can read ({error})", str(path)) from None
 
 
-def _beams(path: Path, keys: tuple[str, ...] = _BEAM_KEYS) -> dict[str, dict[str, str]]:
-    """The ``<flexarm:beam>`` attributes of each link that has one (``keys``: the valid ones)."""
+def _xml(path: Path) -> ET.Element:
+    """The file's XML root (a file yourdfpy reads may still not be well-formed XML)."""
     try:
-        root = ET.parse(path).getroot()
+        return ET.parse(path).getroot()
     except ET.ParseError as error:
         raise _bad(path, f"not well-formed XML ({error})", str(path)) from None
+
+
+def _beams(path: Path, keys: tuple[str, ...] = _BEAM_KEYS) -> dict[str, dict[str, str]]:
+    """The ``<flexarm:beam>`` attributes of each link that has one (``keys``: the valid ones)."""
     out: dict[str, dict[str, str]] = {}
-    for link in root.iter("link"):
+    for link in _xml(path).iter("link"):
         for child in link:
             if child.tag == f"{{{NAMESPACE}}}beam":
                 name = link.get("name", "")
@@ -296,7 +301,7 @@ def import_urdf(
     """
     p = Path(path)
     robot = _load(p).robot
-    beams = _beams(p)
+    _xml(p)
     flexible = dict(flexible or {})
     links, child_joints, _, roots, tip, chain = _tree(p, robot, flexible, tip)
 
@@ -316,8 +321,8 @@ def import_urdf(
             continue
         raise _bad(
             p,
-            f"joint {j.name!r} is {j.type}; flexarm's arms have revolute joints only (prismatic "
-            "joints come with spatial arms)",
+            f"joint {j.name!r} is {j.type}; a model file's arms have revolute joints only (a "
+            f"chain with {j.type} joints runs as a spatial arm: flexarm spatial-run {p})",
             j.type,
             f"joint {j.name}",
         )
@@ -331,8 +336,8 @@ def import_urdf(
             raise _bad(
                 p,
                 f"joint {j.name!r} turns about {np.round(a, 6).tolist()}, not parallel to the "
-                f"first joint's axis {np.round(n, 6).tolist()}: a spatial arm (flexarm's arms "
-                "are planar today)",
+                f"first joint's axis {np.round(n, 6).tolist()}: a spatial arm, which a model "
+                f"file cannot hold (run it with flexarm spatial-run {p})",
                 np.round(a, 6).tolist(),
                 f"joint {j.name}",
             )
@@ -345,6 +350,7 @@ def import_urdf(
                 np.round(a, 6).tolist(),
                 f"joint {j.name}",
             )
+    beams = _beams(p)  # after the chain's checks: a spatial beam's attributes are not an error
     ex = np.array([1.0, 0.0, 0.0]) - n[0] * n
     if np.linalg.norm(ex) < 1e-6:
         ex = np.array([0.0, 1.0, 0.0]) - n[1] * n
