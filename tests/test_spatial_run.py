@@ -453,6 +453,35 @@ def test_the_spatial_example_runs_from_another_directory(tmp_path):
 
 
 # ------------------------------------------------------------------ the command line
+@pytest.mark.parametrize(
+    ("extra", "needle"),
+    [
+        ([], "strategy 'vibration' needs at least one flexible link"),  # the second default
+        (["--flexible", "link3:1", "--rate", "333"], "rate_hz must divide the run's sample rate"),
+        (["--flexible", "link3:1", "--strategy", "pseudoinverse", "--strategy", "planned"],
+         "strategy 'planned' is planar only"),
+    ],
+)  # fmt: skip
+def test_spatial_run_checks_every_strategy_and_the_rate_before_the_first_run(
+    tmp_path, monkeypatch, extra, needle
+):
+    """A strategy that cannot run on the arm, or a trajectory rate that does not divide the
+    run's, is an input error before any run starts (nothing simulated, nothing written)."""
+    from typer.testing import CliRunner
+
+    import flexarm.spatial.run as spatial_run
+    from flexarm.cli import app
+
+    pytest.importorskip("yourdfpy")
+    runs = []
+    monkeypatch.setattr(spatial_run, "simulate", lambda *a, **k: runs.append(a))
+    out = tmp_path / "o"
+    res = CliRunner().invoke(app, ["spatial-run", str(SEVEN), *extra, "--out", str(out)])
+    assert res.exit_code == 2, res.output
+    assert needle in " ".join(res.output.split())
+    assert runs == [] and not out.exists()
+
+
 @pytest.mark.slow
 def test_spatial_run_command_moves_the_urdf_arm_and_writes_its_trajectories(tmp_path):
     """`flexarm spatial-run`: URDF in, a 3-D line with Case 1, Case 2, ``qp`` (the URDF's

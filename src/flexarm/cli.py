@@ -1904,7 +1904,13 @@ def spatial_run(
         from flexarm.exceptions import InvalidConfig
         from flexarm.metrics import save_summary
         from flexarm.spatial.replay import Source, save_run
-        from flexarm.spatial.run import nominal, simulate, spatial_trajectory
+        from flexarm.spatial.run import (
+            check_strategy,
+            nominal,
+            simulate,
+            spatial_trajectory,
+            trajectory_stride,
+        )
         from flexarm.spatial.tasks import SpatialLine, SpatialPose
         from flexarm.spatial.urdf import import_spatial_urdf, joint_limits
         from flexarm.studies import trajectory as tr
@@ -1944,6 +1950,10 @@ def spatial_run(
             turn = np.radians(_triple(turn_deg, "--turn-deg", "deg"))
             task = SpatialPose(goal, turn, duration, hold)
         names = list(strategy or ["pseudoinverse", "vibration"])
+        # every strategy and the trajectory's rate checked before the first run starts
+        for name in names:
+            check_strategy(arm, name, pose=turn_deg is not None)
+        trajectory_stride(dt, rate)
         runs = {}
         with _progress() as factory:
             for name in names:

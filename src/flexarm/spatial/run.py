@@ -115,12 +115,14 @@ from flexarm.tasks.compiled import task_acc_into, task_eval
 
 __all__ = [
     "SPATIAL_STRATEGIES",
+    "check_strategy",
     "SpatialResult",
     "evaluate",
     "modal_damping",
     "nominal",
     "simulate",
     "spatial_trajectory",
+    "trajectory_stride",
     "strategy_model",
 ]
 
@@ -877,6 +879,42 @@ def _strategy(name: str, params: dict[str, Any] | None, nq: int, nf: int, m: int
     return strat
 
 
+def check_strategy(
+    arm: SpatialArm, name: str, params: dict[str, Any] | None = None, pose: bool = False
+) -> None:
+    """Refuse a strategy that cannot run on ``arm`` before any run starts.
+
+    The checks :func:`simulate` makes of its strategy (the name among
+    :data:`SPATIAL_STRATEGIES`, its parameters, what it needs of the arm: a flexible link, two
+    redundant joints, revolute joints), for a position task or, with ``pose``, a pose task;
+    ``flexarm spatial-run`` checks every strategy it is given before the first one runs.
+
+    Raises:
+        InvalidConfig: the strategy cannot run on this arm (the message names it and why).
+    """
+    _strategy(name, params, arm.n_q, arm.n_f, 6 if pose else 3, any(arm.prismatic))
+
+
+def trajectory_stride(dt: float, rate_hz: float) -> int:
+    """The samples between a trajectory's points at ``rate_hz`` from a run at step ``dt``.
+
+    Raises:
+        InvalidConfig: ``dt`` is not a step, or ``rate_hz`` does not divide the run's
+            sample rate ``1 / dt``.
+    """
+    check_real(dt, "dt", gt=0, unit="s")
+    ok = isinstance(rate_hz, int | float) and not isinstance(rate_hz, bool)
+    ratio = 1.0 / (dt * rate_hz) if ok and rate_hz > 0 else math.nan
+    stride = int(round(ratio)) if math.isfinite(ratio) else 0
+    if stride < 1 or abs(ratio - stride) > 1e-9 * max(ratio, 1.0):
+        raise InvalidConfig(
+            f"rate_hz must divide the run's sample rate {1 / dt:.6g} Hz, got {rate_hz!r}",
+            "rate_hz",
+            rate_hz,
+        )
+    return stride
+
+
 def _setup(
     arm: SpatialArm,
     task: SpatialTask,
@@ -1112,16 +1150,7 @@ def spatial_trajectory(
         raise InvalidConfig(
             f"joint_names must have {nq} names, got {len(names)}", "joint_names", list(names)
         )
-    ok = isinstance(rate_hz, int | float) and not isinstance(rate_hz, bool)
-    ratio = 1.0 / (result.dt * rate_hz) if ok and rate_hz > 0 else math.nan
-    stride = int(round(ratio)) if math.isfinite(ratio) else 0
-    if stride < 1 or abs(ratio - stride) > 1e-9 * max(ratio, 1.0):
-        raise InvalidConfig(
-            f"rate_hz must divide the run's sample rate {1 / result.dt:.6g} Hz, got {rate_hz!r}",
-            "rate_hz",
-            rate_hz,
-        )
-    k = slice(0, None, stride)
+    k = slice(0, None, trajectory_stride(result.dt, rate_hz))
     return JointTrajectory(
         names,
         result.time[k].copy(),
