@@ -321,8 +321,12 @@ def import_urdf(
             continue
         raise _bad(
             p,
-            f"joint {j.name!r} is {j.type}; a model file's arms have revolute joints only (a "
-            f"chain with {j.type} joints runs as a spatial arm: flexarm spatial-run {p})",
+            f"joint {j.name!r} is {j.type}; a model file's arms have revolute joints only"
+            + (
+                f" (a chain with prismatic joints runs as a spatial arm: flexarm spatial-run {p})"
+                if j.type == "prismatic"
+                else " (a spatial arm's are revolute or prismatic)"
+            ),
             j.type,
             f"joint {j.name}",
         )
