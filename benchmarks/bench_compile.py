@@ -43,6 +43,8 @@ import sys
 import tempfile
 from pathlib import Path
 
+from _trees import trees as source_trees
+
 ROOT = Path(__file__).resolve().parents[1]
 
 CHILD = r"""
@@ -164,18 +166,10 @@ def main() -> None:
         "--aot", action="store_true", help="with --cached: load a module `flexarm compile` built"
     )
     args = ap.parse_args()
-    trees = {"working tree": ROOT / "src"}
     tmp = tempfile.mkdtemp(prefix="flexarm-bench-compile-")
-    if args.vs:
-        wt = Path(tmp) / "vs"
-        subprocess.run(
-            ["git", "-C", str(ROOT), "worktree", "add", "-q", "--detach", str(wt), args.vs],
-            check=True,
-        )
-        trees[args.vs] = wt / "src"
-    results: dict[str, list[dict]] = {k: [] for k in trees}
-    caches: dict[str, list[str]] = {k: [] for k in trees}  # each child's empty cache
-    try:
+    with source_trees(tmp, args.vs) as trees:
+        results: dict[str, list[dict]] = {k: [] for k in trees}
+        caches: dict[str, list[str]] = {k: [] for k in trees}  # each child's empty cache
         if args.cached:
             cached_starts(trees, tmp, args.cached, args.aot)
             return
@@ -200,12 +194,6 @@ def main() -> None:
                     p = child(trees[name], cache, args.jit)
                     out, _ = p.communicate()
                     results[name][i]["next"] = json.loads(out.strip().splitlines()[-1])
-    finally:
-        if args.vs:
-            subprocess.run(
-                ["git", "-C", str(ROOT), "worktree", "remove", "--force", str(Path(tmp) / "vs")],
-                check=False,
-            )
     load = os.getloadavg()[0]
     mode = "in parallel" if args.parallel else "one after the other"
     print(

@@ -26,7 +26,8 @@ import sys
 import tempfile
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+from _trees import ROOT
+from _trees import trees as source_trees
 
 CHILD = r"""
 import json, sys, time, warnings
@@ -82,25 +83,11 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=5)
     args = ap.parse_args()
     tmp = tempfile.mkdtemp(prefix="flexarm-bench-replay-")
-    trees = {"working tree": ROOT / "src"}
-    if args.vs:
-        wt = Path(tmp) / "vs"
-        subprocess.run(
-            ["git", "-C", str(ROOT), "worktree", "add", "-q", "--detach", str(wt), args.vs],
-            check=True,
-        )
-        trees[args.vs] = wt / "src"
     results = {}
-    try:
+    with source_trees(tmp, args.vs) as trees:
         for name, src in trees.items():
             cache = "" if name == "working tree" else tempfile.mkdtemp(prefix="cache-", dir=tmp)
             results[name] = child(src, cache, args.repeat)
-    finally:
-        if args.vs:
-            subprocess.run(
-                ["git", "-C", str(ROOT), "worktree", "remove", "--force", str(Path(tmp) / "vs")],
-                check=False,
-            )
     print(
         "replay of examples/paper.toml's first second (vibration_mobility, dt = 2 ms), "
         f"{args.repeat} repeats, load {os.getloadavg()[0]:.2f}"
