@@ -113,7 +113,17 @@ LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("outputs", ("outputs", "limits")),
     ("runner", ("runner",)),
     ("edges", ("metrics", "plotting", "report", "spatial.plotting")),
-    ("studies", ("studies", "studies.*", "spatial.run", "spatial.replay", "spatial.validate")),
+    (
+        "studies",
+        (
+            "studies",
+            "studies.*",
+            "spatial.run",
+            "spatial.replay",
+            "spatial.validate",
+            "spatial.compare",
+        ),
+    ),
     ("cli", ("cli", "", "_compile", "_warmup")),
 )
 

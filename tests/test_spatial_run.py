@@ -453,6 +453,42 @@ def test_the_spatial_example_runs_from_another_directory(tmp_path):
 
 
 # ------------------------------------------------------------------ the command line
+def test_the_verdict_compares_each_residual_with_the_first_completed_run():
+    """``flexarm.spatial.compare.verdict_lines``: a run that stopped is no reference and has no
+    residual; each other run's residual is a ratio to the reference's, or says none is left."""
+    import math
+
+    from flexarm.spatial.compare import reference, verdict_lines
+
+    def sm(status, res, **extra):
+        return {"status": status, "residual_deflection": res, "peak_joint_speed": math.radians(50),
+                "peak_torque": 3.0, "max_tracking_error": 1e-12, **extra}  # fmt: skip
+
+    summaries = {
+        "vibration": sm("diverged", math.nan),
+        "pseudoinverse": sm("completed", 2e-6),
+        "weighted": sm("completed", 1e-6),
+        "zvd_shaper": sm("completed", 4e-6),
+        "damped_vibration": sm("completed", 2e-6),
+        "task_priority": sm("completed", 0.0, max_orientation_error=math.radians(0.5)),
+    }
+    reasons = {"vibration": "joint 7 beyond 3600 deg/s at 0.26 s"}
+    assert reference(summaries) == "pseudoinverse"
+    lines = dict(zip(summaries, verdict_lines(summaries, reasons), strict=True))
+    assert lines["vibration"].startswith(
+        "vibration: diverged, joint 7 beyond 3600 deg/s at 0.26 s, no residual vibration, peak "
+        "joint speed 50 deg/s"
+    )
+    assert "residual tip vibration 0.002 mm, peak" in lines["pseudoinverse"]
+    assert "0.001 mm (2x lower than pseudoinverse)" in lines["weighted"]
+    assert "0.004 mm (2x higher than pseudoinverse)" in lines["zvd_shaper"]
+    assert "(as pseudoinverse)" in lines["damped_vibration"]
+    assert "0 mm (none: pseudoinverse leaves 0.002 mm)" in lines["task_priority"]
+    assert lines["task_priority"].endswith("orientation error 0.5 deg")
+    everyone_stopped = {"a": sm("diverged", math.nan), "b": sm("limit", math.nan)}
+    assert reference(everyone_stopped) == "a"
+
+
 @pytest.mark.parametrize(
     ("extra", "needle"),
     [

@@ -1903,6 +1903,7 @@ def spatial_run(
 
         from flexarm.exceptions import InvalidConfig
         from flexarm.metrics import save_summary
+        from flexarm.spatial.compare import verdict_lines
         from flexarm.spatial.replay import Source, save_run
         from flexarm.spatial.run import (
             check_strategy,
@@ -1984,44 +1985,7 @@ def spatial_run(
                 psi = np.hstack([r.q, r.phi])
                 fig = plot_snapshots_3d(arm, r.time, psi, title=f"{urdf.stem}: {name}")
                 written.append(save_figure(fig, out / "figures" / f"{stem}-snapshots.png"))
-        # the verdict's reference: the first run that completed (a stopped one has no residual)
-        ref = next((n for n in names if summaries[n]["status"] == "completed"), names[0])
-        base = summaries[ref]["residual_deflection"]
-        lines = []
-        for name in names:
-            sm = summaries[name]
-            res = sm["residual_deflection"]
-            if name == ref or not (math.isfinite(res) and math.isfinite(base)):
-                vs = ""
-            elif res == base:
-                vs = f" (as {ref})"
-            elif res == 0.0 or base > res:
-                vs = (
-                    f" ({base / res:.3g}x lower than {ref})"
-                    if res > 0
-                    else f" (none: {ref} leaves {base * 1e3:.3g} mm)"
-                )
-            else:
-                vs = (
-                    f" ({res / base:.3g}x higher than {ref})"
-                    if base > 0
-                    else f" ({ref} leaves none)"
-                )
-            vib = (
-                f"residual tip vibration {sm['residual_deflection'] * 1e3:.3g} mm{vs}"
-                if sm["status"] == "completed"
-                else f"{runs[name].reason}, no residual vibration"
-            )
-            lines.append(
-                f"{name}: {sm['status']}, {vib}, peak joint speed "
-                f"{math.degrees(sm['peak_joint_speed']):.3g} deg/s, peak torque "
-                f"{sm['peak_torque']:.3g} N m, tracking error {sm['max_tracking_error']:.2g} m"
-                + (
-                    f", orientation error {math.degrees(sm['max_orientation_error']):.2g} deg"
-                    if "max_orientation_error" in sm
-                    else ""
-                )
-            )
+        lines = verdict_lines(summaries, {name: r.reason for name, r in runs.items()})
         for line in lines:
             console.print(escape(line), soft_wrap=True)
         console.print(
