@@ -24,6 +24,11 @@ def _default_file_mode() -> int:
 _FILE_MODE = _default_file_mode()
 
 
+def _temporary_name(dest: Path) -> Path:
+    """A fresh hidden name beside ``dest`` that keeps its suffix (the file is not made)."""
+    return dest.parent / f".{dest.stem}.{secrets.token_hex(4)}.tmp{dest.suffix}"
+
+
 @contextlib.contextmanager
 def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
     """Yield a temporary path next to ``path`` that is renamed onto ``path`` on success.
@@ -44,14 +49,14 @@ def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
     # the name is chosen before the file exists, and the file is created inside the ``try``:
     # an interrupt (Ctrl-C, SIGTERM) that lands just after the creation, before the body,
     # still removes it (``tempfile.mkstemp`` names the file only once it has made it)
-    tmp = dest.parent / f".{dest.stem}.{secrets.token_hex(4)}.tmp{dest.suffix}"
+    tmp = _temporary_name(dest)
     try:
         while True:
             try:
                 os.close(os.open(tmp, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o600))
                 break
             except FileExistsError:  # another writer's name: draw again
-                tmp = dest.parent / f".{dest.stem}.{secrets.token_hex(4)}.tmp{dest.suffix}"
+                tmp = _temporary_name(dest)
         yield tmp
         os.chmod(tmp, _FILE_MODE)
         os.replace(tmp, dest)
