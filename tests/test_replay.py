@@ -133,9 +133,9 @@ def test_the_plant_rhs_solves_eq4_under_the_servo_and_the_bounds(closed_loop):
     kp, kd, t = 40.0, 9.0, 0.17
     bound = np.array([0.5, 5.0, 5.0])
     out, tau, e, Lc = np.empty(2 * n), np.zeros(nq), np.zeros(nq), np.zeros((n, n))
-    assert plant_rhs_into(t, y, poly.xa, poly.c, nq, closed_loop, kp, kd, -bound, bound, KC,
+    assert plant_rhs_into(t, y, poly.x, poly.c, nq, closed_loop, kp, kd, -bound, bound, KC,
                           M, h, g, Lc, e, tau, out)  # fmt: skip
-    s = poly(t)
+    s = poly.many(np.array([t]))[0]
     want = s[:nq]
     if closed_loop:
         want = want + M[:nq, :nq] @ (
@@ -150,11 +150,11 @@ def test_the_plant_rhs_solves_eq4_under_the_servo_and_the_bounds(closed_loop):
     f[nq:] -= KC @ y
     np.testing.assert_allclose(M @ out[n:], f, rtol=1e-12, atol=1e-12)
     # no bounds: the interpolant's torque as it is
-    plant_rhs_into(t, y, poly.xa, poly.c, nq, False, kp, kd, np.zeros(0), np.zeros(0), KC, M,
+    plant_rhs_into(t, y, poly.x, poly.c, nq, False, kp, kd, np.zeros(0), np.zeros(0), KC, M,
                    h, g, Lc, e, tau, out)  # fmt: skip
     np.testing.assert_allclose(tau, s[:nq], rtol=1e-13, atol=1e-13)
     M[0, 0] = -1.0
-    assert not plant_rhs_into(t, y, poly.xa, poly.c, nq, closed_loop, kp, kd, -bound, bound,
+    assert not plant_rhs_into(t, y, poly.x, poly.c, nq, closed_loop, kp, kd, -bound, bound,
                               KC, M, h, g, Lc, e, tau, out)  # fmt: skip
 
 

@@ -73,7 +73,6 @@ from __future__ import annotations
 
 import math
 import warnings
-from bisect import bisect_right
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -556,8 +555,7 @@ class _Poly:
     """
 
     def __init__(self, x: FloatArray, c: FloatArray) -> None:
-        self.x = [float(v) for v in x]
-        self.xa = np.array(self.x, dtype=np.float64)  # the same times, for plant_rhs_into
+        self.x = np.array(x, dtype=np.float64)  # contiguous: plant_rhs_into reads it
         c = np.asarray(c, dtype=float)
         # cubic: pad lower degrees with zero leading coefficients (one evaluation path)
         full = np.zeros((4, *c.shape[1:]))
@@ -565,15 +563,12 @@ class _Poly:
         self.c = np.ascontiguousarray(np.moveaxis(full, 1, 0))  # (intervals, 4, columns)
         self.last = self.c.shape[0] - 1
 
-    def __call__(self, t: float) -> FloatArray:
-        i = min(max(bisect_right(self.x, t) - 1, 0), self.last)
-        s = t - self.x[i]
-        c = self.c[i]
-        return ((c[0] * s + c[1]) * s + c[2]) * s + c[3]
-
     def many(self, t: FloatArray) -> FloatArray:
-        """The values at the times ``t`` (1-D), one row each: the same as calling it on each."""
-        x = np.asarray(self.x)
+        """The values at the times ``t`` (1-D), one row each.
+
+        :func:`plant_rhs_into` reads one time the same way.
+        """
+        x = self.x
         i = np.clip(np.searchsorted(x, t, side="right") - 1, 0, self.last)
         s = (t - x[i])[:, None]
         c = self.c[i]
@@ -643,6 +638,12 @@ def options(
     return method, gains
 
 
+@njit(inline="always")
+def _cubic(c: FloatArray, i: int, j: int, s: float) -> float:
+    """Column ``j`` of interval ``i``'s cubic, ``s`` past its start (Horner, as in ``_Poly``)."""
+    return ((c[i, 0, j] * s + c[i, 1, j]) * s + c[i, 2, j]) * s + c[i, 3, j]
+
+
 @njit
 def plant_rhs_into(
     t: float, y: FloatArray, x: FloatArray, c: FloatArray, nq: int, closed_loop: bool,
@@ -669,12 +670,10 @@ def plant_rhs_into(
     i = min(max(i, 0), c.shape[0] - 1)
     s = t - x[i]
     for j in range(nq):
-        tau[j] = ((c[i, 0, j] * s + c[i, 1, j]) * s + c[i, 2, j]) * s + c[i, 3, j]
+        tau[j] = _cubic(c, i, j, s)
     if closed_loop:
         for j in range(nq):
-            a, b = nq + j, 2 * nq + j
-            ref = ((c[i, 0, a] * s + c[i, 1, a]) * s + c[i, 2, a]) * s + c[i, 3, a]
-            refd = ((c[i, 0, b] * s + c[i, 1, b]) * s + c[i, 2, b]) * s + c[i, 3, b]
+            ref, refd = _cubic(c, i, nq + j, s), _cubic(c, i, 2 * nq + j, s)
             e[j] = kp * (ref - y[j]) + kd * (refd - y[n + j])
         for j in range(nq):
             acc = 0.0
@@ -780,7 +779,7 @@ def integrate(
             progress(min(1.0, (t - t0) / span))
         out = np.empty(2 * n)
         p = current[0]
-        if not kernel(float(t), y, p.xa, p.c, nq, closed_loop, kp, kd, lo, hi, KC, M, h, g,
+        if not kernel(float(t), y, p.x, p.c, nq, closed_loop, kp, kd, lo, hi, KC, M, h, g,
                       Lc, e, tau, out):  # fmt: skip
             raise np.linalg.LinAlgError("mass matrix not positive definite")
         return out
@@ -848,7 +847,7 @@ def integrate(
         yr = np.ascontiguousarray(Yv[r])
         dynamics(yr[:n], yr[n:], M, h, g)
         p = current[0]
-        kernel(float(time[r]), yr, p.xa, p.c, nq, closed_loop, kp, kd, lo, hi, KC, M, h, g, Lc,
+        kernel(float(time[r]), yr, p.x, p.c, nq, closed_loop, kp, kd, lo, hi, KC, M, h, g, Lc,
                e, tau, np.empty(2 * n))  # fmt: skip
         tau_cmd[r] = tau
         if tau_max is not None:
