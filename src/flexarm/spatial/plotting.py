@@ -232,6 +232,21 @@ def _centrelines(arm: SpatialArm, psi: FloatArray, k: float, n_points: int) -> C
     return Centrelines(joints, axes, tuple(bodies), tuple(beams), kin.tip.copy())
 
 
+def _tips(arm: SpatialArm, rows: FloatArray, k: float) -> FloatArray:
+    """The tip point of every row with the deflection scaled by ``k``, (n_t, 3).
+
+    :func:`_centrelines`' ``tip`` (the same kinematics at ``[q; k delta]``) without sampling
+    the beams: a hundred times cheaper a row, for the tip path of every step.
+    """
+    nq = arm.n_q
+    out = np.empty((len(rows), 3))
+    for i, r in enumerate(rows):
+        shown = np.array(r, dtype=float)
+        shown[nq:] *= k
+        out[i] = forward_kinematics(arm, shown).tip
+    return out
+
+
 def centrelines(
     arm: SpatialArm, psi: ArrayLike, exaggeration: float = 1.0, n_points: int = N_POINTS
 ) -> Centrelines:
@@ -554,12 +569,12 @@ def plot_snapshots_3d(
         ax.plot(*line.T, color=col, lw=1.8, alpha=alpha, label="arm" if n == 0 else None)
         ax.plot(*shape.joints.T, ls="none", marker="o", ms=3.5, color=col, alpha=alpha)
         everything.append(line)
-    tip = np.array([_centrelines(arm, r, k, 2).tip for r in rows])
+    tip = _tips(arm, rows, k)
     label = f"tip path (deflection x {_fmt_k(k)})" if arm.n_f else "tip path"
     ax.plot(*tip.T, color="tab:red", lw=1.0, label=label)
     everything.append(tip)
     if arm.n_f:
-        rest = np.array([_centrelines(arm, r, 0.0, 2).tip for r in rows])
+        rest = _tips(arm, rows, 0.0)
         ax.plot(*rest.T, "k--", lw=0.9, label="tip path (undeformed)")
         everything.append(rest)
     _base(ax)
@@ -626,7 +641,7 @@ def animate_3d(
     rest = [_centrelines(arm, rows[i], 0.0, n_points) for i in idx] if arm.n_f else []
     lines = [s.polyline() for s in shown]
     rest_lines = [r.polyline() for r in rest]
-    tip = np.array([_centrelines(arm, r, k, 2).tip for r in rows])  # every step, as drawn
+    tip = _tips(arm, rows, k)  # every step, as drawn
 
     fig, ax = _axes3d(None, 5.5, 5.0, dpi)
     _equal_box(ax, np.concatenate([np.zeros((1, 3)), tip, *lines, *rest_lines]))
