@@ -122,6 +122,7 @@ LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
             "spatial.replay",
             "spatial.validate",
             "spatial.compare",
+            "spatial.optimal",
         ),
     ),
     ("cli", ("cli", "", "_compile", "_warmup")),

@@ -179,6 +179,69 @@ def test_a_five_joint_planar_arm_runs_as_the_planar_model(strategy):
     assert worst["phi"] < 1e-18 and worst["phid"] < 1e-16, worst
 
 
+def test_a_planned_self_motion_runs_as_the_planar_model():
+    """``planned`` with a spline of six coefficients (up to 4 rad/s^2) over the 0.3 s motion
+    and the planar arm's null direction at the start as its basis: the spatial run of
+    ``from_planar`` gives the planar ``rk4`` run to 1e-10 (measured: a few 1e-15), and the
+    self-motion is there (the joints differ from the pseudo-inverse's by more than 1e-3 rad)."""
+    from flexarm.config import to_dict
+    from flexarm.kinematics import jacobian
+    from flexarm.strategies.planned import null_basis
+
+    cfg0 = _planar_config("pseudoinverse")
+    J = jacobian(flexarm.build(cfg0.arm).model, np.asarray(cfg0.initial.q, dtype=float))
+    params = {"coefficients": [0.0, 2.0, -4.0, 3.0, 1.0, 0.0], "horizon": 0.3,
+              "basis": [float(v) for v in null_basis(J).ravel()]}  # fmt: skip
+    d = to_dict(cfg0)
+    d["strategy"] = {"name": "planned", **params}
+    cfg = flexarm.from_dict(d)
+    planar = flexarm.run(cfg, outputs=())
+    base = flexarm.run(cfg0, outputs=())
+    assert planar.status == "completed"
+    assert np.max(np.abs(planar["q"] - base["q"])) > 1e-3
+    sp = simulate(
+        from_planar(cfg), SpatialLine((*GOAL, 0.0), 0.3, 0.2), "planned", params,
+        q0=cfg.initial.q, dt=cfg.simulation.dt, t_end=0.2,
+        damping_ratio=cfg.arm.links[2].damping_ratio,
+    )  # fmt: skip
+    assert sp.status == "completed", sp.reason
+    for name in ("q", "qd", "phi", "phid"):
+        assert _rel(getattr(sp, name), planar[name]) < 1e-10, name
+    assert np.max(sp.err_nominal) < 1e-9
+
+
+def test_planned_takes_the_task_null_space_at_the_start(seven):
+    """On the 7-DoF arm ``planned`` without a basis takes the null space of the task's
+    Jacobian at ``q0``: four directions for a 3-D position task, one for a 6-D pose (the
+    coefficients are counted against them); with no coefficients it is the pseudo-inverse,
+    bit for bit; ``task_jacobian``'s ``J_w`` rows are the derivative of the tip frame's turn."""
+    from flexarm.spatial.chain import log_rotation
+    from flexarm.spatial.dynamics import tip_rotation
+    from flexarm.spatial.run import check_strategy, task_jacobian
+
+    x0 = nominal(seven, Q0, np.zeros(7))[0]
+    line = SpatialLine(x0 + STEP, MOTION, HOLD)
+    a = simulate(seven, line, "pseudoinverse", q0=Q0, t_end=0.1)
+    b = simulate(seven, line, "planned", q0=Q0, t_end=0.1)
+    for name in ("q", "qd", "phi", "phid", "tau"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+    check_strategy(seven, "planned", {"coefficients": [0.1] * 20, "horizon": 1.0}, q0=Q0)
+    with pytest.raises(InvalidConfig, match="the basis has 4 self-motion directions"):
+        check_strategy(seven, "planned", {"coefficients": [0.1] * 6, "horizon": 1.0}, q0=Q0)
+    check_strategy(seven, "planned", {"coefficients": [0.1] * 6, "horizon": 1.0}, True, Q0)
+    J6 = task_jacobian(seven, Q0, pose=True)
+    assert J6.shape == (6, 7)
+    np.testing.assert_array_equal(J6[:3], nominal(seven, Q0, np.zeros(7))[1])
+    R0 = tip_rotation(seven, np.concatenate([Q0, np.zeros(2)]))
+    h = 1e-6
+    for i in range(7):
+        e = np.zeros(9)
+        e[:7] = Q0
+        e[i] += h
+        w = log_rotation(tip_rotation(seven, e) @ R0.T) / h
+        np.testing.assert_allclose(w, J6[3:, i], rtol=0, atol=1e-5)
+
+
 def test_the_modal_damping_is_the_planar_models():
     """``modal_damping`` gives the planar model's C (each link's own modes, its ratio)."""
     cfg = _planar_config("pseudoinverse")
@@ -391,7 +454,7 @@ def test_every_other_strategy_is_refused_as_planar_only(seven):
     for name in SPATIAL_STRATEGIES:
         assert (available()[name].kernel is None) == (name == "qp"), name
     others = sorted(set(available()) - set(SPATIAL_STRATEGIES))
-    assert {"planned", "plan_feedback"} <= set(others)
+    assert "plan_feedback" in others and "planned" not in others
     x0 = nominal(seven, Q0, np.zeros(7))[0]
     for name in others:
         with pytest.raises(InvalidConfig, match=f"strategy '{name}' is planar only"):
@@ -494,8 +557,13 @@ def test_the_verdict_compares_each_residual_with_the_first_completed_run():
     [
         ([], "strategy 'vibration' needs at least one flexible link"),  # the second default
         (["--flexible", "link3:1", "--rate", "333"], "rate_hz must divide the run's sample rate"),
-        (["--flexible", "link3:1", "--strategy", "pseudoinverse", "--strategy", "planned"],
-         "strategy 'planned' is planar only"),
+        (["--flexible", "link3:1", "--strategy", "pseudoinverse", "--strategy", "plan_feedback"],
+         "strategy 'plan_feedback' is planar only"),
+        (["--strategy", "optimal"], "strategy 'optimal' plans against the beams' vibration"),
+        (["--flexible", "link3:1", "--strategy", "optimal", "--knots", "3"],
+         "--knots must be"),
+        (["--flexible", "link3:1", "--strategy", "optimal", "--peak-speed", "-5"],
+         "--peak-speed must be"),
     ],
 )  # fmt: skip
 def test_spatial_run_checks_every_strategy_and_the_rate_before_the_first_run(

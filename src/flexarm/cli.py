@@ -1872,8 +1872,23 @@ def spatial_run(
     ] = None,
     strategy: Annotated[
         list[str] | None,
-        typer.Option(help="strategy (repeat to compare; default pseudoinverse and vibration)"),
+        typer.Option(
+            help="strategy (repeat to compare; default pseudoinverse and vibration); 'optimal' "
+            "plans the self-motion over the whole motion (--peak-speed, --knots)"
+        ),
     ] = None,
+    peak_speed: Annotated[
+        float | None,
+        typer.Option(
+            "--peak-speed",
+            help="optimal: bound on every joint's speed [deg/s] (default: the pseudo-inverse's "
+            "peak; inf: none)",
+        ),
+    ] = None,
+    knots: Annotated[
+        int, typer.Option(help="optimal: spline coefficients per self-motion direction")
+    ] = 8,
+    maxiter: Annotated[int, typer.Option(help="optimal: SLSQP iterations per start")] = 100,
     dt: Annotated[float, typer.Option(help="time step [s]")] = 1e-3,
     damping_ratio: Annotated[
         float, typer.Option(help="structural damping ratio of the beams' modes [-]")
@@ -1890,6 +1905,10 @@ def spatial_run(
     """A spatial arm from its URDF moves its tip along a 3-D line; each strategy's run is saved.
 
     With `--turn-deg` the tip frame also turns (a 6-D pose task: position and orientation).
+    `--strategy optimal` plans the self-motion over the whole motion (direct shooting): the
+    least locked residual vibration with the joints at rest at the motion's end and every
+    joint below `--peak-speed`; a plan that meets no constraint set is reported infeasible
+    and gets no trajectory.
 
     The redundancy is resolved by eq. (3) with flexarm's strategies (`vibration` damps the
     beams' modes through the self-motion; `qp` keeps to the URDF's joint limits); the joints
@@ -1953,23 +1972,66 @@ def spatial_run(
         names = list(strategy or ["pseudoinverse", "vibration"])
         # every strategy and the trajectory's rate checked before the first run starts
         for name in names:
-            check_strategy(arm, name, pose=turn_deg is not None)
+            pose = turn_deg is not None
+            check_strategy(arm, "planned" if name == "optimal" else name, pose=pose, q0=q0)
+        if "optimal" in names:
+            from flexarm._validate import check_int
+            from flexarm.spatial.optimal import optimise
+            from flexarm.studies.optimal import check_settings
+
+            check_settings(peak_speed, (1.0, 1.0, 1.0), maxiter)
+            check_int(knots, "--knots", ge=4)
+            if arm.n_f == 0:
+                raise InvalidConfig(
+                    "strategy 'optimal' plans against the beams' vibration: give a flexible "
+                    "link (--flexible LINK)",
+                    "flexible",
+                    None,
+                )
         trajectory_stride(dt, rate)
         runs = {}
+        plans: dict[str, Any] = {}
+
+        def report(info: dict[str, Any]) -> None:
+            err_console.print(
+                f"[dim]optimal {info['bound']:>12}[/] iteration {info['iteration']:>3}  "
+                f"objective {info['objective']:.5g}  violation {info['violation']:.2g}  runs "
+                f"{info['runs']:>5}  {info['elapsed_s']:.1f} s",
+                soft_wrap=True,
+                highlight=False,
+            )
+
         with _progress() as factory:
             for name in names:
+                if name == "optimal":
+                    plans[name] = optimise(
+                        arm, task, q0, peak_speed, knots=knots, dt=dt,
+                        damping_ratio=damping_ratio, limits=limits, maxiter=maxiter,
+                        progress=report,
+                    )  # fmt: skip
+                    runs[name] = plans[name].result
+                    continue
                 runs[name] = simulate(
                     arm, task, name, q0=q0, dt=dt, damping_ratio=damping_ratio,
                     progress=factory(f"{urdf.stem}: {name}"), limits=limits,
                 )  # fmt: skip
         out.mkdir(parents=True, exist_ok=True)
-        summaries = {name: r.summary() for name, r in runs.items()}
+        summaries = {
+            name: plans[name].summary() if name in plans else r.summary()
+            for name, r in runs.items()
+        }
         written = []
         for name, r in runs.items():
             stem = f"{urdf.stem}-{name}"
             written.append(save_summary(summaries[name], out / f"{stem}.json"))  # strict JSON
             written.append(save_run(r, source, out / f"{stem}.nc"))  # flexarm replay reads it
-            if r.status == "completed":
+            if name in plans and not plans[name].feasible:  # never given as a solution
+                err_console.print(
+                    f"[yellow]{name}:[/] the plan is infeasible ({escape(plans[name].violated)}); "
+                    "no trajectory written",
+                    soft_wrap=True,
+                )
+            elif r.status == "completed":
                 traj = spatial_trajectory(r, rate, arm.joint_names, arm.prismatic)
                 dest = out / f"{stem}-trajectory{tr.FORMATS[format_]}"
                 written.append(tr.save(traj, dest, format_))

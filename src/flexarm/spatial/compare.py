@@ -57,8 +57,17 @@ def verdict_lines(
             vib = f"residual tip vibration {sm['residual_deflection'] * 1e3:.3g} mm{vs}"
         else:
             vib = f"{reasons[name]}, no residual vibration"
+        head = f"{name}: {sm['status']}"
+        if "plan_status" in sm:  # a plan (flexarm.spatial.optimal): is it one?
+            b = sm["plan_bound_rad_s"]
+            bound = f"joint speeds <= {math.degrees(b):.4g} deg/s" if math.isfinite(b) else (
+                "no speed bound")  # fmt: skip
+            rest = ", joints at rest at the motion's end" if sm.get("plan_rest") else ""
+            head += f" ({sm['plan_status']} plan: {bound}{rest})"
+            if sm["plan_status"] != "feasible":
+                head += f", it breaks {sm['plan_violation']}"
         line = (
-            f"{name}: {sm['status']}, {vib}, peak joint speed "
+            f"{head}, {vib}, peak joint speed "
             f"{math.degrees(sm['peak_joint_speed']):.3g} deg/s, peak torque "
             f"{sm['peak_torque']:.3g} N m, tracking error {sm['max_tracking_error']:.2g} m"
         )

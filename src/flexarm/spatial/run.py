@@ -33,8 +33,11 @@ arm, only ``n_q``, ``n_f``, the flexural stiffness ``K`` and damping ``C``; ``we
 the tip's partial velocities (``Apv``'s last row: here the spatial tip's ``J_v``, 3 x n, for
 its mode weights ``|J_delta P_i|``) and the arm's reach (the sum of ``L``: the bodies' spans),
 ``manipulability_gradient`` and ``switching`` the joints' axes in the base frame (``Apv[0]``,
-for the spatial rule of the gradient).  The planar-only strategies read the planar chain (the
-planar link lengths, a 2 x n_R Jacobian) or are Python strategies.
+for the spatial rule of the gradient), ``planned`` only the time and its fixed directions ``E``
+(given no ``basis``, the null space of the task's Jacobian at ``q0``, :func:`task_jacobian`:
+``n_d = n_R - 3`` for a position task, ``n_R - 6`` for a pose; ``flexarm.spatial.optimal``
+plans its coefficients).  The planar-only strategies read the planar chain (the planar link
+lengths, a 2 x n_R Jacobian) or are Python strategies.
 The spatial arm is handed to the kernels as :func:`strategy_model`: an
 :class:`~flexarm.model.ArmModel` whose sizes, ``K`` and ``C`` are the spatial arm's and whose
 planar geometry is empty, and only the strategies that read nothing else run
@@ -124,6 +127,7 @@ __all__ = [
     "spatial_trajectory",
     "trajectory_stride",
     "strategy_model",
+    "task_jacobian",
 ]
 
 #: The strategies that run on a spatial arm: they read of the arm only its sizes, ``K`` and
@@ -141,6 +145,7 @@ SPATIAL_STRATEGIES: tuple[str, ...] = (
     "zv_shaper",
     "zvd_shaper",
     "qp",
+    "planned",
 )
 
 #: The strategies that read the tip's position Jacobian as a whole (its manipulability):
@@ -298,6 +303,30 @@ def nominal(arm: SpatialArm, q: FloatArray, qd: FloatArray) -> tuple[FloatArray,
     psid[:nq] = qd
     o, Jv, av = tip_map(arm, psi, psid)
     return o, np.ascontiguousarray(Jv[:, :nq]), av
+
+
+def task_jacobian(arm: SpatialArm, q: ArrayLike, pose: bool = False) -> FloatArray:
+    """The nominal (``delta = 0``) task Jacobian at ``q``, (3, n_R) or a pose task's (6, n_R).
+
+    The tip's ``J_v``, and for a pose the tip frame's ``J_w`` below it.  ``J_w``'s column of a
+    revolute joint is its axis in the base frame (the body frame after the joint turns its own
+    axis: ``B_i a_i``), of a prismatic joint zero; undeflected, the beams add no turn.
+    """
+    from flexarm.spatial.dynamics import forward_kinematics
+
+    nq = arm.n_q
+    qa = _vec(q, nq, "q")
+    J = nominal(arm, qa, np.zeros(nq))[1]
+    if not pose:
+        return J
+    psi = np.zeros(arm.n)
+    psi[:nq] = qa
+    body = forward_kinematics(arm, psi).body
+    Jw = np.zeros((3, nq))
+    for i in range(nq):
+        if not arm.prismatic[i]:
+            Jw[:, i] = body[i, :3, :3] @ arm.axes[i]
+    return np.vstack((J, Jw))
 
 
 @dataclass(frozen=True)
@@ -840,10 +869,16 @@ def _vec(v: ArrayLike, n: int, name: str) -> FloatArray:
     return np.array(check_vector(v, name, n), dtype=np.float64)
 
 
-def _strategy(name: str, params: dict[str, Any] | None, nq: int, nf: int, m: int = 3,
-              slides: bool = False) -> Any:  # fmt: skip
+def _strategy(name: str, params: dict[str, Any] | None, arm: SpatialArm, m: int,
+              q0: FloatArray) -> Any:  # fmt: skip
     from flexarm.strategies import make
+    from flexarm.strategies.planned import null_basis
 
+    nq, nf, slides = arm.n_q, arm.n_f, any(arm.prismatic)
+    if name == "planned" and not (params or {}).get("basis"):
+        # the null space of the task at the start: n_d = n_R - m directions (module docstring)
+        E = null_basis(task_jacobian(arm, q0, m == 6))
+        params = {**(params or {}), "basis": [float(v) for v in E.ravel()]}
     strat = make(name, params)
     if name not in SPATIAL_STRATEGIES:
         raise InvalidConfig(
@@ -880,7 +915,11 @@ def _strategy(name: str, params: dict[str, Any] | None, nq: int, nf: int, m: int
 
 
 def check_strategy(
-    arm: SpatialArm, name: str, params: dict[str, Any] | None = None, pose: bool = False
+    arm: SpatialArm,
+    name: str,
+    params: dict[str, Any] | None = None,
+    pose: bool = False,
+    q0: ArrayLike | None = None,
 ) -> None:
     """Refuse a strategy that cannot run on ``arm`` before any run starts.
 
@@ -888,11 +927,13 @@ def check_strategy(
     :data:`SPATIAL_STRATEGIES`, its parameters, what it needs of the arm: a flexible link, two
     redundant joints, revolute joints), for a position task or, with ``pose``, a pose task;
     ``flexarm spatial-run`` checks every strategy it is given before the first one runs.
+    ``q0``: the start (default zero), where ``planned`` takes its directions.
 
     Raises:
         InvalidConfig: the strategy cannot run on this arm (the message names it and why).
     """
-    _strategy(name, params, arm.n_q, arm.n_f, 6 if pose else 3, any(arm.prismatic))
+    q = np.zeros(arm.n_q) if q0 is None else _vec(q0, arm.n_q, "q0")
+    _strategy(name, params, arm, 6 if pose else 3, q)
 
 
 def trajectory_stride(dt: float, rate_hz: float) -> int:
@@ -938,7 +979,7 @@ def _setup(
     check_real(kp, "kp", ge=0, unit="1/s^2")
     check_real(kd, "kd", ge=0, unit="1/s")
     m = 6 if isinstance(task, SpatialPose) else 3  # the task's rows
-    strat = _strategy(strategy, strategy_params, nq, nf, m, any(arm.prismatic))
+    strat = _strategy(strategy, strategy_params, arm, m, q)
     if limits is not None:
         if not isinstance(limits, JointLimits):
             raise InvalidConfig(f"limits must be a JointLimits, got {limits!r}", "limits", limits)

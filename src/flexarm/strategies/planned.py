@@ -6,7 +6,8 @@ direct shooting over the compiled simulator, :mod:`flexarm.studies.optimal`)::
 
     eps1(t) = B(q) s(t),        q'' = J^+ (x''_c - J' q') + N eps1     (eq. (3), step.finish)
 
-* ``s(t)`` has one component per redundant direction (``n_d = n_R - 2``), each a clamped cubic
+* ``s(t)`` has one component per self-motion direction (``n_d``: the basis' columns, else
+  ``n_R - 2``, the redundancy of the planar 2-D task), each a clamped cubic
   B-spline with ``K`` coefficients on uniform knots over ``[0, horizon]``:
   the knot vector is ``0, 0, 0, 0, h, 2h, ..., (K - 4) h, horizon x 4`` with
   ``h = horizon / (K - 3)``, so ``s(0)`` is the first coefficient and ``s`` tends to the last
@@ -24,7 +25,9 @@ direct shooting over the compiled simulator, :mod:`flexarm.studies.optimal`)::
   - otherwise ``B = E``, a fixed (n_R, n_d) matrix (``basis``, row-major; default: the last
     ``n_d`` unit vectors), projected by N in ``step.finish``: ``N E s``.  It spans the null
     space wherever ``E^T Z(q)`` (Z an orthonormal null-space basis) is nonsingular;
-    :mod:`flexarm.studies.optimal` takes for E the null-space basis at the initial configuration.
+    :mod:`flexarm.studies.optimal` takes for E the null-space basis at the initial
+    configuration (:func:`null_basis`), and so does a spatial arm (3-D position or 6-D pose
+    task, ``n_d = n_R - 3`` or ``n_R - 6``) given no basis (:mod:`flexarm.spatial.run`).
 
 With no coefficients (the default) or all of them zero, ``planned`` is ``pseudoinverse`` exactly.
 """
@@ -155,6 +158,25 @@ def planned_kernel(
     return eps
 
 
+def null_basis(J: FloatArray) -> FloatArray:
+    """A null-space basis of a task Jacobian ``J`` (m, n_R): (n_R, n_d), orthonormal columns.
+
+    For the planar 2 x 3 Jacobian the unit cofactor vector (the direction ``planned`` uses
+    without a basis); otherwise the right singular vectors past J's numerical rank (singular
+    values above ``max(m, n_R) eps s_max``, numpy's ``matrix_rank`` rule): ``n_d = n_R - 2`` for
+    a planar arm of full rank, ``n_R - 3`` or ``n_R - 6`` for a spatial position or pose task,
+    more where the task's rows are dependent (a planar arm described in 3-D has a zero row).
+    """
+    J = np.asarray(J, dtype=float)
+    if J.shape == (2, 3):
+        n = np.cross(J[0], J[1])
+        return (n / max(float(np.linalg.norm(n)), 1e-300))[:, None]
+    _, sv, vt = np.linalg.svd(J)
+    tol = (sv[0] if sv.size else 0.0) * max(J.shape) * np.finfo(float).eps
+    rank = int(np.sum(sv > tol))
+    return np.ascontiguousarray(vt[rank:].T)
+
+
 def default_basis(n_q: int) -> FloatArray:
     """The default fixed basis E for n_R > 3: the last n_R - 2 unit vectors, (n_R, n_d)."""
     nd = n_q - 2
@@ -205,9 +227,15 @@ class Planned(Strategy):
                 self.horizon,
             )
 
+    def n_directions(self, n_q: int) -> int:
+        """n_d, the self-motion directions: the basis' columns, else ``n_R - 2`` (planar)."""
+        if self.basis:
+            return max(1, len(self.basis) // max(1, n_q))
+        return max(1, n_q - 2)
+
     def n_knots(self, n_q: int) -> int:
         """K, the coefficients per self-motion direction."""
-        return len(self.coefficients) // max(1, n_q - 2)
+        return len(self.coefficients) // self.n_directions(n_q)
 
     def bind(self, n_q: int, n_f: int) -> None:
         """Check the coefficients and the basis against the arm's redundancy."""
@@ -217,26 +245,27 @@ class Planned(Strategy):
                 "strategy.name",
                 "planned",
             )
-        nd = n_q - 2
+        if self.basis and (len(self.basis) % n_q != 0 or len(self.basis) // n_q >= n_q):
+            raise InvalidConfig(
+                f"strategy.basis has {len(self.basis)} entries; it needs n_R x n_d = "
+                f"{n_q} x n_d entries (row-major), 1 <= n_d < n_R = {n_q}",
+                "strategy.basis",
+                len(self.basis),
+            )
+        nd = self.n_directions(n_q)
         nc = len(self.coefficients)
         if nc and (nc % nd != 0 or nc // nd < 4):
             raise InvalidConfig(
-                f"strategy.coefficients has {nc} entries; the arm has {nd} self-motion "
+                f"strategy.coefficients has {nc} entries; the "
+                f"{'basis' if self.basis else 'arm'} has {nd} self-motion "
                 f"direction{'s' if nd != 1 else ''}, so it needs {nd} x K entries with K >= 4",
                 "strategy.coefficients",
                 nc,
             )
-        if self.basis and len(self.basis) != n_q * nd:
-            raise InvalidConfig(
-                f"strategy.basis has {len(self.basis)} entries but needs n_R x n_d = "
-                f"{n_q} x {nd} = {n_q * nd}",
-                "strategy.basis",
-                len(self.basis),
-            )
 
     def slot_values(self, n_q: int, n_f: int) -> dict[str, Any]:
         """:data:`PLANNED`: the horizon, K, n_d, whether the basis is used, E, the coefficients."""
-        nd = max(1, n_q - 2)
+        nd = self.n_directions(n_q)
         K = self.n_knots(n_q)
         if self.basis:
             E = np.asarray(self.basis, dtype=float)
@@ -254,5 +283,5 @@ class Planned(Strategy):
         }
 
     def slot_sizes(self, n_q: int, n_f: int) -> dict[str, int]:
-        """The sizes of the basis and the coefficients: n_d = n_R - 2 and K."""
-        return {"n_q": n_q, "n_d": max(1, n_q - 2), "K": self.n_knots(n_q)}
+        """The sizes of the basis and the coefficients: n_d and K."""
+        return {"n_q": n_q, "n_d": self.n_directions(n_q), "K": self.n_knots(n_q)}

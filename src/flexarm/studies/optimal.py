@@ -77,7 +77,7 @@ from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import Any, NamedTuple, Protocol
 
 import numpy as np
 import pandas as pd
@@ -91,6 +91,7 @@ from flexarm.runner import Plan
 from flexarm.spec import Config
 from flexarm.strategies.base import SelfMotion, StepContext
 from flexarm.strategies.plan_feedback import PlanFeedback, terminal_manifold
+from flexarm.strategies.planned import null_basis
 
 #: The objectives.
 OBJECTIVES = ("residual", "rms", "peak", "weighted")
@@ -178,6 +179,34 @@ class Evaluation:
     torque_limits: FloatArray = field(default_factory=lambda: np.zeros(0))
 
 
+class Runs(Protocol):
+    """What the nonlinear program reads of a shooter (:class:`Shooter`, or the spatial one).
+
+    ``reference`` is the pseudo-inverse's run (zero coefficients), ``n_c`` the coefficients,
+    ``k_end`` the motion end's row, ``lim`` the joint limits (``JointLimits.vectors``,
+    tightened by :data:`LIMIT_MARGIN`), ``runs`` the runs made so far.
+    """
+
+    reference: Evaluation
+    n_c: int
+    k_end: int
+    lim: dict[str, FloatArray]
+    runs: int
+
+    @property
+    def n_rows(self) -> int: ...  # noqa: D102 - the rows of a whole run
+
+    def evaluate(
+        self, coefs: Sequence[FloatArray], rows: int | None = None
+    ) -> list[Evaluation]: ...  # noqa: D102
+
+    def gradient_batch(
+        self, c: FloatArray, h: float, rows: int | None = None
+    ) -> list[Evaluation]: ...  # noqa: D102
+
+    def measure_torque(self) -> None: ...  # noqa: D102
+
+
 def _window_max(a: FloatArray, w: int) -> FloatArray:
     """The maximum of each block of ``w`` rows of a 1-D array (the last block may be short)."""
     n = a.shape[0]
@@ -185,19 +214,6 @@ def _window_max(a: FloatArray, w: int) -> FloatArray:
     pad = np.full(nb * w, -np.inf)
     pad[:n] = a
     return pad.reshape(nb, w).max(axis=1)
-
-
-def null_basis(J: FloatArray) -> FloatArray:
-    """A null-space basis of a 2 x n_R Jacobian, (n_R, n_R - 2).
-
-    The unit cofactor vector for n_R = 3 (the direction ``planned`` uses), the right singular
-    vectors otherwise.
-    """
-    if J.shape[1] == 3:
-        n = np.cross(J[0], J[1])
-        return (n / max(float(np.linalg.norm(n)), 1e-300))[:, None]
-    _, _, vt = np.linalg.svd(J)
-    return np.ascontiguousarray(vt[2:].T)
 
 
 class Shooter:
@@ -284,6 +300,11 @@ class Shooter:
         self.runs = 0
         self.sim_time = 0.0
         self.reference: Evaluation = self.evaluate([np.zeros(self.n_c)])[0]
+
+    @property
+    def n_rows(self) -> int:
+        """The rows of a whole run."""
+        return int(self.plan.rows)
 
     def close(self) -> None:
         """Stop the worker threads."""
@@ -452,53 +473,20 @@ class Shooter:
         return float(np.trapezoid(sq, t) / (t[-1] - t[0]))
 
     def _limits(self, ws: Plan, rows: int, T: int) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """The joint limits as constraints (>= 0 when met): speeds, the rest, torques.
+        """The joint limits as constraints (:func:`limit_constraints`) of the run in ``ws``.
 
-        One constraint per window and quantity, over every joint at once (the largest of the
-        joints' normalised values, as the peak-speed bound), with the limits tightened by
-        :data:`LIMIT_MARGIN` so that a plan met within :data:`FEAS_TOL` keeps to the model
-        file's limits themselves.  The speed limits are apart because a peak-speed bound
-        below every joint's limit implies them (:meth:`Problem._vector` leaves them out), the
-        torque limits because a gradient may reuse its base run's (:data:`TORQUE_LAZY`).  A
-        run that stopped before row ``T`` has its missing windows violated (-1).
+        The torques are the base run's constraints where a gradient reuses them
+        (:data:`TORQUE_LAZY`), else computed here (:meth:`_torques`).
         """
-        v = self.lim
-        none = np.zeros(0)
         if not self.limits.any:
+            none = np.zeros(0)
             return none, none, none
         _, Q, QD, QDD, D, DD, _, _ = ws.states
-        w = self.window
-        nb = -(-T // w)
-
-        def windows(margin: FloatArray) -> FloatArray:
-            out = np.full(nb, -1.0)
-            got = -_window_max(-margin, w)[:nb]
-            out[: got.shape[0]] = got
-            return out
-
-        def over(values: FloatArray, lim: FloatArray) -> list[FloatArray]:
-            keep = np.isfinite(lim)
-            if not keep.any():
-                return []
-            return [windows(1.0 - (np.abs(values[:, keep]) / lim[keep]).max(axis=1))]
-
-        q = Q[:rows]
-        parts: list[FloatArray] = []
-        for sign, key in ((1.0, "q_max"), (-1.0, "q_min")):
-            keep = np.isfinite(v[key])
-            if keep.any():
-                parts.append(windows(-(sign * (q - v[key]))[:, keep].max(axis=1)))
-        parts += over(np.nan_to_num(QDD[:rows]), v["qdd"])
-        torque: FloatArray | None = getattr(self._local, "tau_part", None)  # the base's
-        if torque is None:  # (far from the limits, :data:`TORQUE_LAZY`), or measured here
-            got = over(self._torques(ws, rows), v["tau"]) if np.isfinite(v["tau"]).any() else []
-            torque = got[0] if got else none
-        speed = over(QD[:rows], v["qd"])
-        return (
-            speed[0] if speed else none,
-            np.concatenate(parts) if parts else none,
-            torque,
-        )
+        part: FloatArray | None = getattr(self._local, "tau_part", None)  # the base's
+        return limit_constraints(
+            self.lim, self.window, rows, T, Q, QD, QDD,
+            part if part is not None else lambda: self._torques(ws, rows),
+        )  # fmt: skip
 
     def evaluate(self, coefs: Sequence[FloatArray], rows: int | None = None) -> list[Evaluation]:
         """Run every coefficient vector (in rad/s^2), in parallel; one Evaluation each.
@@ -550,6 +538,65 @@ class Shooter:
         return [base] + [e for e, _, _ in out]
 
 
+def limit_constraints(
+    lim: Mapping[str, FloatArray],
+    window: int,
+    rows: int,
+    T: int,
+    Q: FloatArray,
+    QD: FloatArray,
+    QDD: FloatArray,
+    torques: FloatArray | Callable[[], FloatArray],
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """The joint limits as constraints (>= 0 when met): speeds, the rest, torques.
+
+    One constraint per window of ``window`` rows and quantity, over every joint at once (the
+    largest of the joints' normalised values, as the peak-speed bound), with the limits ``lim``
+    (``JointLimits.vectors``) already tightened by :data:`LIMIT_MARGIN` so that a plan met within
+    :data:`FEAS_TOL` keeps to the model file's limits themselves.  The speed limits are apart
+    because a peak-speed bound below every joint's limit implies them
+    (:meth:`Problem._vector` leaves them out), the torque limits because a gradient may reuse
+    its base run's (:data:`TORQUE_LAZY`): ``torques`` is those constraints, or a callable
+    that gives the run's joint torques (rows, n_R) [N m].  A run that stopped before row ``T``
+    (``rows`` rows) has its missing windows violated (-1).
+    """
+    v = lim
+    none = np.zeros(0)
+    w = window
+    nb = -(-T // w)
+
+    def windows(margin: FloatArray) -> FloatArray:
+        out = np.full(nb, -1.0)
+        got = -_window_max(-margin, w)[:nb]
+        out[: got.shape[0]] = got
+        return out
+
+    def over(values: FloatArray, lim: FloatArray) -> list[FloatArray]:
+        keep = np.isfinite(lim)
+        if not keep.any():
+            return []
+        return [windows(1.0 - (np.abs(values[:, keep]) / lim[keep]).max(axis=1))]
+
+    q = Q[:rows]
+    parts: list[FloatArray] = []
+    for sign, key in ((1.0, "q_max"), (-1.0, "q_min")):
+        keep = np.isfinite(v[key])
+        if keep.any():
+            parts.append(windows(-(sign * (q - v[key]))[:, keep].max(axis=1)))
+    parts += over(np.nan_to_num(QDD[:rows]), v["qdd"])
+    if callable(torques):
+        got = over(torques(), v["tau"]) if np.isfinite(v["tau"]).any() else []
+        torque = got[0] if got else none
+    else:
+        torque = torques
+    speed = over(QD[:rows], v["qd"])
+    return (
+        speed[0] if speed else none,
+        np.concatenate(parts) if parts else none,
+        torque,
+    )
+
+
 class Prefix(NamedTuple):
     """A base run's rows for the perturbed runs of a gradient batch (:meth:`Shooter._one`)."""
 
@@ -571,7 +618,7 @@ def _with_strategy(cfg: Config, strategy: dict[str, Any]) -> Config:
 class Problem:
     """The NLP over the scaled coefficients (and z for a peak objective)."""
 
-    shooter: Shooter
+    shooter: Runs
     objective: str = "residual"
     bound: float | None = None  # rad/s
     rest: bool = False
@@ -611,7 +658,7 @@ class Problem:
         # x''_c = 0 there, so q' = 0 gives q'' = 0): the runs stop at that sample, and only the
         # plan's own run (optimise) simulates the rest period
         sh = self.shooter
-        self.rows: int | None = min(sh.k_end + 2, sh.plan.rows) if self.rest else None
+        self.rows: int | None = min(sh.k_end + 2, sh.n_rows) if self.rest else None
         if self.torque_weight > 0:
             sh.measure_torque()
         #: the pseudo-inverse on the problem's rows (its constraints' sizes, its torque): one
@@ -891,11 +938,12 @@ def violations(
     rest: bool,
     max_residual: float | None = None,
     ref: Mapping[str, Any] | None = None,
+    after: str = "one second after the motion",
 ) -> list[str]:
     """The constraints a plan's compare row breaks, each with by how much.
 
     ``max_residual``: the cap on the locked residual as a fraction of ``ref``'s (the
-    pseudo-inverse's compare row).
+    pseudo-inverse's compare row); ``after``: when ``qd_after_1s_deg_s`` was read.
     """
     out = []
     if max_residual is not None and ref is not None:
@@ -916,7 +964,7 @@ def violations(
             )
     end = float(row.get("qd_after_1s_deg_s", math.nan))
     if rest and math.isfinite(end) and end > 1.0:
-        out.append(f"the joints still turn {end:.3g} deg/s one second after the motion (rest)")
+        out.append(f"the joints still turn {end:.3g} deg/s {after} (rest)")
     return out
 
 
@@ -956,7 +1004,7 @@ def _start_point(st: str | FloatArray, sh: Shooter, greedy: dict[str, Any]) -> F
 class _Run:
     """What the starts of one optimisation share: its clock, its log, every iterate seen."""
 
-    sh: Shooter
+    sh: Runs
     greedy: dict[str, Any]
     ftol: float
     progress: Report | None
@@ -1070,6 +1118,41 @@ def _tightest(run: _Run, make: Callable[[float], Problem], bound: float) -> floa
     return best
 
 
+def search(
+    run: _Run,
+    prob: Problem,
+    make: Callable[[float | None], Problem],
+    named: Sequence[tuple[str, FloatArray]],
+    maxiter: int,
+    continuation: bool = True,
+    restart: bool = True,
+) -> tuple[list[StartOutcome], bool]:
+    """Every start's end point on ``prob`` (at its bound), and whether it was interrupted.
+
+    With ``continuation`` and a bound, the problem without it (``make(None)``) is solved
+    first from ``named`` (at most :data:`STAGE_ITER` iterations), and its best end point starts
+    the bounded problem (with ``restart``, ``named`` too).  Interrupted (Ctrl-C), every
+    iterate seen is an outcome against ``prob``.
+    """
+    outcomes: list[StartOutcome] = []
+    try:
+        first = list(named)
+        if continuation and prob.bound is not None:
+            found = _solve(run, make(None), named, min(STAGE_ITER, maxiter))
+            warm = min(found, key=_rank)
+            first = [("continued", warm.coefficients)] + (list(named) if restart else [])
+        outcomes += _solve(run, prob, first, maxiter)
+    except KeyboardInterrupt:
+        if not run.seen and not outcomes:
+            raise
+        outcomes += [
+            StartOutcome(label, prob.coefs(x), prob.fun(x), prob.violation(x), n, "interrupted")
+            for label, x, n in run.seen  # each iterate, against the asked problem
+        ]
+        return outcomes, True
+    return outcomes, False
+
+
 def check_settings(
     peak_speed: float | None,
     weights: Sequence[float] = (1.0, 1.0, 1.0),
@@ -1172,29 +1255,16 @@ def optimise(
         elif math.isfinite(peak_speed):
             bound = math.radians(float(peak_speed))
         w = (float(weights[0]), float(weights[1]), float(weights[2]))
-        prob = Problem(sh, objective, bound, rest, w, max_residual, torque_weight)
+
+        def make(b: float | None) -> Problem:
+            return Problem(sh, objective, b, rest, w, max_residual, torque_weight)
+
+        prob = make(bound)
         named = [
             (st if isinstance(st, str) else f"start {k + 1}", _start_point(st, sh, greedy))
             for k, st in enumerate(starts)
         ]
-        outcomes: list[StartOutcome] = []
-        interrupted = False
-        try:
-            first = named
-            if continuation and bound is not None:
-                loose = Problem(sh, objective, None, rest, w, max_residual, torque_weight)
-                found = _solve(run, loose, named, min(STAGE_ITER, maxiter))
-                warm = min(found, key=_rank)
-                first = [("continued", warm.coefficients)] + (named if restart else [])
-            outcomes += _solve(run, prob, first, maxiter)
-        except KeyboardInterrupt:
-            interrupted = True
-            if not run.seen and not outcomes:
-                raise
-            outcomes += [
-                StartOutcome(label, prob.coefs(x), prob.fun(x), prob.violation(x), n, "interrupted")
-                for label, x, n in run.seen  # each iterate, against the asked problem
-            ]
+        outcomes, interrupted = search(run, prob, make, named, maxiter, continuation, restart)
         best = min(outcomes, key=_rank)
         plan_cfg = sh.plan_config(best.coefficients)
         with warnings.catch_warnings():
@@ -1213,11 +1283,7 @@ def optimise(
         status = "infeasible" if broken else "feasible"
         suggested = None
         if broken and bound is not None and not interrupted:
-            suggested = _tightest(
-                run,
-                lambda b: Problem(sh, objective, b, rest, w, max_residual, torque_weight),
-                bound,
-            )
+            suggested = _tightest(run, make, bound)
         result.annotate(plan_status=status, plan_violation="; ".join(broken))
         if interrupted:
             warnings.warn(

@@ -1,0 +1,153 @@
+"""The spatial planner (``flexarm.spatial.optimal``): ``planned`` on a spatial arm, by shooting.
+
+Checked: the spatial locked-mode amplitudes and tip gains are the planar model's on the paper
+arm described in 3-D (two independent derivations); a plan on that arm meets its constraints
+(peak joint speed, joints at rest, the residual cap), its nominal tip still follows the task,
+and the vibration after the motion stays within the locked residual it was planned for; a
+bound no plan can meet is reported infeasible, never as a solution; ``flexarm spatial-run
+--strategy optimal`` writes no trajectory for an infeasible plan.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import flexarm
+from flexarm.exceptions import FlexarmWarning, InvalidConfig
+from flexarm.spatial import from_planar
+from flexarm.spatial.optimal import SpatialShooter, locked_modes, optimise
+from flexarm.spatial.run import nominal, simulate
+from flexarm.spatial.tasks import SpatialLine
+
+ROOT = Path(__file__).resolve().parents[1]
+STEP = (0.25, 0.0, 0.0)  # the line from the paper arm's start tip [m]
+MOTION, HOLD = 1.0, 0.5
+
+
+@pytest.fixture(scope="module")
+def paper():
+    """The paper arm (stiffening off) in 3-D, its task and start: three joints, two modes, one
+    self-motion direction for the 3-D line in the plane."""
+    text = (
+        (ROOT / "examples" / "paper.toml")
+        .read_text()
+        .replace("stiffening = true", "stiffening = false")
+    )
+    text = text[: text.index("# The motors")]  # no joint limits
+    cfg = flexarm.loads(text)
+    arm = from_planar(cfg)
+    q0 = np.asarray(cfg.initial.q, dtype=float)
+    task = SpatialLine(nominal(arm, q0, np.zeros(3))[0] + STEP, MOTION, HOLD)
+    return cfg, arm, task, q0
+
+
+def test_the_locked_modes_are_the_planar_models(paper):
+    """At deflected states of the paper arm, the spatial ``locked_modes`` (the spatial mass
+    matrix's flexural block, the spatial tip Jacobian) gives the planar
+    :func:`flexarm.outputs.locked_modes` to 1e-10 (relative)."""
+    from flexarm import outputs
+
+    cfg, arm, _, q0 = paper
+    model = flexarm.build(cfg.arm).model
+    K = np.asarray(model.K)
+    rng = np.random.default_rng(3)
+    for _ in range(3):
+        q = q0 + rng.normal(scale=0.3, size=3)
+        phi, phid = rng.normal(scale=1e-3, size=2), rng.normal(scale=1e-1, size=2)
+        a_sp, g_sp = locked_modes(arm, K, q, phi, phid)
+        a_pl, g_pl = outputs.locked_modes(model, q, phi, phid)
+        np.testing.assert_allclose(a_sp, a_pl, rtol=1e-10)
+        np.testing.assert_allclose(g_sp, g_pl, rtol=1e-10)
+
+
+@pytest.mark.slow
+def test_a_plan_meets_its_bound_rests_and_leaves_the_vibration_it_planned(paper):
+    """The default problem on a 0.25 m line in 1 s (the residual, the pseudo-inverse's peak
+    joint speed as the bound, the joints at rest at the motion's end, at most 1 % of the
+    pseudo-inverse's locked residual): the plan is feasible, keeps every constraint, its
+    nominal tip is on the line to 1e-9 m, and the largest tip deflection after the motion is
+    within the locked residual (the amplitudes' sum bounds the free vibration of the arm at
+    rest), under 1 % of the pseudo-inverse's (measured 0.45 %: 1.6e-6 against 3.6e-4 m)."""
+    _, arm, task, q0 = paper
+    dt = 1e-3
+    plan = optimise(arm, task, q0, knots=8, dt=dt)
+    ref = plan.reference.summary()
+    got = plan.result.summary()
+    print(plan.summary(), ref)
+    assert plan.status == "feasible" and plan.feasible, plan.violated
+    assert got["peak_joint_speed"] <= ref["peak_joint_speed"] * (1 + 1e-3)
+    assert plan.locked_residual <= 0.01 * plan.locked_residual_reference * (1 + 1e-2)
+    assert got["max_tracking_error"] < 1e-9
+    assert got["final_joint_speed"] < math.radians(1.0)
+    assert got["residual_deflection"] <= plan.locked_residual * (1 + 1e-6) + 1e-12
+    assert got["residual_deflection"] < 0.01 * ref["residual_deflection"]
+    # the plan is a strategy like any other: the same run from its parameters
+    again = simulate(arm, task, "planned", plan.strategy_params, q0=q0, dt=dt)
+    np.testing.assert_array_equal(again.q, plan.result.q)
+
+
+@pytest.mark.slow
+def test_an_unreachable_bound_is_reported_infeasible(paper):
+    """A peak joint speed of a tenth of the pseudo-inverse's cannot carry the tip along the
+    line in time: the plan is ``infeasible`` with the bound named, and it warns."""
+    _, arm, task, q0 = paper
+    with SpatialShooter(arm, task, q0, knots=6) as sh:
+        peak = math.degrees(sh.reference.peak)
+    with pytest.warns(FlexarmWarning, match="It is not a solution"):
+        plan = optimise(arm, task, q0, 0.1 * peak, knots=6, maxiter=10, continuation=False)
+    assert plan.status == "infeasible" and not plan.feasible
+    assert "peak joint speed" in plan.violated
+    assert plan.summary()["plan_status"] == "infeasible"
+
+
+def test_bad_plans_are_refused_with_the_field_named(paper):
+    cfg, arm, task, q0 = paper
+    text = (ROOT / "examples" / "paper.toml").read_text()
+    text = text.replace("flexible = true\nmodes = 2\ndamping_ratio = 0.005", "flexible = false")
+    rigid = from_planar(flexarm.loads(text))
+    cases = [
+        (lambda: SpatialShooter(arm, task, q0, knots=3), "knots"),
+        (lambda: SpatialShooter(rigid, task, q0), "flexible"),
+        (lambda: optimise(arm, task, q0, peak_speed=math.nan), "--peak-speed"),
+        (lambda: SpatialShooter(arm, task, q0[:2]), "q0"),
+    ]
+    for call, field in cases:
+        with pytest.raises(InvalidConfig) as err:
+            call()
+        assert err.value.field == field, (field, str(err.value))
+
+
+@pytest.mark.slow
+def test_spatial_run_gives_no_trajectory_for_an_infeasible_plan(tmp_path):
+    """``flexarm spatial-run --strategy optimal`` with a peak joint speed of 1 deg/s on a
+    0.1 s move (a pose task: one self-motion direction): the plan is run, saved and marked
+    infeasible in the verdict and its summary, and no trajectory is written for it; the
+    pseudo-inverse's is."""
+    import json
+
+    from typer.testing import CliRunner
+
+    from flexarm.cli import app
+
+    pytest.importorskip("yourdfpy")
+    out = tmp_path / "o"
+    args = ["spatial-run", str(ROOT / "examples" / "seven_dof.urdf"), "--flexible", "link3:1",
+            "--q0-deg", "0,34.4,0,-68.8,0,45.8,0", "--move", "0.03,0.02,-0.02", "--turn-deg",
+            "0,0,0", "--duration", "0.1", "--hold", "0.02", "--gravity", "0,0,0",
+            "--strategy", "pseudoinverse", "--strategy", "optimal", "--peak-speed", "1",
+            "--knots", "4", "--maxiter", "3", "--no-figures", "--out", str(out)]  # fmt: skip
+    res = CliRunner().invoke(app, args)
+    assert res.exit_code == 0, res.output
+    text = " ".join(res.output.split())
+    assert "optimal: completed (infeasible plan: joint speeds <= 1 deg/s" in text
+    assert "no trajectory written" in text
+    summary = json.loads((out / "seven_dof-optimal.json").read_text())
+    assert summary["plan_status"] == "infeasible"
+    assert "peak joint speed" in summary["plan_violation"]
+    assert (out / "seven_dof-optimal.nc").exists()
+    assert not list(out.glob("seven_dof-optimal-trajectory*"))
+    assert list(out.glob("seven_dof-pseudoinverse-trajectory*"))
