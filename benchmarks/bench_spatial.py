@@ -2,7 +2,7 @@
 
 Run by hand (never in the unit suite)::
 
-    python benchmarks/bench_spatial.py [--repeat 5] [--steps 300] [--runs 3] [--cold]
+    python benchmarks/bench_spatial.py [--repeat 5] [--steps 300] [--runs 3] [--cold] [--plan N]
 
 Two arms of ``examples/seven_dof.urdf`` (gravity off) on the 0.21 m line of
 ``tests/test_spatial_run.py`` from ``Q0`` with the ``vibration`` strategy:
@@ -18,7 +18,10 @@ the whole ``simulate`` call (set-up and the deflected tip of every row included)
 is printed as min / median / max over the repeats.  The first call of the process is timed on
 its own (``first call``: compilation, or loading the on-disk cache); ``--cold`` also starts a
 child with an empty numba cache and times its first call (every kernel compiled, the planar
-strategy kernels included: minutes).
+strategy kernels included: minutes).  ``--plan N`` also plans the README's line N times
+(``flexarm.spatial.optimal.optimise`` with its defaults on the ``readme`` arm from the
+README's start, 0.8 s, held 0.4 s): the wall time of a plan, its runs and the wall time per
+run, min / median / max.
 """
 
 from __future__ import annotations
@@ -79,6 +82,30 @@ def _first_call() -> float:
     return time.perf_counter() - t0
 
 
+def _plan(repeats: int) -> None:
+    """``--plan``: the README's spatial plan, timed (module docstring)."""
+    from flexarm.spatial.optimal import optimise
+    from flexarm.spatial.run import nominal
+    from flexarm.spatial.tasks import SpatialLine
+
+    arm = _arm(CASES["readme"][0])
+    q0 = np.radians([0.0, 34.4, 0.0, -68.8, 0.0, 45.8, 0.0])
+    task = SpatialLine(nominal(arm, q0, np.zeros(arm.n_q))[0] + STEP, 0.8, 0.4)
+    walls, per_run = [], []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        plan = optimise(arm, task, q0)
+        walls.append(time.perf_counter() - t0)
+        per_run.append(walls[-1] / plan.runs)
+        s = plan.summary()
+        print(f"  plan {plan.status}: {plan.runs} runs, residual {s['residual_deflection']:.3g} m"
+              f" (pseudo-inverse {plan.reference.summary()['residual_deflection']:.3g} m), peak "
+              f"joint speed {np.degrees(s['peak_joint_speed']):.3g} deg/s")  # fmt: skip
+    print(f"[plan] the README's line, {os.cpu_count()} threads")
+    print(_fmt(walls, 1.0, "s per plan"))
+    print(_fmt(per_run, 1e-3, "ms of wall time per run"))
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=5, help="repeats of the per-step runs")
@@ -86,6 +113,7 @@ def main() -> None:
     ap.add_argument("--runs", type=int, default=3, help="repeats of the whole runs")
     ap.add_argument("--cases", nargs="*", default=list(CASES))
     ap.add_argument("--cold", action="store_true", help="also time a cold compile (child)")
+    ap.add_argument("--plan", type=int, default=0, help="also time N plans of the README's line")
     ap.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.child:
@@ -125,6 +153,8 @@ def main() -> None:
                 status = res.status
             steps = int(round(t_end / dt))
             print(_fmt(walls, 1e-3, f"ms per {t_end:g} s run ({steps} steps, {status})"))
+    if args.plan:
+        _plan(args.plan)
 
 
 if __name__ == "__main__":

@@ -564,6 +564,8 @@ def test_the_verdict_compares_each_residual_with_the_first_completed_run():
          "--knots must be"),
         (["--flexible", "link3:1", "--strategy", "optimal", "--peak-speed", "-5"],
          "--peak-speed must be"),
+        (["--flexible", "link3:1", "--strategy", "optimal", "--max-residual", "0"],
+         "--max-residual must be"),
     ],
 )  # fmt: skip
 def test_spatial_run_checks_every_strategy_and_the_rate_before_the_first_run(

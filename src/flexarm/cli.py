@@ -1889,6 +1889,14 @@ def spatial_run(
         int, typer.Option(help="optimal: spline coefficients per self-motion direction")
     ] = 8,
     maxiter: Annotated[int, typer.Option(help="optimal: SLSQP iterations per start")] = 100,
+    max_residual: Annotated[
+        float,
+        typer.Option(
+            "--max-residual",
+            help="optimal: cap on the locked residual vibration, a fraction of the "
+            "pseudo-inverse's (inf: no cap)",
+        ),
+    ] = 0.01,
     dt: Annotated[float, typer.Option(help="time step [s]")] = 1e-3,
     damping_ratio: Annotated[
         float, typer.Option(help="structural damping ratio of the beams' modes [-]")
@@ -1975,12 +1983,14 @@ def spatial_run(
             pose = turn_deg is not None
             check_strategy(arm, "planned" if name == "optimal" else name, pose=pose, q0=q0)
         if "optimal" in names:
-            from flexarm._validate import check_int
+            from flexarm._validate import check_int, check_real
             from flexarm.spatial.optimal import optimise
             from flexarm.studies.optimal import check_settings
 
             check_settings(peak_speed, (1.0, 1.0, 1.0), maxiter)
             check_int(knots, "--knots", ge=4)
+            if max_residual != math.inf:
+                check_real(max_residual, "--max-residual", gt=0, le=10, unit="or inf: no cap")
             if arm.n_f == 0:
                 raise InvalidConfig(
                     "strategy 'optimal' plans against the beams' vibration: give a flexible "
@@ -2007,7 +2017,7 @@ def spatial_run(
                     plans[name] = optimise(
                         arm, task, q0, peak_speed, knots=knots, dt=dt,
                         damping_ratio=damping_ratio, limits=limits, maxiter=maxiter,
-                        progress=report,
+                        max_residual=max_residual, progress=report,
                     )  # fmt: skip
                     runs[name] = plans[name].result
                     continue
