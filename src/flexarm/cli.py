@@ -204,6 +204,27 @@ def _load(
 
 
 #: The --unset option of the commands that take a model file.
+def _iteration_line(head: str, info: dict[str, Any]) -> None:
+    """One optimiser iteration on stderr (``info``: the planner's progress dict)."""
+    err_console.print(
+        f"[dim]{escape(head)}[/] iteration {info['iteration']:>3}  objective "
+        f"{info['objective']:.5g}  violation {info['violation']:.2g}  runs "
+        f"{info['runs']:>5}  {info['elapsed_s']:.1f} s",
+        soft_wrap=True,
+        highlight=False,
+    )
+
+
+#: A plan's cap on the locked residual (``flexarm optimal``, ``spatial-run --strategy optimal``).
+MaxResidualOption = Annotated[
+    float,
+    typer.Option(
+        "--max-residual",
+        help="a plan's cap on the locked residual vibration, a fraction of the "
+        "pseudo-inverse's (inf: no cap)",
+    ),
+]
+
 UnsetOption = Annotated[
     list[str] | None,
     typer.Option(
@@ -1152,14 +1173,7 @@ def optimal(
         str, typer.Option(help="w_res,w_rms,w_peak of --objective weighted")
     ] = "1,1,1",
     maxiter: Annotated[int, typer.Option(help="SLSQP iterations per start")] = 100,
-    max_residual: Annotated[
-        float,
-        typer.Option(
-            "--max-residual",
-            help="cap on the locked residual vibration, a fraction of the pseudo-inverse's "
-            "(inf: no cap)",
-        ),
-    ] = 0.01,
+    max_residual: MaxResidualOption = 0.01,
     torque_weight: Annotated[
         float,
         typer.Option(
@@ -1239,13 +1253,7 @@ def optimal(
         t0 = time.perf_counter()
 
         def report(info: dict[str, Any]) -> None:
-            err_console.print(
-                f"[dim]{info['start']:>9}[/] iteration {info['iteration']:>3}  objective "
-                f"{info['objective']:.5g}  violation {info['violation']:.2g}  runs "
-                f"{info['runs']:>5}  {info['elapsed_s']:.1f} s",
-                soft_wrap=True,
-                highlight=False,
-            )
+            _iteration_line(f"{info['start']:>9}", info)
 
         heads = {k: h for k, h, _ in COLUMNS}
         shown = (
@@ -1889,14 +1897,7 @@ def spatial_run(
         int, typer.Option(help="optimal: spline coefficients per self-motion direction")
     ] = 8,
     maxiter: Annotated[int, typer.Option(help="optimal: SLSQP iterations per start")] = 100,
-    max_residual: Annotated[
-        float,
-        typer.Option(
-            "--max-residual",
-            help="optimal: cap on the locked residual vibration, a fraction of the "
-            "pseudo-inverse's (inf: no cap)",
-        ),
-    ] = 0.01,
+    max_residual: MaxResidualOption = 0.01,
     dt: Annotated[float, typer.Option(help="time step [s]")] = 1e-3,
     damping_ratio: Annotated[
         float, typer.Option(help="structural damping ratio of the beams' modes [-]")
@@ -1983,14 +1984,13 @@ def spatial_run(
             pose = turn_deg is not None
             check_strategy(arm, "planned" if name == "optimal" else name, pose=pose, q0=q0)
         if "optimal" in names:
-            from flexarm._validate import check_int, check_real
+            from flexarm._validate import check_int
             from flexarm.spatial.optimal import optimise
-            from flexarm.studies.optimal import check_settings
+            from flexarm.studies.optimal import check_settings, residual_cap
 
             check_settings(peak_speed, (1.0, 1.0, 1.0), maxiter)
             check_int(knots, "--knots", ge=4)
-            if max_residual != math.inf:
-                check_real(max_residual, "--max-residual", gt=0, le=10, unit="or inf: no cap")
+            residual_cap(max_residual)
             if arm.n_f == 0:
                 raise InvalidConfig(
                     "strategy 'optimal' plans against the beams' vibration: give a flexible "
@@ -2003,13 +2003,7 @@ def spatial_run(
         plans: dict[str, Any] = {}
 
         def report(info: dict[str, Any]) -> None:
-            err_console.print(
-                f"[dim]optimal {info['bound']:>12}[/] iteration {info['iteration']:>3}  "
-                f"objective {info['objective']:.5g}  violation {info['violation']:.2g}  runs "
-                f"{info['runs']:>5}  {info['elapsed_s']:.1f} s",
-                soft_wrap=True,
-                highlight=False,
-            )
+            _iteration_line(f"optimal {info['bound']:>12}", info)
 
         with _progress() as factory:
             for name in names:

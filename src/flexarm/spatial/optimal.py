@@ -51,9 +51,6 @@ from flexarm.spec import JointLimits
 from flexarm.strategies.planned import null_basis
 from flexarm.studies.optimal import (
     DEFAULT_MAX_RESIDUAL,
-    LIMIT_MARGIN,
-    RMS_STEP,
-    WINDOW,
     Evaluation,
     Problem,
     StartOutcome,
@@ -63,8 +60,13 @@ from flexarm.studies.optimal import (
     _window_max,
     check_settings,
     limit_constraints,
+    motion_rows,
+    residual_cap,
     search,
+    speed_bound,
+    tightened,
     violations,
+    warn_interrupted,
 )
 
 __all__ = ["DEFAULT_KNOTS", "SpatialPlan", "SpatialShooter", "locked_modes", "optimise"]
@@ -171,20 +173,11 @@ class SpatialShooter:
         self.motion_end = float(ref.motion_end)
         self.t_end = float(ref.time[-1])
         self._rows = int(ref.time.shape[0])
-        self.k_end = min(
-            int(np.searchsorted(ref.time, self.motion_end - 1e-9 * self.motion_end)),
-            self._rows - 1,
-        )
-        self.window = max(1, int(round(WINDOW / self.dt)))
-        self.rms_rows = np.arange(0, self.k_end + 1, max(1, int(round(RMS_STEP / self.dt))))
+        self.k_end, self.window, self.rms_rows = motion_rows(ref.time, self.motion_end, self.dt)
         self.want_rms = rms
         self.want_tau = False
         self.K = np.ascontiguousarray(arm.stiffness()[self.n_q :, self.n_q :])
-        self.lim = {
-            k: v - LIMIT_MARGIN if k == "q_max" else v + LIMIT_MARGIN if k == "q_min" else
-            v * (1.0 - LIMIT_MARGIN)
-            for k, v in self.limits.vectors(self.n_q).items()
-        }  # fmt: skip
+        self.lim = tightened(self.limits, self.n_q)
         self.threads = max(1, threads if threads is not None else (os.cpu_count() or 1))
         self._pool = ThreadPoolExecutor(max_workers=self.threads)
         self.runs = 0
@@ -427,23 +420,13 @@ def optimise(
     Returns:
         The :class:`SpatialPlan`; an infeasible one warns (:class:`FlexarmWarning`).
     """
-    from flexarm._validate import check_real
-
     check_settings(peak_speed, (1.0, 1.0, 1.0), maxiter, ftol)
-    if max_residual is not None:
-        if max_residual == math.inf:
-            max_residual = None
-        else:
-            check_real(max_residual, "max_residual", gt=0, le=10, unit="or inf: no cap")
+    max_residual = residual_cap(max_residual)
     t_start = _time.perf_counter()
     with SpatialShooter(arm, task, q0, knots, dt, damping_ratio, limits, threads) as sh:
         run = _Run(sh, {}, ftol, progress, t_start, sh.runs)
         sim0 = sh.sim_time
-        bound = None
-        if peak_speed is None:
-            bound = sh.reference.peak
-        elif math.isfinite(peak_speed):
-            bound = math.radians(float(peak_speed))
+        bound = speed_bound(peak_speed, sh.reference.peak)
 
         def make(b: float | None) -> Problem:
             return Problem(sh, objective, b, rest, max_residual=max_residual)
@@ -477,12 +460,7 @@ def optimise(
                 stacklevel=2,
             )
         if interrupted:
-            warnings.warn(
-                f"optimal: interrupted after {len(run.history)} iterations; the plan is the "
-                f"best iterate so far ({status})",
-                FlexarmWarning,
-                stacklevel=2,
-            )
+            warn_interrupted(len(run.history), status)
         return SpatialPlan(
             best.coefficients, sh.strategy_params(best.coefficients), result, ref, status,
             "; ".join(broken), best.objective, best.violation, bound, rest, sh.knots, sh.n_d,

@@ -88,7 +88,7 @@ from flexarm.config import from_dict, to_dict
 from flexarm.exceptions import FlexarmWarning, InvalidConfig
 from flexarm.outputs import arm_of, kinematics_at, locked_modes, torques_at
 from flexarm.runner import Plan
-from flexarm.spec import Config
+from flexarm.spec import Config, JointLimits
 from flexarm.strategies.base import SelfMotion, StepContext
 from flexarm.strategies.plan_feedback import PlanFeedback, terminal_manifold
 from flexarm.strategies.planned import null_basis
@@ -207,6 +207,30 @@ class Runs(Protocol):
     def measure_torque(self) -> None: ...  # noqa: D102
 
 
+def motion_rows(time: FloatArray, motion_end: float, dt: float) -> tuple[int, int, Any]:
+    """A shooter's rows: the motion end's, a constraint window's length, the RMS samples'.
+
+    The first row at the motion's end (within 1e-9 of it), :data:`WINDOW` in rows, and every
+    :data:`RMS_STEP` from row 0 to the motion's end.
+    """
+    k_end = min(int(np.searchsorted(time, motion_end - 1e-9 * motion_end)), time.shape[0] - 1)
+    window = max(1, int(round(WINDOW / dt)))
+    return k_end, window, np.arange(0, k_end + 1, max(1, int(round(RMS_STEP / dt))))
+
+
+def tightened(limits: JointLimits, n_q: int) -> dict[str, FloatArray]:
+    """The joint limits as vectors (``JointLimits.vectors``) tightened by :data:`LIMIT_MARGIN`.
+
+    Positions by the margin in rad, the rest by the fraction: a plan met within
+    :data:`FEAS_TOL` keeps to the limits themselves.
+    """
+    return {
+        k: v - LIMIT_MARGIN if k == "q_max" else v + LIMIT_MARGIN if k == "q_min" else
+        v * (1.0 - LIMIT_MARGIN)
+        for k, v in limits.vectors(n_q).items()
+    }  # fmt: skip
+
+
 def _window_max(a: FloatArray, w: int) -> FloatArray:
     """The maximum of each block of ``w`` rows of a 1-D array (the last block may be short)."""
     n = a.shape[0]
@@ -282,18 +306,11 @@ class Shooter:
         self.n_c = self.n_d * self.knots
         time = self.plan.states.time
         self.dt = float(self.plan.settings.dt)
-        self.k_end = min(int(np.searchsorted(time, self.motion_end - 1e-9 * self.motion_end)),
-                         time.shape[0] - 1)  # fmt: skip
-        self.window = max(1, int(round(WINDOW / self.dt)))
-        self.rms_rows = np.arange(0, self.k_end + 1, max(1, int(round(RMS_STEP / self.dt))))
+        self.k_end, self.window, self.rms_rows = motion_rows(time, self.motion_end, self.dt)
         self.want_rms = rms
         self.want_tau = False
         self.limits = cfg.limits
-        self.lim = {
-            k: v - LIMIT_MARGIN if k == "q_max" else v + LIMIT_MARGIN if k == "q_min" else
-            v * (1.0 - LIMIT_MARGIN)
-            for k, v in cfg.limits.vectors(self.n_q).items()
-        }  # fmt: skip
+        self.lim = tightened(cfg.limits, self.n_q)
         self.threads = max(1, threads if threads is not None else (os.cpu_count() or 1))
         self._local = threading.local()
         self._pool = ThreadPoolExecutor(max_workers=self.threads)
@@ -1153,6 +1170,40 @@ def search(
     return outcomes, False
 
 
+def warn_interrupted(iterations: int, status: str) -> None:
+    """Warn (at the optimiser's caller) that a plan is the best iterate of an interrupted run."""
+    warnings.warn(
+        f"optimal: interrupted after {iterations} iterations; the plan is the best iterate so "
+        f"far ({status})",
+        FlexarmWarning,
+        stacklevel=3,
+    )
+
+
+def speed_bound(peak_speed: float | None, reference_peak: float) -> float | None:
+    """The peak-speed bound [rad/s] of ``peak_speed`` [deg/s] (None: no bound).
+
+    ``peak_speed`` None (the default) is the pseudo-inverse's peak ``reference_peak``
+    [rad/s]; ``inf`` is no bound.
+    """
+    if peak_speed is None:
+        return reference_peak
+    return math.radians(float(peak_speed)) if math.isfinite(peak_speed) else None
+
+
+def residual_cap(max_residual: float | None) -> float | None:
+    """The cap on the locked residual (a fraction of the pseudo-inverse's), checked; None: none.
+
+    ``inf`` is no cap (None); otherwise a number in (0, 10].
+    """
+    from flexarm._validate import check_real
+
+    if max_residual is None or max_residual == math.inf:
+        return None
+    check_real(max_residual, "--max-residual", gt=0, le=10, unit="or inf: no cap")
+    return float(max_residual)
+
+
 def check_settings(
     peak_speed: float | None,
     weights: Sequence[float] = (1.0, 1.0, 1.0),
@@ -1236,11 +1287,7 @@ def optimise(
     from flexarm._validate import check_real
 
     check_real(torque_weight, "--torque-weight", ge=0)
-    if max_residual is not None:
-        if max_residual == math.inf:
-            max_residual = None
-        else:
-            check_real(max_residual, "--max-residual", gt=0, le=10, unit="or inf: no cap")
+    max_residual = residual_cap(max_residual)
     t_start = _time.perf_counter()
     own = shooter is None
     sh = shooter if shooter is not None else Shooter(cfg, knots, threads, rms=True)
@@ -1249,11 +1296,7 @@ def optimise(
             greedy = _greedy(cfg, ("pseudoinverse", "weighted"))
         run = _Run(sh, greedy, ftol, progress, t_start, sh.runs)
         sim0 = sh.sim_time
-        bound = None
-        if peak_speed is None:
-            bound = sh.reference.peak
-        elif math.isfinite(peak_speed):
-            bound = math.radians(float(peak_speed))
+        bound = speed_bound(peak_speed, sh.reference.peak)
         w = (float(weights[0]), float(weights[1]), float(weights[2]))
 
         def make(b: float | None) -> Problem:
@@ -1286,12 +1329,7 @@ def optimise(
             suggested = _tightest(run, make, bound)
         result.annotate(plan_status=status, plan_violation="; ".join(broken))
         if interrupted:
-            warnings.warn(
-                f"optimal: interrupted after {len(run.history)} iterations; the plan is the "
-                f"best iterate so far ({status})",
-                FlexarmWarning,
-                stacklevel=2,
-            )
+            warn_interrupted(len(run.history), status)
         if broken:
             violated = "; ".join(broken)
             hint = "more --maxiter, a looser --max-residual or --peak-speed, or no --rest"
