@@ -53,20 +53,20 @@ from flexarm.studies.optimal import (
     DEFAULT_MAX_RESIDUAL,
     Evaluation,
     Problem,
+    SearchRun,
     StartOutcome,
-    _rank,
-    _Run,
-    _tightest,
-    _window_max,
     check_settings,
     limit_constraints,
     motion_rows,
+    rank_outcome,
     residual_cap,
     search,
     speed_bound,
     tightened,
+    tightest_bound,
     violations,
     warn_interrupted,
+    window_max,
 )
 
 __all__ = ["DEFAULT_KNOTS", "SpatialPlan", "SpatialShooter", "locked_modes", "optimise"]
@@ -252,7 +252,7 @@ class SpatialShooter:
         if self.want_rms:
             rms2 = self._mean_over_motion(r, np.sum((r.x_actual - r.x_nominal) ** 2, axis=1))
         speed = np.abs(r.qd[:rows]).max(axis=1)
-        windows = _window_max(speed, self.window)
+        windows = window_max(speed, self.window)
         k = min(ke + 1, rows - 1)
         rest = self._rest(r.q[k], r.qd[k])
         tau = np.nan_to_num(r.tau[:rows])
@@ -424,7 +424,7 @@ def optimise(
     max_residual = residual_cap(max_residual)
     t_start = _time.perf_counter()
     with SpatialShooter(arm, task, q0, knots, dt, damping_ratio, limits, threads) as sh:
-        run = _Run(sh, {}, ftol, progress, t_start, sh.runs)
+        run = SearchRun(sh, {}, ftol, progress, t_start, sh.runs)
         sim0 = sh.sim_time
         bound = speed_bound(peak_speed, sh.reference.peak)
 
@@ -434,7 +434,7 @@ def optimise(
         prob = make(bound)
         named = [("zero", np.zeros(sh.n_c))]
         outcomes, interrupted = search(run, prob, make, named, maxiter, continuation, False)
-        best = min(outcomes, key=_rank)
+        best = min(outcomes, key=rank_outcome)
         result = sh.run(best.coefficients)
         ref = sh.pseudoinverse
         row, ref_row = _row(sh, result), _row(sh, ref)
@@ -444,7 +444,7 @@ def optimise(
             broken.append(f"its run: {result.status} ({result.reason})")
         suggested = None
         if broken and bound is not None and not interrupted:
-            suggested = _tightest(run, make, bound)
+            suggested = tightest_bound(run, make, bound)
         status = "infeasible" if broken else "feasible"
         if broken:
             hint = "more --maxiter, a looser --max-residual or --peak-speed, or more --knots"

@@ -194,17 +194,21 @@ class Runs(Protocol):
     runs: int
 
     @property
-    def n_rows(self) -> int: ...  # noqa: D102 - the rows of a whole run
+    def n_rows(self) -> int:
+        """The rows of a whole run."""
+        ...
 
-    def evaluate(
-        self, coefs: Sequence[FloatArray], rows: int | None = None
-    ) -> list[Evaluation]: ...  # noqa: D102
+    def evaluate(self, coefs: Sequence[FloatArray], rows: int | None = None) -> list[Evaluation]:
+        """One run per coefficient vector, its first ``rows`` rows (None: all)."""
+        ...
 
-    def gradient_batch(
-        self, c: FloatArray, h: float, rows: int | None = None
-    ) -> list[Evaluation]: ...  # noqa: D102
+    def gradient_batch(self, c: FloatArray, h: float, rows: int | None = None) -> list[Evaluation]:
+        """The run at ``c`` and at ``c + h e_i`` for every coefficient i."""
+        ...
 
-    def measure_torque(self) -> None: ...  # noqa: D102
+    def measure_torque(self) -> None:
+        """From now on, measure every run's mean square joint torque."""
+        ...
 
 
 def motion_rows(time: FloatArray, motion_end: float, dt: float) -> tuple[int, int, Any]:
@@ -231,7 +235,7 @@ def tightened(limits: JointLimits, n_q: int) -> dict[str, FloatArray]:
     }  # fmt: skip
 
 
-def _window_max(a: FloatArray, w: int) -> FloatArray:
+def window_max(a: FloatArray, w: int) -> FloatArray:
     """The maximum of each block of ``w`` rows of a 1-D array (the last block may be short)."""
     n = a.shape[0]
     nb = -(-n // w)
@@ -429,7 +433,7 @@ class Shooter:
             rms2 = self._rms2(ws, rows)
         aqd = np.abs(QD[:rows])
         speed = aqd.max(axis=1)
-        windows = _window_max(speed, self.window)
+        windows = window_max(speed, self.window)
         rest = self._rest(model, Q[min(ke + 1, rows - 1)], QD[min(ke + 1, rows - 1)])
         qd_lim, lim, tau_lim = self._limits(ws, rows, T)
         tau2 = self._tau2(ws, rows) if self.want_tau else math.nan  # after: its torques kept
@@ -584,7 +588,7 @@ def limit_constraints(
 
     def windows(margin: FloatArray) -> FloatArray:
         out = np.full(nb, -1.0)
-        got = -_window_max(-margin, w)[:nb]
+        got = -window_max(-margin, w)[:nb]
         out[: got.shape[0]] = got
         return out
 
@@ -937,7 +941,7 @@ class OptimalPlan:
     #: the cap on the locked residual, a fraction of the pseudo-inverse's (None: no cap)
     max_residual: float | None = None
     #: when infeasible: the tightest peak-speed bound [rad/s] at which a plan met every
-    #: constraint (:func:`_tightest`; None: none found)
+    #: constraint (:func:`tightest_bound`; None: none found)
     suggested_bound: float | None = None
 
     @property
@@ -997,7 +1001,7 @@ def _greedy(cfg: Config, names: Sequence[str]) -> dict[str, Any]:
     return out
 
 
-def _rank(o: StartOutcome) -> tuple[bool, float]:
+def rank_outcome(o: StartOutcome) -> tuple[bool, float]:
     """Order of end points: the feasible ones by objective, then the others by violation."""
     bad = not o.violation <= FEAS_TOL * 10
     return bad, o.violation if bad else o.objective
@@ -1018,7 +1022,7 @@ def _start_point(st: str | FloatArray, sh: Shooter, greedy: dict[str, Any]) -> F
 
 
 @dataclass
-class _Run:
+class SearchRun:
     """What the starts of one optimisation share: its clock, its log, every iterate seen."""
 
     sh: Runs
@@ -1037,7 +1041,7 @@ class _Run:
 
 
 def _solve(
-    run: _Run, prob: Problem, starts: Sequence[tuple[str, FloatArray]], maxiter: int
+    run: SearchRun, prob: Problem, starts: Sequence[tuple[str, FloatArray]], maxiter: int
 ) -> list[StartOutcome]:
     """SLSQP from each start on one problem; each start's best feasible iterate.
 
@@ -1113,7 +1117,7 @@ def _solve(
     return outcomes
 
 
-def _tightest(run: _Run, make: Callable[[float], Problem], bound: float) -> float | None:
+def tightest_bound(run: SearchRun, make: Callable[[float], Problem], bound: float) -> float | None:
     """The tightest peak-speed bound [rad/s] above ``bound`` at which a plan was found.
 
     Called when ``bound`` is infeasible: from the slowest plan seen that meets every other
@@ -1128,7 +1132,7 @@ def _tightest(run: _Run, make: Callable[[float], Problem], bound: float) -> floa
     r = (bound / best) ** (1.0 / SUGGEST_STEPS)
     for _ in range(1, SUGGEST_STEPS):  # the last step would be the bound itself
         b = best * r
-        got = min(_solve(run, make(b), [("towards the bound", warm)], STAGE_ITER), key=_rank)
+        got = min(_solve(run, make(b), [("towards the bound", warm)], STAGE_ITER), key=rank_outcome)
         if not got.violation <= FEAS_TOL * 10:
             break
         best, warm = b, got.coefficients
@@ -1136,7 +1140,7 @@ def _tightest(run: _Run, make: Callable[[float], Problem], bound: float) -> floa
 
 
 def search(
-    run: _Run,
+    run: SearchRun,
     prob: Problem,
     make: Callable[[float | None], Problem],
     named: Sequence[tuple[str, FloatArray]],
@@ -1156,7 +1160,7 @@ def search(
         first = list(named)
         if continuation and prob.bound is not None:
             found = _solve(run, make(None), named, min(STAGE_ITER, maxiter))
-            warm = min(found, key=_rank)
+            warm = min(found, key=rank_outcome)
             first = [("continued", warm.coefficients)] + (list(named) if restart else [])
         outcomes += _solve(run, prob, first, maxiter)
     except KeyboardInterrupt:
@@ -1294,7 +1298,7 @@ def optimise(
     try:
         if greedy is None:
             greedy = _greedy(cfg, ("pseudoinverse", "weighted"))
-        run = _Run(sh, greedy, ftol, progress, t_start, sh.runs)
+        run = SearchRun(sh, greedy, ftol, progress, t_start, sh.runs)
         sim0 = sh.sim_time
         bound = speed_bound(peak_speed, sh.reference.peak)
         w = (float(weights[0]), float(weights[1]), float(weights[2]))
@@ -1308,7 +1312,7 @@ def optimise(
             for k, st in enumerate(starts)
         ]
         outcomes, interrupted = search(run, prob, make, named, maxiter, continuation, restart)
-        best = min(outcomes, key=_rank)
+        best = min(outcomes, key=rank_outcome)
         plan_cfg = sh.plan_config(best.coefficients)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", FlexarmWarning)
@@ -1326,7 +1330,7 @@ def optimise(
         status = "infeasible" if broken else "feasible"
         suggested = None
         if broken and bound is not None and not interrupted:
-            suggested = _tightest(run, make, bound)
+            suggested = tightest_bound(run, make, bound)
         result.annotate(plan_status=status, plan_violation="; ".join(broken))
         if interrupted:
             warn_interrupted(len(run.history), status)
@@ -1649,16 +1653,32 @@ def plot_pareto(front: Pareto, path: str | Path) -> Path:
 __all__ = [
     "DEFAULT_KNOTS",
     "OBJECTIVES",
+    "Evaluation",
     "OptimalPlan",
     "Pareto",
     "Problem",
+    "Runs",
+    "SearchRun",
     "Shooter",
+    "StartOutcome",
+    "check_settings",
     "fit_self_motion",
     "knot_vector",
+    "limit_constraints",
+    "motion_rows",
     "null_basis",
     "optimise",
     "pareto",
     "plot_pareto",
+    "rank_outcome",
+    "residual_cap",
+    "search",
+    "speed_bound",
+    "tightened",
+    "tightest_bound",
+    "violations",
+    "warn_interrupted",
+    "window_max",
     "write_pareto",
     "with_feedback",
     "write_plan",
