@@ -203,7 +203,6 @@ def _load(
     return from_dict(apply_overrides(d, list(overrides or [])), source=cfg.source, text=cfg.text)
 
 
-#: The --unset option of the commands that take a model file.
 def _iteration_line(head: str, info: dict[str, Any]) -> None:
     """One optimiser iteration on stderr (``info``: the planner's progress dict)."""
     err_console.print(
@@ -225,6 +224,7 @@ MaxResidualOption = Annotated[
     ),
 ]
 
+#: The --unset option of the commands that take a model file.
 UnsetOption = Annotated[
     list[str] | None,
     typer.Option(
@@ -1980,24 +1980,13 @@ def spatial_run(
             task = SpatialPose(goal, turn, duration, hold)
         names = list(strategy or ["pseudoinverse", "vibration"])
         # every strategy and the trajectory's rate checked before the first run starts
+        pose = turn_deg is not None
         for name in names:
-            pose = turn_deg is not None
             check_strategy(arm, "planned" if name == "optimal" else name, pose=pose, q0=q0)
         if "optimal" in names:
-            from flexarm._validate import check_int
-            from flexarm.spatial.optimal import optimise
-            from flexarm.studies.optimal import check_settings, residual_cap
+            from flexarm.spatial.optimal import check_plan, optimise
 
-            check_settings(peak_speed, (1.0, 1.0, 1.0), maxiter)
-            check_int(knots, "--knots", ge=4)
-            residual_cap(max_residual)
-            if arm.n_f == 0:
-                raise InvalidConfig(
-                    "strategy 'optimal' plans against the beams' vibration: give a flexible "
-                    "link (--flexible LINK)",
-                    "flexible",
-                    None,
-                )
+            check_plan(arm, peak_speed, knots, maxiter, max_residual=max_residual)
         trajectory_stride(dt, rate)
         runs = {}
         plans: dict[str, Any] = {}

@@ -69,7 +69,15 @@ from flexarm.studies.optimal import (
     window_max,
 )
 
-__all__ = ["DEFAULT_KNOTS", "SpatialPlan", "SpatialShooter", "locked_modes", "optimise"]
+__all__ = [
+    "DEFAULT_KNOTS",
+    "SpatialPlan",
+    "SpatialShooter",
+    "check_plan",
+    "locked_modes",
+    "need_flexible",
+    "optimise",
+]
 
 #: Spline coefficients per self-motion direction (a 7-DoF arm on a position task has four
 #: directions: 32 coefficients, 33 runs a gradient).
@@ -110,6 +118,39 @@ def locked_modes(
     return amp, gains
 
 
+def need_flexible(arm: SpatialArm) -> None:
+    """Refuse an arm with no flexible link: a plan has no vibration to act against."""
+    if arm.n_f == 0:
+        raise InvalidConfig(
+            "strategy 'optimal' plans against the beams' vibration: the arm has no flexible "
+            "link (--flexible LINK)",
+            "flexible",
+            None,
+        )
+
+
+def check_plan(
+    arm: SpatialArm,
+    peak_speed: float | None,
+    knots: int,
+    maxiter: int = 100,
+    ftol: float = 1e-7,
+    max_residual: float | None = DEFAULT_MAX_RESIDUAL,
+) -> float | None:
+    """Refuse a plan's settings before any run (the options' names in the messages).
+
+    The peak-speed bound, iterations and precision (:func:`flexarm.studies.optimal.check_settings`),
+    ``--knots`` (>= 4), a flexible link on the arm; returns the residual cap
+    (:func:`flexarm.studies.optimal.residual_cap`: None for none).
+    """
+    from flexarm._validate import check_int
+
+    check_settings(peak_speed, (1.0, 1.0, 1.0), maxiter, ftol)
+    check_int(knots, "--knots", ge=4)
+    need_flexible(arm)
+    return residual_cap(max_residual)
+
+
 class SpatialShooter:
     """Runs ``planned`` on a spatial arm for many coefficient vectors.
 
@@ -143,6 +184,7 @@ class SpatialShooter:
         from flexarm._validate import check_int
 
         check_int(knots, "knots", ge=4)
+        need_flexible(arm)  # before the first run
         self.arm, self.task, self.dt, self.damping_ratio = arm, task, float(dt), damping_ratio
         self.knots = int(knots)
         self.limits = limits if limits is not None else JointLimits()
@@ -150,13 +192,6 @@ class SpatialShooter:
         ref = simulate(arm, task, "pseudoinverse", q0=q0, dt=dt, damping_ratio=damping_ratio)
         self.q0 = np.array(ref.q[0])
         self.n_q, self.n_f = arm.n_q, arm.n_f
-        if self.n_f == 0:
-            raise InvalidConfig(
-                "the arm has no flexible link: there is no vibration to plan against "
-                "(--flexible LINK)",
-                "flexible",
-                None,
-            )
         self.pose = isinstance(task, SpatialPose)
         E = null_basis(task_jacobian(arm, self.q0, self.pose))
         self.n_d = int(E.shape[1])
@@ -171,7 +206,6 @@ class SpatialShooter:
         self.basis = tuple(float(v) for v in E.ravel())
         self.n_c = self.n_d * self.knots
         self.motion_end = float(ref.motion_end)
-        self.t_end = float(ref.time[-1])
         self._rows = int(ref.time.shape[0])
         self.k_end, self.window, self.rms_rows = motion_rows(ref.time, self.motion_end, self.dt)
         self.want_rms = rms
@@ -420,8 +454,7 @@ def optimise(
     Returns:
         The :class:`SpatialPlan`; an infeasible one warns (:class:`FlexarmWarning`).
     """
-    check_settings(peak_speed, (1.0, 1.0, 1.0), maxiter, ftol)
-    max_residual = residual_cap(max_residual)
+    max_residual = check_plan(arm, peak_speed, knots, maxiter, ftol, max_residual)
     t_start = _time.perf_counter()
     with SpatialShooter(arm, task, q0, knots, dt, damping_ratio, limits, threads) as sh:
         run = SearchRun(sh, {}, ftol, progress, t_start, sh.runs)
