@@ -100,7 +100,7 @@ def test_the_circle_finder_finds_a_circle():
 #: the kernels and hands the Result its lazy groups, so the runner can use it.
 LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("base", ("exceptions", "_version", "_types", "_validate", "_io", "_cache", "_jit", "_schema")),
-    ("spec", ("spec", "config", "tasks", "tasks.specs", "urdf")),
+    ("spec", ("spec", "config", "tasks", "tasks.specs", "urdf", "spatial.spec")),
     ("model", ("beam", "model", "spatial", "spatial.chain", "spatial.dynamics", "spatial.urdf")),
     (
         "kernels",

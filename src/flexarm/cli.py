@@ -1625,7 +1625,7 @@ def replay(
         console.print(f"wrote {len(paths)} files to {escape(str(out))}/", soft_wrap=True)
 
 
-@app.command("import-urdf", short_help="A planar URDF chain as a model file.")
+@app.command("import-urdf", short_help="A URDF chain as a model file (planar, or --spatial).")
 def import_urdf(
     urdf: Annotated[Path, typer.Argument(help="the URDF file")],
     flexible: Annotated[
@@ -1643,6 +1643,14 @@ def import_urdf(
         str,
         typer.Option(help="gravity in the URDF's world frame [m/s^2], x,y,z"),
     ] = "0,0,-9.81",
+    spatial: Annotated[
+        bool,
+        typer.Option(
+            "--spatial",
+            help="a spatial model file (any serial chain, in 3-D; flexarm spatial-run runs it); "
+            "--flexible then also takes LINK:BEND,TORSION",
+        ),
+    ] = False,
     out: Annotated[
         Path | None, typer.Option(help="the model file to write (default: standard output)")
     ] = None,
@@ -1652,12 +1660,19 @@ def import_urdf(
     The joints' names, the links' lengths, masses and inertias, the joint limits and the
     URDF's zero configuration (as each joint's offset) are carried over; a flexible link's
     section and material come from its <flexarm:beam> element.  Add a [task] to run it.
+
+    With `--spatial` the file is a spatial model file: the URDF (by its path), the flexible
+    links, the tip and gravity, and a placeholder [task] (a line) to edit; `flexarm
+    spatial-run FILE` runs it (docs/spatial-runs.md, "The spatial model file").
     """
     with _friendly_errors():
         from flexarm.config import dumps
         from flexarm.exceptions import InvalidConfig
         from flexarm.urdf import import_urdf as read_urdf
 
+        if spatial:
+            _import_spatial(urdf, list(flexible or []), tip, gravity, out)
+            return
         links: dict[str, int | None] = {}
         for item in flexible or []:
             name, _, modes = item.partition(":")
@@ -1688,6 +1703,48 @@ def import_urdf(
             f"{len(cfg.arm.flexible_links)} flexible links; add a \\[task] to run it",
             soft_wrap=True,
         )
+
+
+def _import_spatial(
+    urdf: Path, flexible: list[str], tip: str | None, gravity: str, out: Path | None
+) -> None:
+    """``import-urdf --spatial``: the URDF's spatial model file, to ``out`` or standard output."""
+    import os
+
+    from flexarm._io import atomic_write_text
+    from flexarm.spatial import spec as sp
+    from flexarm.spatial.urdf import import_spatial_urdf
+
+    g = _triple(gravity, "--gravity", "m/s^2")
+    arm = import_spatial_urdf(urdf, sp.parse_flexible(flexible), tip, g)  # refuses what fails
+    where = out.parent if out is not None else Path.cwd()
+    rel = Path(os.path.relpath(urdf.resolve(), where.resolve()))
+    move = _triple(_SPATIAL_LINE[0], "--move", "m")
+    model = sp.SpatialModel(
+        sp.ArmTable(rel.as_posix(), tuple(flexible), tip, g),
+        sp.InitialTable((0.0,) * arm.n_q),  # the URDF's zero, written out to edit
+        task=sp.LineMove(move, *_SPATIAL_LINE[1:]),
+    )
+    header = (
+        f"flexarm spatial model file of {urdf.name}: {arm.n_q} joints "
+        f"({', '.join(arm.joint_names)}).\n"
+        'Run it with: flexarm spatial-run FILE (docs/spatial-runs.md, "The spatial model file").\n'
+        "The [task] is a placeholder line: edit it (kind: line, pose, waypoints, arc or "
+        "spline).\nEvery point of a task is an offset from the tip's start [m]; the URDF's path "
+        f"is relative to this file{'' if out else ' (written for a file in this directory)'}."
+    )
+    text = sp.dumps(model, header)
+    if out is None:
+        sys.stdout.write(text)
+        return
+    _check_out(out.parent, "--out")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(out, text)
+    err_console.print(
+        f"wrote {escape(str(out))}: {arm.n_q} joints, {len(flexible)} flexible links; "
+        f"run it with flexarm spatial-run {escape(str(out))} (its \\[task] is a placeholder line)",
+        soft_wrap=True,
+    )
 
 
 @app.command("export-trajectory", short_help="A run as a controller's joint trajectory.")
@@ -1771,26 +1828,6 @@ def _triple(text: str, option: str, unit: str) -> tuple[float, float, float]:
     return v[0], v[1], v[2]
 
 
-def _spatial_flexible(items: list[str]) -> dict[str, tuple[int, int] | int | None]:
-    """``--flexible LINK[:BEND[,TORSION]]`` as the spatial importer's mapping."""
-    from flexarm.exceptions import InvalidConfig
-
-    out: dict[str, tuple[int, int] | int | None] = {}
-    for item in items:
-        name, _, modes = item.partition(":")
-        parts = modes.split(",") if modes else []
-        if not name or len(parts) > 2 or not all(p.isdigit() for p in parts):
-            raise InvalidConfig(
-                f"--flexible {item}: expected LINK, LINK:BEND or LINK:BEND,TORSION "
-                "(whole numbers of modes)",
-                "flexible",
-                item,
-            )
-        out[name] = None if not parts else int(parts[0]) if len(parts) == 1 else (
-            int(parts[0]), int(parts[1]))  # fmt: skip
-    return out
-
-
 def _reference(
     trajectory: Path | None, joints: tuple[str, ...], whose: str, t0: float,
     offsets: Any = None,
@@ -1855,16 +1892,142 @@ def _spatial_replayer(
     return one
 
 
+#: ``spatial-run``'s line from a URDF: ``--move`` [m], ``--duration`` and ``--hold`` [s] (and
+#: the placeholder task of ``import-urdf --spatial``).
+_SPATIAL_LINE = ("0.1,0.1,-0.1", 1.0, 0.5)
+
+#: The options of ``spatial-run`` that describe the motion: with a model file its [task] does.
+_SPATIAL_TASK_OPTIONS = ("move", "turn_deg", "duration", "hold")
+
+
+def _angles(text: str, option: str) -> tuple[float, ...]:
+    """``"a,b,c"`` [deg] as radians, else an input error naming the option."""
+    from flexarm.exceptions import InvalidConfig
+
+    try:
+        values = [float(x) for x in text.split(",")]
+    except ValueError:
+        values = [math.nan]
+    if not all(math.isfinite(x) for x in values):
+        raise InvalidConfig(
+            f"{option} needs comma-separated angles [deg], got {text!r}",
+            option.removeprefix("--").replace("-", "_"),
+            text,
+        )
+    return tuple(math.radians(x) for x in values)
+
+
+def _spatial_model(source: Path, given: Callable[[str], bool], o: dict[str, Any]) -> Any:
+    """``spatial-run``'s model: a model file with the options given over it, or a URDF's.
+
+    ``given(name)``: the option was given on the command line; ``o``: the options' values.
+    """
+    from flexarm._validate import prefixed
+    from flexarm.exceptions import InvalidConfig
+    from flexarm.spatial import spec as sp
+
+    if source.suffix == ".toml":
+        model = sp.load(source)
+        fixed = [f"--{n.replace('_', '-')}" for n in _SPATIAL_TASK_OPTIONS if given(n)]
+        if fixed:
+            raise InvalidConfig(
+                f"{', '.join(fixed)}: the [task] of {source.name} gives the motion; change it "
+                "there",
+                fixed[0].removeprefix("--").replace("-", "_"),
+                [o[f.removeprefix("--").replace("-", "_")] for f in fixed],
+            )
+        if model.task is None:
+            raise InvalidConfig(
+                f"{source}: no [task]; add one (a kind: {', '.join(sp.SPATIAL_TASK_KINDS)})", "task"
+            )
+    else:
+        move = _triple(o["move"], "--move", "m")
+        if o["turn_deg"] is None:
+            task: Any = sp.LineMove(move, o["duration"], o["hold"])
+        else:
+            turn = tuple(math.radians(x) for x in _triple(o["turn_deg"], "--turn-deg", "deg"))
+            task = sp.PoseMove(move, o["duration"], turn, o["hold"])
+        model = sp.SpatialModel(sp.ArmTable(str(source)), task=task)
+
+        def given(name: str) -> bool:
+            return True
+
+    def pick(names: dict[str, tuple[str, Callable[[Any], Any]]]) -> dict[str, Any]:
+        """The table's fields of the options given: ``{option: (field, reader)}``."""
+        return {
+            field: read(o[name])
+            for name, (field, read) in names.items()
+            if given(name) and o[name] is not None
+        }
+
+    try:
+        return _spatial_options(model, pick, sp)
+    except InvalidConfig as error:  # an option's value: the message names the option
+        if not error.field:
+            raise
+        raise prefixed(error, "", _SPATIAL_OPTION_NAMES) from None
+
+
+#: The fields of a spatial model file that ``spatial-run``'s options set, by option.
+_SPATIAL_OPTION_NAMES = {
+    "flexible": "--flexible", "tip": "--tip", "gravity": "--gravity",
+    "damping_ratio": "--damping-ratio", "q": "--q0-deg", "strategies": "--strategy",
+    "dt": "--dt", "peak_speed": "--peak-speed", "knots": "--knots", "maxiter": "--maxiter",
+    "max_residual": "--max-residual", "rate": "--rate", "format": "--format",
+}  # fmt: skip
+
+
+def _spatial_options(model: Any, pick: Callable[[Any], dict[str, Any]], sp: Any) -> Any:
+    """The model with the options ``pick`` gives (``{option: (field, reader)}`` per table)."""
+
+    def same(x: Any) -> Any:
+        return x
+
+    def flexible(items: list[str]) -> tuple[str, ...]:
+        sp.parse_flexible(items)  # its errors name --flexible
+        return tuple(items)
+
+    def peak(deg_s: float) -> float:
+        from flexarm._validate import check_real
+
+        if deg_s == math.inf:
+            return deg_s
+        return math.radians(check_real(deg_s, "--peak-speed", gt=0, unit="deg/s, or inf: none"))
+
+    return sp.with_options(
+        model,
+        arm=pick({
+            "flexible": ("flexible", flexible), "tip": ("tip", same),
+            "gravity": ("gravity", lambda g: _triple(g, "--gravity", "m/s^2")),
+            "damping_ratio": ("damping_ratio", same),
+        }),
+        initial=pick({"q0_deg": ("q", lambda q: _angles(q, "--q0-deg"))}),
+        run=pick({"strategy": ("strategies", tuple), "dt": ("dt", same)}),
+        optimal=pick({
+            "peak_speed": ("peak_speed", peak), "knots": ("knots", same),
+            "maxiter": ("maxiter", same), "max_residual": ("max_residual", same),
+        }),
+        trajectory=pick({"rate": ("rate", same), "format_": ("format", same)}),
+    )  # fmt: skip
+
+
 @app.command("spatial-run", short_help="A URDF arm in 3-D: a line, vibration damped, exported.")
 def spatial_run(
-    urdf: Annotated[Path, typer.Argument(help="the robot (URDF, with <flexarm:beam> links)")],
+    ctx: typer.Context,
+    source: Annotated[
+        Path,
+        typer.Argument(
+            help="the robot (URDF, with <flexarm:beam> links), or a spatial model file (.toml) "
+            "whose settings the options given replace"
+        ),
+    ],
     flexible: Annotated[
         list[str] | None,
         typer.Option(help="a link that bends: LINK, LINK:BEND or LINK:BEND,TORSION modes"),
     ] = None,
     move: Annotated[
         str, typer.Option(help="the tip's straight move from its start, dx,dy,dz [m]")
-    ] = "0.1,0.1,-0.1",
+    ] = _SPATIAL_LINE[0],
     turn_deg: Annotated[
         str | None,
         typer.Option(
@@ -1873,10 +2036,15 @@ def spatial_run(
             "task; 0,0,0 holds the start orientation)",
         ),
     ] = None,
-    duration: Annotated[float, typer.Option(help="time of the move (minimum jerk) [s]")] = 1.0,
-    hold: Annotated[float, typer.Option(help="time the goal is held afterwards [s]")] = 0.5,
+    duration: Annotated[
+        float, typer.Option(help="time of the move (minimum jerk) [s]")
+    ] = _SPATIAL_LINE[1],
+    hold: Annotated[
+        float, typer.Option(help="time the goal is held afterwards [s]")
+    ] = _SPATIAL_LINE[2],
     q0_deg: Annotated[
-        str | None, typer.Option("--q0-deg", help="start joint angles, comma-separated [deg]")
+        str | None,
+        typer.Option("--q0-deg", help="start joint angles, comma-separated [deg] (default 0)"),
     ] = None,
     strategy: Annotated[
         list[str] | None,
@@ -1911,9 +2079,14 @@ def spatial_run(
     figures: Annotated[bool, typer.Option(help="3-D snapshots of each run")] = True,
     out: Annotated[Path, typer.Option(help="output directory")] = Path("spatial-out"),
 ) -> None:
-    """A spatial arm from its URDF moves its tip along a 3-D line; each strategy's run is saved.
+    """A spatial arm from its URDF moves its tip along a 3-D path; each strategy's run is saved.
 
-    With `--turn-deg` the tip frame also turns (a 6-D pose task: position and orientation).
+    Given a URDF, the tip moves along a line (`--move`); with `--turn-deg` the tip frame also
+    turns (a 6-D pose task: position and orientation).  Given a spatial model file
+    (`flexarm import-urdf robot.urdf --spatial` writes one), its tables give the arm, the
+    start, the task (a line, a pose, waypoints, an arc or a spline), the strategies, the
+    plan's settings and the trajectory; an option given replaces the file's setting (but the
+    task's: `--move`, `--turn-deg`, `--duration`, `--hold` are refused).
     `--strategy optimal` plans the self-motion over the whole motion (direct shooting): the
     least locked residual vibration with the joints at rest at the motion's end and every
     joint below `--peak-speed`; a plan that meets no constraint set is reported infeasible
@@ -1940,54 +2113,52 @@ def spatial_run(
             spatial_trajectory,
             trajectory_stride,
         )
-        from flexarm.spatial.tasks import SpatialLine, SpatialPose
+        from flexarm.spatial.tasks import from_model
         from flexarm.spatial.urdf import import_spatial_urdf, joint_limits
         from flexarm.studies import trajectory as tr
 
-        if format_ not in tr.FORMATS:
-            raise InvalidConfig(
-                f"--format {format_!r} unknown; valid: {', '.join(tr.FORMATS)}", "format", format_
-            )
+        options = {
+            "flexible": flexible, "move": move, "turn_deg": turn_deg, "duration": duration,
+            "hold": hold, "q0_deg": q0_deg, "strategy": strategy, "peak_speed": peak_speed,
+            "knots": knots, "maxiter": maxiter, "max_residual": max_residual, "dt": dt,
+            "damping_ratio": damping_ratio, "gravity": gravity, "tip": tip, "rate": rate,
+            "format_": format_,
+        }  # fmt: skip
+
+        def given(name: str) -> bool:  # typer may carry its own click: the source by name
+            return getattr(ctx.get_parameter_source(name), "name", "") == "COMMANDLINE"
+
+        model = _spatial_model(source, given, options)
         _check_out(out)
-        modes = _spatial_flexible(list(flexible or []))
-        g = _triple(gravity, "--gravity", "m/s^2")
-        arm = import_spatial_urdf(urdf, modes, tip, g)
-        limits = joint_limits(urdf, tip)  # the URDF's <limit>s: what qp keeps to
-        source = Source.read(urdf, modes, tip, g, damping_ratio)
-        if q0_deg is None:
-            q0 = np.zeros(arm.n_q)
-        else:
-            try:
-                q0 = np.radians([float(x) for x in q0_deg.split(",")])
-            except ValueError:
-                raise InvalidConfig(
-                    f"--q0-deg needs {arm.n_q} comma-separated angles [deg], got {q0_deg!r}",
-                    "q0_deg",
-                    q0_deg,
-                ) from None
+        urdf, opt, fmt = model.urdf, model.optimal, model.trajectory.format
+        if not urdf.is_file():
+            raise InvalidConfig(f"URDF not found: {urdf}", "urdf", str(urdf))
+        modes, a = model.arm.modes, model.arm
+        arm = import_spatial_urdf(urdf, modes, a.tip, a.gravity)
+        limits = joint_limits(urdf, a.tip)  # the URDF's <limit>s: what qp keeps to
+        src = Source.read(urdf, modes, a.tip, a.gravity, a.damping_ratio)
+        q0 = np.zeros(arm.n_q) if model.initial.q is None else np.array(model.initial.q)
         if q0.shape != (arm.n_q,):
+            cli = given("q0_deg") or source.suffix != ".toml"
             raise InvalidConfig(
-                f"--q0-deg needs {arm.n_q} angles (one per joint) [deg], got {q0.shape[0]}",
-                "q0_deg",
-                q0_deg,
+                f"{'--q0-deg' if cli else 'initial.q_deg'} needs {arm.n_q} angles (one per "
+                f"joint) [deg], got {q0.shape[0]}",
+                "q0_deg" if cli else "initial.q_deg",
+                [round(math.degrees(x), 12) for x in q0],
             )
-        x0 = nominal(arm, q0, np.zeros(arm.n_q))[0]
-        goal = x0 + np.array(_triple(move, "--move", "m"))
-        if turn_deg is None:
-            task: SpatialLine | SpatialPose = SpatialLine(goal, duration, hold)
-        else:
-            turn = np.radians(_triple(turn_deg, "--turn-deg", "deg"))
-            task = SpatialPose(goal, turn, duration, hold)
-        names = list(strategy or ["pseudoinverse", "vibration"])
+        task = from_model(model.task, nominal(arm, q0, np.zeros(arm.n_q))[0])
+        names, dt, rate = list(model.run.strategies), model.run.dt, model.trajectory.rate
+        peak_speed = None if opt.peak_speed is None else math.degrees(opt.peak_speed)
         # every strategy and the trajectory's rate checked before the first run starts
-        pose = turn_deg is not None
+        pose = model.task.kind == "pose"
         for name in names:
             check_strategy(arm, "planned" if name == "optimal" else name, pose=pose, q0=q0)
         if "optimal" in names:
             from flexarm.spatial.optimal import check_plan, optimise
 
-            check_plan(arm, peak_speed, knots, maxiter, max_residual=max_residual)
+            check_plan(arm, peak_speed, opt.knots, opt.maxiter, max_residual=opt.max_residual)
         trajectory_stride(dt, rate)
+        stem0 = source.stem
         runs = {}
         plans: dict[str, Any] = {}
 
@@ -1998,15 +2169,15 @@ def spatial_run(
             for name in names:
                 if name == "optimal":
                     plans[name] = optimise(
-                        arm, task, q0, peak_speed, knots=knots, dt=dt,
-                        damping_ratio=damping_ratio, limits=limits, maxiter=maxiter,
-                        max_residual=max_residual, progress=report,
+                        arm, task, q0, peak_speed, knots=opt.knots, dt=dt,
+                        damping_ratio=a.damping_ratio, limits=limits, maxiter=opt.maxiter,
+                        max_residual=opt.max_residual, progress=report,
                     )  # fmt: skip
                     runs[name] = plans[name].result
                     continue
                 runs[name] = simulate(
-                    arm, task, name, q0=q0, dt=dt, damping_ratio=damping_ratio,
-                    progress=factory(f"{urdf.stem}: {name}"), limits=limits,
+                    arm, task, name, q0=q0, dt=dt, damping_ratio=a.damping_ratio,
+                    progress=factory(f"{stem0}: {name}"), limits=limits,
                 )  # fmt: skip
         out.mkdir(parents=True, exist_ok=True)
         summaries = {
@@ -2015,9 +2186,9 @@ def spatial_run(
         }
         written = []
         for name, r in runs.items():
-            stem = f"{urdf.stem}-{name}"
+            stem = f"{stem0}-{name}"
             written.append(save_summary(summaries[name], out / f"{stem}.json"))  # strict JSON
-            written.append(save_run(r, source, out / f"{stem}.nc"))  # flexarm replay reads it
+            written.append(save_run(r, src, out / f"{stem}.nc"))  # flexarm replay reads it
             if name in plans and not plans[name].feasible:  # never given as a solution
                 err_console.print(
                     f"[yellow]{name}:[/] the plan is infeasible ({escape(plans[name].violated)}); "
@@ -2026,8 +2197,8 @@ def spatial_run(
                 )
             elif r.status == "completed":
                 traj = spatial_trajectory(r, rate, arm.joint_names, arm.prismatic)
-                dest = out / f"{stem}-trajectory{tr.FORMATS[format_]}"
-                written.append(tr.save(traj, dest, format_))
+                dest = out / f"{stem}-trajectory{tr.FORMATS[fmt]}"
+                written.append(tr.save(traj, dest, fmt))
             else:  # a controller should not be given a motion that stopped early
                 err_console.print(
                     f"[yellow]{name}:[/] {escape(r.reason)}; no trajectory written",
@@ -2038,7 +2209,7 @@ def spatial_run(
                 from flexarm.spatial.plotting import plot_snapshots_3d
 
                 psi = np.hstack([r.q, r.phi])
-                fig = plot_snapshots_3d(arm, r.time, psi, title=f"{urdf.stem}: {name}")
+                fig = plot_snapshots_3d(arm, r.time, psi, title=f"{stem0}: {name}")
                 written.append(save_figure(fig, out / "figures" / f"{stem}-snapshots.png"))
         lines = verdict_lines(summaries, {name: r.reason for name, r in runs.items()})
         for line in lines:

@@ -345,6 +345,15 @@ def from_dict(d: Mapping[str, Any], *, source: str = "", text: str = "") -> Conf
     """
     if not isinstance(d, Mapping):
         raise InvalidConfig(f"a model must be a table, got {typed(d)}", value=d)
+    arm = d.get("arm")
+    if isinstance(arm, Mapping) and "urdf" in arm and "links" not in arm:
+        raise InvalidConfig(
+            "a spatial model file (its [arm] names a URDF, "
+            f"{show(arm['urdf'])}): run it with flexarm spatial-run FILE "
+            "(flexarm.spatial.spec.load reads it)",
+            field="arm.urdf",
+            value=arm["urdf"],
+        )
     valid = ", ".join(f"[{t}]" for t in TOP_TABLES)
     for key, item in d.items():
         if key not in TOP_TABLES:

@@ -340,8 +340,9 @@ def import_urdf(
             raise _bad(
                 p,
                 f"joint {j.name!r} turns about {np.round(a, 6).tolist()}, not parallel to the "
-                f"first joint's axis {np.round(n, 6).tolist()}: a spatial arm, which a model "
-                f"file cannot hold (run it with flexarm spatial-run {p})",
+                f"first joint's axis {np.round(n, 6).tolist()}: a spatial arm, which a planar "
+                f"model file cannot hold (import it with --spatial, or run it with flexarm "
+                f"spatial-run {p})",
                 np.round(a, 6).tolist(),
                 f"joint {j.name}",
             )

@@ -10,11 +10,28 @@ the beams integrated by Gauss quadrature, in one compiled kernel
   :class:`~flexarm.spatial.chain.Beam`, :func:`~flexarm.spatial.chain.from_planar`;
 * :mod:`flexarm.spatial.dynamics`: ``mass_matrix``, ``bias``, ``terms``, the energies,
   ``forward_kinematics``, ``jacobian``;
-* :mod:`flexarm.spatial.urdf`: ``import_spatial_urdf``.
+* :mod:`flexarm.spatial.urdf`: ``import_spatial_urdf``;
+* :mod:`flexarm.spatial.spec`: the spatial model file (``flexarm spatial-run arm.toml``).
 """
 
 from __future__ import annotations
 
-from flexarm.spatial.chain import Beam, RigidBody, SpatialArm, from_planar
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from flexarm.spatial.chain import Beam, RigidBody, SpatialArm, from_planar
 
 __all__ = ["Beam", "RigidBody", "SpatialArm", "from_planar"]
+
+
+def __getattr__(name: str) -> Any:
+    """The chain's classes, imported on first use.
+
+    So ``flexarm.spatial.spec``, which the command line reads before any run, does not import
+    the compiled model.
+    """
+    if name in __all__:
+        from flexarm.spatial import chain
+
+        return getattr(chain, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

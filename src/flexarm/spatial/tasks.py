@@ -30,6 +30,7 @@ from numpy.typing import ArrayLike
 from flexarm._types import FloatArray
 from flexarm._validate import check_real, check_vector, fail
 from flexarm.exceptions import InvalidConfig
+from flexarm.spatial.spec import ArcMove, LineMove, Move, PoseMove, WaypointsMove
 
 if TYPE_CHECKING:
     from flexarm.spatial.chain import SpatialArm
@@ -43,6 +44,7 @@ __all__ = [
     "SpatialTask",
     "SpatialWaypoints",
     "compile_spatial_task",
+    "from_model",
     "reach",
 ]
 
@@ -279,6 +281,23 @@ class SpatialPose:
 
 
 SpatialTask = SpatialLine | SpatialWaypoints | SpatialArc | SpatialSpline | SpatialPose
+
+
+def from_model(move: Move, x0: ArrayLike) -> SpatialTask:
+    """The task a spatial model file's ``[task]`` describes, from the start tip ``x0`` (3,) [m].
+
+    The file's points are offsets from the tip's start (:mod:`flexarm.spatial.spec`).
+    """
+    x = np.asarray(x0, dtype=float)
+    if isinstance(move, LineMove):
+        return SpatialLine(x + move.move, move.duration, move.hold)
+    if isinstance(move, PoseMove):
+        return SpatialPose(x + move.move, move.turn, move.duration, move.hold)
+    if isinstance(move, WaypointsMove):
+        return SpatialWaypoints(x + np.array(move.points), move.durations, move.hold)
+    if isinstance(move, ArcMove):
+        return SpatialArc(x + move.center, move.axis, move.angle, move.duration, move.hold)
+    return SpatialSpline(x + np.array(move.points), move.times, move.hold)
 
 
 def reach(arm: SpatialArm) -> float:
