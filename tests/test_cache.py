@@ -109,6 +109,7 @@ def test_the_switch_overrides_auto(
     assert start.calls == 0
 
 
+@pytest.mark.slow
 def test_a_command_of_many_runs_waits_for_the_background_compile(
     cache: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:

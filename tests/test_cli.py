@@ -310,6 +310,7 @@ def test_version_flag_prints_the_version():
     assert "--version" in invoke("--help").stdout
 
 
+@pytest.mark.slow
 def test_console_script_entry_point():
     """The installed `flexarm` script runs `modes --json` in a fresh process."""
     exe = shutil.which("flexarm") or str(Path(sys.executable).with_name("flexarm"))

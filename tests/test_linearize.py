@@ -50,6 +50,7 @@ def test_horizontal_arm_matches_the_closed_form():
     np.testing.assert_allclose(lm.frequencies_hz(), undamped, rtol=1e-3)  # light damping
 
 
+@pytest.mark.slow
 def test_static_equilibrium_under_gravity_and_the_linear_response():
     """With gravity: the equilibrium holds still, and a small torque step is answered by the
     linear model as by the nonlinear dynamics (to second order in the amplitude)."""

@@ -190,6 +190,7 @@ def test_project_puts_curve_samples_on_themselves(paper) -> None:
     assert np.all(dist < 1e-9)
 
 
+@pytest.mark.slow
 # --------------------------------------------------------------------------------------------
 # a rigid three-link arm: closed forms
 # --------------------------------------------------------------------------------------------
@@ -230,6 +231,7 @@ def test_rigid_three_link_matches_closed_forms(rigid) -> None:
         assert sm.manipulability[k] == pytest.approx(man, abs=0.02)
 
 
+@pytest.mark.slow
 # --------------------------------------------------------------------------------------------
 # four links: a grid
 # --------------------------------------------------------------------------------------------
@@ -319,6 +321,7 @@ def test_joint_limits_open_the_curve(paper) -> None:
     assert not lim.closed and 0.0 in lim.arc_length
 
 
+@pytest.mark.slow
 # --------------------------------------------------------------------------------------------
 # plot and command line
 # --------------------------------------------------------------------------------------------
@@ -341,6 +344,7 @@ def test_plot_with_a_diverged_run(paper, four) -> None:
         plot_self_motion_map(four[1], run)
 
 
+@pytest.mark.slow
 def test_cli_writes_png_and_csv(tmp_path: Path) -> None:
     nc = Result(make_dataset(stop_index=200)).to_netcdf(tmp_path / "run.nc")
     out = tmp_path / "map"

@@ -323,6 +323,7 @@ def test_an_infeasible_bound_gives_an_infeasible_plan_never_a_solution(tmp_path)
     assert res.exit_code == 3 and "infeasible:" in res.output
 
 
+@pytest.mark.slow
 def test_an_unbounded_plan_is_feasible():
     from flexarm.studies.optimal import optimise
 

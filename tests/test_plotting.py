@@ -442,7 +442,7 @@ def _overlaps(fig):
             lambda c: plotting.plot_diagnostics(c["Case 2"]), id="diagnostics", marks=SLOW
         ),
         pytest.param(lambda c: plotting.plot_diagnostics(c["Case 3"]), id="diagnostics_diverged"),
-        pytest.param(lambda c: plotting.plot_side_by_side(c), id="side_by_side"),
+        pytest.param(lambda c: plotting.plot_side_by_side(c), id="side_by_side", marks=SLOW),
     ],
 )
 def test_figure_labels_do_not_overlap(cases, make):

@@ -86,6 +86,7 @@ def test_qp_without_active_limits_is_weighted(limits):
     assert float(np.max(np.abs(q.ds["q"].values[-1] - q.ds["q"].values[0]))) > 0.5  # it moved
 
 
+@pytest.mark.slow
 def test_qp_keeps_to_every_limit_where_the_pseudoinverse_does_not(limited):
     qp, pinv, cfg = limited
     assert qp.status == "completed", qp.ds.attrs["stop_reason"]
@@ -101,6 +102,7 @@ def test_qp_keeps_to_every_limit_where_the_pseudoinverse_does_not(limited):
     assert err == pytest.approx(float(np.nanmax(free.ds["err_nominal"].values)), rel=0.05)
 
 
+@pytest.mark.slow
 def test_qp_brakes_before_a_position_limit_near_the_start(limited):
     """Joint 3 starts 0.5 deg below its upper limit and is driven towards it: qp stops it."""
     qp, _, _ = limited
@@ -244,6 +246,7 @@ def test_bad_qp_parameters_name_the_field(params, fragment):
     assert fragment in str(err.value)
 
 
+@pytest.mark.slow
 def test_a_python_strategy_stops_at_a_limit_without_running_on_to_the_end(monkeypatch):
     """With limits that stop it, qp's run is stepped in chunks checked against the limits, so
     it stops soon after a joint leaves one (0.74 s of 1.5 s here); the result is the run

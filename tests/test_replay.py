@@ -158,6 +158,7 @@ def test_the_plant_rhs_solves_eq4_under_the_servo_and_the_bounds(closed_loop):
                               KC, M, h, g, Lc, e, tau, out)  # fmt: skip
 
 
+@pytest.mark.slow
 # ---------------------------------------------------------------------------- closed loop
 def test_closed_loop_follows_the_plan_where_open_loop_drifts():
     """First second at dt = 2 ms: open loop drifts 0.811 mm, the 20 Hz servo keeps the actual
@@ -196,6 +197,7 @@ def test_stiffer_servo_tracks_the_joints_closer(short):
     assert stiff["max_joint_error_rad"] < soft["max_joint_error_rad"]
 
 
+@pytest.mark.slow
 def test_torque_limits_saturate_and_are_reported(short):
     """Bounds below the plan's torques (joint 1 peaks at 30.2 N m, joint 2 at 5.6 N m; bounds
     15.1 and 4.5 N m): joint 1 saturates at every sample, joint 2 at 91 %, from t = 0; the

@@ -399,7 +399,8 @@ def _brute_energies(arm: SpatialArm, psi: np.ndarray, psid: np.ndarray,
     return kinetic(0.0, 1.0) + 0.5 * (kinetic(1.0, 0.0) - kinetic(-1.0, 0.0)), float(V)
 
 
-@pytest.mark.parametrize("seed", [3, pytest.param(4, marks=pytest.mark.slow)])
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", [3, 4])
 def test_the_foreshortened_beam_is_the_brute_force_one(seed):
     """The soft arm with stiffening (two bending modes per plane, one torsion mode; large
     deflections, so that the foreshortening changes M by tens of per cent): M by polarisation

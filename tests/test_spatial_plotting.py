@@ -350,6 +350,7 @@ def test_plot_snapshots_3d_fades_the_snapshots_along_the_tip_path(arms):
     assert any(a.get_ylabel() == "t [s]" for a in fig.axes[1:])
 
 
+@pytest.mark.slow
 # --------------------------------------------------------------------------- the GIF
 def test_animate_3d_writes_a_gif_of_the_expected_frames(arms, tmp_path):
     """max_frames frames (or every step when fewer), the frame duration from fps, a looping

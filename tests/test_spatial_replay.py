@@ -145,6 +145,7 @@ def test_the_exported_trajectory_replays_the_run(arm, run_1ms, open_1ms, tmp_pat
     assert closed_500["max_ee_error_m"] < 0.2 * open_500["max_ee_error_m"]
 
 
+@pytest.mark.slow
 def test_spatial_run_then_replay_from_the_command_line(tmp_path):
     """spatial-run saves each run; replay reads it with its exported CSV; export-trajectory
     samples it again at another rate."""

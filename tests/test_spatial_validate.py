@@ -63,6 +63,7 @@ def test_flexarm_planes_decouple_and_lag() -> None:
     assert s.w[s.time.searchsorted(0.1)] > 0.0
 
 
+@pytest.mark.slow
 def test_early_response_agrees_coarsely() -> None:
     """A quick, coarse run of both engines over the first 0.4 s: the peaks within 3 %.
 

@@ -181,6 +181,7 @@ def test_a_point_mass_on_a_flexible_link_validates(example, overrides):
     assert c.ee_max_deviation < 5e-4
 
 
+@pytest.mark.slow
 @needs_exudyn
 def test_a_damped_run_is_validated_beside_its_undamped_model_check(tmp_path):
     """Damping models differ (modal against stiffness-proportional): the report says so and
