@@ -3,6 +3,7 @@
 Run by hand (never in the unit suite)::
 
     python benchmarks/bench_spatial.py [--repeat 5] [--steps 300] [--runs 3] [--cold] [--plan N]
+        [--gradient N]
 
 Two arms of ``examples/seven_dof.urdf`` (gravity off) on the 0.21 m line of
 ``tests/test_spatial_run.py`` from ``Q0`` with the ``vibration`` strategy:
@@ -20,8 +21,12 @@ its own (``first call``: compilation, or loading the on-disk cache); ``--cold`` 
 child with an empty numba cache and times its first call (every kernel compiled, the planar
 strategy kernels included: minutes).  ``--plan N`` also plans the README's line N times
 (``flexarm.spatial.optimal.optimise`` with its defaults on the ``readme`` arm from the
-README's start, 0.8 s, held 0.4 s): the wall time of a plan, its runs and the wall time per
-run, min / median / max.
+README's start, 0.8 s, held 0.4 s) N times each with the gradients from the base run's rows
+and with every gradient run whole, in turn: the wall time of a plan, its runs and the wall time
+per run, min / median / max.  ``--gradient N`` times N forward-difference gradients of that plan's
+shooter at a random coefficient vector both ways, side by side: the perturbed runs from the
+base run's rows at each coefficient's support (``SpatialShooter.gradient_batch``) and every
+run whole (``SpatialShooter.evaluate``), and checks that they give the same evaluations.
 """
 
 from __future__ import annotations
@@ -33,6 +38,7 @@ import os
 os.environ.setdefault("FLEXARM_JIT", "1")
 
 import argparse
+import dataclasses
 import statistics
 import subprocess
 import sys
@@ -91,19 +97,66 @@ def _plan(repeats: int) -> None:
     arm = _arm(CASES["readme"][0])
     q0 = np.radians([0.0, 34.4, 0.0, -68.8, 0.0, 45.8, 0.0])
     task = SpatialLine(nominal(arm, q0, np.zeros(arm.n_q))[0] + STEP, 0.8, 0.4)
-    walls, per_run = [], []
+    from flexarm.spatial.optimal import SpatialShooter
+
+    def whole(self: SpatialShooter, c: np.ndarray, h: float, rows: int | None = None) -> list:
+        jobs = [c] + [c + h * np.eye(self.n_c)[i] for i in range(self.n_c)]
+        return self.evaluate(jobs, rows)
+
+    walls: dict[str, list[float]] = {"from the rows": [], "whole": []}
+    per_run = []
+    prefix = SpatialShooter.gradient_batch
     for _ in range(repeats):
-        t0 = time.perf_counter()
-        plan = optimise(arm, task, q0)
-        walls.append(time.perf_counter() - t0)
-        per_run.append(walls[-1] / plan.runs)
-        s = plan.summary()
-        print(f"  plan {plan.status}: {plan.runs} runs, residual {s['residual_deflection']:.3g} m"
-              f" (pseudo-inverse {plan.reference.summary()['residual_deflection']:.3g} m), peak "
-              f"joint speed {np.degrees(s['peak_joint_speed']):.3g} deg/s")  # fmt: skip
+        for way in walls:  # the two gradients in turn, the same plan (its numbers printed)
+            SpatialShooter.gradient_batch = prefix if way == "from the rows" else whole  # type: ignore[method-assign]
+            t0 = time.perf_counter()
+            plan = optimise(arm, task, q0)
+            walls[way].append(time.perf_counter() - t0)
+            SpatialShooter.gradient_batch = prefix  # type: ignore[method-assign]
+            if way == "from the rows":
+                per_run.append(walls[way][-1] / plan.runs)
+            s = plan.summary()
+            print(f"  plan ({way}) {plan.status}: {plan.runs} runs, residual "
+                  f"{s['residual_deflection']:.3g} m (pseudo-inverse "
+                  f"{plan.reference.summary()['residual_deflection']:.3g} m), peak joint speed "
+                  f"{np.degrees(s['peak_joint_speed']):.3g} deg/s")  # fmt: skip
     print(f"[plan] the README's line, {os.cpu_count()} threads")
-    print(_fmt(walls, 1.0, "s per plan"))
-    print(_fmt(per_run, 1e-3, "ms of wall time per run"))
+    print(_fmt(walls["from the rows"], 1.0, "s per plan, gradients from the base run's rows"))
+    print(_fmt(walls["whole"], 1.0, "s per plan, every gradient run whole"))
+    print(_fmt(per_run, 1e-3, "ms of wall time per run (from the rows)"))
+
+
+def _gradient(repeats: int) -> None:
+    """``--gradient``: a gradient from the base run's rows against whole runs (docstring)."""
+    from flexarm.spatial.optimal import SpatialShooter
+    from flexarm.spatial.run import nominal
+    from flexarm.spatial.tasks import SpatialLine
+
+    arm = _arm(CASES["readme"][0])
+    q0 = np.radians([0.0, 34.4, 0.0, -68.8, 0.0, 45.8, 0.0])
+    task = SpatialLine(nominal(arm, q0, np.zeros(arm.n_q))[0] + STEP, 0.8, 0.4)
+    with SpatialShooter(arm, task, q0) as sh:
+        c = np.random.default_rng(1).normal(0.0, 0.2, sh.n_c)
+        h = 1e-6
+        jobs = [c] + [c + h * np.eye(sh.n_c)[i] for i in range(sh.n_c)]
+        prefix, whole = [], []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            a = sh.gradient_batch(c, h)
+            prefix.append(time.perf_counter() - t0)
+            t0 = time.perf_counter()
+            b = sh.evaluate(jobs)
+            whole.append(time.perf_counter() - t0)
+            same = all(
+                np.array_equal(getattr(x, f.name), getattr(y, f.name), equal_nan=True)
+                for x, y in zip(a, b, strict=True) for f in dataclasses.fields(x)
+            )  # fmt: skip
+        print(f"[gradient] the README's plan: {sh.n_c + 1} runs, {sh.threads} threads; "
+              f"the same evaluations: {same}")  # fmt: skip
+        print(_fmt(prefix, 1.0, "s a gradient, from the base run's rows"))
+        print(_fmt(whole, 1.0, "s a gradient, every run whole"))
+        ratio = [w / p for p, w in zip(prefix, whole, strict=True)]
+        print(_fmt(ratio, 1.0, "x faster (whole / from the rows)"))
 
 
 def main() -> None:
@@ -114,6 +167,7 @@ def main() -> None:
     ap.add_argument("--cases", nargs="*", default=list(CASES))
     ap.add_argument("--cold", action="store_true", help="also time a cold compile (child)")
     ap.add_argument("--plan", type=int, default=0, help="also time N plans of the README's line")
+    ap.add_argument("--gradient", type=int, default=0, help="also time N gradients both ways")
     ap.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.child:
@@ -153,6 +207,8 @@ def main() -> None:
                 status = res.status
             steps = int(round(t_end / dt))
             print(_fmt(walls, 1e-3, f"ms per {t_end:g} s run ({steps} steps, {status})"))
+    if args.gradient:
+        _gradient(args.gradient)
     if args.plan:
         _plan(args.plan)
 

@@ -10,6 +10,7 @@ bound no plan can meet is reported infeasible, never as a solution; ``flexarm sp
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from pathlib import Path
 
@@ -102,6 +103,40 @@ def test_an_unreachable_bound_is_reported_infeasible(paper):
     assert plan.status == "infeasible" and not plan.feasible
     assert "peak joint speed" in plan.violated
     assert plan.summary()["plan_status"] == "infeasible"
+
+
+def test_a_run_from_another_runs_rows_is_the_whole_run_bit_for_bit(paper):
+    """``simulate(start=(n0, rows))``: a perturbed plan started from the base run's rows at
+    the coefficient's support gives, bit for bit, the run integrated from row 0; so do the
+    gradient's evaluations (the shooter's prefix reuse changes no number of a plan)."""
+    from flexarm.studies.optimal import support_row
+
+    _, arm, task, q0 = paper
+    with SpatialShooter(arm, task, q0, knots=6, threads=1) as sh:
+        c = np.random.default_rng(5).normal(0.0, 0.3, sh.n_c)
+        base = sh.run(c, keep=True)
+        assert base.rows is not None and sh.run(c).rows is None
+        for i in (0, 3, sh.n_c - 1):
+            ci = c.copy()
+            ci[i] += 1e-3
+            n0 = support_row(i, sh.knots, sh.motion_end, base.time)
+            assert (n0 == 0) == (i % sh.knots <= 3)  # the first four start at t = 0
+            whole, resumed = sh.run(ci), sh.run(ci, start=(n0, base.rows))
+            for name in ("q", "qd", "qdd", "phi", "phid", "phidd", "tau", "x_actual"):
+                np.testing.assert_array_equal(getattr(resumed, name), getattr(whole, name))
+            if n0 > 0:  # the coefficient acts after n0: the rows differ after it, not before
+                assert not np.array_equal(whole.q, base.q)
+                np.testing.assert_array_equal(whole.q[: n0 + 1], base.q[: n0 + 1])
+        h = 1e-6
+        got = sh.gradient_batch(c, h)
+        jobs = [c] + [c + h * np.eye(sh.n_c)[i] for i in range(sh.n_c)]
+        for a, b in zip(got, sh.evaluate(jobs), strict=True):
+            for f in dataclasses.fields(a):
+                np.testing.assert_array_equal(getattr(a, f.name), getattr(b, f.name), f.name)
+        with pytest.raises(InvalidConfig, match="start: the row must be"):
+            sh.run(c, start=(base.time.shape[0], base.rows))
+        with pytest.raises(InvalidConfig, match="start: the arrays are not"):
+            sh.run(c, start=(5, base.rows[:3]))
 
 
 def test_bad_plans_are_refused_with_the_field_named(paper):

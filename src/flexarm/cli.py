@@ -1688,21 +1688,25 @@ def import_urdf(
             warnings.simplefilter("always", FlexarmWarning)
             warnings.showwarning = _warn_once()
             cfg = read_urdf(urdf, links, tip, g)
-        text = dumps(cfg)
-        if out is None:
-            sys.stdout.write(text)
-            return
-        from flexarm._io import atomic_write_text
-
-        _check_out(out.parent, "--out")
-        out.parent.mkdir(parents=True, exist_ok=True)
-        atomic_write_text(out, text)
-        err_console.print(
-            f"wrote {escape(str(out))}: {cfg.arm.n_joints} joints "
-            f"({escape(', '.join(cfg.arm.joint_names))}), "
-            f"{len(cfg.arm.flexible_links)} flexible links; add a \\[task] to run it",
-            soft_wrap=True,
+        _write_model(
+            dumps(cfg),
+            out,
+            f"{cfg.arm.n_joints} joints ({', '.join(cfg.arm.joint_names)}), "
+            f"{len(cfg.arm.flexible_links)} flexible links; add a [task] to run it",
         )
+
+
+def _write_model(text: str, out: Path | None, note: str) -> None:
+    """A model file's text to standard output, or to ``out`` atomically with a line saying so."""
+    if out is None:
+        sys.stdout.write(text)
+        return
+    from flexarm._io import atomic_write_text
+
+    _check_out(out.parent, "--out")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(out, text)
+    err_console.print(f"wrote {escape(str(out))}: {escape(note)}", soft_wrap=True)
 
 
 def _import_spatial(
@@ -1711,7 +1715,6 @@ def _import_spatial(
     """``import-urdf --spatial``: the URDF's spatial model file, to ``out`` or standard output."""
     import os
 
-    from flexarm._io import atomic_write_text
     from flexarm.spatial import spec as sp
     from flexarm.spatial.urdf import import_spatial_urdf
 
@@ -1733,17 +1736,11 @@ def _import_spatial(
         "spline).\nEvery point of a task is an offset from the tip's start [m]; the URDF's path "
         f"is relative to this file{'' if out else ' (written for a file in this directory)'}."
     )
-    text = sp.dumps(model, header)
-    if out is None:
-        sys.stdout.write(text)
-        return
-    _check_out(out.parent, "--out")
-    out.parent.mkdir(parents=True, exist_ok=True)
-    atomic_write_text(out, text)
-    err_console.print(
-        f"wrote {escape(str(out))}: {arm.n_q} joints, {len(flexible)} flexible links; "
-        f"run it with flexarm spatial-run {escape(str(out))} (its \\[task] is a placeholder line)",
-        soft_wrap=True,
+    _write_model(
+        sp.dumps(model, header),
+        out,
+        f"{arm.n_q} joints, {len(flexible)} flexible links; run it with flexarm spatial-run "
+        f"{out} (its [task] is a placeholder line)",
     )
 
 

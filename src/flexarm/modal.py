@@ -96,6 +96,28 @@ def modal_coordinates_a(Mf: FloatArray, P: FloatArray, x: FloatArray, ar: Arena)
 
 
 @njit(inline="always")
+def locked_amplitudes(
+    Mf: FloatArray, P: FloatArray, omega: FloatArray, phi: FloatArray, phid: FloatArray, ar: Arena
+) -> FloatArray:
+    """The free amplitude ``a_i = sqrt(eta_i^2 + (eta'_i / omega_i)^2)`` of each locked mode.
+
+    With the joints locked the links vibrate freely in the modes ``P``, ``omega`` of the
+    flexural block ``Mf`` (:func:`modes`), each with the amplitude of its modal state
+    ``eta = P^T M phi`` (eq. (11), :func:`modal_coordinates_a`; damping neglected, so this
+    bounds the residual from above).  The planar and the spatial locked residual read it.
+
+    Returns:
+        (n_F,) [kg^0.5 m], a new array.
+    """
+    eta = modal_coordinates_a(Mf, P, phi, ar)
+    etad = modal_coordinates_a(Mf, P, phid, ar)
+    amp = np.empty(eta.shape[0])
+    for i in range(eta.shape[0]):
+        amp[i] = math.sqrt(eta[i] ** 2 + (etad[i] / omega[i]) ** 2)
+    return amp
+
+
+@njit(inline="always")
 def task_matrix_a(
     P: FloatArray, Ms: FloatArray, N: FloatArray, ar: Arena
 ) -> tuple[FloatArray, FloatArray]:

@@ -26,8 +26,6 @@ torques of eq. (10) at given states (:func:`torques_at`), the kinematics of samp
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from flexarm._aot import entry
@@ -37,6 +35,7 @@ from flexarm._types import FloatArray
 from flexarm.kinematics import chain_into, forward_into, jacobian_into
 from flexarm.modal import (
     coupling_index_a,
+    locked_amplitudes,
     modal_coordinates_a,
     modes,
     modes_a,
@@ -403,11 +402,7 @@ def _locked_modes(
     ar = no_arena()
     Mf = np.ascontiguousarray(work.Ms[nq:, nq:])
     omega, P = modes(Mf, model.K)
-    eta = modal_coordinates_a(Mf, P, phi, ar)
-    etad = modal_coordinates_a(Mf, P, phid, ar)
-    amp = np.empty(nf)
-    for i in range(nf):
-        amp[i] = math.sqrt(eta[i] ** 2 + (etad[i] / omega[i]) ** 2)
+    amp = locked_amplitudes(Mf, P, omega, phi, phid, ar)
     return amp, tip_gains_a(work.ws[1], P, nq, ar)  # the partial velocities at the state
 
 

@@ -62,6 +62,7 @@ from flexarm.studies.optimal import (
     residual_cap,
     search,
     speed_bound,
+    support_row,
     tightened,
     tightest_bound,
     violations,
@@ -93,7 +94,7 @@ def locked_modes(
     beams vibrate in the modes of the flexural block ``M_ff`` of ``M`` at ``(q, phi)`` and the
     stiffness ``K`` (:func:`flexarm.modal.modes`, mass-normalised); each keeps
     ``a_i = sqrt(eta_i^2 + (eta'_i / omega_i)^2)`` of its modal state ``eta = P^T M_ff phi``
-    (eq. (11), :func:`flexarm.modal.modal_coordinates_a`; damping neglected) and moves the tip
+    (eq. (11), :func:`flexarm.modal.locked_amplitudes`; damping neglected) and moves the tip
     by ``|J_delta P_i|`` per unit, ``J_delta`` the tip's ``J_v`` columns of the modal
     coordinates at the state.
 
@@ -101,7 +102,7 @@ def locked_modes(
         ``(a [kg^0.5 m], gains [1/kg^0.5])``, (n_F,) each; empty for a rigid arm.
     """
     from flexarm._linalg import no_arena
-    from flexarm.modal import modal_coordinates_a, modes
+    from flexarm.modal import locked_amplitudes, modes
     from flexarm.spatial.dynamics import jacobian, mass_matrix
 
     nq, nf = arm.n_q, arm.n_f
@@ -110,10 +111,8 @@ def locked_modes(
     psi = np.concatenate((np.asarray(q, dtype=float), np.asarray(phi, dtype=float)))
     Mf = np.ascontiguousarray(mass_matrix(arm, psi)[nq:, nq:])
     omega, P = modes(Mf, np.ascontiguousarray(K, dtype=float))
-    ar = no_arena()
-    eta = modal_coordinates_a(Mf, P, np.ascontiguousarray(phi, dtype=float), ar)
-    etad = modal_coordinates_a(Mf, P, np.ascontiguousarray(phid, dtype=float), ar)
-    amp = np.sqrt(eta**2 + (etad / omega) ** 2)
+    x, xd = (np.ascontiguousarray(v, dtype=float) for v in (phi, phid))
+    amp = locked_amplitudes(Mf, P, omega, x, xd, no_arena())
     gains = np.linalg.norm(jacobian(arm, psi)[:, nq:] @ P, axis=0)
     return amp, gains
 
@@ -247,17 +246,30 @@ class SpatialShooter:
             "basis": list(self.basis),
         }
 
-    def run(self, coefficients: ArrayLike, rows: int | None = None) -> SpatialResult:
-        """The plan's run: ``planned`` with these coefficients, rows ``0 .. rows - 1``."""
+    def run(
+        self,
+        coefficients: ArrayLike,
+        rows: int | None = None,
+        start: tuple[int, tuple[FloatArray, ...]] | None = None,
+        keep: bool = False,
+    ) -> SpatialResult:
+        """The plan's run: ``planned`` with these coefficients, rows ``0 .. rows - 1``.
+
+        ``start``, ``keep``: :func:`flexarm.spatial.run.simulate`'s (a run from another
+        run's rows, and the rows kept for such runs).
+        """
         T = self._rows if rows is None else int(rows)
         return simulate(
             self.arm, self.task, "planned", self.strategy_params(coefficients), q0=self.q0,
             dt=self.dt, t_end=(T - 1) * self.dt, damping_ratio=self.damping_ratio,
+            start=start, keep=keep,
         )  # fmt: skip
 
-    def _one(self, coefs: FloatArray, rows: int | None) -> tuple[Evaluation, float]:
+    def _one(
+        self, coefs: FloatArray, rows: int | None, start: Any = None
+    ) -> tuple[Evaluation, float]:
         T = self._rows if rows is None else int(rows)
-        r = self.run(coefs, T)
+        r = self.run(coefs, T, start)
         return self._measure(r, T), r.wall_time
 
     def _rest(self, q: FloatArray, qd: FloatArray) -> FloatArray:
@@ -313,14 +325,27 @@ class SpatialShooter:
         return [e for e, _ in out]
 
     def gradient_batch(self, c: FloatArray, h: float, rows: int | None = None) -> list[Evaluation]:
-        """The run at ``c`` and at ``c + h e_i`` for every coefficient i (forward differences)."""
+        """The run at ``c`` and at ``c + h e_i`` for every coefficient i (forward differences).
+
+        As the planar shooter's, the perturbed runs start from the base run's rows at
+        :func:`~flexarm.studies.optimal.support_row` (the rows before are the base run's,
+        bit for bit), which about halves a gradient's steps.
+        """
         c = np.ascontiguousarray(c, dtype=float)
-        jobs = [c]
+        T = self._rows if rows is None else int(rows)
+        base = self.run(c, T, keep=True)
+        assert base.rows is not None
+        last = base.time.shape[0] - 1  # a diverged base run: its last finite row
+        jobs = []
         for i in range(self.n_c):
             ci = c.copy()
             ci[i] += h
-            jobs.append(ci)
-        return self.evaluate(jobs, rows)
+            n0 = min(support_row(i, self.knots, self.motion_end, base.time), last)
+            jobs.append((ci, (n0, base.rows)))
+        out = list(self._pool.map(lambda j: self._one(j[0], T, j[1]), jobs))
+        self.runs += 1 + len(jobs)
+        self.sim_time += base.wall_time + sum(w for _, w in out)
+        return [self._measure(base, T)] + [e for e, _ in out]
 
 
 @dataclass

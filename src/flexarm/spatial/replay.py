@@ -205,7 +205,7 @@ def load_run(path: str | Path) -> tuple[SpatialArm, SpatialResult, Source]:
     source = Source(str(a["urdf"]), str(a["urdf_name"]), flexible, str(a["tip"]) or None,
                     (float(g[0]), float(g[1]), float(g[2])), float(a["damping_ratio"]),
                     bool(int(a.get("stiffening", 1))))  # fmt: skip
-    series = {name: np.asarray(ds[name].values, dtype=float) for name, _, _ in _SERIES}
+    series: dict[str, Any] = {n: np.asarray(ds[n].values, dtype=float) for n, _, _ in _SERIES}
     pose: dict[str, Any] = {}
     if "r_nominal" in ds:  # a pose run (its orientation error as simulate forms it)
         from flexarm.spatial.run import orientation_series

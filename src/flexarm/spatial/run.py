@@ -801,6 +801,8 @@ class SpatialResult:
         r_desired: the pose task's, ``r_d`` of ``R_d = Rot(r_d) R(q0)``, (T, 3) [rad].
         alpha_c: the commanded angular acceleration of the tip frame, (T, 3) [rad/s^2].
         err_orientation: the angle of ``R_d R(q)^T``, (T,) [rad].
+        rows: the run's whole state and record arrays, kept by ``simulate(..., keep=True)``
+            for runs that start from this one's rows (``simulate``'s ``start``); else None.
     """
 
     time: FloatArray
@@ -827,6 +829,7 @@ class SpatialResult:
     r_desired: FloatArray | None = None
     alpha_c: FloatArray | None = None
     err_orientation: FloatArray | None = None
+    rows: tuple[FloatArray, ...] | None = field(default=None, repr=False, compare=False)
 
     @property
     def deflection(self) -> FloatArray:
@@ -1023,6 +1026,8 @@ def simulate(
     qd_max: float = QD_MAX,
     progress: Callable[[float], None] | None = None,
     limits: JointLimits | None = None,
+    start: tuple[int, tuple[FloatArray, ...]] | None = None,
+    keep: bool = False,
 ) -> SpatialResult:
     """Integrate eqs. (3) and (8) by RK4 while the nominal tip follows ``task``.
 
@@ -1046,6 +1051,12 @@ def simulate(
         limits: the joints' limits ``qp`` keeps to (:class:`~flexarm.spec.JointLimits`, one
             entry per joint; :func:`flexarm.spatial.urdf.joint_limits` reads a URDF's); the
             other strategies do not read them.
+        start: ``(n0, rows)``: start at row ``n0`` from ``rows``, the arrays of another run
+            (:attr:`SpatialResult.rows` of a ``keep`` run) whose rows ``0 .. n0`` are this
+            run's (the same arm, start, task, ``dt`` and ``t_end``, a strategy that acts alike
+            before ``n0``; the planner's perturbed runs): those rows are copied, the others
+            integrated, bit for bit the whole run.  Compiled strategies only.
+        keep: keep the run's arrays on the result (:attr:`SpatialResult.rows`).
 
     Returns:
         The :class:`SpatialResult` (a diverged run keeps its rows up to the last finite one).
@@ -1080,8 +1091,8 @@ def simulate(
     stop, valid, reason = 0, rows, ""
     args = _args(s) if s.strategy.kernel is not None else ()
     Y = (Q, QD, D, DD, QDD, DDD, XDD, TAU, XN, XA, XD, DIAG, scratch)
+    n = 0 if start is None else _resume(Y, start, s.strategy.kernel is None)
     wall = _time.perf_counter()
-    n = 0
     if s.strategy.kernel is None:  # a Python strategy (qp): every row from Python
         with np.errstate(over="ignore"):
             stop, joint, speed, m = _rk4_python(s, float(dt), n_steps, float(qd_max), time, Y,
@@ -1130,7 +1141,28 @@ def simulate(
         dt=float(dt),
         wall_time=wall,
         **(orientation_series(XN[k, 3:], XD[k, 3:], XDD[k, 3:]) if dim == 6 else {}),
+        rows=Y if keep else None,
     )
+
+
+def _resume(Y: tuple[FloatArray, ...], start: tuple[int, tuple[FloatArray, ...]],
+            python: bool) -> int:  # fmt: skip
+    """Copy rows ``0 .. n0`` of ``start``'s arrays into the run's ``Y``; returns ``n0``."""
+    n0, prior = start
+    if python:
+        raise InvalidConfig("start: a Python strategy (qp) integrates every row", "start", n0)
+    rows = Y[0].shape[0]
+    if not (isinstance(n0, int | np.integer) and 0 <= n0 < rows):
+        raise InvalidConfig(f"start: the row must be in [0, {rows - 1}], got {n0!r}", "start", n0)
+    if len(prior) != len(Y) or any(
+        p.shape[1:] != y.shape[1:] or p.shape[0] <= n0
+        for p, y in zip(prior[:-1], Y[:-1], strict=True)
+    ):
+        raise InvalidConfig("start: the arrays are not those of a run of this arm and task",
+                            "start", n0)  # fmt: skip
+    for dst, src in zip(Y[:-1], prior[:-1], strict=True):  # the scratch row is not a row
+        dst[: n0 + 1] = src[: n0 + 1]
+    return int(n0)
 
 
 def orientation_series(r_nom: FloatArray, r_des: FloatArray, alpha: FloatArray) -> dict[str, Any]:

@@ -150,8 +150,15 @@ def _iterations(value: object, field: str) -> int:
     return check_int(value, field, ge=1)
 
 
+class _Checked:
+    """A table whose fields are checked by their keys (``__post_init__``)."""
+
+    def __post_init__(self) -> None:
+        _check(self)
+
+
 @dataclass(frozen=True)
-class ArmTable:
+class ArmTable(_Checked):
     """The arm (model file ``[arm]``): a URDF and the links of it that bend."""
 
     urdf: str = _key(MISSING, "", "the URDF file, relative to the model file", check_str)
@@ -170,9 +177,6 @@ class ArmTable:
         0.0, "", "structural damping ratio of the beams' modes", _real(ge=0, lt=1)
     )
 
-    def __post_init__(self) -> None:
-        _check(self)
-
     @property
     def modes(self) -> dict[str, Modes]:
         """The flexible links and their modes, as the importer takes them."""
@@ -180,7 +184,7 @@ class ArmTable:
 
 
 @dataclass(frozen=True)
-class InitialTable:
+class InitialTable(_Checked):
     """The start (model file ``[initial]``): the joint angles, at rest."""
 
     q: tuple[float, ...] | None = _key(
@@ -192,9 +196,6 @@ class InitialTable:
         shown="the URDF's zero",
     )
 
-    def __post_init__(self) -> None:
-        _check(self)
-
 
 def _timing(doc: str = "time of the motion (minimum-jerk timing)") -> Any:
     return _key(MISSING, "s", doc, _POSITIVE)
@@ -205,7 +206,7 @@ def _hold() -> Any:
 
 
 @dataclass(frozen=True)
-class LineMove:
+class LineMove(_Checked):
     """A straight line of the tip by ``move`` from its start, minimum-jerk, then a hold."""
 
     move: tuple[float, ...] = _key(MISSING, "m", "the line, from the tip's start", _point)
@@ -213,12 +214,9 @@ class LineMove:
     hold: float = _hold()
     kind: ClassVar[str] = "line"
 
-    def __post_init__(self) -> None:
-        _check(self)
-
 
 @dataclass(frozen=True)
-class PoseMove:
+class PoseMove(_Checked):
     """A line of the tip by ``move`` while its frame turns by ``turn`` (a 6-D pose task)."""
 
     move: tuple[float, ...] = _key(MISSING, "m", "the line, from the tip's start", _point)
@@ -233,32 +231,37 @@ class PoseMove:
     hold: float = _hold()
     kind: ClassVar[str] = "pose"
 
-    def __post_init__(self) -> None:
-        _check(self)
-
 
 @dataclass(frozen=True)
-class WaypointsMove:
-    """Straight segments through ``points``, each minimum-jerk and stopping there."""
+class _PerPoint(_Checked):
+    """A path through ``points`` with one entry of ``per`` (a time) per point."""
 
     points: tuple[tuple[float, ...], ...] = _key(
         MISSING, "m", "the points, offsets from the tip's start", _rows, type="array of [x, y, z]"
     )
+    per: ClassVar[str]
+
+    def __post_init__(self) -> None:
+        _check(self)
+        values, points = getattr(self, self.per), self.points
+        if len(values) != len(points):
+            fail(self.per, f"must have one entry per point ({len(points)})", list(values))
+
+
+@dataclass(frozen=True)
+class WaypointsMove(_PerPoint):
+    """Straight segments through ``points``, each minimum-jerk and stopping there."""
+
     durations: tuple[float, ...] = _key(
         MISSING, "s", "the time of each segment, one per point", _vector(all_gt=0)
     )
     hold: float = _hold()
     kind: ClassVar[str] = "waypoints"
-
-    def __post_init__(self) -> None:
-        _check(self)
-        if len(self.durations) != len(self.points):
-            fail("durations", f"must have one entry per point ({len(self.points)})",
-                 list(self.durations))  # fmt: skip
+    per: ClassVar[str] = "durations"
 
 
 @dataclass(frozen=True)
-class ArcMove:
+class ArcMove(_Checked):
     """An arc of the tip about the axis through ``center``, by ``angle``, minimum-jerk."""
 
     center: tuple[float, ...] = _key(
@@ -272,28 +275,17 @@ class ArcMove:
     hold: float = _hold()
     kind: ClassVar[str] = "arc"
 
-    def __post_init__(self) -> None:
-        _check(self)
-
 
 @dataclass(frozen=True)
-class SplineMove:
+class SplineMove(_PerPoint):
     """A smooth path through ``points`` at ``times``, not stopping there (a quintic)."""
 
-    points: tuple[tuple[float, ...], ...] = _key(
-        MISSING, "m", "the points, offsets from the tip's start", _rows, type="array of [x, y, z]"
-    )
     times: tuple[float, ...] = _key(
         MISSING, "s", "when each point is passed, increasing", _vector(all_gt=0)
     )
     hold: float = _hold()
     kind: ClassVar[str] = "spline"
-
-    def __post_init__(self) -> None:
-        _check(self)
-        if len(self.times) != len(self.points):
-            fail("times", f"must have one entry per point ({len(self.points)})",
-                 list(self.times))  # fmt: skip
+    per: ClassVar[str] = "times"
 
 
 Move = LineMove | PoseMove | WaypointsMove | ArcMove | SplineMove
@@ -305,7 +297,7 @@ SPATIAL_TASK_KINDS: Mapping[str, type] = {
 
 
 @dataclass(frozen=True)
-class RunTable:
+class RunTable(_Checked):
     """The runs (model file ``[run]``): the strategies in turn and the time step."""
 
     strategies: tuple[str, ...] = _key(
@@ -317,12 +309,9 @@ class RunTable:
     )
     dt: float = _key(1e-3, "s", "time step", _POSITIVE)
 
-    def __post_init__(self) -> None:
-        _check(self)
-
 
 @dataclass(frozen=True)
-class OptimalTable:
+class OptimalTable(_Checked):
     """The plan's settings (model file ``[optimal]``), for the strategy ``"optimal"``."""
 
     peak_speed: float | None = _key(
@@ -343,23 +332,17 @@ class OptimalTable:
         _cap,
     )
 
-    def __post_init__(self) -> None:
-        _check(self)
-
 
 @dataclass(frozen=True)
-class TrajectoryTable:
+class TrajectoryTable(_Checked):
     """The controller's trajectory (model file ``[trajectory]``) written for each run."""
 
     rate: float = _key(100.0, "Hz", "its rate (divides `1 / dt`)", _POSITIVE)
     format: str = _key("csv", "", "`csv`, `yaml` or `mcap`", _choice(TRAJECTORY_FORMATS))
 
-    def __post_init__(self) -> None:
-        _check(self)
-
 
 @dataclass(frozen=True)
-class SpatialModel:
+class SpatialModel(_Checked):
     """A spatial model file: the arm, its start, the task, the runs, the plan, the trajectory.
 
     ``source`` is the file's path (``""``: none); the URDF is found relative to it.
@@ -380,9 +363,6 @@ class SpatialModel:
         table=TrajectoryTable,
     )  # fmt: skip
     source: str = _key("", "", "the model file's path", check_str, compare=False, file=False)
-
-    def __post_init__(self) -> None:
-        _check(self)
 
     @property
     def urdf(self) -> Path:

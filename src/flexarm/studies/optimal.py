@@ -521,17 +521,8 @@ class Shooter:
         return [e for e, _, _ in out]
 
     def first_row(self, i: int) -> int:
-        """The last row whose run does not depend on coefficient ``i`` (direction-major).
-
-        Coefficient k of a direction enters s(t) from the knot ``max(k - 3, 0) h`` on
-        (``h = horizon / (K - 3)``, de Boor's local support), so every row before it is the
-        same in a run that changes only this coefficient; two rows of margin (the step reads
-        row n - 1, and RK4's stages reach t + dt).
-        """
-        k = i % self.knots
-        t_k = max(k - 3, 0) * self.motion_end / (self.knots - 3)
-        n = int(np.searchsorted(self.plan.states.time, t_k, side="left")) - 2
-        return max(n, 0)
+        """The last row whose run does not depend on coefficient ``i`` (:func:`support_row`)."""
+        return support_row(i, self.knots, self.motion_end, self.plan.states.time)
 
     def gradient_batch(self, c: FloatArray, h: float, rows: int | None = None) -> list[Evaluation]:
         """The run at ``c`` and at ``c + h e_i`` for every coefficient i (forward differences).
@@ -557,6 +548,21 @@ class Shooter:
         self.runs += 1 + len(jobs)
         self.sim_time += wall + sum(w for _, w, _ in out)
         return [base] + [e for e, _, _ in out]
+
+
+def support_row(i: int, knots: int, horizon: float, time: FloatArray) -> int:
+    """The last row of a run on ``time`` that does not depend on ``planned``'s coefficient ``i``.
+
+    Coefficient k of a direction (direction-major: ``k = i % knots``) enters s(t) from the
+    knot ``max(k - 3, 0) h`` on (``h = horizon / (knots - 3)``, de Boor's local support), so
+    every row before it is the same in a run that changes only this coefficient; two rows of
+    margin (the step reads row n - 1, and RK4's stages reach t + dt).  A gradient's perturbed
+    runs start there, from the base run's state (planar and spatial shooters).
+    """
+    k = i % knots
+    t_k = max(k - 3, 0) * horizon / (knots - 3)
+    n = int(np.searchsorted(time, t_k, side="left")) - 2
+    return max(n, 0)
 
 
 def limit_constraints(
@@ -1674,6 +1680,7 @@ __all__ = [
     "residual_cap",
     "search",
     "speed_bound",
+    "support_row",
     "tightened",
     "tightest_bound",
     "violations",
