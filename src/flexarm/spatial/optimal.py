@@ -23,7 +23,8 @@ shooter measures a planar one:
   torques.
 
 The gradients are forward differences: ``n_d K + 1`` runs in parallel threads (the compiled
-loop releases the GIL).  Each start ends at its best feasible iterate; a plan that meets no
+loop releases the GIL), the perturbed ones from the base run's rows where their coefficient's
+spline support begins (:meth:`SpatialShooter.gradient_batch`).  Each start ends at its best feasible iterate; a plan that meets no
 constraint set is reported ``infeasible`` and is never given as a solution
 (:attr:`SpatialPlan.status`).
 """

@@ -65,9 +65,11 @@ __all__ = [
     "WaypointsMove",
     "default",
     "dumps",
+    "from_dict",
     "load",
     "loads",
     "parse_flexible",
+    "with_options",
 ]
 
 #: A flexible link's modes as the spatial importer takes them: ``(bending per plane,
@@ -447,15 +449,6 @@ def load(path: str | os.PathLike[str]) -> SpatialModel:
     except (OSError, UnicodeDecodeError) as error:
         raise ConfigFileError(f"cannot read model file {p}: {error}", value=str(p)) from None
     return loads(text, str(p))
-
-
-def is_spatial_model(text: str) -> bool:
-    """True if a TOML text's ``[arm]`` names a URDF (a spatial model, not a planar one)."""
-    try:
-        arm = tomllib.loads(text).get("arm")
-    except tomllib.TOMLDecodeError:
-        return False
-    return isinstance(arm, Mapping) and "urdf" in arm
 
 
 def dumps(model: SpatialModel, header: str = "") -> str:
