@@ -24,9 +24,9 @@ shooter measures a planar one:
 
 The gradients are forward differences: ``n_d K + 1`` runs in parallel threads (the compiled
 loop releases the GIL), the perturbed ones from the base run's rows where their coefficient's
-spline support begins (:meth:`SpatialShooter.gradient_batch`).  Each start ends at its best feasible iterate; a plan that meets no
-constraint set is reported ``infeasible`` and is never given as a solution
-(:attr:`SpatialPlan.status`).
+spline support begins (:meth:`SpatialShooter.gradient_batch`).  Each start ends at its best
+feasible iterate; a plan that meets no constraint set is reported ``infeasible`` and is never
+given as a solution (:attr:`SpatialPlan.status`).
 """
 
 from __future__ import annotations
