@@ -65,8 +65,15 @@ def test_the_locked_modes_are_the_planar_models(paper):
         np.testing.assert_allclose(g_sp, g_pl, rtol=1e-10)
 
 
+@pytest.fixture(scope="module")
+def plan(paper):
+    """The default plan on the paper arm's 0.25 m line in 1 s (dt = 1 ms, 8 knots)."""
+    _, arm, task, q0 = paper
+    return optimise(arm, task, q0, knots=8, dt=1e-3)
+
+
 @pytest.mark.slow
-def test_a_plan_meets_its_bound_rests_and_leaves_the_vibration_it_planned(paper):
+def test_a_plan_meets_its_bound_rests_and_leaves_the_vibration_it_planned(paper, plan):
     """The default problem on a 0.25 m line in 1 s (the residual, the pseudo-inverse's peak
     joint speed as the bound, the joints at rest at the motion's end, at most 1 % of the
     pseudo-inverse's locked residual): the plan is feasible, keeps every constraint, its
@@ -75,7 +82,6 @@ def test_a_plan_meets_its_bound_rests_and_leaves_the_vibration_it_planned(paper)
     rest), under 1 % of the pseudo-inverse's (measured 0.45 %: 1.6e-6 against 3.6e-4 m)."""
     _, arm, task, q0 = paper
     dt = 1e-3
-    plan = optimise(arm, task, q0, knots=8, dt=dt)
     ref = plan.reference.summary()
     got = plan.result.summary()
     print(plan.summary(), ref)
@@ -89,6 +95,50 @@ def test_a_plan_meets_its_bound_rests_and_leaves_the_vibration_it_planned(paper)
     # the plan is a strategy like any other: the same run from its parameters
     again = simulate(arm, task, "planned", plan.strategy_params, q0=q0, dt=dt)
     np.testing.assert_array_equal(again.q, plan.result.q)
+
+
+@pytest.mark.slow
+def test_plan_feedback_is_the_plan_on_its_plant_and_keeps_it_on_another(paper, plan):
+    """``with_feedback`` on a spatial plan.  On the plant the plan was made for, the run is the
+    plan's to the reference's linear interpolation at RK4's midpoint stages (measured: 3.1e-6
+    rad, the feedback at most 0.11 % of eps1).  On the link 5 % softer with a damping ratio of
+    0.01 (the plan's plant has none) the open-loop plan leaves more residual vibration than on
+    its own plant (measured 0.108 mm against 0.0016 mm); the feedback leaves less than the
+    plan alone, and under 10 % of the pseudo-inverse's there (measured 0.0102 mm, 5.7 % of
+    0.179 mm; the plan alone 60 %), its joints no faster (27.2 against 27.3 deg/s)."""
+    from flexarm.config import apply_overrides, from_dict, to_dict
+    from flexarm.spatial.optimal import with_feedback
+
+    cfg, arm, task, q0 = paper
+    params = with_feedback(plan, arm, task, q0)
+    assert len(params["ref_tm"]) > 0
+    own = simulate(arm, task, "plan_feedback", params, q0=q0, dt=1e-3)
+    fb, eps = own.diagnostics["feedback_norm"], own.diagnostics["eps1_norm"]
+    gaps = (np.max(np.abs(own.q - plan.result.q)), np.max(np.abs(own.phi - plan.result.phi)))
+    print("own plant:", [f"{g:.2e}" for g in gaps], f"{np.max(fb) / np.max(eps):.2e}")
+    assert gaps[0] < 1e-5 and gaps[1] < 1e-7
+    assert float(np.max(fb)) < 3e-3 * float(np.max(eps))
+    soft = from_planar(
+        from_dict(apply_overrides(to_dict(cfg), ["arm.links[2].material.E=6.745e10"]))
+    )
+    runs = {
+        name: simulate(soft, task, name, p, q0=q0, dt=1e-3, damping_ratio=0.01).summary()
+        for name, p in (
+            ("pseudoinverse", None),
+            ("planned", plan.strategy_params),
+            ("plan_feedback", params),
+        )
+    }
+    res = {k: v["residual_deflection"] for k, v in runs.items()}
+    for k, v in runs.items():
+        print(k, f"{res[k]:.3e} m", f"{math.degrees(v['peak_joint_speed']):.1f} deg/s",
+              f"{v['peak_torque']:.2f} N m")  # fmt: skip
+    assert all(v["status"] == "completed" for v in runs.values())
+    assert res["planned"] > plan.result.summary()["residual_deflection"]
+    assert res["plan_feedback"] < res["planned"]
+    assert res["plan_feedback"] < 0.1 * res["pseudoinverse"]
+    peak = runs["planned"]["peak_joint_speed"]
+    assert runs["plan_feedback"]["peak_joint_speed"] <= peak * (1 + 1e-2)
 
 
 @pytest.mark.slow

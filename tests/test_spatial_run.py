@@ -210,6 +210,46 @@ def test_a_planned_self_motion_runs_as_the_planar_model():
     assert np.max(sp.err_nominal) < 1e-9
 
 
+def test_plan_feedback_runs_as_the_planar_model():
+    """``plan_feedback`` (a Python strategy) with the ``planned`` test's plan and references
+    that are not its own run (the pseudo-inverse's rates and deflections, a terminal manifold
+    from 0.1 s), so that every term of its feedback acts, over the motion and 50 ms of its
+    settling after it: the spatial run of ``from_planar`` gives the planar ``rk4`` run to
+    1e-10, the feedback's share of eps1 included."""
+    from flexarm.config import to_dict
+    from flexarm.kinematics import jacobian
+    from flexarm.strategies.planned import null_basis
+    from flexarm.studies.optimal import terminal_reference
+
+    cfg0 = _planar_config("pseudoinverse", t_end=0.35)
+    base = flexarm.run(cfg0, outputs=())
+    J = jacobian(flexarm.build(cfg0.arm).model, np.asarray(cfg0.initial.q, dtype=float))
+    rows = {k: [float(v) for v in np.asarray(base[k]).ravel()] for k in ("qd", "phi", "phid")}
+    params = {"coefficients": [0.0, 2.0, -4.0, 3.0, 1.0, 0.0], "horizon": 0.3,
+              "basis": [float(v) for v in null_basis(J).ravel()], "xi_fb": 3.0, "k_fb": 1.0,
+              "ref_dt": cfg0.simulation.dt, "ref_dd": rows["phid"], "ref_qd": rows["qd"],
+              "ref_d": rows["phi"], "tm_lead": 0.2, "tm_ramp": 0.05, "settle": 0.5}  # fmt: skip
+    d = to_dict(cfg0)
+    d["strategy"] = {"name": "plan_feedback", **params}
+    params["ref_tm"] = list(terminal_reference(flexarm.from_dict(d)))
+    d["strategy"] = {"name": "plan_feedback", **params}
+    cfg = flexarm.from_dict(d)
+    planar = flexarm.run(cfg, outputs=())
+    assert planar.status == "completed"
+    assert np.max(planar["feedback_norm"]) > 1.0  # the feedback acts [rad/s^2]
+    sp = simulate(
+        from_planar(cfg), SpatialLine((*GOAL, 0.0), 0.3, 0.2), "plan_feedback", params,
+        q0=cfg.initial.q, dt=cfg.simulation.dt, t_end=0.35,
+        damping_ratio=cfg.arm.links[2].damping_ratio,
+    )  # fmt: skip
+    assert sp.status == "completed", sp.reason
+    gaps = {name: _rel(getattr(sp, name), planar[name]) for name in ("q", "qd", "phi", "phid")}
+    print({k: f"{v:.2e}" for k, v in gaps.items()}, f"{np.max(planar['feedback_norm']):.3g}")
+    for name, gap in gaps.items():
+        assert gap < 1e-10, (name, gap)
+    assert _rel(sp.diagnostics["feedback_norm"], planar["feedback_norm"]) < 1e-8
+
+
 def test_planned_takes_the_task_null_space_at_the_start(seven):
     """On the 7-DoF arm ``planned`` without a basis takes the null space of the task's
     Jacobian at ``q0``: four directions for a 3-D position task, one for a 6-D pose (the
@@ -418,7 +458,6 @@ def test_bad_input_is_refused_with_the_field_named(seven):
         (lambda: simulate(seven, task, q0=np.zeros(6)), "q0"),
         (lambda: simulate(seven, task, q0=[math.nan] * 7), "q0[0]"),
         (lambda: simulate(seven, SpatialLine((5.0, 0.0, 1.0), 1.0), q0=Q0), "task.goal"),
-        (lambda: simulate(seven, task, "plan_feedback", q0=Q0), "strategy.name"),
         (
             lambda: simulate(seven, task, "qp", q0=Q0, limits=JointLimits(qd=(1.0,) * 6)),
             "limits.qd",
@@ -440,25 +479,39 @@ def test_bad_input_is_refused_with_the_field_named(seven):
         with pytest.raises(InvalidConfig) as err:
             call()
         assert err.value.field == field, (field, str(err.value))
-    with pytest.raises(InvalidConfig, match="planar only"):
-        simulate(seven, task, "plan_feedback", q0=Q0)
     with pytest.raises(InvalidConfig, match="unreachable"):
         simulate(seven, SpatialLine((5.0, 0.0, 1.0), 1.0), q0=Q0)
 
 
-def test_every_other_strategy_is_refused_as_planar_only(seven):
-    """The spatial strategies are compiled but ``qp`` (Python, between the compiled halves of
-    the evaluation); every other registered one is refused."""
-    from flexarm.strategies import available
+def test_every_registered_strategy_runs_on_a_spatial_arm_and_a_new_one_is_refused(
+    seven, monkeypatch
+):
+    """Every strategy flexarm registers runs on a spatial arm, compiled but ``qp`` and
+    ``plan_feedback`` (Python, between the compiled halves of the evaluation); a strategy
+    registered later, which may read the planar chain, is refused by name with the field."""
+    from dataclasses import dataclass
 
+    from flexarm.strategies import available
+    from flexarm.strategies import base as strategies_base
+    from flexarm.strategies.base import SelfMotion, StepContext, Strategy
+
+    assert set(available()) == set(SPATIAL_STRATEGIES)
     for name in SPATIAL_STRATEGIES:
-        assert (available()[name].kernel is None) == (name == "qp"), name
-    others = sorted(set(available()) - set(SPATIAL_STRATEGIES))
-    assert "plan_feedback" in others and "planned" not in others
+        python = available()[name].kernel is None
+        assert python == (name in ("qp", "plan_feedback")), name
+
+    @dataclass(frozen=True)
+    class Mine(Strategy):
+        name = "mine"
+
+        def self_motion(self, step: StepContext) -> SelfMotion:
+            return SelfMotion(np.zeros_like(step.q), {})
+
+    monkeypatch.setitem(strategies_base._REGISTRY, "mine", Mine)
     x0 = nominal(seven, Q0, np.zeros(7))[0]
-    for name in others:
-        with pytest.raises(InvalidConfig, match=f"strategy '{name}' is planar only"):
-            simulate(seven, SpatialLine(x0 + STEP, MOTION), name, q0=Q0)
+    with pytest.raises(InvalidConfig, match="strategy 'mine' is planar only") as err:
+        simulate(seven, SpatialLine(x0 + STEP, MOTION), "mine", q0=Q0)
+    assert err.value.field == "strategy.name"
 
 
 # --------------------------------------------------------------------------- tasks, export
@@ -557,8 +610,8 @@ def test_the_verdict_compares_each_residual_with_the_first_completed_run():
     [
         ([], "strategy 'vibration' needs at least one flexible link"),  # the second default
         (["--flexible", "link3:1", "--rate", "333"], "rate_hz must divide the run's sample rate"),
-        (["--flexible", "link3:1", "--strategy", "pseudoinverse", "--strategy", "plan_feedback"],
-         "strategy 'plan_feedback' is planar only"),
+        (["--flexible", "link3:1", "--strategy", "pseudoinverse", "--strategy", "weigthed"],
+         "'weigthed' is not a strategy (did you mean 'weighted'?)"),
         (["--strategy", "optimal"], "strategy 'optimal' plans against the beams' vibration"),
         (["--flexible", "link3:1", "--strategy", "optimal", "--knots", "3"],
          "--knots must be"),

@@ -26,7 +26,9 @@ The gradients are forward differences: ``n_d K + 1`` runs in parallel threads (t
 loop releases the GIL), the perturbed ones from the base run's rows where their coefficient's
 spline support begins (:meth:`SpatialShooter.gradient_batch`).  Each start ends at its best
 feasible iterate; a plan that meets no constraint set is reported ``infeasible`` and is never
-given as a solution (:attr:`SpatialPlan.status`).
+given as a solution (:attr:`SpatialPlan.status`).  :func:`with_feedback` adds vibration
+feedback on the deviation from the plan (strategy ``plan_feedback``), as the planar
+:func:`flexarm.studies.optimal.with_feedback` does.
 """
 
 from __future__ import annotations
@@ -49,6 +51,7 @@ from flexarm.spatial.chain import SpatialArm
 from flexarm.spatial.run import SpatialResult, simulate, task_jacobian
 from flexarm.spatial.tasks import SpatialPose, SpatialTask
 from flexarm.spec import JointLimits
+from flexarm.strategies.plan_feedback import PlanFeedback
 from flexarm.strategies.planned import null_basis
 from flexarm.studies.optimal import (
     DEFAULT_MAX_RESIDUAL,
@@ -57,6 +60,7 @@ from flexarm.studies.optimal import (
     SearchRun,
     StartOutcome,
     check_settings,
+    feedback_table,
     limit_constraints,
     motion_rows,
     rank_outcome,
@@ -64,6 +68,7 @@ from flexarm.studies.optimal import (
     search,
     speed_bound,
     support_row,
+    terminal_recorder,
     tightened,
     tightest_bound,
     violations,
@@ -79,6 +84,7 @@ __all__ = [
     "locked_modes",
     "need_flexible",
     "optimise",
+    "with_feedback",
 ]
 
 #: Spline coefficients per self-motion direction (a 7-DoF arm on a position task has four
@@ -527,3 +533,40 @@ def optimise(
             outcomes, run.history, _time.perf_counter() - t_start, sh.runs - run.runs0,
             sh.sim_time - sim0, interrupted, suggested,
         )  # fmt: skip
+
+
+def with_feedback(
+    plan: SpatialPlan,
+    arm: SpatialArm,
+    task: SpatialTask,
+    q0: ArrayLike,
+    damping_ratio: float = 0.0,
+    xi_fb: float = PlanFeedback.xi_fb,
+    lam: float = PlanFeedback.lam,
+    w_v: float = PlanFeedback.w_v,
+    k_fb: float = PlanFeedback.k_fb,
+    tm_lead: float = PlanFeedback.tm_lead,
+    tm_ramp: float = PlanFeedback.tm_ramp,
+) -> dict[str, Any]:
+    """The plan as strategy ``plan_feedback``: its parameters for a spatial run.
+
+    The planar :func:`flexarm.studies.optimal.with_feedback` on a spatial plan: the reference
+    is the plan's own run (its joint rates and modal coordinates at every sample), and with
+    ``tm_lead > 0`` the terminal manifold, recorded by one more run of the plan on its own
+    plant (``arm``, ``task``, ``q0`` and ``damping_ratio`` the plan was made on, up to its
+    horizon).  Run it on another plant with ``simulate(other_arm, task, "plan_feedback",
+    params, q0=q0, dt=plan.result.dt, ...)``; on the plan's own it is the plan (to the
+    rounding of the scheme).
+    """
+    res = plan.result
+    strat = feedback_table(plan.strategy_params, res.time, res.qd, res.phi, res.phid, xi_fb,
+                           lam, w_v, k_fb)  # fmt: skip
+    if tm_lead > 0 and res.phid.shape[1] > 0:
+        strat.update(tm_lead=float(tm_lead), tm_ramp=float(tm_ramp))
+        rec = terminal_recorder(strat)
+        rec.bind(arm.n_q, arm.n_f)
+        simulate(arm, task, rec, q0=q0, dt=res.dt, t_end=rec.horizon,
+                 damping_ratio=damping_ratio)  # fmt: skip
+        strat["ref_tm"] = list(rec.rows())
+    del strat["name"]
+    return strat

@@ -36,12 +36,13 @@ its mode weights ``|J_delta P_i|``) and the arm's reach (the sum of ``L``: the b
 for the spatial rule of the gradient), ``planned`` only the time and its fixed directions ``E``
 (given no ``basis``, the null space of the task's Jacobian at ``q0``, :func:`task_jacobian`:
 ``n_d = n_R - 3`` for a position task, ``n_R - 6`` for a pose; ``flexarm.spatial.optimal``
-plans its coefficients).  The planar-only strategies read the planar chain (the planar link
-lengths, a 2 x n_R Jacobian) or are Python strategies.
+plans its coefficients).  The Python strategies (``qp``, ``plan_feedback``) read the
+:class:`~flexarm.strategies.StepContext` of the step, the spatial ``Apv`` in it.
 The spatial arm is handed to the kernels as :func:`strategy_model`: an
 :class:`~flexarm.model.ArmModel` whose sizes, ``K`` and ``C`` are the spatial arm's and whose
 planar geometry is empty, and only the strategies that read nothing else run
-(:data:`SPATIAL_STRATEGIES`); any other is refused by name (``planar only``).  No strategy's
+(:data:`SPATIAL_STRATEGIES`: every strategy flexarm registers); one registered later, which
+may read the planar chain, is refused by name (``planar only``).  No strategy's
 formula is written here: the kernels form the modes of the flexural block and
 ``A = P^T G N`` of eq. (21) from ``M_s`` and ``N`` themselves.  The first call of a strategy
 compiles its kernel for this argument type (minutes; cached afterwards).
@@ -111,7 +112,7 @@ from flexarm.step import (
     joint_torques_into,
     python_eps1,
 )
-from flexarm.strategies.base import StepArrays
+from flexarm.strategies.base import StepArrays, Strategy
 from flexarm.strategies.kernels import eps1_of
 from flexarm.strategies.shaping import ShaperStrategy
 from flexarm.tasks.compiled import task_acc_into, task_eval
@@ -132,7 +133,8 @@ __all__ = [
 
 #: The strategies that run on a spatial arm: they read of the arm only its sizes, ``K`` and
 #: ``C``, and ``weighted`` the tip's ``J_v`` and the reach, the gradient strategies the joints'
-#: axes (module docstring).  The others read the planar chain and are refused.
+#: axes, ``plan_feedback`` the step's ``Apv`` (module docstring).  Every strategy flexarm
+#: registers; one registered later is refused (it may read the planar chain).
 SPATIAL_STRATEGIES: tuple[str, ...] = (
     "pseudoinverse",
     "vibration",
@@ -146,6 +148,7 @@ SPATIAL_STRATEGIES: tuple[str, ...] = (
     "zvd_shaper",
     "qp",
     "planned",
+    "plan_feedback",
 )
 
 #: The strategies that read the tip's position Jacobian as a whole (its manipulability):
@@ -651,7 +654,7 @@ def _evaluate_python(s: _Setup, P: Any, wk: tuple[Any, ...], t: float, lo: float
                      q: FloatArray, qd: FloatArray, d: FloatArray, dd: FloatArray,
                      diag: FloatArray, qdd: FloatArray, ddd: FloatArray, xdd: FloatArray,
                      tau: FloatArray, x_nom: FloatArray) -> None:  # fmt: skip
-    """:func:`_evaluate_into` with a Python strategy (``qp``) between its compiled halves.
+    """:func:`_evaluate_into` with a Python strategy (qp, plan_feedback) between its halves.
 
     The strategy reads the :class:`~flexarm.strategies.StepContext` of the prepared step
     (:func:`flexarm.step.context_from`, with the spatial ``Apv``) and its eps1 gets the
@@ -872,17 +875,20 @@ def _vec(v: ArrayLike, n: int, name: str) -> FloatArray:
     return np.array(check_vector(v, name, n), dtype=np.float64)
 
 
-def _strategy(name: str, params: dict[str, Any] | None, arm: SpatialArm, m: int,
+def _strategy(name: str | Strategy, params: dict[str, Any] | None, arm: SpatialArm, m: int,
               q0: FloatArray) -> Any:  # fmt: skip
     from flexarm.strategies import make
     from flexarm.strategies.planned import null_basis
 
     nq, nf, slides = arm.n_q, arm.n_f, any(arm.prismatic)
-    if name == "planned" and not (params or {}).get("basis"):
-        # the null space of the task at the start: n_d = n_R - m directions (module docstring)
-        E = null_basis(task_jacobian(arm, q0, m == 6))
-        params = {**(params or {}), "basis": [float(v) for v in E.ravel()]}
-    strat = make(name, params)
+    if isinstance(name, Strategy):  # a strategy object (a study's recorder): checked alike
+        strat, name = name, name.name
+    else:
+        if name in ("planned", "plan_feedback") and not (params or {}).get("basis"):
+            # the task's null space at the start: n_d = n_R - m directions (module docstring)
+            E = null_basis(task_jacobian(arm, q0, m == 6))
+            params = {**(params or {}), "basis": [float(v) for v in E.ravel()]}
+        strat = make(name, params)
     if name not in SPATIAL_STRATEGIES:
         raise InvalidConfig(
             f"strategy {name!r} is planar only (it reads the planar chain or a 2-D task); "
@@ -962,7 +968,7 @@ def trajectory_stride(dt: float, rate_hz: float) -> int:
 def _setup(
     arm: SpatialArm,
     task: SpatialTask,
-    strategy: str,
+    strategy: str | Strategy,
     strategy_params: dict[str, Any] | None,
     q0: ArrayLike | None,
     qd0: ArrayLike | None,
@@ -1013,7 +1019,7 @@ def _setup(
 def simulate(
     arm: SpatialArm,
     task: SpatialTask,
-    strategy: str = "vibration",
+    strategy: str | Strategy = "vibration",
     strategy_params: dict[str, Any] | None = None,
     q0: ArrayLike | None = None,
     qd0: ArrayLike | None = None,
@@ -1035,7 +1041,8 @@ def simulate(
         arm: the spatial arm.
         task: a :data:`~flexarm.spatial.tasks.SpatialTask` (a line, waypoints, an arc or a
             spline), from the nominal tip at ``q0``.
-        strategy: the strategy's name, one of :data:`SPATIAL_STRATEGIES`.
+        strategy: the strategy's name, one of :data:`SPATIAL_STRATEGIES` (or a strategy
+            object of one of them, which ``strategy_params`` do not change).
         strategy_params: its parameters (``{"xi_c": 0.7}``).
         q0: start joint angles, (n_R,) [rad] (default zero); the arm starts undeflected.
         qd0: start joint rates, (n_R,) [rad/s]; must be zero (the tasks start at rest).
@@ -1063,7 +1070,8 @@ def simulate(
 
     Raises:
         InvalidConfig: a bad input (the message names it): the state's sizes or values, the
-            task (an unreachable point), a planar-only strategy, ``dt``, ``t_end``.
+            task (an unreachable point), a strategy not among :data:`SPATIAL_STRATEGIES`,
+            ``dt``, ``t_end``.
     """
     s, q, qd, d, dd = _setup(arm, task, strategy, strategy_params, q0, qd0, C, damping_ratio,
                              kp, kd, limits)  # fmt: skip
@@ -1093,7 +1101,7 @@ def simulate(
     Y = (Q, QD, D, DD, QDD, DDD, XDD, TAU, XN, XA, XD, DIAG, scratch)
     n = 0 if start is None else _resume(Y, start, s.strategy.kernel is None)
     wall = _time.perf_counter()
-    if s.strategy.kernel is None:  # a Python strategy (qp): every row from Python
+    if s.strategy.kernel is None:  # a Python strategy (qp, plan_feedback): every row from Python
         with np.errstate(over="ignore"):
             stop, joint, speed, m = _rk4_python(s, float(dt), n_steps, float(qd_max), time, Y,
                                                 progress, max(1, n_steps // 100))  # fmt: skip
@@ -1136,7 +1144,7 @@ def simulate(
         diagnostics={nm: DIAG[k, i].copy() for i, nm in enumerate(names)},
         status="completed" if stop == 0 else "diverged",
         reason=reason,
-        strategy=strategy,
+        strategy=s.strategy.name,
         motion_end=float(s.task.motion_end),
         dt=float(dt),
         wall_time=wall,
@@ -1150,7 +1158,9 @@ def _resume(Y: tuple[FloatArray, ...], start: tuple[int, tuple[FloatArray, ...]]
     """Copy rows ``0 .. n0`` of ``start``'s arrays into the run's ``Y``; returns ``n0``."""
     n0, prior = start
     if python:
-        raise InvalidConfig("start: a Python strategy (qp) integrates every row", "start", n0)
+        raise InvalidConfig(
+            "start: a Python strategy (qp, plan_feedback) integrates every row", "start", n0
+        )
     rows = Y[0].shape[0]
     if not (isinstance(n0, int | np.integer) and 0 <= n0 < rows):
         raise InvalidConfig(f"start: the row must be in [0, {rows - 1}], got {n0!r}", "start", n0)

@@ -43,7 +43,10 @@ of the modal state from the plan's::
 
 A Python strategy (its feedback runs in the scheme's Python-driven loop over the compiled
 pieces; the feed-forward is ``planned``'s compiled kernel).  Build one from a plan with
-:func:`flexarm.studies.optimal.with_feedback` or ``flexarm optimal --feedback``.
+:func:`flexarm.studies.optimal.with_feedback` or ``flexarm optimal --feedback``; on a spatial
+arm from a spatial plan with :func:`flexarm.spatial.optimal.with_feedback` (the tip weights
+from the spatial chain's partial velocities, :meth:`StepContext.partial_velocities`; ``L``
+the bodies' spans).
 """
 
 from __future__ import annotations
@@ -196,7 +199,6 @@ class PlanFeedback(Strategy):
         fb = np.zeros_like(ff)
         if n_f and self.xi_fb > 0 and self.ref_dd:
             from flexarm._linalg import arena
-            from flexarm.kinematics import chain
             from flexarm.strategies.weighted import tip_mode_weights
 
             PM = step.P.T @ step.M
@@ -213,9 +215,9 @@ class PlanFeedback(Strategy):
                 devd = devd - beta * (z - PM @ rows[:n_f])
                 dev = dev - beta * (zd - PM @ rows[n_f:])
             r = 2.0 * self.xi_fb * step.omega * dev + self.k_fb * step.omega**2 * devd
-            psi = np.concatenate((step.q, step.phi))
-            Apv = chain(step.model, psi, np.zeros_like(psi)).A
-            W = tip_mode_weights(step.model, Apv, step.omega, step.P, arena(0))
+            W = tip_mode_weights(
+                step.model, step.partial_velocities(), step.omega, step.P, arena(0)
+            )
             WA = W[:, None] * step.A
             mu = self.lam * float(np.linalg.norm(WA, 2))
             H = WA.T @ WA + (mu * mu + 1e-300) * np.eye(ff.shape[0])

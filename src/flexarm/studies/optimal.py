@@ -81,6 +81,7 @@ from typing import Any, NamedTuple, Protocol
 
 import numpy as np
 import pandas as pd
+from numpy.typing import ArrayLike
 
 from flexarm._aot import entry
 from flexarm._types import FloatArray
@@ -1386,25 +1387,9 @@ def with_feedback(
     the modal displacement deviation (``ref_d``, the plan's flexural displacements).
     Put the result on another plant with :func:`flexarm.config.apply_overrides` (or ``--set``).
     """
-    table = to_dict(plan.config)["strategy"]
     res = plan.result
-    dt = float(res.time[1] - res.time[0]) if res.time.size > 1 else 0.0
-    strat: dict[str, Any] = {
-        "name": "plan_feedback",
-        "coefficients": table.get("coefficients", []),
-        "horizon": table.get("horizon", 0.0),
-        "xi_fb": float(xi_fb),
-        "lam": float(lam),
-        "ref_dt": dt,
-        "ref_dd": [float(v) for v in np.asarray(res["phid"], dtype=float).ravel()],
-        "w_v": float(w_v),
-        "ref_qd": [float(v) for v in np.asarray(res["qd"], dtype=float).ravel()],
-    }
-    if k_fb > 0:
-        strat["k_fb"] = float(k_fb)
-        strat["ref_d"] = [float(v) for v in np.asarray(res["phi"], dtype=float).ravel()]
-    if table.get("basis"):
-        strat["basis"] = table["basis"]
+    strat = feedback_table(to_dict(plan.config)["strategy"], res.time, res["qd"], res["phi"],
+                           res["phid"], xi_fb, lam, w_v, k_fb)  # fmt: skip
     cfg = _with_strategy(plan.config, strat)
     if tm_lead > 0 and np.asarray(res["phid"]).shape[1] > 0:
         strat.update(tm_lead=float(tm_lead), tm_ramp=float(tm_ramp))
@@ -1413,9 +1398,50 @@ def with_feedback(
     return cfg
 
 
+def feedback_table(
+    plan: Mapping[str, Any],
+    time: ArrayLike,
+    qd: ArrayLike,
+    phi: ArrayLike,
+    phid: ArrayLike,
+    xi_fb: float,
+    lam: float,
+    w_v: float,
+    k_fb: float,
+) -> dict[str, Any]:
+    """The ``plan_feedback`` table of a plan without its terminal manifold (planar or spatial).
+
+    ``plan``: the plan's ``planned`` table (``coefficients``, ``horizon``, ``basis``); the
+    references: its own run's time [s], joint rates [rad/s], flexural coordinates [m] and
+    rates [m/s], one row per sample (:func:`with_feedback`).
+    """
+    t = np.asarray(time, dtype=float)
+    strat: dict[str, Any] = {
+        "name": "plan_feedback",
+        "coefficients": plan.get("coefficients", []),
+        "horizon": plan.get("horizon", 0.0),
+        "xi_fb": float(xi_fb),
+        "lam": float(lam),
+        "ref_dt": float(t[1] - t[0]) if t.size > 1 else 0.0,
+        "ref_dd": [float(v) for v in np.asarray(phid, dtype=float).ravel()],
+        "w_v": float(w_v),
+        "ref_qd": [float(v) for v in np.asarray(qd, dtype=float).ravel()],
+    }
+    if k_fb > 0:
+        strat["k_fb"] = float(k_fb)
+        strat["ref_d"] = [float(v) for v in np.asarray(phi, dtype=float).ravel()]
+    if plan.get("basis"):
+        strat["basis"] = plan["basis"]
+    return strat
+
+
 @dataclass(frozen=True)
 class _TerminalRecorder(PlanFeedback):
-    """The plan alone (``planned`` and ``settle``), recording ``P z``, ``P z'`` at each step."""
+    """The plan alone (``planned`` and ``settle``), recording ``P z``, ``P z'`` at each sample.
+
+    Each sample keeps the last evaluation at its time: the accepted state's (a scheme's later
+    stage at the same time, RK4's next row's first, comes after its predictor's).
+    """
 
     @functools.cached_property
     def recorded(self) -> dict[int, FloatArray]:
@@ -1424,12 +1450,29 @@ class _TerminalRecorder(PlanFeedback):
 
     def self_motion(self, step: StepContext) -> SelfMotion:
         ff = self.plan.self_motion(step).eps1
-        z, zd = terminal_manifold(step, ff, self.horizon)
-        self.recorded[int(round(step.t / self.ref_dt))] = np.concatenate((step.P @ z, step.P @ zd))
+        x = step.t / self.ref_dt
+        k = int(round(x))
+        if abs(x - k) < 1e-6:  # a sample, not a stage between two (RK4's midpoints)
+            z, zd = terminal_manifold(step, ff, self.horizon)
+            self.recorded[k] = np.concatenate((step.P @ z, step.P @ zd))
         eps = ff
         if self.settle > 0 and step.t >= self.horizon:
             eps = eps - np.asarray(step.qd) / self.settle
         return SelfMotion(eps, {"eps1_norm": float(np.linalg.norm(eps)), "feedback_norm": 0.0})
+
+    def rows(self) -> tuple[float, ...]:
+        """``ref_tm``: the recorded rows every ``ref_dt`` from t = 0 to the horizon.
+
+        A sample the run did not reach holds the one before.
+        """
+        rows = self.recorded
+        if not rows:
+            return ()
+        out, last = [], rows[min(rows)]
+        for i in range(int(round(self.horizon / self.ref_dt)) + 1):
+            last = rows.get(i, last)
+            out.append(last)
+        return tuple(float(v) for v in np.concatenate(out))
 
 
 def terminal_reference(config: Config) -> tuple[float, ...]:
@@ -1440,20 +1483,25 @@ def terminal_reference(config: Config) -> tuple[float, ...]:
     """
     from flexarm.runner import advance, prepare
 
-    names = {f.name for f in dataclasses.fields(PlanFeedback)}
-    params: dict[str, Any] = {k: v for k, v in config.strategy.params.items() if k in names}
-    rec = _TerminalRecorder(**params)
+    rec = terminal_recorder(config.strategy.params)
     plan = prepare(config, ())
     rec.bind(plan.inputs.model.n_q, plan.inputs.model.n_f)
     advance(dataclasses.replace(plan, strategy=rec))
-    rows = rec.recorded
-    if not rows:
-        return ()
-    out, last = [], rows[min(rows)]
-    for i in range(int(round(rec.horizon / rec.ref_dt)) + 1):
-        last = rows.get(i, last)
-        out.append(last)
-    return tuple(float(v) for v in np.concatenate(out))
+    return rec.rows()
+
+
+def terminal_recorder(params: Mapping[str, Any]) -> _TerminalRecorder:
+    """The plan of a ``plan_feedback`` table alone, as a strategy that records ``ref_tm``.
+
+    Run it on the plan's own plant (any scheme or arm: :func:`terminal_reference`, the
+    spatial :func:`flexarm.spatial.optimal.with_feedback`), then read
+    :meth:`_TerminalRecorder.rows`.
+    """
+    names = {f.name for f in dataclasses.fields(PlanFeedback)}
+    kw: dict[str, Any] = {
+        k: tuple(v) if isinstance(v, list) else v for k, v in params.items() if k in names
+    }
+    return _TerminalRecorder(**kw)
 
 
 def write_plan(plan: OptimalPlan, out_dir: str | Path, figures: bool = True) -> list[Path]:
@@ -1668,6 +1716,7 @@ __all__ = [
     "Shooter",
     "StartOutcome",
     "check_settings",
+    "feedback_table",
     "fit_self_motion",
     "knot_vector",
     "limit_constraints",
@@ -1681,6 +1730,8 @@ __all__ = [
     "search",
     "speed_bound",
     "support_row",
+    "terminal_recorder",
+    "terminal_reference",
     "tightened",
     "tightest_bound",
     "violations",
