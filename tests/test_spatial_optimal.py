@@ -236,3 +236,89 @@ def test_spatial_run_gives_no_trajectory_for_an_infeasible_plan(tmp_path):
     assert (out / "seven_dof-optimal.nc").exists()
     assert not list(out.glob("seven_dof-optimal-trajectory*"))
     assert list(out.glob("seven_dof-pseudoinverse-trajectory*"))
+
+
+# --------------------------------------------------------------------------- robust plans
+def test_detune_scales_the_beams_stiffness_and_the_payload(paper):
+    """``detune``: the flexible beam's stiffness matrix scales by the factor, its mass and the
+    rigid bodies do not, so every clamped-beam frequency scales by its square root; the
+    payload's mass and inertia scale by theirs.  Bad factors and bodies name their field."""
+    from flexarm.spatial.optimal import detune
+
+    _, arm, _, _ = paper
+    soft = detune(arm, 0.95, payload=1.5)
+    b, s = arm.beams[2], soft.beams[2]
+    assert b is not None and s is not None
+    tol = 1e-12 * float(np.max(np.abs(b.K)))  # the off-diagonal terms are quadrature rounding
+    np.testing.assert_allclose(s.K, 0.95 * b.K, rtol=1e-12, atol=tol)
+    assert s.mass == b.mass and soft.bodies == arm.bodies
+    assert soft.payload.mass == 1.5 * arm.payload.mass
+    n = arm.n_q
+    K0, K1 = arm.stiffness()[n:, n:], soft.stiffness()[n:, n:]
+    np.testing.assert_allclose(K1, 0.95 * K0, rtol=1e-12, atol=tol)
+    for kw, field in (({"stiffness": -1.0}, "stiffness"), ({"payload": math.nan}, "payload"),
+                      ({"bodies": [0]}, "bodies")):  # fmt: skip
+        with pytest.raises(InvalidConfig) as err:
+            detune(arm, **kw)
+        assert err.value.field == field
+
+
+def test_a_family_of_plants_is_every_member_run_and_combined(paper):
+    """``SpatialEnsemble``: one evaluation is each member's own shooter's run of the same
+    coefficients, combined as the planar ensemble combines them (the mean objective, the
+    worst locked residual and joint speed); what the optimiser reads besides is the nominal
+    member's.  A family of arms of different sizes, or of none, is refused."""
+    from flexarm.spatial.optimal import SpatialEnsemble, detune
+    from flexarm.studies.robust import _combine
+
+    cfg, arm, task, q0 = paper
+    plants = [("nominal", arm, 0.0), ("soft", detune(arm, 0.95), 0.01)]
+    c = np.random.default_rng(2).normal(0.0, 0.3, 6)
+    with SpatialEnsemble(plants, task, q0, knots=6) as ens:
+        got = ens.evaluate([c])[0]
+        assert ens.runs == 2
+        ref, n_c = ens.reference, ens.n_c
+    alone = []
+    for _, a, zeta in plants:
+        with SpatialShooter(a, task, q0, knots=6, damping_ratio=zeta) as sh:
+            alone.append(sh.evaluate([c])[0])
+            if zeta == 0.0:
+                assert sh.reference.res2 == ref.res2 and sh.n_c == n_c
+    want = _combine(alone)
+    assert got.res2 == want.res2 and got.locked == want.locked and got.peak == want.peak
+    assert got.locked == max(e.locked for e in alone) and alone[0].locked != alone[1].locked
+    np.testing.assert_array_equal(got.windows, want.windows)
+    with pytest.raises(InvalidConfig, match="at least one member"):
+        SpatialEnsemble([], task, q0)
+    from flexarm.config import apply_overrides, from_dict, to_dict
+
+    one = from_planar(from_dict(apply_overrides(to_dict(cfg), ["arm.links[2].modes=1"])))
+    with pytest.raises(InvalidConfig, match="differ in their joints or modes") as err:
+        SpatialEnsemble([("nominal", arm, 0.0), ("one mode", one, 0.0)], task, q0)
+    assert err.value.field == "plants"
+
+
+@pytest.mark.slow
+@pytest.mark.long
+def test_a_robust_plan_holds_the_cap_on_every_member(paper, plan):
+    """A plan for the nominal plant and its link 5 % softer (with a damping ratio of 0.01) and
+    5 % stiffer: feasible, every member's locked residual within the cap of 1 % of the
+    nominal pseudo-inverse's, where the nominal plan leaves about 30 times the cap on the
+    other members (measured: 3.6e-6 m on every member against 1.1e-4 and 9.9e-5 m; the
+    robust plan's peak torque 38.9 N m against the nominal plan's 20.6; 4932 runs)."""
+    from flexarm.spatial.optimal import detune, optimise_robust
+
+    _, arm, task, q0 = paper
+    plants = [("nominal", arm, 0.0), ("EI x0.95, zeta 0.01", detune(arm, 0.95), 0.01),
+              ("EI x1.05", detune(arm, 1.05), 0.0)]  # fmt: skip
+    rp = optimise_robust(plants, task, q0, knots=8, nominal=False)
+    cap = 0.01 * rp.plan.locked_residual_reference
+    assert rp.plan.status == "feasible", rp.plan.violated
+    assert rp.worst("robust", "locked_residual") <= cap * (1 + 1e-2)
+    for label, a, zeta in plants[1:]:
+        r = simulate(a, task, "planned", plan.strategy_params, q0=q0, dt=1e-3, damping_ratio=zeta)
+        with SpatialShooter(a, task, q0, knots=8, damping_ratio=zeta) as sh:
+            ke = sh.k_end
+            amp, cw = locked_modes(a, sh.K, r.q[ke], r.phi[ke], r.phid[ke])
+        assert float(np.sum(cw * amp)) > 10 * cap, label
+        assert rp.table[label]["robust_locked_residual"] < 0.1 * float(np.sum(cw * amp))

@@ -28,7 +28,8 @@ spline support begins (:meth:`SpatialShooter.gradient_batch`).  Each start ends 
 feasible iterate; a plan that meets no constraint set is reported ``infeasible`` and is never
 given as a solution (:attr:`SpatialPlan.status`).  :func:`with_feedback` adds vibration
 feedback on the deviation from the plan (strategy ``plan_feedback``), as the planar
-:func:`flexarm.studies.optimal.with_feedback` does.
+:func:`flexarm.studies.optimal.with_feedback` does; :func:`optimise_robust` plans for a family
+of plants (:class:`SpatialEnsemble`, the planar :mod:`flexarm.studies.robust`'s problem).
 """
 
 from __future__ import annotations
@@ -37,7 +38,7 @@ import math
 import os
 import time as _time
 import warnings
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from typing import Any
@@ -75,15 +76,20 @@ from flexarm.studies.optimal import (
     warn_interrupted,
     window_max,
 )
+from flexarm.studies.robust import MemberRuns, family_status
 
 __all__ = [
     "DEFAULT_KNOTS",
+    "SpatialEnsemble",
     "SpatialPlan",
+    "SpatialRobustPlan",
     "SpatialShooter",
     "check_plan",
     "locked_modes",
     "need_flexible",
+    "detune",
     "optimise",
+    "optimise_robust",
     "with_feedback",
 ]
 
@@ -428,7 +434,7 @@ def _after(r: SpatialResult) -> float:
     return max(0.0, min(1.0, float(r.time[-1]) - r.motion_end))
 
 
-def _row(sh: SpatialShooter, r: SpatialResult) -> dict[str, Any]:
+def _row(sh: SpatialShooter | SpatialEnsemble, r: SpatialResult) -> dict[str, Any]:
     """A run's numbers in the units :func:`flexarm.studies.optimal.violations` reads."""
     ke = min(sh.k_end, r.time.shape[0] - 1)
     amp, cw = locked_modes(sh.arm, sh.K, r.q[ke], r.phi[ke], r.phid[ke])
@@ -458,6 +464,7 @@ def optimise(
     threads: int | None = None,
     continuation: bool = True,
     progress: Callable[[dict[str, Any]], None] | None = None,
+    shooter: SpatialShooter | SpatialEnsemble | None = None,
 ) -> SpatialPlan:
     """Plan the self-motion of a spatial arm over its whole motion (module docstring).
 
@@ -482,13 +489,18 @@ def optimise(
         continuation: with a bound, solve without it first (planar ``optimise``).
         progress: called once per iteration with a dict (start, bound, iteration, objective,
             violation, runs, elapsed_s).
+        shooter: the runs to plan on, made for these ``arm``, ``task``, ``q0`` and settings
+            (default: a :class:`SpatialShooter` of them; :func:`optimise_robust` gives a
+            :class:`SpatialEnsemble`); closed at the end.
 
     Returns:
         The :class:`SpatialPlan`; an infeasible one warns (:class:`FlexarmWarning`).
     """
     max_residual = check_plan(arm, peak_speed, knots, maxiter, ftol, max_residual)
     t_start = _time.perf_counter()
-    with SpatialShooter(arm, task, q0, knots, dt, damping_ratio, limits, threads) as sh:
+    if shooter is None:
+        shooter = SpatialShooter(arm, task, q0, knots, dt, damping_ratio, limits, threads)
+    with shooter as sh:
         run = SearchRun(sh, {}, ftol, progress, t_start, sh.runs)
         sim0 = sh.sim_time
         bound = speed_bound(peak_speed, sh.reference.peak)
@@ -570,3 +582,184 @@ def with_feedback(
         strat["ref_tm"] = list(rec.rows())
     del strat["name"]
     return strat
+
+
+class SpatialEnsemble(MemberRuns):
+    """A :class:`SpatialShooter` over a family of spatial plants: one plan, every member run.
+
+    The planar :class:`flexarm.studies.robust.Ensemble`'s problem (its module docstring): the
+    objective the mean over the members, the residual cap, the speed bound and the joint
+    limits on every member, the rest on the nominal one; every run one run per member
+    (:class:`~flexarm.studies.robust.MemberRuns`).  The first member is the nominal plant:
+    what the optimiser reads besides the runs (the directions, the rows, the pseudo-inverse's
+    reference, the final run) is its.
+
+    Args:
+        plants: ``(label, arm, damping_ratio)`` per member, the nominal first; the same joints,
+            flexible links and modes (:func:`detune` makes them).
+        task, q0, knots, dt, limits, threads: as :class:`SpatialShooter`'s.
+    """
+
+    def __init__(
+        self,
+        plants: Sequence[tuple[str, SpatialArm, float]],
+        task: SpatialTask,
+        q0: ArrayLike,
+        knots: int = DEFAULT_KNOTS,
+        dt: float = 1e-3,
+        limits: JointLimits | None = None,
+        threads: int | None = None,
+    ) -> None:
+        if not plants:
+            raise InvalidConfig("a family of plants needs at least one member", "plants", 0)
+        self.labels = [str(label) for label, _, _ in plants]
+        self.members = []
+        try:
+            for _, arm, zeta in plants:
+                self.members.append(SpatialShooter(arm, task, q0, knots, dt, zeta, limits, threads))
+        except BaseException:
+            self.close()
+            raise
+        sizes = {(m.n_q, m.n_f) for m in self.members}
+        if len(sizes) != 1:
+            self.close()
+            raise InvalidConfig(
+                f"the members of a family differ in their joints or modes: {sorted(sizes)}",
+                "plants",
+                len(sizes),
+            )
+        self.runs = 0
+        self.sim_time = 0.0
+
+    def __getattr__(self, name: str) -> Any:
+        """What the optimiser reads of a shooter besides the runs: the nominal member's."""
+        if name.startswith("__") or name in ("members", "labels"):
+            raise AttributeError(name)
+        return getattr(self.__dict__["members"][0], name)
+
+    def __enter__(self) -> SpatialEnsemble:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def detune(
+    arm: SpatialArm, stiffness: float = 1.0, payload: float = 1.0, bodies: Sequence[int] = ()
+) -> SpatialArm:
+    """``arm`` with its beams' stiffness and its payload scaled: a plant a plan was not made for.
+
+    Args:
+        arm: the spatial arm.
+        stiffness: factor on every beam's ``EIy``, ``EIz`` and ``GJ`` (or those of
+            ``bodies``), ``> 0``.
+        payload: factor on the payload's mass and inertia, ``> 0``.
+        bodies: the bodies whose beams change (indices; default: every flexible one).
+    """
+    from dataclasses import replace
+
+    from flexarm._validate import check_real
+
+    f = check_real(stiffness, "stiffness", gt=0.0)
+    g = check_real(payload, "payload", gt=0.0)
+    flexible = {i for i, b in enumerate(arm.beams) if b is not None}
+    which = flexible if not bodies else {int(i) for i in bodies}
+    bad = sorted(which - flexible)
+    if bad:
+        raise InvalidConfig(
+            f"bodies {bad} are not flexible bodies of the arm (0 .. {arm.n_q - 1})", "bodies", bad
+        )
+    beams = tuple(
+        replace(b, EIy=f * b.EIy, EIz=f * b.EIz, GJ=f * b.GJ) if b is not None and i in which
+        else b
+        for i, b in enumerate(arm.beams)
+    )  # fmt: skip
+    pl = arm.payload
+    return replace(arm, beams=beams, payload=replace(pl, mass=g * pl.mass, inertia=g * pl.inertia))
+
+
+@dataclass
+class SpatialRobustPlan:
+    """What :func:`optimise_robust` found.
+
+    Attributes:
+        plan: the robust plan (its status counts every member's locked residual against the
+            cap).
+        nominal: the plan for the nominal plant alone (None if not asked for).
+        table: per member (by label), the locked residual [m] and the residual tip deflection
+            after the motion [m] of the robust plan, the nominal plan and the pseudo-inverse,
+            and their peak joint speeds [rad/s] and torques [N m].
+    """
+
+    plan: SpatialPlan
+    nominal: SpatialPlan | None
+    table: dict[str, dict[str, float]]
+
+    def worst(self, name: str = "robust", key: str = "residual") -> float:
+        """The largest value of a column over the members (``robust_residual``, ...)."""
+        return max(row[f"{name}_{key}"] for row in self.table.values())
+
+
+def optimise_robust(
+    plants: Sequence[tuple[str, SpatialArm, float]],
+    task: SpatialTask,
+    q0: ArrayLike,
+    nominal: bool = True,
+    knots: int = DEFAULT_KNOTS,
+    dt: float = 1e-3,
+    limits: JointLimits | None = None,
+    max_residual: float | None = DEFAULT_MAX_RESIDUAL,
+    threads: int | None = None,
+    **kw: Any,
+) -> SpatialRobustPlan:
+    """A plan for a family of spatial plants (the planar robust plan's problem).
+
+    :class:`SpatialEnsemble`; the planar :func:`flexarm.studies.robust.optimise_robust`.
+
+    Args:
+        plants: ``(label, arm, damping_ratio)`` per member, the nominal first
+            (:func:`detune` makes the others).
+        task: the task, from the nominal tip at ``q0``.
+        q0: the start joint angles, (n_R,) [rad].
+        knots: spline coefficients per self-motion direction.
+        dt: the runs' time step [s].
+        limits: the joints' limits the plan keeps to on every member.
+        threads: worker threads per member.
+        nominal: also plan for the nominal plant alone, and report it on every member.
+        max_residual: the cap on every member's locked residual, a fraction of the nominal
+            pseudo-inverse's (None: no cap).
+        **kw: passed to :func:`optimise` (``peak_speed``, ``objective``, ``maxiter`` ...).
+
+    Returns:
+        The :class:`SpatialRobustPlan`; a plan that breaks the cap on a member is
+        ``infeasible`` and warns.
+    """
+    nominal_arm, zeta0 = plants[0][1], plants[0][2]
+    args = dict(knots=knots, dt=dt, limits=limits, max_residual=max_residual, **kw)
+    ens = SpatialEnsemble(plants, task, q0, knots, dt, limits, threads)
+    shooters = list(ens.members)
+    robust = optimise(nominal_arm, task, q0, shooter=ens, **args)
+    base = None
+    if nominal:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", FlexarmWarning)  # its status is the nominal one's
+            base = optimise(nominal_arm, task, q0, damping_ratio=zeta0, threads=threads, **args)
+    plans = {"robust": robust} | ({"nominal": base} if base is not None else {})
+    table: dict[str, dict[str, float]] = {}
+    for (label, arm, zeta), sh in zip(plants, shooters, strict=True):
+        row: dict[str, float] = {}
+        runs = {"pseudoinverse": sh.pseudoinverse}
+        for name, plan in plans.items():
+            runs[name] = simulate(arm, task, "planned", plan.strategy_params, q0=q0, dt=dt,
+                                  damping_ratio=zeta, limits=limits)  # fmt: skip
+        for name, r in runs.items():
+            s = r.summary()
+            row[f"{name}_locked_residual"] = 1e-3 * _row(sh, r)["locked_residual_mm"]
+            row[f"{name}_residual"] = float(s["residual_deflection"])
+            row[f"{name}_peak_joint_speed"] = float(s["peak_joint_speed"])
+            row[f"{name}_peak_torque"] = float(s["peak_torque"])
+        table[label] = row
+    locked = {k: 1e3 * v["robust_locked_residual"] for k, v in table.items()}
+    ref = 1e3 * robust.locked_residual_reference
+    robust = family_status(robust, locked, ref, max_residual, "optimal (robust)")
+    return SpatialRobustPlan(robust, base, table)

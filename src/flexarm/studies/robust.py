@@ -170,40 +170,20 @@ def _combine(evs: Sequence[Evaluation]) -> Evaluation:
     )
 
 
-class Ensemble(Shooter):
-    """A :class:`~flexarm.studies.optimal.Shooter` over an ensemble of plants.
+class MemberRuns:
+    """The runs of an ensemble: each run one run per member, combined (:func:`_combine`).
 
-    The first member is the nominal plant: the plan's directions, horizon, rows and reference
-    (the pseudo-inverse on the nominal plant, which normalises every member's objective and
-    cap) are its.  Every run is one run per member, each member on its own threads.
+    ``members`` are shooters (:class:`~flexarm.studies.optimal.Runs`: the planar
+    :class:`~flexarm.studies.optimal.Shooter` or the spatial one), the first the nominal
+    plant's; ``labels`` name them.  :class:`Ensemble` (planar) and
+    :class:`flexarm.spatial.optimal.SpatialEnsemble` add what the optimiser reads of the
+    nominal member.
     """
 
-    #: what the optimiser reads of a shooter, taken from the nominal member
-    _SHARED = (
-        "cfg", "knots", "n_q", "n_f", "n_d", "motion_end", "basis", "template", "plan",
-        "coefficients", "n_c", "dt", "k_end", "window", "rms_rows", "want_rms", "limits",
-        "lim", "threads", "reference",
-    )  # fmt: skip
-
-    def __init__(
-        self,
-        plants: Sequence[tuple[str, Config]],
-        knots: int = DEFAULT_KNOTS,
-        threads: int | None = None,
-        rms: bool = True,
-    ) -> None:
-        self.labels = [label for label, _ in plants]
-        self.members: list[Shooter] = []
-        try:
-            for _, c in plants:
-                self.members.append(Shooter(c, knots, threads, rms))
-        except BaseException:
-            self.close()
-            raise
-        for name in self._SHARED:
-            setattr(self, name, getattr(self.members[0], name))
-        self.runs = 0
-        self.sim_time = 0.0
+    labels: list[str]
+    members: list[Any]
+    runs: int
+    sim_time: float
 
     def close(self) -> None:
         """Stop every member's threads."""
@@ -235,6 +215,43 @@ class Ensemble(Shooter):
         per = [m.gradient_batch(c, h, rows) for m in self.members]
         self._count(before)
         return [_combine(evs) for evs in zip(*per, strict=True)]
+
+
+class Ensemble(MemberRuns, Shooter):
+    """A :class:`~flexarm.studies.optimal.Shooter` over an ensemble of plants.
+
+    The first member is the nominal plant: the plan's directions, horizon, rows and reference
+    (the pseudo-inverse on the nominal plant, which normalises every member's objective and
+    cap) are its.  Every run is one run per member, each member on its own threads
+    (:class:`MemberRuns`).
+    """
+
+    #: what the optimiser reads of a shooter, taken from the nominal member
+    _SHARED = (
+        "cfg", "knots", "n_q", "n_f", "n_d", "motion_end", "basis", "template", "plan",
+        "coefficients", "n_c", "dt", "k_end", "window", "rms_rows", "want_rms", "limits",
+        "lim", "threads", "reference",
+    )  # fmt: skip
+
+    def __init__(
+        self,
+        plants: Sequence[tuple[str, Config]],
+        knots: int = DEFAULT_KNOTS,
+        threads: int | None = None,
+        rms: bool = True,
+    ) -> None:
+        self.labels = [label for label, _ in plants]
+        self.members = []
+        try:
+            for _, c in plants:
+                self.members.append(Shooter(c, knots, threads, rms))
+        except BaseException:
+            self.close()
+            raise
+        for name in self._SHARED:
+            setattr(self, name, getattr(self.members[0], name))
+        self.runs = 0
+        self.sim_time = 0.0
 
 
 def member_table(
@@ -333,27 +350,9 @@ def optimise_robust(
             base = optimise(cfg, **args, max_residual=max_residual, threads=threads, **kw)  # type: ignore[arg-type]
     plans = {"robust": plan.config} | ({"nominal": base.config} if base is not None else {})
     table = member_table(plans, plants)
-    broken = [plan.violated] if plan.violated else []
-    if max_residual is not None:
-        ref = float(table.loc["nominal", "pseudoinverse_locked_residual_mm"])
-        cap = max_residual * ref
-        worst = table["robust_locked_residual_mm"]
-        over = worst[~(worst <= cap * (1 + 1e-2))]
-        if not over.empty and "locked residual" not in plan.violated:
-            broken.append(
-                f"locked residual {float(over.max()):.3g} mm on member {over.idxmax()!r} "
-                f"against the cap {cap:.3g} mm ({100 * max_residual:g} % of the nominal "
-                "pseudo-inverse's)"
-            )
-    status = "infeasible" if broken else "feasible"
-    if status != plan.status:
-        plan = replace(plan, status=status, violated="; ".join(broken))
-        warnings.warn(
-            f"optimal --robust: the plan breaks {plan.violated} on the ensemble; it is not a "
-            "solution",
-            FlexarmWarning,
-            stacklevel=2,
-        )
+    locked = table["robust_locked_residual_mm"]
+    ref = float(table.loc["nominal", "pseudoinverse_locked_residual_mm"])
+    plan = family_status(plan, dict(locked.items()), ref, max_residual, "optimal --robust")
     plan.result.annotate(
         plan_status=plan.status,
         plan_violation=plan.violated,
@@ -362,6 +361,37 @@ def optimise_robust(
         robust_rms_ee_mm=np.asarray(table["robust_rms_ee_mm"], dtype=float),
     )
     return RobustPlan(plan, base, spreads, table)
+
+
+def family_status(plan: Any, locked_mm: dict[str, float], ref_mm: float,
+                  max_residual: float | None, what: str) -> Any:  # fmt: skip
+    """A family's plan with its status over every member (planar and spatial robust plans).
+
+    ``plan`` (an :class:`~flexarm.studies.optimal.OptimalPlan` or a spatial plan: its
+    ``status`` and ``violated``) is ``infeasible`` if it breaks its own constraints or a
+    member's locked residual (``locked_mm`` by member label [mm]) is above ``max_residual``
+    times the nominal pseudo-inverse's ``ref_mm``; a plan whose status changes so warns.
+    """
+    broken = [plan.violated] if plan.violated else []
+    if max_residual is not None:
+        cap = max_residual * ref_mm
+        over = {k: float(v) for k, v in locked_mm.items() if not v <= cap * (1 + 1e-2)}
+        if over and "locked residual" not in plan.violated:
+            worst = max(over, key=lambda k: -math.inf if math.isnan(over[k]) else over[k])
+            broken.append(
+                f"locked residual {max(over.values()):.3g} mm on member {worst!r} "
+                f"against the cap {cap:.3g} mm ({100 * max_residual:g} % of the nominal "
+                "pseudo-inverse's)"
+            )
+    status = "infeasible" if broken else "feasible"
+    if status != plan.status:
+        plan = replace(plan, status=status, violated="; ".join(broken))
+        warnings.warn(
+            f"{what}: the plan breaks {plan.violated} on the ensemble; it is not a solution",
+            FlexarmWarning,
+            stacklevel=3,
+        )
+    return plan
 
 
 def detuned(
@@ -390,9 +420,11 @@ def detuned(
 __all__ = [
     "MAX_KEYS",
     "Ensemble",
+    "MemberRuns",
     "RobustPlan",
     "Spread",
     "detuned",
+    "family_status",
     "member_table",
     "members",
     "optimise_robust",
