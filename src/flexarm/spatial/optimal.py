@@ -85,9 +85,9 @@ __all__ = [
     "SpatialRobustPlan",
     "SpatialShooter",
     "check_plan",
+    "detune",
     "locked_modes",
     "need_flexible",
-    "detune",
     "optimise",
     "optimise_robust",
     "with_feedback",
@@ -567,8 +567,8 @@ def with_feedback(
     ``tm_lead > 0`` the terminal manifold, recorded by one more run of the plan on its own
     plant (``arm``, ``task``, ``q0`` and ``damping_ratio`` the plan was made on, up to its
     horizon).  Run it on another plant with ``simulate(other_arm, task, "plan_feedback",
-    params, q0=q0, dt=plan.result.dt, ...)``; on the plan's own it is the plan (to the
-    rounding of the scheme).
+    params, q0=q0, dt=plan.result.dt, ...)``; on the plan's own it is the plan, to the
+    reference's linear interpolation at RK4's midpoint stages (docs/spatial-runs.md).
     """
     res = plan.result
     strat = feedback_table(plan.strategy_params, res.time, res.qd, res.phi, res.phid, xi_fb,

@@ -1440,21 +1440,28 @@ class _TerminalRecorder(PlanFeedback):
     """The plan alone (``planned`` and ``settle``), recording ``P z``, ``P z'`` at each sample.
 
     Each sample keeps the last evaluation at its time: the accepted state's (a scheme's later
-    stage at the same time, RK4's next row's first, comes after its predictor's).
+    stage at the same time, RK4's next row's first, comes after its predictor's).  A sample no
+    evaluation fell on (an adaptive scheme's) keeps the last evaluation nearest it.
     """
 
     @functools.cached_property
     def recorded(self) -> dict[int, FloatArray]:
-        """Rows by sample index (filled as the run steps)."""
+        """Rows by sample index, evaluated at the sample's time (filled as the run steps)."""
+        return {}
+
+    @functools.cached_property
+    def nearby(self) -> dict[int, FloatArray]:
+        """Rows by sample index, evaluated between samples (the nearest sample's)."""
         return {}
 
     def self_motion(self, step: StepContext) -> SelfMotion:
         ff = self.plan.self_motion(step).eps1
         x = step.t / self.ref_dt
         k = int(round(x))
-        if abs(x - k) < 1e-6:  # a sample, not a stage between two (RK4's midpoints)
-            z, zd = terminal_manifold(step, ff, self.horizon)
-            self.recorded[k] = np.concatenate((step.P @ z, step.P @ zd))
+        z, zd = terminal_manifold(step, ff, self.horizon)
+        # a sample, or a stage between two (RK4's midpoints, an adaptive scheme's steps)
+        where = self.recorded if abs(x - k) < 1e-6 else self.nearby
+        where[k] = np.concatenate((step.P @ z, step.P @ zd))
         eps = ff
         if self.settle > 0 and step.t >= self.horizon:
             eps = eps - np.asarray(step.qd) / self.settle
@@ -1465,7 +1472,7 @@ class _TerminalRecorder(PlanFeedback):
 
         A sample the run did not reach holds the one before.
         """
-        rows = self.recorded
+        rows = {**self.nearby, **self.recorded}
         if not rows:
             return ()
         out, last = [], rows[min(rows)]
