@@ -322,3 +322,37 @@ def test_a_robust_plan_holds_the_cap_on_every_member(paper, plan):
             amp, cw = locked_modes(a, sh.K, r.q[ke], r.phi[ke], r.phid[ke])
         assert float(np.sum(cw * amp)) > 10 * cap, label
         assert rp.table[label]["robust_locked_residual"] < 0.1 * float(np.sum(cw * amp))
+
+
+@pytest.mark.slow
+def test_spatial_run_plans_for_a_family_with_robust_stiffness(tmp_path):
+    """``flexarm spatial-run --strategy optimal --robust-stiffness 0.05``: the plan is made for
+    the arm and its flexible link 5 % softer and stiffer; the verdict gives the plan's locked
+    residual on each, and the summary holds them beside the pseudo-inverse's on the same arm
+    (a short line, few iterations: the feature, not the plan's quality)."""
+    import json
+
+    from typer.testing import CliRunner
+
+    from flexarm.cli import app
+
+    pytest.importorskip("yourdfpy")
+    out = tmp_path / "o"
+    args = ["spatial-run", str(ROOT / "examples" / "seven_dof.urdf"), "--flexible", "link3:1",
+            "--q0-deg", "0,34.4,0,-68.8,0,45.8,0", "--move", "0.03,0.02,-0.02",
+            "--duration", "0.2", "--hold", "0.05", "--gravity", "0,0,0",
+            "--strategy", "pseudoinverse", "--strategy", "optimal", "--robust-stiffness", "0.05",
+            "--max-residual", "inf", "--knots", "4", "--maxiter", "2", "--no-figures",
+            "--out", str(out)]  # fmt: skip
+    res = CliRunner().invoke(app, args)
+    assert res.exit_code == 0, res.output
+    text = " ".join(res.output.split())
+    for label in ("nominal", "stiffness x0.95", "stiffness x1.05"):
+        assert f"optimal on the {label} arm: locked residual" in text, text
+    summary = json.loads((out / "seven_dof-optimal.json").read_text())
+    assert summary["robust_members"] == ["nominal", "stiffness x0.95", "stiffness x1.05"]
+    locked, ref = summary["robust_locked_residual"], summary["robust_pseudoinverse_locked_residual"]
+    assert len(locked) == len(ref) == 3 and all(v > 0 for v in locked + ref)
+    assert len(set(ref)) == 3  # three arms, three pseudo-inverse runs
+    bad = CliRunner().invoke(app, [*args[:-2], "--robust-stiffness", "0.7", "--out", str(out)])
+    assert bad.exit_code != 0 and "--robust-stiffness" in " ".join(bad.output.split())

@@ -165,7 +165,8 @@ def test_spatial_run_defaults_are_the_files():
     command = typer.main.get_command(app).commands["spatial-run"]  # type: ignore[attr-defined]
     options = {p.name: p.default for p in command.params}
     tables = {"knots": sp.OptimalTable, "maxiter": sp.OptimalTable,
-              "max_residual": sp.OptimalTable, "dt": sp.RunTable, "damping_ratio": sp.ArmTable,
+              "max_residual": sp.OptimalTable, "robust_stiffness": sp.OptimalTable,
+              "dt": sp.RunTable, "damping_ratio": sp.ArmTable,
               "rate": sp.TrajectoryTable, "format_": sp.TrajectoryTable}  # fmt: skip
     for name, table in tables.items():
         assert options[name] == sp.default(table, name.rstrip("_")), name

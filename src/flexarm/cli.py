@@ -1970,7 +1970,8 @@ _SPATIAL_OPTION_NAMES = {
     "flexible": "--flexible", "tip": "--tip", "gravity": "--gravity",
     "damping_ratio": "--damping-ratio", "q": "--q0-deg", "strategies": "--strategy",
     "dt": "--dt", "peak_speed": "--peak-speed", "knots": "--knots", "maxiter": "--maxiter",
-    "max_residual": "--max-residual", "rate": "--rate", "format": "--format",
+    "max_residual": "--max-residual", "robust_stiffness": "--robust-stiffness",
+    "rate": "--rate", "format": "--format",
 }  # fmt: skip
 
 
@@ -2003,6 +2004,7 @@ def _spatial_options(model: Any, pick: Callable[[Any], dict[str, Any]], sp: Any)
         optimal=pick({
             "peak_speed": ("peak_speed", peak), "knots": ("knots", same),
             "maxiter": ("maxiter", same), "max_residual": ("max_residual", same),
+            "robust_stiffness": ("robust_stiffness", same),
         }),
         trajectory=pick({"rate": ("rate", same), "format_": ("format", same)}),
     )  # fmt: skip
@@ -2063,6 +2065,14 @@ def spatial_run(
     ] = 8,
     maxiter: Annotated[int, typer.Option(help="optimal: SLSQP iterations per start")] = 100,
     max_residual: MaxResidualOption = 0.01,
+    robust_stiffness: Annotated[
+        float,
+        typer.Option(
+            "--robust-stiffness",
+            help="optimal: also plan for the flexible links' stiffness at 1 -+ this fraction "
+            "(a robust plan over three arms; 0: the nominal arm only)",
+        ),
+    ] = 0.0,
     dt: Annotated[float, typer.Option(help="time step [s]")] = 1e-3,
     damping_ratio: Annotated[
         float, typer.Option(help="structural damping ratio of the beams' modes [-]")
@@ -2117,9 +2127,9 @@ def spatial_run(
         options = {
             "flexible": flexible, "move": move, "turn_deg": turn_deg, "duration": duration,
             "hold": hold, "q0_deg": q0_deg, "strategy": strategy, "peak_speed": peak_speed,
-            "knots": knots, "maxiter": maxiter, "max_residual": max_residual, "dt": dt,
-            "damping_ratio": damping_ratio, "gravity": gravity, "tip": tip, "rate": rate,
-            "format_": format_,
+            "knots": knots, "maxiter": maxiter, "max_residual": max_residual,
+            "robust_stiffness": robust_stiffness, "dt": dt, "damping_ratio": damping_ratio,
+            "gravity": gravity, "tip": tip, "rate": rate, "format_": format_,
         }  # fmt: skip
 
         def given(name: str) -> bool:  # typer may carry its own click: the source by name
@@ -2162,8 +2172,24 @@ def spatial_run(
         def report(info: dict[str, Any]) -> None:
             _iteration_line(f"optimal {info['bound']:>12}", info)
 
+        family: dict[str, dict[str, float]] = {}
         with _progress() as factory:
             for name in names:
+                if name == "optimal" and opt.robust_stiffness > 0:
+                    from flexarm.spatial.optimal import detune, optimise_robust
+
+                    r_s, zeta = opt.robust_stiffness, a.damping_ratio
+                    plants = [("nominal", arm, zeta)] + [
+                        (f"stiffness x{f:g}", detune(arm, f), zeta) for f in (1 - r_s, 1 + r_s)
+                    ]
+                    robust = optimise_robust(
+                        plants, task, q0, nominal=False, knots=opt.knots, dt=dt,
+                        limits=limits, max_residual=opt.max_residual, peak_speed=peak_speed,
+                        maxiter=opt.maxiter, progress=report,
+                    )  # fmt: skip
+                    plans[name], family = robust.plan, robust.table
+                    runs[name] = plans[name].result
+                    continue
                 if name == "optimal":
                     plans[name] = optimise(
                         arm, task, q0, peak_speed, knots=opt.knots, dt=dt,
@@ -2181,6 +2207,14 @@ def spatial_run(
             name: plans[name].summary() if name in plans else r.summary()
             for name, r in runs.items()
         }
+        if family:  # the robust plan on each arm it was made for [m]
+            summaries["optimal"].update(
+                robust_members=list(family),
+                robust_locked_residual=[v["robust_locked_residual"] for v in family.values()],
+                robust_pseudoinverse_locked_residual=[
+                    v["pseudoinverse_locked_residual"] for v in family.values()
+                ],
+            )
         written = []
         for name, r in runs.items():
             stem = f"{stem0}-{name}"
@@ -2209,6 +2243,12 @@ def spatial_run(
                 fig = plot_snapshots_3d(arm, r.time, psi, title=f"{stem0}: {name}")
                 written.append(save_figure(fig, out / "figures" / f"{stem}-snapshots.png"))
         lines = verdict_lines(summaries, {name: r.reason for name, r in runs.items()})
+        for label, v in family.items():  # the robust plan on each arm it was made for
+            lines.append(
+                f"optimal on the {label} arm: locked residual "
+                f"{1e3 * v['robust_locked_residual']:.3g} mm (pseudoinverse "
+                f"{1e3 * v['pseudoinverse_locked_residual']:.3g} mm)"
+            )
         for line in lines:
             console.print(escape(line), soft_wrap=True)
         console.print(

@@ -12,7 +12,7 @@ one (docs/spatial-runs.md, "The spatial model file").  The tables:
 * ``[run]``: the strategies, each run in turn (``optimal``: the planned self-motion), and the
   time step;
 * ``[optimal]``: the plan's settings (``flexarm spatial-run``'s ``--peak-speed``, ``--knots``,
-  ``--maxiter``, ``--max-residual``);
+  ``--maxiter``, ``--max-residual``, ``--robust-stiffness``);
 * ``[trajectory]``: the controller's rate and the file format.
 
 Each field is a :class:`flexarm._schema.Key` (its unit, check, default and line of
@@ -332,6 +332,13 @@ class OptimalTable(_Checked):
         "cap on the locked residual vibration, a fraction of the pseudo-inverse's, in `(0, "
         "10]` (`inf`: none)",
         _cap,
+    )
+    robust_stiffness: float = _key(
+        0.0,
+        "",
+        "plan for the flexible links' stiffness at `1 -+` this fraction as well as nominal "
+        "(a robust plan; `0`: the nominal arm only), in `[0, 0.5]`",
+        _real(ge=0, le=0.5),
     )
 
 
