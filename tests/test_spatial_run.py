@@ -571,7 +571,8 @@ def test_the_spatial_example_runs_from_another_directory(tmp_path):
 # ------------------------------------------------------------------ the command line
 def test_the_verdict_compares_each_residual_with_the_first_completed_run():
     """``flexarm.spatial.compare.verdict_lines``: a run that stopped is no reference and has no
-    residual; each other run's residual is a ratio to the reference's, or says none is left."""
+    residual; each other run's residual is a ratio to the reference's (within 10 % of it, a
+    percentage), or says none is left."""
     import math
 
     from flexarm.spatial.compare import reference, verdict_lines
@@ -587,6 +588,8 @@ def test_the_verdict_compares_each_residual_with_the_first_completed_run():
         "zvd_shaper": sm("completed", 4e-6),
         "damped_vibration": sm("completed", 2e-6),
         "task_priority": sm("completed", 0.0, max_orientation_error=math.radians(0.5)),
+        "qp": sm("completed", 1.999e-6),  # within 10 %: a percentage, never "1x lower"
+        "planned": sm("completed", 2.1e-6),
     }
     reasons = {"vibration": "joint 7 beyond 3600 deg/s at 0.26 s"}
     assert reference(summaries) == "pseudoinverse"
@@ -599,6 +602,8 @@ def test_the_verdict_compares_each_residual_with_the_first_completed_run():
     assert "0.001 mm (2x lower than pseudoinverse)" in lines["weighted"]
     assert "0.004 mm (2x higher than pseudoinverse)" in lines["zvd_shaper"]
     assert "(as pseudoinverse)" in lines["damped_vibration"]
+    assert "(0.05 % lower than pseudoinverse)" in lines["qp"]
+    assert "(5 % higher than pseudoinverse)" in lines["planned"]
     assert "0 mm (none: pseudoinverse leaves 0.002 mm)" in lines["task_priority"]
     assert lines["task_priority"].endswith("orientation error 0.5 deg")
     everyone_stopped = {"a": sm("diverged", math.nan), "b": sm("limit", math.nan)}

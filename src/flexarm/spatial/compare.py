@@ -27,6 +27,9 @@ def _versus(res: float, base: float, ref: str) -> str:
         return ""
     if res == base:
         return f" (as {ref})"
+    if 0.0 < res < 1.1 * base and base < 1.1 * res:  # within 10 %: a percentage, not "1x"
+        pct = 100.0 * (res / base - 1.0)
+        return f" ({abs(pct):.2g} % {'lower' if pct < 0 else 'higher'} than {ref})"
     if res == 0.0 or base > res:
         return f" ({base / res:.3g}x lower than {ref})" if res > 0 else (
             f" (none: {ref} leaves {base * 1e3:.3g} mm)"
