@@ -1808,15 +1808,21 @@ def export_trajectory(
         )
 
 
+def _numbers(text: str) -> tuple[float, ...] | None:
+    """``"a,b,c"`` as finite numbers, or None (:func:`_triple`'s and :func:`_angles`' parse)."""
+    try:
+        v = tuple(float(x) for x in text.split(","))
+    except ValueError:
+        return None
+    return v if all(math.isfinite(x) for x in v) else None
+
+
 def _triple(text: str, option: str, unit: str) -> tuple[float, float, float]:
     """``"x,y,z"`` as three finite numbers, else an input error naming the option."""
     from flexarm.exceptions import InvalidConfig
 
-    try:
-        v = tuple(float(x) for x in text.split(","))
-    except ValueError:
-        v = ()
-    if len(v) != 3 or not all(math.isfinite(x) for x in v):
+    v = _numbers(text)
+    if v is None or len(v) != 3:
         raise InvalidConfig(
             f"{option} needs three finite numbers x,y,z [{unit}], got {text!r}",
             option.removeprefix("--").replace("-", "_"),
@@ -1901,11 +1907,8 @@ def _angles(text: str, option: str) -> tuple[float, ...]:
     """``"a,b,c"`` [deg] as radians, else an input error naming the option."""
     from flexarm.exceptions import InvalidConfig
 
-    try:
-        values = [float(x) for x in text.split(",")]
-    except ValueError:
-        values = [math.nan]
-    if not all(math.isfinite(x) for x in values):
+    values = _numbers(text)
+    if values is None:
         raise InvalidConfig(
             f"{option} needs comma-separated angles [deg], got {text!r}",
             option.removeprefix("--").replace("-", "_"),

@@ -26,7 +26,7 @@ import tomllib
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import is_dataclass
 from pathlib import Path
-from typing import Any, NoReturn
+from typing import Any, NoReturn, TypeVar
 
 import tomli_w
 
@@ -77,7 +77,10 @@ __all__ = [
     "from_dict",
     "load",
     "loads",
+    "named",
     "packaged_config",
+    "parse_toml",
+    "read_model_file",
     "file_text",
     "schema_markdown",
     "to_dict",
@@ -85,6 +88,7 @@ __all__ = [
 
 
 _ORDER = {"name": 0, "duration": 2, "hold": 3}
+_T = TypeVar("_T")
 
 
 def _file_keys(cls: type) -> tuple[Key, ...]:
@@ -420,6 +424,19 @@ def loads(text: str, source: str = "<string>") -> Config:
         ConfigFileError: the text is not valid TOML (message with line and column).
         InvalidConfig: the model is invalid.
     """
+    d, text = parse_toml(text, source)
+    return named(source, lambda: from_dict(d, source=source, text=text))
+
+
+def parse_toml(text: str | bytes, source: str) -> tuple[dict[str, Any], str]:
+    """A model file's tables and its text (decoded, without a byte-order mark).
+
+    The planar and the spatial model files' reader (:func:`loads`,
+    :func:`flexarm.spatial.spec.loads`).
+
+    Raises:
+        ConfigFileError: not UTF-8 text, or not valid TOML (message with line and column).
+    """
     if isinstance(text, (bytes, bytearray)):
         try:
             text = bytes(text).decode("utf-8-sig")  # a byte-order mark is not an error
@@ -429,15 +446,31 @@ def loads(text: str, source: str = "<string>") -> Config:
         raise ConfigFileError(f"{source}: model text must be a string, got {typed(text)}")
     text = text.removeprefix("\ufeff")
     try:
-        d = tomllib.loads(text)
+        return tomllib.loads(text), text
     except tomllib.TOMLDecodeError as error:
         raise ConfigFileError(f"{source}: TOML syntax error: {error}", value=source) from None
+
+
+def named(source: str, build: Callable[[], _T]) -> _T:
+    """``build()``, its :class:`InvalidConfig` prefixed with ``source`` (not ``"<string>"``)."""
     try:
-        return from_dict(d, source=source, text=text)
+        return build()
     except InvalidConfig as error:
         if source == "<string>":
             raise
         raise type(error)(f"{source}: {error}", field=error.field, value=error.value) from None
+
+
+def read_model_file(path: str | os.PathLike[str]) -> bytes:
+    """A model file's bytes (ConfigFileError: missing or unreadable), for :func:`loads`."""
+    p = Path(path)
+    try:
+        return p.read_bytes()
+    except FileNotFoundError:
+        raise ConfigFileError(f"model file not found: {p}", value=str(p)) from None
+    except OSError as error:
+        reason = error.strerror or str(error)
+        raise ConfigFileError(f"cannot read model file {p}: {reason}", value=str(p)) from None
 
 
 def packaged_config(name: str = "paper.toml") -> Path:
@@ -457,15 +490,7 @@ def load(path: str | os.PathLike[str]) -> Config:
         ConfigFileError: the file is missing, unreadable or not valid TOML.
         InvalidConfig: the model is invalid (message prefixed with the path).
     """
-    p = Path(path)
-    try:
-        data = p.read_bytes()
-    except FileNotFoundError:
-        raise ConfigFileError(f"model file not found: {p}", value=str(p)) from None
-    except OSError as error:
-        reason = error.strerror or str(error)
-        raise ConfigFileError(f"cannot read model file {p}: {reason}", value=str(p)) from None
-    return loads(data, source=str(p))  # type: ignore[arg-type]
+    return loads(read_model_file(path), source=str(Path(path)))  # type: ignore[arg-type]
 
 
 # --------------------------------------------------------------------------------------------

@@ -637,12 +637,6 @@ class SpatialEnsemble(MemberRuns):
             raise AttributeError(name)
         return getattr(self.__dict__["members"][0], name)
 
-    def __enter__(self) -> SpatialEnsemble:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
-
 
 def detune(
     arm: SpatialArm, stiffness: float = 1.0, payload: float = 1.0, bodies: Sequence[int] = ()

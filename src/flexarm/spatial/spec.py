@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import math
 import os
-import tomllib
 from collections.abc import Mapping, Sequence
 from dataclasses import MISSING, dataclass, replace
 from pathlib import Path
@@ -46,7 +45,7 @@ from flexarm._validate import (
     suggest,
     typed,
 )
-from flexarm.exceptions import ConfigFileError, InvalidConfig
+from flexarm.exceptions import InvalidConfig
 
 __all__ = [
     "SPATIAL_TASK_KINDS",
@@ -432,30 +431,22 @@ def from_dict(d: Mapping[str, Any], source: str = "") -> SpatialModel:
     return SpatialModel(**tables, source=source)
 
 
-def loads(text: str, source: str = "<string>") -> SpatialModel:
-    """A spatial model file's text (``source``: its path, prefixed to the errors)."""
-    try:
-        d = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as error:
-        raise ConfigFileError(f"{source}: TOML syntax error: {error}", value=source) from None
-    try:
-        return from_dict(d, "" if source.startswith("<") else source)
-    except InvalidConfig as error:
-        if source == "<string>":
-            raise
-        raise type(error)(f"{source}: {error}", field=error.field, value=error.value) from None
+def loads(text: str | bytes, source: str = "<string>") -> SpatialModel:
+    """A spatial model file's text (``source``: its path, prefixed to the errors).
+
+    Read as the planar model file is (:func:`flexarm.config.parse_toml`).
+    """
+    from flexarm.config import named, parse_toml
+
+    d, _ = parse_toml(text, source)
+    return named(source, lambda: from_dict(d, "" if source.startswith("<") else source))
 
 
 def load(path: str | os.PathLike[str]) -> SpatialModel:
     """Read a spatial model file (ConfigFileError: missing, unreadable or not TOML)."""
-    p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8-sig")
-    except FileNotFoundError:
-        raise ConfigFileError(f"model file not found: {p}", value=str(p)) from None
-    except (OSError, UnicodeDecodeError) as error:
-        raise ConfigFileError(f"cannot read model file {p}: {error}", value=str(p)) from None
-    return loads(text, str(p))
+    from flexarm.config import read_model_file
+
+    return loads(read_model_file(path), str(Path(path)))
 
 
 def dumps(model: SpatialModel, header: str = "") -> str:

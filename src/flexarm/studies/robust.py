@@ -33,7 +33,7 @@ import math
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
-from typing import Any
+from typing import Any, Self
 
 import numpy as np
 import pandas as pd
@@ -189,6 +189,12 @@ class MemberRuns:
         """Stop every member's threads."""
         for m in self.members:
             m.close()
+
+    def __enter__(self) -> Self:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
 
     def measure_torque(self) -> None:
         """Every member measures its runs' mean square joint torque from now on."""
