@@ -77,7 +77,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from flexarm._jit import njit
+from flexarm._jit import borrow, keep_alive, njit
 from flexarm._linalg import (
     arena,
     cho_solve_into,
@@ -587,16 +587,23 @@ def _rk4_rows(P: Any, ta: Any, code: int, params: FloatArray, model: Any, C: Flo
     :func:`flexarm.step.check_state`.  Returns ``(stop, joint, speed, n)``: ``stop != 0`` at
     the step from row ``n`` that diverged, else ``n = n1``.
     """
-    Q, QD, D, DD, QDD, DDD, XDD, TAU, XN, XA, XD, DIAG, scratch = Y
-    nq, nf, m = Q.shape[1], D.shape[1], XDD.shape[1]
+    nq, nf, m = Y[0].shape[1], Y[2].shape[1], Y[6].shape[1]
     n = nq + nf
-    wk = _workspace(P, n, nq, m)
+    wk_owner = _workspace(P, n, nq, m)
+    ys_owner = (_stage(nq, nf), _stage(nq, nf), _stage(nq, nf))
+    ks_owner = (_stage(nq, nf), _stage(nq, nf), _stage(nq, nf), _stage(nq, nf))
+    loose_owner = (np.zeros(m), np.zeros(m), np.zeros(nq))
+    # borrowed views: no reference counting in the loop (the owners live until the return;
+    # the counting cost more than the arithmetic, flexarm._jit.borrow)
+    P, ta, params, model, C, Kf, apv, R0, time = borrow(
+        (P, ta, params, model, C, Kf, apv, R0, time)
+    )
+    wk, ys, ks, loose, Y_ = borrow((wk_owner, ys_owner, ks_owner, loose_owner, Y))
+    Q, QD, D, DD, QDD, DDD, XDD, TAU, XN, XA, XD, DIAG, scratch = Y_
+    a3, x3, t3 = loose
     tip = wk[8]  # the terms' recursion's tip: at (q, delta), the deflected tip
     h2 = 0.5 * dt
-    a3 = np.zeros(m)
-    ys = [(np.zeros(nq), np.zeros(nq), np.zeros(nf), np.zeros(nf)) for _ in range(3)]
-    ks = [(np.zeros(nq), np.zeros(nq), np.zeros(nf), np.zeros(nf)) for _ in range(4)]
-    x3, t3 = np.zeros(m), np.zeros(nq)
+    result = (0, 0, 0.0, n1)
     for row in range(n0, n1):
         t = time[row]
         q, qd, d, dd = Q[row], QD[row], D[row], DD[row]
@@ -607,7 +614,7 @@ def _rk4_rows(P: Any, ta: Any, code: int, params: FloatArray, model: Any, C: Flo
             XA[row, a] = tip[a]
         XD[row] = task_eval(ta, t)[0]
         if row == n_steps:
-            return 0, 0, 0.0, n1
+            break
         y0 = (q, qd, d, dd)
         k1 = (qd, QDD[row], dd, DDD[row])
         for s in range(3):
@@ -629,8 +636,16 @@ def _rk4_rows(P: Any, ta: Any, code: int, params: FloatArray, model: Any, C: Flo
             rk4_sum_into(y0[c], k1[c], ks[1][c], ks[2][c], ks[3][c], dt, new[c])
         stop, joint, speed = check_state(new[0], new[1], new[2], new[3], qd_max)
         if stop != 0:
-            return stop, joint, speed, row
-    return 0, 0, 0.0, n1
+            result = (stop, joint, speed, row)
+            break
+    keep_alive(wk_owner, ys_owner, ks_owner, loose_owner)
+    return result
+
+
+@njit
+def _stage(nq: int, nf: int) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """One RK4 stage's ``(q, q', delta, delta')`` (or their rates), zero."""
+    return np.zeros(nq), np.zeros(nq), np.zeros(nf), np.zeros(nf)
 
 
 @njit
