@@ -313,8 +313,8 @@ def _slide(R: FloatArray, o: FloatArray, Jv: FloatArray, Jw: FloatArray, w: Floa
     _cross_into(w[0], w[1], w[2], u[0], u[1], u[2], c)
     for a in range(3):
         av[a] += 2.0 * rate * c[a]
-        xi[a, i] = 0.0
-        xi[3 + a, i] = u[a]
+        xi[i, a] = 0.0
+        xi[i, 3 + a] = u[a]
 
 
 @njit(inline="always")
@@ -582,10 +582,11 @@ def _composite_into(P: SpatialModel, cols: IntArray, nc: int, xi: FloatArray, in
     of them.  Summing the bodies' records (:func:`_body_into`: mass, first moment and inertia
     about the origin, inertia force and moment) from the payload back gives the composite
     ``m_c, s_c, I_c, f_c, n_c`` of the bodies from the column's first one on, and with
-    ``xi = [B; A]``: ``h_b += A_b . f_c + B_b . n_c``, ``g_b += A_b . m_c g_vec + B_b . (s_c x
-    g_vec)`` and, for ``a`` before ``b`` in ``cols``, ``M_ab += A_a . (m_c A_b + B_b x s_c) +
-    B_a . (s_c x A_b + I_c B_b)`` (each pair once, :func:`_symmetrise`).  ``X``, ``Y`` (3, n):
-    work arrays; ``c`` (19,), zero: the composite record.
+    ``xi[b] = [B_b; A_b]`` (a row per column, (n, 6)): ``h_b += A_b . f_c + B_b . n_c``,
+    ``g_b += A_b . m_c g_vec + B_b . (s_c x g_vec)`` and, for ``a`` before ``b`` in ``cols``,
+    ``M_ab += A_a . (m_c A_b + B_b x s_c) + B_a . (s_c x A_b + I_c B_b)`` (each pair once,
+    :func:`_symmetrise`).  ``X``, ``Y`` (3, n): work arrays; ``c`` (19,), zero: the composite
+    record.
     """
     gv = P.gravity
     nb = rec.shape[0]
@@ -600,8 +601,8 @@ def _composite_into(P: SpatialModel, cols: IntArray, nc: int, xi: FloatArray, in
         sg2 = s0 * gv[1] - s1 * gv[0]
         while ib >= 0 and intro[cols[ib]] == body:
             col = cols[ib]
-            B0, B1, B2 = xi[0, col], xi[1, col], xi[2, col]
-            A0, A1, A2 = xi[3, col], xi[4, col], xi[5, col]
+            B0, B1, B2 = xi[col, 0], xi[col, 1], xi[col, 2]
+            A0, A1, A2 = xi[col, 3], xi[col, 4], xi[col, 5]
             h[col] += A0 * c[13] + A1 * c[14] + A2 * c[15] + B0 * c[16] + B1 * c[17] + B2 * c[18]
             g[col] += m * (A0 * gv[0] + A1 * gv[1] + A2 * gv[2]) + B0 * sg0 + B1 * sg1 + B2 * sg2
             X[0, col] = m * A0 + B1 * s2 - B2 * s1
@@ -618,8 +619,8 @@ def _composite_into(P: SpatialModel, cols: IntArray, nc: int, xi: FloatArray, in
         for ja in range(jb + 1):
             a = cols[ja]
             M[a, b] += (
-                xi[3, a] * x0 + xi[4, a] * x1 + xi[5, a] * x2
-                + xi[0, a] * y0 + xi[1, a] * y1 + xi[2, a] * y2
+                xi[a, 3] * x0 + xi[a, 4] * x1 + xi[a, 5] * x2
+                + xi[a, 0] * y0 + xi[a, 1] * y1 + xi[a, 2] * y2
             )  # fmt: skip
 
 
@@ -630,7 +631,7 @@ def recursion_workspace(P: SpatialModel) -> tuple[Any, ...]:
     return (
         np.eye(3), np.eye(3), np.zeros(3), np.zeros((3, n)), np.zeros((3, n)), np.zeros((3, n)),
         np.zeros(3), np.zeros(3), np.zeros(3), np.empty(3), np.empty(3), np.empty(3),
-        np.empty(3), np.empty((3, 3)), np.empty((3, 3)), np.zeros((3, n)), np.zeros((6, n)),
+        np.empty(3), np.empty((3, 3)), np.empty((3, 3)), np.zeros((3, n)), np.zeros((n, 6)),
         np.zeros(n, dtype=np.int64), np.zeros((nq + 1, 19)), np.empty((8, 3)), np.empty((3, 3)),
         np.empty((7, P.tip.shape[3])), np.empty(n, dtype=np.int64), np.zeros(19),
     )  # fmt: skip
@@ -714,8 +715,8 @@ def recursion_with(P: SpatialModel, ws: tuple[Any, ...], psi: FloatArray, psid: 
                 Jw[a, i] += u[a]
             _cross_into(o[0], o[1], o[2], u[0], u[1], u[2], c)  # the twist about the origin
             for a in range(3):
-                xi[a, i] = u[a]
-                xi[3 + a, i] = c[a]
+                xi[i, a] = u[a]
+                xi[i, 3 + a] = c[a]
         intro[i] = i
         cols[nc] = i
         nc += 1
@@ -780,7 +781,11 @@ def recursion_with(P: SpatialModel, ws: tuple[Any, ...], psi: FloatArray, psid: 
                 cj = sign * T[deriv, comp, j]
                 angle += cj * d[j]
                 rate += cj * dd[j]
-            _turn(R, w, aw, E[axis], angle, rate, u, Rr, Rn, c)
+            if angle == 0.0 and rate == 0.0:  # undeflected (the nominal map): R, omega stay
+                for a in range(3):
+                    u[a] = R[a, axis]
+            else:
+                _turn(R, w, aw, E[axis], angle, rate, u, Rr, Rn, c)
             for j in range(k):
                 cj = sign * T[deriv, comp, j]
                 for a in range(3):
@@ -789,8 +794,8 @@ def recursion_with(P: SpatialModel, ws: tuple[Any, ...], psi: FloatArray, psid: 
             col = o0 + j
             _cross_into(Jw[0, col], Jw[1, col], Jw[2, col], o[0], o[1], o[2], c)
             for a in range(3):
-                xi[a, col] = Jw[a, col]
-                xi[3 + a, col] = Jv[a, col] - c[a]
+                xi[col, a] = Jw[a, col]
+                xi[col, 3 + a] = Jv[a, col] - c[a]
             intro[col] = i + 1
         if frames:
             _pose_into(R, o, distal[i])
