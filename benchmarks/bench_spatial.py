@@ -3,7 +3,7 @@
 Run by hand (never in the unit suite)::
 
     python benchmarks/bench_spatial.py [--repeat 5] [--steps 300] [--runs 3] [--cold] [--plan N]
-        [--gradient N]
+        [--gradient N] [--scheme rk4|paper] [--dt S]
 
 Two arms of ``examples/seven_dof.urdf`` (gravity off) on the 0.21 m line of
 ``tests/test_spatial_run.py`` from ``Q0`` with the ``vibration`` strategy:
@@ -13,6 +13,10 @@ Two arms of ``examples/seven_dof.urdf`` (gravity off) on the 0.21 m line of
 * ``target``: link3 and link5 flexible, two bending modes per plane and one torsion mode each
   (n_F = 10), the ``pseudoinverse`` strategy (Case 2 diverges on this arm), dt = 0.25 ms (its
   1.5 kHz modes need dt < 0.29 ms with RK4), per step only unless ``--runs`` is given.
+
+``--scheme paper`` runs both with the paper's scheme (one evaluation a step, Newmark's rule for
+the modes, stable at any step) instead of RK4, and ``--dt S`` gives both arms that step (the
+ten-mode arm at ``--scheme paper --dt 1e-3``).
 
 Per step is the run's own loop time (``SpatialResult.wall_time``) over its steps; per run is
 the whole ``simulate`` call (set-up and the deflected tip of every row included).  Every figure
@@ -66,14 +70,14 @@ def _arm(flexible):
     return import_spatial_urdf(SEVEN, flexible=flexible, gravity=(0.0, 0.0, 0.0))
 
 
-def _run(arm, strategy: str, dt: float, t_end: float):
+def _run(arm, strategy: str, dt: float, t_end: float, scheme: str = "rk4"):
     from flexarm.spatial.run import nominal, simulate
     from flexarm.spatial.tasks import SpatialLine
 
     x0 = nominal(arm, Q0, np.zeros(arm.n_q))[0]
     task = SpatialLine(x0 + STEP, MOTION, HOLD)
     t0 = time.perf_counter()
-    res = simulate(arm, task, strategy, q0=Q0, dt=dt, t_end=t_end)
+    res = simulate(arm, task, strategy, q0=Q0, dt=dt, t_end=t_end, scheme=scheme)
     return res, time.perf_counter() - t0
 
 
@@ -168,6 +172,8 @@ def main() -> None:
     ap.add_argument("--cold", action="store_true", help="also time a cold compile (child)")
     ap.add_argument("--plan", type=int, default=0, help="also time N plans of the README's line")
     ap.add_argument("--gradient", type=int, default=0, help="also time N gradients both ways")
+    ap.add_argument("--scheme", default="rk4", help="rk4 (default) or paper (one evaluation)")
+    ap.add_argument("--dt", type=float, default=None, help="every case's step [s]")
     ap.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.child:
@@ -188,13 +194,15 @@ def main() -> None:
     print("                 min     median        max")
     for name in args.cases:
         flexible, strategy, dt = CASES[name]
+        dt = dt if args.dt is None else args.dt
         arm = _arm(flexible)
         per_step = []
         for _ in range(args.repeat):
-            res, _ = _run(arm, strategy, dt, args.steps * dt)
+            res, _ = _run(arm, strategy, dt, args.steps * dt, args.scheme)
             per_step.append(res.wall_time / args.steps)
         print(f"[{name}] n = {arm.n} (n_F = {arm.n_f}), {strategy}, dt = {dt * 1e3:g} ms")
-        print(_fmt(per_step, 1e-6, f"us per RK4 step ({args.steps} steps)"))
+        label = "RK4" if args.scheme == "rk4" else args.scheme
+        print(_fmt(per_step, 1e-6, f"us per {label} step ({args.steps} steps)"))
         lengths = (MOTION + HOLD, 3.0) if name == "readme" else (3.0,)
         if name != "readme" and "--runs" not in sys.argv:
             continue
@@ -202,7 +210,7 @@ def main() -> None:
             walls = []
             status = ""
             for _ in range(args.runs):
-                res, wall = _run(arm, strategy, dt, t_end)
+                res, wall = _run(arm, strategy, dt, t_end, args.scheme)
                 walls.append(wall)
                 status = res.status
             steps = int(round(t_end / dt))

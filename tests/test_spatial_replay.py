@@ -42,10 +42,12 @@ def arm():
     return import_spatial_urdf(SEVEN, FLEX, None, GRAVITY)
 
 
-def _run(arm, dt: float, strategy: str = "pseudoinverse", t_end: float | None = None):
+def _run(arm, dt: float, strategy: str = "pseudoinverse", t_end: float | None = None,
+         scheme: str = "rk4"):  # fmt: skip
     x0 = nominal(arm, Q0, np.zeros(7))[0]
     task = SpatialLine(x0 + STEP, MOTION, HOLD)
-    return simulate(arm, task, strategy, q0=Q0, dt=dt, t_end=t_end, damping_ratio=DAMPING)
+    return simulate(arm, task, strategy, q0=Q0, dt=dt, t_end=t_end, damping_ratio=DAMPING,
+                    scheme=scheme)  # fmt: skip
 
 
 @pytest.fixture(scope="module")
@@ -69,9 +71,11 @@ def test_a_saved_spatial_run_loads_back_with_its_arm(arm, tmp_path):
     for name in ("time", "q", "qd", "qdd", "phi", "phid", "phidd", "tau", "x_actual"):
         assert np.array_equal(getattr(back, name), getattr(r, name)), name
     assert back.diagnostics.keys() == r.diagnostics.keys()
-    assert (back.status, back.strategy, back.dt, back.motion_end) == (
-        r.status, r.strategy, r.dt, r.motion_end
+    assert (back.status, back.strategy, back.dt, back.motion_end, back.scheme) == (
+        r.status, r.strategy, r.dt, r.motion_end, "rk4"
     )  # fmt: skip
+    paper = _run(arm, 1e-3, "vibration", t_end=0.02, scheme="paper")
+    assert load_run(save_run(paper, src, tmp_path / "paper.nc"))[1].scheme == "paper"
     psi = np.concatenate((r.q[-1], r.phi[-1]))
     psid = np.concatenate((r.qd[-1], r.phid[-1]))
     a, b = terms(arm, psi, psid), terms(arm2, psi, psid)

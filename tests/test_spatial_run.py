@@ -58,7 +58,8 @@ PLANAR_STRATEGIES = ("pseudoinverse", "vibration", "vibration_mobility", "damped
                      "zvd_shaper", "qp")  # fmt: skip
 
 
-def _planar_config(strategy: str, t_end: float = 0.2, stiffening: bool = False) -> flexarm.Config:
+def _planar_config(strategy: str, t_end: float = 0.2, stiffening: bool = False,
+                   scheme: str = "rk4") -> flexarm.Config:  # fmt: skip
     text = (ROOT / "examples" / "paper.toml").read_text()
     assert "stiffening = true" in text
     if not stiffening:
@@ -66,7 +67,8 @@ def _planar_config(strategy: str, t_end: float = 0.2, stiffening: bool = False) 
     line = f'[task]\nkind = "line"\ngoal = [{GOAL[0]}, {GOAL[1]}]\nduration = 0.3\nhold = 0.2\n\n'
     text = re.sub(r"\[task\].*?\n\n", line, text, flags=re.S)
     text = re.sub(r"\[strategy\].*?\n\n", f'[strategy]\nname = "{strategy}"\n\n', text, flags=re.S)
-    text = text.replace('scheme = "paper"', 'scheme = "rk4"')
+    assert 'scheme = "paper"' in text
+    text = text.replace('scheme = "paper"', f'scheme = "{scheme}"')
     text = text.replace("t_end = 4.0", f"t_end = {t_end}")
     text = text[: text.index("# The motors")]  # no joint limits: not what is compared
     return flexarm.loads(text)
@@ -134,12 +136,49 @@ def test_a_planar_arm_runs_as_the_planar_model(strategy, stiffening):
     assert np.max(sp.err_nominal) < (1e-9 if "shaper" not in strategy else 1e-6)
 
 
+@pytest.mark.filterwarnings("ignore:strategy 'vibration_mobility'")  # = vibration here
+@pytest.mark.parametrize(
+    "strategy", ["pseudoinverse", "vibration", "vibration_mobility", "weighted", "zvd_shaper"]
+)
+def test_the_paper_scheme_runs_as_the_planar_models(strategy):
+    """``scheme="paper"``, eqs. (29)-(31) with Newmark's rule for eq. (8), one evaluation a
+    step: the spatial run of ``from_planar`` gives the planar model's default scheme, states to
+    1e-10 of their largest value (measured: 1e-16 to 2e-15; stiffening on: the planar
+    example's model), and not RK4's; a Python strategy and an unknown scheme are refused.
+    (``vibration_mobility`` is ``vibration`` on this 3-joint arm; the five-joint test below
+    runs Case 3, which reads the scheme's velocity map.)"""
+    cfg = _planar_config(strategy, stiffening=True, scheme="paper")
+    planar = flexarm.run(cfg, outputs=())
+    assert planar.status == "completed"
+    arm, task = from_planar(cfg), SpatialLine((*GOAL, 0.0), 0.3, 0.2)
+    kw = {"q0": cfg.initial.q, "dt": cfg.simulation.dt, "t_end": 0.2,
+          "damping_ratio": cfg.arm.links[2].damping_ratio}  # fmt: skip
+    sp = simulate(arm, task, strategy, scheme="paper", **kw)
+    assert sp.status == "completed", sp.reason
+    assert sp.scheme == "paper"
+    gaps = {name: _rel(getattr(sp, name), planar[name]) for name in ("q", "qd", "phi", "phid")}
+    print(strategy, {k: f"{v:.2e}" for k, v in gaps.items()})
+    for name, gap in gaps.items():
+        assert gap < 1e-10, (name, gap)
+    rk4 = simulate(arm, task, strategy, **kw)  # a different integrator: not the same numbers
+    assert rk4.scheme == "rk4" and _rel(rk4.phi, sp.phi) > 1e-6
+    if strategy == "pseudoinverse":
+        with pytest.raises(InvalidConfig, match="scheme 'paper' runs the compiled") as e:
+            simulate(arm, task, "qp", scheme="paper", **kw)
+        assert e.value.field == "scheme"
+        with pytest.raises(InvalidConfig, match="scheme must be one of rk4, paper") as e:
+            simulate(arm, task, strategy, scheme="adaptive", **kw)
+        assert e.value.field == "scheme"
+
+
+@pytest.mark.parametrize("scheme", ["rk4", "paper"])
 @pytest.mark.parametrize("strategy", ["vibration_mobility", "task_priority"])
-def test_a_five_joint_planar_arm_runs_as_the_planar_model(strategy):
+def test_a_five_joint_planar_arm_runs_as_the_planar_model(strategy, scheme):
     """examples/five_joint.toml (3 redundant joints: Case 3's eps2 acts, rank Q = 2, and
-    ``task_priority`` runs), stiffening off, rk4, 0.2 s of its 0.4 m line: the spatial run
-    gives the planar one, q and q' to 1e-10 relative (measured: 1.5e-15); the one mode
-    stays at rounding in both (phi to 1e-18 m absolute)."""
+    ``task_priority`` runs), stiffening off, rk4 or the paper's scheme (whose velocity map
+    ``qd_base + 3 dt / 2 q''`` Case 3 reads), 0.2 s of its 0.4 m line: the spatial run gives
+    the planar one, q and q' to 1e-10 relative (measured: 1.5e-15); the one mode stays at
+    rounding in both (phi to 1e-18 m absolute)."""
     import tomllib
 
     d = tomllib.loads((ROOT / "examples" / "five_joint.toml").read_text())
@@ -147,7 +186,7 @@ def test_a_five_joint_planar_arm_runs_as_the_planar_model(strategy):
         d,
         [
             "arm.stiffening=false",
-            'simulation.scheme="rk4"',
+            f'simulation.scheme="{scheme}"',
             "simulation.t_end=0.2",
             f'strategy.name="{strategy}"',
         ],
@@ -167,6 +206,7 @@ def test_a_five_joint_planar_arm_runs_as_the_planar_model(strategy):
         dt=cfg.simulation.dt,
         t_end=0.2,
         damping_ratio=cfg.arm.links[4].damping_ratio,
+        scheme=scheme,
     )
     assert sp.status == "completed"
     gaps = {k: _rel(getattr(sp, k), planar[k]) for k in ("q", "qd")}
@@ -624,6 +664,11 @@ def test_the_verdict_compares_each_residual_with_the_first_completed_run():
          "--peak-speed must be"),
         (["--flexible", "link3:1", "--strategy", "optimal", "--max-residual", "0"],
          "--max-residual must be"),
+        (["--flexible", "link3:1", "--scheme", "euler"], "--scheme must be"),
+        (["--flexible", "link3:1", "--scheme", "paper", "--strategy", "qp"],
+         "scheme 'paper' runs the compiled strategies; qp (Python) runs with scheme 'rk4'"),
+        (["--flexible", "link3:1", "--scheme", "paper", "--strategy", "optimal"],
+         "--scheme 'paper': the planner ('optimal') runs rk4"),
     ],
 )  # fmt: skip
 def test_spatial_run_checks_every_strategy_and_the_rate_before_the_first_run(

@@ -1972,8 +1972,9 @@ def _spatial_model(source: Path, given: Callable[[str], bool], o: dict[str, Any]
 _SPATIAL_OPTION_NAMES = {
     "flexible": "--flexible", "tip": "--tip", "gravity": "--gravity",
     "damping_ratio": "--damping-ratio", "q": "--q0-deg", "strategies": "--strategy",
-    "dt": "--dt", "peak_speed": "--peak-speed", "knots": "--knots", "maxiter": "--maxiter",
-    "max_residual": "--max-residual", "robust_stiffness": "--robust-stiffness",
+    "dt": "--dt", "scheme": "--scheme", "peak_speed": "--peak-speed", "knots": "--knots",
+    "maxiter": "--maxiter", "max_residual": "--max-residual",
+    "robust_stiffness": "--robust-stiffness",
     "rate": "--rate", "format": "--format",
 }  # fmt: skip
 
@@ -2003,7 +2004,8 @@ def _spatial_options(model: Any, pick: Callable[[Any], dict[str, Any]], sp: Any)
             "damping_ratio": ("damping_ratio", same),
         }),
         initial=pick({"q0_deg": ("q", lambda q: _angles(q, "--q0-deg"))}),
-        run=pick({"strategy": ("strategies", tuple), "dt": ("dt", same)}),
+        run=pick({"strategy": ("strategies", tuple), "dt": ("dt", same),
+                  "scheme": ("scheme", same)}),
         optimal=pick({
             "peak_speed": ("peak_speed", peak), "knots": ("knots", same),
             "maxiter": ("maxiter", same), "max_residual": ("max_residual", same),
@@ -2077,6 +2079,13 @@ def spatial_run(
         ),
     ] = 0.0,
     dt: Annotated[float, typer.Option(help="time step [s]")] = 1e-3,
+    scheme: Annotated[
+        str,
+        typer.Option(
+            help="time integrator: rk4 (four evaluations a step) or paper (eqs. (29)-(31) with "
+            "Newmark's rule for the modes, one evaluation a step; compiled strategies only)"
+        ),
+    ] = "rk4",
     damping_ratio: Annotated[
         float, typer.Option(help="structural damping ratio of the beams' modes [-]")
     ] = 0.0,
@@ -2131,7 +2140,8 @@ def spatial_run(
             "flexible": flexible, "move": move, "turn_deg": turn_deg, "duration": duration,
             "hold": hold, "q0_deg": q0_deg, "strategy": strategy, "peak_speed": peak_speed,
             "knots": knots, "maxiter": maxiter, "max_residual": max_residual,
-            "robust_stiffness": robust_stiffness, "dt": dt, "damping_ratio": damping_ratio,
+            "robust_stiffness": robust_stiffness, "dt": dt, "scheme": scheme,
+            "damping_ratio": damping_ratio,
             "gravity": gravity, "tip": tip, "rate": rate, "format_": format_,
         }  # fmt: skip
 
@@ -2162,7 +2172,15 @@ def spatial_run(
         # every strategy and the trajectory's rate checked before the first run starts
         pose = model.task.kind == "pose"
         for name in names:
-            check_strategy(arm, "planned" if name == "optimal" else name, pose=pose, q0=q0)
+            check_strategy(arm, "planned" if name == "optimal" else name, pose=pose, q0=q0,
+                           scheme=model.run.scheme)  # fmt: skip
+        if "optimal" in names and model.run.scheme != "rk4":
+            raise InvalidConfig(
+                f"{'--scheme' if given('scheme') else 'run.scheme'} {model.run.scheme!r}: the "
+                "planner ('optimal') runs rk4; give the other strategies their own run",
+                "scheme",
+                model.run.scheme,
+            )
         if "optimal" in names:
             from flexarm.spatial.optimal import check_plan, optimise
 
@@ -2203,7 +2221,7 @@ def spatial_run(
                     continue
                 runs[name] = simulate(
                     arm, task, name, q0=q0, dt=dt, damping_ratio=a.damping_ratio,
-                    progress=factory(f"{stem0}: {name}"), limits=limits,
+                    progress=factory(f"{stem0}: {name}"), limits=limits, scheme=model.run.scheme,
                 )  # fmt: skip
         out.mkdir(parents=True, exist_ok=True)
         summaries = {

@@ -48,32 +48,52 @@ def newmark(
         ``(d1, dd1)``, the flexural coordinates [m] and rates [m/s] at the step's end
         (``work.d1``, ``work.dd1``).
     """
-    C_ = model.C
-    K_ = model.K
-    Ms = work.Ms
-    f = work.f
-    Keff = work.Mf
-    rhs = work.rhs
-    d1 = work.d1
-    dd1 = work.dd1
-    nq = model.n_q
-    nf = model.n_f
+    newmark_into(work.Ms, work.f, model.C, model.K, model.n_q, qdd, d, dd, acc0, dt, work.Mf,
+                 work.Lc, work.rhs, work.d1, work.dd1)  # fmt: skip
+    return work.d1, work.dd1
+
+
+@njit(inline="always")
+def newmark_into(
+    Ms: FloatArray,
+    f: FloatArray,
+    C: FloatArray,
+    K: FloatArray,
+    nq: int,
+    qdd: FloatArray,
+    d: FloatArray,
+    dd: FloatArray,
+    acc0: FloatArray,
+    dt: float,
+    Keff: FloatArray,
+    Lc: FloatArray,
+    rhs: FloatArray,
+    d1: FloatArray,
+    dd1: FloatArray,
+) -> None:
+    """:func:`newmark` on arrays: eq. (8) ``M_ff delta'' + C delta' + K delta = f - M_fq q''``.
+
+    ``Ms`` the mass matrix (n, n), ``f`` the flexural forces of the step's start without the
+    stiffness and damping (n_F,), ``C``, ``K`` the flexural damping and stiffness, ``acc0``
+    the step's starting ``delta''``; ``Keff``, ``Lc`` (n_F, n_F) and ``rhs`` (n_F,) work
+    arrays; the step's end into ``d1``, ``dd1``.  The planar and the spatial schemes' one copy.
+    """
+    nf = f.shape[0]
     h2 = 0.25 * dt * dt
     for a in range(nf):
         acc = f[a]
         for j in range(nq):
             acc -= Ms[nq + a, j] * qdd[j]
         for b in range(nf):
-            Keff[a, b] = Ms[nq + a, nq + b] + 0.5 * dt * C_[a, b] + h2 * K_[a, b]
-            acc -= C_[a, b] * (dd[b] + 0.5 * dt * acc0[b])
-            acc -= K_[a, b] * (d[b] + dt * dd[b] + h2 * acc0[b])
+            Keff[a, b] = Ms[nq + a, nq + b] + 0.5 * dt * C[a, b] + h2 * K[a, b]
+            acc -= C[a, b] * (dd[b] + 0.5 * dt * acc0[b])
+            acc -= K[a, b] * (d[b] + dt * dd[b] + h2 * acc0[b])
         rhs[a] = acc
-    cholesky_into(Keff, work.Lc)
-    cho_solve_into(work.Lc, rhs, rhs)  # rhs now holds the end-of-step acceleration
+    cholesky_into(Keff, Lc)
+    cho_solve_into(Lc, rhs, rhs)  # rhs now holds the end-of-step acceleration
     for a in range(nf):
         d1[a] = d[a] + dt * dd[a] + h2 * (acc0[a] + rhs[a])
         dd1[a] = dd[a] + 0.5 * dt * (acc0[a] + rhs[a])
-    return d1, dd1
 
 
 @njit(inline="always")
@@ -85,13 +105,20 @@ def joint_update(
     Returns:
         ``(q1, qd1)`` (``work.q1``, ``work.qd1``).
     """
-    q1 = work.q1
-    qd1 = work.qd1
+    joint_update_into(q_prev, q, qdd, dt, work.q1, work.qd1)
+    return work.q1, work.qd1
+
+
+@njit(inline="always")
+def joint_update_into(
+    q_prev: FloatArray, q: FloatArray, qdd: FloatArray, dt: float, q1: FloatArray,
+    qd1: FloatArray,
+) -> None:  # fmt: skip
+    """:func:`joint_update` into ``q1``, ``qd1`` (the planar and the spatial schemes' one copy)."""
     for i in range(q.shape[0]):
         v = (q[i] - q_prev[i]) / dt + 1.5 * dt * qdd[i]
         qd1[i] = v
         q1[i] = (4.0 * q[i] - q_prev[i] + 2.0 * dt * v) / 3.0
-    return q1, qd1
 
 
 @njit

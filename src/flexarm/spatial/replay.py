@@ -144,6 +144,7 @@ def save_run(result: SpatialResult, source: Source, path: str | Path) -> Path:
         "reason": result.reason,
         "motion_end": float(result.motion_end),
         "dt": float(result.dt),
+        "scheme": result.scheme,
         "wall_time": float(result.wall_time),
         "urdf": source.urdf,
         "urdf_name": source.name,
@@ -230,6 +231,7 @@ def load_run(path: str | Path) -> tuple[SpatialArm, SpatialResult, Source]:
         dt=float(a["dt"]),
         wall_time=float(a["wall_time"]),
         **pose,
+        scheme=str(a.get("scheme", "rk4")),  # files written before the paper scheme: rk4
     )
     return source.arm(), result, source
 
@@ -342,5 +344,5 @@ def replay(
         plant, time, (result.q, result.qd, result.phi, result.phid, result.tau), result.x_actual,
         (ref_time, ref_series), edges, closed_loop, gains, tau_max, interpolation, rtol, atol,
         method, progress, name=result.strategy, plan_status=result.status,
-        plan_dt=float(result.dt), scheme="rk4", strategy=result.strategy,
+        plan_dt=float(result.dt), scheme=result.scheme, strategy=result.strategy,
     )  # fmt: skip

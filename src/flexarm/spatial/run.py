@@ -91,6 +91,7 @@ from flexarm._linalg import (
 from flexarm._types import FloatArray
 from flexarm._validate import check_real, check_vector
 from flexarm.exceptions import FlexarmError, InvalidConfig
+from flexarm.schemes.paper import joint_update_into, newmark_into
 from flexarm.schemes.rk4 import rk4_sum, rk4_sum_into
 from flexarm.shaping import shape
 from flexarm.spatial.chain import SpatialArm, log_rotation_into, rotation_into
@@ -102,6 +103,7 @@ from flexarm.spatial.dynamics import (
     tip_map,
     tip_rotation,
 )
+from flexarm.spatial.spec import SPATIAL_SCHEMES
 from flexarm.spatial.tasks import SpatialPose, SpatialTask, compile_spatial_task
 from flexarm.spec import JointLimits
 from flexarm.step import (
@@ -118,6 +120,7 @@ from flexarm.strategies.shaping import ShaperStrategy
 from flexarm.tasks.compiled import task_acc_into, task_eval
 
 __all__ = [
+    "SPATIAL_SCHEMES",
     "SPATIAL_STRATEGIES",
     "check_strategy",
     "SpatialResult",
@@ -543,19 +546,22 @@ def _finish_into(C: FloatArray, Kf: FloatArray, d: FloatArray, dd: FloatArray,
 def _evaluate_into(P: Any, ta: Any, code: int, params: FloatArray, model: Any,
                    C: FloatArray, Kf: FloatArray, apv: FloatArray, R0: FloatArray, kp: float,
                    kd: float, t: float, lo: float, hi: float, q: FloatArray,
-                   qd: FloatArray, d: FloatArray, dd: FloatArray, diag: FloatArray,
-                   wk: tuple[Any, ...], qdd: FloatArray, ddd: FloatArray, xdd: FloatArray,
-                   tau: FloatArray, x_nom: FloatArray) -> None:  # fmt: skip
+                   qd: FloatArray, d: FloatArray, dd: FloatArray, qd_base: FloatArray,
+                   qd_gain: float, diag: FloatArray, wk: tuple[Any, ...], qdd: FloatArray,
+                   ddd: FloatArray, xdd: FloatArray, tau: FloatArray,
+                   x_nom: FloatArray) -> None:  # fmt: skip
     """One evaluation (module docstring, steps 1-5) into preallocated outputs.
 
     ``qdd``, ``ddd``, ``xdd``, ``tau``, ``x_nom``: ``q''``, ``delta''``, ``x''_c``, the torques
-    of eq. (10) and the nominal tip.  :func:`_prepare_into`, the strategy's eps1 and the
-    null-space damping (:func:`flexarm.strategies.kernels.eps1_of`, the compiled loop's
-    dispatch by ``code``), :func:`_finish_into`.
+    of eq. (10) and the nominal tip.  ``qd_base``, ``qd_gain``: the scheme's velocity map
+    ``q'_new = qd_base + qd_gain q''`` the strategies see (RK4: ``q'`` and NaN; the paper's
+    scheme, eq. (31): ``(q_{n-1} - q_{n-2}) / dt`` and ``3 dt / 2``).  :func:`_prepare_into`,
+    the strategy's eps1 and the null-space damping (:func:`flexarm.strategies.kernels.eps1_of`,
+    the compiled loop's dispatch by ``code``), :func:`_finish_into`.
     """
     _prepare_into(P, ta, apv, R0, kp, kd, t, lo, hi, q, qd, d, dd, wk, xdd, x_nom)
     M, J, N, qdd_p, f, eps1, ar, Jpw = wk[4], wk[12], wk[13], wk[14], wk[16], wk[22], wk[23], wk[26]
-    st = StepArrays(t, q, qd, d, dd, J, Jpw, N, qdd_p, M, f, qd, math.nan, apv)
+    st = StepArrays(t, q, qd, d, dd, J, Jpw, N, qdd_p, M, f, qd_base, qd_gain, apv)
     eps1_of(code, params, model, st, diag, eps1, ar)
     _finish_into(C, Kf, d, dd, wk, qdd, ddd, tau)
 
@@ -571,7 +577,8 @@ def _evaluate_once(P: Any, ta: Any, code: int, params: FloatArray, model: Any,
     out = (np.zeros(nq), np.zeros(nf), np.zeros(m), np.zeros(nq), np.zeros(m))
     wk = _workspace(P, nq + nf, nq, m)
     _evaluate_into(P, ta, code, params, model, C, Kf, apv, R0, kp, kd, t, lo, hi, q, qd,
-                   d, dd, diag, wk, out[0], out[1], out[2], out[3], out[4])  # fmt: skip
+                   d, dd, qd, math.nan, diag, wk, out[0], out[1], out[2], out[3],
+                   out[4])  # fmt: skip
     return out
 
 
@@ -608,8 +615,8 @@ def _rk4_rows(P: Any, ta: Any, code: int, params: FloatArray, model: Any, C: Flo
         t = time[row]
         q, qd, d, dd = Q[row], QD[row], D[row], DD[row]
         _evaluate_into(P, ta, code, params, model, C, Kf, apv, R0, kp, kd, t, t, t + dt,
-                       q, qd, d, dd, DIAG[row], wk, QDD[row], DDD[row], XDD[row], TAU[row],
-                       XN[row])  # fmt: skip
+                       q, qd, d, dd, qd, math.nan, DIAG[row], wk, QDD[row], DDD[row],
+                       XDD[row], TAU[row], XN[row])  # fmt: skip
         for a in range(3):
             XA[row, a] = tip[a]
         XD[row] = task_eval(ta, t)[0]
@@ -630,7 +637,7 @@ def _rk4_rows(P: Any, ta: Any, code: int, params: FloatArray, model: Any, C: Flo
                 kn[2][i] = y[3][i]
             _evaluate_into(P, ta, code, params, model, C, Kf, apv, R0, kp, kd,
                            t + (dt if s == 2 else h2), t, t + dt, y[0], y[1], y[2], y[3],
-                           scratch, wk, kn[1], kn[3], x3, t3, a3)  # fmt: skip
+                           y[1], math.nan, scratch, wk, kn[1], kn[3], x3, t3, a3)  # fmt: skip
         new = (Q[row + 1], QD[row + 1], D[row + 1], DD[row + 1])  # not kept if it fails
         for c in range(4):
             rk4_sum_into(y0[c], k1[c], ks[1][c], ks[2][c], ks[3][c], dt, new[c])
@@ -639,6 +646,60 @@ def _rk4_rows(P: Any, ta: Any, code: int, params: FloatArray, model: Any, C: Flo
             result = (stop, joint, speed, row)
             break
     keep_alive(wk_owner, ys_owner, ks_owner, loose_owner)
+    return result
+
+
+@njit
+def _paper_rows(P: Any, ta: Any, code: int, params: FloatArray, model: Any, C: FloatArray,
+                Kf: FloatArray, apv: FloatArray, R0: FloatArray, kp: float, kd: float,
+                dt: float, n_steps: int, qd_max: float, time: FloatArray, Y: tuple[Any, ...],
+                n0: int, n1: int, q_prev0: FloatArray) -> tuple[int, int, float, int]:  # fmt: skip
+    """Rows ``n0 <= n < n1`` of a run by the paper's scheme, eqs. (29)-(31) (one evaluation).
+
+    As the planar :func:`flexarm.schemes.paper.loop`: row ``n`` is evaluated at its state
+    with the strategies' velocity map ``q'_new = (q_{n-1} - q_{n-2}) / dt + 3 dt / 2 q''``
+    (``q_prev0 = q_0 - dt q'_0`` before row 0); the joints advance by
+    :func:`~flexarm.schemes.paper.joint_update_into`, the modes by Newmark's average
+    acceleration (:func:`~flexarm.schemes.paper.newmark_into`, implicit in K and C: stable at
+    any step).  Returns ``(stop, joint, speed, n)`` as :func:`_rk4_rows`.
+    """
+    nq, nf, m = Y[0].shape[1], Y[2].shape[1], Y[6].shape[1]
+    n = nq + nf
+    wk_owner = _workspace(P, n, nq, m)
+    loose_owner = (np.zeros(nq), np.zeros((nf, nf)), np.zeros((nf, nf)), np.zeros(nf))
+    # borrowed views: no reference counting in the loop (as _rk4_rows)
+    P, ta, params, model, C, Kf, apv, R0, time, q_prev0 = borrow(
+        (P, ta, params, model, C, Kf, apv, R0, time, q_prev0)
+    )
+    wk, loose, Y_ = borrow((wk_owner, loose_owner, Y))
+    Q, QD, D, DD, QDD, DDD, XDD, TAU, XN, XA, XD, DIAG, scratch = Y_
+    qd_base, Keff, Lc, rhs = loose
+    M, f = wk[4], wk[16]
+    tip = wk[8]
+    result = (0, 0, 0.0, n1)
+    for row in range(n0, n1):
+        t = time[row]
+        q, qd, d, dd = Q[row], QD[row], D[row], DD[row]
+        q_prev = Q[row - 1] if row > 0 else q_prev0
+        for i in range(nq):
+            qd_base[i] = (q[i] - q_prev[i]) / dt
+        _evaluate_into(P, ta, code, params, model, C, Kf, apv, R0, kp, kd, t, t, t + dt,
+                       q, qd, d, dd, qd_base, 1.5 * dt, DIAG[row], wk, QDD[row], DDD[row],
+                       XDD[row], TAU[row], XN[row])  # fmt: skip
+        for a in range(3):
+            XA[row, a] = tip[a]
+        XD[row] = task_eval(ta, t)[0]
+        if row == n_steps:
+            break
+        joint_update_into(q_prev, q, QDD[row], dt, Q[row + 1], QD[row + 1])
+        newmark_into(M, f, C, Kf, nq, QDD[row], d, dd, DDD[row], dt, Keff, Lc, rhs, D[row + 1],
+                     DD[row + 1])  # fmt: skip
+        stop, joint, speed = check_state(Q[row + 1], QD[row + 1], D[row + 1], DD[row + 1],
+                                         qd_max)  # fmt: skip
+        if stop != 0:
+            result = (stop, joint, speed, row)
+            break
+    keep_alive(wk_owner, loose_owner)
     return result
 
 
@@ -821,6 +882,7 @@ class SpatialResult:
         err_orientation: the angle of ``R_d R(q)^T``, (T,) [rad].
         rows: the run's whole state and record arrays, kept by ``simulate(..., keep=True)``
             for runs that start from this one's rows (``simulate``'s ``start``); else None.
+        scheme: the time integrator, ``"rk4"`` or ``"paper"`` (:data:`SPATIAL_SCHEMES`).
     """
 
     time: FloatArray
@@ -848,6 +910,7 @@ class SpatialResult:
     alpha_c: FloatArray | None = None
     err_orientation: FloatArray | None = None
     rows: tuple[FloatArray, ...] | None = field(default=None, repr=False, compare=False)
+    scheme: str = "rk4"
 
     @property
     def deflection(self) -> FloatArray:
@@ -944,8 +1007,9 @@ def check_strategy(
     params: dict[str, Any] | None = None,
     pose: bool = False,
     q0: ArrayLike | None = None,
+    scheme: str = "rk4",
 ) -> None:
-    """Refuse a strategy that cannot run on ``arm`` before any run starts.
+    """Refuse a strategy that cannot run on ``arm`` (with ``scheme``) before any run starts.
 
     The checks :func:`simulate` makes of its strategy (the name among
     :data:`SPATIAL_STRATEGIES`, its parameters, what it needs of the arm: a flexible link, two
@@ -957,7 +1021,27 @@ def check_strategy(
         InvalidConfig: the strategy cannot run on this arm (the message names it and why).
     """
     q = np.zeros(arm.n_q) if q0 is None else _vec(q0, arm.n_q, "q0")
-    _strategy(name, params, arm, 6 if pose else 3, q)
+    _check_scheme(scheme, _strategy(name, params, arm, 6 if pose else 3, q))
+
+
+def _check_scheme(scheme: str, strategy: Strategy | None) -> None:
+    """Refuse a scheme not in :data:`SPATIAL_SCHEMES`, or ``"paper"`` with a Python strategy.
+
+    The paper's loop (:func:`_paper_rows`) runs the compiled strategies only.
+    """
+    if scheme not in SPATIAL_SCHEMES:
+        raise InvalidConfig(
+            f"scheme must be one of {', '.join(SPATIAL_SCHEMES)} for a spatial arm, got {scheme!r}",
+            "scheme",
+            scheme,
+        )
+    if scheme == "paper" and strategy is not None and strategy.kernel is None:
+        raise InvalidConfig(
+            f"scheme 'paper' runs the compiled strategies; {strategy.name} (Python) runs with "
+            "scheme 'rk4'",
+            "scheme",
+            scheme,
+        )
 
 
 def trajectory_stride(dt: float, rate_hz: float) -> int:
@@ -1049,8 +1133,9 @@ def simulate(
     limits: JointLimits | None = None,
     start: tuple[int, tuple[FloatArray, ...]] | None = None,
     keep: bool = False,
+    scheme: str = "rk4",
 ) -> SpatialResult:
-    """Integrate eqs. (3) and (8) by RK4 while the nominal tip follows ``task``.
+    """Integrate eqs. (3) and (8) by RK4 or the paper's scheme while the nominal tip follows task.
 
     Args:
         arm: the spatial arm.
@@ -1079,6 +1164,10 @@ def simulate(
             before ``n0``; the planner's perturbed runs): those rows are copied, the others
             integrated, bit for bit the whole run.  Compiled strategies only.
         keep: keep the run's arrays on the result (:attr:`SpatialResult.rows`).
+        scheme: ``"rk4"`` (four evaluations a step) or ``"paper"``: the paper's scheme, eqs.
+            (29)-(31), with Newmark's average acceleration for eq. (8) (one evaluation a
+            step, stable at any step for the stiff modes; :func:`_paper_rows`); compiled
+            strategies only.
 
     Returns:
         The :class:`SpatialResult` (a diverged run keeps its rows up to the last finite one).
@@ -1086,8 +1175,10 @@ def simulate(
     Raises:
         InvalidConfig: a bad input (the message names it): the state's sizes or values, the
             task (an unreachable point), a strategy not among :data:`SPATIAL_STRATEGIES`,
-            ``dt``, ``t_end``.
+            ``dt``, ``t_end``, a ``scheme`` other than the two, or ``"paper"`` with a Python
+            strategy.
     """
+    _check_scheme(scheme, None)
     s, q, qd, d, dd = _setup(arm, task, strategy, strategy_params, q0, qd0, C, damping_ratio,
                              kp, kd, limits)  # fmt: skip
     check_real(dt, "dt", gt=0, unit="s")
@@ -1120,14 +1211,17 @@ def simulate(
         with np.errstate(over="ignore"):
             stop, joint, speed, m = _rk4_python(s, float(dt), n_steps, float(qd_max), time, Y,
                                                 progress, max(1, n_steps // 100))  # fmt: skip
+    _check_scheme(scheme, s.strategy)
+    rows_of = _paper_rows if scheme == "paper" else _rk4_rows
+    extra = (Q[0] - dt * QD[0],) if scheme == "paper" else ()  # q_{-1}, eq. (31)'s start
     while s.strategy.kernel is not None and n <= n_steps:
         # chunks of ``every`` steps (the progress calls), the last row on its own
         n1 = min(n + every, n_steps) if n < n_steps else n_steps + 1
         # the Jacobi SVD's rotation angle overflows to its limit t = 0 for a zero row of J
         # (a planar arm's z); compiled code does not warn, plain Python (FLEXARM_JIT=0) would
         with np.errstate(over="ignore"):
-            stop, joint, speed, m = _rk4_rows(*args, float(dt), n_steps, float(qd_max), time, Y,
-                                              n, n1)  # fmt: skip
+            stop, joint, speed, m = rows_of(*args, float(dt), n_steps, float(qd_max), time, Y,
+                                            n, n1, *extra)  # fmt: skip
         if stop != 0:
             break
         if progress is not None and n1 <= n_steps and n1 % every == 0:
@@ -1165,6 +1259,7 @@ def simulate(
         wall_time=wall,
         **(orientation_series(XN[k, 3:], XD[k, 3:], XDD[k, 3:]) if dim == 6 else {}),
         rows=Y if keep else None,
+        scheme=scheme,
     )
 
 

@@ -48,6 +48,7 @@ from flexarm._validate import (
 from flexarm.exceptions import InvalidConfig
 
 __all__ = [
+    "SPATIAL_SCHEMES",
     "SPATIAL_TASK_KINDS",
     "TABLES",
     "TRAJECTORY_FORMATS",
@@ -77,6 +78,11 @@ Modes = tuple[int, int] | int | None
 
 #: The trajectory formats (:data:`flexarm.studies.trajectory.FORMATS`, which a test checks).
 TRAJECTORY_FORMATS: tuple[str, ...] = ("csv", "yaml", "mcap")
+
+#: The time integrators of a spatial run (:func:`flexarm.spatial.run.simulate`'s ``scheme``):
+#: classical RK4 (the default) and the paper's scheme, eqs. (29)-(31), with Newmark's rule for
+#: the modes (one evaluation a step; the planar default).
+SPATIAL_SCHEMES: tuple[str, ...] = ("rk4", "paper")
 
 
 def parse_flexible(items: Sequence[str], field: str = "--flexible") -> dict[str, Modes]:
@@ -299,7 +305,7 @@ SPATIAL_TASK_KINDS: Mapping[str, type] = {
 
 @dataclass(frozen=True)
 class RunTable(_Checked):
-    """The runs (model file ``[run]``): the strategies in turn and the time step."""
+    """The runs (model file ``[run]``): the strategies in turn, the time step and scheme."""
 
     strategies: tuple[str, ...] = _key(
         ("pseudoinverse", "vibration"),
@@ -309,6 +315,13 @@ class RunTable(_Checked):
         type="array of strings",
     )
     dt: float = _key(1e-3, "s", "time step", _POSITIVE)
+    scheme: str = _key(
+        "rk4",
+        "",
+        "the time integrator: `rk4` (four evaluations a step) or `paper` (eqs. (29)-(31), "
+        "Newmark's rule for the modes: one evaluation a step; compiled strategies only)",
+        _choice(SPATIAL_SCHEMES),
+    )
 
 
 @dataclass(frozen=True)
