@@ -582,6 +582,26 @@ def _evaluate_once(P: Any, ta: Any, code: int, params: FloatArray, model: Any,
     return out
 
 
+@njit(inline="always")
+def _record_row(P: Any, ta: Any, code: int, params: FloatArray, model: Any, C: FloatArray,
+                Kf: FloatArray, apv: FloatArray, R0: FloatArray, kp: float, kd: float,
+                dt: float, time: FloatArray, Y: tuple[Any, ...], row: int, qd_base: FloatArray,
+                qd_gain: float, wk: tuple[Any, ...]) -> None:  # fmt: skip
+    """Row ``row``'s record (every scheme's): its evaluation at its state, and the tips.
+
+    The deflected tip is the terms' recursion's, at ``(q, delta)``; the desired one the task's.
+    """
+    Q, QD, D, DD, QDD, DDD, XDD, TAU, XN, XA, XD, DIAG, scratch = Y
+    t = time[row]
+    _evaluate_into(P, ta, code, params, model, C, Kf, apv, R0, kp, kd, t, t, t + dt, Q[row],
+                   QD[row], D[row], DD[row], qd_base, qd_gain, DIAG[row], wk, QDD[row],
+                   DDD[row], XDD[row], TAU[row], XN[row])  # fmt: skip
+    tip = wk[8]
+    for a in range(3):
+        XA[row, a] = tip[a]
+    XD[row] = task_eval(ta, t)[0]
+
+
 @njit
 def _rk4_rows(P: Any, ta: Any, code: int, params: FloatArray, model: Any, C: FloatArray,
               Kf: FloatArray, apv: FloatArray, R0: FloatArray, kp: float, kd: float,
@@ -608,18 +628,13 @@ def _rk4_rows(P: Any, ta: Any, code: int, params: FloatArray, model: Any, C: Flo
     wk, ys, ks, loose, Y_ = borrow((wk_owner, ys_owner, ks_owner, loose_owner, Y))
     Q, QD, D, DD, QDD, DDD, XDD, TAU, XN, XA, XD, DIAG, scratch = Y_
     a3, x3, t3 = loose
-    tip = wk[8]  # the terms' recursion's tip: at (q, delta), the deflected tip
     h2 = 0.5 * dt
     result = (0, 0, 0.0, n1)
     for row in range(n0, n1):
         t = time[row]
         q, qd, d, dd = Q[row], QD[row], D[row], DD[row]
-        _evaluate_into(P, ta, code, params, model, C, Kf, apv, R0, kp, kd, t, t, t + dt,
-                       q, qd, d, dd, qd, math.nan, DIAG[row], wk, QDD[row], DDD[row],
-                       XDD[row], TAU[row], XN[row])  # fmt: skip
-        for a in range(3):
-            XA[row, a] = tip[a]
-        XD[row] = task_eval(ta, t)[0]
+        _record_row(P, ta, code, params, model, C, Kf, apv, R0, kp, kd, dt, time, Y_, row, qd,
+                    math.nan, wk)  # fmt: skip
         if row == n_steps:
             break
         y0 = (q, qd, d, dd)
@@ -675,20 +690,14 @@ def _paper_rows(P: Any, ta: Any, code: int, params: FloatArray, model: Any, C: F
     Q, QD, D, DD, QDD, DDD, XDD, TAU, XN, XA, XD, DIAG, scratch = Y_
     qd_base, Keff, Lc, rhs = loose
     M, f = wk[4], wk[16]
-    tip = wk[8]
     result = (0, 0, 0.0, n1)
     for row in range(n0, n1):
-        t = time[row]
-        q, qd, d, dd = Q[row], QD[row], D[row], DD[row]
+        q, d, dd = Q[row], D[row], DD[row]
         q_prev = Q[row - 1] if row > 0 else q_prev0
         for i in range(nq):
             qd_base[i] = (q[i] - q_prev[i]) / dt
-        _evaluate_into(P, ta, code, params, model, C, Kf, apv, R0, kp, kd, t, t, t + dt,
-                       q, qd, d, dd, qd_base, 1.5 * dt, DIAG[row], wk, QDD[row], DDD[row],
-                       XDD[row], TAU[row], XN[row])  # fmt: skip
-        for a in range(3):
-            XA[row, a] = tip[a]
-        XD[row] = task_eval(ta, t)[0]
+        _record_row(P, ta, code, params, model, C, Kf, apv, R0, kp, kd, dt, time, Y_, row,
+                    qd_base, 1.5 * dt, wk)  # fmt: skip
         if row == n_steps:
             break
         joint_update_into(q_prev, q, QDD[row], dt, Q[row + 1], QD[row + 1])
