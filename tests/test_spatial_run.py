@@ -177,8 +177,8 @@ def test_a_five_joint_planar_arm_runs_as_the_planar_model(strategy, scheme):
     """examples/five_joint.toml (3 redundant joints: Case 3's eps2 acts, rank Q = 2, and
     ``task_priority`` runs), stiffening off, rk4 or the paper's scheme (whose velocity map
     ``qd_base + 3 dt / 2 q''`` Case 3 reads), 0.2 s of its 0.4 m line: the spatial run gives
-    the planar one, q and q' to 1e-10 relative (measured: 1.5e-15); the one mode stays at
-    rounding in both (phi to 1e-18 m absolute)."""
+    the planar one, q and q' to 1e-10 relative (measured: 1.1e-15 to 4.0e-15); the one mode
+    stays at rounding in both (phi to 1e-18 m absolute)."""
     import tomllib
 
     d = tomllib.loads((ROOT / "examples" / "five_joint.toml").read_text())
