@@ -74,6 +74,17 @@ def _planar_config(strategy: str, t_end: float = 0.2, stiffening: bool = False,
     return flexarm.loads(text)
 
 
+def _as_spatial(cfg: flexarm.Config, strategy: str, params: dict | None = None,
+                t_end: float = 0.2, scheme: str = "rk4"):  # fmt: skip
+    """``cfg``'s run (from :func:`_planar_config`) as a spatial one: ``from_planar`` on the same
+    line (to GOAL in 0.3 s, held 0.2 s), start, step and link 3's damping."""
+    return simulate(
+        from_planar(cfg), SpatialLine((*GOAL, 0.0), 0.3, 0.2), strategy, params,
+        q0=cfg.initial.q, dt=cfg.simulation.dt, t_end=t_end,
+        damping_ratio=cfg.arm.links[2].damping_ratio, scheme=scheme,
+    )  # fmt: skip
+
+
 @pytest.fixture(scope="module")
 def seven():
     pytest.importorskip("yourdfpy")
@@ -109,18 +120,8 @@ def test_a_planar_arm_runs_as_the_planar_model(strategy, stiffening):
     cfg = _planar_config(strategy, stiffening=stiffening)
     planar = flexarm.run(cfg, outputs=())
     assert planar.status == "completed"
-    arm = from_planar(cfg)
-    assert all(b is None or b.stiffening == stiffening for b in arm.beams)
-    damping = cfg.arm.links[2].damping_ratio
-    sp = simulate(
-        arm,
-        SpatialLine((*GOAL, 0.0), 0.3, 0.2),
-        strategy,
-        q0=cfg.initial.q,
-        dt=cfg.simulation.dt,
-        t_end=0.2,
-        damping_ratio=damping,
-    )
+    assert all(b is None or b.stiffening == stiffening for b in from_planar(cfg).beams)
+    sp = _as_spatial(cfg, strategy)
     assert sp.status == "completed"
     assert sp.time.shape == planar.time.shape
     gaps = {
@@ -150,24 +151,21 @@ def test_the_paper_scheme_runs_as_the_planar_models(strategy):
     cfg = _planar_config(strategy, stiffening=True, scheme="paper")
     planar = flexarm.run(cfg, outputs=())
     assert planar.status == "completed"
-    arm, task = from_planar(cfg), SpatialLine((*GOAL, 0.0), 0.3, 0.2)
-    kw = {"q0": cfg.initial.q, "dt": cfg.simulation.dt, "t_end": 0.2,
-          "damping_ratio": cfg.arm.links[2].damping_ratio}  # fmt: skip
-    sp = simulate(arm, task, strategy, scheme="paper", **kw)
+    sp = _as_spatial(cfg, strategy, scheme="paper")
     assert sp.status == "completed", sp.reason
     assert sp.scheme == "paper"
     gaps = {name: _rel(getattr(sp, name), planar[name]) for name in ("q", "qd", "phi", "phid")}
     print(strategy, {k: f"{v:.2e}" for k, v in gaps.items()})
     for name, gap in gaps.items():
         assert gap < 1e-10, (name, gap)
-    rk4 = simulate(arm, task, strategy, **kw)  # a different integrator: not the same numbers
+    rk4 = _as_spatial(cfg, strategy)  # a different integrator: not the same numbers
     assert rk4.scheme == "rk4" and _rel(rk4.phi, sp.phi) > 1e-6
     if strategy == "pseudoinverse":
         with pytest.raises(InvalidConfig, match="scheme 'paper' runs the compiled") as e:
-            simulate(arm, task, "qp", scheme="paper", **kw)
+            _as_spatial(cfg, "qp", scheme="paper")
         assert e.value.field == "scheme"
         with pytest.raises(InvalidConfig, match="scheme must be one of rk4, paper") as e:
-            simulate(arm, task, strategy, scheme="adaptive", **kw)
+            _as_spatial(cfg, strategy, scheme="adaptive")
         assert e.value.field == "scheme"
 
 
@@ -239,11 +237,7 @@ def test_a_planned_self_motion_runs_as_the_planar_model():
     base = flexarm.run(cfg0, outputs=())
     assert planar.status == "completed"
     assert np.max(np.abs(planar["q"] - base["q"])) > 1e-3
-    sp = simulate(
-        from_planar(cfg), SpatialLine((*GOAL, 0.0), 0.3, 0.2), "planned", params,
-        q0=cfg.initial.q, dt=cfg.simulation.dt, t_end=0.2,
-        damping_ratio=cfg.arm.links[2].damping_ratio,
-    )  # fmt: skip
+    sp = _as_spatial(cfg, "planned", params)
     assert sp.status == "completed", sp.reason
     for name in ("q", "qd", "phi", "phid"):
         assert _rel(getattr(sp, name), planar[name]) < 1e-10, name
@@ -277,11 +271,7 @@ def test_plan_feedback_runs_as_the_planar_model():
     planar = flexarm.run(cfg, outputs=())
     assert planar.status == "completed"
     assert np.max(planar["feedback_norm"]) > 1.0  # the feedback acts [rad/s^2]
-    sp = simulate(
-        from_planar(cfg), SpatialLine((*GOAL, 0.0), 0.3, 0.2), "plan_feedback", params,
-        q0=cfg.initial.q, dt=cfg.simulation.dt, t_end=0.35,
-        damping_ratio=cfg.arm.links[2].damping_ratio,
-    )  # fmt: skip
+    sp = _as_spatial(cfg, "plan_feedback", params, t_end=0.35)
     assert sp.status == "completed", sp.reason
     gaps = {name: _rel(getattr(sp, name), planar[name]) for name in ("q", "qd", "phi", "phid")}
     print({k: f"{v:.2e}" for k, v in gaps.items()}, f"{np.max(planar['feedback_norm']):.3g}")
