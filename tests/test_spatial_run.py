@@ -141,7 +141,7 @@ def test_a_planar_arm_runs_as_the_planar_model(strategy, stiffening):
 @pytest.mark.parametrize(
     "strategy", ["pseudoinverse", "vibration", "vibration_mobility", "weighted", "zvd_shaper"]
 )
-def test_the_paper_scheme_runs_as_the_planar_models(strategy):
+def test_the_paper_scheme_runs_as_the_planar_models(strategy, monkeypatch):
     """``scheme="paper"``, eqs. (29)-(31) with Newmark's rule for eq. (8), one evaluation a
     step: the spatial run of ``from_planar`` gives the planar model's default scheme, states to
     1e-10 of their largest value (measured: 1e-16 to 2e-15; stiffening on: the planar
@@ -161,6 +161,10 @@ def test_the_paper_scheme_runs_as_the_planar_models(strategy):
     rk4 = _as_spatial(cfg, strategy)  # a different integrator: not the same numbers
     assert rk4.scheme == "rk4" and _rel(rk4.phi, sp.phi) > 1e-6
     if strategy == "pseudoinverse":
+        import flexarm.spatial.run as spatial_run
+
+        # refused before any row runs (the Python strategies' loop is RK4's)
+        monkeypatch.setattr(spatial_run, "_rk4_python", lambda *a, **k: pytest.fail("it ran"))
         with pytest.raises(InvalidConfig, match="scheme 'paper' runs the compiled") as e:
             _as_spatial(cfg, "qp", scheme="paper")
         assert e.value.field == "scheme"

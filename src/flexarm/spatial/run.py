@@ -1033,7 +1033,7 @@ def check_strategy(
     _check_scheme(scheme, _strategy(name, params, arm, 6 if pose else 3, q))
 
 
-def _check_scheme(scheme: str, strategy: Strategy | None) -> None:
+def _check_scheme(scheme: str, strategy: Strategy) -> None:
     """Refuse a scheme not in :data:`SPATIAL_SCHEMES`, or ``"paper"`` with a Python strategy.
 
     The paper's loop (:func:`_paper_rows`) runs the compiled strategies only.
@@ -1044,7 +1044,7 @@ def _check_scheme(scheme: str, strategy: Strategy | None) -> None:
             "scheme",
             scheme,
         )
-    if scheme == "paper" and strategy is not None and strategy.kernel is None:
+    if scheme == "paper" and strategy.kernel is None:
         raise InvalidConfig(
             f"scheme 'paper' runs the compiled strategies; {strategy.name} (Python) runs with "
             "scheme 'rk4'",
@@ -1187,9 +1187,9 @@ def simulate(
             ``dt``, ``t_end``, a ``scheme`` other than the two, or ``"paper"`` with a Python
             strategy.
     """
-    _check_scheme(scheme, None)
     s, q, qd, d, dd = _setup(arm, task, strategy, strategy_params, q0, qd0, C, damping_ratio,
                              kp, kd, limits)  # fmt: skip
+    _check_scheme(scheme, s.strategy)  # before any row runs
     check_real(dt, "dt", gt=0, unit="s")
     check_real(qd_max, "qd_max", gt=0, unit="rad/s")
     if t_end is not None:
@@ -1220,7 +1220,6 @@ def simulate(
         with np.errstate(over="ignore"):
             stop, joint, speed, m = _rk4_python(s, float(dt), n_steps, float(qd_max), time, Y,
                                                 progress, max(1, n_steps // 100))  # fmt: skip
-    _check_scheme(scheme, s.strategy)
     rows_of = _paper_rows if scheme == "paper" else _rk4_rows
     extra = (Q[0] - dt * QD[0],) if scheme == "paper" else ()  # q_{-1}, eq. (31)'s start
     while s.strategy.kernel is not None and n <= n_steps:
