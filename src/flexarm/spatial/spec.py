@@ -9,8 +9,8 @@ one (docs/spatial-runs.md, "The spatial model file").  The tables:
 * ``[initial]``: the start joint angles (``q_deg``; absent: the URDF's zero);
 * ``[task]``: the tip's motion, a ``kind`` of :data:`SPATIAL_TASK_KINDS`.  Every point of a
   task is an offset from the tip's start position, in the URDF's root frame [m];
-* ``[run]``: the strategies, each run in turn (``optimal``: the planned self-motion), and the
-  time step;
+* ``[run]``: the strategies, each run in turn (``optimal``: the planned self-motion), the
+  time step and the scheme (``rk4`` or ``paper``);
 * ``[optimal]``: the plan's settings (``flexarm spatial-run``'s ``--peak-speed``, ``--knots``,
   ``--maxiter``, ``--max-residual``, ``--robust-stiffness``);
 * ``[trajectory]``: the controller's rate and the file format.
