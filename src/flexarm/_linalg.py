@@ -402,19 +402,6 @@ def rank_of(s: FloatArray, atol: float, rtol: float) -> int:
 
 
 @njit(inline="always")
-def rank_and_norm_a(A: FloatArray, atol: float, rtol: float, ar: Arena) -> tuple[int, float]:
-    """The numerical rank (the cut-off of :func:`pinv_abs`) and the spectral norm of A.
-
-    Both from one SVD (arrays from the arena ``ar``); ``(0, 0.0)`` for an empty matrix.
-    """
-    m, n = A.shape
-    if m == 0 or n == 0:
-        return 0, 0.0
-    s = svd_a(A, ar)[1]
-    return rank_of(s, atol, rtol), s[0]
-
-
-@njit(inline="always")
 def sym_eig2(a: float, b: float, c: float) -> tuple[float, float, float, float]:
     """Eigen-decomposition of the symmetric 2 x 2 matrix [[a, b], [b, c]].
 

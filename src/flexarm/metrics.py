@@ -128,6 +128,7 @@ def summarize(result: Result) -> dict[str, Any]:
         docstring for conventions and ``docs/results.md`` for every key.  Missing values are
         ``float("nan")`` (``null`` once written by :func:`save_summary`).
     """
+    result.compute(("kinematics", "torques", "modal", "jacobian"))  # together: shared work
     a = result.attrs
     t = result.time
     motion_end = _f(a["motion_end"])

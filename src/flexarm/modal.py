@@ -21,7 +21,7 @@ import math
 import numpy as np
 
 from flexarm._jit import njit
-from flexarm._linalg import Arena, gen_eigh_a, matmul_a, no_arena, svd_a, sym_eigh_a, take, take1
+from flexarm._linalg import Arena, gen_eigh_a, matmul_a, no_arena, svd_a, take, take1
 from flexarm._types import FloatArray
 from flexarm.dynamics import dynamics
 from flexarm.exceptions import SimulationError
@@ -160,37 +160,51 @@ def tip_gains_a(Apv: FloatArray, P: FloatArray, nq: int, ar: Arena) -> FloatArra
     return gains
 
 
+@njit(inline="always")
+def null_dimension(N: FloatArray) -> int:
+    """``n_Z``, the dimension of J's null space: the trace of the projector N, rounded.
+
+    N = I - J^+ J has the eigenvalues 1 (n_Z times) and 0, so its trace counts the ones.
+    """
+    t = 0.0
+    for i in range(N.shape[0]):
+        t += N[i, i]
+    return int(math.floor(t + 0.5))
+
+
+@njit(inline="always")
+def coupling_of_spectrum(s: FloatArray, nz: int) -> float:
+    """The coupling index from the singular values ``s`` of ``A = P^T G N`` (descending).
+
+    The ``min(n_Z, n_F)``-th of them (:func:`coupling_index`); NaN without a null space or
+    modes.
+    """
+    k = min(nz, s.shape[0])
+    if k <= 0:
+        return math.nan
+    return float(s[k - 1])
+
+
 @njit
 def coupling_index_a(PtG: FloatArray, N: FloatArray, ar: Arena) -> float:
     """:func:`coupling_index` with its arrays from the scratch arena ``ar``."""
-    nq = N.shape[0]
-    nf = PtG.shape[0]
-    wn, Vn = sym_eigh_a(N, ar)
-    nz = 0
-    for j in range(nq):
-        if wn[j] > 0.5:
-            nz += 1
-    if nz == 0 or nf == 0:
+    nz = null_dimension(N)
+    if nz == 0 or PtG.shape[0] == 0:
         return math.nan
-    Z = take(ar, nq, nz)
-    for i in range(nq):
-        for j in range(nz):
-            Z[i, j] = Vn[i, nq - nz + j]
-    PtGZ = take(ar, nf, nz)
-    np.dot(PtG, Z, PtGZ)  # the BLAS call of ``PtG @ Z``, into the arena
-    s = svd_a(PtGZ, ar)[1]
-    return float(s[min(nz, nf) - 1])
+    return coupling_of_spectrum(svd_a(matmul_a(PtG, N, ar), ar)[1], nz)
 
 
 @njit
 def coupling_index(PtG: FloatArray, N: FloatArray) -> float:
     """How strongly the self-motion moves the modes: the weakest singular value of P^T G Z.
 
-    ``Z`` is an orthonormal basis of the null space of J (the eigenvectors of N with
-    eigenvalue 1); the nonzero singular values of ``A = P^T G N`` are those of ``P^T G Z``,
-    and the ``min(n_Z, n_F)``-th is the one whose collapse makes ``A^+`` blow up (the
-    algorithmic singularity of the vibration task, docs/method.md, "The Case 2 spike").  With
-    one redundant joint it is ``|P^T G n|``.  NaN where J has no null space.
+    ``Z`` is an orthonormal basis of the null space of J (``N = Z Z^T``, ``n_Z`` columns); the
+    nonzero singular values of ``A = P^T G N = (P^T G Z) Z^T`` of eq. (21) are those of
+    ``P^T G Z``, and the ``min(n_Z, n_F)``-th is the one whose collapse makes ``A^+`` blow up
+    (the algorithmic singularity of the vibration task, docs/method.md, "The Case 2 spike").
+    It is computed from the singular values of A (:func:`coupling_of_spectrum`), so a run's
+    outputs take it from the same SVD as the rank and norm of A.  With one redundant joint it
+    is ``|P^T G n|``.  NaN where J has no null space.
 
     Args:
         PtG: P^T G, (n_F, n_R) [kg^0.5 m].

@@ -30,15 +30,16 @@ import numpy as np
 
 from flexarm._aot import entry
 from flexarm._jit import borrow, keep_alive, njit
-from flexarm._linalg import matvec_into, no_arena, rank_and_norm_a, singular_values_2xn
+from flexarm._linalg import matvec_into, no_arena, rank_of, singular_values_2xn, svd_a
 from flexarm._types import FloatArray
 from flexarm.kinematics import chain_into, forward_into, jacobian_into
 from flexarm.modal import (
-    coupling_index_a,
+    coupling_of_spectrum,
     locked_amplitudes,
     modal_coordinates_a,
     modes,
     modes_a,
+    null_dimension,
     task_matrix_a,
     tip_gains_a,
 )
@@ -192,8 +193,10 @@ def _modal(
     model: ArmModel,
     Q: FloatArray,
     QD: FloatArray,
+    QDD: FloatArray,
     D: FloatArray,
     DD: FloatArray,
+    tau: FloatArray,
     omega: FloatArray,
     eta: FloatArray,
     etad: FloatArray,
@@ -201,11 +204,17 @@ def _modal(
     norm_A: FloatArray,
     coupling: FloatArray,
 ) -> None:
+    """The modal group at every row; with ``tau`` of T rows also the torques (eq. (10)).
+
+    The torques then come from the same blocks (one evaluation of the dynamics a row for
+    both groups), the same arithmetic as :func:`_torques`; ``tau`` of no rows skips them.
+    The rank, norm and coupling index all come from one SVD of A (eq. (21)).
+    """
     owner = make_work(model)
     # borrowed views: no reference counting in the loop (the owners live until the return);
     # every per-row array comes from the work's arena, emptied at each row (no allocation)
     work, arm = borrow((owner, model))
-    Q_, QD_, D_, DD_ = borrow((Q, QD, D, DD))
+    Q_, QD_, QDD_, D_, DD_, tau_ = borrow((Q, QD, QDD, D, DD, tau))
     omega_, eta_, etad_, rank_A_, norm_A_, coupling_ = borrow(
         (omega, eta, etad, rank_A, norm_A, coupling)
     )
@@ -217,10 +226,16 @@ def _modal(
     Mf = work.Mf
     ar = work.ar
     pos = ar[1]
+    ddd = work.ddd
+    with_tau = tau_.shape[0] > 0
     for r in range(Q_.shape[0]):
         d = D_[r]
         dd = DD_[r]
         prepare(arm, Q_[r], QD_[r], d, dd, work)
+        if with_tau:
+            qdd = QDD_[r]
+            flexural_acc(arm, work, qdd, d, dd, ddd)
+            torques_into(arm, work, qdd, ddd, tau_[r])
         pos[0] = 0
         for a in range(nf):
             for b in range(nf):
@@ -233,11 +248,11 @@ def _modal(
             eta_[r, i] = e[i]
             etad_[r, i] = ed[i]
         PtG, A = task_matrix_a(P, Ms, N, ar)
-        rank, norm = rank_and_norm_a(A, A_ATOL, 0.0, ar)
-        rank_A_[r] = rank
-        norm_A_[r] = norm
-        coupling_[r] = coupling_index_a(PtG, N, ar)
-    keep_alive(owner, model, Q, QD, D, DD, omega, eta, etad, rank_A, norm_A, coupling)
+        s = svd_a(A, ar)[1]
+        rank_A_[r] = rank_of(s, A_ATOL, 0.0)
+        norm_A_[r] = s[0]
+        coupling_[r] = coupling_of_spectrum(s, null_dimension(N))
+    keep_alive(owner, model, Q, QD, QDD, D, DD, tau, omega, eta, etad, rank_A, norm_A, coupling)
 
 
 @njit
@@ -476,15 +491,19 @@ def derive(
         out["deflection_ee"] = out["x_actual"] - out["x_nominal"]
         out["err_nominal"] = np.linalg.norm(out["x_nominal"] - out["x_desired"], axis=1)
         out["err_actual"] = np.linalg.norm(out["x_actual"] - out["x_desired"], axis=1)
+    modal = "modal" in groups and nf > 0
     if "torques" in groups:
+        # with the modal group, from the same evaluation of the dynamics a row (_modal)
         tau = np.zeros((T, m.n_q))
-        entry(_torques)(m, Q, QD, QDD, D, DD, tau)
+        if not modal:
+            entry(_torques)(m, Q, QD, QDD, D, DD, tau)
         out["tau"] = tau
     if "modal" in groups:
         om, eta, etad = np.zeros((T, nf)), np.zeros((T, nf)), np.zeros((T, nf))
         rA, nA, cp = np.zeros(T), np.zeros(T), np.zeros(T)
-        if nf:
-            entry(_modal)(m, Q, QD, D, DD, om, eta, etad, rA, nA, cp)
+        if modal:
+            tau_rows = out["tau"] if "torques" in groups else np.zeros((0, m.n_q))
+            entry(_modal)(m, Q, QD, QDD, D, DD, tau_rows, om, eta, etad, rA, nA, cp)
         else:
             rA[:], nA[:], cp[:] = np.nan, np.nan, np.nan
         out.update(omega=om, eta=eta, etad=etad, rank_A=rA, norm_A=nA, coupling=cp)

@@ -522,6 +522,20 @@ class Result:
         shape = (self._time.shape[0], *(self._size(d) for d in spec.dims))
         return np.full(shape, np.nan)
 
+    def compute(self, groups: Sequence[str]) -> None:
+        """Compute the derived output groups ``groups`` now, in one call of the run's derive.
+
+        Reading a variable computes its group alone; a reader of several groups (a summary)
+        asks for them together, so that they share their work (the torques and the modal
+        group evaluate the dynamics once a row for both).  A group already computed, or one
+        the run does not give, is skipped.
+        """
+        todo = tuple(g for g in self._groups if g in groups)
+        if self._ds is None and todo:
+            assert self._derive is not None
+            self._values.update(self._derive(todo))
+            self._groups = tuple(g for g in self._groups if g not in todo)
+
     def labels(self, dim: str) -> np.ndarray:
         """The labels of a dimension (``joint``: 1..n_R, ``flink``: the flexible links, ...)."""
         if self._ds is not None:
