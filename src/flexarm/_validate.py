@@ -104,17 +104,18 @@ def check_real(
     ``gt`` / ``ge`` / ``lt`` / ``le`` are optional strict and inclusive bounds, ``unit`` the
     unit shown in the message (``"m"``).  Booleans are not numbers; integers are.
     """
+    if is_number(value):
+        x = float(value)  # type: ignore[arg-type]
+        ok = math.isfinite(x)
+        ok = ok and (gt is None or x > gt) and (ge is None or x >= ge)
+        ok = ok and (lt is None or x < lt) and (le is None or x <= le)
+        if ok:  # the common case: no message is formatted (a model file checks ~70 numbers)
+            return x
     unit_text = f" [{unit}]" if unit else ""
     reason = f"must be a finite number{bounds(gt, ge, lt, le)}{unit_text}"
     if not is_number(value):
         _fail_typed(field, reason, value)
-    x = float(value)  # type: ignore[arg-type]
-    ok = math.isfinite(x)
-    ok = ok and (gt is None or x > gt) and (ge is None or x >= ge)
-    ok = ok and (lt is None or x < lt) and (le is None or x <= le)
-    if not ok:
-        fail(field, reason, x)
-    return x
+    fail(field, reason, float(value))  # type: ignore[arg-type]
 
 
 def check_int(value: object, field: str, *, ge: int | None = None) -> int:
