@@ -61,10 +61,34 @@ def _points(value: ArrayLike) -> FloatArray:
     return np.array([_point(p, f"task.points[{i}]") for i, p in enumerate(rows)])
 
 
+def _hold(task: object, hold: float) -> None:
+    """Check and store a task's ``hold`` (>= 0) [s]."""
+    object.__setattr__(task, "hold", check_real(hold, "task.hold", ge=0, unit="s"))
+
+
 def _timing(task: object, duration: float, hold: float) -> None:
     """Check and store a task's ``duration`` (> 0) and ``hold`` (>= 0) [s]."""
     object.__setattr__(task, "duration", check_real(duration, "task.duration", gt=0, unit="s"))
-    object.__setattr__(task, "hold", check_real(hold, "task.hold", ge=0, unit="s"))
+    _hold(task, hold)
+
+
+def _per_point(
+    task: object, points: ArrayLike, key: str, values: ArrayLike, increasing: bool = False
+) -> None:
+    """Check and store a task's ``points`` and its ``key``: a time [s] > 0 for each point.
+
+    With ``increasing``, each time must be greater than the one before (InvalidConfig naming
+    the first that is not).
+    """
+    pts = _points(points)
+    ts = np.array(check_vector(values, f"task.{key}", len(pts), unit="s", gt=0,
+                               what="one per point"))  # fmt: skip
+    if increasing:
+        for k in range(1, ts.size):
+            if not ts[k] > ts[k - 1]:
+                fail(f"task.{key}[{k}]", f"must be greater than task.{key}[{k - 1}] [s]", ts[k])
+    object.__setattr__(task, "points", pts)
+    object.__setattr__(task, key, ts)
 
 
 @dataclass(frozen=True, init=False)
@@ -118,15 +142,8 @@ class SpatialWaypoints:
 
     def __init__(self, points: ArrayLike, durations: ArrayLike, hold: float = 0.0) -> None:
         """Check and store the fields (InvalidConfig naming the field and the value)."""
-        pts = _points(points)
-        durs = np.array(
-            check_vector(
-                durations, "task.durations", len(pts), unit="s", gt=0, what="one per point"
-            )  # fmt: skip
-        )
-        object.__setattr__(self, "points", pts)
-        object.__setattr__(self, "durations", durs)
-        object.__setattr__(self, "hold", check_real(hold, "task.hold", ge=0, unit="s"))
+        _per_point(self, points, "durations", durations)
+        _hold(self, hold)
 
     @property
     def total(self) -> float:
@@ -215,15 +232,8 @@ class SpatialSpline:
 
     def __init__(self, points: ArrayLike, times: ArrayLike, hold: float = 0.0) -> None:
         """Check and store the fields (InvalidConfig naming the field and the value)."""
-        pts = _points(points)
-        ts = np.array(check_vector(times, "task.times", len(pts), unit="s", gt=0,
-                                   what="one per point"))  # fmt: skip
-        for k in range(1, ts.size):
-            if not ts[k] > ts[k - 1]:
-                fail(f"task.times[{k}]", f"must be greater than task.times[{k - 1}] [s]", ts[k])
-        object.__setattr__(self, "points", pts)
-        object.__setattr__(self, "times", ts)
-        object.__setattr__(self, "hold", check_real(hold, "task.hold", ge=0, unit="s"))
+        _per_point(self, points, "times", times, increasing=True)
+        _hold(self, hold)
 
     @property
     def duration(self) -> float:
