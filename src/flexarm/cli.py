@@ -689,6 +689,11 @@ def map_(
             pd.DataFrame(smap.columns()).to_csv(tmp, index=False)
 
         deg = 180.0 / math.pi
+
+        def q_deg(q: Any) -> str:
+            """Joint angles [rad] as "q1, q2, ..." in degrees, one decimal."""
+            return ", ".join(f"{v * deg:.1f}" for v in q)
+
         ok = smap.valid
         what = (
             f"{int(ok.sum())} points along the "
@@ -706,7 +711,7 @@ def map_(
         m = smap.manipulability.reshape(-1)
         if np.isfinite(m).any():
             k = int(np.nanargmin(m))
-            q_at = ", ".join(f"{v * deg:.1f}" for v in flat_q[k])
+            q_at = q_deg(flat_q[k])
             console.print(
                 f"min manipulability {m[k]:.4g} m^2 at q = ({q_at}) deg; "
                 f"min sigma_min(J) {np.nanmin(smap.sigma_min):.4g} m/rad",
@@ -723,7 +728,7 @@ def map_(
         c = smap.coupling_index.reshape(-1)
         if smap.coupling_defined and np.isfinite(c).any():
             kc = int(np.nanargmin(c))
-            qc = ", ".join(f"{v * deg:.1f}" for v in flat_q[kc])
+            qc = q_deg(flat_q[kc])
             console.print(
                 f"min coupling {c[kc]:.3g} kg^0.5 m at q = ({qc}) deg "
                 f"(median {np.nanmedian(c):.3g}; ill-conditioned below {smap.threshold:.3g})",
@@ -775,9 +780,8 @@ def map_(
                 q_end = q_run[fin[-1]]
                 _coord, dist = project(smap, q_end[None, :])
                 console.print(
-                    "the run stopped at q = ("
-                    + ", ".join(f"{v * deg:.1f}" for v in q_end)
-                    + f") deg, {dist[0] * deg:.0f} deg (joint space) from the map's nearest point",
+                    f"the run stopped at q = ({q_deg(q_end)}) deg, {dist[0] * deg:.0f} deg "
+                    "(joint space) from the map's nearest point",
                     soft_wrap=True,
                 )
         console.print(
