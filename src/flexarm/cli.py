@@ -235,6 +235,13 @@ UnsetOption = Annotated[
 ]
 
 
+#: The --set option of the commands whose source is a result or a model file (run first).
+SourceSetOption = Annotated[
+    list[str] | None,
+    typer.Option("--set", help="override for a model file, e.g. --set simulation.dt=5e-4"),
+]
+
+
 def _cache_is_cold() -> bool:
     """True when kernels are compiled and none is cached yet for this source (a first run).
 
@@ -1398,10 +1405,7 @@ def validate(
     ],
     elements: Annotated[int, typer.Option(min=1, help="ANCF cable elements per flexible link")] = 8,
     step: Annotated[float, typer.Option(min=1e-7, help="Exudyn's time step [s]")] = 1e-3,
-    set_: Annotated[
-        list[str] | None,
-        typer.Option("--set", help="override for a model file, e.g. --set simulation.dt=5e-4"),
-    ] = None,
+    set_: SourceSetOption = None,
     converge: Annotated[
         bool, typer.Option(help="also run Exudyn with elements doubled and the step halved")
     ] = True,
@@ -1502,10 +1506,7 @@ def replay(
     interpolation: Annotated[
         str, typer.Option(help="torque samples between the steps: cubic | linear")
     ] = "cubic",
-    set_: Annotated[
-        list[str] | None,
-        typer.Option("--set", help="override for a model file, e.g. --set simulation.dt=5e-4"),
-    ] = None,
+    set_: SourceSetOption = None,
     trajectory: Annotated[
         Path | None,
         typer.Option(
@@ -1762,10 +1763,7 @@ def export_trajectory(
         ),
     ] = "csv",
     topic: Annotated[str, typer.Option(help="the bag's topic (mcap)")] = "/joint_trajectory",
-    set_: Annotated[
-        list[str] | None,
-        typer.Option("--set", help="override for a model file, e.g. --set simulation.dt=5e-4"),
-    ] = None,
+    set_: SourceSetOption = None,
     out: Annotated[
         Path | None,
         typer.Option(help="the file (a directory for mcap); default SOURCE-trajectory.FORMAT"),
