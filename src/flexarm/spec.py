@@ -305,11 +305,7 @@ class Section:
         if self.shape == "tube":
             do, di = self.outer_diameter, self.inner_diameter
             return math.pi * (do**2 - di**2) / 4.0  # type: ignore[operator]
-        raise InvalidConfig(
-            'shape "direct" has no area (EI and rhoA are given directly)',
-            field="shape",
-            value=self.shape,
-        )
+        raise self._no_geometry("area")
 
     def second_moment(self) -> float:
         """Second moment of area about the bending axis (normal to the plane) [m^4].
@@ -324,8 +320,12 @@ class Section:
         if self.shape == "tube":
             do, di = self.outer_diameter, self.inner_diameter
             return math.pi * (do**4 - di**4) / 64.0  # type: ignore[operator]
-        raise InvalidConfig(
-            'shape "direct" has no second moment of area (EI and rhoA are given directly)',
+        raise self._no_geometry("second moment of area")
+
+    def _no_geometry(self, what: str) -> InvalidConfig:
+        """The error for the ``what`` of a ``"direct"`` section, which has no geometry."""
+        return InvalidConfig(
+            f'shape "direct" has no {what} (EI and rhoA are given directly)',
             field="shape",
             value=self.shape,
         )
