@@ -715,12 +715,17 @@ def map_(
             soft_wrap=True,
         )
         flat_q = smap.q.reshape(-1, smap.n_q)
-        m = smap.manipulability.reshape(-1)
-        if np.isfinite(m).any():
-            k = int(np.nanargmin(m))
-            q_at = q_deg(flat_q[k])
+
+        def smallest(values: Any) -> tuple[float, str]:
+            """The smallest of a map's ``values`` (NaN passed over) and its q in degrees."""
+            flat = values.reshape(-1)
+            k = int(np.nanargmin(flat))
+            return flat[k], q_deg(flat_q[k])
+
+        if np.isfinite(smap.manipulability).any():
+            m_min, q_at = smallest(smap.manipulability)
             console.print(
-                f"min manipulability {m[k]:.4g} m^2 at q = ({q_at}) deg; "
+                f"min manipulability {m_min:.4g} m^2 at q = ({q_at}) deg; "
                 f"min sigma_min(J) {np.nanmin(smap.sigma_min):.4g} m/rad",
                 soft_wrap=True,
             )
@@ -732,12 +737,11 @@ def map_(
             )
         for note in smap.notes:
             console.print(f"note: {escape(note)}", soft_wrap=True)
-        c = smap.coupling_index.reshape(-1)
+        c = smap.coupling_index
         if smap.coupling_defined and np.isfinite(c).any():
-            kc = int(np.nanargmin(c))
-            qc = q_deg(flat_q[kc])
+            c_min, qc = smallest(c)
             console.print(
-                f"min coupling {c[kc]:.3g} kg^0.5 m at q = ({qc}) deg "
+                f"min coupling {c_min:.3g} kg^0.5 m at q = ({qc}) deg "
                 f"(median {np.nanmedian(c):.3g}; ill-conditioned below {smap.threshold:.3g})",
                 soft_wrap=True,
             )
