@@ -47,6 +47,7 @@ from flexarm.results import GROUPS, Coords, Result
 from flexarm.schemes import Scheme, scheme
 from flexarm.schemes.base import Outcome, RunInputs, States
 from flexarm.spec import Config, JointLimits, JointMotion, SimulationSpec, check_steps
+from flexarm.step import Law
 from flexarm.strategies import Strategy, make
 from flexarm.strategies.base import Diagnostic
 from flexarm.tasks.compiled import (
@@ -166,7 +167,7 @@ class Plan:
     @property
     def prescribed(self) -> bool:
         """True for a prescribed joint motion."""
-        return self.inputs.prescribed
+        return self.inputs.law.prescribed
 
     @property
     def compiled(self) -> bool:
@@ -180,7 +181,8 @@ class Plan:
 
     def on(self, model: ArmModel) -> Plan:
         """The same plan, its loops reading ``model`` (a copy of the arm's arrays)."""
-        return dataclasses.replace(self, inputs=self.inputs._replace(model=model))
+        law = self.inputs.law._replace(model=model)
+        return dataclasses.replace(self, inputs=self.inputs._replace(law=law))
 
     def copy(self, model: ArmModel | None = None) -> Plan:
         """A plan with its own arrays (the model's too unless ``model`` is given).
@@ -188,12 +190,13 @@ class Plan:
         Threads that step plans at the same time must not share arrays: numba counts
         references to an array atomically, and threads sharing one contend for its counter.
         """
-        inputs = self.inputs._replace(
-            model=_copy_model(self.inputs.model) if model is None else model,
-            task=type(self.inputs.task)(*(_copy(v) for v in self.inputs.task)),
-            params=self.inputs.params.copy(),
-            q_prev0=self.inputs.q_prev0.copy(),
+        law = self.inputs.law
+        law = law._replace(
+            model=_copy_model(law.model) if model is None else model,
+            task=type(law.task)(*(_copy(v) for v in law.task)),
+            params=law.params.copy(),
         )
+        inputs = self.inputs._replace(law=law, q_prev0=self.inputs.q_prev0.copy())
         states = States(*(a.copy() for a in self.states))
         return dataclasses.replace(self, inputs=inputs, states=states)
 
@@ -366,16 +369,10 @@ def prepare_run(
         code = -1 if strategy.kernel_code is None else int(strategy.kernel_code)
         params = strategy.packed_params(nq, nf, float(task.motion_end))
     inputs = RunInputs(
-        model,
-        ta,
-        prescribed,
-        code,
-        params,
+        Law(model, ta, prescribed, code, params, kp, kd),
         dt,
         n_steps,
         settings.qd_max,
-        kp,
-        kd,
         q0 - dt * qd0,
         settings.rtol,
         settings.atol,
@@ -557,7 +554,7 @@ def finish(plan: Plan, out: Outcome) -> Result:
         tuple(centreline_samples(built)[1]),
     )
     derive_: Callable[..., dict[str, FloatArray]] = functools.partial(
-        derive, built, plan.inputs.task, plan.prescribed, states
+        derive, built, plan.inputs.law.task, plan.prescribed, states
     )
     if tau is not None and tau.shape[0] >= rows:  # the limit check's torques: computed once
         derive_ = functools.partial(_derive_with, derive_, {"tau": tau[:rows]})

@@ -51,6 +51,31 @@ J_ATOL = 1e-9
 ARENA_PER_SIZE = 32
 
 
+class Law(NamedTuple):
+    """What an evaluation (:func:`evaluate`) takes from its run: the same at every step.
+
+    Attributes:
+        model: the arm's arrays.
+        task: the compiled task's arrays.
+        prescribed: True for a prescribed joint motion: q'' is the task's, only the flexural
+            equations (8) are solved, and the strategy is not called.
+        code: the strategy's kernel code (:mod:`flexarm.strategies.kernels`; -1: none, a
+            Python strategy or a prescribed motion).
+        params: the strategy's parameters as its kernel reads them
+            (:meth:`~flexarm.strategies.Strategy.packed_params`).
+        kp: feedback gain on the nominal tip position [1/s^2].
+        kd: feedback gain on the nominal tip velocity [1/s].
+    """
+
+    model: ArmModel
+    task: TaskArrays
+    prescribed: bool
+    code: int
+    params: FloatArray
+    kp: float
+    kd: float
+
+
 class Work(NamedTuple):
     """Per-run scratch arrays reused by every evaluation: the hot path allocates nothing.
 
@@ -260,11 +285,7 @@ def finish(model: ArmModel, work: Work, d: FloatArray, dd: FloatArray) -> None:
 
 @njit(inline="always")
 def evaluate(
-    model: ArmModel,
-    task: TaskArrays,
-    prescribed: bool,
-    code: int,
-    params: FloatArray,
+    law: Law,
     t: float,
     lo: float,
     hi: float,
@@ -274,8 +295,6 @@ def evaluate(
     dd: FloatArray,
     qd_base: FloatArray,
     qd_gain: float,
-    kp: float,
-    kd: float,
     work: Work,
     diag: FloatArray,
 ) -> None:
@@ -285,12 +304,8 @@ def evaluate(
     of the dynamics kernel (its compile time is most of the build's).
 
     Args:
-        model: the arm.
-        task: the compiled task.
-        prescribed: True for a prescribed joint motion: q'' is the task's (read at ``t``),
-            only the flexural equations (8) are solved, and the strategy is not called.
-        code: the strategy's kernel code (:mod:`flexarm.strategies.kernels`).
-        params: the strategy's parameters as an array.
+        law: the run's model, task, strategy and feedback gains (:class:`Law`; a prescribed
+            motion's q'' is the task's, read at ``t``).
         t: time [s].
         lo: start of the step being taken [s] (see :func:`command`).
         hi: its end [s].
@@ -301,17 +316,18 @@ def evaluate(
         qd_base: the scheme's velocity map q'_new = qd_base + qd_gain q'', (n_R,) [rad/s].
         qd_gain: its gain [s] (NaN for continuous schemes: the strategy then uses its own
             horizon).
-        kp: feedback gain on the nominal tip position [1/s^2].
-        kd: feedback gain on the nominal tip velocity [1/s].
         work: scratch arrays (:func:`make_work`); afterwards ``work.qdd``, ``work.ddd``,
             ``work.xdd`` (x''_c; zero for a prescribed motion) and the blocks of the state.
         diag: the strategy's diagnostics of this step (written; untouched when prescribed).
     """
+    model = law.model
+    task = law.task
+    prescribed = law.prescribed
     if prescribed:
         task_acc_into(task, t, work.qdd)
         work.xdd[:] = 0.0
     else:
-        command(model, task, t, lo, hi, q, qd, kp, kd, work.xdd)
+        command(model, task, t, lo, hi, q, qd, law.kp, law.kd, work.xdd)
     prepare(model, q, qd, d, dd, work)
     if prescribed:
         flexural_acc(model, work, work.qdd, d, dd, work.ddd)
@@ -332,7 +348,7 @@ def evaluate(
             qd_gain,
             work.ws[1],
         )
-        eps1_of(code, params, model, st, diag, work.eps1, work.ar)
+        eps1_of(law.code, law.params, model, st, diag, work.eps1, work.ar)
         finish(model, work, d, dd)
 
 
@@ -543,8 +559,7 @@ def python_eps1(strategy: Strategy, ctx: StepContext) -> tuple[FloatArray, dict[
 
 def evaluate_python(
     strategy: Strategy,
-    model: ArmModel,
-    task: TaskArrays,
+    law: Law,
     t: float,
     lo: float,
     hi: float,
@@ -554,19 +569,20 @@ def evaluate_python(
     dd: FloatArray,
     qd_base: FloatArray,
     qd_gain: float,
-    kp: float,
-    kd: float,
     work: Work,
     diag: FloatArray,
     motion_end: float = math.inf,
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
     """:func:`evaluate` with a Python strategy (the Python-driven loops of the schemes).
 
+    ``law.code`` and ``law.params`` are not read: ``strategy`` gives the self-motion.
+
     Returns:
         Copies of ``(qdd, ddd, xdd_c)``; ``diag`` holds the strategy's diagnostics.
     """
+    model = law.model
     xdd_c = np.zeros(2)
-    command(model, task, t, lo, hi, q, qd, kp, kd, xdd_c)
+    command(model, law.task, t, lo, hi, q, qd, law.kp, law.kd, xdd_c)
     ctx = step_context(model, t, q, qd, d, dd, xdd_c, qd_base, qd_gain, motion_end)
     eps1, diagnostics = python_eps1(strategy, ctx)
     for k, dg in enumerate(strategy.diagnostics):

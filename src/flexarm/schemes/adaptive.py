@@ -27,14 +27,9 @@ def loop(inputs: RunInputs, states: States, n0: int = 0, n1: int = -1) -> Outcom
     import scipy.integrate
 
     assert n0 == 0, "the adaptive scheme integrates a whole run"
-    model, task, prescribed, code, params = (
-        inputs.model,
-        inputs.task,
-        inputs.prescribed,
-        inputs.code,
-        inputs.params,
-    )
-    qd_max, kp, kd, rtol, atol = inputs.qd_max, inputs.kp, inputs.kd, inputs.rtol, inputs.atol
+    law = inputs.law
+    model = law.model
+    qd_max, rtol, atol = inputs.qd_max, inputs.rtol, inputs.atol
     breaks = [float(b) for b in inputs.breaks]
     time, Q, QD, QDD, D, DD, XDD, DIAG = states
 
@@ -50,24 +45,7 @@ def loop(inputs: RunInputs, states: States, n0: int = 0, n1: int = -1) -> Outcom
         y = np.ascontiguousarray(y)
         q, qd = y[:nq], y[nq : 2 * nq]
         d, dd = y[2 * nq : 2 * nq + nf], y[2 * nq + nf :]
-        qdd, ddd, _ = stage_(
-            model,
-            task,
-            prescribed,
-            code,
-            params,
-            t,
-            window[0],
-            window[1],
-            q,
-            qd,
-            d,
-            dd,
-            kp,
-            kd,
-            work,
-            scratch,
-        )
+        qdd, ddd, _ = stage_(law, t, window[0], window[1], q, qd, d, dd, work, scratch)
         return np.concatenate((qd, qdd, dd, ddd))
 
     n_rows = time.shape[0]
@@ -99,24 +77,7 @@ def loop(inputs: RunInputs, states: States, n0: int = 0, n1: int = -1) -> Outcom
         if stop != 0:
             return Outcome(stop, n, joint, speed)
         t = float(time[n])
-        qdd, _, xdd_c = stage_(
-            model,
-            task,
-            prescribed,
-            code,
-            params,
-            t,
-            t,
-            t + dt,
-            Q[n],
-            QD[n],
-            D[n],
-            DD[n],
-            kp,
-            kd,
-            work,
-            DIAG[n],
-        )
+        qdd, _, xdd_c = stage_(law, t, t, t + dt, Q[n], QD[n], D[n], DD[n], work, DIAG[n])
         QDD[n] = qdd
         XDD[n] = xdd_c
     return outcome

@@ -10,25 +10,19 @@ from __future__ import annotations
 from typing import NamedTuple
 
 from flexarm._types import FloatArray
-from flexarm.model import ArmModel
-from flexarm.tasks.compiled import TaskArrays
+from flexarm.step import Law
 
 
 class RunInputs(NamedTuple):
     """The run's inputs, as the loops read them (arrays in SI units).
 
     Attributes:
-        model: the arm's arrays.
-        task: the compiled task's arrays.
-        prescribed: True for a prescribed joint motion (only eq. (8) is integrated).
-        code: the strategy's kernel code (-1: none, a Python strategy or a prescribed motion).
-        params: the strategy's parameters as its kernel reads them
-            (:meth:`~flexarm.strategies.Strategy.packed_params`).
+        law: what every evaluation of the run takes (:class:`flexarm.step.Law`: the model,
+            the compiled task, prescribed or not, the strategy's kernel code and parameters,
+            the feedback gains).
         dt: the time step [s] (the output step of continuous schemes).
         n_steps: the number of steps; the run has ``n_steps + 1`` rows.
         qd_max: the divergence bound on every joint speed [rad/s].
-        kp: feedback gain on the nominal tip position [1/s^2].
-        kd: feedback gain on the nominal tip velocity [1/s].
         q_prev0: ``q_{-1} = q_0 - dt q'_0`` [rad] (the paper scheme's start).
         rtol: relative tolerance (``adaptive``).
         atol: absolute tolerance (``adaptive``).
@@ -36,16 +30,10 @@ class RunInputs(NamedTuple):
         motion_end: when the task's commanded motion ends [s].
     """
 
-    model: ArmModel
-    task: TaskArrays
-    prescribed: bool
-    code: int
-    params: FloatArray
+    law: Law
     dt: float
     n_steps: int
     qd_max: float
-    kp: float
-    kd: float
     q_prev0: FloatArray
     rtol: float
     atol: float

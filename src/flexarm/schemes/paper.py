@@ -133,19 +133,15 @@ def loop(inputs: RunInputs, states: States, n0: int, n1: int) -> tuple[int, int,
         :func:`~flexarm.step.check_state` for the state after row ``rows - 1``; ``rows`` the
         number of valid rows; the 0-based joint and speed [rad/s] for a speed stop.
     """
-    prescribed = inputs.prescribed
-    code = inputs.code
+    prescribed = inputs.law.prescribed
     dt = inputs.dt
     n_steps = inputs.n_steps
     qd_max = inputs.qd_max
-    kp = inputs.kp
-    kd = inputs.kd
-    owner = make_work(inputs.model)
-    arm = inputs.model
+    owner = make_work(inputs.law.model)
     # borrowed views: no reference counting in the loop (the owners live until the return)
-    work, model, task, params, q_prev0 = borrow(
-        (owner, arm, inputs.task, inputs.params, inputs.q_prev0)
-    )
+    work, law, q_prev0 = borrow((owner, inputs.law, inputs.q_prev0))
+    model = law.model
+    task = law.task
     time, Q, QD, QDD, D, DD, XDD, DIAG = borrow(states)
     nq = model.n_q
     qd_base = np.empty(nq)
@@ -160,26 +156,7 @@ def loop(inputs: RunInputs, states: States, n0: int, n1: int) -> tuple[int, int,
         if not prescribed:
             for i in range(nq):
                 qd_base[i] = (q[i] - q_prev[i]) / dt
-        evaluate(
-            model,
-            task,
-            prescribed,
-            code,
-            params,
-            t,
-            t,
-            t + dt,
-            q,
-            qd,
-            d,
-            dd,
-            qd_base,
-            1.5 * dt,
-            kp,
-            kd,
-            work,
-            DIAG[n],
-        )
+        evaluate(law, t, t, t + dt, q, qd, d, dd, qd_base, 1.5 * dt, work, DIAG[n])
         if not prescribed:
             copy_into(XDD[n], work.xdd)
         copy_into(QDD[n], work.qdd)
@@ -201,7 +178,7 @@ def loop(inputs: RunInputs, states: States, n0: int, n1: int) -> tuple[int, int,
         if stop != 0:
             result = (stop, n + 1, joint, speed)
             break
-    keep_alive(owner, arm)
+    keep_alive(owner, inputs)
     return result
 
 
@@ -211,7 +188,7 @@ def python_loop(strategy: Strategy, inputs: RunInputs, states: States, n0: int, 
     The same compiled pieces (:func:`flexarm.step.evaluate_python`, :func:`joint_update`,
     :func:`newmark`), so no equation has a second copy; about 100x slower per step.
     """
-    model = inputs.model
+    model = inputs.law.model
     dt = inputs.dt
     time, Q, QD, QDD, D, DD, XDD, DIAG = states
     work = make_work(model)
@@ -220,24 +197,9 @@ def python_loop(strategy: Strategy, inputs: RunInputs, states: States, n0: int, 
         q, qd, d, dd = Q[n], QD[n], D[n], DD[n]
         q_prev = Q[n - 1] if n > 0 else inputs.q_prev0
         qdd, ddd, xdd_c = evaluate_python(
-            strategy,
-            model,
-            inputs.task,
-            t,
-            t,
-            t + dt,
-            q,
-            qd,
-            d,
-            dd,
-            (q - q_prev) / dt,
-            1.5 * dt,
-            inputs.kp,
-            inputs.kd,
-            work,
-            DIAG[n],
-            inputs.motion_end,
-        )
+            strategy, inputs.law, t, t, t + dt, q, qd, d, dd, (q - q_prev) / dt, 1.5 * dt, work,
+            DIAG[n], inputs.motion_end,
+        )  # fmt: skip
         QDD[n], XDD[n] = qdd, xdd_c
         if n == inputs.n_steps:
             return Outcome(0, n + 1)

@@ -15,18 +15,9 @@ import numpy as np
 from flexarm._jit import borrow, keep_alive, njit
 from flexarm._linalg import copy_into
 from flexarm._types import FloatArray
-from flexarm.model import ArmModel
 from flexarm.schemes.base import Outcome, RunInputs, States
-from flexarm.step import (
-    Work,
-    accept_state,
-    check_state,
-    evaluate,
-    evaluate_python,
-    make_work,
-)
+from flexarm.step import Law, Work, accept_state, check_state, evaluate, evaluate_python, make_work
 from flexarm.strategies.base import Strategy
-from flexarm.tasks.compiled import TaskArrays
 
 
 @njit(inline="always")
@@ -57,11 +48,7 @@ def rk4_sum_into(
 
 @njit
 def stage(
-    model: ArmModel,
-    task: TaskArrays,
-    prescribed: bool,
-    code: int,
-    params: FloatArray,
+    law: Law,
     t: float,
     lo: float,
     hi: float,
@@ -69,38 +56,17 @@ def stage(
     qd: FloatArray,
     d: FloatArray,
     dd: FloatArray,
-    kp: float,
-    kd: float,
     work: Work,
     diag: FloatArray,
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
     """One right-hand-side evaluation: copies of ``(qdd, ddd, xdd_c)`` at a state."""
-    evaluate(
-        model,
-        task,
-        prescribed,
-        code,
-        params,
-        t,
-        lo,
-        hi,
-        q,
-        qd,
-        d,
-        dd,
-        qd,
-        math.nan,
-        kp,
-        kd,
-        work,
-        diag,
-    )
+    evaluate(law, t, lo, hi, q, qd, d, dd, qd, math.nan, work, diag)
     return work.qdd.copy(), work.ddd.copy(), work.xdd.copy()
 
 
-#: What every stage of a run shares: ``(model, task, prescribed, code, params, kp, kd, work,
-#: diag)`` (the arguments of :func:`stage` that do not change from stage to stage).
-StageRun = tuple[ArmModel, TaskArrays, bool, int, FloatArray, float, float, Work, FloatArray]
+#: What every stage of a run shares: ``(law, work, diag)`` (the arguments of :func:`stage`
+#: that do not change from stage to stage).
+StageRun = tuple[Law, Work, FloatArray]
 #: A state or its slopes: ``(q, q', phi, phi')`` or ``(q', q'', phi', phi'')``.
 Quad = tuple[FloatArray, FloatArray, FloatArray, FloatArray]
 
@@ -114,36 +80,29 @@ def substage(
     Returns:
         ``(qd_s, dd_s, qdd_s, ddd_s)``: the stage's rates and accelerations.
     """
-    m, ta, pre, code, par, kp, kd, work, dg = run
+    law, work, dg = run
     q, qd, d, dd = y
     vq, aq, vd, ad = k
     q_s = q + h * vq
     qd_s = qd + h * aq
     d_s = d + h * vd
     dd_s = dd + h * ad
-    a, b, _ = stage(m, ta, pre, code, par, t + h, lo, hi, q_s, qd_s, d_s, dd_s, kp, kd, work, dg)
+    a, b, _ = stage(law, t + h, lo, hi, q_s, qd_s, d_s, dd_s, work, dg)
     return qd_s, dd_s, a, b
 
 
 @njit
 def loop(inputs: RunInputs, states: States, n0: int, n1: int) -> tuple[int, int, int, float]:
     """Rows ``n0 .. n1 - 1`` of an RK4 run (same contract as :func:`flexarm.schemes.paper.loop`)."""
-    prescribed = inputs.prescribed
-    code = inputs.code
     dt = inputs.dt
     n_steps = inputs.n_steps
     qd_max = inputs.qd_max
-    kp = inputs.kp
-    kd = inputs.kd
-    owner = make_work(inputs.model)
-    arm = inputs.model
+    owner = make_work(inputs.law.model)
     scratch_owner = np.zeros(states.DIAG.shape[1])
     # borrowed views: no reference counting in the loop (the owners live until the return)
-    work, model, task, params, scratch = borrow(
-        (owner, arm, inputs.task, inputs.params, scratch_owner)
-    )
+    work, law, scratch = borrow((owner, inputs.law, scratch_owner))
     time, Q, QD, QDD, D, DD, XDD, DIAG = borrow(states)
-    run = (model, task, prescribed, code, params, kp, kd, work, scratch)
+    run = (law, work, scratch)
     h2 = 0.5 * dt
     result = (0, n1, -1, 0.0)
     for n in range(n0, n1):
@@ -154,9 +113,7 @@ def loop(inputs: RunInputs, states: States, n0: int, n1: int) -> tuple[int, int,
         qd = QD[n]
         d = D[n]
         dd = DD[n]
-        a1, b1, xdd_c = stage(
-            model, task, prescribed, code, params, t, lo, hi, q, qd, d, dd, kp, kd, work, DIAG[n]
-        )
+        a1, b1, xdd_c = stage(law, t, lo, hi, q, qd, d, dd, work, DIAG[n])
         copy_into(QDD[n], a1)
         copy_into(XDD[n], xdd_c)
         if n == n_steps:
@@ -176,7 +133,7 @@ def loop(inputs: RunInputs, states: States, n0: int, n1: int) -> tuple[int, int,
         if stop != 0:
             result = (stop, n + 1, joint, speed)
             break
-    keep_alive(owner, arm, scratch_owner)
+    keep_alive(owner, inputs, scratch_owner)
     return result
 
 
@@ -186,10 +143,10 @@ def python_loop(strategy: Strategy, inputs: RunInputs, states: States, n0: int, 
     The stages are :func:`flexarm.step.evaluate_python`, the compiled evaluation with the
     strategy's ``self_motion``; the first stage is the row's record, as in :func:`loop`.
     """
-    model = inputs.model
+    law = inputs.law
     dt = inputs.dt
     time, Q, QD, QDD, D, DD, XDD, DIAG = states
-    work = make_work(model)
+    work = make_work(law.model)
     scratch = np.zeros(DIAG.shape[1])
     nan = math.nan
     for n in range(n0, n1):
@@ -200,24 +157,9 @@ def python_loop(strategy: Strategy, inputs: RunInputs, states: States, n0: int, 
             tt: float, y: tuple[FloatArray, ...], dg: FloatArray, rec: FloatArray, lo: float = t
         ) -> tuple[FloatArray, ...]:
             a, b, xc = evaluate_python(
-                strategy,
-                model,
-                inputs.task,
-                tt,
-                lo,
-                lo + dt,
-                y[0],
-                y[1],
-                y[2],
-                y[3],
-                y[1],
-                nan,
-                inputs.kp,
-                inputs.kd,
-                work,
-                dg,
+                strategy, law, tt, lo, lo + dt, y[0], y[1], y[2], y[3], y[1], nan, work, dg,
                 inputs.motion_end,
-            )
+            )  # fmt: skip
             rec[:] = xc
             return y[1], a, y[3], b
 

@@ -376,7 +376,7 @@ class Shooter:
         from flexarm.runner import advance
 
         ws = self._workspace()
-        ws.inputs.params[self.coefficients] = coefs
+        ws.inputs.law.params[self.coefficients] = coefs
         if n0 > 0:
             assert prefix is not None
             for dst, src in zip(ws.states, prefix.states, strict=True):
@@ -416,12 +416,12 @@ class Shooter:
             tau[:n0] = got[1][:n0]
         sl = slice(n0, rows)
         qdd = np.nan_to_num(QDD[sl])
-        tau[sl] = torques_at(ws.inputs.model, Q[sl], QD[sl], qdd, D[sl], DD[sl])
+        tau[sl] = torques_at(ws.inputs.law.model, Q[sl], QD[sl], qdd, D[sl], DD[sl])
         self._local.torques = (0, tau)
         return tau
 
     def _measure(self, ws: Plan, stop: int, rows: int, T: int) -> Evaluation:
-        model = ws.inputs.model
+        model = ws.inputs.law.model
         time, Q, QD, QDD, D, DD, _, _ = ws.states
         ok = stop == 0 and rows == T
         rows = max(1, min(rows, T))
@@ -466,7 +466,7 @@ class Shooter:
         idx = self.rms_rows[self.rms_rows < rows]
         n = idx.shape[0]
         k = kinematics_at(
-            ws.inputs.model, ws.inputs.task, False, time[idx], Q[idx], QD[idx], D[idx]
+            ws.inputs.law.model, ws.inputs.law.task, False, time[idx], Q[idx], QD[idx], D[idx]
         )
         ee = np.sum((k["x_actual"] - k["x_nominal"]) ** 2, axis=1)
         t = time[idx]
@@ -487,7 +487,7 @@ class Shooter:
             tau = got[1][idx]
         else:
             qdd = np.nan_to_num(QDD[idx])
-            tau = torques_at(ws.inputs.model, Q[idx], QD[idx], qdd, D[idx], DD[idx])
+            tau = torques_at(ws.inputs.law.model, Q[idx], QD[idx], qdd, D[idx], DD[idx])
         sq = np.sum(tau**2, axis=1)
         t = time[idx]
         if idx.shape[0] < 2 or t[-1] <= t[0]:
@@ -1492,7 +1492,7 @@ def terminal_reference(config: Config) -> tuple[float, ...]:
 
     rec = terminal_recorder(config.strategy.params)
     plan = prepare(config, ())
-    rec.bind(plan.inputs.model.n_q, plan.inputs.model.n_f)
+    rec.bind(plan.inputs.law.model.n_q, plan.inputs.law.model.n_f)
     advance(dataclasses.replace(plan, strategy=rec))
     return rec.rows()
 
