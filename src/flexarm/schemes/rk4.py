@@ -47,6 +47,27 @@ def rk4_sum_into(
 
 
 @njit
+def stage_into(
+    law: Law,
+    t: float,
+    lo: float,
+    hi: float,
+    q: FloatArray,
+    qd: FloatArray,
+    d: FloatArray,
+    dd: FloatArray,
+    work: Work,
+    diag: FloatArray,
+) -> None:
+    """One right-hand-side evaluation at a state, into ``work.qdd``, ``work.ddd``, ``work.xdd``.
+
+    Compiled once and called by every stage of :func:`loop` (not inlined: one copy of the
+    dynamics in the loop's build).
+    """
+    evaluate(law, t, lo, hi, q, qd, d, dd, qd, math.nan, work, diag)
+
+
+@njit
 def stage(
     law: Law,
     t: float,
@@ -59,8 +80,8 @@ def stage(
     work: Work,
     diag: FloatArray,
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """One right-hand-side evaluation: copies of ``(qdd, ddd, xdd_c)`` at a state."""
-    evaluate(law, t, lo, hi, q, qd, d, dd, qd, math.nan, work, diag)
+    """:func:`stage_into` as copies of ``(qdd, ddd, xdd_c)`` (Python's call: ``adaptive``)."""
+    stage_into(law, t, lo, hi, q, qd, d, dd, work, diag)
     return work.qdd.copy(), work.ddd.copy(), work.xdd.copy()
 
 
@@ -72,35 +93,68 @@ Quad = tuple[FloatArray, FloatArray, FloatArray, FloatArray]
 
 
 @njit(inline="always")
-def substage(
-    run: StageRun, t: float, lo: float, hi: float, y: Quad, h: float, k: Quad
-) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
-    """A later RK4 stage: :func:`stage` at ``t + h`` and the state ``y + h k``.
+def shifted_into(y: FloatArray, h: float, k: FloatArray, out: FloatArray) -> None:
+    """``out = y + h k``, element by element (a stage's state from the step's start)."""
+    for i in range(y.shape[0]):
+        out[i] = y[i] + h * k[i]
 
-    Returns:
-        ``(qd_s, dd_s, qdd_s, ddd_s)``: the stage's rates and accelerations.
+
+@njit(inline="always")
+def substage(
+    run: StageRun,
+    t: float,
+    lo: float,
+    hi: float,
+    y: Quad,
+    h: float,
+    k: Quad,
+    ys: Quad,
+    a: FloatArray,
+    b: FloatArray,
+) -> None:
+    """A later RK4 stage: the state ``ys = y + h k`` and its accelerations at ``t + h``.
+
+    Into the caller's arrays: ``ys`` the stage's ``(q, q', phi, phi')`` (so its rates are
+    ``ys[1]``, ``ys[3]``), ``a`` and ``b`` its ``q''`` and ``phi''`` (:func:`stage_into`).
     """
     law, work, dg = run
-    q, qd, d, dd = y
-    vq, aq, vd, ad = k
-    q_s = q + h * vq
-    qd_s = qd + h * aq
-    d_s = d + h * vd
-    dd_s = dd + h * ad
-    a, b, _ = stage(law, t + h, lo, hi, q_s, qd_s, d_s, dd_s, work, dg)
-    return qd_s, dd_s, a, b
+    shifted_into(y[0], h, k[0], ys[0])
+    shifted_into(y[1], h, k[1], ys[1])
+    shifted_into(y[2], h, k[2], ys[2])
+    shifted_into(y[3], h, k[3], ys[3])
+    stage_into(law, t + h, lo, hi, ys[0], ys[1], ys[2], ys[3], work, dg)
+    copy_into(a, work.qdd)
+    copy_into(b, work.ddd)
 
 
 @njit
 def loop(inputs: RunInputs, states: States, n0: int, n1: int) -> tuple[int, int, int, float]:
-    """Rows ``n0 .. n1 - 1`` of an RK4 run (same contract as :func:`flexarm.schemes.paper.loop`)."""
+    """Rows ``n0 .. n1 - 1`` of an RK4 run (same contract as :func:`flexarm.schemes.paper.loop`).
+
+    Every stage writes into arrays allocated once per call (a step allocates nothing).
+    """
     dt = inputs.dt
     n_steps = inputs.n_steps
     qd_max = inputs.qd_max
     owner = make_work(inputs.law.model)
+    nq = inputs.law.model.n_q
+    nf = inputs.law.model.n_f
     scratch_owner = np.zeros(states.DIAG.shape[1])
+    # the stages' states (2-4), their accelerations (1-4) and the new state
+    stages_owner = (
+        (np.zeros(nq), np.zeros(nq), np.zeros(nf), np.zeros(nf)),
+        (np.zeros(nq), np.zeros(nq), np.zeros(nf), np.zeros(nf)),
+        (np.zeros(nq), np.zeros(nq), np.zeros(nf), np.zeros(nf)),
+    )
+    acc_owner = (np.zeros(nf), np.zeros(nq), np.zeros(nf), np.zeros(nq), np.zeros(nf))
+    new_owner = (np.zeros(nq), np.zeros(nq), np.zeros(nf), np.zeros(nf))
     # borrowed views: no reference counting in the loop (the owners live until the return)
     work, law, scratch = borrow((owner, inputs.law, scratch_owner))
+    y2, y3, y4 = borrow(stages_owner)
+    b1, a2, b2, a3, b3 = borrow(acc_owner)
+    q1, qd1, d1, dd1 = borrow(new_owner)
+    a4 = work.qdd  # the last stage's accelerations are read where its evaluation left them
+    b4 = work.ddd
     time, Q, QD, QDD, D, DD, XDD, DIAG = borrow(states)
     run = (law, work, scratch)
     h2 = 0.5 * dt
@@ -113,27 +167,34 @@ def loop(inputs: RunInputs, states: States, n0: int, n1: int) -> tuple[int, int,
         qd = QD[n]
         d = D[n]
         dd = DD[n]
-        a1, b1, xdd_c = stage(law, t, lo, hi, q, qd, d, dd, work, DIAG[n])
-        copy_into(QDD[n], a1)
-        copy_into(XDD[n], xdd_c)
+        stage_into(law, t, lo, hi, q, qd, d, dd, work, DIAG[n])
+        a1 = QDD[n]
+        copy_into(a1, work.qdd)
+        copy_into(b1, work.ddd)
+        copy_into(XDD[n], work.xdd)
         if n == n_steps:
             result = (0, n + 1, -1, 0.0)
             break
         y = (q, qd, d, dd)
-        qd2, dd2, a2, b2 = substage(run, t, lo, hi, y, h2, (qd, a1, dd, b1))
-        qd3, dd3, a3, b3 = substage(run, t, lo, hi, y, h2, (qd2, a2, dd2, b2))
-        qd4, dd4, a4, b4 = substage(run, t, lo, hi, y, dt, (qd3, a3, dd3, b3))
-        q1 = rk4_sum(q, qd, qd2, qd3, qd4, dt)
-        qd1 = rk4_sum(qd, a1, a2, a3, a4, dt)
-        d1 = rk4_sum(d, dd, dd2, dd3, dd4, dt)
-        dd1 = rk4_sum(dd, b1, b2, b3, b4, dt)
+        substage(run, t, lo, hi, y, h2, (qd, a1, dd, b1), y2, a2, b2)
+        substage(run, t, lo, hi, y, h2, (y2[1], a2, y2[3], b2), y3, a3, b3)
+        stage4 = (y3[1], a3, y3[3], b3)
+        shifted_into(q, dt, stage4[0], y4[0])
+        shifted_into(qd, dt, stage4[1], y4[1])
+        shifted_into(d, dt, stage4[2], y4[2])
+        shifted_into(dd, dt, stage4[3], y4[3])
+        stage_into(law, t + dt, lo, hi, y4[0], y4[1], y4[2], y4[3], work, scratch)
+        rk4_sum_into(q, qd, y2[1], y3[1], y4[1], dt, q1)
+        rk4_sum_into(qd, a1, a2, a3, a4, dt, qd1)
+        rk4_sum_into(d, dd, y2[3], y3[3], y4[3], dt, d1)
+        rk4_sum_into(dd, b1, b2, b3, b4, dt, dd1)
         stop, joint, speed = accept_state(
             q1, qd1, d1, dd1, qd_max, Q[n + 1], QD[n + 1], D[n + 1], DD[n + 1]
         )
         if stop != 0:
             result = (stop, n + 1, joint, speed)
             break
-    keep_alive(owner, inputs, scratch_owner)
+    keep_alive(owner, inputs, scratch_owner, stages_owner, acc_owner, new_owner)
     return result
 
 
