@@ -52,7 +52,8 @@ def _f(x: Any) -> float:
 
 def _finite(a: ArrayLike) -> np.ndarray:
     a = np.asarray(a, dtype=float).ravel()
-    return a[np.isfinite(a)]
+    ok = np.isfinite(a)
+    return a if ok.all() else a[ok]  # a run's outputs are mostly finite: no copy then
 
 
 def _max(a: ArrayLike) -> float:
@@ -74,6 +75,8 @@ def _argmax(a: np.ndarray) -> int | None:
     """Index of the largest finite value (first one), None if there is none."""
     a = np.asarray(a, dtype=float)
     ok = np.isfinite(a)
+    if ok.all():
+        return int(np.argmax(a))
     if not ok.any():
         return None
     return int(np.argmax(np.where(ok, a, -np.inf)))
@@ -82,6 +85,8 @@ def _argmax(a: np.ndarray) -> int | None:
 def _argmin(a: np.ndarray) -> int | None:
     a = np.asarray(a, dtype=float)
     ok = np.isfinite(a)
+    if ok.all():
+        return int(np.argmin(a))
     if not ok.any():
         return None
     return int(np.argmin(np.where(ok, a, np.inf)))
@@ -92,7 +97,8 @@ def _rms(t: np.ndarray, a: np.ndarray) -> float:
     t = np.asarray(t, dtype=float)
     a = np.asarray(a, dtype=float)
     ok = np.isfinite(a)
-    t, a = t[ok], a[ok]
+    if not ok.all():
+        t, a = t[ok], a[ok]
     if a.size == 0:
         return NAN
     if a.size == 1 or t[-1] <= t[0]:
