@@ -12,7 +12,7 @@ working tree's ``src``, or a ``git worktree`` of the commit given to ``--vs``, r
 afterwards; its kernels compile into a cache of their own first, minutes), the trees taking
 turns so that a drift of the shared machine reaches both; each child prints the best of seven
 runs per case.  Prints the min and median over the rounds, in microseconds a step, the ratio
-of the two trees' minima and the load average.
+of the two trees' minima (the commit's over the working tree's) and the load average.
 """
 
 from __future__ import annotations
@@ -80,7 +80,8 @@ def main() -> None:
     print(f"us a step, {args.rounds} rounds (best of 7 runs each), load {os.getloadavg()[0]:.2f}")
     names = list(rounds)
     head = "".join(f" | {n}: min / median" for n in names)
-    print(f"| case{head}" + (" | ratio of the minima |" if len(names) == 2 else " |"))
+    ratio_head = f" | {names[1]} / {names[0]} (minima) |" if len(names) == 2 else " |"
+    print(f"| case{head}" + ratio_head)
     print("|---" * (len(names) + 1 + (len(names) == 2)) + "|")
     for case in rounds[names[0]][0]:
         cells, mins = [], []
