@@ -47,27 +47,6 @@ def rk4_sum_into(
 
 
 @njit
-def stage_into(
-    law: Law,
-    t: float,
-    lo: float,
-    hi: float,
-    q: FloatArray,
-    qd: FloatArray,
-    d: FloatArray,
-    dd: FloatArray,
-    work: Work,
-    diag: FloatArray,
-) -> None:
-    """One right-hand-side evaluation at a state, into ``work.qdd``, ``work.ddd``, ``work.xdd``.
-
-    Compiled once and called by every stage of :func:`loop` (not inlined: one copy of the
-    dynamics in the loop's build).
-    """
-    evaluate(law, t, lo, hi, q, qd, d, dd, qd, math.nan, work, diag)
-
-
-@njit
 def stage(
     law: Law,
     t: float,
@@ -80,16 +59,12 @@ def stage(
     work: Work,
     diag: FloatArray,
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """:func:`stage_into` as copies of ``(qdd, ddd, xdd_c)`` (Python's call: ``adaptive``)."""
-    stage_into(law, t, lo, hi, q, qd, d, dd, work, diag)
+    """One right-hand-side evaluation: copies of ``(qdd, ddd, xdd_c)`` at a state.
+
+    What Python calls (the ``adaptive`` scheme); :func:`loop` evaluates its stages inline.
+    """
+    evaluate(law, t, lo, hi, q, qd, d, dd, qd, math.nan, work, diag)
     return work.qdd.copy(), work.ddd.copy(), work.xdd.copy()
-
-
-#: What every stage of a run shares: ``(law, work, diag)`` (the arguments of :func:`stage`
-#: that do not change from stage to stage).
-StageRun = tuple[Law, Work, FloatArray]
-#: A state or its slopes: ``(q, q', phi, phi')`` or ``(q', q'', phi', phi'')``.
-Quad = tuple[FloatArray, FloatArray, FloatArray, FloatArray]
 
 
 @njit(inline="always")
@@ -99,39 +74,14 @@ def shifted_into(y: FloatArray, h: float, k: FloatArray, out: FloatArray) -> Non
         out[i] = y[i] + h * k[i]
 
 
-@njit(inline="always")
-def substage(
-    run: StageRun,
-    t: float,
-    lo: float,
-    hi: float,
-    y: Quad,
-    h: float,
-    k: Quad,
-    ys: Quad,
-    a: FloatArray,
-    b: FloatArray,
-) -> None:
-    """A later RK4 stage: the state ``ys = y + h k`` and its accelerations at ``t + h``.
-
-    Into the caller's arrays: ``ys`` the stage's ``(q, q', phi, phi')`` (so its rates are
-    ``ys[1]``, ``ys[3]``), ``a`` and ``b`` its ``q''`` and ``phi''`` (:func:`stage_into`).
-    """
-    law, work, dg = run
-    shifted_into(y[0], h, k[0], ys[0])
-    shifted_into(y[1], h, k[1], ys[1])
-    shifted_into(y[2], h, k[2], ys[2])
-    shifted_into(y[3], h, k[3], ys[3])
-    stage_into(law, t + h, lo, hi, ys[0], ys[1], ys[2], ys[3], work, dg)
-    copy_into(a, work.qdd)
-    copy_into(b, work.ddd)
-
-
 @njit
 def loop(inputs: RunInputs, states: States, n0: int, n1: int) -> tuple[int, int, int, float]:
     """Rows ``n0 .. n1 - 1`` of an RK4 run (same contract as :func:`flexarm.schemes.paper.loop`).
 
-    Every stage writes into arrays allocated once per call (a step allocates nothing).
+    The four stages of a step go through one inlined evaluation (one copy of the dynamics in
+    the loop's build, no call per stage), each stage's state and accelerations in arrays made
+    once per call (a step allocates nothing).  Stage 1 is row n's record; stage s > 1 is
+    evaluated at ``y + h k_{s-1}`` (h = dt / 2, dt / 2, dt).
     """
     dt = inputs.dt
     n_steps = inputs.n_steps
@@ -140,23 +90,20 @@ def loop(inputs: RunInputs, states: States, n0: int, n1: int) -> tuple[int, int,
     nq = inputs.law.model.n_q
     nf = inputs.law.model.n_f
     scratch_owner = np.zeros(states.DIAG.shape[1])
-    # the stages' states (2-4), their accelerations (1-4) and the new state
-    stages_owner = (
+    # the states of stages 2-4, the joint and flexural accelerations of stages 1-4, the new state
+    ys_owner = (
         (np.zeros(nq), np.zeros(nq), np.zeros(nf), np.zeros(nf)),
         (np.zeros(nq), np.zeros(nq), np.zeros(nf), np.zeros(nf)),
         (np.zeros(nq), np.zeros(nq), np.zeros(nf), np.zeros(nf)),
     )
-    acc_owner = (np.zeros(nf), np.zeros(nq), np.zeros(nf), np.zeros(nq), np.zeros(nf))
+    aq_owner = (np.zeros(nq), np.zeros(nq), np.zeros(nq), np.zeros(nq))
+    ad_owner = (np.zeros(nf), np.zeros(nf), np.zeros(nf), np.zeros(nf))
     new_owner = (np.zeros(nq), np.zeros(nq), np.zeros(nf), np.zeros(nf))
     # borrowed views: no reference counting in the loop (the owners live until the return)
     work, law, scratch = borrow((owner, inputs.law, scratch_owner))
-    y2, y3, y4 = borrow(stages_owner)
-    b1, a2, b2, a3, b3 = borrow(acc_owner)
+    ys, aq, ad = borrow((ys_owner, aq_owner, ad_owner))
     q1, qd1, d1, dd1 = borrow(new_owner)
-    a4 = work.qdd  # the last stage's accelerations are read where its evaluation left them
-    b4 = work.ddd
     time, Q, QD, QDD, D, DD, XDD, DIAG = borrow(states)
-    run = (law, work, scratch)
     h2 = 0.5 * dt
     result = (0, n1, -1, 0.0)
     for n in range(n0, n1):
@@ -167,34 +114,46 @@ def loop(inputs: RunInputs, states: States, n0: int, n1: int) -> tuple[int, int,
         qd = QD[n]
         d = D[n]
         dd = DD[n]
-        stage_into(law, t, lo, hi, q, qd, d, dd, work, DIAG[n])
-        a1 = QDD[n]
-        copy_into(a1, work.qdd)
-        copy_into(b1, work.ddd)
-        copy_into(XDD[n], work.xdd)
-        if n == n_steps:
+        last = False
+        for s in range(4):
+            if s == 0:
+                sq, sqd, sd, sdd = q, qd, d, dd
+                ts = t
+                dg = DIAG[n]
+            else:
+                h = dt if s == 3 else h2
+                # k_{s-1}: the previous stage's rates and accelerations
+                vq, vd = (qd, dd) if s == 1 else (ys[s - 2][1], ys[s - 2][3])
+                sq, sqd, sd, sdd = ys[s - 1]
+                shifted_into(q, h, vq, sq)
+                shifted_into(qd, h, aq[s - 1], sqd)
+                shifted_into(d, h, vd, sd)
+                shifted_into(dd, h, ad[s - 1], sdd)
+                ts = t + h
+                dg = scratch
+            evaluate(law, ts, lo, hi, sq, sqd, sd, sdd, sqd, math.nan, work, dg)
+            copy_into(aq[s], work.qdd)
+            copy_into(ad[s], work.ddd)
+            if s == 0:
+                copy_into(QDD[n], work.qdd)
+                copy_into(XDD[n], work.xdd)
+                if n == n_steps:
+                    last = True
+                    break
+        if last:
             result = (0, n + 1, -1, 0.0)
             break
-        y = (q, qd, d, dd)
-        substage(run, t, lo, hi, y, h2, (qd, a1, dd, b1), y2, a2, b2)
-        substage(run, t, lo, hi, y, h2, (y2[1], a2, y2[3], b2), y3, a3, b3)
-        stage4 = (y3[1], a3, y3[3], b3)
-        shifted_into(q, dt, stage4[0], y4[0])
-        shifted_into(qd, dt, stage4[1], y4[1])
-        shifted_into(d, dt, stage4[2], y4[2])
-        shifted_into(dd, dt, stage4[3], y4[3])
-        stage_into(law, t + dt, lo, hi, y4[0], y4[1], y4[2], y4[3], work, scratch)
-        rk4_sum_into(q, qd, y2[1], y3[1], y4[1], dt, q1)
-        rk4_sum_into(qd, a1, a2, a3, a4, dt, qd1)
-        rk4_sum_into(d, dd, y2[3], y3[3], y4[3], dt, d1)
-        rk4_sum_into(dd, b1, b2, b3, b4, dt, dd1)
+        rk4_sum_into(q, qd, ys[0][1], ys[1][1], ys[2][1], dt, q1)
+        rk4_sum_into(qd, aq[0], aq[1], aq[2], aq[3], dt, qd1)
+        rk4_sum_into(d, dd, ys[0][3], ys[1][3], ys[2][3], dt, d1)
+        rk4_sum_into(dd, ad[0], ad[1], ad[2], ad[3], dt, dd1)
         stop, joint, speed = accept_state(
             q1, qd1, d1, dd1, qd_max, Q[n + 1], QD[n + 1], D[n + 1], DD[n + 1]
         )
         if stop != 0:
             result = (stop, n + 1, joint, speed)
             break
-    keep_alive(owner, inputs, scratch_owner, stages_owner, acc_owner, new_owner)
+    keep_alive(owner, inputs, scratch_owner, ys_owner, aq_owner, ad_owner, new_owner)
     return result
 
 
