@@ -587,19 +587,30 @@ def _record_row(P: Any, ta: Any, code: int, params: FloatArray, model: Any, C: F
                 Kf: FloatArray, apv: FloatArray, R0: FloatArray, kp: float, kd: float,
                 dt: float, time: FloatArray, Y: tuple[Any, ...], row: int, qd_base: FloatArray,
                 qd_gain: float, wk: tuple[Any, ...]) -> None:  # fmt: skip
-    """Row ``row``'s record (every scheme's): its evaluation at its state, and the tips.
+    """Row ``row``'s record (the paper scheme's): its evaluation at its state, and the tips.
 
-    The deflected tip is the terms' recursion's, at ``(q, delta)``; the desired one the task's.
+    RK4 (:func:`_rk4_rows`) records its first stage's evaluation the same way, inside its
+    loop over the stages; both take the tips from :func:`_record_tips`.
     """
     Q, QD, D, DD, QDD, DDD, XDD, TAU, XN, XA, XD, DIAG, scratch = Y
     t = time[row]
     _evaluate_into(P, ta, code, params, model, C, Kf, apv, R0, kp, kd, t, t, t + dt, Q[row],
                    QD[row], D[row], DD[row], qd_base, qd_gain, DIAG[row], wk, QDD[row],
                    DDD[row], XDD[row], TAU[row], XN[row])  # fmt: skip
+    _record_tips(ta, t, wk, XA[row], XD[row])
+
+
+@njit(inline="always")
+def _record_tips(ta: Any, t: float, wk: tuple[Any, ...], xa: FloatArray, xd: FloatArray) -> None:
+    """A row's deflected and desired tips into ``xa``, ``xd``.
+
+    The deflected tip is the terms' recursion's, left in ``wk`` by the row's evaluation at
+    ``(q, delta)``; the desired one the task's at ``t``.
+    """
     tip = wk[8]
     for a in range(3):
-        XA[row, a] = tip[a]
-    XD[row] = task_eval(ta, t)[0]
+        xa[a] = tip[a]
+    xd[:] = task_eval(ta, t)[0]
 
 
 @njit
@@ -633,26 +644,38 @@ def _rk4_rows(P: Any, ta: Any, code: int, params: FloatArray, model: Any, C: Flo
     for row in range(n0, n1):
         t = time[row]
         q, qd, d, dd = Q[row], QD[row], D[row], DD[row]
-        _record_row(P, ta, code, params, model, C, Kf, apv, R0, kp, kd, dt, time, Y_, row, qd,
-                    math.nan, wk)  # fmt: skip
-        if row == n_steps:
-            break
         y0 = (q, qd, d, dd)
         k1 = (qd, QDD[row], dd, DDD[row])
-        for s in range(3):
-            y, kp_ = ys[s], (k1 if s == 0 else ks[s])
-            hs = dt if s == 2 else h2
-            for c in range(4):
-                for i in range(y[c].shape[0]):
-                    y[c][i] = y0[c][i] + hs * kp_[c][i]
-            kn = ks[s + 1]
-            for i in range(nq):
-                kn[0][i] = y[1][i]
-            for i in range(nf):
-                kn[2][i] = y[3][i]
-            _evaluate_into(P, ta, code, params, model, C, Kf, apv, R0, kp, kd,
-                           t + (dt if s == 2 else h2), t, t + dt, y[0], y[1], y[2], y[3],
-                           y[1], math.nan, scratch, wk, kn[1], kn[3], x3, t3, a3)  # fmt: skip
+        last = False
+        # the four stages through one inlined evaluation (one copy of it in the build); stage 1
+        # is the row's record, stage s > 1 the state y0 + h k_{s-1} (h = dt/2, dt/2, dt)
+        for s in range(4):
+            if s == 0:
+                ts, y, dg = t, y0, DIAG[row]
+                out = (QDD[row], DDD[row], XDD[row], TAU[row], XN[row])
+            else:
+                y, kp_ = ys[s - 1], (k1 if s == 1 else ks[s - 1])
+                hs = dt if s == 3 else h2
+                for c in range(4):
+                    for i in range(y[c].shape[0]):
+                        y[c][i] = y0[c][i] + hs * kp_[c][i]
+                kn = ks[s]
+                for i in range(nq):
+                    kn[0][i] = y[1][i]
+                for i in range(nf):
+                    kn[2][i] = y[3][i]
+                ts, dg = t + hs, scratch
+                out = (kn[1], kn[3], x3, t3, a3)
+            _evaluate_into(P, ta, code, params, model, C, Kf, apv, R0, kp, kd, ts, t, t + dt,
+                           y[0], y[1], y[2], y[3], y[1], math.nan, dg, wk, out[0], out[1],
+                           out[2], out[3], out[4])  # fmt: skip
+            if s == 0:
+                _record_tips(ta, t, wk, XA[row], XD[row])
+                if row == n_steps:
+                    last = True
+                    break
+        if last:
+            break
         new = (Q[row + 1], QD[row + 1], D[row + 1], DD[row + 1])  # not kept if it fails
         for c in range(4):
             rk4_sum_into(y0[c], k1[c], ks[1][c], ks[2][c], ks[3][c], dt, new[c])
