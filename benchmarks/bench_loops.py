@@ -18,15 +18,12 @@ of the two trees' minima (the commit's over the working tree's) and the load ave
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import statistics
-import subprocess
-import sys
 import tempfile
 from pathlib import Path
 
-from _trees import ROOT
+from _trees import ROOT, run_child
 from _trees import trees as source_trees
 
 CHILD = r"""
@@ -55,14 +52,7 @@ print(json.dumps(out))
 
 
 def child(src: Path, cache: str) -> dict[str, float]:
-    env = {**os.environ, "PYTHONPATH": str(src), "FLEXARM_JIT": "1", "FLEXARM_AOT": "0"}
-    if cache:  # else the working tree's own kernel cache
-        env["NUMBA_CACHE_DIR"] = cache
-    paper = str(ROOT / "examples" / "paper.toml")
-    out = subprocess.run(
-        [sys.executable, "-c", CHILD, paper], env=env, stdout=subprocess.PIPE, text=True, check=True
-    ).stdout
-    return json.loads(out.strip().splitlines()[-1])
+    return run_child(src, cache, CHILD, str(ROOT / "examples" / "paper.toml"))
 
 
 def main() -> None:
