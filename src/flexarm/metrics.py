@@ -71,25 +71,25 @@ def _median(a: np.ndarray) -> float:
     return float(np.median(v)) if v.size else NAN
 
 
-def _argmax(a: np.ndarray) -> int | None:
-    """Index of the largest finite value (first one), None if there is none."""
+def _arg_extreme(a: np.ndarray, pick: Any, fill: float) -> int | None:
+    """``pick`` (np.argmax / np.argmin) over the finite values of ``a``; None if there is none."""
     a = np.asarray(a, dtype=float)
     ok = np.isfinite(a)
     if ok.all():
-        return int(np.argmax(a))
+        return int(pick(a))
     if not ok.any():
         return None
-    return int(np.argmax(np.where(ok, a, -np.inf)))
+    return int(pick(np.where(ok, a, fill)))
+
+
+def _argmax(a: np.ndarray) -> int | None:
+    """Index of the largest finite value (first one), None if there is none."""
+    return _arg_extreme(a, np.argmax, -np.inf)
 
 
 def _argmin(a: np.ndarray) -> int | None:
-    a = np.asarray(a, dtype=float)
-    ok = np.isfinite(a)
-    if ok.all():
-        return int(np.argmin(a))
-    if not ok.any():
-        return None
-    return int(np.argmin(np.where(ok, a, np.inf)))
+    """Index of the smallest finite value (first one), None if there is none."""
+    return _arg_extreme(a, np.argmin, np.inf)
 
 
 def _rms(t: np.ndarray, a: np.ndarray) -> float:
