@@ -181,6 +181,36 @@ def test_sigterm_while_writing_leaves_no_partial_file(tmp_path):
     assert leftovers == []
 
 
+def test_an_interrupt_python_swallowed_is_raised_at_the_next_write(tmp_path):
+    """A Ctrl-C or SIGTERM that lands in a weakref callback (numba's compiler runs many) is
+    swallowed by Python; the CLI records it without printing it, and the next atomic write
+    raises it, once, leaving no file."""
+    import subprocess
+    import sys
+
+    code = (
+        "import weakref\n"
+        "from flexarm.cli import _install_interrupt_hooks\n"
+        "from flexarm._io import atomic_path\n"
+        "_install_interrupt_hooks()\n"
+        "class A: pass\n"
+        "def cb(_): raise KeyboardInterrupt\n"
+        "a = A(); r = weakref.ref(a, cb); del a\n"
+        "try:\n"
+        "    with atomic_path('a.txt') as p: p.write_text('x')\n"
+        "except KeyboardInterrupt:\n"
+        "    print('raised')\n"
+        "with atomic_path('b.txt') as p: p.write_text('y')\n"
+    )
+    proc = subprocess.run(
+        [sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, timeout=120
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip() == "raised"
+    assert "Exception ignored" not in proc.stderr and "Traceback" not in proc.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["b.txt"]
+
+
 def test_singular_start_is_reported():
     import warnings
 

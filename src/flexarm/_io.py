@@ -24,6 +24,31 @@ def _default_file_mode() -> int:
 _FILE_MODE = _default_file_mode()
 
 
+#: An interrupt (Ctrl-C, SIGTERM) that Python swallowed, to raise again (:func:`lost_interrupt`).
+_lost_interrupt = False
+
+
+def lost_interrupt() -> None:
+    """Record a ``KeyboardInterrupt`` that Python swallowed; the next file write raises it.
+
+    Python does not propagate an exception raised inside a finalizer or a weakref callback
+    (it prints "Exception ignored"); an interrupt that lands there (numba's compiler runs
+    many) would be lost and the command would carry on.  The CLI's ``sys.unraisablehook``
+    calls this instead, and :func:`atomic_path` raises the interrupt again, once, at its start
+    or before its rename.  An interrupt that propagated is not recorded: a caller that
+    handles it (a sweep keeping its finished rows) writes its files as before.
+    """
+    global _lost_interrupt
+    _lost_interrupt = True
+
+
+def _raise_lost_interrupt() -> None:
+    global _lost_interrupt
+    if _lost_interrupt:
+        _lost_interrupt = False
+        raise KeyboardInterrupt
+
+
 def _temporary_name(dest: Path) -> Path:
     """A fresh hidden name beside ``dest`` that keeps its suffix (the file is not made)."""
     return dest.parent / f".{dest.stem}.{secrets.token_hex(4)}.tmp{dest.suffix}"
@@ -45,6 +70,7 @@ def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
     Yields:
         The temporary path to write to (it already exists, empty).
     """
+    _raise_lost_interrupt()
     dest = Path(path)
     # the name is chosen before the file exists, and the file is created inside the ``try``:
     # an interrupt (Ctrl-C, SIGTERM) that lands just after the creation, before the body,
@@ -58,6 +84,7 @@ def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
             except FileExistsError:  # another writer's name: draw again
                 tmp = _temporary_name(dest)
         yield tmp
+        _raise_lost_interrupt()  # an interrupt swallowed while the body ran
         os.chmod(tmp, _FILE_MODE)
         os.replace(tmp, dest)
     except BaseException:

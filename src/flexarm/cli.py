@@ -59,13 +59,32 @@ def main() -> None:
 
     SIGTERM is handled like Ctrl-C: the Python-level unwinding runs, so every atomic write in
     progress removes its temporary file, and the command ends with one "interrupted" line and
-    exit code 130 (:func:`_friendly_errors`; sweeps keep their finished rows).
+    exit code 130 (:func:`_friendly_errors`; sweeps keep their finished rows).  An interrupt
+    that Python swallows (raised inside a finalizer, numba's compiler runs many) is not
+    printed but raised again at the next file write (:func:`flexarm._io.lost_interrupt`).
     """
+    _install_interrupt_hooks()
+    app()
+
+
+def _install_interrupt_hooks() -> None:
+    """SIGTERM as Ctrl-C, and a swallowed interrupt recorded, not printed (:func:`main`)."""
     import signal
+    import sys
+
+    from flexarm import _io
 
     with contextlib.suppress(ValueError):  # not the main thread (embedded use)
         signal.signal(signal.SIGTERM, signal.default_int_handler)
-    app()
+    default_hook = sys.unraisablehook
+
+    def unraisable(info: Any) -> None:
+        if isinstance(info.exc_value, KeyboardInterrupt):
+            _io.lost_interrupt()  # raised again at the next file write
+            return
+        default_hook(info)
+
+    sys.unraisablehook = unraisable
 
 
 def _print_version(value: bool) -> None:
