@@ -137,3 +137,20 @@ def test_points_on_a_link_in_the_base_frame():
     assert np.allclose(d[:, 0] * d[-1, 1] - d[:, 1] * d[-1, 0], 0, atol=1e-12)
     with pytest.raises(flexarm.InvalidConfig, match="link must be in 0..2"):
         kin.points(b, psi, 3, [0.0])
+
+
+def test_positions_without_rates_match_the_full_chain_and_the_rigid_closed_form():
+    """positions_into's O and theta equal chain()'s; at delta = 0 the joints lie on eq. (1)."""
+    b = mixed_arm()
+    m = b.model
+    rng = np.random.default_rng(6)
+    pw = kin.positions_work(m)
+    for _ in range(3):
+        psi, psid = random_state(rng, m.n_q, m.n_f, defl=0.05)
+        q, d = psi[: m.n_q], psi[m.n_q :]
+        kin.positions_into(m, q, d, pw)
+        full = kin.chain(m, psi, psid)
+        assert np.array_equal(pw[1], full.O) and np.array_equal(pw[5], full.theta)
+        kin.positions_into(m, q, np.zeros_like(d), pw)
+        assert np.allclose(pw[1], kin.joint_positions(m, q), atol=1e-14)
+        assert np.allclose(pw[5], np.cumsum(q), atol=1e-14)

@@ -168,6 +168,45 @@ def chain_into(
     return th_prev
 
 
+#: The arrays of :func:`positions_into`: ``(psi, O, theta)`` and the chain's rate arrays, unused.
+PositionWork = tuple[
+    FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray,
+    FloatArray, FloatArray,
+]  # fmt: skip
+
+
+@njit
+def positions_work(model: ArmModel) -> PositionWork:
+    """The arrays :func:`positions_into` writes: ``psi`` (n,), ``O`` (n_L + 1, 2), ``theta``."""
+    nl = model.n_links
+    return (
+        np.zeros(model.n_q + model.n_f),
+        np.zeros((nl + 1, 2)),
+        np.zeros((1, 1, 1)),
+        np.zeros((1, 1)),
+        np.zeros((1, 2)),
+        np.zeros(nl),
+        np.zeros(1),
+        np.zeros(nl),
+        np.zeros(nl),
+    )
+
+
+@njit(inline="always")
+def positions_into(model: ArmModel, q: FloatArray, d: FloatArray, pw: PositionWork) -> None:
+    """The chain's joint positions ``pw[1]`` and link angles ``pw[5]`` at ``(q, delta)``.
+
+    :func:`chain_into` without the rates (the arm's drawn and actual end-effector positions).
+    """
+    psi, O, A, Th, arem, theta, thd, cth, sth = pw
+    nq = q.shape[0]
+    for i in range(nq):
+        psi[i] = q[i]
+    for a in range(d.shape[0]):
+        psi[nq + a] = d[a]
+    chain_into(model, psi, psi, False, O, A, Th, arem, theta, thd, cth, sth)
+
+
 def chain(model: ArmModel, psi: FloatArray, psid: FloatArray, rates: bool = True) -> Chain:
     """Positions, partial velocities and velocity-product accelerations along the chain.
 

@@ -32,7 +32,7 @@ from flexarm._aot import entry
 from flexarm._jit import borrow, keep_alive, njit
 from flexarm._linalg import matvec_into, no_arena, rank_of, singular_values_2xn, svd_a
 from flexarm._types import FloatArray
-from flexarm.kinematics import chain_into, forward_into, jacobian_into
+from flexarm.kinematics import forward_into, jacobian_into, positions_into, positions_work
 from flexarm.modal import (
     coupling_of_spectrum,
     locked_amplitudes,
@@ -82,17 +82,8 @@ def _kinematics(
     off_ = arm.off
     phiL_ = arm.phiL
     nl = arm.n_links
-    nq = arm.n_q
-    n = nq + arm.n_f
-    O = np.zeros((nl + 1, 2))
-    A = np.zeros((1, 1, 1))
-    Th = np.zeros((1, 1))
-    arem = np.zeros((1, 2))
-    theta = np.zeros(nl)
-    thd = np.zeros(1)
-    cth = np.zeros(nl)
-    sth = np.zeros(nl)
-    psi = np.zeros(n)
+    pw = positions_work(arm)
+    O = pw[1]
     J = np.zeros((2, nl))
     for r in range(time_.shape[0]):
         q = Q_[r]
@@ -101,11 +92,7 @@ def _kinematics(
         forward_into(arm, q, x_nom_[r])
         jacobian_into(arm, q, J)
         matvec_into(J, qd, xd_nom_[r])
-        for i in range(nq):
-            psi[i] = q[i]
-        for a in range(n - nq):
-            psi[nq + a] = d[a]
-        chain_into(arm, psi, psi, False, O, A, Th, arem, theta, thd, cth, sth)
+        positions_into(arm, q, d, pw)
         x_act_[r, 0] = O[nl, 0]
         x_act_[r, 1] = O[nl, 1]
         xs, vs, _ = task_eval(ta, time_[r])
@@ -333,23 +320,13 @@ def centrelines(built: BuiltArm, Q: FloatArray, D: FloatArray, deformed: bool = 
 @njit
 def _positions(model: ArmModel, Q: FloatArray, D: FloatArray) -> tuple[FloatArray, FloatArray]:
     nl = model.n_links
-    n = model.n_q + model.n_f
     T = Q.shape[0]
     Oall = np.zeros((T, nl + 1, 2))
     thall = np.zeros((T, nl))
-    O = np.zeros((nl + 1, 2))
-    A = np.zeros((1, 1, 1))
-    Th = np.zeros((1, 1))
-    arem = np.zeros((1, 2))
-    theta = np.zeros(nl)
-    thd = np.zeros(1)
-    cth = np.zeros(nl)
-    sth = np.zeros(nl)
-    psi = np.zeros(n)
+    pw = positions_work(model)
+    O, theta = pw[1], pw[5]
     for r in range(T):
-        psi[: model.n_q] = Q[r]
-        psi[model.n_q :] = D[r]
-        chain_into(model, psi, psi, False, O, A, Th, arem, theta, thd, cth, sth)
+        positions_into(model, Q[r], D[r], pw)
         Oall[r] = O
         thall[r] = theta
     return Oall, thall
