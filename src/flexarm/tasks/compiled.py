@@ -26,17 +26,7 @@ import numpy as np
 from flexarm._jit import njit
 from flexarm._types import FloatArray
 from flexarm.exceptions import InvalidConfig
-from flexarm.spec import (
-    AccelerationProfile,
-    ArcPath,
-    JointMotion,
-    JointTable,
-    LinePath,
-    SpinUp,
-    SplinePath,
-    WaypointPath,
-)
-from flexarm.spec import Task as TaskSpec
+from flexarm.tasks import specs
 
 #: Task kinds of :class:`TaskArrays`.
 ACCELERATION, WAYPOINTS, JOINT_QUINTIC, JOINT_SPINUP, JOINT_TABLE = 0, 1, 2, 3, 4
@@ -551,9 +541,11 @@ def path_times(T: float, nodes: FloatArray | None = None) -> FloatArray:
     return grid if nodes is None else np.unique(np.concatenate((grid, nodes)))
 
 
-def compile_path(spec: ArcPath | SplinePath, x0: FloatArray) -> tuple[FloatArray, FloatArray]:
+def compile_path(
+    spec: specs.ArcPath | specs.SplinePath, x0: FloatArray
+) -> tuple[FloatArray, FloatArray]:
     """The knots and coefficients of an arc or a spline path from ``x0`` (see CompiledPath)."""
-    if isinstance(spec, ArcPath):
+    if isinstance(spec, specs.ArcPath):
         c = np.asarray(spec.center, dtype=float)
         r = float(np.hypot(*(x0 - c)))
         if r < 1e-9:
@@ -613,7 +605,7 @@ def _check_at_rest(kind: str, xd0: FloatArray, why: str) -> None:
 
 
 def compile_task(
-    spec: TaskSpec,
+    spec: specs.Task,
     x0: FloatArray,
     xd0: FloatArray,
     q0: FloatArray,
@@ -635,46 +627,30 @@ def compile_task(
     """
     x0 = np.asarray(x0, dtype=float)
     xd0 = np.asarray(xd0, dtype=float)
-    if isinstance(spec, AccelerationProfile):
+
+    def start(motion_end: float) -> dict[str, Any]:
+        """The fields every end-effector task shares."""
+        return {"x0": x0, "xd0": xd0, "motion_end": motion_end, "duration": spec.duration}
+
+    if isinstance(spec, specs.AccelerationProfile):
         t_ends = np.array([s[0] for s in spec.segments], dtype=float)
         xdds = np.array([s[1] for s in spec.segments], dtype=float)
-        return CompiledAcceleration(
-            x0=x0,
-            xd0=xd0,
-            motion_end=float(t_ends[-1]),
-            duration=spec.duration,
-            t_ends=t_ends,
-            xdds=xdds,
-        )
-    if isinstance(spec, LinePath | WaypointPath):
+        return CompiledAcceleration(**start(float(t_ends[-1])), t_ends=t_ends, xdds=xdds)
+    if isinstance(spec, specs.LinePath | specs.WaypointPath):
         _check_at_rest(spec.kind, xd0, "rest-to-rest")
-        if isinstance(spec, LinePath):
+        if isinstance(spec, specs.LinePath):
             pts = np.vstack((x0, np.asarray(spec.goal, dtype=float)))
             durs = np.array([spec.motion_duration])
         else:
             pts = np.vstack((x0, np.asarray(spec.points, dtype=float)))
             durs = np.asarray(spec.durations, dtype=float)
         t_nodes = np.concatenate(([0.0], np.cumsum(durs)))
-        return CompiledWaypoints(
-            x0=x0,
-            xd0=xd0,
-            motion_end=float(t_nodes[-1]),
-            duration=spec.duration,
-            points=pts,
-            t_nodes=t_nodes,
-        )
-    if isinstance(spec, ArcPath | SplinePath):
+        return CompiledWaypoints(**start(float(t_nodes[-1])), points=pts, t_nodes=t_nodes)
+    if isinstance(spec, specs.ArcPath | specs.SplinePath):
         _check_at_rest(spec.kind, xd0, "it starts at rest")
         knots, coeffs = compile_path(spec, x0)
-        return CompiledPath(
-            x0=x0,
-            xd0=xd0,
-            motion_end=float(spec.motion_duration),
-            duration=spec.duration,
-            knots=knots,
-            coeffs=coeffs,
-        )
-    if isinstance(spec, SpinUp):
+        return CompiledPath(**start(float(spec.motion_duration)), knots=knots, coeffs=coeffs)
+    if isinstance(spec, specs.SpinUp):
         rate = np.asarray(spec.rate, dtype=float)
         if rate.shape != np.shape(q0):
             raise InvalidConfig(
@@ -685,7 +661,7 @@ def compile_task(
         T = spec.motion_duration
         q0a = np.asarray(q0, float)
         return CompiledSpinUp(q0a, q0a + 0.5 * T * rate, T, T, spec.duration, rate=rate)
-    if isinstance(spec, JointTable):
+    if isinstance(spec, specs.JointTable):
         tq = np.asarray(spec.q, dtype=float)
         if tq.shape[1:] != np.shape(q0):
             raise InvalidConfig(
@@ -712,7 +688,7 @@ def compile_task(
             knots=knots,
             coeffs=table_coefficients(knots, tq),
         )
-    if isinstance(spec, JointMotion):
+    if isinstance(spec, specs.JointMotion):
         qg = np.asarray(spec.q_goal, dtype=float)
         if qg.shape != np.shape(q0):
             raise InvalidConfig(
