@@ -34,23 +34,10 @@ from flexarm.model import ArmModel
 
 #: The scratch arrays of :func:`dynamics_into` (see :func:`workspace`).
 Workspace = tuple[
-    FloatArray,
-    FloatArray,
-    FloatArray,
-    FloatArray,
-    FloatArray,
-    FloatArray,
-    FloatArray,
-    FloatArray,
-    FloatArray,
-    FloatArray,
-    FloatArray,
-    FloatArray,
-    FloatArray,
-    IntArray,
-    FloatArray,
-    FloatArray,
-]
+    FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray,
+    FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, IntArray,
+    FloatArray, FloatArray,
+]  # fmt: skip
 
 
 class Dynamics(NamedTuple):
