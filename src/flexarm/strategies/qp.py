@@ -45,9 +45,10 @@ import numpy as np
 from flexarm._types import FloatArray
 from flexarm.exceptions import FlexarmWarning, InvalidConfig
 from flexarm.spec import JointLimits
-from flexarm.strategies.base import SelfMotion, StepContext, Strategy, check_positive, register
+from flexarm.strategies.base import SelfMotion, StepContext, check_positive, register
 from flexarm.strategies.diagnostics import EPS1_NORM, Diagnostic
-from flexarm.strategies.paper import _check_xi, _xi_vector
+from flexarm.strategies.paper import _xi_vector
+from flexarm.strategies.weighted import WeightedObjective
 
 #: The backends ``solver`` may name (all through ``qpsolvers``).
 SOLVERS = ("daqp", "quadprog", "proxqp", "osqp")
@@ -152,7 +153,7 @@ def _brake_bound(
 
 @register
 @dataclass(frozen=True)
-class QP(Strategy):
+class QP(WeightedObjective):
     """``weighted``'s objective as a QP with the joint limits (module docstring).
 
     Attributes:
@@ -169,16 +170,10 @@ class QP(Strategy):
         null_damping: null-space velocity damping time [s] (see :class:`Strategy`).
     """
 
-    w: float = 0.1
-    w_task: float = 0.012
-    lam: float = 0.02
-    tau: float = 0.5
-    xi_c: float | tuple[float, ...] = 0.7
     horizon: float = 0.0
     brake: float = 0.0
     margin: float = 1e-6
     solver: str = "daqp"
-    null_damping: float = 0.5
     name: ClassVar[str] = "qp"
     description: ClassVar[str] = (
         "weighted's objective as a QP per step with the joint position, speed, acceleration "
@@ -192,15 +187,10 @@ class QP(Strategy):
     _n_infeasible: ClassVar[int] = 0
 
     def __post_init__(self) -> None:
-        check_positive("w", self.w, allow_zero=True)
-        check_positive("w_task", self.w_task, allow_zero=True)
-        check_positive("lam", self.lam)
-        check_positive("tau", self.tau)
+        super().__post_init__()
         check_positive("horizon", self.horizon, allow_zero=True)
         check_positive("brake", self.brake, allow_zero=True)
         check_positive("margin", self.margin, allow_zero=True)
-        check_positive("null_damping", self.null_damping, allow_zero=True)
-        _check_xi(self.xi_c)
         if not (isinstance(self.margin, int | float) and self.margin < 0.5):
             raise InvalidConfig(
                 f"strategy.margin must be < 0.5, got {self.margin!r}",
@@ -216,9 +206,7 @@ class QP(Strategy):
 
     def bind(self, n_q: int, n_f: int) -> None:
         """Check xi_c against the modes and that the backend is installed."""
-        from flexarm.strategies.paper import Vibration
-
-        Vibration.bind(self, n_q, n_f)  # type: ignore[arg-type]
+        super().bind(n_q, n_f)
         import qpsolvers
 
         if self.solver not in qpsolvers.available_solvers:

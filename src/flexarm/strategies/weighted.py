@@ -128,19 +128,12 @@ def weighted_kernel(
     return eps
 
 
-@register
 @dataclass(frozen=True)
-class Weighted(Strategy):
-    """Vibration task against self-motion speed, weighted per step (module docstring).
+class WeightedObjective(Strategy):
+    """The parameters, checks and binding of ``weighted``'s objective (``weighted``, ``qp``).
 
     Attributes:
-        w: weight of the self-motion speed term after the commanded motion [-] (larger: slower
-            joints, less vibration control).
-        w_task: the same weight during the commanded motion (``t <= motion_end``) [-].
-        lam: regularisation lambda [-] (keeps the step bounded where A loses rank).
-        tau: horizon of the self-motion speed term [s].
-        xi_c: the modal damping ratio the vibration task imposes, one number or one per mode.
-        null_damping: null-space velocity damping time [s] (see :class:`Strategy`).
+        w, w_task, lam, tau, xi_c, null_damping: as :class:`Weighted` states them.
     """
 
     w: float = 0.1
@@ -149,14 +142,6 @@ class Weighted(Strategy):
     tau: float = 0.5
     xi_c: float | tuple[float, ...] = 0.7
     null_damping: float = 0.5
-    name: ClassVar[str] = "weighted"
-    description: ClassVar[str] = (
-        "tip-weighted vibration task vs self-motion speed, regularised, closed form"
-    )
-    kernel_code: ClassVar[int | None] = 3
-    kernel: ClassVar[Any] = staticmethod(weighted_kernel)
-    layout: ClassVar[Layout] = WEIGHTED
-    diagnostics: ClassVar[tuple[Diagnostic, ...]] = (RESIDUAL, EPS1_NORM)
 
     def __post_init__(self) -> None:
         check_positive("w", self.w, allow_zero=True)
@@ -171,3 +156,28 @@ class Weighted(Strategy):
         from flexarm.strategies.paper import Vibration
 
         Vibration.bind(self, n_q, n_f)  # type: ignore[arg-type]
+
+
+@register
+@dataclass(frozen=True)
+class Weighted(WeightedObjective):
+    """Vibration task against self-motion speed, weighted per step (module docstring).
+
+    Attributes:
+        w: weight of the self-motion speed term after the commanded motion [-] (larger: slower
+            joints, less vibration control).
+        w_task: the same weight during the commanded motion (``t <= motion_end``) [-].
+        lam: regularisation lambda [-] (keeps the step bounded where A loses rank).
+        tau: horizon of the self-motion speed term [s].
+        xi_c: the modal damping ratio the vibration task imposes, one number or one per mode.
+        null_damping: null-space velocity damping time [s] (see :class:`Strategy`).
+    """
+
+    name: ClassVar[str] = "weighted"
+    description: ClassVar[str] = (
+        "tip-weighted vibration task vs self-motion speed, regularised, closed form"
+    )
+    kernel_code: ClassVar[int | None] = 3
+    kernel: ClassVar[Any] = staticmethod(weighted_kernel)
+    layout: ClassVar[Layout] = WEIGHTED
+    diagnostics: ClassVar[tuple[Diagnostic, ...]] = (RESIDUAL, EPS1_NORM)
