@@ -583,24 +583,6 @@ def _evaluate_once(P: Any, ta: Any, code: int, params: FloatArray, model: Any,
 
 
 @njit(inline="always")
-def _record_row(P: Any, ta: Any, code: int, params: FloatArray, model: Any, C: FloatArray,
-                Kf: FloatArray, apv: FloatArray, R0: FloatArray, kp: float, kd: float,
-                dt: float, time: FloatArray, Y: tuple[Any, ...], row: int, qd_base: FloatArray,
-                qd_gain: float, wk: tuple[Any, ...]) -> None:  # fmt: skip
-    """Row ``row``'s record (the paper scheme's): its evaluation at its state, and the tips.
-
-    RK4 (:func:`_rk4_rows`) records its first stage's evaluation the same way, inside its
-    loop over the stages; both take the tips from :func:`_record_tips`.
-    """
-    Q, QD, D, DD, QDD, DDD, XDD, TAU, XN, XA, XD, DIAG, scratch = Y
-    t = time[row]
-    _evaluate_into(P, ta, code, params, model, C, Kf, apv, R0, kp, kd, t, t, t + dt, Q[row],
-                   QD[row], D[row], DD[row], qd_base, qd_gain, DIAG[row], wk, QDD[row],
-                   DDD[row], XDD[row], TAU[row], XN[row])  # fmt: skip
-    _record_tips(ta, t, wk, XA[row], XD[row])
-
-
-@njit(inline="always")
 def _record_tips(ta: Any, t: float, wk: tuple[Any, ...], xa: FloatArray, xd: FloatArray) -> None:
     """A row's deflected and desired tips into ``xa``, ``xd``.
 
@@ -719,8 +701,11 @@ def _paper_rows(P: Any, ta: Any, code: int, params: FloatArray, model: Any, C: F
         q_prev = Q[row - 1] if row > 0 else q_prev0
         for i in range(nq):
             qd_base[i] = (q[i] - q_prev[i]) / dt
-        _record_row(P, ta, code, params, model, C, Kf, apv, R0, kp, kd, dt, time, Y_, row,
-                    qd_base, 1.5 * dt, wk)  # fmt: skip
+        t = time[row]  # the row's record: its evaluation at its state, and the tips
+        _evaluate_into(P, ta, code, params, model, C, Kf, apv, R0, kp, kd, t, t, t + dt, q,
+                       QD[row], d, dd, qd_base, 1.5 * dt, DIAG[row], wk, QDD[row], DDD[row],
+                       XDD[row], TAU[row], XN[row])  # fmt: skip
+        _record_tips(ta, t, wk, XA[row], XD[row])
         if row == n_steps:
             break
         joint_update_into(q_prev, q, QDD[row], dt, Q[row + 1], QD[row + 1])
