@@ -165,6 +165,27 @@ def velocity_horizon(horizon: float, qd_gain: float) -> float:
 
 
 @njit(inline="always")
+def free_directions_a(
+    N: FloatArray, X: FloatArray, Y: FloatArray, k: int, ar: Arena
+) -> tuple[FloatArray, FloatArray]:
+    """``free = I - X Y^T`` over the first ``k`` columns, and ``Pi = N free``, from the arena.
+
+    ``free`` is ``I - A^+ A``, the directions the first level of eqs. (31)-(33) leaves free
+    (``X = A^+``, ``Y = A^T`` with k = n_F; or ``X = Y = V``, the right singular vectors of A's
+    rank k), and ``Pi = N (I - A^+ A) = Q / h`` of eq. (31).
+    """
+    nq = X.shape[0]
+    free = take(ar, nq, nq)
+    for i in range(nq):
+        for j in range(nq):
+            acc = 1.0 if i == j else 0.0
+            for a in range(k):
+                acc -= X[i, a] * Y[j, a]
+            free[i, j] = acc
+    return free, matmul_a(N, free, ar)
+
+
+@njit(inline="always")
 def least_velocity_into(
     eps_v: FloatArray,
     free: FloatArray,
@@ -249,14 +270,7 @@ def vibration_mobility_kernel(
             diag[3] = 0.0
             return eps1_v
     hz = velocity_horizon(params[_VM.horizon], st.qd_gain)
-    free = take(ar, nq, nq)  # I - A^+ A
-    for i in range(nq):
-        for j in range(nq):
-            acc = 1.0 if i == j else 0.0
-            for a in range(nf):
-                acc -= A_pinv[i, a] * A[a, j]
-            free[i, j] = acc
-    Pi = matmul_a(N, free, ar)  # Q / horizon, eq. (31)
+    free, Pi = free_directions_a(N, A_pinv, A.T, nf, ar)  # I - A^+ A; Q / horizon, eq. (31)
     if lapack:
         Pi_pinv, rank_Q, sQ = pinv_lapack(Pi, params[_VM.q_tol], params[_VM.rtol])
     else:

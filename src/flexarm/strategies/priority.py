@@ -50,7 +50,7 @@ from dataclasses import dataclass
 from typing import Any, ClassVar
 
 from flexarm._jit import njit
-from flexarm._linalg import Arena, matmul_a, norm_vec, pinv_abs_a, residual_norm, take
+from flexarm._linalg import Arena, norm_vec, pinv_abs_a, residual_norm
 from flexarm._types import FloatArray
 from flexarm.exceptions import InvalidConfig
 from flexarm.model import ArmModel
@@ -59,6 +59,7 @@ from flexarm.strategies.damped import DLS_MU, check_dls, dls_solve
 from flexarm.strategies.diagnostics import EPS1_NORM, NORM_Q, RANK_Q, RESIDUAL, Diagnostic
 from flexarm.strategies.paper import (
     _check_xi,
+    free_directions_a,
     least_velocity_into,
     velocity_horizon,
     vibration_task_of,
@@ -86,21 +87,14 @@ def task_priority_kernel(
     residual |A eps1 - b|, |eps1|, rank and spectral norm of Q = h N (I - A^+ A) [s], mu.
     """
     N = st.N
-    nq = model.n_q
     nf = model.n_f
     A, b, _, _ = vibration_task_of(model, st, params[_P.xi_c : _P.xi_c + nf], ar)
     eps_v, _, mu2, rank, _, V = dls_solve(
         A, b, params[_P.atol], params[_P.sigma0], params[_P.mu_max], ar
     )
     hz = velocity_horizon(params[_P.horizon], st.qd_gain)
-    free = take(ar, nq, nq)  # I - A^+ A = I - sum_{s_k > atol} v_k v_k^T
-    for i in range(nq):
-        for j in range(nq):
-            acc = 1.0 if i == j else 0.0
-            for k in range(rank):
-                acc -= V[i, k] * V[j, k]
-            free[i, j] = acc
-    Pi = matmul_a(N, free, ar)  # N (I - A^+ A) = Q / h
+    # I - A^+ A = I - sum_{s_k > atol} v_k v_k^T, and N (I - A^+ A) = Q / h
+    free, Pi = free_directions_a(N, V, V, rank, ar)
     Pi_pinv, rank_Q, sQ = pinv_abs_a(Pi, params[_P.q_tol], 0.0, ar)
     eps1 = least_velocity_into(eps_v, free, Pi_pinv, N, st.qdd_p, st.qd_base, hz, ar)
     diag[0] = residual_norm(A, b, eps1)
