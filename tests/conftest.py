@@ -245,3 +245,44 @@ def diverged_result() -> Result:
             eps2_ineffective=0,
         )
     )
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    """On an empty kernel cache, compile the kernels in two processes before the tests start.
+
+    Only for a run of the whole suite (or a marker's lane of it) in the controlling process:
+    not in an xdist worker, not when files or tests are named.  ``FLEXARM_TEST_WARMUP=0``
+    switches it off.  tests/warm_kernels.py says why.
+    """
+    if hasattr(config, "workerinput") or config.option.file_or_dir:
+        return
+    if os.environ.get("FLEXARM_TEST_WARMUP", "1").lower() in ("0", "false", "no", "off"):
+        return
+    from flexarm import _cache
+
+    if _cache.any_cached() or _cache.aot_present():
+        return
+    import subprocess
+    import sys
+    import time
+    from pathlib import Path
+
+    script = Path(__file__).with_name("warm_kernels.py")
+    print(
+        "flexarm: an empty kernel cache; compiling the planar and the spatial kernels side by "
+        "side before the tests (a few minutes)",
+        file=sys.stderr,
+        flush=True,
+    )
+    t0 = time.perf_counter()
+    parts = ("planar", "spatial")
+    children = [
+        subprocess.Popen([sys.executable, str(script), part], stdout=subprocess.PIPE,
+                         stderr=subprocess.STDOUT, text=True)
+        for part in parts
+    ]  # fmt: skip
+    for part, child in zip(parts, children, strict=True):
+        out, _ = child.communicate()
+        if child.returncode != 0:  # the tests compile what it did not, and show any error
+            print(f"flexarm: the {part} warm-up failed:\n{out[-2000:]}", file=sys.stderr)
+    print(f"flexarm: kernels compiled in {time.perf_counter() - t0:.0f} s", file=sys.stderr)
