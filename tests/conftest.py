@@ -254,7 +254,7 @@ def pytest_configure(config: pytest.Config) -> None:
     not in an xdist worker, not when files or tests are named.  ``FLEXARM_TEST_WARMUP=0``
     switches it off.  tests/warm_kernels.py says why.
     """
-    if hasattr(config, "workerinput") or config.option.file_or_dir:
+    if hasattr(config, "workerinput") or config.option.file_or_dir or config.option.collectonly:
         return
     if os.environ.get("FLEXARM_TEST_WARMUP", "1").lower() in ("0", "false", "no", "off"):
         return
@@ -282,7 +282,11 @@ def pytest_configure(config: pytest.Config) -> None:
         for part in parts
     ]  # fmt: skip
     for part, child in zip(parts, children, strict=True):
-        out, _ = child.communicate()
+        try:
+            out, _ = child.communicate(timeout=1800)
+        except subprocess.TimeoutExpired:  # never expected: the compile takes minutes
+            child.kill()
+            out, _ = child.communicate()
         if child.returncode != 0:  # the tests compile what it did not, and show any error
             print(f"flexarm: the {part} warm-up failed:\n{out[-2000:]}", file=sys.stderr)
     print(f"flexarm: kernels compiled in {time.perf_counter() - t0:.0f} s", file=sys.stderr)
