@@ -32,11 +32,11 @@ task is well posed: on the five-joint arm the coupling stays within 0.030-0.049 
 
 **Why ``null_damping`` stays off.**  A null-space velocity damping ``eps1 - q' / T`` acts on
 top of both levels and so perturbs the vibration task by ``A q' / T``: it breaks the
-priority.  Measured on the five-joint arm with ``null_damping = 0.5`` s: the end-effector
-vibration is 0.032 mm at most, as much as with no vibration control (pseudoinverse: 0.039 mm;
-``null_damping = 0``: 0, as ``vibration``).  In the free directions the second level already
-zeroes the next self-motion velocity at every step, and along the row space of A the velocity
-is fixed by the task, so a damping that respects the priority has nothing left to act on.
+priority: on the five-joint arm it leaves as much vibration as no vibration control at all
+(docs/strategies.md, "task_priority", has the figures).  In the free directions the second
+level already zeroes the next self-motion velocity at every step, and along the row space of A
+the velocity is fixed by the task, so a damping that respects the priority has nothing left to
+act on.
 
 With two redundant joints and more than one mode (``four_link.toml``), A has the full rank
 n_R - 2, ``N (I - A^+ A) = 0`` and z has no effect (``rank_Q = 0``): the strategy is then

@@ -85,28 +85,17 @@ class ExudynSettings:
         step: time step [s].
         spectral_radius: generalised-alpha spectral radius (0.9, Exudyn's own default).
             Close to 1 a step-to-step oscillation (omega h = pi) at the clamped first node
-            grows: its slope length (the stiff axial mode there) and the clamp's reaction
-            (Lagrange multiplier of the index-3 constraint) alternate in sign every step,
-            and the more so the faster the joint turns.  It grows until Newton fails and
-            the clamp's rotation equation t_x0 . t_y1 = 0 jumps to its 180-degree root: the
-            beam flips.  On the KRB beam (16 elements, h = 2.5 ms) with 0.98 it grows after
-            the spin-up at 8 and 10 rad/s (x2.4 and x5 per second; the flip at 21.4 s, tip
-            deflection 50 m), stays neutral at 6 rad/s; with 1 it grows at 4 rad/s already.
-            0.9 and 0.95 damp it (0.9 still at 30 rad/s).
-            The numerical damping acts near 1 / step only: at the bending modes
-            (omega h < 0.1) the results hardly move (0.98 -> 0.9: KRB late amplitude
-            < 0.003 % at 4 and 6 rad/s, the paper and four-link cases < 0.012 %;
-            0.9 -> 0.8, 0.6: 0.005 %, 0.04 % at 10 rad/s).
+            grows with the spin rate until the beam flips; 0.9 damps it, and at the bending
+            modes (omega h < 0.1) its numerical damping hardly moves the results
+            (docs/validation.md, "Against Exudyn", has the figures).
         newton_rtol: Newton's relative tolerance (on the residual, relative to the step's
             first one).  Exudyn's default, 1e-8, is below the round-off floor of a slender
-            cable's stiff axial terms (EA / EI ~ 1e5-1e7): Newton stalls at relative errors
-            of 1e-5-1e-3 and keeps halving the step.  1e-6 with full Newton converges; 1e-4
-            (modified Newton) also converges but moves the late KRB amplitude by 4 %.
+            cable's stiff axial terms (EA / EI ~ 1e5-1e7), where Newton stalls and keeps
+            halving the step; full Newton at 1e-6 converges (docs/validation.md).
         newton_atol: Newton's absolute tolerance on the residual [N]; ``None``:
-            ``ATOL_PER_EA`` times the largest axial stiffness EA of the arm's flexible links.
-            The residual of a cable cannot fall below about 1e-15 EA (the axial force of a
-            round-off strain); Exudyn's default, 1e-10 N, is below that floor for any real
-            beam, so Newton stalls and Exudyn keeps halving the step until it gives up.
+            ``ATOL_PER_EA`` times the largest axial stiffness EA of the arm's flexible links,
+            above the round-off floor of a cable's residual (about 1e-15 EA), which Exudyn's
+            default, 1e-10 N, is below for any real beam.
         modified_newton: reuse the Jacobian across iterations (Exudyn's default; off).
     """
 
